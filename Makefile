@@ -1,0 +1,99 @@
+# Makefile - builds libema (one small library per stage), the `ema` front
+# end, the tests and the benchmarks.  Plain make; flags from pkg-config.
+#
+#   make            build ./ema
+#   make demo       install missing packages, build, run the pipeline on sample_data/GP-001
+#   make check      install missing packages, build, run every test
+#   make bench      benchmark figures for each stage on GP-001
+#   make install    PREFIX=/usr/local DESTDIR=
+
+PREFIX ?= /usr/local
+DESTDIR ?=
+CC ?= cc
+BUILD ?= build
+OPT ?= -O2 -g
+PKGS := fftw3 sndfile inih jansson gsl lapacke
+
+MODULES := common acquisition identify model fit synth
+WARN := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wpointer-arith \
+        -Wformat=2 -Wundef
+CPPFLAGS += $(addprefix -I,$(MODULES)) -D_GNU_SOURCE
+CFLAGS += -std=c11 $(OPT) $(WARN) -MMD -MP
+PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS))
+PKG_LIBS = $(shell pkg-config --libs $(PKGS)) -llapack -lblas -lm -lpthread
+
+LIB_SRC := $(foreach m,$(MODULES),$(wildcard $(m)/*.c))
+LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/%.o)
+LIB := $(BUILD)/libema.a
+CLI_SRC := $(wildcard cli/*.c)
+CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/%.o)
+TESTLIB_SRC := $(wildcard tests/lib/*.c)
+TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
+TEST_SRC := $(wildcard tests/test_*.c)
+TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+BENCH_SRC := $(wildcard bench/bench_*.c)
+BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
+EMA_BIN := $(BUILD)/ema
+
+.SECONDARY:
+.PHONY: all deps demo check check-long tests bench install uninstall clean
+all: $(EMA_BIN) ema
+
+$(BUILD)/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+$(LIB): $(LIB_OBJ)
+	@mkdir -p $(dir $@)
+	rm -f $@
+	ar rcs $@ $^
+
+$(EMA_BIN): $(CLI_OBJ) $(LIB)
+	$(CC) $(CFLAGS) -o $@ $(CLI_OBJ) $(LIB) $(PKG_LIBS)
+
+# The spec runs ./ema from the repository root.
+ema: $(EMA_BIN)
+	cp $(EMA_BIN) $@
+
+$(BUILD)/tests/%: $(BUILD)/tests/%.o $(TESTLIB_OBJ) $(LIB)
+	$(CC) $(CFLAGS) -o $@ $< $(TESTLIB_OBJ) $(LIB) $(PKG_LIBS)
+
+$(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
+	$(CC) $(CFLAGS) -o $@ $< $(LIB) $(PKG_LIBS)
+
+tests: $(TEST_BIN) $(EMA_BIN)
+
+deps:
+	@sh mk/deps.sh
+
+demo:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory all
+	sh mk/demo.sh ./ema sample_data/GP-001 out/GP-001
+
+check:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory all tests
+	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
+
+check-long:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory all tests
+	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
+
+bench:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory all $(BENCH_BIN)
+	@sh bench/run.sh $(BUILD) ./ema sample_data/GP-001
+
+install: all
+	install -d $(DESTDIR)$(PREFIX)/bin
+	install -m 755 $(EMA_BIN) $(DESTDIR)$(PREFIX)/bin/ema
+
+uninstall:
+	rm -f $(DESTDIR)$(PREFIX)/bin/ema
+
+clean:
+	rm -rf $(BUILD) ema out
+
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)

@@ -1,0 +1,45 @@
+/* cli.h - what the ema sub-commands share: the command table entry type,
+ * error printing and exit codes.  Only the front end prints. */
+#ifndef EMA_CLI_H
+#define EMA_CLI_H
+
+#include "ema_error.h"
+
+#define EMA_VERSION "0.1.0"
+
+/* Exit codes, documented in ema --help and the README. */
+enum {
+    EMA_EXIT_OK = 0,      /* every output written */
+    EMA_EXIT_FAIL = 1,    /* a stage failed on its input; reason on stderr */
+    EMA_EXIT_USAGE = 2,   /* bad command line */
+    EMA_EXIT_PARTIAL = 3  /* batch: finished, but at least one session failed */
+};
+
+/* Set by --quiet: progress and notes are not printed, errors still are. */
+extern int cli_quiet;
+
+/* Print "ema: file:line: message" on stderr; returns EMA_EXIT_FAIL. */
+int cli_fail(const ema_error *err);
+
+/* Print "ema CMD: message" on stderr; returns EMA_EXIT_USAGE. */
+int cli_usage_error(const char *cmd, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+/* Progress / notes on stderr unless --quiet. */
+void cli_note(const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 1, 2)))
+#endif
+    ;
+
+/* Each sub-command: argv[0] is the command name.  Returns an exit code. */
+typedef int (*cli_command_fn)(int argc, char **argv);
+
+int ema_cmd_acquire(int argc, char **argv);
+int ema_cmd_identify(int argc, char **argv);
+int ema_cmd_run(int argc, char **argv);
+
+#endif

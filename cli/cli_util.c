@@ -1,0 +1,36 @@
+/* cli_util.c - error and progress printing for the front end. */
+#include <stdarg.h>
+#include <stdio.h>
+
+#include "cli.h"
+
+int cli_quiet;
+
+int cli_fail(const ema_error *err)
+{
+    char buf[2 * EMA_ERROR_TEXT_MAX + 64];
+    fprintf(stderr, "ema: %s\n", ema_error_format(err, buf, sizeof buf));
+    return EMA_EXIT_FAIL;
+}
+
+int cli_usage_error(const char *cmd, const char *fmt, ...)
+{
+    va_list ap;
+    fprintf(stderr, "ema %s: ", cmd);
+    va_start(ap, fmt);
+    vfprintf(stderr, fmt, ap);
+    va_end(ap);
+    fprintf(stderr, " (see 'ema %s --help')\n", cmd);
+    return EMA_EXIT_USAGE;
+}
+
+void cli_note(const char *fmt, ...)
+{
+    if (cli_quiet)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vfprintf(stderr, fmt, ap);
+    va_end(ap);
+    fputc('\n', stderr);
+}

@@ -1,0 +1,62 @@
+/* ema.c - the front end: dispatches `ema CMD ...` to the stage commands.
+ * It parses arguments, calls the stage libraries and prints; the
+ * numerics live in the libraries. */
+#include <stdio.h>
+#include <string.h>
+
+#include "cli.h"
+
+typedef struct {
+    const char *name;
+    cli_command_fn run;
+    const char *summary;
+} command;
+
+static const command commands[] = {
+    /* one line per command, in pipeline order */
+    {NULL, NULL, NULL},
+};
+
+static void usage(FILE *fp)
+{
+    fprintf(fp, "usage: ema [--quiet] COMMAND [ARGS]\n"
+                "       ema --help | --version\n\n"
+                "Experimental modal analysis of laser-vibrometer tests on arthropods.\n\n"
+                "commands:\n");
+    for (const command *c = commands; c->name; c++)
+        fprintf(fp, "  %-10s %s\n", c->name, c->summary);
+    fprintf(fp, "\n'ema COMMAND --help' describes one command.\n"
+                "Exit status: 0 every output written; 1 a stage failed on its input (reason on\n"
+                "stderr as 'ema: file:line: message'); 2 bad command line; 3 batch finished\n"
+                "with failed sessions.\n");
+}
+
+int main(int argc, char **argv)
+{
+    int i = 1;
+    for (; i < argc && argv[i][0] == '-'; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return EMA_EXIT_OK;
+        } else if (!strcmp(argv[i], "--version")) {
+            printf("ema %s\n", EMA_VERSION);
+            return EMA_EXIT_OK;
+        } else if (!strcmp(argv[i], "--quiet") || !strcmp(argv[i], "-q")) {
+            cli_quiet = 1;
+        } else {
+            fprintf(stderr, "ema: unknown option '%s'\n", argv[i]);
+            usage(stderr);
+            return EMA_EXIT_USAGE;
+        }
+    }
+    if (i >= argc) {
+        usage(stderr);
+        return EMA_EXIT_USAGE;
+    }
+    for (const command *c = commands; c->name; c++)
+        if (!strcmp(c->name, argv[i]))
+            return c->run(argc - i, argv + i);
+    fprintf(stderr, "ema: unknown command '%s'\n", argv[i]);
+    usage(stderr);
+    return EMA_EXIT_USAGE;
+}

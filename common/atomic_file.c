@@ -1,0 +1,145 @@
+/* atomic_file.c - temporary file + rename, with every step checked. */
+#include "atomic_file.h"
+
+#include <errno.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+ema_status ema_path_join(char *out, size_t n, const char *dir, const char *name, ema_error *err)
+{
+    int len;
+    if (!dir || !dir[0] || name[0] == '/')
+        len = snprintf(out, n, "%s", name);
+    else if (dir[strlen(dir) - 1] == '/')
+        len = snprintf(out, n, "%s%s", dir, name);
+    else
+        len = snprintf(out, n, "%s/%s", dir, name);
+    if (len < 0 || (size_t)len >= n)
+        return ema_error_set(err, EMA_ERANGE, dir, 0, "path too long for '%s'", name);
+    return EMA_OK;
+}
+
+ema_status ema_atomic_open(ema_atomic_file *af, const char *final_path, ema_error *err)
+{
+    af->fp = NULL;
+    af->tmp_path[0] = '\0';
+    if (snprintf(af->final_path, sizeof af->final_path, "%s", final_path) >=
+        (int)sizeof af->final_path)
+        return ema_error_set(err, EMA_ERANGE, final_path, 0, "path too long");
+    const char *slash = strrchr(final_path, '/');
+    int dirlen = slash ? (int)(slash - final_path + 1) : 0;
+    const char *base = final_path + dirlen;
+    if (snprintf(af->tmp_path, sizeof af->tmp_path, "%.*s.%s.tmp.%ld", dirlen, final_path, base,
+                 (long)getpid()) >= (int)sizeof af->tmp_path)
+        return ema_error_set(err, EMA_ERANGE, final_path, 0, "path too long");
+    af->fp = fopen(af->tmp_path, "wb");
+    if (!af->fp) {
+        af->tmp_path[0] = '\0';
+        return ema_error_set(err, EMA_EIO, final_path, 0, "cannot create: %s", strerror(errno));
+    }
+    return EMA_OK;
+}
+
+/* Flush and close the temporary file, keeping it on disk for the rename. */
+static ema_status finish_tmp(ema_atomic_file *af, ema_error *err)
+{
+    int failed = 0, saved = 0;
+    if (fflush(af->fp) != 0 || ferror(af->fp)) {
+        failed = 1;
+        saved = errno;
+    }
+    if (!failed && fsync(fileno(af->fp)) != 0 && errno != EINVAL && errno != EROFS) {
+        failed = 1;
+        saved = errno;
+    }
+    if (fclose(af->fp) != 0 && !failed) {
+        failed = 1;
+        saved = errno;
+    }
+    af->fp = NULL;
+    if (failed) {
+        unlink(af->tmp_path);
+        af->tmp_path[0] = '\0';
+        return ema_error_set(err, EMA_EIO, af->final_path, 0, "write failed: %s",
+                             strerror(saved ? saved : EIO));
+    }
+    return EMA_OK;
+}
+
+static ema_status rename_tmp(ema_atomic_file *af, ema_error *err)
+{
+    if (rename(af->tmp_path, af->final_path) != 0) {
+        int saved = errno;
+        unlink(af->tmp_path);
+        af->tmp_path[0] = '\0';
+        return ema_error_set(err, EMA_EIO, af->final_path, 0, "cannot rename into place: %s",
+                             strerror(saved));
+    }
+    af->tmp_path[0] = '\0';
+    return EMA_OK;
+}
+
+ema_status ema_atomic_commit(ema_atomic_file *af, ema_error *err)
+{
+    if (!af->fp)
+        return ema_error_set(err, EMA_EIO, af->final_path, 0, "file was not open");
+    ema_status st = finish_tmp(af, err);
+    return st ? st : rename_tmp(af, err);
+}
+
+void ema_atomic_abort(ema_atomic_file *af)
+{
+    if (af->fp) {
+        fclose(af->fp);
+        af->fp = NULL;
+    }
+    if (af->tmp_path[0]) {
+        unlink(af->tmp_path);
+        af->tmp_path[0] = '\0';
+    }
+}
+
+ema_status ema_atomic_commit_all(ema_atomic_file *files, int n, ema_error *err)
+{
+    for (int i = 0; i < n; i++) {
+        ema_status st = finish_tmp(&files[i], err);
+        if (st) {
+            for (int j = 0; j < n; j++)
+                ema_atomic_abort(&files[j]);
+            return st;
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        ema_status st = rename_tmp(&files[i], err);
+        if (st) {
+            for (int j = i + 1; j < n; j++)
+                ema_atomic_abort(&files[j]);
+            return st;
+        }
+    }
+    return EMA_OK;
+}
+
+ema_status ema_mkdir_p(const char *path, ema_error *err)
+{
+    char buf[EMA_PATH_MAX];
+    if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf)
+        return ema_error_set(err, EMA_ERANGE, path, 0, "path too long");
+    for (char *p = buf + 1;; p++) {
+        if (*p == '/' || *p == '\0') {
+            char saved = *p;
+            *p = '\0';
+            if (mkdir(buf, 0777) != 0 && errno != EEXIST)
+                return ema_error_set(err, EMA_EIO, buf, 0, "cannot create folder: %s",
+                                     strerror(errno));
+            *p = saved;
+            if (!saved)
+                break;
+        }
+    }
+    struct stat sb;
+    if (stat(path, &sb) != 0 || !S_ISDIR(sb.st_mode))
+        return ema_error_set(err, EMA_EIO, path, 0, "not a folder");
+    return EMA_OK;
+}

@@ -1,0 +1,66 @@
+/* json_out.c - guarded JSON numbers and atomic JSON files. */
+#include "json_out.h"
+
+#include <math.h>
+#include <stdio.h>
+
+json_t *ema_jreal(ema_json_guard *g, const char *what, double v)
+{
+    if (isfinite(v))
+        return json_real(v);
+    if (g && g->nonfinite++ == 0)
+        snprintf(g->first, sizeof g->first, "%s", what ? what : "a value");
+    return json_null();
+}
+
+json_t *ema_jcomplex(ema_json_guard *g, const char *what, double re, double im)
+{
+    json_t *a = json_array();
+    json_array_append_new(a, ema_jreal(g, what, re));
+    json_array_append_new(a, ema_jreal(g, what, im));
+    return a;
+}
+
+ema_status ema_json_dump(json_t *root, const ema_json_guard *g, ema_atomic_file *af,
+                         ema_error *err)
+{
+    if (g && g->nonfinite)
+        return ema_error_set(err, EMA_ENUMERIC, af->final_path, 0,
+                             "refusing to write %d non-finite value(s), first: %s", g->nonfinite,
+                             g->first);
+    if (json_dumpf(root, af->fp, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10)) !=
+            0 ||
+        fputc('\n', af->fp) == EOF)
+        return ema_error_set(err, EMA_EIO, af->final_path, 0, "cannot write JSON");
+    return EMA_OK;
+}
+
+ema_status ema_json_write(json_t *root, const ema_json_guard *g, const char *path,
+                          ema_error *err)
+{
+    ema_atomic_file af;
+    ema_status st = ema_atomic_open(&af, path, err);
+    if (st)
+        return st;
+    st = ema_json_dump(root, g, &af, err);
+    if (st) {
+        ema_atomic_abort(&af);
+        return st;
+    }
+    return ema_atomic_commit(&af, err);
+}
+
+json_t *ema_json_read(const char *path, ema_error *err)
+{
+    json_error_t je;
+    FILE *fp = fopen(path, "rb");
+    if (!fp) {
+        ema_error_set(err, EMA_EIO, path, 0, "cannot open");
+        return NULL;
+    }
+    json_t *root = json_loadf(fp, 0, &je);
+    fclose(fp);
+    if (!root)
+        ema_error_set(err, EMA_EFORMAT, path, je.line > 0 ? je.line : 0, "%s", je.text);
+    return root;
+}

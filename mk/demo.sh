@@ -1,0 +1,6 @@
+#!/bin/sh
+# demo.sh EMA SESSION OUT - run the whole pipeline on the shipped sample.
+set -e
+ema=$1 session=$2 out=$3
+"$ema" run "$session" -o "$out"
+echo "demo: results for $session are in $out/ (start with $out/report.html if present, modes.json, acquire.json)"

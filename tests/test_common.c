@@ -1,0 +1,102 @@
+/* test_common.c - the shared error type and atomic outputs. */
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "atomic_file.h"
+#include "ema_error.h"
+#include "harness.h"
+#include "json_out.h"
+
+static int exists(const char *p)
+{
+    struct stat sb;
+    return stat(p, &sb) == 0;
+}
+
+int main(void)
+{
+    th_seed("test_common", 1);
+    for (int c = 0; c < EMA_NCODES; c++)
+        CHECK(strcmp(ema_strerror((ema_status)c), "unknown error code") != 0,
+              "code %d has a message: %s", c, ema_strerror((ema_status)c));
+    CHECK(!strcmp(ema_strerror((ema_status)999), "unknown error code"), "out-of-range code");
+
+    ema_error err;
+    char buf[512];
+    ema_error_set(&err, EMA_EFORMAT, "a.ini", 7, "missing key '%s'", "rate");
+    CHECK(!strcmp(ema_error_format(&err, buf, sizeof buf), "a.ini:7: missing key 'rate'"),
+          "file:line: message format (%s)", buf);
+    ema_error_set(&err, EMA_EIO, "b.flac", 0, "cannot open");
+    CHECK(!strcmp(ema_error_format(&err, buf, sizeof buf), "b.flac: cannot open"),
+          "file: message format without line");
+    CHECK(ema_error_set(NULL, EMA_EDATA, NULL, 0, "x") == EMA_EDATA, "NULL error is allowed");
+
+    char dir[] = "/tmp/ema_test_common_XXXXXX";
+    CHECK(mkdtemp(dir) != NULL, "temporary folder");
+    char path[EMA_PATH_MAX], sub[EMA_PATH_MAX];
+    ema_path_join(path, sizeof path, dir, "out.txt", &err);
+    ema_path_join(sub, sizeof sub, dir, "a/b/c", &err);
+    CHECK(ema_mkdir_p(sub, &err) == EMA_OK && exists(sub), "mkdir -p");
+
+    ema_atomic_file af;
+    CHECK(ema_atomic_open(&af, path, &err) == EMA_OK, "atomic open");
+    fputs("half", af.fp);
+    CHECK(!exists(path), "nothing under the final name before commit");
+    ema_atomic_abort(&af);
+    CHECK(!exists(path) && !exists(af.tmp_path), "abort leaves nothing");
+
+    CHECK(ema_atomic_open(&af, path, &err) == EMA_OK, "atomic open again");
+    fputs("whole\n", af.fp);
+    CHECK(ema_atomic_commit(&af, &err) == EMA_OK && exists(path), "commit renames into place");
+
+    ema_atomic_file two[2];
+    char p1[EMA_PATH_MAX], p2[EMA_PATH_MAX];
+    ema_path_join(p1, sizeof p1, dir, "one.txt", &err);
+    ema_path_join(p2, sizeof p2, dir, "two.txt", &err);
+    ema_atomic_open(&two[0], p1, &err);
+    ema_atomic_open(&two[1], p2, &err);
+    fputs("1", two[0].fp);
+    fputs("2", two[1].fp);
+    CHECK(ema_atomic_commit_all(two, 2, &err) == EMA_OK && exists(p1) && exists(p2),
+          "group commit writes all");
+
+    char ro[EMA_PATH_MAX], rofile[EMA_PATH_MAX];
+    ema_path_join(ro, sizeof ro, dir, "ro", &err);
+    mkdir(ro, 0555);
+    ema_path_join(rofile, sizeof rofile, ro, "x.json", &err);
+    if (geteuid() != 0) {
+        CHECK(ema_atomic_open(&af, rofile, &err) == EMA_EIO && strstr(err.file, "x.json"),
+              "read-only folder is an I/O error naming the file");
+    }
+
+    ema_json_guard g = {0};
+    json_t *root = json_object();
+    json_object_set_new(root, "ok", ema_jreal(&g, "ok", 1.5));
+    json_object_set_new(root, "bad", ema_jreal(&g, "modes[0].damping", NAN));
+    char jpath[EMA_PATH_MAX];
+    ema_path_join(jpath, sizeof jpath, dir, "x.json", &err);
+    CHECK(ema_json_write(root, &g, jpath, &err) == EMA_ENUMERIC && !exists(jpath) &&
+              strstr(err.message, "modes[0].damping"),
+          "non-finite JSON value refused, named, nothing written (%s)", err.message);
+    json_decref(root);
+    root = json_pack("{s:f}", "x", 2.0);
+    ema_json_guard g2 = {0};
+    CHECK(ema_json_write(root, &g2, jpath, &err) == EMA_OK, "finite JSON written");
+    json_decref(root);
+    json_t *back = ema_json_read(jpath, &err);
+    CHECK(back && json_real_value(json_object_get(back, "x")) == 2.0, "JSON reads back");
+    json_decref(back);
+    FILE *fp = fopen(jpath, "w");
+    fputs("{\n \"x\": [1,\n", fp);
+    fclose(fp);
+    CHECK(!ema_json_read(jpath, &err) && err.code == EMA_EFORMAT && err.line > 0,
+          "truncated JSON reported with a line (%ld)", err.line);
+
+    char cmd[EMA_PATH_MAX + 16];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+    CHECK(system(cmd) == 0, "clean up");
+    return th_done();
+}
