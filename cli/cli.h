@@ -41,5 +41,6 @@ typedef int (*cli_command_fn)(int argc, char **argv);
 int ema_cmd_acquire(int argc, char **argv);
 int ema_cmd_identify(int argc, char **argv);
 int ema_cmd_run(int argc, char **argv);
+int ema_cmd_batch(int argc, char **argv);
 
 #endif
