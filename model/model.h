@@ -1,0 +1,404 @@
+/* model.h - the lumped spider model built from parts: assembly, complex
+ * modes, transmissibilities, point mapping, parameter files.
+ *
+ * A model is a DESCRIPTION (mdl_desc) made of parts that refer to entries
+ * of a named parameter vector:
+ *   - rigid bodies with chosen DOFs (bounce w, pitch phi, roll theta),
+ *     mass and inertias about their centre (x_c, y_c);
+ *   - point masses with a bounce DOF (leg segments);
+ *   - connectors between two anchors (a body point, a mass, or the ground
+ *     at a claw position), vertical or rotational, with a damping law
+ *     k + j*w*c + j*k*eta*sign(w) + c_frac*(j*w)^alpha (absent terms are
+ *     neutral: viscous Kelvin-Voigt is k and c only);
+ *   - an optional base-gradient part: the plate under the spider moves as
+ *     u(x, y) = 1 + g_x*x + g_y*y times the applied input field.
+ * The baseline 11-DOF spider (paper section 3) is one description made by
+ * mdl_spider_desc(); each extension (body split, left/right asymmetry,
+ * frequency-dependent damping, two-segment legs, base gradient) is an
+ * option of that builder that adds a few parts or parameters, all going
+ * through the same assembly and solvers.
+ *
+ * mdl_create() compiles a description into a model (mdl_model) holding a
+ * copy of the description, the parameter values and every workspace, so
+ * evaluation (mdl_modes, mdl_transmissibility) does not allocate.  A model
+ * is not thread-safe; use mdl_copy() for one model per thread.
+ *
+ * Conventions (SI inside: m, kg, kg m^2, N/m, N s/m, rad, rad/s, Hz):
+ *   - Axes as points.csv: x to the spider's right, y forward, z up, origin
+ *     at the body centre of mass.
+ *   - The vertical displacement of a point (x, y) on a rigid body with
+ *     centre (x_c, y_c) is  w + (y - y_c)*phi + (x - x_c)*theta:  positive
+ *     pitch phi lifts the front, positive roll theta lifts the right side.
+ *   - A leg mass has bounce g only.  Measured leg points n = 1 (distal) ..
+ *     5 (proximal) see the bounce of the leg mass whose point range
+ *     [pt_lo, pt_hi] holds n (one-segment legs: 1..5; two-segment legs:
+ *     distal mass 1..2, proximal mass 3..5, no interpolation).
+ *   - Cephalothorax points K* and abdomen points L* see the rigid-body
+ *     motion of the body that covers that part.
+ *   - Transmissibility = output acceleration / reference plate
+ *     acceleration = output displacement / reference plate displacement.
+ *     The reference is the uniform plate motion (equal input), the moving
+ *     claw (single-leg input) or the plate motion at the source (point
+ *     source: a claw at distance r from the source moves by
+ *     exp(-beta*r) * exp(-j*w*r/V)).
+ *   - Leg names follow the paper: lr1 lr2 lf2 lf1 rf1 rf2 rr2 rr1 are the
+ *     legs A..H of points.csv.
+ */
+#ifndef EMA_MODEL_H
+#define EMA_MODEL_H
+
+#include <complex.h>
+#include <jansson.h>
+
+#include "ema_error.h"
+#include "json_out.h"
+
+enum {
+    MDL_NAME_MAX = 32,  /* part and parameter names, including the NUL */
+    MDL_UNIT_MAX = 16,  /* unit strings */
+    MDL_NLEG = 8        /* legs of the spider builder, order A..H */
+};
+
+/* Leg names in points.csv order A..H: "lr1", "lr2", "lf2", "lf1", "rf1",
+ * "rf2", "rr2", "rr1". */
+extern const char *const mdl_leg_names[MDL_NLEG];
+
+/* Index 0..7 of a leg given its paper name ("lf1") or letter ("D"); -1 if
+ * neither. */
+int mdl_leg_index(const char *name_or_letter);
+
+/* ------------------------------------------------------------------ */
+/* Parameters                                                          */
+
+typedef struct {
+    char name[MDL_NAME_MAX];  /* e.g. "k_leg_f1", "m_body", "eta_leg_f1" */
+    char unit[MDL_UNIT_MAX];  /* "kg", "kg m^2", "N/m", "N s/m", "1", "1/m", ... */
+    double value;             /* current value, SI */
+    double lo, hi;            /* default bounds for a fitter, lo <= value <= hi */
+    int log_scale;            /* 1: strictly positive, fit ln(value); 0: may be 0 or
+                                 negative (loss factors, gradients), fit linearly */
+} mdl_param;
+
+/* ------------------------------------------------------------------ */
+/* Parts of a description                                              */
+
+enum {
+    MDL_DOF_BOUNCE = 1u, /* vertical translation w of the centre, m */
+    MDL_DOF_PITCH = 2u,  /* rotation phi about x, rad, positive lifts the front */
+    MDL_DOF_ROLL = 4u    /* rotation theta about y, rad, positive lifts the right */
+};
+enum {
+    MDL_PART_CEPH = 1u,  /* measured points of part "cephalothorax" (K*) sit on this body */
+    MDL_PART_ABD = 2u    /* measured points of part "abdomen" (L*) sit on this body */
+};
+
+typedef struct {
+    char name[MDL_NAME_MAX];  /* "body", or "ceph" / "abd" for a split body */
+    unsigned dofs;            /* MDL_DOF_* mask; at least MDL_DOF_BOUNCE */
+    unsigned covers;          /* MDL_PART_* mask */
+    double x_m, y_m;          /* centre of mass, m */
+    int p_m;                  /* parameter index: mass, kg */
+    int p_ix;                 /* parameter index: pitch inertia about x through the centre,
+                                 kg m^2 (required when MDL_DOF_PITCH, else -1) */
+    int p_iy;                 /* parameter index: roll inertia about y, kg m^2
+                                 (required when MDL_DOF_ROLL, else -1) */
+} mdl_body;
+
+typedef struct {
+    char name[MDL_NAME_MAX];  /* e.g. "leg_lf1", "leg_lf1_distal" */
+    char leg[8];              /* leg this mass belongs to ("lf1"), "" if none */
+    int pt_lo, pt_hi;         /* measured points n on that leg mapped to this mass, 1..5 */
+    double x_m, y_m;          /* position (display and documentation only), m */
+    int p_m;                  /* parameter index: mass, kg */
+} mdl_mass;
+
+typedef enum {
+    MDL_AT_GROUND, /* the plate at (x_m, y_m); its motion is the input field there */
+    MDL_AT_BODY,   /* point (x_m, y_m) of body `index` */
+    MDL_AT_MASS    /* point mass `index` (x_m, y_m ignored) */
+} mdl_anchor_kind;
+
+typedef struct {
+    mdl_anchor_kind kind;
+    int index;                /* body or mass index; ignored for the ground */
+    double x_m, y_m;          /* m */
+} mdl_anchor;
+
+typedef enum {
+    MDL_CONN_VERTICAL, /* force along z from the relative vertical motion of a and b */
+    MDL_CONN_PITCH,    /* moment from the relative pitch of bodies a and b (N m/rad) */
+    MDL_CONN_ROLL      /* moment from the relative roll of bodies a and b (N m/rad) */
+} mdl_conn_kind;
+
+/* The connector's complex dynamic stiffness at angular frequency w > 0:
+ *   k_dyn(w) = k + j*w*c + j*k*eta + c_frac*(j*w)^alpha
+ * Terms whose parameter index is -1 are absent.  For a rotational
+ * connector the same law holds per radian. */
+typedef struct {
+    char name[MDL_NAME_MAX];  /* e.g. "joint_lf1", "ground_lf1", "pedicel" */
+    char leg[8];              /* leg it belongs to ("lf1"), "" if none */
+    mdl_conn_kind kind;
+    mdl_anchor a, b;          /* rotational: both MDL_AT_BODY */
+    int p_k;                  /* stiffness, N/m (N m/rad); required */
+    int p_c;                  /* viscous damping, N s/m (N m s/rad), or -1 */
+    int p_eta;                /* hysteretic loss factor, 1, or -1 */
+    int p_cfrac;              /* fractional coefficient, N s^alpha/m, or -1 */
+    int p_alpha;              /* fractional order 0 < alpha < 1, required with p_cfrac */
+} mdl_connector;
+
+typedef struct mdl_desc mdl_desc;
+
+mdl_desc *mdl_desc_create(void);
+void mdl_desc_free(mdl_desc *d);
+
+/* Append a parameter; *index receives its position.  EMA_EARG for a
+ * duplicate or empty name, value outside [lo, hi] or a log-scale
+ * parameter <= 0. */
+ema_status mdl_desc_add_param(mdl_desc *d, const mdl_param *p, int *index, ema_error *err);
+
+/* Append parts; *index (may be NULL) receives the part's index.  Parameter
+ * and body/mass indices must already exist (EMA_EARG otherwise). */
+ema_status mdl_desc_add_body(mdl_desc *d, const mdl_body *b, int *index, ema_error *err);
+ema_status mdl_desc_add_mass(mdl_desc *d, const mdl_mass *m, int *index, ema_error *err);
+ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *index,
+                                  ema_error *err);
+
+/* The plate under the spider moves as (1 + g_x*x + g_y*y) times the input
+ * field (g in 1/m, parameters p_gx, p_gy, neutral value 0). */
+ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err);
+
+/* ------------------------------------------------------------------ */
+/* The spider builder (paper section 3 and the extensions)             */
+
+/* Leg pairs of the symmetric model: f1 = lf1/rf1, f2 = lf2/rf2, r2, r1. */
+enum { MDL_PAIR_F1, MDL_PAIR_F2, MDL_PAIR_R2, MDL_PAIR_R1, MDL_NPAIR };
+
+typedef struct {
+    double m_body;              /* kg, whole body (cephalothorax + abdomen) */
+    double i_pitch, i_roll;     /* kg m^2 about x and y through the centre of mass */
+    double m_leg[MDL_NPAIR];    /* kg, one leg */
+    double k_leg[MDL_NPAIR];    /* N/m, leg-body joint */
+    double c_leg[MDL_NPAIR];    /* N s/m, leg-body joint */
+    double k_ground[MDL_NPAIR]; /* N/m, claw-ground contact */
+    double c_ground[MDL_NPAIR]; /* N s/m, claw-ground contact */
+    double joint_xy[MDL_NLEG][2]; /* m, leg-body joints, legs A..H */
+    double claw_xy[MDL_NLEG][2];  /* m, claw contacts, legs A..H */
+} mdl_spider_params;
+
+typedef enum {
+    MDL_LAW_VISCOUS,    /* Kelvin-Voigt k, c */
+    MDL_LAW_HYSTERETIC, /* adds eta per joint and contact, neutral 0 */
+    MDL_LAW_FRACTIONAL  /* adds c_frac (neutral 0) and alpha per joint and contact */
+} mdl_law;
+
+typedef struct {
+    int body_split;     /* 1: cephalothorax and abdomen as two bodies joined at the
+                           pedicel (bounce, pitch, roll springs and dampers) */
+    int asymmetric;     /* 1: separate left/right parameters per leg ("k_leg_lf1");
+                           0: mirrored legs tied to one ("k_leg_f1") */
+    mdl_law law;        /* damping law of leg joints and ground contacts */
+    int leg_segments;   /* 1 or 2 masses per leg (two: distal and proximal, knee
+                           joint between them, the claw on the distal mass) */
+    int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0) */
+} mdl_spider_options;
+
+/* The default parameter set: a ~3 g immature tarantula (GP-001 geometry)
+ * tuned to the paper's Table 2 frequencies and damping ratios; see
+ * docs/model.md and model/spider.c for how it was found. */
+void mdl_spider_default_params(mdl_spider_params *p);
+
+/* The baseline: 11-DOF, symmetric, viscous, one segment, no gradient. */
+void mdl_spider_default_options(mdl_spider_options *o);
+
+/* Joints from the proximal points *5 and claws from the claw rows A0..H0
+ * of a points.csv, given as names and coordinates in METRES.  Points that
+ * are absent leave the defaults; EMA_EARG for a bad argument. */
+ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
+                                          const char *const *names, const double *x_m,
+                                          const double *y_m, ema_error *err);
+
+/* The description for params and options.  Parameter names (symmetric):
+ *   m_body i_pitch i_roll, m_leg_P k_leg_P c_leg_P k_ground_P c_ground_P
+ *   for P in f1 f2 r2 r1 (asymmetric: P = lr1 .. rr1);
+ *   hysteretic: eta_leg_P eta_ground_P; fractional: cf_leg_P cf_ground_P
+ *   alpha_leg_P alpha_ground_P;  body split: m_ceph m_abd i_pitch_ceph
+ *   i_pitch_abd i_roll_ceph i_roll_abd k_ped c_ped kp_ped cp_ped kr_ped
+ *   cr_ped (the split parameters replace m_body, i_pitch, i_roll; the
+ *   defaults keep the total mass, centre and inertias of the one body);
+ *   two segments: m_dist_P k_knee_P c_knee_P (m_leg_P is then the
+ *   proximal mass); gradient: g_x g_y.
+ * DOF order: body bounce, pitch, roll (split: ceph then abd), then the leg
+ * masses, legs A..H (two segments: proximal then distal per leg). */
+mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *o,
+                          ema_error *err);
+
+/* ------------------------------------------------------------------ */
+/* The compiled model                                                  */
+
+typedef struct mdl_model mdl_model;
+
+/* Compile a description (copied; d stays the caller's).  EMA_EARG when
+ * the description is inconsistent (no DOF, a connector to nothing). */
+mdl_model *mdl_create(const mdl_desc *d, ema_error *err);
+mdl_model *mdl_copy(const mdl_model *m, ema_error *err);
+void mdl_free(mdl_model *m);
+
+/* Convenience: mdl_spider_desc + mdl_create. */
+mdl_model *mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
+                             ema_error *err);
+
+/* DOFs: count and names ("body_bounce", "body_pitch", "body_roll",
+ * "leg_lf1", ...; split: "ceph_bounce" ..., "abd_bounce" ...). */
+int mdl_ndof(const mdl_model *m);
+const char *mdl_dof_name(const mdl_model *m, int i);
+/* Index of a DOF by name, -1 if absent. */
+int mdl_dof_find(const mdl_model *m, const char *name);
+
+/* The parameter vector. */
+int mdl_nparam(const mdl_model *m);
+const mdl_param *mdl_param_info(const mdl_model *m, int i);
+int mdl_param_find(const mdl_model *m, const char *name); /* -1 if absent */
+double mdl_param_get(const mdl_model *m, int i);
+/* Set one value; EMA_ERANGE when not finite or (log_scale) <= 0.  Bounds
+ * are advisory for fitters and not enforced here. */
+ema_status mdl_param_set(mdl_model *m, int i, double value, ema_error *err);
+/* values: [nparam], SI. */
+void mdl_params_get(const mdl_model *m, double *values);
+ema_status mdl_params_set(mdl_model *m, const double *values, ema_error *err);
+/* Copy every parameter whose name also exists in src (extending a
+ * calibrated baseline); returns how many were copied. */
+int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src);
+
+/* Total mass of the spider, kg: every body and point mass. */
+double mdl_total_mass(const mdl_model *m);
+
+/* 1 when some connector has a frequency-dependent law (eta, c_frac). */
+int mdl_is_frequency_dependent(const mdl_model *m);
+
+/* Parts, for studies that move geometry (leg angle and span). */
+int mdl_nconnector(const mdl_model *m);
+const mdl_connector *mdl_connector_info(const mdl_model *m, int i);
+int mdl_connector_find(const mdl_model *m, const char *name); /* -1 if absent */
+/* Move an anchor (end 0 = a, 1 = b) of connector i; only x_m, y_m change. */
+ema_status mdl_connector_move(mdl_model *m, int i, int end, double x_m, double y_m,
+                              ema_error *err);
+/* Ground contacts: connectors with an anchor on the ground, in the order
+ * of the description (the spider builder: legs A..H). */
+int mdl_nground(const mdl_model *m);
+/* Ground contact index of a leg ("lf1" or "D"), -1 if absent. */
+int mdl_ground_find(const mdl_model *m, const char *leg);
+
+/* ------------------------------------------------------------------ */
+/* Measurement points                                                  */
+
+typedef struct {
+    char name[8];   /* "A1".."H5", "K0".."K4", "L0".."L4" */
+    char part[16];  /* "leg", "cephalothorax", "abdomen" */
+    double x_m, y_m;
+} mdl_point;
+
+/* Build the point->DOF mapping T ([npoint][ndof], real) so that point
+ * displacements = T q.  Claw rows are rejected (they carry no record);
+ * EMA_EMISSING when a point has no body or leg mass to sit on. */
+ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_error *err);
+int mdl_npoint(const mdl_model *m);
+/* T: [npoint][ndof], m/m and m/rad; NULL before mdl_set_points. */
+const double *mdl_point_map(const mdl_model *m);
+
+/* ------------------------------------------------------------------ */
+/* Complex modes                                                       */
+
+typedef struct {
+    double complex lambda; /* eigenvalue, rad/s, Im > 0 */
+    double f_hz;           /* |lambda| / 2 pi */
+    double zeta;           /* -Re lambda / |lambda| */
+} mdl_mode;
+
+/* The full first-order spectrum of the pencil (-B, A) (algorithms.md 6)
+ * with the connector laws evaluated at omega_law (rad/s, > 0; ignored by
+ * viscous models).  All 2N eigenvalues, infinite ones (massless DOF)
+ * dropped; *neig receives their count.
+ *   lam: [2*ndof] complex, rad/s
+ *   phi: [2*ndof][ndof] complex, A-normalised (phi^T (2 lam M + C) phi = 1)
+ * Either buffer may be NULL.  EMA_ENUMERIC if LAPACK fails or an
+ * eigenvalue has Re > 0 (an assembly fault). */
+ema_status mdl_eig(mdl_model *m, double omega_law, int *neig, double complex *lam,
+                   double complex *phi, ema_error *err);
+
+/* The oscillating modes (Im lambda > 0), sorted by f_hz.  Viscous models:
+ * one dggev.  Frequency-dependent models: each mode is iterated, laws
+ * evaluated at the mode's own Im lambda, until lambda changes by less than
+ * 1e-10 relative (EMA_ENUMERIC after 60 rounds).  *nmode <= ndof.
+ *   modes:     [ndof]
+ *   shape_dof: [ndof][ndof] complex, mode r at [r][.], A-normalised, or NULL
+ *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (needs
+ *              mdl_set_points) */
+ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
+                     double complex *shape_pt, ema_error *err);
+
+/* ------------------------------------------------------------------ */
+/* Transmissibilities                                                  */
+
+typedef enum {
+    MDL_IN_UNIFORM,      /* the same motion under every claw (the modal test) */
+    MDL_IN_SINGLE,       /* only ground contact `ground` moves */
+    MDL_IN_POINT_SOURCE  /* a wave from a point source (paper table 3) */
+} mdl_input_kind;
+
+typedef struct {
+    mdl_input_kind kind;
+    int ground;          /* MDL_IN_SINGLE: ground contact index (mdl_ground_find) */
+    double r_m;          /* source distance from the origin, m */
+    double alpha_rad;    /* source angle from the -y axis, anticlockwise (seen from
+                            above) positive: source at r*(sin a, -cos a) */
+    double v_mps;        /* wave speed, m/s */
+    double beta_per_m;   /* amplitude decay, 1/m */
+} mdl_input;
+
+/* Uniform input. */
+void mdl_input_default(mdl_input *in);
+/* Point source of table 3: V = 80 m/s, beta = 6.977 1/m, R = 0.2 m,
+ * alpha = 10 degrees. */
+void mdl_input_point_source_default(mdl_input *in);
+
+/* Transmissibilities at f_hz[nfreq] (> 0) by a direct solve of the
+ * dynamic stiffness Z(w) = K(w) - w^2 M + j w C(w) per line (zsysv, one
+ * factorisation per line):
+ *   t_dof: [ndof][nfreq] complex, DOF motion / reference plate motion
+ *          (acceleration / acceleration), or NULL
+ *   t_pt:  [npoint][nfreq] complex, the same at the measurement points
+ *          (T t_dof), or NULL (needs mdl_set_points)
+ * EMA_ENUMERIC if Z is singular at a line. */
+ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
+                                const double *f_hz, double complex *t_dof,
+                                double complex *t_pt, ema_error *err);
+
+/* Assembled matrices at omega_law (for tests and sensitivities):
+ *   mass, k, c: [ndof][ndof] real, SI (any may be NULL)
+ *   kb, cb:     [nground][ndof]: force on each DOF per unit motion of each
+ *               ground anchor (stiffness and damping parts), or NULL */
+void mdl_matrices(mdl_model *m, double omega_law, double *mass, double *k, double *c,
+                  double *kb, double *cb);
+
+/* ------------------------------------------------------------------ */
+/* Parameter files                                                     */
+
+/* The model (description + values, with units) as a JSON object:
+ *   {"format": "ema-model-1", "parameters": [{"name", "unit", "value",
+ *    "lo", "hi", "log"}...], "bodies": [...], "masses": [...],
+ *    "connectors": [...], "base_gradient": {...} | null}
+ * Parts refer to parameters by name.  Non-finite values go through g. */
+json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g);
+
+/* Read that object back.  file names the source in errors (may be NULL).
+ * Accepts the model object itself or any object with it under "model"
+ * (so fit.json can be read directly).  EMA_EMISSING for a missing key,
+ * EMA_EFORMAT for a wrong type, EMA_ERANGE for a bad value (negative
+ * mass, ...), each naming the file and the offending key. */
+mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err);
+
+/* Write atomically / read a model file. */
+ema_status mdl_write_file(const mdl_model *m, const char *path, ema_error *err);
+mdl_model *mdl_read_file(const char *path, ema_error *err);
+
+#endif
