@@ -1,0 +1,288 @@
+/* fit_lsq.c - multistart bounded Levenberg-Marquardt over GSL.
+ *
+ * Design (algorithms.md section 5): the search variable u_j maps onto the
+ * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
+ * every trial point is positive and inside the bounds, relative changes are
+ * uniform across parameters of different size, and the unconstrained GSL
+ * trust-region LM (geodesic-free, QR solver, More scaling, forward-difference
+ * Jacobian) can be used as is.  Starts: the caller's p0 first, then points of
+ * a Sobol sequence (Halton above Sobol's 40 dimensions) spread over
+ * ln p0 +- ln(start_spread), clipped into the box.  The best end point wins;
+ * the number of starts reaching it is reported because several distinct
+ * minima of similar cost are an identifiability warning.
+ */
+#include "fit_lsq.h"
+
+#include <gsl/gsl_blas.h>
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_multifit_nlinear.h>
+#include <gsl/gsl_qrng.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Keep the mapped position off the exact bounds, where tanh saturates. */
+static const double EDGE = 1e-9;
+
+struct fit_lsq {
+    int npar, nres;
+    fit_lsq_params pp;
+    gsl_multifit_nlinear_workspace *ws;
+    gsl_qrng *qrng;
+    gsl_vector *u0;
+    double *p, *lnlo, *lnw, *q;
+    double *cost; /* [n_starts] end cost of each start, INFINITY when failed */
+    double *rbuf; /* [nres]: GSL may hand over strided vectors (Jacobian columns) */
+    /* the current call */
+    fit_lsq_fn f;
+    void *ctx;
+    ema_error *err;
+    ema_status fstatus;
+    long n_evals;
+};
+
+fit_lsq_params fit_lsq_default_params(void)
+{
+    fit_lsq_params p = {.n_starts = 8,
+                        .max_iter = 100,
+                        .xtol = 1e-8,
+                        .gtol = 1e-8,
+                        .ftol = 1e-10,
+                        .start_spread = 3.0,
+                        .progress = NULL,
+                        .progress_user = NULL};
+    return p;
+}
+
+static void say(const fit_lsq *w, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+static void say(const fit_lsq *w, const char *fmt, ...)
+{
+    if (!w->pp.progress)
+        return;
+    char line[256];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    w->pp.progress(line, w->pp.progress_user);
+}
+
+static void u_to_p(const fit_lsq *w, const gsl_vector *u, double *p)
+{
+    for (int j = 0; j < w->npar; j++)
+        p[j] = exp(w->lnlo[j] + w->lnw[j] * 0.5 * (1 + tanh(gsl_vector_get(u, (size_t)j))));
+}
+
+static double p_to_u(const fit_lsq *w, int j, double p)
+{
+    double t = (log(p) - w->lnlo[j]) / w->lnw[j];
+    if (t < EDGE)
+        t = EDGE;
+    if (t > 1 - EDGE)
+        t = 1 - EDGE;
+    return atanh(2 * t - 1);
+}
+
+static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
+{
+    fit_lsq *w = params;
+    u_to_p(w, u, w->p);
+    w->n_evals++;
+    ema_status st = w->f(w->p, w->rbuf, w->ctx, w->err);
+    if (st == EMA_OK) {
+        for (int i = 0; i < w->nres; i++) {
+            gsl_vector_set(r, (size_t)i, w->rbuf[i]);
+            if (!isfinite(w->rbuf[i])) {
+                st = ema_error_set(w->err, EMA_ENUMERIC, NULL, 0,
+                                   "residual %d is not finite", i);
+                break;
+            }
+        }
+    }
+    if (st != EMA_OK) {
+        w->fstatus = st;
+        return GSL_EBADFUNC;
+    }
+    return GSL_SUCCESS;
+}
+
+fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
+{
+    if (npar < 1 || nres < npar) {
+        ema_error_set(err, EMA_EARG, NULL, 0,
+                      "least squares needs 1 <= parameters <= residuals (got %d, %d)", npar,
+                      nres);
+        return NULL;
+    }
+    gsl_set_error_handler_off();
+    fit_lsq *w = calloc(1, sizeof *w);
+    if (!w) {
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        return NULL;
+    }
+    w->npar = npar;
+    w->nres = nres;
+    w->pp = pp ? *pp : fit_lsq_default_params();
+    if (w->pp.n_starts < 1)
+        w->pp.n_starts = 1;
+    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+    w->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, (size_t)nres,
+                                       (size_t)npar);
+    w->qrng = gsl_qrng_alloc(npar <= 40 ? gsl_qrng_sobol : gsl_qrng_halton, (unsigned)npar);
+    w->u0 = gsl_vector_alloc((size_t)npar);
+    w->p = malloc((size_t)npar * sizeof *w->p);
+    w->lnlo = malloc((size_t)npar * sizeof *w->lnlo);
+    w->lnw = malloc((size_t)npar * sizeof *w->lnw);
+    w->q = malloc((size_t)npar * sizeof *w->q);
+    w->rbuf = malloc((size_t)nres * sizeof *w->rbuf);
+    w->cost = malloc((size_t)w->pp.n_starts * sizeof *w->cost);
+    if (!w->cost || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf) {
+        fit_lsq_free(w);
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %d x %d least squares",
+                      nres, npar);
+        return NULL;
+    }
+    return w;
+}
+
+void fit_lsq_free(fit_lsq *w)
+{
+    if (!w)
+        return;
+    if (w->ws)
+        gsl_multifit_nlinear_free(w->ws);
+    if (w->qrng)
+        gsl_qrng_free(w->qrng);
+    if (w->u0)
+        gsl_vector_free(w->u0);
+    free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost);
+    free(w);
+}
+
+ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
+                       const double *hi, double *p, fit_lsq_result *res, ema_error *err)
+{
+    for (int j = 0; j < w->npar; j++)
+        if (!(lo[j] > 0 && hi[j] > lo[j] && isfinite(hi[j]) && isfinite(p0[j]) && p0[j] > 0))
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "parameter %d: need 0 < lo < hi and p0 > 0 (lo %g, hi %g, p0 %g)",
+                                 j, lo[j], hi[j], p0[j]);
+    memset(res, 0, sizeof *res);
+    res->cost = INFINITY;
+    res->best_start = -1;
+    w->f = f;
+    w->ctx = ctx;
+    w->err = err;
+    w->n_evals = 0;
+    for (int j = 0; j < w->npar; j++) {
+        w->lnlo[j] = log(lo[j]);
+        w->lnw[j] = log(hi[j]) - w->lnlo[j];
+    }
+    gsl_qrng_init(w->qrng);
+    gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
+    gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual,
+                                    .df = NULL,
+                                    .fvv = NULL,
+                                    .n = (size_t)w->nres,
+                                    .p = (size_t)w->npar,
+                                    .params = w};
+    ema_error first_err;
+    ema_error_clear(&first_err);
+    double spread = log(w->pp.start_spread > 1 ? w->pp.start_spread : 1.0);
+    for (int s = 0; s < w->pp.n_starts; s++) {
+        if (s > 0)
+            gsl_qrng_get(w->qrng, w->q);
+        for (int j = 0; j < w->npar; j++) {
+            double lp = log(p0[j]) + (s > 0 ? spread * (2 * w->q[j] - 1) : 0.0);
+            double plo = log(lo[j]), phi = log(hi[j]);
+            lp = lp < plo ? plo : lp > phi ? phi : lp;
+            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, exp(lp)));
+        }
+        w->fstatus = EMA_OK;
+        w->cost[s] = INFINITY;
+        int info = 0, gs = gsl_multifit_nlinear_init(w->u0, &fdf, w->ws);
+        if (gs == GSL_SUCCESS)
+            gs = gsl_multifit_nlinear_driver((size_t)w->pp.max_iter, w->pp.xtol, w->pp.gtol,
+                                             w->pp.ftol, NULL, NULL, &info, w->ws);
+        res->n_starts++;
+        if (w->fstatus != EMA_OK || (gs != GSL_SUCCESS && gs != GSL_EMAXITER &&
+                                     gs != GSL_ENOPROG)) {
+            res->n_failed++;
+            if (first_err.code == EMA_OK) {
+                if (w->fstatus != EMA_OK)
+                    first_err = *err;
+                else
+                    ema_error_set(&first_err, EMA_ENUMERIC, NULL, 0, "least squares: %s",
+                                  gsl_strerror(gs));
+            }
+            say(w, "start %d/%d failed", s + 1, w->pp.n_starts);
+            continue;
+        }
+        gsl_vector *r = gsl_multifit_nlinear_residual(w->ws);
+        double cost;
+        gsl_blas_ddot(r, r, &cost);
+        int iters = (int)gsl_multifit_nlinear_niter(w->ws);
+        w->cost[s] = cost;
+        if (cost < res->cost) {
+            res->cost = cost;
+            res->best_start = s;
+            res->iterations = iters;
+            u_to_p(w, gsl_multifit_nlinear_position(w->ws), p);
+        }
+        say(w, "start %d/%d: cost %.6g after %d iterations (best %.6g)", s + 1,
+            w->pp.n_starts, cost, iters, res->cost);
+    }
+    res->n_evals = w->n_evals;
+    if (res->best_start < 0) {
+        if (err)
+            *err = first_err;
+        return first_err.code ? first_err.code : EMA_ENUMERIC;
+    }
+    ema_error_clear(err);
+    for (int s = 0; s < w->pp.n_starts; s++)
+        /* residuals are in units of their noise, so 1e-14 is an absolute zero */
+        res->n_at_best += fabs(w->cost[s] - res->cost) <= 1e-6 * res->cost + 1e-14;
+    for (int j = 0; j < w->npar && j < 64; j++) {
+        double t = (log(p[j]) - w->lnlo[j]) / w->lnw[j];
+        res->at_bound[j] = t < 1e-4 || t > 1 - 1e-4;
+    }
+    return EMA_OK;
+}
+
+ema_status fit_lsq_jacobian_log(int npar, int nres, fit_lsq_fn f, void *ctx, const double *p,
+                                double *J, double *r, ema_error *err)
+{
+    double *pp = malloc((size_t)npar * sizeof *pp);
+    double *rp = malloc((size_t)nres * sizeof *rp), *rm = malloc((size_t)nres * sizeof *rm);
+    ema_status st = EMA_OK;
+    if (!pp || !rp || !rm) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the Jacobian");
+        goto out;
+    }
+    memcpy(pp, p, (size_t)npar * sizeof *pp);
+    if ((st = f(p, r, ctx, err)) != EMA_OK)
+        goto out;
+    for (int j = 0; j < npar; j++) {
+        /* central differences: step ~ eps^(1/3) in ln p */
+        double th = log(p[j]), h = 6e-6 * fmax(1.0, fabs(th));
+        pp[j] = exp(th + h);
+        if ((st = f(pp, rp, ctx, err)) != EMA_OK)
+            goto out;
+        pp[j] = exp(th - h);
+        if ((st = f(pp, rm, ctx, err)) != EMA_OK)
+            goto out;
+        pp[j] = p[j];
+        for (int i = 0; i < nres; i++)
+            J[(size_t)i * npar + j] = (rp[i] - rm[i]) / (2 * h);
+    }
+out:
+    free(pp), free(rp), free(rm);
+    return st;
+}

@@ -1,0 +1,65 @@
+/* fit_lsq.h - bounded nonlinear least squares with multiple starts:
+ * Levenberg-Marquardt (GSL gsl_multifit_nlinear, trust region) on a
+ * residual vector, over positive parameters searched in log space inside
+ * a box.
+ *
+ * Lifecycle: fit_lsq_create (sizes) / fit_lsq_run (any number of times) /
+ * fit_lsq_free.  Progress goes through a callback; the library prints
+ * nothing.
+ */
+#ifndef EMA_FIT_LSQ_H
+#define EMA_FIT_LSQ_H
+
+#include "ema_error.h"
+
+/* Residuals r(p): p: [npar] physical units, all > 0; r: [nres] out,
+ * dimensionless (already divided by their standard deviations).  Return
+ * EMA_OK or an error (filled into err); a failing evaluation ends the start
+ * it belongs to. */
+typedef ema_status (*fit_lsq_fn)(const double *p, double *r, void *ctx, ema_error *err);
+
+/* One line of progress text, no newline. */
+typedef void (*fit_progress_fn)(const char *line, void *user);
+
+typedef struct {
+    int n_starts;        /* starts: the given p0, then Sobol points (8) */
+    int max_iter;        /* LM iterations per start (100) */
+    double xtol, gtol, ftol; /* GSL stopping tests (1e-8, 1e-8, 1e-10) */
+    double start_spread; /* Sobol starts lie within p0 / s .. p0 * s (3), clipped to the box */
+    fit_progress_fn progress; /* NULL for silence */
+    void *progress_user;
+} fit_lsq_params;
+
+fit_lsq_params fit_lsq_default_params(void);
+
+typedef struct {
+    double cost;        /* |r|^2 at the best start's optimum */
+    int best_start;     /* 0-based index of the start that reached it */
+    int n_starts;       /* starts run */
+    int n_failed;       /* starts whose evaluation failed */
+    int n_at_best;      /* starts ending within 1e-6 relative cost of the best */
+    int iterations;     /* LM iterations of the best start */
+    long n_evals;       /* residual evaluations over all starts */
+    int at_bound[64];   /* first 64 parameters: 1 when the optimum sits on a bound */
+} fit_lsq_result;
+
+typedef struct fit_lsq fit_lsq;
+
+/* Workspace for npar parameters (1..) and nres residuals (>= npar).
+ * Turns GSL's abort-on-error handler off (errors are returned instead). */
+fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err);
+
+/* Minimise |r(p)|^2 over lo <= p <= hi from p0 and the further starts.
+ * p0, lo, hi: [npar], 0 < lo < hi, p0 is clipped into the box.
+ * p: [npar] out, the best optimum.  EMA_ENUMERIC when every start fails. */
+ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
+                       const double *hi, double *p, fit_lsq_result *res, ema_error *err);
+
+void fit_lsq_free(fit_lsq *w);
+
+/* Jacobian of r with respect to ln p by central differences at p.
+ * J: [nres][npar] out (row-major), dr_i / d ln p_j; r: [nres] out, r(p). */
+ema_status fit_lsq_jacobian_log(int npar, int nres, fit_lsq_fn f, void *ctx, const double *p,
+                                double *J, double *r, ema_error *err);
+
+#endif

@@ -1,0 +1,313 @@
+/* test_fit.c - the fit library's numeric parts: MAC and its smooth
+ * residual, mode pairing, bounded multistart LM, identifiability. */
+#include <complex.h>
+#include <math.h>
+#include <string.h>
+
+#include "fit_ident.h"
+#include "fit_lsq.h"
+#include "fit_modal.h"
+#include "harness.h"
+
+static uint64_t rng;
+
+static void rand_shape(double complex *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        v[i] = th_rand_normal(&rng) + I * th_rand_normal(&rng);
+}
+
+/* Slow reference: the cheapest one-to-one assignment by trying every
+ * injective map of ne rows into na columns. */
+static double brute(const double *cost, int ne, int na, int row, unsigned used)
+{
+    if (row == ne)
+        return 0;
+    double best = INFINITY;
+    for (int j = 0; j < na; j++)
+        if (!(used & (1u << j))) {
+            double c = cost[row * na + j] + brute(cost, ne, na, row + 1, used | (1u << j));
+            if (c < best)
+                best = c;
+        }
+    return best;
+}
+
+static void test_mac(void)
+{
+    enum { N = 12 };
+    double complex a[N], b[N], r[N];
+    double w[N];
+    for (int trial = 0; trial < 20; trial++) {
+        rand_shape(a, N);
+        rand_shape(b, N);
+        for (int i = 0; i < N; i++)
+            w[i] = 0.1 + th_rand_uniform(&rng);
+        double m = fit_mac(a, b, N);
+        fit_mac_residual(a, b, NULL, N, r);
+        double s = 0;
+        for (int i = 0; i < N; i++)
+            s += creal(r[i] * conj(r[i]));
+        CHECK_CLOSE(s, 1 - m, 1e-12, "|e^ - alpha a^|^2 = 1 - MAC (trial %d, MAC %.3f)", trial, m);
+        double mw = fit_wmac(a, b, w, N);
+        fit_mac_residual(a, b, w, N, r);
+        s = 0;
+        for (int i = 0; i < N; i++)
+            s += creal(r[i] * conj(r[i]));
+        CHECK_CLOSE(s, 1 - mw, 1e-12, "weighted: |r|_W^2 = 1 - WMAC (trial %d)", trial);
+        /* scale invariance: MAC(c a, b) = MAC(a, b) */
+        double complex c = th_rand_normal(&rng) + I * th_rand_normal(&rng), ca[N];
+        for (int i = 0; i < N; i++)
+            ca[i] = c * a[i];
+        CHECK_CLOSE(fit_mac(ca, b, N), m, 1e-12, "MAC is scale free (trial %d)", trial);
+    }
+    rand_shape(a, N);
+    CHECK_CLOSE(fit_mac(a, a, N), 1.0, 1e-14, "MAC(a, a) = 1");
+    memset(b, 0, sizeof b);
+    CHECK(fit_mac(a, b, N) == 0, "MAC with a zero vector is 0, not NaN");
+    fit_mac_residual(a, b, NULL, N, r);
+    int finite = 1;
+    for (int i = 0; i < N; i++)
+        finite &= isfinite(creal(r[i])) && isfinite(cimag(r[i]));
+    CHECK(finite, "residual against a zero vector is finite");
+}
+
+static void test_pairing(void)
+{
+    enum { N = 20, NE = 4, NA = 6 };
+    fit_pair_params pp = fit_pair_default_params();
+    double complex pe[NE * N], pa[NA * N];
+    double fe[NE], fa[NA];
+    int assign[NE], acc[NE];
+    double mac[NE];
+    for (int trial = 0; trial < 30; trial++) {
+        rand_shape(pa, NA * N);
+        for (int j = 0; j < NA; j++)
+            fa[j] = 20 + 180 * th_rand_uniform(&rng);
+        /* identified modes: noisy copies of a random injective choice of model modes */
+        int perm[NA];
+        for (int j = 0; j < NA; j++)
+            perm[j] = j;
+        for (int j = NA - 1; j > 0; j--) {
+            int k = (int)(th_rand_uniform(&rng) * (j + 1));
+            int t = perm[j];
+            perm[j] = perm[k], perm[k] = t;
+        }
+        for (int i = 0; i < NE; i++) {
+            for (int k = 0; k < N; k++)
+                pe[i * N + k] = pa[perm[i] * N + k] * (1.3 - 0.7 * I) +
+                                0.05 * (th_rand_normal(&rng) + I * th_rand_normal(&rng));
+            fe[i] = fa[perm[i]] * (1 + 0.02 * th_rand_normal(&rng));
+        }
+        int n = fit_pair_modes(&pp, NE, fe, pe, NA, fa, pa, N, assign, mac, acc);
+        int ok = n == NE;
+        for (int i = 0; i < NE; i++)
+            ok &= assign[i] == perm[i] && acc[i];
+        CHECK(ok, "pairing recovers the hidden assignment (trial %d, %d accepted)", trial, n);
+
+        /* optimality against brute force on arbitrary shapes */
+        rand_shape(pe, NE * N);
+        for (int i = 0; i < NE; i++)
+            fe[i] = 20 + 180 * th_rand_uniform(&rng);
+        double cost[NE * NA];
+        for (int i = 0; i < NE; i++)
+            for (int j = 0; j < NA; j++)
+                cost[i * NA + j] = 1 - fit_mac(pe + i * N, pa + j * N, N) +
+                                   pp.freq_weight * fabs(fa[j] - fe[i]) / fe[i];
+        fit_pair_modes(&pp, NE, fe, pe, NA, fa, pa, N, assign, mac, acc);
+        double got = 0;
+        unsigned used = 0;
+        int inj = 1;
+        for (int i = 0; i < NE; i++) {
+            inj &= assign[i] >= 0 && !(used & (1u << assign[i]));
+            used |= 1u << assign[i];
+            got += cost[i * NA + assign[i]];
+        }
+        CHECK(inj, "assignment is one-to-one (trial %d)", trial);
+        CHECK_CLOSE(got, brute(cost, NE, NA, 0, 0), 1e-12,
+                    "Hungarian cost equals the brute-force minimum (trial %d)", trial);
+        /* more identified than model modes: each model mode used once, rest -1 */
+        fit_pair_modes(&pp, NA, fa, pa, NE, fe, pe, N, (int[NA]){0}, (double[NA]){0}, NULL);
+    }
+    /* unrelated shapes are reported unpaired, not forced */
+    rand_shape(pe, N);
+    rand_shape(pa, N);
+    fe[0] = 50, fa[0] = 50;
+    int n = fit_pair_modes(&pp, 1, fe, pe, 1, fa, pa, N, assign, mac, acc);
+    CHECK(n == 0 && !acc[0] && assign[0] == 0 && mac[0] < pp.mac_accept,
+          "a pair with MAC %.2f < %.2f is not accepted", mac[0], pp.mac_accept);
+    int big[NA];
+    double bmac[NA];
+    int bn = fit_pair_modes(&pp, NA, fa, pa, 2, fe, pe, N, big, bmac, NULL);
+    int cnt = 0;
+    for (int i = 0; i < NA; i++)
+        cnt += big[i] >= 0;
+    CHECK(bn >= 0 && cnt == 2, "6 identified vs 2 model modes: exactly 2 assigned");
+}
+
+/* y = a exp(-b t) + c, positive a, b, c. */
+typedef struct {
+    int n;
+    double t[40], y[40];
+} expo;
+
+static ema_status expo_res(const double *p, double *r, void *ctx, ema_error *err)
+{
+    (void)err;
+    const expo *e = ctx;
+    for (int i = 0; i < e->n; i++)
+        r[i] = p[0] * exp(-p[1] * e->t[i]) + p[2] - e->y[i];
+    return EMA_OK;
+}
+
+/* Linear in ln p: r_i = (ln p0 + x_i ln p1 - y_i) / sigma. */
+typedef struct {
+    int n;
+    double x[50], y[50], sigma;
+} linear;
+
+static ema_status lin_res(const double *p, double *r, void *ctx, ema_error *err)
+{
+    (void)err;
+    const linear *l = ctx;
+    for (int i = 0; i < l->n; i++)
+        r[i] = (log(p[0]) + l->x[i] * log(p[1]) - l->y[i]) / l->sigma;
+    return EMA_OK;
+}
+
+static ema_status fail_res(const double *p, double *r, void *ctx, ema_error *err)
+{
+    (void)p, (void)r, (void)ctx;
+    return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "model refuses");
+}
+
+static int progress_lines;
+static void count_progress(const char *line, void *user)
+{
+    (void)user;
+    progress_lines += line[0] != 0;
+}
+
+static void test_lsq(void)
+{
+    ema_error err;
+    expo e = {.n = 40};
+    const double truth[3] = {2.5, 7.0, 0.3};
+    for (int i = 0; i < e.n; i++) {
+        e.t[i] = i * 0.02;
+        e.y[i] = truth[0] * exp(-truth[1] * e.t[i]) + truth[2];
+    }
+    fit_lsq_params lp = fit_lsq_default_params();
+    lp.n_starts = 6;
+    lp.progress = count_progress;
+    fit_lsq *w = fit_lsq_create(3, e.n, &lp, &err);
+    CHECK(w != NULL, "create a 40 x 3 least-squares workspace");
+    double p0[3] = {1, 1, 1}, lo[3] = {1e-2, 1e-2, 1e-2}, hi[3] = {100, 100, 100}, p[3];
+    fit_lsq_result res;
+    ema_status st = fit_lsq_run(w, expo_res, &e, p0, lo, hi, p, &res, &err);
+    CHECK(st == EMA_OK, "LM converges on a noise-free exponential");
+    for (int j = 0; j < 3; j++)
+        CHECK_CLOSE(p[j], truth[j], 1e-6 * truth[j], "parameter %d recovered", j);
+    CHECK(res.cost < 1e-16, "cost at the known optimum is ~0 (%.3g)", res.cost);
+    CHECK(res.n_starts == 6 && res.n_at_best >= 2, "%d of %d starts reach the best",
+          res.n_at_best, res.n_starts);
+    CHECK(progress_lines == 6, "one progress line per start (%d)", progress_lines);
+
+    /* a bound that excludes the optimum: the answer sits on the bound */
+    double hi2[3] = {100, 5.0, 100};
+    st = fit_lsq_run(w, expo_res, &e, p0, lo, hi2, p, &res, &err);
+    CHECK(st == EMA_OK && p[1] <= 5.0 && p[1] > 4.99 && res.at_bound[1],
+          "bounded optimum on the upper bound (b = %.6g)", p[1]);
+    CHECK(fit_lsq_run(w, fail_res, &e, p0, lo, hi, p, &res, &err) == EMA_ENUMERIC &&
+              strstr(err.message, "model refuses") && res.n_failed == 6,
+          "every start failing is an error carrying the model's message");
+    double badlo[3] = {0, 1e-2, 1e-2};
+    CHECK(fit_lsq_run(w, expo_res, &e, p0, badlo, hi, p, &res, &err) == EMA_EARG,
+          "a zero lower bound is refused");
+    fit_lsq_free(w);
+    CHECK(fit_lsq_create(3, 2, NULL, &err) == NULL && err.code == EMA_EARG,
+          "fewer residuals than parameters is refused");
+}
+
+static void test_ident(void)
+{
+    ema_error err;
+    linear l = {.n = 50, .sigma = 0.1};
+    double a = log(3.0), b = log(0.5);
+    for (int i = 0; i < l.n; i++) {
+        l.x[i] = -1 + 2.0 * i / (l.n - 1);
+        l.y[i] = a + b * l.x[i] + l.sigma * th_rand_normal(&rng);
+    }
+    /* closed form OLS: X = [1 x] */
+    double sx = 0, sxx = 0, sy = 0, sxy = 0;
+    for (int i = 0; i < l.n; i++)
+        sx += l.x[i], sxx += l.x[i] * l.x[i], sy += l.y[i], sxy += l.x[i] * l.y[i];
+    double det = l.n * sxx - sx * sx;
+    double ahat = (sxx * sy - sx * sxy) / det, bhat = (l.n * sxy - sx * sy) / det;
+    double rss = 0;
+    for (int i = 0; i < l.n; i++) {
+        double d = l.y[i] - ahat - bhat * l.x[i];
+        rss += d * d;
+    }
+    double s2 = rss / (l.n - 2);
+    double var_a = s2 * sxx / det, var_b = s2 * l.n / det, cov_ab = -s2 * sx / det;
+
+    fit_lsq *w = fit_lsq_create(2, l.n, NULL, &err);
+    double p0[2] = {1, 1}, lo[2] = {1e-3, 1e-3}, hi[2] = {1e3, 1e3}, p[2];
+    fit_lsq_result res;
+    CHECK(fit_lsq_run(w, lin_res, &l, p0, lo, hi, p, &res, &err) == EMA_OK, "linear fit runs");
+    CHECK_CLOSE(log(p[0]), ahat, 1e-7, "LM reaches the OLS estimate of ln p0");
+    CHECK_CLOSE(log(p[1]), bhat, 1e-7, "LM reaches the OLS estimate of ln p1");
+    fit_lsq_free(w);
+
+    double J[50 * 2], r[50];
+    CHECK(fit_lsq_jacobian_log(2, l.n, lin_res, &l, p, J, r, &err) == EMA_OK, "Jacobian");
+    CHECK_CLOSE(J[7 * 2 + 1], l.x[7] / l.sigma, 1e-6, "central-difference Jacobian entry");
+    fit_ident id;
+    fit_ident_params ip = fit_ident_default_params();
+    const char *names[2] = {"a", "b"};
+    CHECK(fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err) == EMA_OK, "identifiability");
+    /* the residuals are scaled by sigma; s^2 rescales back to the closed form */
+    CHECK_CLOSE(id.cov[0], var_a, 1e-5 * var_a, "var(ln p0) equals s^2 (X^T X)^-1");
+    CHECK_CLOSE(id.cov[3], var_b, 1e-5 * var_b, "var(ln p1) equals s^2 (X^T X)^-1");
+    CHECK_CLOSE(id.cov[1], cov_ab, 1e-5 * fabs(cov_ab) + 1e-12, "cov(ln p0, ln p1)");
+    CHECK_CLOSE(id.corr[1], cov_ab / sqrt(var_a * var_b), 1e-6, "correlation");
+    double tq = id.t_quant, clo, chi;
+    CHECK(tq > 2.0 && tq < 2.02, "t quantile for 48 degrees of freedom (%.4f)", tq);
+    fit_ident_interval(&id, 0, p[0], &clo, &chi);
+    CHECK_CLOSE(log(chi / p[0]), tq * sqrt(var_a), 1e-6, "multiplicative CI upper factor");
+    CHECK_CLOSE(log(p[0] / clo), tq * sqrt(var_a), 1e-6, "multiplicative CI lower factor");
+    CHECK(id.n_weak == 0, "no weak direction in a well-posed fit");
+    fit_ident_free(&id);
+
+    /* singular: two columns identical (the data see only ln p0 + ln p1) */
+    for (int i = 0; i < l.n; i++)
+        J[i * 2 + 1] = J[i * 2 + 0];
+    ema_status st = fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err);
+    CHECK(st == EMA_ENUMERIC && strstr(err.message, "singular") && strstr(err.message, "a") &&
+              strstr(err.message, "b"),
+          "a singular fit is an error naming the parameters: %s", err.message);
+    /* nearly singular: a weak direction, reported, not an error */
+    for (int i = 0; i < l.n; i++)
+        J[i * 2 + 1] = J[i * 2 + 0] * (1 + 1e-6 * l.x[i]);
+    st = fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err);
+    CHECK(st == EMA_OK && id.n_weak == 1, "a weak direction is counted (%d)", id.n_weak);
+    fit_ident_free(&id);
+    for (int i = 0; i < l.n * 2; i++)
+        J[i] = 0;
+    CHECK(fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err) == EMA_ENUMERIC,
+          "an all-zero Jacobian is a singular fit");
+    J[0] = NAN;
+    CHECK(fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err) == EMA_ENUMERIC,
+          "a NaN in the Jacobian is refused");
+}
+
+int main(void)
+{
+    rng = th_seed("test_fit", 20261213);
+    test_mac();
+    test_pairing();
+    test_lsq();
+    test_ident();
+    return th_done();
+}
