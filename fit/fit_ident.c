@@ -127,8 +127,14 @@ out:
     return st;
 }
 
-void fit_ident_interval(const fit_ident *id, int j, double p, double *lo, double *hi)
+void fit_ident_interval(const fit_ident *id, int j, double p, int is_log, double *lo,
+                        double *hi)
 {
+    if (!is_log) {
+        *lo = p - id->t_quant * id->sd[j];
+        *hi = p + id->t_quant * id->sd[j];
+        return;
+    }
     double f = exp(id->t_quant * id->sd[j]);
     *lo = p / f;
     *hi = p * f;

@@ -40,8 +40,11 @@ ema_status fit_ident_compute(const fit_ident_params *ip, int npar, int nres, con
                              const double *r, const char *const *names, fit_ident *out,
                              ema_error *err);
 
-/* The confidence interval of parameter j at value p: [lo, hi] physical. */
-void fit_ident_interval(const fit_ident *id, int j, double p, double *lo, double *hi);
+/* The confidence interval of parameter j at value p: [lo, hi] physical;
+ * multiplicative p e^(-+t sd) when the Jacobian column was taken in ln p
+ * (is_log 1), additive p -+ t sd otherwise. */
+void fit_ident_interval(const fit_ident *id, int j, double p, int is_log, double *lo,
+                        double *hi);
 
 void fit_ident_free(fit_ident *id);
 

@@ -33,6 +33,7 @@ struct fit_lsq {
     gsl_qrng *qrng;
     gsl_vector *u0;
     double *p, *lnlo, *lnw, *q;
+    int *islog; /* [npar] 1: the box is in ln p, 0: in p (may be zero or negative) */
     double *cost; /* [n_starts] end cost of each start, INFINITY when failed */
     double *rbuf; /* [nres]: GSL may hand over strided vectors (Jacobian columns) */
     /* the current call */
@@ -74,15 +75,27 @@ static void say(const fit_lsq *w, const char *fmt, ...)
     w->pp.progress(line, w->pp.progress_user);
 }
 
+/* ln p (or p for a linear parameter) */
+static double fwd(const fit_lsq *w, int j, double p)
+{
+    return w->islog[j] ? log(p) : p;
+}
+
+static double back(const fit_lsq *w, int j, double v)
+{
+    return w->islog[j] ? exp(v) : v;
+}
+
 static void u_to_p(const fit_lsq *w, const gsl_vector *u, double *p)
 {
     for (int j = 0; j < w->npar; j++)
-        p[j] = exp(w->lnlo[j] + w->lnw[j] * 0.5 * (1 + tanh(gsl_vector_get(u, (size_t)j))));
+        p[j] = back(w, j,
+                    w->lnlo[j] + w->lnw[j] * 0.5 * (1 + tanh(gsl_vector_get(u, (size_t)j))));
 }
 
 static double p_to_u(const fit_lsq *w, int j, double p)
 {
-    double t = (log(p) - w->lnlo[j]) / w->lnw[j];
+    double t = (fwd(w, j, p) - w->lnlo[j]) / w->lnw[j];
     if (t < EDGE)
         t = EDGE;
     if (t > 1 - EDGE)
@@ -141,9 +154,10 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
     w->lnlo = malloc((size_t)npar * sizeof *w->lnlo);
     w->lnw = malloc((size_t)npar * sizeof *w->lnw);
     w->q = malloc((size_t)npar * sizeof *w->q);
+    w->islog = malloc((size_t)npar * sizeof *w->islog);
     w->rbuf = malloc((size_t)nres * sizeof *w->rbuf);
     w->cost = malloc((size_t)w->pp.n_starts * sizeof *w->cost);
-    if (!w->cost || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf) {
+    if (!w->cost || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog) {
         fit_lsq_free(w);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %d x %d least squares",
                       nres, npar);
@@ -162,18 +176,25 @@ void fit_lsq_free(fit_lsq *w)
         gsl_qrng_free(w->qrng);
     if (w->u0)
         gsl_vector_free(w->u0);
-    free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost);
+    free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost), free(w->islog);
     free(w);
 }
 
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
-                       const double *hi, double *p, fit_lsq_result *res, ema_error *err)
+                       const double *hi, const int *is_log, double *p, fit_lsq_result *res,
+                       ema_error *err)
 {
-    for (int j = 0; j < w->npar; j++)
-        if (!(lo[j] > 0 && hi[j] > lo[j] && isfinite(hi[j]) && isfinite(p0[j]) && p0[j] > 0))
+    for (int j = 0; j < w->npar; j++) {
+        w->islog[j] = is_log ? is_log[j] != 0 : 1;
+        int ok = hi[j] > lo[j] && isfinite(hi[j]) && isfinite(lo[j]) && isfinite(p0[j]);
+        if (w->islog[j])
+            ok = ok && lo[j] > 0 && p0[j] > 0;
+        if (!ok)
             return ema_error_set(err, EMA_EARG, NULL, 0,
-                                 "parameter %d: need 0 < lo < hi and p0 > 0 (lo %g, hi %g, p0 %g)",
+                                 "parameter %d: need lo < hi (0 < lo for a log-scale one) and "
+                                 "a finite start (lo %g, hi %g, p0 %g)",
                                  j, lo[j], hi[j], p0[j]);
+    }
     memset(res, 0, sizeof *res);
     res->cost = INFINITY;
     res->best_start = -1;
@@ -182,8 +203,8 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     w->err = err;
     w->n_evals = 0;
     for (int j = 0; j < w->npar; j++) {
-        w->lnlo[j] = log(lo[j]);
-        w->lnw[j] = log(hi[j]) - w->lnlo[j];
+        w->lnlo[j] = fwd(w, j, lo[j]);
+        w->lnw[j] = fwd(w, j, hi[j]) - w->lnlo[j];
     }
     gsl_qrng_init(w->qrng);
     gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
@@ -200,10 +221,13 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
         if (s > 0)
             gsl_qrng_get(w->qrng, w->q);
         for (int j = 0; j < w->npar; j++) {
-            double lp = log(p0[j]) + (s > 0 ? spread * (2 * w->q[j] - 1) : 0.0);
-            double plo = log(lo[j]), phi = log(hi[j]);
+            /* linear parameters spread over the same fraction of their box as
+             * ln(spread) is of a log box decade-wise: a quarter of the box */
+            double sp = w->islog[j] ? spread : 0.25 * w->lnw[j];
+            double lp = fwd(w, j, p0[j]) + (s > 0 ? sp * (2 * w->q[j] - 1) : 0.0);
+            double plo = w->lnlo[j], phi = w->lnlo[j] + w->lnw[j];
             lp = lp < plo ? plo : lp > phi ? phi : lp;
-            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, exp(lp)));
+            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp)));
         }
         w->fstatus = EMA_OK;
         w->cost[s] = INFINITY;
@@ -250,14 +274,14 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
         /* residuals are in units of their noise, so 1e-14 is an absolute zero */
         res->n_at_best += fabs(w->cost[s] - res->cost) <= 1e-6 * res->cost + 1e-14;
     for (int j = 0; j < w->npar && j < 64; j++) {
-        double t = (log(p[j]) - w->lnlo[j]) / w->lnw[j];
+        double t = (fwd(w, j, p[j]) - w->lnlo[j]) / w->lnw[j];
         res->at_bound[j] = t < 1e-4 || t > 1 - 1e-4;
     }
     return EMA_OK;
 }
 
 ema_status fit_lsq_jacobian_log(int npar, int nres, fit_lsq_fn f, void *ctx, const double *p,
-                                double *J, double *r, ema_error *err)
+                                const int *is_log, double *J, double *r, ema_error *err)
 {
     double *pp = malloc((size_t)npar * sizeof *pp);
     double *rp = malloc((size_t)nres * sizeof *rp), *rm = malloc((size_t)nres * sizeof *rm);
@@ -271,11 +295,12 @@ ema_status fit_lsq_jacobian_log(int npar, int nres, fit_lsq_fn f, void *ctx, con
         goto out;
     for (int j = 0; j < npar; j++) {
         /* central differences: step ~ eps^(1/3) in ln p */
-        double th = log(p[j]), h = 6e-6 * fmax(1.0, fabs(th));
-        pp[j] = exp(th + h);
+        int lg = is_log ? is_log[j] != 0 : 1;
+        double th = lg ? log(p[j]) : p[j], h = 6e-6 * fmax(lg ? 1.0 : 1e-3, fabs(th));
+        pp[j] = lg ? exp(th + h) : th + h;
         if ((st = f(pp, rp, ctx, err)) != EMA_OK)
             goto out;
-        pp[j] = exp(th - h);
+        pp[j] = lg ? exp(th - h) : th - h;
         if ((st = f(pp, rm, ctx, err)) != EMA_OK)
             goto out;
         pp[j] = p[j];

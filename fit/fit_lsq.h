@@ -1,7 +1,7 @@
 /* fit_lsq.h - bounded nonlinear least squares with multiple starts:
  * Levenberg-Marquardt (GSL gsl_multifit_nlinear, trust region) on a
- * residual vector, over positive parameters searched in log space inside
- * a box.
+ * residual vector, over parameters searched inside a box: positive ones in
+ * log space, signed ones (loss factors, gradients) linearly.
  *
  * Lifecycle: fit_lsq_create (sizes) / fit_lsq_run (any number of times) /
  * fit_lsq_free.  Progress goes through a callback; the library prints
@@ -50,16 +50,21 @@ typedef struct fit_lsq fit_lsq;
 fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err);
 
 /* Minimise |r(p)|^2 over lo <= p <= hi from p0 and the further starts.
- * p0, lo, hi: [npar], 0 < lo < hi, p0 is clipped into the box.
+ * p0, lo, hi: [npar], lo < hi, p0 is clipped into the box.
+ * is_log: [npar] or NULL (all 1): 1 for a positive parameter searched in
+ * ln p (needs 0 < lo), 0 for one searched linearly (loss factors,
+ * gradients: may be zero or negative).
  * p: [npar] out, the best optimum.  EMA_ENUMERIC when every start fails. */
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
-                       const double *hi, double *p, fit_lsq_result *res, ema_error *err);
+                       const double *hi, const int *is_log, double *p, fit_lsq_result *res,
+                       ema_error *err);
 
 void fit_lsq_free(fit_lsq *w);
 
-/* Jacobian of r with respect to ln p by central differences at p.
+/* Jacobian of r with respect to ln p (p itself where is_log[j] == 0; is_log
+ * may be NULL for all 1) by central differences at p.
  * J: [nres][npar] out (row-major), dr_i / d ln p_j; r: [nres] out, r(p). */
 ema_status fit_lsq_jacobian_log(int npar, int nres, fit_lsq_fn f, void *ctx, const double *p,
-                                double *J, double *r, ema_error *err);
+                                const int *is_log, double *J, double *r, ema_error *err);
 
 #endif

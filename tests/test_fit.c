@@ -204,7 +204,7 @@ static void test_lsq(void)
     CHECK(w != NULL, "create a 40 x 3 least-squares workspace");
     double p0[3] = {1, 1, 1}, lo[3] = {1e-2, 1e-2, 1e-2}, hi[3] = {100, 100, 100}, p[3];
     fit_lsq_result res;
-    ema_status st = fit_lsq_run(w, expo_res, &e, p0, lo, hi, p, &res, &err);
+    ema_status st = fit_lsq_run(w, expo_res, &e, p0, lo, hi, NULL, p, &res, &err);
     CHECK(st == EMA_OK, "LM converges on a noise-free exponential");
     for (int j = 0; j < 3; j++)
         CHECK_CLOSE(p[j], truth[j], 1e-6 * truth[j], "parameter %d recovered", j);
@@ -215,14 +215,22 @@ static void test_lsq(void)
 
     /* a bound that excludes the optimum: the answer sits on the bound */
     double hi2[3] = {100, 5.0, 100};
-    st = fit_lsq_run(w, expo_res, &e, p0, lo, hi2, p, &res, &err);
+    st = fit_lsq_run(w, expo_res, &e, p0, lo, hi2, NULL, p, &res, &err);
     CHECK(st == EMA_OK && p[1] <= 5.0 && p[1] > 4.99 && res.at_bound[1],
           "bounded optimum on the upper bound (b = %.6g)", p[1]);
-    CHECK(fit_lsq_run(w, fail_res, &e, p0, lo, hi, p, &res, &err) == EMA_ENUMERIC &&
+    /* a signed parameter searched linearly: offset c = -0.3 */
+    for (int i = 0; i < e.n; i++)
+        e.y[i] = truth[0] * exp(-truth[1] * e.t[i]) - 0.3;
+    double lo3[3] = {1e-2, 1e-2, -2}, hi3[3] = {100, 100, 2};
+    int islog[3] = {1, 1, 0};
+    st = fit_lsq_run(w, expo_res, &e, p0, lo3, hi3, islog, p, &res, &err);
+    CHECK(st == EMA_OK && fabs(p[2] + 0.3) < 1e-6 && fabs(p[1] - 7) < 1e-5,
+          "linear-scale parameter reaches a negative optimum (c = %.8f)", p[2]);
+    CHECK(fit_lsq_run(w, fail_res, &e, p0, lo, hi, NULL, p, &res, &err) == EMA_ENUMERIC &&
               strstr(err.message, "model refuses") && res.n_failed == 6,
           "every start failing is an error carrying the model's message");
     double badlo[3] = {0, 1e-2, 1e-2};
-    CHECK(fit_lsq_run(w, expo_res, &e, p0, badlo, hi, p, &res, &err) == EMA_EARG,
+    CHECK(fit_lsq_run(w, expo_res, &e, p0, badlo, hi, NULL, p, &res, &err) == EMA_EARG,
           "a zero lower bound is refused");
     fit_lsq_free(w);
     CHECK(fit_lsq_create(3, 2, NULL, &err) == NULL && err.code == EMA_EARG,
@@ -255,13 +263,13 @@ static void test_ident(void)
     fit_lsq *w = fit_lsq_create(2, l.n, NULL, &err);
     double p0[2] = {1, 1}, lo[2] = {1e-3, 1e-3}, hi[2] = {1e3, 1e3}, p[2];
     fit_lsq_result res;
-    CHECK(fit_lsq_run(w, lin_res, &l, p0, lo, hi, p, &res, &err) == EMA_OK, "linear fit runs");
+    CHECK(fit_lsq_run(w, lin_res, &l, p0, lo, hi, NULL, p, &res, &err) == EMA_OK, "linear fit runs");
     CHECK_CLOSE(log(p[0]), ahat, 1e-7, "LM reaches the OLS estimate of ln p0");
     CHECK_CLOSE(log(p[1]), bhat, 1e-7, "LM reaches the OLS estimate of ln p1");
     fit_lsq_free(w);
 
     double J[50 * 2], r[50];
-    CHECK(fit_lsq_jacobian_log(2, l.n, lin_res, &l, p, J, r, &err) == EMA_OK, "Jacobian");
+    CHECK(fit_lsq_jacobian_log(2, l.n, lin_res, &l, p, NULL, J, r, &err) == EMA_OK, "Jacobian");
     CHECK_CLOSE(J[7 * 2 + 1], l.x[7] / l.sigma, 1e-6, "central-difference Jacobian entry");
     fit_ident id;
     fit_ident_params ip = fit_ident_default_params();
@@ -274,9 +282,11 @@ static void test_ident(void)
     CHECK_CLOSE(id.corr[1], cov_ab / sqrt(var_a * var_b), 1e-6, "correlation");
     double tq = id.t_quant, clo, chi;
     CHECK(tq > 2.0 && tq < 2.02, "t quantile for 48 degrees of freedom (%.4f)", tq);
-    fit_ident_interval(&id, 0, p[0], &clo, &chi);
+    fit_ident_interval(&id, 0, p[0], 1, &clo, &chi);
     CHECK_CLOSE(log(chi / p[0]), tq * sqrt(var_a), 1e-6, "multiplicative CI upper factor");
     CHECK_CLOSE(log(p[0] / clo), tq * sqrt(var_a), 1e-6, "multiplicative CI lower factor");
+    fit_ident_interval(&id, 1, 0.25, 0, &clo, &chi);
+    CHECK_CLOSE(chi - 0.25, tq * sqrt(var_b), 1e-9, "additive CI for a linear-scale parameter");
     CHECK(id.n_weak == 0, "no weak direction in a well-posed fit");
     fit_ident_free(&id);
 
