@@ -1,0 +1,223 @@
+/* desc.c - building a model description from parts and parameters. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "model_impl.h"
+
+const char *const mdl_leg_names[MDL_NLEG] = {"lr1", "lr2", "lf2", "lf1",
+                                             "rf1", "rf2", "rr2", "rr1"};
+
+int mdl_leg_index(const char *s)
+{
+    if (!s)
+        return -1;
+    if (s[0] >= 'A' && s[0] <= 'H' && s[1] == '\0')
+        return s[0] - 'A';
+    for (int i = 0; i < MDL_NLEG; i++)
+        if (!strcmp(s, mdl_leg_names[i]))
+            return i;
+    return -1;
+}
+
+mdl_desc *mdl_desc_create(void)
+{
+    mdl_desc *d = calloc(1, sizeof *d);
+    if (d)
+        d->p_gx = d->p_gy = -1;
+    return d;
+}
+
+void mdl_desc_clear(mdl_desc *d)
+{
+    free(d->param);
+    free(d->body);
+    free(d->mass);
+    free(d->conn);
+    memset(d, 0, sizeof *d);
+    d->p_gx = d->p_gy = -1;
+}
+
+void mdl_desc_free(mdl_desc *d)
+{
+    if (!d)
+        return;
+    mdl_desc_clear(d);
+    free(d);
+}
+
+/* Grow *arr (elements of size sz) so that one more fits. */
+static int grow(void **arr, int *cap, int n, size_t sz)
+{
+    if (n < *cap)
+        return 0;
+    int nc = *cap ? 2 * *cap : 16;
+    void *p = realloc(*arr, (size_t)nc * sz);
+    if (!p)
+        return -1;
+    *arr = p;
+    *cap = nc;
+    return 0;
+}
+
+static void *dup_array(const void *src, int n, size_t sz)
+{
+    if (n == 0)
+        return NULL;
+    void *p = malloc((size_t)n * sz);
+    if (p)
+        memcpy(p, src, (size_t)n * sz);
+    return p;
+}
+
+ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err)
+{
+    memset(dst, 0, sizeof *dst);
+    dst->nparam = dst->cap_param = src->nparam;
+    dst->nbody = dst->cap_body = src->nbody;
+    dst->nmass = dst->cap_mass = src->nmass;
+    dst->nconn = dst->cap_conn = src->nconn;
+    dst->p_gx = src->p_gx;
+    dst->p_gy = src->p_gy;
+    dst->param = dup_array(src->param, src->nparam, sizeof *src->param);
+    dst->body = dup_array(src->body, src->nbody, sizeof *src->body);
+    dst->mass = dup_array(src->mass, src->nmass, sizeof *src->mass);
+    dst->conn = dup_array(src->conn, src->nconn, sizeof *src->conn);
+    if ((src->nparam && !dst->param) || (src->nbody && !dst->body) ||
+        (src->nmass && !dst->mass) || (src->nconn && !dst->conn)) {
+        mdl_desc_clear(dst);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory copying a model");
+    }
+    return EMA_OK;
+}
+
+static int param_ok(const mdl_desc *d, int i)
+{
+    return i >= 0 && i < d->nparam;
+}
+
+ema_status mdl_desc_add_param(mdl_desc *d, const mdl_param *p, int *index, ema_error *err)
+{
+    if (!p->name[0] || memchr(p->name, '\0', MDL_NAME_MAX) == NULL)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "parameter without a name");
+    for (int i = 0; i < d->nparam; i++)
+        if (!strcmp(d->param[i].name, p->name))
+            return ema_error_set(err, EMA_EARG, NULL, 0, "parameter %s defined twice",
+                                 p->name);
+    if (!isfinite(p->value) || !isfinite(p->lo) || !isfinite(p->hi) || p->lo > p->hi)
+        return ema_error_set(err, EMA_ERANGE, NULL, 0,
+                             "parameter %s: value and bounds must be finite with lo <= hi",
+                             p->name);
+    if (p->log_scale && (p->value <= 0 || p->lo <= 0))
+        return ema_error_set(err, EMA_ERANGE, NULL, 0,
+                             "parameter %s must be positive (value %g, lo %g)", p->name,
+                             p->value, p->lo);
+    if (grow((void **)&d->param, &d->cap_param, d->nparam, sizeof *d->param))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->param[d->nparam] = *p;
+    if (index)
+        *index = d->nparam;
+    d->nparam++;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_add_body(mdl_desc *d, const mdl_body *b, int *index, ema_error *err)
+{
+    if (!(b->dofs & MDL_DOF_BOUNCE) || (b->dofs & ~7u))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "body %s: needs bounce, dofs mask %u",
+                             b->name, b->dofs);
+    if (!param_ok(d, b->p_m) || ((b->dofs & MDL_DOF_PITCH) && !param_ok(d, b->p_ix)) ||
+        ((b->dofs & MDL_DOF_ROLL) && !param_ok(d, b->p_iy)))
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "body %s: mass or inertia parameter missing", b->name);
+    if (!isfinite(b->x_m) || !isfinite(b->y_m))
+        return ema_error_set(err, EMA_ERANGE, NULL, 0, "body %s: bad centre", b->name);
+    if (grow((void **)&d->body, &d->cap_body, d->nbody, sizeof *d->body))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->body[d->nbody] = *b;
+    if (!(b->dofs & MDL_DOF_PITCH))
+        d->body[d->nbody].p_ix = -1;
+    if (!(b->dofs & MDL_DOF_ROLL))
+        d->body[d->nbody].p_iy = -1;
+    if (index)
+        *index = d->nbody;
+    d->nbody++;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_add_mass(mdl_desc *d, const mdl_mass *ms, int *index, ema_error *err)
+{
+    if (!param_ok(d, ms->p_m))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "mass %s: mass parameter missing",
+                             ms->name);
+    if (ms->leg[0] && (mdl_leg_index(ms->leg) < 0 || ms->pt_lo < 1 || ms->pt_hi > 5 ||
+                       ms->pt_lo > ms->pt_hi))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "mass %s: bad leg %s or points %d..%d",
+                             ms->name, ms->leg, ms->pt_lo, ms->pt_hi);
+    if (grow((void **)&d->mass, &d->cap_mass, d->nmass, sizeof *d->mass))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->mass[d->nmass] = *ms;
+    if (index)
+        *index = d->nmass;
+    d->nmass++;
+    return EMA_OK;
+}
+
+static int anchor_ok(const mdl_desc *d, const mdl_anchor *a)
+{
+    switch (a->kind) {
+    case MDL_AT_GROUND:
+        return isfinite(a->x_m) && isfinite(a->y_m);
+    case MDL_AT_BODY:
+        return a->index >= 0 && a->index < d->nbody && isfinite(a->x_m) && isfinite(a->y_m);
+    case MDL_AT_MASS:
+        return a->index >= 0 && a->index < d->nmass;
+    }
+    return 0;
+}
+
+ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *index,
+                                  ema_error *err)
+{
+    if (!anchor_ok(d, &c->a) || !anchor_ok(d, &c->b))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: bad anchor", c->name);
+    if (c->a.kind == MDL_AT_GROUND && c->b.kind == MDL_AT_GROUND)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: ground to ground",
+                             c->name);
+    if (c->kind != MDL_CONN_VERTICAL) {
+        if (c->kind != MDL_CONN_PITCH && c->kind != MDL_CONN_ROLL)
+            return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: bad kind", c->name);
+        unsigned need = c->kind == MDL_CONN_PITCH ? MDL_DOF_PITCH : MDL_DOF_ROLL;
+        if (c->a.kind != MDL_AT_BODY || c->b.kind != MDL_AT_BODY ||
+            !(d->body[c->a.index].dofs & need) || !(d->body[c->b.index].dofs & need))
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "connector %s: a rotational connector joins two bodies "
+                                 "that have that rotation",
+                                 c->name);
+    }
+    if (!param_ok(d, c->p_k) || (c->p_c != -1 && !param_ok(d, c->p_c)) ||
+        (c->p_eta != -1 && !param_ok(d, c->p_eta)) ||
+        (c->p_cfrac != -1 && (!param_ok(d, c->p_cfrac) || !param_ok(d, c->p_alpha))) ||
+        (c->p_cfrac == -1 && c->p_alpha != -1))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: bad law parameters",
+                             c->name);
+    if (c->leg[0] && mdl_leg_index(c->leg) < 0)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: unknown leg %s", c->name,
+                             c->leg);
+    if (grow((void **)&d->conn, &d->cap_conn, d->nconn, sizeof *d->conn))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->conn[d->nconn] = *c;
+    if (index)
+        *index = d->nconn;
+    d->nconn++;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err)
+{
+    if (!param_ok(d, p_gx) || !param_ok(d, p_gy))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "base gradient: bad parameters");
+    d->p_gx = p_gx;
+    d->p_gy = p_gy;
+    return EMA_OK;
+}

@@ -1,0 +1,795 @@
+/* model.c - compiling a description into M, K(w), C(w); complex modes;
+ * transmissibilities; the point->DOF mapping.
+ *
+ * Design.  Every connector contributes through one sparse vector d (the
+ * relative motion of its two anchors per unit of each DOF, at most six
+ * entries: bounce, pitch and roll lever arms of each end) and, when one
+ * end is on the plate, a sign s for the plate motion u there:
+ *     relative motion = d^T q + s u,   stiffness  k d d^T,   force  -s k d u.
+ * A connector's law k + jwc + jk*eta + c_f (jw)^alpha is split at each w
+ * into an equivalent real stiffness Re(k_dyn) and damping Im(k_dyn)/w, so
+ * viscous and frequency-dependent models share the same assembly.
+ *
+ * Complex modes (algorithms.md 6): the Duncan pencil (-B, A) with
+ * A = [[C, M], [M, 0]], B = [[K, 0], [0, -M]] solved by LAPACK dggev,
+ * eigenvectors A-normalised with the unconjugated transpose, so the
+ * residues are phi phi^T.  Frequency-dependent laws: each mode is found by
+ * a fixed-point iteration, the laws evaluated at the mode's own Im lambda.
+ *
+ * Transmissibilities: the dynamic stiffness Z(w) = sum k_dyn d d^T - w^2 M
+ * is complex symmetric; one Bunch-Kaufman factorisation (zsysv) per line
+ * and one solve for the base forcing; never an explicit inverse.
+ * Every LAPACK call uses the column-major *_work interface with workspace
+ * sized in mdl_create, so no evaluation allocates.
+ */
+#include <lapacke.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "model_impl.h"
+
+static const double two_pi = 6.283185307179586;
+
+double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
+{
+    const mdl_param *p = m->d.param;
+    double k = p[c->p_k].value;
+    double complex z = k;
+    if (c->p_c >= 0)
+        z += I * w * p[c->p_c].value;
+    if (c->p_eta >= 0)
+        z += I * k * p[c->p_eta].value;
+    if (c->p_cfrac >= 0) {
+        double a = p[c->p_alpha].value;
+        z += p[c->p_cfrac].value * pow(w, a) * cexp(I * a * (two_pi / 4));
+    }
+    return z;
+}
+
+/* The DOFs through which anchor an of a connector of kind kind moves, with
+ * sign sg, added to the sparse vector of connector ic. */
+static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *an, double sg)
+{
+    int *nz = &m->snnz[ic];
+    if (an->kind == MDL_AT_GROUND)
+        return;
+    if (an->kind == MDL_AT_MASS) {
+        m->sidx[ic][*nz] = m->mass_dof[an->index];
+        m->sval[ic][*nz] = sg;
+        ++*nz;
+        return;
+    }
+    const mdl_body *b = &m->d.body[an->index];
+    const int *bd = m->body_dof[an->index];
+    if (kind == MDL_CONN_PITCH || kind == MDL_CONN_ROLL) {
+        m->sidx[ic][*nz] = bd[kind == MDL_CONN_PITCH ? 1 : 2];
+        m->sval[ic][*nz] = sg;
+        ++*nz;
+        return;
+    }
+    double arm[3] = {1.0, an->y_m - b->y_m, an->x_m - b->x_m};
+    for (int r = 0; r < 3; r++)
+        if (bd[r] >= 0) {
+            m->sidx[ic][*nz] = bd[r];
+            m->sval[ic][*nz] = sg * arm[r];
+            ++*nz;
+        }
+}
+
+static void conn_geometry(mdl_model *m, int ic)
+{
+    const mdl_connector *c = &m->d.conn[ic];
+    m->snnz[ic] = 0;
+    add_end(m, ic, c->kind, &c->a, 1.0);
+    add_end(m, ic, c->kind, &c->b, -1.0);
+    m->gsign[ic] = c->a.kind == MDL_AT_GROUND ? 1.0 : c->b.kind == MDL_AT_GROUND ? -1.0 : 0.0;
+}
+
+void mdl_free(mdl_model *m)
+{
+    if (!m)
+        return;
+    mdl_desc_clear(&m->d);
+    free(m->body_dof);
+    free(m->mass_dof);
+    free(m->dof_name);
+    free(m->ground_conn);
+    free(m->conn_ground);
+    free(m->gsign);
+    free(m->pts);
+    free(m->tmap);
+    free(m->mm);
+    free(m->kk);
+    free(m->cc);
+    free(m->pa);
+    free(m->pb);
+    free(m->vr);
+    free(m->alphar);
+    free(m->alphai);
+    free(m->beta);
+    free(m->dwork);
+    free(m->z);
+    free(m->rhs);
+    free(m->zwork);
+    free(m->ipiv);
+    free(m->kdyn);
+    free(m->u);
+    free(m->lam2);
+    free(m->phi2);
+    free(m->lam3);
+    free(m->phi3);
+    free(m->mlam);
+    free(m->mphi);
+    free(m->order);
+    free(m->snnz);
+    free(m->sidx);
+    free(m->sval);
+    free(m);
+}
+
+static void dof_label(char *out, const char *base, const char *suffix)
+{
+    size_t nb = strlen(base), ns = strlen(suffix);
+    if (nb + ns >= MDL_NAME_MAX)
+        nb = MDL_NAME_MAX - 1 - ns;
+    memcpy(out, base, nb);
+    memcpy(out + nb, suffix, ns + 1);
+}
+
+mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
+{
+    mdl_model *m = calloc(1, sizeof *m);
+    if (!m) {
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        return NULL;
+    }
+    if (mdl_desc_copy_into(&m->d, d, err)) {
+        free(m);
+        return NULL;
+    }
+    int n = 0;
+    for (int b = 0; b < d->nbody; b++)
+        n += 1 + !!(d->body[b].dofs & MDL_DOF_PITCH) + !!(d->body[b].dofs & MDL_DOF_ROLL);
+    n += d->nmass;
+    if (n == 0) {
+        ema_error_set(err, EMA_EARG, NULL, 0, "model has no degree of freedom");
+        mdl_free(m);
+        return NULL;
+    }
+    m->n = n;
+    int nc = d->nconn, n2 = 2 * n;
+    m->body_dof = calloc((size_t)d->nbody + 1, sizeof *m->body_dof);
+    m->mass_dof = calloc((size_t)d->nmass + 1, sizeof *m->mass_dof);
+    m->dof_name = calloc((size_t)n, sizeof *m->dof_name);
+    m->ground_conn = calloc((size_t)nc + 1, sizeof *m->ground_conn);
+    m->conn_ground = calloc((size_t)nc + 1, sizeof *m->conn_ground);
+    m->gsign = calloc((size_t)nc + 1, sizeof *m->gsign);
+    m->snnz = calloc((size_t)nc + 1, sizeof *m->snnz);
+    m->sidx = calloc((size_t)nc + 1, sizeof *m->sidx);
+    m->sval = calloc((size_t)nc + 1, sizeof *m->sval);
+    m->kdyn = calloc((size_t)nc + 1, sizeof *m->kdyn);
+    m->u = calloc((size_t)nc + 1, sizeof *m->u);
+    m->mm = calloc((size_t)n * n, sizeof *m->mm);
+    m->kk = calloc((size_t)n * n, sizeof *m->kk);
+    m->cc = calloc((size_t)n * n, sizeof *m->cc);
+    m->pa = calloc((size_t)n2 * n2, sizeof *m->pa);
+    m->pb = calloc((size_t)n2 * n2, sizeof *m->pb);
+    m->vr = calloc((size_t)n2 * n2, sizeof *m->vr);
+    m->alphar = calloc((size_t)n2, sizeof *m->alphar);
+    m->alphai = calloc((size_t)n2, sizeof *m->alphai);
+    m->beta = calloc((size_t)n2, sizeof *m->beta);
+    m->z = calloc((size_t)n * n, sizeof *m->z);
+    m->rhs = calloc((size_t)n, sizeof *m->rhs);
+    m->ipiv = calloc((size_t)n, sizeof *m->ipiv);
+    m->lam2 = calloc((size_t)n2, sizeof *m->lam2);
+    m->phi2 = calloc((size_t)n2 * n, sizeof *m->phi2);
+    m->lam3 = calloc((size_t)n2, sizeof *m->lam3);
+    m->phi3 = calloc((size_t)n2 * n, sizeof *m->phi3);
+    m->mlam = calloc((size_t)n, sizeof *m->mlam);
+    m->mphi = calloc((size_t)n * n, sizeof *m->mphi);
+    m->order = calloc((size_t)n2, sizeof *m->order);
+    if (!m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
+        !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
+        !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
+        !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->lam3 ||
+        !m->phi3 || !m->mlam || !m->mphi || !m->order) {
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        mdl_free(m);
+        return NULL;
+    }
+    int q = 0;
+    static const char *const rname[3] = {"_bounce", "_pitch", "_roll"};
+    for (int b = 0; b < d->nbody; b++)
+        for (int r = 0; r < 3; r++) {
+            m->body_dof[b][r] = -1;
+            if (d->body[b].dofs & (1u << r)) {
+                dof_label(m->dof_name[q], d->body[b].name, rname[r]);
+                m->body_dof[b][r] = q++;
+            }
+        }
+    for (int i = 0; i < d->nmass; i++) {
+        dof_label(m->dof_name[q], d->mass[i].name, "");
+        m->mass_dof[i] = q++;
+    }
+    for (int c = 0; c < nc; c++) {
+        const mdl_connector *cn = &d->conn[c];
+        m->conn_ground[c] = -1;
+        if (cn->a.kind == MDL_AT_GROUND || cn->b.kind == MDL_AT_GROUND) {
+            m->conn_ground[c] = m->nground;
+            m->ground_conn[m->nground++] = c;
+        }
+        if (cn->p_eta >= 0 || cn->p_cfrac >= 0)
+            m->freqdep = 1;
+        conn_geometry(m, c);
+    }
+    /* workspace queries */
+    double wq;
+    lapack_int info = LAPACKE_dggev_work(LAPACK_COL_MAJOR, 'N', 'V', n2, m->pa, n2, m->pb, n2,
+                                         m->alphar, m->alphai, m->beta, NULL, 1, m->vr, n2,
+                                         &wq, -1);
+    m->ldwork = info == 0 ? (int)wq + 1 : 16 * n2;
+    double complex zq;
+    info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv, m->rhs, n, &zq,
+                              -1);
+    m->lzwork = info == 0 ? (int)creal(zq) + 1 : 16 * n;
+    m->dwork = malloc((size_t)m->ldwork * sizeof *m->dwork);
+    m->zwork = malloc((size_t)m->lzwork * sizeof *m->zwork);
+    if (!m->dwork || !m->zwork) {
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        mdl_free(m);
+        return NULL;
+    }
+    return m;
+}
+
+ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_error *err)
+{
+    if (npoint < 0 || (npoint > 0 && !pts))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "bad point list");
+    int n = m->n;
+    mdl_point *np = malloc((size_t)(npoint ? npoint : 1) * sizeof *np);
+    double *t = calloc((size_t)(npoint ? npoint : 1) * n, sizeof *t);
+    if (!np || !t) {
+        free(np);
+        free(t);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    }
+    for (int p = 0; p < npoint; p++) {
+        const mdl_point *pt = &pts[p];
+        double *row = t + (size_t)p * n;
+        int found = 0;
+        np[p] = *pt;
+        if (!strcmp(pt->part, "leg")) {
+            char letter[2] = {pt->name[0], '\0'};
+            int leg = mdl_leg_index(letter);
+            int num = pt->name[1] - '0';
+            if (leg < 0 || num < 1 || num > 5 || pt->name[2] != '\0') {
+                free(np);
+                free(t);
+                return ema_error_set(err, EMA_EARG, NULL, 0,
+                                     "point %s: a leg point is named A1..H5", pt->name);
+            }
+            for (int i = 0; i < m->d.nmass && !found; i++) {
+                const mdl_mass *ms = &m->d.mass[i];
+                if (!strcmp(ms->leg, mdl_leg_names[leg]) && num >= ms->pt_lo &&
+                    num <= ms->pt_hi) {
+                    row[m->mass_dof[i]] = 1.0;
+                    found = 1;
+                }
+            }
+        } else if (!strcmp(pt->part, "cephalothorax") || !strcmp(pt->part, "abdomen")) {
+            unsigned want = pt->part[0] == 'c' ? MDL_PART_CEPH : MDL_PART_ABD;
+            for (int b = 0; b < m->d.nbody && !found; b++) {
+                const mdl_body *bd = &m->d.body[b];
+                if (!(bd->covers & want))
+                    continue;
+                double arm[3] = {1.0, pt->y_m - bd->y_m, pt->x_m - bd->x_m};
+                for (int r = 0; r < 3; r++)
+                    if (m->body_dof[b][r] >= 0)
+                        row[m->body_dof[b][r]] = arm[r];
+                found = 1;
+            }
+        } else {
+            free(np);
+            free(t);
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "point %s: part '%s' is not leg, cephalothorax or abdomen",
+                                 pt->name, pt->part);
+        }
+        if (!found) {
+            free(np);
+            free(t);
+            return ema_error_set(err, EMA_EMISSING, NULL, 0,
+                                 "point %s (%s): no body or leg mass of the model carries it",
+                                 pt->name, pt->part);
+        }
+    }
+    free(m->pts);
+    free(m->tmap);
+    m->pts = np;
+    m->tmap = t;
+    m->npoint = npoint;
+    return EMA_OK;
+}
+
+mdl_model *mdl_copy(const mdl_model *src, ema_error *err)
+{
+    mdl_model *m = mdl_create(&src->d, err);
+    if (m && src->tmap && mdl_set_points(m, src->npoint, src->pts, err)) {
+        mdl_free(m);
+        return NULL;
+    }
+    return m;
+}
+
+int mdl_ndof(const mdl_model *m) { return m->n; }
+
+const char *mdl_dof_name(const mdl_model *m, int i)
+{
+    return i >= 0 && i < m->n ? m->dof_name[i] : NULL;
+}
+
+int mdl_dof_find(const mdl_model *m, const char *name)
+{
+    for (int i = 0; i < m->n; i++)
+        if (!strcmp(m->dof_name[i], name))
+            return i;
+    return -1;
+}
+
+int mdl_nparam(const mdl_model *m) { return m->d.nparam; }
+
+const mdl_param *mdl_param_info(const mdl_model *m, int i)
+{
+    return i >= 0 && i < m->d.nparam ? &m->d.param[i] : NULL;
+}
+
+int mdl_param_find(const mdl_model *m, const char *name)
+{
+    for (int i = 0; i < m->d.nparam; i++)
+        if (!strcmp(m->d.param[i].name, name))
+            return i;
+    return -1;
+}
+
+double mdl_param_get(const mdl_model *m, int i) { return m->d.param[i].value; }
+
+ema_status mdl_param_set(mdl_model *m, int i, double v, ema_error *err)
+{
+    if (i < 0 || i >= m->d.nparam)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "no parameter %d", i);
+    const mdl_param *p = &m->d.param[i];
+    if (!isfinite(v) || (p->log_scale && v <= 0))
+        return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g", p->name,
+                             v);
+    m->d.param[i].value = v;
+    return EMA_OK;
+}
+
+void mdl_params_get(const mdl_model *m, double *v)
+{
+    for (int i = 0; i < m->d.nparam; i++)
+        v[i] = m->d.param[i].value;
+}
+
+ema_status mdl_params_set(mdl_model *m, const double *v, ema_error *err)
+{
+    for (int i = 0; i < m->d.nparam; i++) {
+        const mdl_param *p = &m->d.param[i];
+        if (!isfinite(v[i]) || (p->log_scale && v[i] <= 0))
+            return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g",
+                                 p->name, v[i]);
+    }
+    for (int i = 0; i < m->d.nparam; i++)
+        m->d.param[i].value = v[i];
+    return EMA_OK;
+}
+
+int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src)
+{
+    int copied = 0;
+    for (int i = 0; i < dst->d.nparam; i++) {
+        int j = mdl_param_find(src, dst->d.param[i].name);
+        if (j >= 0) {
+            dst->d.param[i].value = src->d.param[j].value;
+            copied++;
+        }
+    }
+    return copied;
+}
+
+double mdl_total_mass(const mdl_model *m)
+{
+    double t = 0;
+    for (int b = 0; b < m->d.nbody; b++)
+        t += m->d.param[m->d.body[b].p_m].value;
+    for (int i = 0; i < m->d.nmass; i++)
+        t += m->d.param[m->d.mass[i].p_m].value;
+    return t;
+}
+
+int mdl_is_frequency_dependent(const mdl_model *m) { return m->freqdep; }
+
+int mdl_nconnector(const mdl_model *m) { return m->d.nconn; }
+
+const mdl_connector *mdl_connector_info(const mdl_model *m, int i)
+{
+    return i >= 0 && i < m->d.nconn ? &m->d.conn[i] : NULL;
+}
+
+int mdl_connector_find(const mdl_model *m, const char *name)
+{
+    for (int i = 0; i < m->d.nconn; i++)
+        if (!strcmp(m->d.conn[i].name, name))
+            return i;
+    return -1;
+}
+
+ema_status mdl_connector_move(mdl_model *m, int i, int end, double x, double y, ema_error *err)
+{
+    if (i < 0 || i >= m->d.nconn || (end != 0 && end != 1) || !isfinite(x) || !isfinite(y))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "bad connector move");
+    mdl_anchor *a = end ? &m->d.conn[i].b : &m->d.conn[i].a;
+    a->x_m = x;
+    a->y_m = y;
+    conn_geometry(m, i);
+    return EMA_OK;
+}
+
+int mdl_nground(const mdl_model *m) { return m->nground; }
+
+int mdl_ground_find(const mdl_model *m, const char *leg)
+{
+    int li = mdl_leg_index(leg);
+    if (li < 0)
+        return -1;
+    for (int g = 0; g < m->nground; g++)
+        if (!strcmp(m->d.conn[m->ground_conn[g]].leg, mdl_leg_names[li]))
+            return g;
+    return -1;
+}
+
+int mdl_npoint(const mdl_model *m) { return m->npoint; }
+
+const double *mdl_point_map(const mdl_model *m) { return m->tmap; }
+
+/* M, K(w), C(w) into the model's row-major workspaces. */
+static void assemble(mdl_model *m, double w)
+{
+    int n = m->n;
+    memset(m->mm, 0, (size_t)n * n * sizeof *m->mm);
+    memset(m->kk, 0, (size_t)n * n * sizeof *m->kk);
+    memset(m->cc, 0, (size_t)n * n * sizeof *m->cc);
+    const mdl_param *p = m->d.param;
+    for (int b = 0; b < m->d.nbody; b++) {
+        const mdl_body *bd = &m->d.body[b];
+        int pm[3] = {bd->p_m, bd->p_ix, bd->p_iy};
+        for (int r = 0; r < 3; r++) {
+            int q = m->body_dof[b][r];
+            if (q >= 0)
+                m->mm[q * n + q] = p[pm[r]].value;
+        }
+    }
+    for (int i = 0; i < m->d.nmass; i++) {
+        int q = m->mass_dof[i];
+        m->mm[q * n + q] = p[m->d.mass[i].p_m].value;
+    }
+    for (int c = 0; c < m->d.nconn; c++) {
+        double complex kd = mdl_conn_kdyn(m, &m->d.conn[c], w);
+        double kr = creal(kd), ce = cimag(kd) / w;
+        for (int a = 0; a < m->snnz[c]; a++)
+            for (int b = 0; b < m->snnz[c]; b++) {
+                int ij = m->sidx[c][a] * n + m->sidx[c][b];
+                double v = m->sval[c][a] * m->sval[c][b];
+                m->kk[ij] += kr * v;
+                m->cc[ij] += ce * v;
+            }
+    }
+}
+
+void mdl_matrices(mdl_model *m, double w, double *mass, double *k, double *c, double *kb,
+                  double *cb)
+{
+    int n = m->n;
+    if (!(w > 0))
+        w = 1.0;
+    assemble(m, w);
+    size_t nn = (size_t)n * n * sizeof(double);
+    if (mass)
+        memcpy(mass, m->mm, nn);
+    if (k)
+        memcpy(k, m->kk, nn);
+    if (c)
+        memcpy(c, m->cc, nn);
+    for (int g = 0; g < m->nground; g++) {
+        int ic = m->ground_conn[g];
+        double complex kd = mdl_conn_kdyn(m, &m->d.conn[ic], w);
+        if (kb)
+            memset(kb + (size_t)g * n, 0, n * sizeof *kb);
+        if (cb)
+            memset(cb + (size_t)g * n, 0, n * sizeof *cb);
+        for (int a = 0; a < m->snnz[ic]; a++) {
+            int q = m->sidx[ic][a];
+            double v = -m->gsign[ic] * m->sval[ic][a];
+            if (kb)
+                kb[(size_t)g * n + q] = creal(kd) * v;
+            if (cb)
+                cb[(size_t)g * n + q] = cimag(kd) / w * v;
+        }
+    }
+}
+
+/* The full spectrum at law frequency w into lam [2n], phi [2n][n]. */
+static ema_status eig_into(mdl_model *m, double w, int *neig, double complex *lam,
+                           double complex *phi, ema_error *err)
+{
+    int n = m->n, n2 = 2 * n;
+    assemble(m, w);
+    memset(m->pa, 0, (size_t)n2 * n2 * sizeof *m->pa);
+    memset(m->pb, 0, (size_t)n2 * n2 * sizeof *m->pb);
+    /* column-major; every block is symmetric, so (i, j) and (j, i) agree */
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            double mij = m->mm[i * n + j];
+            m->pa[j * n2 + i] = -m->kk[i * n + j];
+            m->pa[(j + n) * n2 + (i + n)] = mij;
+            m->pb[j * n2 + i] = m->cc[i * n + j];
+            m->pb[(j + n) * n2 + i] = mij;
+            m->pb[j * n2 + (i + n)] = mij;
+        }
+    lapack_int info = LAPACKE_dggev_work(LAPACK_COL_MAJOR, 'N', 'V', n2, m->pa, n2, m->pb, n2,
+                                         m->alphar, m->alphai, m->beta, NULL, 1, m->vr, n2,
+                                         m->dwork, m->ldwork);
+    if (info != 0)
+        return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "dggev failed (info %d)", (int)info);
+    double amax = 0;
+    for (int j = 0; j < n2; j++) {
+        double a = hypot(m->alphar[j], m->alphai[j]);
+        if (a > amax)
+            amax = a;
+    }
+    int ne = 0;
+    for (int j = 0; j < n2; j++) {
+        int pair = m->alphai[j] > 0 && j + 1 < n2;
+        /* beta = 0: an infinite eigenvalue from a massless DOF, no mode */
+        if (fabs(m->beta[j]) <= 1e-13 * amax) {
+            j += pair;
+            continue;
+        }
+        for (int s = 0; s < 1 + pair; s++) {
+            double sg = s ? -1.0 : 1.0;
+            double complex l =
+                (m->alphar[j] + I * sg * fabs(m->alphai[j])) / m->beta[j];
+            double complex *ph = phi + (size_t)ne * n;
+            for (int i = 0; i < n; i++)
+                ph[i] = pair ? m->vr[j * n2 + i] + I * sg * m->vr[(j + 1) * n2 + i]
+                             : m->vr[j * n2 + i];
+            /* a_r = phi^T (2 lambda M + C) phi, unconjugated */
+            double complex a = 0;
+            for (int i = 0; i < n; i++) {
+                double complex row = 0;
+                for (int k = 0; k < n; k++)
+                    row += (2 * l * m->mm[i * n + k] + m->cc[i * n + k]) * ph[k];
+                a += ph[i] * row;
+            }
+            if (cabs(a) == 0)
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "defective eigenvector (a_r = 0) at %g%+gi rad/s",
+                                     creal(l), cimag(l));
+            double complex sa = csqrt(a);
+            for (int i = 0; i < n; i++)
+                ph[i] /= sa;
+            if (creal(l) > 1e-9 * cabs(l))
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "unstable eigenvalue %g%+gi rad/s: the assembly is wrong "
+                                     "or a parameter is negative",
+                                     creal(l), cimag(l));
+            lam[ne++] = l;
+        }
+        j += pair;
+    }
+    *neig = ne;
+    return EMA_OK;
+}
+
+ema_status mdl_eig(mdl_model *m, double w, int *neig, double complex *lam, double complex *phi,
+                   ema_error *err)
+{
+    if (!(w > 0))
+        w = 1.0;
+    int ne = 0;
+    ema_status st = eig_into(m, w, &ne, m->lam2, m->phi2, err);
+    if (st)
+        return st;
+    if (lam)
+        memcpy(lam, m->lam2, (size_t)ne * sizeof *lam);
+    if (phi)
+        memcpy(phi, m->phi2, (size_t)ne * m->n * sizeof *phi);
+    *neig = ne;
+    return EMA_OK;
+}
+
+/* Law frequency for the first spectrum of a frequency-dependent model: the
+ * middle of the band of interest; each mode then iterates to its own. */
+static const double freqdep_start_hz = 60.0;
+enum { MODE_ITER_MAX = 60 };
+static const double mode_iter_tol = 1e-10;
+
+ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
+                     double complex *shape_pt, ema_error *err)
+{
+    int n = m->n, ne = 0, nm = 0;
+    ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
+                             m->phi2, err);
+    if (st)
+        return st;
+    for (int j = 0; j < ne; j++) {
+        if (!(cimag(m->lam2[j]) > 0))
+            continue;
+        double complex l = m->lam2[j];
+        const double complex *ph = m->phi2 + (size_t)j * n;
+        if (m->freqdep) {
+            int it = 0, ok = 0;
+            for (; it < MODE_ITER_MAX && !ok; it++) {
+                int n3 = 0;
+                st = eig_into(m, cimag(l), &n3, m->lam3, m->phi3, err);
+                if (st)
+                    return st;
+                int best = -1;
+                double bd = INFINITY;
+                for (int k = 0; k < n3; k++)
+                    if (cimag(m->lam3[k]) > 0 && cabs(m->lam3[k] - l) < bd) {
+                        bd = cabs(m->lam3[k] - l);
+                        best = k;
+                    }
+                if (best < 0)
+                    return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                         "mode near %.2f Hz became overdamped in the "
+                                         "frequency-dependent iteration",
+                                         cabs(l) / two_pi);
+                ok = bd <= mode_iter_tol * cabs(l);
+                l = m->lam3[best];
+                ph = m->phi3 + (size_t)best * n;
+            }
+            if (!ok)
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "mode near %.2f Hz did not settle in %d iterations",
+                                     cabs(l) / two_pi, MODE_ITER_MAX);
+        }
+        m->mlam[nm] = l;
+        memcpy(m->mphi + (size_t)nm * n, ph, (size_t)n * sizeof *ph);
+        nm++;
+    }
+    /* insertion sort by |lambda| (n is small) */
+    for (int i = 0; i < nm; i++)
+        m->order[i] = i;
+    for (int i = 1; i < nm; i++)
+        for (int k = i; k > 0 && cabs(m->mlam[m->order[k]]) < cabs(m->mlam[m->order[k - 1]]);
+             k--) {
+            int t = m->order[k];
+            m->order[k] = m->order[k - 1];
+            m->order[k - 1] = t;
+        }
+    for (int r = 0; r < nm; r++) {
+        int s = m->order[r];
+        double complex l = m->mlam[s];
+        modes[r].lambda = l;
+        modes[r].f_hz = cabs(l) / two_pi;
+        modes[r].zeta = -creal(l) / cabs(l);
+        const double complex *ph = m->mphi + (size_t)s * n;
+        if (shape_dof)
+            memcpy(shape_dof + (size_t)r * n, ph, (size_t)n * sizeof *ph);
+        if (shape_pt && m->tmap)
+            for (int p = 0; p < m->npoint; p++) {
+                double complex v = 0;
+                for (int i = 0; i < n; i++)
+                    v += m->tmap[(size_t)p * n + i] * ph[i];
+                shape_pt[(size_t)r * m->npoint + p] = v;
+            }
+    }
+    *nmode = nm;
+    return EMA_OK;
+}
+
+void mdl_input_default(mdl_input *in)
+{
+    memset(in, 0, sizeof *in);
+    in->kind = MDL_IN_UNIFORM;
+    in->ground = -1;
+}
+
+void mdl_input_point_source_default(mdl_input *in)
+{
+    mdl_input_default(in);
+    in->kind = MDL_IN_POINT_SOURCE;
+    in->r_m = 0.20;
+    in->alpha_rad = 10.0 * two_pi / 360.0;
+    in->v_mps = 80.0;
+    in->beta_per_m = 6.977;
+}
+
+ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
+                                const double *f_hz, double complex *t_dof,
+                                double complex *t_pt, ema_error *err)
+{
+    int n = m->n;
+    if (nfreq < 0 || (nfreq > 0 && !f_hz))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "bad frequency list");
+    if (t_pt && !m->tmap)
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "point transmissibilities need mdl_set_points first");
+    if (in->kind == MDL_IN_SINGLE && (in->ground < 0 || in->ground >= m->nground))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "single input: no ground contact %d",
+                             in->ground);
+    if (in->kind == MDL_IN_POINT_SOURCE && !(in->v_mps > 0 && in->beta_per_m >= 0 &&
+                                             isfinite(in->r_m) && isfinite(in->alpha_rad)))
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "point source needs V > 0, beta >= 0, finite R and alpha");
+    double sx = in->r_m * sin(in->alpha_rad), sy = -in->r_m * cos(in->alpha_rad);
+    double gx = m->d.p_gx >= 0 ? m->d.param[m->d.p_gx].value : 0.0;
+    double gy = m->d.p_gy >= 0 ? m->d.param[m->d.p_gy].value : 0.0;
+    for (int f = 0; f < nfreq; f++) {
+        double w = two_pi * f_hz[f];
+        if (!(w > 0))
+            return ema_error_set(err, EMA_EARG, NULL, 0, "frequency %g Hz is not positive",
+                                 f_hz[f]);
+        for (int g = 0; g < m->nground; g++) {
+            const mdl_connector *c = &m->d.conn[m->ground_conn[g]];
+            const mdl_anchor *ga = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
+            double complex u = 1.0;
+            if (in->kind == MDL_IN_SINGLE)
+                u = g == in->ground;
+            else if (in->kind == MDL_IN_POINT_SOURCE) {
+                double r = hypot(ga->x_m - sx, ga->y_m - sy);
+                u = exp(-in->beta_per_m * r) * cexp(-I * w * r / in->v_mps);
+            }
+            m->u[g] = u * (1.0 + gx * ga->x_m + gy * ga->y_m);
+        }
+        memset(m->z, 0, (size_t)n * n * sizeof *m->z);
+        memset(m->rhs, 0, (size_t)n * sizeof *m->rhs);
+        for (int i = 0; i < m->d.nbody; i++) {
+            const mdl_body *bd = &m->d.body[i];
+            int pm[3] = {bd->p_m, bd->p_ix, bd->p_iy};
+            for (int r = 0; r < 3; r++) {
+                int q = m->body_dof[i][r];
+                if (q >= 0)
+                    m->z[q * n + q] -= w * w * m->d.param[pm[r]].value;
+            }
+        }
+        for (int i = 0; i < m->d.nmass; i++) {
+            int q = m->mass_dof[i];
+            m->z[q * n + q] -= w * w * m->d.param[m->d.mass[i].p_m].value;
+        }
+        for (int c = 0; c < m->d.nconn; c++) {
+            double complex kd = mdl_conn_kdyn(m, &m->d.conn[c], w);
+            int nz = m->snnz[c];
+            for (int a = 0; a < nz; a++)
+                for (int b = 0; b < nz; b++)
+                    m->z[m->sidx[c][a] * n + m->sidx[c][b]] +=
+                        kd * m->sval[c][a] * m->sval[c][b];
+            int g = m->conn_ground[c];
+            if (g >= 0)
+                for (int a = 0; a < nz; a++)
+                    m->rhs[m->sidx[c][a]] -= m->gsign[c] * kd * m->sval[c][a] * m->u[g];
+        }
+        lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
+                                             m->rhs, n, m->zwork, m->lzwork);
+        if (info != 0)
+            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                 "dynamic stiffness singular at %g Hz (zsysv info %d)",
+                                 f_hz[f], (int)info);
+        if (t_dof)
+            for (int i = 0; i < n; i++)
+                t_dof[(size_t)i * nfreq + f] = m->rhs[i];
+        if (t_pt)
+            for (int p = 0; p < m->npoint; p++) {
+                const double *row = m->tmap + (size_t)p * n;
+                double complex v = 0;
+                for (int i = 0; i < n; i++)
+                    v += row[i] * m->rhs[i];
+                t_pt[(size_t)p * nfreq + f] = v;
+            }
+    }
+    return EMA_OK;
+}

@@ -1,0 +1,68 @@
+/* model_impl.h - the description and compiled-model structures shared by
+ * the model/ sources (not part of the public API). */
+#ifndef EMA_MODEL_IMPL_H
+#define EMA_MODEL_IMPL_H
+
+#include "model.h"
+
+struct mdl_desc {
+    int nparam, cap_param;
+    mdl_param *param;
+    int nbody, cap_body;
+    mdl_body *body;
+    int nmass, cap_mass;
+    mdl_mass *mass;
+    int nconn, cap_conn;
+    mdl_connector *conn;
+    int p_gx, p_gy; /* base gradient parameters, -1 when the plate is uniform */
+};
+
+/* Deep copy of src into dst (dst zeroed first); EMA_ENOMEM on failure. */
+ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err);
+/* Free the arrays of a description held by value. */
+void mdl_desc_clear(mdl_desc *d);
+
+struct mdl_model {
+    mdl_desc d;
+    int n;                    /* DOFs */
+    int (*body_dof)[3];       /* [nbody][bounce, pitch, roll], -1 when absent */
+    int *mass_dof;            /* [nmass] */
+    char (*dof_name)[MDL_NAME_MAX]; /* [n] */
+    int nground;
+    int *ground_conn;         /* [nground] connector index of each ground contact */
+    int *conn_ground;         /* [nconn] ground contact index, -1 when none */
+    int freqdep;
+    /* connector geometry, rebuilt when an anchor moves:
+     * relative motion = sum sval*q[sidx] + gsign * u_ground */
+    double *gsign;            /* [nconn]: +1 ground at a, -1 ground at b, 0 none */
+    /* measurement points */
+    int npoint;
+    mdl_point *pts;           /* [npoint] */
+    double *tmap;             /* [npoint][n] */
+    /* workspaces, sized in mdl_create */
+    double *mm, *kk, *cc;     /* [n][n] */
+    double *pa, *pb, *vr;     /* [2n][2n] */
+    double *alphar, *alphai, *beta; /* [2n] */
+    double *dwork;
+    int ldwork;
+    double complex *z;        /* [n][n] */
+    double complex *rhs;      /* [n] */
+    double complex *zwork;
+    int lzwork;
+    int *ipiv;                /* [n] */
+    double complex *kdyn;     /* [nconn] dynamic stiffness at one line */
+    double complex *u;        /* [nground] input at one line */
+    double complex *lam2, *phi2; /* [2n], [2n][n]: one full spectrum */
+    double complex *lam3, *phi3; /* the same, second buffer for mode iteration */
+    double complex *mlam, *mphi; /* [n], [n][n]: modes found by the iteration */
+    /* sparse dvec per connector for the per-line assembly */
+    int *snnz;                /* [nconn] */
+    int (*sidx)[6];           /* [nconn][6] */
+    double (*sval)[6];        /* [nconn][6] */
+    int *order;               /* [2n] */
+};
+
+/* Connector law at angular frequency w > 0 from the model's values. */
+double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);
+
+#endif

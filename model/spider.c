@@ -1,0 +1,341 @@
+/* spider.c - the spider description: the paper's 11-DOF baseline and its
+ * extensions as options that add parts and parameters.
+ *
+ * Design.  The baseline (paper section 3) is one rigid body (bounce, pitch,
+ * roll) at the origin, eight leg masses (bounce), a Kelvin-Voigt joint
+ * from each leg mass to the body at (x_ijn, y_ijn) and a Kelvin-Voigt
+ * contact from each leg mass to the plate at its claw (x^s, y^s).  Mirrored
+ * legs share one parameter (pairs f1, f2, r2, r1) unless `asymmetric`.
+ * Extensions reuse the same part types:
+ *   body_split    two bodies, "ceph" (carries every leg joint, as in the
+ *                 animal) and "abd", at +d and -d on the y axis, joined at
+ *                 the pedicel (0, 0) by a vertical, a pitch and a roll
+ *                 connector.  The defaults split the one body so that
+ *                 total mass, centre and both inertias are unchanged;
+ *                 a rigid pedicel gives back the baseline.
+ *   leg_segments  2: a proximal mass (the joint) and a distal mass (the
+ *                 claw) joined by a knee connector; the leg mass is split
+ *                 60/40 so a rigid knee gives back the baseline.
+ *   law           adds eta or (c_frac, alpha) to every joint and contact;
+ *                 eta = 0 and c_frac = 0 give back the baseline.
+ *   base_gradient adds g_x, g_y; 0 gives back the baseline.
+ *
+ * Default parameters: the paper's table S1 is not at hand.  Geometry is
+ * GP-001's (joints at the proximal points *5, claws at A0..H0).  Masses
+ * follow a ~3 g immature tarantula (body 2.4 g, legs 0.07-0.09 g) and
+ * inertias a 25 mm body made of two lumps.  The stiffnesses and dampers
+ * were found by mdl_spider_tune() (model/tune.c, run by `ema model tune`):
+ * a GSL least-squares solve that matches the five lowest modes excited by
+ * equal input (the symmetric ones) to the frequencies and damping ratios
+ * of the calibrated model of Table 2, regularised towards the physical
+ * starting guesses.  docs/model.md gives the resulting figures.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model_impl.h"
+
+static const char *const pair_names[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
+/* pair of each leg A..H: lr1 lr2 lf2 lf1 rf1 rf2 rr2 rr1 */
+static const int leg_pair[MDL_NLEG] = {MDL_PAIR_R1, MDL_PAIR_R2, MDL_PAIR_F2, MDL_PAIR_F1,
+                                       MDL_PAIR_F1, MDL_PAIR_F2, MDL_PAIR_R2, MDL_PAIR_R1};
+
+/* Share of a leg's mass in its proximal segment (two-segment legs). */
+static const double proximal_share = 0.6;
+/* Natural frequency and damping ratio that set the default pedicel and knee
+ * connectors: well above the band of the test, lightly damped. */
+static const double pedicel_hz = 250.0, knee_hz = 300.0, joint_zeta = 0.1;
+/* Largest centre offset of the split bodies (K0 and L0 of GP-001). */
+static const double split_offset_max_m = 0.008;
+
+void mdl_spider_default_params(mdl_spider_params *p)
+{
+    static const mdl_spider_params def = {
+        .m_body = 2.4e-3,
+        /* tuned by mdl_spider_tune from mdl_spider_guess_params (ema model tune) */
+        .i_pitch = 9.01139e-08,
+        .i_roll = 3.0e-8,
+        .m_leg = {0.09e-3, 0.08e-3, 0.08e-3, 0.09e-3},
+        .k_leg = {10.2417, 29.7881, 112.519, 26.0781},
+        .c_leg = {0.00381631, 0.00723361, 0.0106613, 0.00462732},
+        .k_ground = {2.65139, 24.5018, 108.282, 12.4808},
+        .c_ground = {0.021473, 0.00760219, 0.010778, 0.00617602},
+        .joint_xy = {{-6.98e-3, -8.12e-3},
+                     {-9.00e-3, -0.20e-3},
+                     {-9.06e-3, 10.20e-3},
+                     {-6.48e-3, 16.68e-3},
+                     {6.48e-3, 16.68e-3},
+                     {9.06e-3, 10.20e-3},
+                     {9.00e-3, -0.20e-3},
+                     {6.98e-3, -8.12e-3}},
+        .claw_xy = {{-23e-3, -31e-3},
+                    {-31e-3, -9e-3},
+                    {-33e-3, 19e-3},
+                    {-21e-3, 40e-3},
+                    {21e-3, 40e-3},
+                    {33e-3, 19e-3},
+                    {31e-3, -9e-3},
+                    {23e-3, -31e-3}},
+    };
+    *p = def;
+}
+
+void mdl_spider_default_options(mdl_spider_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->law = MDL_LAW_VISCOUS;
+    o->leg_segments = 1;
+}
+
+ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
+                                          const char *const *names, const double *x,
+                                          const double *y, ema_error *err)
+{
+    if (npoint < 0 || (npoint > 0 && (!names || !x || !y)))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "bad point list");
+    for (int i = 0; i < npoint; i++) {
+        const char *s = names[i];
+        if (!s || s[0] < 'A' || s[0] > 'H' || s[2] != '\0' || (s[1] != '0' && s[1] != '5'))
+            continue;
+        if (!isfinite(x[i]) || !isfinite(y[i]))
+            return ema_error_set(err, EMA_ERANGE, NULL, 0, "point %s: bad coordinates", s);
+        double *dst = s[1] == '0' ? p->claw_xy[s[0] - 'A'] : p->joint_xy[s[0] - 'A'];
+        dst[0] = x[i];
+        dst[1] = y[i];
+    }
+    return EMA_OK;
+}
+
+/* Add a parameter named prefix_suffix (suffix may be "") with default
+ * bounds: [v/10, 10 v] on a log scale, or [lo, hi] linearly. */
+static ema_status addp(mdl_desc *d, const char *prefix, const char *suffix, const char *unit,
+                       double v, int log_scale, double lo, double hi, int *idx, ema_error *err)
+{
+    mdl_param p;
+    memset(&p, 0, sizeof p);
+    snprintf(p.name, sizeof p.name, "%s%s%s", prefix, suffix[0] ? "_" : "", suffix);
+    snprintf(p.unit, sizeof p.unit, "%s", unit);
+    p.value = v;
+    p.log_scale = log_scale;
+    p.lo = log_scale ? v / 10 : lo;
+    p.hi = log_scale ? v * 10 : hi;
+    return mdl_desc_add_param(d, &p, idx, err);
+}
+
+static mdl_connector connector(const char *name, const char *leg, mdl_conn_kind kind,
+                               mdl_anchor a, mdl_anchor b, int pk, int pc)
+{
+    mdl_connector c;
+    memset(&c, 0, sizeof c);
+    snprintf(c.name, sizeof c.name, "%s", name);
+    snprintf(c.leg, sizeof c.leg, "%s", leg);
+    c.kind = kind;
+    c.a = a;
+    c.b = b;
+    c.p_k = pk;
+    c.p_c = pc;
+    c.p_eta = c.p_cfrac = c.p_alpha = -1;
+    return c;
+}
+
+/* Damping-law parameters of one joint or contact group (group "leg" or
+ * "ground", key "f1" or "lf1"), or -1s for viscous. */
+typedef struct {
+    int eta, cf, alpha;
+} law_params;
+
+static ema_status add_law(mdl_desc *d, mdl_law law, const char *group, const char *key,
+                          law_params *lp, ema_error *err)
+{
+    char pre[MDL_NAME_MAX];
+    ema_status st = EMA_OK;
+    lp->eta = lp->cf = lp->alpha = -1;
+    if (law == MDL_LAW_HYSTERETIC) {
+        snprintf(pre, sizeof pre, "eta_%s", group);
+        st = addp(d, pre, key, "1", 0.0, 0, 0.0, 2.0, &lp->eta, err);
+    } else if (law == MDL_LAW_FRACTIONAL) {
+        snprintf(pre, sizeof pre, "cf_%s", group);
+        st = addp(d, pre, key, "N s^a/m", 0.0, 0, 0.0, 20.0, &lp->cf, err);
+        snprintf(pre, sizeof pre, "alpha_%s", group);
+        if (!st)
+            st = addp(d, pre, key, "1", 0.5, 0, 0.05, 0.95, &lp->alpha, err);
+    }
+    return st;
+}
+
+static void apply_law(mdl_connector *c, const law_params *lp)
+{
+    c->p_eta = lp->eta;
+    c->p_cfrac = lp->cf;
+    c->p_alpha = lp->alpha;
+}
+
+#define TRY(call)                                                                        \
+    do {                                                                                 \
+        if ((st = (call)) != EMA_OK)                                                     \
+            goto fail;                                                                   \
+    } while (0)
+
+mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *o,
+                          ema_error *err)
+{
+    if (o->leg_segments != 1 && o->leg_segments != 2) {
+        ema_error_set(err, EMA_EARG, NULL, 0, "legs have 1 or 2 segments, not %d",
+                      o->leg_segments);
+        return NULL;
+    }
+    if (o->law != MDL_LAW_VISCOUS && o->law != MDL_LAW_HYSTERETIC &&
+        o->law != MDL_LAW_FRACTIONAL) {
+        ema_error_set(err, EMA_EARG, NULL, 0, "unknown damping law %d", (int)o->law);
+        return NULL;
+    }
+    mdl_desc *d = mdl_desc_create();
+    if (!d) {
+        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        return NULL;
+    }
+    ema_status st;
+    int leg_body = 0; /* body index carrying the leg joints */
+    if (!o->body_split) {
+        int pm, pix, piy, b;
+        TRY(addp(d, "m_body", "", "kg", p->m_body, 1, 0, 0, &pm, err));
+        TRY(addp(d, "i_pitch", "", "kg m^2", p->i_pitch, 1, 0, 0, &pix, err));
+        TRY(addp(d, "i_roll", "", "kg m^2", p->i_roll, 1, 0, 0, &piy, err));
+        mdl_body body = {"body", MDL_DOF_BOUNCE | MDL_DOF_PITCH | MDL_DOF_ROLL,
+                         MDL_PART_CEPH | MDL_PART_ABD, 0.0, 0.0, pm, pix, piy};
+        TRY(mdl_desc_add_body(d, &body, &b, err));
+        leg_body = b;
+    } else {
+        /* two equal halves at +-s keep the centre; their own inertias make
+         * up the rest of the pitch inertia and split the roll inertia */
+        double half = p->m_body / 2;
+        double s = fmin(split_offset_max_m, sqrt(0.5 * p->i_pitch / p->m_body));
+        double ip = (p->i_pitch - p->m_body * s * s) / 2, ir = p->i_roll / 2;
+        int pmc, pma, pic, pia, prc, pra, bc, ba;
+        TRY(addp(d, "m_ceph", "", "kg", half, 1, 0, 0, &pmc, err));
+        TRY(addp(d, "m_abd", "", "kg", half, 1, 0, 0, &pma, err));
+        TRY(addp(d, "i_pitch_ceph", "", "kg m^2", ip, 1, 0, 0, &pic, err));
+        TRY(addp(d, "i_pitch_abd", "", "kg m^2", ip, 1, 0, 0, &pia, err));
+        TRY(addp(d, "i_roll_ceph", "", "kg m^2", ir, 1, 0, 0, &prc, err));
+        TRY(addp(d, "i_roll_abd", "", "kg m^2", ir, 1, 0, 0, &pra, err));
+        unsigned all = MDL_DOF_BOUNCE | MDL_DOF_PITCH | MDL_DOF_ROLL;
+        mdl_body ceph = {"ceph", all, MDL_PART_CEPH, 0.0, s, pmc, pic, prc};
+        mdl_body abd = {"abd", all, MDL_PART_ABD, 0.0, -s, pma, pia, pra};
+        TRY(mdl_desc_add_body(d, &ceph, &bc, err));
+        TRY(mdl_desc_add_body(d, &abd, &ba, err));
+        leg_body = bc;
+        /* pedicel: each mode of the abdomen about the pedicel at pedicel_hz */
+        double wp = 2 * M_PI * pedicel_hz;
+        double mred = half / 2, iabd = ip + half * s * s;
+        double kv = mred * wp * wp, kp = iabd * wp * wp, kr = ir * wp * wp;
+        int pkv, pcv, pkp, pcp, pkr, pcr;
+        TRY(addp(d, "k_ped", "", "N/m", kv, 1, 0, 0, &pkv, err));
+        TRY(addp(d, "c_ped", "", "N s/m", 2 * joint_zeta * sqrt(kv * mred), 1, 0, 0, &pcv,
+                 err));
+        TRY(addp(d, "kp_ped", "", "N m/rad", kp, 1, 0, 0, &pkp, err));
+        TRY(addp(d, "cp_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kp * iabd), 1, 0, 0,
+                 &pcp, err));
+        TRY(addp(d, "kr_ped", "", "N m/rad", kr, 1, 0, 0, &pkr, err));
+        TRY(addp(d, "cr_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kr * ir), 1, 0, 0, &pcr,
+                 err));
+        mdl_anchor ac = {MDL_AT_BODY, bc, 0.0, 0.0}, aa = {MDL_AT_BODY, ba, 0.0, 0.0};
+        mdl_connector c = connector("pedicel", "", MDL_CONN_VERTICAL, ac, aa, pkv, pcv);
+        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        c = connector("pedicel_pitch", "", MDL_CONN_PITCH, ac, aa, pkp, pcp);
+        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        c = connector("pedicel_roll", "", MDL_CONN_ROLL, ac, aa, pkr, pcr);
+        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+    }
+    /* leg parameters: per pair (symmetric) or per leg */
+    int nkey = o->asymmetric ? MDL_NLEG : MDL_NPAIR;
+    int pm[MDL_NLEG], pk[MDL_NLEG], pc[MDL_NLEG], pkg[MDL_NLEG], pcg[MDL_NLEG];
+    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG];
+    law_params lj[MDL_NLEG], lg[MDL_NLEG];
+    for (int kidx = 0; kidx < nkey; kidx++) {
+        /* pair of this key: the pair itself, or the pair of leg kidx */
+        int pr = o->asymmetric ? leg_pair[kidx] : kidx;
+        const char *key = o->asymmetric ? mdl_leg_names[kidx] : pair_names[kidx];
+        double ml = p->m_leg[pr] * (o->leg_segments == 2 ? proximal_share : 1.0);
+        TRY(addp(d, "m_leg", key, "kg", ml, 1, 0, 0, &pm[kidx], err));
+        TRY(addp(d, "k_leg", key, "N/m", p->k_leg[pr], 1, 0, 0, &pk[kidx], err));
+        TRY(addp(d, "c_leg", key, "N s/m", p->c_leg[pr], 1, 0, 0, &pc[kidx], err));
+        TRY(addp(d, "k_ground", key, "N/m", p->k_ground[pr], 1, 0, 0, &pkg[kidx], err));
+        TRY(addp(d, "c_ground", key, "N s/m", p->c_ground[pr], 1, 0, 0, &pcg[kidx], err));
+        TRY(add_law(d, o->law, "leg", key, &lj[kidx], err));
+        TRY(add_law(d, o->law, "ground", key, &lg[kidx], err));
+        if (o->leg_segments == 2) {
+            double md = p->m_leg[pr] * (1 - proximal_share);
+            double wk = 2 * M_PI * knee_hz, kk = md * wk * wk;
+            TRY(addp(d, "m_dist", key, "kg", md, 1, 0, 0, &pmd[kidx], err));
+            TRY(addp(d, "k_knee", key, "N/m", kk, 1, 0, 0, &pkk[kidx], err));
+            TRY(addp(d, "c_knee", key, "N s/m", 2 * joint_zeta * sqrt(kk * md), 1, 0, 0,
+                     &pck[kidx], err));
+        }
+    }
+    for (int leg = 0; leg < MDL_NLEG; leg++) {
+        int kidx = o->asymmetric ? leg : leg_pair[leg];
+        const char *ln = mdl_leg_names[leg];
+        const double *jx = p->joint_xy[leg], *cx = p->claw_xy[leg];
+        mdl_mass ms;
+        memset(&ms, 0, sizeof ms);
+        snprintf(ms.name, sizeof ms.name, "leg_%s", ln);
+        snprintf(ms.leg, sizeof ms.leg, "%s", ln);
+        ms.pt_lo = o->leg_segments == 2 ? 3 : 1;
+        ms.pt_hi = 5;
+        ms.x_m = (jx[0] + cx[0]) / 2;
+        ms.y_m = (jx[1] + cx[1]) / 2;
+        ms.p_m = pm[kidx];
+        int prox, claw_mass;
+        TRY(mdl_desc_add_mass(d, &ms, &prox, err));
+        claw_mass = prox;
+        char cname[MDL_NAME_MAX];
+        if (o->leg_segments == 2) {
+            snprintf(ms.name, sizeof ms.name, "leg_%s_dist", ln);
+            ms.pt_lo = 1;
+            ms.pt_hi = 2;
+            ms.x_m = (jx[0] + 3 * cx[0]) / 4;
+            ms.y_m = (jx[1] + 3 * cx[1]) / 4;
+            ms.p_m = pmd[kidx];
+            TRY(mdl_desc_add_mass(d, &ms, &claw_mass, err));
+            snprintf(cname, sizeof cname, "knee_%s", ln);
+            mdl_anchor a = {MDL_AT_MASS, prox, 0, 0}, b = {MDL_AT_MASS, claw_mass, 0, 0};
+            mdl_connector c = connector(cname, ln, MDL_CONN_VERTICAL, a, b, pkk[kidx],
+                                        pck[kidx]);
+            TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        }
+        snprintf(cname, sizeof cname, "joint_%s", ln);
+        mdl_anchor am = {MDL_AT_MASS, prox, 0, 0};
+        mdl_anchor ab = {MDL_AT_BODY, leg_body, jx[0], jx[1]};
+        mdl_connector c = connector(cname, ln, MDL_CONN_VERTICAL, am, ab, pk[kidx], pc[kidx]);
+        apply_law(&c, &lj[kidx]);
+        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        snprintf(cname, sizeof cname, "ground_%s", ln);
+        mdl_anchor ac = {MDL_AT_MASS, claw_mass, 0, 0};
+        mdl_anchor ag = {MDL_AT_GROUND, 0, cx[0], cx[1]};
+        c = connector(cname, ln, MDL_CONN_VERTICAL, ac, ag, pkg[kidx], pcg[kidx]);
+        apply_law(&c, &lg[kidx]);
+        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+    }
+    if (o->base_gradient) {
+        int gx, gy;
+        TRY(addp(d, "g_x", "", "1/m", 0.0, 0, -20.0, 20.0, &gx, err));
+        TRY(addp(d, "g_y", "", "1/m", 0.0, 0, -20.0, 20.0, &gy, err));
+        TRY(mdl_desc_set_base_gradient(d, gx, gy, err));
+    }
+    return d;
+fail:
+    mdl_desc_free(d);
+    return NULL;
+}
+
+mdl_model *mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
+                             ema_error *err)
+{
+    mdl_desc *d = mdl_spider_desc(p, o, err);
+    if (!d)
+        return NULL;
+    mdl_model *m = mdl_create(d, err);
+    mdl_desc_free(d);
+    return m;
+}
