@@ -1,0 +1,119 @@
+/* identify.h - modal identification: poly-reference LSCF (PolyMAX) over all
+ * model orders from one build, a stabilisation diagram, automatic pole
+ * selection by clustering, and LSFD mode shapes for absolute acceleration
+ * transmissibilities, with quality indicators.
+ *
+ * Lifecycle: idf_default_params() -> idf_create(sizes) -> idf_run(data) ->
+ * read idf_get_result() -> idf_free().  The library never prints or exits.
+ * Units inside are SI: frequencies in Hz where a name says _hz, poles in
+ * rad/s, damping ratios dimensionless.
+ */
+#ifndef EMA_IDENTIFY_H
+#define EMA_IDENTIFY_H
+
+#include <complex.h>
+
+#include "ema_error.h"
+
+enum { IDF_MAX_LIST = 32 };     /* most --pick / --drop frequencies */
+
+/* Residual terms of the LSFD model (bit flags); see lsfd.c for why these. */
+enum {
+    IDF_RES_UPPER = 1,          /* modes above the band: real constant + real * j omega */
+    IDF_RES_LOWER = 2           /* modes below the band: real / (j omega) + real / (j omega)^2 */
+};
+
+typedef struct {
+    double f_lo_hz, f_hi_hz;    /* analysis band, Hz (default 20, 200) */
+    int p_min, p_max, p_step;   /* model orders of the diagram (default 2..120 step 2) */
+    double tol_f;               /* stabilisation: relative frequency change (0.01) */
+    double tol_zeta;            /* relative damping change (0.05) */
+    double tol_mac;             /* shape MAC to the previous order (0.98) */
+    double zeta_max;            /* poles with a larger damping ratio are dropped (0.5; the
+                                   spider's first mode has 0.23, so the usual 0.2 is too low) */
+    double prune_gain;          /* LSFD pruning: a mode whose removal raises the normalised
+                                   synthesis error by less than this is dropped (0.005) */
+    int residuals;              /* IDF_RES_* flags (default both) */
+    double pick_hz[IDF_MAX_LIST];  /* technician: force a mode near each (Hz) */
+    int npick;
+    double drop_hz[IDF_MAX_LIST];  /* technician: drop the mode nearest each (Hz) */
+    int ndrop;
+    double pick_tol;            /* relative frequency window for pick and drop (0.1) */
+} idf_params;
+
+idf_params idf_default_params(void);
+
+/* One identified mode. */
+typedef struct {
+    double freq_hz;             /* undamped natural frequency |lambda|/(2 pi), Hz */
+    double zeta;                /* damping ratio -Re(lambda)/|lambda| */
+    double complex lambda;      /* pole, rad/s, Im > 0 */
+    double complex *shape;      /* shape: [no] complex, unit-scaled (max |.| = 1, rotated
+                                   by -1/2 arg sum phi^2); for several references the
+                                   dominant left singular vector of the residues */
+    double complex *participation; /* participation: [ni] complex, residue = shape * part. */
+    double mpc;                 /* modal phase collinearity, 0..1 (not mean-centred) */
+    double mpd_deg;             /* mean phase deviation, degrees, 0..90 */
+    double std_f_hz;            /* cluster spread: std of member frequencies, Hz */
+    double std_zeta;            /* std of member damping ratios */
+    double min_mac;             /* smallest MAC of a member's shape to the representative */
+    int cluster_size;           /* members (at most one per order) */
+    int forced;                 /* 1 when kept or added by a --pick */
+} idf_mode;
+
+/* One pole of the stabilisation diagram (stable and in band). */
+typedef struct {
+    int order;                  /* model order p */
+    double freq_hz, zeta;
+    char cls;                   /* 'o' new, 'f' f stable, 'd' f+zeta, 'v' f+shape, 's' all */
+    int mode;                   /* index of the final mode whose cluster holds it, -1 none */
+    int selected;               /* 1 for the pole that represents that mode */
+} idf_stab_pole;
+
+typedef struct {
+    int no, ni;                 /* outputs and references */
+    int nmode;
+    idf_mode *modes;            /* modes: [nmode], sorted by frequency */
+    double *automac;            /* automac: [nmode][nmode] MAC of the shapes */
+    int nstab;
+    idf_stab_pole *stab;        /* stab: [nstab], by order then frequency */
+    double *frac;               /* frac: [no] FRF correlation of synthesis and data, 0..1
+                                   (over all references of an output) */
+    double *fit_err;            /* fit_err: [no] sum|H - Hs|^2 / sum|H|^2 over the band */
+    int nline;
+    double *f_line_hz;          /* f_line_hz: [nline] band lines used, Hz */
+    double complex *H_syn;      /* H_syn: [no][ni][nline] LSFD synthesis, units of H */
+    int orders_used;            /* highest order the data allowed (== p_max) */
+} idf_result;
+
+typedef struct idf idf;
+
+/* Workspaces for nf lines, no outputs, ni references.  Checks the params
+ * (EMA_EARG: empty band, bad orders, ...).  Returns NULL with err filled. */
+idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err);
+
+/* Identify.
+ *   f_hz: [nf] evenly spaced line frequencies, Hz
+ *   H:    [no][ni][nf] complex FRFs (here transmissibilities, (m/s^2)/(m/s^2))
+ *   w:    [nf] line weights >= 0 (0 masks a line), or NULL for all ones
+ * Errors: EMA_EDATA (NaN/Inf in H in the band, too few lines, all-zero
+ * output), EMA_ERANGE (order larger than the lines allow, band outside the
+ * data), EMA_ENUMERIC.  The result stays valid until the next run or free. */
+ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const double *w,
+                   ema_error *err);
+
+const idf_result *idf_get_result(const idf *h);
+
+void idf_free(idf *h);
+
+/* MAC of two complex vectors of length n, 0..1 (0 when either is zero). */
+double idf_mac(const double complex *a, const double complex *b, int n);
+
+/* The `ema identify` stage without argument parsing or printing: reads
+ * out_dir/frf.uff (and acquire.json for the specimen), identifies, and
+ * writes modes.json, modes.uff and stabilisation.csv in one group commit.
+ * When res_out is not NULL, *res_out receives the number of modes. */
+ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_out,
+                         ema_error *err);
+
+#endif
