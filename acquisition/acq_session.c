@@ -1,0 +1,880 @@
+/* acq_session.c - session.ini through libinih, points.csv through a small
+ * line-counting CSV reader, records through libsndfile.
+ *
+ * Debian's inih calls the handler without a line number, so the manifest is
+ * fed through ini_parse_stream with a reader that counts the lines it hands
+ * out: when the handler runs, the counter is the line of the key.
+ */
+#include "acq_session.h"
+
+#include <assert.h>
+#include <ctype.h>
+#include <dirent.h>
+#include <errno.h>
+#include <ini.h>
+#include <math.h>
+#include <sndfile.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "atomic_file.h"
+
+struct acq_session {
+    char dir[EMA_PATH_MAX];
+    char ini_path[EMA_PATH_MAX];
+    char csv_path[EMA_PATH_MAX];
+    acq_manifest m;
+    acq_point *point;      /* point: [npoint] rows of points.csv in file order */
+    size_t npoint, nmeasured;
+    acq_extra *extra;      /* extra: [nextra] unknown manifest keys */
+    size_t nextra;
+    acq_note *note;        /* note: [nnote] */
+    size_t nnote, note_cap;
+    size_t nframes;
+    double *chunk;         /* chunk: [ACQ_CHUNK_FRAMES][chunk_channels] read buffer */
+    int chunk_channels;
+};
+
+enum { ACQ_CHUNK_FRAMES = 4096, ACQ_LINE_MAX = 4096 };
+
+static const char *const reason_names[ACQ_NREASONS] = {
+    "ok",      "missing", "unreadable", "wrong-rate", "too-few-channels", "short",
+    "long",    "nan",     "inf",        "clipped",    "dropout",          "moved",
+};
+
+const char *acq_reason_name(acq_reason r)
+{
+    return (r >= 0 && r < ACQ_NREASONS) ? reason_names[r] : "unknown";
+}
+
+/* ---- manifest ---------------------------------------------------------- */
+
+/* Which keys the reader knows; "have" marks the ones seen. */
+typedef enum { K_TEXT, K_REAL, K_INT, K_QUANTITY } key_kind;
+
+typedef struct {
+    const char *section, *key;
+    key_kind kind;
+    int required;
+    double lo, hi;       /* allowed range for K_REAL / K_INT */
+} key_spec;
+
+static const key_spec keys[] = {
+    {"session", "specimen", K_TEXT, 1, 0, 0},
+    {"session", "species", K_TEXT, 0, 0, 0},
+    {"session", "date", K_TEXT, 0, 0, 0},
+    {"session", "mass_g", K_REAL, 0, 0.0, 1.0e4},
+    {"session", "sample_rate", K_REAL, 1, 1.0, ACQ_MAX_SAMPLE_RATE_HZ},
+    {"session", "repeats", K_INT, 1, 1, ACQ_MAX_REPEATS},
+    {"session", "records", K_TEXT, 1, 0, 0},
+    {"session", "points", K_TEXT, 1, 0, 0},
+    {"reference", "channel", K_INT, 1, 1, ACQ_MAX_CHANNEL},
+    {"reference", "quantity", K_QUANTITY, 1, 0, 0},
+    {"reference", "unit", K_TEXT, 0, 0, 0},
+    {"reference", "sensitivity", K_REAL, 1, 1e-12, 1e12},
+    {"reference", "full_scale", K_REAL, 1, 1e-12, 1e12},
+    {"response", "channel", K_INT, 1, 1, ACQ_MAX_CHANNEL},
+    {"response", "quantity", K_QUANTITY, 1, 0, 0},
+    {"response", "unit", K_TEXT, 0, 0, 0},
+    {"response", "sensitivity", K_REAL, 1, 1e-12, 1e12},
+    {"response", "full_scale", K_REAL, 1, 1e-12, 1e12},
+    {"response", "delay_us", K_REAL, 0, -ACQ_MAX_DELAY_US, ACQ_MAX_DELAY_US},
+};
+enum { NKEYS = sizeof keys / sizeof keys[0] };
+
+typedef struct {
+    FILE *fp;
+    long line;         /* line of the text most recently handed to inih */
+    int at_line_start;
+    acq_session *s;
+    long key_line[NKEYS];
+    ema_status st;     /* first error met in the handler */
+    ema_error *err;
+    size_t extra_cap;
+} ini_ctx;
+
+/* fgets that counts lines, for ini_parse_stream. */
+static char *counting_reader(char *str, int num, void *stream)
+{
+    ini_ctx *c = stream;
+    char *r = fgets(str, num, c->fp);
+    if (!r)
+        return NULL;
+    if (c->at_line_start)
+        c->line++;
+    size_t len = strlen(r);
+    c->at_line_start = len > 0 && r[len - 1] == '\n';
+    return r;
+}
+
+/* Parse a whole number or real; trailing blanks allowed, nothing else. */
+static int parse_real(const char *v, double *out)
+{
+    char *end;
+    errno = 0;
+    double x = strtod(v, &end);
+    if (end == v || errno == ERANGE || !isfinite(x))
+        return 0;
+    while (isspace((unsigned char)*end))
+        end++;
+    if (*end)
+        return 0;
+    *out = x;
+    return 1;
+}
+
+static int parse_quantity(const char *v, acq_quantity *q)
+{
+    if (!strcmp(v, "displacement"))
+        *q = ACQ_DISPLACEMENT;
+    else if (!strcmp(v, "velocity"))
+        *q = ACQ_VELOCITY;
+    else if (!strcmp(v, "acceleration"))
+        *q = ACQ_ACCELERATION;
+    else
+        return 0;
+    return 1;
+}
+
+static acq_channel *channel_of(acq_manifest *m, const char *section)
+{
+    return !strcmp(section, "reference") ? &m->reference : &m->response;
+}
+
+static int copy_text(char *dst, size_t n, const char *src)
+{
+    return snprintf(dst, n, "%s", src) < (int)n;
+}
+
+static ema_status store_value(ini_ctx *c, int k, const char *value)
+{
+    acq_manifest *m = &c->s->m;
+    const key_spec *ks = &keys[k];
+    const char *file = c->s->ini_path;
+    double x = 0;
+    acq_quantity q = ACQ_VELOCITY;
+    switch (ks->kind) {
+    case K_TEXT:
+        break;
+    case K_REAL:
+    case K_INT:
+        if (!parse_real(value, &x))
+            return ema_error_set(c->err, EMA_EFORMAT, file, c->line,
+                                 "[%s] %s = '%s' is not a number", ks->section, ks->key, value);
+        if (ks->kind == K_INT && x != floor(x))
+            return ema_error_set(c->err, EMA_EFORMAT, file, c->line,
+                                 "[%s] %s = '%s' is not a whole number", ks->section, ks->key,
+                                 value);
+        if (x < ks->lo || x > ks->hi)
+            return ema_error_set(c->err, EMA_ERANGE, file, c->line,
+                                 "[%s] %s = %g is outside [%g, %g]", ks->section, ks->key, x,
+                                 ks->lo, ks->hi);
+        break;
+    case K_QUANTITY:
+        if (!parse_quantity(value, &q))
+            return ema_error_set(c->err, EMA_EFORMAT, file, c->line,
+                                 "[%s] quantity = '%s': expected displacement, velocity or "
+                                 "acceleration",
+                                 ks->section, value);
+        break;
+    }
+    int ok = 1;
+    const char *sec = ks->section, *key = ks->key;
+    if (!strcmp(sec, "session")) {
+        if (!strcmp(key, "specimen"))
+            ok = copy_text(m->specimen, sizeof m->specimen, value);
+        else if (!strcmp(key, "species"))
+            ok = copy_text(m->species, sizeof m->species, value);
+        else if (!strcmp(key, "date"))
+            ok = copy_text(m->date, sizeof m->date, value);
+        else if (!strcmp(key, "mass_g"))
+            m->mass_kg = x * 1e-3;
+        else if (!strcmp(key, "sample_rate"))
+            m->sample_rate_hz = x;
+        else if (!strcmp(key, "repeats"))
+            m->repeats = (int)x;
+        else if (!strcmp(key, "records"))
+            ok = copy_text(m->records, sizeof m->records, value);
+        else if (!strcmp(key, "points"))
+            ok = copy_text(m->points, sizeof m->points, value);
+    } else {
+        acq_channel *ch = channel_of(m, sec);
+        if (!strcmp(key, "channel"))
+            ch->channel = (int)x;
+        else if (!strcmp(key, "quantity"))
+            ch->quantity = q;
+        else if (!strcmp(key, "unit"))
+            ok = copy_text(ch->unit, sizeof ch->unit, value);
+        else if (!strcmp(key, "sensitivity"))
+            ch->sensitivity = x;
+        else if (!strcmp(key, "full_scale"))
+            ch->full_scale = x;
+        else if (!strcmp(key, "delay_us"))
+            ch->delay_s = x * 1e-6;
+    }
+    if (!ok)
+        return ema_error_set(c->err, EMA_ERANGE, file, c->line, "[%s] %s: value too long", sec,
+                             key);
+    return EMA_OK;
+}
+
+static int key_index(const char *section, const char *key)
+{
+    for (int k = 0; k < NKEYS; k++)
+        if (!strcmp(keys[k].section, section) && !strcmp(keys[k].key, key))
+            return k;
+    assert(0 && "unknown key_spec");
+    return 0;
+}
+
+static int manifest_handler(void *user, const char *section, const char *name, const char *value)
+{
+    ini_ctx *c = user;
+    if (c->st)
+        return 0;
+    for (int k = 0; k < NKEYS; k++) {
+        if (strcmp(keys[k].section, section) || strcmp(keys[k].key, name))
+            continue;
+        if (c->key_line[k]) {
+            c->st = ema_error_set(c->err, EMA_EFORMAT, c->s->ini_path, c->line,
+                                  "[%s] %s given twice (first on line %ld)", section, name,
+                                  c->key_line[k]);
+            return 0;
+        }
+        c->key_line[k] = c->line;
+        c->st = store_value(c, k, value);
+        return c->st == EMA_OK;
+    }
+    acq_session *s = c->s;
+    if (s->nextra == c->extra_cap) {
+        size_t cap = c->extra_cap ? 2 * c->extra_cap : 8;
+        acq_extra *e = realloc(s->extra, cap * sizeof *e);
+        if (!e) {
+            c->st = ema_error_set(c->err, EMA_ENOMEM, s->ini_path, c->line, "out of memory");
+            return 0;
+        }
+        s->extra = e;
+        c->extra_cap = cap;
+    }
+    acq_extra *e = &s->extra[s->nextra++];
+    snprintf(e->section, sizeof e->section, "%s", section);
+    snprintf(e->key, sizeof e->key, "%s", name);
+    snprintf(e->value, sizeof e->value, "%s", value);
+    e->line = c->line;
+    return 1;
+}
+
+static ema_status read_manifest(acq_session *s, ema_error *err)
+{
+    ini_ctx c;
+    memset(&c, 0, sizeof c);
+    c.s = s;
+    c.err = err;
+    c.at_line_start = 1;
+    s->m.mass_kg = -1;
+    c.fp = fopen(s->ini_path, "r");
+    if (!c.fp)
+        return ema_error_set(err, EMA_EIO, s->ini_path, 0, "cannot open: %s", strerror(errno));
+    int r = ini_parse_stream(counting_reader, &c, manifest_handler, &c);
+    fclose(c.fp);
+    if (c.st)
+        return c.st;
+    if (r != 0)
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, r > 0 ? r : 0,
+                             r > 0 ? "not a 'key = value' line or [section]" : "cannot read");
+    for (int k = 0; k < NKEYS; k++)
+        if (keys[k].required && !c.key_line[k])
+            return ema_error_set(err, EMA_EMISSING, s->ini_path, 0,
+                                 "missing key '%s' in section [%s]", keys[k].key,
+                                 keys[k].section);
+    if (s->m.reference.quantity != ACQ_ACCELERATION)
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, c.key_line[key_index("reference", "quantity")],
+                             "[reference] quantity must be acceleration (plate accelerometer)");
+    if (s->m.reference.channel == s->m.response.channel)
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, c.key_line[key_index("response", "channel")],
+                             "[response] channel is the reference channel");
+    const char *pat = s->m.records;
+    const char *slash = strrchr(pat, '/');
+    const char *pp = strstr(pat, "{point}"), *rp = strstr(pat, "{repeat}");
+    if (!pp || !rp || strstr(pp + 1, "{point}") || strstr(rp + 1, "{repeat}") ||
+        (slash && (pp < slash || rp < slash)) || pat[0] == '/')
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, c.key_line[key_index("session", "records")],
+                             "[session] records = '%s': need one {point} and one {repeat} in "
+                             "the file name, relative to the session folder",
+                             pat);
+    return EMA_OK;
+}
+
+/* ---- points.csv -------------------------------------------------------- */
+
+/* Split a CSV line in place: fields separated by commas, blanks trimmed,
+ * optional double quotes removed.  Returns the field count (at most max). */
+static int split_csv(char *line, char **field, int max)
+{
+    int n = 0;
+    char *p = line;
+    for (;;) {
+        while (*p == ' ' || *p == '\t')
+            p++;
+        char *start = p, *end;
+        if (*p == '"') {
+            start = ++p;
+            while (*p && *p != '"')
+                p++;
+            end = p;
+            if (*p == '"')
+                p++;
+            while (*p && *p != ',')
+                p++;
+        } else {
+            while (*p && *p != ',')
+                p++;
+            end = p;
+            while (end > start && (end[-1] == ' ' || end[-1] == '\t'))
+                end--;
+        }
+        char sep = *p;
+        *end = '\0';
+        if (n < max)
+            field[n] = start;
+        n++;
+        if (sep != ',')
+            break;
+        p++;
+    }
+    return n;
+}
+
+enum { CSV_MAX_FIELDS = 64 };
+
+static ema_status read_points(acq_session *s, ema_error *err)
+{
+    const char *path = s->csv_path;
+    FILE *fp = fopen(path, "r");
+    if (!fp)
+        return ema_error_set(err, EMA_EIO, path, 0, "cannot open: %s", strerror(errno));
+    char line[ACQ_LINE_MAX];
+    char *field[CSV_MAX_FIELDS];
+    int col[5] = {-1, -1, -1, -1, -1}; /* point, part, x_mm, y_mm, z_mm */
+    static const char *const col_name[5] = {"point", "part", "x_mm", "y_mm", "z_mm"};
+    int nheader = 0;
+    long lineno = 0;
+    size_t cap = 0;
+    ema_status st = EMA_OK;
+    while (fgets(line, sizeof line, fp)) {
+        lineno++;
+        size_t len = strlen(line);
+        if (len == sizeof line - 1 && line[len - 1] != '\n') {
+            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "line longer than %d bytes",
+                               ACQ_LINE_MAX - 2);
+            break;
+        }
+        while (len && (line[len - 1] == '\n' || line[len - 1] == '\r'))
+            line[--len] = '\0';
+        char *p = line;
+        while (*p == ' ' || *p == '\t')
+            p++;
+        if (!*p || *p == '#')
+            continue;
+        int n = split_csv(line, field, CSV_MAX_FIELDS);
+        if (n > CSV_MAX_FIELDS) {
+            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "more than %d columns",
+                               CSV_MAX_FIELDS);
+            break;
+        }
+        if (!nheader) {
+            nheader = n;
+            for (int i = 0; i < n; i++)
+                for (int c = 0; c < 5; c++)
+                    if (!strcmp(field[i], col_name[c]))
+                        col[c] = i;
+            for (int c = 0; c < 5 && !st; c++)
+                if (col[c] < 0)
+                    st = ema_error_set(err, EMA_EMISSING, path, lineno,
+                                       "header lacks the column '%s'", col_name[c]);
+            if (st)
+                break;
+            continue;
+        }
+        if (n != nheader) {
+            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "%d fields, the header has %d",
+                               n, nheader);
+            break;
+        }
+        if (s->npoint == cap) {
+            cap = cap ? 2 * cap : 64;
+            acq_point *np = realloc(s->point, cap * sizeof *np);
+            if (!np) {
+                st = ema_error_set(err, EMA_ENOMEM, path, lineno, "out of memory");
+                break;
+            }
+            s->point = np;
+        }
+        acq_point *pt = &s->point[s->npoint];
+        memset(pt, 0, sizeof *pt);
+        pt->line = lineno;
+        const char *name = field[col[0]];
+        if (!name[0] || strlen(name) >= sizeof pt->name || strpbrk(name, "/ \t")) {
+            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s'", name);
+            break;
+        }
+        for (size_t i = 0; i < s->npoint && !st; i++)
+            if (!strcmp(s->point[i].name, name))
+                st = ema_error_set(err, EMA_EFORMAT, path, lineno,
+                                   "point '%s' already on line %ld", name, s->point[i].line);
+        if (st)
+            break;
+        strcpy(pt->name, name);
+        snprintf(pt->part, sizeof pt->part, "%s", field[col[1]]);
+        for (int c = 0; c < 3 && !st; c++) {
+            double mm;
+            if (!parse_real(field[col[2 + c]], &mm))
+                st = ema_error_set(err, EMA_EFORMAT, path, lineno, "%s = '%s' is not a number",
+                                   col_name[2 + c], field[col[2 + c]]);
+            else
+                pt->xyz_m[c] = mm * 1e-3;
+        }
+        if (st)
+            break;
+        pt->measured = strcmp(pt->part, "claw") != 0;
+        if (pt->measured)
+            pt->row = (int)++s->nmeasured;
+        s->npoint++;
+    }
+    if (!st && ferror(fp))
+        st = ema_error_set(err, EMA_EIO, path, lineno, "read error");
+    fclose(fp);
+    if (!st && !nheader)
+        st = ema_error_set(err, EMA_EFORMAT, path, 0, "empty file");
+    if (!st && !s->nmeasured)
+        st = ema_error_set(err, EMA_EMISSING, path, 0, "no measured points");
+    return st;
+}
+
+/* ---- records ------------------------------------------------------------- */
+
+static ema_status add_note(acq_session *s, const char *file, long line, ema_error *err,
+                           const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 5, 6)))
+#endif
+    ;
+
+static ema_status add_note(acq_session *s, const char *file, long line, ema_error *err,
+                           const char *fmt, ...)
+{
+    if (s->nnote == s->note_cap) {
+        size_t cap = s->note_cap ? 2 * s->note_cap : 8;
+        acq_note *n = realloc(s->note, cap * sizeof *n);
+        if (!n)
+            return ema_error_set(err, EMA_ENOMEM, file, line, "out of memory");
+        s->note = n;
+        s->note_cap = cap;
+    }
+    acq_note *n = &s->note[s->nnote++];
+    snprintf(n->file, sizeof n->file, "%s", file);
+    n->line = line;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(n->message, sizeof n->message, fmt, ap);
+    va_end(ap);
+    return EMA_OK;
+}
+
+/* Expand the pattern for a point name and repeat. */
+static int expand_pattern(const char *pat, const char *point, int repeat, char *out, size_t n)
+{
+    size_t o = 0;
+    for (const char *p = pat; *p;) {
+        char piece[ACQ_NAME_MAX];
+        const char *add;
+        size_t skip;
+        if (!strncmp(p, "{point}", 7)) {
+            add = point;
+            skip = 7;
+        } else if (!strncmp(p, "{repeat}", 8)) {
+            snprintf(piece, sizeof piece, "%d", repeat);
+            add = piece;
+            skip = 8;
+        } else {
+            piece[0] = *p;
+            piece[1] = '\0';
+            add = piece;
+            skip = 1;
+        }
+        size_t len = strlen(add);
+        if (o + len >= n)
+            return 0;
+        memcpy(out + o, add, len);
+        o += len;
+        p += skip;
+    }
+    out[o] = '\0';
+    return 1;
+}
+
+/* Match a file name against the pattern's file-name part; on success the
+ * point name and repeat number are filled.  {point} takes one or more
+ * characters, {repeat} one or more digits; the shortest match wins, which
+ * is unambiguous for names separated by a literal. */
+static int match_name(const char *pat, const char *name, char *point, size_t npoint,
+                      long *repeat)
+{
+    if (!*pat)
+        return !*name;
+    if (!strncmp(pat, "{point}", 7)) {
+        size_t len = strlen(name);
+        for (size_t k = 1; k <= len && k < npoint; k++) {
+            if (match_name(pat + 7, name + k, point, npoint, repeat)) {
+                memcpy(point, name, k);
+                point[k] = '\0';
+                return 1;
+            }
+        }
+        return 0;
+    }
+    if (!strncmp(pat, "{repeat}", 8)) {
+        size_t k = 0;
+        long r = 0;
+        while (isdigit((unsigned char)name[k]) && k < 6) {
+            r = 10 * r + (name[k] - '0');
+            k++;
+            if (match_name(pat + 8, name + k, point, npoint, repeat)) {
+                *repeat = r;
+                return 1;
+            }
+        }
+        return 0;
+    }
+    return *pat == *name && match_name(pat + 1, name + 1, point, npoint, repeat);
+}
+
+static long find_point(const acq_session *s, const char *name)
+{
+    for (size_t i = 0; i < s->npoint; i++)
+        if (!strcmp(s->point[i].name, name))
+            return (long)i;
+    return -1;
+}
+
+static int cmp_size(const void *a, const void *b)
+{
+    size_t x = *(const size_t *)a, y = *(const size_t *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* List the records folder against the pattern, note strays and points
+ * without records, and find the session's record length. */
+static ema_status scan_records(acq_session *s, ema_error *err)
+{
+    const char *pat = s->m.records;
+    const char *slash = strrchr(pat, '/');
+    char sub[ACQ_TEXT_MAX] = "";
+    if (slash)
+        snprintf(sub, sizeof sub, "%.*s", (int)(slash - pat), pat);
+    const char *name_pat = slash ? slash + 1 : pat;
+    char dirpath[EMA_PATH_MAX];
+    ema_status st = ema_path_join(dirpath, sizeof dirpath, s->dir, sub[0] ? sub : ".", err);
+    if (st)
+        return st;
+    DIR *d = opendir(dirpath);
+    if (!d)
+        return ema_error_set(err, EMA_EIO, dirpath, 0, "cannot list the records folder: %s",
+                             strerror(errno));
+    struct dirent *e;
+    while ((e = readdir(d)) && !st) {
+        char point[ACQ_NAME_MAX];
+        long repeat = 0;
+        if (e->d_name[0] == '.' || !match_name(name_pat, e->d_name, point, sizeof point, &repeat))
+            continue;
+        char path[EMA_PATH_MAX];
+        if ((st = ema_path_join(path, sizeof path, dirpath, e->d_name, err)))
+            break;
+        long i = find_point(s, point);
+        if (i < 0)
+            st = add_note(s, path, 0, err, "record for point '%s', which %s lacks; ignored",
+                          point, s->m.points);
+        else if (!s->point[i].measured)
+            st = add_note(s, path, 0, err, "record for '%s', a %s row (%s line %ld); ignored",
+                          point, s->point[i].part, s->m.points, s->point[i].line);
+        else if (repeat < 1 || repeat > s->m.repeats)
+            st = add_note(s, path, 0, err, "repeat %ld outside 1..%d; ignored", repeat,
+                          s->m.repeats);
+    }
+    closedir(d);
+    if (st)
+        return st;
+
+    size_t nrec = s->nmeasured * (size_t)s->m.repeats, nfr = 0;
+    size_t *frames = malloc((nrec ? nrec : 1) * sizeof *frames);
+    if (!frames)
+        return ema_error_set(err, EMA_ENOMEM, s->dir, 0, "out of memory");
+    for (size_t i = 0; i < s->npoint && !st; i++) {
+        if (!s->point[i].measured)
+            continue;
+        int found = 0;
+        for (int r = 1; r <= s->m.repeats && !st; r++) {
+            char path[EMA_PATH_MAX];
+            if ((st = acq_session_record_path(s, i, r, path, sizeof path, err)))
+                break;
+            SF_INFO info;
+            memset(&info, 0, sizeof info);
+            struct stat sb;
+            if (stat(path, &sb) != 0)
+                continue;
+            found = 1;
+            SNDFILE *f = sf_open(path, SFM_READ, &info);
+            if (!f)
+                continue;
+            sf_close(f);
+            if (info.channels > s->chunk_channels)
+                s->chunk_channels = info.channels;
+            int need = s->m.reference.channel > s->m.response.channel ? s->m.reference.channel
+                                                                      : s->m.response.channel;
+            if (info.samplerate == (int)lround(s->m.sample_rate_hz) && info.channels >= need &&
+                info.frames >= ACQ_MIN_FRAMES)
+                frames[nfr++] = (size_t)info.frames;
+        }
+        if (!found && !st) {
+            char path[EMA_PATH_MAX];
+            expand_pattern(pat, s->point[i].name, 1, path, sizeof path);
+            st = add_note(s, s->csv_path, s->point[i].line, err,
+                          "point '%s' has no records (%s ...); excluded", s->point[i].name, path);
+        }
+    }
+    if (!st && s->chunk_channels) {
+        /* sized here so reading records does not allocate */
+        s->chunk = malloc((size_t)ACQ_CHUNK_FRAMES * (size_t)s->chunk_channels * sizeof *s->chunk);
+        if (!s->chunk)
+            st = ema_error_set(err, EMA_ENOMEM, s->dir, 0, "out of memory");
+    }
+    if (!st && nfr) {
+        /* the most common length, so a few short records do not set it */
+        qsort(frames, nfr, sizeof *frames, cmp_size);
+        size_t best = frames[0], best_n = 0;
+        for (size_t a = 0; a < nfr;) {
+            size_t b = a;
+            while (b < nfr && frames[b] == frames[a])
+                b++;
+            if (b - a > best_n) {
+                best_n = b - a;
+                best = frames[a];
+            }
+            a = b;
+        }
+        s->nframes = best;
+    }
+    free(frames);
+    return st;
+}
+
+ema_status acq_session_record_path(const acq_session *s, size_t i, int repeat, char *buf,
+                                   size_t n, ema_error *err)
+{
+    char rel[EMA_PATH_MAX];
+    if (!expand_pattern(s->m.records, s->point[i].name, repeat, rel, sizeof rel))
+        return ema_error_set(err, EMA_ERANGE, s->ini_path, 0, "record path too long");
+    return ema_path_join(buf, n, s->dir, rel, err);
+}
+
+ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
+{
+    *out = NULL;
+    acq_session *s = calloc(1, sizeof *s);
+    if (!s)
+        return ema_error_set(err, EMA_ENOMEM, dir, 0, "out of memory");
+    ema_status st = EMA_OK;
+    if (snprintf(s->dir, sizeof s->dir, "%s", dir) >= (int)sizeof s->dir)
+        st = ema_error_set(err, EMA_ERANGE, dir, 0, "path too long");
+    struct stat sb;
+    if (!st && (stat(dir, &sb) != 0 || !S_ISDIR(sb.st_mode)))
+        st = ema_error_set(err, EMA_EIO, dir, 0, "not a session folder");
+    if (!st)
+        st = ema_path_join(s->ini_path, sizeof s->ini_path, dir, "session.ini", err);
+    if (!st)
+        st = read_manifest(s, err);
+    if (!st)
+        st = ema_path_join(s->csv_path, sizeof s->csv_path, dir, s->m.points, err);
+    if (!st)
+        st = read_points(s, err);
+    if (!st)
+        st = scan_records(s, err);
+    if (st) {
+        acq_session_free(s);
+        return st;
+    }
+    *out = s;
+    return EMA_OK;
+}
+
+void acq_session_free(acq_session *s)
+{
+    if (!s)
+        return;
+    free(s->point);
+    free(s->extra);
+    free(s->note);
+    free(s->chunk);
+    free(s);
+}
+
+const acq_manifest *acq_session_manifest(const acq_session *s) { return &s->m; }
+const char *acq_session_dir(const acq_session *s) { return s->dir; }
+const char *acq_session_manifest_path(const acq_session *s) { return s->ini_path; }
+size_t acq_session_npoint(const acq_session *s) { return s->npoint; }
+const acq_point *acq_session_point(const acq_session *s, size_t i) { return &s->point[i]; }
+size_t acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }
+size_t acq_session_nextra(const acq_session *s) { return s->nextra; }
+const acq_extra *acq_session_extra(const acq_session *s, size_t i) { return &s->extra[i]; }
+size_t acq_session_nnote(const acq_session *s) { return s->nnote; }
+const acq_note *acq_session_note(const acq_session *s, size_t i) { return &s->note[i]; }
+size_t acq_session_nframes(const acq_session *s) { return s->nframes; }
+
+static void set_issue(acq_issue *is, acq_reason r, double stat, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+
+static void set_issue(acq_issue *is, acq_reason r, double stat, const char *fmt, ...)
+{
+    is->reason = r;
+    is->statistic = stat;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(is->message, sizeof is->message, fmt, ap);
+    va_end(ap);
+}
+
+/* Per-channel scan state: non-finite counts and clipping runs. */
+typedef struct {
+    long nan, inf, first_bad;
+    long run, clipped, first_clip;
+} chan_scan;
+
+static void scan_sample(chan_scan *c, double v, long frame)
+{
+    if (isnan(v) || isinf(v)) {
+        if (isnan(v))
+            c->nan++;
+        else
+            c->inf++;
+        if (c->first_bad < 0)
+            c->first_bad = frame;
+        c->run = 0;
+        return;
+    }
+    if (fabs(v) >= ACQ_CLIP_LEVEL) {
+        if (++c->run == ACQ_CLIP_RUN) {
+            c->clipped += ACQ_CLIP_RUN;
+            if (c->first_clip < 0)
+                c->first_clip = frame - ACQ_CLIP_RUN + 1;
+        } else if (c->run > ACQ_CLIP_RUN) {
+            c->clipped++;
+        }
+    } else {
+        c->run = 0;
+    }
+}
+
+ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, double *resp,
+                           acq_issue *issue, ema_error *err)
+{
+    memset(issue, 0, sizeof *issue);
+    char path[EMA_PATH_MAX];
+    ema_status st = acq_session_record_path(s, i, repeat, path, sizeof path, err);
+    if (st)
+        return st;
+    struct stat sb;
+    if (stat(path, &sb) != 0) {
+        set_issue(issue, ACQ_MISSING, 0, "record missing");
+        return EMA_OK;
+    }
+    SF_INFO info;
+    memset(&info, 0, sizeof info);
+    SNDFILE *f = sf_open(path, SFM_READ, &info);
+    if (!f) {
+        set_issue(issue, ACQ_UNREADABLE, 0, "unreadable record: %s", sf_strerror(NULL));
+        return EMA_OK;
+    }
+    const acq_manifest *m = &s->m;
+    int need = m->reference.channel > m->response.channel ? m->reference.channel
+                                                          : m->response.channel;
+    if (info.samplerate != (int)lround(m->sample_rate_hz)) {
+        set_issue(issue, ACQ_WRONG_RATE, info.samplerate,
+                  "sample rate %d Hz, the manifest says %g Hz", info.samplerate,
+                  m->sample_rate_hz);
+    } else if (info.channels < need) {
+        set_issue(issue, ACQ_FEW_CHANNELS, info.channels,
+                  "%d channel(s), the manifest needs channel %d", info.channels, need);
+    } else if (s->nframes == 0 || (size_t)info.frames < s->nframes) {
+        set_issue(issue, ACQ_SHORT, (double)info.frames, "%lld frames, the session's records have %zu",
+                  (long long)info.frames, s->nframes);
+    } else if ((size_t)info.frames > s->nframes) {
+        set_issue(issue, ACQ_LONG, (double)info.frames, "%lld frames, the session's records have %zu",
+                  (long long)info.frames, s->nframes);
+    }
+    if (issue->reason) {
+        sf_close(f);
+        return EMA_OK;
+    }
+    if (info.channels > s->chunk_channels) {
+        double *c = realloc(s->chunk, (size_t)ACQ_CHUNK_FRAMES * (size_t)info.channels * sizeof *c);
+        if (!c) {
+            sf_close(f);
+            return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+        }
+        s->chunk = c;
+        s->chunk_channels = info.channels;
+    }
+    int rc = m->reference.channel - 1, vc = m->response.channel - 1;
+    double gref = m->reference.full_scale / m->reference.sensitivity;
+    double gresp = m->response.full_scale / m->response.sensitivity;
+    chan_scan cs[2] = {{0, 0, -1, 0, 0, -1}, {0, 0, -1, 0, 0, -1}};
+    size_t done = 0;
+    while (done < s->nframes) {
+        size_t want = s->nframes - done < ACQ_CHUNK_FRAMES ? s->nframes - done : ACQ_CHUNK_FRAMES;
+        sf_count_t got = sf_readf_double(f, s->chunk, (sf_count_t)want);
+        if (got <= 0)
+            break;
+        for (sf_count_t k = 0; k < got; k++) {
+            const double *fr = s->chunk + (size_t)k * (size_t)info.channels;
+            long frame = (long)(done + (size_t)k);
+            scan_sample(&cs[0], fr[rc], frame);
+            scan_sample(&cs[1], fr[vc], frame);
+            ref[done + (size_t)k] = fr[rc] * gref;
+            resp[done + (size_t)k] = fr[vc] * gresp;
+        }
+        done += (size_t)got;
+    }
+    int read_err = sf_error(f);
+    sf_close(f);
+    static const char *const chan_name[2] = {"reference", "response"};
+    if (done < s->nframes || read_err) {
+        set_issue(issue, ACQ_UNREADABLE, (double)done,
+                  "unreadable record: read %zu of %zu frames", done, s->nframes);
+        return EMA_OK;
+    }
+    for (int c = 0; c < 2; c++) {
+        int ch = c ? vc + 1 : rc + 1;
+        if (cs[c].nan)
+            set_issue(issue, ACQ_NAN, (double)cs[c].nan,
+                      "%ld NaN sample(s) in channel %d (%s), first at frame %ld", cs[c].nan, ch,
+                      chan_name[c], cs[c].first_bad);
+        else if (cs[c].inf)
+            set_issue(issue, ACQ_INF, (double)cs[c].inf,
+                      "%ld infinite sample(s) in channel %d (%s), first at frame %ld", cs[c].inf,
+                      ch, chan_name[c], cs[c].first_bad);
+        else if (cs[c].clipped)
+            set_issue(issue, ACQ_CLIPPED, (double)cs[c].clipped,
+                      "channel %d (%s) clipped: %ld sample(s) at full scale in runs of %d or "
+                      "more, first at frame %ld",
+                      ch, chan_name[c], cs[c].clipped, ACQ_CLIP_RUN, cs[c].first_clip);
+        if (issue->reason)
+            return EMA_OK;
+    }
+    return EMA_OK;
+}
