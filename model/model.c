@@ -122,6 +122,7 @@ void mdl_free(mdl_model *m)
     free(m->mlam);
     free(m->mphi);
     free(m->order);
+    free(m->scale);
     free(m->snnz);
     free(m->sidx);
     free(m->sval);
@@ -189,11 +190,12 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
     m->mlam = calloc((size_t)n, sizeof *m->mlam);
     m->mphi = calloc((size_t)n * n, sizeof *m->mphi);
     m->order = calloc((size_t)n2, sizeof *m->order);
+    m->scale = calloc((size_t)n, sizeof *m->scale);
     if (!m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
         !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
         !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
         !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->lam3 ||
-        !m->phi3 || !m->mlam || !m->mphi || !m->order) {
+        !m->phi3 || !m->mlam || !m->mphi || !m->order || !m->scale) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mdl_free(m);
         return NULL;
@@ -520,51 +522,55 @@ void mdl_matrices(mdl_model *m, double w, double *mass, double *k, double *c, do
     }
 }
 
-/* The full spectrum at law frequency w into lam [2n], phi [2n][n]. */
+/* The full spectrum at law frequency w into lam [2n], phi [2n][n].
+ * Masses (kg) and inertias (kg m^2) differ by 1e4 and stiffness by 1e6
+ * from damping, which costs dggev digits; so the pencil is solved for
+ * mass-normalised coordinates q = S p (S = M^-1/2, diagonal M) and a
+ * scaled eigenvalue mu = lambda / s (s^2 the largest K/M ratio), where
+ * every block is O(1), and the eigenvectors are mapped back. */
 static ema_status eig_into(mdl_model *m, double w, int *neig, double complex *lam,
                            double complex *phi, ema_error *err)
 {
     int n = m->n, n2 = 2 * n;
     assemble(m, w);
+    double *sc = m->scale, s2 = 0;
+    for (int i = 0; i < n; i++) {
+        if (!(m->mm[i * n + i] > 0))
+            return ema_error_set(err, EMA_ERANGE, NULL, 0,
+                                 "DOF %s has no positive mass or inertia", m->dof_name[i]);
+        sc[i] = 1.0 / sqrt(m->mm[i * n + i]);
+        s2 = fmax(s2, m->kk[i * n + i] * sc[i] * sc[i]);
+    }
+    double ls = s2 > 0 ? sqrt(s2) : 1.0; /* eigenvalue scale, rad/s */
     memset(m->pa, 0, (size_t)n2 * n2 * sizeof *m->pa);
     memset(m->pb, 0, (size_t)n2 * n2 * sizeof *m->pb);
     /* column-major; every block is symmetric, so (i, j) and (j, i) agree */
-    for (int i = 0; i < n; i++)
+    for (int i = 0; i < n; i++) {
         for (int j = 0; j < n; j++) {
-            double mij = m->mm[i * n + j];
-            m->pa[j * n2 + i] = -m->kk[i * n + j];
-            m->pa[(j + n) * n2 + (i + n)] = mij;
-            m->pb[j * n2 + i] = m->cc[i * n + j];
-            m->pb[(j + n) * n2 + i] = mij;
-            m->pb[j * n2 + (i + n)] = mij;
+            m->pa[j * n2 + i] = -m->kk[i * n + j] * sc[i] * sc[j] / (ls * ls);
+            m->pb[j * n2 + i] = m->cc[i * n + j] * sc[i] * sc[j] / ls;
         }
+        m->pa[(i + n) * n2 + (i + n)] = 1.0;
+        m->pb[(i + n) * n2 + i] = 1.0;
+        m->pb[i * n2 + (i + n)] = 1.0;
+    }
     lapack_int info = LAPACKE_dggev_work(LAPACK_COL_MAJOR, 'N', 'V', n2, m->pa, n2, m->pb, n2,
                                          m->alphar, m->alphai, m->beta, NULL, 1, m->vr, n2,
                                          m->dwork, m->ldwork);
     if (info != 0)
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "dggev failed (info %d)", (int)info);
-    double amax = 0;
-    for (int j = 0; j < n2; j++) {
-        double a = hypot(m->alphar[j], m->alphai[j]);
-        if (a > amax)
-            amax = a;
-    }
     int ne = 0;
     for (int j = 0; j < n2; j++) {
         int pair = m->alphai[j] > 0 && j + 1 < n2;
-        /* beta = 0: an infinite eigenvalue from a massless DOF, no mode */
-        if (fabs(m->beta[j]) <= 1e-13 * amax) {
-            j += pair;
-            continue;
-        }
+        /* A = [[C, I], [I, 0]] is never singular, so beta_j != 0 */
         for (int s = 0; s < 1 + pair; s++) {
             double sg = s ? -1.0 : 1.0;
             double complex l =
-                (m->alphar[j] + I * sg * fabs(m->alphai[j])) / m->beta[j];
+                ls * (m->alphar[j] + I * sg * fabs(m->alphai[j])) / m->beta[j];
             double complex *ph = phi + (size_t)ne * n;
             for (int i = 0; i < n; i++)
-                ph[i] = pair ? m->vr[j * n2 + i] + I * sg * m->vr[(j + 1) * n2 + i]
-                             : m->vr[j * n2 + i];
+                ph[i] = sc[i] * (pair ? m->vr[j * n2 + i] + I * sg * m->vr[(j + 1) * n2 + i]
+                                      : m->vr[j * n2 + i]);
             /* a_r = phi^T (2 lambda M + C) phi, unconjugated */
             double complex a = 0;
             for (int i = 0; i < n; i++) {

@@ -316,8 +316,8 @@ typedef struct {
 
 /* The full first-order spectrum of the pencil (-B, A) (algorithms.md 6)
  * with the connector laws evaluated at omega_law (rad/s, > 0; ignored by
- * viscous models).  All 2N eigenvalues, infinite ones (massless DOF)
- * dropped; *neig receives their count.
+ * viscous models).  All 2N eigenvalues; *neig receives their count (2N).
+ * Every DOF needs a positive mass or inertia (EMA_ERANGE otherwise).
  *   lam: [2*ndof] complex, rad/s
  *   phi: [2*ndof][ndof] complex, A-normalised (phi^T (2 lam M + C) phi = 1)
  * Either buffer may be NULL.  EMA_ENUMERIC if LAPACK fails or an

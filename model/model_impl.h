@@ -60,6 +60,7 @@ struct mdl_model {
     int (*sidx)[6];           /* [nconn][6] */
     double (*sval)[6];        /* [nconn][6] */
     int *order;               /* [2n] */
+    double *scale;            /* [n] M^-1/2 of each DOF */
 };
 
 /* Connector law at angular frequency w > 0 from the model's values. */

@@ -1,0 +1,721 @@
+/* test_model.c - the lumped model: closed-form 1- and 2-DOF cases, modal
+ * superposition against the direct solve, assembly identities, symmetry,
+ * the point source limit, the sign convention, and each extension reducing
+ * to the baseline at its neutral value. */
+#include <complex.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model.h"
+#include "tune.h"
+
+static const double two_pi = 6.283185307179586;
+
+static mdl_param param(const char *name, const char *unit, double v)
+{
+    mdl_param p;
+    memset(&p, 0, sizeof p);
+    snprintf(p.name, sizeof p.name, "%s", name);
+    snprintf(p.unit, sizeof p.unit, "%s", unit);
+    p.value = v;
+    p.lo = v / 10;
+    p.hi = v * 10;
+    p.log_scale = 1;
+    return p;
+}
+
+static mdl_connector vconn(const char *name, mdl_anchor a, mdl_anchor b, int pk, int pc)
+{
+    mdl_connector c;
+    memset(&c, 0, sizeof c);
+    snprintf(c.name, sizeof c.name, "%s", name);
+    c.kind = MDL_CONN_VERTICAL;
+    c.a = a;
+    c.b = b;
+    c.p_k = pk;
+    c.p_c = pc;
+    c.p_eta = c.p_cfrac = c.p_alpha = -1;
+    return c;
+}
+
+/* A chain ground - k1,c1 - m1 - k2,c2 - m2 (nm = 1 or 2 masses); law adds
+ * a loss factor (eta >= 0) or fractional term (cf > 0) to the first
+ * spring. */
+static mdl_model *chain(int nm, const double *m, const double *k, const double *c, double eta,
+                        double cf, double alpha)
+{
+    ema_error e;
+    mdl_desc *d = mdl_desc_create();
+    int pm[2], pk[2], pc[2], pe = -1, pf = -1, pa = -1, mi[2];
+    char nb[16];
+    for (int i = 0; i < nm; i++) {
+        snprintf(nb, sizeof nb, "m%d", i + 1);
+        mdl_param p = param(nb, "kg", m[i]);
+        mdl_desc_add_param(d, &p, &pm[i], &e);
+        snprintf(nb, sizeof nb, "k%d", i + 1);
+        p = param(nb, "N/m", k[i]);
+        mdl_desc_add_param(d, &p, &pk[i], &e);
+        snprintf(nb, sizeof nb, "c%d", i + 1);
+        p = param(nb, "N s/m", c[i]);
+        mdl_desc_add_param(d, &p, &pc[i], &e);
+        mdl_mass ms;
+        memset(&ms, 0, sizeof ms);
+        snprintf(ms.name, sizeof ms.name, "mass%d", i + 1);
+        ms.p_m = pm[i];
+        mdl_desc_add_mass(d, &ms, &mi[i], &e);
+    }
+    if (eta >= 0) {
+        mdl_param p = param("eta", "1", eta);
+        p.log_scale = 0;
+        p.lo = 0;
+        p.hi = 1;
+        mdl_desc_add_param(d, &p, &pe, &e);
+    }
+    if (cf > 0) {
+        mdl_param p = param("cf", "N s^a/m", cf);
+        mdl_desc_add_param(d, &p, &pf, &e);
+        p = param("alpha", "1", alpha);
+        mdl_desc_add_param(d, &p, &pa, &e);
+    }
+    mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0};
+    mdl_anchor a0 = {MDL_AT_MASS, mi[0], 0, 0};
+    mdl_connector cn = vconn("ground", a0, g, pk[0], pc[0]);
+    cn.p_eta = pe;
+    cn.p_cfrac = pf;
+    cn.p_alpha = pa;
+    mdl_desc_add_connector(d, &cn, NULL, &e);
+    if (nm == 2) {
+        mdl_anchor a1 = {MDL_AT_MASS, mi[1], 0, 0};
+        cn = vconn("link", a1, a0, pk[1], pc[1]);
+        mdl_desc_add_connector(d, &cn, NULL, &e);
+    }
+    mdl_model *md = mdl_create(d, &e);
+    mdl_desc_free(d);
+    return md;
+}
+
+static double rnd(uint64_t *s, double lo, double hi)
+{
+    return lo * pow(hi / lo, th_rand_uniform(s));
+}
+
+static void test_one_dof(uint64_t *seed)
+{
+    for (int trial = 0; trial < 5; trial++) {
+        double m = rnd(seed, 1e-4, 1.0), k = rnd(seed, 10, 1e6);
+        double zeta = rnd(seed, 0.005, 0.5), c = 2 * zeta * sqrt(k * m);
+        mdl_model *md = chain(1, &m, &k, &c, -1, 0, 0);
+        CHECK(md != NULL, "1-DOF model builds");
+        if (!md)
+            return;
+        int nm;
+        mdl_mode mo[1];
+        ema_error e;
+        CHECK(mdl_modes(md, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 1, "1-DOF: one mode");
+        double wn = sqrt(k / m);
+        CHECK_CLOSE(mo[0].f_hz, wn / two_pi, 1e-9 * wn, "1-DOF frequency sqrt(k/m)/2pi");
+        CHECK_CLOSE(mo[0].zeta, zeta, 1e-9, "1-DOF damping ratio c/(2 sqrt(km))");
+        double f[3] = {0.3 * wn / two_pi, wn / two_pi, 3 * wn / two_pi};
+        double complex t[3];
+        mdl_input in;
+        mdl_input_default(&in);
+        CHECK(mdl_transmissibility(md, &in, 3, f, t, NULL, &e) == EMA_OK, "1-DOF FRF solves");
+        double worst = 0;
+        for (int i = 0; i < 3; i++) {
+            double w = two_pi * f[i];
+            double complex ref = (k + I * w * c) / (k - w * w * m + I * w * c);
+            worst = fmax(worst, cabs(t[i] - ref) / cabs(ref));
+        }
+        CHECK(worst < 1e-12, "1-DOF transmissibility (k+jwc)/(k-w^2m+jwc), rel err %.2g", worst);
+        mdl_free(md);
+    }
+}
+
+static void test_two_dof(uint64_t *seed)
+{
+    for (int trial = 0; trial < 5; trial++) {
+        double m[2] = {rnd(seed, 1e-3, 1), rnd(seed, 1e-3, 1)};
+        double k[2] = {rnd(seed, 100, 1e5), rnd(seed, 100, 1e5)};
+        double beta = rnd(seed, 1e-5, 1e-3); /* proportional: C = beta K */
+        double c[2] = {beta * k[0], beta * k[1]};
+        mdl_model *md = chain(2, m, k, c, -1, 0, 0);
+        int nm;
+        mdl_mode mo[2];
+        ema_error e;
+        CHECK(md && mdl_modes(md, &nm, mo, NULL, NULL, &e) == EMA_OK, "2-DOF modes");
+        if (!md)
+            return;
+        /* det(K - w^2 M) = 0: m1 m2 w^4 - (m1 k2 + m2 (k1 + k2)) w^2 + k1 k2 = 0 */
+        double a = m[0] * m[1], b = -(m[0] * k[1] + m[1] * (k[0] + k[1])), cc = k[0] * k[1];
+        double disc = sqrt(b * b - 4 * a * cc);
+        double w2[2] = {(-b - disc) / (2 * a), (-b + disc) / (2 * a)};
+        int nunder = 0;
+        for (int r = 0; r < 2; r++) {
+            double wr = sqrt(w2[r]), zr = beta * wr / 2;
+            if (zr >= 1)
+                continue;
+            nunder++;
+            CHECK_CLOSE(mo[r].f_hz, wr / two_pi, 1e-8 * wr, "2-DOF mode %d frequency", r + 1);
+            CHECK_CLOSE(mo[r].zeta, zr, 1e-8, "2-DOF mode %d damping beta*w/2", r + 1);
+        }
+        CHECK(nm == nunder, "2-DOF: %d oscillating modes", nunder);
+        double f[4], wn1 = sqrt(w2[0]) / two_pi, wn2 = sqrt(w2[1]) / two_pi;
+        f[0] = 0.5 * wn1;
+        f[1] = wn1;
+        f[2] = sqrt(wn1 * wn2);
+        f[3] = 2 * wn2;
+        double complex t[2 * 4];
+        mdl_input in;
+        mdl_input_default(&in);
+        CHECK(mdl_transmissibility(md, &in, 4, f, t, NULL, &e) == EMA_OK, "2-DOF FRF solves");
+        double worst = 0;
+        for (int i = 0; i < 4; i++) {
+            double w = two_pi * f[i];
+            double complex z11 = k[0] + k[1] - w * w * m[0] + I * w * (c[0] + c[1]);
+            double complex z12 = -(k[1] + I * w * c[1]);
+            double complex z22 = k[1] - w * w * m[1] + I * w * c[1];
+            double complex f1 = k[0] + I * w * c[0], det = z11 * z22 - z12 * z12;
+            double complex q1 = f1 * z22 / det, q2 = -z12 * f1 / det;
+            worst = fmax(worst, cabs(t[0 * 4 + i] - q1) / cabs(q1));
+            worst = fmax(worst, cabs(t[1 * 4 + i] - q2) / cabs(q2));
+        }
+        CHECK(worst < 1e-10, "2-DOF transmissibilities by Cramer's rule, rel err %.2g", worst);
+        mdl_free(md);
+    }
+}
+
+static void test_frequency_dependent_1dof(void)
+{
+    double m = 1e-3, k = 400, c = 0.01;
+    /* hysteretic: m l^2 + j w c + k(1 + j eta) with w = Im l, exact fixed point */
+    mdl_model *md = chain(1, &m, &k, &c, 0.3, 0, 0);
+    int nm;
+    mdl_mode mo[1];
+    ema_error e;
+    CHECK(md && mdl_modes(md, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 1,
+          "hysteretic 1-DOF: one mode");
+    double complex l = mo[0].lambda;
+    /* the law at w = Im l: k + j w c + j k eta, i.e. equivalent viscous c + k eta / w */
+    double w = cimag(l);
+    double complex res = m * l * l + l * (c + k * 0.3 / w) + k;
+    CHECK(cabs(res) < 1e-8 * k, "hysteretic 1-DOF: lambda solves the law at its own Im lambda "
+                                "(residual %.2g)",
+          cabs(res));
+    CHECK(mdl_is_frequency_dependent(md), "a loss factor makes the model frequency dependent");
+    mdl_free(md);
+    md = chain(1, &m, &k, &c, -1, 0.05, 0.4);
+    CHECK(md && mdl_modes(md, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 1,
+          "fractional 1-DOF: one mode");
+    l = mo[0].lambda;
+    w = cimag(l);
+    double complex kd = k + I * w * c + 0.05 * cpow(I * w, 0.4);
+    res = m * l * l + l * cimag(kd) / w + creal(kd);
+    CHECK(cabs(res) < 1e-8 * k, "fractional 1-DOF: lambda is a fixed point of the law "
+                                "(residual %.2g)",
+          cabs(res));
+    double f = 50;
+    double complex t;
+    mdl_input in;
+    mdl_input_default(&in);
+    mdl_transmissibility(md, &in, 1, &f, &t, NULL, &e);
+    double ww = two_pi * f;
+    kd = k + I * ww * c + 0.05 * cpow(I * ww, 0.4);
+    double complex ref = kd / (kd - ww * ww * m);
+    CHECK(cabs(t - ref) < 1e-12 * cabs(ref), "fractional 1-DOF transmissibility kd/(kd - w^2 m)");
+    mdl_free(md);
+}
+
+static mdl_model *spider(const mdl_spider_options *o)
+{
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    ema_error e;
+    mdl_model *m = mdl_spider_create(&p, o, &e);
+    if (!m)
+        printf("# spider_create: %s\n", e.message);
+    return m;
+}
+
+static mdl_model *baseline(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    return spider(&o);
+}
+
+/* The 50 LDV points of GP-001 (points.csv, converted to metres). */
+static int gp001_points(mdl_point *pts)
+{
+    static const struct {
+        const char *n, *part;
+        double x, y;
+    } rows[] = {
+        {"A1", "leg", -21.18, -28.40}, {"A2", "leg", -17.90, -23.72},
+        {"A3", "leg", -14.26, -18.52}, {"A4", "leg", -10.62, -13.32},
+        {"A5", "leg", -6.98, -8.12},   {"B1", "leg", -28.50, -8.00},
+        {"B5", "leg", -9.00, -0.20},   {"C1", "leg", -30.28, 18.00},
+        {"C5", "leg", -9.06, 10.20},   {"D1", "leg", -19.35, 37.35},
+        {"D2", "leg", -16.38, 32.58},  {"D3", "leg", -13.08, 27.28},
+        {"D5", "leg", -6.48, 16.68},   {"E1", "leg", 19.35, 37.35},
+        {"E5", "leg", 6.48, 16.68},    {"F1", "leg", 30.28, 18.00},
+        {"F5", "leg", 9.06, 10.20},    {"G1", "leg", 28.50, -8.00},
+        {"G5", "leg", 9.00, -0.20},    {"H1", "leg", 21.18, -28.40},
+        {"H5", "leg", 6.98, -8.12},    {"K0", "cephalothorax", 0.00, 8.00},
+        {"K2", "cephalothorax", 0.00, 13.50}, {"K3", "cephalothorax", -4.50, 8.00},
+        {"K4", "cephalothorax", 4.50, 8.00},  {"L0", "abdomen", 0.00, -8.00},
+        {"L1", "abdomen", 0.00, -15.00},      {"L4", "abdomen", 5.00, -8.00},
+    };
+    int n = (int)(sizeof rows / sizeof rows[0]);
+    for (int i = 0; i < n; i++) {
+        memset(&pts[i], 0, sizeof pts[i]);
+        snprintf(pts[i].name, sizeof pts[i].name, "%s", rows[i].n);
+        snprintf(pts[i].part, sizeof pts[i].part, "%s", rows[i].part);
+        pts[i].x_m = rows[i].x * 1e-3;
+        pts[i].y_m = rows[i].y * 1e-3;
+    }
+    return n;
+}
+
+enum { NF = 46 };
+static void band(double *f)
+{
+    for (int i = 0; i < NF; i++)
+        f[i] = 20.0 + 4.0 * i;
+}
+
+static void test_superposition(void)
+{
+    mdl_model *m = baseline();
+    if (!m)
+        return;
+    int n = mdl_ndof(m), ng = mdl_nground(m), neig;
+    double complex lam[64], phi[64 * 32];
+    ema_error e;
+    CHECK(mdl_eig(m, 1.0, &neig, lam, phi, &e) == EMA_OK && neig == 2 * n,
+          "baseline: all %d eigenvalues finite", 2 * n);
+    int stable = 1;
+    for (int r = 0; r < neig; r++)
+        stable &= creal(lam[r]) < 0;
+    CHECK(stable, "every eigenvalue has a negative real part");
+    double kb[8 * 32], cb[8 * 32];
+    mdl_matrices(m, 1.0, NULL, NULL, NULL, kb, cb);
+    double f[NF];
+    band(f);
+    double complex t[32 * NF];
+    mdl_input in;
+    mdl_input_default(&in);
+    mdl_transmissibility(m, &in, NF, f, t, NULL, &e);
+    double worst = 0;
+    for (int i = 0; i < NF; i++) {
+        double w = two_pi * f[i];
+        double complex force[32], q[32];
+        for (int a = 0; a < n; a++) {
+            force[a] = 0;
+            for (int g = 0; g < ng; g++)
+                force[a] += kb[g * n + a] + I * w * cb[g * n + a];
+            q[a] = 0;
+        }
+        for (int r = 0; r < neig; r++) {
+            const double complex *ph = phi + (size_t)r * n;
+            double complex pf = 0;
+            for (int a = 0; a < n; a++)
+                pf += ph[a] * force[a];
+            for (int a = 0; a < n; a++)
+                q[a] += ph[a] * pf / (I * w - lam[r]);
+        }
+        for (int a = 0; a < n; a++)
+            worst = fmax(worst, cabs(q[a] - t[a * NF + i]) / (cabs(t[a * NF + i]) + 1e-3));
+    }
+    CHECK(worst < 1e-9, "modal superposition over all 2N modes equals the direct solve "
+                        "(rel err %.2g)",
+          worst);
+    mdl_free(m);
+}
+
+static void test_assembly(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    for (int variant = 0; variant < 3; variant++) {
+        o.body_split = variant == 1;
+        o.leg_segments = variant == 2 ? 2 : 1;
+        mdl_model *m = spider(&o);
+        if (!m)
+            return;
+        int n = mdl_ndof(m), ng = mdl_nground(m);
+        double mm[40 * 40], k[40 * 40], c[40 * 40], kb[8 * 40], cb[8 * 40];
+        mdl_matrices(m, 1.0, mm, k, c, kb, cb);
+        /* a unit rigid base shift: every bounce DOF 1, rotations 0 */
+        double one[40];
+        for (int a = 0; a < n; a++) {
+            const char *nm = mdl_dof_name(m, a);
+            one[a] = strstr(nm, "_pitch") || strstr(nm, "_roll") ? 0.0 : 1.0;
+        }
+        double worst = 0, scale = 0;
+        for (int a = 0; a < n; a++) {
+            double k1 = 0, c1 = 0, kbs = 0, cbs = 0;
+            for (int b = 0; b < n; b++) {
+                k1 += k[a * n + b] * one[b];
+                c1 += c[a * n + b] * one[b];
+            }
+            for (int g = 0; g < ng; g++) {
+                kbs += kb[g * n + a];
+                cbs += cb[g * n + a];
+            }
+            worst = fmax(worst, fmax(fabs(k1 - kbs), 1e3 * fabs(c1 - cbs)));
+            scale = fmax(scale, fabs(kbs));
+        }
+        CHECK(worst <= 1e-12 * scale, "variant %d: K 1 = k_b and C 1 = c_b (%.2g)", variant,
+              worst);
+        int sym = 1;
+        for (int a = 0; a < n; a++)
+            for (int b = 0; b < n; b++)
+                sym &= k[a * n + b] == k[b * n + a] && c[a * n + b] == c[b * n + a];
+        CHECK(sym, "variant %d: K and C symmetric", variant);
+        CHECK_CLOSE(mm[0], mdl_param_get(m, 0), 0, "variant %d: M carries the first mass",
+                    variant);
+        mdl_point pts[64];
+        int np = gp001_points(pts);
+        ema_error e;
+        CHECK(mdl_set_points(m, np, pts, &e) == EMA_OK, "variant %d: points map", variant);
+        double f = 0.01;
+        double complex tp[64], td[40];
+        mdl_input in;
+        mdl_input_default(&in);
+        mdl_transmissibility(m, &in, 1, &f, td, tp, &e);
+        double dev = 0;
+        for (int p = 0; p < np; p++)
+            dev = fmax(dev, cabs(tp[p] - 1));
+        CHECK(dev < 1e-4, "variant %d: point transmissibility -> 1 at 0.01 Hz (%.2g)", variant,
+              dev);
+        int stable = 1, neig;
+        double complex lam[80];
+        CHECK(mdl_eig(m, 1.0, &neig, lam, NULL, &e) == EMA_OK, "variant %d: eig", variant);
+        for (int r = 0; r < neig; r++)
+            stable &= creal(lam[r]) < 0;
+        CHECK(stable && neig == 2 * n, "variant %d: %d eigenvalues, all Re < 0", variant, neig);
+        mdl_free(m);
+    }
+}
+
+static double max_abs(const double complex *v, int n)
+{
+    double a = 0;
+    for (int i = 0; i < n; i++)
+        a = fmax(a, cabs(v[i]));
+    return a;
+}
+
+static void test_symmetry_and_sources(void)
+{
+    mdl_model *m = baseline();
+    if (!m)
+        return;
+    int n = mdl_ndof(m);
+    int roll = mdl_dof_find(m, "body_roll"), bounce = mdl_dof_find(m, "body_bounce");
+    int pitch = mdl_dof_find(m, "body_pitch");
+    CHECK(roll == 2 && bounce == 0 && pitch == 1 && n == 11, "baseline DOFs: 11, body first");
+    double f[NF];
+    band(f);
+    double complex t[11 * NF], t2[11 * NF];
+    mdl_input in;
+    mdl_input_default(&in);
+    ema_error e;
+    mdl_transmissibility(m, &in, NF, f, t, NULL, &e);
+    double rb = max_abs(t + roll * NF, NF) * 0.02 / max_abs(t + bounce * NF, NF);
+    CHECK(rb < 1e-12, "symmetric model, equal input: no roll (%.2g)", rb);
+    /* point source straight behind (alpha = 0) is symmetric too */
+    mdl_input ps;
+    mdl_input_point_source_default(&ps);
+    ps.alpha_rad = 0;
+    mdl_transmissibility(m, &ps, NF, f, t2, NULL, &e);
+    rb = max_abs(t2 + roll * NF, NF) * 0.02 / max_abs(t2 + bounce * NF, NF);
+    CHECK(rb < 1e-12, "point source on the -y axis: no roll (%.2g)", rb);
+    mdl_input_point_source_default(&ps);
+    mdl_transmissibility(m, &ps, NF, f, t2, NULL, &e);
+    rb = max_abs(t2 + roll * NF, NF) * 0.02 / max_abs(t2 + bounce * NF, NF);
+    CHECK(rb > 1e-3, "point source at alpha = 10 deg: roll excited (%.2g)", rb);
+    /* infinite speed and no decay: the same motion under every claw */
+    ps.v_mps = 1e15;
+    ps.beta_per_m = 0;
+    mdl_transmissibility(m, &ps, NF, f, t2, NULL, &e);
+    double d = 0;
+    for (int i = 0; i < n * NF; i++)
+        d = fmax(d, cabs(t2[i] - t[i]));
+    CHECK(d < 1e-9, "point source, V -> inf, beta = 0 equals equal input (%.2g)", d);
+    /* superposition of single-leg inputs equals equal input */
+    double complex sum[11 * NF];
+    memset(sum, 0, sizeof sum);
+    for (int g = 0; g < mdl_nground(m); g++) {
+        mdl_input s;
+        mdl_input_default(&s);
+        s.kind = MDL_IN_SINGLE;
+        s.ground = g;
+        mdl_transmissibility(m, &s, NF, f, t2, NULL, &e);
+        for (int i = 0; i < n * NF; i++)
+            sum[i] += t2[i];
+    }
+    d = 0;
+    for (int i = 0; i < n * NF; i++)
+        d = fmax(d, cabs(sum[i] - t[i]));
+    CHECK(d < 1e-10, "sum of the eight single-leg inputs equals equal input (%.2g)", d);
+    /* sign convention: lifting the front-left claw statically lifts the front
+     * (pitch > 0) and the left side (roll < 0) */
+    mdl_input s;
+    mdl_input_default(&s);
+    s.kind = MDL_IN_SINGLE;
+    s.ground = mdl_ground_find(m, "lf1");
+    double f0 = 0.01;
+    double complex q[11];
+    CHECK(s.ground == 3 && mdl_ground_find(m, "D") == 3, "leg lf1 is D, contact 3");
+    mdl_transmissibility(m, &s, 1, &f0, q, NULL, &e);
+    CHECK(creal(q[pitch]) > 0 && creal(q[roll]) < 0,
+          "static lf1 input: pitch %.3g > 0 (front up), roll %.3g < 0 (left up)",
+          creal(q[pitch]), creal(q[roll]));
+    mdl_point pt[2];
+    memset(pt, 0, sizeof pt);
+    snprintf(pt[0].name, sizeof pt[0].name, "K2");
+    snprintf(pt[0].part, sizeof pt[0].part, "cephalothorax");
+    pt[0].x_m = 0.003;
+    pt[0].y_m = 0.0135;
+    snprintf(pt[1].name, sizeof pt[1].name, "D3");
+    snprintf(pt[1].part, sizeof pt[1].part, "leg");
+    CHECK(mdl_set_points(m, 2, pt, &e) == EMA_OK, "two points map");
+    const double *tm = mdl_point_map(m);
+    CHECK(tm[0] == 1 && tm[1] == 0.0135 && tm[2] == 0.003,
+          "body point row: w + y phi + x theta");
+    CHECK(tm[n + 3 + 3] == 1, "leg point D3 sees leg lf1");
+    /* breaking symmetry excites roll */
+    mdl_free(m);
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    m = spider(&o);
+    mdl_param_set(m, mdl_param_find(m, "k_leg_lf1"), 1.5 * mdl_param_get(m, mdl_param_find(m, "k_leg_lf1")), &e);
+    mdl_transmissibility(m, &in, NF, f, t2, NULL, &e);
+    rb = max_abs(t2 + roll * NF, NF) * 0.02 / max_abs(t2 + bounce * NF, NF);
+    CHECK(rb > 1e-3, "k_leg_lf1 x1.5: equal input excites roll (%.2g)", rb);
+    mdl_free(m);
+}
+
+/* Compare a model's lowest modes and point FRFs with the baseline's. */
+static void compare(const char *what, mdl_model *x, double tol)
+{
+    mdl_model *b = baseline();
+    if (!b || !x)
+        return;
+    mdl_point pts[64];
+    int np = gp001_points(pts);
+    ema_error e;
+    mdl_set_points(b, np, pts, &e);
+    CHECK(mdl_set_points(x, np, pts, &e) == EMA_OK, "%s: points map", what);
+    int nb, nx;
+    mdl_mode mb[40], mx[40];
+    double complex sb[40 * 64], sx[40 * 64];
+    CHECK(mdl_modes(b, &nb, mb, NULL, sb, &e) == EMA_OK, "%s: baseline modes", what);
+    CHECK(mdl_modes(x, &nx, mx, NULL, sx, &e) == EMA_OK, "%s: modes (%s)", what,
+          e.message);
+    double df = 0, mac_min = 1;
+    for (int r = 0; r < nb && r < nx; r++) {
+        df = fmax(df, fabs(mx[r].f_hz - mb[r].f_hz) / mb[r].f_hz);
+        df = fmax(df, fabs(mx[r].zeta - mb[r].zeta));
+        double complex ab = 0;
+        double aa = 0, bb = 0;
+        for (int p = 0; p < np; p++) {
+            ab += conj(sb[r * np + p]) * sx[r * np + p];
+            aa += cabs(sb[r * np + p]) * cabs(sb[r * np + p]);
+            bb += cabs(sx[r * np + p]) * cabs(sx[r * np + p]);
+        }
+        mac_min = fmin(mac_min, cabs(ab) * cabs(ab) / (aa * bb));
+    }
+    CHECK(nx >= nb && df <= tol, "%s: lowest %d modes as the baseline (%.2g)", what, nb, df);
+    CHECK(1 - mac_min <= tol, "%s: point mode shapes as the baseline (1-MAC %.2g)", what,
+          1 - mac_min);
+    double f[NF];
+    band(f);
+    static double complex tb[64 * NF], tx[64 * NF];
+    mdl_input in;
+    mdl_input_point_source_default(&in);
+    mdl_transmissibility(b, &in, NF, f, NULL, tb, &e);
+    mdl_transmissibility(x, &in, NF, f, NULL, tx, &e);
+    double d = 0;
+    for (int i = 0; i < np * NF; i++)
+        d = fmax(d, cabs(tx[i] - tb[i]) / (cabs(tb[i]) + 1e-3));
+    CHECK(d <= tol, "%s: point-source point FRFs as the baseline (%.2g)", what, d);
+    mdl_free(b);
+}
+
+static void scale_params(mdl_model *m, const char *prefix, double factor)
+{
+    ema_error e;
+    for (int i = 0; i < mdl_nparam(m); i++)
+        if (!strncmp(mdl_param_info(m, i)->name, prefix, strlen(prefix)))
+            mdl_param_set(m, i, mdl_param_get(m, i) * factor, &e);
+}
+
+static void test_extensions(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    mdl_model *m = spider(&o);
+    CHECK(m && mdl_nparam(m) == 3 + 8 * 5, "asymmetric: 43 parameters");
+    compare("asymmetric, equal sides", m, 1e-12);
+    mdl_free(m);
+    for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
+        mdl_spider_default_options(&o);
+        o.law = (mdl_law)law;
+        m = spider(&o);
+        CHECK(m && mdl_is_frequency_dependent(m), "law %d: frequency dependent", law);
+        compare(law == MDL_LAW_HYSTERETIC ? "hysteretic, eta = 0" : "fractional, c_frac = 0",
+                m, 1e-9);
+        const char *key = law == MDL_LAW_HYSTERETIC ? "eta_leg_f1" : "cf_leg_f1";
+        ema_error e;
+        mdl_param_set(m, mdl_param_find(m, key), law == MDL_LAW_HYSTERETIC ? 0.2 : 0.05, &e);
+        int nm;
+        mdl_mode mo[16];
+        CHECK(mdl_modes(m, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 11,
+              "law %d with a nonzero term: 11 modes iterate to their own frequency", law);
+        mdl_free(m);
+    }
+    mdl_spider_default_options(&o);
+    o.base_gradient = 1;
+    m = spider(&o);
+    compare("base gradient 0", m, 1e-12);
+    {
+        ema_error e;
+        double f = 60, fb = 60;
+        double complex t[11], tb[11];
+        mdl_input in;
+        mdl_input_default(&in);
+        mdl_model *b = baseline();
+        mdl_transmissibility(b, &in, 1, &fb, tb, NULL, &e);
+        mdl_param_set(m, mdl_param_find(m, "g_y"), 5.0, &e);
+        mdl_transmissibility(m, &in, 1, &f, t, NULL, &e);
+        CHECK(cabs(t[1] - tb[1]) > 1e-3 * cabs(tb[1]) && cabs(t[2]) < 1e-12,
+              "g_y = 5/m: a rocking plate drives pitch, not roll");
+        mdl_free(b);
+    }
+    mdl_free(m);
+    mdl_spider_default_options(&o);
+    o.body_split = 1;
+    m = spider(&o);
+    CHECK(m && mdl_ndof(m) == 14, "body split: 14 DOFs");
+    if (m) {
+        mdl_model *b = baseline();
+        CHECK_CLOSE(mdl_total_mass(m), mdl_total_mass(b), 1e-15, "body split keeps the mass");
+        mdl_free(b);
+        scale_params(m, "k_ped", 1e5);
+        scale_params(m, "kp_ped", 1e5);
+        scale_params(m, "kr_ped", 1e5);
+        compare("body split, rigid pedicel", m, 1e-3);
+    }
+    mdl_free(m);
+    mdl_spider_default_options(&o);
+    o.leg_segments = 2;
+    m = spider(&o);
+    CHECK(m && mdl_ndof(m) == 19, "two-segment legs: 19 DOFs");
+    if (m) {
+        scale_params(m, "k_knee", 1e5);
+        compare("two-segment legs, rigid knee", m, 1e-3);
+    }
+    mdl_free(m);
+}
+
+static void test_defaults(void)
+{
+    mdl_model *m = baseline();
+    if (!m)
+        return;
+    double f[8], z[8];
+    ema_error e;
+    int n = mdl_symmetric_modes(m, 5, f, z, &e);
+    mdl_tune_params tp;
+    mdl_tune_default_params(&tp);
+    CHECK(n == 5, "defaults: five symmetric modes");
+    for (int r = 0; r < n; r++) {
+        CHECK(fabs(f[r] - tp.f_hz[r]) < 0.005 * tp.f_hz[r],
+              "defaults: mode %d at %.2f Hz (Table 2: %.2f)", r + 1, f[r], tp.f_hz[r]);
+        CHECK(fabs(z[r] - tp.zeta[r]) < 0.05 * tp.zeta[r],
+              "defaults: mode %d zeta %.3f (Table 2: %.3f)", r + 1, z[r], tp.zeta[r]);
+    }
+    CHECK(fabs(mdl_total_mass(m) - 3.08e-3) < 0.1e-3, "defaults: total mass %.3f g",
+          mdl_total_mass(m) * 1e3);
+    mdl_free(m);
+    /* the tuner run from the guesses lands on the defaults */
+    mdl_spider_params p, d;
+    mdl_spider_guess_params(&p);
+    mdl_spider_default_params(&d);
+    mdl_tune_report rep;
+    CHECK(mdl_spider_tune(&p, &tp, &rep, &e) == EMA_OK, "tuner runs");
+    double dev = fabs(p.i_pitch / d.i_pitch - 1);
+    for (int q = 0; q < MDL_NPAIR; q++) {
+        dev = fmax(dev, fabs(p.k_leg[q] / d.k_leg[q] - 1));
+        dev = fmax(dev, fabs(p.c_ground[q] / d.c_ground[q] - 1));
+    }
+    /* the valley is flat along combinations the ten targets leave free, so
+     * a different BLAS may stop a little elsewhere */
+    CHECK(dev < 2e-2, "tuning the guesses reproduces the default set (%.2g)", dev);
+}
+
+static void test_bad_calls(void)
+{
+    mdl_model *m = baseline();
+    ema_error e;
+    double f = -1;
+    double complex t[11];
+    mdl_input in;
+    mdl_input_default(&in);
+    CHECK(mdl_transmissibility(m, &in, 1, &f, t, NULL, &e) == EMA_EARG,
+          "negative frequency refused");
+    f = 50;
+    in.kind = MDL_IN_SINGLE;
+    in.ground = 9;
+    CHECK(mdl_transmissibility(m, &in, 1, &f, t, NULL, &e) == EMA_EARG,
+          "single input on a missing contact refused");
+    mdl_input_default(&in);
+    CHECK(mdl_transmissibility(m, &in, 1, &f, NULL, t, &e) == EMA_EARG,
+          "point FRFs before mdl_set_points refused");
+    mdl_point claw;
+    memset(&claw, 0, sizeof claw);
+    snprintf(claw.name, sizeof claw.name, "A0");
+    snprintf(claw.part, sizeof claw.part, "claw");
+    CHECK(mdl_set_points(m, 1, &claw, &e) == EMA_EARG && strstr(e.message, "A0"),
+          "a claw row is refused, naming it: %s", e.message);
+    CHECK(mdl_param_set(m, 0, -1.0, &e) == EMA_ERANGE, "negative mass refused by param_set");
+    CHECK(mdl_param_set(m, 0, NAN, &e) == EMA_ERANGE, "NaN refused by param_set");
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.leg_segments = 3;
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    CHECK(mdl_spider_desc(&p, &o, &e) == NULL && e.code == EMA_EARG, "three segments refused");
+    mdl_desc *d = mdl_desc_create();
+    mdl_param pp = param("m", "kg", 1.0);
+    int i;
+    CHECK(mdl_desc_add_param(d, &pp, &i, &e) == EMA_OK, "add a parameter");
+    CHECK(mdl_desc_add_param(d, &pp, &i, &e) == EMA_EARG, "a duplicate name is refused");
+    pp = param("neg", "kg", 1.0);
+    pp.value = -1;
+    CHECK(mdl_desc_add_param(d, &pp, &i, &e) == EMA_ERANGE, "negative log-scale value refused");
+    CHECK(mdl_create(d, &e) == NULL && e.code == EMA_EARG, "a model without DOFs is refused");
+    mdl_desc_free(d);
+    mdl_free(m);
+}
+
+int main(void)
+{
+    uint64_t seed = th_seed("test_model", 20261213);
+    test_one_dof(&seed);
+    test_two_dof(&seed);
+    test_frequency_dependent_1dof();
+    test_superposition();
+    test_assembly();
+    test_symmetry_and_sources();
+    test_extensions();
+    test_defaults();
+    test_bad_calls();
+    return th_done();
+}
