@@ -1,0 +1,392 @@
+/* idf_stage.c - the `ema identify` stage on a folder: frf.uff in; modes.json,
+ * modes.uff and stabilisation.csv out, in one group commit.
+ *
+ * Input rules (spec/outputs.md, reference/formats.md): FRFs are dataset 58
+ * of function type 5 (transmissibility) or 4 (FRF); each distinct
+ * (rsp_node, rsp_dir) is an output, each distinct (ref_node, ref_dir) a
+ * reference, both in order of first appearance; every pair must be present
+ * once, with one common even abscissa.  The point name is the first word of
+ * ID line 1.  A line that is exactly zero in some FRF was masked upstream
+ * (acquire writes masked lines as 0) and is given weight 0 for all, because
+ * the LSCF weights are common to the outputs.
+ */
+#include "identify.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "atomic_file.h"
+#include "json_out.h"
+#include "uff.h"
+
+enum { NAME_MAX_LEN = 64 };
+
+typedef struct {
+    int node, dir;
+} dof;
+
+typedef struct {
+    char path[EMA_PATH_MAX];
+    int no, ni, nf;
+    dof *out, *ref;                /* [no], [ni] */
+    char (*name)[NAME_MAX_LEN];    /* [no] point names */
+    double *f, *w;                 /* [nf] Hz, weights */
+    double complex *H;             /* [no][ni][nf] */
+    const uff_nodes *nodes;        /* the first node dataset, or NULL */
+    char specimen[256];
+} stage_data;
+
+static void stage_free(stage_data *d)
+{
+    free(d->out), free(d->ref), free(d->name), free(d->f), free(d->w), free(d->H);
+}
+
+static int find_dof(const dof *v, int n, int node, int dir)
+{
+    for (int i = 0; i < n; i++)
+        if (v[i].node == node && v[i].dir == dir)
+            return i;
+    return -1;
+}
+
+static int is_frf(const uff_58 *r)
+{
+    return r->func_type == UFF_FUNC_TRANSMISSIBILITY || r->func_type == UFF_FUNC_FRF;
+}
+
+static ema_status read_frfs(stage_data *d, const uff_file *uf, ema_error *err)
+{
+    const char *path = d->path;
+    size_t n58 = 0;
+    for (long i = uff_next(uf, 58, -1); i >= 0; i = uff_next(uf, 58, i))
+        if (is_frf(uff_get_58(uf, (size_t)i)))
+            n58++;
+    if (n58 == 0)
+        return ema_error_set(err, EMA_EMISSING, path, 0,
+                             "no FRF (dataset 58, function type 4 or 5) in the file");
+    d->out = malloc(n58 * sizeof *d->out);
+    d->ref = malloc(n58 * sizeof *d->ref);
+    d->name = calloc(n58, sizeof *d->name);
+    if (!d->out || !d->ref || !d->name)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    const uff_58 *first = NULL;
+    long first_line = 0;
+    for (long i = uff_next(uf, 58, -1); i >= 0; i = uff_next(uf, 58, i)) {
+        const uff_58 *r = uff_get_58(uf, (size_t)i);
+        long line = uff_line(uf, (size_t)i);
+        if (!is_frf(r))
+            continue;
+        if (!r->even)
+            return ema_error_set(err, EMA_EFORMAT, path, line,
+                                 "uneven abscissa spacing is not supported for identification");
+        if (!first) {
+            first = r, first_line = line;
+            if (r->num_pts < 2 || !(r->abscissa_inc > 0.0))
+                return ema_error_set(err, EMA_EFORMAT, path, line,
+                                     "FRF has %ld points at spacing %g Hz", r->num_pts,
+                                     r->abscissa_inc);
+        } else if (r->num_pts != first->num_pts ||
+                   fabs(r->abscissa_min - first->abscissa_min) > 1e-9 * first->abscissa_inc ||
+                   fabs(r->abscissa_inc - first->abscissa_inc) > 1e-9 * first->abscissa_inc) {
+            return ema_error_set(err, EMA_EFORMAT, path, line,
+                                 "FRF abscissa (%ld points from %g Hz step %g) differs from the "
+                                 "first FRF's at line %ld", r->num_pts, r->abscissa_min,
+                                 r->abscissa_inc, first_line);
+        }
+        if (find_dof(d->out, d->no, r->rsp_node, r->rsp_dir) < 0) {
+            d->out[d->no].node = r->rsp_node, d->out[d->no].dir = r->rsp_dir;
+            const char *id = r->id[0];
+            while (*id == ' ')
+                id++;
+            size_t len = strcspn(id, " \t");
+            if (len == 0 || !strcmp(id, "NONE"))
+                snprintf(d->name[d->no], NAME_MAX_LEN, "%d", r->rsp_node);
+            else
+                snprintf(d->name[d->no], NAME_MAX_LEN, "%.*s", (int)(len < 60 ? len : 60), id);
+            d->no++;
+        }
+        if (find_dof(d->ref, d->ni, r->ref_node, r->ref_dir) < 0)
+            d->ref[d->ni].node = r->ref_node, d->ref[d->ni].dir = r->ref_dir, d->ni++;
+        if (!d->specimen[0] && strcmp(r->id[3], "NONE") && r->id[3][0])
+            snprintf(d->specimen, sizeof d->specimen, "%.200s", r->id[3]);
+    }
+    if ((size_t)d->no * d->ni != n58)
+        return ema_error_set(err, EMA_EMISSING, path, 0,
+                             "%zu FRFs for %d outputs x %d references: some output/reference "
+                             "pairs are missing or repeated", n58, d->no, d->ni);
+    d->nf = (int)first->num_pts;
+    size_t nf = (size_t)d->nf;
+    d->f = malloc(nf * sizeof *d->f);
+    d->w = malloc(nf * sizeof *d->w);
+    d->H = malloc((size_t)d->no * d->ni * nf * sizeof *d->H);
+    char *seen = calloc((size_t)d->no * d->ni, 1);
+    if (!d->f || !d->w || !d->H || !seen) {
+        free(seen);
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    }
+    for (size_t k = 0; k < nf; k++)
+        d->f[k] = first->abscissa_min + (double)k * first->abscissa_inc, d->w[k] = 1.0;
+    for (long i = uff_next(uf, 58, -1); i >= 0; i = uff_next(uf, 58, i)) {
+        const uff_58 *r = uff_get_58(uf, (size_t)i);
+        if (!is_frf(r))
+            continue;
+        int o = find_dof(d->out, d->no, r->rsp_node, r->rsp_dir);
+        int c = find_dof(d->ref, d->ni, r->ref_node, r->ref_dir);
+        size_t at = (size_t)o * d->ni + c;
+        if (seen[at]) {
+            free(seen);
+            return ema_error_set(err, EMA_EFORMAT, path, uff_line(uf, (size_t)i),
+                                 "second FRF for node %d dir %d, reference %d dir %d",
+                                 r->rsp_node, r->rsp_dir, r->ref_node, r->ref_dir);
+        }
+        seen[at] = 1;
+        for (size_t k = 0; k < nf; k++) {
+            double complex v = r->y[k];
+            if (!isfinite(creal(v)) || !isfinite(cimag(v))) {
+                free(seen);
+                return ema_error_set(err, EMA_EDATA, path, uff_line(uf, (size_t)i),
+                                     "FRF of %s is not finite at %g Hz", d->name[o], d->f[k]);
+            }
+            d->H[at * nf + k] = v;
+            if (v == 0.0)
+                d->w[k] = 0.0;
+        }
+    }
+    free(seen);
+    for (long i = 0; i < (long)uff_count(uf) && !d->nodes; i++)
+        if (uff_type(uf, (size_t)i) == 15 || uff_type(uf, (size_t)i) == 2411)
+            d->nodes = uff_get_nodes(uf, (size_t)i);
+    return EMA_OK;
+}
+
+/* Specimen: acquire.json, else the UFF ID line 4, else the folder name. */
+static void find_specimen(stage_data *d, const char *out_dir)
+{
+    char p[EMA_PATH_MAX];
+    ema_error e;
+    if (!ema_path_join(p, sizeof p, out_dir, "acquire.json", &e)) {
+        FILE *fp = fopen(p, "r");
+        if (fp) {
+            fclose(fp);
+            json_t *j = ema_json_read(p, &e);
+            const char *s = j ? json_string_value(json_object_get(j, "specimen")) : NULL;
+            if (s && *s)
+                snprintf(d->specimen, sizeof d->specimen, "%s", s);
+            json_decref(j);
+            if (s && *s)
+                return;
+        }
+    }
+    if (d->specimen[0])
+        return;
+    size_t n = strlen(out_dir);
+    while (n > 1 && out_dir[n - 1] == '/')
+        n--;
+    size_t b = n;
+    while (b > 0 && out_dir[b - 1] != '/')
+        b--;
+    snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)(n - b), out_dir + b);
+}
+
+static json_t *modes_json(const stage_data *d, const idf_params *par, const idf_result *r,
+                          ema_json_guard *g)
+{
+    json_t *root = json_object();
+    json_object_set_new(root, "specimen", json_string(d->specimen));
+    json_t *band = json_array();
+    json_array_append_new(band, ema_jreal(g, "band_hz", par->f_lo_hz));
+    json_array_append_new(band, ema_jreal(g, "band_hz", par->f_hi_hz));
+    json_object_set_new(root, "band_hz", band);
+    json_t *modes = json_array();
+    for (int q = 0; q < r->nmode; q++) {
+        const idf_mode *m = &r->modes[q];
+        json_t *jm = json_object();
+        json_object_set_new(jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
+        json_object_set_new(jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
+        json_object_set_new(jm, "mpc", ema_jreal(g, "mpc", m->mpc));
+        json_object_set_new(jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
+        json_t *shape = json_object();
+        for (int o = 0; o < r->no; o++)
+            json_object_set_new(shape, d->name[o],
+                                ema_jcomplex(g, "shape", creal(m->shape[o]), cimag(m->shape[o])));
+        json_object_set_new(jm, "shape", shape);
+        json_object_set_new(jm, "lambda",
+                            ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
+        json_t *unc = json_object();
+        json_object_set_new(unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
+        json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
+        json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
+        json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
+        json_object_set_new(jm, "uncertainty", unc);
+        json_object_set_new(jm, "forced", json_boolean(m->forced));
+        if (r->ni > 1) {
+            json_t *pa = json_array();
+            for (int i = 0; i < r->ni; i++)
+                json_array_append_new(pa, ema_jcomplex(g, "participation", creal(m->participation[i]),
+                                                       cimag(m->participation[i])));
+            json_object_set_new(jm, "participation", pa);
+        }
+        json_array_append_new(modes, jm);
+    }
+    json_object_set_new(root, "modes", modes);
+    json_t *am = json_array();
+    for (int a = 0; a < r->nmode; a++) {
+        json_t *row = json_array();
+        for (int b = 0; b < r->nmode; b++)
+            json_array_append_new(row, ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
+        json_array_append_new(am, row);
+    }
+    json_object_set_new(root, "automac", am);
+    json_t *pts = json_object();
+    for (int o = 0; o < r->no; o++) {
+        json_t *jp = json_object();
+        json_object_set_new(jp, "frac", ema_jreal(g, "frac", r->frac[o]));
+        json_object_set_new(jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
+        json_object_set_new(pts, d->name[o], jp);
+    }
+    json_object_set_new(root, "points", pts);
+    json_t *refs = json_array();
+    for (int i = 0; i < d->ni; i++)
+        json_array_append_new(refs, json_pack("{s:i,s:i}", "node", d->ref[i].node, "dir", d->ref[i].dir));
+    json_object_set_new(root, "references", refs);
+    json_object_set_new(root, "orders", json_pack("[i,i,i]", par->p_min, par->p_max, par->p_step));
+    json_object_set_new(root, "lines", json_integer(r->nline));
+    json_object_set_new(root, "method",
+                        json_string("PolyMAX (poly-reference LSCF, all orders from one build), "
+                                    "3-stage clustering, transmissibility LSFD"));
+    return root;
+}
+
+static ema_status write_modes_uff(FILE *fp, const char *name, const stage_data *d,
+                                  const idf_result *r, ema_error *err)
+{
+    ema_status st;
+    uff_node *nodes = malloc((size_t)d->no * sizeof *nodes);
+    if (!nodes)
+        return ema_error_set(err, EMA_ENOMEM, name, 0, "out of memory");
+    /* the response nodes, with the input file's coordinates when it had them */
+    for (int o = 0; o < d->no; o++) {
+        uff_node nd = {d->out[o].node, 1, 1, 1, 0.0, 0.0, 0.0};
+        for (long k = 0; d->nodes && k < d->nodes->nnode; k++)
+            if (d->nodes->node[k].label == d->out[o].node)
+                nd = d->nodes->node[k];
+        nodes[o] = nd;
+    }
+    int nuniq = 0;
+    for (int o = 0; o < d->no; o++) {
+        int dup = 0;
+        for (int q = 0; q < nuniq; q++)
+            dup |= nodes[q].label == nodes[o].label;
+        if (!dup)
+            nodes[nuniq++] = nodes[o];
+    }
+    st = uff_write_2411(fp, name, nodes, (size_t)nuniq, err);
+    free(nodes);
+    if (st)
+        return st;
+    uff_55 m;
+    uff_55_init(&m);
+    m.nnode = d->no;
+    m.node = malloc((size_t)d->no * sizeof *m.node);
+    m.value = calloc((size_t)d->no * 3, sizeof *m.value);
+    if (!m.node || !m.value) {
+        free(m.node), free(m.value);
+        return ema_error_set(err, EMA_ENOMEM, name, 0, "out of memory");
+    }
+    m.spec_data_type = UFF_DATA_ACCELERATION;
+    for (int q = 0; q < r->nmode && !st; q++) {
+        const idf_mode *md = &r->modes[q];
+        snprintf(m.id[0], sizeof m.id[0], "Mode %d %.4f Hz zeta %.4f", q + 1, md->freq_hz, md->zeta);
+        snprintf(m.id[1], sizeof m.id[1], "%s", d->specimen);
+        snprintf(m.id[2], sizeof m.id[2], "unit-scaled complex shape (max |phi| = 1)");
+        m.mode_number = q + 1;
+        m.eigenvalue = md->lambda;
+        m.frequency_hz = md->freq_hz;
+        m.damping_ratio = md->zeta;
+        m.modal_a = 0.0, m.modal_b = 0.0;
+        memset(m.value, 0, (size_t)d->no * 3 * sizeof *m.value);
+        for (int o = 0; o < d->no; o++) {
+            m.node[o] = d->out[o].node;
+            int dir = d->out[o].dir, comp = abs(dir) - 1;
+            if (comp < 0 || comp > 2)
+                comp = 2;
+            m.value[(size_t)o * 3 + comp] = dir < 0 ? -md->shape[o] : md->shape[o];
+        }
+        st = uff_write_55(fp, name, &m, err);
+    }
+    free(m.node), free(m.value);
+    return st;
+}
+
+static ema_status write_stab_csv(FILE *fp, const char *name, const idf_result *r, ema_error *err)
+{
+    if (fprintf(fp, "order,f_hz,zeta,class,selected,mode\n") < 0)
+        return ema_error_set(err, EMA_EIO, name, 0, "write failed: %s", strerror(errno));
+    for (int i = 0; i < r->nstab; i++) {
+        const idf_stab_pole *s = &r->stab[i];
+        if (fprintf(fp, "%d,%.6f,%.6f,%c,%d,%d\n", s->order, s->freq_hz, s->zeta, s->cls,
+                    s->selected, s->mode >= 0 ? s->mode + 1 : 0) < 0)
+            return ema_error_set(err, EMA_EIO, name, 0, "write failed: %s", strerror(errno));
+    }
+    return EMA_OK;
+}
+
+ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_out,
+                         ema_error *err)
+{
+    stage_data d;
+    memset(&d, 0, sizeof d);
+    ema_status st = ema_path_join(d.path, sizeof d.path, out_dir, "frf.uff", err);
+    if (st)
+        return st;
+    uff_file *uf = NULL;
+    if ((st = uff_read_file(d.path, &uf, err)))
+        return st;
+    idf *h = NULL;
+    json_t *root = NULL;
+    ema_atomic_file af[3];
+    memset(af, 0, sizeof af);
+    if ((st = read_frfs(&d, uf, err)))
+        goto done;
+    find_specimen(&d, out_dir);
+    if (!(h = idf_create(d.nf, d.no, d.ni, par, err))) {
+        st = err ? err->code : EMA_EARG;
+        goto done;
+    }
+    if ((st = idf_run(h, d.f, d.H, d.w, err))) {
+        if (err && !err->file[0])
+            snprintf(err->file, sizeof err->file, "%.1000s", d.path);
+        goto done;
+    }
+    const idf_result *r = idf_get_result(h);
+    ema_json_guard g = {0, ""};
+    root = modes_json(&d, par, r, &g);
+    const char *names[3] = {"modes.json", "modes.uff", "stabilisation.csv"};
+    for (int k = 0; k < 3 && !st; k++) {
+        char p[EMA_PATH_MAX];
+        if (!(st = ema_path_join(p, sizeof p, out_dir, names[k], err)))
+            st = ema_atomic_open(&af[k], p, err);
+    }
+    if (!st)
+        st = ema_json_dump(root, &g, &af[0], err);
+    if (!st)
+        st = write_modes_uff(af[1].fp, af[1].final_path, &d, r, err);
+    if (!st)
+        st = write_stab_csv(af[2].fp, af[2].final_path, r, err);
+    if (!st)
+        st = ema_atomic_commit_all(af, 3, err);
+    else
+        for (int k = 0; k < 3; k++)
+            ema_atomic_abort(&af[k]);
+    if (!st && nmode_out)
+        *nmode_out = r->nmode;
+done:
+    json_decref(root);
+    idf_free(h);
+    uff_file_free(uf);
+    stage_free(&d);
+    return st;
+}
