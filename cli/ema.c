@@ -16,6 +16,7 @@ static const command commands[] = {
     /* one line per command, in pipeline order */
     {"acquire", ema_cmd_acquire, "read a session, reject bad repeats, write H1 transmissibilities"},
     {"identify", ema_cmd_identify, "PolyMAX modes, stabilisation diagram, LSFD shapes (modes.json)"},
+    {"fit", ema_cmd_fit, "calibrate the baseline model: parameters, intervals, Table 2 (fit.json)"},
     {"batch", ema_cmd_batch, "every session folder under ROOT, N at a time, with a summary"},
     {NULL, NULL, NULL},
 };
