@@ -246,21 +246,24 @@ static ema_status write_record(synth_ctx *c, const char *path, int point, int re
         size_t at = nfr / 2 * (size_t)nch + (size_t)(nch - 1);
         c->fbuf[at] = nan_mark ? NAN : INFINITY;
         c->fbuf[at + (size_t)nch] = nan_mark ? NAN : -INFINITY;
+        c->dbuf[at] = c->fbuf[at];
+        c->dbuf[at + (size_t)nch] = c->fbuf[at + (size_t)nch];
     }
     SF_INFO info;
     memset(&info, 0, sizeof info);
     info.samplerate = (int)lround(p->fs_hz) * (find_artefact(p, point, repeat, SYNTH_WRONG_RATE)
                                                    ? 2 : 1);
     info.channels = nch;
-    info.format = p->format == SYNTH_FLAC24 ? (SF_FORMAT_FLAC | SF_FORMAT_PCM_24)
-                                            : (SF_FORMAT_WAV | SF_FORMAT_FLOAT);
+    info.format = p->format == SYNTH_FLAC24      ? (SF_FORMAT_FLAC | SF_FORMAT_PCM_24)
+                  : p->format == SYNTH_WAV_FLOAT ? (SF_FORMAT_WAV | SF_FORMAT_FLOAT)
+                                                 : (SF_FORMAT_WAV | SF_FORMAT_DOUBLE);
     SNDFILE *f = sf_open(path, SFM_WRITE, &info);
     if (!f)
         return ema_error_set(err, EMA_EIO, path, 0, "cannot create: %s", sf_strerror(NULL));
     sf_command(f, SFC_SET_CLIPPING, NULL, SF_TRUE);
-    sf_count_t put = p->format == SYNTH_FLAC24
-                         ? sf_writef_double(f, c->dbuf, (sf_count_t)nfr)
-                         : sf_writef_float(f, c->fbuf, (sf_count_t)nfr);
+    sf_count_t put = p->format == SYNTH_WAV_FLOAT
+                         ? sf_writef_float(f, c->fbuf, (sf_count_t)nfr)
+                         : sf_writef_double(f, c->dbuf, (sf_count_t)nfr);
     int bad = put != (sf_count_t)nfr;
     bad |= sf_close(f) != 0;
     return bad ? ema_error_set(err, EMA_EIO, path, 0, "write failed") : EMA_OK;

@@ -33,7 +33,9 @@ typedef struct {
 const synth_point *synth_gp001_points(size_t *n);
 
 typedef enum { SYNTH_PULSE_HALF_SINE = 0, SYNTH_PULSE_RECT = 1 } synth_pulse;
-typedef enum { SYNTH_FLAC24 = 0, SYNTH_WAV_FLOAT = 1 } synth_format;
+/* FLAC 24-bit integers, WAV float32, or WAV float64 (lossless, for exactness
+ * tests). */
+typedef enum { SYNTH_FLAC24 = 0, SYNTH_WAV_FLOAT = 1, SYNTH_WAV_DOUBLE = 2 } synth_format;
 
 /* Planted artefacts, per (point, repeat). */
 typedef enum {

@@ -1,0 +1,25 @@
+/* tmpdir.h - scratch folders for tests: made with mkdtemp, removed with
+ * everything in them afterwards. */
+#ifndef EMA_TEST_TMPDIR_H
+#define EMA_TEST_TMPDIR_H
+
+#include <stddef.h>
+
+/* Make a fresh folder /tmp/<tag>.XXXXXX into buf (size n); 0 on success. */
+int tmpdir_make(const char *tag, char *buf, size_t n);
+
+/* Remove path and everything below it; 0 on success. */
+int tmpdir_remove(const char *path);
+
+/* Number of entries in a folder other than . and ..; -1 if it cannot be
+ * listed. */
+int tmpdir_count(const char *path);
+
+/* Read a whole (small) file into a NUL-terminated malloc'd buffer; NULL on
+ * failure. */
+char *tmpdir_slurp(const char *path);
+
+/* Write text to a file; 0 on success. */
+int tmpdir_write(const char *path, const char *text);
+
+#endif
