@@ -61,7 +61,7 @@ fit_calib_params fit_calib_default_params(void)
                           .coh_max = 0.99,
                           .mode_margin = 1.6,
                           .pair_rounds = 3,
-                          .sens_min = 1e-7};
+                          .sens_min = 1e-6};
     p.pair = fit_pair_default_params();
     p.lsq = fit_lsq_default_params();
     p.ident = fit_ident_default_params();

@@ -50,7 +50,7 @@ typedef struct {
                                candidates (1.6) */
     int pair_rounds;        /* LM runs with re-pairing in between (3) */
     double sens_min;        /* parameters whose sensitivity is below this fraction of the
-                               largest are held at their values (1e-7) */
+                               largest are held at their values (1e-6) */
     fit_pair_params pair;
     fit_lsq_params lsq;
     fit_ident_params ident;

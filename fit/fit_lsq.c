@@ -23,8 +23,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Keep the mapped position off the exact bounds, where tanh saturates. */
-static const double EDGE = 1e-9;
+/* Starts sit at least this fraction of the box inside it: a start on a
+ * bound (a loss factor at its neutral 0) would have zero gradient there. */
+static const double START_EDGE = 0.02;
 
 struct fit_lsq {
     int npar, nres;
@@ -93,13 +94,13 @@ static void u_to_p(const fit_lsq *w, const gsl_vector *u, double *p)
                     w->lnlo[j] + w->lnw[j] * 0.5 * (1 + tanh(gsl_vector_get(u, (size_t)j))));
 }
 
-static double p_to_u(const fit_lsq *w, int j, double p)
+static double p_to_u(const fit_lsq *w, int j, double p, double edge)
 {
     double t = (fwd(w, j, p) - w->lnlo[j]) / w->lnw[j];
-    if (t < EDGE)
-        t = EDGE;
-    if (t > 1 - EDGE)
-        t = 1 - EDGE;
+    if (t < edge)
+        t = edge;
+    if (t > 1 - edge)
+        t = 1 - edge;
     return atanh(2 * t - 1);
 }
 
@@ -227,7 +228,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             double lp = fwd(w, j, p0[j]) + (s > 0 ? sp * (2 * w->q[j] - 1) : 0.0);
             double plo = w->lnlo[j], phi = w->lnlo[j] + w->lnw[j];
             lp = lp < plo ? plo : lp > phi ? phi : lp;
-            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp)));
+            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp), START_EDGE));
         }
         w->fstatus = EMA_OK;
         w->cost[s] = INFINITY;

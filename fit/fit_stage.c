@@ -64,10 +64,14 @@ json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const m
         if (k >= 0 && r->ident_status == EMA_OK) {
             double lo, hi;
             fit_ident_interval(&r->ident, k, pi->value, pi->log_scale, &lo, &hi);
-            json_object_set_new(o, "ci95", json_pack("[o,o]", ema_jreal(g, pi->name, lo),
-                                                     ema_jreal(g, pi->name, hi)));
-            json_object_set_new(o, pi->log_scale ? "sd_ln" : "sd",
-                                ema_jreal(g, pi->name, r->ident.sd[k]));
+            if (isfinite(lo) && isfinite(hi))
+                json_object_set_new(o, "ci95", json_pack("[o,o]", ema_jreal(g, pi->name, lo),
+                                                         ema_jreal(g, pi->name, hi)));
+            else /* wider than doubles: the data say nothing about it */
+                json_object_set_new(o, "ci95", json_string("unbounded"));
+            if (isfinite(r->ident.sd[k]))
+                json_object_set_new(o, pi->log_scale ? "sd_ln" : "sd",
+                                    ema_jreal(g, pi->name, r->ident.sd[k]));
         }
         if (k >= 0 && k < 64 && r->lsq.at_bound[k])
             json_object_set_new(o, "at_bound", json_true());
