@@ -214,11 +214,12 @@ static ema_status take_band(idf *h, const double *f, const double complex *H, co
         return ema_error_set(err, EMA_EDATA, NULL, 0,
                              "too few lines in the band [%g, %g] Hz: %d (need %d)", p->f_lo_hz,
                              p->f_hi_hz, nl, IDF_MIN_LINES);
-    if ((long)(p->p_max + 1) * ni > nl)
+    /* each output's numerator has (p+1) ni real unknowns against 2 nl real equations */
+    if ((long)(p->p_max + 1) * ni >= 2L * nl)
         return ema_error_set(err, EMA_ERANGE, NULL, 0,
-                             "model order %d is larger than the data allow: it needs %d band "
-                             "lines, the band [%g, %g] Hz has %d",
-                             p->p_max, (p->p_max + 1) * ni, p->f_lo_hz, p->f_hi_hz, nl);
+                             "model order %d is larger than the data allow: it needs more than "
+                             "%d band lines, the band [%g, %g] Hz has %d",
+                             p->p_max, (p->p_max + 1) * ni / 2, p->f_lo_hz, p->f_hi_hz, nl);
     h->nl = nl;
     for (int o = 0; o < no; o++)
         for (int i = 0; i < ni; i++) {

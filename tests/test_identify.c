@@ -13,8 +13,13 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+
+#include "atomic_file.h"
+#include "uff.h"
 
 #include "harness.h"
+#include "json_out.h"
 #include "idf_lscf.h"
 #include "idf_lsfd.h"
 #include "idf_select.h"
@@ -180,11 +185,560 @@ static void test_five(double noise, uint64_t seed, double tol_f, double tol_z, d
     ds_free(&d);
 }
 
+
+/* Band lines of a dataset, compact: f [nl], H [no][ni][nl]. */
+static int band_lines(const dataset *d, double lo, double hi, double *f, double complex *H)
+{
+    int nl = 0;
+    for (int k = 0; k < d->nf; k++)
+        if (d->f[k] >= lo && d->f[k] <= hi)
+            f[nl++] = d->f[k];
+    for (int oi = 0; oi < d->no * d->ni; oi++)
+        for (int k = 0, q = 0; k < d->nf; k++)
+            if (d->f[k] >= lo && d->f[k] <= hi)
+                H[(size_t)oi * nl + q++] = d->H[(size_t)oi * d->nf + k];
+    return nl;
+}
+
+/* The nested all-orders D_p against D_p formed from its definition for
+ * every order: explicit X_o, Y_o, Re() normal equations, Schur complement. */
+static void test_nested(uint64_t seed)
+{
+    dataset d;
+    make_five(&d, 2, 0.02, seed);
+    enum { NOS = 4, PMAX = 10 };
+    d.no = NOS; /* the first outputs are enough here */
+    double f[400];
+    double complex *H = malloc((size_t)NOS * 2 * 400 * sizeof *H);
+    double complex *Hs = malloc((size_t)NOS * 2 * 400 * sizeof *Hs);
+    int nl = band_lines(&d, 20.0, 200.0, f, Hs);
+    memcpy(H, Hs, (size_t)NOS * 2 * nl * sizeof *H);
+    double *w = malloc((size_t)nl * sizeof *w);
+    uint64_t st = seed;
+    for (int k = 0; k < nl; k++)
+        w[k] = 0.5 + th_rand_uniform(&st);
+    ema_error err;
+    idf_lscf *s = idf_lscf_create(nl, NOS, 2, PMAX, &err);
+    CHECK(s && idf_lscf_build(s, nl, f, H, w, 200.0, &err) == EMA_OK, "nested: build");
+    const double *c = idf_lscf_weights(s);
+    double ridge = idf_lscf_ridge(s), worst = 0.0;
+    int ni = 2;
+    for (int p = 1; p <= PMAX; p++) {
+        idf_lscf_poles lp;
+        ema_status e = idf_lscf_order(s, p, 20.0, 200.0, 0.5, &lp, &err);
+        int m;
+        const double *D = idf_lscf_dmatrix(s, &m);
+        int n1 = p + 1, n2 = (p + 1) * ni;
+        double *Dref = calloc((size_t)n2 * n2, sizeof *Dref);
+        double *Ro = malloc((size_t)n1 * n1 * sizeof *Ro), *So = malloc((size_t)n1 * n2 * sizeof *So);
+        for (int o = 0; o < NOS; o++) {
+            /* R_o = c_o^2 (Re X^H X + ridge I); S_o, T_o likewise from the definition */
+            for (int a = 0; a < n1; a++)
+                for (int b = 0; b < n1; b++) {
+                    double v = 0.0;
+                    for (int k = 0; k < nl; k++) {
+                        double complex Om = cexp(-I * M_PI * f[k] / 200.0);
+                        double Wk = c[o] * w[k];
+                        v += creal(conj(Wk * cpow(Om, a)) * Wk * cpow(Om, b));
+                    }
+                    Ro[(size_t)b * n1 + a] = v + (a == b ? c[o] * c[o] * ridge : 0.0);
+                }
+            for (int a = 0; a < n1; a++)
+                for (int b = 0; b < n2; b++) {
+                    int sb = b / ni, i = b % ni;
+                    double v = 0.0;
+                    for (int k = 0; k < nl; k++) {
+                        double complex Om = cexp(-I * M_PI * f[k] / 200.0);
+                        double Wk = c[o] * w[k];
+                        v += creal(conj(Wk * cpow(Om, a)) * (-Wk * cpow(Om, sb) * H[((size_t)o * ni + i) * nl + k]));
+                    }
+                    So[(size_t)b * n1 + a] = v;
+                }
+            for (int a = 0; a < n2; a++)
+                for (int b = 0; b < n2; b++) {
+                    int ra = a / ni, ia = a % ni, rb = b / ni, ib = b % ni;
+                    double v = 0.0;
+                    for (int k = 0; k < nl; k++) {
+                        double complex Om = cexp(-I * M_PI * f[k] / 200.0);
+                        double Wk = c[o] * w[k];
+                        double complex ya = -Wk * cpow(Om, ra) * H[((size_t)o * ni + ia) * nl + k];
+                        double complex yb = -Wk * cpow(Om, rb) * H[((size_t)o * ni + ib) * nl + k];
+                        v += creal(conj(ya) * yb);
+                    }
+                    Dref[(size_t)b * n2 + a] += v;
+                }
+            /* minus S^T R^-1 S */
+            double *X = malloc((size_t)n1 * n2 * sizeof *X);
+            memcpy(X, So, (size_t)n1 * n2 * sizeof *X);
+            LAPACKE_dposv(LAPACK_COL_MAJOR, 'U', n1, n2, Ro, n1, X, n1);
+            for (int a = 0; a < n2; a++)
+                for (int b = 0; b < n2; b++) {
+                    double v = 0.0;
+                    for (int q = 0; q < n1; q++)
+                        v += So[(size_t)a * n1 + q] * X[(size_t)b * n1 + q];
+                    Dref[(size_t)b * n2 + a] -= v;
+                }
+            free(X);
+        }
+        double num = 0.0, den = 0.0;
+        for (int q = 0; q < n2 * n2; q++)
+            num += (D[q] - Dref[q]) * (D[q] - Dref[q]), den += Dref[q] * Dref[q];
+        double rel = m == n2 ? sqrt(num / den) : INFINITY;
+        worst = fmax(worst, e == EMA_OK ? rel : INFINITY);
+        free(Dref), free(Ro), free(So);
+    }
+    CHECK(worst < 1e-9, "nested all-orders D equals the per-order rebuild, orders 1..%d, 2 refs "
+          "(worst relative difference %.2e)", PMAX, worst);
+    idf_lscf_free(s);
+    free(H), free(Hs), free(w);
+    d.no = NO;
+    ds_free(&d);
+}
+
+/* LSFD on exact data with the true poles recovers the residues. */
+static void test_lsfd_exact(void)
+{
+    dataset d;
+    make_five(&d, 1, 0.0, 1);
+    double f[400];
+    double complex *H = malloc((size_t)NO * 400 * sizeof *H), *Hs = malloc((size_t)NO * 400 * sizeof *Hs);
+    double complex R[NO * NMODE];
+    int nl = band_lines(&d, 20.0, 200.0, f, H);
+    ema_error err;
+    idf_lsfd *l = idf_lsfd_create(nl, NO, NMODE, IDF_RES_UPPER | IDF_RES_LOWER, &err);
+    ema_status st = idf_lsfd_run(l, nl, f, NULL, H, NMODE, d.lam, R, Hs, &err);
+    const double mpart[NMODE] = {0.35, 0.25, 0.2, 0.12, 0.1};
+    double worst = 0.0, serr = 0.0, sref = 0.0;
+    for (int r = 0; r < NMODE; r++) {
+        double num = 0.0, den = 0.0;
+        for (int o = 0; o < NO; o++) {
+            double complex Rt = -d.lam[r] * mpart[r] * d.shape[(size_t)r * NO + o];
+            num += pow(cabs(R[o * NMODE + r] - Rt), 2), den += pow(cabs(Rt), 2);
+        }
+        worst = fmax(worst, sqrt(num / den));
+    }
+    for (int o = 0; o < NO; o++) {
+        for (int k = 0; k < nl; k++)
+            serr += pow(cabs(H[o * nl + k] - Hs[o * nl + k]), 2), sref += pow(cabs(H[o * nl + k]), 2);
+    }
+    CHECK(st == EMA_OK && worst < 1e-7, "LSFD: exact residues recovered (worst relative error %.2e)", worst);
+    CHECK(serr / sref < 1e-16, "LSFD: synthesis reproduces exact data (error %.2e)", serr / sref);
+    idf_lsfd_free(l);
+    free(H), free(Hs);
+    ds_free(&d);
+}
+
+static void test_indicators(uint64_t seed)
+{
+    double complex a[20], b[20];
+    uint64_t st = seed;
+    for (int i = 0; i < 20; i++)
+        a[i] = th_rand_normal(&st) * cexp(I * 0.7);
+    CHECK_CLOSE(idf_mpc(a, 20), 1.0, 1e-12, "MPC of a collinear vector is 1");
+    CHECK_CLOSE(idf_mpd_deg(a, 20), 0.0, 1e-5, "MPD of a collinear vector is 0");
+    for (int i = 0; i < 20; i++)
+        b[i] = i % 2 ? 1.0 : I;
+    CHECK_CLOSE(idf_mpc(b, 20), 0.0, 1e-12, "MPC of equal parts at 0 and 90 degrees is 0");
+    CHECK_CLOSE(idf_mpd_deg(b, 20), 45.0, 1e-9, "MPD of equal parts at 0 and 90 degrees is 45");
+    for (int i = 0; i < 20; i++)
+        b[i] = (th_rand_normal(&st) + 0.2 * I * th_rand_normal(&st)) * cexp(I * 2.0);
+    memcpy(a, b, sizeof a);
+    idf_unit_scale(a, 20);
+    double amax = 0.0;
+    double complex s2 = 0.0;
+    for (int i = 0; i < 20; i++)
+        amax = fmax(amax, cabs(a[i])), s2 += a[i] * a[i];
+    CHECK_CLOSE(amax, 1.0, 1e-12, "unit scaling: max |phi| = 1");
+    CHECK(fabs(cimag(s2)) < 1e-12 * cabs(s2), "unit scaling: sum phi^2 is real");
+    CHECK_CLOSE(idf_mac(a, b, 20), 1.0, 1e-12, "unit scaling keeps the shape (MAC 1)");
+    CHECK_CLOSE(idf_mpc(a, 20), idf_mpc(b, 20), 1e-12, "MPC does not depend on scaling");
+}
+
+/* Base-excited 2-DOF chain (base -k1,c1- m1 -k2,c2- m2), non-proportional
+ * damping, transmissibility solved directly per line; poles and shapes from
+ * the first-order state matrix. */
+static void test_two_dof(double noise, uint64_t seed)
+{
+    const double m1 = 2e-3, m2 = 0.5e-3, k1 = 300.0, k2 = 250.0, c1 = 0.15, c2 = 0.02;
+    dataset d;
+    memset(&d, 0, sizeof d);
+    d.nf = (int)(FMAX / DF) + 1, d.no = 2, d.ni = 1;
+    d.f = malloc((size_t)d.nf * sizeof(double));
+    d.H = malloc(2 * (size_t)d.nf * sizeof(double complex));
+    d.shape = malloc(2 * 2 * sizeof(double complex));
+    for (int k = 0; k < d.nf; k++) {
+        d.f[k] = k * DF;
+        double w = 2.0 * M_PI * d.f[k];
+        double complex z11 = k1 + k2 - w * w * m1 + I * w * (c1 + c2), z12 = -(k2 + I * w * c2);
+        double complex z22 = k2 - w * w * m2 + I * w * c2, fb = k1 + I * w * c1;
+        double complex det = z11 * z22 - z12 * z12;
+        d.H[k] = z22 * fb / det;
+        d.H[d.nf + k] = -z12 * fb / det;
+    }
+    /* state matrix [[0 I][-M^-1 K, -M^-1 C]] */
+    double A[16] = {0}, wr[4], wi[4], vr[16];
+    double Mi[2] = {1 / m1, 1 / m2}, K[4] = {k1 + k2, -k2, -k2, k2}, C[4] = {c1 + c2, -c2, -c2, c2};
+    A[0 * 4 + 2] = A[1 * 4 + 3] = 1.0;
+    for (int r = 0; r < 2; r++)
+        for (int q = 0; q < 2; q++) {
+            A[(2 + r) * 4 + q] = -Mi[r] * K[r * 2 + q];
+            A[(2 + r) * 4 + 2 + q] = -Mi[r] * C[r * 2 + q];
+        }
+    LAPACKE_dgeev(LAPACK_ROW_MAJOR, 'N', 'V', 4, A, 4, wr, wi, NULL, 4, vr, 4);
+    int nm = 0;
+    for (int e = 0; e < 4 && nm < 2; e++)
+        if (wi[e] > 0) {
+            d.lam[nm] = wr[e] + I * wi[e];
+            for (int o = 0; o < 2; o++)
+                d.shape[nm * 2 + o] = vr[o * 4 + e] + I * vr[o * 4 + e + 1];
+            nm++;
+        }
+    if (nm == 2 && cabs(d.lam[0]) > cabs(d.lam[1])) {
+        double complex t = d.lam[0];
+        d.lam[0] = d.lam[1], d.lam[1] = t;
+        for (int o = 0; o < 2; o++)
+            t = d.shape[o], d.shape[o] = d.shape[2 + o], d.shape[2 + o] = t;
+    }
+    if (noise > 0.0) {
+        uint64_t st = seed;
+        for (int o = 0; o < 2; o++) {
+            double ss = 0.0;
+            int n = 0;
+            for (int k = 0; k < d.nf; k++)
+                if (d.f[k] >= 20.0 && d.f[k] <= 200.0)
+                    ss += pow(cabs(d.H[o * d.nf + k]), 2), n++;
+            for (int k = 0; k < d.nf; k++)
+                d.H[o * d.nf + k] += noise * sqrt(ss / n / 2) * (th_rand_normal(&st) + I * th_rand_normal(&st));
+        }
+    }
+    idf_params par = idf_default_params();
+    par.p_max = 40;
+    idf *h;
+    ema_error err;
+    ema_status st;
+    const idf_result *res = identify(&h, &d, &par, &err, &st);
+    CHECK(res != NULL, "2-DOF base-excited, %.0f %% noise: identify runs", 100 * noise);
+    if (res) {
+        double ef, ez, mac;
+        compare(res, &d, 2, &ef, &ez, &mac, 1);
+        CHECK(res->nmode == 2, "2-DOF, %.0f %% noise: 2 modes (found %d)", 100 * noise, res->nmode);
+        CHECK(ef <= 0.005 && ez <= 0.05 && mac >= 0.98,
+              "2-DOF, %.0f %% noise: f within 0.5 %% (%.3g %%), zeta within 5 %% (%.3g %%), MAC >= 0.98 (%.5f)",
+              100 * noise, 100 * ef, 100 * ez, mac);
+    }
+    idf_free(h);
+    ds_free(&d);
+}
+
+/* Selected modes of one run, copied out: f, zeta. */
+typedef struct {
+    int n;
+    double f[16], z[16];
+} modeset;
+
+static int run_modes(const dataset *d, const idf_params *par, double scale, modeset *ms)
+{
+    double complex *H = malloc((size_t)d->no * d->ni * d->nf * sizeof *H);
+    for (size_t q = 0; q < (size_t)d->no * d->ni * d->nf; q++)
+        H[q] = d->H[q] * scale;
+    ema_error err;
+    idf *h = idf_create(d->nf, d->no, d->ni, par, &err);
+    ema_status st = h ? idf_run(h, d->f, H, NULL, &err) : err.code;
+    ms->n = 0;
+    if (!st) {
+        const idf_result *r = idf_get_result(h);
+        for (int q = 0; q < r->nmode && q < 16; q++)
+            ms->f[q] = r->modes[q].freq_hz, ms->z[q] = r->modes[q].zeta, ms->n++;
+    }
+    idf_free(h);
+    free(H);
+    return st;
+}
+
+/* Worst relative differences between two sets with the same count. */
+static void modeset_diff(const modeset *a, const modeset *b, double *df, double *dz)
+{
+    *df = *dz = a->n == b->n ? 0.0 : INFINITY;
+    for (int q = 0; q < a->n && a->n == b->n; q++) {
+        *df = fmax(*df, fabs(a->f[q] - b->f[q]) / b->f[q]);
+        *dz = fmax(*dz, fabs(a->z[q] - b->z[q]) / b->z[q]);
+    }
+}
+
+static void test_properties(uint64_t seed)
+{
+    dataset d;
+    idf_params par = idf_default_params();
+    modeset a, b;
+    double df, dz;
+    /* scaling the FRFs: the output weights absorb it, so the poles stay to rounding */
+    make_five(&d, 1, 0.01, seed);
+    int ok = !run_modes(&d, &par, 1.0, &a) && !run_modes(&d, &par, 1e4, &b);
+    modeset_diff(&a, &b, &df, &dz);
+    CHECK(ok && a.n == b.n && df < 1e-7 && dz < 1e-7,
+          "FRFs scaled by 1e4: same %d modes (f moves %.1e, zeta %.1e relative)", a.n, df, dz);
+    ok = !run_modes(&d, &par, 1e-5, &b);
+    modeset_diff(&a, &b, &df, &dz);
+    CHECK(ok && a.n == b.n && df < 1e-7 && dz < 1e-7,
+          "FRFs scaled by 1e-5: same %d modes (f moves %.1e, zeta %.1e relative)", a.n, df, dz);
+    /* band edges moved a little */
+    idf_params p2 = par;
+    p2.f_lo_hz = 21.5, p2.f_hi_hz = 196.0;
+    ok = !run_modes(&d, &p2, 1.0, &b);
+    modeset_diff(&a, &b, &df, &dz);
+    CHECK(ok && a.n == b.n && df < 0.003 && dz < 0.03,
+          "1 %% noise, band 21.5-196 instead of 20-200 Hz: same modes (f moves %.3g %%, zeta %.3g %%)",
+          100 * df, 100 * dz);
+    ds_free(&d);
+    make_five(&d, 1, 0.0, seed);
+    ok = !run_modes(&d, &par, 1.0, &a) && !run_modes(&d, &p2, 1.0, &b);
+    modeset_diff(&a, &b, &df, &dz);
+    CHECK(ok && a.n == b.n && df < 1e-4 && dz < 1e-3,
+          "noise-free, band 21.5-196 Hz: poles stay (f moves %.2e, zeta %.2e relative)", df, dz);
+    ds_free(&d);
+    /* different noise seeds of the same level: the same modes */
+    modeset ref;
+    make_five(&d, 1, 0.01, seed + 101);
+    ok = !run_modes(&d, &par, 1.0, &ref);
+    ds_free(&d);
+    for (int k = 2; k <= 4; k++) {
+        make_five(&d, 1, 0.01, seed + 101 * k);
+        ok = !run_modes(&d, &par, 1.0, &b);
+        modeset_diff(&ref, &b, &df, &dz);
+        CHECK(ok && ref.n == NMODE && b.n == NMODE && df < 0.005 && dz < 0.06,
+              "1 %% noise, seed %d: the same %d modes (f within %.3g %%, zeta within %.3g %%)", k,
+              b.n, 100 * df, 100 * dz);
+        ds_free(&d);
+    }
+}
+
+/* Two references in memory: modes and the participation ratio. */
+static void test_multiref(uint64_t seed)
+{
+    dataset d;
+    make_five(&d, 2, 0.01, seed);
+    idf_params par = idf_default_params();
+    idf *h;
+    ema_error err;
+    ema_status st;
+    const idf_result *res = identify(&h, &d, &par, &err, &st);
+    CHECK(res != NULL, "2 references: identify runs");
+    if (res) {
+        double ef, ez, mac;
+        compare(res, &d, NMODE, &ef, &ez, &mac, 1);
+        CHECK(res->nmode == NMODE && ef <= 0.005 && ez <= 0.05 && mac >= 0.98,
+              "2 references, 1 %% noise: %d modes, f %.3g %%, zeta %.3g %%, MAC %.5f", res->nmode,
+              100 * ef, 100 * ez, mac);
+        const double complex part2[NMODE] = {0.7 * cexp(0.3 * I), -0.9, 0.5 * cexp(-0.2 * I), 1.1, -0.6};
+        double worst = 0.0;
+        for (int q = 0; q < res->nmode && q < NMODE; q++) {
+            double complex ratio = res->modes[q].participation[1] / res->modes[q].participation[0];
+            worst = fmax(worst, cabs(ratio - part2[q]) / cabs(part2[q]));
+        }
+        CHECK(worst < 0.05, "2 references: participation ratios recovered (worst %.3g %%)", 100 * worst);
+    }
+    idf_free(h);
+    ds_free(&d);
+}
+
+static ema_status write_uff(const char *path, const dataset *d, int skip_one, ema_error *err)
+{
+    ema_atomic_file af;
+    ema_status st = ema_atomic_open(&af, path, err);
+    if (st)
+        return st;
+    uff_node nodes[NO];
+    for (int o = 0; o < d->no; o++) {
+        double x, y;
+        point_xy(o, &x, &y);
+        nodes[o] = (uff_node){o + 1, 1, 1, 1, x, y, 0.0};
+    }
+    st = uff_write_2411(af.fp, path, nodes, (size_t)d->no, err);
+    for (int o = 0; o < d->no && !st; o++)
+        for (int i = 0; i < d->ni && !st; i++) {
+            if (skip_one && o == 3 && i == 1)
+                continue;
+            uff_58 r;
+            uff_58_init(&r);
+            snprintf(r.id[0], sizeof r.id[0], "P%d transmissibility", o + 1);
+            r.func_type = UFF_FUNC_FRF;
+            r.rsp_node = o + 1, r.rsp_dir = 3, r.ref_node = 100 + i, r.ref_dir = 3;
+            r.num_pts = d->nf, r.abscissa_min = 0.0, r.abscissa_inc = DF;
+            r.y = d->H + ((size_t)o * d->ni + i) * d->nf;
+            st = uff_write_58(af.fp, path, &r, err);
+        }
+    if (st) {
+        ema_atomic_abort(&af);
+        return st;
+    }
+    return ema_atomic_commit(&af, err);
+}
+
+static void rm_dir(const char *dir)
+{
+    const char *names[] = {"frf.uff", "modes.json", "modes.uff", "stabilisation.csv", "acquire.json"};
+    char p[EMA_PATH_MAX];
+    for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+        snprintf(p, sizeof p, "%s/%s", dir, names[k]);
+        unlink(p);
+    }
+    rmdir(dir);
+}
+
+/* An imported 2-reference UFF file through the stage, and the files it writes. */
+static void test_stage_multiref(uint64_t seed)
+{
+    char dir[] = "/tmp/test_identify_XXXXXX";
+    if (!mkdtemp(dir)) {
+        CHECK(0, "mkdtemp");
+        return;
+    }
+    dataset d;
+    make_five(&d, 2, 0.01, seed);
+    char path[EMA_PATH_MAX];
+    snprintf(path, sizeof path, "%s/frf.uff", dir);
+    ema_error err;
+    CHECK(write_uff(path, &d, 0, &err) == EMA_OK, "stage: 2-reference frf.uff written");
+    idf_params par = idf_default_params();
+    int nm = 0;
+    ema_status st = idf_stage_run(dir, &par, &nm, &err);
+    CHECK(st == EMA_OK && nm == NMODE, "stage: imported 2-reference UFF identified (%d modes)", nm);
+    snprintf(path, sizeof path, "%s/modes.json", dir);
+    json_t *j = ema_json_read(path, &err);
+    json_t *modes = j ? json_object_get(j, "modes") : NULL;
+    int good = modes && json_array_size(modes) == NMODE &&
+               json_array_size(json_object_get(j, "references")) == 2;
+    double worst = 0.0;
+    for (size_t q = 0; good && q < NMODE; q++) {
+        json_t *m = json_array_get(modes, q);
+        double fq = json_real_value(json_object_get(m, "frequency_hz"));
+        double fr = cabs(d.lam[q]) / (2 * M_PI);
+        worst = fmax(worst, fabs(fq - fr) / fr);
+        good = good && json_object_size(json_object_get(m, "shape")) == NO &&
+               json_array_size(json_object_get(json_object_get(m, "shape"), "P7")) == 2;
+    }
+    CHECK(good && worst < 0.005, "stage: modes.json has 5 modes by frequency, 50 named points, 2 "
+          "references (f within %.3g %%)", 100 * worst);
+    json_decref(j);
+    snprintf(path, sizeof path, "%s/modes.uff", dir);
+    uff_file *uf = NULL;
+    st = uff_read_file(path, &uf, &err);
+    CHECK(st == EMA_OK && uff_count_type(uf, 55) == NMODE && uff_type(uf, 0) == 2411,
+          "stage: modes.uff holds the node dataset then 5 datasets 55");
+    if (st == EMA_OK && uff_count_type(uf, 55) > 0) {
+        const uff_55 *m = uff_get_55(uf, (size_t)uff_next(uf, 55, -1));
+        CHECK(m->nnode == NO && m->node[6] == 7 && fabs(m->frequency_hz - 31.75) < 0.2,
+              "stage: dataset 55 on the same node numbers (mode 1 at %.3f Hz)", m->frequency_hz);
+    }
+    uff_file_free(uf);
+    snprintf(path, sizeof path, "%s/stabilisation.csv", dir);
+    FILE *fp = fopen(path, "r");
+    char line[256] = "";
+    int rows = 0, sel = 0;
+    if (fp && fgets(line, sizeof line, fp)) {
+        char row[256];
+        while (fgets(row, sizeof row, fp)) {
+            int o, s, md;
+            double f, z;
+            char c;
+            if (sscanf(row, "%d,%lf,%lf,%c,%d,%d", &o, &f, &z, &c, &s, &md) == 6)
+                rows++, sel += s;
+        }
+    }
+    if (fp)
+        fclose(fp);
+    CHECK(!strncmp(line, "order,f_hz,zeta,class,selected", 30) && rows > 100 && sel == NMODE,
+          "stage: stabilisation.csv has %d poles, %d selected", rows, sel);
+    /* bad input: one output/reference pair missing */
+    snprintf(path, sizeof path, "%s/frf.uff", dir);
+    write_uff(path, &d, 1, &err);
+    st = idf_stage_run(dir, &par, &nm, &err);
+    CHECK(st == EMA_EMISSING && strstr(err.file, "frf.uff"),
+          "stage: a missing output/reference pair is refused naming the file (%s)", err.message);
+    rm_dir(dir);
+    ds_free(&d);
+}
+
+static void test_bad_inputs(uint64_t seed)
+{
+    dataset d;
+    make_five(&d, 1, 0.0, seed);
+    ema_error err;
+    idf_params par = idf_default_params();
+    par.f_lo_hz = 120.0, par.f_hi_hz = 120.0;
+    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    CHECK(!h && err.code == EMA_EARG && strstr(err.message, "band"), "bad: empty band refused (%s)",
+          err.message);
+    idf_free(h);
+    par = idf_default_params();
+    par.f_lo_hz = 20.0, par.f_hi_hz = 23.0;
+    par.p_max = 4;
+    h = idf_create(d.nf, d.no, 1, &par, &err);
+    ema_status st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
+    CHECK(st == EMA_EDATA && strstr(err.message, "too few lines"), "bad: too few lines (%s)", err.message);
+    idf_free(h);
+    par = idf_default_params();
+    par.f_hi_hz = 100.0, par.p_max = 220; /* 103 lines: 206 real equations per output */
+    h = idf_create(d.nf, d.no, 1, &par, &err);
+    st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
+    CHECK(st == EMA_ERANGE && strstr(err.message, "order 220"), "bad: order larger than the data allow (%s)",
+          err.message);
+    idf_free(h);
+    par = idf_default_params();
+    d.H[7 * d.nf + 100] = NAN;
+    h = idf_create(d.nf, d.no, 1, &par, &err);
+    st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
+    CHECK(st == EMA_EDATA && strstr(err.message, "output 8"), "bad: NaN in an FRF (%s)", err.message);
+    idf_free(h);
+    par.npick = 1, par.pick_hz[0] = 500.0;
+    h = idf_create(d.nf, d.no, 1, &par, &err);
+    CHECK(!h && err.code == EMA_EARG, "bad: --pick outside the band (%s)", err.message);
+    idf_free(h);
+    char dir[] = "/tmp/test_identify_XXXXXX";
+    if (mkdtemp(dir)) {
+        st = idf_stage_run(dir, &par, NULL, &err);
+        CHECK(st == EMA_EIO && strstr(err.file, "frf.uff"), "bad: missing frf.uff names it (%s)",
+              err.file);
+        rmdir(dir);
+    }
+    ds_free(&d);
+}
+
+/* Technician overrides: --drop removes a mode, --pick brings it back. */
+static void test_pick_drop(uint64_t seed)
+{
+    dataset d;
+    make_five(&d, 1, 0.01, seed);
+    idf_params par = idf_default_params();
+    par.ndrop = 1, par.drop_hz[0] = 75.0;
+    modeset a;
+    int ok = !run_modes(&d, &par, 1.0, &a);
+    int has74 = 0;
+    for (int q = 0; q < a.n; q++)
+        has74 |= fabs(a.f[q] - 74.15) < 2.0;
+    CHECK(ok && a.n == NMODE - 1 && !has74, "--drop 75: the 74 Hz mode is gone (%d modes)", a.n);
+    par = idf_default_params();
+    par.npick = 2, par.pick_hz[0] = 31.8, par.pick_hz[1] = 37.6;
+    ok = !run_modes(&d, &par, 1.0, &a);
+    CHECK(ok && a.n == NMODE, "--pick 31.8,37.6 on modes already found keeps %d modes", a.n);
+    ds_free(&d);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_identify", 20261213);
+    test_indicators(seed);
+    test_lsfd_exact();
+    test_nested(seed);
     test_five(0.0, seed, 0.005, 0.05, 0.98);
     test_five(0.01, seed, 0.005, 0.05, 0.98);
     test_five(0.05, seed, 0.01, 0.15, 0.95);
+    test_two_dof(0.0, seed);
+    test_two_dof(0.01, seed);
+    test_properties(seed);
+    test_multiref(seed);
+    test_stage_multiref(seed);
+    test_pick_drop(seed);
+    test_bad_inputs(seed);
     return th_done();
 }
