@@ -206,7 +206,10 @@ static void copy_text(span s, char *out, size_t n, int none_if_empty)
             continue; /* control characters have no place in a label */
         if (k + q >= n)
             break;
-        memcpy(out + k, src, q);
+        if (src[0] == '\t')
+            out[k] = ' ';
+        else
+            memcpy(out + k, src, q);
         k += q;
     }
     out[k] = '\0';

@@ -100,6 +100,23 @@ static ema_status check_text(const writer *w, const char *s, size_t cols, const 
     return EMA_OK;
 }
 
+/* A whole-line text field (ID line, header record) that is not the -1
+ * framing line, which a reader would take for the dataset's end. */
+static ema_status check_line_text(const writer *w, const char *s, const char *what)
+{
+    ema_status st = check_text(w, s, 80, what);
+    if (st)
+        return st;
+    size_t n = strlen(s), b = 0;
+    while (n && s[n - 1] == ' ')
+        n--;
+    while (b < n && s[b] == ' ')
+        b++;
+    if (n <= 6 && n - b == 2 && s[b] == '-' && s[b + 1] == '1')
+        return bad_arg(w, "%s '%s' would read as the -1 that ends a dataset", what, s);
+    return EMA_OK;
+}
+
 /* Text left-justified in `cols` characters; empty text is written NONE. */
 static void out_text(writer *w, const char *s, size_t cols)
 {
@@ -122,7 +139,7 @@ static ema_status check_ids(const writer *w, const char (*id)[UFF_ID_MAX])
     for (int k = 0; k < 5; k++) {
         char what[16];
         snprintf(what, sizeof what, "ID line %d", k + 1);
-        ema_status st = check_text(w, id[k], 80, what);
+        ema_status st = check_line_text(w, id[k], what);
         if (st)
             return st;
     }
@@ -507,7 +524,7 @@ ema_status uff_write_82(FILE *fp, const char *name, const uff_82 *t, ema_error *
     writer w = {fp, name, err, 82, 0, 0};
     if (t->nnode < 1 || !t->node)
         return bad_arg(&w, "trace line %d has no nodes", t->trace);
-    ema_status st = check_text(&w, t->id, 80, "ID line");
+    ema_status st = check_line_text(&w, t->id, "ID line");
     if (st)
         return st;
     out(&w, "%6d\n%6d\n", -1, 82);
@@ -528,7 +545,7 @@ ema_status uff_write_151(FILE *fp, const char *name, const uff_151 *h, ema_error
     for (int k = 0; k < 7; k++) {
         char what[16];
         snprintf(what, sizeof what, "record %d", k + 1);
-        ema_status st = check_text(&w, field[k], 80, what);
+        ema_status st = check_line_text(&w, field[k], what);
         if (st)
             return st;
     }

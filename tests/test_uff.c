@@ -806,6 +806,13 @@ static void test_writer_refusals(uint64_t *rng)
     close_mem(&m);
     CHECK(st == EMA_EARG, "58 with a line break in an ID line: EMA_EARG");
     free(m.text);
+    strcpy(r.id[0], "    -1");
+    open_mem(&m);
+    st = uff_write_58(m.fp, "x", &r, &err);
+    close_mem(&m);
+    CHECK(st == EMA_EARG && m.len == 0,
+          "58 with an ID line that reads as the closing -1: EMA_EARG (%s)", err.message);
+    free(m.text);
     strcpy(r.id[0], "ok");
 
     uff_node nd = {1, 0, 0, 0, 0.0, NAN, 0.0};
