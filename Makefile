@@ -12,9 +12,10 @@ DESTDIR ?=
 CC ?= cc
 BUILD ?= build
 OPT ?= -O2 -g
+VERSION := $(shell sed -n 's/^#define EMA_VERSION "\(.*\)"/\1/p' cli/cli.h)
 PKGS := fftw3 sndfile inih jansson gsl lapacke
 
-MODULES := common acquisition identify model fit synth
+MODULES := common acquisition identify model fit synth report
 WARN := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wpointer-arith \
         -Wformat=2 -Wundef
 CPPFLAGS += $(addprefix -I,$(MODULES)) -D_GNU_SOURCE
@@ -36,7 +37,8 @@ BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 EMA_BIN := $(BUILD)/ema
 
 .SECONDARY:
-.PHONY: all deps demo check check-long tests bench install uninstall clean
+.PHONY: all deps demo check check-long tests bench install uninstall clean asan ubsan \
+        headers
 all: $(EMA_BIN) ema
 
 $(BUILD)/%.o: %.c
@@ -86,14 +88,47 @@ bench:
 	@$(MAKE) --no-print-directory all $(BENCH_BIN)
 	@sh bench/run.sh $(BUILD) ./ema sample_data/GP-001
 
+# The sanitizer builds live in their own folders and run the whole suite.
+asan:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory BUILD=build-asan \
+	    OPT="-O1 -g -fsanitize=address -fno-omit-frame-pointer" $(BUILD_ASAN_TARGETS)
+	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 EMA_BIN=build-asan/ema sh tests/run.sh build-asan
+
+ubsan:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory BUILD=build-ubsan \
+	    OPT="-O1 -g -fsanitize=undefined -fno-sanitize-recover=undefined" $(BUILD_UBSAN_TARGETS)
+	@UBSAN_OPTIONS=print_stacktrace=1 EMA_BIN=build-ubsan/ema sh tests/run.sh build-ubsan
+
+BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%)
+BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%)
+
+# Every public header compiles on its own as strict C99.
+PUBLIC_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*.h))
+headers:
+	@for h in $(PUBLIC_HEADERS); do \
+	    printf '#include "%s"\n' "$$h" | \
+	    $(CC) -std=c99 -pedantic -Wall -Wextra -Werror $(CPPFLAGS) $(PKG_CFLAGS) -x c -fsyntax-only - \
+	    || { echo "headers: $$h does not compile alone as C99"; exit 1; }; \
+	done; echo "headers: $(words $(PUBLIC_HEADERS)) public headers compile alone as C99"
+
 install: all
-	install -d $(DESTDIR)$(PREFIX)/bin
+	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig \
+	    $(DESTDIR)$(PREFIX)/include/ema $(DESTDIR)$(PREFIX)/share/man/man1
 	install -m 755 $(EMA_BIN) $(DESTDIR)$(PREFIX)/bin/ema
+	install -m 644 $(LIB) $(DESTDIR)$(PREFIX)/lib/libema.a
+	install -m 644 $(PUBLIC_HEADERS) $(DESTDIR)$(PREFIX)/include/ema/
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' -e 's|@REQUIRES@|$(PKGS)|' \
+	    mk/ema.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ema.pc
+	install -m 644 docs/ema.1 $(DESTDIR)$(PREFIX)/share/man/man1/ema.1
 
 uninstall:
-	rm -f $(DESTDIR)$(PREFIX)/bin/ema
+	rm -f $(DESTDIR)$(PREFIX)/bin/ema $(DESTDIR)$(PREFIX)/lib/libema.a \
+	    $(DESTDIR)$(PREFIX)/lib/pkgconfig/ema.pc $(DESTDIR)$(PREFIX)/share/man/man1/ema.1
+	rm -rf $(DESTDIR)$(PREFIX)/include/ema
 
 clean:
-	rm -rf $(BUILD) ema out
+	rm -rf build build-asan build-ubsan ema out
 
 -include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)

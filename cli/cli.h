@@ -35,6 +35,10 @@ void cli_note(const char *fmt, ...)
 #endif
     ;
 
+/* Parse "a,b,c" into out[max]; returns the count, or -1 when the text is
+ * not a list of at most max finite numbers. */
+int cli_parse_doubles(const char *text, double *out, int max);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 
@@ -43,5 +47,6 @@ int ema_cmd_identify(int argc, char **argv);
 int ema_cmd_fit(int argc, char **argv);
 int ema_cmd_run(int argc, char **argv);
 int ema_cmd_batch(int argc, char **argv);
+int ema_cmd_report(int argc, char **argv);
 
 #endif

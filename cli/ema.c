@@ -17,6 +17,8 @@ static const command commands[] = {
     {"acquire", ema_cmd_acquire, "read a session, reject bad repeats, write H1 transmissibilities"},
     {"identify", ema_cmd_identify, "PolyMAX modes, stabilisation diagram, LSFD shapes (modes.json)"},
     {"fit", ema_cmd_fit, "calibrate the baseline model: parameters, intervals, Table 2 (fit.json)"},
+    {"report", ema_cmd_report, "report.html: plots and tables of everything in OUT_DIR"},
+    {"run", ema_cmd_run, "every stage on one session: acquire, identify, fit, report"},
     {"batch", ema_cmd_batch, "every session folder under ROOT, N at a time, with a summary"},
     {NULL, NULL, NULL},
 };

@@ -1,0 +1,167 @@
+/* cmd_run.c - `ema run SESSION -o OUT`: every stage in process, in order.
+ *
+ * Each stage writes its own outputs atomically, so a failure part-way
+ * leaves the earlier stages' files whole and no file of the failed stage.
+ * run.json is written last, only when every stage succeeded: `ema batch`
+ * takes its presence (newer than the inputs) as "this session is done".
+ */
+#include <getopt.h>
+#include <jansson.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+#include "acq_stage.h"
+#include "atomic_file.h"
+#include "cli.h"
+#include "fit_stage.h"
+#include "identify.h"
+#include "json_out.h"
+#include "report.h"
+
+static void usage(FILE *fp)
+{
+    fprintf(fp,
+            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--quiet]\n\n"
+            "Runs every stage on one recording session: acquire (transmissibilities),\n"
+            "identify (modes), fit (calibrated model), report (report.html), each writing\n"
+            "into OUT_DIR as docs/outputs.md describes, then OUT_DIR/run.json with the\n"
+            "time each stage took.\n"
+            "  -o, --output DIR  where the results go (created if missing)\n"
+            "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
+            "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
+            "  -q, --quiet       no progress or notes on stderr\n");
+}
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void note_dropped(void *user, const char *file, long line, const char *message)
+{
+    (void)user;
+    if (line > 0)
+        cli_note("ema: %s:%ld: %s", file, line, message);
+    else
+        cli_note("ema: %s: %s", file, message);
+}
+
+static void note_progress(const char *line, void *user)
+{
+    (void)user;
+    cli_note("%s", line);
+}
+
+typedef struct {
+    const char *name;
+    double seconds;
+} stage_time;
+
+static ema_status write_run_json(const char *session, const char *out_dir,
+                                 const stage_time *t, int n, ema_error *err)
+{
+    ema_json_guard g = {0};
+    json_t *root = json_object();
+    json_t *stages = json_array();
+    json_object_set_new(root, "ema_version", json_string(EMA_VERSION));
+    json_object_set_new(root, "session", json_string(session));
+    json_object_set_new(root, "status", json_string("ok"));
+    double total = 0;
+    for (int i = 0; i < n; i++) {
+        json_t *s = json_object();
+        json_object_set_new(s, "stage", json_string(t[i].name));
+        json_object_set_new(s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
+        json_array_append_new(stages, s);
+        total += t[i].seconds;
+    }
+    json_object_set_new(root, "stages", stages);
+    json_object_set_new(root, "total_seconds", ema_jreal(&g, "total_seconds", total));
+    char path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
+    if (!st)
+        st = ema_json_write(root, &g, path, err);
+    json_decref(root);
+    return st;
+}
+
+int ema_cmd_run(int argc, char **argv)
+{
+    static const struct option opts[] = {{"output", required_argument, NULL, 'o'},
+                                          {"pick", required_argument, NULL, 'p'},
+                                          {"drop", required_argument, NULL, 'd'},
+                                          {"quiet", no_argument, NULL, 'q'},
+                                          {"help", no_argument, NULL, 'h'},
+                                          {NULL, 0, NULL, 0}};
+    const char *out_dir = NULL;
+    idf_params idp = idf_default_params();
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "o:qh", opts, NULL)) != -1) {
+        switch (c) {
+        case 'o': out_dir = optarg; break;
+        case 'p':
+            if ((idp.npick = cli_parse_doubles(optarg, idp.pick_hz, IDF_MAX_LIST)) < 1)
+                return cli_usage_error("run", "--pick '%s' is not a list of frequencies",
+                                       optarg);
+            break;
+        case 'd':
+            if ((idp.ndrop = cli_parse_doubles(optarg, idp.drop_hz, IDF_MAX_LIST)) < 1)
+                return cli_usage_error("run", "--drop '%s' is not a list of frequencies",
+                                       optarg);
+            break;
+        case 'q': cli_quiet = 1; break;
+        case 'h': usage(stdout); return EMA_EXIT_OK;
+        default: return cli_usage_error("run", "unknown option");
+        }
+    }
+    if (optind != argc - 1 || !out_dir)
+        return cli_usage_error("run", "needs SESSION_DIR and -o OUT_DIR");
+    const char *session = argv[optind];
+    ema_error err;
+    ema_error_clear(&err);
+    stage_time t[5];
+    int n = 0;
+    double t0;
+
+    cli_note("run: acquire %s", session);
+    acq_params ap = acq_default_params();
+    t0 = now_s();
+    if (acq_stage_run(session, out_dir, &ap, note_dropped, NULL, &err))
+        return cli_fail(&err);
+    t[n++] = (stage_time){"acquire", now_s() - t0};
+
+    cli_note("run: identify");
+    int nmode = 0;
+    t0 = now_s();
+    if (idf_stage_run(out_dir, &idp, &nmode, &err))
+        return cli_fail(&err);
+    t[n++] = (stage_time){"identify", now_s() - t0};
+    cli_note("run: %d modes identified", nmode);
+
+    cli_note("run: fit");
+    fit_stage_params fp = fit_stage_default_params();
+    fp.progress = note_progress;
+    t0 = now_s();
+    if (fit_stage_run(out_dir, session, &fp, &err))
+        return cli_fail(&err);
+    t[n++] = (stage_time){"fit", now_s() - t0};
+
+    cli_note("run: report");
+    rpt_params rp = rpt_default_params();
+    t0 = now_s();
+    if (rpt_stage_run(out_dir, &rp, &err))
+        return cli_fail(&err);
+    t[n++] = (stage_time){"report", now_s() - t0};
+
+    if (write_run_json(session, out_dir, t, n, &err))
+        return cli_fail(&err);
+    double total = 0;
+    for (int i = 0; i < n; i++)
+        total += t[i].seconds;
+    cli_note("run: done in %.1f s; results in %s/ (report.html, modes.json, fit.json)", total,
+             out_dir);
+    return EMA_EXIT_OK;
+}

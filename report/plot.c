@@ -1,0 +1,179 @@
+/* plot.c - run gnuplot on an in-memory script and capture its SVG.
+ *
+ * The script goes to a temporary file (gnuplot reads it by name), stdout is
+ * captured through a pipe, stderr into a second temporary file so its first
+ * error line can be reported.  Nothing is left behind on any path.
+ */
+#include "plot.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+struct rpt_plot {
+    char *script;
+    size_t script_len;
+    FILE *fp;
+    char *svg;
+    size_t svg_len;
+};
+
+const char *rpt_gnuplot_program(void)
+{
+    const char *env = getenv("EMA_GNUPLOT");
+    return env && *env ? env : "gnuplot";
+}
+
+rpt_plot *rpt_plot_create(int width_px, int height_px)
+{
+    rpt_plot *p = calloc(1, sizeof *p);
+    if (!p)
+        return NULL;
+    p->fp = open_memstream(&p->script, &p->script_len);
+    if (!p->fp) {
+        free(p);
+        return NULL;
+    }
+    fprintf(p->fp,
+            "set terminal svg size %d,%d dynamic enhanced font 'sans,11' background rgb 'white'\n"
+            "set output\n",
+            width_px, height_px);
+    return p;
+}
+
+FILE *rpt_plot_script(rpt_plot *p) { return p->fp; }
+
+static ema_status write_all(int fd, const char *buf, size_t n)
+{
+    while (n) {
+        ssize_t w = write(fd, buf, n);
+        if (w < 0) {
+            if (errno == EINTR)
+                continue;
+            return EMA_EIO;
+        }
+        buf += w;
+        n -= (size_t)w;
+    }
+    return EMA_OK;
+}
+
+/* First line of the file at fd that gnuplot marks as an error. */
+static void first_error_line(int fd, char *out, size_t n)
+{
+    char buf[4096];
+    lseek(fd, 0, SEEK_SET);
+    ssize_t got = read(fd, buf, sizeof buf - 1);
+    buf[got > 0 ? got : 0] = '\0';
+    char *line = strstr(buf, "line ");
+    if (!line)
+        line = buf;
+    line[strcspn(line, "\n")] = '\0';
+    snprintf(out, n, "%.*s", (int)(n > 1 ? n - 1 : 0), line);
+}
+
+ema_status rpt_plot_render(rpt_plot *p, const char **svg, size_t *len, ema_error *err)
+{
+    if (fflush(p->fp) != 0)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "cannot build the plot script");
+    char script_path[] = "/tmp/ema_plot_XXXXXX";
+    char err_path[] = "/tmp/ema_plot_err_XXXXXX";
+    int sfd = mkstemp(script_path);
+    if (sfd < 0)
+        return ema_error_set(err, EMA_EIO, "/tmp", 0, "cannot create a plot script");
+    int efd = mkstemp(err_path);
+    if (efd < 0) {
+        close(sfd);
+        unlink(script_path);
+        return ema_error_set(err, EMA_EIO, "/tmp", 0, "cannot create a plot log");
+    }
+    unlink(err_path);
+    ema_status st = write_all(sfd, p->script, p->script_len);
+    close(sfd);
+    int out[2] = {-1, -1};
+    if (st || pipe(out) != 0) {
+        close(efd);
+        unlink(script_path);
+        return ema_error_set(err, EMA_EIO, script_path, 0, "cannot prepare gnuplot");
+    }
+    pid_t pid = fork();
+    if (pid == 0) {
+        dup2(out[1], STDOUT_FILENO);
+        dup2(efd, STDERR_FILENO);
+        close(out[0]);
+        close(out[1]);
+        int devnull = open("/dev/null", O_RDONLY);
+        if (devnull >= 0)
+            dup2(devnull, STDIN_FILENO);
+        execlp(rpt_gnuplot_program(), rpt_gnuplot_program(), script_path, (char *)NULL);
+        _exit(127);
+    }
+    close(out[1]);
+    free(p->svg);
+    p->svg = NULL;
+    p->svg_len = 0;
+    size_t cap = 0;
+    int oom = 0;
+    if (pid > 0) {
+        for (;;) {
+            if (p->svg_len + 65536 + 1 > cap) {
+                size_t ncap = cap ? 2 * cap : 262144;
+                char *nb = realloc(p->svg, ncap);
+                if (!nb) {
+                    oom = 1;
+                    break;
+                }
+                p->svg = nb;
+                cap = ncap;
+            }
+            ssize_t got = read(out[0], p->svg + p->svg_len, cap - p->svg_len - 1);
+            if (got < 0 && errno == EINTR)
+                continue;
+            if (got <= 0)
+                break;
+            p->svg_len += (size_t)got;
+        }
+    }
+    close(out[0]);
+    int status = 0;
+    if (pid > 0)
+        while (waitpid(pid, &status, 0) < 0 && errno == EINTR)
+            ;
+    unlink(script_path);
+    if (pid < 0 || oom) {
+        close(efd);
+        return ema_error_set(err, pid < 0 ? EMA_EIO : EMA_ENOMEM, NULL, 0,
+                             pid < 0 ? "cannot start gnuplot" : "plot too large");
+    }
+    if (!WIFEXITED(status) || WEXITSTATUS(status) == 127) {
+        close(efd);
+        return ema_error_set(err, EMA_EIO, rpt_gnuplot_program(), 0,
+                             "gnuplot could not run (is it installed?)");
+    }
+    if (WEXITSTATUS(status) != 0 || p->svg_len == 0 || !strstr(p->svg ? p->svg : "", "</svg>")) {
+        char line[512];
+        first_error_line(efd, line, sizeof line);
+        close(efd);
+        return ema_error_set(err, EMA_EDATA, rpt_gnuplot_program(), 0, "gnuplot failed: %s",
+                             line);
+    }
+    close(efd);
+    p->svg[p->svg_len] = '\0';
+    *svg = p->svg;
+    *len = p->svg_len;
+    return EMA_OK;
+}
+
+void rpt_plot_free(rpt_plot *p)
+{
+    if (!p)
+        return;
+    if (p->fp)
+        fclose(p->fp);
+    free(p->script);
+    free(p->svg);
+    free(p);
+}

@@ -1,0 +1,691 @@
+/* report.c - the per-session report page.
+ *
+ * Design: every section is drawn from the files the stages wrote, never
+ * from in-memory state, so `ema report` can be rerun on any OUT_DIR.  Plots
+ * are gnuplot scripts with inline datablocks rendered to SVG (plot.h) and
+ * pasted into the page; the page has no scripts, no external resources.
+ * JSON sections whose schema is richer than a fixed table (fit.json,
+ * diagnosis.json) are rendered by a generic object/array-to-table walk so
+ * that every figure the stage wrote reaches the reader.
+ */
+#include "report.h"
+
+#include <complex.h>
+#include <dirent.h>
+#include <jansson.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "atomic_file.h"
+#include "json_out.h"
+#include "plot.h"
+#include "uff.h"
+
+enum { NAME_MAX_LEN = 32, GROUP_COUNT = 10 };
+
+rpt_params rpt_default_params(void)
+{
+    rpt_params p = {.f_lo_hz = 5.0, .f_hi_hz = 250.0, .width_px = 1100};
+    return p;
+}
+
+typedef struct {
+    char name[NAME_MAX_LEN];
+    double x_mm, y_mm;        /* from the node dataset, mm */
+    int has_xy;
+    const double *f;          /* f: [n] Hz, owned by the UFF file */
+    const double complex *t;  /* t: [n] transmissibility, owned by the UFF file */
+    const double complex *coh;/* coh: [n] coherence (real part), or NULL */
+    long n, ncoh;
+} point_frf;
+
+typedef struct {
+    double f_hz, zeta, mpc, mpd;
+    size_t nshape;
+    char (*shape_name)[NAME_MAX_LEN];
+    double complex *shape;    /* shape: [nshape] unit-scaled */
+} mode_info;
+
+typedef struct {
+    const char *out_dir;
+    rpt_params p;
+    FILE *html;
+    uff_file *frf_file, *coh_file;
+    point_frf *pts;
+    size_t npts;
+    mode_info *modes;
+    size_t nmodes;
+    json_t *modes_json;
+} report_ctx;
+
+/* ---- HTML helpers ------------------------------------------------------ */
+
+static void esc(FILE *fp, const char *s)
+{
+    for (; s && *s; s++) {
+        switch (*s) {
+        case '<': fputs("&lt;", fp); break;
+        case '>': fputs("&gt;", fp); break;
+        case '&': fputs("&amp;", fp); break;
+        case '"': fputs("&quot;", fp); break;
+        default: fputc(*s, fp);
+        }
+    }
+}
+
+/* Render a gnuplot figure into the page; a failed figure is an error,
+ * since a report with a silently missing plot misleads. */
+static ema_status embed_plot(report_ctx *c, rpt_plot *pl, const char *caption, ema_error *err)
+{
+    const char *svg;
+    size_t len;
+    ema_status st = rpt_plot_render(pl, &svg, &len, err);
+    if (st)
+        return st;
+    const char *start = strstr(svg, "<svg");
+    if (!start)
+        return ema_error_set(err, EMA_EDATA, rpt_gnuplot_program(), 0, "no SVG in the output");
+    fputs("<figure>", c->html);
+    fwrite(start, 1, len - (size_t)(start - svg), c->html);
+    fputs("<figcaption>", c->html);
+    esc(c->html, caption);
+    fputs("</figcaption></figure>\n", c->html);
+    return EMA_OK;
+}
+
+static void json_value_html(FILE *fp, json_t *v, int depth);
+
+static void json_table(FILE *fp, json_t *v, int depth)
+{
+    const char *key;
+    json_t *val;
+    size_t i;
+    if (json_is_object(v)) {
+        fputs("<table class=\"kv\">", fp);
+        json_object_foreach(v, key, val)
+        {
+            fputs("<tr><th>", fp);
+            esc(fp, key);
+            fputs("</th><td>", fp);
+            json_value_html(fp, val, depth + 1);
+            fputs("</td></tr>", fp);
+        }
+        fputs("</table>", fp);
+        return;
+    }
+    /* an array of objects with the same keys reads best as one table */
+    json_t *first = json_array_get(v, 0);
+    if (json_is_object(first)) {
+        fputs("<table class=\"grid\"><tr>", fp);
+        json_object_foreach(first, key, val)
+        {
+            fputs("<th>", fp);
+            esc(fp, key);
+            fputs("</th>", fp);
+        }
+        fputs("</tr>", fp);
+        json_array_foreach(v, i, val)
+        {
+            fputs("<tr>", fp);
+            const char *k2;
+            json_t *cell;
+            json_object_foreach(first, k2, cell)
+            {
+                fputs("<td>", fp);
+                json_value_html(fp, json_object_get(val, k2), depth + 1);
+                fputs("</td>", fp);
+            }
+            fputs("</tr>", fp);
+        }
+        fputs("</table>", fp);
+        return;
+    }
+    json_array_foreach(v, i, val)
+    {
+        if (i)
+            fputs(", ", fp);
+        json_value_html(fp, val, depth + 1);
+    }
+}
+
+static void json_value_html(FILE *fp, json_t *v, int depth)
+{
+    if (!v) {
+        fputs("&ndash;", fp);
+    } else if (json_is_string(v)) {
+        esc(fp, json_string_value(v));
+    } else if (json_is_integer(v)) {
+        fprintf(fp, "%lld", (long long)json_integer_value(v));
+    } else if (json_is_real(v)) {
+        fprintf(fp, "%.4g", json_real_value(v));
+    } else if (json_is_boolean(v)) {
+        fputs(json_is_true(v) ? "yes" : "no", fp);
+    } else if (json_is_null(v)) {
+        fputs("&ndash;", fp);
+    } else if (depth > 4) {
+        fputs("&hellip;", fp);
+    } else {
+        json_table(fp, v, depth);
+    }
+}
+
+/* ---- inputs ------------------------------------------------------------ */
+
+static int point_group(const char *name)
+{
+    /* legs A..H are groups 0..7, cephalothorax K is 8, abdomen L is 9 */
+    if (name[0] >= 'A' && name[0] <= 'H')
+        return name[0] - 'A';
+    if (name[0] == 'K')
+        return 8;
+    if (name[0] == 'L')
+        return 9;
+    return -1;
+}
+
+static const char *const group_title[GROUP_COUNT] = {
+    "leg A (lr1)", "leg B (lr2)", "leg C (lf2)", "leg D (lf1)",   "leg E (rf1)",
+    "leg F (rf2)", "leg G (rr2)", "leg H (rr1)", "cephalothorax", "abdomen"};
+
+static void first_word(const char *s, char *out, size_t n)
+{
+    while (*s == ' ')
+        s++;
+    size_t k = strcspn(s, " \t");
+    snprintf(out, n, "%.*s", (int)(k < n ? k : n - 1), s);
+}
+
+static ema_status load_frfs(report_ctx *c, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(path, sizeof path, c->out_dir, "frf.uff", err);
+    if (st)
+        return st;
+    if (access(path, R_OK) != 0)
+        return ema_error_set(err, EMA_EMISSING, path, 0,
+                             "no transmissibilities to report (run ema acquire first)");
+    if ((st = uff_read_file(path, &c->frf_file, err)))
+        return st;
+    size_t n58 = uff_count_type(c->frf_file, 58);
+    c->pts = calloc(n58 ? n58 : 1, sizeof *c->pts);
+    if (!c->pts)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    for (long i = uff_next(c->frf_file, 58, -1); i >= 0; i = uff_next(c->frf_file, 58, i)) {
+        const uff_58 *r = uff_get_58(c->frf_file, (size_t)i);
+        if (r->func_type != UFF_FUNC_TRANSMISSIBILITY && r->func_type != UFF_FUNC_FRF)
+            continue;
+        point_frf *pt = &c->pts[c->npts++];
+        first_word(r->id[0], pt->name, sizeof pt->name);
+        pt->f = r->x;
+        pt->t = r->y;
+        pt->n = r->num_pts;
+        for (long k = uff_next(c->frf_file, 2411, -1); k >= 0 && !pt->has_xy;
+             k = uff_next(c->frf_file, 2411, k)) {
+            const uff_nodes *nd = uff_get_nodes(c->frf_file, (size_t)k);
+            for (long q = 0; q < nd->nnode; q++)
+                if (nd->node[q].label == r->rsp_node) {
+                    pt->x_mm = 1e3 * nd->node[q].x;
+                    pt->y_mm = 1e3 * nd->node[q].y;
+                    pt->has_xy = 1;
+                }
+        }
+    }
+    if (!c->npts)
+        return ema_error_set(err, EMA_EMISSING, path, 0, "no transmissibility datasets");
+
+    if ((st = ema_path_join(path, sizeof path, c->out_dir, "coherence.uff", err)))
+        return st;
+    if (access(path, R_OK) != 0)
+        return EMA_OK;
+    if ((st = uff_read_file(path, &c->coh_file, err)))
+        return st;
+    for (long i = uff_next(c->coh_file, 58, -1); i >= 0; i = uff_next(c->coh_file, 58, i)) {
+        const uff_58 *r = uff_get_58(c->coh_file, (size_t)i);
+        char name[NAME_MAX_LEN];
+        first_word(r->id[0], name, sizeof name);
+        for (size_t p = 0; p < c->npts; p++)
+            if (!strcmp(c->pts[p].name, name)) {
+                c->pts[p].coh = r->y;
+                c->pts[p].ncoh = r->num_pts;
+            }
+    }
+    return EMA_OK;
+}
+
+static json_t *load_json(report_ctx *c, const char *name, ema_error *err, ema_status *st)
+{
+    char path[EMA_PATH_MAX];
+    *st = ema_path_join(path, sizeof path, c->out_dir, name, err);
+    if (*st || access(path, R_OK) != 0)
+        return NULL;
+    json_t *j = ema_json_read(path, err);
+    if (!j)
+        *st = err->code;
+    return j;
+}
+
+static ema_status load_modes(report_ctx *c, ema_error *err)
+{
+    ema_status st;
+    c->modes_json = load_json(c, "modes.json", err, &st);
+    if (st || !c->modes_json)
+        return st;
+    json_t *list = json_object_get(c->modes_json, "modes");
+    size_t n = json_array_size(list), i;
+    c->modes = calloc(n ? n : 1, sizeof *c->modes);
+    if (!c->modes)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    json_t *m;
+    json_array_foreach(list, i, m)
+    {
+        mode_info *mi = &c->modes[c->nmodes++];
+        mi->f_hz = json_number_value(json_object_get(m, "frequency_hz"));
+        mi->zeta = json_number_value(json_object_get(m, "damping_ratio"));
+        mi->mpc = json_number_value(json_object_get(m, "mpc"));
+        mi->mpd = json_number_value(json_object_get(m, "mpd_deg"));
+        json_t *shape = json_object_get(m, "shape");
+        size_t ns = json_object_size(shape);
+        mi->shape_name = calloc(ns ? ns : 1, sizeof *mi->shape_name);
+        mi->shape = calloc(ns ? ns : 1, sizeof *mi->shape);
+        if (!mi->shape_name || !mi->shape)
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        const char *key;
+        json_t *val;
+        json_object_foreach(shape, key, val)
+        {
+            snprintf(mi->shape_name[mi->nshape], NAME_MAX_LEN, "%s", key);
+            mi->shape[mi->nshape++] = json_number_value(json_array_get(val, 0)) +
+                                      I * json_number_value(json_array_get(val, 1));
+        }
+    }
+    return EMA_OK;
+}
+
+/* ---- sections ---------------------------------------------------------- */
+
+static void mode_lines(report_ctx *c, FILE *s)
+{
+    for (size_t m = 0; m < c->nmodes; m++)
+        fprintf(s, "set arrow from %g, graph 0 to %g, graph 1 nohead dt 2 lc rgb '#999999'\n",
+                c->modes[m].f_hz, c->modes[m].f_hz);
+}
+
+/* Ten panels (eight legs, cephalothorax, abdomen), five points each. */
+static ema_status frf_section(report_ctx *c, int coherence, ema_error *err)
+{
+    rpt_plot *pl = rpt_plot_create(c->p.width_px, 1500);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    size_t block = 0;
+    for (size_t p = 0; p < c->npts; p++) {
+        const point_frf *pt = &c->pts[p];
+        const double complex *y = coherence ? pt->coh : pt->t;
+        long n = coherence ? pt->ncoh : pt->n;
+        if (!y)
+            continue;
+        fprintf(s, "$P%zu << EOD\n", p);
+        for (long k = 0; k < n; k++) {
+            double f = pt->f[k];
+            if (f < c->p.f_lo_hz || f > c->p.f_hi_hz)
+                continue;
+            double v = coherence ? creal(y[k]) : cabs(y[k]);
+            if (!coherence && v <= 0)
+                continue; /* masked line */
+            fprintf(s, "%.6g %.6g\n", f, coherence ? v : 20 * log10(v));
+        }
+        fputs("EOD\n", s);
+        block++;
+    }
+    if (!block) {
+        rpt_plot_free(pl);
+        return EMA_OK;
+    }
+    fprintf(s, "set multiplot layout 5,2 margins 0.07,0.98,0.04,0.97 spacing 0.07,0.06\n"
+               "set grid\nset key top right font ',9' samplen 2\nset xrange [%g:%g]\n",
+            c->p.f_lo_hz, c->p.f_hi_hz);
+    fputs(coherence ? "set yrange [0:1.05]\n" : "set yrange [*:*]\n", s);
+    mode_lines(c, s);
+    for (int g = 0; g < GROUP_COUNT; g++) {
+        int order[] = {8, 9, 0, 7, 1, 6, 2, 5, 3, 4}; /* body first, then leg pairs */
+        int grp = order[g];
+        fprintf(s, "set title '%s' font ',11'\nset ylabel '%s'\nset xlabel 'frequency (Hz)'\n",
+                group_title[grp], coherence ? "coherence" : "|T| (dB)");
+        int first = 1;
+        for (size_t p = 0; p < c->npts; p++) {
+            if (point_group(c->pts[p].name) != grp || !(coherence ? c->pts[p].coh : c->pts[p].t))
+                continue;
+            fprintf(s, "%s $P%zu using 1:2 with lines lw 1.2 title '%s'", first ? "plot" : ",",
+                    p, c->pts[p].name);
+            first = 0;
+        }
+        if (first)
+            fputs("set label 1 'no data' at graph 0.4, 0.5\nplot NaN notitle\nunset label 1\n", s);
+        else
+            fputs("\n", s);
+    }
+    fputs("unset multiplot\n", s);
+    ema_status st = embed_plot(c, pl,
+                               coherence ? "Ordinary coherence of every point, grouped by part."
+                                         : "Measured acceleration transmissibility (point / plate) "
+                                           "of every point, grouped by part; dashed lines: "
+                                           "identified modes.",
+                               err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+static ema_status stabilisation_section(report_ctx *c, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(path, sizeof path, c->out_dir, "stabilisation.csv", err);
+    if (st)
+        return st;
+    FILE *in = fopen(path, "r");
+    if (!in)
+        return EMA_OK;
+    rpt_plot *pl = rpt_plot_create(c->p.width_px, 520);
+    if (!pl) {
+        fclose(in);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    }
+    FILE *s = rpt_plot_script(pl);
+    /* columns by header name, so added columns do not break the plot */
+    char line[1024];
+    int col_order = -1, col_f = -1, col_class = -1, col_sel = -1, ncol = 0;
+    if (fgets(line, sizeof line, in)) {
+        char *save, *tok = strtok_r(line, ",\r\n", &save);
+        for (; tok; tok = strtok_r(NULL, ",\r\n", &save), ncol++) {
+            if (!strcmp(tok, "order"))
+                col_order = ncol;
+            else if (!strcmp(tok, "f_hz") || !strcmp(tok, "frequency_hz"))
+                col_f = ncol;
+            else if (!strcmp(tok, "class"))
+                col_class = ncol;
+            else if (!strcmp(tok, "selected"))
+                col_sel = ncol;
+        }
+    }
+    if (col_order < 0 || col_f < 0) {
+        fclose(in);
+        rpt_plot_free(pl);
+        return ema_error_set(err, EMA_EFORMAT, path, 1, "needs 'order' and 'f_hz' columns");
+    }
+    static const char *const classes[] = {"s", "v", "d", "f", "o"};
+    FILE *blocks[6];
+    char *bufs[6] = {0};
+    size_t lens[6] = {0};
+    for (int b = 0; b < 6; b++)
+        blocks[b] = open_memstream(&bufs[b], &lens[b]);
+    long lineno = 1;
+    while (fgets(line, sizeof line, in)) {
+        lineno++;
+        char *fields[16] = {0}, *save;
+        int nf = 0;
+        for (char *tok = strtok_r(line, ",\r\n", &save); tok && nf < 16;
+             tok = strtok_r(NULL, ",\r\n", &save))
+            fields[nf++] = tok;
+        if (nf <= col_order || nf <= col_f)
+            continue;
+        double f = atof(fields[col_f]);
+        int order = atoi(fields[col_order]);
+        int b = 4;
+        if (col_class >= 0 && col_class < nf)
+            for (int k = 0; k < 5; k++)
+                if (!strcmp(fields[col_class], classes[k]))
+                    b = k;
+        fprintf(blocks[b], "%g %d\n", f, order);
+        if (col_sel >= 0 && col_sel < nf && (atoi(fields[col_sel]) == 1 ||
+                                               !strcmp(fields[col_sel], "true")))
+            fprintf(blocks[5], "%g %d\n", f, order);
+    }
+    fclose(in);
+    const char *titles[] = {"stable (all)", "stable f + shape", "stable f + damping",
+                            "stable f", "new / unstable", "selected"};
+    const char *styles[] = {"pt 7 ps 0.5 lc rgb '#1b7837'", "pt 6 ps 0.5 lc rgb '#5aae61'",
+                            "pt 4 ps 0.5 lc rgb '#762a83'", "pt 2 ps 0.4 lc rgb '#9970ab'",
+                            "pt 1 ps 0.3 lc rgb '#bbbbbb'", "pt 3 ps 1.2 lw 2 lc rgb '#d73027'"};
+    int any = 0;
+    for (int b = 0; b < 6; b++) {
+        fclose(blocks[b]);
+        fprintf(s, "$S%d << EOD\n%sEOD\n", b, lens[b] ? bufs[b] : "NaN NaN\n");
+        any |= lens[b] > 0;
+        free(bufs[b]);
+    }
+    if (!any) {
+        rpt_plot_free(pl);
+        return EMA_OK;
+    }
+    /* mean |T| over the points as the classic backdrop */
+    fputs("$MEAN << EOD\n", s);
+    const point_frf *p0 = &c->pts[0];
+    for (long k = 0; k < p0->n; k++) {
+        if (p0->f[k] < c->p.f_lo_hz || p0->f[k] > c->p.f_hi_hz)
+            continue;
+        double sum = 0;
+        size_t cnt = 0;
+        for (size_t p = 0; p < c->npts; p++)
+            if (k < c->pts[p].n && cabs(c->pts[p].t[k]) > 0) {
+                sum += cabs(c->pts[p].t[k]);
+                cnt++;
+            }
+        if (cnt)
+            fprintf(s, "%g %g\n", p0->f[k], sum / (double)cnt);
+    }
+    fputs("EOD\n", s);
+    fprintf(s,
+            "set xrange [%g:%g]\nset xlabel 'frequency (Hz)'\nset ylabel 'model order'\n"
+            "set y2label 'mean |T|'\nset logscale y2\nset y2tics\nset grid\n"
+            "set key outside right top font ',9'\n",
+            c->p.f_lo_hz, c->p.f_hi_hz);
+    fputs("plot $MEAN using 1:2 axes x1y2 with lines lc rgb '#444444' title 'mean |T|'", s);
+    for (int b = 0; b < 6; b++)
+        fprintf(s, ", $S%d using 1:2 with points %s title '%s'", b, styles[b], titles[b]);
+    fputs("\n", s);
+    st = embed_plot(c, pl, "Stabilisation diagram: poles per model order by class; crosses: the "
+                           "poles selected automatically.", err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+static double mac(const double complex *a, const double complex *b, size_t n)
+{
+    double complex ab = 0;
+    double aa = 0, bb = 0;
+    for (size_t i = 0; i < n; i++) {
+        ab += conj(a[i]) * b[i];
+        aa += creal(conj(a[i]) * a[i]);
+        bb += creal(conj(b[i]) * b[i]);
+    }
+    return aa > 0 && bb > 0 ? creal(ab * conj(ab)) / (aa * bb) : 0;
+}
+
+static ema_status modes_section(report_ctx *c, ema_error *err)
+{
+    FILE *h = c->html;
+    fputs("<h2>Identified modes</h2>\n", h);
+    if (!c->modes_json) {
+        fputs("<p class=\"note\">No modes.json: identification has not run.</p>\n", h);
+        return EMA_OK;
+    }
+    fputs("<table class=\"grid\"><tr><th>mode</th><th>frequency (Hz)</th><th>damping ratio</th>"
+          "<th>MPC</th><th>MPD (&deg;)</th></tr>\n",
+          h);
+    for (size_t m = 0; m < c->nmodes; m++)
+        fprintf(h, "<tr><td>%zu</td><td>%.2f</td><td>%.3f</td><td>%.2f</td><td>%.1f</td></tr>\n",
+                m + 1, c->modes[m].f_hz, c->modes[m].zeta, c->modes[m].mpc, c->modes[m].mpd);
+    fputs("</table>\n", h);
+    if (!c->nmodes)
+        return EMA_OK;
+
+    rpt_plot *pl = rpt_plot_create(520, 460);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    fputs("$M << EOD\n", s);
+    for (size_t a = 0; a < c->nmodes; a++)
+        for (size_t b = 0; b < c->nmodes; b++)
+            fprintf(s, "%zu %zu %.4f\n", a + 1, b + 1,
+                    c->modes[a].nshape == c->modes[b].nshape
+                        ? mac(c->modes[a].shape, c->modes[b].shape, c->modes[a].nshape)
+                        : 0.0);
+    fprintf(s,
+            "EOD\nset title 'AutoMAC'\nset xrange [0.5:%zu.5]\nset yrange [0.5:%zu.5]\n"
+            "set cbrange [0:1]\nset palette defined (0 'white', 1 '#2166ac')\nset xtics 1\n"
+            "set ytics 1\nset xlabel 'mode'\nset ylabel 'mode'\nset size ratio -1\n"
+            "plot $M using 1:2:3 with image notitle, $M using 1:2:(sprintf('%%.2f',$3)) "
+            "with labels font ',9' notitle\n",
+            c->nmodes, c->nmodes);
+    ema_status st = embed_plot(c, pl, "AutoMAC of the identified mode set.", err);
+    rpt_plot_free(pl);
+    if (st)
+        return st;
+
+    fputs("<h2>Mode shapes</h2>\n<p>Top view: each point coloured by the real part of the "
+          "unit-scaled shape (rotated to be mostly real), its size by the magnitude. Side view: "
+          "the same value against the forward position.</p>\n",
+          h);
+    for (size_t m = 0; m < c->nmodes; m++) {
+        const mode_info *mi = &c->modes[m];
+        pl = rpt_plot_create(c->p.width_px, 420);
+        if (!pl)
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        s = rpt_plot_script(pl);
+        for (int g = 0; g < GROUP_COUNT; g++) {
+            fprintf(s, "$G%d << EOD\n", g);
+            /* legs drawn distal (1) to proximal (5) so the line follows the leg */
+            for (char k = '0'; k <= '9'; k++)
+                for (size_t q = 0; q < mi->nshape; q++) {
+                    const char *nm = mi->shape_name[q];
+                    if (point_group(nm) != g || nm[1] != k)
+                        continue;
+                    for (size_t p = 0; p < c->npts; p++)
+                        if (!strcmp(c->pts[p].name, nm) && c->pts[p].has_xy)
+                            fprintf(s, "%g %g %g %g\n", c->pts[p].x_mm, c->pts[p].y_mm,
+                                    creal(mi->shape[q]), cabs(mi->shape[q]));
+                }
+            fputs("NaN NaN NaN NaN\nEOD\n", s);
+        }
+        fprintf(s,
+                "set multiplot layout 1,2 title 'mode %zu: %.2f Hz, damping %.3f'\n"
+                "set palette defined (-1 '#b2182b', 0 '#f7f7f7', 1 '#2166ac')\nset cbrange [-1:1]\n"
+                "set size ratio -1\nset xlabel 'x (mm, right)'\nset ylabel 'y (mm, forward)'\n"
+                "set grid\nplot ",
+                m + 1, mi->f_hz, mi->zeta);
+        for (int g = 0; g < GROUP_COUNT; g++)
+            fprintf(s, "%s$G%d using 1:2 with lines lc rgb '#aaaaaa' notitle, $G%d using "
+                       "1:2:(0.6+1.8*$4):3 with points pt 7 ps variable lc palette notitle",
+                    g ? ", " : "", g, g);
+        fputs("\nset size noratio\nset xlabel 'y (mm, forward)'\nset ylabel 'Re shape'\n"
+              "set yrange [-1.1:1.1]\nunset colorbox\nplot ",
+              s);
+        for (int g = 0; g < GROUP_COUNT; g++)
+            fprintf(s, "%s$G%d using 2:3 with linespoints pt 7 ps 0.6 title '%s'", g ? ", " : "",
+                    g, group_title[g]);
+        fputs("\nunset multiplot\n", s);
+        char caption[128];
+        snprintf(caption, sizeof caption, "Mode %zu at %.2f Hz: top view and side view.", m + 1,
+                 mi->f_hz);
+        st = embed_plot(c, pl, caption, err);
+        rpt_plot_free(pl);
+        if (st)
+            return st;
+    }
+    return EMA_OK;
+}
+
+static ema_status json_section(report_ctx *c, const char *file, const char *title,
+                               const char *absent, ema_error *err)
+{
+    ema_status st;
+    json_t *j = load_json(c, file, err, &st);
+    if (st)
+        return st;
+    fprintf(c->html, "<h2>%s</h2>\n", title);
+    if (!j) {
+        fprintf(c->html, "<p class=\"note\">%s</p>\n", absent);
+        return EMA_OK;
+    }
+    json_value_html(c->html, j, 0);
+    fputs("\n", c->html);
+    json_decref(j);
+    return EMA_OK;
+}
+
+static void page_head(report_ctx *c, const char *specimen)
+{
+    FILE *h = c->html;
+    fputs("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>ema report: ",
+          h);
+    esc(h, specimen);
+    fputs("</title>\n<style>\nbody{font-family:sans-serif;margin:1.5em auto;max-width:1150px;"
+          "color:#222}\nh1{font-size:1.6em}h2{border-bottom:1px solid #ccc;margin-top:2em}\n"
+          "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;"
+          "padding:3px 7px;text-align:left;vertical-align:top;font-size:0.92em}\n"
+          "table.kv>tbody>tr>th,table.kv>tr>th{background:#f4f4f4}\nfigure{margin:1em 0}"
+          "figcaption{font-size:0.9em;color:#555}\nsvg{max-width:100%;height:auto}\n"
+          ".note{color:#777;font-style:italic}\n</style></head><body>\n<h1>Modal test report: ",
+          h);
+    esc(h, specimen);
+    fputs("</h1>\n", h);
+}
+
+ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_error *err)
+{
+    report_ctx c = {.out_dir = out_dir, .p = params ? *params : rpt_default_params()};
+    ema_atomic_file af = {0};
+    char path[EMA_PATH_MAX];
+    ema_status st = load_frfs(&c, err);
+    if (!st)
+        st = load_modes(&c, err);
+    if (!st)
+        st = ema_path_join(path, sizeof path, out_dir, "report.html", err);
+    if (!st)
+        st = ema_atomic_open(&af, path, err);
+    if (!st) {
+        c.html = af.fp;
+        const char *specimen =
+            c.modes_json ? json_string_value(json_object_get(c.modes_json, "specimen")) : NULL;
+        page_head(&c, specimen ? specimen : out_dir);
+        st = json_section(&c, "acquire.json", "Acquisition",
+                          "No acquire.json: acquisition has not run.", err);
+    }
+    if (!st) {
+        fputs("<h2>Transmissibilities</h2>\n", c.html);
+        st = frf_section(&c, 0, err);
+    }
+    if (!st)
+        st = frf_section(&c, 1, err);
+    if (!st) {
+        fputs("<h2>Stabilisation diagram</h2>\n", c.html);
+        st = stabilisation_section(&c, err);
+    }
+    if (!st)
+        st = modes_section(&c, err);
+    if (!st)
+        st = json_section(&c, "fit.json", "Calibrated model",
+                          "No fit.json: the model has not been calibrated.", err);
+    if (!st)
+        st = json_section(&c, "diagnosis.json", "Diagnosis",
+                          "No diagnosis.json: the diagnosis has not run.", err);
+    if (!st) {
+        fputs("<p class=\"note\">Written by ema.</p>\n</body></html>\n", c.html);
+        st = ema_atomic_commit(&af, err);
+    } else {
+        ema_atomic_abort(&af);
+    }
+    uff_file_free(c.frf_file);
+    uff_file_free(c.coh_file);
+    for (size_t m = 0; m < c.nmodes; m++) {
+        free(c.modes[m].shape_name);
+        free(c.modes[m].shape);
+    }
+    free(c.modes);
+    free(c.pts);
+    json_decref(c.modes_json);
+    return st;
+}
