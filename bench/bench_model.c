@@ -5,7 +5,8 @@
  * usage: bench_model [SESSION_DIR]   (points.csv of the session; GP-001's
  * geometry built in when absent).  Prints the median over 7 runs of the
  * mean time of 200 evaluations (after one warm-up run), single-threaded,
- * and the peak RSS.
+ * wall and process CPU time (the CPU figure is steadier on a shared
+ * machine), and the peak RSS.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,6 +23,13 @@ static double now_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
@@ -140,25 +148,29 @@ int main(int argc, char **argv)
         double complex *shp = malloc(sizeof *shp * (size_t)n * np);
         mdl_input in;
         mdl_input_default(&in);
-        double per[RUNS];
+        double per[RUNS], cpu[RUNS];
         /* run 0 is a warm-up (page faults, caches) and is not counted */
         for (int r = -1; r < RUNS; r++) {
-            double t0 = now_s();
+            double t0 = now_s(), c0 = cpu_s();
             for (int k = 0; k < REPS; k++)
                 if (mdl_modes(m, &nm, modes, NULL, shp, &e) ||
                     mdl_transmissibility(m, &in, nf, f, NULL, t, &e)) {
                     fprintf(stderr, "bench_model: %s: %s\n", names[v], e.message);
                     return 1;
                 }
-            if (r >= 0)
+            if (r >= 0) {
                 per[r] = (now_s() - t0) / REPS;
+                cpu[r] = (cpu_s() - c0) / REPS;
+            }
         }
         qsort(per, RUNS, sizeof per[0], cmp_double);
+        qsort(cpu, RUNS, sizeof cpu[0], cmp_double);
         struct rusage ru;
         getrusage(RUSAGE_SELF, &ru);
-        printf("model %s (%d DOF): median %.3f ms per evaluation (modes + %d points x %d "
-               "lines), peak %.0f MB\n",
-               names[v], n, 1e3 * per[RUNS / 2], np, nf, (double)ru.ru_maxrss / 1024.0);
+        printf("model %s (%d DOF): median %.3f ms wall (%.3f ms CPU) per evaluation "
+               "(modes + %d points x %d lines), peak %.0f MB\n",
+               names[v], n, 1e3 * per[RUNS / 2], 1e3 * cpu[RUNS / 2], np, nf,
+               (double)ru.ru_maxrss / 1024.0);
         free(modes);
         free(shp);
         mdl_free(m);

@@ -22,6 +22,7 @@
  * Every LAPACK call uses the column-major *_work interface with workspace
  * sized in mdl_create, so no evaluation allocates.
  */
+#include <assert.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -99,6 +100,8 @@ void mdl_free(mdl_model *m)
     free(m->gsign);
     free(m->pts);
     free(m->tmap);
+    free(m->tidx);
+    free(m->tnz);
     free(m->mm);
     free(m->kk);
     free(m->cc);
@@ -307,10 +310,30 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
                                  pt->name, pt->part);
         }
     }
+    int (*ti)[3] = malloc((size_t)(npoint ? npoint : 1) * sizeof *ti);
+    int *tn = calloc((size_t)(npoint ? npoint : 1), sizeof *tn);
+    if (!ti || !tn) {
+        free(np);
+        free(t);
+        free(ti);
+        free(tn);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    }
+    /* a point sits on one body (bounce, pitch, roll) or one mass */
+    for (int p = 0; p < npoint; p++)
+        for (int i = 0; i < n; i++)
+            if (t[(size_t)p * n + i] != 0) {
+                assert(tn[p] < 3);
+                ti[p][tn[p]++] = i;
+            }
     free(m->pts);
     free(m->tmap);
+    free(m->tidx);
+    free(m->tnz);
     m->pts = np;
     m->tmap = t;
+    m->tidx = ti;
+    m->tnz = tn;
     m->npoint = npoint;
     return EMA_OK;
 }
@@ -792,8 +815,8 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
             for (int p = 0; p < m->npoint; p++) {
                 const double *row = m->tmap + (size_t)p * n;
                 double complex v = 0;
-                for (int i = 0; i < n; i++)
-                    v += row[i] * m->rhs[i];
+                for (int a = 0; a < m->tnz[p]; a++)
+                    v += row[m->tidx[p][a]] * m->rhs[m->tidx[p][a]];
                 t_pt[(size_t)p * nfreq + f] = v;
             }
     }

@@ -39,6 +39,8 @@ struct mdl_model {
     int npoint;
     mdl_point *pts;           /* [npoint] */
     double *tmap;             /* [npoint][n] */
+    int (*tidx)[3];           /* [npoint]: the (at most 3) nonzero columns of each row */
+    int *tnz;                 /* [npoint] */
     /* workspaces, sized in mdl_create */
     double *mm, *kk, *cc;     /* [n][n] */
     double *pa, *pb, *vr;     /* [2n][2n] */
