@@ -904,6 +904,58 @@ static void test_random_sets(uint64_t *rng)
                          "both byte orders) round-trip: %d failed", SETS, failures);
 }
 
+/* ---- property: Fortran number spellings read as strtod reads the C form ---- */
+
+static void test_number_spellings(uint64_t *rng)
+{
+    enum { N = 400 };
+    static char text[N * 24 + 2048];
+    static double want[N];
+    int n = snprintf(text, sizeof text,
+                     "    -1\n    58\nspellings\nNONE\nNONE\nNONE\nNONE\n"
+                     "    1         0    0         0 NONE               1   3 NONE               0   3\n"
+                     "         4%10d         1  0.00000E+00  1.00000E+00  0.00000E+00\n"
+                     "        17    0    0    0 NONE                 NONE\n"
+                     "         0    0    0    0 NONE                 NONE\n"
+                     "         0    0    0    0 NONE                 NONE\n"
+                     "         0    0    0    0 NONE                 NONE\n",
+                     N);
+    static const char letters[] = "EeDd";
+    for (int k = 0; k < N; k++) {
+        double v = th_rand_normal(rng) * pow(10.0, (double)(th_rand_u64(rng) % 601) - 300.0);
+        char canon[40], mant[24], spelled[80];
+        snprintf(canon, sizeof canon, "%.11E", v);
+        want[k] = strtod(canon, NULL); /* the reference: C's own reading */
+        char *e = strchr(canon, 'E');
+        int ex = atoi(e + 1);
+        snprintf(mant, sizeof mant, "%.*s", (int)(e - canon), canon);
+        int style = (int)(th_rand_u64(rng) % 4);
+        if (style == 3 && abs(ex) >= 100) /* Fortran drops the letter for 3-digit exponents */
+            snprintf(spelled, sizeof spelled, "%s%+04d", mant, ex);
+        else if (style >= 2)
+            snprintf(spelled, sizeof spelled, "%s%c%+04d", mant, letters[th_rand_u64(rng) % 4], ex);
+        else
+            snprintf(spelled, sizeof spelled, "%s%c%+03d", mant, letters[th_rand_u64(rng) % 4], ex);
+        n += snprintf(text + n, sizeof text - (size_t)n, "%20s%s", spelled, k % 4 == 3 ? "\n" : "");
+    }
+    n += snprintf(text + n, sizeof text - (size_t)n, "\n    -1\n");
+    uff_file *f = NULL;
+    ema_error err;
+    ema_status st = uff_read_buffer("spellings", text, (size_t)n, &f, &err);
+    const uff_58 *r = uff_get_58(f, 0);
+    int bad = -1;
+    for (int k = 0; r && k < N && bad < 0; k++)
+        if (creal(r->y[k]) != want[k])
+            bad = k;
+    CHECK(st == EMA_OK && r && r->num_pts == N && bad < 0,
+          "%d random values in E/e/D/d spellings, 2- and 3-digit exponents, Fortran's letterless "
+          "form, 1e-300..1e300: read exactly as strtod reads %%.11E (%s)",
+          N, st ? err.message : bad < 0 ? "ok" : "mismatch");
+    if (r && bad >= 0)
+        printf("      value %d: expected %.17g, read %.17g\n", bad, want[bad], creal(r->y[bad]));
+    uff_file_free(f);
+}
+
 /* ---- the fuzz corpus, replayed ---- */
 
 static void test_corpus(void)
@@ -962,6 +1014,16 @@ int main(void)
     test_bad_inputs();
     test_writer_refusals(&rng);
     test_random_sets(&rng);
+    test_number_spellings(&rng);
+    {
+        uff_file *f = NULL;
+        ema_error err;
+        char path[EMA_PATH_MAX];
+        ema_path_join(path, sizeof path, tmpdir, "absent.uff", &err);
+        ema_status st = uff_read_file(path, &f, &err);
+        CHECK(st == EMA_EIO && f == NULL && !strcmp(err.file, path),
+              "a missing file: EMA_EIO naming it (%s)", err.message);
+    }
     test_corpus();
     rmdir(tmpdir);
     return th_done();
