@@ -44,7 +44,7 @@ struct acq_stage {
 acq_params acq_default_params(void)
 {
     acq_params p;
-    p.band_hi_hz = 2000;
+    p.band_hi_hz = 1000;
     p.mask_floor = 1e-3;
     p.alias_fraction = 0.39;
     p.decay_tail = 0.05;

@@ -18,7 +18,10 @@
 #include "ema_error.h"
 
 typedef struct {
-    double band_hi_hz;      /* top of the written band, Hz (>= 1000); default 2000 */
+    double band_hi_hz;      /* top of the written band, Hz (>= 1000, the output contract);
+                               default 1000: the spider modes lie in 20-200 Hz and, for
+                               GP-001, coherence is below 0.5 above ~400 Hz, so wider
+                               bands mostly write noise (and double the write time) */
     double mask_floor;      /* mask lines with G_ff below this fraction of its max; 1e-3 */
     double alias_fraction;  /* mask lines at or above this fraction of fs; 0.39 */
     double decay_tail;      /* decay check: RMS of this last fraction of the record ... */

@@ -20,7 +20,7 @@ static void acquire_usage(FILE *fp)
             "  acquire.json     every repeat accepted or rejected with reason and statistic,\n"
             "                   band, masked lines, quality figures, excluded points\n\n"
             "  -o, --out DIR      output folder (created if missing)\n"
-            "      --band-hi HZ   top of the written band, >= 1000 Hz (default 2000)\n"
+            "      --band-hi HZ   top of the written band, >= 1000 Hz (default 1000)\n"
             "      --strict       fail on any bad record instead of leaving it out\n"
             "  -q, --quiet        no notes on stderr (errors are still printed)\n"
             "  -h, --help         this text\n");

@@ -50,10 +50,12 @@ static void count_note(void *user, const char *file, long line, const char *msg)
     ((run_t *)user)->nnote++;
 }
 
-static int run_stage(const char *dir, run_t *r)
+static int run_stage_band(const char *dir, run_t *r, double band_hi_hz)
 {
     ema_error err;
     acq_params ap = acq_default_params();
+    if (band_hi_hz > 0)
+        ap.band_hi_hz = band_hi_hz;
     memset(r, 0, sizeof *r);
     if (acq_session_open(dir, &r->s, &err) || acq_stage_create(r->s, &ap, &r->h, &err) ||
         acq_stage_process(r->h, count_note, r, &err)) {
@@ -62,6 +64,11 @@ static int run_stage(const char *dir, run_t *r)
         return -1;
     }
     return 0;
+}
+
+static int run_stage(const char *dir, run_t *r)
+{
+    return run_stage_band(dir, r, 0);
 }
 
 static void run_free(run_t *r)
@@ -128,8 +135,8 @@ static void test_accuracy(synth_format fmt, const char *fmt_name)
         check_accuracy(fmt_name, res, &p);
         char what[64];
         snprintf(what, sizeof what, "%s", fmt_name);
-        CHECK(res->nline == 2561 && fabs(res->df_hz - 0.78125) < 1e-12,
-              "%s: 2561 lines at 0.78125 Hz up to 2 kHz", what);
+        CHECK(res->nline == 1281 && fabs(res->df_hz - 0.78125) < 1e-12,
+              "%s: 1281 lines at 0.78125 Hz up to 1 kHz (the default band)", what);
     }
     run_free(&r);
     tmpdir_remove(dir);
@@ -153,8 +160,9 @@ static void test_exact(void)
     ema_error err;
     CHECK(synth_write_session(dir, &p, &err) == EMA_OK, "noise-free session written");
     run_t r;
-    if (run_stage(dir, &r) == 0) {
+    if (run_stage_band(dir, &r, 2000) == 0) {
         const acq_result *res = acq_stage_result(r.h);
+        CHECK(res->nline == 2561, "--band-hi 2000: 2561 lines");
         double f[4096], e = 0, e_nodelay = 0;
         double complex T[4096];
         for (size_t k = 0; k < res->nline; k++)
