@@ -45,8 +45,11 @@ typedef int (*cli_command_fn)(int argc, char **argv);
 int ema_cmd_acquire(int argc, char **argv);
 int ema_cmd_identify(int argc, char **argv);
 int ema_cmd_fit(int argc, char **argv);
+int ema_cmd_diagnose(int argc, char **argv);
 int ema_cmd_run(int argc, char **argv);
 int ema_cmd_batch(int argc, char **argv);
 int ema_cmd_report(int argc, char **argv);
+int ema_cmd_study(int argc, char **argv);
+int ema_cmd_model(int argc, char **argv);
 
 #endif

@@ -1,0 +1,73 @@
+/* cmd_diagnose.c - `ema diagnose OUT_DIR`: where the baseline fails, which
+ * candidate extension explains it, and the gain on held-out data
+ * (fit/diag.h does the work). */
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "cli.h"
+#include "diag.h"
+
+static void diagnose_usage(FILE *fp)
+{
+    fprintf(fp,
+            "usage: ema diagnose OUT_DIR [--session DIR] [--quiet]\n\n"
+            "Hold out the last accepted repeat of every point (frf_repeats.uff), refit the\n"
+            "baseline and every candidate extension (body-split, bilateral-asymmetry,\n"
+            "frequency-dependent-damping, leg-flexibility, non-uniform-input) the same way\n"
+            "on the rest, and name the cause from the errors on the held-out repeat against\n"
+            "the repeat-noise floor (docs/diagnosis.md).  Writes OUT_DIR/diagnosis.json\n"
+            "(cause, baseline and extended errors, gain, every candidate, where the baseline\n"
+            "fails) and prints a table.  Reads fit.json when present.\n\n"
+            "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
+            "  -q, --quiet        no progress on stderr\n"
+            "  -h, --help         this text\n");
+}
+
+static void progress(const char *line, void *user)
+{
+    (void)user;
+    cli_note("%s", line);
+}
+
+int ema_cmd_diagnose(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"session", required_argument, NULL, 's'},
+        {"quiet", no_argument, NULL, 'q'},
+        {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0},
+    };
+    diag_params p = diag_default_params();
+    const char *session = NULL;
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "s:qh", opts, NULL)) != -1) {
+        switch (c) {
+        case 's':
+            session = optarg;
+            break;
+        case 'q':
+            cli_quiet = 1;
+            break;
+        case 'h':
+            diagnose_usage(stdout);
+            return EMA_EXIT_OK;
+        default:
+            return cli_usage_error("diagnose", "unknown option");
+        }
+    }
+    if (optind != argc - 1)
+        return cli_usage_error("diagnose", "expected one OUT_DIR");
+    p.progress = progress;
+    ema_error err;
+    ema_error_clear(&err);
+    if (diag_stage_run(argv[optind], session, &p, &err) != EMA_OK)
+        return cli_fail(&err);
+    char *table = NULL;
+    if (diag_stage_table(argv[optind], &table, &err) != EMA_OK)
+        return cli_fail(&err);
+    fputs(table, stdout);
+    free(table);
+    return EMA_EXIT_OK;
+}

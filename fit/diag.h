@@ -1,0 +1,55 @@
+/* diag.h - the diagnose stage: locate where the calibrated baseline fails,
+ * fit every candidate extension the same way, decide the cause on data the
+ * fits did not see, and measure the gain.  Used by `ema diagnose` and
+ * `ema run`.  docs/diagnosis.md states the decision rule.
+ */
+#ifndef EMA_DIAG_H
+#define EMA_DIAG_H
+
+#include "ema_error.h"
+#include "fit_calib.h"
+
+/* The candidate extensions, in the order they are tried. */
+typedef enum {
+    DIAG_BODY_SPLIT,
+    DIAG_BILATERAL_ASYMMETRY,
+    DIAG_FREQ_DAMPING,
+    DIAG_LEG_FLEXIBILITY,
+    DIAG_NON_UNIFORM_INPUT,
+    DIAG_NCANDIDATES
+} diag_candidate;
+
+/* The diagnosis.json word of a candidate ("body-split", ...). */
+const char *diag_candidate_name(diag_candidate c);
+
+/* The spider-builder options of a candidate: the baseline plus one
+ * extension. */
+void diag_candidate_options(diag_candidate c, mdl_spider_options *o);
+
+typedef struct {
+    fit_calib_params calib; /* how every model is fitted (the baseline's settings) */
+    int baseline_starts;    /* starts of the baseline refit on the training data (2) */
+    int candidate_starts;   /* starts per candidate (2) */
+    int max_lines;          /* FRF lines of the band used, at most (80) */
+    double tau_none;        /* the baseline is adequate when its held-out excess error is at
+                               most tau_none x the repeat-noise floor (0.25) */
+    double min_gain;        /* a candidate must remove at least this fraction of the
+                               baseline's held-out excess error (0.3) */
+    double z_min;           /* ... and its held-out improvement must exceed z_min standard
+                               errors of the per-point differences (3) */
+    fit_progress_fn progress; /* progress lines (no newline), NULL for silence */
+    void *progress_user;
+} diag_params;
+
+diag_params diag_default_params(void);
+
+/* Read out_dir (modes.json, frf.uff, coherence.uff, frf_repeats.uff,
+ * acquire.json, fit.json when present; the session as fit does), diagnose,
+ * write out_dir/diagnosis.json atomically. */
+ema_status diag_stage_run(const char *out_dir, const char *session_dir, const diag_params *p,
+                          ema_error *err);
+
+/* The stdout table from out_dir/diagnosis.json.  *text: malloc'd. */
+ema_status diag_stage_table(const char *out_dir, char **text, ema_error *err);
+
+#endif
