@@ -154,6 +154,14 @@ static json_t *mask_ranges(const acq_point_result *pr, size_t nline)
     return a;
 }
 
+static size_t row_of(const acq_session *s, const acq_point *pt)
+{
+    for (size_t i = 0; i < acq_session_npoint(s); i++)
+        if (acq_session_point(s, i) == pt)
+            return i;
+    return 0;
+}
+
 static json_t *build_json(const acq_stage *h, ema_json_guard *g)
 {
     const acq_result *res = acq_stage_result(h);
@@ -224,6 +232,10 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
             const acq_repeat_state *rs = &pr->repeat[r];
             json_t *ro = json_object();
             json_object_set_new(ro, "repeat", json_integer(r + 1));
+            char rel[EMA_PATH_MAX];
+            if (acq_session_record_path(s, row_of(s, pr->point), r + 1, rel, sizeof rel, NULL) ==
+                EMA_OK)
+                json_object_set_new(ro, "file", json_string(rel));
             json_object_set_new(ro, "status", json_string(rs->reason ? "rejected" : "accepted"));
             if (rs->reason) {
                 json_object_set_new(ro, "reason", json_string(acq_reason_name(rs->reason)));
@@ -236,8 +248,9 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
             }
             json_object_set_new(ro, "dropout_ratio",
                                 ema_jreal(g, "dropout_ratio", rs->dropout_ratio));
-            json_object_set_new(ro, "moved_distance",
-                                ema_jreal(g, "moved_distance", rs->moved_distance));
+            if (rs->moved_tested)
+                json_object_set_new(ro, "moved_distance",
+                                    ema_jreal(g, "moved_distance", rs->moved_distance));
             json_array_append_new(reps, ro);
         }
         json_object_set_new(o, "repeats", reps);

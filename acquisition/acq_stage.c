@@ -333,8 +333,10 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
         size_t lo = (size_t)ceil(h->p.moved_lo_hz / res->df_hz);
         size_t hi = (size_t)floor(h->p.moved_hi_hz / res->df_hz) + 1;
         acq_moved_distance(nkeep, L, packed, pr->valid, lo, hi, d);
-        for (int a = 0; a < nkeep; a++)
+        for (int a = 0; a < nkeep; a++) {
             pr->repeat[idx[a]].moved_distance = d[a];
+            pr->repeat[idx[a]].moved_tested = 1;
+        }
     }
     return EMA_OK;
 }

@@ -45,7 +45,8 @@ typedef struct {
     double statistic;         /* what decided a rejection (count, ratio, distance) */
     char message[256];        /* why, one line; "" when accepted */
     double dropout_ratio;     /* dropout statistic (0 when not computed) */
-    double moved_distance;    /* relative distance to the median repeat (0 when not computed) */
+    double moved_distance;    /* relative distance to the median repeat */
+    int moved_tested;         /* 1 when moved_distance was computed (>= 3 repeats left) */
 } acq_repeat_state;
 
 /* Results for one measured point.  Arrays have nline = acq_result.nline
