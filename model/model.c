@@ -726,6 +726,7 @@ void mdl_input_default(mdl_input *in)
     memset(in, 0, sizeof *in);
     in->kind = MDL_IN_UNIFORM;
     in->ground = -1;
+    in->ref_ground = -1;
 }
 
 void mdl_input_point_source_default(mdl_input *in)
@@ -755,6 +756,10 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                                              isfinite(in->r_m) && isfinite(in->alpha_rad)))
         return ema_error_set(err, EMA_EARG, NULL, 0,
                              "point source needs V > 0, beta >= 0, finite R and alpha");
+    int pref = in->kind == MDL_IN_POINT_SOURCE ? in->ref_ground : -1;
+    if (pref < -1 || pref >= m->nground)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "point source: no reference contact %d",
+                             pref);
     double sx = in->r_m * sin(in->alpha_rad), sy = -in->r_m * cos(in->alpha_rad);
     double gx = m->d.p_gx >= 0 ? m->d.param[m->d.p_gx].value : 0.0;
     double gy = m->d.p_gy >= 0 ? m->d.param[m->d.p_gy].value : 0.0;
@@ -774,6 +779,15 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                 u = exp(-in->beta_per_m * r) * cexp(-I * w * r / in->v_mps);
             }
             m->u[g] = u * (1.0 + gx * ga->x_m + gy * ga->y_m);
+        }
+        if (pref >= 0) {
+            /* refer to the wave (not the spider-modified plate) under that claw */
+            const mdl_connector *c = &m->d.conn[m->ground_conn[pref]];
+            const mdl_anchor *ga = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
+            double r = hypot(ga->x_m - sx, ga->y_m - sy);
+            double complex uref = exp(-in->beta_per_m * r) * cexp(-I * w * r / in->v_mps);
+            for (int g = 0; g < m->nground; g++)
+                m->u[g] /= uref;
         }
         memset(m->z, 0, (size_t)n * n * sizeof *m->z);
         memset(m->rhs, 0, (size_t)n * sizeof *m->rhs);

@@ -353,9 +353,13 @@ typedef struct {
                             above) positive: source at r*(sin a, -cos a) */
     double v_mps;        /* wave speed, m/s */
     double beta_per_m;   /* amplitude decay, 1/m */
+    int ref_ground;      /* MDL_IN_POINT_SOURCE: -1 (default) refers the outputs to the
+                            plate motion at the source; a ground contact index refers
+                            them to the plate motion under that contact (the paper's
+                            "from leg lf1 input" in section 4.2) */
 } mdl_input;
 
-/* Uniform input. */
+/* Uniform input (ground = -1, ref_ground = -1). */
 void mdl_input_default(mdl_input *in);
 /* Point source of table 3: V = 80 m/s, beta = 6.977 1/m, R = 0.2 m,
  * alpha = 10 degrees. */
