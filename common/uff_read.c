@@ -1285,6 +1285,9 @@ ema_status uff_read_buffer(const char *name, const void *data, size_t size, uff_
     if (!f)
         return ema_error_set(err, EMA_ENOMEM, name, 0, "out of memory reading UFF");
     reader r = {name ? name : "(buffer)", data, data ? size : 0, 0, 1, err};
+    /* Windows tools may start a UTF-8 text file with a byte order mark. */
+    if (r.size >= 3 && !memcmp(r.buf, "\xEF\xBB\xBF", 3))
+        r.pos = 3;
     ema_status st = EMA_OK;
     line_t ln, num;
     char tmp[64];

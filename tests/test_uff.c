@@ -664,6 +664,19 @@ static void test_fixtures(uint64_t *rng)
         ema_status st = uff_read_buffer("empty", "", 0, &f, &err);
         CHECK(st == EMA_OK && uff_count(f) == 0, "an empty buffer holds no datasets");
         uff_file_free(f);
+        const char *minus = "    -1\n   151\nmodel\n                  -1\n    -1\n";
+        st = uff_read_buffer("minus", minus, strlen(minus), &f, &err);
+        CHECK(st == EMA_OK && uff_get_151(f, 0) &&
+                  !strcmp(uff_get_151(f, 0)->description, "                  -1"),
+              "a -1 beyond column 6 is text, not the end of the dataset (%s)",
+              st ? err.message : "ok");
+        uff_file_free(f);
+        const char *bom = "\xEF\xBB\xBF    -1\n    15\n         7         0         0         0"
+                          "  1.00000E-02  2.00000E-02  0.00000E+00\n    -1\n";
+        st = uff_read_buffer("bom", bom, strlen(bom), &f, &err);
+        CHECK(st == EMA_OK && uff_get_nodes(f, 0) && uff_get_nodes(f, 0)->node[0].label == 7,
+              "a UTF-8 byte order mark before the first -1 (%s)", st ? err.message : "ok");
+        uff_file_free(f);
         const char *units = "    -1\n   164\n         1SI - mks (Newton)     2\n"
                             "    1.00000000000000000D+00    1.0000000000000000D+00    1.00000000000000000D+00\n"
                             "    2.73150000000000000D+02\n    -1\n";
@@ -904,6 +917,108 @@ static void test_random_sets(uint64_t *rng)
                          "both byte orders) round-trip: %d failed", SETS, failures);
 }
 
+/* Random files mixing node sets and mode shapes of random sizes and data types. */
+static void test_random_geometry(uint64_t *rng)
+{
+    enum { SETS = 30, MAXN = 80, MAXREC = 5 };
+    static uff_node node[MAXREC][MAXN];
+    static int lab[MAXREC][MAXN];
+    static double complex val[MAXREC][MAXN * UFF_55_MAX_NDV];
+    int failures = 0;
+    for (int s = 0; s < SETS; s++) {
+        int nrec = 1 + (int)(th_rand_u64(rng) % MAXREC), kind[MAXREC];
+        size_t nn[MAXREC];
+        uff_55 m[MAXREC];
+        mem mm;
+        open_mem(&mm);
+        ema_error err;
+        ema_status st = EMA_OK;
+        for (int k = 0; k < nrec && !st; k++) {
+            kind[k] = (int)(th_rand_u64(rng) % 3); /* 0: 2411, 1: 15, 2: 55 */
+            nn[k] = 1 + th_rand_u64(rng) % MAXN;
+            for (size_t j = 0; j < nn[k]; j++) {
+                uff_node *n = &node[k][j];
+                n->label = (int)(th_rand_u64(rng) % 1000000);
+                n->def_cs = (int)(th_rand_u64(rng) % 3);
+                n->disp_cs = (int)(th_rand_u64(rng) % 3);
+                n->color = (int)(th_rand_u64(rng) % 16);
+                n->x = th_rand_normal(rng) * pow(10.0, -(double)(th_rand_u64(rng) % 6));
+                n->y = th_rand_normal(rng);
+                n->z = -th_rand_uniform(rng);
+                lab[k][j] = n->label;
+            }
+            if (kind[k] == 0)
+                st = uff_write_2411(mm.fp, "mem", node[k], nn[k], &err);
+            else if (kind[k] == 1)
+                st = uff_write_15(mm.fp, "mem", node[k], nn[k], &err);
+            else {
+                static const int types[4] = {2, 4, 5, 6};
+                uff_55_init(&m[k]);
+                m[k].data_type = types[th_rand_u64(rng) % 4];
+                m[k].analysis_type = m[k].data_type == 2 || m[k].data_type == 4
+                                         ? UFF_ANALYSIS_NORMAL_MODE
+                                         : UFF_ANALYSIS_COMPLEX_MODE;
+                m[k].ndv = 1 + (int)(th_rand_u64(rng) % UFF_55_MAX_NDV);
+                m[k].data_char = m[k].ndv == 6 ? 3 : 2;
+                m[k].mode_number = (int)(th_rand_u64(rng) % 50);
+                uff_55_set_pole(&m[k], 1.0 + 500.0 * th_rand_uniform(rng), th_rand_uniform(rng));
+                m[k].modal_mass = th_rand_uniform(rng);
+                m[k].nnode = (long)nn[k];
+                m[k].node = lab[k];
+                int cplx = m[k].analysis_type == UFF_ANALYSIS_COMPLEX_MODE;
+                for (size_t j = 0; j < nn[k] * (size_t)m[k].ndv; j++)
+                    val[k][j] = th_rand_normal(rng) + (cplx ? I * th_rand_normal(rng) : 0.0);
+                m[k].value = val[k];
+                st = uff_write_55(mm.fp, "mem", &m[k], &err);
+            }
+        }
+        close_mem(&mm);
+        uff_file *f = NULL;
+        if (!st)
+            st = uff_read_buffer("mem", mm.text, mm.len, &f, &err);
+        int ok = st == EMA_OK && uff_count(f) == (size_t)nrec;
+        for (int k = 0; ok && k < nrec; k++) {
+            if (kind[k] < 2) {
+                const uff_nodes *ns = uff_get_nodes(f, (size_t)k);
+                double rel = kind[k] == 0 ? 0.0 : 5e-6;
+                ok = ns && ns->dataset == (kind[k] ? 15 : 2411) && (size_t)ns->nnode == nn[k];
+                for (size_t j = 0; ok && j < nn[k]; j++) {
+                    const uff_node *a = &node[k][j], *b = &ns->node[j];
+                    ok = a->label == b->label && a->def_cs == b->def_cs &&
+                         a->disp_cs == b->disp_cs && a->color == b->color &&
+                         close_rel(a->x, b->x, rel) && close_rel(a->y, b->y, rel) &&
+                         close_rel(a->z, b->z, rel);
+                }
+            } else {
+                const uff_55 *b = uff_get_55(f, (size_t)k);
+                double rel = m[k].data_type == 4 || m[k].data_type == 6 ? 1e-12 : 5e-6;
+                ok = b && b->data_type == m[k].data_type && b->ndv == m[k].ndv &&
+                     b->nnode == m[k].nnode && b->mode_number == m[k].mode_number &&
+                     b->analysis_type == m[k].analysis_type;
+                for (long j = 0; ok && j < b->nnode * b->ndv; j++)
+                    ok = b->node[j / b->ndv] == lab[k][j / b->ndv] &&
+                         close_rel(creal(b->value[j]), creal(val[k][j]), rel) &&
+                         close_rel(cimag(b->value[j]), cimag(val[k][j]), rel);
+                if (ok && b->analysis_type == UFF_ANALYSIS_COMPLEX_MODE)
+                    ok = close_rel(creal(b->eigenvalue), creal(m[k].eigenvalue), rel) &&
+                         close_rel(cimag(b->eigenvalue), cimag(m[k].eigenvalue), rel);
+                else if (ok)
+                    ok = close_rel(b->frequency_hz, m[k].frequency_hz, rel) &&
+                         close_rel(b->damping_ratio, m[k].damping_ratio, rel) &&
+                         close_rel(b->modal_mass, m[k].modal_mass, rel);
+            }
+        }
+        if (!ok) {
+            failures++;
+            printf("      set %d of %d datasets: %s\n", s, nrec, st ? err.message : "mismatch");
+        }
+        uff_file_free(f);
+        free(mm.text);
+    }
+    CHECK(failures == 0, "%d random files of 2411, 15 and 55 datasets (1-6 values per node, all "
+                         "data types) round-trip: %d failed", SETS, failures);
+}
+
 /* ---- property: Fortran number spellings read as strtod reads the C form ---- */
 
 static void test_number_spellings(uint64_t *rng)
@@ -1014,6 +1129,7 @@ int main(void)
     test_bad_inputs();
     test_writer_refusals(&rng);
     test_random_sets(&rng);
+    test_random_geometry(&rng);
     test_number_spellings(&rng);
     {
         uff_file *f = NULL;
