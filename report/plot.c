@@ -38,7 +38,7 @@ rpt_plot *rpt_plot_create(int width_px, int height_px)
         return NULL;
     }
     fprintf(p->fp,
-            "set terminal svg size %d,%d dynamic enhanced font 'sans,11' background rgb 'white'\n"
+            "set terminal svg size %d,%d enhanced font 'sans,11' background rgb 'white'\n"
             "set output\n",
             width_px, height_px);
     return p;

@@ -21,7 +21,10 @@
 #include <unistd.h>
 
 #include "atomic_file.h"
+#include "idf_lsfd.h"
+#include "identify.h"
 #include "json_out.h"
+#include "model.h"
 #include "plot.h"
 #include "uff.h"
 
@@ -41,6 +44,8 @@ typedef struct {
     const double complex *t;  /* t: [n] transmissibility, owned by the UFF file */
     const double complex *coh;/* coh: [n] coherence (real part), or NULL */
     long n, ncoh;
+    double complex *lsfd;     /* lsfd: [nband] LSFD synthesis at band lines, or NULL */
+    double complex *model;    /* model: [nband] calibrated model, equal input, or NULL */
 } point_frf;
 
 typedef struct {
@@ -60,6 +65,13 @@ typedef struct {
     mode_info *modes;
     size_t nmodes;
     json_t *modes_json;
+    json_t *fit_json;
+    size_t nband;             /* lines of the FRF plots' band */
+    double *band_f;           /* band_f: [nband] Hz */
+    long band_k0;             /* index of band_f[0] in the UFF abscissa */
+    double complex *model_shape; /* model_shape: [nmodel][npts] at the points, or NULL */
+    double *model_f;          /* model_f: [nmodel] Hz */
+    int nmodel;
 } report_ctx;
 
 /* ---- HTML helpers ------------------------------------------------------ */
@@ -191,6 +203,11 @@ static const char *const group_title[GROUP_COUNT] = {
     "leg A (lr1)", "leg B (lr2)", "leg C (lf2)", "leg D (lf1)",   "leg E (rf1)",
     "leg F (rf2)", "leg G (rr2)", "leg H (rr1)", "cephalothorax", "abdomen"};
 
+/* One colour per group; the body parts dark so they stand out. */
+static const char *const group_colour[GROUP_COUNT] = {
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+    "#8c564b", "#e377c2", "#bcbd22", "#000000", "#555555"};
+
 static void first_word(const char *s, char *out, size_t n)
 {
     while (*s == ' ')
@@ -303,6 +320,174 @@ static ema_status load_modes(report_ctx *c, ema_error *err)
         }
     }
     return EMA_OK;
+}
+
+
+/* Lines of the plotted band, shared by synthesis and model. */
+static ema_status set_band(report_ctx *c, ema_error *err)
+{
+    const point_frf *p0 = &c->pts[0];
+    c->band_k0 = -1;
+    for (long k = 0; k < p0->n; k++)
+        if (p0->f[k] >= c->p.f_lo_hz && p0->f[k] <= c->p.f_hi_hz && p0->f[k] > 0) {
+            if (c->band_k0 < 0)
+                c->band_k0 = k;
+            c->nband++;
+        }
+    for (size_t p = 1; p < c->npts; p++)
+        if (c->pts[p].n != p0->n)
+            return ema_error_set(err, EMA_EFORMAT, "frf.uff", 0,
+                                 "points %s and %s have different frequency axes", p0->name,
+                                 c->pts[p].name);
+    if (!c->nband)
+        return ema_error_set(err, EMA_ERANGE, "frf.uff", 0, "no line in %g-%g Hz", c->p.f_lo_hz,
+                             c->p.f_hi_hz);
+    c->band_f = malloc(c->nband * sizeof *c->band_f);
+    if (!c->band_f)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    for (size_t k = 0; k < c->nband; k++)
+        c->band_f[k] = p0->f[c->band_k0 + (long)k];
+    return EMA_OK;
+}
+
+/* LSFD synthesis with the identified poles, fitted over the identification
+ * band only (outside it the residual terms mean nothing), so the plot shows
+ * what the identified modes explain. */
+static ema_status lsfd_synthesis(report_ctx *c, ema_error *err)
+{
+    json_t *list = json_object_get(c->modes_json, "modes");
+    json_t *band = json_object_get(c->modes_json, "band_hz");
+    double lo = json_number_value(json_array_get(band, 0)),
+           hi = json_number_value(json_array_get(band, 1));
+    int nm = (int)json_array_size(list);
+    if (nm < 1 || !(hi > lo))
+        return EMA_OK;
+    int nl = 0;
+    for (size_t k = 0; k < c->nband; k++)
+        nl += c->band_f[k] >= lo && c->band_f[k] <= hi;
+    if (nl < 4 * nm + 8)
+        return EMA_OK;
+    int np = (int)c->npts;
+    double complex *lam = malloc((size_t)nm * sizeof *lam);
+    double complex *H = malloc((size_t)np * (size_t)nl * sizeof *H);
+    double complex *R = malloc((size_t)np * (size_t)nm * sizeof *R);
+    double complex *Hs = malloc((size_t)np * (size_t)nl * sizeof *Hs);
+    double *f = malloc((size_t)nl * sizeof *f), *w = malloc((size_t)nl * sizeof *w);
+    ema_status st = EMA_OK;
+    if (!lam || !H || !R || !Hs || !f || !w) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        goto done;
+    }
+    for (int m = 0; m < nm; m++) {
+        json_t *l = json_object_get(json_array_get(list, (size_t)m), "lambda");
+        lam[m] = json_number_value(json_array_get(l, 0)) + I * json_number_value(json_array_get(l, 1));
+        if (!(cimag(lam[m]) > 0))
+            goto done; /* no usable pole: leave the synthesis out */
+    }
+    int q = 0;
+    for (size_t k = 0; k < c->nband; k++) {
+        if (c->band_f[k] < lo || c->band_f[k] > hi)
+            continue;
+        f[q] = c->band_f[k];
+        w[q] = 1;
+        for (int p = 0; p < np; p++) {
+            double complex v = c->pts[p].t[c->band_k0 + (long)k];
+            H[(size_t)p * (size_t)nl + (size_t)q] = v;
+            if (v == 0)
+                w[q] = 0; /* masked line */
+        }
+        q++;
+    }
+    idf_lsfd *ls = idf_lsfd_create(nl, np, nm, IDF_RES_UPPER | IDF_RES_LOWER, err);
+    if (!ls) {
+        st = err->code;
+        goto done;
+    }
+    st = idf_lsfd_run(ls, nl, f, w, H, nm, lam, R, Hs, err);
+    idf_lsfd_free(ls);
+    if (st)
+        goto done;
+    for (int p = 0; p < np; p++) {
+        c->pts[p].lsfd = calloc(c->nband, sizeof *c->pts[p].lsfd);
+        if (!c->pts[p].lsfd) {
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+            goto done;
+        }
+        q = 0;
+        for (size_t k = 0; k < c->nband; k++)
+            if (c->band_f[k] >= lo && c->band_f[k] <= hi)
+                c->pts[p].lsfd[k] = Hs[(size_t)p * (size_t)nl + (size_t)q++];
+            else
+                c->pts[p].lsfd[k] = NAN;
+    }
+done:
+    free(lam);
+    free(H);
+    free(R);
+    free(Hs);
+    free(f);
+    free(w);
+    return st;
+}
+
+static const char *part_of(const char *name)
+{
+    return name[0] == 'K' ? "cephalothorax" : name[0] == 'L' ? "abdomen" : "leg";
+}
+
+/* The calibrated model of fit.json under equal input at the measured
+ * points, and its modes at the points (for the model-vs-experiment MAC). */
+static ema_status model_curves(report_ctx *c, ema_error *err)
+{
+    ema_status st;
+    c->fit_json = load_json(c, "fit.json", err, &st);
+    if (st || !c->fit_json)
+        return st;
+    if (!json_object_get(c->fit_json, "model"))
+        return EMA_OK;
+    mdl_model *m = mdl_from_json(c->fit_json, "fit.json", err);
+    if (!m)
+        return err->code;
+    int np = (int)c->npts, ndof = mdl_ndof(m);
+    mdl_point *pts = calloc((size_t)np, sizeof *pts);
+    double complex *t = malloc((size_t)np * c->nband * sizeof *t);
+    mdl_mode *modes = malloc((size_t)ndof * sizeof *modes);
+    c->model_shape = malloc((size_t)ndof * (size_t)np * sizeof *c->model_shape);
+    c->model_f = malloc((size_t)ndof * sizeof *c->model_f);
+    if (!pts || !t || !modes || !c->model_shape || !c->model_f) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        goto done;
+    }
+    for (int p = 0; p < np; p++) {
+        snprintf(pts[p].name, sizeof pts[p].name, "%.7s", c->pts[p].name);
+        snprintf(pts[p].part, sizeof pts[p].part, "%s", part_of(c->pts[p].name));
+        pts[p].x_m = 1e-3 * c->pts[p].x_mm;
+        pts[p].y_m = 1e-3 * c->pts[p].y_mm;
+    }
+    mdl_input in;
+    mdl_input_default(&in);
+    if ((st = mdl_set_points(m, np, pts, err)) ||
+        (st = mdl_transmissibility(m, &in, (int)c->nband, c->band_f, NULL, t, err)) ||
+        (st = mdl_modes(m, &c->nmodel, modes, NULL, c->model_shape, err)))
+        goto done;
+    for (int r = 0; r < c->nmodel; r++)
+        c->model_f[r] = modes[r].f_hz;
+    for (int p = 0; p < np; p++) {
+        c->pts[p].model = malloc(c->nband * sizeof *c->pts[p].model);
+        if (!c->pts[p].model) {
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+            goto done;
+        }
+        memcpy(c->pts[p].model, t + (size_t)p * c->nband, c->nband * sizeof *t);
+    }
+done:
+    if (st)
+        c->nmodel = 0;
+    free(pts);
+    free(t);
+    free(modes);
+    mdl_free(m);
+    return st;
 }
 
 /* ---- sections ---------------------------------------------------------- */
@@ -537,7 +722,7 @@ static ema_status modes_section(report_ctx *c, ema_error *err)
             "EOD\nset title 'AutoMAC'\nset xrange [0.5:%zu.5]\nset yrange [0.5:%zu.5]\n"
             "set cbrange [0:1]\nset palette defined (0 'white', 1 '#2166ac')\nset xtics 1\n"
             "set ytics 1\nset xlabel 'mode'\nset ylabel 'mode'\nset size ratio -1\n"
-            "plot $M using 1:2:3 with image notitle, $M using 1:2:(sprintf('%%.2f',$3)) "
+            "plot $M using 1:2:3 with image pixels notitle, $M using 1:2:(sprintf('%%.2f',$3)) "
             "with labels font ',9' notitle\n",
             c->nmodes, c->nmodes);
     ema_status st = embed_plot(c, pl, "AutoMAC of the identified mode set.", err);
@@ -584,8 +769,8 @@ static ema_status modes_section(report_ctx *c, ema_error *err)
               "set yrange [-1.1:1.1]\nunset colorbox\nplot ",
               s);
         for (int g = 0; g < GROUP_COUNT; g++)
-            fprintf(s, "%s$G%d using 2:3 with linespoints pt 7 ps 0.6 title '%s'", g ? ", " : "",
-                    g, group_title[g]);
+            fprintf(s, "%s$G%d using 2:3 with linespoints pt 7 ps 0.6 lw %d lc rgb '%s' title '%s'",
+                    g ? ", " : "", g, g >= 8 ? 3 : 1, group_colour[g], group_title[g]);
         fputs("\nunset multiplot\n", s);
         char caption[128];
         snprintf(caption, sizeof caption, "Mode %zu at %.2f Hz: top view and side view.", m + 1,
@@ -595,6 +780,284 @@ static ema_status modes_section(report_ctx *c, ema_error *err)
         if (st)
             return st;
     }
+    return EMA_OK;
+}
+
+
+/* Index of the point shown for a group in the comparison figure: the
+ * proximal leg point *5 (as the paper compares), K0 / L0 on the body. */
+static int group_point(const report_ctx *c, int grp)
+{
+    static const char letters[] = "ABCDEFGHKL";
+    char want[4] = {letters[grp], grp >= 8 ? '0' : '5', '\0'};
+    int fallback = -1;
+    for (size_t p = 0; p < c->npts; p++) {
+        if (!strcmp(c->pts[p].name, want))
+            return (int)p;
+        if (fallback < 0 && point_group(c->pts[p].name) == grp)
+            fallback = (int)p;
+    }
+    return fallback;
+}
+
+static ema_status comparison_section(report_ctx *c, ema_error *err)
+{
+    int have_lsfd = c->pts[0].lsfd != NULL, have_model = c->pts[0].model != NULL;
+    if (!have_lsfd && !have_model)
+        return EMA_OK;
+    rpt_plot *pl = rpt_plot_create(c->p.width_px, 1500);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    for (int g = 0; g < GROUP_COUNT; g++) {
+        int p = group_point(c, g);
+        fprintf(s, "$C%d << EOD\n", g);
+        for (size_t k = 0; p >= 0 && k < c->nband; k++) {
+            const point_frf *pt = &c->pts[p];
+            double meas = cabs(pt->t[c->band_k0 + (long)k]);
+            double ls = have_lsfd ? cabs(pt->lsfd[k]) : NAN;
+            double mo = have_model ? cabs(pt->model[k]) : NAN;
+            fprintf(s, "%g %g %g %g\n", c->band_f[k], meas > 0 ? 20 * log10(meas) : NAN,
+                    ls > 0 ? 20 * log10(ls) : NAN, mo > 0 ? 20 * log10(mo) : NAN);
+        }
+        fputs("NaN NaN NaN NaN\nEOD\n", s);
+    }
+    fprintf(s, "set multiplot layout 5,2 margins 0.07,0.98,0.04,0.97 spacing 0.07,0.06\n"
+               "set grid\nset key top right font ',9' samplen 2\nset xrange [%g:%g]\n"
+               "set datafile missing NaN\n",
+            c->p.f_lo_hz, c->p.f_hi_hz);
+    mode_lines(c, s);
+    int order[] = {8, 9, 0, 7, 1, 6, 2, 5, 3, 4};
+    for (int g = 0; g < GROUP_COUNT; g++) {
+        int grp = order[g], p = group_point(c, grp);
+        fprintf(s, "set title '%s %s' font ',11'\nset ylabel '|T| (dB)'\n"
+                   "set xlabel 'frequency (Hz)'\n",
+                group_title[grp], p >= 0 ? c->pts[p].name : "(no point)");
+        fprintf(s, "plot $C%d using 1:2 with lines lw 3 lc rgb '#bbbbbb' title 'measured'",
+                grp);
+        if (have_lsfd)
+            fprintf(s, ", $C%d using 1:3 with lines lw 1.2 dt 2 lc rgb '#2166ac' title 'LSFD synthesis'",
+                    grp);
+        if (have_model)
+            fprintf(s, ", $C%d using 1:4 with lines lw 1.5 lc rgb '#d6604d' title 'model'", grp);
+        fputs("\n", s);
+    }
+    fputs("unset multiplot\n", s);
+    ema_status st = embed_plot(c, pl, "Measured transmissibility against the LSFD synthesis of "
+                                      "the identified modes and the calibrated model (equal "
+                                      "input), one point per part.", err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+/* Shapes of identified mode m aligned with c->pts (0 where absent). */
+static void identified_shape(const report_ctx *c, size_t m, double complex *out)
+{
+    const mode_info *mi = &c->modes[m];
+    for (size_t p = 0; p < c->npts; p++) {
+        out[p] = 0;
+        for (size_t q = 0; q < mi->nshape; q++)
+            if (!strcmp(mi->shape_name[q], c->pts[p].name))
+                out[p] = mi->shape[q];
+    }
+}
+
+static double mac(const double complex *a, const double complex *b, size_t n);
+
+static ema_status fit_section(report_ctx *c, ema_error *err)
+{
+    FILE *h = c->html;
+    fputs("<h2>Calibrated model</h2>\n", h);
+    if (!c->fit_json) {
+        fputs("<p class=\"note\">No fit.json: the model has not been calibrated.</p>\n", h);
+        return EMA_OK;
+    }
+    json_t *f = c->fit_json;
+    const char *model_name = json_string_value(json_object_get(f, "model_name"));
+    if (model_name) {
+        fputs("<p>Model: ", h);
+        esc(h, model_name);
+        fputs("</p>\n", h);
+    }
+    fputs("<table class=\"grid\"><tr><th>mode</th><th>f identified (Hz)</th><th>f model (Hz)"
+          "</th><th>error</th><th>&zeta; identified</th><th>&zeta; model</th><th>error</th>"
+          "<th>MAC</th><th>WMAC</th></tr>\n",
+          h);
+    size_t i;
+    json_t *m;
+    json_array_foreach(json_object_get(f, "modes"), i, m)
+    {
+        json_t *id = json_object_get(m, "identified"), *mo = json_object_get(m, "model");
+        int paired = json_is_true(json_object_get(m, "paired"));
+        fprintf(h, "<tr><td>%lld</td><td>%.2f</td>", (long long)json_integer_value(json_object_get(m, "mode")),
+                json_number_value(json_object_get(id, "frequency_hz")));
+        if (paired)
+            fprintf(h, "<td>%.2f</td><td>%+.1f %%</td><td>%.3f</td><td>%.3f</td><td>%+.1f %%</td>"
+                       "<td>%.2f</td><td>%.2f</td></tr>\n",
+                    json_number_value(json_object_get(mo, "frequency_hz")),
+                    100 * json_number_value(json_object_get(m, "frequency_error")),
+                    json_number_value(json_object_get(id, "damping_ratio")),
+                    json_number_value(json_object_get(mo, "damping_ratio")),
+                    100 * json_number_value(json_object_get(m, "damping_error")),
+                    json_number_value(json_object_get(m, "mac")),
+                    json_number_value(json_object_get(m, "wmac")));
+        else
+            fprintf(h, "<td colspan=\"7\">not paired with a model mode</td></tr>\n");
+    }
+    fputs("</table>\n<h3>Errors</h3>\n", h);
+    json_value_html(h, json_object_get(f, "errors"), 0);
+    fputs("\n<h3>Parameters (95 % intervals)</h3>\n<table class=\"grid\"><tr><th>parameter</th>"
+          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th></tr>\n",
+          h);
+    json_array_foreach(json_object_get(f, "parameters"), i, m)
+    {
+        fputs("<tr><td>", h);
+        esc(h, json_string_value(json_object_get(m, "name")));
+        fprintf(h, "</td><td>%.4g</td><td>", json_number_value(json_object_get(m, "value")));
+        esc(h, json_string_value(json_object_get(m, "unit")));
+        fputs("</td><td>", h);
+        json_value_html(h, json_object_get(m, "ci95"), 3);
+        fprintf(h, "</td><td>%s</td></tr>\n",
+                json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+    }
+    fputs("</table>\n", h);
+    json_t *ident = json_object_get(f, "identifiability");
+    if (ident) {
+        fputs("<h3>Identifiability</h3>\n<table class=\"kv\">", h);
+        const char *keys[] = {"status", "covariance", "unidentifiable_directions",
+                              "held_parameters"};
+        for (int k = 0; k < 4; k++) {
+            json_t *v = json_object_get(ident, keys[k]);
+            if (!v)
+                continue;
+            fprintf(h, "<tr><th>%s</th><td>", keys[k]);
+            json_value_html(h, v, 3);
+            fputs("</td></tr>", h);
+        }
+        fputs("</table>\n", h);
+        json_t *weak = json_object_get(ident, "weakest_directions");
+        if (json_array_size(weak)) {
+            fputs("<p>Weakest parameter combinations (singular value ratio, parameters "
+                  "involved):</p>\n",
+                  h);
+            json_value_html(h, weak, 1);
+        }
+    }
+    if (!c->nmodel || !c->nmodes)
+        return EMA_OK;
+    double complex *a = malloc(c->npts * sizeof *a);
+    if (!a)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    rpt_plot *pl = rpt_plot_create(620, 460);
+    if (!pl) {
+        free(a);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    }
+    FILE *s = rpt_plot_script(pl);
+    int nshow = 0;
+    for (int r = 0; r < c->nmodel; r++)
+        if (c->model_f[r] <= 1.5 * c->p.f_hi_hz)
+            nshow = r + 1;
+    fputs("$X << EOD\n", s);
+    for (size_t e = 0; e < c->nmodes; e++) {
+        identified_shape(c, e, a);
+        for (int r = 0; r < nshow; r++)
+            fprintf(s, "%d %zu %.4f\n", r + 1, e + 1,
+                    mac(a, c->model_shape + (size_t)r * c->npts, c->npts));
+    }
+    fputs("EOD\n", s);
+    fputs("set xtics (", s);
+    for (int r = 0; r < nshow; r++)
+        fprintf(s, "%s'%.0f' %d", r ? ", " : "", c->model_f[r], r + 1);
+    fputs(") rotate by 45 right\nset ytics (", s);
+    for (size_t e = 0; e < c->nmodes; e++)
+        fprintf(s, "%s'%.1f' %zu", e ? ", " : "", c->modes[e].f_hz, e + 1);
+    fprintf(s, ")\nset title 'MAC: model vs experiment'\nset xlabel 'model mode (Hz)'\n"
+               "set ylabel 'identified mode (Hz)'\nset xrange [0.5:%d.5]\nset yrange [0.5:%zu.5]\n"
+               "set cbrange [0:1]\nset palette defined (0 'white', 1 '#b2182b')\n"
+               "plot $X using 1:2:3 with image pixels notitle, $X using 1:2:(sprintf('%%.2f',$3)) with "
+               "labels font ',8' notitle\n",
+            nshow, c->nmodes);
+    free(a);
+    ema_status st = embed_plot(c, pl, "MAC between the calibrated model's modes (at the measured "
+                                      "points) and the identified modes.", err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+
+static ema_status acquisition_section(report_ctx *c, ema_error *err)
+{
+    ema_status st;
+    json_t *a = load_json(c, "acquire.json", err, &st);
+    if (st)
+        return st;
+    FILE *h = c->html;
+    fputs("<h2>Acquisition</h2>\n", h);
+    if (!a) {
+        fputs("<p class=\"note\">No acquire.json: acquisition has not run.</p>\n", h);
+        return EMA_OK;
+    }
+    /* the scalars and the summary; per-point detail goes in a fold */
+    fputs("<table class=\"kv\">", h);
+    const char *key;
+    json_t *v;
+    json_object_foreach(a, key, v)
+    {
+        if (json_is_array(v) && !json_array_size(v))
+            continue;
+        if (!strcmp(key, "points") || !strcmp(key, "thresholds"))
+            continue;
+        fputs("<tr><th>", h);
+        esc(h, key);
+        fputs("</th><td>", h);
+        json_value_html(h, v, 1);
+        fputs("</td></tr>", h);
+    }
+    fputs("</table>\n<h3>Repeats left out</h3>\n", h);
+    size_t i, r, nrej = 0;
+    json_t *pt, *rep;
+    json_t *points = json_object_get(a, "points");
+    json_array_foreach(points, i, pt)
+    {
+        json_array_foreach(json_object_get(pt, "repeats"), r, rep)
+        {
+            const char *status = json_string_value(json_object_get(rep, "status"));
+            if (status && !strcmp(status, "accepted"))
+                continue;
+            if (!nrej++)
+                fputs("<table class=\"grid\"><tr><th>point</th><th>repeat</th><th>reason</th>"
+                      "<th>why</th></tr>\n",
+                      h);
+            fputs("<tr><td>", h);
+            esc(h, json_string_value(json_object_get(pt, "name")));
+            fprintf(h, "</td><td>%lld</td><td>", (long long)json_integer_value(json_object_get(rep, "repeat")));
+            esc(h, json_string_value(json_object_get(rep, "reason")));
+            fputs("</td><td>", h);
+            esc(h, json_string_value(json_object_get(rep, "message")));
+            fputs("</td></tr>\n", h);
+        }
+    }
+    fputs(nrej ? "</table>\n" : "<p>None: every repeat was accepted.</p>\n", h);
+    fputs("<details><summary>Per-point quality</summary>\n<table class=\"grid\"><tr><th>point"
+          "</th><th>status</th><th>accepted repeats</th><th>window</th><th>mean coherence</th>"
+          "<th>lines with coherence &ge; 0.9</th><th>masked lines</th></tr>\n",
+          h);
+    json_array_foreach(points, i, pt)
+    {
+        fputs("<tr><td>", h);
+        esc(h, json_string_value(json_object_get(pt, "name")));
+        fputs("</td><td>", h);
+        esc(h, json_string_value(json_object_get(pt, "status")));
+        fprintf(h, "</td><td>%lld</td><td>", (long long)json_integer_value(json_object_get(pt, "accepted")));
+        esc(h, json_string_value(json_object_get(json_object_get(pt, "window"), "type")));
+        fprintf(h, "</td><td>%.3f</td><td>%.0f %%</td><td>%lld</td></tr>\n",
+                json_number_value(json_object_get(pt, "mean_coherence_quality_band")),
+                100 * json_number_value(json_object_get(pt, "fraction_coherence_ge_0_9")),
+                (long long)json_integer_value(json_object_get(pt, "masked_lines")));
+    }
+    fputs("</table></details>\n", h);
+    json_decref(a);
     return EMA_OK;
 }
 
@@ -643,6 +1106,12 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
     if (!st)
         st = load_modes(&c, err);
     if (!st)
+        st = set_band(&c, err);
+    if (!st && c.modes_json)
+        st = lsfd_synthesis(&c, err);
+    if (!st)
+        st = model_curves(&c, err);
+    if (!st)
         st = ema_path_join(path, sizeof path, out_dir, "report.html", err);
     if (!st)
         st = ema_atomic_open(&af, path, err);
@@ -651,8 +1120,7 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
         const char *specimen =
             c.modes_json ? json_string_value(json_object_get(c.modes_json, "specimen")) : NULL;
         page_head(&c, specimen ? specimen : out_dir);
-        st = json_section(&c, "acquire.json", "Acquisition",
-                          "No acquire.json: acquisition has not run.", err);
+        st = acquisition_section(&c, err);
     }
     if (!st) {
         fputs("<h2>Transmissibilities</h2>\n", c.html);
@@ -660,6 +1128,8 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
     }
     if (!st)
         st = frf_section(&c, 1, err);
+    if (!st)
+        st = comparison_section(&c, err);
     if (!st) {
         fputs("<h2>Stabilisation diagram</h2>\n", c.html);
         st = stabilisation_section(&c, err);
@@ -667,8 +1137,7 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
     if (!st)
         st = modes_section(&c, err);
     if (!st)
-        st = json_section(&c, "fit.json", "Calibrated model",
-                          "No fit.json: the model has not been calibrated.", err);
+        st = fit_section(&c, err);
     if (!st)
         st = json_section(&c, "diagnosis.json", "Diagnosis",
                           "No diagnosis.json: the diagnosis has not run.", err);
@@ -685,7 +1154,15 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
         free(c.modes[m].shape);
     }
     free(c.modes);
+    for (size_t p = 0; p < c.npts; p++) {
+        free(c.pts[p].lsfd);
+        free(c.pts[p].model);
+    }
     free(c.pts);
+    free(c.band_f);
+    free(c.model_shape);
+    free(c.model_f);
     json_decref(c.modes_json);
+    json_decref(c.fit_json);
     return st;
 }
