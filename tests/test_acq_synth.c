@@ -339,6 +339,45 @@ static void test_roundtrip(void)
     tmpdir_remove(dir);
 }
 
+/* A lightly damped system still ringing at the record's end: the decay
+ * check fails and an exponential window ending at 1 % is used, with tau
+ * stored. */
+static void test_exp_window(void)
+{
+    char dir[256];
+    tmpdir_make("test_acq_exp", dir, sizeof dir);
+    synth_2dof light = chain;
+    light.c1 = light.c2 = 0.002;
+    synth_params p = base_params(9, SYNTH_FLAC24);
+    p.npoint = 2;
+    p.tf_user = &light;
+    p.max_tail = 1; /* let synth write it */
+    ema_error err;
+    CHECK(synth_write_session(dir, &p, &err) == EMA_OK, "ringing session written");
+    run_t r;
+    if (run_stage(dir, &r) == 0) {
+        const acq_result *res = acq_stage_result(r.h);
+        const acq_point_result *pr = &res->point[0];
+        /* the pulse peaks at about t0 + Tp/2; tau = (T - t_pulse) / ln(100) */
+        double t_pulse = p.pulse_t0_s + p.pulse_s / 2;
+        double tau = ((double)res->nframes / res->fs_hz - t_pulse) / log(100.0);
+        CHECK(pr->decay_ratio > 0.01, "decay check fails (tail/peak %.3g)", pr->decay_ratio);
+        CHECK(fabs(pr->tau_s - tau) < 2e-4, "exponential window, tau %.4f s (expected %.4f)",
+              pr->tau_s, tau);
+        CHECK(res->point[1].tau_s > 0, "second point windowed too");
+        char out[300], path[400];
+        snprintf(out, sizeof out, "%s/out", dir);
+        acq_stage_write(r.h, out, &err);
+        snprintf(path, sizeof path, "%s/acquire.json", out);
+        char *js = tmpdir_slurp(path);
+        CHECK(js && strstr(js, "\"exponential\"") && strstr(js, "\"tau_s\""),
+              "acquire.json stores the window and tau");
+        free(js);
+    }
+    run_free(&r);
+    tmpdir_remove(dir);
+}
+
 static void test_synth_refuses(void)
 {
     char dir[256];
@@ -361,6 +400,7 @@ int main(void)
     test_exact();
     test_detector();
     test_roundtrip();
+    test_exp_window();
     test_synth_refuses();
     return th_done();
 }
