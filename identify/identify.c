@@ -16,6 +16,8 @@
  */
 #include "identify.h"
 
+#include <gsl/gsl_errno.h>
+#include <gsl/gsl_multifit_nlinear.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -48,6 +50,7 @@ struct idf {
     int *cand;                      /* [nm_max] candidate pole index */
     int *cand_cl;                   /* [nm_max] its cluster or -1 */
     int *cand_forced;               /* [nm_max] */
+    double complex *cand_lam;       /* [nm_max] candidate pole (refined), rad/s */
     double complex *lam;            /* [nm_max] */
     double complex *R;              /* [no*ni][nm_max] residues */
     double complex *Hs;             /* [no*ni][nf] synthesis */
@@ -67,6 +70,7 @@ idf_params idf_default_params(void)
     p.zeta_max = 0.5;
     p.prune_gain = 0.005;
     p.residuals = IDF_RES_UPPER | IDF_RES_LOWER;
+    p.refine = 1;
     p.pick_tol = 0.1;
     return p;
 }
@@ -102,7 +106,7 @@ void idf_free(idf *h)
     idf_lscf_free(h->lscf);
     idf_lsfd_free(h->lsfd);
     free(h->fb), free(h->wb), free(h->Hb), free(h->poles), free(h->pshape), free(h->cl);
-    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->lam), free(h->R), free(h->Hs);
+    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->cand_lam), free(h->lam), free(h->R), free(h->Hs);
     free(h->rmat), free(h->u), free(h->vt), free(h->sv), free(h->superb);
     if (h->res.modes)
         free(h->res.modes[0].shape), free(h->res.modes[0].participation);
@@ -141,6 +145,7 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
     h->cand = malloc(nm * sizeof(int));
     h->cand_cl = malloc(nm * sizeof(int));
     h->cand_forced = malloc(nm * sizeof(int));
+    h->cand_lam = malloc(nm * sizeof(double complex));
     h->lam = malloc(nm * sizeof(double complex));
     h->R = malloc(noi * nm * sizeof(double complex));
     h->Hs = malloc(noi * nf * sizeof(double complex));
@@ -165,7 +170,7 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
             r->modes[i].shape = shp + i * no, r->modes[i].participation = prt + i * ni;
     }
     if (!h->fb || !h->wb || !h->Hb || !h->poles || !h->pshape || !h->cl || !h->cand ||
-        !h->cand_cl || !h->cand_forced || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
+        !h->cand_cl || !h->cand_forced || !h->cand_lam || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
         !h->vt || !h->sv || !h->superb || !r->modes || !r->automac || !r->stab || !r->frac ||
         !r->fit_err || !r->f_line_hz || !r->H_syn || !shp || !prt) {
         if (r->modes && (!shp || !prt))
@@ -247,7 +252,7 @@ static ema_status lsfd_error(idf *h, int nc, const int *mask, double *e, int *nm
     int nm = 0;
     for (int c = 0; c < nc; c++)
         if (mask[c])
-            h->lam[nm++] = h->poles[h->cand[c]].lambda;
+            h->lam[nm++] = h->cand_lam[c];
     ema_status st = idf_lsfd_run(h->lsfd, h->nl, h->fb, h->wb, h->Hb, nm, h->lam, h->R, h->Hs, err);
     if (st)
         return st;
@@ -334,6 +339,7 @@ static ema_status apply_pick(idf *h, int ncl, int *nc, double f, ema_error *err)
     if (*nc >= h->nm_max)
         return ema_error_set(err, EMA_ERANGE, NULL, 0, "too many modes for --pick %g Hz", f);
     h->cand[*nc] = best, h->cand_cl[*nc] = bcl, h->cand_forced[*nc] = 1;
+    h->cand_lam[*nc] = h->poles[best].lambda;
     (*nc)++;
     return EMA_OK;
 }
@@ -394,6 +400,120 @@ static ema_status prune(idf *h, int nc, int *mask, ema_error *err)
     return EMA_OK;
 }
 
+/* Pole refinement (output error).  LSCF is an equation-error estimator:
+ * noise on H enters its normal equations quadratically and biases the
+ * poles, most for heavily damped modes (at 5 % noise the 137 Hz mode's
+ * damping comes out a third low).  The selected poles are therefore refined
+ * by variable projection: minimise sum_o c_o^2 sum_k w_k^2 |H_o - Hs_o(lambda)|^2
+ * over the poles, the residues being the LSFD solution for each trial set
+ * (gsl_multifit_nlinear, trust region, finite-difference Jacobian).  For
+ * white noise on H this is the least-squares output-error estimate, which is
+ * consistent.  A refined set is kept only if every pole stays stable, in band,
+ * below zeta_max and distinct (two poles converging onto one mean the pair was
+ * not resolvable); otherwise the LSCF poles stand. */
+typedef struct {
+    idf *h;
+    int nm;
+    double wref;
+    const double *c;
+    ema_status st;
+    ema_error *err;
+} refine_ctx;
+
+enum { REFINE_MAX_ITER = 40 };
+/* Two refined poles closer than this (relative) have merged. */
+#define REFINE_MERGED 1e-3
+
+static int refine_f(const gsl_vector *x, void *params, gsl_vector *fv)
+{
+    refine_ctx *c = params;
+    idf *h = c->h;
+    for (int r = 0; r < c->nm; r++)
+        h->lam[r] = c->wref * (gsl_vector_get(x, 2 * (size_t)r) + I * gsl_vector_get(x, 2 * (size_t)r + 1));
+    ema_status st = idf_lsfd_run(h->lsfd, h->nl, h->fb, h->wb, h->Hb, c->nm, h->lam, h->R, h->Hs,
+                                 c->err);
+    if (st) {
+        c->st = st;
+        return GSL_EFAILED;
+    }
+    size_t q = 0;
+    for (int o = 0; o < h->no; o++)
+        for (int i = 0; i < h->ni; i++)
+            for (int k = 0; k < h->nl; k++) {
+                size_t at = ((size_t)o * h->ni + i) * h->nl + k;
+                double complex d = c->c[o] * h->wb[k] * (h->Hb[at] - h->Hs[at]);
+                gsl_vector_set(fv, q++, creal(d));
+                gsl_vector_set(fv, q++, cimag(d));
+            }
+    return GSL_SUCCESS;
+}
+
+static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
+{
+    int nm = 0, *map = malloc((size_t)(nc + 1) * sizeof *map);
+    if (!map)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    for (int c = 0; c < nc; c++)
+        if (mask[c])
+            map[nm++] = c;
+    if (nm == 0) {
+        free(map);
+        return EMA_OK;
+    }
+    refine_ctx ctx = {h, nm, 2.0 * M_PI * h->par.f_hi_hz, idf_lscf_weights(h->lscf), EMA_OK, err};
+    size_t n = 2 * (size_t)h->no * h->ni * h->nl, np = 2 * (size_t)nm;
+    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+    gsl_multifit_nlinear_workspace *w =
+        gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, np);
+    gsl_vector *x = gsl_vector_alloc(np);
+    if (!w || !x) {
+        gsl_multifit_nlinear_free(w);
+        gsl_vector_free(x);
+        free(map);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    }
+    for (int r = 0; r < nm; r++) {
+        gsl_vector_set(x, 2 * (size_t)r, creal(h->cand_lam[map[r]]) / ctx.wref);
+        gsl_vector_set(x, 2 * (size_t)r + 1, cimag(h->cand_lam[map[r]]) / ctx.wref);
+    }
+    gsl_multifit_nlinear_fdf fdf;
+    memset(&fdf, 0, sizeof fdf);
+    fdf.f = refine_f;
+    fdf.n = n;
+    fdf.p = np;
+    fdf.params = &ctx;
+    gsl_error_handler_t *old = gsl_set_error_handler_off();
+    int info = 0, ok = gsl_multifit_nlinear_init(x, &fdf, w) == GSL_SUCCESS;
+    if (ok) {
+        int gs = gsl_multifit_nlinear_driver(REFINE_MAX_ITER, 1e-8, 1e-10, 1e-10, NULL, NULL,
+                                             &info, w);
+        ok = gs == GSL_SUCCESS || gs == GSL_EMAXITER || gs == GSL_ENOPROG;
+    }
+    gsl_set_error_handler(old);
+    ema_status st = ctx.st;
+    if (ok && !st) {
+        const gsl_vector *xf = gsl_multifit_nlinear_position(w);
+        for (int r = 0; r < nm && ok; r++) {
+            double complex l = ctx.wref * (gsl_vector_get(xf, 2 * (size_t)r) +
+                                           I * gsl_vector_get(xf, 2 * (size_t)r + 1));
+            double fn = cabs(l) / (2.0 * M_PI), z = -creal(l) / cabs(l);
+            ok = cimag(l) > 0.0 && z > 0.0 && z <= h->par.zeta_max && fn >= h->par.f_lo_hz &&
+                 fn <= h->par.f_hi_hz;
+            h->lam[r] = l;
+        }
+        for (int a = 0; a < nm && ok; a++)
+            for (int b = a + 1; b < nm && ok; b++)
+                ok = idf_dlambda(h->lam[a], h->lam[b]) > REFINE_MERGED;
+        if (ok)
+            for (int r = 0; r < nm; r++)
+                h->cand_lam[map[r]] = h->lam[r];
+    }
+    gsl_multifit_nlinear_free(w);
+    gsl_vector_free(x);
+    free(map);
+    return st;
+}
+
 typedef struct {
     double f;
     int c;
@@ -413,37 +533,39 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
     idf_result *r = &h->res;
     fkey *keys = malloc((size_t)(nc + 1) * sizeof *keys);
     int *tmp = malloc(3 * (size_t)(nc + 1) * sizeof *tmp);
-    if (!keys || !tmp) {
-        free(keys), free(tmp);
+    double complex *ltmp = malloc((size_t)(nc + 1) * sizeof *ltmp);
+    if (!keys || !tmp || !ltmp) {
+        free(keys), free(tmp), free(ltmp);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
     }
     int nm = 0;
     for (int c = 0; c < nc; c++)
         if (mask[c])
-            keys[nm].f = h->poles[h->cand[c]].f_hz, keys[nm].c = c, nm++;
+            keys[nm].f = cabs(h->cand_lam[c]), keys[nm].c = c, nm++;
     qsort(keys, (size_t)nm, sizeof *keys, by_freq);
     /* the candidate list in frequency order, so the LSFD columns follow it */
     for (int q = 0; q < nm; q++) {
         tmp[q] = h->cand[keys[q].c];
         tmp[nm + q] = h->cand_cl[keys[q].c];
         tmp[2 * nm + q] = h->cand_forced[keys[q].c];
+        ltmp[q] = h->cand_lam[keys[q].c];
     }
     for (int q = 0; q < nm; q++)
-        h->cand[q] = tmp[q], h->cand_cl[q] = tmp[nm + q], h->cand_forced[q] = tmp[2 * nm + q];
+        h->cand[q] = tmp[q], h->cand_cl[q] = tmp[nm + q], h->cand_forced[q] = tmp[2 * nm + q],
+        h->cand_lam[q] = ltmp[q];
     for (int q = 0; q <= nm; q++)
         tmp[q] = 1;
     double e;
     ema_status st = lsfd_error(h, nm, tmp, &e, NULL, err);
-    free(keys), free(tmp);
+    free(keys), free(tmp), free(ltmp);
     if (st)
         return st;
     r->nmode = nm;
     for (int q = 0; q < nm; q++) {
         idf_mode *m = &r->modes[q];
-        const idf_pole *pp = &h->poles[h->cand[q]];
-        m->lambda = pp->lambda;
-        m->freq_hz = cabs(pp->lambda) / (2.0 * M_PI);
-        m->zeta = -creal(pp->lambda) / cabs(pp->lambda);
+        m->lambda = h->cand_lam[q];
+        m->freq_hz = cabs(m->lambda) / (2.0 * M_PI);
+        m->zeta = -creal(m->lambda) / cabs(m->lambda);
         m->forced = h->cand_forced[q];
         int c = h->cand_cl[q];
         if (c >= 0) {
@@ -523,6 +645,19 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
     return EMA_OK;
 }
 
+/* --drop: every candidate near a drop frequency, or a neighbouring cluster
+ * of the same mode would stand in for it. */
+static void drop_near(const idf *h, int nc, int *mask)
+{
+    const idf_params *par = &h->par;
+    for (int i = 0; i < par->ndrop; i++)
+        for (int c = 0; c < nc; c++) {
+            double f = cabs(h->cand_lam[c]) / (2.0 * M_PI);
+            if (fabs(f - par->drop_hz[i]) <= par->pick_tol * par->drop_hz[i])
+                mask[c] = 0;
+        }
+}
+
 ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const double *w,
                    ema_error *err)
 {
@@ -567,6 +702,8 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
     for (int c = 0; c < ncl && nc < h->nm_max - IDF_MAX_LIST; c++)
         if (h->cl[c].keep)
             h->cand[nc] = h->cl[c].rep, h->cand_cl[nc] = c, h->cand_forced[nc] = 0, nc++;
+    for (int c = 0; c < nc; c++)
+        h->cand_lam[c] = h->poles[h->cand[c]].lambda;
     for (int i = 0; i < par->npick; i++)
         if ((st = apply_pick(h, ncl, &nc, par->pick_hz[i], err)))
             return st;
@@ -575,12 +712,14 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
     for (int c = 0; c < nc; c++)
         mask[c] = 1;
-    for (int i = 0; i < par->ndrop; i++) {
-        int c = nearest_cand(h, nc, mask, par->drop_hz[i], par->pick_tol);
-        if (c >= 0)
-            mask[c] = 0;
-    }
+    drop_near(h, nc, mask);
     st = prune(h, nc, mask, err);
+    if (!st && par->refine) {
+        st = refine(h, nc, mask, err);
+        /* a refined pole may have moved onto a dropped mode (the data still
+         * hold it): the technician's word stands */
+        drop_near(h, nc, mask);
+    }
     if (!st)
         st = finish(h, nc, mask, err);
     free(mask);

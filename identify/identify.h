@@ -34,6 +34,8 @@ typedef struct {
     double prune_gain;          /* LSFD pruning: a mode whose removal raises the normalised
                                    synthesis error by less than this is dropped (0.005) */
     int residuals;              /* IDF_RES_* flags (default both) */
+    int refine;                 /* 1: refine the selected poles by output-error least
+                                   squares over LSFD (default 1); 0: LSCF poles as they are */
     double pick_hz[IDF_MAX_LIST];  /* technician: force a mode near each (Hz) */
     int npick;
     double drop_hz[IDF_MAX_LIST];  /* technician: drop the mode nearest each (Hz) */

@@ -717,6 +717,8 @@ static void test_pick_drop(uint64_t seed)
     for (int q = 0; q < a.n; q++)
         has74 |= fabs(a.f[q] - 74.15) < 2.0;
     CHECK(ok && a.n == NMODE - 1 && !has74, "--drop 75: the 74 Hz mode is gone (%d modes)", a.n);
+    for (int q = 0; q < a.n; q++)
+        printf("#   after --drop 75: %.3f Hz zeta %.4f\n", a.f[q], a.z[q]);
     par = idf_default_params();
     par.npick = 2, par.pick_hz[0] = 31.8, par.pick_hz[1] = 37.6;
     ok = !run_modes(&d, &par, 1.0, &a);
@@ -732,7 +734,7 @@ int main(void)
     test_nested(seed);
     test_five(0.0, seed, 0.005, 0.05, 0.98);
     test_five(0.01, seed, 0.005, 0.05, 0.98);
-    test_five(0.05, seed, 0.01, 0.15, 0.95);
+    test_five(0.05, seed, 0.01, 0.05, 0.98);
     test_two_dof(0.0, seed);
     test_two_dof(0.01, seed);
     test_properties(seed);
