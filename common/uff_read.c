@@ -9,7 +9,10 @@
  * Numbers are read by the Fortran column widths of the format (E13.5,
  * E20.12, D25.16, I10 ...), so fields that touch each other are split
  * correctly; when a line does not fit its columns (a writer that used
- * other widths) the reader falls back to whitespace-separated numbers.
+ * other widths) the reader falls back to whitespace-separated numbers,
+ * and so it does when fields touch but the line also reads as blank-
+ * separated numbers (values wider than their columns, cut in two: packed
+ * Fortran fields never read that way, each token would hold two numbers).
  * Fortran quirks are accepted: D exponents, 3-digit exponents, and the
  * exponent letter dropped for |exp| > 99 ("1.0-100").  Text fields are
  * counted in characters, and invalid UTF-8 bytes are taken as Latin-1 so
@@ -244,6 +247,74 @@ static int parse_int(span s, long *out)
     return 0;
 }
 
+/* Clinger's fast path for a normalised number [sign]digits[.digits][E[sign]digits]:
+ * when the significant digits form an integer m < 2^53 and the decimal
+ * exponent e has |e| <= 22, m and 10^|e| are exact doubles and one IEEE
+ * multiplication or division rounds correctly, giving strtod's result.
+ * Returns 1 with *out set, or 0 to leave the number to strtod (any other
+ * shape, more digits, larger exponents). */
+static int fast_real(const char *b, double *out)
+{
+    static const double p10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                   1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                   1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+    const char *p = b;
+    int neg = *p == '-';
+    if (*p == '-' || *p == '+')
+        p++;
+    uint64_t m = 0;
+    int nd = 0, scale = 0, any = 0;
+    for (; *p >= '0' && *p <= '9'; p++, any = 1) {
+        if (m || *p != '0') {
+            if (++nd > 15)
+                return 0;
+            m = m * 10 + (uint64_t)(*p - '0');
+        }
+    }
+    if (*p == '.') {
+        for (p++; *p >= '0' && *p <= '9'; p++, any = 1) {
+            scale--;
+            if (m || *p != '0') {
+                if (++nd > 15)
+                    return 0;
+                m = m * 10 + (uint64_t)(*p - '0');
+            }
+        }
+    }
+    if (!any)
+        return 0;
+    int e = 0;
+    if (*p == 'E') {
+        p++;
+        int eneg = *p == '-';
+        if (*p == '-' || *p == '+')
+            p++;
+        if (!(*p >= '0' && *p <= '9'))
+            return 0;
+        for (; *p >= '0' && *p <= '9'; p++) {
+            e = e * 10 + (*p - '0');
+            if (e > 9999)
+                return 0;
+        }
+        if (eneg)
+            e = -e;
+    }
+    if (*p)
+        return 0;
+    e += scale;
+    double v = (double)m;
+    if (m == 0)
+        v = 0.0;
+    else if (e >= 0 && e <= 22)
+        v *= p10[e];
+    else if (e < 0 && e >= -22)
+        v /= p10[-e];
+    else
+        return 0;
+    *out = neg ? -v : v;
+    return 1;
+}
+
 /* Real field in Fortran E/D/F form: 0 ok, 1 blank (value 0), -1 bad. */
 static int parse_real(span s, double *out)
 {
@@ -283,6 +354,8 @@ static int parse_real(span s, double *out)
     b[k] = '\0';
     if (!digits)
         return -1;
+    if (fast_real(b, out))
+        return 0;
     char *end;
     errno = 0;
     double v = strtod(b, &end);
@@ -326,10 +399,12 @@ static void sink_array(void *ctx, long j, double v)
 
 /* The values of one line by fixed column widths (cycled from the line's
  * start).  Returns the number of fields, storing those below `room`, or
- * -1 when a field is not a number (bad set to it). */
+ * -1 when a field is not a number (bad set to it).  *touch tells whether
+ * some cut fell between two non-blank characters. */
 static long line_fixed(const line_t *ln, const int *w, int nw, sink_fn put, void *ctx, long j0,
-                       long room, span *bad)
+                       long room, span *bad, int *touch)
 {
+    *touch = 0;
     size_t pos = 0, len = ln->len;
     while (len && is_space(ln->s[len - 1]))
         len--;
@@ -345,6 +420,8 @@ static long line_fixed(const line_t *ln, const int *w, int nw, sink_fn put, void
         if (n < room)
             put(ctx, j0 + n, v);
         n++;
+        if (end < len && !is_space(ln->s[end - 1]) && !is_space(ln->s[end]))
+            *touch = 1;
         pos = end;
     }
     return n;
@@ -398,9 +475,21 @@ static ema_status read_numbers(reader *r, int ds, const char *what, long hdr_lin
         if (is_blank(&ln))
             continue;
         span bad;
-        long c = line_fixed(&ln, w, nw, put, ctx, got, need - got, &bad);
-        if (c < 0)
-            c = line_free(&ln, put, ctx, got, need - got, &bad);
+        int touch;
+        long c = line_fixed(&ln, w, nw, put, ctx, got, need - got, &bad, &touch);
+        if (c < 0 || touch) {
+            /* Fields that touch are either Fortran's packed columns, which
+             * never also read as blank-separated numbers, or values wider
+             * than the format cut in two, which do: then the blanks rule. */
+            span bad2;
+            long c2 = line_free(&ln, put, ctx, got, need - got, &bad2);
+            if (c2 >= 0)
+                c = c2;
+            else if (c >= 0) /* line_free overwrote values before failing */
+                c = line_fixed(&ln, w, nw, put, ctx, got, need - got, &bad, &touch);
+            else
+                bad = bad2; /* name the blank-separated token at fault */
+        }
         if (c < 0)
             return fail(r, ln.no, "dataset %d: '%s' is not a number", ds, show(bad, tmp, sizeof tmp));
         if (c > need - got)

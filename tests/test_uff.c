@@ -1023,8 +1023,8 @@ static void test_random_geometry(uint64_t *rng)
 
 static void test_number_spellings(uint64_t *rng)
 {
-    enum { N = 400 };
-    static char text[N * 24 + 2048];
+    enum { N = 3000 };
+    static char text[N * 26 + 2048];
     static double want[N];
     int n = snprintf(text, sizeof text,
                      "    -1\n    58\nspellings\nNONE\nNONE\nNONE\nNONE\n"
@@ -1036,10 +1036,19 @@ static void test_number_spellings(uint64_t *rng)
                      "         0    0    0    0 NONE                 NONE\n",
                      N);
     static const char letters[] = "EeDd";
+    int col = 0;
     for (int k = 0; k < N; k++) {
-        double v = th_rand_normal(rng) * pow(10.0, (double)(th_rand_u64(rng) % 601) - 300.0);
+        /* Half the exponents where the reader's fast path applies, half anywhere. */
+        int ex10 = th_rand_u64(rng) % 2 ? (int)(th_rand_u64(rng) % 51) - 25
+                                         : (int)(th_rand_u64(rng) % 601) - 300;
+        double v = th_rand_normal(rng) * pow(10.0, ex10);
+        /* 5 to 13 significant digits fit E20 columns (touching at 13 with a
+         * sign and a 3-digit exponent); 17 digits do not and go on a line
+         * of their own. */
+        int longform = th_rand_u64(rng) % 5 == 0;
+        int prec = longform ? 16 : 4 + (int)(th_rand_u64(rng) % 9);
         char canon[40], mant[24], spelled[80];
-        snprintf(canon, sizeof canon, "%.11E", v);
+        snprintf(canon, sizeof canon, "%.*E", prec, v);
         want[k] = strtod(canon, NULL); /* the reference: C's own reading */
         char *e = strchr(canon, 'E');
         int ex = atoi(e + 1);
@@ -1051,7 +1060,13 @@ static void test_number_spellings(uint64_t *rng)
             snprintf(spelled, sizeof spelled, "%s%c%+04d", mant, letters[th_rand_u64(rng) % 4], ex);
         else
             snprintf(spelled, sizeof spelled, "%s%c%+03d", mant, letters[th_rand_u64(rng) % 4], ex);
-        n += snprintf(text + n, sizeof text - (size_t)n, "%20s%s", spelled, k % 4 == 3 ? "\n" : "");
+        if (longform) {
+            n += snprintf(text + n, sizeof text - (size_t)n, "%s%s\n", col ? "\n" : "", spelled);
+            col = 0;
+        } else {
+            n += snprintf(text + n, sizeof text - (size_t)n, "%20s%s", spelled, col == 3 ? "\n" : "");
+            col = (col + 1) % 4;
+        }
     }
     n += snprintf(text + n, sizeof text - (size_t)n, "\n    -1\n");
     uff_file *f = NULL;
@@ -1063,8 +1078,8 @@ static void test_number_spellings(uint64_t *rng)
         if (creal(r->y[k]) != want[k])
             bad = k;
     CHECK(st == EMA_OK && r && r->num_pts == N && bad < 0,
-          "%d random values in E/e/D/d spellings, 2- and 3-digit exponents, Fortran's letterless "
-          "form, 1e-300..1e300: read exactly as strtod reads %%.11E (%s)",
+          "%d random values, 5-13 and 17 digits, E/e/D/d, 2- and 3-digit exponents, Fortran's letterless "
+          "form, 1e-300..1e300: read exactly as strtod reads the C form (%s)",
           N, st ? err.message : bad < 0 ? "ok" : "mismatch");
     if (r && bad >= 0)
         printf("      value %d: expected %.17g, read %.17g\n", bad, want[bad], creal(r->y[bad]));
