@@ -13,8 +13,9 @@
  * Complex modes (algorithms.md 6): the Duncan pencil (-B, A) with
  * A = [[C, M], [M, 0]], B = [[K, 0], [0, -M]] solved by LAPACK dggev,
  * eigenvectors A-normalised with the unconjugated transpose, so the
- * residues are phi phi^T.  Frequency-dependent laws: each mode is found by
- * a fixed-point iteration, the laws evaluated at the mode's own Im lambda.
+ * residues are phi phi^T.  Frequency-dependent laws: each mode of a first
+ * spectrum is refined by a Newton / inverse iteration on the quadratic
+ * eigenproblem with the laws evaluated at the mode's own Im lambda.
  *
  * Transmissibilities: the dynamic stiffness Z(w) = sum k_dyn d d^T - w^2 M
  * is complex symmetric; one Bunch-Kaufman factorisation (zsysv) per line
@@ -645,6 +646,89 @@ static const double freqdep_start_hz = 60.0;
 enum { MODE_ITER_MAX = 60 };
 static const double mode_iter_tol = 1e-10;
 
+/* One mode of a frequency-dependent model: the pair (lambda, x) with
+ * T(lambda; w) x = 0, T = lambda^2 M + lambda C(w) + K(w), at w = Im lambda.
+ * Each step evaluates the laws at the current Im lambda, takes a Newton
+ * step on the Rayleigh functional x^T T x (dlambda = -x^T T x /
+ * x^T T' x, T' = 2 lambda M + C) and one inverse-iteration step for x
+ * (solve T(lambda) y = T' x).  It costs an n x n complex factorisation per
+ * step instead of a 2n x 2n dggev, and settles in a few steps because the
+ * laws vary slowly with w.  On return x is A-normalised at the final w. */
+static ema_status refine_mode(mdl_model *m, double complex *lam, double complex *x,
+                              ema_error *err)
+{
+    int n = m->n;
+    double complex l = *lam;
+    double complex *tp = m->lam3; /* T' x, [n] (lam3 holds 2n) */
+    for (int it = 0; it < MODE_ITER_MAX; it++) {
+        double w = cimag(l);
+        if (!(w > 0))
+            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                 "mode near %.2f Hz became overdamped in the "
+                                 "frequency-dependent iteration",
+                                 cabs(l) / two_pi);
+        assemble(m, w);
+        double complex num = 0, den = 0;
+        for (int i = 0; i < n; i++) {
+            double complex tx = 0, tpx = 0;
+            for (int k = 0; k < n; k++) {
+                double mk = m->mm[i * n + k], ck = m->cc[i * n + k], kk = m->kk[i * n + k];
+                tx += (l * l * mk + l * ck + kk) * x[k];
+                tpx += (2 * l * mk + ck) * x[k];
+            }
+            num += x[i] * tx;
+            den += x[i] * tpx;
+            tp[i] = tpx;
+        }
+        if (cabs(den) == 0)
+            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                 "defective mode near %.2f Hz", cabs(l) / two_pi);
+        double complex dl = -num / den;
+        l += dl;
+        for (int i = 0; i < n; i++)
+            for (int k = 0; k < n; k++)
+                m->z[k * n + i] = l * l * m->mm[i * n + k] + l * m->cc[i * n + k] +
+                                  m->kk[i * n + k];
+        memcpy(m->rhs, tp, (size_t)n * sizeof *tp);
+        lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
+                                             m->rhs, n, m->zwork, m->lzwork);
+        /* info > 0: T(lambda) exactly singular, lambda is exact, keep x */
+        if (info == 0) {
+            double big = 0;
+            for (int i = 0; i < n; i++)
+                big = fmax(big, cabs(m->rhs[i]));
+            if (big > 0 && isfinite(big))
+                for (int i = 0; i < n; i++)
+                    x[i] = m->rhs[i] / big;
+        }
+        if (cabs(dl) <= mode_iter_tol * cabs(l)) {
+            assemble(m, cimag(l));
+            double complex a = 0;
+            for (int i = 0; i < n; i++) {
+                double complex row = 0;
+                for (int k = 0; k < n; k++)
+                    row += (2 * l * m->mm[i * n + k] + m->cc[i * n + k]) * x[k];
+                a += x[i] * row;
+            }
+            if (cabs(a) == 0)
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "defective mode near %.2f Hz", cabs(l) / two_pi);
+            double complex sa = csqrt(a);
+            for (int i = 0; i < n; i++)
+                x[i] /= sa;
+            if (creal(l) > 1e-9 * cabs(l))
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "unstable mode %g%+gi rad/s: a parameter is negative",
+                                     creal(l), cimag(l));
+            *lam = l;
+            return EMA_OK;
+        }
+    }
+    return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                         "mode near %.2f Hz did not settle in %d iterations", cabs(l) / two_pi,
+                         MODE_ITER_MAX);
+}
+
 ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
                      double complex *shape_pt, ema_error *err)
 {
@@ -659,32 +743,11 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
         double complex l = m->lam2[j];
         const double complex *ph = m->phi2 + (size_t)j * n;
         if (m->freqdep) {
-            int it = 0, ok = 0;
-            for (; it < MODE_ITER_MAX && !ok; it++) {
-                int n3 = 0;
-                st = eig_into(m, cimag(l), &n3, m->lam3, m->phi3, err);
-                if (st)
-                    return st;
-                int best = -1;
-                double bd = INFINITY;
-                for (int k = 0; k < n3; k++)
-                    if (cimag(m->lam3[k]) > 0 && cabs(m->lam3[k] - l) < bd) {
-                        bd = cabs(m->lam3[k] - l);
-                        best = k;
-                    }
-                if (best < 0)
-                    return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                         "mode near %.2f Hz became overdamped in the "
-                                         "frequency-dependent iteration",
-                                         cabs(l) / two_pi);
-                ok = bd <= mode_iter_tol * cabs(l);
-                l = m->lam3[best];
-                ph = m->phi3 + (size_t)best * n;
-            }
-            if (!ok)
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "mode near %.2f Hz did not settle in %d iterations",
-                                     cabs(l) / two_pi, MODE_ITER_MAX);
+            double complex *x = m->phi3;
+            memcpy(x, ph, (size_t)n * sizeof *x);
+            if ((st = refine_mode(m, &l, x, err)))
+                return st;
+            ph = x;
         }
         m->mlam[nm] = l;
         memcpy(m->mphi + (size_t)nm * n, ph, (size_t)n * sizeof *ph);

@@ -326,9 +326,12 @@ ema_status mdl_eig(mdl_model *m, double omega_law, int *neig, double complex *la
                    double complex *phi, ema_error *err);
 
 /* The oscillating modes (Im lambda > 0), sorted by f_hz.  Viscous models:
- * one dggev.  Frequency-dependent models: each mode is iterated, laws
- * evaluated at the mode's own Im lambda, until lambda changes by less than
- * 1e-10 relative (EMA_ENUMERIC after 60 rounds).  *nmode <= ndof.
+ * one dggev.  Frequency-dependent models: one dggev with the laws at 60 Hz,
+ * then each mode is iterated (Newton step on lambda, inverse iteration on
+ * the shape) with the laws evaluated at the mode's own Im lambda, until
+ * lambda changes by less than 1e-10 relative (EMA_ENUMERIC after 60
+ * steps); the result is an eigenpair of mdl_eig(m, Im lambda).
+ * *nmode <= ndof.
  *   modes:     [ndof]
  *   shape_dof: [ndof][ndof] complex, mode r at [r][.], A-normalised, or NULL
  *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (needs

@@ -576,8 +576,33 @@ static void test_extensions(void)
         mdl_param_set(m, mdl_param_find(m, key), law == MDL_LAW_HYSTERETIC ? 0.2 : 0.05, &e);
         int nm;
         mdl_mode mo[16];
-        CHECK(mdl_modes(m, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 11,
+        static double complex sh[16 * 11], lam[22], phi[22 * 11];
+        CHECK(mdl_modes(m, &nm, mo, sh, NULL, &e) == EMA_OK && nm == 11,
               "law %d with a nonzero term: 11 modes iterate to their own frequency", law);
+        /* slow reference: the full first-order spectrum with the laws at each
+         * mode's own Im lambda holds that mode, with the same shape */
+        double worst = 0, mac_min = 1;
+        for (int r = 0; r < nm; r++) {
+            int ne;
+            mdl_eig(m, cimag(mo[r].lambda), &ne, lam, phi, &e);
+            int best = 0;
+            for (int k = 1; k < ne; k++)
+                if (cabs(lam[k] - mo[r].lambda) < cabs(lam[best] - mo[r].lambda))
+                    best = k;
+            worst = fmax(worst, cabs(lam[best] - mo[r].lambda) / cabs(mo[r].lambda));
+            double complex ab = 0;
+            double aa = 0, bb = 0;
+            for (int i = 0; i < 11; i++) {
+                ab += conj(phi[best * 11 + i]) * sh[r * 11 + i];
+                aa += cabs(phi[best * 11 + i]) * cabs(phi[best * 11 + i]);
+                bb += cabs(sh[r * 11 + i]) * cabs(sh[r * 11 + i]);
+            }
+            mac_min = fmin(mac_min, cabs(ab) * cabs(ab) / (aa * bb));
+        }
+        CHECK(worst < 1e-8 && 1 - mac_min < 1e-10,
+              "law %d: each mode is an eigenpair of dggev at its own frequency "
+              "(rel %.2g, 1-MAC %.2g)",
+              law, worst, 1 - mac_min);
         mdl_free(m);
     }
     mdl_spider_default_options(&o);
