@@ -16,6 +16,7 @@
 #include "acq_stage.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -130,6 +131,8 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
     /* per point: h1, h2, hrep (complex), coh, sigma, gff (double), repeat states, valid */
     size_t per = (2 + R) * L * sizeof(double complex) + 3 * L * sizeof(double) +
                  R * sizeof(acq_repeat_state) + L;
+    /* each point's block starts aligned for any type (valid[] has odd sizes) */
+    per = (per + _Alignof(max_align_t) - 1) / _Alignof(max_align_t) * _Alignof(max_align_t);
     h->block = calloc(P ? P : 1, per);
     if (!h->tref || !h->tresp || !h->win || !h->F || !h->V || !h->Fa || !h->Va || !h->gff ||
         !h->dist || !h->scratch || !r->point || !h->block) {
