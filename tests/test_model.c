@@ -730,6 +730,48 @@ static void test_bad_calls(void)
     mdl_free(m);
 }
 
+static void test_geometry_and_copies(void)
+{
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    const char *names[4] = {"D0", "D5", "K1", "H0"};
+    double x[4] = {-0.030, -0.007, 0.0, 0.025}, y[4] = {0.045, 0.017, 0.003, -0.033};
+    ema_error e;
+    CHECK(mdl_spider_params_set_geometry(&p, 4, names, x, y, &e) == EMA_OK,
+          "geometry from points");
+    CHECK(p.claw_xy[3][0] == -0.030 && p.claw_xy[3][1] == 0.045 && p.joint_xy[3][0] == -0.007 &&
+              p.claw_xy[7][1] == -0.033,
+          "claw rows *0 set claws, proximal points *5 set joints");
+    double bad = NAN;
+    CHECK(mdl_spider_params_set_geometry(&p, 1, names, &bad, y, &e) == EMA_ERANGE,
+          "a NaN coordinate is refused");
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    mdl_model *a = mdl_spider_create(&p, &o, &e);
+    int ic = mdl_connector_find(a, "ground_lf1");
+    const mdl_connector *c = mdl_connector_info(a, ic);
+    CHECK(c && c->b.kind == MDL_AT_GROUND && c->b.x_m == -0.030,
+          "ground_lf1 sits at the new claw");
+    mdl_model *b = mdl_copy(a, &e);
+    int pk = mdl_param_find(b, "k_leg_f1");
+    mdl_param_set(b, pk, 2 * mdl_param_get(b, pk), &e);
+    CHECK(mdl_param_get(a, pk) != mdl_param_get(b, pk), "a copy's parameters are its own");
+    o.asymmetric = 1;
+    mdl_model *asym = mdl_spider_create(&p, &o, &e);
+    CHECK(mdl_params_copy_by_name(asym, b) == 3, "copy by name: only m_body, i_pitch, i_roll "
+                                                "share names with the asymmetric model");
+    o.asymmetric = 0;
+    o.base_gradient = 1;
+    mdl_model *grad = mdl_spider_create(&p, &o, &e);
+    CHECK(mdl_params_copy_by_name(grad, b) == mdl_nparam(b) &&
+              mdl_param_get(grad, mdl_param_find(grad, "k_leg_f1")) == mdl_param_get(b, pk),
+          "copy by name carries a calibrated baseline into an extension");
+    mdl_free(a);
+    mdl_free(b);
+    mdl_free(asym);
+    mdl_free(grad);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_model", 20261213);
@@ -742,5 +784,6 @@ int main(void)
     test_extensions();
     test_defaults();
     test_bad_calls();
+    test_geometry_and_copies();
     return th_done();
 }
