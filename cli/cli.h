@@ -46,6 +46,7 @@ int ema_cmd_acquire(int argc, char **argv);
 int ema_cmd_identify(int argc, char **argv);
 int ema_cmd_fit(int argc, char **argv);
 int ema_cmd_diagnose(int argc, char **argv);
+int ema_cmd_synth(int argc, char **argv);
 int ema_cmd_run(int argc, char **argv);
 int ema_cmd_batch(int argc, char **argv);
 int ema_cmd_report(int argc, char **argv);

@@ -18,6 +18,7 @@ static const command commands[] = {
     {"identify", ema_cmd_identify, "PolyMAX modes, stabilisation diagram, LSFD shapes (modes.json)"},
     {"fit", ema_cmd_fit, "calibrate the baseline model: parameters, intervals, Table 2 (fit.json)"},
     {"diagnose", ema_cmd_diagnose, "name what the baseline gets wrong, fit the extension, gain"},
+    {"synth", ema_cmd_synth, "write a synthetic session with a hidden effect (for tests)"},
     {"study", ema_cmd_study, "parametric studies of the paper's section 4.2 (CSV and PNG)"},
     {"model", ema_cmd_model, "spider model files, complex modes, the default-parameter tuning"},
     {"report", ema_cmd_report, "report.html: plots and tables of everything in OUT_DIR"},
