@@ -89,6 +89,7 @@ typedef struct {
     FILE *fp;
     long line;         /* line of the text most recently handed to inih */
     int at_line_start;
+    long section_line[3];  /* line of [session], [reference], [response]; 0 when absent */
     acq_session *s;
     long key_line[NKEYS];
     ema_status st;     /* first error met in the handler */
@@ -103,8 +104,17 @@ static char *counting_reader(char *str, int num, void *stream)
     char *r = fgets(str, num, c->fp);
     if (!r)
         return NULL;
-    if (c->at_line_start)
+    if (c->at_line_start) {
         c->line++;
+        /* inih reports no section headers, so note the known ones here */
+        static const char *const hdr[3] = {"[session]", "[reference]", "[response]"};
+        const char *p = r;
+        while (*p == ' ' || *p == '\t')
+            p++;
+        for (int k = 0; k < 3; k++)
+            if (!strncmp(p, hdr[k], strlen(hdr[k])) && !c->section_line[k])
+                c->section_line[k] = c->line;
+    }
     size_t len = strlen(r);
     c->at_line_start = len > 0 && r[len - 1] == '\n';
     return r;
@@ -285,11 +295,18 @@ static ema_status read_manifest(acq_session *s, ema_error *err)
     if (r != 0)
         return ema_error_set(err, EMA_EFORMAT, s->ini_path, r > 0 ? r : 0,
                              r > 0 ? "not a 'key = value' line or [section]" : "cannot read");
-    for (int k = 0; k < NKEYS; k++)
-        if (keys[k].required && !c.key_line[k])
+    for (int k = 0; k < NKEYS; k++) {
+        if (!keys[k].required || c.key_line[k])
+            continue;
+        int sec = !strcmp(keys[k].section, "session") ? 0
+                  : !strcmp(keys[k].section, "reference") ? 1 : 2;
+        if (!c.section_line[sec])
             return ema_error_set(err, EMA_EMISSING, s->ini_path, 0,
-                                 "missing key '%s' in section [%s]", keys[k].key,
-                                 keys[k].section);
+                                 "missing section [%s] (key '%s')", keys[k].section, keys[k].key);
+        /* the line of the section that lacks the key */
+        return ema_error_set(err, EMA_EMISSING, s->ini_path, c.section_line[sec],
+                             "missing key '%s' in section [%s]", keys[k].key, keys[k].section);
+    }
     if (s->m.reference.quantity != ACQ_ACCELERATION)
         return ema_error_set(err, EMA_EFORMAT, s->ini_path, c.key_line[key_index("reference", "quantity")],
                              "[reference] quantity must be acceleration (plate accelerometer)");

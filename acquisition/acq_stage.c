@@ -264,7 +264,7 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
     acq_point_result *pr = &res->point[ip];
     size_t n = res->nframes, L = res->nline, R = (size_t)h->nrep;
     const double *vptr[ACQ_MAX_REPEATS];
-    int idx[ACQ_MAX_REPEATS], na = 0;
+    int idx[ACQ_MAX_REPEATS], na = 0, nmissing = 0;
     for (size_t r = 0; r < R; r++) {
         acq_issue is;
         ema_status st = acq_record_read(h->s, row, (int)r + 1, h->tref + r * n,
@@ -273,13 +273,19 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
             return st;
         if (is.reason) {
             reject(&pr->repeat[r], is.reason, is.statistic, is.message);
-            if ((st = tell(h, ip, (int)r, note, user, err)))
-                return st;
+            nmissing += is.reason == ACQ_MISSING;
             continue;
         }
         vptr[na] = h->tresp + r * n;
         idx[na++] = (int)r;
     }
+    /* a point with no record at all is one note (from the session), not R */
+    for (size_t r = 0; r < R && nmissing < (int)R; r++)
+        if (pr->repeat[r].reason != ACQ_OK) {
+            ema_status st = tell(h, ip, (int)r, note, user, err);
+            if (st)
+                return st;
+        }
     double stat[ACQ_MAX_REPEATS];
     acq_dropout_run(h->drop, na, vptr, stat);
     int nkeep = 0;

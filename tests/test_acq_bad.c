@@ -130,7 +130,8 @@ static void fatal_cases(void)
     make_session(&t, &p);
     snprintf(path, sizeof path, "%s/session.ini", t.dir);
     long ln = edit_ini(path, "session", "sample_rate", NULL);
-    snprintf(where, sizeof where, "%s/session.ini", t.dir);
+    /* the line named is the section's header, which synth writes on line 2 */
+    snprintf(where, sizeof where, "%s/session.ini:2:", t.dir);
     CHECK(ln > 0, "missing key: sample_rate line removed (was line %ld)", ln);
     expect_fatal(&t, "missing key", where, "missing key 'sample_rate' in section [session]");
     tmpdir_remove(t.dir);
@@ -159,7 +160,7 @@ static void fatal_cases(void)
     make_session(&t, &p);
     snprintf(path, sizeof path, "%s/session.ini", t.dir);
     edit_ini(path, "response", "sensitivity", "sensitivty = 40");
-    snprintf(where, sizeof where, "%s/session.ini", t.dir);
+    snprintf(where, sizeof where, "%s/session.ini:", t.dir);
     expect_fatal(&t, "typo'd key", where, "missing key 'sensitivity' in section [response]");
     tmpdir_remove(t.dir);
 
