@@ -18,7 +18,12 @@
  *    is the file name used in error messages (may be NULL).
  *  - Readers never crash on any input, never read past the buffer and never
  *    allocate more than the remaining bytes could hold.  Every format error
- *    returns EMA_EFORMAT naming the file and the 1-based line.
+ *    returns EMA_EFORMAT naming the file and the 1-based line.  Integer
+ *    fields (point and byte counts included) are limited to INT_MAX.
+ *  - Numbers are read by their Fortran columns (touching fields are fine)
+ *    and by blanks when the columns do not fit; D exponents, 3-digit and
+ *    letterless exponents (1.0-100), CRLF, padded lines, a UTF-8 byte
+ *    order mark and Latin-1 label bytes are accepted.
  */
 #ifndef EMA_UFF_H
 #define EMA_UFF_H
