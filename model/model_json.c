@@ -435,8 +435,9 @@ static ema_status read_desc(reader *r, const json_t *root)
 mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err)
 {
     const json_t *obj = root;
-    if (json_is_object(root) && !json_object_get(root, "format") &&
-        json_is_object(json_object_get(root, "model")))
+    const json_t *tag = json_object_get(root, "format");
+    int is_model = json_is_string(tag) && !strcmp(json_string_value(tag), format_tag);
+    if (json_is_object(root) && !is_model && json_is_object(json_object_get(root, "model")))
         obj = json_object_get(root, "model");
     reader r = {file, err, mdl_desc_create()};
     if (!r.d) {

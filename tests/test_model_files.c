@@ -119,6 +119,7 @@ static void test_round_trips(void)
     mdl_model *m = spider(0);
     ema_json_guard g = {0, ""};
     json_t *root = json_object();
+    json_object_set_new(root, "format", json_string("ema-fit-1"));
     json_object_set_new(root, "specimen", json_string("GP-001"));
     json_object_set_new(root, "model", mdl_to_json(m, &g));
     char path[128];
