@@ -400,11 +400,12 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
         const double *Qo = s->Q + (size_t)o * M * P;
         for (int cidx = 0; cidx < ni; cidx++) {
             double *u = s->U + (size_t)(o * ni + cidx) * pp;
-            for (int r = 0; r < pp; r++) {
-                double acc = Qo[(size_t)(ma + cidx) * P + r]; /* alpha_p = I */
-                for (int q = 0; q < ma; q++)
-                    acc += Qo[(size_t)q * P + r] * s->rhs[(size_t)cidx * ma + q];
-                u[r] = acc;
+            const double *al = s->rhs + (size_t)cidx * ma;
+            memcpy(u, Qo + (size_t)(ma + cidx) * P, (size_t)pp * sizeof *u); /* alpha_p = I */
+            for (int q = 0; q < ma; q++) {
+                const double *qc = Qo + (size_t)q * P, a = al[q];
+                for (int r = 0; r < pp; r++)
+                    u[r] += qc[r] * a;
             }
         }
     }

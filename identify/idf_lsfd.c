@@ -32,6 +32,7 @@
  */
 #include "idf_lsfd.h"
 
+#include <gsl/gsl_cblas.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -45,7 +46,8 @@
 
 struct idf_lsfd {
     int nl_max, nrhs, nm_max, res, ncol_max;
-    double *A, *B, *cs; /* A: [ncol][2nl], B: [nrhs][2nl], cs: [ncol] column scales */
+    double *A, *A0, *B, *S, *cs; /* A, A0 (unweighted basis): [ncol][2nl]; B, S (synthesis):
+                                    [nrhs][2nl]; cs: [ncol] column scales */
     lapack_int *jpvt;
 };
 
@@ -70,9 +72,11 @@ idf_lsfd *idf_lsfd_create(int nl, int nrhs, int nm_max, int residuals, ema_error
     size_t rows = 2 * (size_t)nl, nc = (size_t)h->ncol_max + 1;
     h->A = malloc(rows * nc * sizeof(double));
     h->B = malloc(rows * (size_t)nrhs * sizeof(double));
+    h->A0 = malloc(rows * nc * sizeof(double));
+    h->S = malloc(rows * (size_t)nrhs * sizeof(double));
     h->cs = malloc(nc * sizeof(double));
     h->jpvt = malloc(nc * sizeof(lapack_int));
-    if (!h->A || !h->B || !h->cs || !h->jpvt) {
+    if (!h->A || !h->A0 || !h->S || !h->B || !h->cs || !h->jpvt) {
         idf_lsfd_free(h);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "lsfd: out of memory");
         return NULL;
@@ -84,27 +88,15 @@ void idf_lsfd_free(idf_lsfd *h)
 {
     if (!h)
         return;
-    free(h->A), free(h->B), free(h->cs), free(h->jpvt);
+    free(h->A), free(h->A0), free(h->S), free(h->B), free(h->cs), free(h->jpvt);
     free(h);
 }
 
-/* The fitted model at omega (rad/s) from the unscaled coefficients x. */
-static double complex synth_at(int res, double om, double wref, int nm, const double complex *lam,
-                               const double *x)
+/* 1/(jw - l) in real arithmetic (no library complex division in the hot loop). */
+static void inv_jw(double om, double complex l, double *re, double *im)
 {
-    double complex jw = I * om, v = 0.0;
-    int col = 0;
-    for (int r = 0; r < nm; r++, col += 2) {
-        double complex Rr = x[col] + I * x[col + 1];
-        v += Rr / (jw - lam[r]) + conj(Rr) / (jw - conj(lam[r]));
-    }
-    if (res & IDF_RES_UPPER) {
-        v += x[col] + x[col + 1] * jw / wref;
-        col += 2;
-    }
-    if (res & IDF_RES_LOWER)
-        v += x[col] * wref / jw + x[col + 1] * (wref / jw) * (wref / jw);
-    return v;
+    double a = -creal(l), b = om - cimag(l), d = a * a + b * b;
+    *re = a / d, *im = -b / d;
 }
 
 ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w,
@@ -123,32 +115,33 @@ ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w
         return ema_error_set(err, EMA_ERANGE, NULL, 0,
                              "lsfd: %d unknowns per FRF but only %d band lines", ncol, nl);
     double wref = 2.0 * M_PI * f_hz[nl - 1];
+    double *A0 = h->A0;
+    /* unweighted basis, rows 0..nl-1 real parts, nl..2nl-1 imaginary parts */
     for (int k = 0; k < nl; k++) {
-        double om = 2.0 * M_PI * f_hz[k], wk = w ? w[k] : 1.0;
-        double complex jw = I * om;
+        double om = 2.0 * M_PI * f_hz[k];
         int col = 0;
         for (int r = 0; r < nm; r++, col += 2) {
-            double complex a = 1.0 / (jw - lam[r]), b = 1.0 / (jw - conj(lam[r]));
-            double complex p1 = a + b, p2 = I * a - I * b;
-            h->A[(size_t)col * rows + k] = wk * creal(p1);
-            h->A[(size_t)col * rows + nl + k] = wk * cimag(p1);
-            h->A[(size_t)(col + 1) * rows + k] = wk * creal(p2);
-            h->A[(size_t)(col + 1) * rows + nl + k] = wk * cimag(p2);
+            double ar, ai, br, bi;
+            inv_jw(om, lam[r], &ar, &ai);
+            inv_jw(om, conj(lam[r]), &br, &bi);
+            /* P1 = a + b, P2 = j a - j b */
+            A0[(size_t)col * rows + k] = ar + br;
+            A0[(size_t)col * rows + nl + k] = ai + bi;
+            A0[(size_t)(col + 1) * rows + k] = -ai + bi;
+            A0[(size_t)(col + 1) * rows + nl + k] = ar - br;
         }
-        double complex extra[4];
-        int ne = 0;
+        double x = om / wref;
         if (h->res & IDF_RES_UPPER) {
-            extra[ne++] = 1.0;
-            extra[ne++] = jw / wref;
+            /* 1 and j w / wref */
+            A0[(size_t)col * rows + k] = 1.0, A0[(size_t)col * rows + nl + k] = 0.0, col++;
+            A0[(size_t)col * rows + k] = 0.0, A0[(size_t)col * rows + nl + k] = x, col++;
         }
         if (h->res & IDF_RES_LOWER) {
-            extra[ne++] = wref / jw;
-            extra[ne++] = (wref / jw) * (wref / jw);
+            /* wref/(j w) = -j/x and (wref/(j w))^2 = -1/x^2 */
+            A0[(size_t)col * rows + k] = 0.0, A0[(size_t)col * rows + nl + k] = -1.0 / x, col++;
+            A0[(size_t)col * rows + k] = -1.0 / (x * x), A0[(size_t)col * rows + nl + k] = 0.0, col++;
         }
-        for (int e = 0; e < ne; e++, col++) {
-            h->A[(size_t)col * rows + k] = wk * creal(extra[e]);
-            h->A[(size_t)col * rows + nl + k] = wk * cimag(extra[e]);
-        }
+        double wk = w ? w[k] : 1.0;
         for (int o = 0; o < nrhs; o++) {
             double complex v = H[(size_t)o * nl + k];
             h->B[(size_t)o * rows + k] = wk * creal(v);
@@ -157,8 +150,12 @@ ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w
     }
     for (int col = 0; col < ncol; col++) {
         double ss = 0.0;
-        for (int k = 0; k < rows; k++)
-            ss += h->A[(size_t)col * rows + k] * h->A[(size_t)col * rows + k];
+        for (int k = 0; k < rows; k++) {
+            double wk = w ? w[k % nl] : 1.0;
+            double v = wk * A0[(size_t)col * rows + k];
+            h->A[(size_t)col * rows + k] = v;
+            ss += v * v;
+        }
         h->cs[col] = ss > 0.0 ? 1.0 / sqrt(ss) : 1.0;
         for (int k = 0; k < rows; k++)
             h->A[(size_t)col * rows + k] *= h->cs[col];
@@ -176,9 +173,14 @@ ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w
             x[col] *= h->cs[col];
         for (int r = 0; r < nm; r++)
             R[(size_t)o * nm + r] = x[2 * r] + I * x[2 * r + 1];
-        if (Hs)
+    }
+    if (Hs) {
+        cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, nrhs, ncol, 1.0, A0, rows,
+                    h->B, rows, 0.0, h->S, rows);
+        for (int o = 0; o < nrhs; o++)
             for (int k = 0; k < nl; k++)
-                Hs[(size_t)o * nl + k] = synth_at(h->res, 2.0 * M_PI * f_hz[k], wref, nm, lam, x);
+                Hs[(size_t)o * nl + k] =
+                    h->S[(size_t)o * rows + k] + I * h->S[(size_t)o * rows + nl + k];
     }
     return EMA_OK;
 }
