@@ -274,4 +274,9 @@ ema_status uff_write_82(FILE *fp, const char *name, const uff_82 *t, ema_error *
 /* Dataset 151 header. */
 ema_status uff_write_151(FILE *fp, const char *name, const uff_151 *h, ema_error *err);
 
+/* Dataset 164 units (I10,20A1,I10 / 3D25.17 / D25.17); uff_164_si()
+ * fills the SI system (code 1, factors 1, offset 273.15). */
+ema_status uff_write_164(FILE *fp, const char *name, const uff_164 *u, ema_error *err);
+void uff_164_si(uff_164 *u);
+
 #endif

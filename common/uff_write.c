@@ -1,4 +1,4 @@
-/* uff_write.c - UFF writers: datasets 58, 58b, 15, 2411, 55, 82, 151.
+/* uff_write.c - UFF writers: datasets 58, 58b, 15, 2411, 55, 82, 151, 164.
  *
  * Each writer validates the whole record before writing a byte (fields
  * that fit their Fortran widths, text within its columns and free of line
@@ -397,11 +397,12 @@ ema_status uff_write_15(FILE *fp, const char *name, const uff_node *node, size_t
     return finish(&w);
 }
 
-/* One D25.16 field: C has no D exponent, so print E and change the letter. */
-static void out_d25(writer *w, double v)
+/* One D25.16 (or D25.17) field: C has no D exponent, so print E and
+ * change the letter. */
+static void out_d25(writer *w, double v, int digits)
 {
     char b[40];
-    snprintf(b, sizeof b, "%25.16E", v);
+    snprintf(b, sizeof b, "%25.*E", digits, v);
     char *e = strchr(b, 'E');
     if (e)
         *e = 'D';
@@ -419,9 +420,9 @@ ema_status uff_write_2411(FILE *fp, const char *name, const uff_node *node, size
     for (size_t k = 0; k < n; k++) {
         out(&w, "%10d%10d%10d%10d\n", node[k].label, node[k].def_cs, node[k].disp_cs,
             node[k].color);
-        out_d25(&w, node[k].x);
-        out_d25(&w, node[k].y);
-        out_d25(&w, node[k].z);
+        out_d25(&w, node[k].x, 16);
+        out_d25(&w, node[k].y, 16);
+        out_d25(&w, node[k].z, 16);
         out(&w, "\n");
     }
     out(&w, "%6d\n", -1);
@@ -555,5 +556,43 @@ ema_status uff_write_151(FILE *fp, const char *name, const uff_151 *h, ema_error
         out(&w, "\n");
     }
     out(&w, "%6d\n", -1);
+    return finish(&w);
+}
+
+void uff_164_si(uff_164 *u)
+{
+    memset(u, 0, sizeof *u);
+    u->code = 1;
+    snprintf(u->description, sizeof u->description, "SI - mks (Newton)");
+    u->temp_mode = 2;
+    u->length = u->force = u->temperature = 1.0;
+    u->temperature_offset = 273.15;
+}
+
+ema_status uff_write_164(FILE *fp, const char *name, const uff_164 *u, ema_error *err)
+{
+    writer w = {fp, name, err, 164, 0, 0};
+    ema_status st = check_text(&w, u->description, 20, "units description");
+    if (!st)
+        st = check_int(&w, u->code, 10, "units code");
+    if (!st)
+        st = check_int(&w, u->temp_mode, 10, "temperature mode");
+    if (st)
+        return st;
+    const double f[4] = {u->length, u->force, u->temperature, u->temperature_offset};
+    for (int k = 0; k < 4; k++)
+        if (!isfinite(f[k]))
+            return not_finite(&w, "unit factor", k + 1);
+    /* A factor of 0 would make every value in the file infinite in SI. */
+    if (f[0] == 0.0 || f[1] == 0.0 || f[2] == 0.0)
+        return bad_arg(&w, "unit factors must not be zero");
+    out(&w, "%6d\n%6d\n%10d", -1, 164, u->code);
+    out_text(&w, u->description, 20);
+    out(&w, "%10d\n", u->temp_mode);
+    for (int k = 0; k < 3; k++)
+        out_d25(&w, f[k], 17);
+    out(&w, "\n");
+    out_d25(&w, f[3], 17);
+    out(&w, "\n%6d\n", -1);
     return finish(&w);
 }

@@ -270,6 +270,9 @@ static void test_roundtrip_geometry(uint64_t *rng)
     uff_82 tr = {3, 7, "leg A", 7, trace_nodes};
     uff_151 hdr = {"GP-001", "modal test of a spider", "ema", "13-Dec-26 14:00:00",
                    "13-Dec-26 14:00:01", "ema 0.1.0", "13-Dec-26 14:00:02"};
+    uff_164 units;
+    uff_164_si(&units);
+    units.length = 1000.0; /* millimetres: 1000 file units per metre */
 
     char path[EMA_PATH_MAX];
     ema_error err;
@@ -286,12 +289,20 @@ static void test_roundtrip_geometry(uint64_t *rng)
         st = uff_write_55(af.fp, path, &m[j], &err);
     if (!st)
         st = uff_write_82(af.fp, path, &tr, &err);
+    if (!st)
+        st = uff_write_164(af.fp, path, &units, &err);
     st = st ? (ema_atomic_abort(&af), st) : ema_atomic_commit(&af, &err);
     CHECK(st == EMA_OK, "geometry file written (%s)", st ? err.message : "ok");
 
+    FILE *fp = fopen(path, "rb");
+    if (fp) {
+        static char seed[1 << 16];
+        keep_seed("geometry.uff", seed, fread(seed, 1, sizeof seed, fp));
+        fclose(fp);
+    }
     uff_file *f = NULL;
     st = uff_read_file(path, &f, &err);
-    CHECK(st == EMA_OK && uff_count(f) == 7, "geometry file read: %zu datasets (%s)", uff_count(f),
+    CHECK(st == EMA_OK && uff_count(f) == 8, "geometry file read: %zu datasets (%s)", uff_count(f),
           st ? err.message : "ok");
     if (st) {
         uff_file_free(f);
@@ -351,6 +362,11 @@ static void test_roundtrip_geometry(uint64_t *rng)
     CHECK(t && t->trace == 3 && t->color == 7 && t->nnode == 7 && !strcmp(t->id, "leg A") &&
               !memcmp(t->node, trace_nodes, sizeof trace_nodes),
           "82 trace line comes back with its pen-up 0");
+    const uff_164 *u = uff_get_164(f, 7);
+    CHECK(u && u->code == 1 && u->temp_mode == 2 && !strcmp(u->description, units.description) &&
+              u->length == 1000.0 && u->force == 1.0 && u->temperature == 1.0 &&
+              u->temperature_offset == 273.15,
+          "164 units come back exactly");
     CHECK(uff_next(f, 55, -1) == 3 && uff_next(f, 55, 3) == 4 && uff_next(f, 55, 5) == -1 &&
               uff_count_type(f, 55) == 3 && uff_get_58(f, 3) == NULL && uff_line(f, 0) == 1,
           "iteration: uff_next, uff_count_type, typed access refuses other kinds");
