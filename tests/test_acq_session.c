@@ -238,10 +238,80 @@ static void test_errors(void)
                       "cannot list the records folder");
 }
 
+/* Mutated manifests and CSVs (bytes flipped, lines cut, garbage appended):
+ * the reader must never crash, and every failure names a file. */
+static void test_mutations(uint64_t *rng)
+{
+    char dir[256], p[512];
+    tmpdir_make("test_acq_mut", dir, sizeof dir);
+    build(dir, csv_quirky);
+    for (int pt = 1; pt <= 2; pt++)
+        for (int r = 1; r <= 2; r++) {
+            snprintf(p, sizeof p, "%s/rec/P%d-r%d.wav", dir, pt, r);
+            write_wav(p, 2, 1000, 512, ramp);
+        }
+    int named = 1, opened = 0, failed = 0;
+    for (int trial = 0; trial < 400; trial++) {
+        int which = trial % 2;
+        const char *src = which ? csv_quirky : manifest;
+        size_t n = strlen(src);
+        char text[4096];
+        memcpy(text, src, n + 1);
+        int edits = 1 + (int)(th_rand_u64(rng) % 4);
+        for (int e = 0; e < edits; e++) {
+            size_t at = th_rand_u64(rng) % n;
+            switch (th_rand_u64(rng) % 4) {
+            case 0: /* flip a byte to anything, NUL and high bytes included */
+                text[at] = (char)(th_rand_u64(rng) & 0xff);
+                break;
+            case 1: /* cut the file */
+                text[at] = '\0';
+                break;
+            case 2: /* a separator where it does not belong */
+                text[at] = "=,[]\";\n"[th_rand_u64(rng) % 7];
+                break;
+            default: /* a very long line */
+                if (n + 600 < sizeof text) {
+                    memmove(text + at + 500, text + at, n - at + 1);
+                    memset(text + at, 'x', 500);
+                    n += 500;
+                }
+                break;
+            }
+            n = strlen(text);
+            if (!n)
+                break;
+        }
+        snprintf(p, sizeof p, "%s/%s", dir, which ? "geo.csv" : "session.ini");
+        tmpdir_write(p, text);
+        acq_session *s = NULL;
+        ema_error err;
+        ema_error_clear(&err);
+        if (acq_session_open(dir, &s, &err) == EMA_OK) {
+            opened++;
+            acq_session_free(s);
+        } else {
+            failed++;
+            named &= err.file[0] != '\0' && err.message[0] != '\0';
+        }
+        /* restore both files for the next trial */
+        snprintf(p, sizeof p, "%s/session.ini", dir);
+        tmpdir_write(p, manifest);
+        snprintf(p, sizeof p, "%s/geo.csv", dir);
+        tmpdir_write(p, csv_quirky);
+    }
+    CHECK(named, "400 mutated inputs: no crash, every failure names a file (%d opened, %d "
+                 "refused)",
+          opened, failed);
+    CHECK(failed > 100, "most mutations are refused (%d)", failed);
+    tmpdir_remove(dir);
+}
+
 int main(void)
 {
-    th_seed("test_acq_session", 0);
+    uint64_t rng = th_seed("test_acq_session", 42);
     test_parse();
     test_errors();
+    test_mutations(&rng);
     return th_done();
 }
