@@ -186,8 +186,9 @@ mdl_model *fx_truth_model(const fx_params *p, fx_truth *t, ema_error *err)
     for (int leg = 0; leg < MDL_NLEG; leg++) {
         snprintf(name, sizeof name, "k_knee_%s", mdl_leg_names[leg]);
         scale_param(m, name, kk * exp(0.05 * gsl_ran_gaussian(rng, 1.0)));
-        snprintf(name, sizeof name, "c_knee_%s", mdl_leg_names[leg]);
-        scale_param(m, name, sqrt(kk));
+        /* the knee damper keeps its default value: a softer knee is then
+         * relatively better damped, as a muscle-braced joint would be, and
+         * the leg's roll motion stays damped enough to decay in a record */
     }
     /* left/right: background scatter on every leg, the effect on the right */
     double asym =
@@ -415,6 +416,10 @@ ema_status fx_write_session(const char *dir, const fx_params *p, fx_truth *t, em
     s.format = p->format;
     s.artefact = art;
     s.nartefact = 2;
+    /* the acquisition's own decay test (tail RMS below 1 % of the peak) is
+     * the real limit; soft knees leave a lightly damped roll mode near
+     * 20 Hz whose tail reaches a few 1e-3 */
+    s.max_tail = 0.01;
     st = synth_write_session(dir, &s, err);
     if (st == EMA_OK && c.st != EMA_OK) {
         st = c.st;
