@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include "harness.h"
 #include "lib/tmpdir.h"
@@ -289,6 +290,20 @@ static void file_cases(void)
     run(&t, "--strict");
     CHECK(t.rc == 1 && has(t.err_text, path) && no_output(&t),
           "unreadable record --strict: fails naming it, no output");
+    tmpdir_remove(t.dir);
+
+    /* truncated: the header promises more frames than the file holds */
+    make_session(&t, &p);
+    snprintf(path, sizeof path, "%s/records/A2_2.flac", t.dir);
+    if (truncate(path, 20000) != 0)
+        CHECK(0, "truncate %s", path);
+    run(&t, "");
+    snprintf(rec, sizeof rec, "ema: %s: unreadable record: read ", path);
+    CHECK(t.rc == 0 && has(t.err_text, rec), "truncated record noted: %s", t.err_text);
+    snprintf(t.out, sizeof t.out, "%s/out_strict", t.dir);
+    run(&t, "--strict");
+    CHECK(t.rc == 1 && has(t.err_text, path) && no_output(&t),
+          "truncated record --strict: fails naming it, no output");
     tmpdir_remove(t.dir);
 
     /* a record for a point that points.csv lacks */
