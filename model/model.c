@@ -121,8 +121,8 @@ void mdl_free(mdl_model *m)
     free(m->u);
     free(m->lam2);
     free(m->phi2);
-    free(m->lam3);
-    free(m->phi3);
+    free(m->tpx);
+    free(m->xmode);
     free(m->mlam);
     free(m->mphi);
     free(m->order);
@@ -189,8 +189,8 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
     m->ipiv = calloc((size_t)n, sizeof *m->ipiv);
     m->lam2 = calloc((size_t)n2, sizeof *m->lam2);
     m->phi2 = calloc((size_t)n2 * n, sizeof *m->phi2);
-    m->lam3 = calloc((size_t)n2, sizeof *m->lam3);
-    m->phi3 = calloc((size_t)n2 * n, sizeof *m->phi3);
+    m->tpx = calloc((size_t)n, sizeof *m->tpx);
+    m->xmode = calloc((size_t)n, sizeof *m->xmode);
     m->mlam = calloc((size_t)n, sizeof *m->mlam);
     m->mphi = calloc((size_t)n * n, sizeof *m->mphi);
     m->order = calloc((size_t)n2, sizeof *m->order);
@@ -198,8 +198,8 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
     if (!m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
         !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
         !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
-        !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->lam3 ||
-        !m->phi3 || !m->mlam || !m->mphi || !m->order || !m->scale) {
+        !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->tpx ||
+        !m->xmode || !m->mlam || !m->mphi || !m->order || !m->scale) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mdl_free(m);
         return NULL;
@@ -659,7 +659,7 @@ static ema_status refine_mode(mdl_model *m, double complex *lam, double complex 
 {
     int n = m->n;
     double complex l = *lam;
-    double complex *tp = m->lam3; /* T' x, [n] (lam3 holds 2n) */
+    double complex *tp = m->tpx;
     for (int it = 0; it < MODE_ITER_MAX; it++) {
         double w = cimag(l);
         if (!(w > 0))
@@ -733,6 +733,8 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
                      double complex *shape_pt, ema_error *err)
 {
     int n = m->n, ne = 0, nm = 0;
+    if (shape_pt && !m->tmap)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
     ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
                              m->phi2, err);
     if (st)
@@ -743,7 +745,7 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
         double complex l = m->lam2[j];
         const double complex *ph = m->phi2 + (size_t)j * n;
         if (m->freqdep) {
-            double complex *x = m->phi3;
+            double complex *x = m->xmode;
             memcpy(x, ph, (size_t)n * sizeof *x);
             if ((st = refine_mode(m, &l, x, err)))
                 return st;
@@ -772,7 +774,7 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
         const double complex *ph = m->mphi + (size_t)s * n;
         if (shape_dof)
             memcpy(shape_dof + (size_t)r * n, ph, (size_t)n * sizeof *ph);
-        if (shape_pt && m->tmap)
+        if (shape_pt)
             for (int p = 0; p < m->npoint; p++) {
                 double complex v = 0;
                 for (int i = 0; i < n; i++)

@@ -334,8 +334,8 @@ ema_status mdl_eig(mdl_model *m, double omega_law, int *neig, double complex *la
  * *nmode <= ndof.
  *   modes:     [ndof]
  *   shape_dof: [ndof][ndof] complex, mode r at [r][.], A-normalised, or NULL
- *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (needs
- *              mdl_set_points) */
+ *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (EMA_EARG
+ *              before mdl_set_points) */
 ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
                      double complex *shape_pt, ema_error *err);
 

@@ -55,7 +55,7 @@ struct mdl_model {
     double complex *kdyn;     /* [nconn] dynamic stiffness at one line */
     double complex *u;        /* [nground] input at one line */
     double complex *lam2, *phi2; /* [2n], [2n][n]: one full spectrum */
-    double complex *lam3, *phi3; /* the same, second buffer for mode iteration */
+    double complex *tpx, *xmode; /* [n], [n]: T' x and the shape in the mode iteration */
     double complex *mlam, *mphi; /* [n], [n][n]: modes found by the iteration */
     /* sparse dvec per connector for the per-line assembly */
     int *snnz;                /* [nconn] */

@@ -703,6 +703,11 @@ static void test_bad_calls(void)
     mdl_input_default(&in);
     CHECK(mdl_transmissibility(m, &in, 1, &f, NULL, t, &e) == EMA_EARG,
           "point FRFs before mdl_set_points refused");
+    int nm;
+    mdl_mode mo[11];
+    double complex shp[11 * 4];
+    CHECK(mdl_modes(m, &nm, mo, NULL, shp, &e) == EMA_EARG,
+          "point shapes before mdl_set_points refused");
     mdl_point claw;
     memset(&claw, 0, sizeof claw);
     snprintf(claw.name, sizeof claw.name, "A0");
