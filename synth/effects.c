@@ -8,7 +8,7 @@
  * fitting it is never an inverse crime.  Its base values are the model's
  * defaults moved by a seeded random factor (mirrored legs alike), and the
  * four extensions that are not the hidden effect stay at background
- * levels: a pedicel mode near 400 Hz, knee modes near 450 Hz, 3 % of the
+ * levels: pedicel and knee modes near 1.5 kHz, 3 % of the
  * damping fractional, a 0.2 1/m plate gradient, 1 % left/right scatter.
  * The hidden effect then moves one extension into the band:
  *   body-split                  pedicel modes at 150 .. 70 Hz
@@ -39,8 +39,8 @@ static const char *const cause_names[FX_NCAUSES] = {
 
 /* Background levels and effect ranges (see the design comment). */
 static const double PED_DEFAULT_HZ = 250, KNEE_DEFAULT_HZ = 300; /* model/spider.c defaults */
-static const double PED_BG_HZ = 400, PED_WEAK_HZ = 150, PED_STRONG_HZ = 70;
-static const double KNEE_BG_HZ = 450, KNEE_WEAK_HZ = 170, KNEE_STRONG_HZ = 90;
+static const double PED_BG_HZ = 1500, PED_WEAK_HZ = 150, PED_STRONG_HZ = 70;
+static const double KNEE_BG_HZ = 1500, KNEE_WEAK_HZ = 170, KNEE_STRONG_HZ = 90;
 static const double FRAC_BG = 0.03, FRAC_WEAK = 0.5, FRAC_STRONG = 0.9;
 static const double FRAC_REF_HZ = 60;
 static const double GRAD_BG = 0.2, GRAD_WEAK = 3, GRAD_STRONG = 10;
@@ -169,8 +169,11 @@ mdl_model *fx_truth_model(const fx_params *p, fx_truth *t, ema_error *err)
     if (!m)
         goto fail;
 
-    /* pedicel */
-    double fped = level(p->cause == FX_BODY_SPLIT, u, sc, PED_BG_HZ, PED_WEAK_HZ, PED_STRONG_HZ);
+    /* pedicel: levels interpolate the compliance 1/f^2, so a shrunk range
+     * stays inside the band instead of jumping to the background */
+    double fped = 1 / sqrt(level(p->cause == FX_BODY_SPLIT, u, sc, 1 / (PED_BG_HZ * PED_BG_HZ),
+                                 1 / (PED_WEAK_HZ * PED_WEAK_HZ),
+                                 1 / (PED_STRONG_HZ * PED_STRONG_HZ)));
     double kf = (fped / PED_DEFAULT_HZ) * (fped / PED_DEFAULT_HZ);
     static const char *const ped_k[3] = {"k_ped", "kp_ped", "kr_ped"};
     static const char *const ped_c[3] = {"c_ped", "cp_ped", "cr_ped"};
@@ -179,8 +182,9 @@ mdl_model *fx_truth_model(const fx_params *p, fx_truth *t, ema_error *err)
         scale_param(m, ped_c[k], sqrt(kf));
     }
     /* knees */
-    double fknee =
-        level(p->cause == FX_LEG_FLEXIBILITY, u, sc, KNEE_BG_HZ, KNEE_WEAK_HZ, KNEE_STRONG_HZ);
+    double fknee = 1 / sqrt(level(p->cause == FX_LEG_FLEXIBILITY, u, sc,
+                                  1 / (KNEE_BG_HZ * KNEE_BG_HZ), 1 / (KNEE_WEAK_HZ * KNEE_WEAK_HZ),
+                                  1 / (KNEE_STRONG_HZ * KNEE_STRONG_HZ)));
     double kk = (fknee / KNEE_DEFAULT_HZ) * (fknee / KNEE_DEFAULT_HZ);
     char name[MDL_NAME_MAX];
     for (int leg = 0; leg < MDL_NLEG; leg++) {
