@@ -8,12 +8,23 @@ missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
 done
-[ -z "$missing" ] && exit 0
-echo "deps: installing$missing" >&2
+# The report test renders report.html in headless Chromium; it is optional:
+# where the package cannot be had, that test skips its browser part.
+OPTIONAL="chromium"
+optional=""
+for p in $OPTIONAL; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || optional="$optional $p"
+done
+[ -z "$missing" ] && [ -z "$optional" ] && exit 0
+echo "deps: installing$missing$optional" >&2
 if [ "$(id -u)" = 0 ]; then SUDO=""; elif command -v sudo >/dev/null; then SUDO=sudo; else
+    [ -z "$missing" ] && exit 0
     echo "deps: missing packages:$missing; run as root: apt-get install$missing" >&2; exit 1
 fi
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 # shellcheck disable=SC2086
-$SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
+[ -z "$missing" ] || $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
+# shellcheck disable=SC2086
+[ -z "$optional" ] || $SUDO apt-get install -y -qq --no-install-recommends $optional >/dev/null 2>&1 ||
+    echo "deps: optional$optional not installed; the report test will skip its browser checks" >&2
