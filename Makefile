@@ -74,12 +74,12 @@ demo:
 	sh mk/demo.sh ./ema sample_data/GP-001 out/GP-001
 
 check:
-	@$(MAKE) --no-print-directory deps
+	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory all tests
 	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 check-long:
-	@$(MAKE) --no-print-directory deps
+	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
@@ -90,13 +90,13 @@ bench:
 
 # The sanitizer builds live in their own folders and run the whole suite.
 asan:
-	@$(MAKE) --no-print-directory deps
+	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory BUILD=build-asan \
 	    OPT="-O1 -g -fsanitize=address -fno-omit-frame-pointer" $(BUILD_ASAN_TARGETS)
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 EMA_BIN=build-asan/ema sh tests/run.sh build-asan
 
 ubsan:
-	@$(MAKE) --no-print-directory deps
+	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory BUILD=build-ubsan \
 	    OPT="-O1 -g -fsanitize=undefined -fno-sanitize-recover=undefined" $(BUILD_UBSAN_TARGETS)
 	@UBSAN_OPTIONS=print_stacktrace=1 EMA_BIN=build-ubsan/ema sh tests/run.sh build-ubsan

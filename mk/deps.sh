@@ -8,9 +8,11 @@ missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
 done
-# The report test renders report.html in headless Chromium; it is optional:
-# where the package cannot be had, that test skips its browser part.
-OPTIONAL="chromium"
+# With --tests: the report test renders report.html in headless Chromium.
+# It is optional: where the package cannot be had, that test skips its
+# browser part.
+OPTIONAL=""
+[ "${1:-}" = "--tests" ] && OPTIONAL="chromium"
 optional=""
 for p in $OPTIONAL; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || optional="$optional $p"
