@@ -751,6 +751,13 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
                 return st;
             ph = x;
         }
+        /* two starting modes that iterate onto one eigenpair would give a
+         * mode twice and lose another */
+        for (int k = 0; m->freqdep && k < nm; k++)
+            if (cabs(m->mlam[k] - l) <= 1e-6 * cabs(l))
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "two modes near %.2f Hz iterated onto one",
+                                     cabs(l) / two_pi);
         m->mlam[nm] = l;
         memcpy(m->mphi + (size_t)nm * n, ph, (size_t)n * sizeof *ph);
         nm++;

@@ -334,6 +334,78 @@ static void test_superposition(void)
     mdl_free(m);
 }
 
+/* The connector of ground contact g (contacts follow the description). */
+static const mdl_connector *ground_connector(const mdl_model *m, int g)
+{
+    for (int i = 0; i < mdl_nconnector(m); i++) {
+        const mdl_connector *c = mdl_connector_info(m, i);
+        if (c->b.kind == MDL_AT_GROUND && g-- == 0)
+            return c;
+    }
+    return NULL;
+}
+
+/* Property: on random asymmetric spiders (every parameter scaled by a
+ * log-uniform factor in [1/3, 3]) the modes are stable and the modal sum
+ * equals the direct solve under a point source. */
+static void test_random_spiders(uint64_t *seed)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    for (int trial = 0; trial < 6; trial++) {
+        mdl_model *m = spider(&o);
+        if (!m)
+            return;
+        ema_error e;
+        for (int i = 0; i < mdl_nparam(m); i++)
+            mdl_param_set(m, i, mdl_param_get(m, i) * rnd(seed, 1.0 / 3, 3.0), &e);
+        int n = mdl_ndof(m), ng = mdl_nground(m), neig;
+        double complex lam[22], phi[22 * 11];
+        int ok = mdl_eig(m, 1.0, &neig, lam, phi, &e) == EMA_OK && neig == 22;
+        for (int r = 0; ok && r < neig; r++)
+            ok = creal(lam[r]) < 0;
+        CHECK(ok, "random spider %d: 22 eigenvalues, all stable", trial);
+        double kb[8 * 11], cb[8 * 11], f[NF];
+        band(f);
+        mdl_matrices(m, 1.0, NULL, NULL, NULL, kb, cb);
+        static double complex t[11 * NF];
+        mdl_input in;
+        mdl_input_point_source_default(&in);
+        mdl_transmissibility(m, &in, NF, f, t, NULL, &e);
+        double sx = in.r_m * sin(in.alpha_rad), sy = -in.r_m * cos(in.alpha_rad);
+        double worst = 0;
+        for (int i = 0; i < NF; i++) {
+            double w = two_pi * f[i];
+            double complex force[11], q[11];
+            for (int a = 0; a < n; a++) {
+                force[a] = 0;
+                q[a] = 0;
+            }
+            for (int g = 0; g < ng; g++) {
+                const mdl_connector *c = ground_connector(m, g);
+                double r = hypot(c->b.x_m - sx, c->b.y_m - sy);
+                double complex u = exp(-in.beta_per_m * r) * cexp(-I * w * r / in.v_mps);
+                for (int a = 0; a < n; a++)
+                    force[a] += (kb[g * n + a] + I * w * cb[g * n + a]) * u;
+            }
+            for (int r = 0; r < neig; r++) {
+                double complex pf = 0;
+                for (int a = 0; a < n; a++)
+                    pf += phi[r * n + a] * force[a];
+                for (int a = 0; a < n; a++)
+                    q[a] += phi[r * n + a] * pf / (I * w - lam[r]);
+            }
+            for (int a = 0; a < n; a++)
+                worst = fmax(worst, cabs(q[a] - t[a * NF + i]) / (cabs(t[a * NF + i]) + 1e-3));
+        }
+        CHECK(worst < 1e-9, "random spider %d: modal sum equals direct solve, point source "
+                            "(%.2g)",
+              trial, worst);
+        mdl_free(m);
+    }
+}
+
 static void test_assembly(void)
 {
     mdl_spider_options o;
@@ -784,6 +856,7 @@ int main(void)
     test_two_dof(&seed);
     test_frequency_dependent_1dof();
     test_superposition();
+    test_random_spiders(&seed);
     test_assembly();
     test_symmetry_and_sources();
     test_extensions();
