@@ -406,21 +406,26 @@ static ema_status prune(idf *h, int nc, int *mask, ema_error *err)
  * damping comes out a third low).  The selected poles are therefore refined
  * by variable projection: minimise sum_o c_o^2 sum_k w_k^2 |H_o - Hs_o(lambda)|^2
  * over the poles, the residues being the LSFD solution for each trial set
- * (gsl_multifit_nlinear, trust region, finite-difference Jacobian).  For
+ * (gsl_multifit_nlinear, trust region, finite-difference Jacobian) on the
+ * data's leading singular components (virtual_outputs below).  For
  * white noise on H this is the least-squares output-error estimate, which is
  * consistent.  A refined set is kept only if every pole stays stable, in band,
  * below zeta_max and distinct (two poles converging onto one mean the pair was
  * not resolvable); otherwise the LSCF poles stand. */
 typedef struct {
     idf *h;
-    int nm;
+    int nm, nv;                 /* poles; virtual outputs */
     double wref;
-    const double *c;
+    const double complex *Hv;   /* [nv][nl] virtual data */
+    double complex *Rv, *Hsv;   /* [nv][nm] residues, [nv][nl] synthesis */
     ema_status st;
     ema_error *err;
 } refine_ctx;
 
 enum { REFINE_MAX_ITER = 40 };
+/* Converged when no pole coordinate moves by more than this (relative):
+ * far below the 1e-3 scatter between orders, so finer costs time for nothing. */
+#define REFINE_XTOL 1e-6
 /* Two refined poles closer than this (relative) have merged. */
 #define REFINE_MERGED 1e-3
 
@@ -430,22 +435,65 @@ static int refine_f(const gsl_vector *x, void *params, gsl_vector *fv)
     idf *h = c->h;
     for (int r = 0; r < c->nm; r++)
         h->lam[r] = c->wref * (gsl_vector_get(x, 2 * (size_t)r) + I * gsl_vector_get(x, 2 * (size_t)r + 1));
-    ema_status st = idf_lsfd_run(h->lsfd, h->nl, h->fb, h->wb, h->Hb, c->nm, h->lam, h->R, h->Hs,
-                                 c->err);
+    ema_status st = idf_lsfd_run_n(h->lsfd, h->nl, c->nv, h->fb, h->wb, c->Hv, c->nm, h->lam, c->Rv,
+                                 c->Hsv, c->err);
     if (st) {
         c->st = st;
         return GSL_EFAILED;
     }
     size_t q = 0;
+    for (int v = 0; v < c->nv; v++)
+        for (int k = 0; k < h->nl; k++) {
+            size_t at = (size_t)v * h->nl + k;
+            double complex d = h->wb[k] * (c->Hv[at] - c->Hsv[at]);
+            gsl_vector_set(fv, q++, creal(d));
+            gsl_vector_set(fv, q++, cimag(d));
+        }
+    return GSL_SUCCESS;
+}
+
+/* Virtual outputs for the refinement.  With the residues eliminated, the
+ * output-error cost is ||P_A^perp Y||_F^2 for the weighted, real-stacked data
+ * Y = [c_o w (Re H_o; Im H_o)] (2nl x no ni), so it depends on Y only through
+ * its column space: with Y = U S V^T it equals sum_j s_j^2 ||P^perp u_j||^2.
+ * The model A X has rank at most ncol = 2 nm + residual terms, so the ncol
+ * leading singular pairs carry the modal content and the rest is noise the
+ * model cannot follow; refining on them (s_j u_j as virtual FRFs) costs
+ * ncol instead of no ni LSFD right-hand sides. */
+static ema_status virtual_outputs(idf *h, int ncol, double complex **Hv_out, int *nv_out,
+                                  ema_error *err)
+{
+    int nl = h->nl, rows = 2 * nl, noi = h->no * h->ni, kmin = rows < noi ? rows : noi;
+    int nv = ncol < kmin ? ncol : kmin;
+    const double *c = idf_lscf_weights(h->lscf);
+    double *Y = malloc((size_t)rows * noi * sizeof *Y), *U = malloc((size_t)rows * kmin * sizeof *U);
+    double *sv = malloc((size_t)kmin * sizeof *sv), *sup = malloc((size_t)kmin * sizeof *sup);
+    double complex *Hv = malloc((size_t)nv * nl * sizeof *Hv);
+    if (!Y || !U || !sv || !sup || !Hv) {
+        free(Y), free(U), free(sv), free(sup), free(Hv);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    }
     for (int o = 0; o < h->no; o++)
         for (int i = 0; i < h->ni; i++)
-            for (int k = 0; k < h->nl; k++) {
-                size_t at = ((size_t)o * h->ni + i) * h->nl + k;
-                double complex d = c->c[o] * h->wb[k] * (h->Hb[at] - h->Hs[at]);
-                gsl_vector_set(fv, q++, creal(d));
-                gsl_vector_set(fv, q++, cimag(d));
+            for (int k = 0; k < nl; k++) {
+                size_t oi = (size_t)o * h->ni + i;
+                double complex v = c[o] * h->wb[k] * h->Hb[oi * nl + k];
+                Y[oi * rows + k] = creal(v), Y[oi * rows + nl + k] = cimag(v);
             }
-    return GSL_SUCCESS;
+    lapack_int info = LAPACKE_dgesvd(LAPACK_COL_MAJOR, 'S', 'N', rows, noi, Y, rows, sv, U, rows,
+                                     NULL, 1, sup);
+    if (info == 0)
+        for (int j = 0; j < nv; j++)
+            for (int k = 0; k < nl; k++)
+                Hv[(size_t)j * nl + k] =
+                    sv[j] * (U[(size_t)j * rows + k] + I * U[(size_t)j * rows + nl + k]) / h->wb[k];
+    free(Y), free(U), free(sv), free(sup);
+    if (info != 0) {
+        free(Hv);
+        return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "identify: SVD of the data failed");
+    }
+    *Hv_out = Hv, *nv_out = nv;
+    return EMA_OK;
 }
 
 static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
@@ -460,16 +508,26 @@ static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
         free(map);
         return EMA_OK;
     }
-    refine_ctx ctx = {h, nm, 2.0 * M_PI * h->par.f_hi_hz, idf_lscf_weights(h->lscf), EMA_OK, err};
-    size_t n = 2 * (size_t)h->no * h->ni * h->nl, np = 2 * (size_t)nm;
+    int ncol = 2 * nm + (h->par.residuals & IDF_RES_UPPER ? 2 : 0) +
+               (h->par.residuals & IDF_RES_LOWER ? 2 : 0);
+    double complex *Hv = NULL;
+    int nv = 0;
+    ema_status st = virtual_outputs(h, ncol, &Hv, &nv, err);
+    if (st) {
+        free(map);
+        return st;
+    }
+    double complex *Rv = malloc((size_t)nv * nm * sizeof *Rv), *Hsv = malloc((size_t)nv * h->nl * sizeof *Hsv);
+    refine_ctx ctx = {h, nm, nv, 2.0 * M_PI * h->par.f_hi_hz, Hv, Rv, Hsv, EMA_OK, err};
+    size_t n = 2 * (size_t)nv * h->nl, np = 2 * (size_t)nm;
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
     gsl_multifit_nlinear_workspace *w =
         gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, np);
     gsl_vector *x = gsl_vector_alloc(np);
-    if (!w || !x) {
+    if (!w || !x || !Rv || !Hsv) {
         gsl_multifit_nlinear_free(w);
         gsl_vector_free(x);
-        free(map);
+        free(map), free(Hv), free(Rv), free(Hsv);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
     }
     for (int r = 0; r < nm; r++) {
@@ -485,12 +543,12 @@ static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
     gsl_error_handler_t *old = gsl_set_error_handler_off();
     int info = 0, ok = gsl_multifit_nlinear_init(x, &fdf, w) == GSL_SUCCESS;
     if (ok) {
-        int gs = gsl_multifit_nlinear_driver(REFINE_MAX_ITER, 1e-8, 1e-10, 1e-10, NULL, NULL,
+        int gs = gsl_multifit_nlinear_driver(REFINE_MAX_ITER, REFINE_XTOL, 1e-8, 1e-8, NULL, NULL,
                                              &info, w);
         ok = gs == GSL_SUCCESS || gs == GSL_EMAXITER || gs == GSL_ENOPROG;
     }
     gsl_set_error_handler(old);
-    ema_status st = ctx.st;
+    st = ctx.st;
     if (ok && !st) {
         const gsl_vector *xf = gsl_multifit_nlinear_position(w);
         for (int r = 0; r < nm && ok; r++) {
@@ -510,7 +568,7 @@ static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
     }
     gsl_multifit_nlinear_free(w);
     gsl_vector_free(x);
-    free(map);
+    free(map), free(Hv), free(Rv), free(Hsv);
     return st;
 }
 

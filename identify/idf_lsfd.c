@@ -99,14 +99,15 @@ static void inv_jw(double om, double complex l, double *re, double *im)
     *re = a / d, *im = -b / d;
 }
 
-ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w,
+ema_status idf_lsfd_run_n(idf_lsfd *h, int nl, int nrhs, const double *f_hz, const double *w,
                         const double complex *H, int nm, const double complex *lam,
                         double complex *R, double complex *Hs, ema_error *err)
 {
-    if (nl < 1 || nl > h->nl_max)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "lsfd: %d lines, workspace for %d", nl,
-                             h->nl_max);
-    int rows = 2 * nl, nrhs = h->nrhs;
+    if (nl < 1 || nl > h->nl_max || nrhs < 1 || nrhs > h->nrhs)
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "lsfd: %d lines, %d FRFs; workspace for %d, %d", nl, nrhs,
+                             h->nl_max, h->nrhs);
+    int rows = 2 * nl;
     if (nm > h->nm_max)
         return ema_error_set(err, EMA_EARG, NULL, 0, "lsfd: %d poles, workspace for %d", nm,
                              h->nm_max);
@@ -183,6 +184,13 @@ ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w
                     h->S[(size_t)o * rows + k] + I * h->S[(size_t)o * rows + nl + k];
     }
     return EMA_OK;
+}
+
+ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w,
+                        const double complex *H, int nm, const double complex *lam,
+                        double complex *R, double complex *Hs, ema_error *err)
+{
+    return idf_lsfd_run_n(h, nl, h->nrhs, f_hz, w, H, nm, lam, R, Hs, err);
 }
 
 /* Sums of the 2x2 Gram matrix of [Re phi, Im phi]. */

@@ -25,6 +25,11 @@ ema_status idf_lsfd_run(idf_lsfd *h, int nl, const double *f_hz, const double *w
                         const double complex *H, int nm, const double complex *lam,
                         double complex *R, double complex *Hs, ema_error *err);
 
+/* The same for the first nrhs <= capacity FRFs of H ([nrhs][nl]). */
+ema_status idf_lsfd_run_n(idf_lsfd *h, int nl, int nrhs, const double *f_hz, const double *w,
+                          const double complex *H, int nm, const double complex *lam,
+                          double complex *R, double complex *Hs, ema_error *err);
+
 /* Modal phase collinearity of phi[n], 0..1 (not mean-centred, Pappa et al.). */
 double idf_mpc(const double complex *phi, int n);
 /* Mean phase deviation, degrees (Reynders et al.): |phi|-weighted mean angle
