@@ -108,6 +108,13 @@ static int up_to_date(const job *j)
     return sb.st_mtime >= newest_mtime;
 }
 
+/* A session that has a log but no up-to-date run.json ran and failed. */
+static int session_ran(const job *j)
+{
+    char log[EMA_PATH_MAX];
+    return !ema_path_join(log, sizeof log, j->out, "ema.log", NULL) && access(log, R_OK) == 0;
+}
+
 static pid_t start_job(job *j, const char *self)
 {
     ema_error err;
@@ -252,7 +259,7 @@ static void gather_row(const job *j, summary_row *row)
         failure_reason(j, row->reason, sizeof row->reason);
         break;
     case JOB_RUNNING: snprintf(row->status, sizeof row->status, "running"); break;
-    case JOB_PENDING: snprintf(row->status, sizeof row->status, "pending"); break;
+    case JOB_PENDING: snprintf(row->status, sizeof row->status, "not run"); break;
     }
 }
 
@@ -313,14 +320,17 @@ static ema_status write_summary(const job_list *L, const char *out_root, ema_err
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema batch ROOT_DIR -o OUT_ROOT [-j N] [--force] [--quiet]\n\n"
+            "usage: ema batch ROOT_DIR -o OUT_ROOT [-j N] [--force] [--summary-only] [--quiet]\n\n"
             "Runs `ema run` on every session folder (a folder holding session.ini) under\n"
             "ROOT_DIR, N at a time (default 1), into OUT_ROOT/<path of the session>.\n"
             "Each session's messages go to its ema.log; OUT_ROOT/summary.csv and\n"
             "summary.html list every session with its modes, cause, gain and status.\n"
             "A session whose outputs are complete and newer than its inputs is skipped\n"
-            "(--force runs it again).  Exit status 0 when every session succeeded, 3 when\n"
-            "some failed, 1 or 2 when the batch itself could not run.\n");
+            "(--force runs it again).  --summary-only runs nothing and only writes the\n"
+            "summary of what is in OUT_ROOT (e.g. after a Slurm array or GNU parallel did\n"
+            "the runs; see docs/batch.md).  Exit status 0 when every session succeeded, 3\n"
+            "when some failed (or, with --summary-only, have not run), 1 or 2 when the\n"
+            "batch itself could not run.\n");
 }
 
 static const char *self_path(void)
@@ -338,11 +348,12 @@ int ema_cmd_batch(int argc, char **argv)
     static const struct option opts[] = {{"output", required_argument, NULL, 'o'},
                                           {"jobs", required_argument, NULL, 'j'},
                                           {"force", no_argument, NULL, 'f'},
+                                          {"summary-only", no_argument, NULL, 's'},
                                           {"quiet", no_argument, NULL, 'q'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_root = NULL;
-    int jobs = 1, force = 0, c;
+    int jobs = 1, force = 0, summary_only = 0, c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "o:j:fqh", opts, NULL)) != -1) {
         switch (c) {
@@ -356,6 +367,7 @@ int ema_cmd_batch(int argc, char **argv)
             break;
         }
         case 'f': force = 1; break;
+        case 's': summary_only = 1; break;
         case 'q': cli_quiet = 1; break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("batch", "unknown option");
@@ -399,6 +411,20 @@ int ema_cmd_batch(int argc, char **argv)
         }
         if (!force && up_to_date(j))
             j->state = JOB_SKIPPED;
+        else if (summary_only)
+            j->state = session_ran(j) ? JOB_FAILED : JOB_PENDING;
+    }
+    if (summary_only) {
+        size_t bad = 0;
+        for (size_t i = 0; i < L.n; i++)
+            bad += L.items[i].state != JOB_SKIPPED;
+        ema_status st = write_summary(&L, out_root, &err);
+        free(L.items);
+        if (st)
+            return cli_fail(&err);
+        cli_note("batch: %zu sessions, %zu not finished; summary in %s/summary.csv", L.n, bad,
+                 out_root);
+        return bad ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
     }
 
     int tty = isatty(STDERR_FILENO);
