@@ -119,7 +119,7 @@ install: all
 	install -m 755 $(EMA_BIN) $(DESTDIR)$(PREFIX)/bin/ema
 	install -m 644 $(LIB) $(DESTDIR)$(PREFIX)/lib/libema.a
 	install -m 644 $(PUBLIC_HEADERS) $(DESTDIR)$(PREFIX)/include/ema/
-	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' -e 's|@REQUIRES@|$(PKGS)|' \
+	sed -e 's|@VERSION@|$(VERSION)|' -e 's|@REQUIRES@|$(PKGS)|' \
 	    mk/ema.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/ema.pc
 	install -m 644 docs/ema.1 $(DESTDIR)$(PREFIX)/share/man/man1/ema.1
 
