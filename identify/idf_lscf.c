@@ -38,6 +38,14 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* LAPACK's double-shift Hessenberg QR (no character arguments, so no hidden
+ * Fortran string lengths).  LAPACKE does not wrap it; dhseqr switches to the
+ * multishift code above n = 75, which measured twice as slow on these
+ * companion matrices (orders 2-120: 0.046 s against 0.086 s). */
+extern void dlahqr_(const int *wantt, const int *wantz, const int *n, const int *ilo,
+                    const int *ihi, double *h, const int *ldh, double *wr, double *wi,
+                    const int *iloz, const int *ihiz, double *z, const int *ldz, int *info);
+
 /* Ridge on the numerator Gram matrix relative to its diagonal: well above
  * the rounding level of a Cholesky factor of size 200 (~1e-13) and far below
  * any direction the band actually resolves. */
@@ -67,6 +75,7 @@ struct idf_lscf {
     double *U;                      /* [no*ni][P] numerators */
     double complex *lam, *shape;    /* pole output buffers: [pmax*ni], [pmax*ni][no] */
     double complex *v;              /* [pmax*ni][ni] right null vectors of A(z) */
+    double complex *g;              /* [P] L_p^-1 (1, z, z^2, ...) */
 };
 
 idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
@@ -115,10 +124,11 @@ idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
     s->lam = malloc(nn * sizeof(double complex));
     s->shape = malloc(nn * no * sizeof(double complex));
     s->v = malloc(nn * ni * sizeof(double complex));
+    s->g = malloc(P * sizeof(double complex));
     if (!s->costab || !s->sintab || !s->wa || !s->wb || !s->ga || !s->gb || !s->lag_a ||
         !s->lag_b || !s->glag_a || !s->glag_b || !s->c || !s->L || !s->Q || !s->T || !s->C ||
         !s->gather || !s->D || !s->Daa || !s->rhs || !s->sc || !s->ipiv || !s->comp || !s->wr ||
-        !s->wi || !s->vr || !s->U || !s->lam || !s->shape || !s->v) {
+        !s->wi || !s->vr || !s->U || !s->lam || !s->shape || !s->v || !s->g) {
         idf_lscf_free(s);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "lscf: out of memory for order %d, %d outputs",
                       p_max, no);
@@ -136,7 +146,7 @@ void idf_lscf_free(idf_lscf *s)
     free(s->lag_a), free(s->lag_b), free(s->glag_a), free(s->glag_b), free(s->c);
     free(s->L), free(s->Q), free(s->T), free(s->C), free(s->gather), free(s->D);
     free(s->Daa), free(s->rhs), free(s->sc), free(s->ipiv), free(s->comp), free(s->wr);
-    free(s->wi), free(s->vr), free(s->U), free(s->lam), free(s->shape), free(s->v);
+    free(s->wi), free(s->vr), free(s->U), free(s->lam), free(s->shape), free(s->v), free(s->g);
     free(s);
 }
 
@@ -354,9 +364,15 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
     if (ni == 1) {
         int ilo, ihi;
         info = LAPACKE_dgebal(LAPACK_COL_MAJOR, 'S', n, s->comp, n, &ilo, &ihi, s->sc);
-        if (info == 0)
-            info = LAPACKE_dhseqr(LAPACK_COL_MAJOR, 'E', 'N', n, ilo, ihi, s->comp, n, s->wr,
-                                  s->wi, NULL, n);
+        if (info == 0) {
+            int no_t = 0, no_z = 0, one = 1, fi = 0;
+            memcpy(s->vr, s->comp, (size_t)n * n * sizeof(double));
+            dlahqr_(&no_t, &no_z, &n, &ilo, &ihi, s->comp, &n, s->wr, s->wi, &one, &n, NULL, &n,
+                    &fi);
+            if (fi != 0) /* did not converge: the multishift driver from the same matrix */
+                info = LAPACKE_dhseqr(LAPACK_COL_MAJOR, 'E', 'N', n, ilo, ihi, s->vr, n, s->wr,
+                                      s->wi, NULL, n);
+        }
     } else {
         info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', n, s->comp, n, s->wr, s->wi, NULL, n,
                              s->vr, n);
@@ -394,7 +410,7 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
     out->shape = s->shape;
     if (nk == 0)
         return EMA_OK;
-    /* numerators: beta_o = -(1/c_o) L_p^-T Q_o[0..p][0..m) alpha */
+    /* numerators: beta_o = -(1/c_o) L_p^-T u_o with u_o = Q_o[0..p][0..m) alpha */
     int pp = p + 1;
     for (int o = 0; o < no; o++) {
         const double *Qo = s->Q + (size_t)o * M * P;
@@ -409,17 +425,24 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
             }
         }
     }
-    cblas_dtrsm(CblasColMajor, CblasLeft, CblasLower, CblasTrans, CblasNonUnit, pp, no * ni, 1.0,
-                s->L, P, s->U, pp);
+    /* B_o(z) = zvec^T beta_o = -(1/c_o) (L_p^-1 zvec)^T u_o: one complex forward
+     * substitution per pole instead of a triangular solve per output */
     for (int e = 0; e < nk; e++) {
-        double complex z = cexp(-s->lam[e] * s->dt);
+        double complex z = cexp(-s->lam[e] * s->dt), zj = 1.0;
+        double complex *g = s->g;
+        for (int j = 0; j < pp; j++, zj *= z) {
+            double complex acc = zj;
+            for (int q = 0; q < j; q++)
+                acc -= s->L[(size_t)q * P + j] * g[q];
+            g[j] = acc / s->L[(size_t)j * P + j];
+        }
         for (int o = 0; o < no; o++) {
             double complex acc = 0.0;
             for (int cidx = 0; cidx < ni; cidx++) {
-                const double *beta = s->U + (size_t)(o * ni + cidx) * pp;
+                const double *u = s->U + (size_t)(o * ni + cidx) * pp;
                 double complex b = 0.0;
-                for (int r = p; r >= 0; r--)
-                    b = b * z + beta[r];
+                for (int j = 0; j < pp; j++)
+                    b += g[j] * u[j];
                 acc += b * s->v[(size_t)e * ni + cidx];
             }
             s->shape[(size_t)e * no + o] = -acc / s->c[o];
