@@ -132,3 +132,6 @@ clean:
 	rm -rf build build-asan build-ubsan ema out
 
 -include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)
+
+# Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
+-include $(wildcard mk/*.mk)
