@@ -751,7 +751,6 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
             h->npole++;
         }
     }
-    r->orders_used = par->p_max;
     int ncl;
     double dc;
     if ((st = idf_select(h->poles, h->npole, no, par, h->cl, &ncl, &dc, err)))

@@ -85,7 +85,6 @@ typedef struct {
     int nline;
     double *f_line_hz;          /* f_line_hz: [nline] band lines used, Hz */
     double complex *H_syn;      /* H_syn: [no][ni][nline] LSFD synthesis, units of H */
-    int orders_used;            /* highest order the data allowed (== p_max) */
 } idf_result;
 
 typedef struct idf idf;
@@ -98,9 +97,11 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err);
  *   f_hz: [nf] evenly spaced line frequencies, Hz
  *   H:    [no][ni][nf] complex FRFs (here transmissibilities, (m/s^2)/(m/s^2))
  *   w:    [nf] line weights >= 0 (0 masks a line), or NULL for all ones
- * Errors: EMA_EDATA (NaN/Inf in H in the band, too few lines, all-zero
- * output), EMA_ERANGE (order larger than the lines allow, band outside the
- * data), EMA_ENUMERIC.  The result stays valid until the next run or free. */
+ * Errors: EMA_EDATA (NaN/Inf in H on a used line, too few lines, all-zero
+ * output, no pole near a --pick), EMA_ERANGE (order larger than the lines
+ * allow), EMA_ENUMERIC.  The result stays valid until the next run or free.
+ * Besides the workspaces of idf_create, a run allocates only data-dependent
+ * scratch: the clustering's distance matrix and the refinement's. */
 ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const double *w,
                    ema_error *err);
 
@@ -114,7 +115,8 @@ double idf_mac(const double complex *a, const double complex *b, int n);
 /* The `ema identify` stage without argument parsing or printing: reads
  * out_dir/frf.uff (and acquire.json for the specimen), identifies, and
  * writes modes.json, modes.uff and stabilisation.csv in one group commit.
- * When res_out is not NULL, *res_out receives the number of modes. */
+ * When nmode_out is not NULL it receives the number of modes.  Errors name
+ * the file (and line) at fault. */
 ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_out,
                          ema_error *err);
 

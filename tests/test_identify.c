@@ -726,6 +726,78 @@ static void test_pick_drop(uint64_t seed)
     ds_free(&d);
 }
 
+/* Masked lines (weight 0, even NaN there), the highest orders, and the
+ * stabilisation classes of the selected clusters. */
+static void test_weights_orders(uint64_t seed)
+{
+    dataset d;
+    make_five(&d, 1, 0.01, seed);
+    double *w = malloc((size_t)d.nf * sizeof *w);
+    for (int k = 0; k < d.nf; k++)
+        w[k] = (k % 7 == 3 || (d.f[k] > 36.0 && d.f[k] < 39.0)) ? 0.0 : 1.0;
+    for (int k = 0; k < d.nf; k++)
+        if (w[k] == 0.0)
+            d.H[5 * d.nf + k] = NAN; /* a masked line is never read */
+    idf_params par = idf_default_params();
+    ema_error err;
+    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    ema_status st = h ? idf_run(h, d.f, d.H, w, &err) : err.code;
+    if (st)
+        printf("# idf_run: %s\n", err.message);
+    const idf_result *res = st ? NULL : idf_get_result(h);
+    if (res) {
+        double ef, ez, mac;
+        compare(res, &d, NMODE, &ef, &ez, &mac, 0);
+        CHECK(res->nmode == NMODE && ef <= 0.005 && ez <= 0.05 && mac >= 0.98 &&
+              res->nline < 231 - 25,
+              "masked lines (%d used, NaN on masked ones): %d modes, f %.3g %%, zeta %.3g %%, MAC %.5f",
+              res->nline, res->nmode, 100 * ef, 100 * ez, mac);
+    } else {
+        CHECK(0, "masked lines: identify runs");
+    }
+    idf_free(h);
+    free(w);
+    ds_free(&d);
+    make_five(&d, 1, 0.01, seed);
+    par.p_max = 200;
+    res = identify(&h, &d, &par, &err, &st);
+    if (res) {
+        double ef, ez, mac;
+        compare(res, &d, NMODE, &ef, &ez, &mac, 0);
+        CHECK(res->nmode == NMODE && ef <= 0.005 && ez <= 0.05 && mac >= 0.98,
+              "orders 2-200: %d modes, f %.3g %%, zeta %.3g %%, MAC %.5f", res->nmode, 100 * ef,
+              100 * ez, mac);
+        /* poles of orders 120-200 near the truth stay sane */
+        int near = 0, high = 0, stable = 0;
+        for (int i = 0; i < res->nstab; i++) {
+            const idf_stab_pole *sp = &res->stab[i];
+            if (sp->order < 120)
+                continue;
+            for (int r = 0; r < NMODE; r++)
+                if (fabs(sp->freq_hz - TRUE_F[r]) < 0.01 * TRUE_F[r]) {
+                    high++;
+                    near += fabs(sp->zeta - TRUE_Z[r]) < 0.1 * TRUE_Z[r];
+                }
+            if (sp->mode >= 0)
+                stable += sp->cls == 's' || sp->cls == 'v';
+        }
+        /* 41 orders x 5 modes = 205 poles if every order held every mode */
+        CHECK(high >= 0.8 * 205 && near >= 0.8 * high,
+              "orders 120-200: %d poles within 1 %% of a true frequency (of 205), %d of them with "
+              "its damping within 10 %%", high, near);
+        int members = 0;
+        for (int i = 0; i < res->nstab; i++)
+            members += res->stab[i].order >= 120 && res->stab[i].mode >= 0;
+        CHECK(members > 0 && stable >= 0.8 * members,
+              "orders 120-200: %d of %d poles of the selected clusters are stable in f and shape",
+              stable, members);
+    } else {
+        CHECK(0, "orders 2-200: identify runs");
+    }
+    idf_free(h);
+    ds_free(&d);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_identify", 20261213);
@@ -741,6 +813,7 @@ int main(void)
     test_multiref(seed);
     test_stage_multiref(seed);
     test_pick_drop(seed);
+    test_weights_orders(seed);
     test_bad_inputs(seed);
     return th_done();
 }
