@@ -41,6 +41,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         const uff_55 *m = uff_get_55(f, i);
         const uff_82 *t = uff_get_82(f, i);
         const uff_151 *h = uff_get_151(f, i);
+        const uff_164 *u = uff_get_164(f, i);
         if (r)
             w = r->binary ? uff_write_58b(fp, "fuzz", r, r->byte_order, &err)
                           : uff_write_58(fp, "fuzz", r, &err);
@@ -53,6 +54,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             w = uff_write_82(fp, "fuzz", t, &err);
         else if (h)
             w = uff_write_151(fp, "fuzz", h, &err);
+        else if (u)
+            w = uff_write_164(fp, "fuzz", u, &err);
         /* Values the file held may not fit the writer's fields (EMA_EARG,
          * EMA_ERANGE); those datasets are simply not written. */
         written += w == EMA_OK;
