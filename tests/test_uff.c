@@ -14,6 +14,7 @@
 #include "ema_error.h"
 #include "harness.h"
 #include "uff.h"
+#include "uff_impl.h"
 
 static char tmpdir[] = "/tmp/ema_test_uff_XXXXXX";
 
@@ -1102,6 +1103,72 @@ static void test_number_spellings(uint64_t *rng)
     uff_file_free(f);
 }
 
+/* ---- the UTF-8 validator against a reference encoder ---- */
+
+/* The obvious encoder of one code point; returns its length. */
+static int ref_utf8(unsigned cp, unsigned char *b)
+{
+    if (cp < 0x80) {
+        b[0] = (unsigned char)cp;
+        return 1;
+    }
+    if (cp < 0x800) {
+        b[0] = (unsigned char)(0xC0 | cp >> 6);
+        b[1] = (unsigned char)(0x80 | (cp & 0x3F));
+        return 2;
+    }
+    if (cp < 0x10000) {
+        b[0] = (unsigned char)(0xE0 | cp >> 12);
+        b[1] = (unsigned char)(0x80 | ((cp >> 6) & 0x3F));
+        b[2] = (unsigned char)(0x80 | (cp & 0x3F));
+        return 3;
+    }
+    b[0] = (unsigned char)(0xF0 | cp >> 18);
+    b[1] = (unsigned char)(0x80 | ((cp >> 12) & 0x3F));
+    b[2] = (unsigned char)(0x80 | ((cp >> 6) & 0x3F));
+    b[3] = (unsigned char)(0x80 | (cp & 0x3F));
+    return 4;
+}
+
+static void test_utf8(uint64_t *rng)
+{
+    int bad = 0;
+    unsigned char b[4];
+    for (unsigned cp = 0; cp <= 0x10FFFF; cp++) {
+        if (cp >= 0xD800 && cp <= 0xDFFF)
+            continue;
+        int n = ref_utf8(cp, b);
+        bad += uff_utf8_seq(b, (size_t)n) != (size_t)n || (n > 1 && uff_utf8_seq(b, (size_t)n - 1));
+    }
+    CHECK(bad == 0, "every code point's encoding is accepted whole, and refused cut short (%d bad)",
+          bad);
+    /* Random bytes: accepted exactly when they are some code point's encoding. */
+    bad = 0;
+    for (int k = 0; k < 200000; k++) {
+        uint64_t u = th_rand_u64(rng);
+        unsigned char r[4] = {(unsigned char)(0x80 | u), (unsigned char)(u >> 8),
+                              (unsigned char)(u >> 16), (unsigned char)(u >> 24)};
+        if (k % 2)
+            for (int q = 1; q < 4; q++)
+                r[q] = (unsigned char)(0x80 | (r[q] & 0x3F)); /* mostly continuation bytes */
+        size_t len = uff_utf8_seq(r, 4);
+        int is_code = 0;
+        for (int n = 2; n <= 4 && !is_code; n++) {
+            /* Decode n bytes the naive way and see whether encoding gives them back. */
+            unsigned cp = r[0] & (0x7F >> n);
+            for (int q = 1; q < n; q++)
+                cp = cp << 6 | (r[q] & 0x3F);
+            unsigned char e[4];
+            if (cp <= 0x10FFFF && !(cp >= 0xD800 && cp <= 0xDFFF) && ref_utf8(cp, e) == n &&
+                !memcmp(e, r, (size_t)n))
+                is_code = n;
+        }
+        bad += len != (size_t)is_code;
+    }
+    CHECK(bad == 0, "200000 random byte strings: accepted exactly when they encode a code point "
+                    "(%d disagree)", bad);
+}
+
 /* ---- the fuzz corpus, replayed ---- */
 
 static void test_corpus(void)
@@ -1162,6 +1229,7 @@ int main(void)
     test_random_sets(&rng);
     test_random_geometry(&rng);
     test_number_spellings(&rng);
+    test_utf8(&rng);
     {
         uff_file *f = NULL;
         ema_error err;
