@@ -52,5 +52,6 @@ int ema_cmd_batch(int argc, char **argv);
 int ema_cmd_report(int argc, char **argv);
 int ema_cmd_study(int argc, char **argv);
 int ema_cmd_model(int argc, char **argv);
+int ema_cmd_uff(int argc, char **argv);
 
 #endif

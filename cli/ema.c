@@ -22,8 +22,9 @@ static const command commands[] = {
     {"study", ema_cmd_study, "parametric studies of the paper's section 4.2 (CSV and PNG)"},
     {"model", ema_cmd_model, "spider model files, complex modes, the default-parameter tuning"},
     {"report", ema_cmd_report, "report.html: plots and tables of everything in OUT_DIR"},
-    {"run", ema_cmd_run, "every stage on one session: acquire, identify, fit, report"},
+    {"run", ema_cmd_run, "every stage on one session: acquire, identify, fit, diagnose, report"},
     {"batch", ema_cmd_batch, "every session folder under ROOT, N at a time, with a summary"},
+    {"uff", ema_cmd_uff, "check and list UFF files, or rewrite one in the plain layout"},
     {NULL, NULL, NULL},
 };
 
