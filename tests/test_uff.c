@@ -215,6 +215,43 @@ static void roundtrip_58(int ord_type, int even, int binary, int byte_order, uin
     free(m.text);
 }
 
+/* Text written, read, written as 58b, read, written as text again: the
+ * same bytes, so nothing is lost or altered through either form. */
+static void test_ascii_binary_ascii(uint64_t *rng)
+{
+    enum { N = 129 };
+    static double x[N];
+    static double complex y[N];
+    static const int types[4] = {2, 4, 5, 6};
+    int same = 0;
+    for (int k = 0; k < 8; k++) {
+        uff_58 r;
+        make_58(&r, N, types[k % 4], k / 4, x, y, rng);
+        mem a, b, c;
+        ema_error err;
+        uff_file *f1 = NULL, *f2 = NULL;
+        open_mem(&a);
+        uff_write_58(a.fp, "a", &r, &err);
+        close_mem(&a);
+        open_mem(&b);
+        if (!uff_read_buffer("a", a.text, a.len, &f1, &err))
+            uff_write_58b(b.fp, "b", uff_get_58(f1, 0), 2 - k % 2, &err);
+        close_mem(&b);
+        open_mem(&c);
+        if (!uff_read_buffer("b", b.text, b.len, &f2, &err))
+            uff_write_58(c.fp, "c", uff_get_58(f2, 0), &err);
+        close_mem(&c);
+        same += a.len > 0 && a.len == c.len && !memcmp(a.text, c.text, a.len);
+        uff_file_free(f1);
+        uff_file_free(f2);
+        free(a.text);
+        free(b.text);
+        free(c.text);
+    }
+    CHECK(same == 8, "58 text -> 58b -> 58 text gives the same bytes (%d of 8 data types and "
+                     "spacings)", same);
+}
+
 static void test_roundtrips(uint64_t *rng)
 {
     roundtrip_58(UFF_COMPLEX_DOUBLE, 1, 0, 0, rng, "58 complex double even");
@@ -1222,6 +1259,7 @@ int main(void)
         return 1;
     }
     test_roundtrips(&rng);
+    test_ascii_binary_ascii(&rng);
     test_roundtrip_geometry(&rng);
     test_fixtures(&rng);
     test_bad_inputs();
