@@ -20,6 +20,7 @@ static void diagnose_usage(FILE *fp)
             "(cause, baseline and extended errors, gain, every candidate, where the baseline\n"
             "fails) and prints a table.  Reads fit.json when present.\n\n"
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
+            "      --frf-share X  weight of the FRF block against the modal block\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -34,6 +35,7 @@ int ema_cmd_diagnose(int argc, char **argv)
 {
     static const struct option opts[] = {
         {"session", required_argument, NULL, 's'},
+        {"frf-share", required_argument, NULL, 'f'},
         {"quiet", no_argument, NULL, 'q'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
@@ -47,6 +49,14 @@ int ema_cmd_diagnose(int argc, char **argv)
         case 's':
             session = optarg;
             break;
+        case 'f': {
+            char *end;
+            p.calib.frf_share = strtod(optarg, &end);
+            if (end == optarg || *end || !(p.calib.frf_share > 0))
+                return cli_usage_error("diagnose", "--frf-share '%s' is not a positive number",
+                                       optarg);
+            break;
+        }
         case 'q':
             cli_quiet = 1;
             break;

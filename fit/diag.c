@@ -15,10 +15,12 @@
  *   F = mean_o n_o / (n_o + 1) * e(H_train, H_test)
  * (n_o training repeats), since the test repeat carries one repeat's noise
  * and the training mean 1/n_o of it.  Decision (docs/diagnosis.md):
- *   - baseline excess X = E_base - F <= tau_none F: cause "none";
- *   - else the candidate with the lowest E wins if it removes at least
- *     min_gain of X and its per-point improvement is significant
- *     (mean / standard error >= z_min); otherwise "unexplained".
+ *   - the candidate with the lowest E wins if it removes at least min_gain
+ *     of the baseline's excess X = E_base - F and its per-point improvement
+ *     is significant (mean / standard error >= z_min);
+ *   - else "none" when X <= tau_none F (the baseline is as good as the
+ *     noise and the richness no candidate captures allow), else
+ *     "unexplained".
  * Extra parameters are not rewarded for their own sake: they must lower the
  * error on a repeat the fit never saw, by a margin set by the noise.
  * Locating the failure uses the baseline's held-out misfit per group of
@@ -78,13 +80,17 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
 diag_params diag_default_params(void)
 {
     diag_params p = {.calib = fit_calib_default_params(),
-                     .baseline_starts = 2,
-                     .candidate_starts = 2,
+                     .baseline_starts = 1,
+                     .candidate_starts = 1,
                      .max_lines = 80,
-                     .tau_none = 0.25,
+                     .tau_none = 1.5,
                      .min_gain = 0.3,
                      .z_min = 3.0};
-    p.calib.lsq.max_iter = 60;
+    p.calib.lsq.max_iter = 50;
+    /* the held-out test is on the FRFs: let them dominate the fits, so that
+     * biases of the identified damping ratios do not pull the models off
+     * the measured FRFs */
+    p.calib.frf_share = 5;
     return p;
 }
 
@@ -224,6 +230,86 @@ static void run_model(model_run *mr, const fit_inputs *in, const split *s, const
             sum += mr->e_pt[o];
     mr->E_test = sum / s->ntest;
     memcpy(mr->pr, mr->r->pair, sizeof mr->pr);
+}
+
+/* Value of a baseline parameter by name; NAN when absent. */
+static double base_value(const mdl_model *b, const char *name)
+{
+    int j = mdl_param_find(b, name);
+    return j >= 0 ? mdl_param_get(b, j) : NAN;
+}
+
+static void set_if(mdl_model *m, const char *name, double v)
+{
+    int j = mdl_param_find(m, name);
+    if (j >= 0 && isfinite(v) && v > 0)
+        mdl_param_set(m, j, v, NULL);
+}
+
+/* Start a candidate at the calibrated baseline: copy the parameters both
+ * share, then map the ones the extension renames or splits so that the
+ * candidate starts as close to the baseline's behaviour as its structure
+ * allows (mirrored legs start equal; split bodies and segmented legs keep
+ * the baseline's masses and inertias; neutral extension values stay). */
+static void start_from_baseline(mdl_model *c, const mdl_model *b)
+{
+    mdl_spider_params def;
+    mdl_spider_default_params(&def);
+    double mb = base_value(b, "m_body"), ip = base_value(b, "i_pitch"), ir = base_value(b, "i_roll");
+    /* the candidate's own defaults, before copying, give its split shares */
+    double mc = base_value(c, "m_ceph"), ma = base_value(c, "m_abd");
+    double mleg_def[MDL_NPAIR], mdist_def[MDL_NPAIR];
+    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
+    char name[MDL_NAME_MAX];
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
+        mleg_def[k] = base_value(c, name);
+        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
+        mdist_def[k] = base_value(c, name);
+    }
+    mdl_params_copy_by_name(c, b);
+    if (isfinite(mc) && isfinite(ma) && isfinite(mb)) {
+        double f = mb / (mc + ma);
+        set_if(c, "m_ceph", mc * f);
+        set_if(c, "m_abd", ma * f);
+        static const char *const ipn[2] = {"i_pitch_ceph", "i_pitch_abd"};
+        static const char *const irn[2] = {"i_roll_ceph", "i_roll_abd"};
+        for (int k = 0; k < 2; k++) {
+            set_if(c, ipn[k], base_value(c, ipn[k]) * ip / def.i_pitch);
+            set_if(c, irn[k], base_value(c, irn[k]) * ir / def.i_roll);
+        }
+    }
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        if (!isfinite(mdist_def[k]))
+            continue;
+        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
+        double mtot = base_value(b, name), share = mleg_def[k] / (mleg_def[k] + mdist_def[k]);
+        set_if(c, name, mtot * share);
+        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
+        set_if(c, name, mtot * (1 - share));
+    }
+    /* pedicel and knees start stiff (near the top of their boxes), so the
+     * split body and the segmented legs start close to the rigid baseline */
+    for (int j = 0; j < mdl_nparam(c); j++) {
+        const mdl_param *pi = mdl_param_info(c, j);
+        if (!strncmp(pi->name, "k_knee", 6) || !strcmp(pi->name, "k_ped") ||
+            !strcmp(pi->name, "kp_ped") || !strcmp(pi->name, "kr_ped"))
+            mdl_param_set(c, j, sqrt(pi->value * pi->hi), NULL);
+    }
+    /* asymmetric: every per-leg parameter from its mirrored pair */
+    for (int j = 0; j < mdl_nparam(c); j++) {
+        const mdl_param *pi = mdl_param_info(c, j);
+        const char *us = strrchr(pi->name, '_');
+        if (!us || mdl_param_find(b, pi->name) >= 0)
+            continue;
+        int leg = mdl_leg_index(us + 1);
+        if (leg < 0 || strlen(us + 1) != 3)
+            continue;
+        snprintf(name, sizeof name, "%.*s_%s", (int)(us - pi->name), pi->name, us + 2);
+        double v = base_value(b, name);
+        if (isfinite(v))
+            mdl_param_set(c, j, v, NULL);
+    }
 }
 
 /* --- model-free patterns of the identified shapes ----------------------- */
@@ -663,8 +749,10 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         st = base.st;
         goto out;
     }
-    say(&p, "diagnose: baseline held-out error %.4g (%.2f x noise), train %.4g", base.E_test,
-        base.E_test / s.F, base.E_train);
+    say(&p, "diagnose: baseline held-out error %.4g (%.2f x noise), train %.4g, cost %.4g (%d "
+            "iterations, %ld evaluations)",
+        base.E_test, base.E_test / s.F, base.E_train, base.r->cost, base.r->lsq.iterations,
+        base.r->lsq.n_evals);
 
     cp.lsq.n_starts = p.candidate_starts;
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
@@ -678,7 +766,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         if (!mr->m) {
             mr->st = cerr.code ? cerr.code : EMA_EARG;
         } else {
-            mdl_params_copy_by_name(mr->m, base.m);
+            start_from_baseline(mr->m, base.m);
             run_model(mr, &in, &s, &d, &cp, &cerr);
         }
         if (mr->st != EMA_OK) {
@@ -698,8 +786,11 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         mr->z = se > 0 ? mean / se : (mean > 0 ? 1e3 : 0);
         double X = base.E_test - s.F;
         mr->explained = X > 0 ? (base.E_test - mr->E_test) / X : 0;
-        say(&p, "diagnose: %-27s held-out %.4g (%.2f x noise), explains %.0f%% of the excess, z %.1f",
-            mr->name, mr->E_test, mr->E_test / s.F, 100 * mr->explained, mr->z);
+        say(&p,
+            "diagnose: %-27s held-out %.4g (%.2f x noise), explains %.0f%% of the excess, z %.1f "
+            "(train %.4g, cost %.4g, %d free, %d iterations, %ld evaluations)",
+            mr->name, mr->E_test, mr->E_test / s.F, 100 * mr->explained, mr->z, mr->E_train,
+            mr->r->cost, mr->r->nfree, mr->r->lsq.iterations, mr->r->lsq.n_evals);
     }
 
     /* the decision */
@@ -709,13 +800,14 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         if (cand[ci].st == EMA_OK && (best < 0 || cand[ci].E_test < cand[best].E_test))
             best = ci;
     const char *cause, *why;
-    if (X <= p.tau_none * s.F) {
-        cause = "none";
-        why = "the baseline's held-out error is within the repeat-noise floor";
-    } else if (best >= 0 && cand[best].explained >= p.min_gain && cand[best].z >= p.z_min) {
+    if (X > 0 && best >= 0 && cand[best].explained >= p.min_gain && cand[best].z >= p.z_min) {
         cause = cand_names[best];
         why = "the best candidate removes enough of the baseline's held-out excess error, "
               "significantly";
+    } else if (X <= p.tau_none * s.F) {
+        cause = "none";
+        why = "no candidate helps and the baseline's held-out error is consistent with the "
+              "repeat noise";
     } else {
         cause = "unexplained";
         why = "the baseline fails on held-out data and no candidate removes enough of it";

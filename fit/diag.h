@@ -28,11 +28,13 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o);
 
 typedef struct {
     fit_calib_params calib; /* how every model is fitted (the baseline's settings) */
-    int baseline_starts;    /* starts of the baseline refit on the training data (2) */
-    int candidate_starts;   /* starts per candidate (2) */
+    int baseline_starts;    /* starts of the baseline refit on the training data (1:
+                               from fit.json's calibrated values) */
+    int candidate_starts;   /* starts per candidate (1: from the baseline) */
     int max_lines;          /* FRF lines of the band used, at most (80) */
-    double tau_none;        /* the baseline is adequate when its held-out excess error is at
-                               most tau_none x the repeat-noise floor (0.25) */
+    double tau_none;        /* with no candidate winning, the baseline is adequate when its
+                               held-out excess error is at most tau_none x the repeat-noise
+                               floor (1.5) */
     double min_gain;        /* a candidate must remove at least this fraction of the
                                baseline's held-out excess error (0.3) */
     double z_min;           /* ... and its held-out improvement must exceed z_min standard

@@ -23,6 +23,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* Residual of a trial point the model cannot evaluate (per entry; residuals
+ * are in units of their noise, so this is far above any real misfit). */
+static const double PENALTY = 1e4;
 /* Starts sit at least this fraction of the box inside it: a start on a
  * bound (a loss factor at its neutral 0) would have zero gradient there. */
 static const double START_EDGE = 0.02;
@@ -42,7 +45,8 @@ struct fit_lsq {
     void *ctx;
     ema_error *err;
     ema_status fstatus;
-    long n_evals;
+    int first_eval;     /* 1 until a start's initial point has been evaluated */
+    long n_evals, n_penalised;
 };
 
 fit_lsq_params fit_lsq_default_params(void)
@@ -120,6 +124,16 @@ static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
             }
         }
     }
+    if (st != EMA_OK && !w->first_eval) {
+        /* a trial point the model cannot evaluate (an eigenvalue iteration
+         * that does not converge, say): a large residual makes the trust
+         * region reject the step and shrink, instead of ending the start */
+        for (int i = 0; i < w->nres; i++)
+            gsl_vector_set(r, (size_t)i, PENALTY);
+        w->n_penalised++;
+        return GSL_SUCCESS;
+    }
+    w->first_eval = 0;
     if (st != EMA_OK) {
         w->fstatus = st;
         return GSL_EBADFUNC;
@@ -203,6 +217,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     w->ctx = ctx;
     w->err = err;
     w->n_evals = 0;
+    w->n_penalised = 0;
     for (int j = 0; j < w->npar; j++) {
         w->lnlo[j] = fwd(w, j, lo[j]);
         w->lnw[j] = fwd(w, j, hi[j]) - w->lnlo[j];
@@ -231,6 +246,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp), START_EDGE));
         }
         w->fstatus = EMA_OK;
+        w->first_eval = 1;
         w->cost[s] = INFINITY;
         int info = 0, gs = gsl_multifit_nlinear_init(w->u0, &fdf, w->ws);
         if (gs == GSL_SUCCESS)
@@ -265,6 +281,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             w->pp.n_starts, cost, iters, res->cost);
     }
     res->n_evals = w->n_evals;
+    res->n_penalised = w->n_penalised;
     if (res->best_start < 0) {
         if (err)
             *err = first_err;

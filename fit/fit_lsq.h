@@ -14,8 +14,8 @@
 
 /* Residuals r(p): p: [npar] physical units, all > 0; r: [nres] out,
  * dimensionless (already divided by their standard deviations).  Return
- * EMA_OK or an error (filled into err); a failing evaluation ends the start
- * it belongs to. */
+ * EMA_OK or an error (filled into err).  A failure at a start's initial
+ * point ends that start; at a trial point it counts as a rejected step. */
 typedef ema_status (*fit_lsq_fn)(const double *p, double *r, void *ctx, ema_error *err);
 
 /* One line of progress text, no newline. */
@@ -40,6 +40,7 @@ typedef struct {
     int n_at_best;      /* starts ending within 1e-6 relative cost of the best */
     int iterations;     /* LM iterations of the best start */
     long n_evals;       /* residual evaluations over all starts */
+    long n_penalised;   /* trial points the residual function refused (rejected steps) */
     int at_bound[64];   /* first 64 parameters: 1 when the optimum sits on a bound */
 } fit_lsq_result;
 
