@@ -82,6 +82,8 @@ int main(void)
     snprintf(args, sizeof args, "%s", bad);
     CHECK(run(args, out) == 1, "a bad value: exit 1");
     text = tmpdir_slurp(out);
+    if (text && strchr(text, '\n'))
+        *strchr(text, '\n') = '\0';
     char want[1024];
     snprintf(want, sizeof want, "ema: %s:19: ", bad);
     CHECK(text && strstr(text, want), "the error names the file and line 19 (%s)", text ? text : "");
