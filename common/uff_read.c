@@ -582,7 +582,7 @@ static ema_status read_axis(reader *r, long start, const char *what, uff_axis *a
     a->force_exp = (int)v[2];
     a->temp_exp = (int)v[3];
     copy_text(trim(columns(&ln, 25, 46)), a->label, sizeof a->label, 1);
-    copy_text(trim(columns(&ln, 46, SIZE_MAX)), a->unit, sizeof a->unit, 1);
+    copy_text(trim(columns(&ln, 46, 67)), a->unit, sizeof a->unit, 1);
     return EMA_OK;
 }
 
