@@ -173,10 +173,11 @@ static void find_specimen(stage_data *d, const char *out_dir)
             fclose(fp);
             json_t *j = ema_json_read(p, &e);
             const char *s = j ? json_string_value(json_object_get(j, "specimen")) : NULL;
-            if (s && *s)
+            int found = s && *s;
+            if (found)
                 snprintf(d->specimen, sizeof d->specimen, "%s", s);
             json_decref(j);
-            if (s && *s)
+            if (found)
                 return;
         }
     }
