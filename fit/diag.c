@@ -17,7 +17,8 @@
  * and the training mean 1/n_o of it.  Decision (docs/diagnosis.md):
  *   - the candidate with the lowest E wins if it removes at least min_gain
  *     of the baseline's excess X = E_base - F and its per-point improvement
- *     is significant (mean / standard error >= z_min);
+ *     is significant (mean / standard error >= z_min) and at least
+ *     min_gain_noise of the noise floor;
  *   - else "none" when X <= tau_none F (the baseline is as good as the
  *     noise and the richness no candidate captures allow), else
  *     "unexplained".
@@ -85,12 +86,13 @@ diag_params diag_default_params(void)
                      .max_lines = 80,
                      .tau_none = 1.5,
                      .min_gain = 0.3,
-                     .z_min = 3.0};
+                     .z_min = 3.0,
+                     .min_gain_noise = 0.25};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that
      * biases of the identified damping ratios do not pull the models off
      * the measured FRFs */
-    p.calib.frf_share = 5;
+    p.calib.frf_share = 100;
     return p;
 }
 
@@ -309,6 +311,30 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
         double v = base_value(b, name);
         if (isfinite(v))
             mdl_param_set(c, j, v, NULL);
+    }
+}
+
+/* Candidates whose extension has its own resonance (pedicel, knees). */
+static int has_soft_start(diag_candidate c)
+{
+    return c == DIAG_BODY_SPLIT || c == DIAG_LEG_FLEXIBILITY;
+}
+
+/* Put the pedicel and knee springs and dampers back to the builder's
+ * defaults (soft: resonances at a few hundred Hz) and halve the springs,
+ * which brings those resonances into the upper band. */
+static void soften(mdl_model *m, const double *defaults)
+{
+    for (int j = 0; j < mdl_nparam(m); j++) {
+        const char *n = mdl_param_info(m, j)->name;
+        int spring = !strncmp(n, "k_knee", 6) || !strcmp(n, "k_ped") || !strcmp(n, "kp_ped") ||
+                     !strcmp(n, "kr_ped");
+        int damper = !strncmp(n, "c_knee", 6) || !strcmp(n, "c_ped") || !strcmp(n, "cp_ped") ||
+                     !strcmp(n, "cr_ped");
+        if (spring)
+            mdl_param_set(m, j, 0.5 * defaults[j], NULL);
+        else if (damper)
+            mdl_param_set(m, j, defaults[j], NULL);
     }
 }
 
@@ -766,8 +792,32 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         if (!mr->m) {
             mr->st = cerr.code ? cerr.code : EMA_EARG;
         } else {
+            /* the builder's defaults: a soft pedicel or knee, for the second start */
+            double *soft = malloc((size_t)mdl_nparam(mr->m) * sizeof *soft);
+            if (soft)
+                mdl_params_get(mr->m, soft);
             start_from_baseline(mr->m, base.m);
             run_model(mr, &in, &s, &d, &cp, &cerr);
+            if (soft && has_soft_start((diag_candidate)ci)) {
+                /* the extension's own resonance may sit inside the band, far from
+                 * the stiff start: try it there too and keep the better fit */
+                model_run alt = {0};
+                memcpy(alt.name, mr->name, sizeof alt.name);
+                ema_error aerr;
+                alt.m = mdl_copy(mr->m, &aerr);
+                if (alt.m) {
+                    start_from_baseline(alt.m, base.m);
+                    soften(alt.m, soft);
+                    run_model(&alt, &in, &s, &d, &cp, &aerr);
+                }
+                if (alt.m && alt.st == EMA_OK && (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
+                    free_run(mr);
+                    *mr = alt;
+                } else {
+                    free_run(&alt);
+                }
+            }
+            free(soft);
         }
         if (mr->st != EMA_OK) {
             snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
@@ -800,7 +850,8 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         if (cand[ci].st == EMA_OK && (best < 0 || cand[ci].E_test < cand[best].E_test))
             best = ci;
     const char *cause, *why;
-    if (X > 0 && best >= 0 && cand[best].explained >= p.min_gain && cand[best].z >= p.z_min) {
+    if (X > 0 && best >= 0 && cand[best].explained >= p.min_gain && cand[best].z >= p.z_min &&
+        base.E_test - cand[best].E_test >= p.min_gain_noise * s.F) {
         cause = cand_names[best];
         why = "the best candidate removes enough of the baseline's held-out excess error, "
               "significantly";
@@ -828,6 +879,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     json_object_set_new(rule, "tau_none", ema_jreal(&g, "tau", p.tau_none));
     json_object_set_new(rule, "min_gain", ema_jreal(&g, "g", p.min_gain));
     json_object_set_new(rule, "z_min", ema_jreal(&g, "z", p.z_min));
+    json_object_set_new(rule, "min_gain_noise", ema_jreal(&g, "g", p.min_gain_noise));
     json_object_set_new(rule, "heldout_points", json_integer(s.ntest));
     json_object_set_new(root, "decision", rule);
     json_t *bj = json_object();
