@@ -1,0 +1,68 @@
+# reliability.mk - fuzzing and valgrind targets (docs/reliability.md).
+#
+#   make fuzz        build the libFuzzer targets (clang, ASan + UBSan) in build-fuzz/,
+#                    run each for FUZZ_SECONDS (default 120), merge new coverage into
+#                    tests/fuzz/corpus_*/, keep crash inputs there (replayed by make check)
+#   make fuzz-build  only build them
+#   make valgrind    every stage of the pipeline on a small synthetic session under
+#                    valgrind (memcheck, full leak check, non-zero exit on any error);
+#                    VALGRIND_SESSION=DIR runs it on that session instead (e.g.
+#                    sample_data/GP-001, which takes hours under valgrind)
+
+FUZZ_SECONDS ?= 120
+FUZZ_BUILD := build-fuzz
+FUZZ_CC ?= clang
+FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined
+FUZZ_TARGETS := manifest points record model uff
+# fuzz_uff.c and corpus_uff/ belong to the UFF reader; its dataset-focused
+# seeds and findings from this target live in corpus_uff_ds/.
+FUZZ_CORPUS_manifest := tests/fuzz/corpus_manifest
+FUZZ_CORPUS_points := tests/fuzz/corpus_points
+FUZZ_CORPUS_record := tests/fuzz/corpus_record
+FUZZ_CORPUS_model := tests/fuzz/corpus_model
+FUZZ_CORPUS_uff := tests/fuzz/corpus_uff_ds
+FUZZ_SEEDS_uff := tests/fuzz/corpus_uff
+
+.PHONY: fuzz fuzz-build fuzz-lib valgrind
+
+fuzz-lib:
+	@sh mk/deps.sh --tests
+	@command -v $(FUZZ_CC) >/dev/null || { echo "fuzz: needs clang (apt-get install clang)"; exit 1; }
+	@$(MAKE) --no-print-directory BUILD=$(FUZZ_BUILD) CC=$(FUZZ_CC) \
+	    OPT="-O1 -g -fno-omit-frame-pointer $(FUZZ_SAN) -fsanitize=fuzzer-no-link" \
+	    $(FUZZ_BUILD)/libema.a
+
+fuzz-build: fuzz-lib
+	@for t in $(FUZZ_TARGETS); do \
+	    echo "fuzz: build $(FUZZ_BUILD)/fuzz_$$t"; \
+	    $(FUZZ_CC) $(CPPFLAGS) -std=c11 -O1 -g -fno-omit-frame-pointer $(FUZZ_SAN) \
+	        -fsanitize=fuzzer $(PKG_CFLAGS) tests/fuzz/fuzz_$$t.c $(FUZZ_BUILD)/libema.a \
+	        $(PKG_LIBS) -o $(FUZZ_BUILD)/fuzz_$$t || exit 1; \
+	done
+
+# New inputs go to a scratch corpus first; -merge=1 then adds to the
+# repository corpus only those that reach new code, so it stays small.
+fuzz: fuzz-build
+	@for t in $(FUZZ_TARGETS); do \
+	    case $$t in \
+	    manifest) c=$(FUZZ_CORPUS_manifest) s= ;; points) c=$(FUZZ_CORPUS_points) s= ;; \
+	    record) c=$(FUZZ_CORPUS_record) s= ;; model) c=$(FUZZ_CORPUS_model) s= ;; \
+	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; esac; \
+	    w=$(FUZZ_BUILD)/new_$$t; mkdir -p $$w $$c; \
+	    echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus $$c $$s)"; \
+	    ASAN_OPTIONS=detect_leaks=1 $(FUZZ_BUILD)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) \
+	        -timeout=10 -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+	        -artifact_prefix=$$c/crash- $$w $$c $$s \
+	        >$(FUZZ_BUILD)/fuzz_$$t.log 2>&1; rc=$$?; \
+	    grep -E '^stat::number_of_executed_units|^stat::peak_rss_mb|^==[0-9]+==ERROR|SUMMARY' \
+	        $(FUZZ_BUILD)/fuzz_$$t.log | sed "s/^/fuzz: $$t: /"; \
+	    $(FUZZ_BUILD)/fuzz_$$t -merge=1 $$c $$w >$(FUZZ_BUILD)/merge_$$t.log 2>&1; \
+	    echo "fuzz: $$t exit $$rc, corpus $$(ls $$c | wc -l) files"; \
+	    [ $$rc -eq 0 ] || fail=1; \
+	done; [ -z "$$fail" ] || { echo "fuzz: crash inputs in tests/fuzz/corpus_*/crash-*"; exit 1; }
+
+VALGRIND_SESSION ?=
+VALGRIND_OUT := build/valgrind
+valgrind: all
+	@command -v valgrind >/dev/null || { echo "valgrind: apt-get install valgrind"; exit 1; }
+	@sh mk/valgrind.sh $(EMA_BIN) $(VALGRIND_OUT) $(VALGRIND_SESSION)
