@@ -60,6 +60,8 @@ typedef struct {
     double std_zeta;            /* std of member damping ratios */
     double min_mac;             /* smallest MAC of a member's shape to the representative */
     int cluster_size;           /* members (at most one per order) */
+    double se_f_hz, se_zeta;    /* standard errors of f and zeta from the refinement's
+                                   Jacobian (white-noise model), 0 when not refined */
     int forced;                 /* 1 when kept or added by a --pick */
 } idf_mode;
 

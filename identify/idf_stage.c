@@ -221,6 +221,8 @@ static json_t *modes_json(const stage_data *d, const idf_params *par, const idf_
         json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
         json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
         json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
+        json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
+        json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
         json_object_set_new(jm, "uncertainty", unc);
         json_object_set_new(jm, "forced", json_boolean(m->forced));
         if (r->ni > 1) {

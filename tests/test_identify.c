@@ -180,6 +180,21 @@ static void test_five(double noise, uint64_t seed, double tol_f, double tol_z, d
               100 * noise, 100 * tol_z, 100 * ez);
         CHECK(mac >= tol_mac, "5 modes, %.0f %% noise: MAC >= %.3g (worst %.5f)", 100 * noise,
               tol_mac, mac);
+        if (noise > 0.0) {
+            /* the refinement's standard errors describe the scatter: truth within 5 se */
+            double worst = 0.0;
+            int nse = 0;
+            for (int q = 0; q < res->nmode && q < NMODE; q++) {
+                const idf_mode *m = &res->modes[q];
+                if (m->se_f_hz > 0.0 && m->se_zeta > 0.0)
+                    nse++;
+                worst = fmax(worst, fabs(m->freq_hz - TRUE_F[q]) / fmax(m->se_f_hz, 1e-300));
+                worst = fmax(worst, fabs(m->zeta - TRUE_Z[q]) / fmax(m->se_zeta, 1e-300));
+            }
+            CHECK(nse == NMODE && worst < 5.0,
+                  "5 modes, %.0f %% noise: truth within 5 standard errors (worst %.2f se)",
+                  100 * noise, worst);
+        }
     }
     idf_free(h);
     ds_free(&d);
