@@ -10,7 +10,8 @@
 
 fit_stage_params fit_stage_default_params(void)
 {
-    fit_stage_params p = {.calib = fit_calib_default_params(), .max_lines = 160};
+    fit_stage_params p = {.calib = fit_calib_default_params(), .max_lines = 120};
+    p.calib.lsq.n_starts = 4;
     return p;
 }
 

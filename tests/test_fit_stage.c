@@ -1,0 +1,236 @@
+/* test_fit_stage.c - the fit and diagnose stages on an output folder: what
+ * they write (fit.json readable as a model file, intervals, the mass
+ * constraint, diagnosis.json's contract) and one test per bad input, each
+ * built inside a temporary folder. */
+#define _XOPEN_SOURCE 700
+#include <ftw.h>
+#include <jansson.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "acq_stage.h"
+#include "diag.h"
+#include "effects.h"
+#include "fit_stage.h"
+#include "harness.h"
+#include "identify.h"
+
+static int rm_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    (void)sb, (void)flag, (void)ftw;
+    return remove(path);
+}
+
+static void rm_rf(const char *dir)
+{
+    nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
+}
+
+static void copy_dir(const char *from, const char *to)
+{
+    char cmd[12100];
+    snprintf(cmd, sizeof cmd, "rm -rf '%.4000s' && cp -r '%.4000s' '%.4000s'", to, from, to);
+    if (system(cmd) != 0)
+        printf("# copy %s failed\n", from);
+}
+
+static void write_text(const char *dir, const char *name, const char *text)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%.4000s/%s", dir, name);
+    FILE *fp = fopen(path, "w");
+    if (fp) {
+        fputs(text, fp);
+        fclose(fp);
+    }
+}
+
+static void drop(const char *dir, const char *name)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%.4000s/%s", dir, name);
+    remove(path);
+}
+
+static fit_stage_params quick_fit(void)
+{
+    fit_stage_params p = fit_stage_default_params();
+    p.calib.lsq.n_starts = 2;
+    p.max_lines = 60;
+    return p;
+}
+
+int main(void)
+{
+    th_seed("test_fit_stage", 5);
+    char tmp[] = "/tmp/ema_test_fit_stage_XXXXXX";
+    if (!mkdtemp(tmp)) {
+        CHECK(0, "temporary folder");
+        return th_done();
+    }
+    char sess[4200], out[4200], bad[4200], path[4300];
+    snprintf(sess, sizeof sess, "%s/session", tmp);
+    snprintf(out, sizeof out, "%s/out", tmp);
+    snprintf(bad, sizeof bad, "%s/bad", tmp);
+    ema_error err;
+    fx_params fx;
+    fx_default_params(&fx);
+    fx.seed = 5;
+    fx_truth truth;
+    CHECK(fx_write_session(sess, &fx, &truth, &err) == EMA_OK, "synthetic session written");
+    acq_params ap = acq_default_params();
+    idf_params ip = idf_default_params();
+    int nmode = 0;
+    CHECK(acq_stage_run(sess, out, &ap, NULL, NULL, &err) == EMA_OK, "acquire (%s)", err.message);
+    CHECK(idf_stage_run(out, &ip, &nmode, &err) == EMA_OK && nmode >= 3, "identify: %d modes",
+          nmode);
+
+    fit_stage_params fp = quick_fit();
+    ema_status st = fit_stage_run(out, NULL, &fp, &err);
+    CHECK(st == EMA_OK, "fit stage runs (%s)", st ? err.message : "ok");
+    snprintf(path, sizeof path, "%s/fit.json", out);
+    json_error_t je;
+    json_t *fj = json_load_file(path, 0, &je);
+    CHECK(fj != NULL, "fit.json is JSON");
+    if (fj) {
+        json_t *mass = json_object_get(fj, "mass");
+        double mg = json_number_value(json_object_get(mass, "model_g"));
+        double sg = json_number_value(json_object_get(mass, "session_g"));
+        CHECK(json_is_true(json_object_get(mass, "constrained")) && fabs(mg / sg - 1) < 0.02,
+              "total mass held to session.ini mass_g (%.4f vs %.4f g)", mg, sg);
+        json_t *pars = json_object_get(fj, "parameters"), *pa;
+        size_t i;
+        int with_ci = 0, ci_brackets = 1;
+        json_array_foreach(pars, i, pa)
+        {
+            json_t *ci = json_object_get(pa, "ci95");
+            if (json_is_array(ci)) {
+                with_ci++;
+                double v = json_number_value(json_object_get(pa, "value"));
+                ci_brackets &= json_number_value(json_array_get(ci, 0)) <= v &&
+                               v <= json_number_value(json_array_get(ci, 1));
+            }
+        }
+        CHECK(with_ci >= 10 && ci_brackets, "%d fitted parameters with a 95 %% interval around "
+              "the value", with_ci);
+        json_t *modes = json_object_get(fj, "modes");
+        CHECK((int)json_array_size(modes) == nmode, "every identified mode listed (%zu)",
+              json_array_size(modes));
+        CHECK(json_is_object(json_object_get(fj, "identifiability")) &&
+                  json_is_array(json_object_get(json_object_get(fj, "identifiability"),
+                                                "weakest_directions")),
+              "identifiability with the weakest directions");
+        json_decref(fj);
+    }
+    mdl_model *m = mdl_read_file(path, &err);
+    CHECK(m != NULL && mdl_nparam(m) == 23, "fit.json reads back as a model file");
+    mdl_free(m);
+    char *table = NULL;
+    CHECK(fit_stage_table(out, &table, &err) == EMA_OK && table && strstr(table, "MAC") &&
+              strstr(table, "paired"),
+          "Table 2 text");
+    free(table);
+
+    diag_params dp = diag_default_params();
+    st = diag_stage_run(out, NULL, &dp, &err);
+    CHECK(st == EMA_OK, "diagnose stage runs (%s)", st ? err.message : "ok");
+    snprintf(path, sizeof path, "%s/diagnosis.json", out);
+    json_t *dj = json_load_file(path, 0, &je);
+    if (dj) {
+        const char *cause = json_string_value(json_object_get(dj, "cause"));
+        static const char *const words[] = {"none", "body-split", "bilateral-asymmetry",
+                                            "frequency-dependent-damping", "leg-flexibility",
+                                            "non-uniform-input", "unexplained"};
+        int ok = 0;
+        for (int k = 0; k < 7; k++)
+            ok |= cause && !strcmp(cause, words[k]);
+        CHECK(ok, "cause is one of the contract's words (%s)", cause ? cause : "null");
+        CHECK(json_array_size(json_object_get(dj, "candidates")) == DIAG_NCANDIDATES,
+              "every candidate listed");
+        json_t *be = json_object_get(json_object_get(dj, "baseline"), "errors");
+        json_t *xe = json_object_get(json_object_get(dj, "extended"), "errors");
+        CHECK(be && xe && json_object_get(be, "frf_error_heldout") &&
+                  json_object_get(xe, "frf_error_heldout") && json_object_get(dj, "gain"),
+              "baseline and extended carry the same held-out figures, and a gain");
+        CHECK(json_is_object(json_object_get(dj, "baseline_failures")) &&
+                  json_is_object(json_object_get(dj, "patterns")),
+              "where the baseline fails, and the patterns");
+        json_decref(dj);
+    } else {
+        CHECK(0, "diagnosis.json is JSON");
+    }
+    CHECK(diag_stage_table(out, &table, &err) == EMA_OK && strstr(table, "cause:"),
+          "diagnosis table text");
+    free(table);
+
+    /* bad inputs, one each */
+    copy_dir(out, bad);
+    drop(bad, "modes.json");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_EIO && strstr(err.file, "modes.json"), "missing modes.json: %s: %s",
+          err.file, err.message);
+
+    copy_dir(out, bad);
+    write_text(bad, "modes.json", "{\"modes\": [\n  {\"frequency_hz\": 30,\n");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_EFORMAT && strstr(err.file, "modes.json") && err.line > 0,
+          "truncated modes.json: %s:%ld: %s", err.file, err.line, err.message);
+
+    copy_dir(out, bad);
+    write_text(bad, "modes.json",
+               "{\"band_hz\": [20, 200], \"modes\": [{\"frequency_hz\": 30, \"damping_ratio\": 0,"
+               " \"shape\": {\"A1\": [1, 0]}}]}\n");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_ERANGE && strstr(err.file, "modes.json"), "zero damping ratio: %s",
+          err.message);
+
+    copy_dir(out, bad);
+    write_text(bad, "modes.json", "{\"band_hz\": [20, 200]}\n");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_EMISSING && strstr(err.file, "modes.json"), "no modes array: %s",
+          err.message);
+
+    copy_dir(out, bad);
+    write_text(bad, "modes.json",
+               "{\"band_hz\": [5000, 9000], \"modes\": []}\n");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_EDATA && strstr(err.file, "frf.uff"), "a band without lines: %s",
+          err.message);
+
+    copy_dir(out, bad);
+    drop(bad, "frf.uff");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st != EMA_OK && strstr(err.file, "frf.uff"), "missing frf.uff: %s: %s", err.file,
+          err.message);
+
+    copy_dir(out, bad);
+    drop(bad, "coherence.uff");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st != EMA_OK && strstr(err.file, "coherence.uff"), "missing coherence.uff: %s",
+          err.message);
+
+    copy_dir(out, bad);
+    write_text(bad, "frf.uff", "    -1\n    58\nnot a dataset\n");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st != EMA_OK && strstr(err.file, "frf.uff"), "garbage frf.uff: %s:%ld: %s", err.file,
+          err.line, err.message);
+
+    copy_dir(out, bad);
+    drop(bad, "frf_repeats.uff");
+    st = diag_stage_run(bad, NULL, &dp, &err);
+    CHECK(st != EMA_OK && strstr(err.file, "frf_repeats.uff"), "diagnose without "
+          "frf_repeats.uff: %s", err.message);
+
+    copy_dir(out, bad);
+    st = fit_stage_run(bad, "/nonexistent/session", &fp, &err);
+    CHECK(st != EMA_OK && strstr(err.file, "/nonexistent/session"),
+          "a named session that cannot be read: %s: %s", err.file, err.message);
+
+    st = fit_stage_run("/nonexistent/out", NULL, &fp, &err);
+    CHECK(st == EMA_EIO, "a missing output folder: %s: %s", err.file, err.message);
+
+    rm_rf(tmp);
+    return th_done();
+}
