@@ -71,11 +71,13 @@ struct idf_lscf {
     int *ipiv;
     int m_cur;                      /* size of D after the last order */
     double *comp;                   /* companion [pmax*ni]^2 */
-    double *wr, *wi, *vr;           /* eigenvalues, right eigenvectors */
+    double *wr, *wi, *vr;           /* eigenvalues; vr: a copy of the companion for the fallback */
     double *U;                      /* [no*ni][P] numerators */
     double complex *lam, *shape;    /* pole output buffers: [pmax*ni], [pmax*ni][no] */
     double complex *v;              /* [pmax*ni][ni] right null vectors of A(z) */
     double complex *g;              /* [P] L_p^-1 (1, z, z^2, ...) */
+    double complex *Az, *vt;        /* [ni][ni] A(z) and its right singular vectors */
+    double *svs, *sup;              /* [ni] singular values, SVD work */
 };
 
 idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
@@ -125,10 +127,15 @@ idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
     s->shape = malloc(nn * no * sizeof(double complex));
     s->v = malloc(nn * ni * sizeof(double complex));
     s->g = malloc(P * sizeof(double complex));
+    s->Az = malloc((size_t)ni * ni * sizeof(double complex));
+    s->vt = malloc((size_t)ni * ni * sizeof(double complex));
+    s->svs = malloc((size_t)ni * sizeof(double));
+    s->sup = malloc((size_t)ni * sizeof(double));
     if (!s->costab || !s->sintab || !s->wa || !s->wb || !s->ga || !s->gb || !s->lag_a ||
         !s->lag_b || !s->glag_a || !s->glag_b || !s->c || !s->L || !s->Q || !s->T || !s->C ||
         !s->gather || !s->D || !s->Daa || !s->rhs || !s->sc || !s->ipiv || !s->comp || !s->wr ||
-        !s->wi || !s->vr || !s->U || !s->lam || !s->shape || !s->v || !s->g) {
+        !s->wi || !s->vr || !s->U || !s->lam || !s->shape || !s->v || !s->g || !s->Az || !s->vt ||
+        !s->svs || !s->sup) {
         idf_lscf_free(s);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "lscf: out of memory for order %d, %d outputs",
                       p_max, no);
@@ -147,6 +154,7 @@ void idf_lscf_free(idf_lscf *s)
     free(s->L), free(s->Q), free(s->T), free(s->C), free(s->gather), free(s->D);
     free(s->Daa), free(s->rhs), free(s->sc), free(s->ipiv), free(s->comp), free(s->wr);
     free(s->wi), free(s->vr), free(s->U), free(s->lam), free(s->shape), free(s->v), free(s->g);
+    free(s->Az), free(s->vt), free(s->svs), free(s->sup);
     free(s);
 }
 
@@ -374,8 +382,8 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
                                       s->wi, NULL, n);
         }
     } else {
-        info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'V', n, s->comp, n, s->wr, s->wi, NULL, n,
-                             s->vr, n);
+        info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'N', n, s->comp, n, s->wr, s->wi, NULL, n,
+                             NULL, n);
     }
     if (info != 0)
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
@@ -394,14 +402,23 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
         if (ni == 1) {
             s->v[nk] = 1.0;
         } else {
-            /* dgeev stores a complex pair's vector as columns e (re) and e+1 (im) */
-            int e0 = s->wi[e] > 0.0 ? e : e - 1;
-            double sg = s->wi[e] > 0.0 ? 1.0 : -1.0;
-            for (int i = 0; i < ni; i++) {
-                int row = n - ni + i;
-                s->v[(size_t)nk * ni + i] =
-                    s->vr[(size_t)e0 * n + row] + I * sg * s->vr[(size_t)(e0 + 1) * n + row];
-            }
+            /* right null vector of A(z) (ni x ni) from its smallest singular pair: far
+             * cheaper than the companion's eigenvectors for the few poles kept */
+            double complex zr = 1.0;
+            for (int q = 0; q < ni * ni; q++)
+                s->Az[q] = 0.0;
+            for (int rr = 0; rr <= p; rr++, zr *= z)
+                for (int cidx = 0; cidx < ni; cidx++)
+                    for (int i = 0; i < ni; i++) {
+                        double a = rr < p ? s->rhs[(size_t)cidx * ma + rr * ni + i] : (i == cidx);
+                        s->Az[(size_t)cidx * ni + i] += a * zr;
+                    }
+            if (LAPACKE_zgesvd(LAPACK_COL_MAJOR, 'N', 'A', ni, ni, s->Az, ni, s->svs, NULL, 1,
+                               s->vt, ni, s->sup) != 0)
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "lscf: null vector of A(z) failed at order %d", p);
+            for (int i = 0; i < ni; i++) /* last row of V^H, conjugated */
+                s->v[(size_t)nk * ni + i] = conj(s->vt[(size_t)i * ni + ni - 1]);
         }
         nk++;
     }
