@@ -87,7 +87,7 @@ diag_params diag_default_params(void)
                      .tau_none = 1.5,
                      .min_gain = 0.3,
                      .z_min = 3.0,
-                     .min_gain_noise = 0.25};
+                     .min_gain_noise = 0.5};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that
      * biases of the identified damping ratios do not pull the models off

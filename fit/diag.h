@@ -39,7 +39,7 @@ typedef struct {
                                baseline's held-out excess error (0.3) */
     double z_min;           /* ... and its held-out improvement must exceed z_min standard
                                errors of the per-point differences (3) ... */
-    double min_gain_noise;  /* ... and be at least this fraction of the noise floor (0.25) */
+    double min_gain_noise;  /* ... and be at least this fraction of the noise floor (0.5) */
     fit_progress_fn progress; /* progress lines (no newline), NULL for silence */
     void *progress_user;
 } diag_params;

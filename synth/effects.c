@@ -8,8 +8,10 @@
  * fitting it is never an inverse crime.  Its base values are the model's
  * defaults moved by a seeded random factor (mirrored legs alike), and the
  * four extensions that are not the hidden effect stay at background
- * levels: pedicel and knee modes near 1.5 kHz, 3 % of the
- * damping fractional, a 0.2 1/m plate gradient, 1 % left/right scatter.
+ * levels: pedicel and knee modes near 1.5 kHz, 1 % of the
+ * damping fractional, a 0.05 1/m plate gradient, 0.3 % left/right scatter
+ * (a real spider is never exactly symmetric, but above these levels the
+ * candidates measurably capture the background itself).
  * The hidden effect then moves one extension into the band:
  *   body-split                  pedicel modes at 150 .. 70 Hz
  *   bilateral-asymmetry         right-leg stiffness and damping +15 .. +45 %
@@ -41,10 +43,10 @@ static const char *const cause_names[FX_NCAUSES] = {
 static const double PED_DEFAULT_HZ = 250, KNEE_DEFAULT_HZ = 300; /* model/spider.c defaults */
 static const double PED_BG_HZ = 1500, PED_WEAK_HZ = 150, PED_STRONG_HZ = 70;
 static const double KNEE_BG_HZ = 1500, KNEE_WEAK_HZ = 170, KNEE_STRONG_HZ = 90;
-static const double FRAC_BG = 0.03, FRAC_WEAK = 0.5, FRAC_STRONG = 0.9;
+static const double FRAC_BG = 0.01, FRAC_WEAK = 0.5, FRAC_STRONG = 0.9;
 static const double FRAC_REF_HZ = 60;
-static const double GRAD_BG = 0.2, GRAD_WEAK = 3, GRAD_STRONG = 10;
-static const double ASYM_BG = 0.01, ASYM_WEAK = 0.15, ASYM_STRONG = 0.45;
+static const double GRAD_BG = 0.05, GRAD_WEAK = 3, GRAD_STRONG = 10;
+static const double ASYM_BG = 0.003, ASYM_WEAK = 0.15, ASYM_STRONG = 0.45;
 static const double VALUE_SPREAD = 0.12; /* ln-normal spread of the base values */
 
 const char *fx_cause_name(fx_cause c)
