@@ -56,6 +56,9 @@ int ema_cmd_acquire(int argc, char **argv)
             p.band_hi_hz = strtod(optarg, &end);
             if (end == optarg || *end)
                 return cli_usage_error("acquire", "--band-hi '%s' is not a number", optarg);
+            if (!(p.band_hi_hz >= 1000))
+                return cli_usage_error("acquire", "--band-hi %s: the band must reach 1000 Hz",
+                                       optarg);
             break;
         }
         case 's':

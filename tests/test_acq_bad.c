@@ -386,6 +386,14 @@ static void file_cases(void)
     snprintf(cmd, sizeof cmd, "'%s' acquire '%s' >/dev/null 2>&1", ema_bin, t.dir);
     int st = system(cmd);
     CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 2, "no -o: usage error, exit 2");
+    snprintf(cmd, sizeof cmd, "'%s' acquire '%s' -o '%s/o' --band-hi 500 >/dev/null 2>&1",
+             ema_bin, t.dir, t.dir);
+    st = system(cmd);
+    CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 2, "--band-hi 500: usage error, exit 2");
+    snprintf(cmd, sizeof cmd, "'%s' acquire '%s' -o '%s/o' --band-hi 20000 2>&1 | grep -q 'band top'",
+             ema_bin, t.dir, t.dir);
+    st = system(cmd);
+    CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 0, "--band-hi above half the rate refused");
     snprintf(cmd, sizeof cmd, "'%s' acquire --help >/dev/null 2>&1", ema_bin);
     st = system(cmd);
     CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 0, "--help: exit 0");
