@@ -740,7 +740,6 @@ void acq_session_free(acq_session *s)
 
 const acq_manifest *acq_session_manifest(const acq_session *s) { return &s->m; }
 const char *acq_session_dir(const acq_session *s) { return s->dir; }
-const char *acq_session_manifest_path(const acq_session *s) { return s->ini_path; }
 size_t acq_session_npoint(const acq_session *s) { return s->npoint; }
 const acq_point *acq_session_point(const acq_session *s, size_t i) { return &s->point[i]; }
 size_t acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }
