@@ -14,6 +14,7 @@
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
+#include "diag.h"
 #include "fit_stage.h"
 #include "identify.h"
 #include "json_out.h"
@@ -24,7 +25,8 @@ static void usage(FILE *fp)
     fprintf(fp,
             "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--quiet]\n\n"
             "Runs every stage on one recording session: acquire (transmissibilities),\n"
-            "identify (modes), fit (calibrated model), report (report.html), each writing\n"
+            "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
+            "the cause, the gain), report (report.html), each writing\n"
             "into OUT_DIR as docs/outputs.md describes, then OUT_DIR/run.json with the\n"
             "time each stage took.\n"
             "  -o, --output DIR  where the results go (created if missing)\n"
@@ -122,7 +124,7 @@ int ema_cmd_run(int argc, char **argv)
     const char *session = argv[optind];
     ema_error err;
     ema_error_clear(&err);
-    stage_time t[5];
+    stage_time t[6];
     int n = 0;
     double t0;
 
@@ -149,6 +151,14 @@ int ema_cmd_run(int argc, char **argv)
         return cli_fail(&err);
     t[n++] = (stage_time){"fit", now_s() - t0};
 
+    cli_note("run: diagnose");
+    diag_params dp = diag_default_params();
+    dp.progress = note_progress;
+    t0 = now_s();
+    if (diag_stage_run(out_dir, session, &dp, &err))
+        return cli_fail(&err);
+    t[n++] = (stage_time){"diagnose", now_s() - t0};
+
     cli_note("run: report");
     rpt_params rp = rpt_default_params();
     t0 = now_s();
@@ -161,7 +171,9 @@ int ema_cmd_run(int argc, char **argv)
     double total = 0;
     for (int i = 0; i < n; i++)
         total += t[i].seconds;
-    cli_note("run: done in %.1f s; results in %s/ (report.html, modes.json, fit.json)", total,
+    cli_note("run: done in %.1f s; results in %s/ (report.html, modes.json, fit.json, "
+             "diagnosis.json)",
+             total,
              out_dir);
     return EMA_EXIT_OK;
 }
