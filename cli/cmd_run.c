@@ -32,6 +32,7 @@ static void usage(FILE *fp)
             "  -o, --output DIR  where the results go (created if missing)\n"
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
+            "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
             "  -q, --quiet       no progress or notes on stderr\n");
 }
 
@@ -89,15 +90,54 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     return st;
 }
 
+/* The --json summary: run.json plus the modes and the diagnosis' verdict,
+ * for scripts that drive ema. */
+static ema_status print_summary(const char *out_dir, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
+    json_t *run = st ? NULL : ema_json_read(path, err);
+    if (!run)
+        return err->code;
+    json_t *modes = json_array();
+    if (!ema_path_join(path, sizeof path, out_dir, "modes.json", err)) {
+        json_t *m = ema_json_read(path, err);
+        size_t i;
+        json_t *mode;
+        json_array_foreach(json_object_get(m, "modes"), i, mode)
+            json_array_append_new(modes, json_pack("{s:O,s:O}", "frequency_hz",
+                                                   json_object_get(mode, "frequency_hz"),
+                                                   "damping_ratio",
+                                                   json_object_get(mode, "damping_ratio")));
+        json_decref(m);
+    }
+    json_object_set_new(run, "modes", modes);
+    if (!ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)) {
+        json_t *d = ema_json_read(path, err);
+        if (d) {
+            json_object_set(run, "cause", json_object_get(d, "cause"));
+            json_object_set(run, "gain", json_object_get(d, "gain"));
+        }
+        json_decref(d);
+    }
+    json_object_set_new(run, "out_dir", json_string(out_dir));
+    int bad = json_dumpf(run, stdout, JSON_INDENT(2) | JSON_PRESERVE_ORDER) != 0 ||
+              fputc('\n', stdout) == EOF;
+    json_decref(run);
+    return bad ? ema_error_set(err, EMA_EIO, "stdout", 0, "cannot write") : EMA_OK;
+}
+
 int ema_cmd_run(int argc, char **argv)
 {
     static const struct option opts[] = {{"output", required_argument, NULL, 'o'},
                                           {"pick", required_argument, NULL, 'p'},
                                           {"drop", required_argument, NULL, 'd'},
                                           {"quiet", no_argument, NULL, 'q'},
+                                          {"json", no_argument, NULL, 'j'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_dir = NULL;
+    int json_out = 0;
     idf_params idp = idf_default_params();
     int c;
     optind = 1;
@@ -115,6 +155,7 @@ int ema_cmd_run(int argc, char **argv)
                                        optarg);
             break;
         case 'q': cli_quiet = 1; break;
+        case 'j': json_out = 1; break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("run", "unknown option");
         }
@@ -167,6 +208,8 @@ int ema_cmd_run(int argc, char **argv)
     t[n++] = (stage_time){"report", now_s() - t0};
 
     if (write_run_json(session, out_dir, t, n, &err))
+        return cli_fail(&err);
+    if (json_out && print_summary(out_dir, &err))
         return cli_fail(&err);
     double total = 0;
     for (int i = 0; i < n; i++)
