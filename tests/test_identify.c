@@ -39,6 +39,9 @@ typedef struct {
     double complex lam[NMODE];
 } dataset;
 
+/* Amplitude factor of the 137 Hz mode (the --pick test makes it weak). */
+static double mode5_scale = 1.0;
+
 static void ds_free(dataset *d)
 {
     free(d->f), free(d->H), free(d->shape);
@@ -96,7 +99,8 @@ static void make_five(dataset *d, int ni, double noise, uint64_t seed)
                 double complex jw = I * 2.0 * M_PI * d->f[k], v = 0.05 * (1.0 + 0.01 * o);
                 for (int r = 0; r < NMODE; r++) {
                     double complex pr = i == 0 ? 1.0 : part2[r];
-                    double complex R = -d->lam[r] * mpart[r] * d->shape[(size_t)r * NO + o] * pr;
+                    double complex R = -d->lam[r] * mpart[r] * d->shape[(size_t)r * NO + o] * pr *
+                                       (r == 4 ? mode5_scale : 1.0);
                     v += R / (jw - d->lam[r]) + conj(R) / (jw - conj(d->lam[r]));
                 }
                 h[k] = v;
@@ -664,6 +668,31 @@ static void test_stage_multiref(uint64_t seed)
         fclose(fp);
     CHECK(!strncmp(line, "order,f_hz,zeta,class,selected", 30) && rows > 100 && sel == NMODE,
           "stage: stabilisation.csv has %d poles, %d selected", rows, sel);
+    /* bad input: no FRF at all (coherence only) */
+    {
+        ema_atomic_file af;
+        snprintf(path, sizeof path, "%s/frf.uff", dir);
+        if (!ema_atomic_open(&af, path, &err)) {
+            uff_58 r;
+            uff_58_init(&r);
+            r.func_type = UFF_FUNC_COHERENCE, r.rsp_node = 1, r.rsp_dir = 3;
+            r.ord_data_type = UFF_REAL_DOUBLE, r.is_complex = 0;
+            r.num_pts = d.nf, r.abscissa_inc = DF;
+            double complex *re = malloc((size_t)d.nf * sizeof *re);
+            for (int k = 0; k < d.nf; k++)
+                re[k] = 0.9;
+            r.y = re;
+            st = uff_write_58(af.fp, path, &r, &err);
+            free(re);
+            if (!st)
+                st = ema_atomic_commit(&af, &err);
+            else
+                ema_atomic_abort(&af);
+        }
+        st = idf_stage_run(dir, &par, &nm, &err);
+        CHECK(st == EMA_EMISSING && strstr(err.file, "frf.uff") && strstr(err.message, "no FRF"),
+              "stage: a file without FRFs is refused naming it (%s)", err.message);
+    }
     /* bad input: one output/reference pair missing */
     snprintf(path, sizeof path, "%s/frf.uff", dir);
     write_uff(path, &d, 1, &err);
@@ -738,6 +767,20 @@ static void test_pick_drop(uint64_t seed)
     par.npick = 2, par.pick_hz[0] = 31.8, par.pick_hz[1] = 37.6;
     ok = !run_modes(&d, &par, 1.0, &a);
     CHECK(ok && a.n == NMODE, "--pick 31.8,37.6 on modes already found keeps %d modes", a.n);
+    ds_free(&d);
+    /* a mode too weak for the LSFD test (0.2 % of the FRF energy) comes back with --pick */
+    mode5_scale = 0.03;
+    make_five(&d, 1, 0.0, seed);
+    par = idf_default_params();
+    ok = !run_modes(&d, &par, 1.0, &a);
+    CHECK(ok && a.n == NMODE - 1, "weak 137 Hz mode: the automatic selection leaves it out (%d modes)", a.n);
+    par.npick = 1, par.pick_hz[0] = 137.0;
+    ok = !run_modes(&d, &par, 1.0, &a);
+    int has137 = 0;
+    for (int q = 0; q < a.n; q++)
+        has137 |= fabs(a.f[q] - 137.41) < 0.01 * 137.41;
+    CHECK(ok && a.n == NMODE && has137, "--pick 137 brings the weak mode back (%d modes)", a.n);
+    mode5_scale = 1.0;
     ds_free(&d);
 }
 
