@@ -315,12 +315,32 @@ static ema_status write_summary(const job_list *L, const char *out_root, ema_err
     return ema_atomic_commit_all(files, 2, err);
 }
 
+/* The summary as a JSON array on stdout, for scripts (--json). */
+static int print_json_summary(const job_list *L)
+{
+    json_t *rows = json_array();
+    for (size_t i = 0; i < L->n; i++) {
+        summary_row r;
+        gather_row(&L->items[i], &r);
+        json_array_append_new(rows, json_pack("{s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s}",
+                                              "session", L->items[i].rel, "specimen",
+                                              r.info.specimen, "date", r.info.date, "mass_g",
+                                              r.info.mass, "modes_hz", r.modes, "cause", r.cause,
+                                              "gain", r.gain, "status", r.status, "reason",
+                                              r.reason));
+    }
+    int bad = json_dumpf(rows, stdout, JSON_INDENT(2)) != 0 || fputc('\n', stdout) == EOF;
+    json_decref(rows);
+    return bad;
+}
+
 /* ---- main loop -------------------------------------------------------- */
 
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema batch ROOT_DIR -o OUT_ROOT [-j N] [--force] [--summary-only] [--quiet]\n\n"
+            "usage: ema batch ROOT_DIR -o OUT_ROOT [-j N] [--force] [--summary-only] [--json]\n"
+            "                 [--quiet]\n\n"
             "Runs `ema run` on every session folder (a folder holding session.ini) under\n"
             "ROOT_DIR, N at a time (default 1), into OUT_ROOT/<path of the session>.\n"
             "Each session's messages go to its ema.log; OUT_ROOT/summary.csv and\n"
@@ -330,7 +350,7 @@ static void usage(FILE *fp)
             "summary of what is in OUT_ROOT (e.g. after a Slurm array or GNU parallel did\n"
             "the runs; see docs/batch.md).  Exit status 0 when every session succeeded, 3\n"
             "when some failed (or, with --summary-only, have not run), 1 or 2 when the\n"
-            "batch itself could not run.\n");
+            "batch itself could not run.  --json prints the summary rows on stdout too.\n");
 }
 
 static const char *self_path(void)
@@ -349,11 +369,12 @@ int ema_cmd_batch(int argc, char **argv)
                                           {"jobs", required_argument, NULL, 'j'},
                                           {"force", no_argument, NULL, 'f'},
                                           {"summary-only", no_argument, NULL, 's'},
+                                          {"json", no_argument, NULL, 'J'},
                                           {"quiet", no_argument, NULL, 'q'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_root = NULL;
-    int jobs = 1, force = 0, summary_only = 0, c;
+    int jobs = 1, force = 0, summary_only = 0, json_out = 0, c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "o:j:fqh", opts, NULL)) != -1) {
         switch (c) {
@@ -368,6 +389,7 @@ int ema_cmd_batch(int argc, char **argv)
         }
         case 'f': force = 1; break;
         case 's': summary_only = 1; break;
+        case 'J': json_out = 1; break;
         case 'q': cli_quiet = 1; break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("batch", "unknown option");
@@ -419,6 +441,8 @@ int ema_cmd_batch(int argc, char **argv)
         for (size_t i = 0; i < L.n; i++)
             bad += L.items[i].state != JOB_SKIPPED;
         ema_status st = write_summary(&L, out_root, &err);
+        if (!st && json_out)
+            print_json_summary(&L);
         free(L.items);
         if (st)
             return cli_fail(&err);
@@ -489,6 +513,8 @@ int ema_cmd_batch(int argc, char **argv)
     if (tty && !cli_quiet)
         fprintf(stderr, "\n");
     ema_status st = write_summary(&L, out_root, &err);
+    if (!st && json_out)
+        print_json_summary(&L);
     free(L.items);
     if (st)
         return cli_fail(&err);
