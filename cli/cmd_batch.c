@@ -244,12 +244,10 @@ static void gather_row(const job *j, summary_row *row)
     const char *cause = diag ? json_string_value(json_object_get(diag, "cause")) : NULL;
     snprintf(row->cause, sizeof row->cause, "%s", cause ? cause : "");
     json_t *gain = diag ? json_object_get(diag, "gain") : NULL;
-    json_t *g = gain ? json_object_get(gain, "summary") : NULL;
-    if (json_is_string(g))
-        snprintf(row->gain, sizeof row->gain, "%s", json_string_value(g));
-    else if (json_is_number(json_object_get(gain, "frf_error_reduction")))
-        snprintf(row->gain, sizeof row->gain, "%.3g",
-                 json_number_value(json_object_get(gain, "frf_error_reduction")));
+    /* the gain as the share of the baseline's held-out FRF error removed */
+    json_t *g = gain ? json_object_get(gain, "frf_error_heldout_reduction") : NULL;
+    if (json_is_number(g))
+        snprintf(row->gain, sizeof row->gain, "%.3f", json_number_value(g));
     json_decref(diag);
     switch (j->state) {
     case JOB_OK: snprintf(row->status, sizeof row->status, "ok"); break;
@@ -279,7 +277,7 @@ static ema_status write_summary(const job_list *L, const char *out_root, ema_err
         return st;
     }
     FILE *c = files[0].fp, *h = files[1].fp;
-    fputs("session,specimen,date,mass_g,modes_hz,cause,gain,status,reason\n", c);
+    fputs("session,specimen,date,mass_g,modes_hz,cause,gain_frf_heldout,status,reason\n", c);
     fputs("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>ema batch summary</title>\n"
           "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
           "td,th{border:1px solid #ccc;padding:4px 8px;text-align:left}"
