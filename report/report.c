@@ -1061,23 +1061,229 @@ static ema_status acquisition_section(report_ctx *c, ema_error *err)
     return EMA_OK;
 }
 
-static ema_status json_section(report_ctx *c, const char *file, const char *title,
-                               const char *absent, ema_error *err)
+
+static double num(json_t *obj, const char *key)
+{
+    json_t *v = json_object_get(obj, key);
+    return json_is_number(v) ? json_number_value(v) : NAN;
+}
+
+/* Held-out FRF error of the baseline and every candidate against the
+ * repeat-noise floor: the statistic the decision is made on. */
+static ema_status diag_candidates_plot(report_ctx *c, json_t *d, ema_error *err)
+{
+    json_t *cands = json_object_get(d, "candidates");
+    double floor_err = num(json_object_get(d, "decision"), "noise_floor");
+    double base = num(json_object_get(json_object_get(d, "baseline"), "errors"),
+                      "frf_error_heldout");
+    if (!json_array_size(cands) || !(base > 0))
+        return EMA_OK;
+    rpt_plot *pl = rpt_plot_create(c->p.width_px, 380);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    const char *cause = json_string_value(json_object_get(d, "cause"));
+    fprintf(s, "$B << EOD\n0 \"baseline\" %g 0\n", base);
+    size_t i;
+    json_t *cd;
+    json_array_foreach(cands, i, cd)
+    {
+        const char *name = json_string_value(json_object_get(cd, "cause"));
+        double e = num(cd, "frf_error_heldout");
+        fprintf(s, "%zu \"%s\" %g %d\n", i + 1, name ? name : "?", e > 0 ? e : NAN,
+                name && cause && !strcmp(name, cause) ? 1 : 0);
+    }
+    fputs("EOD\n", s);
+    fprintf(s,
+            "set style fill solid 0.8 border -1\nset boxwidth 0.6\nset logscale y\n"
+            "set ylabel 'held-out FRF error'\nset grid ytics\nset key top right\n"
+            "set xrange [-0.6:%zu.6]\nset xtics rotate by 20 right\n",
+            json_array_size(cands));
+    if (floor_err > 0)
+        fprintf(s, "set yrange [%g:*]\n", 0.5 * floor_err);
+    if (floor_err > 0)
+        fprintf(s, "set arrow from graph 0, first %g to graph 1, first %g nohead dt 2 lw 2 "
+                   "lc rgb '#1a9850'\nset label 'repeat-noise floor' at graph 0.01, first %g "
+                   "offset 0,0.7 tc rgb '#1a9850'\n",
+                floor_err, floor_err, floor_err);
+    fputs("plot $B using 1:3:($4 > 0.5 ? 0xd73027 : ($1 < 0.5 ? 0x555555 : 0x92c5de)):xtic(2) "
+          "with boxes lc rgb variable notitle\n",
+          s);
+    ema_status st = embed_plot(c, pl, "Held-out FRF error of the calibrated baseline and of "
+                                      "each candidate extension (red: the one adopted), against "
+                                      "what the repeat noise alone would give.", err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+/* Where the baseline fails: held-out error over noise per group of points
+ * and frequency range. */
+static ema_status diag_located_plot(report_ctx *c, json_t *d, ema_error *err)
+{
+    json_t *ranges = json_object_get(json_object_get(d, "baseline_failures"),
+                                     "frequency_ranges_beyond_twice_noise");
+    if (!json_array_size(ranges))
+        return EMA_OK;
+    /* rows: groups in order of appearance; columns: band centres */
+    char groups[32][48];
+    int ngroup = 0;
+    size_t i;
+    json_t *r;
+    json_array_foreach(ranges, i, r)
+    {
+        const char *g = json_string_value(json_object_get(r, "group"));
+        int k;
+        for (k = 0; g && k < ngroup && strcmp(groups[k], g); k++)
+            ;
+        if (g && k == ngroup && ngroup < 32)
+            snprintf(groups[ngroup++], sizeof groups[0], "%s", g);
+    }
+    if (!ngroup)
+        return EMA_OK;
+    rpt_plot *pl = rpt_plot_create(c->p.width_px, 120 + 28 * ngroup);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    fputs("$R << EOD\n", s);
+    double fmin = INFINITY, fmax = -INFINITY;
+    json_array_foreach(ranges, i, r)
+    {
+        const char *g = json_string_value(json_object_get(r, "group"));
+        json_t *band = json_object_get(r, "band_hz");
+        double lo = json_number_value(json_array_get(band, 0)),
+               hi = json_number_value(json_array_get(band, 1));
+        int k;
+        for (k = 0; g && k < ngroup && strcmp(groups[k], g); k++)
+            ;
+        if (!g || k == ngroup)
+            continue;
+        fmin = fmin < lo ? fmin : lo;
+        fmax = fmax > hi ? fmax : hi;
+        fprintf(s, "%g %d %g %g\n", 0.5 * (lo + hi), k, 0.5 * (hi - lo),
+                num(r, "heldout_error_over_noise"));
+    }
+    fputs("EOD\nset ytics (", s);
+    for (int k = 0; k < ngroup; k++)
+        fprintf(s, "%s'%s' %d", k ? ", " : "", groups[k], k);
+    fprintf(s,
+            ")\nset yrange [-0.5:%d.5] reverse\nset xrange [%g:%g]\nset xlabel 'frequency (Hz)'\n"
+            "set logscale cb\nset cblabel 'held-out error / noise'\n"
+            "set palette defined (0 '#ffffcc', 0.5 '#fd8d3c', 1 '#800026')\n"
+            "plot $R using 1:2:3:(0.45):4 with boxxyerror fs solid 1.0 noborder lc palette "
+            "notitle\n",
+            ngroup - 1, fmin, fmax);
+    ema_status st = embed_plot(c, pl, "Where the calibrated baseline fails: held-out FRF error "
+                                      "over the repeat noise, per group of points and frequency "
+                                      "range (only ranges beyond twice the noise are shown).",
+                               err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+static void diag_mode_table(FILE *h, json_t *d)
+{
+    json_t *bm = json_object_get(json_object_get(json_object_get(d, "baseline"), "errors"), "modes");
+    json_t *em = json_object_get(json_object_get(json_object_get(d, "extended"), "errors"), "modes");
+    if (!json_array_size(bm))
+        return;
+    const char *ext = json_string_value(json_object_get(json_object_get(d, "extended"), "name"));
+    fputs("<h3>Baseline against extended model, on held-out data</h3>\n<table class=\"grid\">"
+          "<tr><th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th><th colspan=\"3\">baseline"
+          "</th><th colspan=\"3\">",
+          h);
+    esc(h, ext ? ext : "extended");
+    fputs("</th></tr><tr><th>f error</th><th>&zeta; error</th><th>MAC</th><th>f error</th>"
+          "<th>&zeta; error</th><th>MAC</th></tr>\n",
+          h);
+    size_t i;
+    json_t *b;
+    json_array_foreach(bm, i, b)
+    {
+        json_t *e = json_array_get(em, i);
+        fprintf(h, "<tr><td>%zu</td><td>%.2f</td>", i + 1, num(b, "frequency_hz"));
+        json_t *row[2] = {b, e};
+        for (int k = 0; k < 2; k++) {
+            if (row[k] && json_is_true(json_object_get(row[k], "paired")))
+                fprintf(h, "<td>%+.2f %%</td><td>%+.1f %%</td><td>%.3f</td>",
+                        100 * num(row[k], "frequency_error"), 100 * num(row[k], "damping_error"),
+                        num(row[k], "mac"));
+            else
+                fputs("<td colspan=\"3\">not paired</td>", h);
+        }
+        fputs("</tr>\n", h);
+    }
+    fputs("</table>\n", h);
+}
+
+static ema_status diagnosis_section(report_ctx *c, ema_error *err)
 {
     ema_status st;
-    json_t *j = load_json(c, file, err, &st);
+    json_t *d = load_json(c, "diagnosis.json", err, &st);
     if (st)
         return st;
-    fprintf(c->html, "<h2>%s</h2>\n", title);
-    if (!j) {
-        fprintf(c->html, "<p class=\"note\">%s</p>\n", absent);
+    FILE *h = c->html;
+    fputs("<h2>Diagnosis</h2>\n", h);
+    if (!d) {
+        fputs("<p class=\"note\">No diagnosis.json: the diagnosis has not run.</p>\n", h);
         return EMA_OK;
     }
-    json_value_html(c->html, j, 0);
-    fputs("\n", c->html);
-    json_decref(j);
+    fputs("<p class=\"verdict\">Cause: <b>", h);
+    esc(h, json_string_value(json_object_get(d, "cause")));
+    fputs("</b>", h);
+    const char *reason = json_string_value(json_object_get(d, "reason"));
+    if (reason) {
+        fputs(" &mdash; ", h);
+        esc(h, reason);
+    }
+    fputs("</p>\n", h);
+    st = diag_located_plot(c, d, err);
+    if (!st)
+        st = diag_candidates_plot(c, d, err);
+    if (st) {
+        json_decref(d);
+        return st;
+    }
+    diag_mode_table(h, d);
+    json_t *gain = json_deep_copy(json_object_get(d, "gain"));
+    if (gain) {
+        json_object_del(gain, "modes");
+        fputs("<h3>Gain</h3>\n", h);
+        json_value_html(h, gain, 0);
+        json_decref(gain);
+    }
+    fputs("<h3>Candidates</h3>\n<table class=\"grid\"><tr><th>cause</th><th>status</th>"
+          "<th>held-out FRF error</th><th>over noise</th><th>excess explained</th><th>z</th>"
+          "<th>extra parameters</th></tr>\n",
+          h);
+    size_t i;
+    json_t *cd;
+    json_array_foreach(json_object_get(d, "candidates"), i, cd)
+    {
+        fputs("<tr><td>", h);
+        esc(h, json_string_value(json_object_get(cd, "cause")));
+        fputs("</td><td>", h);
+        esc(h, json_string_value(json_object_get(cd, "status")));
+        fprintf(h, "</td><td>%.4g</td><td>%.3g</td><td>%.0f %%</td><td>%.2f</td><td>%lld</td></tr>\n",
+                num(cd, "frf_error_heldout"), num(cd, "frf_heldout_over_noise"),
+                100 * num(cd, "excess_error_explained"), num(cd, "z"),
+                (long long)json_integer_value(json_object_get(cd, "extra_parameters")));
+    }
+    fputs("</table>\n", h);
+    const char *folds[][2] = {{"decision", "Decision rule and its figures"},
+                              {"baseline_failures", "Where the baseline fails (figures)"},
+                              {"patterns", "Residual patterns"}};
+    for (int k = 0; k < 3; k++) {
+        json_t *v = json_object_get(d, folds[k][0]);
+        if (!v)
+            continue;
+        fprintf(h, "<details><summary>%s</summary>\n", folds[k][1]);
+        json_value_html(h, v, 0);
+        fputs("</details>\n", h);
+    }
+    json_decref(d);
     return EMA_OK;
 }
+
 
 static void page_head(report_ctx *c, const char *specimen)
 {
@@ -1091,7 +1297,7 @@ static void page_head(report_ctx *c, const char *specimen)
           "padding:3px 7px;text-align:left;vertical-align:top;font-size:0.92em}\n"
           "table.kv>tbody>tr>th,table.kv>tr>th{background:#f4f4f4}\nfigure{margin:1em 0}"
           "figcaption{font-size:0.9em;color:#555}\nsvg{max-width:100%;height:auto}\n"
-          ".note{color:#777;font-style:italic}\n</style></head><body>\n<h1>Modal test report: ",
+          ".note{color:#777;font-style:italic}\n.verdict{font-size:1.2em;background:#fff7e6;border-left:4px solid #d73027;padding:0.5em 1em}\n</style></head><body>\n<h1>Modal test report: ",
           h);
     esc(h, specimen);
     fputs("</h1>\n", h);
@@ -1139,8 +1345,7 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
     if (!st)
         st = fit_section(&c, err);
     if (!st)
-        st = json_section(&c, "diagnosis.json", "Diagnosis",
-                          "No diagnosis.json: the diagnosis has not run.", err);
+        st = diagnosis_section(&c, err);
     if (!st) {
         fputs("<p class=\"note\">Written by ema.</p>\n</body></html>\n", c.html);
         st = ema_atomic_commit(&af, err);
