@@ -1215,6 +1215,89 @@ static void diag_mode_table(FILE *h, json_t *d)
     fputs("</table>\n", h);
 }
 
+
+/* PNG bytes as base64 into the page, so the study plots stay inside the
+ * one file. */
+static int embed_png(FILE *h, const char *path)
+{
+    static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    FILE *in = fopen(path, "rb");
+    if (!in)
+        return -1;
+    unsigned char buf[3];
+    size_t n;
+    fputs("<img alt=\"study plot\" style=\"max-width:100%\" src=\"data:image/png;base64,", h);
+    while ((n = fread(buf, 1, 3, in)) > 0) {
+        unsigned v = (unsigned)buf[0] << 16 | (n > 1 ? (unsigned)buf[1] << 8 : 0) |
+                     (n > 2 ? buf[2] : 0);
+        fputc(b64[v >> 18 & 63], h);
+        fputc(b64[v >> 12 & 63], h);
+        fputc(n > 1 ? b64[v >> 6 & 63] : '=', h);
+        fputc(n > 2 ? b64[v & 63] : '=', h);
+    }
+    fputs("\">\n", h);
+    int bad = ferror(in);
+    fclose(in);
+    return bad ? -1 : 0;
+}
+
+static int cmp_name(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+/* Plots of `ema study NAME -o OUT_DIR/study...` when they were run. */
+static ema_status study_section(report_ctx *c, ema_error *err)
+{
+    DIR *top = opendir(c->out_dir);
+    if (!top)
+        return ema_error_set(err, EMA_EIO, c->out_dir, 0, "cannot list the folder");
+    char *names[256];
+    int n = 0;
+    struct dirent *e;
+    while ((e = readdir(top)) && n < 256) {
+        if (strncmp(e->d_name, "study", 5) != 0)
+            continue;
+        char dir[EMA_PATH_MAX];
+        if (ema_path_join(dir, sizeof dir, c->out_dir, e->d_name, NULL))
+            continue;
+        DIR *sd = opendir(dir);
+        if (!sd)
+            continue;
+        struct dirent *f;
+        while ((f = readdir(sd)) && n < 256) {
+            size_t len = strlen(f->d_name);
+            if (len < 5 || strcmp(f->d_name + len - 4, ".png") != 0)
+                continue;
+            char path[EMA_PATH_MAX];
+            if (ema_path_join(path, sizeof path, dir, f->d_name, NULL))
+                continue;
+            names[n] = strdup(path);
+            if (names[n])
+                n++;
+        }
+        closedir(sd);
+    }
+    closedir(top);
+    if (!n)
+        return EMA_OK;
+    qsort(names, (size_t)n, sizeof names[0], cmp_name);
+    fputs("<h2>Parametric studies</h2>\n", c->html);
+    ema_status st = EMA_OK;
+    for (int i = 0; i < n; i++) {
+        if (!st) {
+            fputs("<figure>", c->html);
+            if (embed_png(c->html, names[i]))
+                st = ema_error_set(err, EMA_EIO, names[i], 0, "cannot read the plot");
+            fputs("<figcaption>", c->html);
+            esc(c->html, strrchr(names[i], '/') + 1);
+            fputs("</figcaption></figure>\n", c->html);
+        }
+        free(names[i]);
+    }
+    return st;
+}
+
 static ema_status diagnosis_section(report_ctx *c, ema_error *err)
 {
     ema_status st;
@@ -1346,6 +1429,8 @@ ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_erro
         st = fit_section(&c, err);
     if (!st)
         st = diagnosis_section(&c, err);
+    if (!st)
+        st = study_section(&c, err);
     if (!st) {
         fputs("<p class=\"note\">Written by ema.</p>\n</body></html>\n", c.html);
         st = ema_atomic_commit(&af, err);

@@ -2,7 +2,7 @@
  *
  * Reads what the earlier stages wrote into OUT_DIR (frf.uff, coherence.uff,
  * acquire.json, modes.json, stabilisation.csv, fit.json, diagnosis.json,
- * study folders) and writes OUT_DIR/report.html with every plot inlined as
+ * the PNG plots of study folders OUT_DIR/study*) and writes OUT_DIR/report.html with every plot inlined as
  * SVG drawn by gnuplot.  Sections whose inputs are absent are left out and
  * said to be so; a present but unreadable input is an error.
  */
