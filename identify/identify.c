@@ -1,6 +1,10 @@
 /* identify.c - the identification stage as a library: band selection and
  * checks, LSCF over all orders, clustering, technician overrides, LSFD
- * pruning, final shapes and indicators.
+ * pruning, pole refinement, final shapes and indicators.
+ *
+ * Sequence: band lines -> idf_lscf (every order from one build) ->
+ * idf_select (classes, clusters, representatives) -> --pick / --drop ->
+ * LSFD pruning -> output-error refinement -> --drop again -> final LSFD.
  *
  * Design.  The physical poles come from the clusters of idf_select.c.  Step
  * H of algorithms.md section 3 is done here because it needs the data: the
