@@ -93,14 +93,26 @@ static double complex *make_data(int no, int nf, const double *f)
 }
 
 /* Median wall and CPU seconds of create + run + free. */
-static int time_identify(int no, int pmax, int runs, double *wall, double *cpu, int *nmode)
+static int time_identify(int no, int ni, int pmax, int runs, double *wall, double *cpu,
+                         int *nmode)
 {
     const double df = 0.78125;
     int nf = (int)(250.0 / df) + 1;
     double *f = malloc((size_t)nf * sizeof *f);
     for (int k = 0; k < nf; k++)
         f[k] = k * df;
-    double complex *H = make_data(no, nf, f);
+    /* several references: the same data seen from each with another scale
+     * per mode would need a second generator; a rotated copy is enough for
+     * timing (the pole problem has the same size) */
+    double complex *H1 = make_data(no, nf, f);
+    double complex *H = H1 ? malloc((size_t)no * ni * nf * sizeof *H) : NULL;
+    if (H)
+        for (int o = 0; o < no; o++)
+            for (int i = 0; i < ni; i++)
+                for (int k = 0; k < nf; k++)
+                    H[((size_t)o * ni + i) * nf + k] =
+                        H1[(size_t)o * nf + k] * (i == 0 ? 1.0 : cexp(I * (0.3 * i + 0.01 * k)));
+    free(H1);
     if (!H) {
         free(f);
         return -1;
@@ -112,7 +124,7 @@ static int time_identify(int no, int pmax, int runs, double *wall, double *cpu, 
     for (int r = 0; r < runs && !rc; r++) {
         double w0 = clock_s(CLOCK_MONOTONIC), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
         ema_error err;
-        idf *h = idf_create(nf, no, 1, &par, &err);
+        idf *h = idf_create(nf, no, ni, &par, &err);
         if (!h || idf_run(h, f, H, NULL, &err)) {
             fprintf(stderr, "bench_identify: %s\n", err.message);
             rc = -1;
@@ -136,20 +148,23 @@ int main(int argc, char **argv)
         runs = 7;
     double wall, cpu;
     int nm = 0;
-    if (time_identify(50, 120, runs, &wall, &cpu, &nm))
+    if (time_identify(50, 1, 120, runs, &wall, &cpu, &nm))
         return 1;
     printf("identify synthetic 50 outputs, orders 2-120, 20-200 Hz: median %.3f s wall, "
            "%.3f s CPU, %d modes, peak %.0f MB (target 0.2 s wall)\n", wall, cpu, nm, peak_mb());
     static const int orders[] = {40, 80, 120, 160, 200};
     for (size_t i = 0; i < sizeof orders / sizeof orders[0]; i++)
-        if (!time_identify(50, orders[i], runs > 3 ? 3 : runs, &wall, &cpu, &nm))
+        if (!time_identify(50, 1, orders[i], runs > 3 ? 3 : runs, &wall, &cpu, &nm))
             printf("identify synthetic 50 outputs, max order %3d: median %.3f s wall, %.3f s CPU\n",
                    orders[i], wall, cpu);
     static const int outs[] = {10, 25, 50, 100, 200};
     for (size_t i = 0; i < sizeof outs / sizeof outs[0]; i++)
-        if (!time_identify(outs[i], 120, runs > 3 ? 3 : runs, &wall, &cpu, &nm))
+        if (!time_identify(outs[i], 1, 120, runs > 3 ? 3 : runs, &wall, &cpu, &nm))
             printf("identify synthetic %3d outputs, max order 120: median %.3f s wall, %.3f s CPU\n",
                    outs[i], wall, cpu);
+    if (!time_identify(50, 2, 120, runs > 3 ? 3 : runs, &wall, &cpu, &nm))
+        printf("identify synthetic 50 outputs x 2 references, max order 120: median %.3f s wall, "
+               "%.3f s CPU\n", wall, cpu);
 
     /* the stage on the session's acquired frf.uff */
     char dir[] = "/tmp/bench_identify_XXXXXX";
