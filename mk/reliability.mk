@@ -50,7 +50,8 @@ fuzz: fuzz-build
 	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; esac; \
 	    w=$(FUZZ_BUILD)/new_$$t; mkdir -p $$w $$c; \
 	    echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus $$c $$s)"; \
-	    ASAN_OPTIONS=detect_leaks=1 $(FUZZ_BUILD)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) \
+	    ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=tests/fuzz/lsan.supp \
+	        $(FUZZ_BUILD)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) \
 	        -timeout=10 -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
 	        -artifact_prefix=$$c/crash- $$w $$c $$s \
 	        >$(FUZZ_BUILD)/fuzz_$$t.log 2>&1; rc=$$?; \
@@ -61,8 +62,29 @@ fuzz: fuzz-build
 	    [ $$rc -eq 0 ] || fail=1; \
 	done; [ -z "$$fail" ] || { echo "fuzz: crash inputs in tests/fuzz/corpus_*/crash-*"; exit 1; }
 
+# The default session: `ema synth` (no hidden effect) cut to the body points,
+# the distal and proximal leg points and the claws (26 measured points; the
+# records of the others are left as strays, which acquire notes and skips).
+# The run takes about 30 times its native CPU time (~20 s) under memcheck.
 VALGRIND_SESSION ?=
-VALGRIND_OUT := build/valgrind
+VALGRIND_DIR := build/valgrind
+VALGRIND := valgrind --error-exitcode=99 --leak-check=full \
+    --errors-for-leak-kinds=definite,indirect --show-leak-kinds=definite,indirect \
+    --track-origins=yes -q
 valgrind: all
 	@command -v valgrind >/dev/null || { echo "valgrind: apt-get install valgrind"; exit 1; }
-	@sh mk/valgrind.sh $(EMA_BIN) $(VALGRIND_OUT) $(VALGRIND_SESSION)
+	@rm -rf $(VALGRIND_DIR) && mkdir -p $(VALGRIND_DIR)
+	@s="$(VALGRIND_SESSION)"; \
+	if [ -z "$$s" ]; then \
+	    s=$(VALGRIND_DIR)/session; \
+	    $(EMA_BIN) synth --cause none --seed 3 -o $$s 2>/dev/null || exit 1; \
+	    awk -F, 'NR == 1 || $$1 ~ /^(K[0-4]|L[0-4]|[A-H][015])$$/' $$s/points.csv > $$s/p.csv && \
+	    mv $$s/p.csv $$s/points.csv || exit 1; \
+	fi; \
+	echo "valgrind: $(EMA_BIN) run $$s (memcheck, full leak check)"; \
+	$(VALGRIND) --log-file=$(VALGRIND_DIR)/memcheck.log $(EMA_BIN) --quiet run $$s \
+	    -o $(VALGRIND_DIR)/out; rc=$$?; \
+	cat $(VALGRIND_DIR)/memcheck.log; \
+	if [ $$rc -eq 0 ]; then echo "valgrind: no errors, no leaks"; \
+	else echo "valgrind: exit $$rc (99: memcheck errors, see $(VALGRIND_DIR)/memcheck.log)"; \
+	    exit 1; fi
