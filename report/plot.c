@@ -61,18 +61,23 @@ static ema_status write_all(int fd, const char *buf, size_t n)
     return EMA_OK;
 }
 
-/* First line of the file at fd that gnuplot marks as an error. */
+/* gnuplot's complaint from its stderr (at fd): the "line N: what" part and
+ * the command it echoes above it, so the message points at the bad line. */
 static void first_error_line(int fd, char *out, size_t n)
 {
     char buf[4096];
     lseek(fd, 0, SEEK_SET);
     ssize_t got = read(fd, buf, sizeof buf - 1);
     buf[got > 0 ? got : 0] = '\0';
+    char *cmd = buf + strspn(buf, " \n");
     char *line = strstr(buf, "line ");
-    if (!line)
-        line = buf;
+    cmd[strcspn(cmd, "\n")] = '\0';
+    if (!line || line < cmd + strlen(cmd)) {
+        snprintf(out, n, "%.*s", (int)(n > 1 ? n - 1 : 0), cmd);
+        return;
+    }
     line[strcspn(line, "\n")] = '\0';
-    snprintf(out, n, "%.*s", (int)(n > 1 ? n - 1 : 0), line);
+    snprintf(out, n, "%.200s (in: %.200s)", line, cmd);
 }
 
 ema_status rpt_plot_render(rpt_plot *p, const char **svg, size_t *len, ema_error *err)

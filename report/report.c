@@ -1145,7 +1145,7 @@ static ema_status diag_located_plot(report_ctx *c, json_t *d, ema_error *err)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     FILE *s = rpt_plot_script(pl);
     fputs("$R << EOD\n", s);
-    double fmin = INFINITY, fmax = -INFINITY;
+    double fmin = INFINITY, fmax = -INFINITY, rmin = INFINITY, rmax = 0;
     json_array_foreach(ranges, i, r)
     {
         const char *g = json_string_value(json_object_get(r, "group"));
@@ -1157,21 +1157,32 @@ static ema_status diag_located_plot(report_ctx *c, json_t *d, ema_error *err)
             ;
         if (!g || k == ngroup)
             continue;
+        double ratio = num(r, "heldout_error_over_noise");
+        if (!(ratio > 0)) /* the log colour scale shows only a positive excess */
+            continue;
         fmin = fmin < lo ? fmin : lo;
         fmax = fmax > hi ? fmax : hi;
-        fprintf(s, "%g %d %g %g\n", 0.5 * (lo + hi), k, 0.5 * (hi - lo),
-                num(r, "heldout_error_over_noise"));
+        rmin = rmin < ratio ? rmin : ratio;
+        rmax = rmax > ratio ? rmax : ratio;
+        fprintf(s, "%g %d %g %g\n", 0.5 * (lo + hi), k, 0.5 * (hi - lo), ratio);
     }
-    fputs("EOD\nset ytics (", s);
+    fputs("EOD\n", s);
+    if (!(fmax > fmin)) {
+        rpt_plot_free(pl);
+        return EMA_OK;
+    }
+    /* the colour range is explicit: gnuplot 5.4 autoscales a log colour axis
+       of boxes that touch the x range edges to a negative value */
+    fputs("set ytics (", s);
     for (int k = 0; k < ngroup; k++)
         fprintf(s, "%s'%s' %d", k ? ", " : "", groups[k], k);
     fprintf(s,
             ")\nset yrange [-0.5:%d.5] reverse\nset xrange [%g:%g]\nset xlabel 'frequency (Hz)'\n"
-            "set logscale cb\nset cblabel 'held-out error / noise'\n"
+            "set logscale cb\nset cbrange [%g:%g]\nset cblabel 'held-out error / noise'\n"
             "set palette defined (0 '#ffffcc', 0.5 '#fd8d3c', 1 '#800026')\n"
             "plot $R using 1:2:3:(0.45):4 with boxxyerror fs solid 1.0 noborder lc palette "
             "notitle\n",
-            ngroup - 1, fmin, fmax);
+            ngroup - 1, fmin, fmax, rmin, rmax > rmin ? rmax : 10 * rmin);
     ema_status st = embed_plot(c, pl, "Where the calibrated baseline fails: held-out FRF error "
                                       "over the repeat noise, per group of points and frequency "
                                       "range (only ranges beyond twice the noise are shown).",

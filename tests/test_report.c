@@ -84,9 +84,18 @@ int main(void)
     CHECK(count(html, "<svg") == count(html, "</svg>"), "every SVG is closed");
     free(html);
 
-    /* a report is rebuilt from the files alone */
+    /* a report is rebuilt from the files alone, with a study when one was run */
+    snprintf(cmd, sizeof cmd, "%s study body-mass -o %s/study --model %s/fit.json --quiet "
+                              ">/dev/null 2>&1", ema_bin(), out, out);
+    CHECK(run_status(cmd) == 0, "ema study on the calibrated model");
     snprintf(cmd, sizeof cmd, "%s report %s --quiet", ema_bin(), out);
     CHECK(run_status(cmd) == 0, "ema report reruns on the outputs");
+    html = tmpdir_slurp(path);
+    CHECK(html && strstr(html, "Parametric studies") && strstr(html, "data:image/png;base64,"),
+          "the study plot is in the page");
+    CHECK(html && strstr(html, "Diagnosis") && strstr(html, "Cause: <b>"),
+          "the diagnosis and its verdict are in the page");
+    free(html);
 
     const char *browser = chromium();
     if (!browser) {
