@@ -724,6 +724,30 @@ static json_t *gain_json(const model_run *b, const model_run *x, const fit_input
     return gj;
 }
 
+int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
+                const double *E, const double *z, int *best, const char **why)
+{
+    double X = E_base - F;
+    *best = -1;
+    for (int c = 0; c < n; c++)
+        if (ok[c] && (*best < 0 || E[c] < E[*best]))
+            *best = c;
+    int b = *best;
+    if (X > 0 && b >= 0 && (E_base - E[b]) >= p->min_gain * X && z[b] >= p->z_min &&
+        E_base - E[b] >= p->min_gain_noise * F) {
+        *why = "the best candidate removes enough of the baseline's held-out excess error, "
+               "significantly";
+        return b;
+    }
+    if (X <= p->tau_none * F) {
+        *why = "no candidate helps and the baseline's held-out error is consistent with the "
+               "repeat noise";
+        return DIAG_NONE;
+    }
+    *why = "the baseline fails on held-out data and no candidate removes enough of it";
+    return DIAG_UNEXPLAINED;
+}
+
 static int file_exists(const char *path)
 {
     struct stat sb;
@@ -845,24 +869,19 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
 
     /* the decision */
     double X = base.E_test - s.F;
-    int best = -1;
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        if (cand[ci].st == EMA_OK && (best < 0 || cand[ci].E_test < cand[best].E_test))
-            best = ci;
-    const char *cause, *why;
-    if (X > 0 && best >= 0 && cand[best].explained >= p.min_gain && cand[best].z >= p.z_min &&
-        base.E_test - cand[best].E_test >= p.min_gain_noise * s.F) {
-        cause = cand_names[best];
-        why = "the best candidate removes enough of the baseline's held-out excess error, "
-              "significantly";
-    } else if (X <= p.tau_none * s.F) {
-        cause = "none";
-        why = "no candidate helps and the baseline's held-out error is consistent with the "
-              "repeat noise";
-    } else {
-        cause = "unexplained";
-        why = "the baseline fails on held-out data and no candidate removes enough of it";
+    double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
+    int okc[DIAG_NCANDIDATES];
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        okc[ci] = cand[ci].st == EMA_OK;
+        Ec[ci] = cand[ci].E_test;
+        zc[ci] = cand[ci].z;
     }
+    int best = -1;
+    const char *why = NULL;
+    int verdict = diag_decide(&p, base.E_test, s.F, DIAG_NCANDIDATES, okc, Ec, zc, &best, &why);
+    const char *cause = verdict >= 0 ? cand_names[verdict]
+                        : verdict == DIAG_NONE ? "none"
+                                               : "unexplained";
     say(&p, "diagnose: cause %s", cause);
 
     ema_json_guard g = {0};

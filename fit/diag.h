@@ -46,6 +46,17 @@ typedef struct {
 
 diag_params diag_default_params(void);
 
+enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
+
+/* The decision rule on held-out errors: E_base the baseline's, F the noise
+ * floor, and for n candidates ok[c] (1 when its fit succeeded), E[c] and
+ * z[c] (per-point improvement over its standard error).  Returns the
+ * winning candidate's index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the
+ * candidate with the lowest error (-1 when none succeeded) and *why a
+ * one-line reason. */
+int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
+                const double *E, const double *z, int *best, const char **why);
+
 /* Read out_dir (modes.json, frf.uff, coherence.uff, frf_repeats.uff,
  * acquire.json, fit.json when present; the session as fit does), diagnose,
  * write out_dir/diagnosis.json atomically. */
