@@ -3,7 +3,7 @@
 build=$1 ema=$2 session=$3
 echo "# machine: $(nproc) cores, $(uname -m); one process per stage, single-threaded"
 echo "## stages of ema on $session (child processes: wall time, peak RSS)"
-"$build/bench/bench_stages" "$ema" "$session" 5
+"$build/bench/bench_stages" "$ema" "$session" "${BENCH_RUNS:-3}"
 for b in "$build"/bench/bench_*; do
     case "$b" in *.o|*.d|*/bench_stages) continue ;; esac
     [ -x "$b" ] || continue

@@ -1,0 +1,9 @@
+#!/bin/sh
+# run_one.sh LOGDIR TEST - run one test program; its output, exit status and
+# time go to LOGDIR/NAME.log, .rc and .secs.
+logs=$1 t=$2
+name=$(basename "$t")
+start=$(date +%s)
+timeout 1500 "$t" >"$logs/$name.log" 2>&1
+echo $? >"$logs/$name.rc"
+echo $(( $(date +%s) - start )) >"$logs/$name.secs"
