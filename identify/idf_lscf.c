@@ -72,6 +72,7 @@ struct idf_lscf {
     int m_cur;                      /* size of D after the last order */
     double *comp;                   /* companion [pmax*ni]^2 */
     double *wr, *wi, *vr;           /* eigenvalues; vr: a copy of the companion for the fallback */
+    double *tau;                    /* [pmax*ni] Hessenberg reflectors */
     double *U;                      /* [no*ni][P] numerators */
     double complex *lam, *shape;    /* pole output buffers: [pmax*ni], [pmax*ni][no] */
     double complex *v;              /* [pmax*ni][ni] right null vectors of A(z) */
@@ -121,6 +122,7 @@ idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
     s->comp = malloc(nn * nn * sizeof(double));
     s->wr = malloc(nn * sizeof(double));
     s->wi = malloc(nn * sizeof(double));
+    s->tau = malloc(nn * sizeof(double));
     s->vr = malloc(nn * nn * sizeof(double));
     s->U = malloc(noi * P * sizeof(double));
     s->lam = malloc(nn * sizeof(double complex));
@@ -135,7 +137,7 @@ idf_lscf *idf_lscf_create(int nline, int no, int ni, int p_max, ema_error *err)
         !s->lag_b || !s->glag_a || !s->glag_b || !s->c || !s->L || !s->Q || !s->T || !s->C ||
         !s->gather || !s->D || !s->Daa || !s->rhs || !s->sc || !s->ipiv || !s->comp || !s->wr ||
         !s->wi || !s->vr || !s->U || !s->lam || !s->shape || !s->v || !s->g || !s->Az || !s->vt ||
-        !s->svs || !s->sup) {
+        !s->svs || !s->sup || !s->tau) {
         idf_lscf_free(s);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "lscf: out of memory for order %d, %d outputs",
                       p_max, no);
@@ -154,7 +156,7 @@ void idf_lscf_free(idf_lscf *s)
     free(s->L), free(s->Q), free(s->T), free(s->C), free(s->gather), free(s->D);
     free(s->Daa), free(s->rhs), free(s->sc), free(s->ipiv), free(s->comp), free(s->wr);
     free(s->wi), free(s->vr), free(s->U), free(s->lam), free(s->shape), free(s->v), free(s->g);
-    free(s->Az), free(s->vt), free(s->svs), free(s->sup);
+    free(s->Az), free(s->vt), free(s->svs), free(s->sup), free(s->tau);
     free(s);
 }
 
@@ -368,22 +370,20 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
     }
     for (int i = ni; i < n; i++)
         s->comp[(size_t)(i - ni) * n + i] = 1.0;
-    int info;
-    if (ni == 1) {
-        int ilo, ihi;
-        info = LAPACKE_dgebal(LAPACK_COL_MAJOR, 'S', n, s->comp, n, &ilo, &ihi, s->sc);
-        if (info == 0) {
-            int no_t = 0, no_z = 0, one = 1, fi = 0;
-            memcpy(s->vr, s->comp, (size_t)n * n * sizeof(double));
-            dlahqr_(&no_t, &no_z, &n, &ilo, &ihi, s->comp, &n, s->wr, s->wi, &one, &n, NULL, &n,
-                    &fi);
-            if (fi != 0) /* did not converge: the multishift driver from the same matrix */
-                info = LAPACKE_dhseqr(LAPACK_COL_MAJOR, 'E', 'N', n, ilo, ihi, s->vr, n, s->wr,
-                                      s->wi, NULL, n);
-        }
-    } else {
-        info = LAPACKE_dgeev(LAPACK_COL_MAJOR, 'N', 'N', n, s->comp, n, s->wr, s->wi, NULL, n,
-                             NULL, n);
+    /* scaling only (a permutation would break the structure), then for several
+     * references a Hessenberg reduction (one reference: already Hessenberg),
+     * then the double-shift QR */
+    int ilo, ihi;
+    int info = LAPACKE_dgebal(LAPACK_COL_MAJOR, 'S', n, s->comp, n, &ilo, &ihi, s->sc);
+    if (info == 0 && ni > 1)
+        info = LAPACKE_dgehrd(LAPACK_COL_MAJOR, n, ilo, ihi, s->comp, n, s->tau);
+    if (info == 0) {
+        int no_t = 0, no_z = 0, one = 1, fi = 0;
+        memcpy(s->vr, s->comp, (size_t)n * n * sizeof(double));
+        dlahqr_(&no_t, &no_z, &n, &ilo, &ihi, s->comp, &n, s->wr, s->wi, &one, &n, NULL, &n, &fi);
+        if (fi != 0) /* did not converge: the multishift driver from the same matrix */
+            info = LAPACKE_dhseqr(LAPACK_COL_MAJOR, 'E', 'N', n, ilo, ihi, s->vr, n, s->wr, s->wi,
+                                  NULL, n);
     }
     if (info != 0)
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
