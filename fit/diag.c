@@ -85,8 +85,8 @@ diag_params diag_default_params(void)
                      .candidate_starts = 1,
                      .max_lines = 80,
                      .tau_none = 1.5,
-                     .min_gain = 0.3,
-                     .z_min = 3.0,
+                     .min_gain = 0.2,
+                     .z_min = 2.0,
                      .min_gain_noise = 0.5};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that

@@ -36,9 +36,9 @@ typedef struct {
                                held-out excess error is at most tau_none x the repeat-noise
                                floor (1.5) */
     double min_gain;        /* a candidate must remove at least this fraction of the
-                               baseline's held-out excess error (0.3) */
+                               baseline's held-out excess error (0.2) */
     double z_min;           /* ... and its held-out improvement must exceed z_min standard
-                               errors of the per-point differences (3) ... */
+                               errors of the per-point differences (2) ... */
     double min_gain_noise;  /* ... and be at least this fraction of the noise floor (0.5) */
     fit_progress_fn progress; /* progress lines (no newline), NULL for silence */
     void *progress_user;
