@@ -1016,11 +1016,11 @@ ema_status diag_stage_table(const char *out_dir, char **text, ema_error *err)
                 100 * num(b, "damping_error"), num(b, "mac"));
         }
         json_t *gj = json_object_get(root, "gain");
-        ADD("gain: held-out FRF error -%.1f%%, mean |df| -%.2f%%, mean |dz| -%.1f%%, mean MAC "
-            "%+.3f\n",
+        ADD("gain: held-out FRF error %.1f%% lower; mean |df| %+.2f, mean |dz| %+.1f "
+            "percentage points; mean MAC %+.3f\n",
             100 * num(gj, "frf_error_heldout_reduction"),
-            100 * num(gj, "mean_frequency_error_reduction"),
-            100 * num(gj, "mean_damping_error_reduction"), num(gj, "mean_mac_gain"));
+            -100 * num(gj, "mean_frequency_error_reduction"),
+            -100 * num(gj, "mean_damping_error_reduction"), num(gj, "mean_mac_gain"));
     }
 #undef ADD
     json_decref(root);
