@@ -422,8 +422,10 @@ static void run_record_problems(void)
     snprintf(out, sizeof out, "%s/out", dir);
     int rc = ema_run(dir, out, err, sizeof err);
     CHECK(rc == 0, "record problems: ema run goes on and finishes (exit %d)", rc);
-    if (rc != 0)
-        printf("# stderr: %.3000s\n", err);
+    if (rc != 0) {
+        size_t len = strlen(err);
+        printf("# stderr (end): %s\n", err + (len > 1500 ? len - 1500 : 0));
+    }
     for (int i = 0; i < NPLANT; i++) {
         char want[900];
         snprintf(want, sizeof want, "ema: %s/records/%s_%d.flac: ", dir, plants[i].point,
