@@ -11,7 +11,7 @@
 fit_stage_params fit_stage_default_params(void)
 {
     fit_stage_params p = {.calib = fit_calib_default_params(), .max_lines = 120};
-    p.calib.lsq.n_starts = 4;
+    p.calib.lsq.n_starts = 3;
     return p;
 }
 

@@ -15,7 +15,7 @@
 
 typedef struct {
     fit_calib_params calib; /* objectives, optimiser, identifiability settings */
-    int max_lines;          /* FRF lines of the band used, at most (120); 4 starts */
+    int max_lines;          /* FRF lines of the band used, at most (120); 3 starts */
     fit_progress_fn progress; /* progress lines (no newline), NULL for silence */
     void *progress_user;
 } fit_stage_params;
