@@ -43,6 +43,7 @@ enum { ACQ_CHUNK_FRAMES = 4096, ACQ_LINE_MAX = 4096 };
 static const char *const reason_names[ACQ_NREASONS] = {
     "ok",      "missing", "unreadable", "wrong-rate", "too-few-channels", "short",
     "long",    "nan",     "inf",        "clipped",    "dropout",          "moved",
+    "no-pulse", "flat",
 };
 
 const char *acq_reason_name(acq_reason r)
@@ -300,9 +301,18 @@ static ema_status read_manifest(acq_session *s, ema_error *err)
             continue;
         int sec = !strcmp(keys[k].section, "session") ? 0
                   : !strcmp(keys[k].section, "reference") ? 1 : 2;
-        if (!c.section_line[sec])
+        if (!c.section_line[sec]) {
+            /* a section the reader does not know, holding the keys, is most
+               likely the missing one misspelt: point at it */
+            for (size_t e = 0; e < s->nextra; e++)
+                if (strcmp(s->extra[e].section, "session") && strcmp(s->extra[e].section, "reference") &&
+                    strcmp(s->extra[e].section, "response"))
+                    return ema_error_set(err, EMA_EMISSING, s->ini_path, s->extra[e].line,
+                                         "missing section [%s] (key '%s'); is [%s] a typo?",
+                                         keys[k].section, keys[k].key, s->extra[e].section);
             return ema_error_set(err, EMA_EMISSING, s->ini_path, 0,
                                  "missing section [%s] (key '%s')", keys[k].section, keys[k].key);
+        }
         /* the line of the section that lacks the key */
         return ema_error_set(err, EMA_EMISSING, s->ini_path, c.section_line[sec],
                              "missing key '%s' in section [%s]", keys[k].key, keys[k].section);
@@ -765,10 +775,12 @@ static void set_issue(acq_issue *is, acq_reason r, double stat, const char *fmt,
     va_end(ap);
 }
 
-/* Per-channel scan state: non-finite counts and clipping runs. */
+/* Per-channel scan state: non-finite counts, clipping runs, and the range
+ * and moments of the finite samples (flat channel, crest factor). */
 typedef struct {
     long nan, inf, first_bad;
     long run, clipped, first_clip;
+    double lo, hi, sum, sum2;
 } chan_scan;
 
 static void scan_sample(chan_scan *c, double v, long frame)
@@ -783,6 +795,10 @@ static void scan_sample(chan_scan *c, double v, long frame)
         c->run = 0;
         return;
     }
+    c->lo = fmin(c->lo, v);
+    c->hi = fmax(c->hi, v);
+    c->sum += v;
+    c->sum2 += v * v;
     if (fabs(v) >= ACQ_CLIP_LEVEL) {
         if (++c->run == ACQ_CLIP_RUN) {
             c->clipped += ACQ_CLIP_RUN;
@@ -849,7 +865,8 @@ ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, do
     int rc = m->reference.channel - 1, vc = m->response.channel - 1;
     double gref = m->reference.full_scale / m->reference.sensitivity;
     double gresp = m->response.full_scale / m->response.sensitivity;
-    chan_scan cs[2] = {{0, 0, -1, 0, 0, -1}, {0, 0, -1, 0, 0, -1}};
+    chan_scan cs[2] = {{0, 0, -1, 0, 0, -1, INFINITY, -INFINITY, 0, 0},
+                       {0, 0, -1, 0, 0, -1, INFINITY, -INFINITY, 0, 0}};
     size_t done = 0;
     while (done < s->nframes) {
         size_t want = s->nframes - done < ACQ_CHUNK_FRAMES ? s->nframes - done : ACQ_CHUNK_FRAMES;
@@ -892,5 +909,20 @@ ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, do
         if (issue->reason)
             return EMA_OK;
     }
+    for (int c = 0; c < 2; c++)
+        if (cs[c].hi - cs[c].lo < ACQ_FLAT_RANGE) {
+            set_issue(issue, ACQ_FLAT, cs[c].hi - cs[c].lo,
+                      "channel %d (%s) never moves: constant at %g of full scale",
+                      c ? vc + 1 : rc + 1, chan_name[c], cs[c].lo);
+            return EMA_OK;
+        }
+    /* a trigger without a shaker pulse leaves noise on the plate channel */
+    double nfr = (double)s->nframes, mean = cs[0].sum / nfr;
+    double rms = sqrt(fmax(cs[0].sum2 / nfr - mean * mean, 0.0));
+    double peak = fmax(cs[0].hi - mean, mean - cs[0].lo);
+    if (peak < ACQ_MIN_CREST * rms)
+        set_issue(issue, ACQ_NO_PULSE, peak / rms,
+                  "no pulse in channel %d (reference): peak / RMS = %.1f, below %g", rc + 1,
+                  peak / rms, ACQ_MIN_CREST);
     return EMA_OK;
 }

@@ -33,6 +33,10 @@ enum {
 #define ACQ_MIN_FRAMES 256         /* shorter records cannot hold a transient */
 #define ACQ_CLIP_LEVEL 0.99        /* |sample| at or above this fraction of full scale ... */
 #define ACQ_CLIP_RUN 3             /* ... for this many consecutive frames is clipping */
+#define ACQ_MIN_CREST 15.0         /* plate peak / RMS below this: no pulse (GP-001: 91;
+                                      white noise over 32768 frames: about 4.5) */
+#define ACQ_FLAT_RANGE 1e-6        /* channel max - min below this fraction of full scale:
+                                      it never moves */
 
 typedef enum { ACQ_DISPLACEMENT = 0, ACQ_VELOCITY = 1, ACQ_ACCELERATION = 2 } acq_quantity;
 
@@ -91,6 +95,8 @@ typedef enum {
     ACQ_CLIPPED,      /* runs at digital full scale */
     ACQ_DROPOUT,      /* LDV speckle dropout (found by acq_reject) */
     ACQ_MOVED,        /* disagrees with the other repeats (found by acq_reject) */
+    ACQ_NO_PULSE,     /* the plate channel holds no pulse (crest factor below ACQ_MIN_CREST) */
+    ACQ_FLAT,         /* a channel is constant: the point never moves, or a dead transducer */
     ACQ_NREASONS
 } acq_reason;
 

@@ -1,7 +1,10 @@
 /* atomic_file.c - temporary file + rename, with every step checked. */
 #include "atomic_file.h"
 
+#include <dirent.h>
 #include <errno.h>
+#include <signal.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -20,6 +23,36 @@ ema_status ema_path_join(char *out, size_t n, const char *dir, const char *name,
     return EMA_OK;
 }
 
+/* Temporaries of the same final name left by a run that was killed
+ * (SIGKILL gives it no chance to clean up): remove those whose writer is
+ * gone, so reruns of a killed batch do not pile up hidden files.  A live
+ * writer's temporary is left alone. */
+static void remove_stale_temporaries(const char *dir, const char *base)
+{
+    char prefix[EMA_PATH_MAX];
+    int plen = snprintf(prefix, sizeof prefix, ".%s.tmp.", base);
+    if (plen < 0 || plen >= (int)sizeof prefix)
+        return;
+    DIR *d = opendir(dir[0] ? dir : ".");
+    if (!d)
+        return;
+    struct dirent *e;
+    while ((e = readdir(d))) {
+        if (strncmp(e->d_name, prefix, (size_t)plen) != 0)
+            continue;
+        char *end;
+        long pid = strtol(e->d_name + plen, &end, 10);
+        if (*end || pid <= 0 || pid == (long)getpid())
+            continue;
+        if (kill((pid_t)pid, 0) == 0 || errno != ESRCH)
+            continue;
+        char path[EMA_PATH_MAX];
+        if (snprintf(path, sizeof path, "%s%s", dir, e->d_name) < (int)sizeof path)
+            unlink(path);
+    }
+    closedir(d);
+}
+
 ema_status ema_atomic_open(ema_atomic_file *af, const char *final_path, ema_error *err)
 {
     af->fp = NULL;
@@ -33,6 +66,9 @@ ema_status ema_atomic_open(ema_atomic_file *af, const char *final_path, ema_erro
     if (snprintf(af->tmp_path, sizeof af->tmp_path, "%.*s.%s.tmp.%ld", dirlen, final_path, base,
                  (long)getpid()) >= (int)sizeof af->tmp_path)
         return ema_error_set(err, EMA_ERANGE, final_path, 0, "path too long");
+    char dir[EMA_PATH_MAX];
+    snprintf(dir, sizeof dir, "%.*s", dirlen, final_path);
+    remove_stale_temporaries(dir, base);
     af->fp = fopen(af->tmp_path, "wb");
     if (!af->fp) {
         af->tmp_path[0] = '\0';

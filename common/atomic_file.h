@@ -3,7 +3,8 @@
  * A writer opens a temporary file beside the final name, writes, and
  * commits: flush, fsync, close (each checked), then rename onto the final
  * name.  An interrupted run leaves at most a hidden ".NAME.tmp.PID" file,
- * never a half-written file under the final name.
+ * never a half-written file under the final name; the next open of the same
+ * name removes such files whose process is gone.
  */
 #ifndef EMA_ATOMIC_FILE_H
 #define EMA_ATOMIC_FILE_H

@@ -162,6 +162,9 @@ ema_status rpt_plot_render(rpt_plot *p, const char **svg, size_t *len, ema_error
         char line[512];
         first_error_line(efd, line, sizeof line);
         close(efd);
+        if (!line[0])
+            snprintf(line, sizeof line, "exit status %d and no SVG, no message",
+                     WEXITSTATUS(status));
         return ema_error_set(err, EMA_EDATA, rpt_gnuplot_program(), 0, "gnuplot failed: %s",
                              line);
     }

@@ -96,8 +96,14 @@ static ema_status embed_plot(report_ctx *c, rpt_plot *pl, const char *caption, e
     const char *svg;
     size_t len;
     ema_status st = rpt_plot_render(pl, &svg, &len, err);
-    if (st)
-        return st;
+    if (st) {
+        /* name the output and the figure, keeping gnuplot's own words */
+        char why[EMA_ERROR_TEXT_MAX];
+        snprintf(why, sizeof why, "%s", err->message);
+        char path[EMA_PATH_MAX];
+        ema_path_join(path, sizeof path, c->out_dir, "report.html", NULL);
+        return ema_error_set(err, st, path, 0, "plot \"%.60s...\": %s", caption, why);
+    }
     const char *start = strstr(svg, "<svg");
     if (!start)
         return ema_error_set(err, EMA_EDATA, rpt_gnuplot_program(), 0, "no SVG in the output");

@@ -56,7 +56,23 @@ static void write_wav(const char *path, int nch, int rate, int n, double (*f)(in
 
 static double ramp(int ch, int i)
 {
+    /* the reference (channel 2) carries a one-frame pulse, as a shaker
+       record does: without it the record is rejected as having no pulse */
+    if (ch == 1 && i == 20)
+        return 0.1;
     return ch == 0 ? 0.001 * sin(0.01 * i) : -0.002 * cos(0.02 * i);
+}
+
+/* the trigger fired, the shaker did not: noise-like reference */
+static double no_pulse_sig(int ch, int i)
+{
+    return ch == 1 ? 0.001 * sin(1.7 * i) * cos(0.37 * i * i) : ramp(ch, i);
+}
+
+/* the LDV channel stuck at one value: a point that never moves */
+static double flat_sig(int ch, int i)
+{
+    return ch == 0 ? 0.25 : ramp(ch, i);
 }
 
 static int clip_frames;
@@ -187,6 +203,15 @@ static void test_parse(void)
     write_wav(p, 2, 1000, 600, ramp);
     acq_record_read(s, 1, 1, ref, resp, &is, &err);
     CHECK(is.reason == ACQ_LONG, "a longer record is flagged, not cut: %s", is.message);
+    write_wav(p, 2, 1000, 512, no_pulse_sig);
+    acq_record_read(s, 1, 1, ref, resp, &is, &err);
+    CHECK(is.reason == ACQ_NO_PULSE && strstr(is.message, "no pulse"),
+          "a reference without a pulse is rejected: %s", is.message);
+    write_wav(p, 2, 1000, 512, flat_sig);
+    acq_record_read(s, 1, 1, ref, resp, &is, &err);
+    CHECK(is.reason == ACQ_FLAT && strstr(is.message, "never moves") &&
+              strstr(is.message, "response"),
+          "a response channel that never moves is rejected: %s", is.message);
     acq_session_free(s);
     tmpdir_remove(dir);
 }

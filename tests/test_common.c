@@ -48,7 +48,14 @@ int main(void)
     ema_atomic_abort(&af);
     CHECK(!exists(path) && !exists(af.tmp_path), "abort leaves nothing");
 
+    /* a temporary left by a killed writer (a pid that cannot be alive) goes */
+    char stale[EMA_PATH_MAX];
+    snprintf(stale, sizeof stale, "%s/.out.txt.tmp.999999999", dir);
+    FILE *sf = fopen(stale, "w");
+    if (sf)
+        fclose(sf);
     CHECK(ema_atomic_open(&af, path, &err) == EMA_OK, "atomic open again");
+    CHECK(!exists(stale), "a dead writer's temporary is removed");
     fputs("whole\n", af.fp);
     CHECK(ema_atomic_commit(&af, &err) == EMA_OK && exists(path), "commit renames into place");
 
