@@ -14,7 +14,8 @@
  *  - record problems: one realistic session (tests/lib/session_gen) with
  *    one planted problem per record, written over the synthetic records;
  *    one `ema run` must finish, name every bad record with its reason on
- *    stderr and in acquire.json, and leave the other points in the results.
+ *    stderr and in acquire.json, and leave the other points in the results
+ *    (TBI_FATAL_ONLY=1 skips this part, for a quick run of the rest).
  */
 #include <dirent.h>
 #include <jansson.h>
@@ -136,37 +137,33 @@ typedef struct {
     const char *file;       /* file the message must name (under the session) */
     int want_line;          /* 1: the message gives file:LINE of the edit */
     const char *words;      /* the message must say this */
-    const char *finding;    /* what it should also say once the open finding in
-                               docs/reliability-findings.md is fixed (EMA_FINDINGS=1) */
 } fatal_case;
 
 static const fatal_case fatal_cases[] = {
     {"manifest: missing key", EDIT_INI, "repeats = 3\n", "", "session.ini", 0,
-     "missing key 'repeats'", NULL},
+     "missing key 'repeats'"},
     {"manifest: misspelt key", EDIT_INI, "full_scale = 0.1", "ful_scale = 0.1", "session.ini",
-     0, "missing key 'full_scale' in section [reference]", NULL},
+     0, "missing key 'full_scale' in section [reference]"},
     {"manifest: non-numeric value", EDIT_INI, "sensitivity = 40", "sensitivity = forty",
-     "session.ini", 1, "is not a number", NULL},
+     "session.ini", 1, "is not a number"},
     {"manifest: misspelt section", EDIT_INI, "[reference]", "[refrence]", "session.ini", 0,
-     "missing section [reference]", "[refrence]"},
+     "missing section [reference] (key 'channel'); is [refrence] a typo?"},
     {"manifest: value out of range", EDIT_INI, "channel = 2", "channel = 0", "session.ini", 1,
-     "outside", NULL},
+     "outside"},
     {"manifest: records pattern without {repeat}", EDIT_INI, "{point}_{repeat}", "{point}",
-     "session.ini", 1, "{repeat}", NULL},
-    {"manifest: empty file", EDIT_INI, "", NULL, "session.ini", 0, "missing", NULL},
+     "session.ini", 1, "{repeat}"},
+    {"manifest: empty file", EDIT_INI, "", NULL, "session.ini", 0, "missing"},
     {"points.csv: missing column", EDIT_CSV, "point,part,x_mm,y_mm,z_mm",
-     "point,part,x_mm,y_mm,zz_mm", "points.csv", 1, "'z_mm'", NULL},
+     "point,part,x_mm,y_mm,zz_mm", "points.csv", 1, "'z_mm'"},
     {"points.csv: bad number", EDIT_CSV, ",0.00\n", ",0.0.0\n", "points.csv", 1,
-     "is not a number", NULL},
-    {"points.csv: duplicate point", EDIT_CSV, "A2,", "A1,", "points.csv", 1, "already on line",
-     NULL},
-    {"points.csv: bad point name", EDIT_CSV, "A2,", "A 2,", "points.csv", 1, "bad point name",
-     NULL},
+     "is not a number"},
+    {"points.csv: duplicate point", EDIT_CSV, "A2,", "A1,", "points.csv", 1, "already on line"},
+    {"points.csv: bad point name", EDIT_CSV, "A2,", "A 2,", "points.csv", 1, "bad point name"},
     {"points.csv: header only", EDIT_CSV, "point,part,x_mm,y_mm,z_mm\n", NULL, "points.csv", 0,
-     "no measured points", NULL},
-    {"points.csv: absent", EDIT_CSV, NULL, NULL, "points.csv", 0, "cannot open", NULL},
+     "no measured points"},
+    {"points.csv: absent", EDIT_CSV, NULL, NULL, "points.csv", 0, "cannot open"},
     {"records folder absent", EDIT_RECORDS, NULL, NULL, "records", 0,
-     "cannot list the records folder", NULL},
+     "cannot list the records folder"},
 };
 
 static void run_fatal(const fatal_case *c)
@@ -201,9 +198,6 @@ static void run_fatal(const fatal_case *c)
           c->what, want + 5, c->words, err);
     int nleft = leftovers(out, 1, first, sizeof first);
     CHECK(nleft == 0, "%s: OUT holds no file (%d, first '%s')", c->what, nleft, first);
-    const char *env = getenv("EMA_FINDINGS");
-    if (c->finding && env && *env == '1')
-        CHECK(has(err, c->finding), "%s: message says '%s' (open finding)", c->what, c->finding);
     tmpdir_remove(dir);
 }
 

@@ -209,35 +209,19 @@ typedef struct {
     int p0, p1;      /* points whose records are changed */
     int ch;          /* 0 plate, 1 LDV */
     fill_kind kind;
-    const char *finding; /* a known fault (docs/reliability-findings.md), run only with
-                            EMA_FINDINGS=1 until fixed; NULL when handled */
 } fatal_fault;
 
-/* A case that reproduces an open finding runs only on request, so make
- * check stays green while the fix is pending; returns 1 to skip. */
-static int skip_finding(const char *what, const char *finding)
-{
-    const char *env = getenv("EMA_FINDINGS");
-    if (!finding || (env && *env == '1'))
-        return 0;
-    printf("# %s: open finding %s (docs/reliability-findings.md); EMA_FINDINGS=1 runs it\n",
-           what, finding);
-    return 1;
-}
-
 static const fatal_fault fatal_faults[] = {
-    {"all-zero plate channel", 0, NMEAS, 0, F_ZERO, NULL},
-    {"constant plate channel", 0, NMEAS, 0, F_CONST, NULL},
-    {"plate channel with no pulse", 0, NMEAS, 0, F_NOISE, "R2"},
-    {"no point moves (all-zero LDV)", 0, NMEAS, 1, F_ZERO, NULL},
-    {"constant LDV channel everywhere", 0, NMEAS, 1, F_CONST, "R3"},
+    {"all-zero plate channel", 0, NMEAS, 0, F_ZERO},
+    {"constant plate channel", 0, NMEAS, 0, F_CONST},
+    {"plate channel with no pulse", 0, NMEAS, 0, F_NOISE},
+    {"no point moves (all-zero LDV)", 0, NMEAS, 1, F_ZERO},
+    {"constant LDV channel everywhere", 0, NMEAS, 1, F_CONST},
 };
 
 static void data_fault(const fatal_fault *c)
 {
     char dir[256], out[400], errp[400], err[16384], first[256], args[1200];
-    if (skip_finding(c->what, c->finding))
-        return;
     if (make_session(dir, sizeof dir) || fill_points(dir, c->p0, c->p1, c->ch, c->kind)) {
         CHECK(0, "%s: session written", c->what);
         return;
@@ -264,8 +248,6 @@ static void data_fault(const fatal_fault *c)
 static void one_point_faults(void)
 {
     char dir[256], out[400], errp[400], err[16384], first[256], args[1200], path[600];
-    if (skip_finding("one point never moves", "R3"))
-        return;
     if (make_session(dir, sizeof dir) || fill_points(dir, 1, 2, 1, F_ZERO) ||
         fill_points(dir, 2, 3, 1, F_CONST)) {
         CHECK(0, "one point faults: session written");
