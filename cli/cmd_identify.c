@@ -31,25 +31,6 @@ static void identify_usage(FILE *fp)
 }
 
 /* Comma-separated numbers into v (at most max); -1 on a bad list. */
-static int parse_list(const char *s, double *v, int max)
-{
-    int n = 0;
-    const char *p = s;
-    while (*p) {
-        char *end;
-        double x = strtod(p, &end);
-        if (end == p || n >= max)
-            return -1;
-        v[n++] = x;
-        if (*end == ',')
-            end++;
-        else if (*end)
-            return -1;
-        p = end;
-    }
-    return n;
-}
-
 int ema_cmd_identify(int argc, char **argv)
 {
     static const struct option opts[] = {
@@ -65,7 +46,7 @@ int ema_cmd_identify(int argc, char **argv)
         switch (c) {
         case 'b': {
             double band[2];
-            if (parse_list(optarg, band, 2) != 2)
+            if (cli_parse_doubles(optarg, band, 2) != 2)
                 return cli_usage_error("identify", "--band '%s' is not LO,HI in Hz", optarg);
             p.f_lo_hz = band[0], p.f_hi_hz = band[1];
             break;
@@ -80,12 +61,12 @@ int ema_cmd_identify(int argc, char **argv)
             break;
         }
         case 'p':
-            if ((p.npick = parse_list(optarg, p.pick_hz, IDF_MAX_LIST)) < 1)
+            if ((p.npick = cli_parse_doubles(optarg, p.pick_hz, IDF_MAX_LIST)) < 1)
                 return cli_usage_error("identify", "--pick '%s' is not a list of at most %d "
                                        "frequencies", optarg, IDF_MAX_LIST);
             break;
         case 'd':
-            if ((p.ndrop = parse_list(optarg, p.drop_hz, IDF_MAX_LIST)) < 1)
+            if ((p.ndrop = cli_parse_doubles(optarg, p.drop_hz, IDF_MAX_LIST)) < 1)
                 return cli_usage_error("identify", "--drop '%s' is not a list of at most %d "
                                        "frequencies", optarg, IDF_MAX_LIST);
             break;
