@@ -37,6 +37,23 @@
 
 typedef int (*entry_fn)(const uint8_t *data, size_t size);
 
+/* Under `make asan` each child's exit runs LeakSanitizer.  The one leak
+ * known outside ema, libvorbis on a damaged Ogg header (finding R6, kept as
+ * corpus_record/crash-leak-*), is suppressed the way tests/fuzz/lsan.supp
+ * does for make fuzz; any leak in ema's own code still fails the file.
+ * Without ASan nothing calls this hook. */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:vorbis_info_init\nleak:libvorbis.so\n";
+}
+
+const char *__lsan_default_options(void);
+const char *__lsan_default_options(void)
+{
+    return "print_suppressions=0";
+}
+
 typedef struct {
     const char *corpus; /* folder under tests/fuzz */
     entry_fn entry;
