@@ -519,6 +519,9 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
                          err);
         if (st != EMA_OK)
             break;
+        if (round == 0)
+            c->res.lsq_first = c->res.lsq;
+        c->res.n_evals += c->res.lsq.n_evals;
         memcpy(c->p, pbest, (size_t)c->nfree * sizeof *pbest);
         for (int j = 0; j < c->nfree; j++)
             c->values[c->free_index[j]] = pbest[j];

@@ -78,6 +78,8 @@ typedef struct {
     int nfixed_insensitive; /* parameters held because the data do not see them */
     int rounds;             /* pairing rounds used */
     fit_lsq_result lsq;     /* of the last LM run */
+    fit_lsq_result lsq_first; /* of the first, multistart run */
+    long n_evals;           /* residual evaluations over all runs */
     fit_pair_result pair[FIT_MAX_MODES]; /* [nmode] */
     double mass_model_kg;
     double frf_err;         /* mean coherence-weighted |log H_model - log H|^2 over the

@@ -38,12 +38,12 @@ json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const m
     json_object_set_new(opt, "method",
                         json_string("GSL gsl_multifit_nlinear trust-region Levenberg-Marquardt, "
                                     "tanh box mapping in ln p, Sobol multistart"));
-    json_object_set_new(opt, "starts", json_integer(r->lsq.n_starts));
-    json_object_set_new(opt, "starts_failed", json_integer(r->lsq.n_failed));
-    json_object_set_new(opt, "starts_at_best", json_integer(r->lsq.n_at_best));
-    json_object_set_new(opt, "best_start", json_integer(r->lsq.best_start + 1));
-    json_object_set_new(opt, "iterations", json_integer(r->lsq.iterations));
-    json_object_set_new(opt, "evaluations", json_integer(r->lsq.n_evals));
+    json_object_set_new(opt, "starts", json_integer(r->lsq_first.n_starts));
+    json_object_set_new(opt, "starts_failed", json_integer(r->lsq_first.n_failed));
+    json_object_set_new(opt, "starts_at_best", json_integer(r->lsq_first.n_at_best));
+    json_object_set_new(opt, "best_start", json_integer(r->lsq_first.best_start + 1));
+    json_object_set_new(opt, "iterations_last_run", json_integer(r->lsq.iterations));
+    json_object_set_new(opt, "evaluations", json_integer(r->n_evals));
     json_object_set_new(opt, "pairing_rounds", json_integer(r->rounds));
     json_object_set_new(root, "optimizer", opt);
 
