@@ -68,19 +68,21 @@ tests: $(TEST_BIN) $(EMA_BIN)
 deps:
 	@sh mk/deps.sh
 
+NPROC := $(shell nproc 2>/dev/null || echo 1)
+
 demo:
 	@$(MAKE) --no-print-directory deps
-	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory -j$(NPROC) all
 	sh mk/demo.sh ./ema sample_data/GP-001 out/GP-001
 
 check:
 	@sh mk/deps.sh --tests
-	@$(MAKE) --no-print-directory all tests
+	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 check-long:
 	@sh mk/deps.sh --tests
-	@$(MAKE) --no-print-directory all tests
+	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 bench:
