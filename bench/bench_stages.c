@@ -27,6 +27,7 @@ static double now_s(void)
 /* Run argv silently; *wall_s and *peak_mb of the child. Returns its exit status. */
 static int run_child(char *const argv[], double *wall_s, double *peak_mb)
 {
+    fflush(stdout); /* or the child's freopen would print our buffer again */
     double t0 = now_s();
     pid_t pid = fork();
     if (pid < 0)
