@@ -1,7 +1,7 @@
 /* test_faults_kill.c - `ema batch` killed (SIGKILL, whole process group) at
  * random moments, then rerun, ends with the same results as an
- * uninterrupted batch; and between the kill and the rerun every output
- * present under its final name is whole.
+ * uninterrupted batch; between the kill and the rerun every output present
+ * under its final name is whole, and after the rerun no temporary is left.
  *
  * tests/test_batch.c kills once at a fixed point (after the first
  * modes.json).  Here the moment is drawn uniformly over the length of an
@@ -164,6 +164,14 @@ int main(void)
         printf("# kill %d: %d temporary file(s) left by the killed processes\n", k, ntmp);
         rc = wait_status(start_batch(root, out));
         CHECK(rc == 0, "kill %d: rerun exits 0", k);
+        /* the rerun's writers remove the temporaries of the killed ones */
+        int left = 0;
+        for (int s = 0; s < NSESSION; s++) {
+            char sd[700];
+            snprintf(sd, sizeof sd, "%s/%s", out, sessions[s]);
+            whole_outputs(sd, bad, sizeof bad, &left);
+        }
+        CHECK(left == 0, "kill %d: no temporary file left after the rerun (%d)", k, left);
         int same = 1;
         for (int s = 0; s < NSESSION; s++)
             for (int f = 0; f < NCOMPARED; f++) {
