@@ -8,6 +8,7 @@
 #include <getopt.h>
 #include <jansson.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -28,7 +29,8 @@ static void usage(FILE *fp)
             "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
             "the cause, the gain), report (report.html), each writing\n"
             "into OUT_DIR as docs/outputs.md describes, then OUT_DIR/run.json with the\n"
-            "time each stage took.\n"
+            "time each stage took.  Prints identified vs model modes (Table 2) and the\n"
+            "diagnosis on stdout.\n"
             "  -o, --output DIR  where the results go (created if missing)\n"
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
@@ -209,8 +211,23 @@ int ema_cmd_run(int argc, char **argv)
 
     if (write_run_json(session, out_dir, t, n, &err))
         return cli_fail(&err);
-    if (json_out && print_summary(out_dir, &err))
-        return cli_fail(&err);
+    if (json_out) {
+        if (print_summary(out_dir, &err))
+            return cli_fail(&err);
+    } else {
+        /* the two tables a technician reads first: Table 2 and the diagnosis */
+        char *fit_table = NULL, *diag_table = NULL;
+        if (fit_stage_table(out_dir, &fit_table, &err) ||
+            diag_stage_table(out_dir, &diag_table, &err)) {
+            free(fit_table);
+            return cli_fail(&err);
+        }
+        fputs(fit_table, stdout);
+        fputs("\n", stdout);
+        fputs(diag_table, stdout);
+        free(fit_table);
+        free(diag_table);
+    }
     double total = 0;
     for (int i = 0; i < n; i++)
         total += t[i].seconds;
