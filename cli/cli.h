@@ -39,6 +39,11 @@ void cli_note(const char *fmt, ...)
  * not a list of at most max finite numbers. */
 int cli_parse_doubles(const char *text, double *out, int max);
 
+/* Print on stdout the text a stage's table function makes for out_dir
+ * (fit_stage_table, diag_stage_table); returns an exit code. */
+typedef ema_status (*cli_table_fn)(const char *out_dir, char **text, ema_error *err);
+int cli_print_table(cli_table_fn table, const char *out_dir);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 

@@ -55,3 +55,18 @@ int cli_parse_doubles(const char *text, double *out, int max)
     }
     return n;
 }
+
+int cli_print_table(cli_table_fn table, const char *out_dir)
+{
+    ema_error err;
+    char *text = NULL;
+    if (table(out_dir, &text, &err) != EMA_OK)
+        return cli_fail(&err);
+    int bad = fputs(text, stdout) == EOF;
+    free(text);
+    if (bad) {
+        ema_error_set(&err, EMA_EIO, "stdout", 0, "cannot write");
+        return cli_fail(&err);
+    }
+    return EMA_EXIT_OK;
+}

@@ -74,10 +74,5 @@ int ema_cmd_diagnose(int argc, char **argv)
     ema_error_clear(&err);
     if (diag_stage_run(argv[optind], session, &p, &err) != EMA_OK)
         return cli_fail(&err);
-    char *table = NULL;
-    if (diag_stage_table(argv[optind], &table, &err) != EMA_OK)
-        return cli_fail(&err);
-    fputs(table, stdout);
-    free(table);
-    return EMA_EXIT_OK;
+    return cli_print_table(diag_stage_table, argv[optind]);
 }

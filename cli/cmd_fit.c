@@ -73,10 +73,5 @@ int ema_cmd_fit(int argc, char **argv)
     ema_error_clear(&err);
     if (fit_stage_run(argv[optind], session, &p, &err) != EMA_OK)
         return cli_fail(&err);
-    char *table = NULL;
-    if (fit_stage_table(argv[optind], &table, &err) != EMA_OK)
-        return cli_fail(&err);
-    fputs(table, stdout);
-    free(table);
-    return EMA_EXIT_OK;
+    return cli_print_table(fit_stage_table, argv[optind]);
 }

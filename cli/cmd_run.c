@@ -8,7 +8,6 @@
 #include <getopt.h>
 #include <jansson.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
@@ -216,17 +215,13 @@ int ema_cmd_run(int argc, char **argv)
             return cli_fail(&err);
     } else {
         /* the two tables a technician reads first: Table 2 and the diagnosis */
-        char *fit_table = NULL, *diag_table = NULL;
-        if (fit_stage_table(out_dir, &fit_table, &err) ||
-            diag_stage_table(out_dir, &diag_table, &err)) {
-            free(fit_table);
-            return cli_fail(&err);
-        }
-        fputs(fit_table, stdout);
+        int rc = cli_print_table(fit_stage_table, out_dir);
+        if (rc != EMA_EXIT_OK)
+            return rc;
         fputs("\n", stdout);
-        fputs(diag_table, stdout);
-        free(fit_table);
-        free(diag_table);
+        rc = cli_print_table(diag_stage_table, out_dir);
+        if (rc != EMA_EXIT_OK)
+            return rc;
     }
     double total = 0;
     for (int i = 0; i < n; i++)
