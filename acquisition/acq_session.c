@@ -34,6 +34,10 @@ struct acq_session {
     acq_note *note;        /* note: [nnote] */
     size_t nnote, note_cap;
     size_t nframes;
+    /* the first record found but not usable for the record length, and why,
+     * so "no usable record" can say what was wrong */
+    char first_unusable[EMA_PATH_MAX];
+    char first_unusable_why[256];
     double *chunk;         /* chunk: [ACQ_CHUNK_FRAMES][chunk_channels] read buffer */
     int chunk_channels;
 };
@@ -593,6 +597,23 @@ static int cmp_size(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
+static void note_unusable(acq_session *s, const char *path, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+static void note_unusable(acq_session *s, const char *path, const char *fmt, ...)
+{
+    if (s->first_unusable[0])
+        return;
+    snprintf(s->first_unusable, sizeof s->first_unusable, "%s", path);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(s->first_unusable_why, sizeof s->first_unusable_why, fmt, ap);
+    va_end(ap);
+}
+
 /* List the records folder against the pattern, note strays and points
  * without records, and find the session's record length. */
 static ema_status scan_records(acq_session *s, ema_error *err)
@@ -654,15 +675,25 @@ static ema_status scan_records(acq_session *s, ema_error *err)
                 continue;
             found = 1;
             SNDFILE *f = sf_open(path, SFM_READ, &info);
-            if (!f)
+            if (!f) {
+                note_unusable(s, path, "unreadable record: %s", sf_strerror(NULL));
                 continue;
+            }
             sf_close(f);
             if (info.channels > s->chunk_channels)
                 s->chunk_channels = info.channels;
             int need = s->m.reference.channel > s->m.response.channel ? s->m.reference.channel
                                                                       : s->m.response.channel;
-            if (info.samplerate == (int)lround(s->m.sample_rate_hz) && info.channels >= need &&
-                info.frames >= ACQ_MIN_FRAMES)
+            if (info.samplerate != (int)lround(s->m.sample_rate_hz))
+                note_unusable(s, path, "sample rate %d Hz, the manifest says %g Hz",
+                              info.samplerate, s->m.sample_rate_hz);
+            else if (info.channels < need)
+                note_unusable(s, path, "%d channel(s), the manifest needs channel %d",
+                              info.channels, need);
+            else if (info.frames < ACQ_MIN_FRAMES)
+                note_unusable(s, path, "%lld frames, fewer than %d", (long long)info.frames,
+                              ACQ_MIN_FRAMES);
+            else
                 frames[nfr++] = (size_t)info.frames;
         }
         if (!found && !st) {
@@ -758,6 +789,13 @@ const acq_extra *acq_session_extra(const acq_session *s, size_t i) { return &s->
 size_t acq_session_nnote(const acq_session *s) { return s->nnote; }
 const acq_note *acq_session_note(const acq_session *s, size_t i) { return &s->note[i]; }
 size_t acq_session_nframes(const acq_session *s) { return s->nframes; }
+
+const char *acq_session_first_unusable(const acq_session *s, const char **why)
+{
+    if (why)
+        *why = s->first_unusable_why;
+    return s->first_unusable[0] ? s->first_unusable : NULL;
+}
 
 static void set_issue(acq_issue *is, acq_reason r, double stat, const char *fmt, ...)
 #if defined(__GNUC__)

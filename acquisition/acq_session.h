@@ -145,6 +145,12 @@ ema_status acq_session_record_path(const acq_session *s, size_t i, int repeat, c
  * the readable records at the manifest's rate (0 when none is readable). */
 size_t acq_session_nframes(const acq_session *s);
 
+/* The first record that exists but could not set the record length (not
+ * readable by libsndfile, another rate, too few channels or frames), or NULL
+ * when there is none; *why (when why is not NULL) gets the reason.  Both
+ * strings live as long as s. */
+const char *acq_session_first_unusable(const acq_session *s, const char **why);
+
 /* Read one record, check it, calibrate.  ref and resp: [nframes] physical
  * units (reference m/s^2, response in its quantity's SI unit), nframes =
  * acq_session_nframes().  A bad record returns EMA_OK with issue->reason

@@ -85,10 +85,17 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
     *out = NULL;
     const acq_manifest *m = acq_session_manifest(s);
     size_t n = acq_session_nframes(s);
-    if (n < ACQ_MIN_FRAMES)
+    if (n < ACQ_MIN_FRAMES) {
+        const char *why = NULL, *bad = acq_session_first_unusable(s, &why);
+        if (bad)
+            return ema_error_set(err, EMA_EDATA, acq_session_dir(s), 0,
+                                 "no readable record at %g Hz with at least %d frames; "
+                                 "the first unusable record, %s: %s",
+                                 m->sample_rate_hz, ACQ_MIN_FRAMES, bad, why);
         return ema_error_set(err, EMA_EDATA, acq_session_dir(s), 0,
                              "no readable record at %g Hz with at least %d frames",
                              m->sample_rate_hz, ACQ_MIN_FRAMES);
+    }
     ema_status st = check_params(p, m->sample_rate_hz, err);
     if (st)
         return st;

@@ -137,6 +137,15 @@ static void fatal_cases(void)
     expect_fatal(&t, "missing key", where, "missing key 'sample_rate' in section [session]");
     tmpdir_remove(t.dir);
 
+    /* every record at another rate than the manifest's: nothing sets the
+     * record length, and the message says which record was tried and why */
+    make_session(&t, &p);
+    snprintf(path, sizeof path, "%s/session.ini", t.dir);
+    edit_ini(path, "session", "sample_rate", "sample_rate = 51200");
+    snprintf(where, sizeof where, "%s/records/A1_1.flac: sample rate 25600 Hz", t.dir);
+    expect_fatal(&t, "every record at another rate", where, "no readable record at 51200 Hz");
+    tmpdir_remove(t.dir);
+
     make_session(&t, &p);
     snprintf(path, sizeof path, "%s/session.ini", t.dir);
     ln = edit_ini(path, "session", "sample_rate", "sample_rate = 25600x");

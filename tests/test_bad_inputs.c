@@ -219,12 +219,9 @@ static void run_no_good_record(void)
     int rc = ema_run(dir, out, err, sizeof err);
     CHECK(rc == 1 && has(err, dir) && has(err, "no readable record"),
           "no good record: exit 1 naming the session: %s", err);
-    const char *env = getenv("EMA_FINDINGS");
-    if (env && *env == '1')
-        CHECK(has(err, "/records/A1_1.flac: unreadable record"),
-              "no good record: each unreadable record is named (finding R5)");
-    else
-        printf("# no good record: naming each record is open finding R5; EMA_FINDINGS=1 runs it\n");
+    CHECK(has(err, "/records/A1_1.flac: unreadable record: "),
+          "no good record: the first unreadable record and libsndfile's reason are named: %s",
+          err);
     int nleft = leftovers(out, 1, first, sizeof first);
     CHECK(nleft == 0, "no good record: OUT holds no file (%d, first '%s')", nleft, first);
     tmpdir_remove(dir);
