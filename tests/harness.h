@@ -54,6 +54,14 @@ static inline uint64_t th_seed(const char *program, uint64_t fallback)
     return seed;
 }
 
+/* The ema program under test: $EMA_BIN (each sanitizer build sets its own),
+ * else the normal build's. */
+static inline const char *th_ema_bin(void)
+{
+    const char *b = getenv("EMA_BIN");
+    return b && *b ? b : "build/ema";
+}
+
 /* Small deterministic generator (splitmix64) so tests need no library RNG. */
 static inline uint64_t th_rand_u64(uint64_t *state)
 {

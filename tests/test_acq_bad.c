@@ -412,9 +412,7 @@ static void file_cases(void)
 int main(void)
 {
     th_seed("test_acq_bad", 0);
-    ema_bin = getenv("EMA_BIN");
-    if (!ema_bin || !*ema_bin)
-        ema_bin = "build/ema";
+    ema_bin = th_ema_bin();
     FILE *fp = fopen(ema_bin, "rb");
     CHECK(fp != NULL, "ema binary at %s (set EMA_BIN)", ema_bin);
     if (!fp)

@@ -463,9 +463,7 @@ static void run_record_problems(void)
 int main(void)
 {
     rng = th_seed("test_bad_inputs", 7);
-    ema_bin = getenv("EMA_BIN");
-    if (!ema_bin || !*ema_bin)
-        ema_bin = "build/ema";
+    ema_bin = th_ema_bin();
     CHECK(access(ema_bin, X_OK) == 0, "ema binary at %s (set EMA_BIN)", ema_bin);
     if (access(ema_bin, X_OK) != 0)
         return th_done();

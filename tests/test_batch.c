@@ -14,16 +14,10 @@
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
 
-static const char *ema_bin(void)
-{
-    const char *b = getenv("EMA_BIN");
-    return b && *b ? b : "build/ema";
-}
-
 static int batch(const char *root, const char *out, const char *extra)
 {
     char cmd[4096];
-    snprintf(cmd, sizeof cmd, "%s batch %s -o %s %s >%s.log 2>&1", ema_bin(), root, out, extra,
+    snprintf(cmd, sizeof cmd, "%s batch %s -o %s %s >%s.log 2>&1", th_ema_bin(), root, out, extra,
              out);
     return run_status(cmd);
 }
@@ -133,7 +127,7 @@ int main(void)
     if (pid == 0) {
         setpgid(0, 0);
         char cmd[2048];
-        snprintf(cmd, sizeof cmd, "exec %s batch %s -o %s -j 1 >/dev/null 2>&1", ema_bin(),
+        snprintf(cmd, sizeof cmd, "exec %s batch %s -o %s -j 1 >/dev/null 2>&1", th_ema_bin(),
                  root, out2);
         execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
         _exit(127);

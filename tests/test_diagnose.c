@@ -22,12 +22,6 @@
 #include "effects.h"
 #include "harness.h"
 
-static const char *ema_bin(void)
-{
-    const char *b = getenv("EMA_BIN");
-    return b && *b ? b : "build/ema";
-}
-
 static int rm_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
 {
     (void)sb, (void)flag, (void)ftw;
@@ -83,12 +77,12 @@ static outcome run_pipeline(const char *session, const char *out)
     outcome r = {0};
     char cmd[8192], path[4096];
     snprintf(cmd, sizeof cmd, "'%.1000s' --quiet run '%.3000s' -o '%.3000s' >/dev/null 2>&1",
-             ema_bin(), session, out);
+             th_ema_bin(), session, out);
     int rc = system(cmd);
     snprintf(path, sizeof path, "%.4000s/diagnosis.json", out);
     if (access(path, R_OK) != 0 && rc == 0) {
         /* a front end whose run stops before diagnose: run the stage */
-        snprintf(cmd, sizeof cmd, "'%.1000s' --quiet diagnose '%.3000s' >/dev/null 2>&1", ema_bin(),
+        snprintf(cmd, sizeof cmd, "'%.1000s' --quiet diagnose '%.3000s' >/dev/null 2>&1", th_ema_bin(),
                  out);
         rc = system(cmd);
     }

@@ -529,9 +529,7 @@ static void uff_refuses_nan(void)
 int main(void)
 {
     rng = th_seed("test_faults", 11);
-    ema_bin = getenv("EMA_BIN");
-    if (!ema_bin || !*ema_bin)
-        ema_bin = "build/ema";
+    ema_bin = th_ema_bin();
     CHECK(access(ema_bin, X_OK) == 0, "ema binary at %s (set EMA_BIN)", ema_bin);
     singular_fits();
     nan_least_squares();

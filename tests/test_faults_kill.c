@@ -123,9 +123,7 @@ int main(void)
         printf("# test_faults_kill: random kills run only with EMA_LONG=1 (make check-long)\n");
         return th_done();
     }
-    ema_bin = getenv("EMA_BIN");
-    if (!ema_bin || !*ema_bin)
-        ema_bin = "build/ema";
+    ema_bin = th_ema_bin();
     const char *ek = getenv("EMA_KILLS");
     int nkill = ek && *ek ? atoi(ek) : 4;
 

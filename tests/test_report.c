@@ -12,12 +12,6 @@
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
 
-static const char *ema_bin(void)
-{
-    const char *b = getenv("EMA_BIN");
-    return b && *b ? b : "build/ema";
-}
-
 static long file_size(const char *path)
 {
     struct stat sb;
@@ -65,7 +59,7 @@ int main(void)
     snprintf(session, sizeof session, "%s/session", dir);
     snprintf(out, sizeof out, "%s/out", dir);
     CHECK(session_gen_small(session, "R-1", seed) == 0, "session written");
-    snprintf(cmd, sizeof cmd, "%s run %s -o %s --quiet", ema_bin(), session, out);
+    snprintf(cmd, sizeof cmd, "%s run %s -o %s --quiet", th_ema_bin(), session, out);
     CHECK(run_status(cmd) == 0, "ema run succeeds");
     snprintf(path, sizeof path, "%s/report.html", out);
     char *html = tmpdir_slurp(path);
@@ -86,9 +80,9 @@ int main(void)
 
     /* a report is rebuilt from the files alone, with a study when one was run */
     snprintf(cmd, sizeof cmd, "%s study body-mass -o %s/study --model %s/fit.json --quiet "
-                              ">/dev/null 2>&1", ema_bin(), out, out);
+                              ">/dev/null 2>&1", th_ema_bin(), out, out);
     CHECK(run_status(cmd) == 0, "ema study on the calibrated model");
-    snprintf(cmd, sizeof cmd, "%s report %s --quiet", ema_bin(), out);
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), out);
     CHECK(run_status(cmd) == 0, "ema report reruns on the outputs");
     html = tmpdir_slurp(path);
     CHECK(html && strstr(html, "Parametric studies") && strstr(html, "data:image/png;base64,"),

@@ -8,16 +8,10 @@
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
 
-static const char *ema_bin(void)
-{
-    const char *b = getenv("EMA_BIN");
-    return b && *b ? b : "build/ema";
-}
-
 static int run(const char *args, const char *out_path)
 {
     char cmd[4096];
-    snprintf(cmd, sizeof cmd, "%s uff %s >%s 2>&1", ema_bin(), args, out_path);
+    snprintf(cmd, sizeof cmd, "%s uff %s >%s 2>&1", th_ema_bin(), args, out_path);
     return run_status(cmd);
 }
 
