@@ -94,14 +94,16 @@ bench:
 asan:
 	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory BUILD=build-asan \
-	    OPT="-O1 -g -fsanitize=address -fno-omit-frame-pointer" $(BUILD_ASAN_TARGETS)
+	    -j$(NPROC) OPT="-O1 -g -fsanitize=address -fno-omit-frame-pointer" \
+	    $(BUILD_ASAN_TARGETS)
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 EMA_TEST_TIMEOUT=5400 EMA_BIN=build-asan/ema \
 	    sh tests/run.sh build-asan
 
 ubsan:
 	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory BUILD=build-ubsan \
-	    OPT="-O1 -g -fsanitize=undefined -fno-sanitize-recover=undefined" $(BUILD_UBSAN_TARGETS)
+	    -j$(NPROC) OPT="-O1 -g -fsanitize=undefined -fno-sanitize-recover=undefined" \
+	    $(BUILD_UBSAN_TARGETS)
 	@UBSAN_OPTIONS=print_stacktrace=1 EMA_TEST_TIMEOUT=5400 EMA_BIN=build-ubsan/ema \
 	    sh tests/run.sh build-ubsan
 
