@@ -21,7 +21,8 @@ static void fit_usage(FILE *fp)
             "directions, paired modes, errors, the model) and prints identified vs model\n"
             "frequency, damping and MAC.\n\n"
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
-            "      --starts N     optimiser starts (default 3)\n"
+            "      --starts N     optimiser starts, each screened for 10 iterations; the best\n"
+            "                     2 run to the end (default 12)\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }

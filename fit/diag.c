@@ -127,7 +127,12 @@ typedef struct {
     double *e_line; /* [npoint][nfreq] held-out weighted error per line */
     fit_pair_result pr[FIT_MAX_MODES];
     double z, explained;
+    int projected; /* 1 once the baseline was refitted from this candidate */
 } model_run;
+
+/* A candidate whose training cost is below this fraction of the baseline's
+ * triggers a refit of the baseline from the candidate's nearest baseline. */
+static const double REFIT_COST_RATIO = 0.9;
 
 /* The held-out split and the noise floor. */
 typedef struct {
@@ -314,6 +319,40 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
     }
 }
 
+/* The baseline nearest a fitted candidate, as a start for refitting the
+ * baseline: shared parameters copied, a split body's masses added, left and
+ * right legs by their geometric mean, a segmented leg's two masses added;
+ * inertias and the extension's own parameters (pedicel, knees, loss factors,
+ * gradient) have no baseline counterpart and keep the baseline's values. */
+static void project_to_baseline(mdl_model *b, const mdl_model *c)
+{
+    mdl_params_copy_by_name(b, c);
+    double mc = base_value(c, "m_ceph"), ma = base_value(c, "m_abd");
+    set_if(b, "m_body", mc + ma);
+    char name[MDL_NAME_MAX], lname[MDL_NAME_MAX], rname[MDL_NAME_MAX];
+    for (int j = 0; j < mdl_nparam(b); j++) {
+        const char *n = mdl_param_info(b, j)->name;
+        if (mdl_param_find(c, n) >= 0)
+            continue;
+        const char *us = strrchr(n, '_');
+        if (!us)
+            continue;
+        /* left/right copies are named with l or r before the pair: k_leg_lf1 */
+        snprintf(lname, sizeof lname, "%.*s_l%s", (int)(us - n), n, us + 1);
+        snprintf(rname, sizeof rname, "%.*s_r%s", (int)(us - n), n, us + 1);
+        double vl = base_value(c, lname), vr = base_value(c, rname);
+        if (isfinite(vl) && isfinite(vr) && vl > 0 && vr > 0)
+            mdl_param_set(b, j, sqrt(vl * vr), NULL);
+    }
+    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
+        double md = base_value(c, name);
+        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
+        set_if(b, name, base_value(c, name) + md);
+    }
+}
+
 /* Candidates whose extension has its own resonance (pedicel, knees). */
 static int has_soft_start(diag_candidate c)
 {
@@ -336,6 +375,55 @@ static void soften(mdl_model *m, const double *defaults)
         else if (damper)
             mdl_param_set(m, j, defaults[j], NULL);
     }
+}
+
+/* Build candidate ci, start it at the fitted baseline `from` (and, for a
+ * pedicel or knee, also at a soft extension, keeping the better fit), fit it
+ * to the training data and score it on the test repeat.  On failure mr->st
+ * and mr->message say why. */
+static ema_status fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
+                                const fit_inputs *in, const split *s, const fit_data *d,
+                                const fit_calib_params *cp)
+{
+    snprintf(mr->name, sizeof mr->name, "%s", cand_names[ci]);
+    mdl_spider_options o;
+    diag_candidate_options(ci, &o);
+    ema_error cerr;
+    ema_error_clear(&cerr);
+    mr->m = fit_inputs_model(in, &o, &cerr);
+    if (!mr->m) {
+        mr->st = cerr.code ? cerr.code : EMA_EARG;
+    } else {
+        /* the builder's defaults: a soft pedicel or knee, for the second start */
+        double *soft = malloc((size_t)mdl_nparam(mr->m) * sizeof *soft);
+        if (soft)
+            mdl_params_get(mr->m, soft);
+        start_from_baseline(mr->m, from);
+        run_model(mr, in, s, d, cp, &cerr);
+        if (soft && has_soft_start(ci)) {
+            /* the extension's own resonance may sit inside the band, far from
+             * the stiff start: try it there too and keep the better fit */
+            model_run alt = {0};
+            memcpy(alt.name, mr->name, sizeof alt.name);
+            ema_error aerr;
+            alt.m = mdl_copy(mr->m, &aerr);
+            if (alt.m) {
+                start_from_baseline(alt.m, from);
+                soften(alt.m, soft);
+                run_model(&alt, in, s, d, cp, &aerr);
+            }
+            if (alt.m && alt.st == EMA_OK && (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
+                free_run(mr);
+                *mr = alt;
+            } else {
+                free_run(&alt);
+            }
+        }
+        free(soft);
+    }
+    if (mr->st != EMA_OK)
+        snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
+    return mr->st;
 }
 
 /* --- model-free patterns of the identified shapes ----------------------- */
@@ -766,6 +854,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     model_run base = {0}, cand[DIAG_NCANDIDATES];
     memset(cand, 0, sizeof cand);
     json_t *root = NULL;
+    int base_refits = 0;
     if ((st = make_split(&in, &p.calib, &s, err)) != EMA_OK)
         goto out;
     say(&p, "diagnose: %d points held out (last accepted repeat), noise floor %.4g", s.ntest, s.F);
@@ -805,49 +894,69 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         base.r->lsq.n_evals);
 
     cp.lsq.n_starts = p.candidate_starts;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        if (fit_candidate(&cand[ci], (diag_candidate)ci, base.m, &in, &s, &d, &cp) != EMA_OK)
+            say(&p, "diagnose: %s: fit failed: %s", cand[ci].name, cand[ci].message);
+
+    /* A candidate contains the baseline, so one that fits the training data
+     * far better may only have escaped a poor optimum of the baseline's fit
+     * (multimodal calibration) rather than found an effect: refit the
+     * baseline from each such candidate's nearest baseline and keep the
+     * better baseline, so that no candidate is credited for the baseline's
+     * bad start. */
+    for (;;) {
+        int pick = -1;
+        for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+            if (cand[ci].st == EMA_OK && !cand[ci].projected &&
+                cand[ci].r->cost < REFIT_COST_RATIO * base.r->cost &&
+                (pick < 0 || cand[ci].r->cost < cand[pick].r->cost))
+                pick = ci;
+        if (pick < 0)
+            break;
+        cand[pick].projected = 1;
+        model_run alt = {0};
+        memcpy(alt.name, base.name, sizeof alt.name);
+        ema_error aerr;
+        ema_error_clear(&aerr);
+        if (!(alt.m = mdl_copy(base.m, &aerr)))
+            break;
+        project_to_baseline(alt.m, cand[pick].m);
+        cp.lsq.n_starts = p.baseline_starts;
+        run_model(&alt, &in, &s, &d, &cp, &aerr);
+        cp.lsq.n_starts = p.candidate_starts;
+        if (alt.st == EMA_OK && alt.r->cost < base.r->cost) {
+            say(&p,
+                "diagnose: baseline refitted from the %s fit: cost %.4g (was %.4g), held-out "
+                "error %.4g (%.2f x noise)",
+                cand[pick].name, alt.r->cost, base.r->cost, alt.E_test, alt.E_test / s.F);
+            free_run(&base);
+            base = alt;
+            base_refits++;
+        } else {
+            free_run(&alt);
+        }
+    }
+
+    /* a candidate started from the old baseline may now fit worse than the
+     * new one it contains: start it again from there and keep the better */
+    for (int ci = 0; ci < DIAG_NCANDIDATES && base_refits; ci++) {
+        if (cand[ci].st == EMA_OK && cand[ci].r->cost < base.r->cost)
+            continue;
+        model_run again = {0};
+        if (fit_candidate(&again, (diag_candidate)ci, base.m, &in, &s, &d, &cp) == EMA_OK &&
+            (cand[ci].st != EMA_OK || again.r->cost < cand[ci].r->cost)) {
+            again.projected = cand[ci].projected;
+            free_run(&cand[ci]);
+            cand[ci] = again;
+        } else {
+            free_run(&again);
+        }
+    }
+
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         model_run *mr = &cand[ci];
-        snprintf(mr->name, sizeof mr->name, "%s", cand_names[ci]);
-        mdl_spider_options o;
-        diag_candidate_options((diag_candidate)ci, &o);
-        ema_error cerr;
-        ema_error_clear(&cerr);
-        mr->m = fit_inputs_model(&in, &o, &cerr);
-        if (!mr->m) {
-            mr->st = cerr.code ? cerr.code : EMA_EARG;
-        } else {
-            /* the builder's defaults: a soft pedicel or knee, for the second start */
-            double *soft = malloc((size_t)mdl_nparam(mr->m) * sizeof *soft);
-            if (soft)
-                mdl_params_get(mr->m, soft);
-            start_from_baseline(mr->m, base.m);
-            run_model(mr, &in, &s, &d, &cp, &cerr);
-            if (soft && has_soft_start((diag_candidate)ci)) {
-                /* the extension's own resonance may sit inside the band, far from
-                 * the stiff start: try it there too and keep the better fit */
-                model_run alt = {0};
-                memcpy(alt.name, mr->name, sizeof alt.name);
-                ema_error aerr;
-                alt.m = mdl_copy(mr->m, &aerr);
-                if (alt.m) {
-                    start_from_baseline(alt.m, base.m);
-                    soften(alt.m, soft);
-                    run_model(&alt, &in, &s, &d, &cp, &aerr);
-                }
-                if (alt.m && alt.st == EMA_OK && (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
-                    free_run(mr);
-                    *mr = alt;
-                } else {
-                    free_run(&alt);
-                }
-            }
-            free(soft);
-        }
-        if (mr->st != EMA_OK) {
-            snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
-            say(&p, "diagnose: %s: fit failed: %s", mr->name, cerr.message);
+        if (mr->st != EMA_OK)
             continue;
-        }
         /* significance of the per-point improvement on the test repeat */
         double sd = 0, sdd = 0;
         for (int pt = 0; pt < in.npoint; pt++)
@@ -904,6 +1013,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     json_t *bj = json_object();
     json_object_set_new(bj, "name", json_string("baseline"));
     json_object_set_new(bj, "errors", errors_json(&base, &in, &s, &g));
+    json_object_set_new(bj, "refitted_from_candidates", json_integer(base_refits));
     json_object_set_new(bj, "model", mdl_to_json(base.m, &g));
     json_object_set_new(root, "baseline", bj);
     if (best >= 0) {

@@ -39,6 +39,10 @@ struct fit_lsq {
     double *p, *lnlo, *lnw, *q;
     int *islog; /* [npar] 1: the box is in ln p, 0: in p (may be zero or negative) */
     double *cost; /* [n_starts] end cost of each start, INFINITY when failed */
+    double *u_end; /* [n_starts][npar] where each start's screen ended (tanh-mapped) */
+    int *iters;    /* [n_starts] iterations so far */
+    int *done;     /* [n_starts] 1 when the start converged or failed */
+    int *taken;    /* [n_starts] 1 once the start was picked for polishing */
     double *rbuf; /* [nres]: GSL may hand over strided vectors (Jacobian columns) */
     /* the current call */
     fit_lsq_fn f;
@@ -53,6 +57,8 @@ fit_lsq_params fit_lsq_default_params(void)
 {
     fit_lsq_params p = {.n_starts = 8,
                         .max_iter = 100,
+                        .n_polish = 0,
+                        .screen_iter = 10,
                         .xtol = 1e-8,
                         .gtol = 1e-8,
                         .ftol = 1e-10,
@@ -171,8 +177,13 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
     w->q = malloc((size_t)npar * sizeof *w->q);
     w->islog = malloc((size_t)npar * sizeof *w->islog);
     w->rbuf = malloc((size_t)nres * sizeof *w->rbuf);
-    w->cost = malloc((size_t)w->pp.n_starts * sizeof *w->cost);
-    if (!w->cost || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog) {
+    size_t ns = (size_t)w->pp.n_starts;
+    w->cost = malloc(ns * sizeof *w->cost);
+    w->u_end = malloc(ns * (size_t)npar * sizeof *w->u_end);
+    w->iters = malloc(ns * sizeof *w->iters);
+    w->done = malloc(ns * sizeof *w->done);
+    w->taken = malloc(ns * sizeof *w->taken);
+    if (!w->cost || !w->u_end || !w->iters || !w->done || !w->taken || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog) {
         fit_lsq_free(w);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %d x %d least squares",
                       nres, npar);
@@ -192,7 +203,41 @@ void fit_lsq_free(fit_lsq *w)
     if (w->u0)
         gsl_vector_free(w->u0);
     free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost), free(w->islog);
+    free(w->u_end), free(w->iters), free(w->done), free(w->taken);
     free(w);
+}
+
+/* Run start s from w->u0 for at most n iterations: its cost (INFINITY when
+ * it failed), where it ended and its iteration count go into w; the first
+ * failure's message into first_err.  Returns GSL's status. */
+static int iterate(fit_lsq *w, int s, gsl_multifit_nlinear_fdf *fdf, int n, ema_error *first_err)
+{
+    w->fstatus = EMA_OK;
+    w->first_eval = 1;
+    w->cost[s] = INFINITY;
+    int info = 0, gs = gsl_multifit_nlinear_init(w->u0, fdf, w->ws);
+    if (gs == GSL_SUCCESS)
+        gs = gsl_multifit_nlinear_driver((size_t)n, w->pp.xtol, w->pp.gtol, w->pp.ftol, NULL,
+                                         NULL, &info, w->ws);
+    if (w->fstatus != EMA_OK || (gs != GSL_SUCCESS && gs != GSL_EMAXITER && gs != GSL_ENOPROG)) {
+        if (first_err->code == EMA_OK) {
+            if (w->fstatus != EMA_OK && w->err)
+                *first_err = *w->err;
+            else
+                ema_error_set(first_err, EMA_ENUMERIC, NULL, 0, "least squares: %s",
+                              gsl_strerror(gs));
+        }
+        return gs == GSL_SUCCESS ? GSL_EBADFUNC : gs;
+    }
+    gsl_vector *r = gsl_multifit_nlinear_residual(w->ws);
+    double cost;
+    gsl_blas_ddot(r, r, &cost);
+    w->cost[s] = cost;
+    w->iters[s] += (int)gsl_multifit_nlinear_niter(w->ws);
+    const gsl_vector *u = gsl_multifit_nlinear_position(w->ws);
+    for (int j = 0; j < w->npar; j++)
+        w->u_end[(size_t)s * w->npar + j] = gsl_vector_get(u, (size_t)j);
+    return gs;
 }
 
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
@@ -232,8 +277,12 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
                                     .params = w};
     ema_error first_err;
     ema_error_clear(&first_err);
+    int ns = w->pp.n_starts;
+    int screening = w->pp.n_polish > 0 && w->pp.n_polish < ns && w->pp.screen_iter > 0 &&
+                    w->pp.screen_iter < w->pp.max_iter;
+    int budget = screening ? w->pp.screen_iter : w->pp.max_iter;
     double spread = log(w->pp.start_spread > 1 ? w->pp.start_spread : 1.0);
-    for (int s = 0; s < w->pp.n_starts; s++) {
+    for (int s = 0; s < ns; s++) {
         if (s > 0)
             gsl_qrng_get(w->qrng, w->q);
         for (int j = 0; j < w->npar; j++) {
@@ -245,41 +294,54 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             lp = lp < plo ? plo : lp > phi ? phi : lp;
             gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp), START_EDGE));
         }
-        w->fstatus = EMA_OK;
-        w->first_eval = 1;
-        w->cost[s] = INFINITY;
-        int info = 0, gs = gsl_multifit_nlinear_init(w->u0, &fdf, w->ws);
-        if (gs == GSL_SUCCESS)
-            gs = gsl_multifit_nlinear_driver((size_t)w->pp.max_iter, w->pp.xtol, w->pp.gtol,
-                                             w->pp.ftol, NULL, NULL, &info, w->ws);
+        w->iters[s] = 0;
+        w->taken[s] = 0;
         res->n_starts++;
-        if (w->fstatus != EMA_OK || (gs != GSL_SUCCESS && gs != GSL_EMAXITER &&
-                                     gs != GSL_ENOPROG)) {
-            res->n_failed++;
-            if (first_err.code == EMA_OK) {
-                if (w->fstatus != EMA_OK)
-                    first_err = *err;
-                else
-                    ema_error_set(&first_err, EMA_ENUMERIC, NULL, 0, "least squares: %s",
-                                  gsl_strerror(gs));
-            }
-            say(w, "start %d/%d failed", s + 1, w->pp.n_starts);
-            continue;
-        }
-        gsl_vector *r = gsl_multifit_nlinear_residual(w->ws);
-        double cost;
-        gsl_blas_ddot(r, r, &cost);
-        int iters = (int)gsl_multifit_nlinear_niter(w->ws);
-        w->cost[s] = cost;
-        if (cost < res->cost) {
-            res->cost = cost;
-            res->best_start = s;
-            res->iterations = iters;
-            u_to_p(w, gsl_multifit_nlinear_position(w->ws), p);
-        }
-        say(w, "start %d/%d: cost %.6g after %d iterations (best %.6g)", s + 1,
-            w->pp.n_starts, cost, iters, res->cost);
+        int gs = iterate(w, s, &fdf, budget, &first_err);
+        w->done[s] = w->cost[s] == INFINITY || !screening || gs != GSL_EMAXITER;
+        if (w->cost[s] == INFINITY)
+            say(w, "start %d/%d failed", s + 1, ns);
+        else if (!w->done[s])
+            say(w, "start %d/%d: cost %.6g after %d iterations (screen)", s + 1, ns, w->cost[s],
+                w->iters[s]);
+        else
+            say(w, "start %d/%d: cost %.6g after %d iterations", s + 1, ns, w->cost[s],
+                w->iters[s]);
     }
+    /* the n_polish lowest costs go on (a converged one is already final) */
+    for (int k = 0; k < (screening ? w->pp.n_polish : ns); k++) {
+        int s = -1;
+        for (int t = 0; t < ns; t++)
+            if (w->cost[t] < INFINITY && !w->taken[t] && (s < 0 || w->cost[t] < w->cost[s]))
+                s = t;
+        if (s < 0)
+            break;
+        res->n_polished++;
+        w->taken[s] = 1;
+        if (!w->done[s]) {
+            for (int j = 0; j < w->npar; j++)
+                gsl_vector_set(w->u0, (size_t)j, w->u_end[(size_t)s * w->npar + j]);
+            iterate(w, s, &fdf, w->pp.max_iter - w->iters[s], &first_err);
+            if (w->cost[s] == INFINITY)
+                say(w, "start %d/%d failed", s + 1, ns);
+            else
+                say(w, "start %d/%d: cost %.6g after %d iterations", s + 1, ns, w->cost[s],
+                    w->iters[s]);
+        }
+        if (w->cost[s] < res->cost) {
+            res->cost = w->cost[s];
+            res->best_start = s;
+            res->iterations = w->iters[s];
+            for (int j = 0; j < w->npar; j++)
+                gsl_vector_set(w->u0, (size_t)j, w->u_end[(size_t)s * w->npar + j]);
+            u_to_p(w, w->u0, p);
+        }
+    }
+    for (int s = 0; s < ns; s++)
+        res->n_failed += w->cost[s] == INFINITY;
+    if (res->best_start >= 0)
+        say(w, "best: start %d/%d, cost %.6g (%d of %d starts run to the end)",
+            res->best_start + 1, ns, res->cost, res->n_polished, ns);
     res->n_evals = w->n_evals;
     res->n_penalised = w->n_penalised;
     if (res->best_start < 0) {

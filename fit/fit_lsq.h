@@ -3,6 +3,11 @@
  * residual vector, over parameters searched inside a box: positive ones in
  * log space, signed ones (loss factors, gradients) linearly.
  *
+ * Many starts are affordable by screening: each start takes a few
+ * iterations, and only the most promising go on to convergence; the cost a
+ * start reaches within its first iterations tells its basin far better than
+ * the cost at the start itself.
+ *
  * Lifecycle: fit_lsq_create (sizes) / fit_lsq_run (any number of times) /
  * fit_lsq_free.  Progress goes through a callback; the library prints
  * nothing.
@@ -24,6 +29,10 @@ typedef void (*fit_progress_fn)(const char *line, void *user);
 typedef struct {
     int n_starts;        /* starts: the given p0, then Sobol points (8) */
     int max_iter;        /* LM iterations per start (100) */
+    int n_polish;        /* 0: every start runs to the end.  1 .. n_starts - 1: every start
+                            runs screen_iter iterations first, and only the n_polish with the
+                            lowest cost then go on to max_iter (0) */
+    int screen_iter;     /* iterations of the screening phase (10) */
     double xtol, gtol, ftol; /* GSL stopping tests (1e-8, 1e-8, 1e-10) */
     double start_spread; /* Sobol starts lie within p0 / s .. p0 * s (3), clipped to the box */
     fit_progress_fn progress; /* NULL for silence */
@@ -38,6 +47,7 @@ typedef struct {
     int n_starts;       /* starts run */
     int n_failed;       /* starts whose evaluation failed */
     int n_at_best;      /* starts ending within 1e-6 relative cost of the best */
+    int n_polished;     /* starts run past the screen (all of them without screening) */
     int iterations;     /* LM iterations of the best start */
     long n_evals;       /* residual evaluations over all starts */
     long n_penalised;   /* trial points the residual function refused (rejected steps) */

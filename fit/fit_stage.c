@@ -11,7 +11,12 @@
 fit_stage_params fit_stage_default_params(void)
 {
     fit_stage_params p = {.calib = fit_calib_default_params(), .max_lines = 120};
-    p.calib.lsq.n_starts = 3;
+    /* the calibration is multimodal (a tenth of the synthetic sessions have
+     * no good basin within three starts): screen twelve starts for ten
+     * iterations and take the best two to the end */
+    p.calib.lsq.n_starts = 12;
+    p.calib.lsq.n_polish = 2;
+    p.calib.lsq.screen_iter = 10;
     return p;
 }
 

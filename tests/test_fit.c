@@ -181,6 +181,17 @@ static ema_status fail_res(const double *p, double *r, void *ctx, ema_error *err
     return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "model refuses");
 }
 
+/* Two basins in x = ln p: cost (x^2 - 1)^2 + 0.3 (x - 1)^2 has a local
+ * minimum near x = -1 (cost ~1.2) and the global one at x = 1 (cost 0). */
+static ema_status two_basins(const double *p, double *r, void *ctx, ema_error *err)
+{
+    (void)ctx, (void)err;
+    double x = log(p[0]);
+    r[0] = x * x - 1;
+    r[1] = sqrt(0.3) * (x - 1);
+    return EMA_OK;
+}
+
 static int progress_lines;
 static void count_progress(const char *line, void *user)
 {
@@ -211,7 +222,7 @@ static void test_lsq(void)
     CHECK(res.cost < 1e-16, "cost at the known optimum is ~0 (%.3g)", res.cost);
     CHECK(res.n_starts == 6 && res.n_at_best >= 2, "%d of %d starts reach the best",
           res.n_at_best, res.n_starts);
-    CHECK(progress_lines == 6, "one progress line per start (%d)", progress_lines);
+    CHECK(progress_lines == 7, "one progress line per start and the best (%d)", progress_lines);
 
     /* a bound that excludes the optimum: the answer sits on the bound */
     double hi2[3] = {100, 5.0, 100};
@@ -235,6 +246,56 @@ static void test_lsq(void)
     fit_lsq_free(w);
     CHECK(fit_lsq_create(3, 2, NULL, &err) == NULL && err.code == EMA_EARG,
           "fewer residuals than parameters is refused");
+}
+
+/* Screening: many short starts, the best few to the end.  From a start
+ * in the wrong basin one start stays there; screened starts find the
+ * global minimum and only n_polish of them run to the end. */
+static void test_lsq_screen(void)
+{
+    ema_error err;
+    double p0[1] = {exp(-1.2)}, lo[1] = {exp(-5.0)}, hi[1] = {exp(5.0)}, p[1];
+    fit_lsq_params lp = fit_lsq_default_params();
+    lp.n_starts = 1;
+    fit_lsq *w = fit_lsq_create(1, 2, &lp, &err);
+    fit_lsq_result one, scr, full;
+    CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &one, &err) == EMA_OK &&
+              fabs(log(p[0]) + 1) < 0.2 && one.cost > 1,
+          "one start stays in the local basin (x = %.4f, cost %.4g)", log(p[0]), one.cost);
+    fit_lsq_free(w);
+
+    lp.n_starts = 12;
+    lp.start_spread = 40; /* starts over x in [-4.9, 2.5] */
+    lp.n_polish = 2;
+    lp.screen_iter = 3;
+    lp.progress = count_progress;
+    progress_lines = 0;
+    w = fit_lsq_create(1, 2, &lp, &err);
+    CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &scr, &err) == EMA_OK &&
+              fabs(log(p[0]) - 1) < 1e-6 && scr.cost < 1e-12,
+          "screened starts find the global minimum (x = %.8f, cost %.3g)", log(p[0]), scr.cost);
+    CHECK(scr.n_starts == 12 && scr.n_polished == 2 && scr.n_failed == 0,
+          "12 starts screened, 2 run to the end (%d, %d)", scr.n_starts, scr.n_polished);
+    CHECK(progress_lines >= 13 && progress_lines <= 15,
+          "a line per screened start, per polished start and the best (%d)", progress_lines);
+    fit_lsq_free(w);
+
+    lp.n_polish = 0;
+    w = fit_lsq_create(1, 2, &lp, &err);
+    CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &full, &err) == EMA_OK &&
+              full.n_polished == 12 && fabs(full.cost - scr.cost) < 1e-12 &&
+              scr.n_evals < full.n_evals,
+          "without screening all 12 run to the same optimum with more evaluations (%ld > %ld)",
+          full.n_evals, scr.n_evals);
+    fit_lsq_free(w);
+
+    /* n_polish at or above n_starts, or a screen as long as a run: no screening */
+    lp.n_polish = 12;
+    w = fit_lsq_create(1, 2, &lp, &err);
+    CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &scr, &err) == EMA_OK &&
+              scr.n_evals == full.n_evals,
+          "n_polish = n_starts is the unscreened search (%ld evaluations)", scr.n_evals);
+    fit_lsq_free(w);
 }
 
 static void test_ident(void)
@@ -318,6 +379,7 @@ int main(void)
     test_mac();
     test_pairing();
     test_lsq();
+    test_lsq_screen();
     test_ident();
     return th_done();
 }
