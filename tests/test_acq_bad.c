@@ -55,14 +55,8 @@ static void run(tcase *t, const char *extra)
 {
     char cmd[2048], errpath[400];
     snprintf(errpath, sizeof errpath, "%s/stderr.txt", t->dir);
-    snprintf(cmd, sizeof cmd, "'%s' acquire '%s' -o '%s' %s 2>'%s' >/dev/null", ema_bin, t->dir,
-             t->out, extra, errpath);
-    int st = system(cmd);
-    t->rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    char *txt = tmpdir_slurp(errpath);
-    snprintf(t->err_text, sizeof t->err_text, "%s", txt ? txt : "");
-    free(txt);
-    remove(errpath);
+    snprintf(cmd, sizeof cmd, "'%s' acquire '%s' -o '%s' %s", ema_bin, t->dir, t->out, extra);
+    t->rc = tmpdir_run(cmd, errpath, t->err_text, sizeof t->err_text);
 }
 
 /* The out folder holds nothing (or was never made). */

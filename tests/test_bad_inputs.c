@@ -45,17 +45,8 @@ static int ema_run(const char *dir, const char *out, char *err, size_t n)
 {
     char cmd[4096], errpath[600];
     snprintf(errpath, sizeof errpath, "%s.stderr", out);
-    snprintf(cmd, sizeof cmd, "'%s' run '%s' -o '%s' 2>'%s' >/dev/null", ema_bin, dir, out,
-             errpath);
-    int st = system(cmd);
-    char *txt = tmpdir_slurp(errpath);
-    snprintf(err, n, "%s", txt ? txt : "");
-    size_t len = strlen(err);
-    while (len && err[len - 1] == '\n')
-        err[--len] = '\0';
-    free(txt);
-    remove(errpath);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    snprintf(cmd, sizeof cmd, "'%s' run '%s' -o '%s'", ema_bin, dir, out);
+    return tmpdir_run(cmd, errpath, err, n);
 }
 
 /* Files in out that no failed run may leave: temporaries (".x.tmp.PID")

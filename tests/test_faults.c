@@ -127,16 +127,8 @@ static int fill_points(const char *dir, int p0, int p1, int ch, fill_kind kind)
 static int run_cmd(const char *args, const char *errpath, char *err, size_t n)
 {
     char cmd[4096];
-    snprintf(cmd, sizeof cmd, "'%s' %s 2>'%s' >/dev/null", ema_bin, args, errpath);
-    int st = system(cmd);
-    char *txt = tmpdir_slurp(errpath);
-    snprintf(err, n, "%s", txt ? txt : "");
-    size_t len = strlen(err);
-    while (len && err[len - 1] == '\n')
-        err[--len] = '\0';
-    free(txt);
-    remove(errpath);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    snprintf(cmd, sizeof cmd, "'%s' %s", ema_bin, args);
+    return tmpdir_run(cmd, errpath, err, n);
 }
 
 /* 1 when tok at p is a whole word ("nan", "-inf", ...). */

@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 
 int tmpdir_make(const char *tag, char *buf, size_t n)
 {
@@ -74,4 +75,23 @@ int tmpdir_write(const char *path, const char *text)
     int bad = fputs(text, fp) == EOF;
     bad |= fclose(fp) != 0;
     return bad ? -1 : 0;
+}
+
+int tmpdir_run(const char *cmd, const char *errpath, char *err, size_t n)
+{
+    size_t len = strlen(cmd) + strlen(errpath) + 32;
+    char *full = malloc(len);
+    if (!full)
+        return -1;
+    snprintf(full, len, "%s 2>'%s' >/dev/null", cmd, errpath);
+    int st = system(full);
+    free(full);
+    char *txt = tmpdir_slurp(errpath);
+    snprintf(err, n, "%s", txt ? txt : "");
+    size_t k = strlen(err);
+    while (k && err[k - 1] == '\n')
+        err[--k] = '\0';
+    free(txt);
+    remove(errpath);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }

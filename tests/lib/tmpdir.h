@@ -22,4 +22,9 @@ char *tmpdir_slurp(const char *path);
 /* Write text to a file; 0 on success. */
 int tmpdir_write(const char *path, const char *text);
 
+/* Run a shell command with stdout discarded and stderr into errpath, then
+ * copy that text (trailing newlines cut) into err (size n) and remove the
+ * file.  Returns the exit status, -1 when the command did not exit. */
+int tmpdir_run(const char *cmd, const char *errpath, char *err, size_t n);
+
 #endif
