@@ -116,64 +116,51 @@ static void expect_fatal(tcase *t, const char *what, const char *where, const ch
     CHECK(no_output(t), "%s: no output left behind", what);
 }
 
+/* A fatal edit of session.ini: key in [section] replaced by repl (NULL
+ * deletes it).  The message names session.ini:N: with N the edited line
+ * (at_line 1) or the section header on line 2 (at_line -1), or else the
+ * session folder followed by `where`; and it says `words`. */
+typedef struct {
+    const char *what, *section, *key, *repl;
+    int at_line;
+    const char *where, *words;
+} ini_case;
+
+static const ini_case ini_cases[] = {
+    {"missing key", "session", "sample_rate", NULL, -1, NULL,
+     "missing key 'sample_rate' in section [session]"},
+    /* every record at another rate than the manifest's: nothing sets the
+     * record length, and the message says which record was tried and why */
+    {"every record at another rate", "session", "sample_rate", "sample_rate = 51200", 0,
+     "/records/A1_1.flac: sample rate 25600 Hz", "no readable record at 51200 Hz"},
+    {"non-numeric value", "session", "sample_rate", "sample_rate = 25600x", 1, NULL,
+     "is not a number"},
+    {"typo'd value", "response", "quantity", "quantity = velocty", 1, NULL, "'velocty'"},
+    {"value out of range", "session", "repeats", "repeats = 0", 1, NULL, "outside"},
+    {"typo'd key", "response", "sensitivity", "sensitivty = 40", 0, "/session.ini:",
+     "missing key 'sensitivity' in section [response]"},
+    {"line without '='", "session", "specimen", "specimen SYNTH", 1, NULL, "key = value"},
+};
+
 static void fatal_cases(void)
 {
     synth_params p = small_params(SYNTH_FLAC24);
     tcase t;
     char path[400], where[512];
 
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    long ln = edit_ini(path, "session", "sample_rate", NULL);
-    /* the line named is the section's header, which synth writes on line 2 */
-    snprintf(where, sizeof where, "%s/session.ini:2:", t.dir);
-    CHECK(ln > 0, "missing key: sample_rate line removed (was line %ld)", ln);
-    expect_fatal(&t, "missing key", where, "missing key 'sample_rate' in section [session]");
-    tmpdir_remove(t.dir);
-
-    /* every record at another rate than the manifest's: nothing sets the
-     * record length, and the message says which record was tried and why */
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    edit_ini(path, "session", "sample_rate", "sample_rate = 51200");
-    snprintf(where, sizeof where, "%s/records/A1_1.flac: sample rate 25600 Hz", t.dir);
-    expect_fatal(&t, "every record at another rate", where, "no readable record at 51200 Hz");
-    tmpdir_remove(t.dir);
-
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    ln = edit_ini(path, "session", "sample_rate", "sample_rate = 25600x");
-    snprintf(where, sizeof where, "%s/session.ini:%ld:", t.dir, ln);
-    expect_fatal(&t, "non-numeric value", where, "is not a number");
-    tmpdir_remove(t.dir);
-
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    ln = edit_ini(path, "response", "quantity", "quantity = velocty");
-    snprintf(where, sizeof where, "%s/session.ini:%ld:", t.dir, ln);
-    expect_fatal(&t, "typo'd value", where, "'velocty'");
-    tmpdir_remove(t.dir);
-
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    ln = edit_ini(path, "session", "repeats", "repeats = 0");
-    snprintf(where, sizeof where, "%s/session.ini:%ld:", t.dir, ln);
-    expect_fatal(&t, "value out of range", where, "outside");
-    tmpdir_remove(t.dir);
-
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    edit_ini(path, "response", "sensitivity", "sensitivty = 40");
-    snprintf(where, sizeof where, "%s/session.ini:", t.dir);
-    expect_fatal(&t, "typo'd key", where, "missing key 'sensitivity' in section [response]");
-    tmpdir_remove(t.dir);
-
-    make_session(&t, &p);
-    snprintf(path, sizeof path, "%s/session.ini", t.dir);
-    ln = edit_ini(path, "session", "specimen", "specimen SYNTH");
-    snprintf(where, sizeof where, "%s/session.ini:%ld:", t.dir, ln);
-    expect_fatal(&t, "line without '='", where, "key = value");
-    tmpdir_remove(t.dir);
+    for (size_t k = 0; k < sizeof ini_cases / sizeof ini_cases[0]; k++) {
+        const ini_case *c = &ini_cases[k];
+        make_session(&t, &p);
+        snprintf(path, sizeof path, "%s/session.ini", t.dir);
+        long ln = edit_ini(path, c->section, c->key, c->repl);
+        CHECK(ln > 0, "%s: %s line edited", c->what, c->key);
+        if (c->at_line)
+            snprintf(where, sizeof where, "%s/session.ini:%ld:", t.dir, c->at_line > 0 ? ln : 2L);
+        else
+            snprintf(where, sizeof where, "%s%s", t.dir, c->where);
+        expect_fatal(&t, c->what, where, c->words);
+        tmpdir_remove(t.dir);
+    }
 
     make_session(&t, &p);
     snprintf(path, sizeof path, "%s/session.ini", t.dir);
