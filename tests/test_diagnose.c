@@ -196,6 +196,11 @@ int main(void)
     for (int s = 0; s < 2; s++)
         for (int c = 0; c < FX_NCAUSES; c++)
             one((fx_cause)c, seeds[s], 1.0, 1, tmp);
+    /* none at seed 3: the diagnosis' baseline refit stays in a poor basin
+     * (6.6 x the noise) that the asymmetric candidate escapes, which used to
+     * credit bilateral-asymmetry; refitting the baseline from the candidate
+     * (diag.c) gives 1.3 x and none */
+    one(FX_NONE, 3, 1.0, 1, tmp);
 
     if (getenv("EMA_LONG") && *getenv("EMA_LONG") == '1') {
         /* the sweep: more seeds, effects shrunk towards none */
