@@ -65,7 +65,7 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->asymmetric = 1;
         break;
     case DIAG_FREQ_DAMPING:
-        o->law = MDL_LAW_HYSTERETIC;
+        o->law = MDL_LAW_FRACTIONAL;
         break;
     case DIAG_LEG_FLEXIBILITY:
         o->leg_segments = 2;
