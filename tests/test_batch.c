@@ -46,15 +46,6 @@ static char *summary_row(const char *out, const char *session)
     return row;
 }
 
-static int same_file(const char *a, const char *b)
-{
-    char *x = tmpdir_slurp(a), *y = tmpdir_slurp(b);
-    int same = x && y && !strcmp(x, y);
-    free(x);
-    free(y);
-    return same;
-}
-
 int main(void)
 {
     uint64_t seed = th_seed("test_batch", 11);
@@ -152,7 +143,7 @@ int main(void)
         char a[1024], b[1024];
         snprintf(a, sizeof a, "%s/%s", out, files[i]);
         snprintf(b, sizeof b, "%s/%s", out2, files[i]);
-        CHECK(same_file(a, b), "%s identical after kill and rerun", files[i]);
+        CHECK(tmpdir_same_text(a, b), "%s identical after kill and rerun", files[i]);
     }
 
     CHECK(batch(dir, out, "-j 0") == 2, "-j 0 is a usage error");

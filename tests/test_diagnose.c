@@ -10,7 +10,6 @@
  * prints the detection rate per cause and range. */
 #define _XOPEN_SOURCE 700
 #include <dirent.h>
-#include <ftw.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,17 +20,7 @@
 #include "diag.h"
 #include "effects.h"
 #include "harness.h"
-
-static int rm_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    (void)sb, (void)flag, (void)ftw;
-    return remove(path);
-}
-
-static void rm_rf(const char *dir)
-{
-    nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-}
+#include "lib/tmpdir.h"
 
 /* 1 when a file's text (first 64 kB) contains s. */
 static int file_contains(const char *path, const char *s)
@@ -139,8 +128,8 @@ static int one(fx_cause cause, uint64_t seed, double scale, int check, const cha
               fx_cause_name(cause), (unsigned long long)seed, t.description, r.cause, r.gain,
               fx_cause_name(cause), (unsigned long long)seed);
     }
-    rm_rf(sdir);
-    rm_rf(odir);
+    tmpdir_remove(sdir);
+    tmpdir_remove(odir);
     return found;
 }
 
@@ -227,6 +216,6 @@ int main(void)
                 printf("  not found reliably at these ranges\n");
         }
     }
-    rm_rf(tmp);
+    tmpdir_remove(tmp);
     return th_done();
 }

@@ -68,15 +68,6 @@ enum { NCOMPARED = sizeof compared / sizeof compared[0] };
 static const char *const sessions[] = {"s1", "s2"};
 enum { NSESSION = 2 };
 
-static int same_file(const char *a, const char *b)
-{
-    char *x = tmpdir_slurp(a), *y = tmpdir_slurp(b);
-    int same = x && y && !strcmp(x, y);
-    free(x);
-    free(y);
-    return same;
-}
-
 /* Every .json in dir parses and every .uff reads; the first broken one
  * into bad.  Temporaries (".NAME.tmp.PID") are counted in *ntmp. */
 static int whole_outputs(const char *dir, char *bad, size_t n, int *ntmp)
@@ -176,7 +167,7 @@ int main(void)
                 char a[1200], b[1200];
                 snprintf(a, sizeof a, "%s/%s/%s", ref, sessions[s], compared[f]);
                 snprintf(b, sizeof b, "%s/%s/%s", out, sessions[s], compared[f]);
-                if (!same_file(a, b)) {
+                if (!tmpdir_same_text(a, b)) {
                     if (same)
                         printf("# kill %d: %s/%s differs\n", k, sessions[s], compared[f]);
                     same = 0;

@@ -3,7 +3,6 @@
  * constraint, diagnosis.json's contract) and one test per bad input, each
  * built inside a temporary folder. */
 #define _XOPEN_SOURCE 700
-#include <ftw.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,18 +14,8 @@
 #include "effects.h"
 #include "fit_stage.h"
 #include "harness.h"
+#include "lib/tmpdir.h"
 #include "identify.h"
-
-static int rm_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    (void)sb, (void)flag, (void)ftw;
-    return remove(path);
-}
-
-static void rm_rf(const char *dir)
-{
-    nftw(dir, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-}
 
 static void copy_dir(const char *from, const char *to)
 {
@@ -231,6 +220,6 @@ int main(void)
     st = fit_stage_run("/nonexistent/out", NULL, &fp, &err);
     CHECK(st == EMA_EIO, "a missing output folder: %s: %s", err.file, err.message);
 
-    rm_rf(tmp);
+    tmpdir_remove(tmp);
     return th_done();
 }

@@ -13,6 +13,7 @@
 #define EMA_FUZZ_COMMON_H
 
 #include <ftw.h>
+#include <math.h>
 #include <sndfile.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -20,6 +21,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "acq_session.h"
 #include "ema_error.h"
 
 /* The fixed manifest the points and record targets use: one repeat,
@@ -108,6 +110,24 @@ static inline void fz_check_failure(ema_status st, const ema_error *err, int nee
         abort();
     if (need_file && st != EMA_ENOMEM && !err->file[0])
         abort();
+}
+
+/* Read record `repeat` of point i of s into ref and resp ([nf] each, nf =
+ * acq_session_nframes(s)), the issue into is.  The contract: the reader
+ * never fails on what a record holds (a bad record is an issue, not an
+ * error), the issue names a known reason, and an accepted record holds
+ * finite physical values. */
+static inline void fz_read_record(acq_session *s, size_t i, int repeat, double *ref,
+                                  double *resp, size_t nf, acq_issue *is)
+{
+    ema_error err;
+    if (acq_record_read(s, i, repeat, ref, resp, is, &err) != EMA_OK)
+        abort();
+    if (is->reason >= ACQ_NREASONS)
+        abort();
+    for (size_t k = 0; is->reason == ACQ_OK && k < nf; k++)
+        if (!isfinite(ref[k]) || !isfinite(resp[k]))
+            abort();
 }
 
 /* 1 when the bytes hold a path that could leave the scratch folder or

@@ -41,14 +41,7 @@ static void fzm_read_records(acq_session *s)
             continue;
         for (int r = 1; r <= m->repeats && r <= 4; r++) {
             acq_issue is;
-            ema_error err;
-            if (acq_record_read(s, i, r, ref, resp, &is, &err) != EMA_OK)
-                abort();
-            if (is.reason >= ACQ_NREASONS)
-                abort();
-            for (size_t k = 0; is.reason == ACQ_OK && k < nf; k++)
-                if (!isfinite(ref[k]) || !isfinite(resp[k]))
-                    abort();
+            fz_read_record(s, i, r, ref, resp, nf, &is);
         }
     }
     free(ref);

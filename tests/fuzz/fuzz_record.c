@@ -112,13 +112,9 @@ static void fzr_acquire(const uint8_t *data, size_t size)
         if (!ref || !resp)
             abort();
         acq_issue is;
-        if (acq_record_read(s, 0, 1, ref, resp, &is, &err) != EMA_OK)
+        fz_read_record(s, 0, 1, ref, resp, nf, &is);
+        if (is.reason != ACQ_OK && !is.message[0])
             abort();
-        if (is.reason >= ACQ_NREASONS || (is.reason != ACQ_OK && !is.message[0]))
-            abort();
-        for (size_t k = 0; is.reason == ACQ_OK && k < nf; k++)
-            if (!isfinite(ref[k]) || !isfinite(resp[k]))
-                abort();
         free(ref);
         free(resp);
     }

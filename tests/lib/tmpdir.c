@@ -95,3 +95,12 @@ int tmpdir_run(const char *cmd, const char *errpath, char *err, size_t n)
     remove(errpath);
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
+
+int tmpdir_same_text(const char *a, const char *b)
+{
+    char *x = tmpdir_slurp(a), *y = tmpdir_slurp(b);
+    int same = x && y && !strcmp(x, y);
+    free(x);
+    free(y);
+    return same;
+}

@@ -19,6 +19,9 @@ int tmpdir_count(const char *path);
  * failure. */
 char *tmpdir_slurp(const char *path);
 
+/* 1 when both files can be read and hold the same text. */
+int tmpdir_same_text(const char *a, const char *b);
+
 /* Write text to a file; 0 on success. */
 int tmpdir_write(const char *path, const char *text);
 
