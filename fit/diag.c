@@ -377,6 +377,23 @@ static void soften(mdl_model *m, const double *defaults)
     }
 }
 
+/* An extension parameter may end on the bound that is its neutral end: a
+ * fractional or hysteretic term at 0, a pedicel or knee at its stiff end
+ * (rigid), that connector's damper anywhere (it does nothing once the
+ * spring is rigid), the fractional order at either end of its family.
+ * Every other bound, and every bound of the baseline, is a calibration
+ * failure. */
+static int extension_bound_ok(const char *name, int upper)
+{
+    if (!strncmp(name, "cf_", 3) || !strncmp(name, "eta_", 4))
+        return !upper;
+    if (!strcmp(name, "k_ped") || !strcmp(name, "kp_ped") || !strcmp(name, "kr_ped") ||
+        !strncmp(name, "k_knee", 6))
+        return upper;
+    return !strcmp(name, "c_ped") || !strcmp(name, "cp_ped") || !strcmp(name, "cr_ped") ||
+           !strncmp(name, "c_knee", 6) || !strncmp(name, "alpha_", 6);
+}
+
 /* Build candidate ci, start it at the fitted baseline `from` (and, for a
  * pedicel or knee, also at a soft extension, keeping the better fit), fit it
  * to the training data and score it on the test repeat.  On failure mr->st
@@ -894,6 +911,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         base.r->lsq.n_evals);
 
     cp.lsq.n_starts = p.candidate_starts;
+    cp.bound_ok = extension_bound_ok;
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (fit_candidate(&cand[ci], (diag_candidate)ci, base.m, &in, &s, &d, &cp) != EMA_OK)
             say(&p, "diagnose: %s: fit failed: %s", cand[ci].name, cand[ci].message);
@@ -922,8 +940,10 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
             break;
         project_to_baseline(alt.m, cand[pick].m);
         cp.lsq.n_starts = p.baseline_starts;
+        cp.bound_ok = NULL;
         run_model(&alt, &in, &s, &d, &cp, &aerr);
         cp.lsq.n_starts = p.candidate_starts;
+        cp.bound_ok = extension_bound_ok;
         if (alt.st == EMA_OK && alt.r->cost < base.r->cost) {
             say(&p,
                 "diagnose: baseline refitted from the %s fit: cost %.4g (was %.4g), held-out "
@@ -981,13 +1001,24 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
     int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
-        okc[ci] = cand[ci].st == EMA_OK;
+        /* a candidate whose calibration ended on a bound is no explanation */
+        okc[ci] = cand[ci].st == EMA_OK && cand[ci].r->n_on_bound == 0;
         Ec[ci] = cand[ci].E_test;
         zc[ci] = cand[ci].z;
     }
     int best = -1;
     const char *why = NULL;
     int verdict = diag_decide(&p, base.E_test, s.F, DIAG_NCANDIDATES, okc, Ec, zc, &best, &why);
+    int base_failed = base.r->n_on_bound > 0;
+    if (base_failed) {
+        /* never passed on silently: a baseline that could not be calibrated
+         * inside its physical bounds is no reference for any candidate */
+        verdict = DIAG_UNEXPLAINED;
+        why = "calibration failure: the baseline's fit ended with parameters on their physical "
+              "bounds (see calibration), so no candidate can be judged against it";
+        say(&p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
+            base.r->n_on_bound);
+    }
     const char *cause = verdict >= 0 ? cand_names[verdict]
                         : verdict == DIAG_NONE ? "none"
                                                : "unexplained";
@@ -1014,6 +1045,8 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     json_object_set_new(bj, "name", json_string("baseline"));
     json_object_set_new(bj, "errors", errors_json(&base, &in, &s, &g));
     json_object_set_new(bj, "refitted_from_candidates", json_integer(base_refits));
+    json_object_set_new(bj, "calibration", fit_calibration_json(base.r, base.m, &g));
+    json_object_set_new(root, "calibration_failed", json_boolean(base_failed));
     json_object_set_new(bj, "model", mdl_to_json(base.m, &g));
     json_object_set_new(root, "baseline", bj);
     if (best >= 0) {
@@ -1038,6 +1071,8 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
             json_object_set_new(o, "message", json_string(mr->message));
         } else {
             json_object_set_new(o, "status", json_string("ok"));
+            json_object_set_new(o, "calibration_failed", json_boolean(mr->r->n_on_bound > 0));
+            json_object_set_new(o, "calibration", fit_calibration_json(mr->r, mr->m, &g));
             json_object_set_new(o, "statistic", json_string("held-out FRF error"));
             json_object_set_new(o, "frf_error_heldout", ema_jreal(&g, "E", mr->E_test));
             json_object_set_new(o, "frf_heldout_over_noise", ema_jreal(&g, "E", mr->E_test / s.F));

@@ -49,6 +49,8 @@ struct fit_calib {
     double frf_weight;
     fit_calib_result res;
     mdl_input input;
+    double *J;                     /* [nres][nfree] at the last optimum, in ln p (p for a
+                                      linear parameter); NULL before the first run */
 };
 
 fit_calib_params fit_calib_default_params(void)
@@ -61,7 +63,9 @@ fit_calib_params fit_calib_default_params(void)
                           .coh_max = 0.99,
                           .mode_margin = 1.6,
                           .pair_rounds = 3,
-                          .sens_min = 1e-6};
+                          .sens_min = 1e-6,
+                          .bound_retry_starts = 6,
+                          .bound_ok = NULL};
     p.pair = fit_pair_default_params();
     p.lsq = fit_lsq_default_params();
     p.ident = fit_ident_default_params();
@@ -102,13 +106,34 @@ double fit_coherence_weight(double g, double coh_max)
     return g / (1 - g);
 }
 
+const double *fit_calib_jacobian(const fit_calib *c, int *nres, int *nfree)
+{
+    *nres = c->nres;
+    *nfree = c->nfree;
+    return c->J;
+}
+
+int fit_calib_frf_row(const fit_calib *c, int o, int k)
+{
+    const fit_data *d = c->d;
+    if (o < 0 || o >= d->npoint || k < 0 || k >= d->nfreq || (d->frf_use && !d->frf_use[o]))
+        return -1;
+    int before = o;
+    if (d->frf_use) {
+        before = 0;
+        for (int i = 0; i < o; i++)
+            before += d->frf_use[i] != 0;
+    }
+    return c->nmodal + 2 * (before * d->nfreq + k);
+}
+
 void fit_calib_free(fit_calib *c)
 {
     if (!c)
         return;
     fit_ident_free(&c->res.ident);
     free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline);
-    free(c->sres), free(c->ref_shape);
+    free(c->sres), free(c->ref_shape), free(c->J);
     free(c);
 }
 
@@ -407,6 +432,111 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
     return st;
 }
 
+/* A parameter closer to a bound than this fraction of its box (in ln p for
+ * a log-scale one) has ended on it: the tanh mapping approaches a bound
+ * only asymptotically, so an optimum beyond the box stops just inside. */
+static const double BOUND_EDGE = 1e-3;
+
+/* chi^2 with one degree of freedom at 95 %: releasing a bound is worth it
+ * when it would lower the cost by more than this many residual variances */
+static const double BOUND_CHI2 = 3.84;
+
+/* Mark the free parameters at c->p that sit on a bound (side: -1 lower,
+ * +1 upper, 0 inside; neutral: 1 where bound_ok allows it, may be NULL).
+ * Returns how many of the others are MATERIAL: with J [nres][nfree] and r
+ * [nres] at c->p, the cost would fall by more than BOUND_CHI2 residual
+ * variances s^2 = |r|^2 / (n - p) if that one parameter were let through
+ * its bound (one Gauss-Newton step, (J_j . r)^2 / |J_j|^2, with the
+ * gradient pointing out of the box).  A bound the data do not push against
+ * (a weakly identified roll inertia, say) is no failure.  Without J every
+ * bound reached counts. */
+static int mark_bounds(const fit_calib *c, const double *J, const double *r, signed char *side,
+                       unsigned char *neutral, unsigned char *material)
+{
+    int bad = 0, n = c->nres, np = c->nfree;
+    double rr = 0;
+    if (J)
+        for (int i = 0; i < n; i++)
+            rr += r[i] * r[i];
+    double s2 = n > np ? rr / (n - np) : rr;
+    for (int k = 0; k < np; k++) {
+        double v = c->p[k], lo = c->lo[k], hi = c->hi[k];
+        double t = c->islog[k] ? (log(v) - log(lo)) / (log(hi) - log(lo)) : (v - lo) / (hi - lo);
+        side[k] = t < BOUND_EDGE ? -1 : t > 1 - BOUND_EDGE ? 1 : 0;
+        const char *name = mdl_param_info(c->m, c->free_index[k])->name;
+        int ok = side[k] && c->cp.bound_ok && c->cp.bound_ok(name, side[k] > 0);
+        if (neutral)
+            neutral[k] = (unsigned char)ok;
+        if (material)
+            material[k] = 0;
+        if (!side[k] || ok)
+            continue;
+        if (J) {
+            double g = 0, jj = 0;
+            for (int i = 0; i < n; i++)
+                g += J[(size_t)i * np + k] * r[i], jj += J[(size_t)i * np + k] * J[(size_t)i * np + k];
+            /* d cost / d p_k = 2 g: outward means g > 0 on the lower bound */
+            int outward = side[k] < 0 ? g > 0 : g < 0;
+            if (!(outward && jj > 0 && g * g / jj > BOUND_CHI2 * s2))
+                continue;
+        }
+        if (material)
+            material[k] = 1;
+        bad++;
+    }
+    return bad;
+}
+
+/* J [nres][nfree] and r [nres] at c->p; the model is left at c->p. */
+static ema_status jacobian_at_optimum(fit_calib *c, double *J, double *r, ema_error *err)
+{
+    ema_status st = fit_lsq_jacobian_log(c->nfree, c->nres, lsq_residual, c, c->p, c->islog, J,
+                                         r, err);
+    /* back to the optimum itself: the Jacobian left the model at a perturbed point */
+    for (int j = 0; j < c->nfree; j++)
+        c->values[c->free_index[j]] = c->p[j];
+    ema_status st2 = mdl_params_set(c->m, c->values, st == EMA_OK ? err : NULL);
+    return st != EMA_OK ? st : st2;
+}
+
+/* The fit ended on a bound: search again from starts spread a decade
+ * around it (other basins), keep the result if it costs less or costs
+ * the same off the bounds. */
+static ema_status retry_off_bounds(fit_calib *c, ema_error *err)
+{
+    fit_lsq_params rp = c->cp.lsq;
+    rp.n_starts = c->cp.bound_retry_starts;
+    rp.n_polish = rp.n_starts > 2 ? 2 : 0;
+    rp.start_spread = 10;
+    fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &rp, err);
+    if (!w)
+        return err ? err->code : EMA_ENOMEM;
+    double pnew[FIT_MAX_PARAMS], pold[FIT_MAX_PARAMS];
+    memcpy(pold, c->p, (size_t)c->nfree * sizeof *pold);
+    signed char side[FIT_MAX_PARAMS];
+    int bad_old = mark_bounds(c, NULL, NULL, side, NULL, NULL);
+    fit_lsq_result res;
+    ema_status st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pnew, &res, err);
+    fit_lsq_free(w);
+    if (st != EMA_OK)
+        return st;
+    c->res.n_evals += res.n_evals;
+    memcpy(c->p, pnew, (size_t)c->nfree * sizeof *pnew);
+    int bad_new = mark_bounds(c, NULL, NULL, side, NULL, NULL);
+    double old_cost = c->res.lsq.cost;
+    if (res.cost < old_cost * (1 - 1e-6) || (res.cost <= old_cost * (1 + 1e-3) && bad_new < bad_old)) {
+        say(c, "bound retry: cost %.6g (was %.6g), %d parameters on a bound (were %d)", res.cost,
+            old_cost, bad_new, bad_old);
+        c->res.lsq = res;
+    } else {
+        say(c, "bound retry: no better optimum (cost %.6g against %.6g)", res.cost, old_cost);
+        memcpy(c->p, pold, (size_t)c->nfree * sizeof *pold);
+    }
+    for (int j = 0; j < c->nfree; j++)
+        c->values[c->free_index[j]] = c->p[j];
+    return mdl_params_set(c->m, c->values, err);
+}
+
 static int same_assign(const int *a, const int *b, int n)
 {
     for (int i = 0; i < n; i++)
@@ -549,17 +679,25 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     c->res.frf_weight = c->frf_weight;
 
     /* figures at the optimum, with the final pairing */
-    double *J = malloc((size_t)c->nres * c->nfree * sizeof *J);
+    free(c->J);
+    c->J = malloc((size_t)c->nres * c->nfree * sizeof *c->J);
+    double *J = c->J;
     double *r = malloc((size_t)c->nres * sizeof *r);
     if (!J || !r) {
-        free(J), free(r);
+        free(r);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the Jacobian");
     }
-    st = fit_lsq_jacobian_log(c->nfree, c->nres, lsq_residual, c, c->p, c->islog, J, r, err);
-    /* back to the optimum itself: the Jacobian left the model at a perturbed point */
-    for (int j = 0; j < c->nfree && st == EMA_OK; j++)
-        c->values[c->free_index[j]] = c->p[j];
-    if (st == EMA_OK && (st = mdl_params_set(c->m, c->values, err)) == EMA_OK)
+    st = jacobian_at_optimum(c, J, r, err);
+    if (st == EMA_OK && c->cp.bound_retry_starts > 0 &&
+        mark_bounds(c, J, r, c->res.on_bound, NULL, NULL) > 0) {
+        c->res.bound_retried = 1;
+        if ((st = retry_off_bounds(c, err)) == EMA_OK)
+            st = jacobian_at_optimum(c, J, r, err);
+    }
+    if (st == EMA_OK)
+        c->res.n_on_bound = mark_bounds(c, J, r, c->res.on_bound, c->res.bound_neutral,
+                                        c->res.bound_material);
+    if (st == EMA_OK)
         st = evaluate(c, &nm, err);
     if (st == EMA_OK) {
         double blocks[5];
@@ -579,7 +717,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
                                                 &c->res.ident, &ierr);
         snprintf(c->res.ident_message, sizeof c->res.ident_message, "%s", ierr.message);
     }
-    free(J), free(r);
+    free(r);
     if (st == EMA_OK)
         st = fit_calib_compare_modes(c, c->res.pair, err);
     if (st == EMA_OK && d->nfreq > 0)

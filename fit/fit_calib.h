@@ -51,6 +51,13 @@ typedef struct {
     int pair_rounds;        /* LM runs with re-pairing in between (3) */
     double sens_min;        /* parameters whose sensitivity is below this fraction of the
                                largest are held at their values (1e-6) */
+    int bound_retry_starts; /* a fit that ends with a parameter on a bound is a
+                               calibration failure: it is retried once from this many
+                               starts spread a decade around the optimum (6; 0: never) */
+    /* NULL, or 1 when parameter `name` may legitimately end on its lower
+     * (upper = 0) or upper bound: an extension at its neutral value, say.
+     * Every other bound reached is reported as a calibration failure. */
+    int (*bound_ok)(const char *name, int upper);
     fit_pair_params pair;
     fit_lsq_params lsq;
     fit_ident_params ident;
@@ -76,6 +83,16 @@ typedef struct {
     int nfree;              /* parameters fitted */
     int free_index[FIT_MAX_PARAMS]; /* their model parameter indices */
     int nfixed_insensitive; /* parameters held because the data do not see them */
+    int n_on_bound;         /* free parameters that end on a bound bound_ok does not allow
+                               and the data push against: a calibration failure when > 0 */
+    signed char on_bound[FIT_MAX_PARAMS]; /* per free parameter: -1 on its lower bound, +1
+                               on its upper, 0 inside (bounds bound_ok allows included) */
+    unsigned char bound_neutral[FIT_MAX_PARAMS]; /* per free parameter: 1 when it is on a
+                               bound that bound_ok allows */
+    unsigned char bound_material[FIT_MAX_PARAMS]; /* per free parameter: 1 when it is on a
+                               bound the data push it through (a failure, counted in
+                               n_on_bound) */
+    int bound_retried;      /* 1 when the fit was retried because it ended on a bound */
     int rounds;             /* pairing rounds used */
     fit_lsq_result lsq;     /* of the last LM run */
     fit_lsq_result lsq_first; /* of the first, multistart run */
@@ -126,6 +143,17 @@ double fit_log_misfit2(double complex hm, double complex hx);
 /* Weight of a line with coherence g (clipped to coh_max): g / (1 - g), the
  * inverse relative variance of an H1 estimate. */
 double fit_coherence_weight(double g, double coh_max);
+
+/* The weighted residual Jacobian at the last run's optimum: [nres][nfree]
+ * row-major, d r_i / d ln p_j (d r_i / d p_j for a linear parameter), the
+ * columns in the result's free_index order; NULL before a successful run.
+ * Rows follow the residual vector: the modal block, then two rows (real,
+ * imaginary) per fitted point and line (fit_calib_frf_row), then the mass. */
+const double *fit_calib_jacobian(const fit_calib *c, int *nres, int *nfree);
+
+/* The row of the real part of the FRF residual of point o at line k (the
+ * imaginary part is the next row); -1 when that point is not fitted. */
+int fit_calib_frf_row(const fit_calib *c, int o, int k);
 
 void fit_calib_free(fit_calib *c);
 

@@ -419,6 +419,12 @@ mdl_model *fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o, e
 {
     mdl_spider_params sp;
     mdl_spider_default_params(&sp);
+    /* the bounds follow from the weighed mass and the band of the test */
+    sp.mass_kg = in->mass_kg;
+    if (in->band_hz[1] > in->band_hz[0] && in->band_hz[0] > 0) {
+        sp.band_hz[0] = in->band_hz[0];
+        sp.band_hz[1] = in->band_hz[1];
+    }
     int n = in->npoint + in->nclaw;
     const char **names = malloc(((size_t)n + 1) * sizeof *names);
     double *x = malloc(((size_t)n + 1) * sizeof *x), *y = malloc(((size_t)n + 1) * sizeof *y);

@@ -24,6 +24,34 @@ fit_stage_params fit_stage_default_params(void)
  * practically not separable (algorithms.md section 5). */
 static const double CORR_HIGH = 0.95;
 
+json_t *fit_calibration_json(const fit_calib_result *r, const mdl_model *m, ema_json_guard *g)
+{
+    json_t *cal = json_object();
+    json_t *list = json_array();
+    for (int k = 0; k < r->nfree; k++) {
+        if (!r->on_bound[k])
+            continue;
+        const mdl_param *pi = mdl_param_info(m, r->free_index[k]);
+        int allowed = r->bound_neutral[k];
+        json_array_append_new(
+            list, json_pack("{s:s,s:s,s:o,s:[o,o],s:b,s:b}", "name", pi->name, "bound",
+                            r->on_bound[k] < 0 ? "lower" : "upper", "value",
+                            ema_jreal(g, pi->name, pi->value), "bounds",
+                            ema_jreal(g, pi->name, pi->lo), ema_jreal(g, pi->name, pi->hi),
+                            "neutral", allowed, "material", (int)r->bound_material[k]));
+    }
+    json_object_set_new(cal, "status", json_string(r->n_on_bound > 0 ? "on-bound" : "ok"));
+    json_object_set_new(cal, "failed", json_boolean(r->n_on_bound > 0));
+    json_object_set_new(cal, "parameters_on_bound", list);
+    json_object_set_new(cal, "retried_from_other_starts", json_boolean(r->bound_retried));
+    if (r->n_on_bound > 0)
+        json_object_set_new(cal, "message",
+                            json_string("the calibration ended with parameters on physical "
+                                        "bounds that the data push against (material): a "
+                                        "calibration failure, not a result"));
+    return cal;
+}
+
 json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const mdl_model *m,
                         int with_model, ema_json_guard *g)
 {
@@ -79,11 +107,16 @@ json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const m
                 json_object_set_new(o, pi->log_scale ? "sd_ln" : "sd",
                                     ema_jreal(g, pi->name, r->ident.sd[k]));
         }
-        if (k >= 0 && k < 64 && r->lsq.at_bound[k])
+        json_object_set_new(o, "bounds", json_pack("[o,o]", ema_jreal(g, pi->name, pi->lo),
+                                                   ema_jreal(g, pi->name, pi->hi)));
+        if (k >= 0 && r->on_bound[k]) {
             json_object_set_new(o, "at_bound", json_true());
+            json_object_set_new(o, "bound", json_string(r->on_bound[k] < 0 ? "lower" : "upper"));
+        }
         json_array_append_new(pars, o);
     }
     json_object_set_new(root, "parameters", pars);
+    json_object_set_new(root, "calibration", fit_calibration_json(r, m, g));
 
     json_t *id = json_object();
     if (r->ident_status == EMA_OK) {
@@ -237,6 +270,13 @@ ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit
         snprintf(line, sizeof line, "fit: identifiability: %.400s", r->ident_message);
         note(&p, line);
     }
+    for (int k = 0; k < r->nfree; k++)
+        if (r->bound_material[k]) {
+            snprintf(line, sizeof line, "fit: CALIBRATION FAILURE: %s ended on its %s bound",
+                     mdl_param_info(m, r->free_index[k])->name,
+                     r->on_bound[k] < 0 ? "lower" : "upper");
+            note(&p, line);
+        }
     ema_json_guard g = {0};
     root = json_object();
     json_object_set_new(root, "specimen", json_string(in.specimen));

@@ -38,4 +38,11 @@ ema_status fit_stage_table(const char *out_dir, char **text, ema_error *err);
 json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const mdl_model *m,
                         int with_model, ema_json_guard *g);
 
+/* fit.json's "calibration" block: status "ok" or "on-bound" (a calibration
+ * failure), failed, the parameters on a bound (lower / upper, value,
+ * bounds, neutral = an extension's neutral end the caller allows), and
+ * whether the fit was retried from other starts.  Part of
+ * fit_result_json; the diagnosis writes it per model. */
+json_t *fit_calibration_json(const fit_calib_result *r, const mdl_model *m, ema_json_guard *g);
+
 #endif

@@ -183,6 +183,13 @@ typedef struct {
     double c_ground[MDL_NPAIR]; /* N s/m, claw-ground contact */
     double joint_xy[MDL_NLEG][2]; /* m, leg-body joints, legs A..H */
     double claw_xy[MDL_NLEG][2];  /* m, claw contacts, legs A..H */
+    /* What sets the parameters' bounds (docs/model.md "Bounds"): */
+    double mass_kg;             /* weighed total mass, kg; <= 0 when unknown (the
+                                   bounds then allow a spider 10 times lighter or
+                                   heavier than the default masses' sum) */
+    double band_hz[2];          /* band of the test, Hz (20, 200) */
+    double body_length_m;       /* length and width of the body, m (set from the body */
+    double body_width_m;        /* points and joints by ..._set_geometry; 25 and 12 mm) */
 } mdl_spider_params;
 
 typedef enum {
@@ -211,8 +218,10 @@ void mdl_spider_default_params(mdl_spider_params *p);
 void mdl_spider_default_options(mdl_spider_options *o);
 
 /* Joints from the proximal points *5 and claws from the claw rows A0..H0
- * of a points.csv, given as names and coordinates in METRES.  Points that
- * are absent leave the defaults; EMA_EARG for a bad argument. */
+ * of a points.csv, given as names and coordinates in METRES; the body's
+ * length and width from the extent of the body points K*, L* and the
+ * joints.  Points that are absent leave the defaults; EMA_EARG for a bad
+ * argument. */
 ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
                                           const char *const *names, const double *x_m,
                                           const double *y_m, ema_error *err);

@@ -20,6 +20,15 @@
  *                 eta = 0 and c_frac = 0 give back the baseline.
  *   base_gradient adds g_x, g_y; 0 gives back the baseline.
  *
+ * Bounds.  Every parameter's range follows from what a spider can be, not
+ * from the defaults (docs/model.md "Bounds"): masses from the weighed mass
+ * and the body's proportions, inertias from the body's length and width
+ * with a radius of gyration between 5 % and 60 % of them, and every
+ * spring and damper from an element that may resonate from half the
+ * band's lowest frequency to twice its highest, with a damping ratio
+ * between 0.001 and 2, on any mass it can carry.  A fit that ends on one
+ * of these bounds is a calibration failure, not a result.
+ *
  * Default parameters: the paper's table S1 is not at hand.  Geometry is
  * GP-001's (joints at the proximal points *5, claws at A0..H0).  Masses
  * follow a ~3 g immature tarantula (body 2.4 g, legs 0.07-0.09 g) and
@@ -77,6 +86,10 @@ void mdl_spider_default_params(mdl_spider_params *p)
                     {33e-3, 19e-3},
                     {31e-3, -9e-3},
                     {23e-3, -31e-3}},
+        .mass_kg = 0.0,
+        .band_hz = {20.0, 200.0},
+        .body_length_m = 25e-3,
+        .body_width_m = 12e-3,
     };
     *p = def;
 }
@@ -94,21 +107,108 @@ ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
 {
     if (npoint < 0 || (npoint > 0 && (!names || !x || !y)))
         return ema_error_set(err, EMA_EARG, NULL, 0, "bad point list");
+    /* extent of the body points and the joints: legs attach at the body's edge */
+    double xlo = INFINITY, xhi = -INFINITY, ylo = INFINITY, yhi = -INFINITY;
+    int nbody = 0;
     for (int i = 0; i < npoint; i++) {
         const char *s = names[i];
-        if (!s || s[0] < 'A' || s[0] > 'H' || s[2] != '\0' || (s[1] != '0' && s[1] != '5'))
+        if (!s)
+            continue;
+        int body = s[0] == 'K' || s[0] == 'L';
+        int joint = s[0] >= 'A' && s[0] <= 'H' && s[1] == '5' && s[2] == '\0';
+        int claw = s[0] >= 'A' && s[0] <= 'H' && s[1] == '0' && s[2] == '\0';
+        if (!body && !joint && !claw)
             continue;
         if (!isfinite(x[i]) || !isfinite(y[i]))
             return ema_error_set(err, EMA_ERANGE, NULL, 0, "point %s: bad coordinates", s);
-        double *dst = s[1] == '0' ? p->claw_xy[s[0] - 'A'] : p->joint_xy[s[0] - 'A'];
+        if (body || joint) {
+            xlo = fmin(xlo, x[i]), xhi = fmax(xhi, x[i]);
+            ylo = fmin(ylo, y[i]), yhi = fmax(yhi, y[i]);
+            nbody++;
+        }
+        if (body)
+            continue;
+        double *dst = claw ? p->claw_xy[s[0] - 'A'] : p->joint_xy[s[0] - 'A'];
         dst[0] = x[i];
         dst[1] = y[i];
+    }
+    if (nbody >= 2 && xhi > xlo && yhi > ylo) {
+        p->body_length_m = yhi - ylo;
+        p->body_width_m = xhi - xlo;
     }
     return EMA_OK;
 }
 
-/* Add a parameter named prefix_suffix (suffix may be "") with default
- * bounds: [v/10, 10 v] on a log scale, or [lo, hi] linearly. */
+/* Physical ranges (docs/model.md "Bounds"). */
+static const double zeta_lo = 0.001, zeta_hi = 2.0; /* damping ratio of any element */
+static const double band_reach = 2.0;  /* an element may resonate this factor outside the band */
+static const double body_share[2] = {0.3, 0.97};          /* body / total mass */
+/* one leg / total mass: a lumped leg is an effective mass that may carry
+ * its coxa and part of the body, up to a fifth of the animal */
+static const double leg_share[2] = {1.0 / 2000, 1.0 / 5};
+static const double part_share[2] = {0.1, 0.9}; /* cephalothorax or abdomen / body */
+/* radius of gyration / body length (pitch) or width (roll): up to the whole
+ * length, since the lumped legs only bounce and the body carries their
+ * share of the rotational inertia */
+static const double gyration[2] = {0.05, 1.0};
+static const double mass_unknown = 10.0; /* total-mass range without a weighed mass */
+static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
+                                                      to nearly a damper */
+
+typedef struct {
+    double w_lo, w_hi;                /* rad/s, the elements' frequency range */
+    double body[2], leg[2], part[2];  /* kg: whole body, one leg, one body part */
+    double ip[2], ir[2];              /* kg m^2: whole body pitch, roll */
+    double ip_part[2], ir_part[2];    /* kg m^2: one body part */
+    double g_max;                     /* 1/m, largest plate gradient */
+} phys_range;
+
+static void phys_ranges(const mdl_spider_params *p, phys_range *r)
+{
+    double mdef = p->m_body;
+    for (int k = 0; k < MDL_NPAIR; k++)
+        mdef += 2 * p->m_leg[k];
+    double M[2] = {p->mass_kg, p->mass_kg};
+    if (!(p->mass_kg > 0))
+        M[0] = mdef / mass_unknown, M[1] = mdef * mass_unknown;
+    double flo = p->band_hz[0] > 0 ? p->band_hz[0] : 20.0;
+    double fhi = p->band_hz[1] > flo ? p->band_hz[1] : 10 * flo;
+    r->w_lo = 2 * M_PI * flo / band_reach;
+    r->w_hi = 2 * M_PI * fhi * band_reach;
+    double L = p->body_length_m > 0 ? p->body_length_m : 25e-3;
+    double W = p->body_width_m > 0 ? p->body_width_m : 12e-3;
+    for (int e = 0; e < 2; e++) {
+        r->body[e] = M[e] * body_share[e];
+        r->leg[e] = M[e] * leg_share[e];
+        r->part[e] = r->body[e] * part_share[e];
+        r->ip[e] = r->body[e] * (gyration[e] * L) * (gyration[e] * L);
+        r->ir[e] = r->body[e] * (gyration[e] * W) * (gyration[e] * W);
+        r->ip_part[e] = r->part[e] * (gyration[e] * L) * (gyration[e] * L);
+        r->ir_part[e] = r->part[e] * (gyration[e] * W) * (gyration[e] * W);
+    }
+    double rmax = 0;
+    for (int l = 0; l < MDL_NLEG; l++)
+        rmax = fmax(rmax, hypot(p->claw_xy[l][0], p->claw_xy[l][1]));
+    /* beyond 1 / r the plate under the farthest claw would move against the input */
+    r->g_max = rmax > 0 ? 1 / rmax : 20.0;
+}
+
+/* Spring and damper ranges of an element carrying a mass (or inertia) in
+ * [mref[0], mref[1]]: k = m w^2, c = 2 zeta m w over the frequency and
+ * damping-ratio ranges. */
+typedef struct {
+    double k[2], c[2];
+} conn_range;
+
+static conn_range conn_ranges(const phys_range *r, double mlo, double mhi)
+{
+    conn_range c = {{mlo * r->w_lo * r->w_lo, mhi * r->w_hi * r->w_hi},
+                    {2 * zeta_lo * mlo * r->w_lo, 2 * zeta_hi * mhi * r->w_hi}};
+    return c;
+}
+
+/* Add a parameter named prefix_suffix (suffix may be "") with bounds
+ * [lo, hi]; the value is clipped into them. */
 static ema_status addp(mdl_desc *d, const char *prefix, const char *suffix, const char *unit,
                        double v, int log_scale, double lo, double hi, int *idx, ema_error *err)
 {
@@ -116,10 +216,10 @@ static ema_status addp(mdl_desc *d, const char *prefix, const char *suffix, cons
     memset(&p, 0, sizeof p);
     snprintf(p.name, sizeof p.name, "%s%s%s", prefix, suffix[0] ? "_" : "", suffix);
     snprintf(p.unit, sizeof p.unit, "%s", unit);
-    p.value = v;
+    p.value = v < lo ? lo : v > hi ? hi : v;
     p.log_scale = log_scale;
-    p.lo = log_scale ? v / 10 : lo;
-    p.hi = log_scale ? v * 10 : hi;
+    p.lo = lo;
+    p.hi = hi;
     return mdl_desc_add_param(d, &p, idx, err);
 }
 
@@ -146,20 +246,25 @@ typedef struct {
 } law_params;
 
 static ema_status add_law(mdl_desc *d, mdl_law law, const char *group, const char *key,
-                          law_params *lp, ema_error *err)
+                          const conn_range *cr, law_params *lp, ema_error *err)
 {
     char pre[MDL_NAME_MAX];
     ema_status st = EMA_OK;
     lp->eta = lp->cf = lp->alpha = -1;
     if (law == MDL_LAW_HYSTERETIC) {
         snprintf(pre, sizeof pre, "eta_%s", group);
-        st = addp(d, pre, key, "1", 0.0, 0, 0.0, 2.0, &lp->eta, err);
+        /* loss factor eta = 2 zeta of a hysteretic element */
+        st = addp(d, pre, key, "1", 0.0, 0, 0.0, 2 * zeta_hi, &lp->eta, err);
     } else if (law == MDL_LAW_FRACTIONAL) {
         snprintf(pre, sizeof pre, "cf_%s", group);
-        st = addp(d, pre, key, "N s^a/m", 0.0, 0, 0.0, 20.0, &lp->cf, err);
+        /* c_f (jw)^alpha lies between a spring (alpha 0) and a damper (1): its
+         * coefficient is bounded by the geometric mean of the stiffest spring
+         * and the largest damper, in N s^alpha/m exactly at alpha 1/2 */
+        st = addp(d, pre, key, "N s^a/m", 0.0, 0, 0.0, sqrt(cr->k[1] * cr->c[1]), &lp->cf, err);
         snprintf(pre, sizeof pre, "alpha_%s", group);
         if (!st)
-            st = addp(d, pre, key, "1", 0.5, 0, 0.05, 0.95, &lp->alpha, err);
+            st = addp(d, pre, key, "1", 0.5, 0, alpha_range[0], alpha_range[1], &lp->alpha,
+                      err);
     }
     return st;
 }
@@ -197,11 +302,13 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     }
     ema_status st;
     int leg_body = 0; /* body index carrying the leg joints */
+    phys_range R;
+    phys_ranges(p, &R);
     if (!o->body_split) {
         int pm, pix, piy, b;
-        TRY(addp(d, "m_body", "", "kg", p->m_body, 1, 0, 0, &pm, err));
-        TRY(addp(d, "i_pitch", "", "kg m^2", p->i_pitch, 1, 0, 0, &pix, err));
-        TRY(addp(d, "i_roll", "", "kg m^2", p->i_roll, 1, 0, 0, &piy, err));
+        TRY(addp(d, "m_body", "", "kg", p->m_body, 1, R.body[0], R.body[1], &pm, err));
+        TRY(addp(d, "i_pitch", "", "kg m^2", p->i_pitch, 1, R.ip[0], R.ip[1], &pix, err));
+        TRY(addp(d, "i_roll", "", "kg m^2", p->i_roll, 1, R.ir[0], R.ir[1], &piy, err));
         mdl_body body = {"body", MDL_DOF_BOUNCE | MDL_DOF_PITCH | MDL_DOF_ROLL,
                          MDL_PART_CEPH | MDL_PART_ABD, 0.0, 0.0, pm, pix, piy};
         TRY(mdl_desc_add_body(d, &body, &b, err));
@@ -213,12 +320,13 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         double s = fmin(split_offset_max_m, sqrt(0.5 * p->i_pitch / p->m_body));
         double ip = (p->i_pitch - p->m_body * s * s) / 2, ir = p->i_roll / 2;
         int pmc, pma, pic, pia, prc, pra, bc, ba;
-        TRY(addp(d, "m_ceph", "", "kg", half, 1, 0, 0, &pmc, err));
-        TRY(addp(d, "m_abd", "", "kg", half, 1, 0, 0, &pma, err));
-        TRY(addp(d, "i_pitch_ceph", "", "kg m^2", ip, 1, 0, 0, &pic, err));
-        TRY(addp(d, "i_pitch_abd", "", "kg m^2", ip, 1, 0, 0, &pia, err));
-        TRY(addp(d, "i_roll_ceph", "", "kg m^2", ir, 1, 0, 0, &prc, err));
-        TRY(addp(d, "i_roll_abd", "", "kg m^2", ir, 1, 0, 0, &pra, err));
+        TRY(addp(d, "m_ceph", "", "kg", half, 1, R.part[0], R.part[1], &pmc, err));
+        TRY(addp(d, "m_abd", "", "kg", half, 1, R.part[0], R.part[1], &pma, err));
+        TRY(addp(d, "i_pitch_ceph", "", "kg m^2", ip, 1, R.ip_part[0], R.ip_part[1], &pic,
+                 err));
+        TRY(addp(d, "i_pitch_abd", "", "kg m^2", ip, 1, R.ip_part[0], R.ip_part[1], &pia, err));
+        TRY(addp(d, "i_roll_ceph", "", "kg m^2", ir, 1, R.ir_part[0], R.ir_part[1], &prc, err));
+        TRY(addp(d, "i_roll_abd", "", "kg m^2", ir, 1, R.ir_part[0], R.ir_part[1], &pra, err));
         unsigned all = MDL_DOF_BOUNCE | MDL_DOF_PITCH | MDL_DOF_ROLL;
         mdl_body ceph = {"ceph", all, MDL_PART_CEPH, 0.0, s, pmc, pic, prc};
         mdl_body abd = {"abd", all, MDL_PART_ABD, 0.0, -s, pma, pia, pra};
@@ -230,15 +338,20 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         double mred = half / 2, iabd = ip + half * s * s;
         double kv = mred * wp * wp, kp = iabd * wp * wp, kr = ir * wp * wp;
         int pkv, pcv, pkp, pcp, pkr, pcr;
-        TRY(addp(d, "k_ped", "", "N/m", kv, 1, 0, 0, &pkv, err));
-        TRY(addp(d, "c_ped", "", "N s/m", 2 * joint_zeta * sqrt(kv * mred), 1, 0, 0, &pcv,
-                 err));
-        TRY(addp(d, "kp_ped", "", "N m/rad", kp, 1, 0, 0, &pkp, err));
-        TRY(addp(d, "cp_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kp * iabd), 1, 0, 0,
-                 &pcp, err));
-        TRY(addp(d, "kr_ped", "", "N m/rad", kr, 1, 0, 0, &pkr, err));
-        TRY(addp(d, "cr_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kr * ir), 1, 0, 0, &pcr,
-                 err));
+        /* the pedicel carries the abdomen: its reduced mass against the
+         * cephalothorax, its pitch and roll inertias about the pedicel */
+        conn_range cv = conn_ranges(&R, R.part[0] / 2, R.body[1] / 4);
+        conn_range cpp = conn_ranges(&R, R.ip_part[0], R.ip[1]);
+        conn_range cpr = conn_ranges(&R, R.ir_part[0], R.ir[1]);
+        TRY(addp(d, "k_ped", "", "N/m", kv, 1, cv.k[0], cv.k[1], &pkv, err));
+        TRY(addp(d, "c_ped", "", "N s/m", 2 * joint_zeta * sqrt(kv * mred), 1, cv.c[0], cv.c[1],
+                 &pcv, err));
+        TRY(addp(d, "kp_ped", "", "N m/rad", kp, 1, cpp.k[0], cpp.k[1], &pkp, err));
+        TRY(addp(d, "cp_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kp * iabd), 1, cpp.c[0],
+                 cpp.c[1], &pcp, err));
+        TRY(addp(d, "kr_ped", "", "N m/rad", kr, 1, cpr.k[0], cpr.k[1], &pkr, err));
+        TRY(addp(d, "cr_ped", "", "N m s/rad", 2 * joint_zeta * sqrt(kr * ir), 1, cpr.c[0],
+                 cpr.c[1], &pcr, err));
         mdl_anchor ac = {MDL_AT_BODY, bc, 0.0, 0.0}, aa = {MDL_AT_BODY, ba, 0.0, 0.0};
         mdl_connector c = connector("pedicel", "", MDL_CONN_VERTICAL, ac, aa, pkv, pcv);
         TRY(mdl_desc_add_connector(d, &c, NULL, err));
@@ -252,24 +365,31 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     int pm[MDL_NLEG], pk[MDL_NLEG], pc[MDL_NLEG], pkg[MDL_NLEG], pcg[MDL_NLEG];
     int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG];
     law_params lj[MDL_NLEG], lg[MDL_NLEG];
+    /* a joint or contact carries its leg, or at most an eighth of the body */
+    conn_range cl = conn_ranges(&R, R.leg[0], R.body[1] / MDL_NLEG);
+    /* a knee carries the distal segment, down to a tenth of the lightest leg */
+    conn_range ck = conn_ranges(&R, R.leg[0] / 10, R.leg[1]);
     for (int kidx = 0; kidx < nkey; kidx++) {
         /* pair of this key: the pair itself, or the pair of leg kidx */
         int pr = o->asymmetric ? leg_pair[kidx] : kidx;
         const char *key = o->asymmetric ? mdl_leg_names[kidx] : pair_names[kidx];
         double ml = p->m_leg[pr] * (o->leg_segments == 2 ? proximal_share : 1.0);
-        TRY(addp(d, "m_leg", key, "kg", ml, 1, 0, 0, &pm[kidx], err));
-        TRY(addp(d, "k_leg", key, "N/m", p->k_leg[pr], 1, 0, 0, &pk[kidx], err));
-        TRY(addp(d, "c_leg", key, "N s/m", p->c_leg[pr], 1, 0, 0, &pc[kidx], err));
-        TRY(addp(d, "k_ground", key, "N/m", p->k_ground[pr], 1, 0, 0, &pkg[kidx], err));
-        TRY(addp(d, "c_ground", key, "N s/m", p->c_ground[pr], 1, 0, 0, &pcg[kidx], err));
-        TRY(add_law(d, o->law, "leg", key, &lj[kidx], err));
-        TRY(add_law(d, o->law, "ground", key, &lg[kidx], err));
+        double mlo = R.leg[0] / (o->leg_segments == 2 ? 10 : 1);
+        TRY(addp(d, "m_leg", key, "kg", ml, 1, mlo, R.leg[1], &pm[kidx], err));
+        TRY(addp(d, "k_leg", key, "N/m", p->k_leg[pr], 1, cl.k[0], cl.k[1], &pk[kidx], err));
+        TRY(addp(d, "c_leg", key, "N s/m", p->c_leg[pr], 1, cl.c[0], cl.c[1], &pc[kidx], err));
+        TRY(addp(d, "k_ground", key, "N/m", p->k_ground[pr], 1, cl.k[0], cl.k[1], &pkg[kidx],
+                 err));
+        TRY(addp(d, "c_ground", key, "N s/m", p->c_ground[pr], 1, cl.c[0], cl.c[1], &pcg[kidx],
+                 err));
+        TRY(add_law(d, o->law, "leg", key, &cl, &lj[kidx], err));
+        TRY(add_law(d, o->law, "ground", key, &cl, &lg[kidx], err));
         if (o->leg_segments == 2) {
             double md = p->m_leg[pr] * (1 - proximal_share);
             double wk = 2 * M_PI * knee_hz, kk = md * wk * wk;
-            TRY(addp(d, "m_dist", key, "kg", md, 1, 0, 0, &pmd[kidx], err));
-            TRY(addp(d, "k_knee", key, "N/m", kk, 1, 0, 0, &pkk[kidx], err));
-            TRY(addp(d, "c_knee", key, "N s/m", 2 * joint_zeta * sqrt(kk * md), 1, 0, 0,
+            TRY(addp(d, "m_dist", key, "kg", md, 1, R.leg[0] / 10, R.leg[1], &pmd[kidx], err));
+            TRY(addp(d, "k_knee", key, "N/m", kk, 1, ck.k[0], ck.k[1], &pkk[kidx], err));
+            TRY(addp(d, "c_knee", key, "N s/m", 2 * joint_zeta * sqrt(kk * md), 1, ck.c[0], ck.c[1],
                      &pck[kidx], err));
         }
     }
@@ -319,8 +439,8 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     }
     if (o->base_gradient) {
         int gx, gy;
-        TRY(addp(d, "g_x", "", "1/m", 0.0, 0, -20.0, 20.0, &gx, err));
-        TRY(addp(d, "g_y", "", "1/m", 0.0, 0, -20.0, 20.0, &gy, err));
+        TRY(addp(d, "g_x", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gx, err));
+        TRY(addp(d, "g_y", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gy, err));
         TRY(mdl_desc_set_base_gradient(d, gx, gy, err));
     }
     return d;
