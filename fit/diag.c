@@ -39,6 +39,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "diag_null.h"
 #include "fit_io.h"
 #include "fit_stage.h"
 #include "json_out.h"
@@ -85,9 +86,10 @@ diag_params diag_default_params(void)
                      .candidate_starts = 1,
                      .max_lines = 80,
                      .tau_none = 1.5,
+                     .alpha = 0.05,
                      .min_gain = 0.2,
-                     .z_min = 2.0,
-                     .min_gain_noise = 0.5};
+                     .null_replicates = 1000,
+                     .null_seed = 20261215ul};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that
      * biases of the identified damping ratios do not pull the models off
@@ -127,6 +129,9 @@ typedef struct {
     double *e_line; /* [npoint][nfreq] held-out weighted error per line */
     fit_pair_result pr[FIT_MAX_MODES];
     double z, explained;
+    double pval;      /* p-value of the held-out gain against its null distribution */
+    double null_q;    /* the null gain's 1 - alpha/candidates quantile */
+    double null_mean; /* and its mean (negative: extra parameters fitted to noise hurt) */
     int projected; /* 1 once the baseline was refitted from this candidate */
 } model_run;
 
@@ -237,6 +242,204 @@ static void run_model(model_run *mr, const fit_inputs *in, const split *s, const
             sum += mr->e_pt[o];
     mr->E_test = sum / s->ntest;
     memcpy(mr->pr, mr->r->pair, sizeof mr->pr);
+}
+
+static int nrep_used(const diag_params *p)
+{
+    return p->null_replicates > 0 ? p->null_replicates : 1;
+}
+
+/* The measured repeat noise for the null distribution (a wild bootstrap):
+ * each point's repeats about their mean, as complex log deviations scaled
+ * by sqrt(n / (n - 1)) so that one draw has one repeat's variance.  A
+ * replicate's training mean at point o averages ntr_o draws, its test
+ * repeat is one draw; a draw is a random repeat's deviation with a random
+ * sign, so each draw keeps the correlation of the noise across lines
+ * (trigger jitter, a slightly moved spot) that independent Gaussians would
+ * lose.  Points with a single repeat get Gaussian noise at the mean level
+ * of the others. */
+typedef struct {
+    size_t np, nf, nr;
+    double wH;
+    int ntest;
+    const int *row;        /* [np][nf] fit row of the real part, -1 unused */
+    const int *trow;       /* [np][nf] test row of the real part, -1 unused */
+    const double *w;       /* [np][nf] line weights */
+    const double *W;       /* [np] their sums */
+    const int *ntr;        /* [np] training repeats */
+    const int *ndev;       /* [np] deviations available (0: Gaussian) */
+    const double complex *dev; /* [np][nr][nf] */
+    double vmean;          /* Gaussian level: complex variance x weight */
+} wild_noise;
+
+static double gauss(void *rng)
+{
+    double u = diag_null_uniform(rng), v = diag_null_uniform(rng);
+    return sqrt(-2 * log(1 - u)) * cos(2 * M_PI * v);
+}
+
+/* One draw of point o's noise at every line into d [nf]. */
+static void wild_one(const wild_noise *wn, size_t o, void *rng, double complex *d)
+{
+    int n = wn->ndev[o];
+    if (n == 0) {
+        for (size_t k = 0; k < wn->nf; k++) {
+            double w = wn->w[o * wn->nf + k];
+            double sd = w > 0 ? sqrt(wn->vmean / (2 * w)) : 0;
+            d[k] = sd * gauss(rng) + I * sd * gauss(rng);
+        }
+        return;
+    }
+    size_t r = (size_t)(diag_null_uniform(rng) * n);
+    double sg = diag_null_uniform(rng) < 0.5 ? -1 : 1;
+    const double complex *src = wn->dev + (o * wn->nr + (r < (size_t)n ? r : (size_t)n - 1)) * wn->nf;
+    for (size_t k = 0; k < wn->nf; k++)
+        d[k] = sg * src[k];
+}
+
+static void wild_draw(void *user, void *rng, double *z_fit, double *z_test)
+{
+    const wild_noise *wn = user;
+    double complex acc[4096], d[4096];
+    for (size_t o = 0; o < wn->np; o++) {
+        for (size_t k = 0; k < wn->nf; k++)
+            acc[k] = 0;
+        for (int t = 0; t < wn->ntr[o]; t++) {
+            wild_one(wn, o, rng, d);
+            for (size_t k = 0; k < wn->nf; k++)
+                acc[k] += d[k] / wn->ntr[o];
+        }
+        wild_one(wn, o, rng, d); /* the test repeat (used where the point has one) */
+        for (size_t k = 0; k < wn->nf; k++) {
+            size_t i = o * wn->nf + k;
+            double sw = sqrt(wn->w[i]);
+            if (wn->row[i] >= 0) {
+                z_fit[wn->row[i]] = wn->wH * sw * creal(acc[k]);
+                z_fit[wn->row[i] + 1] = wn->wH * sw * cimag(acc[k]);
+            }
+            if (wn->trow[i] >= 0) {
+                double sc = sw / sqrt(wn->W[o] * wn->ntest);
+                z_test[wn->trow[i]] = sc * creal(d[k]);
+                z_test[wn->trow[i] + 1] = sc * cimag(d[k]);
+            }
+        }
+    }
+}
+
+/* The null distribution of every candidate's held-out gain (diag_null.h)
+ * from the baseline's and the candidates' Jacobians at their optima, with
+ * the measured repeat noise (wild_noise).  Fills pval, null_q and
+ * null_mean of every candidate that was fitted. */
+static ema_status null_test(const diag_params *p, const fit_inputs *in, const split *s,
+                            const model_run *base, model_run *cand, ema_error *err)
+{
+    int nres, pb;
+    const double *Jb = fit_calib_jacobian(base->c, &nres, &pb);
+    size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq, nr = (size_t)in->nrep;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        cand[ci].pval = 1, cand[ci].null_q = cand[ci].null_mean = 0;
+    if (!Jb)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "null distribution: baseline not fitted");
+    if (nf > 4096)
+        return ema_error_set(err, EMA_ERANGE, NULL, 0, "null distribution: %zu lines, at most 4096",
+                             nf);
+    double *W = calloc(np, sizeof *W), *w = calloc(np * nf, sizeof *w);
+    int *ntr = calloc(np, sizeof *ntr), *ndev = calloc(np, sizeof *ndev);
+    int *row = malloc(np * nf * sizeof *row), *trowp = malloc(np * nf * sizeof *trowp);
+    double complex *dev = calloc(np * (nr ? nr : 1) * nf, sizeof *dev);
+    double *sd_fit = calloc((size_t)nres, sizeof *sd_fit);
+    int *trow = malloc(2 * np * nf * sizeof *trow);
+    double *tscale = malloc(2 * np * nf * sizeof *tscale), *tsd = calloc(2 * np * nf, sizeof *tsd);
+    int nrep = nrep_used(p);
+    double *gains = malloc((size_t)DIAG_NCANDIDATES * nrep * sizeof *gains);
+    diag_null_candidate nc[DIAG_NCANDIDATES];
+    int idx[DIAG_NCANDIDATES], ncand = 0;
+    ema_status st = EMA_OK;
+    if (!W || !w || !ntr || !ndev || !row || !trowp || !dev || !sd_fit || !trow || !tscale || !tsd ||
+        !gains) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
+        goto out;
+    }
+    double vs = 0;
+    int nv = 0;
+    for (size_t o = 0; o < np; o++) {
+        int n = 0, lines = 0;
+        for (size_t r = 0; r < nr; r++)
+            n += in->rep_ok[o * nr + r] != 0;
+        ntr[o] = s->test_ok[o] ? n - 1 : (n > 0 ? n : 1);
+        for (size_t k = 0; k < nf; k++) {
+            w[o * nf + k] = fit_coherence_weight(in->coh[o * nf + k], p->calib.coh_max);
+            W[o] += w[o * nf + k];
+            lines += w[o * nf + k] > 0;
+        }
+        if (s->test_ok[o] && lines > 0)
+            vs += s->floor_pt[o] * W[o] / lines, nv++;
+        if (n < 2)
+            continue;
+        /* centred log deviations of the accepted repeats */
+        for (size_t k = 0; k < nf; k++) {
+            double complex mean = 0, dl[64];
+            int m = 0;
+            for (size_t r = 0; r < nr && m < 64; r++)
+                if (in->rep_ok[o * nr + r]) {
+                    double complex h = in->Hrep[(o * nr + r) * nf + k], hm = in->H[o * nf + k];
+                    dl[m] = (h != 0 && hm != 0) ? clog(h / hm) : 0;
+                    mean += dl[m++];
+                }
+            mean /= m;
+            for (int r = 0; r < m; r++)
+                dev[(o * nr + (size_t)r) * nf + k] = (dl[r] - mean) * sqrt(m / (m - 1.0));
+            ndev[o] = m;
+        }
+    }
+    double wH = base->r->frf_weight;
+    int nt = 0;
+    for (size_t o = 0; o < np; o++)
+        for (size_t k = 0; k < nf; k++) {
+            size_t i = o * nf + k;
+            row[i] = fit_calib_frf_row(base->c, (int)o, (int)k);
+            trowp[i] = -1;
+            if (row[i] < 0 || !(w[i] > 0)) {
+                row[i] = -1;
+                continue;
+            }
+            sd_fit[row[i]] = sd_fit[row[i] + 1] = 1; /* marks the rows with noise */
+            if (!s->test_ok[o] || !(W[o] > 0))
+                continue;
+            trowp[i] = nt;
+            for (int part = 0; part < 2; part++) {
+                trow[nt] = row[i] + part;
+                tscale[nt] = 1 / (wH * sqrt(W[o] * s->ntest));
+                nt++;
+            }
+        }
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        int cr, pc;
+        const double *Jc = cand[ci].st == EMA_OK ? fit_calib_jacobian(cand[ci].c, &cr, &pc) : NULL;
+        if (!Jc || cr != nres)
+            continue;
+        nc[ncand] = (diag_null_candidate){pc, Jc, pc - pb};
+        idx[ncand++] = ci;
+    }
+    wild_noise wn = {np, nf, nr, wH, s->ntest, row, trowp, w, W, ntr, ndev, dev,
+                     nv ? vs / nv : 0};
+    diag_null_problem pr = {nres, pb, Jb, sd_fit, nt, trow, tscale, tsd, wild_draw, &wn};
+    if ((st = diag_null_gains(&pr, ncand, nc, nrep, p->null_seed, gains, err)) != EMA_OK)
+        goto out;
+    for (int k = 0; k < ncand; k++) {
+        model_run *mr = &cand[idx[k]];
+        const double *g = gains + (size_t)k * nrep;
+        double mean = 0;
+        for (int r = 0; r < nrep; r++)
+            mean += g[r] / nrep;
+        mr->pval = diag_null_pvalue(g, nrep, base->E_test - mr->E_test);
+        mr->null_q = diag_null_quantile(g, nrep, 1 - p->alpha / DIAG_NCANDIDATES);
+        mr->null_mean = mean;
+    }
+out:
+    free(W), free(w), free(ntr), free(ndev), free(row), free(trowp), free(dev), free(sd_fit);
+    free(trow), free(tscale), free(tsd), free(gains);
+    return st;
 }
 
 /* Value of a baseline parameter by name; NAN when absent. */
@@ -830,26 +1033,33 @@ static json_t *gain_json(const model_run *b, const model_run *x, const fit_input
 }
 
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
-                const double *E, const double *z, int *best, const char **why)
+                const double *E, const double *pval, int *best, const char **why)
 {
-    double X = E_base - F;
+    double X = E_base - F, alpha_c = p->alpha / DIAG_NCANDIDATES;
     *best = -1;
-    for (int c = 0; c < n; c++)
-        if (ok[c] && (*best < 0 || E[c] < E[*best]))
+    int win = -1;
+    for (int c = 0; c < n; c++) {
+        if (!ok[c])
+            continue;
+        if (*best < 0 || E[c] < E[*best])
             *best = c;
-    int b = *best;
-    if (X > 0 && b >= 0 && (E_base - E[b]) >= p->min_gain * X && z[b] >= p->z_min &&
-        E_base - E[b] >= p->min_gain_noise * F) {
-        *why = "the best candidate removes enough of the baseline's held-out excess error, "
-               "significantly";
-        return b;
+        if (X > 0 && pval[c] <= alpha_c && E_base - E[c] >= p->min_gain * X &&
+            (win < 0 || E[c] < E[win]))
+            win = c;
+    }
+    if (win >= 0) {
+        *best = win;
+        *why = "the candidate's held-out gain is beyond what it gains on noise alone (p-value "
+               "at most alpha / candidates) and removes enough of the baseline's excess error";
+        return win;
     }
     if (X <= p->tau_none * F) {
-        *why = "no candidate helps and the baseline's held-out error is consistent with the "
-               "repeat noise";
+        *why = "no candidate gains more than it would on noise alone and the baseline's "
+               "held-out error is consistent with the repeat noise";
         return DIAG_NONE;
     }
-    *why = "the baseline fails on held-out data and no candidate removes enough of it";
+    *why = "the baseline fails on held-out data and no candidate removes enough of it beyond "
+           "what it would gain on noise alone";
     return DIAG_UNEXPLAINED;
 }
 
@@ -996,6 +1206,17 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
             mr->r->cost, mr->r->nfree, mr->r->lsq.iterations, mr->r->lsq.n_evals);
     }
 
+    /* what each candidate gains when there is nothing to find */
+    if ((st = null_test(&p, &in, &s, &base, cand, err)) != EMA_OK)
+        goto out;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        if (cand[ci].st == EMA_OK)
+            say(&p, "diagnose: %-27s held-out gain %.4g, null %.1f%% quantile %.4g (mean %.3g), "
+                    "p-value %.4f",
+                cand[ci].name, base.E_test - cand[ci].E_test,
+                100 * (1 - p.alpha / DIAG_NCANDIDATES), cand[ci].null_q, cand[ci].null_mean,
+                cand[ci].pval);
+
     /* the decision */
     double X = base.E_test - s.F;
     double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
@@ -1004,7 +1225,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         /* a candidate whose calibration ended on a bound is no explanation */
         okc[ci] = cand[ci].st == EMA_OK && cand[ci].r->n_on_bound == 0;
         Ec[ci] = cand[ci].E_test;
-        zc[ci] = cand[ci].z;
+        zc[ci] = cand[ci].pval;
     }
     int best = -1;
     const char *why = NULL;
@@ -1037,8 +1258,15 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     json_object_set_new(rule, "baseline_excess", ema_jreal(&g, "X", X));
     json_object_set_new(rule, "tau_none", ema_jreal(&g, "tau", p.tau_none));
     json_object_set_new(rule, "min_gain", ema_jreal(&g, "g", p.min_gain));
-    json_object_set_new(rule, "z_min", ema_jreal(&g, "z", p.z_min));
-    json_object_set_new(rule, "min_gain_noise", ema_jreal(&g, "g", p.min_gain_noise));
+    json_object_set_new(rule, "alpha", ema_jreal(&g, "alpha", p.alpha));
+    json_object_set_new(rule, "alpha_per_candidate",
+                        ema_jreal(&g, "alpha", p.alpha / DIAG_NCANDIDATES));
+    json_object_set_new(rule, "null_replicates", json_integer(nrep_used(&p)));
+    json_object_set_new(rule, "null_seed", json_integer((json_int_t)p.null_seed));
+    json_object_set_new(rule, "null_method",
+                        json_string("parametric bootstrap from the calibrated baseline with the "
+                                    "measured repeat noise, refits linearised at the optima "
+                                    "(docs/diagnosis.md)"));
     json_object_set_new(rule, "heldout_points", json_integer(s.ntest));
     json_object_set_new(root, "decision", rule);
     json_t *bj = json_object();
@@ -1078,6 +1306,14 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
             json_object_set_new(o, "frf_heldout_over_noise", ema_jreal(&g, "E", mr->E_test / s.F));
             json_object_set_new(o, "excess_error_explained", ema_jreal(&g, "x", mr->explained));
             json_object_set_new(o, "z", ema_jreal(&g, "z", mr->z));
+            json_object_set_new(o, "gain_heldout", ema_jreal(&g, "G", base.E_test - mr->E_test));
+            json_object_set_new(o, "p_value", ema_jreal(&g, "p", mr->pval));
+            json_object_set_new(o, "null_quantile", ema_jreal(&g, "q", mr->null_q));
+            json_object_set_new(o, "null_quantile_level",
+                                ema_jreal(&g, "q", 1 - p.alpha / DIAG_NCANDIDATES));
+            json_object_set_new(o, "null_mean_gain", ema_jreal(&g, "m", mr->null_mean));
+            json_object_set_new(o, "significant",
+                                json_boolean(mr->pval <= p.alpha / DIAG_NCANDIDATES));
             json_object_set_new(o, "extra_parameters", json_integer(mr->nparam - base.nparam));
             json_object_set_new(o, "errors", errors_json(mr, &in, &s, &g));
             json_object_set_new(o, "gain", gain_json(&base, mr, &in, &g));

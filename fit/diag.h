@@ -35,11 +35,15 @@ typedef struct {
     double tau_none;        /* with no candidate winning, the baseline is adequate when its
                                held-out excess error is at most tau_none x the repeat-noise
                                floor (1.5) */
-    double min_gain;        /* a candidate must remove at least this fraction of the
-                               baseline's held-out excess error (0.2) */
-    double z_min;           /* ... and its held-out improvement must exceed z_min standard
-                               errors of the per-point differences (2) ... */
-    double min_gain_noise;  /* ... and be at least this fraction of the noise floor (0.5) */
+    double alpha;           /* false-positive rate of the diagnosis when the baseline is the
+                               truth: the chance that any candidate wins on noise alone
+                               (0.05); each of the DIAG_NCANDIDATES candidates is tested at
+                               alpha / DIAG_NCANDIDATES (Bonferroni) */
+    double min_gain;        /* a significant candidate must also remove at least this
+                               fraction of the baseline's held-out excess error (0.2) */
+    int null_replicates;    /* replicates of the null distribution of each candidate's
+                               held-out gain (1000) */
+    unsigned long null_seed; /* their seed (fixed: the same session gives the same verdict) */
     fit_progress_fn progress; /* progress lines (no newline), NULL for silence */
     void *progress_user;
 } diag_params;
@@ -49,13 +53,15 @@ diag_params diag_default_params(void);
 enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
 
 /* The decision rule on held-out errors: E_base the baseline's, F the noise
- * floor, and for n candidates ok[c] (1 when its fit succeeded), E[c] and
- * z[c] (per-point improvement over its standard error).  Returns the
- * winning candidate's index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the
- * candidate with the lowest error (-1 when none succeeded) and *why a
- * one-line reason. */
+ * floor, and for n candidates ok[c] (1 when its fit succeeded inside its
+ * bounds), E[c] and pval[c] (the p-value of its held-out gain E_base -
+ * E[c] against its null distribution).  A candidate is significant when
+ * pval <= alpha / DIAG_NCANDIDATES and removes at least min_gain of the
+ * excess E_base - F; the significant one with the lowest E wins.  Returns
+ * its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the candidate with
+ * the lowest error (-1 when none succeeded) and *why a one-line reason. */
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
-                const double *E, const double *z, int *best, const char **why);
+                const double *E, const double *pval, int *best, const char **why);
 
 /* Read out_dir (modes.json, frf.uff, coherence.uff, frf_repeats.uff,
  * acquire.json, fit.json when present; the session as fit does), diagnose,

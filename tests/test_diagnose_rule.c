@@ -1,5 +1,6 @@
 /* test_diagnose_rule.c - the diagnosis decision rule on held-out errors,
  * and the candidate list against the output contract's words. */
+#include <math.h>
 #include <string.h>
 
 #include "diag.h"
@@ -13,61 +14,71 @@ int main(void)
     int best;
     int ok[5] = {1, 1, 1, 1, 1};
     double F = 0.01;
-    double E[5], z[5];
+    double E[5], pv[5]; /* held-out errors and p-values of the gains */
+    double sig = p.alpha / DIAG_NCANDIDATES, nonsig = 0.3;
     for (int c = 0; c < 5; c++)
-        E[c] = 1.0 * F, z[c] = 0;
+        E[c] = 1.0 * F, pv[c] = 1;
 
-    CHECK(diag_decide(&p, 1.0 * F, F, 5, ok, E, z, &best, &why) == DIAG_NONE,
+    CHECK(diag_decide(&p, 1.0 * F, F, 5, ok, E, pv, &best, &why) == DIAG_NONE,
           "baseline at the noise floor, nothing helps: none (%s)", why);
-    E[2] = 2 * F, z[2] = 10;
+    E[2] = 2 * F, pv[2] = 0.001;
     for (int c = 0; c < 5; c++)
         if (c != 2)
-            E[c] = 9.5 * F, z[c] = 1;
-    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, z, &best, &why) == 2 && best == 2,
-          "a candidate removing 89 %% of a large excess, z 10: it wins");
-    z[2] = 1.0;
-    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, z, &best, &why) == DIAG_UNEXPLAINED,
-          "the same gain but not significant across points: unexplained");
-    z[2] = 10, E[2] = 9.2 * F;
-    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, z, &best, &why) == DIAG_UNEXPLAINED,
+            E[c] = 9.5 * F, pv[c] = nonsig;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == 2 && best == 2,
+          "a candidate removing 89 %% of a large excess, p 0.001: it wins");
+    pv[2] = 1.01 * sig;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == DIAG_UNEXPLAINED,
+          "the same gain but a p-value just above alpha / candidates: unexplained");
+    pv[2] = sig;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == 2,
+          "a p-value of exactly alpha / candidates is significant");
+    pv[2] = 0.001, E[2] = 9.2 * F;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == DIAG_UNEXPLAINED,
           "a significant but small (9 %%) gain on a large excess: unexplained");
     for (int c = 0; c < 5; c++)
-        E[c] = 1.3 * F, z[c] = 0;
-    E[4] = 1.0 * F, z[4] = 20;
-    CHECK(diag_decide(&p, 1.3 * F, F, 5, ok, E, z, &best, &why) == DIAG_NONE && best == 4,
-          "all of a tiny excess removed, but less than half the noise: none");
-    E[1] = 0.1 * F, z[1] = 50, ok[1] = 0;
-    E[3] = 3 * F, z[3] = 8;
+        E[c] = 1.3 * F, pv[c] = nonsig;
+    E[4] = 1.05 * F;
+    CHECK(diag_decide(&p, 1.3 * F, F, 5, ok, E, pv, &best, &why) == DIAG_NONE && best == 4,
+          "most of a tiny excess removed, but no more than noise would give: none");
+    E[1] = 0.1 * F, pv[1] = 0.0001, ok[1] = 0;
+    E[3] = 3 * F, pv[3] = 0.002;
+    E[0] = 2.5 * F, pv[0] = 0.02; /* lower than 3 but not significant */
     for (int c = 0; c < 5; c++)
-        if (c != 1 && c != 3)
-            E[c] = 9.9 * F, z[c] = 0;
-    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, z, &best, &why) == 3 && best == 3,
-          "a failed candidate is ignored, however low its number");
+        if (c != 0 && c != 1 && c != 3)
+            E[c] = 9.9 * F, pv[c] = nonsig;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == 3 && best == 3,
+          "a failed candidate is ignored, however low its number; a lower but non-significant "
+          "one does not win");
     ok[1] = 1;
-    CHECK(diag_decide(&p, 10 * F, F, 0, ok, E, z, &best, &why) == DIAG_UNEXPLAINED && best == -1,
+    CHECK(diag_decide(&p, 10 * F, F, 0, ok, E, pv, &best, &why) == DIAG_UNEXPLAINED && best == -1,
           "no candidate at all on a failing baseline: unexplained");
 
-    /* property: a named cause is always the lowest held-out error among the
-     * candidates that ran, and never worse than the baseline */
+    /* property: a named cause is significant at alpha / candidates, removes
+     * min_gain of the excess, and has the lowest held-out error among the
+     * candidates that qualify */
     int prop = 1;
     for (int trial = 0; trial < 500; trial++) {
         double Eb = F * (0.5 + 20 * th_rand_uniform(&rng));
         for (int c = 0; c < 5; c++) {
             ok[c] = th_rand_uniform(&rng) > 0.1;
             E[c] = Eb * (0.05 + 1.2 * th_rand_uniform(&rng));
-            z[c] = 10 * th_rand_normal(&rng);
+            pv[c] = pow(th_rand_uniform(&rng), 3);
         }
-        int v = diag_decide(&p, Eb, F, 5, ok, E, z, &best, &why);
+        int v = diag_decide(&p, Eb, F, 5, ok, E, pv, &best, &why);
         if (v >= 0) {
             for (int c = 0; c < 5; c++)
-                prop &= !ok[c] || E[c] >= E[v];
-            prop &= ok[v] && E[v] < Eb && z[v] >= p.z_min;
-        } else if (v == DIAG_NONE) {
-            prop &= Eb - F <= p.tau_none * F;
+                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) || E[c] >= E[v];
+            prop &= ok[v] && pv[v] <= sig && Eb > F && Eb - E[v] >= p.min_gain * (Eb - F);
+        } else {
+            for (int c = 0; c < 5; c++)
+                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) || Eb <= F;
+            if (v == DIAG_NONE)
+                prop &= Eb - F <= p.tau_none * F;
         }
     }
-    CHECK(prop, "500 random cases: a named cause is the best running candidate and beats the "
-                "baseline significantly; none only within tau_none of the noise");
+    CHECK(prop, "500 random cases: a named cause is the best significant, material candidate; "
+                "none only within tau_none of the noise");
 
     static const char *const words[DIAG_NCANDIDATES] = {
         "body-split", "bilateral-asymmetry", "frequency-dependent-damping", "leg-flexibility",
