@@ -32,6 +32,11 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# The independent test truth (tests/truth/): its own program, sharing no code
+# with libema, so it links none of it.
+TRUTH_SRC := $(wildcard tests/truth/*.c)
+TRUTH_OBJ := $(TRUTH_SRC:%.c=$(BUILD)/%.o)
+TRUTHGEN := $(BUILD)/tests/truthgen
 BENCH_SRC := $(wildcard bench/bench_*.c)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 EMA_BIN := $(BUILD)/ema
@@ -63,7 +68,10 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TESTLIB_OBJ) $(LIB)
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 	$(CC) $(CFLAGS) -o $@ $< $(LIB) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN)
+$(TRUTHGEN): $(TRUTH_OBJ)
+	$(CC) $(CFLAGS) -o $@ $(TRUTH_OBJ) $(PKG_LIBS)
+
+tests: $(TEST_BIN) $(EMA_BIN) $(TRUTHGEN)
 
 deps:
 	@sh mk/deps.sh
@@ -107,8 +115,8 @@ ubsan:
 	@UBSAN_OPTIONS=print_stacktrace=1 EMA_TEST_TIMEOUT=5400 EMA_BIN=build-ubsan/ema \
 	    sh tests/run.sh build-ubsan
 
-BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%)
-BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%)
+BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%) build-asan/tests/truthgen
+BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%) build-ubsan/tests/truthgen
 
 # Every public header compiles on its own as strict C99.
 PUBLIC_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*.h))
@@ -137,7 +145,8 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d) \
+         $(TRUTH_OBJ:.o=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)

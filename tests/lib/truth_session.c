@@ -1,0 +1,101 @@
+/* truth_session.c - see truth_session.h. */
+#define _XOPEN_SOURCE 700
+#include "truth_session.h"
+
+#include <jansson.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+
+const char *truth_gen_bin(const char *argv0)
+{
+    static char path[4096];
+    const char *env = getenv("EMA_TRUTHGEN");
+    if (env && *env)
+        return env;
+    const char *slash = strrchr(argv0, '/');
+    int len = slash ? (int)(slash - argv0) : 1;
+    snprintf(path, sizeof path, "%.*s/truthgen", len, slash ? argv0 : ".");
+    return path;
+}
+
+int truth_gen(const char *gen, const char *args, const char *dir, const char *truth_csv,
+              char *describe, size_t n)
+{
+    char cmd[12288];
+    snprintf(cmd, sizeof cmd, "'%.4000s' %.2000s -o '%.3000s'%s%.3000s%s", gen, args, dir,
+             truth_csv ? " --truth '" : "", truth_csv ? truth_csv : "", truth_csv ? "'" : "");
+    FILE *p = popen(cmd, "r");
+    if (!p)
+        return -1;
+    describe[0] = 0;
+    if (!fgets(describe, (int)n, p))
+        describe[0] = 0;
+    describe[strcspn(describe, "\n")] = 0;
+    char rest[512];
+    while (fgets(rest, sizeof rest, p))
+        ;
+    int rc = pclose(p);
+    return rc == 0 ? 0 : -1;
+}
+
+/* $EMA_BIN (each sanitizer build sets its own), else the normal build's. */
+static const char *ema_bin(void)
+{
+    const char *b = getenv("EMA_BIN");
+    return b && *b ? b : "build/ema";
+}
+
+static double now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+static double num(json_t *o, const char *key)
+{
+    json_t *v = json_object_get(o, key);
+    return json_is_number(v) ? json_number_value(v) : 0;
+}
+
+truth_outcome truth_run_pipeline(const char *session, const char *out)
+{
+    truth_outcome r;
+    memset(&r, 0, sizeof r);
+    char cmd[8192], path[4096];
+    snprintf(cmd, sizeof cmd, "'%.1000s' --quiet run '%.3000s' -o '%.3000s' >/dev/null 2>&1",
+             ema_bin(), session, out);
+    double t0 = now_s();
+    int rc = system(cmd);
+    r.seconds = now_s() - t0;
+    snprintf(path, sizeof path, "%.4000s/diagnosis.json", out);
+    json_error_t je;
+    json_t *root = rc == 0 ? json_load_file(path, 0, &je) : NULL;
+    if (!root)
+        return r;
+    const char *c = json_string_value(json_object_get(root, "cause"));
+    snprintf(r.cause, sizeof r.cause, "%s", c ? c : "");
+    r.gain = num(json_object_get(root, "gain"), "frf_error_heldout_reduction");
+    r.base_ratio = num(json_object_get(json_object_get(root, "baseline"), "errors"),
+                       "frf_heldout_over_noise");
+    size_t i;
+    json_t *cand;
+    r.best_ratio = -1;
+    json_array_foreach(json_object_get(root, "candidates"), i, cand) {
+        double q = num(cand, "frf_heldout_over_noise");
+        const char *nm = json_string_value(json_object_get(cand, "cause"));
+        if (nm && q > 0 && (r.best_ratio < 0 || q < r.best_ratio)) {
+            r.best_ratio = q;
+            snprintf(r.best, sizeof r.best, "%s", nm);
+            r.best_z = num(cand, "z");
+            r.best_explained = num(cand, "excess_error_explained");
+        }
+    }
+    r.ok = 1;
+    json_decref(root);
+    return r;
+}

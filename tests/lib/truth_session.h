@@ -1,0 +1,32 @@
+/* truth_session.h - independent-truth sessions for tests: write one with
+ * the test-only generator (build/tests/truthgen, tests/truth/), run the
+ * pipeline on it as a user does, and read what diagnosis.json says. */
+#ifndef EMA_TEST_TRUTH_SESSION_H
+#define EMA_TEST_TRUTH_SESSION_H
+
+#include <stddef.h>
+
+/* The generator beside this test program (argv0's folder)/truthgen, or
+ * $EMA_TRUTHGEN. */
+const char *truth_gen_bin(const char *argv0);
+
+/* Run `truthgen ARGS -o dir [--truth truth_csv]`; its description of what
+ * was built goes into describe (size n).  0 on success. */
+int truth_gen(const char *gen, const char *args, const char *dir, const char *truth_csv,
+              char *describe, size_t n);
+
+typedef struct {
+    int ok;              /* the pipeline ran and diagnosis.json was read */
+    char cause[64];      /* diagnosis.json cause */
+    double gain;         /* gain.frf_error_heldout_reduction (0 when none) */
+    double base_ratio;   /* baseline held-out FRF error over the noise floor */
+    double best_ratio;   /* best candidate's held-out error over the noise floor */
+    char best[64];       /* and its name */
+    double best_z, best_explained;
+    double seconds;      /* wall time of ema run */
+} truth_outcome;
+
+/* `$EMA_BIN --quiet run session -o out`, then diagnosis.json. */
+truth_outcome truth_run_pipeline(const char *session, const char *out);
+
+#endif
