@@ -221,6 +221,65 @@ static ema_status read_55(reader *r, long start, uff_file *f)
     return uff_file_append(f, 55, start, m) ? uffr_oom(r) : EMA_OK;
 }
 
+/* The integers of one line of a node list: I10 columns when every field
+ * reads as an integer, else blank-separated.  Appends to *v (capacity
+ * *cap, count *n); 0, -1 for a field that is no integer, -2 out of memory. */
+static int line_ints(const line_t *ln, int **v, size_t *cap, long *n, span *bad)
+{
+    span tok[UFFR_HDR_MAX];
+    long tmp[UFFR_HDR_MAX];
+    int nt = 0, fixed = 1;
+    for (size_t c = 0; fixed && uffr_trim(uffr_columns(ln, c, SIZE_MAX)).len; c += 10) {
+        span f = uffr_columns(ln, c, c + 10);
+        fixed = nt < UFFR_HDR_MAX && uffr_parse_int(f, &tmp[nt]) == 0;
+        tok[nt++] = f;
+    }
+    if (!fixed) {
+        nt = uffr_tokens(uffr_whole(ln), tok, UFFR_HDR_MAX);
+        if (nt > UFFR_HDR_MAX) {
+            *bad = uffr_trim(uffr_whole(ln));
+            return -1;
+        }
+        for (int k = 0; k < nt; k++)
+            if (uffr_parse_int(tok[k], &tmp[k]) != 0) {
+                *bad = tok[k];
+                return -1;
+            }
+    }
+    for (int k = 0; k < nt; k++) {
+        if (uffr_grow((void **)v, cap, (size_t)*n, sizeof **v))
+            return -2;
+        (*v)[(*n)++] = (int)tmp[k];
+    }
+    return 0;
+}
+
+/* Whether a list of m > n nodes is what a known writer means by n:
+ * the list padded with zeros (pen lifts, which draw nothing) to fill its
+ * last 8I10 line; a count of the drawn nodes only, leaving the pen lifts
+ * out; or, as pyuff writes it, one plus the number of times the node
+ * changes along the list.  Sets *keep to the nodes to keep. */
+static int count_explained(const int *v, long m, long n, long *keep)
+{
+    long tail = n;
+    while (tail < m && v[tail] == 0)
+        tail++;
+    if (tail == m) {
+        *keep = n;
+        return 1;
+    }
+    long drawn = 0, changes = 1;
+    for (long k = 0; k < m; k++) {
+        drawn += v[k] != 0;
+        changes += k > 0 && v[k] != v[k - 1];
+    }
+    *keep = m;
+    return drawn == n || changes == n;
+}
+
+/* Record 1 (3I10: trace, node count, colour), record 2 (ID), record 3
+ * (8I10 nodes, as many lines as they need).  The list is read to the
+ * closing -1, then checked against the count (count_explained()). */
 static ema_status read_82(reader *r, long start, uff_file *f)
 {
     uff_82 *t = calloc(1, sizeof *t);
@@ -228,8 +287,8 @@ static ema_status read_82(reader *r, long start, uff_file *f)
         return uffr_oom(r);
     line_t ln;
     long iv[3];
-    double dv[1], *tmp = NULL;
-    static const int w1[3] = {10, 10, 10}, w3[1] = {10};
+    double dv[1];
+    static const int w1[3] = {10, 10, 10};
     ema_status st = uffr_header_line(r, 82, start, "record 1", &ln);
     long rec1 = st ? 0 : ln.no;
     if (!st && uffr_parse_record(&ln, "iii", w1, iv, dv))
@@ -237,36 +296,54 @@ static ema_status read_82(reader *r, long start, uff_file *f)
     if (!st && iv[1] < 0)
         st = uffr_fail(r, ln.no, "dataset 82: negative node count %ld", iv[1]);
     if (!st && (size_t)iv[1] > (r->size - r->pos) / 2)
-        st = uffr_fail(r, ln.no, "dataset 82: %ld nodes cannot fit in the rest of the file", iv[1]);
+        st = uffr_fail(r, ln.no, "dataset 82: %ld nodes cannot fit in the rest of the file",
+                       iv[1]);
     if (!st) {
         t->trace = (int)iv[0];
-        t->nnode = iv[1];
         t->color = (int)iv[2];
         st = uffr_header_line(r, 82, start, "the ID line", &ln);
     }
-    if (!st) {
+    if (!st)
         uffr_copy_text(uffr_columns(&ln, 0, 80), t->id, sizeof t->id, 1);
-        t->node = malloc(((size_t)t->nnode + 1) * sizeof *t->node);
-        tmp = malloc(((size_t)t->nnode + 1) * sizeof *tmp);
-        if (!t->node || !tmp)
+    long n = st ? 0 : iv[1], m = 0, over_line = 0;
+    size_t cap = 0;
+    while (!st) {
+        if (!uffr_next_line(r, &ln)) {
+            st = uffr_fail(r, uffr_last_line(r),
+                           "dataset 82: file ends after %ld of the %ld nodes announced at line "
+                           "%ld, without the closing -1",
+                           m, n, rec1);
+            break;
+        }
+        if (uffr_is_delim(&ln))
+            break;
+        span bad;
+        int rc = line_ints(&ln, &t->node, &cap, &m, &bad);
+        if (rc == -2) {
             st = uffr_oom(r);
+        } else if (rc < 0) {
+            char tmp[64];
+            st = uffr_fail(r, ln.no, "dataset 82: node '%s' of the trace line is not an integer",
+                           uffr_show(bad, tmp, sizeof tmp));
+        }
+        if (!over_line && m > n)
+            over_line = ln.no;
     }
-    if (!st)
-        st = uffr_read_numbers(r, 82, "nodes", rec1, w3, 1, uffr_sink_array, tmp, t->nnode);
-    for (long k = 0; !st && k < t->nnode; k++) {
-        if (tmp[k] != floor(tmp[k]) || fabs(tmp[k]) > INT_MAX)
-            st = uffr_fail(r, r->line - 1,
-                           "dataset 82: node %ld of the trace line is not an integer", k + 1);
-        else
-            t->node[k] = (int)tmp[k];
-    }
-    free(tmp);
-    if (!st)
-        st = uffr_expect_end(r, 82, start);
+    long keep = m;
+    if (!st && m < n)
+        st = uffr_fail(r, ln.no,
+                       "dataset 82: closing -1 after %ld of the %ld nodes announced at line %ld "
+                       "(a truncated trace line)",
+                       m, n, rec1);
+    if (!st && m > n && !count_explained(t->node, m, n, &keep))
+        st = uffr_fail(r, over_line,
+                       "dataset 82: %ld nodes listed, more than the %ld announced at line %ld",
+                       m, n, rec1);
     if (st) {
         uff_entry_free(82, t);
         return st;
     }
+    t->nnode = keep;
     return uff_file_append(f, 82, start, t) ? uffr_oom(r) : EMA_OK;
 }
 

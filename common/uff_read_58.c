@@ -57,20 +57,22 @@ static ema_status read_rec6(reader *r, long start, uff_58 *rec)
         ok &= uffr_parse_int(uffr_columns(&ln, ci[k][0], ci[k][1]), &v[k]) >= 0;
     span rsp = uffr_columns(&ln, 31, 41), ref = uffr_columns(&ln, 56, 66);
     if (!ok || uffr_trim(uffr_columns(&ln, 80, SIZE_MAX)).len) {
-        /* Not in the standard columns: ten blank-separated fields. */
+        /* Not in the standard columns: blank-separated fields, the
+         * reference's (entity, node, direction) possibly left blank at the
+         * line's end, as some exporters do for a response without one. */
         span tok[11];
         int nt = uffr_tokens(uffr_whole(&ln), tok, 10);
         static const int ti[8] = {0, 1, 2, 3, 5, 6, 8, 9};
-        ok = nt == 10;
+        ok = nt >= 7 && nt <= 10;
         for (int k = 0; ok && k < 8; k++)
-            ok = uffr_parse_int(tok[ti[k]], &v[k]) == 0;
+            ok = ti[k] >= nt ? (v[k] = 0, 1) : uffr_parse_int(tok[ti[k]], &v[k]) == 0;
         if (!ok) {
             char tmp[64];
             return uffr_fail(r, ln.no, "dataset 58: record 6 (function and DOF): cannot read '%s'",
-                        uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
+                             uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
         }
         rsp = tok[4];
-        ref = tok[7];
+        ref = nt > 7 ? tok[7] : (span){tok[6].s + tok[6].len, 0};
     }
     rec->func_type = (int)v[0];
     rec->func_id = (int)v[1];

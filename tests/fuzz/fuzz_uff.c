@@ -1,7 +1,8 @@
 /* fuzz_uff.c - libFuzzer target for the UFF reader.
  *
  *   clang -g -O1 -fsanitize=fuzzer,address,undefined -D_GNU_SOURCE -Icommon \
- *       tests/fuzz/fuzz_uff.c common/uff.c common/uff_read.c common/uff_write.c \
+ *       tests/fuzz/fuzz_uff.c common/uff.c common/uff_lex.c common/uff_read.c \
+ *       common/uff_read_58.c common/uff_write.c \
  *       common/ema_error.c -lm -o fuzz_uff
  *   ./fuzz_uff tests/fuzz/corpus_uff
  *
