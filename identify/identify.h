@@ -13,6 +13,8 @@
 
 #include <complex.h>
 
+#include "atomic_file.h"
+
 #include "ema_error.h"
 
 enum { IDF_MAX_LIST = 32 };     /* most --pick / --drop frequencies */
@@ -88,6 +90,45 @@ typedef struct {
     double *f_line_hz;          /* f_line_hz: [nline] band lines used, Hz */
     double complex *H_syn;      /* H_syn: [no][ni][nline] LSFD synthesis, units of H */
 } idf_result;
+
+/* modes.json in memory: what the identify stage writes and idf_modes_read
+ * returns.  res holds the modes, AutoMAC and per-point figures (res.stab,
+ * res.f_line_hz and res.H_syn are not in the file: NULL, counts 0; with one
+ * reference each participation is 1).  The layout is docs/outputs.md's plus
+ * the extra keys of docs/outputs-extra.md. */
+enum { IDF_NAME_LEN = 64, IDF_TEXT_LEN = 256 };
+
+typedef struct {
+    int node, dir;              /* UFF node label and direction (+-1..3) */
+} idf_dof;
+
+typedef struct {
+    char specimen[IDF_TEXT_LEN];
+    double band_hz[2];          /* analysis band, Hz */
+    int orders[3];              /* model orders of the diagram: p_min, p_max, p_step */
+    char method[IDF_TEXT_LEN];  /* one line saying how the modes were found */
+    char (*point)[IDF_NAME_LEN]; /* point: [res.no] point names, the keys of each shape */
+    idf_dof *ref;               /* ref: [res.ni] references */
+    idf_result res;
+} idf_modes_file;
+
+/* Read and validate modes.json at path.  Every key the writer writes is
+ * required; a missing key, a wrong type or a value out of range fails with
+ * the file and the key named (e.g. "modes[2].damping_ratio").  On success
+ * *out owns everything; free it with idf_modes_free(). */
+ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err);
+
+/* Write m to path (atomically).  idf_modes_write of what idf_modes_read
+ * returned reproduces the file byte for byte. */
+ema_status idf_modes_write(const char *path, const idf_modes_file *m, ema_error *err);
+
+/* The same into an open atomic file, for a stage's group commit. */
+ema_status idf_modes_dump(const idf_modes_file *m, ema_atomic_file *af, ema_error *err);
+
+void idf_modes_free(idf_modes_file *m);
+
+/* The index of point name in m, -1 when absent. */
+int idf_modes_point(const idf_modes_file *m, const char *name);
 
 typedef struct idf idf;
 

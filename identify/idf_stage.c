@@ -22,17 +22,13 @@
 #include "json_out.h"
 #include "uff.h"
 
-enum { NAME_MAX_LEN = 64 };
-
-typedef struct {
-    int node, dir;
-} dof;
+typedef idf_dof dof;
 
 typedef struct {
     char path[EMA_PATH_MAX];
     int no, ni, nf;
     dof *out, *ref;                /* [no], [ni] */
-    char (*name)[NAME_MAX_LEN];    /* [no] point names */
+    char (*name)[IDF_NAME_LEN];    /* [no] point names */
     double *f, *w;                 /* [nf] Hz, weights */
     double complex *H;             /* [no][ni][nf] */
     const uff_nodes *nodes;        /* the first node dataset, or NULL */
@@ -103,9 +99,9 @@ static ema_status read_frfs(stage_data *d, const uff_file *uf, ema_error *err)
                 id++;
             size_t len = strcspn(id, " \t");
             if (len == 0 || !strcmp(id, "NONE"))
-                snprintf(d->name[d->no], NAME_MAX_LEN, "%d", r->rsp_node);
+                snprintf(d->name[d->no], IDF_NAME_LEN, "%d", r->rsp_node);
             else
-                snprintf(d->name[d->no], NAME_MAX_LEN, "%.*s", (int)(len < 60 ? len : 60), id);
+                snprintf(d->name[d->no], IDF_NAME_LEN, "%.*s", (int)(len < 60 ? len : 60), id);
             d->no++;
         }
         if (find_dof(d->ref, d->ni, r->ref_node, r->ref_dir) < 0)
@@ -192,75 +188,22 @@ static void find_specimen(stage_data *d, const char *out_dir)
     snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)(n - b), out_dir + b);
 }
 
-static json_t *modes_json(const stage_data *d, const idf_params *par, const idf_result *r,
-                          ema_json_guard *g)
+/* The modes.json view of a run: borrowed pointers, nothing to free. */
+static idf_modes_file modes_view(const stage_data *d, const idf_params *par, const idf_result *r)
 {
-    json_t *root = json_object();
-    json_object_set_new(root, "specimen", json_string(d->specimen));
-    json_t *band = json_array();
-    json_array_append_new(band, ema_jreal(g, "band_hz", par->f_lo_hz));
-    json_array_append_new(band, ema_jreal(g, "band_hz", par->f_hi_hz));
-    json_object_set_new(root, "band_hz", band);
-    json_t *modes = json_array();
-    for (int q = 0; q < r->nmode; q++) {
-        const idf_mode *m = &r->modes[q];
-        json_t *jm = json_object();
-        json_object_set_new(jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
-        json_object_set_new(jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
-        json_object_set_new(jm, "mpc", ema_jreal(g, "mpc", m->mpc));
-        json_object_set_new(jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
-        json_t *shape = json_object();
-        for (int o = 0; o < r->no; o++)
-            json_object_set_new(shape, d->name[o],
-                                ema_jcomplex(g, "shape", creal(m->shape[o]), cimag(m->shape[o])));
-        json_object_set_new(jm, "shape", shape);
-        json_object_set_new(jm, "lambda",
-                            ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
-        json_t *unc = json_object();
-        json_object_set_new(unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
-        json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
-        json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
-        json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
-        json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
-        json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
-        json_object_set_new(jm, "uncertainty", unc);
-        json_object_set_new(jm, "forced", json_boolean(m->forced));
-        if (r->ni > 1) {
-            json_t *pa = json_array();
-            for (int i = 0; i < r->ni; i++)
-                json_array_append_new(pa, ema_jcomplex(g, "participation", creal(m->participation[i]),
-                                                       cimag(m->participation[i])));
-            json_object_set_new(jm, "participation", pa);
-        }
-        json_array_append_new(modes, jm);
-    }
-    json_object_set_new(root, "modes", modes);
-    json_t *am = json_array();
-    for (int a = 0; a < r->nmode; a++) {
-        json_t *row = json_array();
-        for (int b = 0; b < r->nmode; b++)
-            json_array_append_new(row, ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
-        json_array_append_new(am, row);
-    }
-    json_object_set_new(root, "automac", am);
-    json_t *pts = json_object();
-    for (int o = 0; o < r->no; o++) {
-        json_t *jp = json_object();
-        json_object_set_new(jp, "frac", ema_jreal(g, "frac", r->frac[o]));
-        json_object_set_new(jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
-        json_object_set_new(pts, d->name[o], jp);
-    }
-    json_object_set_new(root, "points", pts);
-    json_t *refs = json_array();
-    for (int i = 0; i < d->ni; i++)
-        json_array_append_new(refs, json_pack("{s:i,s:i}", "node", d->ref[i].node, "dir", d->ref[i].dir));
-    json_object_set_new(root, "references", refs);
-    json_object_set_new(root, "orders", json_pack("[i,i,i]", par->p_min, par->p_max, par->p_step));
-    json_object_set_new(root, "lines", json_integer(r->nline));
-    json_object_set_new(root, "method",
-                        json_string("PolyMAX (poly-reference LSCF, all orders from one build), "
-                                    "3-stage clustering, transmissibility LSFD"));
-    return root;
+    idf_modes_file mf;
+    memset(&mf, 0, sizeof mf);
+    snprintf(mf.specimen, sizeof mf.specimen, "%s", d->specimen);
+    mf.band_hz[0] = par->f_lo_hz, mf.band_hz[1] = par->f_hi_hz;
+    mf.orders[0] = par->p_min, mf.orders[1] = par->p_max, mf.orders[2] = par->p_step;
+    snprintf(mf.method, sizeof mf.method, "%s",
+             "PolyMAX (poly-reference LSCF, all orders from one build), 3-stage clustering, "
+             "transmissibility LSFD");
+    mf.point = d->name;
+    mf.ref = d->ref;
+    mf.res = *r;
+    mf.res.nstab = 0, mf.res.stab = NULL, mf.res.f_line_hz = NULL, mf.res.H_syn = NULL;
+    return mf;
 }
 
 static ema_status write_modes_uff(FILE *fp, const char *name, const stage_data *d,
@@ -352,7 +295,6 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     if ((st = uff_read_file(d.path, &uf, err)))
         return st;
     idf *h = NULL;
-    json_t *root = NULL;
     ema_atomic_file af[3];
     memset(af, 0, sizeof af);
     if ((st = read_frfs(&d, uf, err)))
@@ -368,8 +310,7 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
         goto done;
     }
     const idf_result *r = idf_get_result(h);
-    ema_json_guard g = {0, ""};
-    root = modes_json(&d, par, r, &g);
+    idf_modes_file mf = modes_view(&d, par, r);
     const char *names[3] = {"modes.json", "modes.uff", "stabilisation.csv"};
     for (int k = 0; k < 3 && !st; k++) {
         char p[EMA_PATH_MAX];
@@ -377,7 +318,7 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
             st = ema_atomic_open(&af[k], p, err);
     }
     if (!st)
-        st = ema_json_dump(root, &g, &af[0], err);
+        st = idf_modes_dump(&mf, &af[0], err);
     if (!st)
         st = write_modes_uff(af[1].fp, af[1].final_path, &d, r, err);
     if (!st)
@@ -390,7 +331,6 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     if (!st && nmode_out)
         *nmode_out = r->nmode;
 done:
-    json_decref(root);
     idf_free(h);
     uff_file_free(uf);
     stage_free(&d);

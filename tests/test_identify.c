@@ -24,6 +24,7 @@
 #include "idf_lsfd.h"
 #include "idf_select.h"
 #include "identify.h"
+#include "lib/tmpdir.h"
 
 enum { NO = 50, NMODE = 5 };
 static const double DF = 0.78125;   /* GP-001 line spacing, Hz */
@@ -639,6 +640,19 @@ static void test_stage_multiref(uint64_t seed)
     CHECK(good && worst < 0.005, "stage: modes.json has 5 modes by frequency, 50 named points, 2 "
           "references (f within %.3g %%)", 100 * worst);
     json_decref(j);
+    /* the typed reader on the stage's own output, and its round trip */
+    idf_modes_file *mf = NULL;
+    st = idf_modes_read(path, &mf, &err);
+    CHECK(st == EMA_OK && mf->res.nmode == NMODE && mf->res.no == NO && mf->res.ni == 2 &&
+              idf_modes_point(mf, "P7") == 6 && mf->ref[1].node == 101,
+          "stage: idf_modes_read takes the stage's modes.json (%s)", st ? err.message : "");
+    char path2[EMA_PATH_MAX + 16];
+    snprintf(path2, sizeof path2, "%s/modes2.json", dir);
+    CHECK(st == EMA_OK && idf_modes_write(path2, mf, &err) == EMA_OK &&
+              tmpdir_same_text(path, path2),
+          "stage: modes.json -> idf_modes_read -> idf_modes_write is byte-identical");
+    unlink(path2);
+    idf_modes_free(mf);
     snprintf(path, sizeof path, "%s/modes.uff", dir);
     uff_file *uf = NULL;
     st = uff_read_file(path, &uf, &err);

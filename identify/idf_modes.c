@@ -1,0 +1,434 @@
+/* idf_modes.c - modes.json, the identify stage's output, written and read
+ * through one struct (idf_modes_file) so that every consumer sees the same
+ * validated values.
+ *
+ * The reader requires every key the writer writes and checks types and
+ * ranges, naming the file and the key path ("modes[2].shape.A1") on any
+ * fault: a missing frequency is an error, never 0 Hz.  Numbers are written
+ * with 10 significant digits (ema_json_dump); a value read from such a file
+ * prints back to the same digits, so write -> read -> write is byte-identical.
+ */
+#include "identify.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "json_out.h"
+
+/* MAC, MPC and the correlation are 0..1 up to rounding. */
+#define UNIT_SLACK 1e-9
+
+/* ---- writing ---- */
+
+static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_guard *g)
+{
+    const idf_result *r = &mf->res;
+    json_t *jm = json_object();
+    json_object_set_new(jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
+    json_object_set_new(jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
+    json_object_set_new(jm, "mpc", ema_jreal(g, "mpc", m->mpc));
+    json_object_set_new(jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
+    json_t *shape = json_object();
+    for (int o = 0; o < r->no; o++)
+        json_object_set_new(shape, mf->point[o],
+                            ema_jcomplex(g, "shape", creal(m->shape[o]), cimag(m->shape[o])));
+    json_object_set_new(jm, "shape", shape);
+    json_object_set_new(jm, "lambda", ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
+    json_t *unc = json_object();
+    json_object_set_new(unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
+    json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
+    json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
+    json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
+    json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
+    json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
+    json_object_set_new(jm, "uncertainty", unc);
+    json_object_set_new(jm, "forced", json_boolean(m->forced));
+    if (r->ni > 1) {
+        json_t *pa = json_array();
+        for (int i = 0; i < r->ni; i++)
+            json_array_append_new(pa, ema_jcomplex(g, "participation", creal(m->participation[i]),
+                                                   cimag(m->participation[i])));
+        json_object_set_new(jm, "participation", pa);
+    }
+    return jm;
+}
+
+static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
+{
+    const idf_result *r = &mf->res;
+    json_t *root = json_object();
+    json_object_set_new(root, "specimen", json_string(mf->specimen));
+    json_t *band = json_array();
+    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[0]));
+    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[1]));
+    json_object_set_new(root, "band_hz", band);
+    json_t *modes = json_array();
+    for (int q = 0; q < r->nmode; q++)
+        json_array_append_new(modes, mode_json(mf, &r->modes[q], g));
+    json_object_set_new(root, "modes", modes);
+    json_t *am = json_array();
+    for (int a = 0; a < r->nmode; a++) {
+        json_t *row = json_array();
+        for (int b = 0; b < r->nmode; b++)
+            json_array_append_new(row, ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
+        json_array_append_new(am, row);
+    }
+    json_object_set_new(root, "automac", am);
+    json_t *pts = json_object();
+    for (int o = 0; o < r->no; o++) {
+        json_t *jp = json_object();
+        json_object_set_new(jp, "frac", ema_jreal(g, "frac", r->frac[o]));
+        json_object_set_new(jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
+        json_object_set_new(pts, mf->point[o], jp);
+    }
+    json_object_set_new(root, "points", pts);
+    json_t *refs = json_array();
+    for (int i = 0; i < r->ni; i++)
+        json_array_append_new(refs, json_pack("{s:i,s:i}", "node", mf->ref[i].node, "dir",
+                                              mf->ref[i].dir));
+    json_object_set_new(root, "references", refs);
+    json_object_set_new(root, "orders",
+                        json_pack("[i,i,i]", mf->orders[0], mf->orders[1], mf->orders[2]));
+    json_object_set_new(root, "lines", json_integer(r->nline));
+    json_object_set_new(root, "method", json_string(mf->method));
+    return root;
+}
+
+ema_status idf_modes_dump(const idf_modes_file *m, ema_atomic_file *af, ema_error *err)
+{
+    ema_json_guard g = {0, ""};
+    json_t *root = modes_json(m, &g);
+    if (!root)
+        return ema_error_set(err, EMA_ENOMEM, af->final_path, 0, "out of memory");
+    ema_status st = ema_json_dump(root, &g, af, err);
+    json_decref(root);
+    return st;
+}
+
+ema_status idf_modes_write(const char *path, const idf_modes_file *m, ema_error *err)
+{
+    ema_atomic_file af;
+    ema_status st = ema_atomic_open(&af, path, err);
+    if (st)
+        return st;
+    if ((st = idf_modes_dump(m, &af, err))) {
+        ema_atomic_abort(&af);
+        return st;
+    }
+    return ema_atomic_commit(&af, err);
+}
+
+/* ---- reading ---- */
+
+typedef struct {
+    const char *path;
+    ema_error *err;
+    ema_status st;              /* the first failure; later checks are skipped */
+} rd;
+
+/* Record the first failure; returns it. */
+#if defined(__GNUC__)
+__attribute__((format(printf, 3, 4)))
+#endif
+static ema_status fail(rd *c, ema_status code, const char *fmt, ...)
+{
+    if (c->st)
+        return c->st;
+    char msg[EMA_ERROR_TEXT_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    c->st = ema_error_set(c->err, code, c->path, 0, "%s", msg);
+    return c->st;
+}
+
+/* The member key of obj, failing with its path when absent. */
+static json_t *need(rd *c, json_t *obj, const char *key, const char *where)
+{
+    json_t *v = json_is_object(obj) ? json_object_get(obj, key) : NULL;
+    if (!v)
+        fail(c, EMA_EMISSING, "missing key \"%s%s%s\"", where, *where ? "." : "", key);
+    return v;
+}
+
+/* A finite number in [lo, hi]; 0 after a failure. */
+static double num(rd *c, json_t *v, const char *what, double lo, double hi)
+{
+    if (!v || c->st)
+        return 0.0;
+    if (!json_is_number(v)) {
+        fail(c, EMA_EFORMAT, "\"%s\" is not a number", what);
+        return 0.0;
+    }
+    double x = json_number_value(v);
+    if (!isfinite(x) || x < lo || x > hi)
+        fail(c, EMA_ERANGE, "\"%s\" = %g is outside [%g, %g]", what, x, lo, hi);
+    return x;
+}
+
+static double num_key(rd *c, json_t *obj, const char *key, const char *where, double lo, double hi)
+{
+    char what[256];
+    snprintf(what, sizeof what, "%s%s%s", where, *where ? "." : "", key);
+    return num(c, need(c, obj, key, where), what, lo, hi);
+}
+
+static long int_key(rd *c, json_t *obj, const char *key, const char *where, long lo, long hi)
+{
+    json_t *v = need(c, obj, key, where);
+    if (!v || c->st)
+        return 0;
+    long x = json_is_integer(v) ? (long)json_integer_value(v) : 0;
+    if (!json_is_integer(v))
+        fail(c, EMA_EFORMAT, "\"%s%s%s\" is not an integer", where, *where ? "." : "", key);
+    else if (x < lo || x > hi)
+        fail(c, EMA_ERANGE, "\"%s%s%s\" = %ld is outside [%ld, %ld]", where, *where ? "." : "",
+             key, x, lo, hi);
+    return x;
+}
+
+/* A [re, im] pair of finite numbers. */
+static double complex cplx(rd *c, json_t *v, const char *what)
+{
+    if (!v || c->st)
+        return 0.0;
+    if (!json_is_array(v) || json_array_size(v) != 2) {
+        fail(c, EMA_EFORMAT, "\"%s\" is not a [re, im] pair", what);
+        return 0.0;
+    }
+    double re = num(c, json_array_get(v, 0), what, -INFINITY, INFINITY);
+    double im = num(c, json_array_get(v, 1), what, -INFINITY, INFINITY);
+    return re + I * im;
+}
+
+static void text_key(rd *c, json_t *obj, const char *key, char *dst, size_t n)
+{
+    json_t *v = need(c, obj, key, "");
+    if (!v || c->st)
+        return;
+    if (!json_is_string(v))
+        fail(c, EMA_EFORMAT, "\"%s\" is not a string", key);
+    else if (strlen(json_string_value(v)) >= n)
+        fail(c, EMA_ERANGE, "\"%s\" is longer than %zu characters", key, n - 1);
+    else
+        snprintf(dst, n, "%s", json_string_value(v));
+}
+
+void idf_modes_free(idf_modes_file *m)
+{
+    if (!m)
+        return;
+    if (m->res.modes)
+        free(m->res.modes[0].shape), free(m->res.modes[0].participation);
+    free(m->res.modes), free(m->res.automac), free(m->res.frac), free(m->res.fit_err);
+    free(m->point), free(m->ref);
+    free(m);
+}
+
+int idf_modes_point(const idf_modes_file *m, const char *name)
+{
+    for (int o = 0; o < m->res.no; o++)
+        if (!strcmp(m->point[o], name))
+            return o;
+    return -1;
+}
+
+/* points (names, frac, fit_error) and references, which size the rest. */
+static ema_status read_points(rd *c, json_t *root, idf_modes_file *m)
+{
+    json_t *pts = need(c, root, "points", ""), *refs = need(c, root, "references", "");
+    if (c->st)
+        return c->st;
+    if (!json_is_object(pts) || json_object_size(pts) == 0 || json_object_size(pts) > 1000000)
+        return fail(c, EMA_EFORMAT, "\"points\" is not a non-empty object");
+    if (!json_is_array(refs) || json_array_size(refs) == 0 || json_array_size(refs) > 1000)
+        return fail(c, EMA_EFORMAT, "\"references\" is not a non-empty array");
+    idf_result *r = &m->res;
+    r->no = (int)json_object_size(pts), r->ni = (int)json_array_size(refs);
+    m->point = calloc((size_t)r->no, sizeof *m->point);
+    m->ref = calloc((size_t)r->ni, sizeof *m->ref);
+    r->frac = calloc((size_t)r->no, sizeof *r->frac);
+    r->fit_err = calloc((size_t)r->no, sizeof *r->fit_err);
+    if (!m->point || !m->ref || !r->frac || !r->fit_err)
+        return fail(c, EMA_ENOMEM, "out of memory");
+    const char *key;
+    json_t *v;
+    int o = 0;
+    json_object_foreach(pts, key, v)
+    {
+        char where[IDF_NAME_LEN + 16];
+        if (strlen(key) == 0 || strlen(key) >= IDF_NAME_LEN)
+            return fail(c, EMA_EFORMAT, "point name \"%.80s\" is empty or longer than %d",
+                        key, IDF_NAME_LEN - 1);
+        snprintf(m->point[o], IDF_NAME_LEN, "%s", key);
+        snprintf(where, sizeof where, "points.%s", key);
+        r->frac[o] = num_key(c, v, "frac", where, 0.0, 1.0 + UNIT_SLACK);
+        r->fit_err[o] = num_key(c, v, "fit_error", where, 0.0, INFINITY);
+        o++;
+    }
+    for (int i = 0; i < r->ni && !c->st; i++) {
+        char where[32];
+        snprintf(where, sizeof where, "references[%d]", i);
+        json_t *jr = json_array_get(refs, (size_t)i);
+        m->ref[i].node = (int)int_key(c, jr, "node", where, 0, 2147483647L);
+        m->ref[i].dir = (int)int_key(c, jr, "dir", where, -6, 6);
+    }
+    return c->st;
+}
+
+/* One mode's keys into m->res.modes[q]. */
+static ema_status read_mode(rd *c, json_t *jm, int q, idf_modes_file *m)
+{
+    const idf_result *r = &m->res;
+    idf_mode *md = &r->modes[q];
+    char where[64], what[IDF_NAME_LEN + 96];
+    snprintf(where, sizeof where, "modes[%d]", q);
+    if (!json_is_object(jm))
+        return fail(c, EMA_EFORMAT, "\"%s\" is not an object", where);
+    md->freq_hz = num_key(c, jm, "frequency_hz", where, 1e-300, INFINITY);
+    md->zeta = num_key(c, jm, "damping_ratio", where, 0.0, 1.0);
+    md->mpc = num_key(c, jm, "mpc", where, 0.0, 1.0 + UNIT_SLACK);
+    md->mpd_deg = num_key(c, jm, "mpd_deg", where, 0.0, 90.0 + UNIT_SLACK);
+    json_t *sh = need(c, jm, "shape", where);
+    if (c->st)
+        return c->st;
+    if (!json_is_object(sh) || (int)json_object_size(sh) != r->no)
+        return fail(c, EMA_EFORMAT, "\"%s.shape\" does not have one value per point (%d)", where,
+                    r->no);
+    for (int o = 0; o < r->no && !c->st; o++) {
+        snprintf(what, sizeof what, "%s.shape.%s", where, m->point[o]);
+        json_t *v = json_object_get(sh, m->point[o]);
+        if (!v)
+            return fail(c, EMA_EMISSING, "missing key \"%s\"", what);
+        md->shape[o] = cplx(c, v, what);
+    }
+    snprintf(what, sizeof what, "%s.lambda", where);
+    md->lambda = cplx(c, need(c, jm, "lambda", where), what);
+    if (!c->st && !(cimag(md->lambda) > 0.0))
+        return fail(c, EMA_ERANGE, "\"%s\" has Im <= 0", what);
+    json_t *u = need(c, jm, "uncertainty", where);
+    snprintf(what, sizeof what, "%s.uncertainty", where);
+    md->std_f_hz = num_key(c, u, "std_frequency_hz", what, 0.0, INFINITY);
+    md->std_zeta = num_key(c, u, "std_damping_ratio", what, 0.0, INFINITY);
+    md->min_mac = num_key(c, u, "min_mac", what, 0.0, 1.0 + UNIT_SLACK);
+    md->cluster_size = (int)int_key(c, u, "cluster_size", what, 0, 1000000);
+    md->se_f_hz = num_key(c, u, "se_frequency_hz", what, 0.0, INFINITY);
+    md->se_zeta = num_key(c, u, "se_damping_ratio", what, 0.0, INFINITY);
+    json_t *fo = need(c, jm, "forced", where);
+    if (fo && !json_is_boolean(fo))
+        return fail(c, EMA_EFORMAT, "\"%s.forced\" is not true or false", where);
+    md->forced = json_is_true(fo);
+    if (r->ni == 1) {
+        md->participation[0] = 1.0;
+        return c->st;
+    }
+    json_t *pa = need(c, jm, "participation", where);
+    if (c->st)
+        return c->st;
+    if (!json_is_array(pa) || (int)json_array_size(pa) != r->ni)
+        return fail(c, EMA_EFORMAT, "\"%s.participation\" does not have one value per reference "
+                    "(%d)", where, r->ni);
+    for (int i = 0; i < r->ni; i++) {
+        snprintf(what, sizeof what, "%s.participation[%d]", where, i);
+        md->participation[i] = cplx(c, json_array_get(pa, (size_t)i), what);
+    }
+    return c->st;
+}
+
+static ema_status read_modes(rd *c, json_t *root, idf_modes_file *m)
+{
+    idf_result *r = &m->res;
+    json_t *modes = need(c, root, "modes", ""), *am = need(c, root, "automac", "");
+    if (c->st)
+        return c->st;
+    if (!json_is_array(modes) || json_array_size(modes) > 100000)
+        return fail(c, EMA_EFORMAT, "\"modes\" is not an array");
+    int nm = (int)json_array_size(modes);
+    r->nmode = nm;
+    size_t n1 = (size_t)(nm ? nm : 1);
+    r->modes = calloc(n1, sizeof *r->modes);
+    r->automac = calloc(n1 * n1, sizeof *r->automac);
+    double complex *shp = malloc(n1 * (size_t)r->no * sizeof *shp);
+    double complex *prt = malloc(n1 * (size_t)r->ni * sizeof *prt);
+    if (!r->modes || !r->automac || !shp || !prt) {
+        free(shp), free(prt);
+        return fail(c, EMA_ENOMEM, "out of memory");
+    }
+    for (size_t q = 0; q < n1; q++)
+        r->modes[q].shape = shp + q * r->no, r->modes[q].participation = prt + q * r->ni;
+    for (int q = 0; q < nm && !c->st; q++) {
+        read_mode(c, json_array_get(modes, (size_t)q), q, m);
+        if (!c->st && q > 0 && r->modes[q].freq_hz < r->modes[q - 1].freq_hz)
+            fail(c, EMA_EFORMAT, "\"modes[%d]\" is below modes[%d] in frequency: modes are sorted",
+                 q, q - 1);
+    }
+    if (c->st)
+        return c->st;
+    if (!json_is_array(am) || (int)json_array_size(am) != nm)
+        return fail(c, EMA_EFORMAT, "\"automac\" is not a %d x %d array", nm, nm);
+    for (int a = 0; a < nm && !c->st; a++) {
+        json_t *row = json_array_get(am, (size_t)a);
+        if (!json_is_array(row) || (int)json_array_size(row) != nm)
+            return fail(c, EMA_EFORMAT, "\"automac[%d]\" is not an array of %d", a, nm);
+        for (int b = 0; b < nm; b++) {
+            char what[48];
+            snprintf(what, sizeof what, "automac[%d][%d]", a, b);
+            r->automac[(size_t)a * nm + b] =
+                num(c, json_array_get(row, (size_t)b), what, 0.0, 1.0 + UNIT_SLACK);
+        }
+    }
+    return c->st;
+}
+
+static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
+{
+    if (!json_is_object(root))
+        return fail(c, EMA_EFORMAT, "the top level is not an object");
+    text_key(c, root, "specimen", m->specimen, sizeof m->specimen);
+    json_t *band = need(c, root, "band_hz", "");
+    if (band && !c->st && (!json_is_array(band) || json_array_size(band) != 2))
+        return fail(c, EMA_EFORMAT, "\"band_hz\" is not a [lo, hi] pair");
+    m->band_hz[0] = num(c, json_array_get(band, 0), "band_hz[0]", 0.0, INFINITY);
+    m->band_hz[1] = num(c, json_array_get(band, 1), "band_hz[1]", 0.0, INFINITY);
+    if (!c->st && !(m->band_hz[1] > m->band_hz[0]))
+        return fail(c, EMA_ERANGE, "\"band_hz\" [%g, %g] is empty", m->band_hz[0], m->band_hz[1]);
+    json_t *ord = need(c, root, "orders", "");
+    if (ord && !c->st && (!json_is_array(ord) || json_array_size(ord) != 3))
+        return fail(c, EMA_EFORMAT, "\"orders\" is not [p_min, p_max, p_step]");
+    for (int k = 0; k < 3 && !c->st; k++) {
+        json_t *v = json_array_get(ord, (size_t)k);
+        if (!json_is_integer(v) || json_integer_value(v) < 1 || json_integer_value(v) > 100000)
+            return fail(c, EMA_EFORMAT, "\"orders[%d]\" is not a positive integer", k);
+        m->orders[k] = (int)json_integer_value(v);
+    }
+    m->res.nline = (int)int_key(c, root, "lines", "", 0, 100000000L);
+    text_key(c, root, "method", m->method, sizeof m->method);
+    return c->st;
+}
+
+ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err)
+{
+    *out = NULL;
+    json_t *root = ema_json_read(path, err);
+    if (!root)
+        return err ? err->code : EMA_EIO;
+    idf_modes_file *m = calloc(1, sizeof *m);
+    if (!m) {
+        json_decref(root);
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    }
+    rd c = {path, err, EMA_OK};
+    read_head(&c, root, m);
+    read_points(&c, root, m);
+    read_modes(&c, root, m);
+    json_decref(root);
+    if (c.st) {
+        idf_modes_free(m);
+        return c.st;
+    }
+    *out = m;
+    return EMA_OK;
+}
