@@ -255,7 +255,7 @@ static void follow_pairing(fit_calib *c, int nm)
             continue;
         double best = INFINITY;
         for (int j = 0; j < nm; j++) {
-            double cost = 1 - fit_mac(c->ref_shape + (size_t)i * np, c->shape_pt + (size_t)j * np,
+            double cost = 1 - ema_mac(c->ref_shape + (size_t)i * np, c->shape_pt + (size_t)j * np,
                                       c->d->npoint) +
                           c->cp.pair.freq_weight * fabs(c->modes[j].f_hz - c->ref_f[i]) / c->ref_f[i];
             if (cost < best)
@@ -435,7 +435,7 @@ ema_status fit_calib_compare_modes(fit_calib *c, fit_pair_result *pr, ema_error 
         int j = assign[i];
         x->accepted = acc[i];
         x->mac = mac[i];
-        x->wmac = fit_wmac(d->shape + i * np, c->shape_pt + (size_t)j * np, d->shape_w,
+        x->wmac = ema_wmac(d->shape + i * np, c->shape_pt + (size_t)j * np, d->shape_w,
                            d->npoint);
         x->f_model_hz = c->modes[j].f_hz;
         x->zeta_model = c->modes[j].zeta;

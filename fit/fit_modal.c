@@ -14,6 +14,7 @@
 #include <math.h>
 #include <stdlib.h>
 
+/* The weighted inner product a^H diag(w) b (w NULL: all 1). */
 static double complex wdot(const double complex *a, const double complex *b, const double *w,
                            int n)
 {
@@ -21,21 +22,6 @@ static double complex wdot(const double complex *a, const double complex *b, con
     for (int i = 0; i < n; i++)
         s += conj(a[i]) * b[i] * (w ? w[i] : 1.0);
     return s;
-}
-
-double fit_wmac(const double complex *a, const double complex *b, const double *w, int n)
-{
-    double aa = creal(wdot(a, a, w, n)), bb = creal(wdot(b, b, w, n));
-    if (aa <= 0 || bb <= 0)
-        return 0;
-    double complex ab = wdot(a, b, w, n);
-    double m = (creal(ab) * creal(ab) + cimag(ab) * cimag(ab)) / (aa * bb);
-    return m > 1 ? 1 : m;
-}
-
-double fit_mac(const double complex *a, const double complex *b, int n)
-{
-    return fit_wmac(a, b, NULL, n);
 }
 
 void fit_mac_residual(const double complex *e, const double complex *a, const double *w, int n,
@@ -132,7 +118,7 @@ int fit_pair_modes(const fit_pair_params *pp, int ne, const double *fe,
     }
     for (int i = 0; i < ne; i++)
         for (int j = 0; j < na; j++) {
-            double m = fit_mac(phie + (size_t)i * n, phia + (size_t)j * n, n);
+            double m = ema_mac(phie + (size_t)i * n, phia + (size_t)j * n, n);
             double c = (1 - m) + pp->freq_weight * fabs(fa[j] - fe[i]) / fe[i];
             macm[(size_t)i * na + j] = m;
             if (tr)

@@ -1,5 +1,5 @@
-/* fit_modal.h - comparing mode shapes: MAC, weighted MAC, the smooth MAC
- * residual, and one-to-one pairing of identified and model modes.
+/* fit_modal.h - comparing mode shapes: the smooth MAC residual and
+ * one-to-one pairing of identified and model modes.
  *
  * Shapes are complex vectors over the same measured points, in the same
  * order; their scaling is arbitrary (every routine here is scale-free).
@@ -9,13 +9,7 @@
 
 #include <complex.h>
 
-/* MAC(a, b) = |a^H b|^2 / ((a^H a)(b^H b)), in [0, 1]; 0 when either is zero.
- * a, b: [n] complex. */
-double fit_mac(const double complex *a, const double complex *b, int n);
-
-/* Weighted MAC |a^H W b|^2 / ((a^H W a)(b^H W b)) with W = diag(w), w >= 0.
- * a, b: [n] complex; w: [n]. */
-double fit_wmac(const double complex *a, const double complex *b, const double *w, int n);
+#include "ema_mac.h" /* MAC and weighted MAC */
 
 /* The smooth shape residual r = e^ - alpha a^ with e^ = e/|e|, a^ = a/|a|
  * and alpha = a^^H e^ (the least-squares scale), so |r|^2 = 1 - MAC(e, a)

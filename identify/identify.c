@@ -27,6 +27,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ema_mac.h"
 #include "idf_lscf.h"
 #include "idf_lsfd.h"
 #include "idf_select.h"
@@ -707,7 +708,7 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
     }
     for (int a = 0; a < nm; a++)
         for (int b = 0; b < nm; b++)
-            r->automac[(size_t)a * nm + b] = idf_mac(r->modes[a].shape, r->modes[b].shape, no);
+            r->automac[(size_t)a * nm + b] = ema_mac(r->modes[a].shape, r->modes[b].shape, no);
     for (int o = 0; o < no; o++) {
         double complex cross = 0.0;
         double hh = 0.0, ss = 0.0, dd = 0.0;

@@ -111,9 +111,6 @@ const idf_result *idf_get_result(const idf *h);
 
 void idf_free(idf *h);
 
-/* MAC of two complex vectors of length n, 0..1 (0 when either is zero). */
-double idf_mac(const double complex *a, const double complex *b, int n);
-
 /* The `ema identify` stage without argument parsing or printing: reads
  * out_dir/frf.uff (and acquire.json for the specimen), identifies, and
  * writes modes.json, modes.uff and stabilisation.csv in one group commit.

@@ -250,17 +250,3 @@ void idf_unit_scale(double complex *phi, int n)
     for (int i = 0; i < n; i++)
         phi[i] *= scale;
 }
-
-double idf_mac(const double complex *a, const double complex *b, int n)
-{
-    double complex ab = 0.0;
-    double aa = 0.0, bb = 0.0;
-    for (int i = 0; i < n; i++) {
-        ab += conj(a[i]) * b[i];
-        aa += creal(a[i] * conj(a[i]));
-        bb += creal(b[i] * conj(b[i]));
-    }
-    if (!(aa > 0.0) || !(bb > 0.0))
-        return 0.0;
-    return creal(ab * conj(ab)) / (aa * bb);
-}

@@ -32,6 +32,8 @@
  */
 #include "idf_select.h"
 
+#include "ema_mac.h"
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -46,15 +48,6 @@ double idf_dlambda(double complex a, double complex b)
 {
     double m = fmax(cabs(a), cabs(b));
     return m > 0.0 ? cabs(a - b) / m : 0.0;
-}
-
-/* |a^H b|^2 for unit-norm vectors. */
-static double mac_unit(const double complex *a, const double complex *b, int n)
-{
-    double complex ab = 0.0;
-    for (int i = 0; i < n; i++)
-        ab += conj(a[i]) * b[i];
-    return creal(ab * conj(ab));
 }
 
 static int find_root(int *parent, int i)
@@ -148,7 +141,7 @@ static ema_status classify(idf_pole *p, int n, int no, const idf_params *par,
             x[0] = fmin(1.0, idf_dlambda(p[i].lambda, p[j].lambda));
             x[1] = fmin(1.0, fabs(p[i].f_hz - p[j].f_hz) / p[j].f_hz);
             x[2] = fmin(1.0, fabs(p[i].zeta - p[j].zeta) / p[j].zeta);
-            x[3] = fmin(1.0, fmax(0.0, 1.0 - mac_unit(u + (size_t)i * no, u + (size_t)j * no, no)));
+            x[3] = fmin(1.0, fmax(0.0, 1.0 - ema_mac(u + (size_t)i * no, u + (size_t)j * no, no)));
             int sf = x[1] < par->tol_f, sz = x[2] < par->tol_zeta, sv = 1.0 - x[3] > par->tol_mac;
             p[i].cls = !sf ? 'o' : sz && sv ? 's' : sv ? 'v' : sz ? 'd' : 'f';
         }
@@ -175,7 +168,7 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
         free(u), free(feat), free(label), free(idx);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", n);
     }
-    /* unit-norm shapes so MAC is one dot product */
+    /* the shapes side by side, unit-norm, for the pairwise MACs */
     for (int i = 0; i < n; i++) {
         double ss = 0.0;
         for (int o = 0; o < no; o++)
@@ -237,7 +230,7 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
         for (int b = a + 1; b < nk; b++) {
             int i = idx[a], j = idx[b];
             double d = idf_dlambda(p[i].lambda, p[j].lambda) + 1.0 -
-                       mac_unit(u + (size_t)i * no, u + (size_t)j * no, no);
+                       ema_mac(u + (size_t)i * no, u + (size_t)j * no, no);
             D[(size_t)a * nk + b] = D[(size_t)b * nk + a] = d;
         }
     }
@@ -344,7 +337,7 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
         for (int q = 0; q < nm; q++) {
             const idf_pole *pq = &p[idx[members[q]]];
             vf += (pq->f_hz - mf) * (pq->f_hz - mf), vz += (pq->zeta - mz) * (pq->zeta - mz);
-            minmac = fmin(minmac, mac_unit(u + (size_t)idx[members[q]] * no, u + (size_t)idx[med] * no, no));
+            minmac = fmin(minmac, ema_mac(u + (size_t)idx[members[q]] * no, u + (size_t)idx[med] * no, no));
         }
         cl[c].rep = idx[med];
         cl[c].size = nm;
@@ -366,7 +359,7 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
                 if (idx[q] == ib)
                     sb = q;
             }
-            double mac = mac_unit(u + (size_t)ia * no, u + (size_t)ib * no, no);
+            double mac = ema_mac(u + (size_t)ia * no, u + (size_t)ib * no, no);
             if (D0[(size_t)sa * nk + sb] < dc && mac > DUP_MAC) {
                 int lose = cl[a].size < cl[b].size || (cl[a].size == cl[b].size && a > b) ? a : b;
                 cl[lose].keep = 0;

@@ -1,5 +1,8 @@
 /* test_common.c - the shared error type and atomic outputs. */
+#include <complex.h>
 #include <errno.h>
+#include <math.h>
+#include <stdlib.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -7,6 +10,8 @@
 
 #include "atomic_file.h"
 #include "ema_error.h"
+#include "ema_html.h"
+#include "ema_mac.h"
 #include "harness.h"
 #include "json_out.h"
 
@@ -16,9 +21,74 @@ static int exists(const char *p)
     return stat(p, &sb) == 0;
 }
 
+/* MAC by the definition, in real arithmetic on separate parts: the slow,
+ * obvious reference for ema_wmac. */
+static double mac_reference(const double complex *a, const double complex *b, const double *w,
+                            int n)
+{
+    double re = 0, im = 0, aa = 0, bb = 0;
+    for (int i = 0; i < n; i++) {
+        double wi = w ? w[i] : 1, ar = creal(a[i]), ai = cimag(a[i]), br = creal(b[i]),
+               bi = cimag(b[i]);
+        re += wi * (ar * br + ai * bi); /* conj(a) b */
+        im += wi * (ar * bi - ai * br);
+        aa += wi * (ar * ar + ai * ai);
+        bb += wi * (br * br + bi * bi);
+    }
+    return (re * re + im * im) / (aa * bb);
+}
+
+static void test_mac(uint64_t *rng)
+{
+    enum { N = 17 };
+    double complex a[N], b[N], c[N];
+    double w[N];
+    for (int trial = 0; trial < 20; trial++) {
+        double complex s = th_rand_normal(rng) + I * th_rand_normal(rng);
+        for (int i = 0; i < N; i++) {
+            a[i] = th_rand_normal(rng) + I * th_rand_normal(rng);
+            b[i] = th_rand_normal(rng) + I * th_rand_normal(rng);
+            c[i] = s * a[i];
+            w[i] = th_rand_uniform(rng);
+        }
+        CHECK_CLOSE(ema_mac(a, b, N), mac_reference(a, b, NULL, N), 1e-13,
+                    "MAC against the definition (trial %d)", trial);
+        CHECK_CLOSE(ema_wmac(a, b, w, N), mac_reference(a, b, w, N), 1e-13,
+                    "weighted MAC against the definition (trial %d)", trial);
+        CHECK_CLOSE(ema_mac(a, c, N), 1.0, 1e-13, "MAC of a complex multiple is 1 (trial %d)",
+                    trial);
+        CHECK(ema_wmac(a, c, w, N) <= 1.0, "weighted MAC never above 1 (trial %d)", trial);
+        CHECK(ema_mac(a, b, N) == ema_mac(b, a, N) || fabs(ema_mac(a, b, N) - ema_mac(b, a, N)) < 1e-15,
+              "MAC is symmetric (trial %d)", trial);
+    }
+    double complex z[N] = {0};
+    CHECK(ema_mac(a, z, N) == 0 && ema_mac(z, z, N) == 0, "MAC with a zero vector is 0, not NaN");
+}
+
+static void test_html(void)
+{
+    char buf[256] = {0};
+    FILE *fp = fmemopen(buf, sizeof buf - 1, "w");
+    CHECK(fp && ema_html_escape(fp, "a<b> & \"c\" 'd'") == 0, "escape writes");
+    CHECK(fp && ema_html_escape(fp, NULL) == 0, "NULL text writes nothing");
+    if (fp)
+        fclose(fp);
+    CHECK(!strcmp(buf, "a&lt;b&gt; &amp; &quot;c&quot; 'd'"), "escaped: %s", buf);
+    FILE *full = fopen("/dev/full", "w");
+    if (full) {
+        setvbuf(full, NULL, _IONBF, 0);
+        CHECK(ema_html_escape(full, "x&y") == EOF, "a failed write is reported");
+        fclose(full);
+    } else {
+        printf("skipped: /dev/full is not available\n");
+    }
+}
+
 int main(void)
 {
-    th_seed("test_common", 1);
+    uint64_t rng = th_seed("test_common", 1);
+    test_mac(&rng);
+    test_html();
     for (int c = 0; c < EMA_NCODES; c++)
         CHECK(strcmp(ema_strerror((ema_status)c), "unknown error code") != 0,
               "code %d has a message: %s", c, ema_strerror((ema_status)c));

@@ -43,13 +43,13 @@ static void test_mac(void)
         rand_shape(b, N);
         for (int i = 0; i < N; i++)
             w[i] = 0.1 + th_rand_uniform(&rng);
-        double m = fit_mac(a, b, N);
+        double m = ema_mac(a, b, N);
         fit_mac_residual(a, b, NULL, N, r);
         double s = 0;
         for (int i = 0; i < N; i++)
             s += creal(r[i] * conj(r[i]));
         CHECK_CLOSE(s, 1 - m, 1e-12, "|e^ - alpha a^|^2 = 1 - MAC (trial %d, MAC %.3f)", trial, m);
-        double mw = fit_wmac(a, b, w, N);
+        double mw = ema_wmac(a, b, w, N);
         fit_mac_residual(a, b, w, N, r);
         s = 0;
         for (int i = 0; i < N; i++)
@@ -59,12 +59,12 @@ static void test_mac(void)
         double complex c = th_rand_normal(&rng) + I * th_rand_normal(&rng), ca[N];
         for (int i = 0; i < N; i++)
             ca[i] = c * a[i];
-        CHECK_CLOSE(fit_mac(ca, b, N), m, 1e-12, "MAC is scale free (trial %d)", trial);
+        CHECK_CLOSE(ema_mac(ca, b, N), m, 1e-12, "MAC is scale free (trial %d)", trial);
     }
     rand_shape(a, N);
-    CHECK_CLOSE(fit_mac(a, a, N), 1.0, 1e-14, "MAC(a, a) = 1");
+    CHECK_CLOSE(ema_mac(a, a, N), 1.0, 1e-14, "MAC(a, a) = 1");
     memset(b, 0, sizeof b);
-    CHECK(fit_mac(a, b, N) == 0, "MAC with a zero vector is 0, not NaN");
+    CHECK(ema_mac(a, b, N) == 0, "MAC with a zero vector is 0, not NaN");
     fit_mac_residual(a, b, NULL, N, r);
     int finite = 1;
     for (int i = 0; i < N; i++)
@@ -112,7 +112,7 @@ static void test_pairing(void)
         double cost[NE * NA];
         for (int i = 0; i < NE; i++)
             for (int j = 0; j < NA; j++)
-                cost[i * NA + j] = 1 - fit_mac(pe + i * N, pa + j * N, N) +
+                cost[i * NA + j] = 1 - ema_mac(pe + i * N, pa + j * N, N) +
                                    pp.freq_weight * fabs(fa[j] - fe[i]) / fe[i];
         fit_pair_modes(&pp, NE, fe, pe, NA, fa, pa, N, assign, mac, acc);
         double got = 0;

@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "atomic_file.h"
+#include "ema_mac.h"
 #include "uff.h"
 
 #include "harness.h"
@@ -141,7 +142,7 @@ static void compare(const idf_result *res, const dataset *d, int nmode, double *
         }
         const idf_mode *m = &res->modes[best];
         double e1 = fabs(m->freq_hz - fr) / fr, e2 = fabs(m->zeta - zr) / zr;
-        double mc = idf_mac(m->shape, d->shape + (size_t)r * d->no, d->no);
+        double mc = ema_mac(m->shape, d->shape + (size_t)r * d->no, d->no);
         if (verbose)
             printf("#   mode %d: f %.3f (%.3f) zeta %.4f (%.4f) MAC %.5f mpc %.3f mpd %.1f size %d\n",
                    r + 1, m->freq_hz, fr, m->zeta, zr, mc, m->mpc, m->mpd_deg, m->cluster_size);
@@ -369,7 +370,7 @@ static void test_indicators(uint64_t seed)
         amax = fmax(amax, cabs(a[i])), s2 += a[i] * a[i];
     CHECK_CLOSE(amax, 1.0, 1e-12, "unit scaling: max |phi| = 1");
     CHECK(fabs(cimag(s2)) < 1e-12 * cabs(s2), "unit scaling: sum phi^2 is real");
-    CHECK_CLOSE(idf_mac(a, b, 20), 1.0, 1e-12, "unit scaling keeps the shape (MAC 1)");
+    CHECK_CLOSE(ema_mac(a, b, 20), 1.0, 1e-12, "unit scaling keeps the shape (MAC 1)");
     CHECK_CLOSE(idf_mpc(a, 20), idf_mpc(b, 20), 1e-12, "MPC does not depend on scaling");
 }
 
