@@ -2,12 +2,15 @@
 #define _XOPEN_SOURCE 700
 #include "truth_session.h"
 
+#include <dirent.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
+
+#include "tmpdir.h"
 
 
 const char *truth_gen_bin(const char *argv0)
@@ -98,4 +101,59 @@ truth_outcome truth_run_pipeline(const char *session, const char *out)
     r.ok = 1;
     json_decref(root);
     return r;
+}
+
+static int contains(const char *path, const char *word)
+{
+    char *text = tmpdir_slurp(path);
+    int hit = text && strstr(text, word) != NULL;
+    free(text);
+    return hit;
+}
+
+static int leaks(const char *dir, const char *cause)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%.4000s/session.ini", dir);
+    int bad = contains(path, cause);
+    snprintf(path, sizeof path, "%.4000s/points.csv", dir);
+    bad |= contains(path, cause);
+    snprintf(path, sizeof path, "%.4000s/records", dir);
+    DIR *d = opendir(path);
+    struct dirent *e;
+    while (d && (e = readdir(d)))
+        bad |= strstr(e->d_name, cause) != NULL;
+    if (d)
+        closedir(d);
+    return bad;
+}
+
+int truth_case(const char *gen, const char *tmp, const char *label, const char *args,
+               const char *cause, truth_outcome *out, char *describe, size_t n, int *leak)
+{
+    char dir[4200], res[4200];
+    snprintf(dir, sizeof dir, "%.4000s/%.100s", tmp, label);
+    snprintf(res, sizeof res, "%.4000s/%.100s.out", tmp, label);
+    memset(out, 0, sizeof *out);
+    *leak = 0;
+    if (truth_gen(gen, args, dir, NULL, describe, n))
+        return -1;
+    *leak = leaks(dir, cause);
+    *out = truth_run_pipeline(dir, res);
+    if (!getenv("EMA_TRUTH_KEEP")) {
+        tmpdir_remove(dir);
+        tmpdir_remove(res);
+    }
+    return 0;
+}
+
+int truth_listed_cause(const char *word)
+{
+    static const char *const listed[] = {"body-split", "bilateral-asymmetry",
+                                         "frequency-dependent-damping", "leg-flexibility",
+                                         "non-uniform-input"};
+    for (size_t i = 0; i < sizeof listed / sizeof *listed; i++)
+        if (!strcmp(word, listed[i]))
+            return 1;
+    return 0;
 }

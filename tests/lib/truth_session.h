@@ -29,4 +29,15 @@ typedef struct {
 /* `$EMA_BIN --quiet run session -o out`, then diagnosis.json. */
 truth_outcome truth_run_pipeline(const char *session, const char *out);
 
+/* One case: generate the session (truthgen ARGS) under tmp/label, run the
+ * pipeline, fill the outcome and the generator's description.  leak is set
+ * when the cause's name shows in session.ini, points.csv or a record name
+ * (the pipeline must see only what a lab writes).  The session and its
+ * outputs are removed afterwards unless EMA_TRUTH_KEEP is set. */
+int truth_case(const char *gen, const char *tmp, const char *label, const char *args,
+               const char *cause, truth_outcome *out, char *describe, size_t n, int *leak);
+
+/* 1 when word is one of the pipeline's five causes. */
+int truth_listed_cause(const char *word);
+
 #endif

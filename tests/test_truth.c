@@ -1,0 +1,89 @@
+/* test_truth.c - the diagnosis on sessions it did not make: `ema run` on
+ * sessions of the independent truth (tests/truth/: its own equations of
+ * motion, geometry, damping laws and recording chain; nothing shared with
+ * model/, synth/ or the candidates), as a user runs it.  Every cause at two
+ * sizes, none at three geometries (centre-of-mass offsets and coxa joint
+ * positions), and one effect on no candidate list (a mass stuck to one
+ * side of the body), whose right answer is unexplained.  Each must get the
+ * right word; a listed cause must also lower the held-out error.
+ *
+ * The seeds (301-314) are the check set of docs/diagnosis.md: neither
+ * development seeds nor held-out ones.  Until the diagnosis holds on them
+ * this program runs only under EMA_LONG=1 (make check-long) and says
+ * skipped otherwise. */
+#define _XOPEN_SOURCE 700
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "lib/tmpdir.h"
+#include "lib/truth_session.h"
+
+typedef struct {
+    const char *cause;  /* truthgen's cause */
+    double size;
+    unsigned seed;
+    const char *geometry; /* extra truthgen arguments */
+    const char *want;   /* the right word */
+} tcase;
+
+static const tcase cases[] = {
+    {"body-split", 0.4, 301, "", "body-split"},
+    {"body-split", 0.8, 302, "", "body-split"},
+    {"bilateral-asymmetry", 0.4, 303, "", "bilateral-asymmetry"},
+    {"bilateral-asymmetry", 0.8, 304, "", "bilateral-asymmetry"},
+    {"frequency-dependent-damping", 0.4, 305, "", "frequency-dependent-damping"},
+    {"frequency-dependent-damping", 0.8, 306, "", "frequency-dependent-damping"},
+    {"leg-flexibility", 0.4, 307, "", "leg-flexibility"},
+    {"leg-flexibility", 0.8, 308, "", "leg-flexibility"},
+    {"non-uniform-input", 0.4, 309, "", "non-uniform-input"},
+    {"non-uniform-input", 0.8, 310, "", "non-uniform-input"},
+    {"none", 0, 311, "--com 0,0 --coxa 0.3", "none"},
+    {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none"},
+    {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none"},
+    {"added-mass", 0.8, 314, "", "unexplained"},
+};
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    th_seed("test_truth", 301);
+    const char *lng = getenv("EMA_LONG");
+    if (!(lng && *lng == '1')) {
+        printf("# SKIP test_truth: skipped (the diagnosis does not yet hold on the independent "
+               "truth; runs under EMA_LONG=1)\n");
+        return th_done();
+    }
+    const char *gen = truth_gen_bin(argv[0]);
+    char tmp[4096];
+    if (tmpdir_make("ema_truth", tmp, sizeof tmp)) {
+        CHECK(0, "temporary folder");
+        return th_done();
+    }
+    int right = 0, n = (int)(sizeof cases / sizeof *cases);
+    for (int i = 0; i < n; i++) {
+        const tcase *c = &cases[i];
+        char args[512], label[64], desc[1024];
+        snprintf(args, sizeof args, "--cause %s --size %g --seed %u %s", c->cause, c->size,
+                 c->seed, c->geometry);
+        snprintf(label, sizeof label, "s%u", c->seed);
+        truth_outcome r;
+        int leak;
+        int gen_ok = truth_case(gen, tmp, label, args, c->cause, &r, desc, sizeof desc, &leak) == 0;
+        CHECK(gen_ok && !leak, "truthgen %s (the session names no cause)", args);
+        printf("# %s: %s\n#   diagnosed %s; baseline %.2f x noise, best candidate %s %.2f x "
+               "(explains %.0f %%, z %.1f), gain %.3f, %.0f s\n",
+               args, desc, r.ok ? r.cause : "(pipeline failed)", r.base_ratio, r.best,
+               r.best_ratio, 100 * r.best_explained, r.best_z, r.gain, r.seconds);
+        CHECK(r.ok, "ema run on %s", args);
+        int ok = r.ok && !strcmp(r.cause, c->want) &&
+                 (!truth_listed_cause(c->want) || r.gain > 0);
+        right += ok;
+        CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s", c->cause, args,
+              r.cause, c->want);
+    }
+    printf("# test_truth: %d of %d sessions got the right word\n", right, n);
+    tmpdir_remove(tmp);
+    return th_done();
+}

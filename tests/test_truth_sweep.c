@@ -1,0 +1,211 @@
+/* test_truth_sweep.c - the held-out sweep of the diagnosis on the
+ * independent truth (make check-long): every listed cause over a range of
+ * sizes, none at 20 seeds (geometry from the seed), and six effects on no
+ * candidate list (three legs off the plate, three masses stuck to one side
+ * of the body).  Prints one line per session, then the rate per cause and
+ * size, the false-positive rate on none, what the unlisted effects were
+ * called, and the smallest size found in every session.
+ *
+ * The seeds are docs/diagnosis.md's held-out set (7001-7213); they are not
+ * for development.  EMA_TRUTH_SET=dev runs the same design on development
+ * seeds (1-99) instead, for tuning.  EMA_TRUTH_JOBS=N runs N sessions at a
+ * time (default 1).  Checks: the pipeline runs on every session, the
+ * false-positive rate on none is at most 5 %, no unlisted effect is given a
+ * listed cause, and every cause is found at the largest size. */
+#define _XOPEN_SOURCE 700
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "harness.h"
+#include "lib/tmpdir.h"
+#include "lib/truth_session.h"
+
+static const char *const causes[5] = {"body-split", "bilateral-asymmetry",
+                                      "frequency-dependent-damping", "leg-flexibility",
+                                      "non-uniform-input"};
+static const double sizes[4] = {0.15, 0.3, 0.5, 0.8};
+enum { NSIZE = 4, NREP = 2, NNONE = 20, NUNL = 3, MAXCASE = 5 * NSIZE * NREP + NNONE + 2 * NUNL };
+
+typedef struct {
+    char cause[32];
+    double size;
+    unsigned seed;
+    int kind;  /* 0 listed cause (index in sz), 1 none, 2 unlisted */
+    int isize;
+    int icause;
+} scase;
+
+static scase cs[MAXCASE];
+static int ncase;
+
+static void add(const char *cause, double size, unsigned seed, int kind, int icause, int isize)
+{
+    scase *c = &cs[ncase++];
+    snprintf(c->cause, sizeof c->cause, "%s", cause);
+    c->size = size, c->seed = seed, c->kind = kind, c->icause = icause, c->isize = isize;
+}
+
+/* The design; base 7000 is the held-out set, 0 the development set. */
+static void design(unsigned base)
+{
+    for (int i = 0; i < NNONE; i++)
+        add("none", 0, base + 1 + (unsigned)i, 1, -1, -1);
+    for (int c = 0; c < 5; c++)
+        for (int j = 0; j < NSIZE; j++)
+            for (int r = 0; r < NREP; r++)
+                add(causes[c], sizes[j], (base ? base + 100 : 40) + 10 * (unsigned)c +
+                                             2 * (unsigned)j + (unsigned)r, 0, c, j);
+    for (int r = 0; r < NUNL; r++) {
+        add("lost-contact", 1.0, (base ? base + 201 : 91) + (unsigned)r, 2, -1, -1);
+        add("added-mass", 0.8, (base ? base + 211 : 95) + (unsigned)r, 2, -1, -1);
+    }
+}
+
+/* Run cases i = job, job + jobs, ... and write one result line each. */
+static void worker(const char *gen, const char *tmp, int job, int jobs)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%s/results_%d.txt", tmp, job);
+    FILE *fp = fopen(path, "w");
+    if (!fp)
+        return;
+    for (int i = job; i < ncase; i += jobs) {
+        const scase *c = &cs[i];
+        char args[256], label[32], desc[1024];
+        snprintf(args, sizeof args, "--cause %s --size %g --seed %u", c->cause, c->size, c->seed);
+        snprintf(label, sizeof label, "c%03d", i);
+        truth_outcome r;
+        int leak;
+        int rc = truth_case(gen, tmp, label, args, c->cause, &r, desc, sizeof desc, &leak);
+        fprintf(fp, "%d\t%d\t%d\t%s\t%.4g\t%.4g\t%s\t%.4g\t%.3g\t%.3g\t%.0f\t%s\n", i,
+                rc == 0 && r.ok, leak, r.ok ? r.cause : "-", r.base_ratio, r.gain,
+                r.best[0] ? r.best : "-", r.best_ratio, r.best_explained, r.best_z, r.seconds,
+                desc);
+        fflush(fp);
+    }
+    fclose(fp);
+}
+
+typedef struct {
+    int ok, leak;
+    char word[64];
+    double base, gain, best_ratio, expl, z, secs;
+    char best[64], desc[1024];
+} result;
+
+static result res[MAXCASE];
+
+static void collect(const char *tmp, int jobs)
+{
+    for (int j = 0; j < jobs; j++) {
+        char path[4200], line[2048];
+        snprintf(path, sizeof path, "%s/results_%d.txt", tmp, j);
+        FILE *fp = fopen(path, "r");
+        while (fp && fgets(line, sizeof line, fp)) {
+            int i;
+            result r;
+            memset(&r, 0, sizeof r);
+            if (sscanf(line, "%d\t%d\t%d\t%63[^\t]\t%lf\t%lf\t%63[^\t]\t%lf\t%lf\t%lf\t%lf\t%1023[^\n]",
+                       &i, &r.ok, &r.leak, r.word, &r.base, &r.gain, r.best, &r.best_ratio,
+                       &r.expl, &r.z, &r.secs, r.desc) >= 11 &&
+                i >= 0 && i < ncase)
+                res[i] = r;
+        }
+        if (fp)
+            fclose(fp);
+    }
+}
+
+static void report(void)
+{
+    int found[5][NSIZE] = {{0}}, none_right = 0, none_cause = 0, unl_unexpl = 0, unl_cause = 0;
+    int unl_none = 0, ran = 0;
+    for (int i = 0; i < ncase; i++) {
+        const scase *c = &cs[i];
+        const result *r = &res[i];
+        printf("# %-28s size %.2f seed %u: %-28s baseline %6.2f x, best %s %.2f x (%.0f %%, z "
+               "%.1f), gain %.3f, %.0f s | %s\n",
+               c->cause, c->size, c->seed, r->ok ? r->word : "(failed)", r->base, r->best,
+               r->best_ratio, 100 * r->expl, r->z, r->gain, r->secs, r->desc);
+        ran += r->ok && !r->leak;
+        if (!r->ok)
+            continue;
+        if (c->kind == 0)
+            found[c->icause][c->isize] += !strcmp(r->word, c->cause) && r->gain > 0;
+        else if (c->kind == 1)
+            none_right += !strcmp(r->word, "none"), none_cause += truth_listed_cause(r->word);
+        else
+            unl_unexpl += !strcmp(r->word, "unexplained"), unl_cause += truth_listed_cause(r->word),
+                unl_none += !strcmp(r->word, "none");
+    }
+    CHECK(ran == ncase, "the pipeline ran on %d of %d sessions (none naming its cause)", ran,
+          ncase);
+    printf("# rate per cause and size (found / sessions; found = named, with a held-out gain):\n");
+    int all_at_largest = 1;
+    for (int c = 0; c < 5; c++) {
+        printf("#   %-28s", causes[c]);
+        double smallest = -1;
+        for (int j = NSIZE - 1; j >= 0 && found[c][j] == NREP; j--)
+            smallest = sizes[j];
+        for (int j = 0; j < NSIZE; j++)
+            printf("  %.2f: %d/%d", sizes[j], found[c][j], NREP);
+        if (smallest > 0)
+            printf("  smallest size found in every session (and at all larger): %.2f\n", smallest);
+        else
+            printf("  not found in every session at any size\n");
+        all_at_largest &= found[c][NSIZE - 1] == NREP;
+    }
+    double fp = (double)(NNONE - none_right) / NNONE;
+    printf("# none: %d/%d called none; false-positive rate %.0f %% (%d named a listed cause, %d "
+           "unexplained)\n",
+           none_right, NNONE, 100 * fp, none_cause, NNONE - none_right - none_cause);
+    printf("# unlisted effects: %d/%d unexplained, %d none, %d named a listed cause\n", unl_unexpl,
+           2 * NUNL, unl_none, unl_cause);
+    CHECK(fp <= 0.05, "false-positive rate on none %.0f %% (target <= 5 %%)", 100 * fp);
+    CHECK(unl_cause == 0, "no unlisted effect is given a listed cause (%d of %d were)", unl_cause,
+          2 * NUNL);
+    CHECK(all_at_largest, "every cause is found in every session at size %.2f", sizes[NSIZE - 1]);
+}
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    th_seed("test_truth_sweep", 7000);
+    const char *lng = getenv("EMA_LONG"), *set = getenv("EMA_TRUTH_SET");
+    if (!(lng && *lng == '1')) {
+        printf("# SKIP test_truth_sweep: skipped (a long sweep; runs under EMA_LONG=1)\n");
+        return th_done();
+    }
+    int dev = set && !strcmp(set, "dev");
+    design(dev ? 0 : 7000);
+    printf("# %s set: %d sessions\n", dev ? "development" : "held-out", ncase);
+    const char *js = getenv("EMA_TRUTH_JOBS");
+    int jobs = js && atoi(js) > 0 ? atoi(js) : 1;
+    const char *gen = truth_gen_bin(argv[0]);
+    char tmp[4096];
+    if (tmpdir_make("ema_truth_sweep", tmp, sizeof tmp)) {
+        CHECK(0, "temporary folder");
+        return th_done();
+    }
+    pid_t pid[16];
+    if (jobs > 16)
+        jobs = 16;
+    for (int j = 0; j < jobs; j++) {
+        pid[j] = fork();
+        if (pid[j] == 0) {
+            worker(gen, tmp, j, jobs);
+            _exit(0);
+        }
+    }
+    for (int j = 0; j < jobs; j++)
+        if (pid[j] > 0)
+            waitpid(pid[j], NULL, 0);
+    collect(tmp, jobs);
+    report();
+    if (!getenv("EMA_TRUTH_KEEP"))
+        tmpdir_remove(tmp);
+    return th_done();
+}
