@@ -544,7 +544,9 @@ static void project_to_baseline(mdl_model *b, const mdl_model *c)
         snprintf(lname, sizeof lname, "%.*s_l%s", (int)(us - n), n, us + 1);
         snprintf(rname, sizeof rname, "%.*s_r%s", (int)(us - n), n, us + 1);
         double vl = base_value(c, lname), vr = base_value(c, rname);
-        if (isfinite(vl) && isfinite(vr) && vl > 0 && vr > 0)
+        if (!mdl_param_info(b, j)->log_scale && isfinite(vl) && isfinite(vr))
+            mdl_param_set(b, j, (vl + vr) / 2, NULL); /* geometry: may be 0 or negative */
+        else if (isfinite(vl) && isfinite(vr) && vl > 0 && vr > 0)
             mdl_param_set(b, j, sqrt(vl * vr), NULL);
     }
     static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};

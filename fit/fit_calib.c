@@ -630,46 +630,76 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         return st;
     say(c, "fitting %d of %d parameters (%d held: the data do not see them), %d residuals",
         c->nfree, c->nparam, c->res.nfixed_insensitive, c->nres);
-    fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, err);
-    if (!w)
-        return err ? err->code : EMA_ENOMEM;
+    /* A multistart spreads its starts over every free parameter; spread
+     * over the nuisance geometry as well they land in poor basins.  So the
+     * multistart fits the physical parameters with the geometry at its
+     * values, and one more run from that optimum frees the geometry too. */
+    int nall = c->nfree, all_index[FIT_MAX_PARAMS], all_log[FIT_MAX_PARAMS], ngeo = 0;
+    double all_lo[FIT_MAX_PARAMS], all_hi[FIT_MAX_PARAMS];
+    memcpy(all_index, c->free_index, sizeof all_index);
+    memcpy(all_log, c->islog, sizeof all_log);
+    memcpy(all_lo, c->lo, sizeof all_lo);
+    memcpy(all_hi, c->hi, sizeof all_hi);
+    for (int k = 0; k < nall; k++)
+        ngeo += mdl_param_is_geometry(c->m, c->free_index[k]);
+    int staged = c->cp.lsq.n_starts > 1 && ngeo > 0 && ngeo < nall;
     double pbest[FIT_MAX_PARAMS];
     int round = 0;
-    for (; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
-        if (round == 1) {
-            /* later rounds refine from the optimum: one start */
-            fit_lsq_free(w);
-            fit_lsq_params one = c->cp.lsq;
-            one.n_starts = 1;
-            w = fit_lsq_create(c->nfree, c->nres, &one, err);
-            if (!w)
-                return err ? err->code : EMA_ENOMEM;
+    for (int stage = staged ? 0 : 1; stage < 2 && st == EMA_OK; stage++) {
+        int q = 0;
+        for (int k = 0; k < nall; k++) {
+            if (stage == 0 && mdl_param_is_geometry(c->m, all_index[k]))
+                continue;
+            c->free_index[q] = all_index[k], c->islog[q] = all_log[k];
+            c->lo[q] = all_lo[k], c->hi[q] = all_hi[k];
+            c->p[q] = c->values[all_index[k]];
+            q++;
         }
-        st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
-                         err);
-        if (st != EMA_OK)
-            break;
-        if (round == 0)
-            c->res.lsq_first = c->res.lsq;
-        c->res.n_evals += c->res.lsq.n_evals;
-        memcpy(c->p, pbest, (size_t)c->nfree * sizeof *pbest);
-        for (int j = 0; j < c->nfree; j++)
-            c->values[c->free_index[j]] = pbest[j];
-        if ((st = mdl_params_set(c->m, c->values, err)) != EMA_OK ||
-            (st = evaluate(c, &nm, err)) != EMA_OK)
-            break;
-        int a[FIT_MAX_MODES];
-        if ((st = pair_now(c, nm, a, mac, NULL, err)) != EMA_OK)
-            break;
-        int same = same_assign(a, c->assign, d->nmode);
-        say(c, "pairing round %d: cost %.6g, pairing %s", round + 1, c->res.lsq.cost,
-            same ? "unchanged" : "changed");
-        memcpy(c->assign, a, sizeof a);
-        freeze_pairing(c);
-        if (same)
-            break;
+        c->nfree = q;
+        fit_lsq_params first = c->cp.lsq;
+        if (stage == 1 && staged) {
+            first.n_starts = 1;
+            say(c, "freeing the %d nuisance-geometry parameters", ngeo);
+        }
+        fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &first, err);
+        if (!w)
+            return err ? err->code : EMA_ENOMEM;
+        for (round = 0; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
+            if (round == 1) {
+                /* later rounds refine from the optimum: one start */
+                fit_lsq_free(w);
+                fit_lsq_params one = c->cp.lsq;
+                one.n_starts = 1;
+                w = fit_lsq_create(c->nfree, c->nres, &one, err);
+                if (!w)
+                    return err ? err->code : EMA_ENOMEM;
+            }
+            st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest,
+                             &c->res.lsq, err);
+            if (st != EMA_OK)
+                break;
+            if (round == 0 && stage == (staged ? 0 : 1))
+                c->res.lsq_first = c->res.lsq;
+            c->res.n_evals += c->res.lsq.n_evals;
+            memcpy(c->p, pbest, (size_t)c->nfree * sizeof *pbest);
+            for (int j = 0; j < c->nfree; j++)
+                c->values[c->free_index[j]] = pbest[j];
+            if ((st = mdl_params_set(c->m, c->values, err)) != EMA_OK ||
+                (st = evaluate(c, &nm, err)) != EMA_OK)
+                break;
+            int a[FIT_MAX_MODES];
+            if ((st = pair_now(c, nm, a, mac, NULL, err)) != EMA_OK)
+                break;
+            int same = same_assign(a, c->assign, d->nmode);
+            say(c, "pairing round %d: cost %.6g, pairing %s", round + 1, c->res.lsq.cost,
+                same ? "unchanged" : "changed");
+            memcpy(c->assign, a, sizeof a);
+            freeze_pairing(c);
+            if (same)
+                break;
+        }
+        fit_lsq_free(w);
     }
-    fit_lsq_free(w);
     if (st != EMA_OK)
         return st;
     c->res.rounds = round + 1 > c->cp.pair_rounds ? c->cp.pair_rounds : round + 1;

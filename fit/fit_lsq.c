@@ -27,8 +27,10 @@
  * are in units of their noise, so this is far above any real misfit). */
 static const double PENALTY = 1e4;
 /* Starts sit at least this fraction of the box inside it: a start on a
- * bound (a loss factor at its neutral 0) would have zero gradient there. */
-static const double START_EDGE = 0.02;
+ * bound (a loss factor at its neutral 0) would have zero gradient there;
+ * close to it, since a physical box is wide and its edge far from typical
+ * values (a fractional coefficient box of 0..95 N s^a/m starts at 0.4). */
+static const double START_EDGE = 0.004;
 
 struct fit_lsq {
     int npar, nres;

@@ -34,6 +34,7 @@ void mdl_desc_clear(mdl_desc *d)
     free(d->body);
     free(d->mass);
     free(d->conn);
+    free(d->geom);
     memset(d, 0, sizeof *d);
     d->p_gx = d->p_gy = -1;
 }
@@ -83,8 +84,10 @@ ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err
     dst->body = dup_array(src->body, src->nbody, sizeof *src->body);
     dst->mass = dup_array(src->mass, src->nmass, sizeof *src->mass);
     dst->conn = dup_array(src->conn, src->nconn, sizeof *src->conn);
+    dst->ngeom = dst->cap_geom = src->ngeom;
+    dst->geom = dup_array(src->geom, src->ngeom, sizeof *src->geom);
     if ((src->nparam && !dst->param) || (src->nbody && !dst->body) ||
-        (src->nmass && !dst->mass) || (src->nconn && !dst->conn)) {
+        (src->nmass && !dst->mass) || (src->nconn && !dst->conn) || (src->ngeom && !dst->geom)) {
         mdl_desc_clear(dst);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory copying a model");
     }
@@ -210,6 +213,35 @@ ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *inde
     if (index)
         *index = d->nconn;
     d->nconn++;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
+{
+    int ok = param_ok(d, g->param) && !d->param[g->param].log_scale;
+    switch (g->kind) {
+    case MDL_GEOM_CENTRE_Y:
+        ok = ok && g->target >= 0 && g->target < d->nbody;
+        break;
+    case MDL_GEOM_ANCHOR:
+        ok = ok && g->target >= 0 && g->target < d->nconn &&
+             d->conn[g->target].b.kind == MDL_AT_BODY && isfinite(g->dx) && isfinite(g->dy);
+        break;
+    case MDL_GEOM_PIVOT:
+        ok = ok && g->target >= 0 && g->target < d->nmass && g->joint >= 0 &&
+             g->joint < d->nconn && g->ground >= 0 && g->ground < d->nconn &&
+             d->conn[g->joint].b.kind == MDL_AT_BODY &&
+             d->conn[g->ground].b.kind == MDL_AT_GROUND;
+        break;
+    default:
+        ok = 0;
+    }
+    if (!ok)
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "geometry %d: bad kind, parameter (linear) or target", d->ngeom);
+    if (grow((void **)&d->geom, &d->cap_geom, d->ngeom, sizeof *d->geom))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->geom[d->ngeom++] = *g;
     return EMA_OK;
 }
 

@@ -49,9 +49,11 @@ double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double 
     return z;
 }
 
-/* The DOFs through which anchor an of a connector of kind kind moves, with
- * sign sg, added to the sparse vector of connector ic. */
-static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *an, double sg)
+/* The DOFs through which anchor an (at the effective position x, y) of a
+ * connector of kind kind moves, with sign sg, added to the sparse vector
+ * of connector ic. */
+static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *an,
+                    const double *xy, double sg)
 {
     int *nz = &m->snnz[ic];
     if (an->kind == MDL_AT_GROUND)
@@ -62,7 +64,7 @@ static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *
         ++*nz;
         return;
     }
-    const mdl_body *b = &m->d.body[an->index];
+    const double *bc = m->body_xy[an->index];
     const int *bd = m->body_dof[an->index];
     if (kind == MDL_CONN_PITCH || kind == MDL_CONN_ROLL) {
         m->sidx[ic][*nz] = bd[kind == MDL_CONN_PITCH ? 1 : 2];
@@ -70,7 +72,7 @@ static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *
         ++*nz;
         return;
     }
-    double arm[3] = {1.0, an->y_m - b->y_m, an->x_m - b->x_m};
+    double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
     for (int r = 0; r < 3; r++)
         if (bd[r] >= 0) {
             m->sidx[ic][*nz] = bd[r];
@@ -79,12 +81,12 @@ static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *
         }
 }
 
-static void conn_geometry(mdl_model *m, int ic)
+void mdl_conn_geometry(mdl_model *m, int ic)
 {
     const mdl_connector *c = &m->d.conn[ic];
     m->snnz[ic] = 0;
-    add_end(m, ic, c->kind, &c->a, 1.0);
-    add_end(m, ic, c->kind, &c->b, -1.0);
+    add_end(m, ic, c->kind, &c->a, m->anchor_xy[ic][0], 1.0);
+    add_end(m, ic, c->kind, &c->b, m->anchor_xy[ic][1], -1.0);
     m->gsign[ic] = c->a.kind == MDL_AT_GROUND ? 1.0 : c->b.kind == MDL_AT_GROUND ? -1.0 : 0.0;
 }
 
@@ -130,6 +132,8 @@ void mdl_free(mdl_model *m)
     free(m->snnz);
     free(m->sidx);
     free(m->sval);
+    free(m->body_xy);
+    free(m->anchor_xy);
     free(m);
 }
 
@@ -195,7 +199,9 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
     m->mphi = calloc((size_t)n * n, sizeof *m->mphi);
     m->order = calloc((size_t)n2, sizeof *m->order);
     m->scale = calloc((size_t)n, sizeof *m->scale);
-    if (!m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
+    m->body_xy = calloc((size_t)d->nbody + 1, sizeof *m->body_xy);
+    m->anchor_xy = calloc((size_t)nc + 1, sizeof *m->anchor_xy);
+    if (!m->body_xy || !m->anchor_xy || !m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
         !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
         !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
         !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->tpx ||
@@ -227,8 +233,8 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
         }
         if (cn->p_eta >= 0 || cn->p_cfrac >= 0)
             m->freqdep = 1;
-        conn_geometry(m, c);
     }
+    mdl_geom_apply(m);
     /* workspace queries */
     double wq;
     lapack_int info = LAPACKE_dggev_work(LAPACK_COL_MAJOR, 'N', 'V', n2, m->pa, n2, m->pb, n2,
@@ -263,45 +269,18 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
     }
     for (int p = 0; p < npoint; p++) {
         const mdl_point *pt = &pts[p];
-        double *row = t + (size_t)p * n;
-        int found = 0;
         np[p] = *pt;
-        if (!strcmp(pt->part, "leg")) {
-            char letter[2] = {pt->name[0], '\0'};
-            int leg = mdl_leg_index(letter);
-            int num = pt->name[1] - '0';
-            if (leg < 0 || num < 1 || num > 5 || pt->name[2] != '\0') {
-                free(np);
-                free(t);
-                return ema_error_set(err, EMA_EARG, NULL, 0,
-                                     "point %s: a leg point is named A1..H5", pt->name);
-            }
-            for (int i = 0; i < m->d.nmass && !found; i++) {
-                const mdl_mass *ms = &m->d.mass[i];
-                if (!strcmp(ms->leg, mdl_leg_names[leg]) && num >= ms->pt_lo &&
-                    num <= ms->pt_hi) {
-                    row[m->mass_dof[i]] = 1.0;
-                    found = 1;
-                }
-            }
-        } else if (!strcmp(pt->part, "cephalothorax") || !strcmp(pt->part, "abdomen")) {
-            unsigned want = pt->part[0] == 'c' ? MDL_PART_CEPH : MDL_PART_ABD;
-            for (int b = 0; b < m->d.nbody && !found; b++) {
-                const mdl_body *bd = &m->d.body[b];
-                if (!(bd->covers & want))
-                    continue;
-                double arm[3] = {1.0, pt->y_m - bd->y_m, pt->x_m - bd->x_m};
-                for (int r = 0; r < 3; r++)
-                    if (m->body_dof[b][r] >= 0)
-                        row[m->body_dof[b][r]] = arm[r];
-                found = 1;
-            }
-        } else {
+        int found = mdl_point_row(m, pt, t + (size_t)p * n);
+        if (found < 0 || (found == 0 && strcmp(pt->part, "leg") &&
+                          strcmp(pt->part, "cephalothorax") && strcmp(pt->part, "abdomen"))) {
             free(np);
             free(t);
-            return ema_error_set(err, EMA_EARG, NULL, 0,
-                                 "point %s: part '%s' is not leg, cephalothorax or abdomen",
-                                 pt->name, pt->part);
+            return found < 0 ? ema_error_set(err, EMA_EARG, NULL, 0,
+                                             "point %s: a leg point is named A1..H5", pt->name)
+                             : ema_error_set(err, EMA_EARG, NULL, 0,
+                                             "point %s: part '%s' is not leg, cephalothorax or "
+                                             "abdomen",
+                                             pt->name, pt->part);
         }
         if (!found) {
             free(np);
@@ -311,7 +290,7 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
                                  pt->name, pt->part);
         }
     }
-    int (*ti)[3] = malloc((size_t)(npoint ? npoint : 1) * sizeof *ti);
+    int (*ti)[MDL_ROW_NZ] = malloc((size_t)(npoint ? npoint : 1) * sizeof *ti);
     int *tn = calloc((size_t)(npoint ? npoint : 1), sizeof *tn);
     if (!ti || !tn) {
         free(np);
@@ -320,11 +299,12 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
         free(tn);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     }
-    /* a point sits on one body (bounce, pitch, roll) or one mass */
+    /* a point sits on one body (bounce, pitch, roll), or one mass and the
+     * body at that leg's joint */
     for (int p = 0; p < npoint; p++)
         for (int i = 0; i < n; i++)
             if (t[(size_t)p * n + i] != 0) {
-                assert(tn[p] < 3);
+                assert(tn[p] < MDL_ROW_NZ);
                 ti[p][tn[p]++] = i;
             }
     free(m->pts);
@@ -390,6 +370,8 @@ ema_status mdl_param_set(mdl_model *m, int i, double v, ema_error *err)
         return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g", p->name,
                              v);
     m->d.param[i].value = v;
+    if (m->d.ngeom)
+        mdl_geom_apply(m);
     return EMA_OK;
 }
 
@@ -409,6 +391,8 @@ ema_status mdl_params_set(mdl_model *m, const double *v, ema_error *err)
     }
     for (int i = 0; i < m->d.nparam; i++)
         m->d.param[i].value = v[i];
+    if (m->d.ngeom)
+        mdl_geom_apply(m);
     return EMA_OK;
 }
 
@@ -422,6 +406,8 @@ int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src)
             copied++;
         }
     }
+    if (dst->d.ngeom)
+        mdl_geom_apply(dst);
     return copied;
 }
 
@@ -459,7 +445,7 @@ ema_status mdl_connector_move(mdl_model *m, int i, int end, double x, double y, 
     mdl_anchor *a = end ? &m->d.conn[i].b : &m->d.conn[i].a;
     a->x_m = x;
     a->y_m = y;
-    conn_geometry(m, i);
+    mdl_geom_apply(m);
     return EMA_OK;
 }
 

@@ -167,6 +167,32 @@ ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *inde
  * field (g in 1/m, parameters p_gx, p_gy, neutral value 0). */
 ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err);
 
+/* Nuisance geometry: a parameter (linear, neutral value 0) that moves what
+ * no one measures.  The description keeps the geometry at value 0; the
+ * model applies the parameters' values whenever they are set. */
+typedef enum {
+    MDL_GEOM_CENTRE_Y, /* body `target`'s centre of mass moves by value along y, m (its
+                          points and anchors stay where they are) */
+    MDL_GEOM_ANCHOR,   /* the body end (b) of connector `target` moves by value x (dx, dy),
+                          m per unit (a joint along its leg) */
+    MDL_GEOM_PIVOT     /* the measured points of leg mass `target` see the leg pivot at the
+                          body end of connector `joint`: a point at fraction rho of the way
+                          from that joint to the claw of connector `ground` moves by
+                          g + value (1 - rho) (u_J - g), u_J the body's motion at the joint
+                          (0: the whole leg moves as g; 1: a rigid link pivoting at the
+                          joint, g at the claw) */
+} mdl_geom_kind;
+
+typedef struct {
+    mdl_geom_kind kind;
+    int param;                /* parameter index (linear, 0 = the description's geometry) */
+    int target;               /* body, connector or mass index, as kind says */
+    double dx, dy;            /* MDL_GEOM_ANCHOR: displacement per unit value, m */
+    int joint, ground;        /* MDL_GEOM_PIVOT: connector indices */
+} mdl_geom;
+
+ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err);
+
 /* ------------------------------------------------------------------ */
 /* The spider builder (paper section 3 and the extensions)             */
 
@@ -207,6 +233,11 @@ typedef struct {
     int leg_segments;   /* 1 or 2 masses per leg (two: distal and proximal, knee
                            joint between them, the claw on the distal mass) */
     int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0) */
+    int geometry;       /* 1: nuisance geometry, neutral 0 (docs/model.md): y_cm (m, the
+                           body's centre of mass along y), per leg pair (per leg when
+                           asymmetric) s_joint_P (the joint moved inward along the leg by
+                           that fraction of its span) and pivot_P (how much the leg's
+                           points follow the body at the joint, mdl_geom's PIVOT) */
 } mdl_spider_options;
 
 /* The default parameter set: a ~3 g immature tarantula (GP-001 geometry)
@@ -214,7 +245,8 @@ typedef struct {
  * docs/model.md and model/spider.c for how it was found. */
 void mdl_spider_default_params(mdl_spider_params *p);
 
-/* The baseline: 11-DOF, symmetric, viscous, one segment, no gradient. */
+/* The baseline: 11-DOF, symmetric, viscous, one segment, no gradient,
+ * with the nuisance geometry. */
 void mdl_spider_default_options(mdl_spider_options *o);
 
 /* Joints from the proximal points *5 and claws from the claw rows A0..H0
@@ -267,6 +299,8 @@ int mdl_dof_find(const mdl_model *m, const char *name);
 int mdl_nparam(const mdl_model *m);
 const mdl_param *mdl_param_info(const mdl_model *m, int i);
 int mdl_param_find(const mdl_model *m, const char *name); /* -1 if absent */
+/* 1 when parameter i is nuisance geometry (mdl_geom), else 0. */
+int mdl_param_is_geometry(const mdl_model *m, int i);
 double mdl_param_get(const mdl_model *m, int i);
 /* Set one value; EMA_ERANGE when not finite or (log_scale) <= 0.  Bounds
  * are advisory for fitters and not enforced here. */

@@ -15,12 +15,18 @@ struct mdl_desc {
     int nconn, cap_conn;
     mdl_connector *conn;
     int p_gx, p_gy; /* base gradient parameters, -1 when the plate is uniform */
+    int ngeom, cap_geom;
+    mdl_geom *geom; /* nuisance geometry (geometry.c) */
 };
 
 /* Deep copy of src into dst (dst zeroed first); EMA_ENOMEM on failure. */
 ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err);
 /* Free the arrays of a description held by value. */
 void mdl_desc_clear(mdl_desc *d);
+
+/* Nonzeros of a point-map row: one body's bounce, pitch and roll, or a leg
+ * mass and the body at its joint (a pivoting leg). */
+enum { MDL_ROW_NZ = 4 };
 
 struct mdl_model {
     mdl_desc d;
@@ -39,7 +45,7 @@ struct mdl_model {
     int npoint;
     mdl_point *pts;           /* [npoint] */
     double *tmap;             /* [npoint][n] */
-    int (*tidx)[3];           /* [npoint]: the (at most 3) nonzero columns of each row */
+    int (*tidx)[MDL_ROW_NZ];  /* [npoint]: the nonzero columns of each row */
     int *tnz;                 /* [npoint] */
     /* workspaces, sized in mdl_create */
     double *mm, *kk, *cc;     /* [n][n] */
@@ -63,7 +69,24 @@ struct mdl_model {
     double (*sval)[6];        /* [nconn][6] */
     int *order;               /* [2n] */
     double *scale;            /* [n] M^-1/2 of each DOF */
+    /* geometry with the nuisance parameters applied (geometry.c); the
+     * description keeps it at their value 0 */
+    double (*body_xy)[2];     /* [nbody] centres of mass */
+    double (*anchor_xy)[2][2];/* [nconn][end a, b] anchor positions */
 };
+
+/* Recompute the effective geometry from the description and the nuisance
+ * parameters' values, then every connector's lever arms and every
+ * measured point's row of the point map. */
+void mdl_geom_apply(mdl_model *m);
+
+/* Lever arms of connector ic from the effective geometry (model.c). */
+void mdl_conn_geometry(mdl_model *m, int ic);
+
+/* Row [n] of the point map for point pt (zeroed first).  Returns 1 when a
+ * body or leg mass of the model carries the point, 0 when none does, -1
+ * when a leg point is not named A1..H5. */
+int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
 
 /* Connector law at angular frequency w > 0 from the model's values. */
 double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);

@@ -17,6 +17,7 @@ static const char *const format_tag = "ema-model-1";
 static const char *const kind_names[3] = {"vertical", "pitch", "roll"};
 static const char *const at_names[3] = {"ground", "body", "mass"};
 static const char *const dof_names[3] = {"bounce", "pitch", "roll"};
+static const char *const geom_names[3] = {"centre_y", "anchor", "pivot"};
 
 static json_t *pname(const mdl_desc *d, int i)
 {
@@ -114,6 +115,26 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
                                       pname(d, d->p_gy)));
     else
         json_object_set_new(root, "base_gradient", json_null());
+    json_t *gs = json_array();
+    for (int k = 0; k < d->ngeom; k++) {
+        const mdl_geom *ge = &d->geom[k];
+        json_t *o = json_object();
+        json_object_set_new(o, "kind", json_string(geom_names[ge->kind]));
+        json_object_set_new(o, "parameter", pname(d, ge->param));
+        if (ge->kind == MDL_GEOM_CENTRE_Y) {
+            json_object_set_new(o, "body", json_string(d->body[ge->target].name));
+        } else if (ge->kind == MDL_GEOM_ANCHOR) {
+            json_object_set_new(o, "connector", json_string(d->conn[ge->target].name));
+            json_object_set_new(o, "dx_m", ema_jreal(g, "dx", ge->dx));
+            json_object_set_new(o, "dy_m", ema_jreal(g, "dy", ge->dy));
+        } else {
+            json_object_set_new(o, "mass", json_string(d->mass[ge->target].name));
+            json_object_set_new(o, "joint", json_string(d->conn[ge->joint].name));
+            json_object_set_new(o, "ground", json_string(d->conn[ge->ground].name));
+        }
+        json_array_append_new(gs, o);
+    }
+    json_object_set_new(root, "geometry", gs);
     return root;
 }
 
@@ -428,6 +449,53 @@ static ema_status read_desc(reader *r, const json_t *root)
         ema_error e;
         if (mdl_desc_set_base_gradient(r->d, gx, gy, &e))
             return ema_error_set(r->err, e.code, r->file, 0, "base_gradient: %s", e.message);
+    }
+    /* nuisance geometry: optional (files written before it have none) */
+    json_t *ga = json_object_get(root, "geometry");
+    if (ga && !json_is_array(ga))
+        return bad(r, EMA_EFORMAT, "model.geometry: not an array");
+    size_t gi;
+    json_t *go;
+    json_array_foreach(ga, gi, go)
+    {
+        char gwhere[64], kind[16], name[MDL_NAME_MAX];
+        snprintf(gwhere, sizeof gwhere, "geometry[%zu]", gi);
+        mdl_geom ge;
+        memset(&ge, 0, sizeof ge);
+        if ((st = get_string(r, go, "kind", gwhere, kind, sizeof kind)) ||
+            (st = get_pref(r, go, "parameter", gwhere, 1, &ge.param)))
+            return st;
+        int kd = -1;
+        for (int k = 0; k < 3; k++)
+            if (!strcmp(kind, geom_names[k]))
+                kd = k;
+        if (kd < 0)
+            return bad(r, EMA_EFORMAT, "%s.kind: '%s' is not centre_y, anchor or pivot", gwhere,
+                       kind);
+        ge.kind = (mdl_geom_kind)kd;
+        if (kd == MDL_GEOM_CENTRE_Y) {
+            if ((st = get_string(r, go, "body", gwhere, name, sizeof name)))
+                return st;
+            ge.target = find_name(name, r->d->body, r->d->nbody, sizeof *r->d->body);
+        } else if (kd == MDL_GEOM_ANCHOR) {
+            if ((st = get_string(r, go, "connector", gwhere, name, sizeof name)) ||
+                (st = get_number(r, go, "dx_m", gwhere, &ge.dx)) ||
+                (st = get_number(r, go, "dy_m", gwhere, &ge.dy)))
+                return st;
+            ge.target = find_name(name, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        } else {
+            char jn[MDL_NAME_MAX], gn[MDL_NAME_MAX];
+            if ((st = get_string(r, go, "mass", gwhere, name, sizeof name)) ||
+                (st = get_string(r, go, "joint", gwhere, jn, sizeof jn)) ||
+                (st = get_string(r, go, "ground", gwhere, gn, sizeof gn)))
+                return st;
+            ge.target = find_name(name, r->d->mass, r->d->nmass, sizeof *r->d->mass);
+            ge.joint = find_name(jn, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+            ge.ground = find_name(gn, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        }
+        ema_error e;
+        if (mdl_desc_add_geom(r->d, &ge, &e))
+            return ema_error_set(r->err, e.code, r->file, 0, "%s: %s", gwhere, e.message);
     }
     return EMA_OK;
 }

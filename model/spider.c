@@ -99,6 +99,7 @@ void mdl_spider_default_options(mdl_spider_options *o)
     memset(o, 0, sizeof *o);
     o->law = MDL_LAW_VISCOUS;
     o->leg_segments = 1;
+    o->geometry = 1;
 }
 
 ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
@@ -154,6 +155,13 @@ static const double gyration[2] = {0.05, 1.0};
 static const double mass_unknown = 10.0; /* total-mass range without a weighed mass */
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
+/* Nuisance geometry: the centre of mass within a quarter of the body length
+ * of the points' origin; a joint from a fifth of its span outward of point
+ * 5 to nine tenths of the way to the body's midline; a leg's points from
+ * half against the body's motion at the joint to twice its pivoting. */
+static const double com_reach = 0.25;
+static const double joint_out = 0.2, joint_in = 0.9;
+static const double pivot_range[2] = {-0.5, 2.0};
 
 typedef struct {
     double w_lo, w_hi;                /* rad/s, the elements' frequency range */
@@ -304,6 +312,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     int leg_body = 0; /* body index carrying the leg joints */
     phys_range R;
     phys_ranges(p, &R);
+    int nbodies = 0;
     if (!o->body_split) {
         int pm, pix, piy, b;
         TRY(addp(d, "m_body", "", "kg", p->m_body, 1, R.body[0], R.body[1], &pm, err));
@@ -313,6 +322,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                          MDL_PART_CEPH | MDL_PART_ABD, 0.0, 0.0, pm, pix, piy};
         TRY(mdl_desc_add_body(d, &body, &b, err));
         leg_body = b;
+        nbodies = 1;
     } else {
         /* two equal halves at +-s keep the centre; their own inertias make
          * up the rest of the pitch inertia and split the roll inertia */
@@ -333,6 +343,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         TRY(mdl_desc_add_body(d, &ceph, &bc, err));
         TRY(mdl_desc_add_body(d, &abd, &ba, err));
         leg_body = bc;
+        nbodies = 2;
         /* pedicel: each mode of the abdomen about the pedicel at pedicel_hz */
         double wp = 2 * M_PI * pedicel_hz;
         double mred = half / 2, iabd = ip + half * s * s;
@@ -360,10 +371,20 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         c = connector("pedicel_roll", "", MDL_CONN_ROLL, ac, aa, pkr, pcr);
         TRY(mdl_desc_add_connector(d, &c, NULL, err));
     }
+    if (o->geometry) {
+        /* the centre of mass of the body (both parts when split) moves along y */
+        int py;
+        double L = p->body_length_m > 0 ? p->body_length_m : 25e-3;
+        TRY(addp(d, "y_cm", "", "m", 0.0, 0, -com_reach * L, com_reach * L, &py, err));
+        for (int b = 0; b < nbodies; b++) {
+            mdl_geom ge = {MDL_GEOM_CENTRE_Y, py, b, 0, 0, -1, -1};
+            TRY(mdl_desc_add_geom(d, &ge, err));
+        }
+    }
     /* leg parameters: per pair (symmetric) or per leg */
     int nkey = o->asymmetric ? MDL_NLEG : MDL_NPAIR;
     int pm[MDL_NLEG], pk[MDL_NLEG], pc[MDL_NLEG], pkg[MDL_NLEG], pcg[MDL_NLEG];
-    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG];
+    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG], psj[MDL_NLEG], ppv[MDL_NLEG];
     law_params lj[MDL_NLEG], lg[MDL_NLEG];
     /* a joint or contact carries its leg, or at most an eighth of the body */
     conn_range cl = conn_ranges(&R, R.leg[0], R.body[1] / MDL_NLEG);
@@ -384,6 +405,21 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                  err));
         TRY(add_law(d, o->law, "leg", key, &cl, &lj[kidx], err));
         TRY(add_law(d, o->law, "ground", key, &cl, &lg[kidx], err));
+        if (o->geometry) {
+            /* inward reach: the joint of this key's legs nearest the midline */
+            double s_in = 1.0;
+            for (int leg = 0; leg < MDL_NLEG; leg++) {
+                if ((o->asymmetric ? leg : leg_pair[leg]) != kidx)
+                    continue;
+                double dx = fabs(p->joint_xy[leg][0] - p->claw_xy[leg][0]);
+                if (dx > 0)
+                    s_in = fmin(s_in, fabs(p->joint_xy[leg][0]) / dx);
+            }
+            TRY(addp(d, "s_joint", key, "1", 0.0, 0, -joint_out, joint_in * s_in, &psj[kidx],
+                     err));
+            TRY(addp(d, "pivot", key, "1", 0.0, 0, pivot_range[0], pivot_range[1], &ppv[kidx],
+                     err));
+        }
         if (o->leg_segments == 2) {
             double md = p->m_leg[pr] * (1 - proximal_share);
             double wk = 2 * M_PI * knee_hz, kk = md * wk * wk;
@@ -429,13 +465,25 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         mdl_anchor ab = {MDL_AT_BODY, leg_body, jx[0], jx[1]};
         mdl_connector c = connector(cname, ln, MDL_CONN_VERTICAL, am, ab, pk[kidx], pc[kidx]);
         apply_law(&c, &lj[kidx]);
-        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        int cj, cg;
+        TRY(mdl_desc_add_connector(d, &c, &cj, err));
         snprintf(cname, sizeof cname, "ground_%s", ln);
         mdl_anchor ac = {MDL_AT_MASS, claw_mass, 0, 0};
         mdl_anchor ag = {MDL_AT_GROUND, 0, cx[0], cx[1]};
         c = connector(cname, ln, MDL_CONN_VERTICAL, ac, ag, pkg[kidx], pcg[kidx]);
         apply_law(&c, &lg[kidx]);
-        TRY(mdl_desc_add_connector(d, &c, NULL, err));
+        TRY(mdl_desc_add_connector(d, &c, &cg, err));
+        if (o->geometry) {
+            /* the joint moves along the leg's line, away from the claw */
+            mdl_geom ge = {MDL_GEOM_ANCHOR, psj[kidx], cj, jx[0] - cx[0], jx[1] - cx[1], -1, -1};
+            TRY(mdl_desc_add_geom(d, &ge, err));
+            mdl_geom gp = {MDL_GEOM_PIVOT, ppv[kidx], prox, 0, 0, cj, cg};
+            TRY(mdl_desc_add_geom(d, &gp, err));
+            if (claw_mass != prox) {
+                gp.target = claw_mass;
+                TRY(mdl_desc_add_geom(d, &gp, err));
+            }
+        }
     }
     if (o->base_gradient) {
         int gx, gy;

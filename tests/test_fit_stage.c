@@ -114,7 +114,8 @@ int main(void)
         json_decref(fj);
     }
     mdl_model *m = mdl_read_file(path, &err);
-    CHECK(m != NULL && mdl_nparam(m) == 23, "fit.json reads back as a model file");
+    /* 23 + y_cm + s_joint and pivot per pair */
+    CHECK(m != NULL && mdl_nparam(m) == 32, "fit.json reads back as a model file");
     mdl_free(m);
     char *table = NULL;
     CHECK(fit_stage_table(out, &table, &err) == EMA_OK && table && strstr(table, "MAC") &&

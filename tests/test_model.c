@@ -633,7 +633,8 @@ static void test_extensions(void)
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     mdl_model *m = spider(&o);
-    CHECK(m && mdl_nparam(m) == 3 + 8 * 5, "asymmetric: 43 parameters");
+    /* body 3, y_cm, per leg 5 + s_joint + pivot */
+    CHECK(m && mdl_nparam(m) == 4 + 8 * 7, "asymmetric: 60 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
     for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
@@ -835,7 +836,7 @@ static void test_geometry_and_copies(void)
     CHECK(mdl_param_get(a, pk) != mdl_param_get(b, pk), "a copy's parameters are its own");
     o.asymmetric = 1;
     mdl_model *asym = mdl_spider_create(&p, &o, &e);
-    CHECK(mdl_params_copy_by_name(asym, b) == 3, "copy by name: only m_body, i_pitch, i_roll "
+    CHECK(mdl_params_copy_by_name(asym, b) == 4, "copy by name: only m_body, i_pitch, i_roll, y_cm "
                                                 "share names with the asymmetric model");
     o.asymmetric = 0;
     o.base_gradient = 1;
