@@ -1234,11 +1234,19 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     int verdict = diag_decide(&p, base.E_test, s.F, DIAG_NCANDIDATES, okc, Ec, zc, &best, &why);
     int base_failed = base.r->n_on_bound > 0;
     if (base_failed) {
-        /* never passed on silently: a baseline that could not be calibrated
-         * inside its physical bounds is no reference for any candidate */
-        verdict = DIAG_UNEXPLAINED;
-        why = "calibration failure: the baseline's fit ended with parameters on their physical "
-              "bounds (see calibration), so no candidate can be judged against it";
+        /* never passed on silently: a baseline that cannot be calibrated inside
+         * its physical bounds is never adequate; a candidate that fits inside
+         * its own bounds and explains the data may still be the cause (an
+         * effect the baseline lacks pushes its parameters to their bounds) */
+        if (verdict >= 0) {
+            why = "the candidate's held-out gain is beyond what it gains on noise alone and "
+                  "removes enough of the baseline's excess error; the baseline itself ended on "
+                  "physical bounds (calibration failure, see baseline.calibration)";
+        } else {
+            verdict = DIAG_UNEXPLAINED;
+            why = "calibration failure: the baseline's fit ended with parameters on their "
+                  "physical bounds (see baseline.calibration) and no candidate explains the data";
+        }
         say(&p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
             base.r->n_on_bound);
     }
