@@ -190,7 +190,47 @@ int main(void)
                   fabs(etot - res->frf_err) < 1e-12,
               "fit_calib_frf_error agrees with the result (%.3g)", etot);
     }
+    if (st == EMA_OK)
+        CHECK(res->n_on_bound == 0, "inside the physical bounds: no calibration failure");
     fit_calib_free(c);
+
+    /* a box that excludes the truth: the fit ends on the bound, the data push
+     * against it, and the calibration says so (a failure, not a result) */
+    {
+        ema_json_guard g = {0};
+        json_t *mj = mdl_to_json(m, &g);
+        json_t *pa;
+        size_t i;
+        int kj = mdl_param_find(truth, "k_leg_f2");
+        json_array_foreach(json_object_get(mj, "parameters"), i, pa)
+            if (!strcmp(json_string_value(json_object_get(pa, "name")), "k_leg_f2")) {
+                double hi = 0.5 * mdl_param_get(truth, kj);
+                json_object_set_new(pa, "hi", json_real(hi));
+                json_object_set_new(pa, "value", json_real(0.5 * hi));
+            }
+        mdl_model *mb = mdl_from_json(mj, "boxed.json", &err);
+        json_decref(mj);
+        CHECK(mb != NULL, "model with a box below the truth's k_leg_f2 (%s)",
+              mb ? "ok" : err.message);
+        fit_calib_params bp = cp;
+        bp.lsq.progress = NULL;
+        bp.bound_retry_starts = 2;
+        fit_calib *cb = mb ? fit_calib_create(mb, &d, &bp, &err) : NULL;
+        const fit_calib_result *rb = NULL;
+        if (cb && fit_calib_run(cb, &rb, &err) == EMA_OK) {
+            int on = 0;
+            for (int k = 0; k < rb->nfree; k++)
+                if (rb->free_index[k] == mdl_param_find(mb, "k_leg_f2"))
+                    on = rb->on_bound[k] > 0 && rb->bound_material[k];
+            CHECK(on && rb->n_on_bound >= 1 && rb->bound_retried,
+                  "k_leg_f2 ends on its upper bound, material, after a retry (%d on bounds)",
+                  rb->n_on_bound);
+        } else {
+            CHECK(0, "boxed calibration runs (%s)", err.message);
+        }
+        fit_calib_free(cb);
+        mdl_free(mb);
+    }
 
     /* a mode the model cannot produce is reported unpaired, not forced */
     fe[nmode] = 190.0;
