@@ -8,6 +8,8 @@
 
 #include "ema_error.h"
 #include "fit_calib.h"
+#include "fit_io.h"
+#include "json_out.h"
 
 /* The candidate extensions, in the order they are tried. */
 typedef enum {
@@ -57,11 +59,184 @@ enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
                 const double *E, const double *z, int *best, const char **why);
 
+/* ------------------------------------------------------------------ */
+/* The result of a diagnosis: everything diagnosis.json holds, as plain
+ * structs.  diag_run() fills every field; diag_result_read() fills the same
+ * fields from a file except those marked "run only". */
+
+enum {
+    DIAG_NGROUP_MAX = 12, /* point groups: ceph, abdomen, left, right, legs A..H */
+    DIAG_NRANGE = 6,      /* equal frequency ranges of the band */
+    DIAG_ALONG_MAX = 8,   /* points listed along one leg, distal to proximal */
+    DIAG_NCELL_MAX = DIAG_NGROUP_MAX * DIAG_NRANGE,
+    DIAG_NAME_MAX = 32
+};
+
+/* One identified mode against a fitted model. */
+typedef struct {
+    double f_hz;          /* identified natural frequency, Hz */
+    int paired;           /* 1 when the pair's MAC reaches the acceptance threshold */
+    int has_model;        /* 1 when a model mode was assigned (the fields below are set) */
+    double f_model_hz;    /* the assigned model mode's frequency, Hz */
+    double zeta_model;    /* ... and damping ratio */
+    double f_err, zeta_err; /* (model - identified) / identified */
+    double mac;
+} diag_mode_error;
+
+/* A fitted model's figures. */
+typedef struct {
+    int nmode;
+    diag_mode_error mode[FIT_MAX_MODES];
+    int paired_modes;
+    double mean_abs_f_err, mean_abs_zeta_err, mean_mac; /* over the paired modes */
+    double E_heldout;     /* held-out FRF error */
+    double E_train;       /* FRF error on the training set */
+    double E_over_noise;  /* E_heldout / noise floor (0 when the floor is 0) */
+    int parameters, fitted_parameters;
+} diag_errors;
+
+/* What a candidate gains over the baseline. */
+typedef struct {
+    double frf_reduction; /* 1 - E_candidate / E_baseline, held out */
+    double explained;     /* fraction of the baseline's excess error removed */
+    double z;             /* mean per-point improvement / its standard error */
+    int nmode;            /* modes assigned in both models */
+    int mode[FIT_MAX_MODES]; /* their 0-based identified-mode index */
+    double df[FIT_MAX_MODES], dz[FIT_MAX_MODES], dmac[FIT_MAX_MODES]; /* reductions of
+                             |f err| and |zeta err|, gain of MAC */
+    double mean_df, mean_dz, mean_dmac;
+} diag_gain;
+
+typedef struct {
+    int ok;               /* 1 when the candidate's fit succeeded */
+    char message[EMA_ERROR_TEXT_MAX]; /* why it failed (ok 0) */
+    double E_heldout, E_over_noise, explained, z;
+    int extra_parameters; /* parameters beyond the baseline's */
+    diag_errors errors;
+    diag_gain gain;
+    mdl_model *model;     /* the fitted candidate, owned; after diag_result_read only the
+                             best candidate's (the file's "extended"), others NULL */
+    double *e_pt;         /* run only: [npoint] held-out error per point */
+} diag_cand_result;
+
+/* Why a baseline mode fails (bits of diag_mode_failure.fails). */
+enum {
+    DIAG_FAIL_UNPAIRED = 1u, /* no model mode with MAC >= 0.8 */
+    DIAG_FAIL_FREQ = 2u,     /* frequency off by more than 2 % */
+    DIAG_FAIL_DAMP = 4u,     /* damping off by more than 20 % */
+    DIAG_FAIL_MAC = 8u       /* paired but MAC below 0.9 */
+};
+
+typedef struct {
+    double f_hz;
+    int paired;
+    double f_err, zeta_err, mac;
+    unsigned fails;       /* DIAG_FAIL_* */
+} diag_mode_failure;
+
+typedef struct {
+    char name[DIAG_NAME_MAX]; /* "cephalothorax", "left legs", "leg C", ... */
+    int points;           /* held-out points in the group */
+    double ratio;         /* the baseline's held-out error / the noise floor */
+    int nalong;           /* legs only: points listed distal to proximal (0: none) */
+    double along[DIAG_ALONG_MAX]; /* their ratios */
+} diag_group;
+
+typedef struct {
+    char group[DIAG_NAME_MAX];
+    double lo_hz, hi_hz;  /* the frequency range */
+    double ratio;         /* held-out error / noise there, > 2 */
+} diag_cell;
+
+/* Where the baseline fails: per mode, per group of points, per group and
+ * frequency range. */
+typedef struct {
+    int nmode;
+    diag_mode_failure mode[FIT_MAX_MODES];
+    int ngroup;
+    diag_group group[DIAG_NGROUP_MAX];
+    int ncell;
+    diag_cell cell[DIAG_NCELL_MAX];
+} diag_failures;
+
+/* Model-free patterns of one identified shape. */
+typedef struct {
+    double f_hz;
+    int has_body;         /* 1 when >= 4 body points (the next four fields are set) */
+    double body_rigid;    /* relative residual of one rigid plane through the body points */
+    double ceph_abd_separate; /* ... of one plane per body part */
+    double roll_fraction, pitch_fraction;
+    double left_right;    /* relative left-right difference over mirrored points */
+    double along_leg_spread; /* how far the points of each leg are from moving as one */
+} diag_shape_pattern;
+
+typedef struct {
+    int nmode;
+    diag_shape_pattern mode[FIT_MAX_MODES];
+    double frf_left_right_over_noise;
+    int has_leg[MDL_NLEG];    /* legs A..H with both a distal and a proximal held-out point */
+    double leg_distal_proximal_over_noise[MDL_NLEG];
+    double damping_slope_per_100hz; /* of the baseline's relative damping errors */
+} diag_patterns;
+
+typedef struct {
+    char specimen[256];
+    int verdict;          /* the winning candidate, DIAG_NONE or DIAG_UNEXPLAINED */
+    char reason[256];     /* one line */
+    double noise_floor;   /* F */
+    double excess;        /* X = E_baseline - F */
+    int heldout_points;
+    double tau_none, min_gain, z_min, min_gain_noise; /* the rule's settings */
+    diag_errors baseline;
+    int baseline_refits;  /* times the baseline was refitted from a candidate */
+    mdl_model *baseline_model; /* owned */
+    int best;             /* candidate with the lowest held-out error, -1 none */
+    diag_cand_result cand[DIAG_NCANDIDATES];
+    diag_failures failures;
+    diag_patterns patterns;
+    /* run only (NULL after diag_result_read) */
+    int npoint;
+    unsigned char *test_ok; /* [npoint] 1 when the point has a held-out repeat */
+    double *floor_pt;     /* [npoint] its noise floor */
+    double *base_e_pt;    /* [npoint] the baseline's held-out error */
+} diag_result;
+
+/* The diagnosis.json word of a verdict: a candidate's name, "none" or
+ * "unexplained". */
+const char *diag_verdict_name(int verdict);
+
+/* Diagnose in memory: in (from fit_inputs_load or built by the caller,
+ * with repeats), baseline (the calibrated baseline to start from, borrowed;
+ * NULL: the spider builder's defaults for in's geometry).  *out: a new
+ * result, free with diag_result_free. */
+ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_params *p,
+                    diag_result **out, ema_error *err);
+
+void diag_result_free(diag_result *r);
+
+/* diagnosis.json from a result (keys in the order of docs/outputs.md). */
+json_t *diag_result_json(const diag_result *r, ema_json_guard *g);
+
+/* Read diagnosis.json (path), validating every key; errors name the file
+ * and the key.  *out: a new result. */
+ema_status diag_result_read(const char *path, diag_result **out, ema_error *err);
+
+/* The significance of a candidate's held-out improvement over the
+ * baseline: over the n points with use[o] set, d_o = e_base[o] - e_cand[o]
+ * and z = mean(d) / (sd(d) / sqrt(n)).  0 when fewer than two points are
+ * used or the differences have no spread: without an estimate of the
+ * noise in d no improvement is called significant. */
+double diag_improvement_z(const double *e_base, const double *e_cand, const unsigned char *use,
+                          int npoint);
+
 /* Read out_dir (modes.json, frf.uff, coherence.uff, frf_repeats.uff,
  * acquire.json, fit.json when present; the session as fit does), diagnose,
  * write out_dir/diagnosis.json atomically. */
 ema_status diag_stage_run(const char *out_dir, const char *session_dir, const diag_params *p,
                           ema_error *err);
+
+/* The stdout table of a result.  *text: malloc'd. */
+ema_status diag_result_table(const diag_result *r, char **text, ema_error *err);
 
 /* The stdout table from out_dir/diagnosis.json.  *text: malloc'd. */
 ema_status diag_stage_table(const char *out_dir, char **text, ema_error *err);

@@ -1,0 +1,143 @@
+/* json_in.c - typed reading of inter-stage JSON files (see json_in.h). */
+#include "json_in.h"
+
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+char *ema_jin_path(char *buf, size_t n, const char *at, const char *key, long i)
+{
+    if (!key)
+        snprintf(buf, n, "%s[%ld]", at ? at : "", i);
+    else if (at && *at)
+        snprintf(buf, n, "%s.%s", at, key);
+    else
+        snprintf(buf, n, "%s", key);
+    return buf;
+}
+
+/* The value under key, or an error naming it. */
+static ema_status get(const json_t *o, const char *key, const char *file, const char *at,
+                      const json_t **v, ema_error *err)
+{
+    char p[512];
+    *v = json_is_object(o) ? json_object_get(o, key) : NULL;
+    if (!*v)
+        return ema_error_set(err, EMA_EMISSING, file, 0, "%s: missing",
+                             ema_jin_path(p, sizeof p, at, key, 0));
+    return EMA_OK;
+}
+
+static ema_status wrong(const char *file, const char *at, const char *key, long i,
+                        const char *what, ema_error *err)
+{
+    char p[512];
+    return ema_error_set(err, EMA_EFORMAT, file, 0, "%s: expected %s",
+                         ema_jin_path(p, sizeof p, at, key, i), what);
+}
+
+static ema_status real_of(const json_t *j, const char *file, const char *at, const char *key,
+                          long i, double *v, ema_error *err)
+{
+    if (!json_is_number(j))
+        return wrong(file, at, key, i, "a number", err);
+    *v = json_number_value(j);
+    if (!isfinite(*v)) {
+        char p[512];
+        return ema_error_set(err, EMA_ERANGE, file, 0, "%s: not finite",
+                             ema_jin_path(p, sizeof p, at, key, i));
+    }
+    return EMA_OK;
+}
+
+ema_status ema_jin_real(const json_t *o, const char *key, const char *file, const char *at,
+                        double *v, ema_error *err)
+{
+    const json_t *j;
+    ema_status st = get(o, key, file, at, &j, err);
+    return st ? st : real_of(j, file, at, key, 0, v, err);
+}
+
+ema_status ema_jin_int(const json_t *o, const char *key, const char *file, const char *at,
+                       int *v, ema_error *err)
+{
+    const json_t *j;
+    ema_status st = get(o, key, file, at, &j, err);
+    if (st)
+        return st;
+    if (!json_is_integer(j) || json_integer_value(j) < INT_MIN || json_integer_value(j) > INT_MAX)
+        return wrong(file, at, key, 0, "an integer", err);
+    *v = (int)json_integer_value(j);
+    return EMA_OK;
+}
+
+ema_status ema_jin_bool(const json_t *o, const char *key, const char *file, const char *at,
+                        int *v, ema_error *err)
+{
+    const json_t *j;
+    ema_status st = get(o, key, file, at, &j, err);
+    if (st)
+        return st;
+    if (!json_is_boolean(j))
+        return wrong(file, at, key, 0, "true or false", err);
+    *v = json_is_true(j);
+    return EMA_OK;
+}
+
+ema_status ema_jin_string(const json_t *o, const char *key, const char *file, const char *at,
+                          char *buf, size_t n, ema_error *err)
+{
+    const json_t *j;
+    ema_status st = get(o, key, file, at, &j, err);
+    if (st)
+        return st;
+    if (!json_is_string(j))
+        return wrong(file, at, key, 0, "a string", err);
+    if (json_string_length(j) >= n || strlen(json_string_value(j)) != json_string_length(j)) {
+        char p[512];
+        return ema_error_set(err, EMA_ERANGE, file, 0,
+                             "%s: longer than %zu bytes or holds a NUL",
+                             ema_jin_path(p, sizeof p, at, key, 0), n - 1);
+    }
+    memcpy(buf, json_string_value(j), json_string_length(j) + 1);
+    return EMA_OK;
+}
+
+ema_status ema_jin_object(const json_t *o, const char *key, const char *file, const char *at,
+                          const json_t **v, ema_error *err)
+{
+    ema_status st = get(o, key, file, at, v, err);
+    if (!st && !json_is_object(*v))
+        st = wrong(file, at, key, 0, "an object", err);
+    return st;
+}
+
+ema_status ema_jin_array(const json_t *o, const char *key, const char *file, const char *at,
+                         const json_t **v, size_t *count, ema_error *err)
+{
+    ema_status st = get(o, key, file, at, v, err);
+    if (!st && !json_is_array(*v))
+        st = wrong(file, at, key, 0, "an array", err);
+    if (!st && count)
+        *count = json_array_size(*v);
+    return st;
+}
+
+ema_status ema_jin_elem_real(const json_t *a, size_t i, const char *file, const char *at,
+                             double *v, ema_error *err)
+{
+    const json_t *j = json_array_get(a, i);
+    if (!j)
+        return wrong(file, at, NULL, (long)i, "an element", err);
+    return real_of(j, file, at, NULL, (long)i, v, err);
+}
+
+ema_status ema_jin_elem_object(const json_t *a, size_t i, const char *file, const char *at,
+                               const json_t **v, ema_error *err)
+{
+    *v = json_array_get(a, i);
+    if (!json_is_object(*v))
+        return wrong(file, at, NULL, (long)i, "an object", err);
+    return EMA_OK;
+}

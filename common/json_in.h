@@ -1,0 +1,53 @@
+/* json_in.h - typed reading of the JSON files between stages.
+ *
+ * Each reader of an inter-stage file (modes.json, fit.json,
+ * diagnosis.json) validates every key it takes through these helpers, so a
+ * wrong or missing value is refused with a message naming the file and the
+ * key's path inside it ("candidates[2].errors.mac: expected a number"),
+ * never read as 0.  `at` is the path of the object o (e.g.
+ * "candidates[2]", or "" for the root); the key is appended to it.
+ */
+#ifndef EMA_JSON_IN_H
+#define EMA_JSON_IN_H
+
+#include <jansson.h>
+#include <stddef.h>
+
+#include "ema_error.h"
+
+/* A finite number (integer or real).  EMA_EMISSING when absent,
+ * EMA_EFORMAT for another type, EMA_ERANGE when not finite. */
+ema_status ema_jin_real(const json_t *o, const char *key, const char *file, const char *at,
+                        double *v, ema_error *err);
+
+/* An integer that fits an int. */
+ema_status ema_jin_int(const json_t *o, const char *key, const char *file, const char *at,
+                       int *v, ema_error *err);
+
+/* true or false, as 1 or 0. */
+ema_status ema_jin_bool(const json_t *o, const char *key, const char *file, const char *at,
+                        int *v, ema_error *err);
+
+/* A string shorter than n bytes, copied into buf[n]; EMA_ERANGE when longer. */
+ema_status ema_jin_string(const json_t *o, const char *key, const char *file, const char *at,
+                          char *buf, size_t n, ema_error *err);
+
+/* An object or an array (borrowed, valid while o is); *count, which may
+ * be NULL, receives the array's length. */
+ema_status ema_jin_object(const json_t *o, const char *key, const char *file, const char *at,
+                          const json_t **v, ema_error *err);
+ema_status ema_jin_array(const json_t *o, const char *key, const char *file, const char *at,
+                         const json_t **v, size_t *count, ema_error *err);
+
+/* Element i of array a as a finite number / an object; `at` is the array's
+ * path. */
+ema_status ema_jin_elem_real(const json_t *a, size_t i, const char *file, const char *at,
+                             double *v, ema_error *err);
+ema_status ema_jin_elem_object(const json_t *a, size_t i, const char *file, const char *at,
+                               const json_t **v, ema_error *err);
+
+/* at + "." + key (or key alone when at is empty) into buf[n]; "[i]" when
+ * key is NULL.  Returns buf. */
+char *ema_jin_path(char *buf, size_t n, const char *at, const char *key, long i);
+
+#endif

@@ -1,0 +1,71 @@
+/* diag_impl.h - internal to the diagnosis (fit/diag*.c): one fitted model
+ * and the held-out split.  Not installed.
+ *
+ * A candidate is an independent unit: diag_fit_candidate() builds, starts,
+ * fits and scores one model from read-only inputs (the fit inputs, the
+ * split, the training data, the settings and the baseline to start from)
+ * into its own model_run, so candidates may run on separate threads.
+ */
+#ifndef EMA_DIAG_IMPL_H
+#define EMA_DIAG_IMPL_H
+
+#include "diag.h"
+
+/* One fitted model and its held-out figures. */
+typedef struct {
+    char name[64];
+    mdl_model *m;
+    fit_calib *c;
+    const fit_calib_result *r;
+    ema_status st;
+    char message[EMA_ERROR_TEXT_MAX];
+    int nparam;
+    double E_test, E_train;
+    double *e_pt;   /* [npoint] held-out error per point */
+    double *e_line; /* [npoint][nfreq] held-out weighted error per line */
+    fit_pair_result pr[FIT_MAX_MODES];
+    double z, explained;
+    int projected; /* 1 once the baseline was refitted from this candidate */
+} model_run;
+
+/* The held-out split and the noise floor. */
+typedef struct {
+    double complex *Htrain, *Htest; /* [npoint][nfreq] */
+    unsigned char *test_ok;         /* [npoint] */
+    double *floor_pt;               /* [npoint] */
+    double *floor_line;             /* [npoint][nfreq] */
+    int ntest;
+    double F;
+} diag_split;
+
+/* The split of in: the last accepted repeat of each point with two or more
+ * is its test repeat; the mean of the others trains. */
+ema_status diag_make_split(const fit_inputs *in, const fit_calib_params *cp, diag_split *s,
+                           ema_error *err);
+void diag_free_split(diag_split *s);
+
+void diag_free_run(model_run *mr);
+
+/* Fit mr->m (holding its start values) to the training data d and score
+ * it on the test repeat; mr->st says how it went. */
+void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, const fit_data *d,
+                    const fit_calib_params *cp, ema_error *err);
+
+/* Build candidate ci, start it at the fitted baseline `from` (and, for a
+ * pedicel or knee, also at a soft extension, keeping the better fit), fit
+ * and score it into mr (zeroed by the caller).  On failure mr->st and
+ * mr->message say why. */
+ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
+                              const fit_inputs *in, const diag_split *s, const fit_data *d,
+                              const fit_calib_params *cp);
+
+/* Set b (a baseline) to the baseline nearest the fitted candidate c. */
+void diag_project_to_baseline(mdl_model *b, const mdl_model *c);
+
+/* Where the fitted baseline fails, and the model-free patterns. */
+void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model_run *base,
+                          diag_failures *f);
+void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,
+                        const fit_calib_params *cp, diag_patterns *pat);
+
+#endif

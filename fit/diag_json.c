@@ -1,0 +1,799 @@
+/* diag_json.c - diagnosis.json: writing a diag_result, reading it back
+ * with every key checked, and the stdout table.
+ *
+ * The writer and the reader are kept side by side, one pair of functions
+ * per part of the file, so a key added to one is seen missing from the
+ * other; test_diag_json checks that write -> read -> write is
+ * byte-identical.
+ */
+#include "diag.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "json_in.h"
+
+/* The texts of the DIAG_FAIL_* bits, in bit order. */
+static const char *const fail_text[4] = {
+    "no model mode with MAC >= 0.8", "frequency off by more than 2 %",
+    "damping off by more than 20 %", "shape MAC below 0.9"};
+
+static const char HELDOUT_TEXT[] =
+    "last accepted repeat of every point with >= 2; training = mean of the other repeats";
+
+/* Set key on o; a failed set (out of memory) is remembered in *bad. */
+static void put(json_t *o, const char *key, json_t *v, int *bad)
+{
+    if (!v || json_object_set_new(o, key, v) != 0)
+        *bad = 1;
+}
+
+static void push(json_t *a, json_t *v, int *bad)
+{
+    if (!v || json_array_append_new(a, v) != 0)
+        *bad = 1;
+}
+
+/* --- writing --------------------------------------------------------- */
+
+static json_t *errors_json(const diag_errors *e, ema_json_guard *g, int *bad)
+{
+    json_t *o = json_object(), *modes = json_array();
+    if (!o || !modes) {
+        json_decref(o), json_decref(modes);
+        *bad = 1;
+        return NULL;
+    }
+    for (int i = 0; i < e->nmode; i++) {
+        const diag_mode_error *m = &e->mode[i];
+        json_t *mo = json_object();
+        if (!mo) {
+            *bad = 1;
+            break;
+        }
+        put(mo, "mode", json_integer(i + 1), bad);
+        put(mo, "frequency_hz", ema_jreal(g, "f", m->f_hz), bad);
+        put(mo, "paired", json_boolean(m->paired), bad);
+        if (m->has_model) {
+            put(mo, "model_frequency_hz", ema_jreal(g, "f", m->f_model_hz), bad);
+            put(mo, "model_damping_ratio", ema_jreal(g, "z", m->zeta_model), bad);
+            put(mo, "frequency_error", ema_jreal(g, "df", m->f_err), bad);
+            put(mo, "damping_error", ema_jreal(g, "dz", m->zeta_err), bad);
+            put(mo, "mac", ema_jreal(g, "mac", m->mac), bad);
+        }
+        push(modes, mo, bad);
+    }
+    put(o, "modes", modes, bad);
+    put(o, "paired_modes", json_integer(e->paired_modes), bad);
+    put(o, "mean_abs_frequency_error", ema_jreal(g, "df", e->mean_abs_f_err), bad);
+    put(o, "mean_abs_damping_error", ema_jreal(g, "dz", e->mean_abs_zeta_err), bad);
+    put(o, "mean_mac", ema_jreal(g, "mac", e->mean_mac), bad);
+    put(o, "frf_error_heldout", ema_jreal(g, "E", e->E_heldout), bad);
+    put(o, "frf_error_train", ema_jreal(g, "E", e->E_train), bad);
+    put(o, "frf_heldout_over_noise", ema_jreal(g, "E", e->E_over_noise), bad);
+    put(o, "parameters", json_integer(e->parameters), bad);
+    put(o, "fitted_parameters", json_integer(e->fitted_parameters), bad);
+    return o;
+}
+
+static json_t *gain_json(const diag_gain *gn, ema_json_guard *g, int *bad)
+{
+    json_t *o = json_object(), *modes = json_array();
+    if (!o || !modes) {
+        json_decref(o), json_decref(modes);
+        *bad = 1;
+        return NULL;
+    }
+    put(o, "frf_error_heldout_reduction", ema_jreal(g, "gain", gn->frf_reduction), bad);
+    put(o, "excess_error_explained", ema_jreal(g, "gain", gn->explained), bad);
+    put(o, "z", ema_jreal(g, "z", gn->z), bad);
+    for (int k = 0; k < gn->nmode; k++)
+        push(modes,
+             json_pack("{s:i,s:o,s:o,s:o}", "mode", gn->mode[k] + 1, "frequency_error_reduction",
+                       ema_jreal(g, "df", gn->df[k]), "damping_error_reduction",
+                       ema_jreal(g, "dz", gn->dz[k]), "mac_gain", ema_jreal(g, "dm", gn->dmac[k])),
+             bad);
+    put(o, "modes", modes, bad);
+    put(o, "mean_frequency_error_reduction", ema_jreal(g, "df", gn->mean_df), bad);
+    put(o, "mean_damping_error_reduction", ema_jreal(g, "dz", gn->mean_dz), bad);
+    put(o, "mean_mac_gain", ema_jreal(g, "dm", gn->mean_dmac), bad);
+    return o;
+}
+
+static json_t *candidate_json(const diag_result *r, int ci, ema_json_guard *g, int *bad)
+{
+    const diag_cand_result *c = &r->cand[ci];
+    json_t *o = json_object();
+    if (!o) {
+        *bad = 1;
+        return NULL;
+    }
+    put(o, "cause", json_string(diag_candidate_name((diag_candidate)ci)), bad);
+    if (!c->ok) {
+        put(o, "status", json_string("failed"), bad);
+        put(o, "message", json_string(c->message), bad);
+        return o;
+    }
+    put(o, "status", json_string("ok"), bad);
+    put(o, "statistic", json_string("held-out FRF error"), bad);
+    put(o, "frf_error_heldout", ema_jreal(g, "E", c->E_heldout), bad);
+    put(o, "frf_heldout_over_noise", ema_jreal(g, "E", c->E_over_noise), bad);
+    put(o, "excess_error_explained", ema_jreal(g, "x", c->explained), bad);
+    put(o, "z", ema_jreal(g, "z", c->z), bad);
+    put(o, "extra_parameters", json_integer(c->extra_parameters), bad);
+    put(o, "errors", errors_json(&c->errors, g, bad), bad);
+    put(o, "gain", gain_json(&c->gain, g, bad), bad);
+    return o;
+}
+
+static json_t *failures_json(const diag_failures *f, ema_json_guard *g, int *bad)
+{
+    json_t *o = json_object(), *modes = json_array(), *groups = json_array(),
+           *cells = json_array();
+    if (!o || !modes || !groups || !cells) {
+        json_decref(o), json_decref(modes), json_decref(groups), json_decref(cells);
+        *bad = 1;
+        return NULL;
+    }
+    for (int i = 0; i < f->nmode; i++) {
+        const diag_mode_failure *m = &f->mode[i];
+        json_t *why = json_array();
+        for (int b = 0; b < 4 && why; b++)
+            if (m->fails & (1u << b))
+                push(why, json_string(fail_text[b]), bad);
+        push(modes,
+             json_pack("{s:i,s:o,s:b,s:o,s:o,s:o,s:o}", "mode", i + 1, "frequency_hz",
+                       ema_jreal(g, "f", m->f_hz), "paired", m->paired, "frequency_error",
+                       ema_jreal(g, "df", m->f_err), "damping_error",
+                       ema_jreal(g, "dz", m->zeta_err), "mac", ema_jreal(g, "mac", m->mac),
+                       "fails", why),
+             bad);
+    }
+    put(o, "modes", modes, bad);
+    for (int i = 0; i < f->ngroup; i++) {
+        const diag_group *gr = &f->group[i];
+        json_t *go = json_pack("{s:s,s:i,s:o}", "group", gr->name, "points", gr->points,
+                               "heldout_error_over_noise", ema_jreal(g, "ratio", gr->ratio));
+        if (go && gr->nalong) {
+            json_t *along = json_array();
+            for (int k = 0; k < gr->nalong && along; k++)
+                push(along, ema_jreal(g, "ratio", gr->along[k]), bad);
+            put(go, "distal_to_proximal_over_noise", along, bad);
+        }
+        push(groups, go, bad);
+    }
+    put(o, "groups", groups, bad);
+    for (int i = 0; i < f->ncell; i++) {
+        const diag_cell *c = &f->cell[i];
+        push(cells,
+             json_pack("{s:s,s:[o,o],s:o}", "group", c->group, "band_hz",
+                       ema_jreal(g, "f", c->lo_hz), ema_jreal(g, "f", c->hi_hz),
+                       "heldout_error_over_noise", ema_jreal(g, "ratio", c->ratio)),
+             bad);
+    }
+    put(o, "frequency_ranges_beyond_twice_noise", cells, bad);
+    return o;
+}
+
+static json_t *patterns_json(const diag_patterns *p, ema_json_guard *g, int *bad)
+{
+    json_t *o = json_object(), *modes = json_array(), *legs = json_object();
+    if (!o || !modes || !legs) {
+        json_decref(o), json_decref(modes), json_decref(legs);
+        *bad = 1;
+        return NULL;
+    }
+    for (int i = 0; i < p->nmode; i++) {
+        const diag_shape_pattern *s = &p->mode[i];
+        json_t *mo = json_object();
+        if (!mo) {
+            *bad = 1;
+            break;
+        }
+        put(mo, "mode", json_integer(i + 1), bad);
+        put(mo, "frequency_hz", ema_jreal(g, "f", s->f_hz), bad);
+        if (s->has_body) {
+            put(mo, "body_rigid_residual", ema_jreal(g, "rigid", s->body_rigid), bad);
+            put(mo, "ceph_abdomen_separate_residual", ema_jreal(g, "rigid", s->ceph_abd_separate),
+                bad);
+            put(mo, "roll_fraction", ema_jreal(g, "roll", s->roll_fraction), bad);
+            put(mo, "pitch_fraction", ema_jreal(g, "pitch", s->pitch_fraction), bad);
+        }
+        put(mo, "left_right_difference", ema_jreal(g, "lr", s->left_right), bad);
+        put(mo, "along_leg_spread", ema_jreal(g, "spread", s->along_leg_spread), bad);
+        push(modes, mo, bad);
+    }
+    put(o, "identified_shapes", modes, bad);
+    put(o, "frf_left_right_over_noise", ema_jreal(g, "lr", p->frf_left_right_over_noise), bad);
+    for (int l = 0; l < MDL_NLEG; l++)
+        if (p->has_leg[l]) {
+            char key[2] = {(char)('A' + l), 0};
+            put(legs, key, ema_jreal(g, "leg", p->leg_distal_proximal_over_noise[l]), bad);
+        }
+    put(o, "frf_distal_vs_proximal_over_noise", legs, bad);
+    put(o, "damping_error_slope_per_100hz", ema_jreal(g, "slope", p->damping_slope_per_100hz),
+        bad);
+    return o;
+}
+
+static json_t *decision_json(const diag_result *r, ema_json_guard *g, int *bad)
+{
+    json_t *o = json_object();
+    if (!o) {
+        *bad = 1;
+        return NULL;
+    }
+    put(o, "heldout", json_string(HELDOUT_TEXT), bad);
+    put(o, "noise_floor", ema_jreal(g, "F", r->noise_floor), bad);
+    put(o, "baseline_excess", ema_jreal(g, "X", r->excess), bad);
+    put(o, "tau_none", ema_jreal(g, "tau", r->tau_none), bad);
+    put(o, "min_gain", ema_jreal(g, "g", r->min_gain), bad);
+    put(o, "z_min", ema_jreal(g, "z", r->z_min), bad);
+    put(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
+    put(o, "heldout_points", json_integer(r->heldout_points), bad);
+    return o;
+}
+
+json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
+{
+    int bad = 0;
+    json_t *root = json_object();
+    if (!root)
+        return NULL;
+    put(root, "specimen", json_string(r->specimen), &bad);
+    put(root, "cause", json_string(diag_verdict_name(r->verdict)), &bad);
+    put(root, "reason", json_string(r->reason), &bad);
+    put(root, "decision", decision_json(r, g, &bad), &bad);
+    json_t *bj = json_object();
+    if (bj) {
+        put(bj, "name", json_string("baseline"), &bad);
+        put(bj, "errors", errors_json(&r->baseline, g, &bad), &bad);
+        put(bj, "refitted_from_candidates", json_integer(r->baseline_refits), &bad);
+        put(bj, "model", mdl_to_json(r->baseline_model, g), &bad);
+    }
+    put(root, "baseline", bj, &bad);
+    if (r->best >= 0) {
+        const diag_cand_result *c = &r->cand[r->best];
+        json_t *xj = json_object();
+        if (xj) {
+            put(xj, "name", json_string(diag_candidate_name((diag_candidate)r->best)), &bad);
+            put(xj, "adopted", json_boolean(r->verdict == r->best), &bad);
+            put(xj, "errors", errors_json(&c->errors, g, &bad), &bad);
+            put(xj, "model", mdl_to_json(c->model, g), &bad);
+        }
+        put(root, "extended", xj, &bad);
+        put(root, "gain", gain_json(&c->gain, g, &bad), &bad);
+    } else {
+        put(root, "extended", json_null(), &bad);
+        put(root, "gain", json_null(), &bad);
+    }
+    json_t *cj = json_array();
+    for (int ci = 0; ci < DIAG_NCANDIDATES && cj; ci++)
+        push(cj, candidate_json(r, ci, g, &bad), &bad);
+    put(root, "candidates", cj, &bad);
+    put(root, "baseline_failures", failures_json(&r->failures, g, &bad), &bad);
+    put(root, "patterns", patterns_json(&r->patterns, g, &bad), &bad);
+    if (bad) {
+        json_decref(root);
+        return NULL;
+    }
+    return root;
+}
+
+/* --- reading ---------------------------------------------------------- */
+
+/* One reading: the file named in every message. */
+typedef struct {
+    const char *file;
+    ema_error *err;
+} rd;
+
+#define TRY(x)                                                                              \
+    do {                                                                                    \
+        ema_status st_ = (x);                                                               \
+        if (st_ != EMA_OK)                                                                  \
+            return st_;                                                                     \
+    } while (0)
+
+static ema_status bad_value(const rd *c, const char *at, const char *key, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+static ema_status bad_value(const rd *c, const char *at, const char *key, const char *fmt, ...)
+{
+    char p[512], what[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(what, sizeof what, fmt, ap);
+    va_end(ap);
+    return ema_error_set(c->err, EMA_ERANGE, c->file, 0, "%s: %s",
+                         key ? ema_jin_path(p, sizeof p, at, key, 0) : at, what);
+}
+
+/* An array of at most max elements. */
+static ema_status read_array(const rd *c, const json_t *o, const char *key, const char *at,
+                             size_t max, const json_t **a, int *n)
+{
+    size_t cnt;
+    TRY(ema_jin_array(o, key, c->file, at, a, &cnt, c->err));
+    if (cnt > max)
+        return bad_value(c, at, key, "%zu elements, at most %zu", cnt, max);
+    *n = (int)cnt;
+    return EMA_OK;
+}
+
+/* Element i of a as an object, with its path in at_i. */
+static ema_status elem(const rd *c, const json_t *a, int i, const char *at, const char *key,
+                       char *at_i, size_t n, const json_t **o)
+{
+    char ap[400];
+    ema_jin_path(ap, sizeof ap, at, key, 0);
+    ema_jin_path(at_i, n, ap, NULL, i);
+    return ema_jin_elem_object(a, (size_t)i, c->file, ap, o, c->err);
+}
+
+/* The "mode" key of element i must be i + 1. */
+static ema_status mode_number(const rd *c, const json_t *o, const char *at, int i)
+{
+    int m;
+    TRY(ema_jin_int(o, "mode", c->file, at, &m, c->err));
+    if (m != i + 1)
+        return bad_value(c, at, "mode", "%d, expected %d", m, i + 1);
+    return EMA_OK;
+}
+
+static ema_status read_errors(const rd *c, const json_t *o, const char *at, diag_errors *e)
+{
+    const json_t *modes;
+    char ai[512];
+    TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &e->nmode));
+    for (int i = 0; i < e->nmode; i++) {
+        const json_t *mo;
+        diag_mode_error *m = &e->mode[i];
+        TRY(elem(c, modes, i, at, "modes", ai, sizeof ai, &mo));
+        TRY(mode_number(c, mo, ai, i));
+        TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
+        TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
+        m->has_model = json_object_get(mo, "model_frequency_hz") ||
+                       json_object_get(mo, "model_damping_ratio") ||
+                       json_object_get(mo, "frequency_error") ||
+                       json_object_get(mo, "damping_error") || json_object_get(mo, "mac");
+        if (m->has_model) { /* all or none */
+            TRY(ema_jin_real(mo, "model_frequency_hz", c->file, ai, &m->f_model_hz, c->err));
+            TRY(ema_jin_real(mo, "model_damping_ratio", c->file, ai, &m->zeta_model, c->err));
+            TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
+            TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
+            TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
+        }
+    }
+    TRY(ema_jin_int(o, "paired_modes", c->file, at, &e->paired_modes, c->err));
+    TRY(ema_jin_real(o, "mean_abs_frequency_error", c->file, at, &e->mean_abs_f_err, c->err));
+    TRY(ema_jin_real(o, "mean_abs_damping_error", c->file, at, &e->mean_abs_zeta_err, c->err));
+    TRY(ema_jin_real(o, "mean_mac", c->file, at, &e->mean_mac, c->err));
+    TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &e->E_heldout, c->err));
+    TRY(ema_jin_real(o, "frf_error_train", c->file, at, &e->E_train, c->err));
+    TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &e->E_over_noise, c->err));
+    TRY(ema_jin_int(o, "parameters", c->file, at, &e->parameters, c->err));
+    TRY(ema_jin_int(o, "fitted_parameters", c->file, at, &e->fitted_parameters, c->err));
+    return EMA_OK;
+}
+
+static ema_status read_gain(const rd *c, const json_t *o, const char *at, int nmode,
+                            diag_gain *g)
+{
+    const json_t *modes;
+    char ai[512];
+    TRY(ema_jin_real(o, "frf_error_heldout_reduction", c->file, at, &g->frf_reduction, c->err));
+    TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &g->explained, c->err));
+    TRY(ema_jin_real(o, "z", c->file, at, &g->z, c->err));
+    TRY(read_array(c, o, "modes", at, (size_t)nmode, &modes, &g->nmode));
+    for (int k = 0; k < g->nmode; k++) {
+        const json_t *mo;
+        int m;
+        TRY(elem(c, modes, k, at, "modes", ai, sizeof ai, &mo));
+        TRY(ema_jin_int(mo, "mode", c->file, ai, &m, c->err));
+        if (m < 1 || m > nmode || (k > 0 && m - 1 <= g->mode[k - 1]))
+            return bad_value(c, ai, "mode", "%d: not an increasing mode number 1..%d", m, nmode);
+        g->mode[k] = m - 1;
+        TRY(ema_jin_real(mo, "frequency_error_reduction", c->file, ai, &g->df[k], c->err));
+        TRY(ema_jin_real(mo, "damping_error_reduction", c->file, ai, &g->dz[k], c->err));
+        TRY(ema_jin_real(mo, "mac_gain", c->file, ai, &g->dmac[k], c->err));
+    }
+    TRY(ema_jin_real(o, "mean_frequency_error_reduction", c->file, at, &g->mean_df, c->err));
+    TRY(ema_jin_real(o, "mean_damping_error_reduction", c->file, at, &g->mean_dz, c->err));
+    TRY(ema_jin_real(o, "mean_mac_gain", c->file, at, &g->mean_dmac, c->err));
+    return EMA_OK;
+}
+
+/* A string key that must hold one fixed text. */
+static ema_status read_word(const rd *c, const json_t *o, const char *key, const char *at,
+                            const char *want)
+{
+    char buf[256];
+    TRY(ema_jin_string(o, key, c->file, at, buf, sizeof buf, c->err));
+    if (strcmp(buf, want))
+        return bad_value(c, at, key, "\"%s\", expected \"%s\"", buf, want);
+    return EMA_OK;
+}
+
+static ema_status read_candidate(const rd *c, const json_t *o, const char *at, int ci,
+                                 int nmode, diag_cand_result *x)
+{
+    char buf[64], sub[512];
+    TRY(read_word(c, o, "cause", at, diag_candidate_name((diag_candidate)ci)));
+    TRY(ema_jin_string(o, "status", c->file, at, buf, sizeof buf, c->err));
+    if (!strcmp(buf, "failed")) {
+        x->ok = 0;
+        return ema_jin_string(o, "message", c->file, at, x->message, sizeof x->message, c->err);
+    }
+    if (strcmp(buf, "ok"))
+        return bad_value(c, at, "status", "\"%s\", expected \"ok\" or \"failed\"", buf);
+    x->ok = 1;
+    TRY(read_word(c, o, "statistic", at, "held-out FRF error"));
+    TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &x->E_heldout, c->err));
+    TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &x->E_over_noise, c->err));
+    TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &x->explained, c->err));
+    TRY(ema_jin_real(o, "z", c->file, at, &x->z, c->err));
+    TRY(ema_jin_int(o, "extra_parameters", c->file, at, &x->extra_parameters, c->err));
+    const json_t *e, *g;
+    TRY(ema_jin_object(o, "errors", c->file, at, &e, c->err));
+    TRY(read_errors(c, e, ema_jin_path(sub, sizeof sub, at, "errors", 0), &x->errors));
+    TRY(ema_jin_object(o, "gain", c->file, at, &g, c->err));
+    return read_gain(c, g, ema_jin_path(sub, sizeof sub, at, "gain", 0), nmode, &x->gain);
+}
+
+static ema_status read_mode_failure(const rd *c, const json_t *mo, const char *ai,
+                                    diag_mode_failure *m)
+{
+    TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
+    TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
+    TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
+    TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
+    TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
+    const json_t *why;
+    int n;
+    TRY(read_array(c, mo, "fails", ai, 4, &why, &n));
+    m->fails = 0;
+    for (int k = 0; k < n; k++) {
+        const char *t = json_string_value(json_array_get(why, (size_t)k));
+        int b = 0;
+        while (b < 4 && !(t && !strcmp(t, fail_text[b])))
+            b++;
+        if (b == 4 || (m->fails >> b)) {
+            char ak[600], af[600];
+            ema_jin_path(af, sizeof af, ai, "fails", 0);
+            return bad_value(c, ema_jin_path(ak, sizeof ak, af, NULL, k), NULL,
+                             "not one of the reasons, in their order");
+        }
+        m->fails |= 1u << b;
+    }
+    return EMA_OK;
+}
+
+static ema_status read_group(const rd *c, const json_t *go, const char *ai, diag_group *gr)
+{
+    TRY(ema_jin_string(go, "group", c->file, ai, gr->name, sizeof gr->name, c->err));
+    TRY(ema_jin_int(go, "points", c->file, ai, &gr->points, c->err));
+    TRY(ema_jin_real(go, "heldout_error_over_noise", c->file, ai, &gr->ratio, c->err));
+    gr->nalong = 0;
+    if (!json_object_get(go, "distal_to_proximal_over_noise"))
+        return EMA_OK;
+    const json_t *along;
+    char ap[512];
+    TRY(read_array(c, go, "distal_to_proximal_over_noise", ai, DIAG_ALONG_MAX, &along,
+                   &gr->nalong));
+    ema_jin_path(ap, sizeof ap, ai, "distal_to_proximal_over_noise", 0);
+    if (gr->nalong == 0)
+        return bad_value(c, ai, "distal_to_proximal_over_noise", "empty");
+    for (int k = 0; k < gr->nalong; k++)
+        TRY(ema_jin_elem_real(along, (size_t)k, c->file, ap, &gr->along[k], c->err));
+    return EMA_OK;
+}
+
+static ema_status read_failures(const rd *c, const json_t *o, const char *at, diag_failures *f)
+{
+    const json_t *modes, *groups, *cells, *x;
+    char ai[512];
+    TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &f->nmode));
+    for (int i = 0; i < f->nmode; i++) {
+        TRY(elem(c, modes, i, at, "modes", ai, sizeof ai, &x));
+        TRY(mode_number(c, x, ai, i));
+        TRY(read_mode_failure(c, x, ai, &f->mode[i]));
+    }
+    TRY(read_array(c, o, "groups", at, DIAG_NGROUP_MAX, &groups, &f->ngroup));
+    for (int i = 0; i < f->ngroup; i++) {
+        TRY(elem(c, groups, i, at, "groups", ai, sizeof ai, &x));
+        TRY(read_group(c, x, ai, &f->group[i]));
+    }
+    TRY(read_array(c, o, "frequency_ranges_beyond_twice_noise", at, DIAG_NCELL_MAX, &cells,
+                   &f->ncell));
+    for (int i = 0; i < f->ncell; i++) {
+        diag_cell *cl = &f->cell[i];
+        const json_t *band;
+        size_t nb;
+        TRY(elem(c, cells, i, at, "frequency_ranges_beyond_twice_noise", ai, sizeof ai, &x));
+        TRY(ema_jin_string(x, "group", c->file, ai, cl->group, sizeof cl->group, c->err));
+        TRY(ema_jin_array(x, "band_hz", c->file, ai, &band, &nb, c->err));
+        char ab[600];
+        ema_jin_path(ab, sizeof ab, ai, "band_hz", 0);
+        if (nb != 2)
+            return bad_value(c, ai, "band_hz", "%zu elements, expected 2", nb);
+        TRY(ema_jin_elem_real(band, 0, c->file, ab, &cl->lo_hz, c->err));
+        TRY(ema_jin_elem_real(band, 1, c->file, ab, &cl->hi_hz, c->err));
+        TRY(ema_jin_real(x, "heldout_error_over_noise", c->file, ai, &cl->ratio, c->err));
+    }
+    return EMA_OK;
+}
+
+static ema_status read_shape_pattern(const rd *c, const json_t *mo, const char *ai,
+                                     diag_shape_pattern *s)
+{
+    TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &s->f_hz, c->err));
+    s->has_body = json_object_get(mo, "body_rigid_residual") ||
+                  json_object_get(mo, "ceph_abdomen_separate_residual") ||
+                  json_object_get(mo, "roll_fraction") || json_object_get(mo, "pitch_fraction");
+    if (s->has_body) { /* all or none */
+        TRY(ema_jin_real(mo, "body_rigid_residual", c->file, ai, &s->body_rigid, c->err));
+        TRY(ema_jin_real(mo, "ceph_abdomen_separate_residual", c->file, ai,
+                         &s->ceph_abd_separate, c->err));
+        TRY(ema_jin_real(mo, "roll_fraction", c->file, ai, &s->roll_fraction, c->err));
+        TRY(ema_jin_real(mo, "pitch_fraction", c->file, ai, &s->pitch_fraction, c->err));
+    }
+    TRY(ema_jin_real(mo, "left_right_difference", c->file, ai, &s->left_right, c->err));
+    return ema_jin_real(mo, "along_leg_spread", c->file, ai, &s->along_leg_spread, c->err);
+}
+
+static ema_status read_patterns(const rd *c, const json_t *o, const char *at, diag_patterns *p)
+{
+    const json_t *modes, *legs, *x;
+    char ai[512];
+    TRY(read_array(c, o, "identified_shapes", at, FIT_MAX_MODES, &modes, &p->nmode));
+    for (int i = 0; i < p->nmode; i++) {
+        TRY(elem(c, modes, i, at, "identified_shapes", ai, sizeof ai, &x));
+        TRY(mode_number(c, x, ai, i));
+        TRY(read_shape_pattern(c, x, ai, &p->mode[i]));
+    }
+    TRY(ema_jin_real(o, "frf_left_right_over_noise", c->file, at, &p->frf_left_right_over_noise,
+                     c->err));
+    TRY(ema_jin_object(o, "frf_distal_vs_proximal_over_noise", c->file, at, &legs, c->err));
+    ema_jin_path(ai, sizeof ai, at, "frf_distal_vs_proximal_over_noise", 0);
+    const char *key;
+    json_t *v;
+    int last = -1;
+    json_object_foreach((json_t *)legs, key, v)
+    {
+        int l = key[0] >= 'A' && key[0] < 'A' + MDL_NLEG && !key[1] ? key[0] - 'A' : -1;
+        if (l <= last)
+            return bad_value(c, ai, key, "not a leg letter A..H in order");
+        last = l;
+        p->has_leg[l] = 1;
+        TRY(ema_jin_real(legs, key, c->file, ai, &p->leg_distal_proximal_over_noise[l], c->err));
+    }
+    return ema_jin_real(o, "damping_error_slope_per_100hz", c->file, at,
+                        &p->damping_slope_per_100hz, c->err);
+}
+
+static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
+{
+    const json_t *o;
+    const char *at = "decision";
+    TRY(ema_jin_object(root, "decision", c->file, "", &o, c->err));
+    TRY(read_word(c, o, "heldout", at, HELDOUT_TEXT));
+    TRY(ema_jin_real(o, "noise_floor", c->file, at, &r->noise_floor, c->err));
+    TRY(ema_jin_real(o, "baseline_excess", c->file, at, &r->excess, c->err));
+    TRY(ema_jin_real(o, "tau_none", c->file, at, &r->tau_none, c->err));
+    TRY(ema_jin_real(o, "min_gain", c->file, at, &r->min_gain, c->err));
+    TRY(ema_jin_real(o, "z_min", c->file, at, &r->z_min, c->err));
+    TRY(ema_jin_real(o, "min_gain_noise", c->file, at, &r->min_gain_noise, c->err));
+    return ema_jin_int(o, "heldout_points", c->file, at, &r->heldout_points, c->err);
+}
+
+/* A verdict word back to its number; -3 when unknown. */
+static int verdict_of(const char *w)
+{
+    for (int v = DIAG_UNEXPLAINED; v < DIAG_NCANDIDATES; v++)
+        if (!strcmp(w, diag_verdict_name(v)))
+            return v;
+    return -3;
+}
+
+static ema_status read_model(const rd *c, const json_t *o, const char *at, mdl_model **m)
+{
+    const json_t *mj;
+    TRY(ema_jin_object(o, "model", c->file, at, &mj, c->err));
+    *m = mdl_from_json(mj, c->file, c->err);
+    return *m ? EMA_OK : (c->err && c->err->code ? c->err->code : EMA_EFORMAT);
+}
+
+static ema_status read_baseline(const rd *c, const json_t *root, diag_result *r)
+{
+    const json_t *b, *e;
+    TRY(ema_jin_object(root, "baseline", c->file, "", &b, c->err));
+    TRY(read_word(c, b, "name", "baseline", "baseline"));
+    TRY(ema_jin_object(b, "errors", c->file, "baseline", &e, c->err));
+    TRY(read_errors(c, e, "baseline.errors", &r->baseline));
+    TRY(ema_jin_int(b, "refitted_from_candidates", c->file, "baseline", &r->baseline_refits,
+                    c->err));
+    return read_model(c, b, "baseline", &r->baseline_model);
+}
+
+/* "extended" and "gain": null together, or the best candidate's. */
+static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
+{
+    const json_t *x = json_object_get(root, "extended"), *g = json_object_get(root, "gain");
+    if (json_is_null(x) && json_is_null(g)) {
+        r->best = -1;
+        return EMA_OK;
+    }
+    const json_t *e;
+    char name[64];
+    int adopted;
+    TRY(ema_jin_object(root, "extended", c->file, "", &x, c->err));
+    TRY(ema_jin_object(root, "gain", c->file, "", &g, c->err));
+    TRY(ema_jin_string(x, "name", c->file, "extended", name, sizeof name, c->err));
+    r->best = verdict_of(name);
+    if (r->best < 0 || !r->cand[r->best].ok)
+        return bad_value(c, "extended", "name", "\"%s\" is not a candidate whose fit succeeded",
+                         name);
+    TRY(ema_jin_bool(x, "adopted", c->file, "extended", &adopted, c->err));
+    if (adopted != (r->verdict == r->best))
+        return bad_value(c, "extended", "adopted", "disagrees with \"cause\"");
+    diag_cand_result *b = &r->cand[r->best];
+    TRY(ema_jin_object(x, "errors", c->file, "extended", &e, c->err));
+    TRY(read_errors(c, e, "extended.errors", &b->errors));
+    TRY(read_gain(c, g, "gain", r->baseline.nmode, &b->gain));
+    return read_model(c, x, "extended", &b->model);
+}
+
+static ema_status read_root(const rd *c, const json_t *root, diag_result *r)
+{
+    char cause[64], ai[64];
+    TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
+    TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
+    if ((r->verdict = verdict_of(cause)) < DIAG_UNEXPLAINED)
+        return bad_value(c, "", "cause", "\"%s\" is not a cause", cause);
+    TRY(ema_jin_string(root, "reason", c->file, "", r->reason, sizeof r->reason, c->err));
+    TRY(read_decision(c, root, r));
+    TRY(read_baseline(c, root, r));
+    const json_t *cands, *o;
+    int n;
+    TRY(read_array(c, root, "candidates", "", DIAG_NCANDIDATES, &cands, &n));
+    if (n != DIAG_NCANDIDATES)
+        return bad_value(c, "", "candidates", "%d elements, expected %d", n, DIAG_NCANDIDATES);
+    for (int ci = 0; ci < n; ci++) {
+        TRY(elem(c, cands, ci, "", "candidates", ai, sizeof ai, &o));
+        TRY(read_candidate(c, o, ai, ci, r->baseline.nmode, &r->cand[ci]));
+    }
+    if (r->verdict >= 0 && !r->cand[r->verdict].ok)
+        return bad_value(c, "", "cause", "\"%s\" names a candidate whose fit failed", cause);
+    TRY(read_extended(c, root, r));
+    if (r->verdict >= 0 && r->verdict != r->best)
+        return bad_value(c, "", "cause", "\"%s\" is not the extended model", cause);
+    TRY(ema_jin_object(root, "baseline_failures", c->file, "", &o, c->err));
+    TRY(read_failures(c, o, "baseline_failures", &r->failures));
+    TRY(ema_jin_object(root, "patterns", c->file, "", &o, c->err));
+    return read_patterns(c, o, "patterns", &r->patterns);
+}
+
+ema_status diag_result_read(const char *path, diag_result **out, ema_error *err)
+{
+    *out = NULL;
+    json_t *root = ema_json_read(path, err);
+    if (!root)
+        return err && err->code ? err->code : EMA_EIO;
+    diag_result *r = calloc(1, sizeof *r);
+    ema_status st;
+    if (!r) {
+        st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    } else {
+        rd c = {path, err};
+        if (!json_is_object(root))
+            st = ema_error_set(err, EMA_EFORMAT, path, 0, "not a JSON object");
+        else
+            st = read_root(&c, root, r);
+    }
+    json_decref(root);
+    if (st != EMA_OK)
+        diag_result_free(r);
+    else
+        *out = r;
+    return st;
+}
+
+/* --- the table -------------------------------------------------------- */
+
+/* A growing text; oom once any append failed. */
+typedef struct {
+    char *s;
+    size_t n, cap;
+    int oom;
+} text;
+
+static void add(text *t, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+static void add(text *t, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    int need = vsnprintf(NULL, 0, fmt, ap);
+    va_end(ap);
+    if (need < 0 || t->oom) {
+        t->oom = 1;
+        return;
+    }
+    if (t->n + (size_t)need + 1 > t->cap) {
+        size_t cap = (t->cap + (size_t)need + 1) * 2;
+        char *s = realloc(t->s, cap);
+        if (!s) {
+            t->oom = 1;
+            return;
+        }
+        t->s = s, t->cap = cap;
+    }
+    va_start(ap, fmt);
+    vsnprintf(t->s + t->n, t->cap - t->n, fmt, ap);
+    va_end(ap);
+    t->n += (size_t)need;
+}
+
+ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
+{
+    text t = {0};
+    add(&t, "cause: %s  (%s)\n", diag_verdict_name(r->verdict), r->reason);
+    add(&t, "noise floor %.4g; baseline held-out error %.4g (%.2f x noise)\n", r->noise_floor,
+        r->baseline.E_heldout, r->baseline.E_over_noise);
+    add(&t, "%-28s %10s %8s %9s %6s %6s\n", "candidate", "held-out", "x noise", "explained", "z",
+        "+par");
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        const diag_cand_result *c = &r->cand[ci];
+        const char *name = diag_candidate_name((diag_candidate)ci);
+        if (!c->ok)
+            add(&t, "%-28s failed: %s\n", name, c->message);
+        else
+            add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %6d\n", name, c->E_heldout, c->E_over_noise,
+                100 * c->explained, c->z, c->extra_parameters);
+    }
+    if (r->best >= 0) {
+        const diag_cand_result *x = &r->cand[r->best];
+        add(&t, "\n%-4s %9s | %-24s | %-24s\n", "mode", "f id Hz", "baseline df dz MAC",
+            diag_candidate_name((diag_candidate)r->best));
+        for (int k = 0; k < r->baseline.nmode; k++) {
+            const diag_mode_error *a = &r->baseline.mode[k];
+            diag_mode_error none = {0};
+            const diag_mode_error *b = k < x->errors.nmode ? &x->errors.mode[k] : &none;
+            add(&t, "%-4d %9.2f | %6.1f%% %6.1f%% %5.2f   | %6.1f%% %6.1f%% %5.2f\n", k + 1,
+                a->f_hz, 100 * a->f_err, 100 * a->zeta_err, a->mac, 100 * b->f_err,
+                100 * b->zeta_err, b->mac);
+        }
+        add(&t, "gain: held-out FRF error %.1f%% lower; mean |df| %+.2f, mean |dz| %+.1f "
+                "percentage points; mean MAC %+.3f\n",
+            100 * x->gain.frf_reduction, -100 * x->gain.mean_df, -100 * x->gain.mean_dz,
+            x->gain.mean_dmac);
+    }
+    if (t.oom) {
+        free(t.s);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the table");
+    }
+    *out = t.s;
+    return EMA_OK;
+}
+
+ema_status diag_stage_table(const char *out_dir, char **text_out, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err);
+    diag_result *r = NULL;
+    if (st == EMA_OK)
+        st = diag_result_read(path, &r, err);
+    if (st == EMA_OK)
+        st = diag_result_table(r, text_out, err);
+    diag_result_free(r);
+    return st;
+}

@@ -1,0 +1,349 @@
+/* test_diag_json.c - diagnosis.json without running a diagnosis: a result
+ * built here by hand goes through the writer and the typed reader
+ * (write -> read -> write byte-identical, the same table), every key of
+ * the file is removed or given a wrong type in turn and must be refused
+ * with the key named, and the significance statistic is checked against a
+ * slow two-pass reference. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "diag.h"
+#include "harness.h"
+#include "lib/tmpdir.h"
+
+static void fill_errors(diag_errors *e, int nmode, double scale)
+{
+    e->nmode = nmode;
+    for (int i = 0; i < nmode; i++) {
+        diag_mode_error *m = &e->mode[i];
+        m->f_hz = 30.5 + 20 * i;
+        m->paired = i != 1;
+        m->has_model = i != 2;
+        if (m->has_model) {
+            m->f_model_hz = m->f_hz * (1 + 0.01 * scale);
+            m->zeta_model = 0.05 + 0.001 * i;
+            m->f_err = 0.01 * scale;
+            m->zeta_err = -0.2 * scale + 0.01 * i;
+            m->mac = 0.9 + 0.01 * i;
+        }
+    }
+    e->paired_modes = nmode - 1;
+    e->mean_abs_f_err = 0.01 * scale;
+    e->mean_abs_zeta_err = 0.15 * scale;
+    e->mean_mac = 0.93;
+    e->E_heldout = 0.1 * scale;
+    e->E_train = 0.09 * scale;
+    e->E_over_noise = 10 * scale;
+    e->parameters = 23;
+    e->fitted_parameters = 21;
+}
+
+/* A result with every optional part both present and absent somewhere. */
+static diag_result *hand_made(ema_error *err)
+{
+    diag_result *r = calloc(1, sizeof *r);
+    if (!r)
+        return NULL;
+    snprintf(r->specimen, sizeof r->specimen, "T-7 \"quoted\"");
+    r->verdict = DIAG_BODY_SPLIT;
+    snprintf(r->reason, sizeof r->reason, "a reason");
+    r->noise_floor = 0.004781234567;
+    r->excess = 0.11;
+    r->heldout_points = 44;
+    r->tau_none = 1.5, r->min_gain = 0.2, r->z_min = 2, r->min_gain_noise = 0.5;
+    fill_errors(&r->baseline, 3, 1);
+    r->baseline_refits = 1;
+    mdl_spider_params sp;
+    mdl_spider_options so;
+    mdl_spider_default_params(&sp);
+    mdl_spider_default_options(&so);
+    r->baseline_model = mdl_spider_create(&sp, &so, err);
+    diag_candidate_options(DIAG_BODY_SPLIT, &so);
+    r->cand[0].model = mdl_spider_create(&sp, &so, err);
+    if (!r->baseline_model || !r->cand[0].model) {
+        diag_result_free(r);
+        return NULL;
+    }
+    r->best = 0;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        diag_cand_result *c = &r->cand[ci];
+        c->ok = ci != 3;
+        if (!c->ok) {
+            snprintf(c->message, sizeof c->message, "LM failed: singular <Jacobian>");
+            continue;
+        }
+        c->E_heldout = 0.03 + 0.01 * ci;
+        c->E_over_noise = c->E_heldout / r->noise_floor;
+        c->explained = 0.7 - 0.1 * ci;
+        c->z = 2.5 - 0.3 * ci;
+        c->extra_parameters = 9 + ci;
+        fill_errors(&c->errors, 3, 0.3 + 0.1 * ci);
+        c->gain.frf_reduction = 0.6, c->gain.explained = c->explained, c->gain.z = c->z;
+        c->gain.nmode = 2;
+        c->gain.mode[0] = 0, c->gain.mode[1] = 2;
+        c->gain.df[0] = 0.001, c->gain.dz[0] = 0.1, c->gain.dmac[0] = 0.01;
+        c->gain.df[1] = -0.002, c->gain.dz[1] = 0.2, c->gain.dmac[1] = -0.01;
+        c->gain.mean_df = -0.0005, c->gain.mean_dz = 0.15, c->gain.mean_dmac = 0;
+    }
+    diag_failures *f = &r->failures;
+    f->nmode = 3;
+    for (int i = 0; i < 3; i++)
+        f->mode[i] = (diag_mode_failure){30.5 + 20 * i, i != 1, 0.03 * i, 0.3 - 0.1 * i, 0.85,
+                                         i == 0 ? 0u : i == 1 ? (DIAG_FAIL_UNPAIRED | DIAG_FAIL_FREQ)
+                                                              : DIAG_FAIL_DAMP | DIAG_FAIL_MAC};
+    f->ngroup = 2;
+    f->group[0] = (diag_group){"cephalothorax", 5, 3.5, 0, {0}};
+    f->group[1] = (diag_group){"leg C", 5, 12.25, 5, {1, 2, 3, 4, 5.5}};
+    f->ncell = 1;
+    f->cell[0] = (diag_cell){"leg C", 50, 80, 4.5};
+    diag_patterns *p = &r->patterns;
+    p->nmode = 2;
+    p->mode[0] = (diag_shape_pattern){30.5, 1, 0.1, 0.05, 0.2, 0.3, 0.4, 0.5};
+    p->mode[1] = (diag_shape_pattern){50.5, 0, 0, 0, 0, 0, 0.6, 0.7};
+    p->frf_left_right_over_noise = 1.25;
+    p->has_leg[1] = p->has_leg[6] = 1;
+    p->leg_distal_proximal_over_noise[1] = 2.5;
+    p->leg_distal_proximal_over_noise[6] = 3.5;
+    p->damping_slope_per_100hz = -0.125;
+    return r;
+}
+
+static int write_result(const diag_result *r, const char *path, ema_error *err)
+{
+    ema_json_guard g = {0};
+    json_t *j = diag_result_json(r, &g);
+    int ok = j && ema_json_write(j, &g, path, err) == EMA_OK;
+    json_decref(j);
+    return ok;
+}
+
+/* One step of a path into the file: a key, or an index when key is NULL. */
+typedef struct {
+    const char *key;
+    size_t index;
+} step;
+
+static json_t *follow(json_t *root, const step *path, int n)
+{
+    json_t *v = root;
+    for (int k = 0; k < n && v; k++)
+        v = path[k].key ? json_object_get(v, path[k].key) : json_array_get(v, path[k].index);
+    return v;
+}
+
+typedef struct {
+    const char *dir;
+    json_t *root;
+    int tried, refused, named;
+    char first_bad[512];
+} mutation_run;
+
+/* Keys whose absence is a valid file: a group without points along it, a
+ * leg without a distal and a proximal point. */
+static int optional_key(const char *key)
+{
+    return !strcmp(key, "distal_to_proximal_over_noise") || (strlen(key) == 1 && key[0] >= 'A' &&
+                                                             key[0] <= 'H');
+}
+
+/* Apply mutation kind (0 remove the key, 1 give the value a wrong type) at
+ * path[n-1], write, read, expect a refusal naming the key. */
+static void try_mutation(mutation_run *m, const step *path, int n, int kind)
+{
+    json_t *copy = json_deep_copy(m->root);
+    json_t *parent = follow(copy, path, n - 1), *v = follow(copy, path, n);
+    const step *last = &path[n - 1];
+    char name[64];
+    if (last->key)
+        snprintf(name, sizeof name, "%s", last->key);
+    else
+        snprintf(name, sizeof name, "[%zu]", last->index);
+    if (kind == 0 && (!last->key || optional_key(last->key))) {
+        json_decref(copy);
+        return;
+    }
+    if (kind == 0)
+        json_object_del(parent, last->key);
+    else {
+        json_t *wrong = json_is_string(v) ? json_integer(7) : json_string("x");
+        if (last->key)
+            json_object_set_new(parent, last->key, wrong);
+        else
+            json_array_set_new(parent, last->index, wrong);
+    }
+    char path_s[4200];
+    snprintf(path_s, sizeof path_s, "%.4000s/mutated.json", m->dir);
+    json_dump_file(copy, path_s, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10));
+    json_decref(copy);
+    ema_error err;
+    ema_error_clear(&err);
+    diag_result *r = NULL;
+    ema_status st = diag_result_read(path_s, &r, &err);
+    m->tried++;
+    if (st != EMA_OK) {
+        m->refused++;
+        if (strstr(err.message, name) && strstr(err.file, "mutated.json"))
+            m->named++;
+        else if (!m->first_bad[0])
+            snprintf(m->first_bad, sizeof m->first_bad, "%s (%s): %.400s", name,
+                     kind ? "wrong type" : "removed", err.message);
+    } else if (!m->first_bad[0]) {
+        snprintf(m->first_bad, sizeof m->first_bad, "%s (%s): accepted", name,
+                 kind ? "wrong type" : "removed");
+    }
+    diag_result_free(r);
+}
+
+/* Every key and element below path[0..n), except inside the models (their
+ * reader, mdl_from_json, is tested with the model files). */
+static void walk(mutation_run *m, step *path, int n)
+{
+    json_t *v = follow(m->root, path, n);
+    if (json_is_object(v)) {
+        const char *key;
+        json_t *c;
+        json_object_foreach(v, key, c)
+        {
+            if (!strcmp(key, "model") || n >= 15)
+                continue;
+            path[n] = (step){key, 0};
+            if (!json_is_null(c)) {
+                try_mutation(m, path, n + 1, 0);
+                try_mutation(m, path, n + 1, 1);
+            }
+            walk(m, path, n + 1);
+        }
+    } else if (json_is_array(v)) {
+        for (size_t i = 0; i < json_array_size(v) && n < 15; i++) {
+            path[n] = (step){NULL, i};
+            try_mutation(m, path, n + 1, 1);
+            walk(m, path, n + 1);
+        }
+    }
+}
+
+static void test_round_trip(const char *dir)
+{
+    ema_error err;
+    ema_error_clear(&err);
+    diag_result *r = hand_made(&err);
+    CHECK(r != NULL, "a hand-made result (%s)", err.message);
+    if (!r)
+        return;
+    char p1[4200], p2[4200];
+    snprintf(p1, sizeof p1, "%.4000s/diagnosis.json", dir);
+    snprintf(p2, sizeof p2, "%.4000s/again.json", dir);
+    CHECK(write_result(r, p1, &err), "written (%s)", err.message);
+    diag_result *back = NULL;
+    CHECK(diag_result_read(p1, &back, &err) == EMA_OK, "read back (%s)", err.message);
+    if (back) {
+        CHECK(write_result(back, p2, &err) && tmpdir_same_text(p1, p2),
+              "write -> read -> write is byte-identical");
+        CHECK(back->verdict == DIAG_BODY_SPLIT && back->best == 0 && back->cand[0].model &&
+                  !back->cand[3].ok && !strcmp(back->cand[3].message, r->cand[3].message),
+              "verdict, best, the extended model and a failed candidate's message");
+        CHECK(back->failures.mode[1].fails == (DIAG_FAIL_UNPAIRED | DIAG_FAIL_FREQ) &&
+                  back->failures.group[1].nalong == 5 && back->patterns.has_leg[6] &&
+                  !back->patterns.has_leg[0] && !back->patterns.mode[1].has_body,
+              "failure reasons, points along a leg, legs and body patterns");
+        char *t1 = NULL, *t2 = NULL;
+        CHECK(diag_result_table(r, &t1, &err) == EMA_OK &&
+                  diag_result_table(back, &t2, &err) == EMA_OK && !strcmp(t1, t2) &&
+                  strstr(t1, "cause: body-split") && strstr(t1, "failed: LM failed"),
+              "the table is the same from the result and from the file");
+        free(t1), free(t2);
+    }
+    diag_result_free(back);
+
+    /* no extended model: "extended" and "gain" are null */
+    r->verdict = DIAG_NONE;
+    r->best = -1;
+    CHECK(write_result(r, p1, &err) && diag_result_read(p1, &back, &err) == EMA_OK &&
+              back->best == -1 && write_result(back, p2, &err) && tmpdir_same_text(p1, p2),
+          "a verdict without an extended model round-trips (%s)", err.message);
+    diag_result_free(back);
+    back = NULL;
+    r->verdict = DIAG_BODY_SPLIT;
+    r->best = 0;
+    CHECK(write_result(r, p1, &err), "written again");
+
+    json_error_t je;
+    mutation_run m = {.dir = dir, .root = json_load_file(p1, 0, &je)};
+    step path[16];
+    if (m.root)
+        walk(&m, path, 0);
+    CHECK(m.tried > 300 && m.refused == m.tried,
+          "every removed or mistyped key refused: %d of %d%s%s", m.refused, m.tried,
+          m.first_bad[0] ? "; first not: " : "", m.first_bad);
+    CHECK(m.named == m.refused, "each refusal names the file and the key: %d of %d%s%s",
+          m.named, m.refused, m.first_bad[0] ? "; first not: " : "", m.first_bad);
+    json_decref(m.root);
+
+    /* a candidate's status that is not a string: the table reader used to
+     * pass NULL to strcmp */
+    char *text = tmpdir_slurp(p1);
+    char *at = text ? strstr(text, "\"status\": \"ok\"") : NULL;
+    if (at) {
+        memcpy(at, "\"status\": 5   ", strlen("\"status\": \"ok\""));
+        tmpdir_write(p1, text);
+    }
+    char *table = NULL;
+    ema_status st = diag_stage_table(dir, &table, &err);
+    CHECK(at && st == EMA_EFORMAT && strstr(err.message, "candidates[0].status") &&
+              strstr(err.file, "diagnosis.json") && !table,
+          "a non-string status is refused: %s: %s", err.file, err.message);
+    free(table);
+    free(text);
+    diag_result_free(r);
+}
+
+/* The improvement statistic against the obvious two-pass formula. */
+static void test_z(uint64_t *rng)
+{
+    enum { N = 40 };
+    double eb[N], ec[N];
+    unsigned char use[N];
+    for (int trial = 0; trial < 20; trial++) {
+        int n = 0;
+        double sum = 0;
+        for (int o = 0; o < N; o++) {
+            eb[o] = 0.1 + th_rand_uniform(rng);
+            ec[o] = eb[o] - (0.05 + 0.1 * th_rand_normal(rng));
+            use[o] = th_rand_uniform(rng) < 0.8;
+            if (use[o])
+                sum += eb[o] - ec[o], n++;
+        }
+        double mean = sum / n, ss = 0;
+        for (int o = 0; o < N; o++)
+            if (use[o])
+                ss += (eb[o] - ec[o] - mean) * (eb[o] - ec[o] - mean);
+        double z = mean / sqrt(ss / (n - 1) / n);
+        CHECK_CLOSE(diag_improvement_z(eb, ec, use, N), z, 1e-9 * fabs(z),
+                    "z against the two-pass formula (trial %d, %d points)", trial, n);
+    }
+    memset(use, 0, sizeof use);
+    use[3] = 1;
+    CHECK(diag_improvement_z(eb, ec, use, N) == 0,
+          "one held-out point gives no significance (z %g)", diag_improvement_z(eb, ec, use, N));
+    for (int o = 0; o < N; o++)
+        ec[o] = eb[o] - 0.25, use[o] = 1;
+    CHECK(diag_improvement_z(eb, ec, use, N) == 0,
+          "differences without spread give no significance, not z = 1000 (z %g)",
+          diag_improvement_z(eb, ec, use, N));
+}
+
+int main(void)
+{
+    uint64_t rng = th_seed("test_diag_json", 14);
+    char dir[4096];
+    if (tmpdir_make("ema_test_diag_json", dir, sizeof dir) != 0) {
+        CHECK(0, "temporary folder");
+        return th_done();
+    }
+    test_round_trip(dir);
+    test_z(&rng);
+    tmpdir_remove(dir);
+    return th_done();
+}
