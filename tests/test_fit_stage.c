@@ -154,6 +154,61 @@ int main(void)
           "diagnosis table text");
     free(table);
 
+    /* the typed reader on the stage's file: write -> read -> write */
+    diag_result *dr = NULL;
+    char again[4300];
+    snprintf(again, sizeof again, "%s/diagnosis_again.json", tmp);
+    CHECK(diag_result_read(path, &dr, &err) == EMA_OK, "diagnosis.json reads (%s)", err.message);
+    if (dr) {
+        ema_json_guard g = {0};
+        json_t *j = diag_result_json(dr, &g);
+        CHECK(j && ema_json_write(j, &g, again, &err) == EMA_OK && tmpdir_same_text(path, again),
+              "diagnosis.json: write -> read -> write is byte-identical");
+        json_decref(j);
+    }
+    diag_result_free(dr);
+
+    /* the diagnosis in memory, without JSON: the same result as the stage */
+    fit_inputs in;
+    char fitjson[4300];
+    snprintf(fitjson, sizeof fitjson, "%s/fit.json", out);
+    mdl_model *start = mdl_read_file(fitjson, &err);
+    dr = NULL;
+    if (start && fit_inputs_load(out, NULL, 1, dp.max_lines, &in, &err) == EMA_OK) {
+        st = diag_run(&in, start, &dp, &dr, &err);
+        CHECK(st == EMA_OK && dr, "diag_run in memory (%s)", st ? err.message : "ok");
+        if (dr) {
+            int best = -1, nok = 0;
+            for (int c = 0; c < DIAG_NCANDIDATES; c++)
+                if (dr->cand[c].ok) {
+                    nok++;
+                    if (best < 0 || dr->cand[c].E_heldout < dr->cand[best].E_heldout)
+                        best = c;
+                    CHECK_CLOSE(dr->cand[c].z,
+                                diag_improvement_z(dr->base_e_pt, dr->cand[c].e_pt, dr->test_ok,
+                                                   dr->npoint),
+                                1e-12, "candidate %d: z from its per-point errors", c);
+                }
+            int held = 0;
+            for (int o = 0; o < dr->npoint; o++)
+                held += dr->test_ok[o];
+            CHECK(best == dr->best && held == dr->heldout_points && nok > 0,
+                  "best = lowest held-out error (%d, %d); %d held-out points", best, dr->best,
+                  held);
+            ema_json_guard g = {0};
+            json_t *j = diag_result_json(dr, &g);
+            CHECK(j && ema_json_write(j, &g, again, &err) == EMA_OK &&
+                      tmpdir_same_text(path, again),
+                  "diag_run's result is what the stage wrote");
+            json_decref(j);
+        }
+        fit_inputs_free(&in);
+    } else {
+        CHECK(0, "inputs for diag_run (%s)", err.message);
+    }
+    diag_result_free(dr);
+    mdl_free(start);
+
     /* bad inputs, one each */
     copy_dir(out, bad);
     drop(bad, "modes.json");
