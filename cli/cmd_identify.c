@@ -91,22 +91,17 @@ int ema_cmd_identify(int argc, char **argv)
              "stabilisation.csv in %s", nmode, p.f_lo_hz, p.f_hi_hz, argv[optind]);
     /* the table a technician checks, from the file just written */
     char path[EMA_PATH_MAX];
-    json_t *j = NULL;
-    if (!cli_quiet && !ema_path_join(path, sizeof path, argv[optind], "modes.json", &err))
-        j = ema_json_read(path, &err);
-    json_t *modes = j ? json_object_get(j, "modes") : NULL;
-    if (json_array_size(modes))
+    idf_modes_file *mf = NULL;
+    if (!cli_quiet && !ema_path_join(path, sizeof path, argv[optind], "modes.json", &err) &&
+        idf_modes_read(path, &mf, &err) != EMA_OK)
+        return cli_fail(&err);
+    if (mf && mf->res.nmode)
         cli_note("  mode  f (Hz)    zeta     MPC    MPD (deg)  +-f (Hz)");
-    for (size_t q = 0; q < json_array_size(modes); q++) {
-        json_t *m = json_array_get(modes, q);
-        cli_note("  %4zu  %8.3f  %6.4f  %5.3f  %9.1f  %8.3f%s", q + 1,
-                 json_real_value(json_object_get(m, "frequency_hz")),
-                 json_real_value(json_object_get(m, "damping_ratio")),
-                 json_real_value(json_object_get(m, "mpc")),
-                 json_real_value(json_object_get(m, "mpd_deg")),
-                 json_real_value(json_object_get(json_object_get(m, "uncertainty"), "std_frequency_hz")),
-                 json_is_true(json_object_get(m, "forced")) ? "  (--pick)" : "");
+    for (int q = 0; mf && q < mf->res.nmode; q++) {
+        const idf_mode *m = &mf->res.modes[q];
+        cli_note("  %4d  %8.3f  %6.4f  %5.3f  %9.1f  %8.3f%s", q + 1, m->freq_hz, m->zeta, m->mpc,
+                 m->mpd_deg, m->std_f_hz, m->forced ? "  (--pick)" : "");
     }
-    json_decref(j);
+    idf_modes_free(mf);
     return EMA_EXIT_OK;
 }

@@ -162,12 +162,11 @@ static int model_tune(void)
     for (int r = 0; r < rep.nmode; r++)
         printf("%d,%.2f,%.3f,%.3f,%.4f\n", r + 1, tp.f_hz[r], rep.f_hz[r], tp.zeta[r],
                rep.zeta[r]);
-    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
     printf("i_pitch = %.6g kg m^2\n", p.i_pitch);
     for (int q = 0; q < MDL_NPAIR; q++)
         printf("%s: k_leg = %.6g N/m, c_leg = %.6g N s/m, k_ground = %.6g N/m, "
                "c_ground = %.6g N s/m\n",
-               pair[q], p.k_leg[q], p.c_leg[q], p.k_ground[q], p.c_ground[q]);
+               mdl_pair_names[q], p.k_leg[q], p.c_leg[q], p.k_ground[q], p.c_ground[q]);
     return EMA_EXIT_OK;
 }
 

@@ -101,25 +101,30 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     if (!run)
         return err->code;
     json_t *modes = json_array();
-    if (!ema_path_join(path, sizeof path, out_dir, "modes.json", err)) {
-        json_t *m = ema_json_read(path, err);
-        size_t i;
-        json_t *mode;
-        json_array_foreach(json_object_get(m, "modes"), i, mode)
-            json_array_append_new(modes, json_pack("{s:O,s:O}", "frequency_hz",
-                                                   json_object_get(mode, "frequency_hz"),
-                                                   "damping_ratio",
-                                                   json_object_get(mode, "damping_ratio")));
-        json_decref(m);
-    }
+    idf_modes_file *mf = NULL;
+    if (!(st = ema_path_join(path, sizeof path, out_dir, "modes.json", err)))
+        st = idf_modes_read(path, &mf, err);
+    for (int i = 0; !st && i < mf->res.nmode; i++)
+        json_array_append_new(modes, json_pack("{s:f,s:f}", "frequency_hz",
+                                               mf->res.modes[i].freq_hz, "damping_ratio",
+                                               mf->res.modes[i].zeta));
+    idf_modes_free(mf);
     json_object_set_new(run, "modes", modes);
-    if (!ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)) {
-        json_t *d = ema_json_read(path, err);
-        if (d) {
-            json_object_set(run, "cause", json_object_get(d, "cause"));
-            json_object_set(run, "gain", json_object_get(d, "gain"));
-        }
-        json_decref(d);
+    diag_result *d = NULL;
+    if (!st && !(st = ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)))
+        st = diag_result_read(path, &d, err);
+    if (!st) {
+        /* the gain object as diagnosis.json has it */
+        ema_json_guard g = {0};
+        json_t *dj = diag_result_json(d, &g);
+        json_object_set_new(run, "cause", json_string(diag_verdict_name(d->verdict)));
+        json_object_set(run, "gain", dj ? json_object_get(dj, "gain") : json_null());
+        json_decref(dj);
+    }
+    diag_result_free(d);
+    if (st) {
+        json_decref(run);
+        return st;
     }
     json_object_set_new(run, "out_dir", json_string(out_dir));
     int bad = json_dumpf(run, stdout, JSON_INDENT(2) | JSON_PRESERVE_ORDER) != 0 ||

@@ -3,6 +3,7 @@
 
 #include <limits.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -139,5 +140,42 @@ ema_status ema_jin_elem_object(const json_t *a, size_t i, const char *file, cons
     *v = json_array_get(a, i);
     if (!json_is_object(*v))
         return wrong(file, at, NULL, (long)i, "an object", err);
+    return EMA_OK;
+}
+
+ema_status ema_jin_bad(const char *file, const char *at, const char *key, ema_error *err,
+                       const char *fmt, ...)
+{
+    char p[512], what[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(what, sizeof what, fmt, ap);
+    va_end(ap);
+    return ema_error_set(err, EMA_ERANGE, file, 0, "%s: %s",
+                         key ? ema_jin_path(p, sizeof p, at, key, 0) : at, what);
+}
+
+ema_status ema_jin_array_max(const json_t *o, const char *key, const char *file, const char *at,
+                             size_t max, const json_t **v, int *count, ema_error *err)
+{
+    size_t n;
+    ema_status st = ema_jin_array(o, key, file, at, v, &n, err);
+    if (st)
+        return st;
+    if (n > max)
+        return ema_jin_bad(file, at, key, err, "%zu elements, at most %zu", n, max);
+    *count = (int)n;
+    return EMA_OK;
+}
+
+ema_status ema_jin_word(const json_t *o, const char *key, const char *file, const char *at,
+                        const char *want, ema_error *err)
+{
+    char buf[1024];
+    ema_status st = ema_jin_string(o, key, file, at, buf, sizeof buf, err);
+    if (st)
+        return st;
+    if (strcmp(buf, want))
+        return ema_jin_bad(file, at, key, err, "\"%.200s\", expected \"%.200s\"", buf, want);
     return EMA_OK;
 }

@@ -46,6 +46,24 @@ ema_status ema_jin_elem_real(const json_t *a, size_t i, const char *file, const 
 ema_status ema_jin_elem_object(const json_t *a, size_t i, const char *file, const char *at,
                                const json_t **v, ema_error *err);
 
+/* An array of at most max elements; *count gets its length.  EMA_ERANGE
+ * when longer. */
+ema_status ema_jin_array_max(const json_t *o, const char *key, const char *file, const char *at,
+                             size_t max, const json_t **v, int *count, ema_error *err);
+
+/* A string that must be exactly want (the fixed texts a file carries). */
+ema_status ema_jin_word(const json_t *o, const char *key, const char *file, const char *at,
+                        const char *want, ema_error *err);
+
+/* EMA_ERANGE "at.key: <what>" (key may be NULL: at alone), for values of
+ * the right type that a reader refuses. */
+ema_status ema_jin_bad(const char *file, const char *at, const char *key, ema_error *err,
+                       const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 5, 6)))
+#endif
+    ;
+
 /* at + "." + key (or key alone when at is empty) into buf[n]; "[i]" when
  * key is NULL.  Returns buf. */
 char *ema_jin_path(char *buf, size_t n, const char *at, const char *key, long i);

@@ -48,6 +48,12 @@ typedef struct {
 
 diag_params diag_default_params(void);
 
+/* EMA_OK when candidate model c and baseline b have every parameter role
+ * the candidate's start from the baseline (and the baseline's refit from
+ * the candidate) maps; otherwise EMA_EARG naming the missing role. */
+ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_model *b,
+                            ema_error *err);
+
 enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
 
 /* The decision rule on held-out errors: E_base the baseline's, F the noise

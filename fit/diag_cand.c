@@ -103,18 +103,65 @@ void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, co
     memcpy(mr->pr, mr->r->pair, sizeof mr->pr);
 }
 
-/* Value of a baseline parameter by name; NAN when absent. */
-static double base_value(const mdl_model *b, const char *name)
+/* Roles the maps below use. */
+static mdl_role role(mdl_part_role part, mdl_quantity q, unsigned motion, int pair)
 {
-    int j = mdl_param_find(b, name);
-    return j >= 0 ? mdl_param_get(b, j) : NAN;
+    return mdl_role_make(part, q, motion, pair, -1);
 }
 
-static void set_if(mdl_model *m, const char *name, double v)
+/* Value of the parameter with role r; NAN when the model has none. */
+static double value(const mdl_model *m, mdl_role r)
 {
-    int j = mdl_param_find(m, name);
+    int j = mdl_param_find_role(m, &r);
+    return j >= 0 ? mdl_param_get(m, j) : NAN;
+}
+
+static void set_if(mdl_model *m, mdl_role r, double v)
+{
+    int j = mdl_param_find_role(m, &r);
     if (j >= 0 && isfinite(v) && v > 0)
         mdl_param_set(m, j, v, NULL);
+}
+
+static int is_spring_of(const mdl_role *r, mdl_part_role part)
+{
+    return r->part == part && r->quantity == MDL_Q_STIFFNESS;
+}
+
+/* The pedicel's and the knees' springs and dampers: the extension's own
+ * resonances. */
+static int is_extension_spring(const mdl_role *r)
+{
+    return is_spring_of(r, MDL_ROLE_PEDICEL) || is_spring_of(r, MDL_ROLE_KNEE);
+}
+
+static int is_extension_damper(const mdl_role *r)
+{
+    return (r->part == MDL_ROLE_PEDICEL || r->part == MDL_ROLE_KNEE) &&
+           r->quantity == MDL_Q_DAMPING;
+}
+
+/* The split body starts with the baseline's mass in the builder's shares
+ * and the baseline's inertias scaled from the builder's. */
+static void start_split_body(mdl_model *c, const mdl_model *b, double mc, double ma)
+{
+    mdl_spider_params def;
+    mdl_spider_default_params(&def);
+    double mb = value(b, role(MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ip = value(b, role(MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_PITCH, -1));
+    double ir = value(b, role(MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_ROLL, -1));
+    if (!isfinite(mc) || !isfinite(ma) || !isfinite(mb))
+        return;
+    double f = mb / (mc + ma);
+    set_if(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), mc * f);
+    set_if(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), ma * f);
+    static const mdl_part_role half[2] = {MDL_ROLE_CEPH, MDL_ROLE_ABD};
+    for (int k = 0; k < 2; k++) {
+        mdl_role rp = role(half[k], MDL_Q_INERTIA, MDL_DOF_PITCH, -1);
+        mdl_role rr = role(half[k], MDL_Q_INERTIA, MDL_DOF_ROLL, -1);
+        set_if(c, rp, value(c, rp) * ip / def.i_pitch);
+        set_if(c, rr, value(c, rr) * ir / def.i_roll);
+    }
 }
 
 /* Start a candidate at the calibrated baseline: copy the parameters both
@@ -124,60 +171,39 @@ static void set_if(mdl_model *m, const char *name, double v)
  * the baseline's masses and inertias; neutral extension values stay). */
 static void start_from_baseline(mdl_model *c, const mdl_model *b)
 {
-    mdl_spider_params def;
-    mdl_spider_default_params(&def);
-    double mb = base_value(b, "m_body"), ip = base_value(b, "i_pitch"), ir = base_value(b, "i_roll");
     /* the candidate's own defaults, before copying, give its split shares */
-    double mc = base_value(c, "m_ceph"), ma = base_value(c, "m_abd");
+    double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ma = value(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
     double mleg_def[MDL_NPAIR], mdist_def[MDL_NPAIR];
-    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
-    char name[MDL_NAME_MAX];
     for (int k = 0; k < MDL_NPAIR; k++) {
-        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
-        mleg_def[k] = base_value(c, name);
-        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
-        mdist_def[k] = base_value(c, name);
+        mleg_def[k] = value(c, role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
+        mdist_def[k] = value(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
     }
     mdl_params_copy_by_name(c, b);
-    if (isfinite(mc) && isfinite(ma) && isfinite(mb)) {
-        double f = mb / (mc + ma);
-        set_if(c, "m_ceph", mc * f);
-        set_if(c, "m_abd", ma * f);
-        static const char *const ipn[2] = {"i_pitch_ceph", "i_pitch_abd"};
-        static const char *const irn[2] = {"i_roll_ceph", "i_roll_abd"};
-        for (int k = 0; k < 2; k++) {
-            set_if(c, ipn[k], base_value(c, ipn[k]) * ip / def.i_pitch);
-            set_if(c, irn[k], base_value(c, irn[k]) * ir / def.i_roll);
-        }
-    }
+    start_split_body(c, b, mc, ma);
     for (int k = 0; k < MDL_NPAIR; k++) {
         if (!isfinite(mdist_def[k]))
             continue;
-        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
-        double mtot = base_value(b, name), share = mleg_def[k] / (mleg_def[k] + mdist_def[k]);
-        set_if(c, name, mtot * share);
-        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
-        set_if(c, name, mtot * (1 - share));
+        mdl_role rl = role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k);
+        double mtot = value(b, rl), share = mleg_def[k] / (mleg_def[k] + mdist_def[k]);
+        set_if(c, rl, mtot * share);
+        set_if(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k), mtot * (1 - share));
     }
     /* pedicel and knees start stiff (near the top of their boxes), so the
      * split body and the segmented legs start close to the rigid baseline */
     for (int j = 0; j < mdl_nparam(c); j++) {
         const mdl_param *pi = mdl_param_info(c, j);
-        if (!strncmp(pi->name, "k_knee", 6) || !strcmp(pi->name, "k_ped") ||
-            !strcmp(pi->name, "kp_ped") || !strcmp(pi->name, "kr_ped"))
+        if (is_extension_spring(&pi->role))
             mdl_param_set(c, j, sqrt(pi->value * pi->hi), NULL);
     }
-    /* asymmetric: every per-leg parameter from its mirrored pair */
+    /* asymmetric: every per-leg parameter from its mirrored pair's */
     for (int j = 0; j < mdl_nparam(c); j++) {
         const mdl_param *pi = mdl_param_info(c, j);
-        const char *us = strrchr(pi->name, '_');
-        if (!us || mdl_param_find(b, pi->name) >= 0)
+        if (pi->role.leg < 0 || mdl_param_find_role(b, &pi->role) >= 0)
             continue;
-        int leg = mdl_leg_index(us + 1);
-        if (leg < 0 || strlen(us + 1) != 3)
-            continue;
-        snprintf(name, sizeof name, "%.*s_%s", (int)(us - pi->name), pi->name, us + 2);
-        double v = base_value(b, name);
+        mdl_role pair = pi->role;
+        pair.leg = -1;
+        double v = value(b, pair);
         if (isfinite(v))
             mdl_param_set(c, j, v, NULL);
     }
@@ -191,29 +217,29 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
 void diag_project_to_baseline(mdl_model *b, const mdl_model *c)
 {
     mdl_params_copy_by_name(b, c);
-    double mc = base_value(c, "m_ceph"), ma = base_value(c, "m_abd");
-    set_if(b, "m_body", mc + ma);
-    char name[MDL_NAME_MAX], lname[MDL_NAME_MAX], rname[MDL_NAME_MAX];
+    double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ma = value(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    set_if(b, role(MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), mc + ma);
+    /* a pair's parameter from its left and right legs' */
     for (int j = 0; j < mdl_nparam(b); j++) {
-        const char *n = mdl_param_info(b, j)->name;
-        if (mdl_param_find(c, n) >= 0)
+        const mdl_param *pi = mdl_param_info(b, j);
+        if (pi->role.pair < 0 || pi->role.leg >= 0 || mdl_param_find_role(c, &pi->role) >= 0)
             continue;
-        const char *us = strrchr(n, '_');
-        if (!us)
-            continue;
-        /* left/right copies are named with l or r before the pair: k_leg_lf1 */
-        snprintf(lname, sizeof lname, "%.*s_l%s", (int)(us - n), n, us + 1);
-        snprintf(rname, sizeof rname, "%.*s_r%s", (int)(us - n), n, us + 1);
-        double vl = base_value(c, lname), vr = base_value(c, rname);
-        if (isfinite(vl) && isfinite(vr) && vl > 0 && vr > 0)
-            mdl_param_set(b, j, sqrt(vl * vr), NULL);
+        double v[2] = {NAN, NAN};
+        int side = 0;
+        for (int l = 0; l < MDL_NLEG && side < 2; l++)
+            if (mdl_leg_pair[l] == pi->role.pair) {
+                mdl_role one = pi->role;
+                one.leg = l;
+                v[side++] = value(c, one);
+            }
+        if (isfinite(v[0]) && isfinite(v[1]) && v[0] > 0 && v[1] > 0)
+            mdl_param_set(b, j, sqrt(v[0] * v[1]), NULL);
     }
-    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
     for (int k = 0; k < MDL_NPAIR; k++) {
-        snprintf(name, sizeof name, "m_dist_%s", pair[k]);
-        double md = base_value(c, name);
-        snprintf(name, sizeof name, "m_leg_%s", pair[k]);
-        set_if(b, name, base_value(c, name) + md);
+        mdl_role rl = role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k);
+        double md = value(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
+        set_if(b, rl, value(c, rl) + md);
     }
 }
 
@@ -229,16 +255,84 @@ static int has_soft_start(diag_candidate c)
 static void soften(mdl_model *m, const double *defaults)
 {
     for (int j = 0; j < mdl_nparam(m); j++) {
-        const char *n = mdl_param_info(m, j)->name;
-        int spring = !strncmp(n, "k_knee", 6) || !strcmp(n, "k_ped") || !strcmp(n, "kp_ped") ||
-                     !strcmp(n, "kr_ped");
-        int damper = !strncmp(n, "c_knee", 6) || !strcmp(n, "c_ped") || !strcmp(n, "cp_ped") ||
-                     !strcmp(n, "cr_ped");
-        if (spring)
+        const mdl_role *r = &mdl_param_info(m, j)->role;
+        if (is_extension_spring(r))
             mdl_param_set(m, j, 0.5 * defaults[j], NULL);
-        else if (damper)
+        else if (is_extension_damper(r))
             mdl_param_set(m, j, defaults[j], NULL);
     }
+}
+
+/* Every role the maps above use for candidate ci, in the candidate (c)
+ * and in the baseline (b). */
+ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_model *b,
+                            ema_error *err)
+{
+    enum { MAXR = 64 };
+    mdl_role need[MAXR];
+    int of_cand[MAXR]; /* 1: needed in the candidate, 0: in the baseline */
+    int n = 0;
+#define NEED(cand, part, q, motion, pair, leg)                                                \
+    (need[n] = mdl_role_make(part, q, motion, pair, leg), of_cand[n++] = (cand))
+    NEED(0, MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1, -1);
+    NEED(0, MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_PITCH, -1, -1);
+    NEED(0, MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_ROLL, -1, -1);
+    for (int k = 0; k < MDL_NPAIR; k++)
+        NEED(0, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+    static const unsigned motion[3] = {MDL_DOF_BOUNCE, MDL_DOF_PITCH, MDL_DOF_ROLL};
+    switch (ci) {
+    case DIAG_BODY_SPLIT:
+        for (int h = 0; h < 2; h++) {
+            mdl_part_role half = h ? MDL_ROLE_ABD : MDL_ROLE_CEPH;
+            NEED(1, half, MDL_Q_MASS, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, half, MDL_Q_INERTIA, MDL_DOF_PITCH, -1, -1);
+            NEED(1, half, MDL_Q_INERTIA, MDL_DOF_ROLL, -1, -1);
+        }
+        for (int k = 0; k < 3; k++) {
+            NEED(1, MDL_ROLE_PEDICEL, MDL_Q_STIFFNESS, motion[k], -1, -1);
+            NEED(1, MDL_ROLE_PEDICEL, MDL_Q_DAMPING, motion[k], -1, -1);
+        }
+        break;
+    case DIAG_LEG_FLEXIBILITY:
+        for (int k = 0; k < MDL_NPAIR; k++) {
+            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_KNEE, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_KNEE, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, -1);
+        }
+        break;
+    case DIAG_BILATERAL_ASYMMETRY:
+        for (int l = 0; l < MDL_NLEG; l++) {
+            int k = mdl_leg_pair[l];
+            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
+        }
+        break;
+    case DIAG_FREQ_DAMPING:
+        for (int k = 0; k < MDL_NPAIR; k++) {
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_FRAC_COEFF, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_FRAC_ORDER, MDL_DOF_BOUNCE, k, -1);
+        }
+        break;
+    case DIAG_NON_UNIFORM_INPUT:
+        NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE, -1, -1);
+        break;
+    case DIAG_NCANDIDATES:
+        break;
+    }
+#undef NEED
+    for (int i = 0; i < n; i++)
+        if (mdl_param_find_role(of_cand[i] ? c : b, &need[i]) < 0) {
+            char t[128];
+            return ema_error_set(err, EMA_EARG, NULL, 0, "%s: the %s has no parameter for %s",
+                                 diag_candidate_name(ci), of_cand[i] ? "candidate" : "baseline",
+                                 mdl_role_text(&need[i], t, (int)sizeof t));
+        }
+    return EMA_OK;
 }
 
 /* A new model of candidate ci for in's geometry, started at the fitted
@@ -252,6 +346,10 @@ static mdl_model *start_candidate(diag_candidate ci, const mdl_model *from, cons
     mdl_model *m = fit_inputs_model(in, &o, err);
     if (!m)
         return NULL;
+    if (diag_check_roles(ci, m, from, err) != EMA_OK) {
+        mdl_free(m);
+        return NULL;
+    }
     if (defaults) {
         if (!(*defaults = malloc((size_t)mdl_nparam(m) * sizeof **defaults))) {
             mdl_free(m);

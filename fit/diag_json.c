@@ -298,32 +298,13 @@ typedef struct {
             return st_;                                                                     \
     } while (0)
 
-static ema_status bad_value(const rd *c, const char *at, const char *key, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 4, 5)))
-#endif
-    ;
-static ema_status bad_value(const rd *c, const char *at, const char *key, const char *fmt, ...)
-{
-    char p[512], what[512];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(what, sizeof what, fmt, ap);
-    va_end(ap);
-    return ema_error_set(c->err, EMA_ERANGE, c->file, 0, "%s: %s",
-                         key ? ema_jin_path(p, sizeof p, at, key, 0) : at, what);
-}
+#define bad_value(c, at, key, ...) ema_jin_bad((c)->file, at, key, (c)->err, __VA_ARGS__)
 
 /* An array of at most max elements. */
 static ema_status read_array(const rd *c, const json_t *o, const char *key, const char *at,
                              size_t max, const json_t **a, int *n)
 {
-    size_t cnt;
-    TRY(ema_jin_array(o, key, c->file, at, a, &cnt, c->err));
-    if (cnt > max)
-        return bad_value(c, at, key, "%zu elements, at most %zu", cnt, max);
-    *n = (int)cnt;
-    return EMA_OK;
+    return ema_jin_array_max(o, key, c->file, at, max, a, n, c->err);
 }
 
 /* Element i of a as an object, with its path in at_i. */
@@ -413,11 +394,7 @@ static ema_status read_gain(const rd *c, const json_t *o, const char *at, int nm
 static ema_status read_word(const rd *c, const json_t *o, const char *key, const char *at,
                             const char *want)
 {
-    char buf[256];
-    TRY(ema_jin_string(o, key, c->file, at, buf, sizeof buf, c->err));
-    if (strcmp(buf, want))
-        return bad_value(c, at, key, "\"%s\", expected \"%s\"", buf, want);
-    return EMA_OK;
+    return ema_jin_word(o, key, c->file, at, want, c->err);
 }
 
 static ema_status read_candidate(const rd *c, const json_t *o, const char *at, int ci,

@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "acq_session.h"
+#include "identify.h"
 #include "json_out.h"
 #include "uff.h"
 
@@ -74,75 +75,37 @@ static int choose_lines(const uff_58 *r, const double band[2], int max_lines, lo
     return 0;
 }
 
-static ema_status read_modes(const char *path, fit_inputs *in, ema_error *err)
+/* The identified modes of m (read from path) on in's points. */
+static ema_status take_modes(const char *path, const idf_modes_file *m, fit_inputs *in,
+                             ema_error *err)
 {
-    json_t *root = ema_json_read(path, err);
-    if (!root)
-        return err ? err->code : EMA_EIO;
-    ema_status st = EMA_OK;
-    json_t *spec = json_object_get(root, "specimen"), *band = json_object_get(root, "band_hz");
-    json_t *modes = json_object_get(root, "modes");
-    if (json_is_string(spec))
-        snprintf(in->specimen, sizeof in->specimen, "%s", json_string_value(spec));
-    in->band_hz[0] = 20, in->band_hz[1] = 200;
-    if (json_is_array(band) && json_array_size(band) == 2) {
-        in->band_hz[0] = json_number_value(json_array_get(band, 0));
-        in->band_hz[1] = json_number_value(json_array_get(band, 1));
-    }
-    if (!json_is_array(modes)) {
-        st = ema_error_set(err, EMA_EMISSING, path, 0, "no \"modes\" array");
-        goto out;
-    }
-    if (!(in->band_hz[1] > in->band_hz[0])) {
-        st = ema_error_set(err, EMA_ERANGE, path, 0, "band_hz [%g, %g] is empty", in->band_hz[0],
-                           in->band_hz[1]);
-        goto out;
-    }
-    size_t nm = json_array_size(modes);
-    in->nmode = nm > FIT_MAX_MODES ? FIT_MAX_MODES : (int)nm;
+    const idf_result *r = &m->res;
+    in->nmode = r->nmode > FIT_MAX_MODES ? FIT_MAX_MODES : r->nmode;
     in->shape = calloc((size_t)in->nmode * (size_t)in->npoint + 1, sizeof *in->shape);
-    if (!in->shape) {
-        st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-        goto out;
-    }
-    for (int i = 0; i < in->nmode; i++) {
-        json_t *m = json_array_get(modes, (size_t)i);
-        json_t *f = json_object_get(m, "frequency_hz"), *z = json_object_get(m, "damping_ratio");
-        json_t *mpc = json_object_get(m, "mpc"), *sh = json_object_get(m, "shape");
-        if (!json_is_number(f) || !json_is_number(z) || !json_is_object(sh)) {
-            st = ema_error_set(err, EMA_EFORMAT, path, 0,
-                               "mode %d needs frequency_hz, damping_ratio and shape", i + 1);
-            goto out;
-        }
-        in->f_hz[i] = json_number_value(f);
-        in->zeta[i] = json_number_value(z);
-        in->mpc[i] = json_is_number(mpc) ? json_number_value(mpc) : 1.0;
-        if (!(in->f_hz[i] > 0) || !(in->zeta[i] > 0) || !isfinite(in->f_hz[i]) ||
-            !isfinite(in->zeta[i])) {
+    if (!in->shape)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    /* the shape's points in frf.uff order; a point without a usable FRF is
+     * left out, one frf.uff has and the shape lacks gets 0 */
+    int *at = malloc(((size_t)r->no + 1) * sizeof *at);
+    if (!at)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    for (int q = 0; q < r->no; q++)
+        at[q] = find_point(in, m->point[q]);
+    ema_status st = EMA_OK;
+    for (int i = 0; i < in->nmode && st == EMA_OK; i++) {
+        const idf_mode *md = &r->modes[i];
+        in->f_hz[i] = md->freq_hz;
+        in->zeta[i] = md->zeta;
+        in->mpc[i] = md->mpc;
+        if (!(in->f_hz[i] > 0) || !(in->zeta[i] > 0))
             st = ema_error_set(err, EMA_ERANGE, path, 0,
-                               "mode %d: frequency %g Hz and damping ratio %g must be > 0", i + 1,
+                               "modes[%d]: frequency %g Hz and damping ratio %g must be > 0", i,
                                in->f_hz[i], in->zeta[i]);
-            goto out;
-        }
-        const char *key;
-        json_t *v;
-        json_object_foreach(sh, key, v)
-        {
-            int o = find_point(in, key);
-            if (o < 0)
-                continue; /* a point without a usable FRF */
-            if (!json_is_array(v) || json_array_size(v) != 2) {
-                st = ema_error_set(err, EMA_EFORMAT, path, 0,
-                                   "mode %d: shape value of %s is not [re, im]", i + 1, key);
-                goto out;
-            }
-            in->shape[(size_t)i * in->npoint + o] =
-                json_number_value(json_array_get(v, 0)) +
-                I * json_number_value(json_array_get(v, 1));
-        }
+        for (int q = 0; q < r->no && st == EMA_OK; q++)
+            if (at[q] >= 0)
+                in->shape[(size_t)i * in->npoint + at[q]] = md->shape[q];
     }
-out:
-    json_decref(root);
+    free(at);
     return st;
 }
 
@@ -165,6 +128,12 @@ static ema_status read_frf(const char *path, int max_lines, fit_inputs *in, long
         const uff_58 *r = uff_get_58(u, (size_t)i);
         if (!r->is_complex || r->func_type != 5)
             continue;
+        if (r->num_pts < 2) {
+            st = ema_error_set(err, EMA_EFORMAT, path, uff_line(u, (size_t)i),
+                               "a transmissibility with %ld line(s): at least two are needed",
+                               r->num_pts);
+            goto out;
+        }
         if (!r0) {
             r0 = r;
             if (choose_lines(r, in->band_hz, max_lines, first, step, &in->nfreq) < 0) {
@@ -358,22 +327,19 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     long first = 0, step = 1, num_pts = 0;
     if (max_lines < 8)
         max_lines = 8;
-    in->band_hz[0] = 20, in->band_hz[1] = 200;
-    /* the band first (modes.json), then the points (frf.uff), then the shapes */
-    ema_status st = ema_path_join(path, sizeof path, out_dir, "modes.json", err);
-    json_t *mj = st ? NULL : ema_json_read(path, err);
-    if (!mj) {
-        fit_inputs_free(in);
-        return err ? err->code : EMA_EIO;
-    }
-    json_t *band = json_object_get(mj, "band_hz");
-    if (json_is_array(band) && json_array_size(band) == 2) {
-        in->band_hz[0] = json_number_value(json_array_get(band, 0));
-        in->band_hz[1] = json_number_value(json_array_get(band, 1));
-    }
-    json_decref(mj);
+    /* modes.json once: its band chooses the lines, its shapes go onto
+     * frf.uff's points */
+    idf_modes_file *modes = NULL;
+    char modes_path[EMA_PATH_MAX];
+    ema_status st = ema_path_join(modes_path, sizeof modes_path, out_dir, "modes.json", err);
     if (!st)
+        st = idf_modes_read(modes_path, &modes, err);
+    if (!st) {
+        in->band_hz[0] = modes->band_hz[0], in->band_hz[1] = modes->band_hz[1];
+        if (!in->specimen[0])
+            snprintf(in->specimen, sizeof in->specimen, "%s", modes->specimen);
         st = ema_path_join(path, sizeof path, out_dir, "frf.uff", err);
+    }
     if (!st)
         st = read_frf(path, max_lines, in, &first, &step, &num_pts, err);
     if (!st)
@@ -381,9 +347,8 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     if (!st)
         st = read_coherence(path, first, step, num_pts, in, err);
     if (!st)
-        st = ema_path_join(path, sizeof path, out_dir, "modes.json", err);
-    if (!st)
-        st = read_modes(path, in, err);
+        st = take_modes(modes_path, modes, in, err);
+    idf_modes_free(modes);
     if (!st && need_repeats) {
         st = ema_path_join(path, sizeof path, out_dir, "frf_repeats.uff", err);
         if (!st)

@@ -32,10 +32,102 @@ ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit
  * frequency, damping, MAC with errors.  *text: malloc'd, caller frees. */
 ema_status fit_stage_table(const char *out_dir, char **text, ema_error *err);
 
-/* The JSON of one calibration (shared with the diagnosis): parameters
- * with intervals, identifiability, pairs and errors; the model itself
- * under "model" when with_model. */
-json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const mdl_model *m,
-                        int with_model, ema_json_guard *g);
+/* ------------------------------------------------------------------ */
+/* fit.json as plain structs: fit_result_make() from a calibration,
+ * fit_result_read() from the file, fit_result_json() back to it. */
+
+enum { FIT_NWEAK_MAX = 3, FIT_TEXT_MAX = 256 };
+
+typedef struct {
+    char name[MDL_NAME_MAX], unit[MDL_UNIT_MAX];
+    double value;        /* SI */
+    int fitted;
+    int ci;              /* 0: no interval, 1: [ci_lo, ci_hi], 2: "unbounded" */
+    double ci_lo, ci_hi;
+    int sd_kind;         /* 0: none, 1: sd of ln value ("sd_ln"), 2: sd of the value ("sd") */
+    double sd;
+    int at_bound;        /* 1 when the optimum sits on a bound */
+} fit_param_out;
+
+typedef struct {
+    char name[MDL_NAME_MAX];
+    double weight;       /* its component in the direction, |w| >= 0.25 */
+} fit_weak_member;
+
+typedef struct {
+    double sv_ratio;     /* s_k / s_1 */
+    int identifiable;
+    int nmember;
+    fit_weak_member member[FIT_MAX_PARAMS];
+} fit_weak_dir;
+
+typedef struct {
+    char a[MDL_NAME_MAX], b[MDL_NAME_MAX];
+    double rho;          /* |rho| > 0.95 */
+} fit_corr_out;
+
+typedef struct {
+    double f_hz, zeta;   /* identified */
+    int paired;
+    int has_model;       /* a model mode was assigned: the fields below are set */
+    int model_index;     /* 1-based among the model's oscillating modes */
+    double f_model_hz, zeta_model, f_err, zeta_err, mac, wmac;
+} fit_mode_out;
+
+typedef struct {
+    char specimen[256], model_name[FIT_TEXT_MAX], wmac_weighting[FIT_TEXT_MAX];
+    double band_hz[2];
+    double sigma_f_rel, sigma_zeta_rel, sigma_phi, sigma_mass_rel;
+    /* objective */
+    double cost, cost_freq, cost_damp, cost_shape, cost_frf, cost_mass, frf_weight;
+    int nres;
+    /* optimizer */
+    char method[FIT_TEXT_MAX];
+    int starts, starts_failed, starts_at_best, best_start, iterations_last_run, pairing_rounds;
+    long evaluations;
+    /* parameters, every one of the model */
+    int nparam;
+    fit_param_out param[FIT_MAX_PARAMS];
+    /* identifiability */
+    int ident_ok;        /* 0: singular, see ident_message */
+    char ident_message[EMA_ERROR_TEXT_MAX], covariance[FIT_TEXT_MAX];
+    double t_quantile;
+    int nsv;
+    double sv[FIT_MAX_PARAMS];
+    int nweak;
+    fit_weak_dir weak[FIT_NWEAK_MAX];
+    int unidentifiable_directions;
+    int ncorr;
+    fit_corr_out *corr;  /* [ncorr], owned */
+    int held_parameters;
+    /* modes and errors */
+    int nmode;
+    fit_mode_out mode[FIT_MAX_MODES];
+    int paired_modes, identified_modes;
+    double mean_abs_f_err, mean_abs_zeta_err, mean_mac, frf_error;
+    char frf_error_definition[FIT_TEXT_MAX];
+    /* mass */
+    double model_g, session_g; /* session_g: 0 when the mass is not constrained */
+    int mass_constrained;
+    mdl_model *model;    /* the calibrated model, owned */
+} fit_result;
+
+/* The result of calibration r of model m (copied) on inputs in, with the
+ * settings sp.  *out: new, free with fit_result_free. */
+ema_status fit_result_make(const fit_calib_result *r, const fit_inputs *in, const mdl_model *m,
+                           const fit_stage_params *sp, fit_result **out, ema_error *err);
+
+void fit_result_free(fit_result *r);
+
+/* fit.json of a result; NULL when out of memory.  Non-finite values go
+ * through g. */
+json_t *fit_result_json(const fit_result *r, ema_json_guard *g);
+
+/* Read fit.json (path), validating every key; errors name the file and
+ * the key.  *out: new. */
+ema_status fit_result_read(const char *path, fit_result **out, ema_error *err);
+
+/* Table 2 of a result.  *text: malloc'd. */
+ema_status fit_result_table(const fit_result *r, char **text, ema_error *err);
 
 #endif

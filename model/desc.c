@@ -115,6 +115,7 @@ ema_status mdl_desc_add_param(mdl_desc *d, const mdl_param *p, int *index, ema_e
     if (grow((void **)&d->param, &d->cap_param, d->nparam, sizeof *d->param))
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     d->param[d->nparam] = *p;
+    d->param[d->nparam].role = mdl_role_of_name(p->name);
     if (index)
         *index = d->nparam;
     d->nparam++;

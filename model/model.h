@@ -67,8 +67,56 @@ extern const char *const mdl_leg_names[MDL_NLEG];
  * neither. */
 int mdl_leg_index(const char *name_or_letter);
 
+/* Leg pairs of the symmetric model: f1 = lf1/rf1, f2 = lf2/rf2, r2, r1. */
+enum { MDL_PAIR_F1, MDL_PAIR_F2, MDL_PAIR_R2, MDL_PAIR_R1, MDL_NPAIR };
+
+/* Pair names "f1", "f2", "r2", "r1" and the pair of each leg A..H. */
+extern const char *const mdl_pair_names[MDL_NPAIR];
+extern const int mdl_leg_pair[MDL_NLEG];
+
 /* ------------------------------------------------------------------ */
 /* Parameters                                                          */
+
+/* What a parameter is, as structured data: modules that map parameters
+ * between models (the diagnosis's starts, tuning, printing) use roles and
+ * never parse names.  model/role.c is the one place that knows how the
+ * spider builder names them. */
+typedef enum {
+    MDL_ROLE_OTHER,    /* not a part of the spider builder's scheme */
+    MDL_ROLE_BODY,     /* the one rigid body */
+    MDL_ROLE_CEPH,     /* split body: cephalothorax */
+    MDL_ROLE_ABD,      /* split body: abdomen */
+    MDL_ROLE_PEDICEL,  /* the connector between them */
+    MDL_ROLE_LEG,      /* a leg's mass (the proximal one with two segments) */
+    MDL_ROLE_LEG_DIST, /* a two-segment leg's distal mass */
+    MDL_ROLE_JOINT,    /* leg-body joint */
+    MDL_ROLE_GROUND,   /* claw-ground contact */
+    MDL_ROLE_KNEE,     /* between a leg's two segments */
+    MDL_ROLE_BASE      /* the plate's input field under the spider */
+} mdl_part_role;
+
+typedef enum {
+    MDL_Q_OTHER,
+    MDL_Q_MASS,        /* kg */
+    MDL_Q_INERTIA,     /* kg m^2, about the axis of `motion` */
+    MDL_Q_STIFFNESS,   /* N/m, or N m/rad for pitch and roll */
+    MDL_Q_DAMPING,     /* viscous, N s/m or N m s/rad */
+    MDL_Q_LOSS_FACTOR, /* hysteretic eta */
+    MDL_Q_FRAC_COEFF,  /* fractional c_frac */
+    MDL_Q_FRAC_ORDER,  /* fractional alpha */
+    MDL_Q_GRADIENT_X,  /* base gradient g_x, 1/m */
+    MDL_Q_GRADIENT_Y   /* base gradient g_y, 1/m */
+} mdl_quantity;
+
+typedef struct {
+    mdl_part_role part;
+    mdl_quantity quantity;
+    unsigned motion;   /* MDL_DOF_BOUNCE, _PITCH or _ROLL the quantity acts in (inertias,
+                          pedicel springs); MDL_DOF_BOUNCE otherwise */
+    int pair;          /* MDL_PAIR_* of a leg parameter, -1 otherwise */
+    int leg;           /* 0..7 (A..H) when the parameter belongs to one leg (asymmetric
+                          models), -1 when to both legs of its pair or to none */
+} mdl_role;
 
 typedef struct {
     char name[MDL_NAME_MAX];  /* e.g. "k_leg_f1", "m_body", "eta_leg_f1" */
@@ -77,6 +125,8 @@ typedef struct {
     double lo, hi;            /* default bounds for a fitter, lo <= value <= hi */
     int log_scale;            /* 1: strictly positive, fit ln(value); 0: may be 0 or
                                  negative (loss factors, gradients), fit linearly */
+    mdl_role role;            /* set by mdl_desc_add_param from the name (the caller's value
+                                 is ignored) */
 } mdl_param;
 
 /* ------------------------------------------------------------------ */
@@ -170,8 +220,7 @@ ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error
 /* ------------------------------------------------------------------ */
 /* The spider builder (paper section 3 and the extensions)             */
 
-/* Leg pairs of the symmetric model: f1 = lf1/rf1, f2 = lf2/rf2, r2, r1. */
-enum { MDL_PAIR_F1, MDL_PAIR_F2, MDL_PAIR_R2, MDL_PAIR_R1, MDL_NPAIR };
+
 
 typedef struct {
     double m_body;              /* kg, whole body (cephalothorax + abdomen) */
@@ -258,6 +307,16 @@ int mdl_dof_find(const mdl_model *m, const char *name);
 int mdl_nparam(const mdl_model *m);
 const mdl_param *mdl_param_info(const mdl_model *m, int i);
 int mdl_param_find(const mdl_model *m, const char *name); /* -1 if absent */
+/* The parameter with role r (part, quantity, motion, pair, leg all equal),
+ * -1 if absent. */
+int mdl_param_find_role(const mdl_model *m, const mdl_role *r);
+/* A role from its parts (pair and leg -1 when not a leg parameter). */
+mdl_role mdl_role_make(mdl_part_role part, mdl_quantity q, unsigned motion, int pair, int leg);
+/* The role the spider builder's naming gives name (MDL_ROLE_OTHER when the
+ * name is not one of its). */
+mdl_role mdl_role_of_name(const char *name);
+/* "k_leg_f1"-style text of a role for messages ("joint stiffness, pair f1"). */
+const char *mdl_role_text(const mdl_role *r, char *buf, int n);
 double mdl_param_get(const mdl_model *m, int i);
 /* Set one value; EMA_ERANGE when not finite or (log_scale) <= 0.  Bounds
  * are advisory for fitters and not enforced here. */

@@ -36,10 +36,8 @@
 
 #include "model_impl.h"
 
-static const char *const pair_names[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
-/* pair of each leg A..H: lr1 lr2 lf2 lf1 rf1 rf2 rr2 rr1 */
-static const int leg_pair[MDL_NLEG] = {MDL_PAIR_R1, MDL_PAIR_R2, MDL_PAIR_F2, MDL_PAIR_F1,
-                                       MDL_PAIR_F1, MDL_PAIR_F2, MDL_PAIR_R2, MDL_PAIR_R1};
+/* Parameter names are prefix_KEY with KEY a pair (mdl_pair_names) or a leg
+ * (mdl_leg_names); model/role.c reads the roles back from them. */
 
 /* Share of a leg's mass in its proximal segment (two-segment legs). */
 static const double proximal_share = 0.6;
@@ -254,8 +252,8 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     law_params lj[MDL_NLEG], lg[MDL_NLEG];
     for (int kidx = 0; kidx < nkey; kidx++) {
         /* pair of this key: the pair itself, or the pair of leg kidx */
-        int pr = o->asymmetric ? leg_pair[kidx] : kidx;
-        const char *key = o->asymmetric ? mdl_leg_names[kidx] : pair_names[kidx];
+        int pr = o->asymmetric ? mdl_leg_pair[kidx] : kidx;
+        const char *key = o->asymmetric ? mdl_leg_names[kidx] : mdl_pair_names[kidx];
         double ml = p->m_leg[pr] * (o->leg_segments == 2 ? proximal_share : 1.0);
         TRY(addp(d, "m_leg", key, "kg", ml, 1, 0, 0, &pm[kidx], err));
         TRY(addp(d, "k_leg", key, "N/m", p->k_leg[pr], 1, 0, 0, &pk[kidx], err));
@@ -274,7 +272,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         }
     }
     for (int leg = 0; leg < MDL_NLEG; leg++) {
-        int kidx = o->asymmetric ? leg : leg_pair[leg];
+        int kidx = o->asymmetric ? leg : mdl_leg_pair[leg];
         const char *ln = mdl_leg_names[leg];
         const double *jx = p->joint_xy[leg], *cx = p->claw_xy[leg];
         mdl_mass ms;

@@ -149,15 +149,25 @@ ema_status mdl_spider_tune(mdl_spider_params *p, const mdl_tune_params *tp,
     c.m = mdl_spider_create(p, &o, err);
     if (!c.m)
         return err ? err->code : EMA_ENOMEM;
-    static const char *const group[4] = {"k_leg_", "c_leg_", "k_ground_", "c_ground_"};
-    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
+    /* the unknowns by role: joint and contact stiffness and damping per
+     * pair, then the pitch inertia */
+    static const mdl_part_role part[4] = {MDL_ROLE_JOINT, MDL_ROLE_JOINT, MDL_ROLE_GROUND,
+                                          MDL_ROLE_GROUND};
+    static const mdl_quantity quantity[4] = {MDL_Q_STIFFNESS, MDL_Q_DAMPING, MDL_Q_STIFFNESS,
+                                             MDL_Q_DAMPING};
     for (int g = 0; g < 4; g++)
         for (int q = 0; q < MDL_NPAIR; q++) {
-            char name[MDL_NAME_MAX];
-            snprintf(name, sizeof name, "%s%s", group[g], pair[q]);
-            c.idx[g * MDL_NPAIR + q] = mdl_param_find(c.m, name);
+            mdl_role r = mdl_role_make(part[g], quantity[g], MDL_DOF_BOUNCE, q, -1);
+            c.idx[g * MDL_NPAIR + q] = mdl_param_find_role(c.m, &r);
         }
-    c.idx[NUNK - 1] = mdl_param_find(c.m, "i_pitch");
+    mdl_role rip = mdl_role_make(MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_PITCH, -1, -1);
+    c.idx[NUNK - 1] = mdl_param_find_role(c.m, &rip);
+    for (int i = 0; i < NUNK; i++)
+        if (c.idx[i] < 0) {
+            mdl_free(c.m);
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "tuning: the baseline spider lacks unknown %d", i);
+        }
     size_t nres = (size_t)(2 * tp->nmode + NUNK);
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
     gsl_multifit_nlinear_workspace *w =

@@ -11,6 +11,7 @@
 
 #include "diag.h"
 #include "harness.h"
+#include "lib/json_lie.h"
 #include "lib/tmpdir.h"
 
 static void fill_errors(diag_errors *e, int nmode, double scale)
@@ -119,109 +120,12 @@ static int write_result(const diag_result *r, const char *path, ema_error *err)
     return ok;
 }
 
-/* One step of a path into the file: a key, or an index when key is NULL. */
-typedef struct {
-    const char *key;
-    size_t index;
-} step;
-
-static json_t *follow(json_t *root, const step *path, int n)
+static ema_status read_diag(const char *path, ema_error *err)
 {
-    json_t *v = root;
-    for (int k = 0; k < n && v; k++)
-        v = path[k].key ? json_object_get(v, path[k].key) : json_array_get(v, path[k].index);
-    return v;
-}
-
-typedef struct {
-    const char *dir;
-    json_t *root;
-    int tried, refused, named;
-    char first_bad[512];
-} mutation_run;
-
-/* Keys whose absence is a valid file: a group without points along it, a
- * leg without a distal and a proximal point. */
-static int optional_key(const char *key)
-{
-    return !strcmp(key, "distal_to_proximal_over_noise") || (strlen(key) == 1 && key[0] >= 'A' &&
-                                                             key[0] <= 'H');
-}
-
-/* Apply mutation kind (0 remove the key, 1 give the value a wrong type) at
- * path[n-1], write, read, expect a refusal naming the key. */
-static void try_mutation(mutation_run *m, const step *path, int n, int kind)
-{
-    json_t *copy = json_deep_copy(m->root);
-    json_t *parent = follow(copy, path, n - 1), *v = follow(copy, path, n);
-    const step *last = &path[n - 1];
-    char name[64];
-    if (last->key)
-        snprintf(name, sizeof name, "%s", last->key);
-    else
-        snprintf(name, sizeof name, "[%zu]", last->index);
-    if (kind == 0 && (!last->key || optional_key(last->key))) {
-        json_decref(copy);
-        return;
-    }
-    if (kind == 0)
-        json_object_del(parent, last->key);
-    else {
-        json_t *wrong = json_is_string(v) ? json_integer(7) : json_string("x");
-        if (last->key)
-            json_object_set_new(parent, last->key, wrong);
-        else
-            json_array_set_new(parent, last->index, wrong);
-    }
-    char path_s[4200];
-    snprintf(path_s, sizeof path_s, "%.4000s/mutated.json", m->dir);
-    json_dump_file(copy, path_s, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(10));
-    json_decref(copy);
-    ema_error err;
-    ema_error_clear(&err);
     diag_result *r = NULL;
-    ema_status st = diag_result_read(path_s, &r, &err);
-    m->tried++;
-    if (st != EMA_OK) {
-        m->refused++;
-        if (strstr(err.message, name) && strstr(err.file, "mutated.json"))
-            m->named++;
-        else if (!m->first_bad[0])
-            snprintf(m->first_bad, sizeof m->first_bad, "%s (%s): %.400s", name,
-                     kind ? "wrong type" : "removed", err.message);
-    } else if (!m->first_bad[0]) {
-        snprintf(m->first_bad, sizeof m->first_bad, "%s (%s): accepted", name,
-                 kind ? "wrong type" : "removed");
-    }
+    ema_status st = diag_result_read(path, &r, err);
     diag_result_free(r);
-}
-
-/* Every key and element below path[0..n), except inside the models (their
- * reader, mdl_from_json, is tested with the model files). */
-static void walk(mutation_run *m, step *path, int n)
-{
-    json_t *v = follow(m->root, path, n);
-    if (json_is_object(v)) {
-        const char *key;
-        json_t *c;
-        json_object_foreach(v, key, c)
-        {
-            if (!strcmp(key, "model") || n >= 15)
-                continue;
-            path[n] = (step){key, 0};
-            if (!json_is_null(c)) {
-                try_mutation(m, path, n + 1, 0);
-                try_mutation(m, path, n + 1, 1);
-            }
-            walk(m, path, n + 1);
-        }
-    } else if (json_is_array(v)) {
-        for (size_t i = 0; i < json_array_size(v) && n < 15; i++) {
-            path[n] = (step){NULL, i};
-            try_mutation(m, path, n + 1, 1);
-            walk(m, path, n + 1);
-        }
-    }
+    return st;
 }
 
 static void test_round_trip(const char *dir)
@@ -269,17 +173,21 @@ static void test_round_trip(const char *dir)
     r->best = 0;
     CHECK(write_result(r, p1, &err), "written again");
 
+    /* a group without points along it and a leg without a distal and a
+     * proximal point are valid files; the models have their own reader */
+    static const char *const optional[] = {"distal_to_proximal_over_noise", "A", "B", "C", "D",
+                                           "E", "F", "G", "H", NULL};
     json_error_t je;
-    mutation_run m = {.dir = dir, .root = json_load_file(p1, 0, &je)};
-    step path[16];
-    if (m.root)
-        walk(&m, path, 0);
-    CHECK(m.tried > 300 && m.refused == m.tried,
+    json_t *root = json_load_file(p1, 0, &je);
+    jl_report m;
+    if (root)
+        jl_mutate_all(root, dir, "mutated.json", "model", optional, read_diag, &m);
+    CHECK(root && m.tried > 300 && m.refused == m.tried,
           "every removed or mistyped key refused: %d of %d%s%s", m.refused, m.tried,
           m.first_bad[0] ? "; first not: " : "", m.first_bad);
-    CHECK(m.named == m.refused, "each refusal names the file and the key: %d of %d%s%s",
+    CHECK(root && m.named == m.refused, "each refusal names the file and the key: %d of %d%s%s",
           m.named, m.refused, m.first_bad[0] ? "; first not: " : "", m.first_bad);
-    json_decref(m.root);
+    json_decref(root);
 
     /* a candidate's status that is not a string: the table reader used to
      * pass NULL to strcmp */

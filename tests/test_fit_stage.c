@@ -14,8 +14,10 @@
 #include "effects.h"
 #include "fit_stage.h"
 #include "harness.h"
+#include "lib/json_lie.h"
 #include "lib/tmpdir.h"
 #include "identify.h"
+#include "uff.h"
 
 static void copy_dir(const char *from, const char *to)
 {
@@ -36,11 +38,66 @@ static void write_text(const char *dir, const char *name, const char *text)
     }
 }
 
+/* dir/modes.json with the first mode's damping ratio set to v (key
+ * "damping_ratio"), or the band moved to [v, 2 v] (key "band_hz"). */
+static void edit_modes(const char *dir, const char *key, double v)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%.4000s/modes.json", dir);
+    json_error_t je;
+    json_t *root = json_load_file(path, JSON_PRESERVE_ORDER, &je);
+    if (!root)
+        return;
+    if (!strcmp(key, "band_hz"))
+        json_object_set_new(root, "band_hz", json_pack("[f,f]", v, 2 * v));
+    else
+        json_object_set_new(json_array_get(json_object_get(root, "modes"), 0), key, json_real(v));
+    json_dump_file(root, path, JSON_INDENT(2) | JSON_PRESERVE_ORDER);
+    json_decref(root);
+}
+
 static void drop(const char *dir, const char *name)
 {
     char path[4200];
     snprintf(path, sizeof path, "%.4000s/%s", dir, name);
     remove(path);
+}
+
+static ema_status read_fit(const char *path, ema_error *err)
+{
+    fit_result *r = NULL;
+    ema_status st = fit_result_read(path, &r, err);
+    fit_result_free(r);
+    return st;
+}
+
+/* dir/frf.uff rewritten with every transmissibility cut to its first line
+ * (the reader accepts such datasets); 0 on success. */
+static int one_line_frf(const char *dir)
+{
+    char path[4200], out[4300];
+    snprintf(path, sizeof path, "%.4000s/frf.uff", dir);
+    snprintf(out, sizeof out, "%.4000s/frf_one.uff", dir);
+    uff_file *u = NULL;
+    ema_error err;
+    if (uff_read_file(path, &u, &err) != EMA_OK)
+        return -1;
+    FILE *fp = fopen(out, "w");
+    int bad = !fp;
+    for (size_t i = 0; i < uff_count(u) && !bad; i++) {
+        if (uff_type(u, i) == 58) {
+            uff_58 r = *uff_get_58(u, i);
+            r.num_pts = 1;
+            bad = uff_write_58(fp, out, &r, &err) != EMA_OK;
+        } else if (uff_type(u, i) == 2411) {
+            const uff_nodes *nd = uff_get_nodes(u, i);
+            bad = uff_write_2411(fp, out, nd->node, (size_t)nd->nnode, &err) != EMA_OK;
+        }
+    }
+    if (fp)
+        bad |= fclose(fp) != 0;
+    uff_file_free(u);
+    return bad || rename(out, path) != 0 ? -1 : 0;
 }
 
 static fit_stage_params quick_fit(void)
@@ -113,6 +170,30 @@ int main(void)
               "identifiability with the weakest directions");
         json_decref(fj);
     }
+    /* the typed reader: write -> read -> write, and every key checked */
+    fit_result *fr = NULL;
+    char again[4300];
+    snprintf(again, sizeof again, "%s/fit_again.json", tmp);
+    CHECK(fit_result_read(path, &fr, &err) == EMA_OK, "fit.json reads (%s)", err.message);
+    if (fr) {
+        ema_json_guard g = {0};
+        json_t *j = fit_result_json(fr, &g);
+        CHECK(j && ema_json_write(j, &g, again, &err) == EMA_OK && tmpdir_same_text(path, again),
+              "fit.json: write -> read -> write is byte-identical");
+        json_decref(j);
+        CHECK(fr->nmode == nmode && fr->nparam == 23 && fr->model, "%d modes, %d parameters",
+              fr->nmode, fr->nparam);
+    }
+    fit_result_free(fr);
+    fj = json_load_file(path, 0, &je);
+    static const char *const fit_optional[] = {"sd_ln", "sd", "at_bound", NULL};
+    jl_report lie;
+    if (fj)
+        jl_mutate_all(fj, tmp, "fit_lie.json", "model", fit_optional, read_fit, &lie);
+    CHECK(fj && lie.tried > 200 && lie.refused == lie.tried && lie.named == lie.refused,
+          "fit.json: %d removed or mistyped keys, %d refused, %d naming the key%s%s", lie.tried,
+          lie.refused, lie.named, lie.first_bad[0] ? "; first not: " : "", lie.first_bad);
+    json_decref(fj);
     mdl_model *m = mdl_read_file(path, &err);
     CHECK(m != NULL && mdl_nparam(m) == 23, "fit.json reads back as a model file");
     mdl_free(m);
@@ -156,7 +237,6 @@ int main(void)
 
     /* the typed reader on the stage's file: write -> read -> write */
     diag_result *dr = NULL;
-    char again[4300];
     snprintf(again, sizeof again, "%s/diagnosis_again.json", tmp);
     CHECK(diag_result_read(path, &dr, &err) == EMA_OK, "diagnosis.json reads (%s)", err.message);
     if (dr) {
@@ -223,9 +303,7 @@ int main(void)
           "truncated modes.json: %s:%ld: %s", err.file, err.line, err.message);
 
     copy_dir(out, bad);
-    write_text(bad, "modes.json",
-               "{\"band_hz\": [20, 200], \"modes\": [{\"frequency_hz\": 30, \"damping_ratio\": 0,"
-               " \"shape\": {\"A1\": [1, 0]}}]}\n");
+    edit_modes(bad, "damping_ratio", 0);
     st = fit_stage_run(bad, NULL, &fp, &err);
     CHECK(st == EMA_ERANGE && strstr(err.file, "modes.json"), "zero damping ratio: %s",
           err.message);
@@ -237,8 +315,7 @@ int main(void)
           err.message);
 
     copy_dir(out, bad);
-    write_text(bad, "modes.json",
-               "{\"band_hz\": [5000, 9000], \"modes\": []}\n");
+    edit_modes(bad, "band_hz", 5000);
     st = fit_stage_run(bad, NULL, &fp, &err);
     CHECK(st == EMA_EDATA && strstr(err.file, "frf.uff"), "a band without lines: %s",
           err.message);
@@ -248,6 +325,14 @@ int main(void)
     st = fit_stage_run(bad, NULL, &fp, &err);
     CHECK(st != EMA_OK && strstr(err.file, "frf.uff"), "missing frf.uff: %s: %s", err.file,
           err.message);
+
+    /* one line per dataset: there is no second abscissa to compare */
+    copy_dir(out, bad);
+    CHECK(one_line_frf(bad) == 0, "a frf.uff with one line per dataset written");
+    st = fit_stage_run(bad, NULL, &fp, &err);
+    CHECK(st == EMA_EFORMAT && strstr(err.file, "frf.uff") && err.line > 0 &&
+              strstr(err.message, "1 line"),
+          "one-line datasets refused: %s:%ld: %s", err.file, err.line, err.message);
 
     copy_dir(out, bad);
     drop(bad, "coherence.uff");
