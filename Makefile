@@ -110,8 +110,16 @@ ubsan:
 BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%)
 BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%)
 
-# Every public header compiles on its own as strict C99.
-PUBLIC_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*.h))
+# Headers of the installed API, and the internal ones: a module's internals
+# (struct layouts, helpers shared by its own files, routines exposed for its
+# tests) are named *_impl.h or listed here; they are not installed and no
+# public header includes them (test_install compiles every installed header
+# against the installed folder alone).  Every public header compiles on its
+# own as strict C99.
+INTERNAL_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*_impl.h)) \
+    common/uff_lex.h common/uff_read_58.h \
+    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h report/plot.h
+PUBLIC_HEADERS := $(filter-out $(INTERNAL_HEADERS),$(foreach m,$(MODULES),$(wildcard $(m)/*.h)))
 headers:
 	@for h in $(PUBLIC_HEADERS); do \
 	    printf '#include "%s"\n' "$$h" | \

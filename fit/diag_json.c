@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "json_in.h"
+#include "model_json.h"
 
 /* The texts of the DIAG_FAIL_* bits, in bit order. */
 static const char *const fail_text[4] = {

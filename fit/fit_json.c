@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "json_in.h"
+#include "model_json.h"
 
 /* Parameters whose correlation magnitude exceeds this are listed as
  * practically not separable (docs/algorithms.md, identifiability). */

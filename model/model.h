@@ -48,10 +48,8 @@
 #define EMA_MODEL_H
 
 #include <complex.h>
-#include <jansson.h>
 
 #include "ema_error.h"
-#include "json_out.h"
 
 enum {
     MDL_NAME_MAX = 32,  /* part and parameter names, including the NUL */
@@ -449,19 +447,7 @@ void mdl_matrices(mdl_model *m, double omega_law, double *mass, double *k, doubl
 /* ------------------------------------------------------------------ */
 /* Parameter files                                                     */
 
-/* The model (description + values, with units) as a JSON object:
- *   {"format": "ema-model-1", "parameters": [{"name", "unit", "value",
- *    "lo", "hi", "log"}...], "bodies": [...], "masses": [...],
- *    "connectors": [...], "base_gradient": {...} | null}
- * Parts refer to parameters by name.  Non-finite values go through g. */
-json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g);
-
-/* Read that object back.  file names the source in errors (may be NULL).
- * Accepts the model object itself or any object with it under "model"
- * (so fit.json can be read directly).  EMA_EMISSING for a missing key,
- * EMA_EFORMAT for a wrong type, EMA_ERANGE for a bad value (negative
- * mass, ...), each naming the file and the offending key. */
-mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err);
+/* The model as JSON (json_t) for files that embed it: model_json.h. */
 
 /* Write atomically / read a model file. */
 ema_status mdl_write_file(const mdl_model *m, const char *path, ema_error *err);

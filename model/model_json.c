@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "model_json.h"
 #include "model_impl.h"
 
 static const char *const format_tag = "ema-model-1";

@@ -23,6 +23,7 @@
 #include "atomic_file.h"
 #include "idf_lsfd.h"
 #include "identify.h"
+#include "model_json.h"
 #include "json_out.h"
 #include "model.h"
 #include "plot.h"

@@ -27,6 +27,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "model_json.h"
 #include "atomic_file.h"
 #include "fit_ident.h"
 #include "fit_lsq.h"

@@ -53,6 +53,26 @@ int main(void)
              dir, dir, dir, dir, dir, dir, dir, dir);
     CHECK(run_status(cmd) == 0, "a C program builds against the installed library and runs");
 
+    /* the installed headers alone: each compiles with only the installed
+     * folder on the include path, and no internal header is there */
+    snprintf(cmd, sizeof cmd,
+             "cd %s/stage/opt/ema/include/ema && for h in *.h; do "
+             "printf '#include \"%%s\"\\n' $h | cc -std=c99 -pedantic -Wall -Wextra -Werror "
+             "-I. $(pkg-config --cflags fftw3 sndfile inih jansson gsl lapacke) -x c "
+             "-fsyntax-only - || exit 1; done >%s/inst_headers.log 2>&1",
+             dir, dir);
+    CHECK(run_status(cmd) == 0, "every installed header compiles against the installed "
+          "headers alone");
+    snprintf(cmd, sizeof cmd,
+             "ls %s/stage/opt/ema/include/ema | grep -E '_impl\\.h$|^uff_lex\\.h$|^idf_lscf\\.h$' "
+             ">/dev/null",
+             dir);
+    CHECK(run_status(cmd) != 0, "no internal header (*_impl.h, uff_lex.h, idf_lscf.h) installed");
+    snprintf(path, sizeof path, "%s/stage/opt/ema/include/ema/model.h", dir);
+    char *mh = tmpdir_slurp(path);
+    CHECK(mh && !strstr(mh, "jansson"), "model.h does not need jansson");
+    free(mh);
+
     snprintf(cmd, sizeof cmd, "make -s headers >%s/headers.log 2>&1", dir);
     CHECK(run_status(cmd) == 0, "every public header compiles alone as C99 -pedantic");
 

@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "model_json.h"
 #include "harness.h"
 #include "model.h"
 

@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "model_json.h"
 #include "diag.h"
 #include "harness.h"
 

@@ -10,6 +10,7 @@
 #include <complex.h>
 #include <math.h>
 
+#include "model_json.h"
 #include "fuzz_common.h"
 #include "model.h"
 
