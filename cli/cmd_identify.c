@@ -21,7 +21,7 @@ static void identify_usage(FILE *fp)
             "  modes.json         modes (frequency, damping, MPC, MPD, shapes, uncertainty),\n"
             "                     AutoMAC, per-point FRF correlation and fit error\n"
             "  modes.uff          UFF 55 complex mode shapes after the node dataset\n"
-            "  stabilisation.csv  order, f_hz, zeta, class, selected, mode of every pole\n\n"
+            "  stabilisation.csv  order, f_hz, zeta, class, selected, mode, mpc of every pole\n\n"
             "      --band LO,HI     analysis band in Hz (default 20,200)\n"
             "      --max-order P    highest model order of the diagram (default 120)\n"
             "      --pick F,...     force a mode near each frequency (Hz)\n"

@@ -731,6 +731,7 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
         const idf_pole *pp = &h->poles[i];
         idf_stab_pole *sp = &r->stab[i];
         sp->order = pp->order, sp->freq_hz = pp->f_hz, sp->zeta = pp->zeta, sp->cls = pp->cls;
+        sp->mpc = pp->mpc;
         sp->mode = -1, sp->selected = 0;
         for (int q = 0; q < nm; q++) {
             if (h->cand[q] == i)

@@ -69,6 +69,7 @@ typedef struct {
 typedef struct {
     int order;                  /* model order p */
     double freq_hz, zeta;
+    double mpc;                 /* modal phase collinearity of the pole's shape, 0..1 */
     char cls;                   /* 'o' new, 'f' f stable, 'd' f+zeta, 'v' f+shape, 's' all */
     int mode;                   /* index of the final mode whose cluster holds it, -1 none */
     int selected;               /* 1 for the pole that represents that mode */

@@ -326,15 +326,15 @@ static ema_status write_modes_uff(FILE *fp, const char *name, const stage_data *
 
 static ema_status write_stab_csv(FILE *fp, const char *name, const idf_result *r, ema_error *err)
 {
-    if (fprintf(fp, "order,f_hz,zeta,class,selected,mode\n") < 0)
+    if (fprintf(fp, "order,f_hz,zeta,class,selected,mode,mpc\n") < 0)
         return ema_error_set(err, EMA_EIO, name, 0, "write failed: %s", strerror(errno));
     for (int i = 0; i < r->nstab; i++) {
         const idf_stab_pole *s = &r->stab[i];
         if (!isfinite(s->freq_hz) || !isfinite(s->zeta))
             return ema_error_set(err, EMA_ENUMERIC, name, 0,
                                  "stabilisation pole %d (order %d) is not finite", i, s->order);
-        if (fprintf(fp, "%d,%.6f,%.6f,%c,%d,%d\n", s->order, s->freq_hz, s->zeta, s->cls,
-                    s->selected, s->mode >= 0 ? s->mode + 1 : 0) < 0)
+        if (fprintf(fp, "%d,%.6f,%.6f,%c,%d,%d,%.4f\n", s->order, s->freq_hz, s->zeta,
+                    s->cls, s->selected, s->mode >= 0 ? s->mode + 1 : 0, s->mpc) < 0)
             return ema_error_set(err, EMA_EIO, name, 0, "write failed: %s", strerror(errno));
     }
     return EMA_OK;

@@ -653,21 +653,23 @@ static void test_stage_multiref(uint64_t seed)
     snprintf(path, sizeof path, "%s/stabilisation.csv", dir);
     FILE *fp = fopen(path, "r");
     char line[256] = "";
-    int rows = 0, sel = 0;
+    int rows = 0, sel = 0, bad_mpc = 0;
     if (fp && fgets(line, sizeof line, fp)) {
         char row[256];
         while (fgets(row, sizeof row, fp)) {
             int o, s, md;
-            double f, z;
+            double f, z, mpc;
             char c;
-            if (sscanf(row, "%d,%lf,%lf,%c,%d,%d", &o, &f, &z, &c, &s, &md) == 6)
-                rows++, sel += s;
+            if (sscanf(row, "%d,%lf,%lf,%c,%d,%d,%lf", &o, &f, &z, &c, &s, &md, &mpc) == 7)
+                rows++, sel += s, bad_mpc += !(mpc >= 0 && mpc <= 1);
         }
     }
     if (fp)
         fclose(fp);
-    CHECK(!strncmp(line, "order,f_hz,zeta,class,selected", 30) && rows > 100 && sel == NMODE,
-          "stage: stabilisation.csv has %d poles, %d selected", rows, sel);
+    CHECK(!strncmp(line, "order,f_hz,zeta,class,selected,mode,mpc", 39) && rows > 100 &&
+              sel == NMODE && bad_mpc == 0,
+          "stage: stabilisation.csv has %d poles, %d selected, %d MPC outside 0..1", rows, sel,
+          bad_mpc);
     /* bad input: no FRF at all (coherence only) */
     {
         ema_atomic_file af;
