@@ -45,6 +45,14 @@ $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
 
+# The report's script goes into the program as one C string.
+$(BUILD)/gen/rpt_page_js.h: report/rpt_page.js
+	@mkdir -p $(dir $@)
+	{ echo 'static const char rpt_page_js[] ='; \
+	  sed -e 's/\\/\\\\/g' -e 's/"/\\"/g' -e 's/^/"/' -e 's/$$/\\n"/' $<; echo ';'; } > $@
+$(BUILD)/report/rpt_live.o: $(BUILD)/gen/rpt_page_js.h
+CPPFLAGS += -I$(BUILD)/gen
+
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@

@@ -9,8 +9,9 @@ for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
 done
 # With --tests: the report test renders report.html in headless Chromium.
-# It is optional: where the package cannot be had, that test skips its
-# browser part.
+# Elsewhere it is optional (where the package cannot be had, that test
+# prints "skipped" for its browser part); under CI=true it is required, and
+# the report test fails without it.
 OPTIONAL=""
 [ "${1:-}" = "--tests" ] && OPTIONAL="chromium"
 optional=""
@@ -28,5 +29,9 @@ $SUDO apt-get update -qq
 # shellcheck disable=SC2086
 [ -z "$missing" ] || $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
 # shellcheck disable=SC2086
-[ -z "$optional" ] || $SUDO apt-get install -y -qq --no-install-recommends $optional >/dev/null 2>&1 ||
+if [ -n "$optional" ] && ! $SUDO apt-get install -y -qq --no-install-recommends $optional >/dev/null 2>&1; then
+    if [ "${CI:-}" = true ]; then
+        echo "deps:$optional could not be installed; CI needs it for the report test" >&2; exit 1
+    fi
     echo "deps: optional$optional not installed; the report test will skip its browser checks" >&2
+fi

@@ -1,21 +1,27 @@
 /* plot.c - run gnuplot on an in-memory script and capture its SVG.
  *
- * The script goes to a temporary file (gnuplot reads it by name), stdout is
- * captured through a pipe, stderr into a second temporary file so its first
- * error line can be reported.  Nothing is left behind on any path.
+ * The script goes to a temporary file in TMPDIR (or /tmp; gnuplot reads it
+ * by name), stdout is captured through a pipe, stderr into a second
+ * temporary file so its first error line can be reported.  Nothing is left
+ * behind on any path.
  */
 #include "plot.h"
 
 #include <errno.h>
 #include <fcntl.h>
+#include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "atomic_file.h"
+
 struct rpt_plot {
-    char *script;
-    size_t script_len;
+    char *script;             /* script: [script_len] the text written so far */
+    size_t script_len, script_cap;
+    int write_errno;          /* why a write to the script failed, 0 when none did */
     FILE *fp;
     char *svg;
     size_t svg_len;
@@ -27,12 +33,37 @@ const char *rpt_gnuplot_program(void)
     return env && *env ? env : "gnuplot";
 }
 
+/* The script stream's sink.  A memory stream (open_memstream) that cannot
+ * grow returns short writes without setting the stream's error flag, so a
+ * truncated script would be drawn; this sink remembers the failure. */
+static ssize_t script_write(void *cookie, const char *buf, size_t n)
+{
+    rpt_plot *p = cookie;
+    if (p->write_errno)
+        return -1;
+    if (n > p->script_cap - p->script_len) {
+        size_t cap = p->script_cap ? p->script_cap : 65536;
+        while (cap - p->script_len < n && cap < SIZE_MAX / 2)
+            cap *= 2;
+        char *nb = cap - p->script_len >= n ? realloc(p->script, cap) : NULL;
+        if (!nb) {
+            p->write_errno = errno = ENOMEM;
+            return -1;
+        }
+        p->script = nb, p->script_cap = cap;
+    }
+    memcpy(p->script + p->script_len, buf, n);
+    p->script_len += n;
+    return (ssize_t)n;
+}
+
 rpt_plot *rpt_plot_create(int width_px, int height_px)
 {
     rpt_plot *p = calloc(1, sizeof *p);
     if (!p)
         return NULL;
-    p->fp = open_memstream(&p->script, &p->script_len);
+    cookie_io_functions_t io = {.write = script_write};
+    p->fp = fopencookie(p, "w", io);
     if (!p->fp) {
         free(p);
         return NULL;
@@ -80,20 +111,40 @@ static void first_error_line(int fd, char *out, size_t n)
     snprintf(out, n, "%.200s (in: %.200s)", line, cmd);
 }
 
+/* The folder for the script and the log: TMPDIR when set, else /tmp. */
+static const char *tmp_dir(void)
+{
+    const char *t = getenv("TMPDIR");
+    return t && *t ? t : "/tmp";
+}
+
 ema_status rpt_plot_render(rpt_plot *p, const char **svg, size_t *len, ema_error *err)
 {
-    if (fflush(p->fp) != 0)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "cannot build the plot script");
-    char script_path[] = "/tmp/ema_plot_XXXXXX";
-    char err_path[] = "/tmp/ema_plot_err_XXXXXX";
+    /* a write that failed while the script was built: the script is
+       incomplete and must not be drawn */
+    errno = 0;
+    if (fflush(p->fp) != 0 || ferror(p->fp) || p->write_errno) {
+        int e = p->write_errno ? p->write_errno : errno;
+        return ema_error_set(err, e == ENOMEM ? EMA_ENOMEM : EMA_EIO, NULL, 0,
+                             "cannot build the plot script: %s",
+                             e ? strerror(e) : "a write to it failed");
+    }
+    char script_path[EMA_PATH_MAX], err_path[EMA_PATH_MAX];
+    const char *dir = tmp_dir();
+    if (snprintf(script_path, sizeof script_path, "%s/ema_plot_XXXXXX", dir) >=
+            (int)sizeof script_path ||
+        snprintf(err_path, sizeof err_path, "%s/ema_plot_err_XXXXXX", dir) >= (int)sizeof err_path)
+        return ema_error_set(err, EMA_EARG, dir, 0, "temporary folder name too long");
     int sfd = mkstemp(script_path);
     if (sfd < 0)
-        return ema_error_set(err, EMA_EIO, "/tmp", 0, "cannot create a plot script");
+        return ema_error_set(err, EMA_EIO, dir, 0, "cannot create a plot script: %s",
+                             strerror(errno));
     int efd = mkstemp(err_path);
     if (efd < 0) {
+        int e = errno;
         close(sfd);
         unlink(script_path);
-        return ema_error_set(err, EMA_EIO, "/tmp", 0, "cannot create a plot log");
+        return ema_error_set(err, EMA_EIO, dir, 0, "cannot create a plot log: %s", strerror(e));
     }
     unlink(err_path);
     ema_status st = write_all(sfd, p->script, p->script_len);

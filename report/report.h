@@ -1,10 +1,16 @@
 /* report.h - report.html: one self-contained page per session.
  *
  * Reads what the earlier stages wrote into OUT_DIR (frf.uff, coherence.uff,
- * acquire.json, modes.json, stabilisation.csv, fit.json, diagnosis.json,
- * the PNG plots of study folders OUT_DIR/study*) and writes OUT_DIR/report.html with every plot inlined as
- * SVG drawn by gnuplot.  Sections whose inputs are absent are left out and
- * said to be so; a present but unreadable input is an error.
+ * frf_repeats.uff, acquire.json, modes.json, stabilisation.csv, fit.json,
+ * diagnosis.json, the PNG plots of study folders OUT_DIR/study*, and the
+ * session's points.csv when acquire.json names a session that still opens)
+ * and writes OUT_DIR/report.html: the answer first, animated mode shapes,
+ * a stabilisation diagram to pick poles from and an FRF viewer (inline
+ * script and data), then tables and gnuplot figures inlined as SVG.  The
+ * page loads nothing from outside itself.  Any subset of the standard
+ * points, and points of other names, are reported.  Sections whose inputs
+ * are absent are left out and said to be so; a present but unreadable input
+ * is an error.
  */
 #ifndef EMA_REPORT_H
 #define EMA_REPORT_H

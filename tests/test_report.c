@@ -1,7 +1,15 @@
-/* test_report.c - report.html: self-contained, every section present, and
- * rendered by headless Chromium without console errors into a screenshot
- * that shows the plots.  The browser part is skipped (with a note) only
- * where no Chromium is installed; mk/deps.sh installs it where it can. */
+/* test_report.c - report.html: the answer on the first screen, every part
+ * present, self-contained; a session measured at a subset of the points
+ * (two legs left out) plus a point of another name still gets its report;
+ * and, in headless Chromium, from the DOM: the verdict within the first
+ * screen, no console errors, the mode animation advancing, a tooltip on a
+ * hovered pole and the `ema identify` command after two clicks, which is
+ * then run to show that it reproduces the edited selection.
+ *
+ * Without Chromium the browser checks print "skipped"; under CI=true they
+ * fail instead (CI installs it with mk/deps.sh --tests). */
+#include <jansson.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,18 +20,18 @@
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
 
-static long file_size(const char *path)
-{
-    struct stat sb;
-    return stat(path, &sb) == 0 ? (long)sb.st_size : -1;
-}
-
 static int count(const char *hay, const char *needle)
 {
     int n = 0;
     for (const char *p = hay; (p = strstr(p, needle)); p += strlen(needle))
         n++;
     return n;
+}
+
+static long file_size(const char *path)
+{
+    struct stat sb;
+    return stat(path, &sb) == 0 ? (long)sb.st_size : -1;
 }
 
 static const char *chromium(void)
@@ -36,19 +44,279 @@ static const char *chromium(void)
     return NULL;
 }
 
-/* Screenshot url into png; the browser's log goes to log. */
-static int screenshot(const char *browser, const char *dir, const char *url, const char *png,
-                      const char *log)
+/* Checks on the page text alone. */
+static void page_checks(const char *html, const char *what)
+{
+    CHECK(!strstr(html, "src=\"http") && !strstr(html, "href=\"http") &&
+              !strstr(html, "<script src") && !strstr(html, "url(http") &&
+              !strstr(html, "@import") && !strstr(html, "fetch(") &&
+              !strstr(html, "XMLHttpRequest"),
+          "%s: self-contained (no external resource, no network call)", what);
+    const char *verdict = strstr(html, "id=\"verdict\"");
+    const char *shapes = strstr(html, "id=\"shapes\"");
+    const char *files = strstr(html, "id=\"files\"");
+    CHECK(verdict && shapes && verdict < shapes, "%s: the verdict comes before everything else",
+          what);
+    /* raw keys only inside the collapsed files part */
+    const char *raw = strstr(html, "sample_rate_hz");
+    CHECK(files && (!raw || raw > files), "%s: no raw key before the files part", what);
+    CHECK(strstr(html, "sample rate ") != NULL, "%s: human label 'sample rate'", what);
+    const char *parts[] = {"Mode shapes", "Stabilisation diagram", "FRF viewer", "Acquisition",
+                           "Transmissibilities", "Identified modes", "AutoMAC",
+                           "id=\"ema-data\"", "id=\"identify-cmd\""};
+    for (size_t i = 0; i < sizeof parts / sizeof parts[0]; i++)
+        CHECK(strstr(html, parts[i]) != NULL, "%s: page has '%s'", what, parts[i]);
+    CHECK(count(html, "<svg") == count(html, "</svg>") && count(html, "<svg") >= 3,
+          "%s: inline SVG figures, all closed (%d)", what, count(html, "<svg"));
+}
+
+/* f_hz of the row-th pole (0-based) of stabilisation.csv, NaN if absent. */
+static double pole_f(const char *out, int row)
+{
+    char path[1024], line[512];
+    snprintf(path, sizeof path, "%s/stabilisation.csv", out);
+    FILE *fp = fopen(path, "r");
+    double f = NAN;
+    int r = -1;
+    while (fp && fgets(line, sizeof line, fp))
+        if (r++ == row) {
+            int o;
+            if (sscanf(line, "%d,%lf", &o, &f) != 2)
+                f = NAN;
+            break;
+        }
+    if (fp)
+        fclose(fp);
+    return f;
+}
+
+/* The report with a probe: errors recorded from the first script on, and
+ * after the page script a test that acts on the page and writes what it
+ * saw as JSON into <pre id="ema-test">. */
+static const char probe_head[] =
+    "<script>window.__emaErrors=[];window.addEventListener('error',function(e){"
+    "window.__emaErrors.push(String(e.message));});(function(){var ce=console.error;"
+    "console.error=function(){window.__emaErrors.push([].join.call(arguments,' '));"
+    "ce.apply(console,arguments);};})();</script>";
+static const char probe_tail[] =
+    "<script>(function(){var R={errors:window.__emaErrors||[]};"
+    "function fin(){var p=document.createElement('pre');p.id='ema-test';"
+    "p.textContent=JSON.stringify(R);document.body.appendChild(p);}"
+    "try{var v=document.getElementById('verdict');R.verdict=v?v.textContent:'';"
+    "R.verdict_bottom=v?v.getBoundingClientRect().bottom+window.scrollY:-1;"
+    "R.viewport=window.innerHeight;R.load_ms=performance.now();"
+    "var cv=document.getElementById('shape-canvas-0');R.f0=cv?cv.toDataURL():'';"
+    "}catch(e){R.errors.push('probe: '+e);}"
+    "setTimeout(function(){try{var cv=document.getElementById('shape-canvas-0');"
+    "var f1=cv?cv.toDataURL():'';R.anim_differs=R.f0!==''&&f1!==''&&f1!==R.f0;delete R.f0;"
+    "R.frames=window.emaAnim?window.emaAnim.frames:-1;"
+    "var D=JSON.parse(document.getElementById('ema-data').textContent),P=D.poles,sel=[],i,"
+    "j=-1,drop=-1,tol=D.ident.tol;for(i=0;i<P.f.length;i++)if(P.s[i])sel.push(i);"
+    "var near=function(f,skip){return sel.some(function(k){return k!==skip&&"
+    "Math.abs(P.f[k]-f)<=tol*Math.max(f,P.f[k]);});};"
+    "sel.forEach(function(k){if(drop<0&&!near(P.f[k],k))drop=k;});"
+    "for(i=0;i<P.f.length&&j<0;i++)if(!P.s[i]&&P.c[i]==='s'&&!near(P.f[i],-1)&&"
+    "P.f[i]>=D.ident.band[0]&&P.f[i]<=D.ident.band[1])j=i;"
+    "var q=function(k){return document.querySelector('#stab-plot .pole[data-i=\"'+k+'\"]');};"
+    "var t=q(drop);t.dispatchEvent(new MouseEvent('mouseover',{bubbles:true,clientX:60,"
+    "clientY:60}));var tip=document.getElementById('stab-tip');R.tip_shown=!tip.hidden;"
+    "R.tip=tip.textContent;t.dispatchEvent(new MouseEvent('click',{bubbles:true}));"
+    "q(j).dispatchEvent(new MouseEvent('click',{bubbles:true}));R.drop=drop;R.pick=j;"
+    "R.cmd=document.getElementById('identify-cmd').textContent;"
+    "var dots=document.querySelectorAll('#frf-skel .pt');R.frf_dots=dots.length;"
+    "if(dots.length>1)dots[1].dispatchEvent(new MouseEvent('click',{bubbles:true}));"
+    "var tt=document.getElementById('frf-title');R.frf_title=tt?tt.textContent:'';"
+    "R.frf_paths=document.querySelectorAll('#frf-svg path').length;"
+    "}catch(e){R.errors.push('probe: '+e);}fin();},800);})();</script>";
+
+/* Copy html with the probe into path; 0 on success. */
+static int write_probe_page(const char *html, const char *path)
+{
+    const char *head = strstr(html, "<head>"), *end = strstr(html, "</body>");
+    FILE *fp = head && end ? fopen(path, "w") : NULL;
+    if (!fp)
+        return -1;
+    fwrite(html, 1, (size_t)(head + 6 - html), fp);
+    fputs(probe_head, fp);
+    fwrite(head + 6, 1, (size_t)(end - head - 6), fp);
+    fputs(probe_tail, fp);
+    fputs(end, fp);
+    return fclose(fp) == 0 ? 0 : -1;
+}
+
+static void unescape_html(char *s)
+{
+    static const char *const ent[][2] = {{"&quot;", "\""}, {"&lt;", "<"}, {"&gt;", ">"},
+                                         {"&amp;", "&"}};
+    char *o = s;
+    for (char *p = s; *p;) {
+        int hit = 0;
+        for (size_t k = 0; k < 4 && !hit; k++)
+            if (!strncmp(p, ent[k][0], strlen(ent[k][0]))) {
+                *o++ = ent[k][1][0];
+                p += strlen(ent[k][0]);
+                hit = 1;
+            }
+        if (!hit)
+            *o++ = *p++;
+    }
+    *o = '\0';
+}
+
+static const char *browser_flags =
+    "--headless --no-sandbox --disable-gpu --disable-quic --no-first-run "
+    "--disable-background-networking --disable-component-update --disable-sync "
+    "--hide-scrollbars --window-size=1400,900";
+
+/* Load the probe page, return what the probe wrote (parsed), or NULL. */
+static json_t *run_probe(const char *browser, const char *dir, const char *page, int *console)
+{
+    char cmd[4096], dom[1024], log[1024];
+    snprintf(dom, sizeof dom, "%s/dom.html", dir);
+    snprintf(log, sizeof log, "%s/chromium.log", dir);
+    snprintf(cmd, sizeof cmd,
+             "timeout 120 %s %s --user-data-dir=%s/profile-dom --enable-logging=stderr --v=0 "
+             "--virtual-time-budget=4000 --dump-dom 'file://%s' >%s 2>%s",
+             browser, browser_flags, dir, page, dom, log);
+    int rc = run_status(cmd);
+    char *text = tmpdir_slurp(log);
+    *console = text ? count(text, "Uncaught") + count(text, ":CONSOLE(") : -1;
+    free(text);
+    char *out = tmpdir_slurp(dom);
+    char *start = out ? strstr(out, "<pre id=\"ema-test\">") : NULL;
+    json_t *j = NULL;
+    if (rc == 0 && start) {
+        start += strlen("<pre id=\"ema-test\">");
+        char *stop = strstr(start, "</pre>");
+        if (stop) {
+            *stop = '\0';
+            unescape_html(start);
+            j = json_loads(start, 0, NULL);
+        }
+    }
+    free(out);
+    return j;
+}
+
+static void screenshot(const char *browser, const char *dir, const char *page, const char *png)
 {
     char cmd[4096];
     snprintf(cmd, sizeof cmd,
-             "timeout 120 %s --headless --no-sandbox --disable-gpu --disable-quic "
-             "--no-first-run --disable-background-networking --disable-component-update "
-             "--disable-sync --hide-scrollbars --user-data-dir=%s/profile-%d "
-             "--enable-logging=stderr --v=0 --window-size=1200,4000 --screenshot=%s '%s' "
-             ">%s 2>&1",
-             browser, dir, (int)getpid() ^ (int)strlen(png), png, url, log);
-    return run_status(cmd);
+             "timeout 120 %s %s --user-data-dir=%s/profile-shot --virtual-time-budget=2000 "
+             "--screenshot=%s 'file://%s' >/dev/null 2>&1",
+             browser, browser_flags, dir, png, page);
+    CHECK(run_status(cmd) == 0 && file_size(png) > 20000, "Chromium draws the first screen (%ld "
+          "bytes of PNG)", file_size(png));
+}
+
+/* Run the command the page generated and look at the modes it gives. */
+static void reproduce(const char *out, const char *cmd, double f_drop, double f_pick)
+{
+    char line[4096];
+    CHECK(!strncmp(cmd, "ema identify ", 13), "the command is an ema identify call");
+    snprintf(line, sizeof line, "%s %s --quiet >/dev/null 2>&1", th_ema_bin(), cmd + 4);
+    CHECK(run_status(line) == 0, "the generated command runs: %s", cmd);
+    snprintf(line, sizeof line, "%s/modes.json", out);
+    json_t *m = json_load_file(line, 0, NULL);
+    int near_drop = 0, near_pick = 0;
+    size_t i;
+    json_t *md;
+    json_array_foreach(json_object_get(m, "modes"), i, md)
+    {
+        double f = json_number_value(json_object_get(md, "frequency_hz"));
+        near_drop += fabs(f - f_drop) <= 0.1 * f_drop;
+        near_pick += fabs(f - f_pick) <= 0.1 * f_pick;
+    }
+    CHECK(m && near_drop == 0, "after it, no mode within 10 %% of the dropped %.2f Hz", f_drop);
+    CHECK(m && near_pick == 1, "after it, one mode within 10 %% of the picked %.2f Hz", f_pick);
+    json_decref(m);
+}
+
+static void browser_checks(const char *browser, const char *dir, const char *out,
+                           const char *html)
+{
+    char page[1024], png[1024];
+    snprintf(page, sizeof page, "%s/probe.html", dir);
+    CHECK(write_probe_page(html, page) == 0, "probe page written");
+    int console = -1;
+    json_t *r = run_probe(browser, dir, page, &console);
+    CHECK(r != NULL, "Chromium ran the page and the probe reported");
+    if (!r)
+        return;
+    const char *verdict = json_string_value(json_object_get(r, "verdict"));
+    double bottom = json_number_value(json_object_get(r, "verdict_bottom")),
+           vh = json_number_value(json_object_get(r, "viewport"));
+    CHECK(verdict && strlen(verdict) > 40 && bottom > 0 && bottom <= vh,
+          "the verdict is on the first screen (bottom at %.0f px of %.0f): %.80s", bottom, vh,
+          verdict ? verdict : "(none)");
+    CHECK(json_array_size(json_object_get(r, "errors")) == 0 && console == 0,
+          "no console errors (%zu from the page, %d in the browser log)",
+          json_array_size(json_object_get(r, "errors")), console);
+    CHECK(json_is_true(json_object_get(r, "anim_differs")),
+          "the mode animation advances: two frames differ (%lld frames drawn)",
+          (long long)json_integer_value(json_object_get(r, "frames")));
+    const char *tip = json_string_value(json_object_get(r, "tip"));
+    CHECK(json_is_true(json_object_get(r, "tip_shown")) && tip && strstr(tip, "order ") &&
+              strstr(tip, " Hz") && strstr(tip, "MPC") && strstr(tip, "\xce\xb6"),
+          "hovering a pole shows its order, f, zeta, MPC and class: %s", tip ? tip : "(none)");
+    const char *cmd = json_string_value(json_object_get(r, "cmd"));
+    int di = (int)json_integer_value(json_object_get(r, "drop")),
+        pi = (int)json_integer_value(json_object_get(r, "pick"));
+    double fd = pole_f(out, di), fp = pole_f(out, pi);
+    char want_drop[64], want_pick[64];
+    snprintf(want_drop, sizeof want_drop, "--drop %.2f", fd);
+    snprintf(want_pick, sizeof want_pick, "--pick %.2f", fp);
+    CHECK(cmd && strstr(cmd, want_drop) && strstr(cmd, want_pick) && strstr(cmd, out),
+          "two clicks give the command with '%s' and '%s': %s", want_drop, want_pick,
+          cmd ? cmd : "(none)");
+    const char *title = json_string_value(json_object_get(r, "frf_title"));
+    CHECK(json_integer_value(json_object_get(r, "frf_dots")) > 1 && title &&
+              strstr(title, "point ") && json_integer_value(json_object_get(r, "frf_paths")) >= 3,
+          "clicking a point on the spider shows its FRFs (%s, %lld curves)", title ? title : "-",
+          (long long)json_integer_value(json_object_get(r, "frf_paths")));
+    double ms = json_number_value(json_object_get(r, "load_ms"));
+    CHECK(ms > 0 && ms < 2000, "the page is ready %.0f ms after navigation", ms);
+    snprintf(png, sizeof png, "%s/first-screen.png", dir);
+    screenshot(browser, dir, page, png);
+    if (cmd && isfinite(fd) && isfinite(fp))
+        reproduce(out, cmd, fd, fp);
+    json_decref(r);
+}
+
+/* A session with legs C and D left out (40 points, a common shortcut) and
+ * one point of a name the model does not know; fit.json and
+ * diagnosis.json from another session, so the models meet points they
+ * cannot place. */
+static void subset_session(const char *dir, const char *full_out, uint64_t seed)
+{
+    char s[1024], o[1024], cmd[8192], path[1200];
+    snprintf(s, sizeof s, "%s/s40", dir);
+    snprintf(o, sizeof o, "%s/o40", dir);
+    snprintf(cmd, sizeof cmd,
+             "%s synth --cause none --seed %llu -o %s >/dev/null 2>&1 && cd %s && "
+             "awk -F, 'NR == 1 || $1 !~ /^[CD]/' points.csv > p && mv p points.csv && "
+             "rm records/C* records/D* && echo 'X1,other,30.00,30.00,0.00' >> points.csv && "
+             "for r in 1 2 3; do cp records/A3_$r.flac records/X1_$r.flac; done",
+             th_ema_bin(), (unsigned long long)seed, s, s);
+    CHECK(run_status(cmd) == 0, "40-point session with an extra point X1 written");
+    snprintf(cmd, sizeof cmd, "%s acquire %s -o %s --quiet && %s identify %s --quiet && "
+                              "cp %s/fit.json %s/diagnosis.json %s/",
+             th_ema_bin(), s, o, th_ema_bin(), o, full_out, full_out, o);
+    CHECK(run_status(cmd) == 0, "40-point session acquired and identified");
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    CHECK(run_status(cmd) == 0, "ema report succeeds on 40 points plus an unknown one");
+    snprintf(path, sizeof path, "%s/report.html", o);
+    char *html = tmpdir_slurp(path);
+    CHECK(html != NULL, "40-point report.html written");
+    if (!html)
+        return;
+    page_checks(html, "40 points");
+    CHECK(!strstr(html, "leg C (lf2)") && !strstr(html, "leg D (lf1)") &&
+              strstr(html, "leg A (lr1)") && strstr(html, "other points"),
+          "panels only for the groups measured, X1 under 'other points'");
+    CHECK(strstr(html, "{\"n\":\"X1\",\"p\":\"other\"") != NULL,
+          "X1 is on the interactive skeleton");
+    free(html);
 }
 
 int main(void)
@@ -59,23 +327,18 @@ int main(void)
     snprintf(session, sizeof session, "%s/session", dir);
     snprintf(out, sizeof out, "%s/out", dir);
     CHECK(session_gen_small(session, "R-1", seed) == 0, "session written");
-    snprintf(cmd, sizeof cmd, "%s run %s -o %s --quiet", th_ema_bin(), session, out);
+    snprintf(cmd, sizeof cmd, "%s run %s -o %s --quiet >/dev/null", th_ema_bin(), session, out);
     CHECK(run_status(cmd) == 0, "ema run succeeds");
     snprintf(path, sizeof path, "%s/report.html", out);
     char *html = tmpdir_slurp(path);
     CHECK(html != NULL, "report.html written");
     if (!html)
         return th_done();
-    CHECK(!strstr(html, "src=\"http") && !strstr(html, "href=\"http") && !strstr(html, "<script"),
-          "self-contained: no external resources, no scripts");
-    const char *sections[] = {"Acquisition", "Transmissibilities", "Stabilisation diagram",
-                              "Identified modes", "Mode shapes", "Calibrated model",
-                              "AutoMAC", "MAC: model vs experiment", "LSFD synthesis"};
-    for (size_t i = 0; i < sizeof sections / sizeof sections[0]; i++)
-        CHECK(strstr(html, sections[i]) != NULL, "report has '%s'", sections[i]);
-    int nsvg = count(html, "<svg");
-    CHECK(nsvg >= 7, "report has its plots inline (%d SVG)", nsvg);
-    CHECK(count(html, "<svg") == count(html, "</svg>"), "every SVG is closed");
+    page_checks(html, "small session");
+    CHECK(strstr(html, "The calibrated baseline model") && strstr(html, "Calibrated model") &&
+              strstr(html, "Diagnosis") && strstr(html, "MAC: model vs experiment"),
+          "the verdict is built from the diagnosis, the model and diagnosis parts follow");
+    CHECK(file_size(path) < 3L << 20, "report.html is under 3 MB (%ld bytes)", file_size(path));
     free(html);
 
     /* a report is rebuilt from the files alone, with a study when one was run */
@@ -87,36 +350,23 @@ int main(void)
     html = tmpdir_slurp(path);
     CHECK(html && strstr(html, "Parametric studies") && strstr(html, "data:image/png;base64,"),
           "the study plot is in the page");
-    CHECK(html && strstr(html, "Diagnosis") && strstr(html, "Cause: <b>"),
-          "the diagnosis and its verdict are in the page");
-    free(html);
+
+    subset_session(dir, out, seed);
 
     const char *browser = chromium();
-    if (!browser) {
-        printf("# SKIP browser checks: no Chromium on this machine (mk/deps.sh installs it "
-               "where the package can be had)\n");
-    } else {
-        char png[1024], blank_png[1024], log[1024], url[1200], blank[1024];
-        snprintf(png, sizeof png, "%s/report.png", dir);
-        snprintf(log, sizeof log, "%s/chromium.log", dir);
-        snprintf(url, sizeof url, "file://%s", path);
-        CHECK(screenshot(browser, dir, url, png, log) == 0, "Chromium renders the report");
-        char *text = tmpdir_slurp(log);
-        int console_errors = text ? count(text, "Uncaught") + count(text, ":CONSOLE(") : -1;
-        CHECK(console_errors == 0, "no console errors (%d)", console_errors);
-        free(text);
-        /* a page with the same styles but no plots, as the baseline */
-        snprintf(blank, sizeof blank, "%s/blank.html", dir);
-        tmpdir_write(blank, "<!DOCTYPE html><html><body><h1>Modal test report</h1>"
-                            "<p>nothing</p></body></html>\n");
-        snprintf(blank_png, sizeof blank_png, "%s/blank.png", dir);
-        snprintf(url, sizeof url, "file://%s", blank);
-        screenshot(browser, dir, url, blank_png, log);
-        long shot = file_size(png), base = file_size(blank_png);
-        CHECK(shot > 0 && base > 0 && shot > 8 * base,
-              "the screenshot shows the plots (%ld bytes against %ld for an empty page)", shot,
-              base);
+    const char *ci = getenv("CI");
+    if (!browser && ci && !strcmp(ci, "true")) {
+        CHECK(0, "browser checks: no Chromium under CI=true (mk/deps.sh --tests installs it)");
+    } else if (!browser) {
+#ifdef TH_SKIP
+        TH_SKIP("browser checks: no Chromium on this machine");
+#else
+        printf("SKIP: browser checks: no Chromium on this machine (skipped)\n");
+#endif
+    } else if (html) {
+        browser_checks(browser, dir, out, html);
     }
+    free(html);
     CHECK(tmpdir_remove(dir) == 0, "clean up");
     return th_done();
 }

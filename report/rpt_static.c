@@ -1,0 +1,439 @@
+/* rpt_static.c - the sections that are tables and gnuplot figures:
+ * acquisition, the transmissibility and coherence overviews, the identified
+ * modes with their AutoMAC, and the calibrated model.  Labels are written
+ * for people (units, sensible digits); the raw keys are in the "files" part.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ema_mac.h"
+#include "rpt_int.h"
+
+static void kv_row(FILE *h, const char *label, const char *value)
+{
+    fputs("<tr><th>", h);
+    rpt_esc(h, label);
+    fputs("</th><td>", h);
+    rpt_esc(h, value);
+    fputs("</td></tr>\n", h);
+}
+
+static void acq_facts(FILE *h, const json_t *a)
+{
+    char v[256], n1[32], n2[32];
+    double fs = rpt_num(a, "sample_rate_hz"), frames = rpt_num(a, "frames");
+    json_t *band = json_object_get(a, "band_hz");
+    fputs("<table class=\"kv\">", h);
+    if (fs > 0) {
+        rpt_fmt_thousands(n1, sizeof n1, fs, 0);
+        snprintf(v, sizeof v, "%s Hz", n1);
+        kv_row(h, "sample rate", v);
+    }
+    if (frames > 0 && fs > 0) {
+        rpt_fmt_thousands(n1, sizeof n1, frames, 0);
+        snprintf(v, sizeof v, "%s samples (%.2f s) per repeat", n1, frames / fs);
+        kv_row(h, "record length", v);
+    }
+    if (json_array_size(band) == 2) {
+        snprintf(v, sizeof v, "%g\xe2\x80\x93%g Hz, %g lines %.3g Hz apart",
+                 json_number_value(json_array_get(band, 0)),
+                 json_number_value(json_array_get(band, 1)), rpt_num(a, "lines"),
+                 rpt_num(a, "line_spacing_hz"));
+        kv_row(h, "band", v);
+    }
+    double af = rpt_num(a, "alias_free_hz");
+    if (af > 0) {
+        rpt_fmt_thousands(n1, sizeof n1, af, 0);
+        snprintf(v, sizeof v, "up to %s Hz", n1);
+        kv_row(h, "alias-free", v);
+    }
+    double p20 = rpt_num(a, "plate_minus_20db_hz");
+    if (isfinite(p20)) {
+        if (p20 > 0)
+            snprintf(v, sizeof v, "20 dB below its peak from %.0f Hz", p20);
+        else
+            snprintf(v, sizeof v, "within 20 dB of its peak over the whole band");
+        kv_row(h, "plate input", v);
+    }
+    const char *q = json_string_value(json_object_get(a, "response_quantity"));
+    double delay = rpt_num(a, "delay_us");
+    if (q) {
+        snprintf(v, sizeof v, "%s (LDV), delay %.1f \xc2\xb5s compensated", q,
+                 isfinite(delay) ? delay : 0.0);
+        kv_row(h, "response", v);
+    }
+    const json_t *s = json_object_get(a, "summary");
+    double np = rpt_num(s, "points"), ex = rpt_num(s, "points_excluded"),
+           acc = rpt_num(s, "repeats_accepted"), rej = rpt_num(s, "repeats_rejected");
+    if (np > 0) {
+        snprintf(v, sizeof v, "%.0f measured, %.0f excluded", np, isfinite(ex) ? ex : 0.0);
+        kv_row(h, "points", v);
+    }
+    if (acc >= 0 && rej >= 0) {
+        snprintf(n1, sizeof n1, "%.0f", acc);
+        snprintf(n2, sizeof n2, "%.0f", acc + rej);
+        snprintf(v, sizeof v, "%s of %s accepted", n1, n2);
+        const char *key;
+        json_t *val;
+        int k = 0;
+        json_object_foreach(json_object_get((json_t *)s, "rejected_by_reason"), key, val)
+        {
+            size_t len = strlen(v);
+            snprintf(v + len, sizeof v - len, "%s%lld %s", k++ ? ", " : "; left out: ",
+                     (long long)json_integer_value(val), key);
+        }
+        kv_row(h, "repeats", v);
+    }
+    json_t *qb = json_object_get(s, "quality_band_hz");
+    double coh = rpt_num(s, "mean_coherence_quality_band");
+    if (isfinite(coh) && json_array_size(qb) == 2) {
+        snprintf(v, sizeof v, "%.3f mean over %g\xe2\x80\x93%g Hz", coh,
+                 json_number_value(json_array_get(qb, 0)), json_number_value(json_array_get(qb, 1)));
+        kv_row(h, "coherence", v);
+    }
+    fputs("</table>\n", h);
+}
+
+static void acq_rejections(FILE *h, const json_t *points)
+{
+    size_t i, r, nrej = 0;
+    json_t *pt, *rep;
+    fputs("<h3>Repeats left out</h3>\n", h);
+    json_array_foreach((json_t *)points, i, pt)
+    {
+        json_array_foreach(json_object_get(pt, "repeats"), r, rep)
+        {
+            const char *status = json_string_value(json_object_get(rep, "status"));
+            if (status && !strcmp(status, "accepted"))
+                continue;
+            if (!nrej++)
+                fputs("<table class=\"grid\"><tr><th>point</th><th>repeat</th><th>reason</th>"
+                      "<th>why</th></tr>\n", h);
+            fputs("<tr><td>", h);
+            rpt_esc(h, json_string_value(json_object_get(pt, "name")));
+            fprintf(h, "</td><td>%lld</td><td>",
+                    (long long)json_integer_value(json_object_get(rep, "repeat")));
+            rpt_esc(h, json_string_value(json_object_get(rep, "reason")));
+            fputs("</td><td>", h);
+            rpt_esc(h, json_string_value(json_object_get(rep, "message")));
+            fputs("</td></tr>\n", h);
+        }
+    }
+    fputs(nrej ? "</table>\n" : "<p>None: every repeat was accepted.</p>\n", h);
+    fputs("<details><summary>Per-point quality</summary>\n<table class=\"grid\"><tr><th>point"
+          "</th><th>status</th><th>accepted repeats</th><th>window</th><th>mean coherence</th>"
+          "<th>lines with coherence &ge; 0.9</th><th>masked lines</th></tr>\n", h);
+    json_array_foreach((json_t *)points, i, pt)
+    {
+        fputs("<tr><td>", h);
+        rpt_esc(h, json_string_value(json_object_get(pt, "name")));
+        fputs("</td><td>", h);
+        rpt_esc(h, json_string_value(json_object_get(pt, "status")));
+        fprintf(h, "</td><td>%lld</td><td>",
+                (long long)json_integer_value(json_object_get(pt, "accepted")));
+        rpt_esc(h, json_string_value(json_object_get(json_object_get(pt, "window"), "type")));
+        fprintf(h, "</td><td>%.3f</td><td>%.0f %%</td><td>%lld</td></tr>\n",
+                rpt_num(pt, "mean_coherence_quality_band"),
+                100 * rpt_num(pt, "fraction_coherence_ge_0_9"),
+                (long long)json_integer_value(json_object_get(pt, "masked_lines")));
+    }
+    fputs("</table></details>\n", h);
+}
+
+ema_status rpt_acquisition_section(rpt_ctx *c, ema_error *err)
+{
+    (void)err;
+    FILE *h = c->html;
+    fputs("<h2 id=\"acquisition\">Acquisition</h2>\n", h);
+    if (!c->acq_json) {
+        fputs("<p class=\"note\">No acquire.json: acquisition has not run.</p>\n", h);
+        return EMA_OK;
+    }
+    acq_facts(h, c->acq_json);
+    acq_rejections(h, json_object_get(c->acq_json, "points"));
+    return EMA_OK;
+}
+
+static void mode_lines(const rpt_ctx *c, FILE *s)
+{
+    for (size_t m = 0; m < c->nmodes; m++)
+        fprintf(s, "set arrow from %g, graph 0 to %g, graph 1 nohead dt 2 lc rgb '#999999'\n",
+                c->modes[m].f_hz, c->modes[m].f_hz);
+}
+
+/* One datablock per point with data; returns how many were written. */
+static size_t frf_blocks(const rpt_ctx *c, FILE *s, int coherence, int *has)
+{
+    size_t block = 0;
+    for (size_t p = 0; p < c->npts; p++) {
+        const rpt_point *pt = &c->pts[p];
+        const double complex *y = coherence ? pt->coh : pt->t;
+        long n = coherence ? pt->ncoh : pt->n, kept = 0;
+        has[p] = 0;
+        if (!y)
+            continue;
+        fprintf(s, "$P%zu << EOD\n", p);
+        for (long k = 0; k < n; k++) {
+            double f = pt->f[k];
+            double v = coherence ? creal(y[k]) : cabs(y[k]);
+            if (f < c->p.f_lo_hz || f > c->p.f_hi_hz || !isfinite(v) || (!coherence && v <= 0))
+                continue; /* out of band or a masked line */
+            fprintf(s, "%.6g %.6g\n", f, coherence ? v : 20 * log10(v));
+            kept++;
+        }
+        fputs("EOD\n", s);
+        has[p] = kept > 0;
+        block += has[p];
+    }
+    return block;
+}
+
+/* One panel per group of points that has data (legs, body parts, other
+ * points), two panels a row: a session measured at a subset of the points
+ * gets fewer panels, never an empty one (gnuplot refuses a plot with no
+ * defined point). */
+ema_status rpt_frf_overview(rpt_ctx *c, int coherence, ema_error *err)
+{
+    static const int order[RPT_GROUPS] = {8, 9, 0, 7, 1, 6, 2, 5, 3, 4, 10};
+    int *has = calloc(c->npts, sizeof *has), ngroup = 0, filled[RPT_GROUPS] = {0};
+    if (!has)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    for (size_t p = 0; p < c->npts; p++)
+        has[p] = coherence ? c->pts[p].coh != NULL : 1;
+    for (size_t p = 0; p < c->npts; p++)
+        if (has[p])
+            filled[rpt_point_group(c->pts[p].name, c->pts[p].part)] = 1;
+    for (int g = 0; g < RPT_GROUPS; g++)
+        ngroup += filled[g];
+    int rows = (ngroup + 1) / 2;
+    rpt_plot *pl = ngroup ? rpt_plot_create(c->p.width_px, 40 + 292 * rows) : NULL;
+    if (!ngroup) {
+        free(has);
+        return EMA_OK;
+    }
+    if (!pl) {
+        free(has);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    }
+    FILE *s = rpt_plot_script(pl);
+    size_t nblock = frf_blocks(c, s, coherence, has);
+    memset(filled, 0, sizeof filled);
+    for (size_t p = 0; p < c->npts; p++)
+        if (has[p])
+            filled[rpt_point_group(c->pts[p].name, c->pts[p].part)] = 1;
+    ngroup = 0;
+    for (int g = 0; g < RPT_GROUPS; g++)
+        ngroup += filled[g];
+    ema_status st = EMA_OK;
+    if (nblock && ngroup) {
+        fprintf(s, "set multiplot layout %d,2 margins 0.07,0.98,%.3f,0.97 spacing 0.07,%.3f\n"
+                   "set grid\nset key top right font ',9' samplen 2\nset xrange [%g:%g]\n%s",
+                rows, 0.2 / rows, 0.3 / rows, c->p.f_lo_hz, c->p.f_hi_hz,
+                coherence ? "set yrange [0:1.05]\n" : "set yrange [*:*]\n");
+        mode_lines(c, s);
+        for (int g = 0; g < RPT_GROUPS; g++) {
+            int grp = order[g], first = 1;
+            if (!filled[grp])
+                continue;
+            fprintf(s, "set title '%s' font ',11'\nset ylabel '%s'\nset xlabel 'frequency (Hz)'\n",
+                    rpt_group_title[grp], coherence ? "coherence" : "|T| (dB)");
+            for (size_t p = 0; p < c->npts; p++) {
+                if (!has[p] || rpt_point_group(c->pts[p].name, c->pts[p].part) != grp)
+                    continue;
+                fprintf(s, "%s $P%zu using 1:2 with lines lw 1.2 title '%s'", first ? "plot" : ",",
+                        p, c->pts[p].name);
+                first = 0;
+            }
+            fputs("\n", s);
+        }
+        fputs("unset multiplot\n", s);
+        st = rpt_embed_plot(c, pl,
+                            coherence ? "Ordinary coherence of every point, grouped by part."
+                                      : "Measured acceleration transmissibility (point / plate) "
+                                        "of every point, grouped by part; dashed lines: "
+                                        "identified modes.",
+                            err);
+    }
+    rpt_plot_free(pl);
+    free(has);
+    return st;
+}
+
+static ema_status automac_plot(rpt_ctx *c, ema_error *err)
+{
+    rpt_plot *pl = rpt_plot_create(520, 460);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    fputs("$M << EOD\n", s);
+    for (size_t a = 0; a < c->nmodes; a++)
+        for (size_t b = 0; b < c->nmodes; b++)
+            fprintf(s, "%zu %zu %.4f\n", a + 1, b + 1,
+                    ema_mac(c->modes[a].shape, c->modes[b].shape, (int)c->npts));
+    fprintf(s,
+            "EOD\nset title 'AutoMAC'\nset xrange [0.5:%zu.5]\nset yrange [0.5:%zu.5]\n"
+            "set cbrange [0:1]\nset palette defined (0 'white', 1 '#2166ac')\nset xtics 1\n"
+            "set ytics 1\nset xlabel 'mode'\nset ylabel 'mode'\nset size ratio -1\n"
+            "plot $M using 1:2:3 with image pixels notitle, $M using 1:2:(sprintf('%%.2f',$3)) "
+            "with labels font ',9' notitle\n",
+            c->nmodes, c->nmodes);
+    ema_status st = rpt_embed_plot(c, pl, "AutoMAC of the identified mode set.", err);
+    rpt_plot_free(pl);
+    return st;
+}
+
+ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
+{
+    FILE *h = c->html;
+    fputs("<h2 id=\"modes\">Identified modes</h2>\n", h);
+    if (!c->modes_json) {
+        fputs("<p class=\"note\">No modes.json: identification has not run.</p>\n", h);
+        return EMA_OK;
+    }
+    int have_se = 0;
+    for (size_t m = 0; m < c->nmodes; m++)
+        have_se |= c->modes[m].se_f_hz > 0;
+    fputs("<table class=\"grid\"><tr><th>mode</th><th>frequency (Hz)</th><th>damping ratio</th>"
+          "<th>MPC</th><th>MPD (&deg;)</th><th>how selected</th></tr>\n", h);
+    for (size_t m = 0; m < c->nmodes; m++) {
+        const rpt_mode *mi = &c->modes[m];
+        fprintf(h, "<tr><td>%zu</td><td>%.2f", m + 1, mi->f_hz);
+        if (have_se && mi->se_f_hz > 0)
+            fprintf(h, " &plusmn; %.2g", mi->se_f_hz);
+        fprintf(h, "</td><td>%.3f", mi->zeta);
+        if (have_se && mi->se_zeta > 0)
+            fprintf(h, " &plusmn; %.2g", mi->se_zeta);
+        fprintf(h, "</td><td>%.2f</td><td>%.1f</td><td>%s</td></tr>\n", mi->mpc, mi->mpd_deg,
+                mi->forced ? "--pick" : "automatic");
+    }
+    fputs("</table>\n", h);
+    if (have_se)
+        fputs("<p class=\"note\">&plusmn;: one standard error of the refined pole.</p>\n", h);
+    return c->nmodes ? automac_plot(c, err) : EMA_OK;
+}
+
+static void fit_modes_table(FILE *h, const json_t *f)
+{
+    fputs("<table class=\"grid\"><tr><th>mode</th><th>f identified (Hz)</th><th>f model (Hz)"
+          "</th><th>error</th><th>&zeta; identified</th><th>&zeta; model</th><th>error</th>"
+          "<th>MAC</th><th>WMAC</th></tr>\n", h);
+    size_t i;
+    json_t *m;
+    json_array_foreach(json_object_get(f, "modes"), i, m)
+    {
+        json_t *id = json_object_get(m, "identified"), *mo = json_object_get(m, "model");
+        fprintf(h, "<tr><td>%zu</td><td>%.2f</td>", i + 1, rpt_num(id, "frequency_hz"));
+        if (json_is_true(json_object_get(m, "paired")))
+            fprintf(h, "<td>%.2f</td><td>%+.1f %%</td><td>%.3f</td><td>%.3f</td><td>%+.1f %%</td>"
+                       "<td>%.2f</td><td>%.2f</td></tr>\n",
+                    rpt_num(mo, "frequency_hz"), 100 * rpt_num(m, "frequency_error"),
+                    rpt_num(id, "damping_ratio"), rpt_num(mo, "damping_ratio"),
+                    100 * rpt_num(m, "damping_error"), rpt_num(m, "mac"), rpt_num(m, "wmac"));
+        else
+            fputs("<td colspan=\"7\">not paired with a model mode</td></tr>\n", h);
+    }
+    fputs("</table>\n", h);
+}
+
+static void fit_parameters(FILE *h, const json_t *f)
+{
+    fputs("<h3>Parameters (95 % intervals)</h3>\n<table class=\"grid\"><tr><th>parameter</th>"
+          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th></tr>\n", h);
+    size_t i;
+    json_t *m;
+    json_array_foreach(json_object_get(f, "parameters"), i, m)
+    {
+        json_t *ci = json_object_get(m, "ci95");
+        fputs("<tr><td>", h);
+        rpt_esc(h, json_string_value(json_object_get(m, "name")));
+        fprintf(h, "</td><td>%.4g</td><td>", rpt_num(m, "value"));
+        rpt_esc(h, json_string_value(json_object_get(m, "unit")));
+        if (json_array_size(ci) == 2)
+            fprintf(h, "</td><td>%.4g &ndash; %.4g", json_number_value(json_array_get(ci, 0)),
+                    json_number_value(json_array_get(ci, 1)));
+        else
+            fputs("</td><td>&ndash;", h);
+        fprintf(h, "</td><td>%s</td></tr>\n",
+                json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+    }
+    fputs("</table>\n", h);
+    json_t *ident = json_object_get(f, "identifiability");
+    if (!ident)
+        return;
+    const char *status = json_string_value(json_object_get(ident, "status"));
+    double un = rpt_num(ident, "unidentifiable_directions");
+    fprintf(h, "<p>Identifiability: <b>");
+    rpt_esc(h, status ? status : "not stated");
+    if (un > 0)
+        fprintf(h, "</b>; %.0f parameter combination%s the data cannot fix", un,
+                un > 1 ? "s" : "");
+    else
+        fputs("</b>", h);
+    fputs(".</p>\n", h);
+}
+
+static ema_status model_mac_plot(rpt_ctx *c, ema_error *err)
+{
+    const rpt_model_view *v = &c->base;
+    rpt_plot *pl = rpt_plot_create(620, 460);
+    if (!pl)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    FILE *s = rpt_plot_script(pl);
+    int nshow = 0;
+    for (int r = 0; r < v->nmode; r++)
+        if (v->f_hz[r] <= 1.5 * c->p.f_hi_hz)
+            nshow = r + 1;
+    fputs("$X << EOD\n", s);
+    for (size_t e = 0; e < c->nmodes; e++)
+        for (int r = 0; r < nshow; r++)
+            fprintf(s, "%d %zu %.4f\n", r + 1, e + 1,
+                    ema_mac(c->modes[e].shape, v->shape + (size_t)r * c->npts, (int)c->npts));
+    fputs("EOD\nset xtics (", s);
+    for (int r = 0; r < nshow; r++)
+        fprintf(s, "%s'%.0f' %d", r ? ", " : "", v->f_hz[r], r + 1);
+    fputs(") rotate by 45 right\nset ytics (", s);
+    for (size_t e = 0; e < c->nmodes; e++)
+        fprintf(s, "%s'%.1f' %zu", e ? ", " : "", c->modes[e].f_hz, e + 1);
+    fprintf(s, ")\nset title 'MAC: model vs experiment'\nset xlabel 'model mode (Hz)'\n"
+               "set ylabel 'identified mode (Hz)'\nset xrange [0.5:%d.5]\nset yrange [0.5:%zu.5]\n"
+               "set cbrange [0:1]\nset palette defined (0 'white', 1 '#b2182b')\n"
+               "plot $X using 1:2:3 with image pixels notitle, $X using 1:2:(sprintf('%%.2f',$3)) "
+               "with labels font ',8' notitle\n",
+            nshow, c->nmodes);
+    ema_status st = nshow ? rpt_embed_plot(c, pl, "MAC between the calibrated model's modes (at "
+                                                  "the measured points) and the identified modes.",
+                                           err)
+                          : EMA_OK;
+    rpt_plot_free(pl);
+    return st;
+}
+
+ema_status rpt_fit_section(rpt_ctx *c, ema_error *err)
+{
+    FILE *h = c->html;
+    fputs("<h2 id=\"model\">Calibrated model</h2>\n", h);
+    if (!c->fit_json) {
+        fputs("<p class=\"note\">No fit.json: the model has not been calibrated.</p>\n", h);
+        return EMA_OK;
+    }
+    const char *model_name = json_string_value(json_object_get(c->fit_json, "model_name"));
+    if (model_name) {
+        fputs("<p>Model: ", h);
+        rpt_esc(h, model_name);
+        fputs("</p>\n", h);
+    }
+    fit_modes_table(h, c->fit_json);
+    const json_t *e = json_object_get(c->fit_json, "errors");
+    if (e)
+        fprintf(h, "<p>%.0f of %.0f modes paired; mean frequency error %.2f %%, mean damping "
+                   "error %.1f %%, mean MAC %.2f; FRF error %.3f.</p>\n",
+                rpt_num(e, "paired_modes"), rpt_num(e, "identified_modes"),
+                100 * rpt_num(e, "mean_abs_frequency_error"),
+                100 * rpt_num(e, "mean_abs_damping_error"), rpt_num(e, "mean_mac"),
+                rpt_num(e, "frf_error"));
+    fit_parameters(h, c->fit_json);
+    if (!c->base.nmode || !c->nmodes)
+        return EMA_OK;
+    return model_mac_plot(c, err);
+}
