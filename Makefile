@@ -32,6 +32,9 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# check-long only programs (tests/run.sh runs them when EMA_LONG asks)
+LONG_SRC := $(wildcard tests/long_*.c)
+LONG_BIN := $(LONG_SRC:tests/%.c=$(BUILD)/tests/%)
 BENCH_SRC := $(wildcard bench/bench_*.c)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 EMA_BIN := $(BUILD)/ema
@@ -63,7 +66,7 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TESTLIB_OBJ) $(LIB)
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 	$(CC) $(CFLAGS) -o $@ $< $(LIB) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN)
+tests: $(TEST_BIN) $(LONG_BIN) $(EMA_BIN)
 
 deps:
 	@sh mk/deps.sh
@@ -137,7 +140,7 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(LONG_BIN:=.d) $(BENCH_BIN:=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)

@@ -1,10 +1,12 @@
-/* harness.h - a tiny test harness: one PASS/FAIL line per check and a
- * closing "N passed, N failed" line.
+/* harness.h - a tiny test harness: one PASS/FAIL/SKIP line per check and a
+ * closing "N passed, N failed, N skipped" line.
  *
  * Each test program includes this once, calls th_seed() for its random
  * seed (EMA_TEST_SEED overrides the default, and the seed is printed so a
  * failure can be replayed), uses CHECK / CHECK_CLOSE, and ends with
- * `return th_done();`.
+ * `return th_done();`.  A part that cannot run here (a tool missing, a
+ * long run not asked for) calls TH_SKIP with the reason: it is counted as
+ * skipped, never as passed, and tests/run.sh fails it under CI=true.
  */
 #ifndef EMA_TEST_HARNESS_H
 #define EMA_TEST_HARNESS_H
@@ -13,8 +15,9 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
-static int th_passed, th_failed;
+static int th_passed, th_failed, th_skipped;
 static const char *th_program = "test";
 
 /* Record one check; fmt names what was checked. */
@@ -41,6 +44,16 @@ static const char *th_program = "test";
         if (!th_ok_)                                                                     \
             printf("      expected %.12g, observed %.12g, tolerance %.3g\n", th_e_, th_o_, \
                    th_t_);                                                               \
+    } while (0)
+
+/* One part not run, with the reason; counts as one skipped check. */
+#define TH_SKIP(...)                                                                     \
+    do {                                                                                 \
+        th_skipped++;                                                                    \
+        printf("SKIP: ");                                                                \
+        printf(__VA_ARGS__);                                                             \
+        printf(" (skipped)\n");                                                          \
+        fflush(stdout);                                                                  \
     } while (0)
 
 /* The seed for this program's random inputs, printed once. */
@@ -86,9 +99,26 @@ static inline double th_rand_normal(uint64_t *state)
     return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
 }
 
+/* 1 when the long parts of this program are asked for: EMA_LONG=1 (make
+ * check-long) runs every long part, EMA_LONG=NAME[,NAME...] those of the
+ * named programs only (CI runs the kill test that way). */
+static inline int th_long(const char *program)
+{
+    const char *e = getenv("EMA_LONG");
+    if (!e || !*e)
+        return 0;
+    if (!strcmp(e, "1"))
+        return 1;
+    size_t n = strlen(program);
+    for (const char *p = e; (p = strstr(p, program)) != NULL; p += n)
+        if ((p == e || p[-1] == ',') && (p[n] == 0 || p[n] == ','))
+            return 1;
+    return 0;
+}
+
 static inline int th_done(void)
 {
-    printf("%d passed, %d failed\n", th_passed, th_failed);
+    printf("%d passed, %d failed, %d skipped\n", th_passed, th_failed, th_skipped);
     return th_failed ? 1 : 0;
 }
 

@@ -7,7 +7,8 @@
  * modes.json).  Here the moment is drawn uniformly over the length of an
  * uninterrupted batch, for several seeds, so kills land inside acquire,
  * identify, fit, diagnose and report, and inside the commits.  It takes
- * several minutes, so it runs only with EMA_LONG=1 (make check-long);
+ * several minutes, so it runs only with EMA_LONG=1 (make check-long) or
+ * EMA_LONG=test_faults_kill (CI), and is counted as skipped otherwise;
  * EMA_KILLS sets the number of kills (default 4).
  */
 #include <dirent.h>
@@ -109,9 +110,9 @@ static int whole_outputs(const char *dir, char *bad, size_t n, int *ntmp)
 int main(void)
 {
     uint64_t rng = th_seed("test_faults_kill", 5);
-    const char *lng = getenv("EMA_LONG");
-    if (!lng || *lng != '1') {
-        printf("# test_faults_kill: random kills run only with EMA_LONG=1 (make check-long)\n");
+    if (!th_long("test_faults_kill")) {
+        TH_SKIP("random kills run only with EMA_LONG=1 (make check-long) or "
+                "EMA_LONG=test_faults_kill");
         return th_done();
     }
     ema_bin = th_ema_bin();

@@ -228,7 +228,7 @@ int main(void)
         CHECK(system(cmd) == 0, "ema study --model reads a written model (split, hysteretic)");
         tmpdir_remove(dir);
     } else {
-        printf("# EMA_BIN unset or no gnuplot: command-line checks skipped\n");
+        TH_SKIP("command-line checks: EMA_BIN unset or no gnuplot");
     }
     return th_done();
 }

@@ -93,8 +93,8 @@ int main(void)
 
     const char *browser = chromium();
     if (!browser) {
-        printf("# SKIP browser checks: no Chromium on this machine (mk/deps.sh installs it "
-               "where the package can be had)\n");
+        TH_SKIP("browser checks: no Chromium on this machine (mk/deps.sh --tests installs it "
+                "where the package can be had)");
     } else {
         char png[1024], blank_png[1024], log[1024], url[1200], blank[1024];
         snprintf(png, sizeof png, "%s/report.png", dir);

@@ -1,0 +1,167 @@
+/* test_gp001_regression.c - the results of the shipped sample session
+ * (sample_data/GP-001, or EMA_GP001) through one `ema run`: its modes, the
+ * Table 2 figures (model against identified modes), the fit's summary
+ * errors, the cause and the gain, each against a stated tolerance.
+ *
+ * These are regression figures, not truth: GP-001 is a real measurement
+ * whose parameters nobody knows.  A change that moves them by more than the
+ * tolerance fails here on purpose.  When a change is meant to move them
+ * (a better identification, a new fit rule, a new decision rule), update
+ * the table below deliberately, in the same commit, and say so in the
+ * commit message; docs/reliability.md says where the figures came from.
+ *
+ * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.
+ */
+#include <jansson.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "harness.h"
+#include "lib/tmpdir.h"
+
+/* One identified mode and its Table 2 row. */
+typedef struct {
+    double f_hz;      /* identified natural frequency */
+    double zeta;      /* identified damping ratio */
+    double f_err;     /* fitted model's relative frequency error */
+    double zeta_err;  /* fitted model's relative damping error */
+    double mac;       /* MAC of the paired model mode */
+} gp_mode;
+
+enum { GP_NMODE = 5 };
+static const gp_mode expect_modes[GP_NMODE] = {
+    {30.134, 0.4155, 0.0002, -0.1727, 0.983},
+    {36.978, 0.1621, -0.0005, -0.1782, 0.978},
+    {74.139, 0.0912, 0.0001, 0.0793, 0.989},
+    {108.427, 0.0756, -0.0008, 0.0608, 0.948},
+    {137.592, 0.1019, 0.0008, 0.2430, 0.963},
+};
+
+/* Tolerances: identified frequencies to 0.5 %, damping ratios to 15 % of
+ * their value (mode 1, MPC 0.19, is the least stable), model frequency
+ * errors to 0.5 percentage points, damping errors to 8 points, MACs to
+ * 0.03. */
+static const double tol_f_rel = 0.005, tol_zeta_rel = 0.15, tol_f_err = 0.005,
+                    tol_zeta_err = 0.08, tol_mac = 0.03;
+
+/* The fit's summary (fit.json errors) and the diagnosis. */
+static const double expect_mean_f_err = 0.00047, tol_mean_f_err = 0.004;
+static const double expect_mean_zeta_err = 0.1468, tol_mean_zeta_err = 0.05;
+static const double expect_mean_mac = 0.972, tol_mean_mac = 0.02;
+static const double expect_frf_error = 0.1441, tol_frf_error = 0.03;
+static const char *const expect_cause = "body-split";
+static const double expect_gain = 0.696, tol_gain = 0.10;       /* held-out FRF error reduction */
+static const double expect_explained = 0.725, tol_explained = 0.10;
+static const double expect_excess_ratio = 24.7, tol_excess_ratio = 5; /* baseline / noise */
+
+static double num(json_t *o, const char *key)
+{
+    json_t *v = json_object_get(o, key);
+    return json_is_number(v) ? json_number_value(v) : NAN;
+}
+
+static json_t *load(const char *dir, const char *name)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%.4000s/%s", dir, name);
+    json_error_t je;
+    json_t *j = json_load_file(path, 0, &je);
+    CHECK(j != NULL, "%s is JSON (%s)", name, j ? "ok" : je.text);
+    return j;
+}
+
+static void check_modes(json_t *mj)
+{
+    json_t *modes = json_object_get(mj, "modes");
+    CHECK(json_array_size(modes) == GP_NMODE, "%d modes identified (%zu)", GP_NMODE,
+          json_array_size(modes));
+    for (size_t i = 0; i < GP_NMODE && i < json_array_size(modes); i++) {
+        json_t *m = json_array_get(modes, i);
+        const gp_mode *e = &expect_modes[i];
+        CHECK_CLOSE(num(m, "frequency_hz"), e->f_hz, tol_f_rel * e->f_hz,
+                    "mode %zu identified at %.2f Hz", i + 1, e->f_hz);
+        CHECK_CLOSE(num(m, "damping_ratio"), e->zeta, tol_zeta_rel * e->zeta,
+                    "mode %zu damping ratio %.3f", i + 1, e->zeta);
+    }
+}
+
+static void check_table2(json_t *fj)
+{
+    json_t *modes = json_object_get(fj, "modes");
+    CHECK(json_array_size(modes) == GP_NMODE, "Table 2 lists %d modes (%zu)", GP_NMODE,
+          json_array_size(modes));
+    for (size_t i = 0; i < GP_NMODE && i < json_array_size(modes); i++) {
+        json_t *m = json_array_get(modes, i);
+        const gp_mode *e = &expect_modes[i];
+        CHECK(json_is_true(json_object_get(m, "paired")), "mode %zu paired with a model mode",
+              i + 1);
+        CHECK_CLOSE(num(m, "frequency_error"), e->f_err, tol_f_err, "mode %zu frequency error",
+                    i + 1);
+        CHECK_CLOSE(num(m, "damping_error"), e->zeta_err, tol_zeta_err,
+                    "mode %zu damping error", i + 1);
+        CHECK(num(m, "mac") >= e->mac - tol_mac, "mode %zu MAC %.3f >= %.3f", i + 1,
+              num(m, "mac"), e->mac - tol_mac);
+    }
+    json_t *er = json_object_get(fj, "errors");
+    CHECK(num(er, "paired_modes") == GP_NMODE, "%d of %d modes paired", GP_NMODE, GP_NMODE);
+    CHECK_CLOSE(num(er, "mean_abs_frequency_error"), expect_mean_f_err, tol_mean_f_err,
+                "mean |frequency error|");
+    CHECK_CLOSE(num(er, "mean_abs_damping_error"), expect_mean_zeta_err, tol_mean_zeta_err,
+                "mean |damping error|");
+    CHECK_CLOSE(num(er, "mean_mac"), expect_mean_mac, tol_mean_mac, "mean MAC");
+    CHECK_CLOSE(num(er, "frf_error"), expect_frf_error, tol_frf_error, "FRF error");
+    json_t *mass = json_object_get(fj, "mass");
+    CHECK(json_is_true(json_object_get(mass, "constrained")) &&
+              fabs(num(mass, "model_g") / 3.074 - 1) < 0.01,
+          "model mass %.4f g held to the weighed 3.074 g", num(mass, "model_g"));
+}
+
+static void check_diagnosis(json_t *dj)
+{
+    const char *cause = json_string_value(json_object_get(dj, "cause"));
+    CHECK(cause && !strcmp(cause, expect_cause), "cause %s (%s)", expect_cause,
+          cause ? cause : "null");
+    json_t *g = json_object_get(dj, "gain");
+    CHECK_CLOSE(num(g, "frf_error_heldout_reduction"), expect_gain, tol_gain,
+                "held-out FRF error reduction");
+    CHECK_CLOSE(num(g, "excess_error_explained"), expect_explained, tol_explained,
+                "share of the baseline's excess error explained");
+    json_t *d = json_object_get(dj, "decision");
+    double ratio = (num(d, "baseline_excess") + num(d, "noise_floor")) / num(d, "noise_floor");
+    CHECK_CLOSE(ratio, expect_excess_ratio, tol_excess_ratio,
+                "baseline held-out error in units of the repeat noise");
+}
+
+int main(void)
+{
+    th_seed("test_gp001_regression", 0);
+    const char *sess = getenv("EMA_GP001");
+    if (!sess || !*sess)
+        sess = "sample_data/GP-001";
+    char tmp[4096], out[4200], cmd[12000], msg[2048];
+    if (tmpdir_make("ema_test_gp001", tmp, sizeof tmp) != 0) {
+        CHECK(0, "temporary folder");
+        return th_done();
+    }
+    snprintf(out, sizeof out, "%s/out", tmp);
+    snprintf(cmd, sizeof cmd, "'%s' --quiet run '%s' -o '%s'", th_ema_bin(), sess, out);
+    char errpath[4300];
+    snprintf(errpath, sizeof errpath, "%s/stderr", tmp);
+    int rc = tmpdir_run(cmd, errpath, msg, sizeof msg);
+    CHECK(rc == 0, "ema run %s exits 0 (%s)", sess, msg);
+    json_t *mj = load(out, "modes.json"), *fj = load(out, "fit.json"),
+           *dj = load(out, "diagnosis.json");
+    if (mj)
+        check_modes(mj);
+    if (fj)
+        check_table2(fj);
+    if (dj)
+        check_diagnosis(dj);
+    json_decref(mj);
+    json_decref(fj);
+    json_decref(dj);
+    tmpdir_remove(tmp);
+    return th_done();
+}
