@@ -137,7 +137,7 @@ static const char *quantity_name(acq_quantity q)
 }
 
 /* Masked lines of one point as [first, last] line ranges. */
-static json_t *mask_ranges(const acq_point_result *pr, size_t nline)
+static json_t *mask_ranges(const acq_point_result *pr, size_t nline, ema_json_guard *g)
 {
     json_t *a = json_array();
     for (size_t k = 0; k < nline;) {
@@ -148,7 +148,7 @@ static json_t *mask_ranges(const acq_point_result *pr, size_t nline)
         size_t e = k;
         while (e + 1 < nline && !pr->valid[e + 1])
             e++;
-        json_array_append_new(a, json_pack("[I,I]", (json_int_t)k, (json_int_t)e));
+        ema_jappend(g, a, "a", json_pack("[I,I]", (json_int_t)k, (json_int_t)e));
         k = e + 1;
     }
     return a;
@@ -169,36 +169,36 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
     const acq_params *p = acq_stage_params(h);
     const acq_manifest *m = acq_session_manifest(s);
     json_t *root = json_object();
-    json_object_set_new(root, "specimen", json_string(m->specimen));
-    json_object_set_new(root, "session", json_string(acq_session_dir(s)));
-    json_object_set_new(root, "sample_rate_hz", ema_jreal(g, "sample_rate_hz", res->fs_hz));
-    json_object_set_new(root, "frames", json_integer((json_int_t)res->nframes));
-    json_object_set_new(root, "line_spacing_hz", ema_jreal(g, "line_spacing_hz", res->df_hz));
+    ema_jset(g, root, "specimen", json_string(m->specimen));
+    ema_jset(g, root, "session", json_string(acq_session_dir(s)));
+    ema_jset(g, root, "sample_rate_hz", ema_jreal(g, "sample_rate_hz", res->fs_hz));
+    ema_jset(g, root, "frames", json_integer((json_int_t)res->nframes));
+    ema_jset(g, root, "line_spacing_hz", ema_jreal(g, "line_spacing_hz", res->df_hz));
     json_t *band = json_array();
-    json_array_append_new(band, ema_jreal(g, "band", 0.0));
-    json_array_append_new(band, ema_jreal(g, "band", (double)(res->nline - 1) * res->df_hz));
-    json_object_set_new(root, "band_hz", band);
-    json_object_set_new(root, "lines", json_integer((json_int_t)res->nline));
-    json_object_set_new(root, "alias_free_hz",
+    ema_jappend(g, band, "band", ema_jreal(g, "band", 0.0));
+    ema_jappend(g, band, "band", ema_jreal(g, "band", (double)(res->nline - 1) * res->df_hz));
+    ema_jset(g, root, "band_hz", band);
+    ema_jset(g, root, "lines", json_integer((json_int_t)res->nline));
+    ema_jset(g, root, "alias_free_hz",
                         ema_jreal(g, "alias_free_hz", (double)res->alias_line * res->df_hz));
-    json_object_set_new(root, "plate_minus_20db_hz",
+    ema_jset(g, root, "plate_minus_20db_hz",
                         ema_jreal(g, "plate_minus_20db_hz", res->plate_drop_hz));
-    json_object_set_new(root, "response_quantity",
+    ema_jset(g, root, "response_quantity",
                         json_string(quantity_name(m->response.quantity)));
-    json_object_set_new(root, "delay_us", ema_jreal(g, "delay_us", m->response.delay_s * 1e6));
-    json_object_set_new(root, "estimator", json_string("H1 over repeats, one block per repeat"));
+    ema_jset(g, root, "delay_us", ema_jreal(g, "delay_us", m->response.delay_s * 1e6));
+    ema_jset(g, root, "estimator", json_string("H1 over repeats, one block per repeat"));
     json_t *th = json_object();
-    json_object_set_new(th, "mask_floor", ema_jreal(g, "mask_floor", p->mask_floor));
-    json_object_set_new(th, "dropout_ratio", ema_jreal(g, "dropout_ratio", p->dropout_ratio));
-    json_object_set_new(th, "moved_ratio", ema_jreal(g, "moved_ratio", p->moved_ratio));
-    json_object_set_new(th, "moved_floor", ema_jreal(g, "moved_floor", res->moved_floor));
-    json_object_set_new(th, "moved_band_hz",
+    ema_jset(g, th, "mask_floor", ema_jreal(g, "mask_floor", p->mask_floor));
+    ema_jset(g, th, "dropout_ratio", ema_jreal(g, "dropout_ratio", p->dropout_ratio));
+    ema_jset(g, th, "moved_ratio", ema_jreal(g, "moved_ratio", p->moved_ratio));
+    ema_jset(g, th, "moved_floor", ema_jreal(g, "moved_floor", res->moved_floor));
+    ema_jset(g, th, "moved_band_hz",
                         json_pack("[o,o]", ema_jreal(g, "moved_band", p->moved_lo_hz),
                                   ema_jreal(g, "moved_band", p->moved_hi_hz)));
-    json_object_set_new(th, "decay_limit", ema_jreal(g, "decay_limit", p->decay_limit));
-    json_object_set_new(th, "clip_level", ema_jreal(g, "clip_level", ACQ_CLIP_LEVEL));
-    json_object_set_new(th, "clip_run", json_integer(ACQ_CLIP_RUN));
-    json_object_set_new(root, "thresholds", th);
+    ema_jset(g, th, "decay_limit", ema_jreal(g, "decay_limit", p->decay_limit));
+    ema_jset(g, th, "clip_level", ema_jreal(g, "clip_level", ACQ_CLIP_LEVEL));
+    ema_jset(g, th, "clip_run", json_integer(ACQ_CLIP_RUN));
+    ema_jset(g, root, "thresholds", th);
 
     json_t *points = json_array(), *excluded = json_array();
     int nacc = 0, nrej = 0;
@@ -208,55 +208,55 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
     for (size_t i = 0; i < res->npoint; i++) {
         const acq_point_result *pr = &res->point[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", json_string(pr->point->name));
-        json_object_set_new(o, "row", json_integer(pr->point->row));
-        json_object_set_new(o, "part", json_string(pr->point->part));
-        json_object_set_new(o, "status", json_string(pr->excluded ? "excluded" : "ok"));
+        ema_jset(g, o, "name", json_string(pr->point->name));
+        ema_jset(g, o, "row", json_integer(pr->point->row));
+        ema_jset(g, o, "part", json_string(pr->point->part));
+        ema_jset(g, o, "status", json_string(pr->excluded ? "excluded" : "ok"));
         if (pr->excluded)
-            json_object_set_new(o, "reason", json_string(pr->excluded_why));
-        json_object_set_new(o, "accepted", json_integer(pr->naccepted));
+            ema_jset(g, o, "reason", json_string(pr->excluded_why));
+        ema_jset(g, o, "accepted", json_integer(pr->naccepted));
         json_t *win = json_object();
-        json_object_set_new(win, "type", json_string(pr->tau_s > 0 ? "exponential" : "rectangular"));
+        ema_jset(g, win, "type", json_string(pr->tau_s > 0 ? "exponential" : "rectangular"));
         if (pr->tau_s > 0)
-            json_object_set_new(win, "tau_s", ema_jreal(g, "tau_s", pr->tau_s));
-        json_object_set_new(o, "window", win);
-        json_object_set_new(o, "decay_ratio", ema_jreal(g, "decay_ratio", pr->decay_ratio));
-        json_object_set_new(o, "mean_coherence_quality_band",
+            ema_jset(g, win, "tau_s", ema_jreal(g, "tau_s", pr->tau_s));
+        ema_jset(g, o, "window", win);
+        ema_jset(g, o, "decay_ratio", ema_jreal(g, "decay_ratio", pr->decay_ratio));
+        ema_jset(g, o, "mean_coherence_quality_band",
                             ema_jreal(g, "mean_coherence", pr->mean_coh));
-        json_object_set_new(o, "fraction_coherence_ge_0_9",
+        ema_jset(g, o, "fraction_coherence_ge_0_9",
                             ema_jreal(g, "fraction_coherence", pr->frac_coh_090));
-        json_object_set_new(o, "masked_lines", json_integer((json_int_t)pr->nmasked));
-        json_object_set_new(o, "masked_ranges", mask_ranges(pr, res->nline));
+        ema_jset(g, o, "masked_lines", json_integer((json_int_t)pr->nmasked));
+        ema_jset(g, o, "masked_ranges", mask_ranges(pr, res->nline, g));
         json_t *reps = json_array();
         for (int r = 0; r < m->repeats; r++) {
             const acq_repeat_state *rs = &pr->repeat[r];
             json_t *ro = json_object();
-            json_object_set_new(ro, "repeat", json_integer(r + 1));
+            ema_jset(g, ro, "repeat", json_integer(r + 1));
             char rel[EMA_PATH_MAX];
             if (acq_session_record_path(s, row_of(s, pr->point), r + 1, rel, sizeof rel, NULL) ==
                 EMA_OK)
-                json_object_set_new(ro, "file", json_string(rel));
-            json_object_set_new(ro, "status", json_string(rs->reason ? "rejected" : "accepted"));
+                ema_jset(g, ro, "file", json_string(rel));
+            ema_jset(g, ro, "status", json_string(rs->reason ? "rejected" : "accepted"));
             if (rs->reason) {
-                json_object_set_new(ro, "reason", json_string(acq_reason_name(rs->reason)));
-                json_object_set_new(ro, "statistic", ema_jreal(g, "statistic", rs->statistic));
-                json_object_set_new(ro, "message", json_string(rs->message));
+                ema_jset(g, ro, "reason", json_string(acq_reason_name(rs->reason)));
+                ema_jset(g, ro, "statistic", ema_jreal(g, "statistic", rs->statistic));
+                ema_jset(g, ro, "message", json_string(rs->message));
                 nrej++;
                 by_reason[rs->reason]++;
             } else {
                 nacc++;
             }
-            json_object_set_new(ro, "dropout_ratio",
+            ema_jset(g, ro, "dropout_ratio",
                                 ema_jreal(g, "dropout_ratio", rs->dropout_ratio));
             if (rs->moved_tested)
-                json_object_set_new(ro, "moved_distance",
+                ema_jset(g, ro, "moved_distance",
                                     ema_jreal(g, "moved_distance", rs->moved_distance));
-            json_array_append_new(reps, ro);
+            ema_jappend(g, reps, "reps", ro);
         }
-        json_object_set_new(o, "repeats", reps);
-        json_array_append_new(points, o);
+        ema_jset(g, o, "repeats", reps);
+        ema_jappend(g, points, "points", o);
         if (pr->excluded)
-            json_array_append_new(excluded, json_pack("{s:s,s:s}", "name", pr->point->name,
+            ema_jappend(g, excluded, "excluded", json_pack("{s:s,s:s}", "name", pr->point->name,
                                                       "reason", pr->excluded_why));
         else {
             coh_sum += pr->mean_coh;
@@ -264,38 +264,38 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
         }
     }
     json_t *sum = json_object();
-    json_object_set_new(sum, "points", json_integer((json_int_t)res->npoint));
-    json_object_set_new(sum, "points_excluded", json_integer((json_int_t)res->nexcluded));
-    json_object_set_new(sum, "repeats_accepted", json_integer(nacc));
-    json_object_set_new(sum, "repeats_rejected", json_integer(nrej));
+    ema_jset(g, sum, "points", json_integer((json_int_t)res->npoint));
+    ema_jset(g, sum, "points_excluded", json_integer((json_int_t)res->nexcluded));
+    ema_jset(g, sum, "repeats_accepted", json_integer(nacc));
+    ema_jset(g, sum, "repeats_rejected", json_integer(nrej));
     json_t *br = json_object();
     for (int k = 1; k < ACQ_NREASONS; k++)
         if (by_reason[k])
-            json_object_set_new(br, acq_reason_name((acq_reason)k), json_integer(by_reason[k]));
-    json_object_set_new(sum, "rejected_by_reason", br);
-    json_object_set_new(sum, "quality_band_hz",
+            ema_jset(g, br, acq_reason_name((acq_reason)k), json_integer(by_reason[k]));
+    ema_jset(g, sum, "rejected_by_reason", br);
+    ema_jset(g, sum, "quality_band_hz",
                         json_pack("[o,o]", ema_jreal(g, "quality_band", p->quality_lo_hz),
                                   ema_jreal(g, "quality_band", p->quality_hi_hz)));
-    json_object_set_new(sum, "mean_coherence_quality_band",
+    ema_jset(g, sum, "mean_coherence_quality_band",
                         ema_jreal(g, "mean_coherence", coh_n ? coh_sum / coh_n : 0));
-    json_object_set_new(root, "summary", sum);
-    json_object_set_new(root, "points", points);
-    json_object_set_new(root, "excluded_points", excluded);
+    ema_jset(g, root, "summary", sum);
+    ema_jset(g, root, "points", points);
+    ema_jset(g, root, "excluded_points", excluded);
     json_t *notes = json_array();
     for (size_t i = 0; i < acq_session_nnote(s); i++) {
         const acq_note *nt = acq_session_note(s, i);
-        json_array_append_new(notes, json_pack("{s:s,s:I,s:s}", "file", nt->file, "line",
+        ema_jappend(g, notes, "notes", json_pack("{s:s,s:I,s:s}", "file", nt->file, "line",
                                                (json_int_t)nt->line, "message", nt->message));
     }
-    json_object_set_new(root, "notes", notes);
+    ema_jset(g, root, "notes", notes);
     json_t *extra = json_array();
     for (size_t i = 0; i < acq_session_nextra(s); i++) {
         const acq_extra *e = acq_session_extra(s, i);
-        json_array_append_new(extra, json_pack("{s:s,s:s,s:s,s:I}", "section", e->section, "key",
+        ema_jappend(g, extra, "extra", json_pack("{s:s,s:s,s:s,s:I}", "section", e->section, "key",
                                                e->key, "value", e->value, "line",
                                                (json_int_t)e->line));
     }
-    json_object_set_new(root, "manifest_extra", extra);
+    ema_jset(g, root, "manifest_extra", extra);
     return root;
 }
 
@@ -325,7 +325,7 @@ ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *e
     if (!st)
         st = write_repeats(af[2].fp, af[2].final_path, res, m, err);
     if (!st) {
-        ema_json_guard g = {0, ""};
+        ema_json_guard g = {0};
         json_t *root = build_json(h, &g);
         st = root ? ema_json_dump(root, &g, &af[3], err)
                   : ema_error_set(err, EMA_ENOMEM, af[3].final_path, 0, "out of memory");

@@ -316,18 +316,20 @@ static ema_status write_summary(const job_list *L, const char *out_root, ema_err
 /* The summary as a JSON array on stdout, for scripts (--json). */
 static int print_json_summary(const job_list *L)
 {
+    ema_json_guard g = {0};
     json_t *rows = json_array();
     for (size_t i = 0; i < L->n; i++) {
         summary_row r;
         gather_row(&L->items[i], &r);
-        json_array_append_new(rows, json_pack("{s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s}",
+        ema_jappend(&g, rows, "summary row", json_pack("{s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s}",
                                               "session", L->items[i].rel, "specimen",
                                               r.info.specimen, "date", r.info.date, "mass_g",
                                               r.info.mass, "modes_hz", r.modes, "cause", r.cause,
                                               "gain", r.gain, "status", r.status, "reason",
                                               r.reason));
     }
-    int bad = json_dumpf(rows, stdout, JSON_INDENT(2)) != 0 || fputc('\n', stdout) == EOF;
+    int bad = !rows || g.unbuilt || json_dumpf(rows, stdout, JSON_INDENT(2)) != 0 ||
+              fputc('\n', stdout) == EOF;
     json_decref(rows);
     return bad;
 }

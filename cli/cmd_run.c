@@ -70,19 +70,19 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     ema_json_guard g = {0};
     json_t *root = json_object();
     json_t *stages = json_array();
-    json_object_set_new(root, "ema_version", json_string(EMA_VERSION));
-    json_object_set_new(root, "session", json_string(session));
-    json_object_set_new(root, "status", json_string("ok"));
+    ema_jset(&g, root, "ema_version", json_string(EMA_VERSION));
+    ema_jset(&g, root, "session", json_string(session));
+    ema_jset(&g, root, "status", json_string("ok"));
     double total = 0;
     for (int i = 0; i < n; i++) {
         json_t *s = json_object();
-        json_object_set_new(s, "stage", json_string(t[i].name));
-        json_object_set_new(s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
-        json_array_append_new(stages, s);
+        ema_jset(&g, s, "stage", json_string(t[i].name));
+        ema_jset(&g, s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
+        ema_jappend(&g, stages, "stages", s);
         total += t[i].seconds;
     }
-    json_object_set_new(root, "stages", stages);
-    json_object_set_new(root, "total_seconds", ema_jreal(&g, "total_seconds", total));
+    ema_jset(&g, root, "stages", stages);
+    ema_jset(&g, root, "total_seconds", ema_jreal(&g, "total_seconds", total));
     char path[EMA_PATH_MAX];
     ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
     if (!st)
@@ -100,28 +100,35 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     json_t *run = st ? NULL : ema_json_read(path, err);
     if (!run)
         return err->code;
+    ema_json_guard g = {0};
     json_t *modes = json_array();
     if (!ema_path_join(path, sizeof path, out_dir, "modes.json", err)) {
         json_t *m = ema_json_read(path, err);
         size_t i;
         json_t *mode;
         json_array_foreach(json_object_get(m, "modes"), i, mode)
-            json_array_append_new(modes, json_pack("{s:O,s:O}", "frequency_hz",
+            ema_jappend(&g, modes, "modes", json_pack("{s:O,s:O}", "frequency_hz",
                                                    json_object_get(mode, "frequency_hz"),
                                                    "damping_ratio",
                                                    json_object_get(mode, "damping_ratio")));
         json_decref(m);
     }
-    json_object_set_new(run, "modes", modes);
+    ema_jset(&g, run, "modes", modes);
     if (!ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)) {
         json_t *d = ema_json_read(path, err);
         if (d) {
-            json_object_set(run, "cause", json_object_get(d, "cause"));
-            json_object_set(run, "gain", json_object_get(d, "gain"));
+            ema_jset(&g, run, "cause", json_incref(json_object_get(d, "cause")));
+            ema_jset(&g, run, "gain", json_incref(json_object_get(d, "gain")));
         }
         json_decref(d);
     }
-    json_object_set_new(run, "out_dir", json_string(out_dir));
+    ema_jset(&g, run, "out_dir", json_string(out_dir));
+    if (g.unbuilt) {
+        json_decref(run);
+        return ema_error_set(err, EMA_ENOMEM, "stdout", 0,
+                             "out of memory building the summary (first value lost: %s)",
+                             g.first_unbuilt);
+    }
     int bad = json_dumpf(run, stdout, JSON_INDENT(2) | JSON_PRESERVE_ORDER) != 0 ||
               fputc('\n', stdout) == EOF;
     json_decref(run);

@@ -13,17 +13,42 @@ json_t *ema_jreal(ema_json_guard *g, const char *what, double v)
     return json_null();
 }
 
+static void unbuilt(ema_json_guard *g, const char *what)
+{
+    if (g && g->unbuilt++ == 0)
+        snprintf(g->first_unbuilt, sizeof g->first_unbuilt, "%s", what ? what : "a value");
+}
+
+/* jansson releases v when the insertion fails, obj NULL included */
+void ema_jset(ema_json_guard *g, json_t *obj, const char *key, json_t *v)
+{
+    if (json_object_set_new(obj, key, v) != 0)
+        unbuilt(g, key);
+}
+
+void ema_jappend(ema_json_guard *g, json_t *arr, const char *what, json_t *v)
+{
+    if (json_array_append_new(arr, v) != 0)
+        unbuilt(g, what);
+}
+
 json_t *ema_jcomplex(ema_json_guard *g, const char *what, double re, double im)
 {
     json_t *a = json_array();
-    json_array_append_new(a, ema_jreal(g, what, re));
-    json_array_append_new(a, ema_jreal(g, what, im));
+    ema_jappend(g, a, what, ema_jreal(g, what, re));
+    ema_jappend(g, a, what, ema_jreal(g, what, im));
+    if (!a)
+        unbuilt(g, what);
     return a;
 }
 
 ema_status ema_json_dump(json_t *root, const ema_json_guard *g, ema_atomic_file *af,
                          ema_error *err)
 {
+    if (!root || (g && g->unbuilt))
+        return ema_error_set(err, EMA_ENOMEM, af->final_path, 0,
+                             "out of memory building the JSON tree (first value lost: %s)",
+                             g && g->unbuilt ? g->first_unbuilt : "the root");
     if (g && g->nonfinite)
         return ema_error_set(err, EMA_ENUMERIC, af->final_path, 0,
                              "refusing to write %d non-finite value(s), first: %s", g->nonfinite,

@@ -368,7 +368,7 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
         goto done;
     }
     const idf_result *r = idf_get_result(h);
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     root = modes_json(&d, par, r, &g);
     const char *names[3] = {"modes.json", "modes.uff", "stabilisation.csv"};
     for (int k = 0; k < 3 && !st; k++) {

@@ -26,14 +26,14 @@ static json_t *pname(const mdl_desc *d, int i)
 static json_t *anchor_json(const mdl_desc *d, const mdl_anchor *a, ema_json_guard *g)
 {
     json_t *o = json_object();
-    json_object_set_new(o, "at", json_string(at_names[a->kind]));
+    ema_jset(g, o, "at", json_string(at_names[a->kind]));
     if (a->kind == MDL_AT_BODY)
-        json_object_set_new(o, "part", json_string(d->body[a->index].name));
+        ema_jset(g, o, "part", json_string(d->body[a->index].name));
     else if (a->kind == MDL_AT_MASS)
-        json_object_set_new(o, "part", json_string(d->mass[a->index].name));
+        ema_jset(g, o, "part", json_string(d->mass[a->index].name));
     if (a->kind != MDL_AT_MASS) {
-        json_object_set_new(o, "x_m", ema_jreal(g, "anchor x", a->x_m));
-        json_object_set_new(o, "y_m", ema_jreal(g, "anchor y", a->y_m));
+        ema_jset(g, o, "x_m", ema_jreal(g, "anchor x", a->x_m));
+        ema_jset(g, o, "y_m", ema_jreal(g, "anchor y", a->y_m));
     }
     return o;
 }
@@ -42,78 +42,78 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
 {
     const mdl_desc *d = &m->d;
     json_t *root = json_object();
-    json_object_set_new(root, "format", json_string(format_tag));
+    ema_jset(g, root, "format", json_string(format_tag));
     json_t *ps = json_array();
     for (int i = 0; i < d->nparam; i++) {
         const mdl_param *p = &d->param[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", json_string(p->name));
-        json_object_set_new(o, "unit", json_string(p->unit));
-        json_object_set_new(o, "value", ema_jreal(g, p->name, p->value));
-        json_object_set_new(o, "lo", ema_jreal(g, p->name, p->lo));
-        json_object_set_new(o, "hi", ema_jreal(g, p->name, p->hi));
-        json_object_set_new(o, "log", json_boolean(p->log_scale));
-        json_array_append_new(ps, o);
+        ema_jset(g, o, "name", json_string(p->name));
+        ema_jset(g, o, "unit", json_string(p->unit));
+        ema_jset(g, o, "value", ema_jreal(g, p->name, p->value));
+        ema_jset(g, o, "lo", ema_jreal(g, p->name, p->lo));
+        ema_jset(g, o, "hi", ema_jreal(g, p->name, p->hi));
+        ema_jset(g, o, "log", json_boolean(p->log_scale));
+        ema_jappend(g, ps, "ps", o);
     }
-    json_object_set_new(root, "parameters", ps);
+    ema_jset(g, root, "parameters", ps);
     json_t *bs = json_array();
     for (int b = 0; b < d->nbody; b++) {
         const mdl_body *bd = &d->body[b];
         json_t *o = json_object(), *dofs = json_array(), *cov = json_array();
-        json_object_set_new(o, "name", json_string(bd->name));
+        ema_jset(g, o, "name", json_string(bd->name));
         for (int r = 0; r < 3; r++)
             if (bd->dofs & (1u << r))
-                json_array_append_new(dofs, json_string(dof_names[r]));
-        json_object_set_new(o, "dofs", dofs);
+                ema_jappend(g, dofs, "dofs", json_string(dof_names[r]));
+        ema_jset(g, o, "dofs", dofs);
         if (bd->covers & MDL_PART_CEPH)
-            json_array_append_new(cov, json_string("cephalothorax"));
+            ema_jappend(g, cov, "cov", json_string("cephalothorax"));
         if (bd->covers & MDL_PART_ABD)
-            json_array_append_new(cov, json_string("abdomen"));
-        json_object_set_new(o, "covers", cov);
-        json_object_set_new(o, "x_m", ema_jreal(g, bd->name, bd->x_m));
-        json_object_set_new(o, "y_m", ema_jreal(g, bd->name, bd->y_m));
-        json_object_set_new(o, "m", pname(d, bd->p_m));
-        json_object_set_new(o, "i_pitch", pname(d, bd->p_ix));
-        json_object_set_new(o, "i_roll", pname(d, bd->p_iy));
-        json_array_append_new(bs, o);
+            ema_jappend(g, cov, "cov", json_string("abdomen"));
+        ema_jset(g, o, "covers", cov);
+        ema_jset(g, o, "x_m", ema_jreal(g, bd->name, bd->x_m));
+        ema_jset(g, o, "y_m", ema_jreal(g, bd->name, bd->y_m));
+        ema_jset(g, o, "m", pname(d, bd->p_m));
+        ema_jset(g, o, "i_pitch", pname(d, bd->p_ix));
+        ema_jset(g, o, "i_roll", pname(d, bd->p_iy));
+        ema_jappend(g, bs, "bs", o);
     }
-    json_object_set_new(root, "bodies", bs);
+    ema_jset(g, root, "bodies", bs);
     json_t *ms = json_array();
     for (int i = 0; i < d->nmass; i++) {
         const mdl_mass *mm = &d->mass[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", json_string(mm->name));
-        json_object_set_new(o, "leg", json_string(mm->leg));
-        json_object_set_new(o, "points", json_pack("[ii]", mm->pt_lo, mm->pt_hi));
-        json_object_set_new(o, "x_m", ema_jreal(g, mm->name, mm->x_m));
-        json_object_set_new(o, "y_m", ema_jreal(g, mm->name, mm->y_m));
-        json_object_set_new(o, "m", pname(d, mm->p_m));
-        json_array_append_new(ms, o);
+        ema_jset(g, o, "name", json_string(mm->name));
+        ema_jset(g, o, "leg", json_string(mm->leg));
+        ema_jset(g, o, "points", json_pack("[ii]", mm->pt_lo, mm->pt_hi));
+        ema_jset(g, o, "x_m", ema_jreal(g, mm->name, mm->x_m));
+        ema_jset(g, o, "y_m", ema_jreal(g, mm->name, mm->y_m));
+        ema_jset(g, o, "m", pname(d, mm->p_m));
+        ema_jappend(g, ms, "ms", o);
     }
-    json_object_set_new(root, "masses", ms);
+    ema_jset(g, root, "masses", ms);
     json_t *cs = json_array();
     for (int i = 0; i < d->nconn; i++) {
         const mdl_connector *c = &d->conn[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", json_string(c->name));
-        json_object_set_new(o, "leg", json_string(c->leg));
-        json_object_set_new(o, "kind", json_string(kind_names[c->kind]));
-        json_object_set_new(o, "a", anchor_json(d, &c->a, g));
-        json_object_set_new(o, "b", anchor_json(d, &c->b, g));
-        json_object_set_new(o, "k", pname(d, c->p_k));
-        json_object_set_new(o, "c", pname(d, c->p_c));
-        json_object_set_new(o, "eta", pname(d, c->p_eta));
-        json_object_set_new(o, "c_frac", pname(d, c->p_cfrac));
-        json_object_set_new(o, "alpha", pname(d, c->p_alpha));
-        json_array_append_new(cs, o);
+        ema_jset(g, o, "name", json_string(c->name));
+        ema_jset(g, o, "leg", json_string(c->leg));
+        ema_jset(g, o, "kind", json_string(kind_names[c->kind]));
+        ema_jset(g, o, "a", anchor_json(d, &c->a, g));
+        ema_jset(g, o, "b", anchor_json(d, &c->b, g));
+        ema_jset(g, o, "k", pname(d, c->p_k));
+        ema_jset(g, o, "c", pname(d, c->p_c));
+        ema_jset(g, o, "eta", pname(d, c->p_eta));
+        ema_jset(g, o, "c_frac", pname(d, c->p_cfrac));
+        ema_jset(g, o, "alpha", pname(d, c->p_alpha));
+        ema_jappend(g, cs, "cs", o);
     }
-    json_object_set_new(root, "connectors", cs);
+    ema_jset(g, root, "connectors", cs);
     if (d->p_gx >= 0)
-        json_object_set_new(root, "base_gradient",
+        ema_jset(g, root, "base_gradient",
                             json_pack("{soso}", "g_x", pname(d, d->p_gx), "g_y",
                                       pname(d, d->p_gy)));
     else
-        json_object_set_new(root, "base_gradient", json_null());
+        ema_jset(g, root, "base_gradient", json_null());
     return root;
 }
 
@@ -457,7 +457,7 @@ mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err)
 
 ema_status mdl_write_file(const mdl_model *m, const char *path, ema_error *err)
 {
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = mdl_to_json(m, &g);
     if (!root)
         return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");

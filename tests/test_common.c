@@ -96,6 +96,33 @@ int main(void)
     json_t *back = ema_json_read(jpath, &err);
     CHECK(back && json_real_value(json_object_get(back, "x")) == 2.0, "JSON reads back");
     json_decref(back);
+
+    /* a value that could not be built (NULL, as a failed allocation gives)
+     * or added is remembered, and the file is refused, not written short */
+    char jpath2[EMA_PATH_MAX];
+    ema_path_join(jpath2, sizeof jpath2, dir, "y.json", &err);
+    ema_json_guard g3 = {0};
+    root = json_object();
+    json_t *arr = json_array();
+    ema_jset(&g3, root, "fine", json_integer(1));
+    ema_jappend(&g3, arr, "points", json_integer(2));
+    ema_jset(&g3, root, "points", arr);
+    CHECK(g3.unbuilt == 0 && json_array_size(json_object_get(root, "points")) == 1,
+          "ema_jset / ema_jappend add what they are given");
+    ema_jset(&g3, root, "modes", NULL);
+    ema_jappend(&g3, arr, "points", NULL);
+    ema_jset(&g3, NULL, "orphan", json_string("released, not leaked"));
+    CHECK(g3.unbuilt == 3 && !strcmp(g3.first_unbuilt, "modes"),
+          "every failed insertion is counted, the first key kept (%d, %s)", g3.unbuilt,
+          g3.first_unbuilt);
+    CHECK(ema_json_write(root, &g3, jpath2, &err) == EMA_ENOMEM && !exists(jpath2) &&
+              strstr(err.message, "modes") && strstr(err.file, "y.json"),
+          "a tree missing a value is refused naming file and key, nothing written (%s)",
+          err.message);
+    json_decref(root);
+    ema_json_guard g4 = {0};
+    CHECK(ema_json_write(NULL, &g4, jpath2, &err) == EMA_ENOMEM && !exists(jpath2),
+          "a NULL root (json_object failed) is refused");
     FILE *fp = fopen(jpath, "w");
     fputs("{\n \"x\": [1,\n", fp);
     fclose(fp);

@@ -117,7 +117,7 @@ static void test_round_trips(void)
     }
     /* embedded in a fit.json-like object under "model" */
     mdl_model *m = spider(0);
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = json_object();
     json_object_set_new(root, "format", json_string("ema-fit-1"));
     json_object_set_new(root, "specimen", json_string("GP-001"));
@@ -138,7 +138,7 @@ static void test_round_trips(void)
 static ema_status bad_file(const char *name, void (*edit)(json_t *), const char *want)
 {
     mdl_model *m = spider(0);
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = mdl_to_json(m, &g);
     mdl_free(m);
     edit(root);
