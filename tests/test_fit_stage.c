@@ -128,14 +128,11 @@ int main(void)
     snprintf(path, sizeof path, "%s/diagnosis.json", out);
     json_t *dj = json_load_file(path, 0, &je);
     if (dj) {
+        /* the session hides no effect (fx default cause none): any other
+         * word, including one from the contract's list, is wrong */
         const char *cause = json_string_value(json_object_get(dj, "cause"));
-        static const char *const words[] = {"none", "body-split", "bilateral-asymmetry",
-                                            "frequency-dependent-damping", "leg-flexibility",
-                                            "non-uniform-input", "unexplained"};
-        int ok = 0;
-        for (int k = 0; k < 7; k++)
-            ok |= cause && !strcmp(cause, words[k]);
-        CHECK(ok, "cause is one of the contract's words (%s)", cause ? cause : "null");
+        CHECK(fx.cause == FX_NONE && cause && !strcmp(cause, "none"),
+              "a session with no hidden effect is diagnosed none (%s)", cause ? cause : "null");
         CHECK(json_array_size(json_object_get(dj, "candidates")) == DIAG_NCANDIDATES,
               "every candidate listed");
         json_t *be = json_object_get(json_object_get(dj, "baseline"), "errors");
