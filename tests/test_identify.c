@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "atomic_file.h"
+#include "ema_mac.h"
 #include "uff.h"
 
 #include "harness.h"
@@ -24,6 +25,7 @@
 #include "idf_lsfd.h"
 #include "idf_select.h"
 #include "identify.h"
+#include "lib/tmpdir.h"
 
 enum { NO = 50, NMODE = 5 };
 static const double DF = 0.78125;   /* GP-001 line spacing, Hz */
@@ -141,7 +143,7 @@ static void compare(const idf_result *res, const dataset *d, int nmode, double *
         }
         const idf_mode *m = &res->modes[best];
         double e1 = fabs(m->freq_hz - fr) / fr, e2 = fabs(m->zeta - zr) / zr;
-        double mc = idf_mac(m->shape, d->shape + (size_t)r * d->no, d->no);
+        double mc = ema_mac(m->shape, d->shape + (size_t)r * d->no, d->no);
         if (verbose)
             printf("#   mode %d: f %.3f (%.3f) zeta %.4f (%.4f) MAC %.5f mpc %.3f mpd %.1f size %d\n",
                    r + 1, m->freq_hz, fr, m->zeta, zr, mc, m->mpc, m->mpd_deg, m->cluster_size);
@@ -369,7 +371,7 @@ static void test_indicators(uint64_t seed)
         amax = fmax(amax, cabs(a[i])), s2 += a[i] * a[i];
     CHECK_CLOSE(amax, 1.0, 1e-12, "unit scaling: max |phi| = 1");
     CHECK(fabs(cimag(s2)) < 1e-12 * cabs(s2), "unit scaling: sum phi^2 is real");
-    CHECK_CLOSE(idf_mac(a, b, 20), 1.0, 1e-12, "unit scaling keeps the shape (MAC 1)");
+    CHECK_CLOSE(ema_mac(a, b, 20), 1.0, 1e-12, "unit scaling keeps the shape (MAC 1)");
     CHECK_CLOSE(idf_mpc(a, 20), idf_mpc(b, 20), 1e-12, "MPC does not depend on scaling");
 }
 
@@ -639,6 +641,19 @@ static void test_stage_multiref(uint64_t seed)
     CHECK(good && worst < 0.005, "stage: modes.json has 5 modes by frequency, 50 named points, 2 "
           "references (f within %.3g %%)", 100 * worst);
     json_decref(j);
+    /* the typed reader on the stage's own output, and its round trip */
+    idf_modes_file *mf = NULL;
+    st = idf_modes_read(path, &mf, &err);
+    CHECK(st == EMA_OK && mf->res.nmode == NMODE && mf->res.no == NO && mf->res.ni == 2 &&
+              idf_modes_point(mf, "P7") == 6 && mf->ref[1].node == 101,
+          "stage: idf_modes_read takes the stage's modes.json (%s)", st ? err.message : "");
+    char path2[EMA_PATH_MAX + 16];
+    snprintf(path2, sizeof path2, "%s/modes2.json", dir);
+    CHECK(st == EMA_OK && idf_modes_write(path2, mf, &err) == EMA_OK &&
+              tmpdir_same_text(path, path2),
+          "stage: modes.json -> idf_modes_read -> idf_modes_write is byte-identical");
+    unlink(path2);
+    idf_modes_free(mf);
     snprintf(path, sizeof path, "%s/modes.uff", dir);
     uff_file *uf = NULL;
     st = uff_read_file(path, &uf, &err);
