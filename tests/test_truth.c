@@ -49,10 +49,9 @@ int main(int argc, char **argv)
 {
     (void)argc;
     th_seed("test_truth", 301);
-    const char *lng = getenv("EMA_LONG");
-    if (!(lng && *lng == '1')) {
-        printf("# SKIP test_truth: skipped (the diagnosis does not yet hold on the independent "
-               "truth; runs under EMA_LONG=1)\n");
+    if (!th_long("test_truth")) {
+        TH_SKIP("test_truth: the diagnosis does not yet hold on the independent truth; runs "
+                "under EMA_LONG=1");
         return th_done();
     }
     const char *gen = truth_gen_bin(argv[0]);

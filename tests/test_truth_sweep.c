@@ -174,9 +174,9 @@ int main(int argc, char **argv)
 {
     (void)argc;
     th_seed("test_truth_sweep", 7000);
-    const char *lng = getenv("EMA_LONG"), *set = getenv("EMA_TRUTH_SET");
-    if (!(lng && *lng == '1')) {
-        printf("# SKIP test_truth_sweep: skipped (a long sweep; runs under EMA_LONG=1)\n");
+    const char *set = getenv("EMA_TRUTH_SET");
+    if (!th_long("test_truth_sweep")) {
+        TH_SKIP("test_truth_sweep: a long sweep; runs under EMA_LONG=1");
         return th_done();
     }
     int dev = set && !strcmp(set, "dev");
