@@ -32,6 +32,9 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# check-long only programs (tests/run.sh runs them when EMA_LONG asks)
+LONG_SRC := $(wildcard tests/long_*.c)
+LONG_BIN := $(LONG_SRC:tests/%.c=$(BUILD)/tests/%)
 # The independent test truth (tests/truth/): its own program, sharing no code
 # with libema, so it links none of it.
 TRUTH_SRC := $(wildcard tests/truth/*.c)
@@ -79,7 +82,7 @@ $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 $(TRUTHGEN): $(TRUTH_OBJ)
 	$(CC) $(CFLAGS) -o $@ $(TRUTH_OBJ) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN) $(TRUTHGEN)
+tests: $(TEST_BIN) $(LONG_BIN) $(EMA_BIN) $(TRUTHGEN)
 
 deps:
 	@sh mk/deps.sh
@@ -153,8 +156,8 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d) \
-         $(TRUTH_OBJ:.o=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(LONG_BIN:=.d) \
+         $(BENCH_BIN:=.d) $(TRUTH_OBJ:.o=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)

@@ -361,11 +361,8 @@ int main(void)
     if (!browser && ci && !strcmp(ci, "true")) {
         CHECK(0, "browser checks: no Chromium under CI=true (mk/deps.sh --tests installs it)");
     } else if (!browser) {
-#ifdef TH_SKIP
-        TH_SKIP("browser checks: no Chromium on this machine");
-#else
-        printf("SKIP: browser checks: no Chromium on this machine (skipped)\n");
-#endif
+        TH_SKIP("browser checks: no Chromium on this machine (mk/deps.sh --tests installs it "
+                "where the package can be had)");
     } else if (html) {
         browser_checks(browser, dir, out, html);
     }

@@ -33,8 +33,8 @@ static void stream_failure(const char *rec)
 {
 #ifdef UNDER_ASAN
     (void)rec;
-    printf("SKIP: stream failure under AddressSanitizer, whose shadow memory a capped "
-           "address space breaks (skipped)\n");
+    TH_SKIP("stream failure under AddressSanitizer, whose shadow memory a capped address "
+            "space breaks");
 #else
     remove(rec);
     fflush(stdout);
