@@ -25,21 +25,47 @@
 #endif
 #endif
 
-/* A script stream that ran out of memory while the script was written (the
- * address space capped in a child process): the script is incomplete, so
- * it must be refused, never drawn, and the reason said.  The child exits
- * 0 when so, 1 when it was drawn, 2 when it could not set up. */
+/* The child's part: fill a script until its stream cannot grow, render.
+ * Exit 0 when refused as out of memory with the reason, 1 when drawn, 2
+ * when it could not set up, 3 on another error. */
+static int stream_child(void)
+{
+    rpt_plot *p = rpt_plot_create(200, 100);
+    if (!p)
+        return 2;
+    FILE *s = rpt_plot_script(p);
+    for (long i = 0; i < (1L << 22) && !ferror(s); i++)
+        fputs("# a comment line that fills the script buffer .................\n", s);
+    ema_error err = {0};
+    const char *svg;
+    size_t len;
+    ema_status st = rpt_plot_render(p, &svg, &len, &err);
+    printf("# child: %s\n", st ? err.message : "rendered");
+    fflush(stdout);
+    rpt_plot_free(p);
+    return st == EMA_ENOMEM && strstr(err.message, "plot script") ? 0 : st ? 3 : 1;
+}
+
+/* A script stream that ran out of memory while the script was written: the
+ * script is incomplete, so it must be refused, never drawn, and the reason
+ * said.  The memory is capped in a child: by the address-space limit, or,
+ * under AddressSanitizer (whose shadow memory such a limit breaks), by its
+ * own largest-allocation option in a re-executed child. */
 static void stream_failure(const char *rec)
 {
-#ifdef UNDER_ASAN
-    (void)rec;
-    TH_SKIP("stream failure under AddressSanitizer, whose shadow memory a capped address "
-            "space breaks");
-#else
     remove(rec);
     fflush(stdout);
     pid_t pid = fork();
     if (pid == 0) {
+#ifdef UNDER_ASAN
+        char opts[1024];
+        const char *old = getenv("ASAN_OPTIONS");
+        snprintf(opts, sizeof opts, "%s%sallocator_may_return_null=1:max_allocation_size_mb=64",
+                 old ? old : "", old && *old ? ":" : "");
+        setenv("ASAN_OPTIONS", opts, 1);
+        execl("/proc/self/exe", "test_report_plot", "--stream-child", (char *)NULL);
+        _exit(2);
+#else
         long pages = 0;
         FILE *sm = fopen("/proc/self/statm", "r");
         if (!sm || fscanf(sm, "%ld", &pages) != 1)
@@ -47,26 +73,14 @@ static void stream_failure(const char *rec)
         fclose(sm);
         struct rlimit rl = {.rlim_cur = (rlim_t)pages * 4096 + (64u << 20),
                             .rlim_max = RLIM_INFINITY};
-        rpt_plot *p = rpt_plot_create(200, 100);
-        if (!p || setrlimit(RLIMIT_AS, &rl) != 0)
-            _exit(2);
-        FILE *s = rpt_plot_script(p);
-        for (long i = 0; i < (1L << 22) && !ferror(s); i++)
-            fputs("# a comment line that fills the script buffer .................\n", s);
-        ema_error err = {0};
-        const char *svg;
-        size_t len;
-        ema_status st = rpt_plot_render(p, &svg, &len, &err);
-        printf("# child: %s\n", st ? err.message : "rendered");
-        fflush(stdout);
-        _exit(st == EMA_ENOMEM && strstr(err.message, "plot script") ? 0 : st ? 3 : 1);
+        _exit(setrlimit(RLIMIT_AS, &rl) != 0 ? 2 : stream_child());
+#endif
     }
     int status = -1;
     waitpid(pid, &status, 0);
     CHECK(WIFEXITED(status) && WEXITSTATUS(status) == 0 && access(rec, F_OK) != 0,
           "a script stream that ran out of memory is refused with that reason, gnuplot not "
           "run (child exit %d)", WIFEXITED(status) ? WEXITSTATUS(status) : -1);
-#endif
 }
 
 static ema_status render(const char **svg, ema_error *err)
@@ -82,8 +96,10 @@ static ema_status render(const char **svg, ema_error *err)
     return st;
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
+    if (argc > 1 && !strcmp(argv[1], "--stream-child"))
+        return stream_child();
     th_seed("test_report_plot", 1);
     char dir[256], fake[512], rec[512], tmp[512], text[2048];
     CHECK(tmpdir_make("ema_plot", dir, sizeof dir) == 0, "scratch folder");
