@@ -38,7 +38,8 @@ static const char page_css[] =
     "figcaption{font-size:0.9em;color:#555}\nsvg{max-width:100%;height:auto}\n"
     ".note{color:#666;font-size:0.9em}\n"
     ".verdict{font-size:1.15em;line-height:1.4;background:#fff7e6;border-left:4px solid "
-    "#d73027;padding:0.45em 0.9em;margin:0.3em 0}\n"
+    "#d73027;padding:0.45em 0.9em;margin:0.3em 0}\n.verdict.failed,.failed{background:#fddbc7;"
+    "color:#67001f}\n"
     ".cols{display:flex;gap:1.5em;align-items:flex-start;flex-wrap:wrap}"
     ".cols>div:first-child{flex:0 0 auto}.cols>div+div{flex:1 1 340px}\n"
     ".t2 caption{text-align:left;font-weight:bold;padding-bottom:2px}td.bad{background:#fddbc7}"
@@ -83,7 +84,7 @@ static ema_status load_all(rpt_ctx *c, ema_error *err)
         st = rpt_load_poles(c, err);
     if (!st)
         st = rpt_set_band(c, err);
-    if (!st && c->modes_json)
+    if (!st && c->mf)
         st = rpt_lsfd_synthesis(c, err);
     if (!st)
         st = rpt_model_views(c, err);
@@ -139,6 +140,7 @@ static void ctx_free(rpt_ctx *c)
     rpt_model_view_free(&c->base);
     rpt_model_view_free(&c->ext);
     json_decref(c->acq_json);
+    idf_modes_free(c->mf);
     json_decref(c->modes_json);
     json_decref(c->fit_json);
     json_decref(c->diag_json);

@@ -40,11 +40,9 @@ static int lsfd_work_alloc(lsfd_work *w)
  * what the identified modes explain. */
 ema_status rpt_lsfd_synthesis(rpt_ctx *c, ema_error *err)
 {
-    json_t *list = json_object_get(c->modes_json, "modes");
-    json_t *band = json_object_get(c->modes_json, "band_hz");
-    double lo = json_number_value(json_array_get(band, 0)),
-           hi = json_number_value(json_array_get(band, 1));
-    lsfd_work w = {.nm = (int)json_array_size(list), .np = (int)c->npts};
+    const idf_result *r = &c->mf->res;
+    double lo = c->mf->band_hz[0], hi = c->mf->band_hz[1];
+    lsfd_work w = {.nm = r->nmode, .np = (int)c->npts};
     if (w.nm < 1 || !(hi > lo))
         return EMA_OK;
     for (size_t k = 0; k < c->nband; k++)
@@ -57,9 +55,7 @@ ema_status rpt_lsfd_synthesis(rpt_ctx *c, ema_error *err)
         goto done;
     }
     for (int m = 0; m < w.nm; m++) {
-        json_t *l = json_object_get(json_array_get(list, (size_t)m), "lambda");
-        w.lam[m] = json_number_value(json_array_get(l, 0)) +
-                   I * json_number_value(json_array_get(l, 1));
+        w.lam[m] = r->modes[m].lambda;
         if (!(cimag(w.lam[m]) > 0))
             goto done; /* no usable pole: leave the synthesis out */
     }

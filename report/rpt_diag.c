@@ -160,7 +160,10 @@ static void candidates_table(FILE *h, const json_t *d)
         fputs(adopted ? "<tr class=\"adopted\"><td>" : "<tr><td>", h);
         rpt_esc(h, rpt_cause_phrase(name));
         fputs("</td><td>", h);
-        rpt_esc(h, json_string_value(json_object_get(cd, "status")));
+        if (json_is_true(json_object_get(cd, "calibration_failed")))
+            fputs("<b>calibration failed</b>", h);
+        else
+            rpt_esc(h, json_string_value(json_object_get(cd, "status")));
         fprintf(h, "</td><td>%.3g</td><td>%.1f</td><td>%.0f %%</td><td>%.1f</td>",
                 num(cd, "frf_error_heldout"), num(cd, "frf_heldout_over_noise"),
                 100 * num(cd, "excess_error_explained"), num(cd, "z"));

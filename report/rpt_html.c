@@ -43,6 +43,7 @@ static const struct {
     {"leg-flexibility", "flexible legs"},
     {"non-uniform-input", "a non-uniform plate input"},
     {"none", "no extension"},
+    {"unexplained", "nothing the candidates explain"},
 };
 
 const char *rpt_cause_phrase(const char *cause)

@@ -16,6 +16,7 @@
 #include "atomic_file.h"
 #include "ema_error.h"
 #include "plot.h"
+#include "identify.h"
 #include "report.h"
 #include "uff.h"
 
@@ -91,7 +92,9 @@ typedef struct {
     rpt_pole *poles;
     size_t npoles;
     int poles_have_mpc;
-    json_t *acq_json, *modes_json, *fit_json, *diag_json; /* NULL when absent */
+    idf_modes_file *mf;       /* modes.json through identify's reader, NULL when absent */
+    json_t *acq_json, *modes_json, *fit_json, *diag_json; /* NULL when absent; modes_json
+                                 only for the raw "files" part */
     size_t nband;             /* lines of the FRF plots' band */
     double *band_f;           /* band_f: [nband] Hz */
     long band_k0;             /* index of band_f[0] in the UFF abscissa */
@@ -129,6 +132,8 @@ void rpt_fmt_thousands(char *out, size_t n, double v, int decimals);
 
 /* ---- sections ---- */
 ema_status rpt_first_screen(rpt_ctx *c, ema_error *err);       /* rpt_verdict.c */
+int rpt_calibration_failed(const json_t *calibration); /* status on-bound / failed */
+void rpt_on_bound_list(FILE *h, const json_t *calibration);
 ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err);  /* rpt_diag.c */
 double rpt_p_value(const json_t *candidate); /* NaN when the file has none */
 ema_status rpt_acquisition_section(rpt_ctx *c, ema_error *err);/* rpt_static.c */

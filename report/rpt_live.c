@@ -163,20 +163,16 @@ static void data_poles(const rpt_ctx *c, FILE *h)
     fputs("\"}", h);
     /* what the command line needs to reproduce an edited selection */
     idf_params dp = idf_default_params();
-    json_t *band = json_object_get(c->modes_json, "band_hz"),
-           *orders = json_object_get(c->modes_json, "orders");
+    const idf_modes_file *mf = c->mf;
     fputs(",\"ident\":{\"out\":", h);
     js_str(h, c->out_dir);
     fputs(",\"band\":[", h);
-    js_num(h, json_array_size(band) == 2 ? json_number_value(json_array_get(band, 0)) : dp.f_lo_hz, 6);
+    js_num(h, mf ? mf->band_hz[0] : dp.f_lo_hz, 6);
     fputc(',', h);
-    js_num(h, json_array_size(band) == 2 ? json_number_value(json_array_get(band, 1)) : dp.f_hi_hz, 6);
-    fprintf(h, "],\"default_band\":[%g,%g],\"max_order\":%lld,\"default_max_order\":%d,"
+    js_num(h, mf ? mf->band_hz[1] : dp.f_hi_hz, 6);
+    fprintf(h, "],\"default_band\":[%g,%g],\"max_order\":%d,\"default_max_order\":%d,"
                "\"tol\":%g}",
-            dp.f_lo_hz, dp.f_hi_hz,
-            json_array_size(orders) == 3 ? (long long)json_integer_value(json_array_get(orders, 1))
-                                         : (long long)dp.p_max,
-            dp.p_max, dp.pick_tol);
+            dp.f_lo_hz, dp.f_hi_hz, mf ? mf->orders[1] : dp.p_max, dp.p_max, dp.pick_tol);
 }
 
 /* Curves at the band lines as dB with 0.01 dB steps: enough for a plot,

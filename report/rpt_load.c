@@ -252,64 +252,33 @@ ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
     return st;
 }
 
-static int json_num(const json_t *obj, const char *key, double *v)
-{
-    const json_t *j = json_object_get(obj, key);
-    if (!json_is_number(j))
-        return 0;
-    *v = json_number_value(j);
-    return isfinite(*v);
-}
-
-/* modes.json as the report needs it: every key a mode is drawn from is
- * checked, so a damaged file is refused with the key named. */
+/* modes.json through identify's typed reader (every key checked there, the
+ * file and key named on error); the shapes are lined up with the points of
+ * frf.uff, and a shape point frf.uff does not have is left out. */
 ema_status rpt_load_modes(rpt_ctx *c, ema_error *err)
 {
-    if (!c->modes_json)
-        return EMA_OK;
     char path[EMA_PATH_MAX];
-    ema_path_join(path, sizeof path, c->out_dir, "modes.json", NULL);
-    json_t *list = json_object_get(c->modes_json, "modes");
-    if (!json_is_array(list))
-        return ema_error_set(err, EMA_EFORMAT, path, 0, "key \"modes\": not an array");
-    size_t n = json_array_size(list), i;
-    c->modes = calloc(n ? n : 1, sizeof *c->modes);
+    ema_status st = ema_path_join(path, sizeof path, c->out_dir, "modes.json", err);
+    if (st || access(path, R_OK) != 0)
+        return st;
+    if ((st = idf_modes_read(path, &c->mf, err)))
+        return st;
+    const idf_result *r = &c->mf->res;
+    c->modes = calloc(r->nmode ? (size_t)r->nmode : 1, sizeof *c->modes);
     if (!c->modes)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
-    json_t *m;
-    json_array_foreach(list, i, m)
-    {
+    for (int m = 0; m < r->nmode; m++) {
+        const idf_mode *im = &r->modes[m];
         rpt_mode *mi = &c->modes[c->nmodes++];
-        mi->shape = calloc(c->npts, sizeof *mi->shape);
-        if (!mi->shape)
+        if (!(mi->shape = calloc(c->npts, sizeof *mi->shape)))
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
-        if (!json_num(m, "frequency_hz", &mi->f_hz) || !json_num(m, "damping_ratio", &mi->zeta))
-            return ema_error_set(err, EMA_EFORMAT, path, 0,
-                                 "modes[%zu]: \"frequency_hz\" and \"damping_ratio\" must be "
-                                 "finite numbers", i);
-        if (!json_num(m, "mpc", &mi->mpc))
-            mi->mpc = NAN;
-        if (!json_num(m, "mpd_deg", &mi->mpd_deg))
-            mi->mpd_deg = NAN;
-        json_t *u = json_object_get(m, "uncertainty");
-        if (!json_num(u, "se_frequency_hz", &mi->se_f_hz))
-            mi->se_f_hz = 0;
-        if (!json_num(u, "se_damping_ratio", &mi->se_zeta))
-            mi->se_zeta = 0;
-        mi->forced = json_is_true(json_object_get(m, "forced"));
-        const char *key;
-        json_t *val;
-        json_object_foreach(json_object_get(m, "shape"), key, val)
-        {
-            double re, im;
-            json_t *r0 = json_array_get(val, 0), *r1 = json_array_get(val, 1);
-            re = json_number_value(r0), im = json_number_value(r1);
-            if (!json_is_number(r0) || !json_is_number(r1) || !isfinite(re) || !isfinite(im))
-                return ema_error_set(err, EMA_EFORMAT, path, 0,
-                                     "modes[%zu].shape.%s: not [re, im]", i, key);
-            long p = point_index(c, key);
+        mi->f_hz = im->freq_hz, mi->zeta = im->zeta, mi->mpc = im->mpc;
+        mi->mpd_deg = im->mpd_deg, mi->se_f_hz = im->se_f_hz, mi->se_zeta = im->se_zeta;
+        mi->forced = im->forced;
+        for (int q = 0; q < r->no; q++) {
+            long p = point_index(c, c->mf->point[q]);
             if (p >= 0)
-                mi->shape[p] = re + I * im;
+                mi->shape[p] = im->shape[q];
         }
     }
     return EMA_OK;

@@ -287,7 +287,7 @@ ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
     fputs("<h2 id=\"modes\">Identified modes</h2>\n", h);
-    if (!c->modes_json) {
+    if (!c->mf) {
         fputs("<p class=\"note\">No modes.json: identification has not run.</p>\n", h);
         return EMA_OK;
     }
@@ -339,7 +339,8 @@ static void fit_modes_table(FILE *h, const json_t *f)
 static void fit_parameters(FILE *h, const json_t *f)
 {
     fputs("<h3>Parameters (95 % intervals)</h3>\n<table class=\"grid\"><tr><th>parameter</th>"
-          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th></tr>\n", h);
+          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th>"
+          "<th>physical bounds</th></tr>\n", h);
     size_t i;
     json_t *m;
     json_array_foreach(json_object_get(f, "parameters"), i, m)
@@ -354,8 +355,15 @@ static void fit_parameters(FILE *h, const json_t *f)
                     json_number_value(json_array_get(ci, 1)));
         else
             fputs("</td><td>&ndash;", h);
-        fprintf(h, "</td><td>%s</td></tr>\n",
-                json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+        json_t *b = json_object_get(m, "bounds");
+        fprintf(h, "</td><td>%s</td>", json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+        if (json_array_size(b) == 2)
+            fprintf(h, "<td%s>%.3g &ndash; %.3g%s</td></tr>\n",
+                    json_is_true(json_object_get(m, "at_bound")) ? " class=\"bad\"" : "",
+                    json_number_value(json_array_get(b, 0)), json_number_value(json_array_get(b, 1)),
+                    json_is_true(json_object_get(m, "at_bound")) ? " (on it)" : "");
+        else
+            fputs("<td>&ndash;</td></tr>\n", h);
     }
     fputs("</table>\n", h);
     json_t *ident = json_object_get(f, "identifiability");
@@ -422,6 +430,16 @@ ema_status rpt_fit_section(rpt_ctx *c, ema_error *err)
         fputs("<p>Model: ", h);
         rpt_esc(h, model_name);
         fputs("</p>\n", h);
+    }
+    const json_t *cal = json_object_get(c->fit_json, "calibration");
+    if (rpt_calibration_failed(cal)) {
+        fputs("<p class=\"failed\"><b>Calibration failed:</b> ", h);
+        rpt_on_bound_list(h, cal);
+        fputs(" ended on a physical bound the data push against; the figures below are not a "
+              "fit of this spider.</p>\n", h);
+    } else if (cal) {
+        fputs("<p>Calibration: ok (no fitted parameter on a physical bound the data push "
+              "against).</p>\n", h);
     }
     fit_modes_table(h, c->fit_json);
     const json_t *e = json_object_get(c->fit_json, "errors");

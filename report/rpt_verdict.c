@@ -163,6 +163,49 @@ static void stats(FILE *h, const json_t *cd)
         fprintf(h, " (z&nbsp;=&nbsp;%.1f)", z);
 }
 
+/* The parameters a failed calibration left on a bound, named; see
+ * docs/outputs-extra.md "calibration failures". */
+void rpt_on_bound_list(FILE *h, const json_t *cal)
+{
+    size_t i, n = 0;
+    json_t *pb;
+    json_array_foreach(json_object_get(cal, "parameters_on_bound"), i, pb)
+    {
+        if (json_is_false(json_object_get(pb, "material")))
+            continue; /* an extension at its neutral end is allowed */
+        fputs(n++ ? ", " : "", h);
+        rpt_esc(h, json_string_value(json_object_get(pb, "name")));
+        const char *b = json_string_value(json_object_get(pb, "bound"));
+        if (b) {
+            fputs(" (", h);
+            rpt_esc(h, b);
+            fputs(" bound)", h);
+        }
+    }
+    if (!n)
+        fputs("a parameter", h);
+}
+
+int rpt_calibration_failed(const json_t *cal)
+{
+    const char *st = json_string_value(json_object_get(cal, "status"));
+    return json_is_true(json_object_get(cal, "failed")) || (st && !strcmp(st, "on-bound"));
+}
+
+static void verdict_failed(FILE *h, const json_t *cal, const json_t *d)
+{
+    fputs("The calibration failed: ", h);
+    rpt_on_bound_list(h, cal);
+    fputs(" ended on a physical bound the data push against, so the model does not describe "
+          "this spider", h);
+    fputs(d ? " and the diagnosis cannot name a cause." : ".", h);
+    const char *msg = json_string_value(json_object_get(cal, "message"));
+    if (msg) {
+        fputs(" ", h);
+        rpt_esc(h, msg);
+    }
+}
+
 static void verdict_diagnosis(FILE *h, const json_t *d)
 {
     const char *cause = json_string_value(json_object_get(d, "cause"));
@@ -212,11 +255,9 @@ static void verdict_fit(FILE *h, const rpt_ctx *c)
                 100 * rpt_num(e, "mean_abs_damping_error"), rpt_num(e, "mean_mac"));
         return;
     }
-    json_t *band = json_object_get(c->modes_json, "band_hz");
-    if (c->modes_json)
+    if (c->mf)
         fprintf(h, "%zu modes identified in %g\xe2\x80\x93%g&nbsp;Hz; no model has been "
-                   "calibrated yet.", c->nmodes, json_number_value(json_array_get(band, 0)),
-                json_number_value(json_array_get(band, 1)));
+                   "calibrated yet.", c->nmodes, c->mf->band_hz[0], c->mf->band_hz[1]);
     else
         fprintf(h, "Transmissibilities of %zu points; the modes have not been identified yet.",
                 c->npts);
@@ -337,7 +378,7 @@ static void facts_line(FILE *h, const rpt_ctx *c)
 {
     char fs[32];
     const json_t *a = c->acq_json, *s = json_object_get(a, "summary");
-    json_t *band = json_object_get(a, "band_hz"), *ib = json_object_get(c->modes_json, "band_hz");
+    json_t *band = json_object_get(a, "band_hz");
     fprintf(h, "<p class=\"facts\">%zu points", c->npts);
     double acc = rpt_num(s, "repeats_accepted"), rej = rpt_num(s, "repeats_rejected");
     if (acc >= 0 && rej >= 0)
@@ -349,9 +390,9 @@ static void facts_line(FILE *h, const rpt_ctx *c)
     if (json_array_size(band) == 2)
         fprintf(h, " &middot; band %g\xe2\x80\x93%g&nbsp;Hz", json_number_value(json_array_get(band, 0)),
                 json_number_value(json_array_get(band, 1)));
-    if (json_array_size(ib) == 2)
+    if (c->mf)
         fprintf(h, " &middot; %zu modes identified in %g\xe2\x80\x93%g&nbsp;Hz", c->nmodes,
-                json_number_value(json_array_get(ib, 0)), json_number_value(json_array_get(ib, 1)));
+                c->mf->band_hz[0], c->mf->band_hz[1]);
     fputs("</p>\n", h);
 }
 
@@ -374,8 +415,16 @@ ema_status rpt_first_screen(rpt_ctx *c, ema_error *err)
         fputs(" of ", h);
         rpt_esc(h, c->date);
     }
-    fputs("</span></h1>\n<p class=\"verdict\" id=\"verdict\">", h);
-    if (c->diag_json)
+    const json_t *cal = json_object_get(json_object_get(c->diag_json, "baseline"), "calibration");
+    if (!rpt_calibration_failed(cal) && !json_is_true(json_object_get(c->diag_json,
+                                                                     "calibration_failed")))
+        cal = json_object_get(c->fit_json, "calibration");
+    int failed = rpt_calibration_failed(cal) ||
+                 json_is_true(json_object_get(c->diag_json, "calibration_failed"));
+    fprintf(h, "</span></h1>\n<p class=\"verdict%s\" id=\"verdict\">", failed ? " failed" : "");
+    if (failed)
+        verdict_failed(h, cal, c->diag_json);
+    else if (c->diag_json)
         verdict_diagnosis(h, c->diag_json);
     else
         verdict_fit(h, c);

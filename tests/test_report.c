@@ -322,6 +322,67 @@ static void subset_session(const char *dir, const char *full_out, uint64_t seed)
     free(html);
 }
 
+/* Edit a JSON file in place with f; 0 on success. */
+static int edit_json(const char *path, void (*f)(json_t *))
+{
+    json_t *j = json_load_file(path, 0, NULL);
+    if (!j)
+        return -1;
+    f(j);
+    int rc = json_dump_file(j, path, JSON_INDENT(1));
+    json_decref(j);
+    return rc;
+}
+
+/* A failed calibration as docs/outputs-extra.md writes it. */
+static void fail_calibration(json_t *fit)
+{
+    json_t *pb = json_pack("{s:s,s:s,s:f,s:[f,f],s:b,s:b}", "name", "k_ped", "bound", "upper",
+                           "value", 1e3, "bounds", 1e-3, 1e3, "neutral", 0, "material", 1);
+    json_object_set_new(fit, "calibration",
+                        json_pack("{s:s,s:b,s:[o],s:b,s:s}", "status", "on-bound", "failed", 1,
+                                  "parameters_on_bound", pb, "retried_from_other_starts", 1,
+                                  "message", "the data push k_ped through its bound"));
+}
+
+static void drop_damping(json_t *modes)
+{
+    json_object_del(json_array_get(json_object_get(modes, "modes"), 0), "damping_ratio");
+}
+
+/* Inputs the stages did not write that way: a failed calibration is shown
+ * as a failure on the first screen; a damaged modes.json is refused with
+ * the file and key named, and no report.html is left. */
+static void doctored_inputs(const char *dir, const char *src)
+{
+    char o[1024], cmd[8192], path[1200], err[1024];
+    snprintf(o, sizeof o, "%s/doctored", dir);
+    snprintf(cmd, sizeof cmd, "cp -r %s %s && rm -f %s/diagnosis.json %s/report.html", src, o,
+             o, o);
+    CHECK(run_status(cmd) == 0, "copy of the 40-point outputs");
+    snprintf(path, sizeof path, "%s/fit.json", o);
+    CHECK(edit_json(path, fail_calibration) == 0, "fit.json with a failed calibration");
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    CHECK(run_status(cmd) == 0, "ema report on it");
+    snprintf(path, sizeof path, "%s/report.html", o);
+    char *html = tmpdir_slurp(path);
+    const char *v = html ? strstr(html, "class=\"verdict failed\" id=\"verdict\">The calibration "
+                                        "failed: k_ped (upper bound)") : NULL;
+    CHECK(v != NULL, "a failed calibration is the first screen's verdict, shown as a failure");
+    CHECK(html && strstr(html, "<b>Calibration failed:</b>"), "and in the model part");
+    free(html);
+    remove(path);
+    snprintf(path, sizeof path, "%s/modes.json", o);
+    CHECK(edit_json(path, drop_damping) == 0, "modes.json without modes[0].damping_ratio");
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    snprintf(path, sizeof path, "%s/err.txt", dir);
+    int rc = tmpdir_run(cmd, path, err, sizeof err);
+    snprintf(path, sizeof path, "%s/report.html", o);
+    CHECK(rc == 1 && strstr(err, "modes.json") && strstr(err, "damping_ratio") &&
+              access(path, F_OK) != 0,
+          "a damaged modes.json is refused naming file and key, no report left: %s", err);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_report", 5);
@@ -355,6 +416,8 @@ int main(void)
           "the study plot is in the page");
 
     subset_session(dir, out, seed);
+    snprintf(cmd, sizeof cmd, "%s/o40", dir);
+    doctored_inputs(dir, cmd);
 
     const char *browser = chromium();
     const char *ci = getenv("CI");
