@@ -32,6 +32,14 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# check-long only programs (tests/run.sh runs them when EMA_LONG asks)
+LONG_SRC := $(wildcard tests/long_*.c)
+LONG_BIN := $(LONG_SRC:tests/%.c=$(BUILD)/tests/%)
+# The independent test truth (tests/truth/): its own program, sharing no code
+# with libema, so it links none of it.
+TRUTH_SRC := $(wildcard tests/truth/*.c)
+TRUTH_OBJ := $(TRUTH_SRC:%.c=$(BUILD)/%.o)
+TRUTHGEN := $(BUILD)/tests/truthgen
 BENCH_SRC := $(wildcard bench/bench_*.c)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 EMA_BIN := $(BUILD)/ema
@@ -44,6 +52,14 @@ all: $(EMA_BIN) ema
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+# The report's script goes into the program as one C string.
+$(BUILD)/gen/rpt_page_js.h: report/rpt_page.js
+	@mkdir -p $(dir $@)
+	{ echo 'static const char rpt_page_js[] ='; \
+	  sed -e 's/\\/\\\\/g' -e 's/"/\\"/g' -e 's/^/"/' -e 's/$$/\\n"/' $<; echo ';'; } > $@
+$(BUILD)/report/rpt_live.o: $(BUILD)/gen/rpt_page_js.h
+CPPFLAGS += -I$(BUILD)/gen
 
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
@@ -63,7 +79,10 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TESTLIB_OBJ) $(LIB)
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 	$(CC) $(CFLAGS) -o $@ $< $(LIB) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN)
+$(TRUTHGEN): $(TRUTH_OBJ)
+	$(CC) $(CFLAGS) -o $@ $(TRUTH_OBJ) $(PKG_LIBS)
+
+tests: $(TEST_BIN) $(LONG_BIN) $(EMA_BIN) $(TRUTHGEN)
 
 deps:
 	@sh mk/deps.sh
@@ -107,8 +126,8 @@ ubsan:
 	@UBSAN_OPTIONS=print_stacktrace=1 EMA_TEST_TIMEOUT=5400 EMA_BIN=build-ubsan/ema \
 	    sh tests/run.sh build-ubsan
 
-BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%)
-BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%)
+BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%) build-asan/tests/truthgen
+BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%) build-ubsan/tests/truthgen
 
 # Headers of the installed API, and the internal ones: a module's internals
 # (struct layouts, helpers shared by its own files, routines exposed for its
@@ -118,7 +137,8 @@ BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%)
 # own as strict C99.
 INTERNAL_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*_impl.h)) \
     common/uff_lex.h common/uff_read_58.h \
-    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h report/plot.h
+    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h report/plot.h \
+    report/rpt_int.h
 PUBLIC_HEADERS := $(filter-out $(INTERNAL_HEADERS),$(foreach m,$(MODULES),$(wildcard $(m)/*.h)))
 headers:
 	@for h in $(PUBLIC_HEADERS); do \
@@ -145,7 +165,8 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(LONG_BIN:=.d) \
+         $(BENCH_BIN:=.d) $(TRUTH_OBJ:.o=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)

@@ -70,19 +70,19 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     ema_json_guard g = {0};
     json_t *root = json_object();
     json_t *stages = json_array();
-    json_object_set_new(root, "ema_version", json_string(EMA_VERSION));
-    json_object_set_new(root, "session", json_string(session));
-    json_object_set_new(root, "status", json_string("ok"));
+    ema_jset(&g, root, "ema_version", json_string(EMA_VERSION));
+    ema_jset(&g, root, "session", json_string(session));
+    ema_jset(&g, root, "status", json_string("ok"));
     double total = 0;
     for (int i = 0; i < n; i++) {
         json_t *s = json_object();
-        json_object_set_new(s, "stage", json_string(t[i].name));
-        json_object_set_new(s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
-        json_array_append_new(stages, s);
+        ema_jset(&g, s, "stage", json_string(t[i].name));
+        ema_jset(&g, s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
+        ema_jappend(&g, stages, "stages", s);
         total += t[i].seconds;
     }
-    json_object_set_new(root, "stages", stages);
-    json_object_set_new(root, "total_seconds", ema_jreal(&g, "total_seconds", total));
+    ema_jset(&g, root, "stages", stages);
+    ema_jset(&g, root, "total_seconds", ema_jreal(&g, "total_seconds", total));
     char path[EMA_PATH_MAX];
     ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
     if (!st)
@@ -100,25 +100,26 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     json_t *run = st ? NULL : ema_json_read(path, err);
     if (!run)
         return err->code;
+    ema_json_guard g = {0};
     json_t *modes = json_array();
     idf_modes_file *mf = NULL;
     if (!(st = ema_path_join(path, sizeof path, out_dir, "modes.json", err)))
         st = idf_modes_read(path, &mf, err);
     for (int i = 0; !st && i < mf->res.nmode; i++)
-        json_array_append_new(modes, json_pack("{s:f,s:f}", "frequency_hz",
-                                               mf->res.modes[i].freq_hz, "damping_ratio",
-                                               mf->res.modes[i].zeta));
+        ema_jappend(&g, modes, "modes",
+                    json_pack("{s:f,s:f}", "frequency_hz", mf->res.modes[i].freq_hz,
+                              "damping_ratio", mf->res.modes[i].zeta));
     idf_modes_free(mf);
-    json_object_set_new(run, "modes", modes);
+    ema_jset(&g, run, "modes", modes);
     diag_result *d = NULL;
     if (!st && !(st = ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)))
         st = diag_result_read(path, &d, err);
     if (!st) {
         /* the gain object as diagnosis.json has it */
-        ema_json_guard g = {0};
-        json_t *dj = diag_result_json(d, &g);
-        json_object_set_new(run, "cause", json_string(diag_verdict_name(d->verdict)));
-        json_object_set(run, "gain", dj ? json_object_get(dj, "gain") : json_null());
+        ema_json_guard dg = {0};
+        json_t *dj = diag_result_json(d, &dg);
+        ema_jset(&g, run, "cause", json_string(diag_verdict_name(d->verdict)));
+        ema_jset(&g, run, "gain", dj ? json_incref(json_object_get(dj, "gain")) : NULL);
         json_decref(dj);
     }
     diag_result_free(d);
@@ -126,7 +127,13 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
         json_decref(run);
         return st;
     }
-    json_object_set_new(run, "out_dir", json_string(out_dir));
+    ema_jset(&g, run, "out_dir", json_string(out_dir));
+    if (g.unbuilt) {
+        json_decref(run);
+        return ema_error_set(err, EMA_ENOMEM, "stdout", 0,
+                             "out of memory building the summary (first value lost: %s)",
+                             g.first_unbuilt);
+    }
     int bad = json_dumpf(run, stdout, JSON_INDENT(2) | JSON_PRESERVE_ORDER) != 0 ||
               fputc('\n', stdout) == EOF;
     json_decref(run);
