@@ -124,7 +124,8 @@ static int time_identify(int no, int ni, int pmax, int runs, double *wall, doubl
     for (int r = 0; r < runs && !rc; r++) {
         double w0 = clock_s(CLOCK_MONOTONIC), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
         ema_error err;
-        idf *h = idf_create(nf, no, ni, &par, &err);
+        idf *h = NULL;
+        idf_create(nf, no, ni, &par, &h, &err);
         if (!h || idf_run(h, f, H, NULL, &err)) {
             fprintf(stderr, "bench_identify: %s\n", err.message);
             rc = -1;

@@ -129,7 +129,8 @@ int main(int argc, char **argv)
         o.leg_segments = v == 5 ? 2 : 1;
         o.base_gradient = v == 6;
         ema_error e;
-        mdl_model *m = mdl_spider_create(&p, &o, &e);
+        mdl_model *m = NULL;
+        mdl_spider_create(&p, &o, &m, &e);
         if (!m || mdl_set_points(m, np, pts, &e)) {
             fprintf(stderr, "bench_model: %s: %s\n", names[v], e.message);
             return 1;

@@ -73,7 +73,8 @@ static int model_write(int argc, char **argv)
     mdl_spider_params p;
     mdl_spider_default_params(&p);
     ema_error err;
-    mdl_model *m = mdl_spider_create(&p, &o, &err);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, &err);
     if (!m)
         return cli_fail(&err);
     int rc = mdl_write_file(m, argv[optind], &err) ? cli_fail(&err) : EMA_EXIT_OK;
@@ -108,7 +109,7 @@ static int model_modes(int argc, char **argv)
         mdl_spider_options o;
         mdl_spider_default_params(&p);
         mdl_spider_default_options(&o);
-        m = mdl_spider_create(&p, &o, &err);
+        mdl_spider_create(&p, &o, &m, &err);
     }
     if (!m)
         return cli_fail(&err);

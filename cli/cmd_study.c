@@ -119,7 +119,7 @@ int ema_cmd_study(int argc, char **argv)
         mdl_spider_options o;
         mdl_spider_default_params(&p);
         mdl_spider_default_options(&o);
-        m = mdl_spider_create(&p, &o, &err);
+        mdl_spider_create(&p, &o, &m, &err);
     }
     if (!m)
         return cli_fail(&err);

@@ -141,15 +141,16 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
 {
     model_run *b = &w->base;
     snprintf(b->name, sizeof b->name, "baseline");
+    ema_status st;
     if (start) {
-        b->m = mdl_copy(start, err);
+        st = mdl_copy(start, &b->m, err);
     } else {
         mdl_spider_options o;
         mdl_spider_default_options(&o);
-        b->m = fit_inputs_model(w->in, &o, err);
+        st = fit_inputs_model(w->in, &o, &b->m, err);
     }
-    if (!b->m)
-        return err && err->code ? err->code : EMA_ENOMEM;
+    if (st != EMA_OK)
+        return st;
     w->cp.lsq.n_starts = w->p.baseline_starts;
     diag_run_model(b, w->in, &w->s, &w->d, &w->cp, err);
     if (b->st != EMA_OK)
@@ -197,8 +198,9 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         memcpy(alt.name, w->base.name, sizeof alt.name);
         ema_error aerr;
         ema_error_clear(&aerr);
-        if (!(alt.m = mdl_copy(w->base.m, err)))
-            return err && err->code ? err->code : EMA_ENOMEM;
+        ema_status st = mdl_copy(w->base.m, &alt.m, err);
+        if (st != EMA_OK)
+            return st;
         diag_project_to_baseline(alt.m, w->cand[pick].m);
         w->cp.lsq.n_starts = w->p.baseline_starts;
         diag_run_model(&alt, w->in, &w->s, &w->d, &w->cp, &aerr);

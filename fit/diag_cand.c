@@ -83,11 +83,8 @@ void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, co
         mr->st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         return;
     }
-    mr->c = fit_calib_create(mr->m, d, cp, err);
-    if (!mr->c) {
-        mr->st = err ? err->code : EMA_EARG;
+    if ((mr->st = fit_calib_create(mr->m, d, cp, &mr->c, err)) != EMA_OK)
         return;
-    }
     if ((mr->st = fit_calib_run(mr->c, &mr->r, err)) != EMA_OK)
         return;
     mr->E_train = mr->r->frf_err;
@@ -335,32 +332,32 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
     return EMA_OK;
 }
 
-/* A new model of candidate ci for in's geometry, started at the fitted
- * baseline `from`.  defaults (may be NULL) receives the builder's values
- * before the start, [nparam], malloc'd. */
-static mdl_model *start_candidate(diag_candidate ci, const mdl_model *from, const fit_inputs *in,
-                                  double **defaults, ema_error *err)
+/* A new model of candidate ci for in's geometry into *out, started at the
+ * fitted baseline `from`.  defaults (may be NULL) receives the builder's
+ * values before the start, [nparam], malloc'd. */
+static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
+                                  const fit_inputs *in, double **defaults, mdl_model **out,
+                                  ema_error *err)
 {
     mdl_spider_options o;
     diag_candidate_options(ci, &o);
-    mdl_model *m = fit_inputs_model(in, &o, err);
-    if (!m)
-        return NULL;
-    if (diag_check_roles(ci, m, from, err) != EMA_OK) {
-        mdl_free(m);
-        return NULL;
+    ema_status st = fit_inputs_model(in, &o, out, err);
+    if (st == EMA_OK)
+        st = diag_check_roles(ci, *out, from, err);
+    if (st == EMA_OK && defaults) {
+        if ((*defaults = malloc((size_t)mdl_nparam(*out) * sizeof **defaults)))
+            mdl_params_get(*out, *defaults);
+        else
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the %s start",
+                               diag_candidate_name(ci));
     }
-    if (defaults) {
-        if (!(*defaults = malloc((size_t)mdl_nparam(m) * sizeof **defaults))) {
-            mdl_free(m);
-            ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the %s start",
-                          diag_candidate_name(ci));
-            return NULL;
-        }
-        mdl_params_get(m, *defaults);
+    if (st != EMA_OK) {
+        mdl_free(*out);
+        *out = NULL;
+        return st;
     }
-    start_from_baseline(m, from);
-    return m;
+    start_from_baseline(*out, from);
+    return EMA_OK;
 }
 
 ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
@@ -372,10 +369,8 @@ ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model 
     ema_error_clear(&cerr);
     /* the builder's defaults: a soft pedicel or knee, for the second start */
     double *soft = NULL;
-    mr->m = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &cerr);
-    if (!mr->m)
-        mr->st = cerr.code ? cerr.code : EMA_ENOMEM;
-    else
+    mr->st = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &mr->m, &cerr);
+    if (mr->st == EMA_OK)
         diag_run_model(mr, in, s, d, cp, &cerr);
     if (soft) {
         /* the extension's own resonance may sit inside the band, far from
@@ -386,17 +381,18 @@ ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model 
         memcpy(alt.name, mr->name, sizeof alt.name);
         ema_error aerr;
         ema_error_clear(&aerr);
-        alt.m = start_candidate(ci, from, in, NULL, &aerr);
-        if (alt.m) {
+        ema_status built = start_candidate(ci, from, in, NULL, &alt.m, &aerr);
+        if (built == EMA_OK) {
             soften(alt.m, soft);
             diag_run_model(&alt, in, s, d, cp, &aerr);
         }
-        if (alt.m && alt.st == EMA_OK && (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
+        if (built == EMA_OK && alt.st == EMA_OK &&
+            (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
             diag_free_run(mr);
             *mr = alt;
         } else {
-            if (!alt.m) { /* no memory for the second start: the candidate is not whole */
-                mr->st = aerr.code ? aerr.code : EMA_ENOMEM;
+            if (built != EMA_OK) { /* no memory for the second start: not whole */
+                mr->st = built;
                 cerr = aerr;
             }
             diag_free_run(&alt);

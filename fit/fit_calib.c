@@ -112,7 +112,7 @@ void fit_calib_free(fit_calib *c)
     free(c);
 }
 
-fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
                             ema_error *err)
 {
     if (d->npoint < 1 || d->nmode < 0 || d->nmode > FIT_MAX_MODES || d->nfreq < 0 ||
@@ -184,6 +184,20 @@ fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_par
     for (int i = 0; i < d->nmode; i++)
         c->assign[i] = -1;
     return c;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+                            fit_calib **out, ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = calib_new(m, d, cp, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 /* Modes and FRFs at the model's current values. */
@@ -500,9 +514,9 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         return st;
     say(c, "fitting %d of %d parameters (%d held: the data do not see them), %d residuals",
         c->nfree, c->nparam, c->res.nfixed_insensitive, c->nres);
-    fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, err);
-    if (!w)
-        return err ? err->code : EMA_ENOMEM;
+    fit_lsq *w = NULL;
+    if ((st = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, &w, err)) != EMA_OK)
+        return st;
     double pbest[FIT_MAX_PARAMS];
     int round = 0;
     for (; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
@@ -511,9 +525,8 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
             fit_lsq_free(w);
             fit_lsq_params one = c->cp.lsq;
             one.n_starts = 1;
-            w = fit_lsq_create(c->nfree, c->nres, &one, err);
-            if (!w)
-                return err ? err->code : EMA_ENOMEM;
+            if ((st = fit_lsq_create(c->nfree, c->nres, &one, &w, err)) != EMA_OK)
+                return st;
         }
         st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
                          err);

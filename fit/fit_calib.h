@@ -94,8 +94,8 @@ typedef struct fit_calib fit_calib;
 
 /* Bind model m (borrowed; its points are set from d) to data d (borrowed,
  * must outlive the calibration).  EMA_EARG for inconsistent sizes. */
-fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
-                            ema_error *err);
+ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+                            fit_calib **out, ema_error *err);
 
 /* Fit.  On success the model holds the calibrated values and the result
  * (owned by the calibration, valid until the next run or free) describes

@@ -380,16 +380,18 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     return st;
 }
 
-mdl_model *fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o, ema_error *err)
+ema_status fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o, mdl_model **out,
+                            ema_error *err)
 {
     mdl_spider_params sp;
     mdl_spider_default_params(&sp);
     int n = in->npoint + in->nclaw;
     const char **names = malloc(((size_t)n + 1) * sizeof *names);
     double *x = malloc(((size_t)n + 1) * sizeof *x), *y = malloc(((size_t)n + 1) * sizeof *y);
-    mdl_model *m = NULL;
+    *out = NULL;
+    ema_status st;
     if (!names || !x || !y) {
-        ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         goto out;
     }
     for (int i = 0; i < in->npoint; i++)
@@ -399,11 +401,11 @@ mdl_model *fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o, e
         x[in->npoint + c] = in->claw_xy_m[c][0];
         y[in->npoint + c] = in->claw_xy_m[c][1];
     }
-    if (mdl_spider_params_set_geometry(&sp, n, names, x, y, err) == EMA_OK)
-        m = mdl_spider_create(&sp, o, err);
+    if ((st = mdl_spider_params_set_geometry(&sp, n, names, x, y, err)) == EMA_OK)
+        st = mdl_spider_create(&sp, o, out, err);
 out:
     free(names), free(x), free(y);
-    return m;
+    return st;
 }
 
 void fit_inputs_data(const fit_inputs *in, const double complex *H, fit_data *d)

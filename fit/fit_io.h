@@ -49,8 +49,8 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
 void fit_inputs_free(fit_inputs *in);
 
 /* The baseline spider for these inputs (geometry from the points and the
- * claws) with the given options; NULL on error. */
-mdl_model *fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o,
+ * claws) with the given options into *out (NULL on error). */
+ema_status fit_inputs_model(const fit_inputs *in, const mdl_spider_options *o, mdl_model **out,
                             ema_error *err);
 
 /* A fit_data view of in: all points' FRFs with H (which may be in->H or a

@@ -185,8 +185,8 @@ ema_status fit_result_make(const fit_calib_result *r, const fit_inputs *in, cons
     o->model_g = r->mass_model_kg * 1e3;
     o->mass_constrained = in->mass_kg > 0;
     o->session_g = in->mass_kg > 0 ? in->mass_kg * 1e3 : 0;
-    if (st == EMA_OK && !(o->model = mdl_copy(m, err)))
-        st = err && err->code ? err->code : EMA_ENOMEM;
+    if (st == EMA_OK)
+        st = mdl_copy(m, &o->model, err);
     if (st != EMA_OK)
         fit_result_free(o);
     else

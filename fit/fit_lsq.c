@@ -147,7 +147,7 @@ static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
     return GSL_SUCCESS;
 }
 
-fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
+static fit_lsq *lsq_new(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
 {
     if (npar < 1 || nres < npar) {
         ema_error_set(err, EMA_EARG, NULL, 0,
@@ -190,6 +190,20 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
         return NULL;
     }
     return w;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, fit_lsq **out,
+                          ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = lsq_new(npar, nres, pp, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 void fit_lsq_free(fit_lsq *w)

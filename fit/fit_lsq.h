@@ -58,7 +58,8 @@ typedef struct fit_lsq fit_lsq;
 
 /* Workspace for npar parameters (1..) and nres residuals (>= npar).
  * Turns GSL's abort-on-error handler off (errors are returned instead). */
-fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err);
+ema_status fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, fit_lsq **out,
+                          ema_error *err);
 
 /* Minimise |r(p)|^2 over lo <= p <= hi from p0 and the further starts.
  * p0, lo, hi: [npar], lo < hi, p0 is clipped into the box.

@@ -42,21 +42,16 @@ ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit
     note(&p, line);
     mdl_spider_options o;
     mdl_spider_default_options(&o);
-    mdl_model *m = fit_inputs_model(&in, &o, err);
+    mdl_model *m = NULL;
     fit_calib *c = NULL;
     fit_result *res = NULL;
     json_t *root = NULL;
-    if (!m) {
-        st = err ? err->code : EMA_EARG;
+    if ((st = fit_inputs_model(&in, &o, &m, err)) != EMA_OK)
         goto out;
-    }
     fit_data d;
     fit_inputs_data(&in, in.H, &d);
-    c = fit_calib_create(m, &d, &p.calib, err);
-    if (!c) {
-        st = err ? err->code : EMA_EARG;
+    if ((st = fit_calib_create(m, &d, &p.calib, &c, err)) != EMA_OK)
         goto out;
-    }
     const fit_calib_result *r;
     if ((st = fit_calib_run(c, &r, err)) != EMA_OK)
         goto out;

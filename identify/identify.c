@@ -121,7 +121,7 @@ void idf_free(idf *h)
     free(h);
 }
 
-idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
+static idf *idf_new(int nf, int no, int ni, const idf_params *par, ema_error *err)
 {
     if (nf < 1 || no < 1 || ni < 1) {
         ema_error_set(err, EMA_EARG, NULL, 0, "identify: %d lines, %d outputs, %d references",
@@ -199,6 +199,19 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
         return NULL;
     }
     return h;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status idf_create(int nf, int no, int ni, const idf_params *par, idf **out, ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = idf_new(nf, no, ni, par, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 const idf_result *idf_get_result(const idf *h) { return &h->res; }

@@ -133,9 +133,10 @@ int idf_modes_point(const idf_modes_file *m, const char *name);
 
 typedef struct idf idf;
 
-/* Workspaces for nf lines, no outputs, ni references.  Checks the params
- * (EMA_EARG: empty band, bad orders, ...).  Returns NULL with err filled. */
-idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err);
+/* Workspaces for nf lines, no outputs, ni references into *out.  Checks the
+ * params (EMA_EARG: empty band, bad orders, ...); on failure *out is NULL
+ * and err says why. */
+ema_status idf_create(int nf, int no, int ni, const idf_params *par, idf **out, ema_error *err);
 
 /* Identify.
  *   f_hz: [nf] evenly spaced line frequencies, Hz

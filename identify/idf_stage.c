@@ -300,10 +300,8 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     if ((st = read_frfs(&d, uf, err)))
         goto done;
     find_specimen(&d, out_dir);
-    if (!(h = idf_create(d.nf, d.no, d.ni, par, err))) {
-        st = err ? err->code : EMA_EARG;
+    if ((st = idf_create(d.nf, d.no, d.ni, par, &h, err)))
         goto done;
-    }
     if ((st = idf_run(h, d.f, d.H, d.w, err))) {
         if (err && !err->file[0])
             snprintf(err->file, sizeof err->file, "%.1000s", d.path);

@@ -142,7 +142,7 @@ static void dof_label(char *out, const char *base, const char *suffix)
     memcpy(out + nb, suffix, ns + 1);
 }
 
-mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
+static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
 {
     mdl_model *m = calloc(1, sizeof *m);
     if (!m) {
@@ -249,6 +249,19 @@ mdl_model *mdl_create(const mdl_desc *d, ema_error *err)
     return m;
 }
 
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status mdl_create(const mdl_desc *d, mdl_model **out, ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = mdl_new(d, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+}
+
 ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_error *err)
 {
     if (npoint < 0 || (npoint > 0 && !pts))
@@ -339,14 +352,15 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
     return EMA_OK;
 }
 
-mdl_model *mdl_copy(const mdl_model *src, ema_error *err)
+ema_status mdl_copy(const mdl_model *src, mdl_model **out, ema_error *err)
 {
-    mdl_model *m = mdl_create(&src->d, err);
-    if (m && src->tmap && mdl_set_points(m, src->npoint, src->pts, err)) {
-        mdl_free(m);
-        return NULL;
+    ema_status st = mdl_create(&src->d, out, err);
+    if (st == EMA_OK && src->tmap &&
+        (st = mdl_set_points(*out, src->npoint, src->pts, err)) != EMA_OK) {
+        mdl_free(*out);
+        *out = NULL;
     }
-    return m;
+    return st;
 }
 
 int mdl_ndof(const mdl_model *m) { return m->n; }

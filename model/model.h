@@ -284,15 +284,16 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
 
 typedef struct mdl_model mdl_model;
 
-/* Compile a description (copied; d stays the caller's).  EMA_EARG when
- * the description is inconsistent (no DOF, a connector to nothing). */
-mdl_model *mdl_create(const mdl_desc *d, ema_error *err);
-mdl_model *mdl_copy(const mdl_model *m, ema_error *err);
+/* Compile a description (copied; d stays the caller's) into *out.  EMA_EARG
+ * when the description is inconsistent (no DOF, a connector to nothing);
+ * *out is NULL on failure. */
+ema_status mdl_create(const mdl_desc *d, mdl_model **out, ema_error *err);
+ema_status mdl_copy(const mdl_model *m, mdl_model **out, ema_error *err);
 void mdl_free(mdl_model *m);
 
 /* Convenience: mdl_spider_desc + mdl_create. */
-mdl_model *mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
-                             ema_error *err);
+ema_status mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
+                             mdl_model **out, ema_error *err);
 
 /* DOFs: count and names ("body_bounce", "body_pitch", "body_roll",
  * "leg_lf1", ...; split: "ceph_bounce" ..., "abd_bounce" ...). */

@@ -448,7 +448,7 @@ mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err)
     mdl_model *m = NULL;
     if (read_desc(&r, obj) == EMA_OK) {
         ema_error e;
-        m = mdl_create(r.d, &e);
+        mdl_create(r.d, &m, &e);
         if (!m)
             ema_error_set(err, e.code, file, 0, "%s", e.message);
     }

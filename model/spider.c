@@ -327,13 +327,14 @@ fail:
     return NULL;
 }
 
-mdl_model *mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
-                             ema_error *err)
+ema_status mdl_spider_create(const mdl_spider_params *p, const mdl_spider_options *o,
+                             mdl_model **out, ema_error *err)
 {
+    *out = NULL;
     mdl_desc *d = mdl_spider_desc(p, o, err);
     if (!d)
-        return NULL;
-    mdl_model *m = mdl_create(d, err);
+        return err && err->code ? err->code : EMA_ENOMEM;
+    ema_status st = mdl_create(d, out, err);
     mdl_desc_free(d);
-    return m;
+    return st;
 }

@@ -129,7 +129,7 @@ static mdl_model *untie(const mdl_model *m, const char *cname, const char *field
         *slot = ni;
     }
     *pidx = *slot;
-    out = mdl_create(&d, err);
+    mdl_create(&d, &out, err);
     mdl_desc_clear(&d);
     return out;
 }
@@ -186,7 +186,7 @@ static ema_status run_case(const study_def *s, int c, const mdl_model *m, int nf
         if (in.ground < 0)
             return ema_error_set(err, EMA_EARG, NULL, 0, "the model has no ground contact %s",
                                  single_order[c]);
-        x = mdl_copy(m, err);
+        st = mdl_copy(m, &x, err);
         break;
     case ST_PARAM: {
         int pi;
@@ -199,7 +199,7 @@ static ema_status run_case(const study_def *s, int c, const mdl_model *m, int nf
             if (pi < 0)
                 return ema_error_set(err, EMA_EARG, NULL, 0, "the model has no parameter %s",
                                      s->param);
-            x = mdl_copy(m, err);
+            st = mdl_copy(m, &x, err);
         }
         if (x)
             st = mdl_param_set(x, pi, mdl_param_get(x, pi) * s->val[c], err);
@@ -211,7 +211,7 @@ static ema_status run_case(const study_def *s, int c, const mdl_model *m, int nf
         double jo[2] = {0, 0};
         if ((st = leg_geometry(m, s->leg, &g, &end, jo, err)))
             return st;
-        x = mdl_copy(m, err);
+        st = mdl_copy(m, &x, err);
         if (!x)
             break;
         const mdl_connector *cg = mdl_connector_info(x, g);
@@ -231,11 +231,11 @@ static ema_status run_case(const study_def *s, int c, const mdl_model *m, int nf
     }
     case ST_SPEED:
         in.v_mps = s->val[c];
-        x = mdl_copy(m, err);
+        st = mdl_copy(m, &x, err);
         break;
     }
-    if (!x)
-        return err ? err->code : EMA_ENOMEM;
+    if (!x) /* untie() says why in err */
+        return st != EMA_OK ? st : err && err->code ? err->code : EMA_ENOMEM;
     if (!st)
         st = mdl_transmissibility(x, &in, nf, f, t, NULL, err);
     mdl_free(x);
@@ -331,10 +331,9 @@ ema_status mdl_study_run(const char *name, const mdl_model *m, const mdl_study_p
     if (st)
         goto done;
     /* natural frequencies of the original model, for the dashed lines */
-    mdl_model *orig = mdl_copy(m, err);
+    mdl_model *orig = NULL;
     int nm = 0;
-    if (!orig || (st = mdl_modes(orig, &nm, modes, NULL, NULL, err))) {
-        st = st ? st : (err ? err->code : EMA_ENOMEM);
+    if ((st = mdl_copy(m, &orig, err)) || (st = mdl_modes(orig, &nm, modes, NULL, NULL, err))) {
         mdl_free(orig);
         goto done;
     }

@@ -146,9 +146,9 @@ ema_status mdl_spider_tune(mdl_spider_params *p, const mdl_tune_params *tp,
     memset(&c, 0, sizeof c);
     c.base = *p;
     c.tp = tp;
-    c.m = mdl_spider_create(p, &o, err);
-    if (!c.m)
-        return err ? err->code : EMA_ENOMEM;
+    ema_status cst = mdl_spider_create(p, &o, &c.m, err);
+    if (cst != EMA_OK)
+        return cst;
     /* the unknowns by role: joint and contact stiffness and damping per
      * pair, then the pitch inertia */
     static const mdl_part_role part[4] = {MDL_ROLE_JOINT, MDL_ROLE_JOINT, MDL_ROLE_GROUND,

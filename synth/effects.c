@@ -167,7 +167,7 @@ mdl_model *fx_truth_model(const fx_params *p, fx_truth *t, ema_error *err)
                             .law = MDL_LAW_FRACTIONAL,
                             .leg_segments = 2,
                             .base_gradient = 1};
-    m = mdl_spider_create(&sp, &o, err);
+    mdl_spider_create(&sp, &o, &m, err);
     if (!m)
         goto fail;
 

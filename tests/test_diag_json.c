@@ -60,9 +60,9 @@ static diag_result *hand_made(ema_error *err)
     mdl_spider_options so;
     mdl_spider_default_params(&sp);
     mdl_spider_default_options(&so);
-    r->baseline_model = mdl_spider_create(&sp, &so, err);
+    mdl_spider_create(&sp, &so, &r->baseline_model, err);
     diag_candidate_options(DIAG_BODY_SPLIT, &so);
-    r->cand[0].model = mdl_spider_create(&sp, &so, err);
+    mdl_spider_create(&sp, &so, &r->cand[0].model, err);
     if (!r->baseline_model || !r->cand[0].model) {
         diag_result_free(r);
         return NULL;

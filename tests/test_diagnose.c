@@ -153,7 +153,8 @@ static void test_truth_is_richer(void)
             diag_candidate_options((diag_candidate)k, &o);
             mdl_spider_params sp;
             mdl_spider_default_params(&sp);
-            mdl_model *cm = mdl_spider_create(&sp, &o, &err);
+            mdl_model *cm = NULL;
+            mdl_spider_create(&sp, &o, &cm, &err);
             if (cm) {
                 richer &= mdl_nparam(m) > mdl_nparam(cm) && mdl_ndof(m) >= mdl_ndof(cm);
                 mdl_free(cm);

@@ -81,7 +81,9 @@ int main(void)
         mdl_spider_default_options(&base);
         mdl_spider_params sp;
         mdl_spider_default_params(&sp);
-        mdl_model *m = mdl_spider_create(&sp, &o, &err), *b = mdl_spider_create(&sp, &base, &err);
+        mdl_model *m = NULL, *b = NULL;
+        mdl_spider_create(&sp, &o, &m, &err);
+        mdl_spider_create(&sp, &base, &b, &err);
         CHECK(m && b && mdl_nparam(m) > mdl_nparam(b),
               "%s adds parameters to the baseline (%d > %d)", words[c], m ? mdl_nparam(m) : 0,
               b ? mdl_nparam(b) : 0);

@@ -355,7 +355,8 @@ static void nan_least_squares(void)
     lp.n_starts = 2;
     ema_error err;
     ema_error_clear(&err);
-    fit_lsq *w = fit_lsq_create(2, 4, &lp, &err);
+    fit_lsq *w = NULL;
+    fit_lsq_create(2, 4, &lp, &w, &err);
     CHECK(w != NULL, "least squares workspace");
     if (!w)
         return;
@@ -375,7 +376,8 @@ static void zero_mass_models(void)
     mdl_spider_default_params(&sp);
     mdl_spider_default_options(&so);
     ema_error err;
-    mdl_model *m = mdl_spider_create(&sp, &so, &err);
+    mdl_model *m = NULL;
+    mdl_spider_create(&sp, &so, &m, &err);
     CHECK(m != NULL, "default spider model");
     if (!m)
         return;

@@ -211,7 +211,8 @@ static void test_lsq(void)
     fit_lsq_params lp = fit_lsq_default_params();
     lp.n_starts = 6;
     lp.progress = count_progress;
-    fit_lsq *w = fit_lsq_create(3, e.n, &lp, &err);
+    fit_lsq *w = NULL;
+    fit_lsq_create(3, e.n, &lp, &w, &err);
     CHECK(w != NULL, "create a 40 x 3 least-squares workspace");
     double p0[3] = {1, 1, 1}, lo[3] = {1e-2, 1e-2, 1e-2}, hi[3] = {100, 100, 100}, p[3];
     fit_lsq_result res;
@@ -244,7 +245,7 @@ static void test_lsq(void)
     CHECK(fit_lsq_run(w, expo_res, &e, p0, badlo, hi, NULL, p, &res, &err) == EMA_EARG,
           "a zero lower bound is refused");
     fit_lsq_free(w);
-    CHECK(fit_lsq_create(3, 2, NULL, &err) == NULL && err.code == EMA_EARG,
+    CHECK(fit_lsq_create(3, 2, NULL, &w, &err) == EMA_EARG && !w && err.code == EMA_EARG,
           "fewer residuals than parameters is refused");
 }
 
@@ -257,7 +258,8 @@ static void test_lsq_screen(void)
     double p0[1] = {exp(-1.2)}, lo[1] = {exp(-5.0)}, hi[1] = {exp(5.0)}, p[1];
     fit_lsq_params lp = fit_lsq_default_params();
     lp.n_starts = 1;
-    fit_lsq *w = fit_lsq_create(1, 2, &lp, &err);
+    fit_lsq *w = NULL;
+    fit_lsq_create(1, 2, &lp, &w, &err);
     fit_lsq_result one, scr, full;
     CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &one, &err) == EMA_OK &&
               fabs(log(p[0]) + 1) < 0.2 && one.cost > 1,
@@ -270,7 +272,7 @@ static void test_lsq_screen(void)
     lp.screen_iter = 3;
     lp.progress = count_progress;
     progress_lines = 0;
-    w = fit_lsq_create(1, 2, &lp, &err);
+    fit_lsq_create(1, 2, &lp, &w, &err);
     CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &scr, &err) == EMA_OK &&
               fabs(log(p[0]) - 1) < 1e-6 && scr.cost < 1e-12,
           "screened starts find the global minimum (x = %.8f, cost %.3g)", log(p[0]), scr.cost);
@@ -281,7 +283,7 @@ static void test_lsq_screen(void)
     fit_lsq_free(w);
 
     lp.n_polish = 0;
-    w = fit_lsq_create(1, 2, &lp, &err);
+    fit_lsq_create(1, 2, &lp, &w, &err);
     CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &full, &err) == EMA_OK &&
               full.n_polished == 12 && fabs(full.cost - scr.cost) < 1e-12 &&
               scr.n_evals < full.n_evals,
@@ -291,7 +293,7 @@ static void test_lsq_screen(void)
 
     /* n_polish at or above n_starts, or a screen as long as a run: no screening */
     lp.n_polish = 12;
-    w = fit_lsq_create(1, 2, &lp, &err);
+    fit_lsq_create(1, 2, &lp, &w, &err);
     CHECK(w && fit_lsq_run(w, two_basins, NULL, p0, lo, hi, NULL, p, &scr, &err) == EMA_OK &&
               scr.n_evals == full.n_evals,
           "n_polish = n_starts is the unscreened search (%ld evaluations)", scr.n_evals);
@@ -321,7 +323,8 @@ static void test_ident(void)
     double s2 = rss / (l.n - 2);
     double var_a = s2 * sxx / det, var_b = s2 * l.n / det, cov_ab = -s2 * sx / det;
 
-    fit_lsq *w = fit_lsq_create(2, l.n, NULL, &err);
+    fit_lsq *w = NULL;
+    fit_lsq_create(2, l.n, NULL, &w, &err);
     double p0[2] = {1, 1}, lo[2] = {1e-3, 1e-3}, hi[2] = {1e3, 1e3}, p[2];
     fit_lsq_result res;
     CHECK(fit_lsq_run(w, lin_res, &l, p0, lo, hi, NULL, p, &res, &err) == EMA_OK, "linear fit runs");

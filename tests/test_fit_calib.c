@@ -117,8 +117,10 @@ int main(void)
     mdl_spider_options so;
     mdl_spider_default_params(&sp);
     mdl_spider_default_options(&so);
-    mdl_model *truth = mdl_spider_create(&sp, &so, &err);
-    mdl_model *m = mdl_spider_create(&sp, &so, &err);
+    mdl_model *truth = NULL;
+    mdl_spider_create(&sp, &so, &truth, &err);
+    mdl_model *m = NULL;
+    mdl_spider_create(&sp, &so, &m, &err);
     CHECK(truth && m, "baseline models built");
     if (!truth || !m)
         return th_done();
@@ -149,7 +151,8 @@ int main(void)
     fit_calib_params cp = fit_calib_default_params();
     cp.lsq.n_starts = 4;
     cp.lsq.progress = progress;
-    fit_calib *c = fit_calib_create(m, &d, &cp, &err);
+    fit_calib *c = NULL;
+    fit_calib_create(m, &d, &cp, &c, &err);
     CHECK(c != NULL, "calibration created");
     const fit_calib_result *res = NULL;
     ema_status st = c ? fit_calib_run(c, &res, &err) : EMA_EARG;
@@ -197,9 +200,10 @@ int main(void)
     ze[nmode] = 0.05;
     for (int o = 0; o < NP; o++)
         shape[nmode * NP + o] = (o % 2 ? 1.0 : -1.0) * (1 + o);
-    mdl_model *m2 = mdl_spider_create(&sp, &so, &err);
+    mdl_model *m2 = NULL;
+    mdl_spider_create(&sp, &so, &m2, &err);
     d.nmode = nmode + 1;
-    c = fit_calib_create(m2, &d, &cp, &err);
+    fit_calib_create(m2, &d, &cp, &c, &err);
     fit_pair_result pr[MAXM];
     CHECK(c && fit_calib_compare_modes(c, pr, &err) == EMA_OK && !pr[nmode].accepted,
           "a foreign shape at 190 Hz is not accepted (MAC %.3f)", pr[nmode].mac);
@@ -208,15 +212,15 @@ int main(void)
     /* bad inputs */
     double zbad = ze[0];
     ze[0] = 0;
-    CHECK(fit_calib_create(m2, &d, &cp, &err) == NULL && err.code == EMA_ERANGE,
+    CHECK(fit_calib_create(m2, &d, &cp, &c, &err) == EMA_ERANGE && !c && err.code == EMA_ERANGE,
           "a zero damping ratio is refused: %s", err.message);
     ze[0] = zbad;
     d.nmode = FIT_MAX_MODES + 1;
-    CHECK(fit_calib_create(m2, &d, &cp, &err) == NULL && err.code == EMA_EARG,
+    CHECK(fit_calib_create(m2, &d, &cp, &c, &err) == EMA_EARG && !c && err.code == EMA_EARG,
           "too many modes refused");
     d.nmode = nmode;
     strcpy(pts[3].part, "claw");
-    CHECK(fit_calib_create(m2, &d, &cp, &err) == NULL, "a claw row among the points is refused: %s",
+    CHECK(fit_calib_create(m2, &d, &cp, &c, &err) != EMA_OK && !c, "a claw row among the points is refused: %s",
           err.message);
     mdl_free(m2);
     mdl_free(m);

@@ -154,7 +154,7 @@ static void compare(const idf_result *res, const dataset *d, int nmode, double *
 static const idf_result *identify(idf **hp, const dataset *d, const idf_params *par,
                                   ema_error *err, ema_status *st)
 {
-    *hp = idf_create(d->nf, d->no, d->ni, par, err);
+    idf_create(d->nf, d->no, d->ni, par, hp, err);
     if (!*hp) {
         *st = err->code;
         return NULL;
@@ -463,7 +463,8 @@ static int run_modes(const dataset *d, const idf_params *par, double scale, mode
     for (size_t q = 0; q < (size_t)d->no * d->ni * d->nf; q++)
         H[q] = d->H[q] * scale;
     ema_error err;
-    idf *h = idf_create(d->nf, d->no, d->ni, par, &err);
+    idf *h = NULL;
+    idf_create(d->nf, d->no, d->ni, par, &h, &err);
     ema_status st = h ? idf_run(h, d->f, H, NULL, &err) : err.code;
     ms->n = 0;
     if (!st) {
@@ -727,32 +728,33 @@ static void test_bad_inputs(uint64_t seed)
     ema_error err;
     idf_params par = idf_default_params();
     par.f_lo_hz = 120.0, par.f_hi_hz = 120.0;
-    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf *h = NULL;
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     CHECK(!h && err.code == EMA_EARG && strstr(err.message, "band"), "bad: empty band refused (%s)",
           err.message);
     idf_free(h);
     par = idf_default_params();
     par.f_lo_hz = 20.0, par.f_hi_hz = 23.0;
     par.p_max = 4;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     ema_status st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_EDATA && strstr(err.message, "too few lines"), "bad: too few lines (%s)", err.message);
     idf_free(h);
     par = idf_default_params();
     par.f_hi_hz = 100.0, par.p_max = 220; /* 103 lines: 206 real equations per output */
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_ERANGE && strstr(err.message, "order 220"), "bad: order larger than the data allow (%s)",
           err.message);
     idf_free(h);
     par = idf_default_params();
     d.H[7 * d.nf + 100] = NAN;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_EDATA && strstr(err.message, "output 8"), "bad: NaN in an FRF (%s)", err.message);
     idf_free(h);
     par.npick = 1, par.pick_hz[0] = 500.0;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     CHECK(!h && err.code == EMA_EARG, "bad: --pick outside the band (%s)", err.message);
     idf_free(h);
     char dir[] = "/tmp/test_identify_XXXXXX";
@@ -815,7 +817,8 @@ static void test_weights_orders(uint64_t seed)
             d.H[5 * d.nf + k] = NAN; /* a masked line is never read */
     idf_params par = idf_default_params();
     ema_error err;
-    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf *h = NULL;
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     ema_status st = h ? idf_run(h, d.f, d.H, w, &err) : err.code;
     if (st)
         printf("# idf_run: %s\n", err.message);

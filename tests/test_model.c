@@ -91,7 +91,8 @@ static mdl_model *chain(int nm, const double *m, const double *k, const double *
         cn = vconn("link", a1, a0, pk[1], pc[1]);
         mdl_desc_add_connector(d, &cn, NULL, &e);
     }
-    mdl_model *md = mdl_create(d, &e);
+    mdl_model *md = NULL;
+    mdl_create(d, &md, &e);
     mdl_desc_free(d);
     return md;
 }
@@ -232,7 +233,8 @@ static mdl_model *spider(const mdl_spider_options *o)
     mdl_spider_params p;
     mdl_spider_default_params(&p);
     ema_error e;
-    mdl_model *m = mdl_spider_create(&p, o, &e);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, o, &m, &e);
     if (!m)
         printf("# spider_create: %s\n", e.message);
     return m;
@@ -802,7 +804,8 @@ static void test_bad_calls(void)
     pp = param("neg", "kg", 1.0);
     pp.value = -1;
     CHECK(mdl_desc_add_param(d, &pp, &i, &e) == EMA_ERANGE, "negative log-scale value refused");
-    CHECK(mdl_create(d, &e) == NULL && e.code == EMA_EARG, "a model without DOFs is refused");
+    mdl_model *none = NULL;
+    CHECK(mdl_create(d, &none, &e) == EMA_EARG && !none && e.code == EMA_EARG, "a model without DOFs is refused");
     mdl_desc_free(d);
     mdl_free(m);
 }
@@ -824,22 +827,26 @@ static void test_geometry_and_copies(void)
           "a NaN coordinate is refused");
     mdl_spider_options o;
     mdl_spider_default_options(&o);
-    mdl_model *a = mdl_spider_create(&p, &o, &e);
+    mdl_model *a = NULL;
+    mdl_spider_create(&p, &o, &a, &e);
     int ic = mdl_connector_find(a, "ground_lf1");
     const mdl_connector *c = mdl_connector_info(a, ic);
     CHECK(c && c->b.kind == MDL_AT_GROUND && c->b.x_m == -0.030,
           "ground_lf1 sits at the new claw");
-    mdl_model *b = mdl_copy(a, &e);
+    mdl_model *b = NULL;
+    mdl_copy(a, &b, &e);
     int pk = mdl_param_find(b, "k_leg_f1");
     mdl_param_set(b, pk, 2 * mdl_param_get(b, pk), &e);
     CHECK(mdl_param_get(a, pk) != mdl_param_get(b, pk), "a copy's parameters are its own");
     o.asymmetric = 1;
-    mdl_model *asym = mdl_spider_create(&p, &o, &e);
+    mdl_model *asym = NULL;
+    mdl_spider_create(&p, &o, &asym, &e);
     CHECK(mdl_params_copy_by_name(asym, b) == 3, "copy by name: only m_body, i_pitch, i_roll "
                                                 "share names with the asymmetric model");
     o.asymmetric = 0;
     o.base_gradient = 1;
-    mdl_model *grad = mdl_spider_create(&p, &o, &e);
+    mdl_model *grad = NULL;
+    mdl_spider_create(&p, &o, &grad, &e);
     CHECK(mdl_params_copy_by_name(grad, b) == mdl_nparam(b) &&
               mdl_param_get(grad, mdl_param_find(grad, "k_leg_f1")) == mdl_param_get(b, pk),
           "copy by name carries a calibrated baseline into an extension");

@@ -36,7 +36,8 @@ static mdl_model *spider(int variant)
     default: break;
     }
     ema_error e;
-    mdl_model *m = mdl_spider_create(&p, &o, &e);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, &e);
     if (m && variant >= 3) {
         /* non-neutral extension values, so the round trip carries them */
         for (int i = 0; i < mdl_nparam(m); i++) {

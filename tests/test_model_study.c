@@ -68,7 +68,9 @@ static mdl_model *spider(int asym)
     mdl_spider_default_options(&o);
     o.asymmetric = asym;
     ema_error e;
-    return mdl_spider_create(&p, &o, &e);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, &e);
+    return m;
 }
 
 int main(void)
@@ -188,7 +190,8 @@ int main(void)
     c.p_k = pm;
     c.p_c = c.p_eta = c.p_cfrac = c.p_alpha = -1;
     mdl_desc_add_connector(d, &c, NULL, &e);
-    mdl_model *one = mdl_create(d, &e);
+    mdl_model *one = NULL;
+    mdl_create(d, &one, &e);
     mdl_desc_free(d);
     CHECK(one && mdl_study_run("body-mass", one, &sp, dir, NULL, 0, &e) == EMA_EARG,
           "a study on a model without spider parts is refused: %s", e.message);

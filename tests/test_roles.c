@@ -37,7 +37,8 @@ int main(void)
     mdl_spider_default_params(&sp);
     mdl_spider_options o;
     mdl_spider_default_options(&o);
-    mdl_model *base = mdl_spider_create(&sp, &o, &err);
+    mdl_model *base = NULL;
+    mdl_spider_create(&sp, &o, &base, &err);
     CHECK(base != NULL, "baseline (%s)", err.message);
     if (!base)
         return th_done();
@@ -55,7 +56,8 @@ int main(void)
     for (int c = 0; c < DIAG_NCANDIDATES; c++) {
         const char *name = diag_candidate_name((diag_candidate)c);
         diag_candidate_options((diag_candidate)c, &o);
-        mdl_model *m = mdl_spider_create(&sp, &o, &err);
+        mdl_model *m = NULL;
+        mdl_spider_create(&sp, &o, &m, &err);
         CHECK(m != NULL, "%s builds (%s)", name, err.message);
         if (!m)
             continue;

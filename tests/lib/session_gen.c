@@ -77,7 +77,8 @@ int session_gen_small(const char *dir, const char *specimen, uint64_t seed)
     mdl_spider_options so;
     mdl_spider_default_params(&sp);
     mdl_spider_default_options(&so);
-    model_tf mt = {mdl_spider_create(&sp, &so, &err), (int)nmeas};
+    model_tf mt = {NULL, (int)nmeas};
+    mdl_spider_create(&sp, &so, &mt.model, &err);
     if (!mt.model || mdl_set_points(mt.model, (int)nmeas, mpts, &err) != EMA_OK) {
         printf("# session_gen: model: %s\n", err.message);
         mdl_free(mt.model);
