@@ -1,6 +1,6 @@
 /* acq_frf.c - spectra and H1/H2/coherence for pulse excitation.
  *
- * Design (algorithms.md section 1): each record holds one transient that
+ * Design (docs/algorithms.md section 1): each record holds one transient that
  * decays inside it, so each repeat is one block (no Welch segmentation) and
  * the auto/cross spectra are averaged across repeats:
  *   G_ff = <|F|^2>, G_vv = <|V|^2>, G_fv = <F^* V>,

@@ -1,5 +1,5 @@
 /* acq_frf.h - single-block spectra of pulse-test records and the H1 / H2 /
- * coherence estimates averaged over repeats (algorithms.md section 1).
+ * coherence estimates averaged over repeats (docs/algorithms.md section 1).
  *
  * Conventions: X_k = sum_n x_n e^{-j 2 pi k n / N} (unscaled DFT, so d/dt
  * is a factor j omega), line k at f_k = k fs / N.  Transmissibilities are

@@ -11,7 +11,7 @@
  * Moved repeats: the spider shifting its stance changes the transmissibility
  * (resonances move, amplitudes change); the repeat's relative distance to the
  * line-by-line median of the repeats is compared with the others' distances
- * (algorithms.md section 1: drop a repeat more than 3x further than the
+ * (docs/algorithms.md section 1: drop a repeat more than 3x further than the
  * others) and with a session-wide robust floor, so random scatter among
  * three clean repeats is not taken for a move.
  */

@@ -1,7 +1,7 @@
 /* acq_session.h - reading one recording session: the manifest
  * (session.ini), the point geometry (points.csv) and the records.
  *
- * The session folder follows /work/shared/spec/session-format.md.  Problems
+ * The session folder follows docs/session-format.md.  Problems
  * are split by what they break:
  *  - fatal: the manifest or points.csv is missing, malformed, lacks a key or
  *    holds a bad value; the records folder cannot be listed.  acq_session_open

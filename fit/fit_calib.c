@@ -1,7 +1,7 @@
 /* fit_calib.c - the calibration problem: residual vector, pairing rounds,
  * free-parameter choice, and the figures at the optimum.
  *
- * Design (algorithms.md section 5).  The residual vector is
+ * Design (docs/algorithms.md section 5).  The residual vector is
  *   r = [ (f_a - f_e) / (f_e s_f) ; (z_a - z_e) / (z_e s_z) ;
  *         (e^ - alpha a^) / s_phi ; w_H sqrt(w_ok) log(H_a / H_e)_{o,k} ;
  *         (M_a - M) / (M s_M) ]

@@ -1,5 +1,5 @@
 /* fit_calib.h - calibrating a lumped model against measured modes and
- * transmissibilities (the paper's four objectives, algorithms.md section 5).
+ * transmissibilities (the paper's four objectives, docs/algorithms.md section 5).
  *
  * Lifecycle: fit_calib_create (model, data, settings) / fit_calib_run /
  * read the result / fit_calib_free.  The model is borrowed: run leaves the

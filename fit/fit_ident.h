@@ -2,7 +2,7 @@
  * Fisher information from the weighted Jacobian, covariance, 95 %
  * confidence intervals (multiplicative in physical units), correlations and
  * the SVD directions the data cannot determine (paper section S3,
- * algorithms.md section 5).
+ * docs/algorithms.md section 5).
  */
 #ifndef EMA_FIT_IDENT_H
 #define EMA_FIT_IDENT_H

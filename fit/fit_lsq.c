@@ -1,6 +1,6 @@
 /* fit_lsq.c - multistart bounded Levenberg-Marquardt over GSL.
  *
- * Design (algorithms.md section 5): the search variable u_j maps onto the
+ * Design (docs/algorithms.md section 5): the search variable u_j maps onto the
  * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
  * every trial point is positive and inside the bounds, relative changes are
  * uniform across parameters of different size, and the unconstrained GSL

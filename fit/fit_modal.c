@@ -1,6 +1,6 @@
 /* fit_modal.c - MAC, weighted MAC, the MAC residual and mode pairing.
  *
- * Design: pairing follows algorithms.md section 5.  The cost of pairing
+ * Design: pairing follows docs/algorithms.md section 5.  The cost of pairing
  * identified mode i with model mode j is (1 - MAC_ij) + w_f |fa_j - fe_i| / fe_i
  * and the one-to-one assignment minimising the total cost is found with the
  * Hungarian method (potentials form, O(ne^2 na)), which is exact for any

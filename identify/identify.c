@@ -7,7 +7,7 @@
  * LSFD pruning -> output-error refinement -> --drop again -> final LSFD.
  *
  * Design.  The physical poles come from the clusters of idf_select.c.  Step
- * H of algorithms.md section 3 is done here because it needs the data: the
+ * H of docs/algorithms.md section 3 is done here because it needs the data: the
  * representatives are re-fitted by LSFD (idf_lsfd.c) and, greedily, the mode
  * whose removal raises the mean normalised synthesis error the least is
  * removed while that rise stays below prune_gain (it explains less than that

@@ -1,7 +1,7 @@
 /* idf_lscf.c - poly-reference LSCF (PolyMAX): normal equations built once,
  * every model order solved from them, poles from the companion matrix.
  *
- * Design (algorithms.md section 2).  Right matrix fraction in the z-domain,
+ * Design (docs/algorithms.md section 2).  Right matrix fraction in the z-domain,
  * H_o(w_k) = B_o(Om_k) A(Om_k)^-1, Om_k = exp(-j theta_k), theta_k = pi f_k/f_hi
  * (dt' = 1/(2 f_hi): the band fills the upper half of the unit circle), real
  * coefficients, A's highest coefficient constrained to I.  That pairing of

@@ -1,7 +1,7 @@
 /* idf_select.c - stabilisation diagram classes and automatic selection of
  * physical poles without per-data-set thresholds.
  *
- * Design (algorithms.md section 3, after Reynders, Houbrechts & De Roeck,
+ * Design (docs/algorithms.md section 3, after Reynders, Houbrechts & De Roeck,
  * MSSP 2012, as pyOMA2 implements it; code written from the description):
  *  C. Each order's poles are matched one-to-one to the previous order's
  *     (closest pair first by d_lambda = |l_i - l_j|/max|l|) and classed

@@ -1,7 +1,7 @@
 /* idf_stage.c - the `ema identify` stage on a folder: frf.uff in; modes.json,
  * modes.uff and stabilisation.csv out, in one group commit.
  *
- * Input rules (spec/outputs.md, reference/formats.md): FRFs are dataset 58
+ * Input rules (docs/outputs.md, docs/uff-vendors.md): FRFs are dataset 58
  * of function type 5 (transmissibility) or 4 (FRF); each distinct
  * (rsp_node, rsp_dir) is an output, each distinct (ref_node, ref_dir) a
  * reference, both in order of first appearance; every pair must be present

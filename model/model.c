@@ -10,7 +10,7 @@
  * into an equivalent real stiffness Re(k_dyn) and damping Im(k_dyn)/w, so
  * viscous and frequency-dependent models share the same assembly.
  *
- * Complex modes (algorithms.md 6): the Duncan pencil (-B, A) with
+ * Complex modes (docs/algorithms.md 6): the Duncan pencil (-B, A) with
  * A = [[C, M], [M, 0]], B = [[K, 0], [0, -M]] solved by LAPACK dggev,
  * eigenvectors A-normalised with the unconjugated transpose, so the
  * residues are phi phi^T.  Frequency-dependent laws: each mode of a first

@@ -372,7 +372,7 @@ typedef struct {
     double zeta;           /* -Re lambda / |lambda| */
 } mdl_mode;
 
-/* The full first-order spectrum of the pencil (-B, A) (algorithms.md 6)
+/* The full first-order spectrum of the pencil (-B, A) (docs/algorithms.md 6)
  * with the connector laws evaluated at omega_law (rad/s, > 0; ignored by
  * viscous models).  All 2N eigenvalues; *neig receives their count (2N).
  * Every DOF needs a positive mass or inertia (EMA_ERANGE otherwise).

@@ -80,7 +80,7 @@ static void test_html(void)
         CHECK(ema_html_escape(full, "x&y") == EOF, "a failed write is reported");
         fclose(full);
     } else {
-        printf("skipped: /dev/full is not available\n");
+        TH_SKIP("/dev/full is not available");
     }
 }
 

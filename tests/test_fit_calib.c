@@ -15,7 +15,7 @@
 #include "harness.h"
 #include "model.h"
 
-/* GP-001's measured points, mm (shared/datasets/GP-001/points.csv). */
+/* GP-001's measured points, mm (sample_data/GP-001/points.csv). */
 static const struct {
     const char *name, *part;
     double x, y;
