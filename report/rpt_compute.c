@@ -175,7 +175,10 @@ ema_status rpt_model_views(rpt_ctx *c, ema_error *err)
     const char *name = json_string_value(json_object_get(ext, "name"));
     if (!st && json_object_get(ext, "model")) {
         st = model_view(c, ext, "diagnosis.json", &c->ext, err);
-        snprintf(c->ext.label, sizeof c->ext.label, "extended model (%.60s)",
+        /* a candidate the decision did not adopt is shown as what it is */
+        snprintf(c->ext.label, sizeof c->ext.label, "%s (%.60s)",
+                 json_is_false(json_object_get(ext, "adopted")) ? "best candidate, not adopted"
+                                                                : "extended model",
                  name ? name : "extension");
     }
     return st;

@@ -117,7 +117,7 @@
   /* ---- projection ---- */
 
   function projector(view, W, H, span) {
-    var az = -0.6, el = 0.32, cd = 5 * span;
+    var az = -0.5, el = 0.42, cd = 5 * span;
     var f = function (x, y, z) {
       if (view === 'side') return [y, z, 1];
       if (view === 'front') return [x, z, 1];
@@ -490,14 +490,20 @@
       svg('title', {}, d).textContent = q.n;
       frfSel.dots.push(d);
     });
+    /* the same choice from a list, for points without coordinates */
+    var pick = html('select', {id: 'frf-sel'}, host);
+    D.pts.forEach(function (n, k) { html('option', {value: k}, pick, n); });
+    pick.addEventListener('change', function () { frfSel.point = +pick.value; drawFrf(); });
     root.addEventListener('click', function (e) {
       var p = e.target.getAttribute && e.target.getAttribute('data-p');
       if (p === null || p === undefined) return;
       frfSel.point = +p;
+      pick.value = p;
       drawFrf();
     });
     var first = D.pts.indexOf('K0');
     frfSel.point = first >= 0 ? first : 0;
+    pick.value = frfSel.point;
     drawFrf();
   }
 

@@ -301,8 +301,9 @@ static void comparison_table(FILE *h, const rpt_ctx *c)
     fputs("<table class=\"grid t2\"><caption>Identified modes against the models, on held-out "
           "data</caption><tr><th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th>"
           "<th rowspan=\"2\">&zeta;</th><th colspan=\"3\">baseline</th>", h);
+    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
     if (have_ext) {
-        fputs("<th colspan=\"3\">", h);
+        fputs(adopted ? "<th colspan=\"3\">" : "<th colspan=\"3\">not adopted: ", h);
         rpt_esc(h, rpt_cause_phrase(ext));
         fputs("</th>", h);
     }
@@ -332,11 +333,13 @@ static void gain_box(FILE *h, const json_t *d)
     double b = rpt_num(be, "frf_error_heldout"), e = rpt_num(ee, "frf_error_heldout");
     if (!(b > 0) || !(e > 0))
         return;
-    fprintf(h, "<div class=\"gain\"><b>Gain</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
+    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
+    fprintf(h, "<div class=\"gain\"><b>%s</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
                "(%+.0f&nbsp;%%)</li><li>%.1f &rarr; %.1f&nbsp;&times; the repeat noise</li>"
                "<li>mean damping error %.0f &rarr; %.0f&nbsp;%%</li><li>mean MAC %.3f &rarr; "
                "%.3f</li></ul></div>\n",
-            b, e, 100 * (e / b - 1), rpt_num(be, "frf_heldout_over_noise"),
+            adopted ? "Gain" : "What the best candidate would gain (not adopted)", b, e,
+            100 * (e / b - 1), rpt_num(be, "frf_heldout_over_noise"),
             rpt_num(ee, "frf_heldout_over_noise"), 100 * rpt_num(be, "mean_abs_damping_error"),
             100 * rpt_num(ee, "mean_abs_damping_error"), rpt_num(be, "mean_mac"),
             rpt_num(ee, "mean_mac"));
