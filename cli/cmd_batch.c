@@ -12,8 +12,6 @@
 #include <fcntl.h>
 #include <ftw.h>
 #include <getopt.h>
-#include <ini.h>
-#include <jansson.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,28 +22,11 @@
 #include <unistd.h>
 
 #include "atomic_file.h"
+#include "batch.h"
 #include "cli.h"
-#include "json_out.h"
+#include "cli_progress.h"
 
 enum { MAX_JOBS = 64 };
-
-typedef enum { JOB_PENDING, JOB_RUNNING, JOB_OK, JOB_FAILED, JOB_SKIPPED } job_state;
-
-typedef struct {
-    char session[EMA_PATH_MAX]; /* session folder (holds session.ini) */
-    char rel[EMA_PATH_MAX];     /* its path relative to ROOT, "." for ROOT itself */
-    char out[EMA_PATH_MAX];     /* OUT/<rel> */
-    job_state state;
-    pid_t pid;
-    double started_s, seconds;
-} job;
-
-typedef struct {
-    job *items;
-    size_t n, cap;
-    const char *root;
-    size_t root_len;
-} job_list;
 
 static job_list *walk_list; /* nftw has no user pointer */
 
@@ -115,221 +96,156 @@ static int session_ran(const job *j)
     return !ema_path_join(log, sizeof log, j->out, "ema.log", NULL) && access(log, R_OK) == 0;
 }
 
+/* Start `ema run` on the session, its stdout and stderr into OUT/<rel>/ema.log
+ * (opened here, so a folder or log that cannot be made fails the session
+ * with the reason in j->why instead of the child writing to our stderr). */
 static pid_t start_job(job *j, const char *self)
 {
     ema_error err;
-    if (ema_mkdir_p(j->out, &err))
+    char log[EMA_PATH_MAX], buf[2 * EMA_ERROR_TEXT_MAX + 64];
+    if (ema_mkdir_p(j->out, &err) || ema_path_join(log, sizeof log, j->out, "ema.log", &err)) {
+        snprintf(j->why, sizeof j->why, "%s", ema_error_format(&err, buf, sizeof buf));
         return -1;
-    char log[EMA_PATH_MAX];
-    if (ema_path_join(log, sizeof log, j->out, "ema.log", &err))
-        return -1;
-    pid_t pid = fork();
-    if (pid != 0)
-        return pid;
-    int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC, 0666);
-    if (fd >= 0) {
-        dup2(fd, STDOUT_FILENO);
-        dup2(fd, STDERR_FILENO);
-        close(fd);
     }
+    int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+    if (fd < 0) {
+        snprintf(j->why, sizeof j->why, "%s: cannot create: %s", log, strerror(errno));
+        return -1;
+    }
+    pid_t pid = fork();
+    if (pid < 0)
+        snprintf(j->why, sizeof j->why, "cannot start a process: %s", strerror(errno));
+    if (pid != 0) {
+        close(fd);
+        return pid;
+    }
+    dup2(fd, STDOUT_FILENO);
+    dup2(fd, STDERR_FILENO);
     char *argv[] = {(char *)self, "run", j->session, "-o", j->out, NULL};
     execv(self, argv);
     fprintf(stderr, "ema: %s: cannot start: %s\n", self, strerror(errno));
     _exit(EMA_EXIT_FAIL);
 }
 
-/* ---- summary ---------------------------------------------------------- */
+/* ---- running ---------------------------------------------------------- */
 
 typedef struct {
-    char specimen[256], date[64], mass[64];
-} session_info;
+    size_t done, failed, running, ran; /* ran: finished in this run (not skipped) */
+} batch_counts;
 
-static int info_handler(void *user, const char *section, const char *name, const char *value)
+/* How often the terminal line is redrawn while sessions run. */
+static const double REDRAW_S = 1.0;
+static const long POLL_NS = 200000000L;
+
+/* "batch: 12/40 done, 2 running, 1 failed, 3m05s, ETA 9m40s": the ETA is
+ * the wall time per session finished so far in this run (which includes
+ * the parallelism) times the sessions left. */
+static void draw(cli_progress *p, const batch_counts *n, size_t total, double t0)
 {
-    session_info *s = user;
-    if (strcmp(section, "session") != 0)
-        return 1;
-    if (!strcmp(name, "specimen"))
-        snprintf(s->specimen, sizeof s->specimen, "%s", value);
-    else if (!strcmp(name, "date"))
-        snprintf(s->date, sizeof s->date, "%s", value);
-    else if (!strcmp(name, "mass_g"))
-        snprintf(s->mass, sizeof s->mass, "%s", value);
-    return 1;
+    char el[32], eta[48] = "";
+    double elapsed = now_s() - t0;
+    cli_duration(elapsed, el, sizeof el);
+    if (n->ran > 0 && n->done < total) {
+        char d[32];
+        cli_duration(elapsed / (double)n->ran * (double)(total - n->done), d, sizeof d);
+        snprintf(eta, sizeof eta, ", ETA %s", d);
+    }
+    cli_progress_show(p, "batch: %zu/%zu done, %zu running, %zu failed, %s%s", n->done, total,
+                      n->running, n->failed, el, eta);
 }
 
-/* Last line of the session's log that carries a reason ("ema: ..."). */
-static void failure_reason(const job *j, char *buf, size_t n)
+/* A session's child has ended with `status`: record it, say so, and
+ * rewrite the summary. */
+static void finish(job_list *L, job *j, int status, batch_counts *n, cli_progress *p,
+                   const char *out_root)
 {
-    char log[EMA_PATH_MAX], line[1024];
-    snprintf(buf, n, "exited with an error");
-    if (ema_path_join(log, sizeof log, j->out, "ema.log", NULL))
-        return;
-    FILE *fp = fopen(log, "r");
-    if (!fp)
-        return;
-    while (fgets(line, sizeof line, fp))
-        if (!strncmp(line, "ema: ", 5)) {
-            line[strcspn(line, "\r\n")] = '\0';
-            snprintf(buf, n, "%s", line + 5);
+    n->running--;
+    n->done++;
+    n->ran++;
+    j->seconds = now_s() - j->started_s;
+    j->exit_status = status;
+    int ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+    j->state = ok ? JOB_OK : JOB_FAILED;
+    n->failed += !ok;
+    cli_progress_clear(p);
+    /* on a terminal only the failures get a line of their own */
+    if (!ok || !p->on) {
+        char reason[1100] = "";
+        if (!ok)
+            batch_failure_reason(j, reason, sizeof reason);
+        cli_note("batch: [%zu/%zu] %s %s (%.1f s)%s%s", n->done, L->n, j->rel,
+                 ok ? "ok" : "FAILED", j->seconds, ok ? "" : ": ", reason);
+    }
+    ema_error err;
+    if (batch_write_summary(L, out_root, &err))
+        cli_fail(&err);
+}
+
+/* Run the pending sessions, `jobs` at a time, each as `ema run` in its own
+ * process.  On a terminal the progress line is redrawn every REDRAW_S
+ * (the children are polled); elsewhere the loop sleeps in wait(). */
+static batch_counts run_jobs(job_list *L, int jobs, const char *self, const char *out_root)
+{
+    cli_progress p;
+    cli_progress_init(&p);
+    batch_counts n = {0, 0, 0, 0};
+    size_t next = 0;
+    double t0 = now_s(), drawn_s = 0;
+    for (size_t i = 0; i < L->n; i++)
+        if (L->items[i].state == JOB_SKIPPED) {
+            n.done++;
+            if (!p.on)
+                cli_note("batch: [%zu/%zu] %s up to date, skipped", n.done, L->n,
+                         L->items[i].rel);
         }
-    fclose(fp);
-}
-
-static json_t *load_output(const job *j, const char *name)
-{
-    char path[EMA_PATH_MAX];
-    if (ema_path_join(path, sizeof path, j->out, name, NULL))
-        return NULL;
-    if (access(path, R_OK) != 0)
-        return NULL;
-    return ema_json_read(path, NULL);
-}
-
-/* CSV field: quoted when it holds a comma, quote or newline. */
-static void csv_field(FILE *fp, const char *s, int last)
-{
-    if (strpbrk(s, ",\"\n")) {
-        fputc('"', fp);
-        for (; *s; s++) {
-            if (*s == '"')
-                fputc('"', fp);
-            fputc(*s == '\n' ? ' ' : *s, fp);
-        }
-        fputc('"', fp);
-    } else {
-        fputs(s, fp);
-    }
-    fputc(last ? '\n' : ',', fp);
-}
-
-static void html_text(FILE *fp, const char *s)
-{
-    for (; *s; s++) {
-        switch (*s) {
-        case '<': fputs("&lt;", fp); break;
-        case '>': fputs("&gt;", fp); break;
-        case '&': fputs("&amp;", fp); break;
-        case '"': fputs("&quot;", fp); break;
-        default: fputc(*s, fp);
-        }
-    }
-}
-
-typedef struct {
-    session_info info;
-    char modes[512], cause[64], gain[256], status[32], reason[1100];
-} summary_row;
-
-static void gather_row(const job *j, summary_row *row)
-{
-    memset(row, 0, sizeof *row);
-    char ini[EMA_PATH_MAX];
-    if (!ema_path_join(ini, sizeof ini, j->session, "session.ini", NULL))
-        ini_parse(ini, info_handler, &row->info);
-    json_t *modes = load_output(j, "modes.json");
-    json_t *list = modes ? json_object_get(modes, "modes") : NULL;
-    size_t len = 0, i;
-    json_t *m;
-    json_array_foreach(list, i, m)
-    {
-        double f = json_number_value(json_object_get(m, "frequency_hz"));
-        len += (size_t)snprintf(row->modes + len, len < sizeof row->modes ? sizeof row->modes - len : 0,
-                                "%s%.2f", i ? " " : "", f);
-        if (len >= sizeof row->modes)
-            break;
-    }
-    json_decref(modes);
-    json_t *diag = load_output(j, "diagnosis.json");
-    const char *cause = diag ? json_string_value(json_object_get(diag, "cause")) : NULL;
-    snprintf(row->cause, sizeof row->cause, "%s", cause ? cause : "");
-    json_t *gain = diag ? json_object_get(diag, "gain") : NULL;
-    /* the gain as the share of the baseline's held-out FRF error removed */
-    json_t *g = gain ? json_object_get(gain, "frf_error_heldout_reduction") : NULL;
-    if (json_is_number(g))
-        snprintf(row->gain, sizeof row->gain, "%.3f", json_number_value(g));
-    json_decref(diag);
-    switch (j->state) {
-    case JOB_OK: snprintf(row->status, sizeof row->status, "ok"); break;
-    case JOB_SKIPPED: snprintf(row->status, sizeof row->status, "ok (up to date)"); break;
-    case JOB_FAILED:
-        snprintf(row->status, sizeof row->status, "failed");
-        failure_reason(j, row->reason, sizeof row->reason);
-        break;
-    case JOB_RUNNING: snprintf(row->status, sizeof row->status, "running"); break;
-    case JOB_PENDING: snprintf(row->status, sizeof row->status, "not run"); break;
-    }
-}
-
-static ema_status write_summary(const job_list *L, const char *out_root, ema_error *err)
-{
-    ema_atomic_file files[2];
-    char csv[EMA_PATH_MAX], html[EMA_PATH_MAX];
-    ema_status st = ema_path_join(csv, sizeof csv, out_root, "summary.csv", err);
-    if (!st)
-        st = ema_path_join(html, sizeof html, out_root, "summary.html", err);
-    if (!st)
-        st = ema_atomic_open(&files[0], csv, err);
-    if (st)
-        return st;
-    if ((st = ema_atomic_open(&files[1], html, err))) {
-        ema_atomic_abort(&files[0]);
-        return st;
-    }
-    FILE *c = files[0].fp, *h = files[1].fp;
-    fputs("session,specimen,date,mass_g,modes_hz,cause,gain_frf_heldout,status,reason\n", c);
-    fputs("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>ema batch summary</title>\n"
-          "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
-          "td,th{border:1px solid #ccc;padding:4px 8px;text-align:left}"
-          ".failed{background:#fdd}</style></head><body>\n<h1>Batch summary</h1>\n"
-          "<table><tr><th>session</th><th>specimen</th><th>date</th><th>mass (g)</th>"
-          "<th>modes (Hz)</th><th>cause</th><th>gain</th><th>status</th></tr>\n",
-          h);
-    for (size_t i = 0; i < L->n; i++) {
-        const job *j = &L->items[i];
-        summary_row r;
-        gather_row(j, &r);
-        const char *fields[] = {j->rel,  r.info.specimen, r.info.date, r.info.mass, r.modes,
-                                r.cause, r.gain,          r.status,    r.reason};
-        for (int f = 0; f < 9; f++)
-            csv_field(c, fields[f], f == 8);
-        fprintf(h, "<tr class=\"%s\"><td><a href=\"", j->state == JOB_FAILED ? "failed" : "");
-        html_text(h, j->rel);
-        fputs(j->state == JOB_FAILED ? "/ema.log\">" : "/report.html\">", h);
-        html_text(h, j->rel);
-        fputs("</a></td>", h);
-        for (int f = 1; f < 8; f++) {
-            fputs("<td>", h);
-            html_text(h, fields[f]);
-            if (f == 7 && r.reason[0]) {
-                fputs(": ", h);
-                html_text(h, r.reason);
+    while (n.done < L->n) {
+        while (n.running < (size_t)jobs && next < L->n) {
+            job *j = &L->items[next++];
+            if (j->state != JOB_PENDING)
+                continue;
+            j->started_s = now_s();
+            j->pid = start_job(j, self);
+            if (j->pid < 0) {
+                j->state = JOB_FAILED;
+                n.done++;
+                n.failed++;
+                cli_progress_clear(&p);
+                cli_note("batch: [%zu/%zu] %s FAILED: %s", n.done, L->n, j->rel, j->why);
+                continue;
             }
-            fputs("</td>", h);
+            j->state = JOB_RUNNING;
+            n.running++;
         }
-        fputs("</tr>\n", h);
+        if (!n.running)
+            break;
+        if (p.on && now_s() - drawn_s >= REDRAW_S) {
+            draw(&p, &n, L->n, t0);
+            drawn_s = now_s();
+        }
+        int status;
+        pid_t pid = waitpid(-1, &status, p.on ? WNOHANG : 0);
+        if (pid == 0) {
+            nanosleep(&(struct timespec){0, POLL_NS}, NULL);
+            continue;
+        }
+        if (pid < 0) {
+            if (errno == EINTR)
+                continue;
+            break;
+        }
+        for (size_t i = 0; i < L->n; i++) {
+            job *j = &L->items[i];
+            if (j->state == JOB_RUNNING && j->pid == pid) {
+                finish(L, j, status, &n, &p, out_root);
+                drawn_s = 0;
+            }
+        }
     }
-    fputs("</table>\n</body></html>\n", h);
-    return ema_atomic_commit_all(files, 2, err);
-}
-
-/* The summary as a JSON array on stdout, for scripts (--json). */
-static int print_json_summary(const job_list *L)
-{
-    json_t *rows = json_array();
-    for (size_t i = 0; i < L->n; i++) {
-        summary_row r;
-        gather_row(&L->items[i], &r);
-        json_array_append_new(rows, json_pack("{s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s}",
-                                              "session", L->items[i].rel, "specimen",
-                                              r.info.specimen, "date", r.info.date, "mass_g",
-                                              r.info.mass, "modes_hz", r.modes, "cause", r.cause,
-                                              "gain", r.gain, "status", r.status, "reason",
-                                              r.reason));
+    if (p.on) {
+        draw(&p, &n, L->n, t0);
+        fputc('\n', stderr);
     }
-    int bad = json_dumpf(rows, stdout, JSON_INDENT(2)) != 0 || fputc('\n', stdout) == EOF;
-    json_decref(rows);
-    return bad;
+    return n;
 }
 
 /* ---- main loop -------------------------------------------------------- */
@@ -438,9 +354,9 @@ int ema_cmd_batch(int argc, char **argv)
         size_t bad = 0;
         for (size_t i = 0; i < L.n; i++)
             bad += L.items[i].state != JOB_SKIPPED;
-        ema_status st = write_summary(&L, out_root, &err);
+        ema_status st = batch_write_summary(&L, out_root, &err);
         if (!st && json_out)
-            print_json_summary(&L);
+            batch_print_json(&L);
         free(L.items);
         if (st)
             return cli_fail(&err);
@@ -449,74 +365,14 @@ int ema_cmd_batch(int argc, char **argv)
         return bad ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
     }
 
-    int tty = isatty(STDERR_FILENO);
-    size_t next = 0, done = 0, failed = 0, running = 0;
-    for (size_t i = 0; i < L.n; i++)
-        if (L.items[i].state == JOB_SKIPPED) {
-            done++;
-            if (!tty)
-                cli_note("batch: [%zu/%zu] %s up to date, skipped", done, L.n, L.items[i].rel);
-        }
-    while (done < L.n) {
-        while (running < (size_t)jobs && next < L.n) {
-            job *j = &L.items[next++];
-            if (j->state != JOB_PENDING)
-                continue;
-            j->pid = start_job(j, self);
-            j->started_s = now_s();
-            if (j->pid < 0) {
-                j->state = JOB_FAILED;
-                done++;
-                failed++;
-                continue;
-            }
-            j->state = JOB_RUNNING;
-            running++;
-        }
-        if (!running)
-            break;
-        int status;
-        pid_t pid = wait(&status);
-        if (pid < 0) {
-            if (errno == EINTR)
-                continue;
-            break;
-        }
-        for (size_t i = 0; i < L.n; i++) {
-            job *j = &L.items[i];
-            if (j->state != JOB_RUNNING || j->pid != pid)
-                continue;
-            running--;
-            done++;
-            j->seconds = now_s() - j->started_s;
-            int ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-            j->state = ok ? JOB_OK : JOB_FAILED;
-            failed += !ok;
-            if (tty && !cli_quiet)
-                fprintf(stderr, "\r\033[K");
-            if (!ok || !tty) {
-                char reason[1100] = "";
-                if (!ok)
-                    failure_reason(j, reason, sizeof reason);
-                cli_note("batch: [%zu/%zu] %s %s (%.1f s)%s%s", done, L.n, j->rel,
-                         ok ? "ok" : "FAILED", j->seconds, ok ? "" : ": ", reason);
-            }
-            if (tty && !cli_quiet)
-                fprintf(stderr, "batch: %zu/%zu done, %zu running, %zu failed", done, L.n,
-                        running, failed);
-            if (write_summary(&L, out_root, &err))
-                cli_fail(&err);
-        }
-    }
-    if (tty && !cli_quiet)
-        fprintf(stderr, "\n");
-    ema_status st = write_summary(&L, out_root, &err);
+    batch_counts n = run_jobs(&L, jobs, self, out_root);
+    ema_status st = batch_write_summary(&L, out_root, &err);
     if (!st && json_out)
-        print_json_summary(&L);
+        batch_print_json(&L);
     free(L.items);
     if (st)
         return cli_fail(&err);
     cli_note("batch: %zu sessions, %zu failed; summary in %s/summary.csv and summary.html", L.n,
-             failed, out_root);
-    return failed ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
+             n.failed, out_root);
+    return n.failed ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
 }

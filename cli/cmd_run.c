@@ -14,6 +14,7 @@
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
+#include "cli_progress.h"
 #include "diag.h"
 #include "fit_stage.h"
 #include "identify.h"
@@ -44,19 +45,59 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* The stage running now, for the progress line. */
+enum { NSTAGE = 5 };
+typedef struct {
+    cli_progress bar;
+    int index;          /* 1..NSTAGE */
+    const char *name;
+    double started_s;
+} run_progress;
+
+/* A stage begins: on a terminal the progress line names it; elsewhere a
+ * plain line does (`what` adds the session for acquire). */
+static void stage_begin(run_progress *rp, int index, const char *name, const char *what)
+{
+    rp->index = index;
+    rp->name = name;
+    rp->started_s = now_s();
+    if (rp->bar.on)
+        cli_progress_show(&rp->bar, "run: [%d/%d] %s%s%s", index, NSTAGE, name, what ? " " : "",
+                          what ? what : "");
+    else
+        cli_note("run: %s%s%s", name, what ? " " : "", what ? what : "");
+}
+
+/* A progress line from a slow stage (fit, diagnose): redrawn in place on
+ * a terminal with the stage's elapsed time, a plain line elsewhere. */
+static void note_progress(const char *line, void *user)
+{
+    run_progress *rp = user;
+    if (!rp->bar.on) {
+        cli_note("%s", line);
+        return;
+    }
+    char el[32];
+    cli_duration(now_s() - rp->started_s, el, sizeof el);
+    cli_progress_show(&rp->bar, "run: [%d/%d] %s %s: %s", rp->index, NSTAGE, rp->name, el, line);
+}
+
+/* A note that must stay on screen (dropped repeats, mode count). */
 static void note_dropped(void *user, const char *file, long line, const char *message)
 {
-    (void)user;
+    run_progress *rp = user;
+    cli_progress_clear(&rp->bar);
     if (line > 0)
         cli_note("ema: %s:%ld: %s", file, line, message);
     else
         cli_note("ema: %s: %s", file, message);
 }
 
-static void note_progress(const char *line, void *user)
+/* A stage failed: the progress line gives way to the message. */
+static int stage_fail(run_progress *rp, const ema_error *err)
 {
-    (void)user;
-    cli_note("%s", line);
+    cli_progress_clear(&rp->bar);
+    return cli_fail(err);
 }
 
 typedef struct {
@@ -170,43 +211,50 @@ int ema_cmd_run(int argc, char **argv)
     int n = 0;
     double t0;
 
-    cli_note("run: acquire %s", session);
+    run_progress rp;
+    cli_progress_init(&rp.bar);
+
+    stage_begin(&rp, 1, "acquire", session);
     acq_params ap = acq_default_params();
     t0 = now_s();
-    if (acq_stage_run(session, out_dir, &ap, note_dropped, NULL, &err))
-        return cli_fail(&err);
+    if (acq_stage_run(session, out_dir, &ap, note_dropped, &rp, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"acquire", now_s() - t0};
 
-    cli_note("run: identify");
+    stage_begin(&rp, 2, "identify", NULL);
     int nmode = 0;
     t0 = now_s();
     if (idf_stage_run(out_dir, &idp, &nmode, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"identify", now_s() - t0};
+    cli_progress_clear(&rp.bar);
     cli_note("run: %d modes identified", nmode);
 
-    cli_note("run: fit");
+    stage_begin(&rp, 3, "fit", NULL);
     fit_stage_params fp = fit_stage_default_params();
     fp.progress = note_progress;
+    fp.progress_user = &rp;
     t0 = now_s();
     if (fit_stage_run(out_dir, session, &fp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"fit", now_s() - t0};
 
-    cli_note("run: diagnose");
+    stage_begin(&rp, 4, "diagnose", NULL);
     diag_params dp = diag_default_params();
     dp.progress = note_progress;
+    dp.progress_user = &rp;
     t0 = now_s();
     if (diag_stage_run(out_dir, session, &dp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"diagnose", now_s() - t0};
 
-    cli_note("run: report");
-    rpt_params rp = rpt_default_params();
+    stage_begin(&rp, 5, "report", NULL);
+    rpt_params rp_params = rpt_default_params();
     t0 = now_s();
-    if (rpt_stage_run(out_dir, &rp, &err))
-        return cli_fail(&err);
+    if (rpt_stage_run(out_dir, &rp_params, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"report", now_s() - t0};
+    cli_progress_clear(&rp.bar);
 
     if (write_run_json(session, out_dir, t, n, &err))
         return cli_fail(&err);

@@ -46,6 +46,127 @@ static char *summary_row(const char *out, const char *session)
     return row;
 }
 
+static int count(const char *text, const char *what)
+{
+    int n = 0;
+    for (const char *p = text; p && (p = strstr(p, what)); p += strlen(what))
+        n++;
+    return n;
+}
+
+/* The <tr> of a session in a page (the text from its opening to "</tr>"). */
+static char *row_of(const char *html, const char *rel)
+{
+    char href[256];
+    snprintf(href, sizeof href, "href=\"%s/", rel);
+    const char *a = html ? strstr(html, href) : NULL;
+    if (!a)
+        return NULL;
+    const char *b = a;
+    while (b > html && strncmp(b, "<tr", 3))
+        b--;
+    const char *e = strstr(a, "</tr>");
+    return e ? strndup(b, (size_t)(e - b)) : NULL;
+}
+
+/* summary.html: self-contained, every session linked, the rows carrying
+ * what the filters use; and, in a headless browser, the filter given in
+ * the address hides the other rows. */
+static void check_summary_page(const char *out)
+{
+    char path[1024];
+    snprintf(path, sizeof path, "%s/summary.html", out);
+    char *html = tmpdir_slurp(path);
+    CHECK(html && strstr(html, "<script>") && !strstr(html, "http:") && !strstr(html, "https:") &&
+              !strstr(html, " src=") && !strstr(html, "<link"),
+          "summary.html has its script inline and loads nothing");
+    CHECK(count(html, "<tr class=") == 3 && count(html, "/report.html\"") == 2 &&
+              count(html, "/ema.log\"") == 1,
+          "one row per session: two reports and one log linked");
+    char *s2 = row_of(html, "lab/s2"), *s1 = row_of(html, "lab/s1");
+    CHECK(s2 && strstr(s2, "data-status=\"failed\"") && strstr(s2, "session.ini"),
+          "the failed row is marked for the status filter and shows its reason");
+    CHECK(s1 && strstr(s1, "data-status=\"ok\"") && strstr(s1, "data-cause=\"") &&
+              strstr(s1, "data-gain=\""),
+          "an ok row carries its cause and gain for the filters");
+    CHECK(html && strstr(html, "id=\"f-cause\"") && strstr(html, "id=\"f-gain\"") &&
+              strstr(html, "id=\"f-status\"") && strstr(html, "data-num=\"1\">gain"),
+          "filters by cause, gain and status; the gain column sorts as a number");
+    free(s1);
+    free(s2);
+    free(html);
+
+    const char *browsers[] = {"chromium", "chromium-browser", "google-chrome"};
+    const char *browser = NULL;
+    char cmd[4096];
+    for (size_t i = 0; i < sizeof browsers / sizeof browsers[0] && !browser; i++) {
+        snprintf(cmd, sizeof cmd, "command -v %s >/dev/null 2>&1", browsers[i]);
+        if (run_status(cmd) == 0)
+            browser = browsers[i];
+    }
+    if (!browser) {
+        printf("skipped: no headless browser (chromium) for the summary.html DOM checks\n");
+        return;
+    }
+    char dom[1024];
+    snprintf(dom, sizeof dom, "%s/dom.html", out);
+    snprintf(cmd, sizeof cmd,
+             "%s --headless --no-sandbox --disable-gpu --dump-dom "
+             "'file://%s#status=failed' >%s 2>/dev/null",
+             browser, path, dom);
+    int rc = run_status(cmd);
+    html = tmpdir_slurp(dom);
+    s1 = row_of(html, "lab/s1");
+    s2 = row_of(html, "lab/s2");
+    CHECK(rc == 0 && s1 && s2 && strstr(s1, "hidden") && !strstr(s2, "hidden") &&
+              strstr(html, "1 of 3 sessions shown"),
+          "in %s, summary.html#status=failed shows only the failed row", browser);
+    free(s1);
+    free(s2);
+    free(html);
+    snprintf(cmd, sizeof cmd,
+             "%s --headless --no-sandbox --disable-gpu --dump-dom "
+             "'file://%s#sort=session&desc=1' >%s 2>/dev/null",
+             browser, path, dom);
+    rc = run_status(cmd);
+    html = tmpdir_slurp(dom);
+    char *a = html ? strstr(html, "href=\"s3/") : NULL, *b = html ? strstr(html, "href=\"lab/s1/") : NULL;
+    CHECK(rc == 0 && a && b && a < b && strstr(html, "3 of 3 sessions shown"),
+          "sorting by session, descending, puts s3 before lab/s1");
+    free(html);
+}
+
+/* The progress line: drawn in place on a terminal (run under script(1)),
+ * absent from a log, silenced by --quiet. */
+static void check_progress(const char *root, const char *out)
+{
+    if (run_status("command -v script >/dev/null 2>&1") != 0) {
+        printf("skipped: no script(1) to give ema batch a terminal\n");
+        return;
+    }
+    char cmd[4096], tty[1024], logp[1024];
+    snprintf(tty, sizeof tty, "%s.tty", out);
+    snprintf(cmd, sizeof cmd, "script -qec '%s batch %s -o %s -j 2' /dev/null >%s 2>&1",
+             th_ema_bin(), root, out, tty);
+    run_status(cmd);
+    char *t = tmpdir_slurp(tty);
+    CHECK(t && strstr(t, "\r\033[Kbatch: 3/3 done, 0 running, 1 failed") &&
+              strstr(t, "lab/s2 FAILED") && !strstr(t, "up to date, skipped"),
+          "on a terminal: one updating line (3/3 done, 1 failed), the failure on its own line");
+    free(t);
+    snprintf(logp, sizeof logp, "%s.log", out);
+    t = tmpdir_slurp(logp);
+    CHECK(t && !strchr(t, '\033') && strstr(t, "up to date, skipped"),
+          "in a log: plain lines, no terminal codes");
+    free(t);
+    snprintf(cmd, sizeof cmd, "script -qec '%s batch %s -o %s -j 2 --quiet' /dev/null >%s 2>&1",
+             th_ema_bin(), root, out, tty);
+    run_status(cmd);
+    t = tmpdir_slurp(tty);
+    CHECK(t && !strstr(t, "batch:"), "--quiet: no progress line on a terminal either");
+    free(t);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_batch", 11);
@@ -97,6 +218,8 @@ int main(void)
     CHECK(r1 && strstr(r1, "up to date"), "rerun skips s1 (%s)", r1 ? r1 : "");
     free(r1);
     CHECK(time(NULL) - t0 < 10, "rerun of finished sessions is quick");
+    check_summary_page(out);
+    check_progress(root, out);
 
     /* an input newer than the outputs makes the session run again */
     sleep(1);
