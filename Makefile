@@ -81,7 +81,7 @@ check:
 	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 check-long:
-	@sh mk/deps.sh --tests
+	@sh mk/deps.sh --long
 	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 

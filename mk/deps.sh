@@ -10,9 +10,11 @@ for p in $PKGS; do
 done
 # With --tests: the report test renders report.html in headless Chromium.
 # It is optional: where the package cannot be had, that test skips its
-# browser part.
+# browser part.  With --long (make check-long) also Slurm, munge and GNU
+# parallel, for the batch tests beyond one machine (tests/test_cluster.c).
 OPTIONAL=""
 [ "${1:-}" = "--tests" ] && OPTIONAL="chromium"
+[ "${1:-}" = "--long" ] && OPTIONAL="chromium slurm-wlm munge parallel"
 optional=""
 for p in $OPTIONAL; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || optional="$optional $p"
@@ -29,4 +31,4 @@ $SUDO apt-get update -qq
 [ -z "$missing" ] || $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
 # shellcheck disable=SC2086
 [ -z "$optional" ] || $SUDO apt-get install -y -qq --no-install-recommends $optional >/dev/null 2>&1 ||
-    echo "deps: optional$optional not installed; the report test will skip its browser checks" >&2
+    echo "deps: optional$optional not installed; the tests that need them will skip" >&2
