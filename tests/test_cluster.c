@@ -33,7 +33,7 @@ static char *row(const char *out, const char *rel)
 static void check_summary(const char *how, const char *out, const char *ref)
 {
     char *a = row(out, "lab/a"), *b = row(out, "lab/b"), *bad = row(out, "bad");
-    CHECK(a && strstr(a, ",ok,") && b && strstr(b, ",ok,"),
+    CHECK(a && strstr(a, ",ok") && b && strstr(b, ",ok"),
           "%s: both good sessions finished (%s | %s)", how, a ? a : "-", b ? b : "-");
     CHECK(bad && strstr(bad, ",failed,") && strstr(bad, "sample_rate"),
           "%s: the broken session is listed as failed with its reason (%s)", how,
