@@ -404,7 +404,7 @@ static long line_free(const line_t *ln, sink_fn put, void *ctx, long j0, long ro
  * the line announcing the count.  Stops at the line holding the last
  * value. */
 ema_status uffr_read_numbers(reader *r, int ds, const char *what, long hdr_line, const int *w,
-                               int nw, sink_fn put, void *ctx, long need)
+                             int nw, sink_fn put, void *ctx, long need)
 {
     long got = 0;
     line_t ln;
@@ -412,12 +412,12 @@ ema_status uffr_read_numbers(reader *r, int ds, const char *what, long hdr_line,
     while (got < need) {
         if (!uffr_next_line(r, &ln))
             return uffr_fail(r, uffr_last_line(r),
-                        "dataset %d: file ends after %ld of the %ld %s announced at line %ld", ds,
-                        got, need, what, hdr_line);
+                             "dataset %d: file ends after %ld of the %ld %s announced at line %ld",
+                             ds, got, need, what, hdr_line);
         if (uffr_is_delim(&ln))
             return uffr_fail(r, ln.no,
-                        "dataset %d: closing -1 after %ld of the %ld %s announced at line %ld", ds,
-                        got, need, what, hdr_line);
+                             "dataset %d: closing -1 after %ld of the %ld %s announced at line %ld",
+                             ds, got, need, what, hdr_line);
         if (uffr_is_blank(&ln))
             continue;
         span bad;
@@ -441,7 +441,7 @@ ema_status uffr_read_numbers(reader *r, int ds, const char *what, long hdr_line,
                              uffr_show(bad, tmp, sizeof tmp));
         if (c > need - got)
             return uffr_fail(r, ln.no, "dataset %d: more than the %ld %s announced at line %ld", ds,
-                        need, what, hdr_line);
+                             need, what, hdr_line);
         got += c;
     }
     return EMA_OK;
@@ -450,7 +450,7 @@ ema_status uffr_read_numbers(reader *r, int ds, const char *what, long hdr_line,
 /* Integers of one header line: fixed columns of width w, else tokens.
  * Blank fields read 0; n fields are wanted, fewer on the line read 0. */
 ema_status uffr_header_ints(reader *r, int ds, const line_t *ln, int w, long *out, int n,
-                              const char *what)
+                            const char *what)
 {
     int ok = 1;
     for (int k = 0; k < n; k++) {
@@ -476,7 +476,7 @@ ema_status uffr_header_ints(reader *r, int ds, const line_t *ln, int w, long *ou
     }
     char tmp[64];
     return uffr_fail(r, ln->no, "dataset %d: %s: expected %d integers, found '%s'", ds, what, n,
-                uffr_show(uffr_trim(uffr_whole(ln)), tmp, sizeof tmp));
+                     uffr_show(uffr_trim(uffr_whole(ln)), tmp, sizeof tmp));
 }
 
 /* Next line of a dataset's header, which must exist and not be the -1. */
@@ -501,7 +501,7 @@ ema_status uffr_expect_end(reader *r, int ds, long start)
             continue;
         char tmp[64];
         return uffr_fail(r, ln.no, "dataset %d (line %ld): expected the closing -1, found '%s'", ds,
-                    start, uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
+                         start, uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
     }
     return uffr_fail(r, uffr_last_line(r), "dataset %d (line %ld): missing closing -1", ds, start);
 }
@@ -620,7 +620,7 @@ ema_status uffr_bad_record(reader *r, int ds, const line_t *ln, const char *what
 {
     char tmp[64];
     return uffr_fail(r, ln->no, "dataset %d: cannot read %s from '%s'", ds, what,
-                uffr_show(uffr_trim(uffr_whole(ln)), tmp, sizeof tmp));
+                     uffr_show(uffr_trim(uffr_whole(ln)), tmp, sizeof tmp));
 }
 
 /* Grow an array of n elements of `size` bytes to hold one more. */

@@ -91,6 +91,55 @@ static ema_status read_nodes(reader *r, int ds, long start, uff_file *f)
     return uff_file_append(f, ds, start, ns) ? uffr_oom(r) : EMA_OK;
 }
 
+/* Dataset 55 records 9 and 10, node after node to the closing -1: the
+ * node label, then its ndv values (re, im pairs when complex), which may
+ * spread over several lines. */
+static ema_status read_55_nodes(reader *r, long start, uff_55 *m)
+{
+    ema_status st = EMA_OK;
+    line_t ln;
+    double dv[1];
+    int wide = m->data_type == 4 || m->data_type == 6;
+    const int w13[1] = {13}, w20[1] = {20};
+    int cplx = m->data_type == 5 || m->data_type == 6;
+    long nval = m->ndv * (cplx ? 2 : 1);
+    size_t cap = 0;
+    while (!st) {
+        if (!uffr_next_line(r, &ln)) {
+            st =
+                uffr_fail(r, uffr_last_line(r), "dataset 55 (line %ld): missing closing -1", start);
+            break;
+        }
+        if (uffr_is_delim(&ln))
+            break;
+        if (uffr_is_blank(&ln))
+            continue;
+        static const int w9[1] = {10};
+        long node;
+        double vals[2 * UFF_55_MAX_NDV];
+        if (uffr_parse_record(&ln, "i", w9, &node, dv)) {
+            st = uffr_bad_record(r, 55, &ln, "a node number (record 9, I10)");
+            break;
+        }
+        st = uffr_read_numbers(r, 55, "values of a node", ln.no, wide ? w20 : w13, 1,
+                               uffr_sink_array, vals, nval);
+        if (st)
+            break;
+        size_t c0 = cap;
+        if (uffr_grow((void **)&m->node, &c0, (size_t)m->nnode, sizeof *m->node) ||
+            uffr_grow((void **)&m->value, &cap, (size_t)m->nnode,
+                      (size_t)m->ndv * sizeof *m->value)) {
+            st = uffr_oom(r);
+            break;
+        }
+        m->node[m->nnode] = (int)node;
+        for (int k = 0; k < m->ndv; k++)
+            m->value[m->nnode * m->ndv + k] = cplx ? vals[2 * k] + I * vals[2 * k + 1] : vals[k];
+        m->nnode++;
+    }
+    return st;
+}
+
 static ema_status read_55(reader *r, long start, uff_file *f)
 {
     uff_55 *m = calloc(1, sizeof *m);
@@ -119,7 +168,7 @@ static ema_status read_55(reader *r, long start, uff_file *f)
                            "dataset 55: data type %ld is not 2, 4 (real) or 5, 6 (complex)", iv[4]);
         else if (iv[5] < 1 || iv[5] > UFF_55_MAX_NDV)
             st = uffr_fail(r, ln.no, "dataset 55: %ld values per node, expected 1 to %d", iv[5],
-                      UFF_55_MAX_NDV);
+                           UFF_55_MAX_NDV);
     }
     if (!st) {
         m->model_type = (int)iv[0];
@@ -150,7 +199,7 @@ static ema_status read_55(reader *r, long start, uff_file *f)
     if (!st && m->analysis_type == UFF_ANALYSIS_NORMAL_MODE) {
         if (iv[1] < 3)
             st = uffr_fail(r, rec7, "dataset 55: normal mode with %ld real parameters, expected 4",
-                      iv[1]);
+                           iv[1]);
         else {
             m->frequency_hz = par[0];
             m->modal_mass = par[1];
@@ -160,7 +209,7 @@ static ema_status read_55(reader *r, long start, uff_file *f)
     } else if (!st && (m->analysis_type == UFF_ANALYSIS_COMPLEX_MODE || m->analysis_type == 7)) {
         if (iv[1] < 6)
             st = uffr_fail(r, rec7, "dataset 55: complex mode with %ld real parameters, expected 6",
-                      iv[1]);
+                           iv[1]);
         else {
             m->eigenvalue = par[0] + I * par[1];
             m->modal_a = par[2] + I * par[3];
@@ -178,42 +227,8 @@ static ema_status read_55(reader *r, long start, uff_file *f)
             f->skipped++;
         return st;
     }
-    int cplx = m->data_type == 5 || m->data_type == 6;
-    long nval = m->ndv * (cplx ? 2 : 1);
-    size_t cap = 0;
-    while (!st) {
-        if (!uffr_next_line(r, &ln)) {
-            st =
-                uffr_fail(r, uffr_last_line(r), "dataset 55 (line %ld): missing closing -1", start);
-            break;
-        }
-        if (uffr_is_delim(&ln))
-            break;
-        if (uffr_is_blank(&ln))
-            continue;
-        static const int w9[1] = {10};
-        long node;
-        double vals[2 * UFF_55_MAX_NDV];
-        if (uffr_parse_record(&ln, "i", w9, &node, dv)) {
-            st = uffr_bad_record(r, 55, &ln, "a node number (record 9, I10)");
-            break;
-        }
-        st = uffr_read_numbers(r, 55, "values of a node", ln.no, wide ? w20 : w13, 1,
-                               uffr_sink_array, vals, nval);
-        if (st)
-            break;
-        size_t c0 = cap;
-        if (uffr_grow((void **)&m->node, &c0, (size_t)m->nnode, sizeof *m->node) ||
-            uffr_grow((void **)&m->value, &cap, (size_t)m->nnode,
-                 (size_t)m->ndv * sizeof *m->value)) {
-            st = uffr_oom(r);
-            break;
-        }
-        m->node[m->nnode] = (int)node;
-        for (int k = 0; k < m->ndv; k++)
-            m->value[m->nnode * m->ndv + k] = cplx ? vals[2 * k] + I * vals[2 * k + 1] : vals[k];
-        m->nnode++;
-    }
+    if (!st)
+        st = read_55_nodes(r, start, m);
     if (st) {
         uff_entry_free(55, m);
         return st;
@@ -296,8 +311,7 @@ static ema_status read_82(reader *r, long start, uff_file *f)
     if (!st && iv[1] < 0)
         st = uffr_fail(r, ln.no, "dataset 82: negative node count %ld", iv[1]);
     if (!st && (size_t)iv[1] > (r->size - r->pos) / 2)
-        st = uffr_fail(r, ln.no, "dataset 82: %ld nodes cannot fit in the rest of the file",
-                       iv[1]);
+        st = uffr_fail(r, ln.no, "dataset 82: %ld nodes cannot fit in the rest of the file", iv[1]);
     if (!st) {
         t->trace = (int)iv[0];
         t->color = (int)iv[2];
@@ -337,8 +351,8 @@ static ema_status read_82(reader *r, long start, uff_file *f)
                        m, n, rec1);
     if (!st && m > n && !count_explained(t->node, m, n, &keep))
         st = uffr_fail(r, over_line,
-                       "dataset 82: %ld nodes listed, more than the %ld announced at line %ld",
-                       m, n, rec1);
+                       "dataset 82: %ld nodes listed, more than the %ld announced at line %ld", m,
+                       n, rec1);
     if (st) {
         uff_entry_free(82, t);
         return st;
@@ -481,7 +495,7 @@ ema_status uff_read_buffer(const char *name, const void *data, size_t size, uff_
             continue;
         if (!uffr_is_delim(&ln)) {
             st = uffr_fail(&r, ln.no, "expected the -1 that opens a dataset, found '%s'",
-                      uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
+                           uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
             break;
         }
         long start = ln.no;

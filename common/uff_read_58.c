@@ -29,8 +29,9 @@ static ema_status read_axis(reader *r, long start, const char *what, uff_axis *a
     for (int k = 0; k < 4; k++) {
         if (uffr_parse_int(uffr_columns(&ln, c[k], c[k + 1]), &v[k]) < 0) {
             char tmp[64];
-            return uffr_fail(r, ln.no, "dataset 58: %s: '%s' is not an integer", what,
-                        uffr_show(uffr_trim(uffr_columns(&ln, c[k], c[k + 1])), tmp, sizeof tmp));
+            return uffr_fail(
+                r, ln.no, "dataset 58: %s: '%s' is not an integer", what,
+                uffr_show(uffr_trim(uffr_columns(&ln, c[k], c[k + 1])), tmp, sizeof tmp));
         }
     }
     a->data_type = (int)v[0];
@@ -115,7 +116,7 @@ static ema_status read_rec7(reader *r, long start, uff_58 *rec, long *no)
         if (!ok) {
             char tmp[64];
             return uffr_fail(r, ln.no, "dataset 58: record 7 (data form): cannot read '%s'",
-                        uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
+                             uffr_show(uffr_trim(uffr_whole(&ln)), tmp, sizeof tmp));
         }
     }
     if (iv[0] != 2 && iv[0] != 4 && iv[0] != 5 && iv[0] != 6)
@@ -124,7 +125,7 @@ static ema_status read_rec7(reader *r, long start, uff_58 *rec, long *no)
         return uffr_fail(r, ln.no, "dataset 58: number of points %ld is not positive", iv[1]);
     if (iv[2] != 0 && iv[2] != 1)
         return uffr_fail(r, ln.no, "dataset 58: abscissa spacing %ld is not 0 (uneven) or 1 (even)",
-                    iv[2]);
+                         iv[2]);
     rec->ord_data_type = (int)iv[0];
     rec->num_pts = iv[1];
     rec->even = (int)iv[2];
@@ -208,7 +209,7 @@ static ema_status read_58_binary(reader *r, long start, long num_line, const bin
                              "%ld points",
                              h->nbytes, need, rec->num_pts);
         return uffr_fail(r, num_line, "dataset 58b: no closing -1 after the %ld-byte binary block",
-                    h->nbytes);
+                         h->nbytes);
     }
     rec->x = malloc((size_t)rec->num_pts * sizeof *rec->x);
     rec->y = malloc((size_t)rec->num_pts * sizeof *rec->y);
@@ -246,14 +247,18 @@ ema_status uffr_read_58(reader *r, long start, const line_t *num, span rest, uff
         rest.len--;
         if (uffr_parse_bin_header(rest, &h) != 0) {
             char tmp[64];
-            st = uffr_fail(r, num->no, "dataset 58b: cannot read byte order, format, line and byte "
-                      "counts from '%s'", uffr_show(uffr_trim(rest), tmp, sizeof tmp));
+            st = uffr_fail(r, num->no,
+                           "dataset 58b: cannot read byte order, format, line and byte "
+                           "counts from '%s'",
+                           uffr_show(uffr_trim(rest), tmp, sizeof tmp));
         } else if (h.byte_order != UFF_LITTLE_ENDIAN && h.byte_order != UFF_BIG_ENDIAN) {
-            st = uffr_fail(r, num->no, "dataset 58b: byte order %ld is not 1 (little) or 2 (big "
-                      "endian)", h.byte_order);
+            st = uffr_fail(r, num->no,
+                           "dataset 58b: byte order %ld is not 1 (little) or 2 (big "
+                           "endian)",
+                           h.byte_order);
         } else if (h.fp_format != 2) {
             st = uffr_fail(r, num->no, "dataset 58b: floating-point format %ld is not 2 (IEEE 754)",
-                      h.fp_format);
+                           h.fp_format);
         } else if (h.nlines != 11) {
             st =
                 uffr_fail(r, num->no, "dataset 58b: %ld ASCII header lines, expected 11", h.nlines);
@@ -323,7 +328,7 @@ ema_status uffr_read_58(reader *r, long start, const line_t *num, span rest, uff
             }
             sink58 sk = {rec, (int)per};
             st = uffr_read_numbers(r, 58, "values", rec7_line, w, nw, sink_58, &sk,
-                              rec->num_pts * per);
+                                   rec->num_pts * per);
         }
         if (!st)
             st = uffr_expect_end(r, 58, start);
