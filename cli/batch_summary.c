@@ -250,7 +250,10 @@ static void html_row(FILE *h, const job *j, const summary_row *r)
     ema_html_escape(h, r->gain);
     fputs("\"><td><a href=\"", h);
     ema_html_escape(h, j->rel);
-    fputs(j->state == JOB_FAILED || j->state == JOB_PENDING ? "/ema.log\">" : "/report.html\">",
+    /* a session that has not run has no log yet: its folder then */
+    fputs(j->state == JOB_FAILED    ? "/ema.log\">"
+          : j->state == JOB_PENDING ? "/\">"
+                                    : "/report.html\">",
           h);
     ema_html_escape(h, j->rel);
     fputs("</a></td>", h);
