@@ -105,7 +105,7 @@ static void check_summary_page(const char *out)
             browser = browsers[i];
     }
     if (!browser) {
-        printf("skipped: no headless browser (chromium) for the summary.html DOM checks\n");
+        TH_SKIP("no headless browser (chromium) for the summary.html DOM checks");
         return;
     }
     char dom[1024];
@@ -141,7 +141,7 @@ static void check_summary_page(const char *out)
 static void check_progress(const char *root, const char *out)
 {
     if (run_status("command -v script >/dev/null 2>&1") != 0) {
-        printf("skipped: no script(1) to give ema batch a terminal\n");
+        TH_SKIP("no script(1) to give ema batch a terminal");
         return;
     }
     char cmd[4096], tty[1024], logp[1024];
@@ -177,7 +177,7 @@ static void check_progress(const char *root, const char *out)
     free(t);
     const char *lng = getenv("EMA_LONG");
     if (!lng || strcmp(lng, "1")) {
-        printf("skipped: ema run's progress through fit and diagnose on a terminal "
+        printf("# ema run's progress through fit and diagnose on a terminal is long-only "
                "(a full run; EMA_LONG=1)\n");
         return;
     }

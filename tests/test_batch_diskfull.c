@@ -9,8 +9,16 @@
  * larger), a rerun must finish the rest, skip what was done, and give
  * the same results as `ema run` on a disk with room.  The batch runs on a
  * terminal (script(1)), so its progress line with the ETA is exercised
- * too.  EMA_LONG=1 only (minutes: 40 small sessions); needs root for the
- * mount, else skipped.  EMA_DISKFULL_SESSIONS=N runs N sessions instead.
+ * too.  That run takes minutes (40 small sessions): EMA_LONG=1 only (make
+ * check-long); EMA_DISKFULL_SESSIONS=N runs N sessions instead.
+ *
+ * make check runs the quick part on a 256 kB tmpfs filled to the last
+ * byte, with sessions that fail at once (a manifest without its sample
+ * rate): both are reported as failed on the full device, the summary that
+ * cannot be rewritten is named with the reason and left as it was
+ * (whole), no temporary is left, and once space is freed the rerun
+ * writes the summary again.
+ * Mounting needs root: skipped without it.
  */
 #include <ftw.h>
 #include <jansson.h>
@@ -93,24 +101,84 @@ static int count_lines_with(const char *text, const char *what)
     return n;
 }
 
+/* The quick part (see the top): a 256 kB tmpfs, filled. */
+static void quick_full(const char *dir)
+{
+    char root[512], out[512], cmd[4096], path[1024], log[600];
+    snprintf(root, sizeof root, "%s/q-season", dir);
+    snprintf(out, sizeof out, "%s/q-out", dir);
+    snprintf(log, sizeof log, "%s/q.log", dir);
+    for (int i = 0; i < 2; i++) {
+        snprintf(cmd, sizeof cmd, "mkdir -p %s/q%d && printf '[session]\\nspecimen = Q%d\\n' "
+                 ">%s/q%d/session.ini", root, i, i, root, i);
+        run_status(cmd);
+    }
+    mkdir(out, 0755);
+    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o size=256k ema-diskfull-q %s", out);
+    if (run_status(cmd) != 0) {
+        TH_SKIP("cannot mount a tmpfs here (%s)", cmd);
+        return;
+    }
+    snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s 2>&1", th_ema_bin(), root, out, log);
+    CHECK(run_status(cmd) == 3, "quick: with room, two failing sessions: exit 3");
+    char csv[700], before[700];
+    snprintf(csv, sizeof csv, "%s/summary.csv", out);
+    snprintf(before, sizeof before, "%s/summary-before.csv", dir);
+    char *text = tmpdir_slurp(csv);
+    CHECK(text && tmpdir_write(before, text) == 0 && strstr(text, "sample_rate"),
+          "quick: the summary names the reason");
+    free(text);
+    /* fill the file system to its last byte */
+    snprintf(cmd, sizeof cmd, "dd if=/dev/zero of=%s/filler bs=4k >/dev/null 2>&1; true", out);
+    run_status(cmd);
+    snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 --force >%s 2>&1", th_ema_bin(), root, out,
+             log);
+    int rc = run_status(cmd);
+    text = tmpdir_slurp(log);
+    CHECK(rc == 1 && text && strstr(text, "q0 FAILED") && strstr(text, "q1 FAILED"),
+          "quick: on a full device both sessions are reported FAILED and the batch exits 1 "
+          "(its summary could not be written)");
+    CHECK(text && strstr(text, "summary.csv: write failed: No space left on device"),
+          "quick: the summary that could not be rewritten is named, with the reason");
+    free(text);
+    CHECK(tmpdir_same_text(csv, before), "quick: the old summary.csv is left whole, unchanged");
+    nfiles = nbad = ntemp = 0;
+    nftw(out, check_file, 16, FTW_PHYS);
+    CHECK(ntemp == 0 && nbad == 0, "quick: no temporary left on the full device (%d files)",
+          nfiles);
+    snprintf(path, sizeof path, "%s/filler", out);
+    unlink(path);
+    snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s 2>&1", th_ema_bin(), root, out, log);
+    CHECK(run_status(cmd) == 3, "quick: space freed, the rerun runs both again: exit 3");
+    text = tmpdir_slurp(csv);
+    CHECK(text && strstr(text, "q0,Q0") && strstr(text, "sample_rate") &&
+              !strstr(text, "no space"),
+          "quick: the reasons are the sessions' own again");
+    free(text);
+    snprintf(cmd, sizeof cmd, "umount %s", out);
+    CHECK(run_status(cmd) == 0, "quick: tmpfs unmounted");
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_batch_diskfull", 16);
-    const char *lng = getenv("EMA_LONG");
-    if (!lng || strcmp(lng, "1")) {
-        printf("skipped: the disk-full batch runs with EMA_LONG=1 (make check-long)\n");
+    if (geteuid() != 0 || run_status("command -v script >/dev/null 2>&1") != 0) {
+        TH_SKIP("mounting a small tmpfs needs root (and script(1))");
         return th_done();
     }
-    if (geteuid() != 0 || run_status("command -v script >/dev/null 2>&1") != 0) {
-        printf("skipped: mounting a small tmpfs needs root (and script(1))\n");
+    char dir[256], root[512], out[512], ref[512], path[1024], cmd[8192], tty[600];
+    CHECK(tmpdir_make("ema_diskfull", dir, sizeof dir) == 0, "scratch folder");
+    quick_full(dir);
+    const char *lng = getenv("EMA_LONG");
+    if (!lng || strcmp(lng, "1")) {
+        printf("# the 40-session disk-full batch is long-only (EMA_LONG=1, make check-long)\n");
+        CHECK(tmpdir_remove(dir) == 0, "clean up");
         return th_done();
     }
     int n = 40;
     const char *ns = getenv("EMA_DISKFULL_SESSIONS");
     if (ns && atoi(ns) >= 4)
         n = atoi(ns);
-    char dir[256], root[512], out[512], ref[512], path[1024], cmd[8192], tty[600];
-    CHECK(tmpdir_make("ema_diskfull", dir, sizeof dir) == 0, "scratch folder");
     snprintf(root, sizeof root, "%s/season", dir);
     snprintf(out, sizeof out, "%s/out", dir);
     snprintf(ref, sizeof ref, "%s/ref", dir);
@@ -135,7 +203,7 @@ int main(void)
     snprintf(cmd, sizeof cmd, "mount -t tmpfs -o size=%lldk ema-diskfull %s", size / 1024 + 1,
              out);
     if (run_status(cmd) != 0) {
-        printf("skipped: cannot mount a tmpfs here (%s)\n", cmd);
+        TH_SKIP("cannot mount a tmpfs here (%s)", cmd);
         tmpdir_remove(dir);
         return th_done();
     }

@@ -4,9 +4,12 @@
  * (tests/cluster/parallel.sh).  Three small sessions, one with a broken
  * manifest: both ways must end with a summary listing two finished
  * sessions and the failed one with its reason, and the same modes as a
- * plain `ema run`.  EMA_LONG=1 only (make check-long: it starts daemons
- * and takes minutes); skipped otherwise, and where Slurm or parallel
- * cannot run (not installed, not root).
+ * plain `ema run`.  That part starts daemons and takes minutes: EMA_LONG=1
+ * only (make check-long), skipped there where Slurm or parallel cannot
+ * run (not installed, not root).  make check runs the quick part: the
+ * script's task and collect steps as an array task would run them (on a
+ * session that fails at once), its usage errors, and the recipe as read
+ * from the document.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -61,16 +64,73 @@ static int helper(const char *script, const char *args, const char *log, double 
     return rc;
 }
 
+static int sh(const char *cmd)
+{
+    return run_status(cmd);
+}
+
+/* contrib/ema-slurm.sh without Slurm: what one array task and the
+ * collector do, its refusals; the parallel recipe as the document has it. */
+static void quick_checks(const char *dir)
+{
+    char root[512], out[512], cmd[4096], path[1024];
+    snprintf(root, sizeof root, "%s/quick", dir);
+    snprintf(out, sizeof out, "%s/quick-out", dir);
+    snprintf(cmd, sizeof cmd, "mkdir -p %s/bad", root);
+    CHECK(sh(cmd) == 0, "quick: a session folder");
+    snprintf(path, sizeof path, "%s/bad/session.ini", root);
+    CHECK(tmpdir_write(path, "[session]\nspecimen = Q\n") == 0, "quick: a manifest without a rate");
+    CHECK(sh("bash -n contrib/ema-slurm.sh && sh -n tests/cluster/slurm.sh && "
+             "sh -n tests/cluster/parallel.sh") == 0,
+          "the Slurm script and the test helpers parse");
+    snprintf(cmd, sizeof cmd, "bash contrib/ema-slurm.sh bogus %s %s >/dev/null 2>&1", root, out);
+    CHECK(sh(cmd) == 2, "ema-slurm.sh with an unknown step exits 2");
+    snprintf(cmd, sizeof cmd, "mkdir -p %s && printf 'bad\n' >%s/sessions.txt && "
+             "env -u SLURM_ARRAY_TASK_ID bash contrib/ema-slurm.sh task %s %s >%s/task.txt 2>&1",
+             out, out, root, out, dir);
+    CHECK(sh(cmd) != 0, "a task outside a Slurm array refuses");
+    snprintf(path, sizeof path, "%s/task.txt", dir);
+    char *text = tmpdir_slurp(path);
+    CHECK(text && strstr(text, "not inside a Slurm array task"), "... saying why");
+    free(text);
+    snprintf(cmd, sizeof cmd, "SLURM_ARRAY_TASK_ID=0 EMA=%s bash contrib/ema-slurm.sh task %s %s",
+             th_ema_bin(), root, out);
+    CHECK(sh(cmd) == 1, "array task 0 runs ema run on line 1 of sessions.txt, which fails");
+    snprintf(cmd, sizeof cmd, "EMA=%s bash contrib/ema-slurm.sh collect %s %s >/dev/null 2>&1",
+             th_ema_bin(), root, out);
+    CHECK(sh(cmd) == 3, "the collector writes the summary and exits 3 for the failed task");
+    char *bad = row(out, "bad");
+    CHECK(bad && strstr(bad, ",failed,") && strstr(bad, "sample_rate"),
+          "the summary lists the task's session as failed with its reason (%s)", bad ? bad : "-");
+    free(bad);
+    snprintf(cmd, sizeof cmd, "mkdir -p %s/empty && bash contrib/ema-slurm.sh submit %s/empty "
+             "%s/empty-out >/dev/null 2>&1", dir, dir, dir);
+    CHECK(sh(cmd) == 1, "submit refuses a root without sessions");
+    snprintf(cmd, sizeof cmd, "sh tests/cluster/parallel.sh --print ema /R /O >%s/recipe.txt",
+             dir);
+    CHECK(sh(cmd) == 0, "docs/batch.md has the GNU parallel recipe");
+    snprintf(path, sizeof path, "%s/recipe.txt", dir);
+    text = tmpdir_slurp(path);
+    CHECK(text && strstr(text, "mkdir -p /O\n") && strstr(text, "cd /R\n") &&
+              strstr(text, "parallel -j 2 --joblog /O/parallel.log") &&
+              strstr(text, "ema run {} -o /O/{}") &&
+              strstr(text, "ema batch /R -o /O --summary-only"),
+          "the recipe makes OUT, runs ema run per session under parallel, then the summary");
+    free(text);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_cluster", 5);
-    const char *lng = getenv("EMA_LONG");
-    if (!lng || strcmp(lng, "1")) {
-        printf("skipped: Slurm and GNU parallel batches run with EMA_LONG=1 (make check-long)\n");
-        return th_done();
-    }
     char dir[256], root[512], path[1024], ref[512], out[512], work[512], log[512], args[4096];
     CHECK(tmpdir_make("ema_cluster", dir, sizeof dir) == 0, "scratch folder");
+    quick_checks(dir);
+    const char *lng = getenv("EMA_LONG");
+    if (!lng || strcmp(lng, "1")) {
+        printf("# the Slurm and GNU parallel runs are long-only (EMA_LONG=1, make check-long)\n");
+        CHECK(tmpdir_remove(dir) == 0, "clean up");
+        return th_done();
+    }
     snprintf(root, sizeof root, "%s/season", dir);
     snprintf(path, sizeof path, "%s/lab/a", root);
     CHECK(session_gen_small(path, "A", seed) == 0, "session lab/a");
@@ -98,7 +158,7 @@ int main(void)
     snprintf(args, sizeof args, "%s %s %s %s", ema ? ema : "ema", root, out, work);
     int rc = helper("slurm.sh", args, log, &secs);
     if (rc == 77) {
-        printf("skipped: Slurm cannot run here (see above)\n");
+        TH_SKIP("Slurm cannot run here (see above)");
     } else {
         CHECK(rc == 0, "contrib/ema-slurm.sh: array of 3 tasks and the collector ran (%.0f s)",
               secs);
@@ -110,7 +170,7 @@ int main(void)
     snprintf(args, sizeof args, "%s %s %s", ema ? ema : "ema", root, out);
     rc = helper("parallel.sh", args, log, &secs);
     if (rc == 77) {
-        printf("skipped: GNU parallel is not installed\n");
+        TH_SKIP("GNU parallel is not installed");
     } else {
         CHECK(rc == 3, "docs/batch.md's parallel recipe ran; the summary exits 3 for the failed "
                        "session (%.0f s)", secs);
