@@ -25,6 +25,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
+#include <sys/mount.h>
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
@@ -101,6 +103,38 @@ static int count_lines_with(const char *text, const char *what)
     return n;
 }
 
+/* The tmpfs mounted now, detached if the test is stopped (a timeout's
+ * SIGTERM, ^C), so that no mount outlives it. */
+static char mounted[600];
+
+static void on_stop(int sig)
+{
+    if (mounted[0])
+        umount2(mounted, MNT_DETACH);
+    signal(sig, SIG_DFL);
+    raise(sig);
+}
+
+static int mount_tmpfs(const char *dir, const char *opts)
+{
+    char cmd[1400];
+    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o %s ema-diskfull %s", opts, dir);
+    int rc = run_status(cmd);
+    if (rc == 0)
+        snprintf(mounted, sizeof mounted, "%s", dir);
+    return rc;
+}
+
+static int unmount(const char *dir)
+{
+    char cmd[700];
+    snprintf(cmd, sizeof cmd, "umount %s", dir);
+    int rc = run_status(cmd);
+    if (rc == 0)
+        mounted[0] = '\0';
+    return rc;
+}
+
 /* The quick part (see the top): a 256 kB tmpfs, filled. */
 static void quick_full(const char *dir)
 {
@@ -114,9 +148,8 @@ static void quick_full(const char *dir)
         run_status(cmd);
     }
     mkdir(out, 0755);
-    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o size=256k ema-diskfull-q %s", out);
-    if (run_status(cmd) != 0) {
-        TH_SKIP("cannot mount a tmpfs here (%s)", cmd);
+    if (mount_tmpfs(out, "size=256k") != 0) {
+        TH_SKIP("cannot mount a tmpfs on %s", out);
         return;
     }
     snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s 2>&1", th_ema_bin(), root, out, log);
@@ -155,8 +188,7 @@ static void quick_full(const char *dir)
               !strstr(text, "no space"),
           "quick: the reasons are the sessions' own again");
     free(text);
-    snprintf(cmd, sizeof cmd, "umount %s", out);
-    CHECK(run_status(cmd) == 0, "quick: tmpfs unmounted");
+    CHECK(unmount(out) == 0, "quick: tmpfs unmounted");
 }
 
 int main(void)
@@ -168,6 +200,8 @@ int main(void)
     }
     char dir[256], root[512], out[512], ref[512], path[1024], cmd[8192], tty[600];
     CHECK(tmpdir_make("ema_diskfull", dir, sizeof dir) == 0, "scratch folder");
+    signal(SIGTERM, on_stop);
+    signal(SIGINT, on_stop);
     quick_full(dir);
     const char *lng = getenv("EMA_LONG");
     if (!lng || strcmp(lng, "1")) {
@@ -200,10 +234,10 @@ int main(void)
     long long per = du(path);
     long long size = per * n * 4 / 10;
     mkdir(out, 0755);
-    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o size=%lldk ema-diskfull %s", size / 1024 + 1,
-             out);
-    if (run_status(cmd) != 0) {
-        TH_SKIP("cannot mount a tmpfs here (%s)", cmd);
+    char opts[64];
+    snprintf(opts, sizeof opts, "size=%lldk", size / 1024 + 1);
+    if (mount_tmpfs(out, opts) != 0) {
+        TH_SKIP("cannot mount a tmpfs on %s", out);
         tmpdir_remove(dir);
         return th_done();
     }
@@ -315,8 +349,7 @@ int main(void)
     nftw(out, check_file, 16, FTW_PHYS);
     CHECK(nbad == 0 && ntemp == 0, "after the rerun: %d files, all whole", nfiles);
 
-    snprintf(cmd, sizeof cmd, "umount %s", out);
-    CHECK(run_status(cmd) == 0, "tmpfs unmounted");
+    CHECK(unmount(out) == 0, "tmpfs unmounted");
     CHECK(tmpdir_remove(dir) == 0, "clean up");
     return th_done();
 }
