@@ -154,13 +154,19 @@ static const json_t *best_candidate(const json_t *d)
     return best;
 }
 
-static void stats(FILE *h, const json_t *cd)
+/* " (z = 2.3, p = 0.01)", or ", z = 2.3, p = 0.01" inside a parenthesis. */
+static void stats(FILE *h, const json_t *cd, int nested)
 {
     double z = rpt_num(cd, "z"), p = rpt_p_value(cd);
-    if (isfinite(z) && isfinite(p))
-        fprintf(h, " (z&nbsp;=&nbsp;%.1f, p&nbsp;=&nbsp;%.2g)", z, p);
-    else if (isfinite(z))
-        fprintf(h, " (z&nbsp;=&nbsp;%.1f)", z);
+    if (!isfinite(z) && !isfinite(p))
+        return;
+    fputs(nested ? ", " : " (", h);
+    if (isfinite(z))
+        fprintf(h, "z&nbsp;=&nbsp;%.1f%s", z, isfinite(p) ? ", " : "");
+    if (isfinite(p))
+        fprintf(h, "p&nbsp;=&nbsp;%.2g", p);
+    if (!nested)
+        fputs(")", h);
 }
 
 /* The parameters a failed calibration left on a bound, named; see
@@ -223,20 +229,29 @@ static void verdict_diagnosis(FILE *h, const json_t *d)
         rpt_esc(h, rpt_cause_phrase(cause));
         fprintf(h, " explains %.0f&nbsp;%% of the excess held-out error",
                 100 * rpt_num(json_object_get(d, "gain"), "excess_error_explained"));
-        stats(h, cd ? cd : json_object_get(d, "gain"));
+        stats(h, cd ? cd : json_object_get(d, "gain"), 0);
         fputs(".", h);
         return;
     }
     const json_t *best = best_candidate(d);
-    if (within)
+    if (within) {
         fprintf(h, "%sits held-out error is %.1f&nbsp;&times; the repeat noise, within the "
-                   "%.1f&nbsp;&times; the decision allows: no extension is needed.",
+                   "%.1f&nbsp;&times; the decision allows: no extension is needed",
                 n ? "; " : " explains the data: ", over, tau);
+        if (best) {
+            fputs(" (the best candidate, ", h);
+            rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
+            fprintf(h, ", would explain %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
+            stats(h, best, 1);
+            fputs(")", h);
+        }
+        fputs(".", h);
+    }
     else if (best) {
         fputs("; no extension explains enough of the excess held-out error: the best, ", h);
         rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
         fprintf(h, ", explains %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
-        stats(h, best);
+        stats(h, best, 0);
         fputs(".", h);
     } else {
         fputs("; no extension was tried.", h);

@@ -345,6 +345,15 @@ static void fail_calibration(json_t *fit)
                                   "message", "the data push k_ped through its bound"));
 }
 
+/* Per-candidate probabilities as the decision rule writes them. */
+static void add_p_values(json_t *diag)
+{
+    size_t i;
+    json_t *cd;
+    json_array_foreach(json_object_get(diag, "candidates"), i, cd)
+        json_object_set_new(cd, "p_value", json_real(0.0123 + 0.1 * (double)i));
+}
+
 static void drop_damping(json_t *modes)
 {
     json_object_del(json_array_get(json_object_get(modes, "modes"), 0), "damping_ratio");
@@ -357,16 +366,29 @@ static void doctored_inputs(const char *dir, const char *src)
 {
     char o[1024], cmd[8192], path[1200], err[1024];
     snprintf(o, sizeof o, "%s/doctored", dir);
-    snprintf(cmd, sizeof cmd, "cp -r %s %s && rm -f %s/diagnosis.json %s/report.html", src, o,
-             o, o);
+    snprintf(cmd, sizeof cmd, "cp -r %s %s && rm -f %s/report.html", src, o, o);
     CHECK(run_status(cmd) == 0, "copy of the 40-point outputs");
+    snprintf(path, sizeof path, "%s/diagnosis.json", o);
+    CHECK(edit_json(path, add_p_values) == 0, "diagnosis.json with p-values");
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    CHECK(run_status(cmd) == 0, "ema report on it");
+    snprintf(path, sizeof path, "%s/report.html", o);
+    char *html = tmpdir_slurp(path);
+    const char *v = html ? strstr(html, "id=\"verdict\">") : NULL;
+    const char *end = v ? strstr(v, "</p>") : NULL;
+    const char *p = v ? strstr(v, "p&nbsp;=&nbsp;0.") : NULL;
+    CHECK(p && end && p < end && strstr(html, "<th>p</th>"),
+          "a candidate's p-value is in the verdict and the candidate table");
+    free(html);
+    snprintf(path, sizeof path, "%s/diagnosis.json", o);
+    remove(path);
     snprintf(path, sizeof path, "%s/fit.json", o);
     CHECK(edit_json(path, fail_calibration) == 0, "fit.json with a failed calibration");
     snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
     CHECK(run_status(cmd) == 0, "ema report on it");
     snprintf(path, sizeof path, "%s/report.html", o);
-    char *html = tmpdir_slurp(path);
-    const char *v = html ? strstr(html, "class=\"verdict failed\" id=\"verdict\">The calibration "
+    html = tmpdir_slurp(path);
+    v = html ? strstr(html, "class=\"verdict failed\" id=\"verdict\">The calibration "
                                         "failed: k_ped (upper bound)") : NULL;
     CHECK(v != NULL, "a failed calibration is the first screen's verdict, shown as a failure");
     CHECK(html && strstr(html, "<b>Calibration failed:</b>"), "and in the model part");
