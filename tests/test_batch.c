@@ -175,20 +175,7 @@ static void check_progress(const char *root, const char *out)
               strstr(t, "\r\033[Kema: ") && strstr(t, "session.ini"),
           "ema run on a terminal: [1/5] acquire, then the error on a clean line");
     free(t);
-    const char *lng = getenv("EMA_LONG");
-    if (!lng || strcmp(lng, "1")) {
-        printf("# ema run's progress through fit and diagnose on a terminal is long-only "
-               "(a full run; EMA_LONG=1)\n");
-        return;
-    }
-    snprintf(cmd, sizeof cmd, "script -qec '%s run %s/s3 -o %s.run3' /dev/null >%s 2>&1",
-             th_ema_bin(), root, out, tty);
-    run_status(cmd);
-    t = tmpdir_slurp(tty);
-    CHECK(t && strstr(t, "\r\033[Krun: [3/5] fit ") && strstr(t, "\r\033[Krun: [4/5] diagnose ") &&
-              strstr(t, "run: done in"),
-          "ema run on a terminal: the fit and diagnose progress lines redrawn in place");
-    free(t);
+    /* the fit and diagnose lines of a full run: tests/long_cluster.c */
 }
 
 int main(void)

@@ -1,143 +1,33 @@
-/* test_batch_diskfull.c - `ema batch -j 2` over 40 sessions while the disk
- * fills.
+/* test_batch_diskfull.c - `ema batch` when its disk is full, quickly.
  *
- * The outputs go to a tmpfs mounted for the test and sized from one
- * session's outputs so that it runs out of space about 40 % of the way
- * through.  The batch must report every session that did not finish,
- * leave no half-written file (every JSON parses, every UFF reads, no
- * temporary is left), and, once space is freed (the tmpfs is remounted
- * larger), a rerun must finish the rest, skip what was done, and give
- * the same results as `ema run` on a disk with room.  The batch runs on a
- * terminal (script(1)), so its progress line with the ETA is exercised
- * too.  That run takes minutes (40 small sessions): EMA_LONG=1 only (make
- * check-long); EMA_DISKFULL_SESSIONS=N runs N sessions instead.
- *
- * make check runs the quick part on a 256 kB tmpfs filled to the last
- * byte, with sessions that fail at once (a manifest without its sample
- * rate): both are reported as failed on the full device, the summary that
- * cannot be rewritten is named with the reason and left as it was
- * (whole), no temporary is left, and once space is freed the rerun
- * writes the summary again.
- * Mounting needs root: skipped without it.
+ * A 256 kB tmpfs filled to the last byte, with sessions that fail at once
+ * (a manifest without its sample rate): both are reported as failed on
+ * the full device, the summary that cannot be rewritten is named with the
+ * reason and left as it was (whole), no temporary is left, and once space
+ * is freed the rerun writes the summary again.  The real load test, 40
+ * sessions while the disk fills, is tests/long_batch_diskfull.c (make
+ * check-long).  Mounting needs root: skipped without it.
  */
-#include <ftw.h>
-#include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <signal.h>
-#include <sys/mount.h>
 #include <sys/stat.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "harness.h"
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
-#include "uff.h"
+#include "lib/tmpfs.h"
 
-enum { PAGE = 4096 };
-
-static long long tree_bytes;
-static int add_size(const char *p, const struct stat *sb, int flag, struct FTW *f)
+int main(void)
 {
-    (void)p;
-    (void)f;
-    /* tmpfs charges whole pages */
-    if (flag == FTW_F)
-        tree_bytes += (sb->st_size + PAGE - 1) / PAGE * PAGE;
-    return 0;
-}
-
-static long long du(const char *dir)
-{
-    tree_bytes = 0;
-    nftw(dir, add_size, 16, FTW_PHYS);
-    return tree_bytes;
-}
-
-/* Every output file whole: JSON parses, UFF reads, no temporary left. */
-static int nfiles, nbad, ntemp;
-static char first_bad[1024];
-static int check_file(const char *p, const struct stat *sb, int flag, struct FTW *f)
-{
-    (void)sb;
-    if (flag != FTW_F)
-        return 0;
-    const char *base = p + f->base;
-    nfiles++;
-    int bad = 0;
-    if (strstr(base, ".tmp.")) {
-        ntemp++;
-        bad = 1;
-    } else if (strlen(base) > 5 && !strcmp(base + strlen(base) - 5, ".json")) {
-        json_t *j = json_load_file(p, 0, NULL);
-        bad = !j;
-        json_decref(j);
-    } else if (strlen(base) > 4 && !strcmp(base + strlen(base) - 4, ".uff")) {
-        uff_file *u = NULL;
-        ema_error err;
-        bad = uff_read_file(p, &u, &err) != EMA_OK;
-        uff_file_free(u);
-    } else if (strlen(base) > 5 && !strcmp(base + strlen(base) - 5, ".html")) {
-        char *t = tmpdir_slurp(p);
-        bad = !t || !strstr(t, "</html>");
-        free(t);
+    th_seed("test_batch_diskfull", 1);
+    if (geteuid() != 0) {
+        TH_SKIP("mounting a small tmpfs needs root");
+        return th_done();
     }
-    if (bad && !nbad++)
-        snprintf(first_bad, sizeof first_bad, "%s", p);
-    return 0;
-}
-
-static int exists(const char *path)
-{
-    struct stat sb;
-    return stat(path, &sb) == 0;
-}
-
-static int count_lines_with(const char *text, const char *what)
-{
-    int n = 0;
-    for (const char *p = text; p && (p = strstr(p, what)); p += strlen(what))
-        n++;
-    return n;
-}
-
-/* The tmpfs mounted now, detached if the test is stopped (a timeout's
- * SIGTERM, ^C), so that no mount outlives it. */
-static char mounted[600];
-
-static void on_stop(int sig)
-{
-    if (mounted[0])
-        umount2(mounted, MNT_DETACH);
-    signal(sig, SIG_DFL);
-    raise(sig);
-}
-
-static int mount_tmpfs(const char *dir, const char *opts)
-{
-    char cmd[1400];
-    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o %s ema-diskfull %s", opts, dir);
-    int rc = run_status(cmd);
-    if (rc == 0)
-        snprintf(mounted, sizeof mounted, "%s", dir);
-    return rc;
-}
-
-static int unmount(const char *dir)
-{
-    char cmd[700];
-    snprintf(cmd, sizeof cmd, "umount %s", dir);
-    int rc = run_status(cmd);
-    if (rc == 0)
-        mounted[0] = '\0';
-    return rc;
-}
-
-/* The quick part (see the top): a 256 kB tmpfs, filled. */
-static void quick_full(const char *dir)
-{
+    char dir[256];
+    CHECK(tmpdir_make("ema_diskfull_q", dir, sizeof dir) == 0, "scratch folder");
     char root[512], out[512], cmd[4096], path[1024], log[600];
     snprintf(root, sizeof root, "%s/q-season", dir);
     snprintf(out, sizeof out, "%s/q-out", dir);
@@ -148,9 +38,10 @@ static void quick_full(const char *dir)
         run_status(cmd);
     }
     mkdir(out, 0755);
-    if (mount_tmpfs(out, "size=256k") != 0) {
+    if (tmpfs_mount(out, "size=256k") != 0) {
         TH_SKIP("cannot mount a tmpfs on %s", out);
-        return;
+        tmpdir_remove(dir);
+        return th_done();
     }
     snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s 2>&1", th_ema_bin(), root, out, log);
     CHECK(run_status(cmd) == 3, "quick: with room, two failing sessions: exit 3");
@@ -175,10 +66,11 @@ static void quick_full(const char *dir)
           "quick: the summary that could not be rewritten is named, with the reason");
     free(text);
     CHECK(tmpdir_same_text(csv, before), "quick: the old summary.csv is left whole, unchanged");
-    nfiles = nbad = ntemp = 0;
-    nftw(out, check_file, 16, FTW_PHYS);
-    CHECK(ntemp == 0 && nbad == 0, "quick: no temporary left on the full device (%d files)",
-          nfiles);
+    int files;
+    char bad[1024];
+    CHECK(tmpfs_tree_whole(out, &files, bad, sizeof bad) == 0,
+          "quick: every file whole, no temporary left on the full device (%d files, first bad: "
+          "%s)", files, bad);
     snprintf(path, sizeof path, "%s/filler", out);
     unlink(path);
     snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s 2>&1", th_ema_bin(), root, out, log);
@@ -188,168 +80,7 @@ static void quick_full(const char *dir)
               !strstr(text, "no space"),
           "quick: the reasons are the sessions' own again");
     free(text);
-    CHECK(unmount(out) == 0, "quick: tmpfs unmounted");
-}
-
-int main(void)
-{
-    uint64_t seed = th_seed("test_batch_diskfull", 16);
-    if (geteuid() != 0 || run_status("command -v script >/dev/null 2>&1") != 0) {
-        TH_SKIP("mounting a small tmpfs needs root (and script(1))");
-        return th_done();
-    }
-    char dir[256], root[512], out[512], ref[512], path[1024], cmd[8192], tty[600];
-    CHECK(tmpdir_make("ema_diskfull", dir, sizeof dir) == 0, "scratch folder");
-    signal(SIGTERM, on_stop);
-    signal(SIGINT, on_stop);
-    quick_full(dir);
-    const char *lng = getenv("EMA_LONG");
-    if (!lng || strcmp(lng, "1")) {
-        printf("# the 40-session disk-full batch is long-only (EMA_LONG=1, make check-long)\n");
-        CHECK(tmpdir_remove(dir) == 0, "clean up");
-        return th_done();
-    }
-    int n = 40;
-    const char *ns = getenv("EMA_DISKFULL_SESSIONS");
-    if (ns && atoi(ns) >= 4)
-        n = atoi(ns);
-    snprintf(root, sizeof root, "%s/season", dir);
-    snprintf(out, sizeof out, "%s/out", dir);
-    snprintf(ref, sizeof ref, "%s/ref", dir);
-    snprintf(tty, sizeof tty, "%s/tty.txt", dir);
-    int made = 0;
-    for (int i = 0; i < n; i++) {
-        char spec[32];
-        snprintf(path, sizeof path, "%s/s%02d", root, i);
-        snprintf(spec, sizeof spec, "DF-%02d", i);
-        made += session_gen_small(path, spec, seed + (uint64_t)i) == 0;
-    }
-    CHECK(made == n, "%d small sessions written", n);
-
-    /* one session on a disk with room: the reference, and the size */
-    snprintf(cmd, sizeof cmd, "%s run %s/s00 -o %s/s00 >%s/ref.log 2>&1", th_ema_bin(), root, ref,
-             dir);
-    CHECK(run_status(cmd) == 0, "reference run of s00");
-    snprintf(path, sizeof path, "%s/s00", ref);
-    long long per = du(path);
-    long long size = per * n * 4 / 10;
-    mkdir(out, 0755);
-    char opts[64];
-    snprintf(opts, sizeof opts, "size=%lldk", size / 1024 + 1);
-    if (mount_tmpfs(out, opts) != 0) {
-        TH_SKIP("cannot mount a tmpfs on %s", out);
-        tmpdir_remove(dir);
-        return th_done();
-    }
-    printf("# one session's outputs: %lld kB; tmpfs of %lld kB for %d sessions\n", per / 1024,
-           size / 1024, n);
-
-    time_t t0 = time(NULL);
-    snprintf(cmd, sizeof cmd, "script -qec '%s batch %s -o %s -j 2' /dev/null >%s 2>&1; echo $?",
-             th_ema_bin(), root, out, tty);
-    char rcfile[700];
-    snprintf(rcfile, sizeof rcfile, "%s/rc", dir);
-    char full[9000];
-    snprintf(full, sizeof full, "(%s) >%s", cmd, rcfile);
-    run_status(full);
-    double first_s = difftime(time(NULL), t0);
-    char *rc_text = tmpdir_slurp(rcfile);
-    int rc = rc_text ? atoi(rc_text) : -1;
-    free(rc_text);
-    char *screen = tmpdir_slurp(tty);
-    int done = 0, reported = 0, unreported = 0;
-    for (int i = 0; i < n; i++) {
-        char rel[16];
-        snprintf(rel, sizeof rel, "s%02d", i);
-        snprintf(path, sizeof path, "%s/%s/run.json", out, rel);
-        if (exists(path)) {
-            done++;
-            continue;
-        }
-        char line[64];
-        snprintf(line, sizeof line, "] %s FAILED", rel);
-        if (screen && strstr(screen, line))
-            reported++;
-        else
-            unreported++;
-    }
-    int nospace = count_lines_with(screen, "No space left") +
-                  count_lines_with(screen, "no space left");
-    printf("# first run: exit %d in %.0f s, %d finished, %d failed (%d messages name the full "
-           "disk)\n",
-           rc, first_s, done, n - done, nospace);
-    CHECK(done >= 1 && done < n, "the disk filled mid-batch (%d of %d finished)", done, n);
-    CHECK(rc == 3 || rc == 1, "the batch exits 3 (sessions failed) or 1 (its summary could not "
-                              "be written either), not 0 (exit %d)", rc);
-    CHECK(unreported == 0 && reported == n - done,
-          "every unfinished session is reported FAILED (%d reported, %d not)", reported,
-          unreported);
-    CHECK(nospace > 0, "the reasons say the disk is full");
-    CHECK(screen && strstr(screen, ", ETA ") && strstr(screen, "\r\033[Kbatch: "),
-          "the terminal showed the progress line with an ETA");
-    free(screen);
-    nfiles = nbad = ntemp = 0;
-    nftw(out, check_file, 16, FTW_PHYS);
-    CHECK(nbad == 0 && ntemp == 0, "no half-written output: %d files, every JSON, UFF and HTML "
-                                   "whole, no temporary left (first bad: %s)",
-          nfiles, nbad ? first_bad : "none");
-
-    /* free space: the tmpfs grows to room for every session */
-    snprintf(cmd, sizeof cmd, "mount -o remount,size=%lldk %s", per * (n + 4) / 1024, out);
-    CHECK(run_status(cmd) == 0, "space freed (tmpfs remounted larger)");
-    t0 = time(NULL);
-    snprintf(cmd, sizeof cmd, "%s batch %s -o %s -j 2 >%s/rerun.log 2>&1", th_ema_bin(), root,
-             out, dir);
-    rc = run_status(cmd);
-    double rerun_s = difftime(time(NULL), t0);
-    int all = 0;
-    for (int i = 0; i < n; i++) {
-        snprintf(path, sizeof path, "%s/s%02d/run.json", out, i);
-        all += exists(path);
-    }
-    snprintf(path, sizeof path, "%s/rerun.log", dir);
-    char *rerun = tmpdir_slurp(path);
-    int skipped = count_lines_with(rerun, "up to date, skipped");
-    free(rerun);
-    printf("# rerun: exit %d in %.0f s, %d finished, %d skipped as up to date\n", rc, rerun_s,
-           all, skipped);
-    CHECK(rc == 0 && all == n, "the rerun finishes the rest: all %d sessions done", n);
-    CHECK(skipped == done, "the %d sessions finished before the disk filled are skipped (%d)",
-          done, skipped);
-    snprintf(path, sizeof path, "%s/summary.csv", out);
-    char *csv = tmpdir_slurp(path);
-    CHECK(csv && count_lines_with(csv, ",ok") == n && !strstr(csv, ",failed,"),
-          "summary.csv lists every session ok");
-    free(csv);
-
-    /* identical results: s00 (finished before the disk filled) and the last
-     * session (failed, then rerun) against runs on a disk with room */
-    char last[16];
-    snprintf(last, sizeof last, "s%02d", n - 1);
-    snprintf(cmd, sizeof cmd, "%s run %s/%s -o %s/%s >>%s/ref.log 2>&1", th_ema_bin(), root, last,
-             ref, last, dir);
-    CHECK(run_status(cmd) == 0, "reference run of %s", last);
-    const char *files[] = {"frf.uff", "modes.json", "fit.json", "diagnosis.json"};
-    const char *sessions[] = {"s00", last};
-    int same = 0, total = 0;
-    for (int s = 0; s < 2; s++)
-        for (int f = 0; f < 4; f++) {
-            char a[1024], b[1024];
-            snprintf(a, sizeof a, "%s/%s/%s", out, sessions[s], files[f]);
-            snprintf(b, sizeof b, "%s/%s/%s", ref, sessions[s], files[f]);
-            int ok = tmpdir_same_text(a, b);
-            same += ok;
-            total++;
-            if (!ok)
-                printf("      differs: %s\n", a);
-        }
-    CHECK(same == total, "results identical to runs with room (%d of %d files, s00 and %s)", same,
-          total, last);
-    nfiles = nbad = ntemp = 0;
-    nftw(out, check_file, 16, FTW_PHYS);
-    CHECK(nbad == 0 && ntemp == 0, "after the rerun: %d files, all whole", nfiles);
-
-    CHECK(unmount(out) == 0, "tmpfs unmounted");
+    CHECK(tmpfs_unmount(out) == 0, "quick: tmpfs unmounted");
     CHECK(tmpdir_remove(dir) == 0, "clean up");
     return th_done();
 }
