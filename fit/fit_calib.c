@@ -40,6 +40,7 @@ struct fit_calib {
     double complex *shape_pt;    /* [ndof][npoint] */
     double complex *Hm;          /* [npoint][nfreq] */
     double *wline;               /* [npoint][nfreq] sqrt of the line weights, 0 unused */
+    double complex *ihx;         /* [npoint][nfreq] 1 / H measured, 0 where H is 0 */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;
     int assign[FIT_MAX_MODES];     /* model mode paired with each identified mode, at pairing */
@@ -107,7 +108,7 @@ void fit_calib_free(fit_calib *c)
     if (!c)
         return;
     fit_ident_free(&c->res.ident);
-    free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline);
+    free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline), free(c->ihx);
     free(c->sres), free(c->ref_shape);
     free(c);
 }
@@ -156,13 +157,16 @@ fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_par
     c->shape_pt = malloc((size_t)c->ndof * np * sizeof *c->shape_pt);
     c->Hm = malloc(np * nf * sizeof *c->Hm);
     c->wline = calloc(np * nf, sizeof *c->wline);
+    c->ihx = calloc(np * nf, sizeof *c->ihx);
     c->sres = malloc(np * sizeof *c->sres);
     c->ref_shape = malloc(((size_t)d->nmode + 1) * np * sizeof *c->ref_shape);
-    if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->sres) {
+    if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->ihx || !c->sres) {
         fit_calib_free(c);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the calibration");
         return NULL;
     }
+    for (size_t i = 0; i < np * (size_t)d->nfreq; i++)
+        c->ihx[i] = d->H[i] != 0 ? 1.0 / d->H[i] : 0;
     /* FRF line weights and the balancing factor */
     double wsum = 0;
     for (int o = 0; o < d->npoint; o++) {
@@ -299,10 +303,16 @@ static void residuals(fit_calib *c, int nm, double *r, double *blocks)
         if (d->frf_use && !d->frf_use[o])
             continue;
         for (size_t k = 0; k < (size_t)d->nfreq; k++) {
-            double complex hm = c->Hm[o * nf + k], hx = d->H[o * nf + k];
+            /* log(hm / hx) as log|q| and arg q with qh = hm / hx: the same
+             * value as clog, without its exactly rounded (and slow) |q|^2 - 1 */
+            double complex qh = c->Hm[o * nf + k] * c->ihx[o * nf + k];
             double w = c->frf_weight * c->wline[o * nf + k];
-            double complex lr = (hm != 0 && hx != 0) ? clog(hm / hx) : 0;
-            double re = w * creal(lr), im = w * cimag(lr);
+            double qq = creal(qh) * creal(qh) + cimag(qh) * cimag(qh);
+            double re = 0, im = 0;
+            if (qq > 0) {
+                re = w * 0.5 * log(qq);
+                im = w * atan2(cimag(qh), creal(qh));
+            }
             r[q++] = re;
             r[q++] = im;
             b[3] += re * re + im * im;

@@ -167,6 +167,7 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
     if (w->pp.n_starts < 1)
         w->pp.n_starts = 1;
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+    fp.solver = gsl_multifit_nlinear_solver_cholesky;
     w->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, (size_t)nres,
                                        (size_t)npar);
     w->qrng = gsl_qrng_alloc(npar <= 40 ? gsl_qrng_sobol : gsl_qrng_halton, (unsigned)npar);

@@ -33,22 +33,6 @@
 
 static const double two_pi = 6.283185307179586;
 
-double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
-{
-    const mdl_param *p = m->d.param;
-    double k = p[c->p_k].value;
-    double complex z = k;
-    if (c->p_c >= 0)
-        z += I * w * p[c->p_c].value;
-    if (c->p_eta >= 0)
-        z += I * k * p[c->p_eta].value;
-    if (c->p_cfrac >= 0) {
-        double a = p[c->p_alpha].value;
-        z += p[c->p_cfrac].value * pow(w, a) * cexp(I * a * (two_pi / 4));
-    }
-    return z;
-}
-
 /* The DOFs through which anchor an of a connector of kind kind moves, with
  * sign sg, added to the sparse vector of connector ic. */
 static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *an, double sg)
@@ -125,6 +109,7 @@ void mdl_free(mdl_model *m)
     free(m->xmode);
     free(m->mlam);
     free(m->mphi);
+    mdl_dwork_free(m->dw);
     free(m->order);
     free(m->scale);
     free(m->snnz);
@@ -793,101 +778,17 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
     return EMA_OK;
 }
 
-void mdl_input_default(mdl_input *in)
-{
-    memset(in, 0, sizeof *in);
-    in->kind = MDL_IN_UNIFORM;
-    in->ground = -1;
-    in->ref_ground = -1;
-}
-
-void mdl_input_point_source_default(mdl_input *in)
-{
-    mdl_input_default(in);
-    in->kind = MDL_IN_POINT_SOURCE;
-    in->r_m = 0.20;
-    in->alpha_rad = 10.0 * two_pi / 360.0;
-    in->v_mps = 80.0;
-    in->beta_per_m = 6.977;
-}
-
 ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                                 const double *f_hz, double complex *t_dof,
                                 double complex *t_pt, ema_error *err)
 {
     int n = m->n;
-    if (nfreq < 0 || (nfreq > 0 && !f_hz))
-        return ema_error_set(err, EMA_EARG, NULL, 0, "bad frequency list");
-    if (t_pt && !m->tmap)
-        return ema_error_set(err, EMA_EARG, NULL, 0,
-                             "point transmissibilities need mdl_set_points first");
-    if (in->kind == MDL_IN_SINGLE && (in->ground < 0 || in->ground >= m->nground))
-        return ema_error_set(err, EMA_EARG, NULL, 0, "single input: no ground contact %d",
-                             in->ground);
-    if (in->kind == MDL_IN_POINT_SOURCE && !(in->v_mps > 0 && in->beta_per_m >= 0 &&
-                                             isfinite(in->r_m) && isfinite(in->alpha_rad)))
-        return ema_error_set(err, EMA_EARG, NULL, 0,
-                             "point source needs V > 0, beta >= 0, finite R and alpha");
-    int pref = in->kind == MDL_IN_POINT_SOURCE ? in->ref_ground : -1;
-    if (pref < -1 || pref >= m->nground)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "point source: no reference contact %d",
-                             pref);
-    double sx = in->r_m * sin(in->alpha_rad), sy = -in->r_m * cos(in->alpha_rad);
-    double gx = m->d.p_gx >= 0 ? m->d.param[m->d.p_gx].value : 0.0;
-    double gy = m->d.p_gy >= 0 ? m->d.param[m->d.p_gy].value : 0.0;
+    ema_status st = mdl_input_check(m, in, nfreq, f_hz, t_pt != NULL, err);
+    if (st)
+        return st;
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
-        if (!(w > 0))
-            return ema_error_set(err, EMA_EARG, NULL, 0, "frequency %g Hz is not positive",
-                                 f_hz[f]);
-        for (int g = 0; g < m->nground; g++) {
-            const mdl_connector *c = &m->d.conn[m->ground_conn[g]];
-            const mdl_anchor *ga = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
-            double complex u = 1.0;
-            if (in->kind == MDL_IN_SINGLE)
-                u = g == in->ground;
-            else if (in->kind == MDL_IN_POINT_SOURCE) {
-                double r = hypot(ga->x_m - sx, ga->y_m - sy);
-                u = exp(-in->beta_per_m * r) * cexp(-I * w * r / in->v_mps);
-            }
-            m->u[g] = u * (1.0 + gx * ga->x_m + gy * ga->y_m);
-        }
-        if (pref >= 0) {
-            /* refer to the wave (not the spider-modified plate) under that claw */
-            const mdl_connector *c = &m->d.conn[m->ground_conn[pref]];
-            const mdl_anchor *ga = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
-            double r = hypot(ga->x_m - sx, ga->y_m - sy);
-            double complex uref = exp(-in->beta_per_m * r) * cexp(-I * w * r / in->v_mps);
-            for (int g = 0; g < m->nground; g++)
-                m->u[g] /= uref;
-        }
-        memset(m->z, 0, (size_t)n * n * sizeof *m->z);
-        memset(m->rhs, 0, (size_t)n * sizeof *m->rhs);
-        for (int i = 0; i < m->d.nbody; i++) {
-            const mdl_body *bd = &m->d.body[i];
-            int pm[3] = {bd->p_m, bd->p_ix, bd->p_iy};
-            for (int r = 0; r < 3; r++) {
-                int q = m->body_dof[i][r];
-                if (q >= 0)
-                    m->z[q * n + q] -= w * w * m->d.param[pm[r]].value;
-            }
-        }
-        for (int i = 0; i < m->d.nmass; i++) {
-            int q = m->mass_dof[i];
-            m->z[q * n + q] -= w * w * m->d.param[m->d.mass[i].p_m].value;
-        }
-        for (int c = 0; c < m->d.nconn; c++) {
-            double complex kd = mdl_conn_kdyn(m, &m->d.conn[c], w);
-            int nz = m->snnz[c];
-            for (int a = 0; a < nz; a++)
-                for (int b = 0; b < nz; b++)
-                    m->z[m->sidx[c][a] * n + m->sidx[c][b]] +=
-                        kd * m->sval[c][a] * m->sval[c][b];
-            int g = m->conn_ground[c];
-            if (g >= 0)
-                for (int a = 0; a < nz; a++)
-                    m->rhs[m->sidx[c][a]] -= m->gsign[c] * kd * m->sval[c][a] * m->u[g];
-        }
+        mdl_line_system(m, in, w, NULL);
         lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
                                              m->rhs, n, m->zwork, m->lzwork);
         if (info != 0)

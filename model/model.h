@@ -388,6 +388,37 @@ void mdl_matrices(mdl_model *m, double omega_law, double *mass, double *k, doubl
                   double *kb, double *cb);
 
 /* ------------------------------------------------------------------ */
+/* Exact derivatives (model_deriv.c)                                   */
+
+/* Point transmissibilities as mdl_transmissibility (t_pt, may be NULL) and
+ * their derivatives with respect to parameters which[nwhich] (indices, no
+ * repeats), per SI unit of each parameter:
+ *   dt_pt: [nwhich][npoint][nfreq]
+ * Each line's factorisation serves the response and every derivative
+ * (dq/dp = Z^-1 (db/dp - dZ/dp q)).  Needs mdl_set_points. */
+ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,
+                                      const double *f_hz, int nwhich, const int *which,
+                                      double complex *t_pt, double complex *dt_pt,
+                                      ema_error *err);
+
+/* The modes as mdl_modes (modes, shape_pt may be NULL) and their
+ * derivatives with respect to parameters which[nwhich]:
+ *   dlam:      [nwhich][ndof], d lambda / d p of each mode (order of modes)
+ *   dshape_pt: [nwhich][ndof][npoint], or NULL: a derivative of each point
+ *              shape that is exact up to a multiple of the shape itself
+ *              (the change of the normalisation is left out), which is all
+ *              that a scale-invariant comparison (MAC) sees.
+ * Laws that depend on frequency are differentiated with their frequency
+ * following the mode's Im lambda.  EMA_ENUMERIC for a repeated eigenvalue
+ * (no shape derivative). */
+ema_status mdl_modes_deriv(mdl_model *m, int nwhich, const int *which, int *nmode,
+                           mdl_mode *modes, double complex *shape_pt, double complex *dlam,
+                           double complex *dshape_pt, ema_error *err);
+
+/* d mdl_total_mass / d parameter i (the number of parts whose mass it is). */
+double mdl_total_mass_deriv(const mdl_model *m, int i);
+
+/* ------------------------------------------------------------------ */
 /* Parameter files                                                     */
 
 /* The model (description + values, with units) as a JSON object:

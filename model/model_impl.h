@@ -63,9 +63,23 @@ struct mdl_model {
     double (*sval)[6];        /* [nconn][6] */
     int *order;               /* [2n] */
     double *scale;            /* [n] M^-1/2 of each DOF */
+    struct mdl_dwork *dw;     /* derivative workspace, made on first use (model_deriv.c) */
 };
 
 /* Connector law at angular frequency w > 0 from the model's values. */
 double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);
+
+/* The checks mdl_transmissibility makes on its arguments (need_pts: point
+ * outputs are wanted). */
+ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,
+                           const double *f_hz, int need_pts, ema_error *err);
+
+/* One line of the forced response at w > 0: the plate motion under each
+ * ground contact into m->u (base gradient applied; before it into u0
+ * [nground] when not NULL), each connector's k_dyn into m->kdyn, Z(w) into
+ * m->z (column-major, full) and the base forcing into m->rhs. */
+void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex *u0);
+
+void mdl_dwork_free(struct mdl_dwork *dw);
 
 #endif

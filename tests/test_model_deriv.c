@@ -1,0 +1,318 @@
+/* test_model_deriv.c - the exact derivatives of transmissibilities, modes
+ * and the total mass against central differences of the functions
+ * themselves, for every part and damping law: viscous, hysteretic,
+ * fractional (c (jw)^alpha), body split, left/right asymmetry, two-segment
+ * legs, base gradient; uniform, single-contact and point-source inputs.
+ * Parameters are moved off their neutral values (a loss factor or gradient
+ * at 0 would hide its terms).  Complex-step differences do not apply: the
+ * outputs are complex already.
+ */
+#include <complex.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "harness.h"
+#include "model.h"
+
+static double rnd(uint64_t *s, double lo, double hi)
+{
+    *s = *s * 6364136223846793005ULL + 1442695040888963407ULL;
+    return lo + (hi - lo) * (double)(*s >> 11) / 9007199254740992.0;
+}
+
+/* A few points on every part: legs A..H (distal and proximal), both body
+ * parts. */
+static int points(mdl_point *pts)
+{
+    static const struct {
+        const char *n, *part;
+        double x, y;
+    } rows[] = {
+        {"A1", "leg", -21.2, -28.4}, {"A5", "leg", -7.0, -8.1},  {"B1", "leg", -28.5, -8.0},
+        {"B4", "leg", -20.0, -4.0},  {"C2", "leg", -25.0, 16.0}, {"D1", "leg", -19.4, 37.4},
+        {"D5", "leg", -6.5, 16.7},   {"E1", "leg", 19.4, 37.4},  {"E3", "leg", 13.0, 27.0},
+        {"F1", "leg", 30.3, 18.0},   {"G5", "leg", 9.0, -0.2},   {"H1", "leg", 21.2, -28.4},
+        {"K0", "cephalothorax", 0.0, 8.0},  {"K3", "cephalothorax", -4.5, 8.0},
+        {"K2", "cephalothorax", 1.0, 13.5}, {"L1", "abdomen", 0.0, -15.0},
+        {"L4", "abdomen", 5.0, -8.0},
+    };
+    int n = (int)(sizeof rows / sizeof rows[0]);
+    for (int i = 0; i < n; i++) {
+        memset(&pts[i], 0, sizeof pts[i]);
+        snprintf(pts[i].name, sizeof pts[i].name, "%s", rows[i].n);
+        snprintf(pts[i].part, sizeof pts[i].part, "%s", rows[i].part);
+        pts[i].x_m = rows[i].x * 1e-3;
+        pts[i].y_m = rows[i].y * 1e-3;
+    }
+    return n;
+}
+
+/* Move every parameter off its default: positive ones by up to +-25%,
+ * signed ones (loss factors, fractional coefficients and orders,
+ * gradients) into the inner part of their box. */
+static void perturb(mdl_model *m, uint64_t *seed)
+{
+    for (int i = 0; i < mdl_nparam(m); i++) {
+        const mdl_param *p = mdl_param_info(m, i);
+        double v;
+        if (p->log_scale)
+            v = p->value * exp(rnd(seed, -0.25, 0.25));
+        else if (!strncmp(p->name, "g_", 2))
+            v = rnd(seed, -6, 6);
+        else if (!strncmp(p->name, "eta_", 4))
+            v = rnd(seed, 0.03, 0.12);
+        else if (!strncmp(p->name, "cf_", 3))
+            v = p->lo + (p->hi - p->lo) * rnd(seed, 0.01, 0.04);
+        else
+            v = p->lo + (p->hi - p->lo) * rnd(seed, 0.1, 0.4);
+        mdl_param_set(m, i, v, NULL);
+    }
+}
+
+/* Central-difference step of parameter i: relative for positive ones. */
+static double step(const mdl_model *m, int i, double rel)
+{
+    const mdl_param *p = mdl_param_info(m, i);
+    return rel * (p->log_scale ? p->value : fmax(fabs(p->value), 1e-2 * (p->hi - p->lo)));
+}
+
+enum { NFQ = 12, MAXP = 128, MAXPT = 32, MAXN = 40 };
+
+typedef struct {
+    const char *what;
+    mdl_spider_options o;
+    mdl_input in;
+} variant;
+
+static double col_err(const double complex *a, const double complex *b, size_t n, double *scale)
+{
+    double e = 0, s = 0;
+    for (size_t i = 0; i < n; i++) {
+        e = fmax(e, cabs(a[i] - b[i]));
+        s = fmax(s, cabs(b[i]));
+    }
+    *scale = s;
+    return e;
+}
+
+static void check_frf(const variant *v, mdl_model *m, int np)
+{
+    double f[NFQ];
+    for (int k = 0; k < NFQ; k++)
+        f[k] = 18.0 + 15.0 * k + 0.37 * k * k;
+    int npar = mdl_nparam(m), which[MAXP];
+    for (int j = 0; j < npar; j++)
+        which[j] = j;
+    static double complex t0[MAXPT * NFQ], tp[MAXPT * NFQ], tm[MAXPT * NFQ], fd[MAXPT * NFQ];
+    static double complex dt[MAXP * MAXPT * NFQ], tref[MAXPT * NFQ];
+    ema_error e;
+    ema_status st = mdl_transmissibility_deriv(m, &v->in, NFQ, f, npar, which, t0, dt, &e);
+    CHECK(st == EMA_OK, "%s: transmissibility derivatives (%s)", v->what, st ? e.message : "");
+    if (st)
+        return;
+    mdl_transmissibility(m, &v->in, NFQ, f, NULL, tref, &e);
+    CHECK(!memcmp(t0, tref, sizeof(double complex) * np * NFQ),
+          "%s: the derivative call's response is mdl_transmissibility's, bit for bit", v->what);
+    size_t len = (size_t)np * NFQ;
+    /* errors per relative change of each parameter, against the largest
+     * column (a parameter the outputs hardly see has only rounding noise) */
+    double ej[MAXP], sj[MAXP], big = 0;
+    for (int j = 0; j < npar; j++) {
+        double p0 = mdl_param_get(m, j), h = step(m, j, 1e-5);
+        mdl_param_set(m, j, p0 + h, NULL);
+        mdl_transmissibility(m, &v->in, NFQ, f, NULL, tp, &e);
+        mdl_param_set(m, j, p0 - h, NULL);
+        mdl_transmissibility(m, &v->in, NFQ, f, NULL, tm, &e);
+        mdl_param_set(m, j, p0, NULL);
+        for (size_t i = 0; i < len; i++)
+            fd[i] = (tp[i] - tm[i]) / (2 * h);
+        double sc, err = col_err(dt + (size_t)j * len, fd, len, &sc);
+        ej[j] = err * h, sj[j] = sc * h;
+        big = fmax(big, sj[j]);
+    }
+    double worst = 0;
+    int wj = -1, nseen = 0;
+    for (int j = 0; j < npar; j++) {
+        double rel = ej[j] / fmax(sj[j], 1e-4 * big);
+        nseen += sj[j] > 1e-4 * big;
+        if (rel > worst)
+            worst = rel, wj = j;
+    }
+    CHECK(worst < 1e-5 && nseen > 0,
+          "%s: dH/dp of %d parameters (%d seen) match central differences (worst %.2g, %s)",
+          v->what, npar, nseen, worst, wj >= 0 ? mdl_param_info(m, wj)->name : "-");
+}
+
+/* The point shape divided by its entry k: invariant to the shape's scale. */
+static void ratio(const double complex *s, int np, int k, double complex *out)
+{
+    for (int p = 0; p < np; p++)
+        out[p] = s[p] / s[k];
+}
+
+static void check_modes(const variant *v, mdl_model *m, int np)
+{
+    int n = mdl_ndof(m), npar = mdl_nparam(m), which[MAXP];
+    for (int j = 0; j < npar; j++)
+        which[j] = j;
+    static mdl_mode md[MAXN];
+    static double complex sh[MAXN * MAXPT];
+    static double complex dl[MAXP * MAXN], ds[MAXP * MAXN * MAXPT];
+    ema_error e;
+    int nm = 0;
+    ema_status st = mdl_modes_deriv(m, npar, which, &nm, md, sh, dl, ds, &e);
+    CHECK(st == EMA_OK && nm > 0, "%s: mode derivatives (%d modes) (%s)", v->what, nm,
+          st ? e.message : "");
+    if (st)
+        return;
+    /* iterated (frequency-dependent) modes settle to 1e-10 only: a larger
+     * step, and the fourth-order stencil keeps its truncation error small */
+    int fdep = mdl_is_frequency_dependent(m);
+    double rel = fdep ? 2e-4 : 1e-4, tol_l = fdep ? 1e-6 : 1e-7, tol_s = fdep ? 2e-5 : 1e-5;
+    double worst_l = 0, worst_s = 0;
+    int wl = -1, ws = -1, order_ok = 1;
+    static mdl_mode mq[4][MAXN];
+    static double complex shq[4][MAXN * MAXPT];
+    static const double at[4] = {1, -1, 2, -2};
+    for (int j = 0; j < npar; j++) {
+        double p0 = mdl_param_get(m, j), h = step(m, j, rel);
+        int ok = 1;
+        for (int t = 0; t < 4 && ok; t++) {
+            int nq = 0;
+            mdl_param_set(m, j, p0 + at[t] * h, NULL);
+            ok = mdl_modes(m, &nq, mq[t], NULL, shq[t], &e) == EMA_OK && nq == nm;
+        }
+        mdl_param_set(m, j, p0, NULL);
+        if (!ok) {
+            order_ok = 0;
+            continue;
+        }
+        for (int r = 0; r < nm; r++) {
+            double complex fdl = (8 * (mq[0][r].lambda - mq[1][r].lambda) -
+                                  (mq[2][r].lambda - mq[3][r].lambda)) / (12 * h);
+            double complex an = dl[(size_t)j * n + r];
+            double el = cabs(an - fdl) / cabs(md[r].lambda) * fabs(p0 != 0 ? p0 : 1);
+            if (el > worst_l)
+                worst_l = el, wl = j;
+            /* shapes through the scale-free ratio to the largest entry */
+            const double complex *s0 = sh + (size_t)r * np;
+            int k = 0;
+            for (int p = 1; p < np; p++)
+                if (cabs(s0[p]) > cabs(s0[k]))
+                    k = p;
+            double complex q0[MAXPT], qt[4][MAXPT];
+            ratio(s0, np, k, q0);
+            for (int t = 0; t < 4; t++)
+                ratio(shq[t] + (size_t)r * np, np, k, qt[t]);
+            const double complex *d = ds + ((size_t)j * n + r) * np;
+            for (int p = 0; p < np; p++) {
+                double complex an_s = (d[p] - q0[p] * d[k]) / s0[k];
+                double complex fd_s =
+                    (8 * (qt[0][p] - qt[1][p]) - (qt[2][p] - qt[3][p])) / (12 * h);
+                double es = cabs(an_s - fd_s) * fabs(p0 != 0 ? p0 : 1);
+                if (es > worst_s)
+                    worst_s = es, ws = j;
+            }
+        }
+    }
+    CHECK(order_ok, "%s: perturbed models keep their %d modes", v->what, nm);
+    CHECK(worst_l < tol_l, "%s: dlambda/dp match central differences (worst %.2g relative, %s)",
+          v->what, worst_l, wl >= 0 ? mdl_param_info(m, wl)->name : "-");
+    CHECK(worst_s < tol_s,
+          "%s: d shape/dp match central differences up to scale (worst %.2g, %s)", v->what,
+          worst_s, ws >= 0 ? mdl_param_info(m, ws)->name : "-");
+}
+
+static void check_mass(const variant *v, mdl_model *m)
+{
+    int bad = 0;
+    for (int j = 0; j < mdl_nparam(m); j++) {
+        double p0 = mdl_param_get(m, j), h = step(m, j, 1e-6);
+        mdl_param_set(m, j, p0 + h, NULL);
+        double a = mdl_total_mass(m);
+        mdl_param_set(m, j, p0 - h, NULL);
+        double b = mdl_total_mass(m);
+        mdl_param_set(m, j, p0, NULL);
+        bad += fabs((a - b) / (2 * h) - mdl_total_mass_deriv(m, j)) > 1e-6;
+    }
+    CHECK(bad == 0, "%s: d total mass / dp (%d wrong)", v->what, bad);
+}
+
+int main(void)
+{
+    uint64_t seed = th_seed("test_model_deriv", 20261215);
+    variant vs[7];
+    memset(vs, 0, sizeof vs);
+    for (int i = 0; i < 7; i++) {
+        mdl_spider_default_options(&vs[i].o);
+        mdl_input_default(&vs[i].in);
+    }
+    vs[0].what = "baseline viscous, uniform input";
+    vs[1].what = "hysteretic, body split";
+    vs[1].o.law = MDL_LAW_HYSTERETIC;
+    vs[1].o.body_split = 1;
+    vs[2].what = "fractional, asymmetric";
+    vs[2].o.law = MDL_LAW_FRACTIONAL;
+    vs[2].o.asymmetric = 1;
+    vs[3].what = "two-segment legs, base gradient";
+    vs[3].o.leg_segments = 2;
+    vs[3].o.base_gradient = 1;
+    vs[4].what = "fractional, two segments, single-contact input";
+    vs[4].o.law = MDL_LAW_FRACTIONAL;
+    vs[4].o.leg_segments = 2;
+    vs[4].in.kind = MDL_IN_SINGLE;
+    vs[4].in.ground = 3;
+    vs[5].what = "hysteretic, gradient, point source referred to a contact";
+    vs[5].o.law = MDL_LAW_HYSTERETIC;
+    vs[5].o.base_gradient = 1;
+    mdl_input_point_source_default(&vs[5].in);
+    vs[5].in.ref_ground = 2;
+    vs[6].what = "body split, asymmetric, point source";
+    vs[6].o.body_split = 1;
+    vs[6].o.asymmetric = 1;
+    mdl_input_point_source_default(&vs[6].in);
+    mdl_point pts[MAXPT];
+    int np = points(pts);
+    for (int i = 0; i < 7; i++) {
+        mdl_spider_params sp;
+        mdl_spider_default_params(&sp);
+        ema_error e;
+        mdl_model *m = mdl_spider_create(&sp, &vs[i].o, &e);
+        CHECK(m != NULL, "%s: model (%s)", vs[i].what, m ? "" : e.message);
+        if (!m)
+            continue;
+        if (mdl_nparam(m) > MAXP || mdl_ndof(m) > MAXN) {
+            CHECK(0, "%s: test buffers too small", vs[i].what);
+            mdl_free(m);
+            continue;
+        }
+        CHECK(mdl_set_points(m, np, pts, &e) == EMA_OK, "%s: points", vs[i].what);
+        perturb(m, &seed);
+        check_frf(&vs[i], m, np);
+        check_modes(&vs[i], m, np);
+        check_mass(&vs[i], m);
+        mdl_free(m);
+    }
+    /* bad calls */
+    {
+        mdl_spider_params sp;
+        mdl_spider_default_params(&sp);
+        mdl_spider_options o;
+        mdl_spider_default_options(&o);
+        ema_error e;
+        mdl_model *m = mdl_spider_create(&sp, &o, &e);
+        double f = 50;
+        int which = mdl_nparam(m);
+        static double complex t[MAXPT], dt[MAXPT];
+        mdl_input in;
+        mdl_input_default(&in);
+        CHECK(mdl_transmissibility_deriv(m, &in, 1, &f, 0, &which, t, dt, &e) == EMA_EARG,
+              "point derivatives before mdl_set_points refused");
+        mdl_set_points(m, np, pts, &e);
+        CHECK(mdl_transmissibility_deriv(m, &in, 1, &f, 1, &which, t, dt, &e) == EMA_EARG,
+              "a parameter index out of range refused: %s", e.message);
+        mdl_free(m);
+    }
+    return th_done();
+}
