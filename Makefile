@@ -21,7 +21,9 @@ WARN := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wpointe
 CPPFLAGS += $(addprefix -I,$(MODULES)) -D_GNU_SOURCE
 CFLAGS += -std=c11 $(OPT) $(WARN) -MMD -MP
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS))
-PKG_LIBS = $(shell pkg-config --libs $(PKGS)) -llapack -lblas -lm -lpthread
+# GSL gets its CBLAS from the system BLAS (also LAPACK's): GSL's own reference
+# CBLAS spent half of each fit forming J^T J.
+PKG_LIBS = $(filter-out -lgslcblas,$(shell pkg-config --libs $(PKGS))) -llapack -lblas -lm -lpthread
 
 LIB_SRC := $(foreach m,$(MODULES),$(wildcard $(m)/*.c))
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/%.o)

@@ -41,6 +41,11 @@ struct fit_calib {
     double complex *Hm;          /* [npoint][nfreq] */
     double *wline;               /* [npoint][nfreq] sqrt of the line weights, 0 unused */
     double complex *ihx;         /* [npoint][nfreq] 1 / H measured, 0 where H is 0 */
+    int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
+    double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
+    double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
+    double complex *dH;          /* [nparam][npoint][nfreq] and of the transmissibilities */
+    double complex *dres;        /* [npoint] shape residual derivative scratch */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;
     int assign[FIT_MAX_MODES];     /* model mode paired with each identified mode, at pairing */
@@ -50,6 +55,7 @@ struct fit_calib {
     double frf_weight;
     fit_calib_result res;
     mdl_input input;
+    int paired;                    /* assign[] and the frozen shapes are set */
 };
 
 fit_calib_params fit_calib_default_params(void)
@@ -62,7 +68,8 @@ fit_calib_params fit_calib_default_params(void)
                           .coh_max = 0.99,
                           .mode_margin = 1.6,
                           .pair_rounds = 3,
-                          .sens_min = 1e-6};
+                          .sens_min = 1e-6,
+                          .exact_jacobian = 1};
     p.pair = fit_pair_default_params();
     p.lsq = fit_lsq_default_params();
     p.ident = fit_ident_default_params();
@@ -109,6 +116,7 @@ void fit_calib_free(fit_calib *c)
         return;
     fit_ident_free(&c->res.ident);
     free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline), free(c->ihx);
+    free(c->dlam), free(c->dshape), free(c->dH), free(c->dres);
     free(c->sres), free(c->ref_shape);
     free(c);
 }
@@ -158,9 +166,17 @@ fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_par
     c->Hm = malloc(np * nf * sizeof *c->Hm);
     c->wline = calloc(np * nf, sizeof *c->wline);
     c->ihx = calloc(np * nf, sizeof *c->ihx);
+    size_t npar = (size_t)c->nparam + 1, nd = (size_t)c->ndof;
+    c->dlam = malloc(npar * nd * sizeof *c->dlam);
+    c->dshape = malloc(npar * nd * np * sizeof *c->dshape);
+    c->dH = malloc(npar * np * nf * sizeof *c->dH);
+    c->dres = malloc(np * sizeof *c->dres);
+    for (int j = 0; j < c->nparam; j++)
+        c->all_index[j] = j;
     c->sres = malloc(np * sizeof *c->sres);
     c->ref_shape = malloc(((size_t)d->nmode + 1) * np * sizeof *c->ref_shape);
-    if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->ihx || !c->sres) {
+    if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->ihx || !c->sres ||
+        !c->dlam || !c->dshape || !c->dH || !c->dres) {
         fit_calib_free(c);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the calibration");
         return NULL;
@@ -343,6 +359,95 @@ static ema_status lsq_residual(const double *p, double *r, void *ctx, ema_error 
     return EMA_OK;
 }
 
+/* Residuals r and their exact Jacobian J [nres][nw] (row-major, per SI
+ * unit) with respect to model parameters which[nw], at the model's current
+ * values: the rows follow residuals() (same pairing, same order). */
+static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double *r, double *J,
+                                 ema_error *err)
+{
+    const fit_data *d = c->d;
+    int nm = 0, nd = c->ndof;
+    size_t np = (size_t)d->npoint, nf = (size_t)(d->nfreq > 0 ? d->nfreq : 1);
+    ema_status st =
+        mdl_modes_deriv(c->m, nw, which, &nm, c->modes, c->shape_pt, c->dlam, c->dshape, err);
+    if (st == EMA_OK && d->nfreq > 0)
+        st = mdl_transmissibility_deriv(c->m, &c->input, d->nfreq, d->freq_hz, nw, which, c->Hm,
+                                        c->dH, err);
+    if (st != EMA_OK)
+        return st;
+    residuals(c, nm, r, NULL);
+    memset(J, 0, (size_t)c->nres * nw * sizeof *J);
+    size_t q = 0;
+    for (int i = 0; i < d->nmode; i++) {
+        int j = c->track[i];
+        if (j < 0 || j >= nm) {
+            q += 2 + 2 * np;
+            continue;
+        }
+        double complex l = c->modes[j].lambda;
+        double al = cabs(l);
+        const double complex *a = c->shape_pt + (size_t)j * np;
+        for (int t = 0; t < nw; t++) {
+            double complex dl = c->dlam[(size_t)t * nd + j];
+            double dal = creal(conj(l) * dl) / al;
+            J[q * nw + t] = dal / (2 * M_PI) / (d->f_hz[i] * c->cp.sigma_f_rel);
+            double dz = -(creal(dl) * al - creal(l) * dal) / (al * al);
+            J[(q + 1) * nw + t] = dz / (d->zeta[i] * c->cp.sigma_zeta_rel);
+            fit_mac_residual_deriv(d->shape + i * np, a, c->dshape + ((size_t)t * nd + j) * np,
+                                   d->shape_w, d->npoint, c->dres);
+            for (size_t o = 0; o < np; o++) {
+                J[(q + 2 + 2 * o) * nw + t] = creal(c->dres[o]) / c->cp.sigma_phi;
+                J[(q + 3 + 2 * o) * nw + t] = cimag(c->dres[o]) / c->cp.sigma_phi;
+            }
+        }
+        q += 2 + 2 * np;
+    }
+    for (size_t o = 0; o < np && d->nfreq > 0; o++) {
+        if (d->frf_use && !d->frf_use[o])
+            continue;
+        for (size_t k = 0; k < (size_t)d->nfreq; k++, q += 2) {
+            double complex hm = c->Hm[o * nf + k];
+            if (hm == 0 || c->ihx[o * nf + k] == 0)
+                continue;
+            /* d log(hm / hx) = dhm / hm */
+            double complex wh = c->frf_weight * c->wline[o * nf + k] / hm;
+            for (int t = 0; t < nw; t++) {
+                double complex g = wh * c->dH[((size_t)t * np + o) * nf + k];
+                J[q * nw + t] = creal(g);
+                J[(q + 1) * nw + t] = cimag(g);
+            }
+        }
+    }
+    if (d->mass_kg > 0) {
+        for (int t = 0; t < nw; t++)
+            J[q * nw + t] = mdl_total_mass_deriv(c->m, which[t]) /
+                            (d->mass_kg * c->cp.sigma_mass_rel);
+        q++;
+    }
+    return EMA_OK;
+}
+
+/* fit_lsq_jac_fn over the free parameters. */
+static ema_status lsq_jacobian(const double *p, double *r, double *J, void *ctx, ema_error *err)
+{
+    fit_calib *c = ctx;
+    for (int j = 0; j < c->nfree; j++)
+        c->values[c->free_index[j]] = p[j];
+    ema_status st = mdl_params_set(c->m, c->values, err);
+    if (st != EMA_OK)
+        return st;
+    return exact_jacobian(c, c->nfree, c->free_index, r, J, err);
+}
+
+/* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
+static void to_log_columns(int nres, int n, const int *is_log, const double *p, double *J)
+{
+    for (int j = 0; j < n; j++)
+        if (is_log[j])
+            for (int i = 0; i < nres; i++)
+                J[(size_t)i * n + j] *= p[j];
+}
+
 /* Residuals over ALL parameters, for the sensitivity screen. */
 typedef struct {
     fit_calib *c;
@@ -378,7 +483,14 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
     all_ctx ac = {c};
     /* linear parameters at 0 (neutral) need a step in absolute terms: the
      * central difference uses max(1e-3, |p|) as their scale */
-    ema_status st = fit_lsq_jacobian_log(n, c->nres, all_residual, &ac, c->values, islog, J, r, err);
+    ema_status st;
+    if (c->cp.exact_jacobian) {
+        st = exact_jacobian(c, n, c->all_index, r, J, err);
+        if (st == EMA_OK)
+            to_log_columns(c->nres, n, islog, c->values, J);
+    } else {
+        st = fit_lsq_jacobian_log(n, c->nres, all_residual, &ac, c->values, islog, J, r, err);
+    }
     if (st == EMA_OK) {
         double norm[FIT_MAX_PARAMS], nmax = 0;
         for (int j = 0; j < n; j++) {
@@ -504,6 +616,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         st = pair_now(c, nm, c->assign, mac, NULL, err);
     if (st == EMA_OK) {
         freeze_pairing(c);
+        c->paired = 1;
         st = choose_free(c, err);
     }
     if (st != EMA_OK)
@@ -513,6 +626,8 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, err);
     if (!w)
         return err ? err->code : EMA_ENOMEM;
+    if (c->cp.exact_jacobian)
+        fit_lsq_set_jacobian(w, lsq_jacobian);
     double pbest[FIT_MAX_PARAMS];
     int round = 0;
     for (; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
@@ -524,6 +639,8 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
             w = fit_lsq_create(c->nfree, c->nres, &one, err);
             if (!w)
                 return err ? err->code : EMA_ENOMEM;
+            if (c->cp.exact_jacobian)
+                fit_lsq_set_jacobian(w, lsq_jacobian);
         }
         st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
                          err);
@@ -532,6 +649,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         if (round == 0)
             c->res.lsq_first = c->res.lsq;
         c->res.n_evals += c->res.lsq.n_evals;
+        c->res.n_jac += c->res.lsq.n_jac;
         memcpy(c->p, pbest, (size_t)c->nfree * sizeof *pbest);
         for (int j = 0; j < c->nfree; j++)
             c->values[c->free_index[j]] = pbest[j];
@@ -565,7 +683,14 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         free(J), free(r);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the Jacobian");
     }
-    st = fit_lsq_jacobian_log(c->nfree, c->nres, lsq_residual, c, c->p, c->islog, J, r, err);
+    if (c->cp.exact_jacobian) {
+        st = lsq_jacobian(c->p, r, J, c, err);
+        if (st == EMA_OK)
+            to_log_columns(c->nres, c->nfree, c->islog, c->p, J);
+    } else {
+        st = fit_lsq_jacobian_log(c->nfree, c->nres, lsq_residual, c, c->p, c->islog, J, r,
+                                  err);
+    }
     /* back to the optimum itself: the Jacobian left the model at a perturbed point */
     for (int j = 0; j < c->nfree && st == EMA_OK; j++)
         c->values[c->free_index[j]] = c->p[j];
@@ -597,5 +722,37 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     c->res.mass_model_kg = mdl_total_mass(c->m);
     if (st == EMA_OK)
         *result = &c->res;
+    return st;
+}
+
+int fit_calib_nres(const fit_calib *c) { return c->nres; }
+
+ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema_error *err)
+{
+    int n = c->nparam, nm = 0;
+    mdl_params_get(c->m, c->values);
+    ema_status st = EMA_OK;
+    if (!c->paired) {
+        if ((st = evaluate(c, &nm, err)) != EMA_OK)
+            return st;
+        double mac[FIT_MAX_MODES];
+        if ((st = pair_now(c, nm, c->assign, mac, NULL, err)) != EMA_OK)
+            return st;
+        freeze_pairing(c);
+        c->paired = 1;
+    }
+    if (exact)
+        return exact_jacobian(c, n, c->all_index, r, J, err);
+    int islog[FIT_MAX_PARAMS];
+    for (int j = 0; j < n; j++)
+        islog[j] = mdl_param_info(c->m, j)->log_scale;
+    all_ctx ac = {c};
+    st = fit_lsq_jacobian_log(n, c->nres, all_residual, &ac, c->values, islog, J, r, err);
+    mdl_params_set(c->m, c->values, NULL);
+    if (st == EMA_OK)
+        for (int j = 0; j < n; j++)
+            if (islog[j])
+                for (int i = 0; i < c->nres; i++)
+                    J[(size_t)i * n + j] /= c->values[j];
     return st;
 }

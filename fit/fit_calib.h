@@ -51,6 +51,8 @@ typedef struct {
     int pair_rounds;        /* LM runs with re-pairing in between (3) */
     double sens_min;        /* parameters whose sensitivity is below this fraction of the
                                largest are held at their values (1e-6) */
+    int exact_jacobian;     /* 1: Jacobians from the model's exact derivatives (default);
+                               0: central / forward differences of the residuals */
     fit_pair_params pair;
     fit_lsq_params lsq;
     fit_ident_params ident;
@@ -80,6 +82,7 @@ typedef struct {
     fit_lsq_result lsq;     /* of the last LM run */
     fit_lsq_result lsq_first; /* of the first, multistart run */
     long n_evals;           /* residual evaluations over all runs */
+    long n_jac;             /* exact Jacobian evaluations over all runs */
     fit_pair_result pair[FIT_MAX_MODES]; /* [nmode] */
     double mass_model_kg;
     double frf_err;         /* mean coherence-weighted |log H_model - log H|^2 over the
@@ -126,6 +129,14 @@ double fit_log_misfit2(double complex hm, double complex hx);
 /* Weight of a line with coherence g (clipped to coh_max): g / (1 - g), the
  * inverse relative variance of an H1 estimate. */
 double fit_coherence_weight(double g, double coh_max);
+
+/* The residual vector r [nres] and its Jacobian J [nres][nparam]
+ * (row-major, per SI unit of each model parameter, all of them) at the
+ * model's current values with the pairing of the last run (or of the
+ * model's modes now, before any run): exactly (exact != 0) or by central
+ * differences.  nres as in the result (fit_calib_nres). */
+ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema_error *err);
+int fit_calib_nres(const fit_calib *c);
 
 void fit_calib_free(fit_calib *c);
 

@@ -4,8 +4,12 @@
  * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
  * every trial point is positive and inside the bounds, relative changes are
  * uniform across parameters of different size, and the unconstrained GSL
- * trust-region LM (geodesic-free, QR solver, More scaling, forward-difference
- * Jacobian) can be used as is.  Starts: the caller's p0 first, then points of
+ * trust-region LM (geodesic-free, More scaling) can be used as is.  The
+ * Jacobian is the caller's exact one when given (chain rule through the box
+ * map), else GSL's forward differences.  The step solver is Cholesky on
+ * J^T J: with thousands of residuals and tens of parameters, forming J^T J
+ * once per iteration costs a fraction of the pivoted QR that GSL's default
+ * redoes, and the trust region keeps the normal equations well posed.  Starts: the caller's p0 first, then points of
  * a Sobol sequence (Halton above Sobol's 40 dimensions) spread over
  * ln p0 +- ln(start_spread), clipped into the box.  The best end point wins;
  * the number of starts reaching it is reported because several distinct
@@ -44,13 +48,17 @@ struct fit_lsq {
     int *done;     /* [n_starts] 1 when the start converged or failed */
     int *taken;    /* [n_starts] 1 once the start was picked for polishing */
     double *rbuf; /* [nres]: GSL may hand over strided vectors (Jacobian columns) */
+    fit_lsq_jac_fn df;  /* exact Jacobian, or NULL */
+    double *jbuf;       /* [nres][npar] when df is set and GSL's J is strided */
+    gsl_vector *fx;     /* [nres] f at the point of a fallback Jacobian */
+    gsl_vector *fwork;  /* [nres] its workspace */
     /* the current call */
     fit_lsq_fn f;
     void *ctx;
     ema_error *err;
     ema_status fstatus;
     int first_eval;     /* 1 until a start's initial point has been evaluated */
-    long n_evals, n_penalised;
+    long n_evals, n_penalised, n_jac;
 };
 
 fit_lsq_params fit_lsq_default_params(void)
@@ -147,6 +155,46 @@ static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
     return GSL_SUCCESS;
 }
 
+/* GSL's Jacobian dr/du from the caller's dr/dp: column j scaled by
+ * dp_j/du_j (the tanh box map, and p itself for a log-scale parameter). */
+static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
+{
+    fit_lsq *w = params;
+    u_to_p(w, u, w->p);
+    int np = w->npar;
+    double *jd = J->tda == (size_t)np ? J->data : w->jbuf;
+    w->n_jac++;
+    ema_error jerr;
+    ema_status st = w->df(w->p, w->rbuf, jd, w->ctx, &jerr);
+    for (int i = 0; st == EMA_OK && i < w->nres * np; i++)
+        if (!isfinite(jd[i]))
+            st = EMA_ENUMERIC;
+    if (st != EMA_OK) {
+        /* a point f evaluated but df could not (a repeated eigenvalue has
+         * no shape derivative): forward differences of f there */
+        gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual, .df = NULL, .fvv = NULL,
+                                        .n = (size_t)w->nres, .p = (size_t)np, .params = w};
+        int gs = gsl_residual(u, w, w->fx);
+        if (gs != GSL_SUCCESS)
+            return gs;
+        return gsl_multifit_nlinear_df(GSL_SQRT_DBL_EPSILON, GSL_MULTIFIT_NLINEAR_FWDIFF, u,
+                                       NULL, &fdf, w->fx, J, w->fwork);
+    }
+    for (int j = 0; j < np; j++) {
+        double t = tanh(gsl_vector_get(u, (size_t)j));
+        double dpdu = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? w->p[j] : 1.0);
+        for (int i = 0; i < w->nres; i++)
+            jd[(size_t)i * np + j] *= dpdu;
+    }
+    if (jd == w->jbuf)
+        for (int i = 0; i < w->nres; i++)
+            for (int j = 0; j < np; j++)
+                gsl_matrix_set(J, (size_t)i, (size_t)j, jd[(size_t)i * np + j]);
+    return GSL_SUCCESS;
+}
+
+void fit_lsq_set_jacobian(fit_lsq *w, fit_lsq_jac_fn df) { w->df = df; }
+
 fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
 {
     if (npar < 1 || nres < npar) {
@@ -178,13 +226,16 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
     w->q = malloc((size_t)npar * sizeof *w->q);
     w->islog = malloc((size_t)npar * sizeof *w->islog);
     w->rbuf = malloc((size_t)nres * sizeof *w->rbuf);
+    w->jbuf = malloc((size_t)nres * npar * sizeof *w->jbuf);
+    w->fx = gsl_vector_alloc((size_t)nres);
+    w->fwork = gsl_vector_alloc((size_t)nres);
     size_t ns = (size_t)w->pp.n_starts;
     w->cost = malloc(ns * sizeof *w->cost);
     w->u_end = malloc(ns * (size_t)npar * sizeof *w->u_end);
     w->iters = malloc(ns * sizeof *w->iters);
     w->done = malloc(ns * sizeof *w->done);
     w->taken = malloc(ns * sizeof *w->taken);
-    if (!w->cost || !w->u_end || !w->iters || !w->done || !w->taken || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog) {
+    if (!w->cost || !w->u_end || !w->iters || !w->done || !w->taken || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog || !w->jbuf || !w->fx || !w->fwork) {
         fit_lsq_free(w);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %d x %d least squares",
                       nres, npar);
@@ -203,6 +254,11 @@ void fit_lsq_free(fit_lsq *w)
         gsl_qrng_free(w->qrng);
     if (w->u0)
         gsl_vector_free(w->u0);
+    if (w->fx)
+        gsl_vector_free(w->fx);
+    if (w->fwork)
+        gsl_vector_free(w->fwork);
+    free(w->jbuf);
     free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost), free(w->islog);
     free(w->u_end), free(w->iters), free(w->done), free(w->taken);
     free(w);
@@ -264,6 +320,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     w->err = err;
     w->n_evals = 0;
     w->n_penalised = 0;
+    w->n_jac = 0;
     for (int j = 0; j < w->npar; j++) {
         w->lnlo[j] = fwd(w, j, lo[j]);
         w->lnw[j] = fwd(w, j, hi[j]) - w->lnlo[j];
@@ -271,7 +328,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     gsl_qrng_init(w->qrng);
     gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
     gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual,
-                                    .df = NULL,
+                                    .df = w->df ? gsl_jacobian : NULL,
                                     .fvv = NULL,
                                     .n = (size_t)w->nres,
                                     .p = (size_t)w->npar,
@@ -345,6 +402,7 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             res->best_start + 1, ns, res->cost, res->n_polished, ns);
     res->n_evals = w->n_evals;
     res->n_penalised = w->n_penalised;
+    res->n_jac = w->n_jac;
     if (res->best_start < 0) {
         if (err)
             *err = first_err;

@@ -23,6 +23,12 @@
  * point ends that start; at a trial point it counts as a rejected step. */
 typedef ema_status (*fit_lsq_fn)(const double *p, double *r, void *ctx, ema_error *err);
 
+/* Residuals and their Jacobian at p: r [nres], J [nres][npar] row-major,
+ * dr_i / dp_j per unit of p_j (physical, not log).  Same error contract as
+ * fit_lsq_fn. */
+typedef ema_status (*fit_lsq_jac_fn)(const double *p, double *r, double *J, void *ctx,
+                                     ema_error *err);
+
 /* One line of progress text, no newline. */
 typedef void (*fit_progress_fn)(const char *line, void *user);
 
@@ -50,6 +56,7 @@ typedef struct {
     int n_polished;     /* starts run past the screen (all of them without screening) */
     int iterations;     /* LM iterations of the best start */
     long n_evals;       /* residual evaluations over all starts */
+    long n_jac;         /* exact Jacobian evaluations (0 with finite differences) */
     long n_penalised;   /* trial points the residual function refused (rejected steps) */
     int at_bound[64];   /* first 64 parameters: 1 when the optimum sits on a bound */
 } fit_lsq_result;
@@ -69,6 +76,12 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
                        const double *hi, const int *is_log, double *p, fit_lsq_result *res,
                        ema_error *err);
+
+/* Exact derivatives for later runs: df evaluates the residuals and their
+ * Jacobian (with the same ctx as f).  NULL (the default) has GSL take
+ * forward differences of f.  Where df fails at a point f accepted, that
+ * Jacobian falls back to forward differences. */
+void fit_lsq_set_jacobian(fit_lsq *w, fit_lsq_jac_fn df);
 
 void fit_lsq_free(fit_lsq *w);
 

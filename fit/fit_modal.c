@@ -50,6 +50,26 @@ void fit_mac_residual(const double complex *e, const double complex *a, const do
     }
 }
 
+/* With s = a^H W a, t = a^H W e and |e|_W: r = sqrt(w) (e - a t / s) / |e|_W,
+ * so dr = -sqrt(w) (da t / s + a dt / s - a t ds / s^2) / |e|_W with
+ * dt = da^H W e and ds = 2 Re a^H W da. */
+void fit_mac_residual_deriv(const double complex *e, const double complex *a,
+                            const double complex *da, const double *w, int n,
+                            double complex *dr)
+{
+    double ee = sqrt(creal(wdot(e, e, w, n))), s = creal(wdot(a, a, w, n));
+    if (!(ee > 0) || !(s > 0)) {
+        for (int i = 0; i < n; i++)
+            dr[i] = 0;
+        return;
+    }
+    double complex t = wdot(a, e, w, n), dt = wdot(da, e, w, n);
+    double ds = 2 * creal(wdot(a, da, w, n));
+    double complex ca = dt / s - t * ds / (s * s), cd = t / s;
+    for (int i = 0; i < n; i++)
+        dr[i] = -(da[i] * cd + a[i] * ca) * sqrt(w ? w[i] : 1.0) / ee;
+}
+
 fit_pair_params fit_pair_default_params(void)
 {
     fit_pair_params p = {.mac_accept = 0.8, .freq_weight = 0.5};

@@ -27,6 +27,12 @@ double fit_wmac(const double complex *a, const double complex *b, const double *
 void fit_mac_residual(const double complex *e, const double complex *a, const double *w, int n,
                       double complex *r);
 
+/* The derivative of fit_mac_residual(e, a, w, n) along a change da of the
+ * model shape a: dr [n] out.  Zero where the residual is (e or a zero). */
+void fit_mac_residual_deriv(const double complex *e, const double complex *a,
+                            const double complex *da, const double *w, int n,
+                            double complex *dr);
+
 typedef struct {
     double mac_accept;  /* pairs with MAC below this are reported unpaired (0.8) */
     double freq_weight; /* cost = (1 - MAC) + freq_weight * |fa - fe| / fe (0.5) */

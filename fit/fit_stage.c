@@ -49,6 +49,8 @@ json_t *fit_result_json(const fit_calib_result *r, const fit_inputs *in, const m
     json_object_set_new(opt, "best_start", json_integer(r->lsq_first.best_start + 1));
     json_object_set_new(opt, "iterations_last_run", json_integer(r->lsq.iterations));
     json_object_set_new(opt, "evaluations", json_integer(r->n_evals));
+    json_object_set_new(opt, "jacobian_evaluations", json_integer(r->n_jac));
+    json_object_set_new(opt, "jacobian", json_string(r->n_jac > 0 ? "exact" : "finite differences"));
     json_object_set_new(opt, "pairing_rounds", json_integer(r->rounds));
     json_object_set_new(root, "optimizer", opt);
 
