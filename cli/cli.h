@@ -39,6 +39,10 @@ void cli_note(const char *fmt, ...)
  * not a list of at most max finite numbers. */
 int cli_parse_doubles(const char *text, double *out, int max);
 
+/* -j N / --threads N of command cmd: sets the number of threads of this
+ * process (ema_threads_set).  0 or a usage error's exit code. */
+int cli_threads_option(const char *cmd, const char *arg);
+
 /* Print on stdout the text a stage's table function makes for out_dir
  * (fit_stage_table, diag_stage_table); returns an exit code. */
 typedef ema_status (*cli_table_fn)(const char *out_dir, char **text, ema_error *err);

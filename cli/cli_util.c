@@ -5,6 +5,7 @@
 #include <stdlib.h>
 
 #include "cli.h"
+#include "ema_pool.h"
 
 int cli_quiet;
 
@@ -69,4 +70,14 @@ int cli_print_table(cli_table_fn table, const char *out_dir)
         return cli_fail(&err);
     }
     return EMA_EXIT_OK;
+}
+
+int cli_threads_option(const char *cmd, const char *arg)
+{
+    char *end;
+    long n = strtol(arg, &end, 10);
+    if (end == arg || *end || n < 1 || n > 1024)
+        return cli_usage_error(cmd, "-j '%s' is not a thread count 1..1024", arg);
+    ema_threads_set((int)n);
+    return 0;
 }

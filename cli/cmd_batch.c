@@ -25,6 +25,7 @@
 
 #include "atomic_file.h"
 #include "cli.h"
+#include "ema_pool.h"
 #include "json_out.h"
 
 enum { MAX_JOBS = 64 };
@@ -115,7 +116,17 @@ static int session_ran(const job *j)
     return !ema_path_join(log, sizeof log, j->out, "ema.log", NULL) && access(log, R_OK) == 0;
 }
 
-static pid_t start_job(job *j, const char *self)
+/* Threads of each session: the cores shared among the -j sessions that run
+ * at once (at least 1), so that sessions and their fits do not
+ * oversubscribe the machine; EMA_THREADS, when set, wins. */
+static int session_threads(int jobs)
+{
+    int cores = ema_threads();
+    int t = cores / (jobs > 0 ? jobs : 1);
+    return t > 1 ? t : 1;
+}
+
+static pid_t start_job(job *j, const char *self, int threads)
 {
     ema_error err;
     if (ema_mkdir_p(j->out, &err))
@@ -132,6 +143,10 @@ static pid_t start_job(job *j, const char *self)
         dup2(fd, STDERR_FILENO);
         close(fd);
     }
+    char nt[16];
+    snprintf(nt, sizeof nt, "%d", threads);
+    if (ema_threads_env() == 0)
+        setenv("EMA_THREADS", nt, 1);
     char *argv[] = {(char *)self, "run", j->session, "-o", j->out, NULL};
     execv(self, argv);
     fprintf(stderr, "ema: %s: cannot start: %s\n", self, strerror(errno));
@@ -462,7 +477,7 @@ int ema_cmd_batch(int argc, char **argv)
             job *j = &L.items[next++];
             if (j->state != JOB_PENDING)
                 continue;
-            j->pid = start_job(j, self);
+            j->pid = start_job(j, self, session_threads(jobs));
             j->started_s = now_s();
             if (j->pid < 0) {
                 j->state = JOB_FAILED;

@@ -11,7 +11,7 @@
 static void diagnose_usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema diagnose OUT_DIR [--session DIR] [--quiet]\n\n"
+            "usage: ema diagnose OUT_DIR [--session DIR] [-j N] [--quiet]\n\n"
             "Hold out the last accepted repeat of every point (frf_repeats.uff), refit the\n"
             "baseline and every candidate extension (body-split, bilateral-asymmetry,\n"
             "frequency-dependent-damping, leg-flexibility, non-uniform-input) the same way\n"
@@ -21,6 +21,8 @@ static void diagnose_usage(FILE *fp)
             "fails) and prints a table.  Reads fit.json when present.\n\n"
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
             "      --frf-share X  weight of the FRF block against the modal block\n"
+            "  -j, --threads N    threads for independent fits (default: EMA_THREADS, else\n"
+            "                     the machine's cores); results do not depend on it\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -37,6 +39,7 @@ int ema_cmd_diagnose(int argc, char **argv)
         {"session", required_argument, NULL, 's'},
         {"frf-share", required_argument, NULL, 'f'},
         {"quiet", no_argument, NULL, 'q'},
+        {"threads", required_argument, NULL, 'j'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -44,7 +47,7 @@ int ema_cmd_diagnose(int argc, char **argv)
     const char *session = NULL;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "s:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 's':
             session = optarg;
@@ -57,6 +60,10 @@ int ema_cmd_diagnose(int argc, char **argv)
                                        optarg);
             break;
         }
+        case 'j':
+            if (cli_threads_option("diagnose", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'q':
             cli_quiet = 1;
             break;

@@ -11,7 +11,7 @@
 static void fit_usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema fit OUT_DIR [--session DIR] [--starts N] [--quiet]\n\n"
+            "usage: ema fit OUT_DIR [--session DIR] [--starts N] [-j N] [--quiet]\n\n"
             "Calibrate the baseline 11-DOF spider model (paper section 3) against the\n"
             "identified modes (modes.json) and transmissibilities (frf.uff, coherence.uff)\n"
             "in OUT_DIR: frequency, damping, mode shape (MAC residual) and FRF objectives,\n"
@@ -23,6 +23,8 @@ static void fit_usage(FILE *fp)
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
             "      --starts N     optimiser starts, each screened for 10 iterations; the best\n"
             "                     2 run to the end (default 12)\n"
+            "  -j, --threads N    threads for independent fits (default: EMA_THREADS, else\n"
+            "                     the machine's cores); results do not depend on it\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -38,13 +40,14 @@ int ema_cmd_fit(int argc, char **argv)
     static const struct option opts[] = {
         {"session", required_argument, NULL, 's'}, {"starts", required_argument, NULL, 'n'},
         {"quiet", no_argument, NULL, 'q'},         {"help", no_argument, NULL, 'h'},
+        {"threads", required_argument, NULL, 'j'},
         {NULL, 0, NULL, 0},
     };
     fit_stage_params p = fit_stage_default_params();
     const char *session = NULL;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "s:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 's':
             session = optarg;
@@ -57,6 +60,10 @@ int ema_cmd_fit(int argc, char **argv)
             p.calib.lsq.n_starts = (int)n;
             break;
         }
+        case 'j':
+            if (cli_threads_option("fit", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'q':
             cli_quiet = 1;
             break;

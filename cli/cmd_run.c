@@ -23,7 +23,7 @@
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--quiet]\n\n"
+            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [-j N] [--quiet]\n\n"
             "Runs every stage on one recording session: acquire (transmissibilities),\n"
             "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
             "the cause, the gain), report (report.html), each writing\n"
@@ -34,6 +34,8 @@ static void usage(FILE *fp)
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
             "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
+            "  -j, --threads N   threads for independent fits (default: EMA_THREADS, else\n"
+            "                    the machine's cores); results do not depend on it\n"
             "  -q, --quiet       no progress or notes on stderr\n");
 }
 
@@ -134,7 +136,8 @@ int ema_cmd_run(int argc, char **argv)
                                           {"pick", required_argument, NULL, 'p'},
                                           {"drop", required_argument, NULL, 'd'},
                                           {"quiet", no_argument, NULL, 'q'},
-                                          {"json", no_argument, NULL, 'j'},
+                                          {"json", no_argument, NULL, 'J'},
+                                          {"threads", required_argument, NULL, 'j'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_dir = NULL;
@@ -142,7 +145,7 @@ int ema_cmd_run(int argc, char **argv)
     idf_params idp = idf_default_params();
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "o:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "o:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 'o': out_dir = optarg; break;
         case 'p':
@@ -156,7 +159,11 @@ int ema_cmd_run(int argc, char **argv)
                                        optarg);
             break;
         case 'q': cli_quiet = 1; break;
-        case 'j': json_out = 1; break;
+        case 'J': json_out = 1; break;
+        case 'j':
+            if (cli_threads_option("run", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("run", "unknown option");
         }

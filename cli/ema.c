@@ -2,9 +2,11 @@
  * It parses arguments, calls the stage libraries and prints; the
  * numerics live in the libraries. */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "cli.h"
+#include "ema_pool.h"
 
 typedef struct {
     const char *name;
@@ -62,6 +64,11 @@ int main(int argc, char **argv)
     }
     if (i >= argc) {
         usage(stderr);
+        return EMA_EXIT_USAGE;
+    }
+    if (ema_threads_env() < 0) {
+        fprintf(stderr, "ema: EMA_THREADS='%s' is not a thread count 1..1024\n",
+                getenv("EMA_THREADS"));
         return EMA_EXIT_USAGE;
     }
     for (const command *c = commands; c->name; c++)

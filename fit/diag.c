@@ -39,6 +39,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "ema_pool.h"
 #include "fit_io.h"
 #include "fit_stage.h"
 #include "json_out.h"
@@ -133,6 +134,9 @@ typedef struct {
 /* A candidate whose training cost is below this fraction of the baseline's
  * triggers a refit of the baseline from the candidate's nearest baseline. */
 static const double REFIT_COST_RATIO = 0.9;
+/* ... and the refitted baseline replaces the old one when its cost is lower
+ * by more than this fraction (a difference of rounding is no better fit). */
+static const double REFIT_MIN_GAIN = 1e-6;
 
 /* The held-out split and the noise floor. */
 typedef struct {
@@ -424,6 +428,32 @@ static ema_status fit_candidate(model_run *mr, diag_candidate ci, const mdl_mode
     if (mr->st != EMA_OK)
         snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
     return mr->st;
+}
+
+/* The candidates in the order their fits are handed to the threads: the
+ * two-start ones (pedicel, knees) and the widest first, so that the last
+ * task to start is a short one. */
+static const int cand_order[DIAG_NCANDIDATES] = {
+    DIAG_BODY_SPLIT, DIAG_LEG_FLEXIBILITY, DIAG_BILATERAL_ASYMMETRY,
+    DIAG_FREQ_DAMPING, DIAG_NON_UNIFORM_INPUT};
+
+/* Candidate fits as independent tasks: task i fits candidate todo[i] into
+ * out[todo[i]], reading only shared inputs. */
+typedef struct {
+    const int *todo;
+    model_run *out;
+    const mdl_model *from;
+    const fit_inputs *in;
+    const split *s;
+    const fit_data *d;
+    const fit_calib_params *cp;
+} cand_jobs;
+
+static void cand_job(int i, void *user)
+{
+    cand_jobs *j = user;
+    int ci = j->todo[i];
+    fit_candidate(&j->out[ci], (diag_candidate)ci, j->from, j->in, j->s, j->d, j->cp);
 }
 
 /* --- model-free patterns of the identified shapes ----------------------- */
@@ -894,8 +924,14 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         base.r->lsq.n_evals);
 
     cp.lsq.n_starts = p.candidate_starts;
+    int todo[DIAG_NCANDIDATES], ntodo = 0;
+    for (int k = 0; k < DIAG_NCANDIDATES; k++)
+        todo[ntodo++] = cand_order[k];
+    cand_jobs jobs = {.todo = todo, .out = cand, .from = base.m, .in = &in, .s = &s, .d = &d,
+                      .cp = &cp};
+    ema_pool_run(ntodo, cand_job, &jobs);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        if (fit_candidate(&cand[ci], (diag_candidate)ci, base.m, &in, &s, &d, &cp) != EMA_OK)
+        if (cand[ci].st != EMA_OK)
             say(&p, "diagnose: %s: fit failed: %s", cand[ci].name, cand[ci].message);
 
     /* A candidate contains the baseline, so one that fits the training data
@@ -924,7 +960,8 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         cp.lsq.n_starts = p.baseline_starts;
         run_model(&alt, &in, &s, &d, &cp, &aerr);
         cp.lsq.n_starts = p.candidate_starts;
-        if (alt.st == EMA_OK && alt.r->cost < base.r->cost) {
+        /* better by more than rounding: a tie would refit every candidate */
+        if (alt.st == EMA_OK && alt.r->cost < base.r->cost * (1 - REFIT_MIN_GAIN)) {
             say(&p,
                 "diagnose: baseline refitted from the %s fit: cost %.4g (was %.4g), held-out "
                 "error %.4g (%.2f x noise)",
@@ -939,17 +976,25 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
 
     /* a candidate started from the old baseline may now fit worse than the
      * new one it contains: start it again from there and keep the better */
-    for (int ci = 0; ci < DIAG_NCANDIDATES && base_refits; ci++) {
-        if (cand[ci].st == EMA_OK && cand[ci].r->cost < base.r->cost)
-            continue;
-        model_run again = {0};
-        if (fit_candidate(&again, (diag_candidate)ci, base.m, &in, &s, &d, &cp) == EMA_OK &&
-            (cand[ci].st != EMA_OK || again.r->cost < cand[ci].r->cost)) {
-            again.projected = cand[ci].projected;
+    model_run again[DIAG_NCANDIDATES];
+    memset(again, 0, sizeof again);
+    ntodo = 0;
+    for (int k = 0; k < DIAG_NCANDIDATES && base_refits; k++) {
+        int ci = cand_order[k];
+        if (!(cand[ci].st == EMA_OK && cand[ci].r->cost < base.r->cost))
+            todo[ntodo++] = ci;
+    }
+    jobs.out = again;
+    jobs.from = base.m;
+    ema_pool_run(ntodo, cand_job, &jobs);
+    for (int k = 0; k < ntodo; k++) {
+        int ci = todo[k];
+        if (again[ci].st == EMA_OK && (cand[ci].st != EMA_OK || again[ci].r->cost < cand[ci].r->cost)) {
+            again[ci].projected = cand[ci].projected;
             free_run(&cand[ci]);
-            cand[ci] = again;
+            cand[ci] = again[ci];
         } else {
-            free_run(&again);
+            free_run(&again[ci]);
         }
     }
 
