@@ -43,6 +43,8 @@ int ema_threads(void)
     return c >= 1 ? (c > MAX_THREADS ? MAX_THREADS : (int)c) : 1;
 }
 
+int ema_pool_width(void) { return in_task ? 1 : ema_threads(); }
+
 void ema_threads_set(int n)
 {
     atomic_store(&forced, n > 0 ? (n > MAX_THREADS ? MAX_THREADS : n) : 0);

@@ -18,6 +18,10 @@
 /* Threads for the next ema_pool_run calls (>= 1). */
 int ema_threads(void);
 
+/* How many tasks an ema_pool_run called here would run at once: 1 inside
+ * a task, else ema_threads().  For sizing per-thread state. */
+int ema_pool_width(void);
+
 /* Fix the number of threads (n >= 1); 0 goes back to EMA_THREADS / cores. */
 void ema_threads_set(int n);
 

@@ -448,6 +448,42 @@ static void to_log_columns(int nres, int n, const int *is_log, const double *p, 
                 J[(size_t)i * n + j] *= p[j];
 }
 
+/* fit_lsq_clone_fn: a calibration of a copy of the model with the same
+ * data, settings, free parameters and frozen pairing, for one thread. */
+static void *calib_clone(void *ctx, ema_error *err)
+{
+    const fit_calib *c = ctx;
+    mdl_model *m = mdl_copy(c->m, err);
+    if (!m)
+        return NULL;
+    fit_calib *k = fit_calib_create(m, c->d, &c->cp, err);
+    if (!k) {
+        mdl_free(m);
+        return NULL;
+    }
+    memcpy(k->values, c->values, (size_t)c->nparam * sizeof *k->values);
+    k->nfree = c->nfree;
+    memcpy(k->free_index, c->free_index, sizeof k->free_index);
+    memcpy(k->islog, c->islog, sizeof k->islog);
+    memcpy(k->lo, c->lo, sizeof k->lo);
+    memcpy(k->hi, c->hi, sizeof k->hi);
+    memcpy(k->p, c->p, sizeof k->p);
+    memcpy(k->assign, c->assign, sizeof k->assign);
+    memcpy(k->ref_f, c->ref_f, sizeof k->ref_f);
+    memcpy(k->ref_shape, c->ref_shape,
+           ((size_t)c->d->nmode + 1) * (size_t)c->d->npoint * sizeof *k->ref_shape);
+    k->paired = c->paired;
+    return k;
+}
+
+static void calib_unclone(void *copy)
+{
+    fit_calib *k = copy;
+    mdl_model *m = k->m;
+    fit_calib_free(k);
+    mdl_free(m);
+}
+
 /* Residuals over ALL parameters, for the sensitivity screen. */
 typedef struct {
     fit_calib *c;
@@ -628,6 +664,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         return err ? err->code : EMA_ENOMEM;
     if (c->cp.exact_jacobian)
         fit_lsq_set_jacobian(w, lsq_jacobian);
+    fit_lsq_set_parallel(w, calib_clone, calib_unclone);
     double pbest[FIT_MAX_PARAMS];
     int round = 0;
     for (; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
@@ -641,6 +678,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
                 return err ? err->code : EMA_ENOMEM;
             if (c->cp.exact_jacobian)
                 fit_lsq_set_jacobian(w, lsq_jacobian);
+            fit_lsq_set_parallel(w, calib_clone, calib_unclone);
         }
         st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
                          err);

@@ -14,13 +14,24 @@
  * ln p0 +- ln(start_spread), clipped into the box.  The best end point wins;
  * the number of starts reaching it is reported because several distinct
  * minima of similar cost are an identifiability warning.
+ *
+ * Starts are independent, so they run on the thread pool (common/ema_pool)
+ * when the caller can copy its residual context (fit_lsq_set_parallel):
+ * each concurrent start has a slot (its own GSL workspace, buffers and
+ * context copy), start points are drawn before any start runs, each start
+ * writes only its own row of results, and every choice between starts
+ * (which go on past the screen, which is best) is made afterwards in start
+ * order; so the result is the same, bit for bit, for any number of threads.
  */
 #include "fit_lsq.h"
+
+#include "ema_pool.h"
 
 #include <gsl/gsl_blas.h>
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_multifit_nlinear.h>
 #include <gsl/gsl_qrng.h>
+#include <pthread.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -34,31 +45,48 @@ static const double PENALTY = 1e4;
  * bound (a loss factor at its neutral 0) would have zero gradient there. */
 static const double START_EDGE = 0.02;
 
+/* What one concurrently running start owns. */
+typedef struct {
+    fit_lsq *w;
+    void *ctx;           /* the caller's context (slot 0) or a copy of it */
+    gsl_multifit_nlinear_workspace *ws;
+    gsl_vector *u0, *fx, *fwork;
+    double *p, *rbuf, *jbuf, *dpdu;
+    ema_error err;
+    ema_status fstatus;
+    int first_eval;      /* 1 until a start's initial point has been evaluated */
+    int busy;
+    long n_evals, n_penalised, n_jac;
+} lsq_slot;
+
 struct fit_lsq {
     int npar, nres;
     fit_lsq_params pp;
-    gsl_multifit_nlinear_workspace *ws;
     gsl_qrng *qrng;
-    gsl_vector *u0;
-    double *p, *lnlo, *lnw, *q;
-    int *islog; /* [npar] 1: the box is in ln p, 0: in p (may be zero or negative) */
+    double *lnlo, *lnw, *q;
+    int *islog;   /* [npar] 1: the box is in ln p, 0: in p (may be zero or negative) */
     double *cost; /* [n_starts] end cost of each start, INFINITY when failed */
-    double *u_end; /* [n_starts][npar] where each start's screen ended (tanh-mapped) */
+    double *u_start; /* [n_starts][npar] where each start begins (tanh-mapped) */
+    double *u_end; /* [n_starts][npar] where each start's last phase ended */
     int *iters;    /* [n_starts] iterations so far */
     int *done;     /* [n_starts] 1 when the start converged or failed */
-    int *taken;    /* [n_starts] 1 once the start was picked for polishing */
-    double *rbuf; /* [nres]: GSL may hand over strided vectors (Jacobian columns) */
-    fit_lsq_jac_fn df;  /* exact Jacobian, or NULL */
-    double *jbuf;       /* [nres][npar] when df is set and GSL's J is strided */
-    gsl_vector *fx;     /* [nres] f at the point of a fallback Jacobian */
-    gsl_vector *fwork;  /* [nres] its workspace */
+    int *gstat;    /* [n_starts] GSL status of its last phase */
+    ema_error *serr; /* [n_starts] why a start failed */
+    long *s_count;   /* [n_starts][3] evaluations, penalised points, Jacobians of each start */
+    int nslot, slot_cap;
+    lsq_slot *slot;  /* [slot_cap]; slot 0 uses the caller's context */
+    pthread_mutex_t lock;
+    pthread_cond_t freed;
+    fit_lsq_jac_fn df;
+    fit_lsq_clone_fn clone;
+    fit_lsq_unclone_fn unclone;
     /* the current call */
     fit_lsq_fn f;
     void *ctx;
-    ema_error *err;
-    ema_status fstatus;
-    int first_eval;     /* 1 until a start's initial point has been evaluated */
-    long n_evals, n_penalised, n_jac;
+    /* the current phase: starts list[k] run budget[s] more iterations from
+     * u_start (first phase) or u_end */
+    const int *list;
+    int from_end, budget;
 };
 
 fit_lsq_params fit_lsq_default_params(void)
@@ -124,32 +152,33 @@ static double p_to_u(const fit_lsq *w, int j, double p, double edge)
 
 static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
 {
-    fit_lsq *w = params;
-    u_to_p(w, u, w->p);
-    w->n_evals++;
-    ema_status st = w->f(w->p, w->rbuf, w->ctx, w->err);
+    lsq_slot *sl = params;
+    fit_lsq *w = sl->w;
+    u_to_p(w, u, sl->p);
+    sl->n_evals++;
+    ema_status st = w->f(sl->p, sl->rbuf, sl->ctx, &sl->err);
     if (st == EMA_OK) {
         for (int i = 0; i < w->nres; i++) {
-            gsl_vector_set(r, (size_t)i, w->rbuf[i]);
-            if (!isfinite(w->rbuf[i])) {
-                st = ema_error_set(w->err, EMA_ENUMERIC, NULL, 0,
+            gsl_vector_set(r, (size_t)i, sl->rbuf[i]);
+            if (!isfinite(sl->rbuf[i])) {
+                st = ema_error_set(&sl->err, EMA_ENUMERIC, NULL, 0,
                                    "residual %d is not finite", i);
                 break;
             }
         }
     }
-    if (st != EMA_OK && !w->first_eval) {
+    if (st != EMA_OK && !sl->first_eval) {
         /* a trial point the model cannot evaluate (an eigenvalue iteration
          * that does not converge, say): a large residual makes the trust
          * region reject the step and shrink, instead of ending the start */
         for (int i = 0; i < w->nres; i++)
             gsl_vector_set(r, (size_t)i, PENALTY);
-        w->n_penalised++;
+        sl->n_penalised++;
         return GSL_SUCCESS;
     }
-    w->first_eval = 0;
+    sl->first_eval = 0;
     if (st != EMA_OK) {
-        w->fstatus = st;
+        sl->fstatus = st;
         return GSL_EBADFUNC;
     }
     return GSL_SUCCESS;
@@ -159,13 +188,14 @@ static int gsl_residual(const gsl_vector *u, void *params, gsl_vector *r)
  * dp_j/du_j (the tanh box map, and p itself for a log-scale parameter). */
 static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
 {
-    fit_lsq *w = params;
-    u_to_p(w, u, w->p);
+    lsq_slot *sl = params;
+    fit_lsq *w = sl->w;
+    u_to_p(w, u, sl->p);
     int np = w->npar;
-    double *jd = J->tda == (size_t)np ? J->data : w->jbuf;
-    w->n_jac++;
+    double *jd = J->tda == (size_t)np ? J->data : sl->jbuf;
+    sl->n_jac++;
     ema_error jerr;
-    ema_status st = w->df(w->p, w->rbuf, jd, w->ctx, &jerr);
+    ema_status st = w->df(sl->p, sl->rbuf, jd, sl->ctx, &jerr);
     for (int i = 0; st == EMA_OK && i < w->nres * np; i++)
         if (!isfinite(jd[i]))
             st = EMA_ENUMERIC;
@@ -173,20 +203,23 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
         /* a point f evaluated but df could not (a repeated eigenvalue has
          * no shape derivative): forward differences of f there */
         gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual, .df = NULL, .fvv = NULL,
-                                        .n = (size_t)w->nres, .p = (size_t)np, .params = w};
-        int gs = gsl_residual(u, w, w->fx);
+                                        .n = (size_t)w->nres, .p = (size_t)np, .params = sl};
+        int gs = gsl_residual(u, sl, sl->fx);
         if (gs != GSL_SUCCESS)
             return gs;
         return gsl_multifit_nlinear_df(GSL_SQRT_DBL_EPSILON, GSL_MULTIFIT_NLINEAR_FWDIFF, u,
-                                       NULL, &fdf, w->fx, J, w->fwork);
+                                       NULL, &fdf, sl->fx, J, sl->fwork);
     }
     for (int j = 0; j < np; j++) {
         double t = tanh(gsl_vector_get(u, (size_t)j));
-        double dpdu = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? w->p[j] : 1.0);
-        for (int i = 0; i < w->nres; i++)
-            jd[(size_t)i * np + j] *= dpdu;
+        sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
     }
-    if (jd == w->jbuf)
+    for (int i = 0; i < w->nres; i++) {
+        double *row = jd + (size_t)i * np;
+        for (int j = 0; j < np; j++)
+            row[j] *= sl->dpdu[j];
+    }
+    if (jd == sl->jbuf)
         for (int i = 0; i < w->nres; i++)
             for (int j = 0; j < np; j++)
                 gsl_matrix_set(J, (size_t)i, (size_t)j, jd[(size_t)i * np + j]);
@@ -194,6 +227,45 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
 }
 
 void fit_lsq_set_jacobian(fit_lsq *w, fit_lsq_jac_fn df) { w->df = df; }
+
+void fit_lsq_set_parallel(fit_lsq *w, fit_lsq_clone_fn clone, fit_lsq_unclone_fn unclone)
+{
+    w->clone = clone;
+    w->unclone = unclone;
+}
+
+static void slot_clear(fit_lsq *w, lsq_slot *sl, int own_ctx)
+{
+    if (sl->ws)
+        gsl_multifit_nlinear_free(sl->ws);
+    if (sl->u0)
+        gsl_vector_free(sl->u0);
+    if (sl->fx)
+        gsl_vector_free(sl->fx);
+    if (sl->fwork)
+        gsl_vector_free(sl->fwork);
+    free(sl->p), free(sl->rbuf), free(sl->jbuf), free(sl->dpdu);
+    if (own_ctx && sl->ctx && w->unclone)
+        w->unclone(sl->ctx);
+    memset(sl, 0, sizeof *sl);
+}
+
+static int slot_init(fit_lsq *w, lsq_slot *sl)
+{
+    size_t n = (size_t)w->nres, p = (size_t)w->npar;
+    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
+    fp.solver = gsl_multifit_nlinear_solver_cholesky;
+    sl->w = w;
+    sl->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
+    sl->u0 = gsl_vector_alloc(p);
+    sl->fx = gsl_vector_alloc(n);
+    sl->fwork = gsl_vector_alloc(n);
+    sl->p = malloc(p * sizeof *sl->p);
+    sl->rbuf = malloc(n * sizeof *sl->rbuf);
+    sl->jbuf = malloc(n * p * sizeof *sl->jbuf);
+    sl->dpdu = malloc(p * sizeof *sl->dpdu);
+    return sl->ws && sl->u0 && sl->fx && sl->fwork && sl->p && sl->rbuf && sl->jbuf && sl->dpdu;
+}
 
 fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
 {
@@ -214,28 +286,31 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
     w->pp = pp ? *pp : fit_lsq_default_params();
     if (w->pp.n_starts < 1)
         w->pp.n_starts = 1;
-    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
-    fp.solver = gsl_multifit_nlinear_solver_cholesky;
-    w->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, (size_t)nres,
-                                       (size_t)npar);
+    pthread_mutex_init(&w->lock, NULL);
+    pthread_cond_init(&w->freed, NULL);
+    size_t ns = (size_t)w->pp.n_starts;
+    w->slot_cap = 1;
+    w->slot = calloc(1, sizeof *w->slot);
     w->qrng = gsl_qrng_alloc(npar <= 40 ? gsl_qrng_sobol : gsl_qrng_halton, (unsigned)npar);
-    w->u0 = gsl_vector_alloc((size_t)npar);
-    w->p = malloc((size_t)npar * sizeof *w->p);
     w->lnlo = malloc((size_t)npar * sizeof *w->lnlo);
     w->lnw = malloc((size_t)npar * sizeof *w->lnw);
     w->q = malloc((size_t)npar * sizeof *w->q);
     w->islog = malloc((size_t)npar * sizeof *w->islog);
-    w->rbuf = malloc((size_t)nres * sizeof *w->rbuf);
-    w->jbuf = malloc((size_t)nres * npar * sizeof *w->jbuf);
-    w->fx = gsl_vector_alloc((size_t)nres);
-    w->fwork = gsl_vector_alloc((size_t)nres);
-    size_t ns = (size_t)w->pp.n_starts;
     w->cost = malloc(ns * sizeof *w->cost);
+    w->u_start = malloc(ns * (size_t)npar * sizeof *w->u_start);
     w->u_end = malloc(ns * (size_t)npar * sizeof *w->u_end);
     w->iters = malloc(ns * sizeof *w->iters);
     w->done = malloc(ns * sizeof *w->done);
-    w->taken = malloc(ns * sizeof *w->taken);
-    if (!w->cost || !w->u_end || !w->iters || !w->done || !w->taken || !w->ws || !w->qrng || !w->u0 || !w->p || !w->lnlo || !w->lnw || !w->q || !w->rbuf || !w->islog || !w->jbuf || !w->fx || !w->fwork) {
+    w->gstat = malloc(ns * sizeof *w->gstat);
+    w->serr = malloc(ns * sizeof *w->serr);
+    w->s_count = malloc(ns * 3 * sizeof *w->s_count);
+    int ok = w->slot && w->qrng && w->lnlo && w->lnw && w->q && w->islog && w->cost &&
+             w->u_start && w->u_end && w->iters && w->done && w->gstat && w->serr && w->s_count;
+    if (ok) {
+        w->nslot = 1;
+        ok = slot_init(w, &w->slot[0]);
+    }
+    if (!ok) {
         fit_lsq_free(w);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %d x %d least squares",
                       nres, npar);
@@ -248,53 +323,142 @@ void fit_lsq_free(fit_lsq *w)
 {
     if (!w)
         return;
-    if (w->ws)
-        gsl_multifit_nlinear_free(w->ws);
+    for (int k = 0; k < w->nslot; k++)
+        slot_clear(w, &w->slot[k], k > 0);
+    free(w->slot);
     if (w->qrng)
         gsl_qrng_free(w->qrng);
-    if (w->u0)
-        gsl_vector_free(w->u0);
-    if (w->fx)
-        gsl_vector_free(w->fx);
-    if (w->fwork)
-        gsl_vector_free(w->fwork);
-    free(w->jbuf);
-    free(w->p), free(w->lnlo), free(w->lnw), free(w->q), free(w->rbuf), free(w->cost), free(w->islog);
-    free(w->u_end), free(w->iters), free(w->done), free(w->taken);
+    free(w->lnlo), free(w->lnw), free(w->q), free(w->islog), free(w->cost), free(w->u_start);
+    free(w->u_end), free(w->iters), free(w->done), free(w->gstat), free(w->serr), free(w->s_count);
+    pthread_mutex_destroy(&w->lock);
+    pthread_cond_destroy(&w->freed);
     free(w);
 }
 
-/* Run start s from w->u0 for at most n iterations: its cost (INFINITY when
- * it failed), where it ended and its iteration count go into w; the first
- * failure's message into first_err.  Returns GSL's status. */
-static int iterate(fit_lsq *w, int s, gsl_multifit_nlinear_fdf *fdf, int n, ema_error *first_err)
+/* Slots for n concurrent starts (at most the pool's width; copies of the
+ * caller's context, made now, before any start runs, for slots past the
+ * first).  Fewer when a copy cannot be made: the starts then share them. */
+static void slots_for(fit_lsq *w, int n)
 {
-    w->fstatus = EMA_OK;
-    w->first_eval = 1;
+    int want = ema_pool_width();
+    if (want > n)
+        want = n;
+    if (!w->clone)
+        want = 1;
+    /* the caller's context may have changed since the copies were made */
+    for (int k = 1; k < w->nslot; k++)
+        slot_clear(w, &w->slot[k], 1);
+    w->nslot = 1;
+    w->slot[0].ctx = w->ctx;
+    if (want > w->slot_cap) {
+        lsq_slot *ns = realloc(w->slot, (size_t)want * sizeof *ns);
+        if (!ns)
+            return;
+        memset(ns + w->slot_cap, 0, (size_t)(want - w->slot_cap) * sizeof *ns);
+        w->slot = ns;
+        w->slot_cap = want;
+    }
+    while (w->nslot < want) {
+        lsq_slot *sl = &w->slot[w->nslot];
+        ema_error cerr;
+        if (!slot_init(w, sl) || !(sl->ctx = w->clone(w->ctx, &cerr))) {
+            slot_clear(w, sl, 0);
+            break;
+        }
+        w->nslot++;
+    }
+}
+
+static lsq_slot *slot_take(fit_lsq *w)
+{
+    pthread_mutex_lock(&w->lock);
+    lsq_slot *sl = NULL;
+    for (;;) {
+        for (int k = 0; k < w->nslot && !sl; k++)
+            if (!w->slot[k].busy)
+                sl = &w->slot[k];
+        if (sl)
+            break;
+        /* fewer slots than threads (a context copy failed): wait for one */
+        pthread_cond_wait(&w->freed, &w->lock);
+    }
+    sl->busy = 1;
+    pthread_mutex_unlock(&w->lock);
+    return sl;
+}
+
+static void slot_give(fit_lsq *w, lsq_slot *sl)
+{
+    pthread_mutex_lock(&w->lock);
+    sl->busy = 0;
+    pthread_cond_signal(&w->freed);
+    pthread_mutex_unlock(&w->lock);
+}
+
+/* Run start s on slot sl for at most n iterations from sl->u0: its cost
+ * (INFINITY when it failed), where it ended, its iteration count, GSL's
+ * status and its failure message go into row s. */
+static void iterate(fit_lsq *w, lsq_slot *sl, int s, int n)
+{
+    sl->fstatus = EMA_OK;
+    sl->first_eval = 1;
+    ema_error_clear(&sl->err);
     w->cost[s] = INFINITY;
-    int info = 0, gs = gsl_multifit_nlinear_init(w->u0, fdf, w->ws);
+    gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual,
+                                    .df = w->df ? gsl_jacobian : NULL,
+                                    .fvv = NULL,
+                                    .n = (size_t)w->nres,
+                                    .p = (size_t)w->npar,
+                                    .params = sl};
+    int info = 0, gs = gsl_multifit_nlinear_init(sl->u0, &fdf, sl->ws);
     if (gs == GSL_SUCCESS)
         gs = gsl_multifit_nlinear_driver((size_t)n, w->pp.xtol, w->pp.gtol, w->pp.ftol, NULL,
-                                         NULL, &info, w->ws);
-    if (w->fstatus != EMA_OK || (gs != GSL_SUCCESS && gs != GSL_EMAXITER && gs != GSL_ENOPROG)) {
-        if (first_err->code == EMA_OK) {
-            if (w->fstatus != EMA_OK && w->err)
-                *first_err = *w->err;
+                                         NULL, &info, sl->ws);
+    if (sl->fstatus != EMA_OK || (gs != GSL_SUCCESS && gs != GSL_EMAXITER && gs != GSL_ENOPROG)) {
+        if (w->serr[s].code == EMA_OK) {
+            if (sl->fstatus != EMA_OK)
+                w->serr[s] = sl->err;
             else
-                ema_error_set(first_err, EMA_ENUMERIC, NULL, 0, "least squares: %s",
+                ema_error_set(&w->serr[s], EMA_ENUMERIC, NULL, 0, "least squares: %s",
                               gsl_strerror(gs));
         }
-        return gs == GSL_SUCCESS ? GSL_EBADFUNC : gs;
+        w->gstat[s] = gs == GSL_SUCCESS ? GSL_EBADFUNC : gs;
+        return;
     }
-    gsl_vector *r = gsl_multifit_nlinear_residual(w->ws);
+    gsl_vector *r = gsl_multifit_nlinear_residual(sl->ws);
     double cost;
     gsl_blas_ddot(r, r, &cost);
     w->cost[s] = cost;
-    w->iters[s] += (int)gsl_multifit_nlinear_niter(w->ws);
-    const gsl_vector *u = gsl_multifit_nlinear_position(w->ws);
+    w->iters[s] += (int)gsl_multifit_nlinear_niter(sl->ws);
+    const gsl_vector *u = gsl_multifit_nlinear_position(sl->ws);
     for (int j = 0; j < w->npar; j++)
         w->u_end[(size_t)s * w->npar + j] = gsl_vector_get(u, (size_t)j);
-    return gs;
+    w->gstat[s] = gs;
+}
+
+static void phase_task(int k, void *user)
+{
+    fit_lsq *w = user;
+    int s = w->list[k];
+    lsq_slot *sl = slot_take(w);
+    const double *u = (w->from_end ? w->u_end : w->u_start) + (size_t)s * w->npar;
+    for (int j = 0; j < w->npar; j++)
+        gsl_vector_set(sl->u0, (size_t)j, u[j]);
+    long e0 = sl->n_evals, p0 = sl->n_penalised, j0 = sl->n_jac;
+    iterate(w, sl, s, w->from_end ? w->pp.max_iter - w->iters[s] : w->budget);
+    w->s_count[3 * s] += sl->n_evals - e0;
+    w->s_count[3 * s + 1] += sl->n_penalised - p0;
+    w->s_count[3 * s + 2] += sl->n_jac - j0;
+    slot_give(w, sl);
+}
+
+/* Starts list[n] on the pool. */
+static void run_phase(fit_lsq *w, const int *list, int n, int from_end)
+{
+    w->list = list;
+    w->from_end = from_end;
+    slots_for(w, n);
+    ema_pool_run(n, phase_task, w);
 }
 
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
@@ -317,29 +481,18 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     res->best_start = -1;
     w->f = f;
     w->ctx = ctx;
-    w->err = err;
-    w->n_evals = 0;
-    w->n_penalised = 0;
-    w->n_jac = 0;
     for (int j = 0; j < w->npar; j++) {
         w->lnlo[j] = fwd(w, j, lo[j]);
         w->lnw[j] = fwd(w, j, hi[j]) - w->lnlo[j];
     }
-    gsl_qrng_init(w->qrng);
-    gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
-    gsl_multifit_nlinear_fdf fdf = {.f = gsl_residual,
-                                    .df = w->df ? gsl_jacobian : NULL,
-                                    .fvv = NULL,
-                                    .n = (size_t)w->nres,
-                                    .p = (size_t)w->npar,
-                                    .params = w};
-    ema_error first_err;
-    ema_error_clear(&first_err);
     int ns = w->pp.n_starts;
     int screening = w->pp.n_polish > 0 && w->pp.n_polish < ns && w->pp.screen_iter > 0 &&
                     w->pp.screen_iter < w->pp.max_iter;
-    int budget = screening ? w->pp.screen_iter : w->pp.max_iter;
+    w->budget = screening ? w->pp.screen_iter : w->pp.max_iter;
     double spread = log(w->pp.start_spread > 1 ? w->pp.start_spread : 1.0);
+    gsl_qrng_init(w->qrng);
+    gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
+    int list[ns > 0 ? ns : 1];
     for (int s = 0; s < ns; s++) {
         if (s > 0)
             gsl_qrng_get(w->qrng, w->q);
@@ -350,13 +503,18 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             double lp = fwd(w, j, p0[j]) + (s > 0 ? sp * (2 * w->q[j] - 1) : 0.0);
             double plo = w->lnlo[j], phi = w->lnlo[j] + w->lnw[j];
             lp = lp < plo ? plo : lp > phi ? phi : lp;
-            gsl_vector_set(w->u0, (size_t)j, p_to_u(w, j, back(w, j, lp), START_EDGE));
+            w->u_start[(size_t)s * w->npar + j] = p_to_u(w, j, back(w, j, lp), START_EDGE);
         }
         w->iters[s] = 0;
-        w->taken[s] = 0;
+        w->s_count[3 * s] = w->s_count[3 * s + 1] = w->s_count[3 * s + 2] = 0;
+        ema_error_clear(&w->serr[s]);
+        list[s] = s;
+    }
+    long evals = 0, pen = 0, jac = 0;
+    run_phase(w, list, ns, 0);
+    for (int s = 0; s < ns; s++) {
         res->n_starts++;
-        int gs = iterate(w, s, &fdf, budget, &first_err);
-        w->done[s] = w->cost[s] == INFINITY || !screening || gs != GSL_EMAXITER;
+        w->done[s] = w->cost[s] == INFINITY || !screening || w->gstat[s] != GSL_EMAXITER;
         if (w->cost[s] == INFINITY)
             say(w, "start %d/%d failed", s + 1, ns);
         else if (!w->done[s])
@@ -366,20 +524,30 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             say(w, "start %d/%d: cost %.6g after %d iterations", s + 1, ns, w->cost[s],
                 w->iters[s]);
     }
-    /* the n_polish lowest costs go on (a converged one is already final) */
+    /* the n_polish lowest costs go on (a converged one is already final),
+     * chosen from the screen's costs, in order of them */
+    int pick[ns > 0 ? ns : 1], npick = 0, taken[ns > 0 ? ns : 1];
+    memset(taken, 0, sizeof taken);
     for (int k = 0; k < (screening ? w->pp.n_polish : ns); k++) {
         int s = -1;
         for (int t = 0; t < ns; t++)
-            if (w->cost[t] < INFINITY && !w->taken[t] && (s < 0 || w->cost[t] < w->cost[s]))
+            if (w->cost[t] < INFINITY && !taken[t] && (s < 0 || w->cost[t] < w->cost[s]))
                 s = t;
         if (s < 0)
             break;
+        taken[s] = 1;
+        pick[npick++] = s;
+    }
+    int nrun = 0;
+    for (int k = 0; k < npick; k++)
+        if (!w->done[pick[k]])
+            list[nrun++] = pick[k];
+    if (nrun > 0)
+        run_phase(w, list, nrun, 1);
+    for (int k = 0; k < npick; k++) {
+        int s = pick[k];
         res->n_polished++;
-        w->taken[s] = 1;
         if (!w->done[s]) {
-            for (int j = 0; j < w->npar; j++)
-                gsl_vector_set(w->u0, (size_t)j, w->u_end[(size_t)s * w->npar + j]);
-            iterate(w, s, &fdf, w->pp.max_iter - w->iters[s], &first_err);
             if (w->cost[s] == INFINITY)
                 say(w, "start %d/%d failed", s + 1, ns);
             else
@@ -390,23 +558,32 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
             res->cost = w->cost[s];
             res->best_start = s;
             res->iterations = w->iters[s];
+            gsl_vector *u0 = w->slot[0].u0;
             for (int j = 0; j < w->npar; j++)
-                gsl_vector_set(w->u0, (size_t)j, w->u_end[(size_t)s * w->npar + j]);
-            u_to_p(w, w->u0, p);
+                gsl_vector_set(u0, (size_t)j, w->u_end[(size_t)s * w->npar + j]);
+            u_to_p(w, u0, p);
         }
     }
+    for (int s = 0; s < ns; s++)
+        evals += w->s_count[3 * s], pen += w->s_count[3 * s + 1], jac += w->s_count[3 * s + 2];
     for (int s = 0; s < ns; s++)
         res->n_failed += w->cost[s] == INFINITY;
     if (res->best_start >= 0)
         say(w, "best: start %d/%d, cost %.6g (%d of %d starts run to the end)",
             res->best_start + 1, ns, res->cost, res->n_polished, ns);
-    res->n_evals = w->n_evals;
-    res->n_penalised = w->n_penalised;
-    res->n_jac = w->n_jac;
+    res->n_evals = evals;
+    res->n_penalised = pen;
+    res->n_jac = jac;
     if (res->best_start < 0) {
+        /* the failure of the first start that failed */
+        ema_error first;
+        ema_error_clear(&first);
+        for (int s = 0; s < ns && first.code == EMA_OK; s++)
+            if (w->serr[s].code != EMA_OK)
+                first = w->serr[s];
         if (err)
-            *err = first_err;
-        return first_err.code ? first_err.code : EMA_ENUMERIC;
+            *err = first;
+        return first.code ? first.code : EMA_ENUMERIC;
     }
     ema_error_clear(err);
     for (int s = 0; s < w->pp.n_starts; s++)

@@ -83,6 +83,17 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
  * Jacobian falls back to forward differences. */
 void fit_lsq_set_jacobian(fit_lsq *w, fit_lsq_jac_fn df);
 
+/* Starts on several threads (common/ema_pool): clone makes a private copy
+ * of the residual context for one thread (NULL with err set when it
+ * cannot; the starts then share fewer copies), unclone frees one.  Copies
+ * are made at the start of each phase of fit_lsq_run from the context as it
+ * is then, and must compute exactly what the original does.  Without them
+ * (the default) the starts run one after another on the caller's context.
+ * The result does not depend on the number of threads. */
+typedef void *(*fit_lsq_clone_fn)(void *ctx, ema_error *err);
+typedef void (*fit_lsq_unclone_fn)(void *copy);
+void fit_lsq_set_parallel(fit_lsq *w, fit_lsq_clone_fn clone, fit_lsq_unclone_fn unclone);
+
 void fit_lsq_free(fit_lsq *w);
 
 /* Jacobian of r with respect to ln p (p itself where is_log[j] == 0; is_log
