@@ -144,7 +144,7 @@ static int delete_each(json_t *root, json_t *node, key_path *kp, const char *pat
         json_object_del(follow(copy, kp, kp->depth), key);
         ema_error err;
         idf_modes_file *m = NULL;
-        ema_json_guard g = {0, ""};
+        ema_json_guard g = {0};
         ema_status st = ema_json_write(copy, &g, path, &err);
         if (!st)
             st = idf_modes_read(path, &m, &err);
@@ -229,7 +229,7 @@ static void test_bad_values(const char *dir, uint64_t *rng)
         json_t *v = json_loads(cases[k].json, JSON_DECODE_ANY, NULL);
         json_t *obj = cases[k].sub ? json_array_get(json_object_get(root, cases[k].key), 1) : root;
         json_object_set_new(obj, cases[k].sub ? cases[k].sub : cases[k].key, v);
-        ema_json_guard g = {0, ""};
+        ema_json_guard g = {0};
         idf_modes_file *back = NULL;
         ema_status st = ema_json_write(root, &g, p, &err);
         if (!st)
