@@ -2,11 +2,16 @@
  *
  * usage: bench_fit SESSION_DIR [RUNS]
  * Runs acquire and identify once into a scratch folder, then the fit stage
- * and the diagnose stage RUNS times each (default 3) in this process and
- * prints the median wall and CPU time of each and the peak resident set
- * size.  CPU time is printed beside wall time because on a shared machine
- * the wall time also measures the neighbours.
+ * and the diagnose stage RUNS times each (default 3) in this process, on
+ * one thread and on every core, and prints the median wall and CPU time of
+ * each and the peak resident set size.  CPU time is printed beside wall
+ * time because on a shared machine the wall time also measures the
+ * neighbours.  Then one fit with finite-difference Jacobians (the code
+ * before exact derivatives) against one with exact ones: residual and
+ * Jacobian evaluations per fit, CPU time per evaluation and the cost
+ * each reaches.
  */
+#include <jansson.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,6 +20,7 @@
 #include <unistd.h>
 
 #include "acq_stage.h"
+#include "ema_pool.h"
 #include "diag.h"
 #include "fit_stage.h"
 #include "identify.h"
@@ -79,30 +85,64 @@ int main(int argc, char **argv)
         fprintf(stderr, "bench_fit: %s:%ld: %s\n", err.file, err.line, err.message);
         return 1;
     }
-    double wf[MAX_RUNS], cf[MAX_RUNS], wd[MAX_RUNS], cd[MAX_RUNS];
-    fit_stage_params fp = fit_stage_default_params();
-    diag_params dp = diag_default_params();
-    for (int r = 0; r < runs; r++) {
-        double w0 = now_s(), c0 = cpu_s();
+    const char *name = strrchr(argv[1], '/');
+    name = name && name[1] ? name + 1 : argv[1];
+    int cores = ema_threads();
+    int tcount[2] = {1, cores};
+    for (int ti = 0; ti < (cores > 1 ? 2 : 1); ti++) {
+        ema_threads_set(tcount[ti]);
+        double wf[MAX_RUNS], cf[MAX_RUNS], wd[MAX_RUNS], cd[MAX_RUNS];
+        fit_stage_params fp = fit_stage_default_params();
+        diag_params dp = diag_default_params();
+        for (int r = 0; r < runs; r++) {
+            double w0 = now_s(), c0 = cpu_s();
+            if (fit_stage_run(out, NULL, &fp, &err) != EMA_OK) {
+                fprintf(stderr, "bench_fit: fit: %s\n", err.message);
+                return 1;
+            }
+            wf[r] = now_s() - w0, cf[r] = cpu_s() - c0;
+            w0 = now_s(), c0 = cpu_s();
+            if (diag_stage_run(out, NULL, &dp, &err) != EMA_OK) {
+                fprintf(stderr, "bench_fit: diagnose: %s\n", err.message);
+                return 1;
+            }
+            wd[r] = now_s() - w0, cd[r] = cpu_s() - c0;
+        }
+        printf("fit %s, %d thread%s: median %.2f s wall, %.2f s cpu (%d runs, %d modes)\n", name,
+               tcount[ti], tcount[ti] > 1 ? "s" : "", median(wf, runs), median(cf, runs), runs,
+               nmode);
+        printf("diagnose %s, %d thread%s: median %.2f s wall, %.2f s cpu (%d runs, 5 "
+               "candidates)\n",
+               name, tcount[ti], tcount[ti] > 1 ? "s" : "", median(wd, runs), median(cd, runs),
+               runs);
+    }
+    printf("fit+diagnose peak %.0f MB\n", peak_mb());
+
+    /* evaluations: finite differences (before) against exact derivatives */
+    ema_threads_set(1);
+    char fjson[4200];
+    snprintf(fjson, sizeof fjson, "%s/fit.json", out);
+    for (int exact = 0; exact <= 1; exact++) {
+        fit_stage_params fp = fit_stage_default_params();
+        fp.calib.exact_jacobian = exact;
+        double c0 = cpu_s();
         if (fit_stage_run(out, NULL, &fp, &err) != EMA_OK) {
             fprintf(stderr, "bench_fit: fit: %s\n", err.message);
             return 1;
         }
-        wf[r] = now_s() - w0, cf[r] = cpu_s() - c0;
-        w0 = now_s(), c0 = cpu_s();
-        if (diag_stage_run(out, NULL, &dp, &err) != EMA_OK) {
-            fprintf(stderr, "bench_fit: diagnose: %s\n", err.message);
-            return 1;
-        }
-        wd[r] = now_s() - w0, cd[r] = cpu_s() - c0;
+        double c = cpu_s() - c0;
+        json_error_t je;
+        json_t *root = json_load_file(fjson, 0, &je);
+        json_t *opt = json_object_get(root, "optimizer");
+        long ne = (long)json_integer_value(json_object_get(opt, "evaluations"));
+        long nj = (long)json_integer_value(json_object_get(opt, "jacobian_evaluations"));
+        double cost = json_real_value(json_object_get(json_object_get(root, "objective"), "cost"));
+        json_decref(root);
+        printf("fit %s, %s Jacobian: %ld residual + %ld Jacobian evaluations, %.2f s cpu, "
+               "%.2f ms cpu per evaluation (Jacobians included), cost %.10g\n",
+               name, exact ? "exact" : "finite-difference", ne, nj, c,
+               1e3 * c / (double)(ne + nj > 0 ? ne + nj : 1), cost);
     }
-    const char *name = strrchr(argv[1], '/');
-    name = name && name[1] ? name + 1 : argv[1];
-    printf("fit %s: median %.2f s wall, %.2f s cpu (%d runs, %d modes)\n", name,
-           median(wf, runs), median(cf, runs), runs, nmode);
-    printf("diagnose %s: median %.2f s wall, %.2f s cpu (%d runs, 5 candidates)\n", name,
-           median(wd, runs), median(cd, runs), runs);
-    printf("fit+diagnose peak %.0f MB\n", peak_mb());
     char cmd[256];
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", out);
     return system(cmd) == 0 ? 0 : 1;
