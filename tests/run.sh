@@ -11,6 +11,13 @@ build=${1:-build}
 logs="$build/test-logs"
 mkdir -p "$logs"
 jobs=${EMA_TEST_JOBS:-$(nproc 2>/dev/null || echo 1)}
+# the test programs already share the cores: each `ema` they start gets
+# cores / jobs threads for its fits (results do not depend on it)
+if [ -z "${EMA_THREADS:-}" ]; then
+    per=$(( $(nproc 2>/dev/null || echo 1) / jobs ))
+    [ "$per" -ge 1 ] || per=1
+    export EMA_THREADS=$per
+fi
 
 # long_* programs (check-long sweeps) run only when EMA_LONG asks for them:
 # 1 for all, or a comma list naming them; make check does not claim them
