@@ -1,8 +1,8 @@
 /* fit_ident.c - Fisher information, confidence intervals, correlations and
  * weak directions from the SVD of the weighted Jacobian.
  *
- * Design: with J = U S V^T (GSL one-sided Jacobi SVD, accurate for small
- * singular values), the Fisher information is J^T J = V S^2 V^T and the
+ * Design: with J = U S V^T (J = QR by LAPACK, then GSL's one-sided Jacobi
+ * SVD of R, accurate for small singular values), the Fisher information is J^T J = V S^2 V^T and the
  * covariance of ln p is s^2 V S^-2 V^T; it is never formed by inverting
  * J^T J, which would square the condition number.  A direction whose
  * singular value is below sv_ratio_singular of the largest makes the
@@ -15,6 +15,7 @@
 
 #include <gsl/gsl_cdf.h>
 #include <gsl/gsl_linalg.h>
+#include <lapacke.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -65,8 +66,19 @@ ema_status fit_ident_compute(const fit_ident_params *ip, int npar, int nres, con
         st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for identifiability");
         goto out;
     }
+    /* J = Q R first (LAPACK, blocked): R has J's singular values and right
+     * singular vectors, and the Jacobi SVD then sweeps npar-long columns
+     * instead of nres-long ones */
     memcpy(A->data, J, (size_t)nres * np * sizeof(double));
-    if (gsl_linalg_SV_decomp_jacobi(A, V, S) != GSL_SUCCESS) {
+    if (LAPACKE_dgeqrf(LAPACK_ROW_MAJOR, nres, npar, A->data, npar, S->data) != 0) {
+        st = ema_error_set(err, EMA_ENUMERIC, NULL, 0, "QR of the Jacobian failed");
+        goto out;
+    }
+    gsl_matrix_view R = gsl_matrix_submatrix(A, 0, 0, np, np);
+    for (size_t i = 1; i < np; i++)
+        for (size_t k = 0; k < i; k++)
+            gsl_matrix_set(&R.matrix, i, k, 0.0);
+    if (gsl_linalg_SV_decomp_jacobi(&R.matrix, V, S) != GSL_SUCCESS) {
         st = ema_error_set(err, EMA_ENUMERIC, NULL, 0, "SVD of the Jacobian failed");
         goto out;
     }
