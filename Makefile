@@ -55,6 +55,14 @@ $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
 
+# The report's script goes into the program as one C string.
+$(BUILD)/gen/rpt_page_js.h: report/rpt_page.js
+	@mkdir -p $(dir $@)
+	{ echo 'static const char rpt_page_js[] ='; \
+	  sed -e 's/\\/\\\\/g' -e 's/"/\\"/g' -e 's/^/"/' -e 's/$$/\\n"/' $<; echo ';'; } > $@
+$(BUILD)/report/rpt_live.o: $(BUILD)/gen/rpt_page_js.h
+CPPFLAGS += -I$(BUILD)/gen
+
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
 	rm -f $@
@@ -94,7 +102,7 @@ check:
 	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 check-long:
-	@sh mk/deps.sh --tests
+	@sh mk/deps.sh --long
 	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
