@@ -25,6 +25,7 @@
 #include "batch.h"
 #include "cli.h"
 #include "cli_progress.h"
+#include "ema_pool.h"
 
 enum { MAX_JOBS = 64 };
 
@@ -96,10 +97,20 @@ static int session_ran(const job *j)
     return !ema_path_join(log, sizeof log, j->out, "ema.log", NULL) && access(log, R_OK) == 0;
 }
 
+/* Threads of each session: the cores shared among the -j sessions that run
+ * at once (at least 1), so that sessions and their fits do not
+ * oversubscribe the machine; EMA_THREADS, when set, wins. */
+static int session_threads(int jobs)
+{
+    int cores = ema_threads();
+    int t = cores / (jobs > 0 ? jobs : 1);
+    return t > 1 ? t : 1;
+}
+
 /* Start `ema run` on the session, its stdout and stderr into OUT/<rel>/ema.log
  * (opened here, so a folder or log that cannot be made fails the session
  * with the reason in j->why instead of the child writing to our stderr). */
-static pid_t start_job(job *j, const char *self)
+static pid_t start_job(job *j, const char *self, int threads)
 {
     ema_error err;
     char log[EMA_PATH_MAX], buf[2 * EMA_ERROR_TEXT_MAX + 64];
@@ -121,6 +132,10 @@ static pid_t start_job(job *j, const char *self)
     }
     dup2(fd, STDOUT_FILENO);
     dup2(fd, STDERR_FILENO);
+    char nt[16];
+    snprintf(nt, sizeof nt, "%d", threads);
+    if (ema_threads_env() == 0)
+        setenv("EMA_THREADS", nt, 1);
     char *argv[] = {(char *)self, "run", j->session, "-o", j->out, NULL};
     execv(self, argv);
     fprintf(stderr, "ema: %s: cannot start: %s\n", self, strerror(errno));
@@ -204,7 +219,7 @@ static batch_counts run_jobs(job_list *L, int jobs, const char *self, const char
             if (j->state != JOB_PENDING)
                 continue;
             j->started_s = now_s();
-            j->pid = start_job(j, self);
+            j->pid = start_job(j, self, session_threads(jobs));
             if (j->pid < 0) {
                 j->state = JOB_FAILED;
                 n.done++;
