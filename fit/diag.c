@@ -37,6 +37,8 @@
  */
 #include "diag_impl.h"
 
+#include "ema_pool.h"
+
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -117,6 +119,16 @@ static void say(const diag_params *p, const char *fmt, ...)
 /* A candidate whose training cost is below this fraction of the baseline's
  * triggers a refit of the baseline from the candidate's nearest baseline. */
 static const double REFIT_COST_RATIO = 0.9;
+/* ... and the refitted baseline replaces the old one when its cost is lower
+ * by more than this fraction (a difference of rounding is no better fit). */
+static const double REFIT_MIN_GAIN = 1e-6;
+
+/* The candidates in the order their fits are handed to the threads: the
+ * two-start ones (pedicel, knees) and the widest first, so that the last
+ * task to start is a short one. */
+static const int cand_order[DIAG_NCANDIDATES] = {
+    DIAG_BODY_SPLIT, DIAG_LEG_FLEXIBILITY, DIAG_BILATERAL_ASYMMETRY,
+    DIAG_FREQ_DAMPING, DIAG_NON_UNIFORM_INPUT};
 
 const char *diag_verdict_name(int verdict)
 {
@@ -163,15 +175,30 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
     return EMA_OK;
 }
 
-/* Every candidate from the current baseline.  Each is an independent unit
- * (diag_fit_candidate reads only shared inputs), so this loop may run in
- * parallel. */
+/* Candidate fits as independent tasks: task i fits candidate todo[i] into
+ * out[todo[i]], reading only shared inputs (diag_fit_candidate). */
+typedef struct {
+    const int *todo;
+    model_run *out;
+    const diag_work *w;
+} cand_jobs;
+
+static void cand_job(int i, void *user)
+{
+    cand_jobs *j = user;
+    int ci = j->todo[i];
+    const diag_work *w = j->w;
+    diag_fit_candidate(&j->out[ci], (diag_candidate)ci, w->base.m, w->in, &w->s, &w->d, &w->cp);
+}
+
+/* Every candidate from the current baseline, on the thread pool. */
 static void fit_candidates(diag_work *w)
 {
     w->cp.lsq.n_starts = w->p.candidate_starts;
+    cand_jobs jobs = {cand_order, w->cand, w};
+    ema_pool_run(DIAG_NCANDIDATES, cand_job, &jobs);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        if (diag_fit_candidate(&w->cand[ci], (diag_candidate)ci, w->base.m, w->in, &w->s, &w->d,
-                               &w->cp) != EMA_OK)
+        if (w->cand[ci].st != EMA_OK)
             say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
 }
 
@@ -205,7 +232,8 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         w->cp.lsq.n_starts = w->p.baseline_starts;
         diag_run_model(&alt, w->in, &w->s, &w->d, &w->cp, &aerr);
         w->cp.lsq.n_starts = w->p.candidate_starts;
-        if (alt.st == EMA_OK && alt.r->cost < w->base.r->cost) {
+        /* better by more than rounding: a tie would refit every candidate */
+        if (alt.st == EMA_OK && alt.r->cost < w->base.r->cost * (1 - REFIT_MIN_GAIN)) {
             say(&w->p,
                 "diagnose: baseline refitted from the %s fit: cost %.4g (was %.4g), held-out "
                 "error %.4g (%.2f x noise)",
@@ -225,19 +253,27 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
  * new one it contains: start it again from there and keep the better. */
 static void restart_candidates(diag_work *w)
 {
-    for (int ci = 0; ci < DIAG_NCANDIDATES && w->refits; ci++) {
+    if (!w->refits)
+        return;
+    int todo[DIAG_NCANDIDATES], ntodo = 0;
+    for (int k = 0; k < DIAG_NCANDIDATES; k++) {
+        int ci = cand_order[k];
+        if (!(w->cand[ci].st == EMA_OK && w->cand[ci].r->cost < w->base.r->cost))
+            todo[ntodo++] = ci;
+    }
+    model_run again[DIAG_NCANDIDATES];
+    memset(again, 0, sizeof again);
+    cand_jobs jobs = {todo, again, w};
+    ema_pool_run(ntodo, cand_job, &jobs);
+    for (int k = 0; k < ntodo; k++) {
+        int ci = todo[k];
         model_run *c = &w->cand[ci];
-        if (c->st == EMA_OK && c->r->cost < w->base.r->cost)
-            continue;
-        model_run again = {0};
-        if (diag_fit_candidate(&again, (diag_candidate)ci, w->base.m, w->in, &w->s, &w->d,
-                               &w->cp) == EMA_OK &&
-            (c->st != EMA_OK || again.r->cost < c->r->cost)) {
-            again.projected = c->projected;
+        if (again[ci].st == EMA_OK && (c->st != EMA_OK || again[ci].r->cost < c->r->cost)) {
+            again[ci].projected = c->projected;
             diag_free_run(c);
-            *c = again;
+            *c = again[ci];
         } else {
-            diag_free_run(&again);
+            diag_free_run(&again[ci]);
         }
     }
 }

@@ -178,6 +178,7 @@ ema_status fit_result_make(const fit_calib_result *r, const fit_inputs *in, cons
     o->starts_at_best = r->lsq_first.n_at_best, o->best_start = r->lsq_first.best_start + 1;
     o->iterations_last_run = r->lsq.iterations;
     o->evaluations = r->n_evals;
+    o->jacobian_evaluations = r->n_jac;
     o->pairing_rounds = r->rounds;
     make_params(r, m, o);
     ema_status st = make_ident(r, m, o, err);
@@ -339,6 +340,9 @@ static void settings_json(json_t *root, const fit_result *r, ema_json_guard *g, 
         put(opt, "best_start", json_integer(r->best_start), bad);
         put(opt, "iterations_last_run", json_integer(r->iterations_last_run), bad);
         put(opt, "evaluations", json_integer(r->evaluations), bad);
+        put(opt, "jacobian_evaluations", json_integer(r->jacobian_evaluations), bad);
+        put(opt, "jacobian",
+            json_string(r->jacobian_evaluations > 0 ? "exact" : "finite differences"), bad);
         put(opt, "pairing_rounds", json_integer(r->pairing_rounds), bad);
     }
     put(root, "optimizer", opt, bad);
@@ -583,6 +587,10 @@ static ema_status read_head(const rd *c, const json_t *root, fit_result *r)
     int ev;
     TRY(INT(o, "evaluations", "optimizer", &ev));
     r->evaluations = ev;
+    TRY(INT(o, "jacobian_evaluations", "optimizer", &ev));
+    r->jacobian_evaluations = ev;
+    TRY(ema_jin_word(o, "jacobian", c->file, "optimizer",
+                     ev > 0 ? "exact" : "finite differences", c->err));
     return INT(o, "pairing_rounds", "optimizer", &r->pairing_rounds);
 }
 

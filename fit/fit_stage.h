@@ -85,6 +85,7 @@ typedef struct {
     char method[FIT_TEXT_MAX];
     int starts, starts_failed, starts_at_best, best_start, iterations_last_run, pairing_rounds;
     long evaluations;
+    long jacobian_evaluations; /* exact Jacobians (0: finite differences, "jacobian" says so) */
     /* parameters, every one of the model */
     int nparam;
     fit_param_out param[FIT_MAX_PARAMS];
