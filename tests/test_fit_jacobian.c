@@ -74,7 +74,8 @@ int main(void)
     to.body_split = 1;
     to.asymmetric = 1;
     ema_error err;
-    mdl_model *truth = mdl_spider_create(&sp, &to, &err);
+    mdl_model *truth = NULL;
+    mdl_spider_create(&sp, &to, &truth, &err);
     mdl_set_points(truth, NP, pts, &err);
     perturb(truth, &seed, 0.2);
     static double freq[NF], coh[NP * NF], shape_w[NP], fe[MAXM], ze[MAXM];
@@ -126,10 +127,12 @@ int main(void)
         o.asymmetric = vs[v].asym;
         o.leg_segments = vs[v].seg;
         o.base_gradient = vs[v].grad;
-        mdl_model *m = mdl_spider_create(&sp, &o, &err);
+        mdl_model *m = NULL;
+        mdl_spider_create(&sp, &o, &m, &err);
         perturb(m, &seed, 0.15);
         fit_calib_params cp = fit_calib_default_params();
-        fit_calib *c = fit_calib_create(m, &d, &cp, &err);
+        fit_calib *c = NULL;
+        fit_calib_create(m, &d, &cp, &c, &err);
         CHECK(c != NULL, "%s: calibration (%s)", vs[v].what, c ? "" : err.message);
         if (!c) {
             mdl_free(m);

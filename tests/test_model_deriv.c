@@ -278,7 +278,8 @@ int main(void)
         mdl_spider_params sp;
         mdl_spider_default_params(&sp);
         ema_error e;
-        mdl_model *m = mdl_spider_create(&sp, &vs[i].o, &e);
+        mdl_model *m = NULL;
+        mdl_spider_create(&sp, &vs[i].o, &m, &e);
         CHECK(m != NULL, "%s: model (%s)", vs[i].what, m ? "" : e.message);
         if (!m)
             continue;
@@ -301,7 +302,8 @@ int main(void)
         mdl_spider_options o;
         mdl_spider_default_options(&o);
         ema_error e;
-        mdl_model *m = mdl_spider_create(&sp, &o, &e);
+        mdl_model *m = NULL;
+        mdl_spider_create(&sp, &o, &m, &e);
         double f = 50;
         int which = mdl_nparam(m);
         static double complex t[MAXPT], dt[MAXPT];
