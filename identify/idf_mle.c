@@ -3,9 +3,11 @@
  *
  * Design.  Stack each weighted FRF as a real column y_j = c_j g (Re H_j;
  * Im H_j) (2 nl rows) and the weighted basis as A (2 nl x p): two columns
- * per pole, P1 = u + v and P2 = j(u - v) with u = 1/(jw - l), v = 1/(jw - l*)
- * (real coefficients a, b give the residue a + jb with its conjugate), and
- * the residual terms (upper: 1, jw/wref; lower: wref/(jw), (wref/(jw))^2).
+ * per pole pair, 1/D(y) and y/D(y) with y = jw/wref and D(y) = y^2 + alpha y
+ * + beta (alpha = a/wref, beta = b/wref^2): real numerator coefficients
+ * c0 + c1 y are the same span as R/(jw - l) + conj(R)/(jw - conj(l)), and the
+ * parameterisation stays smooth through critical damping; then the residual
+ * terms (upper: 1, y; lower: 1/y, 1/y^2, all real).
  * For fixed poles the residues are linear least squares, Y = A X, and
  * eliminating them leaves the projected cost C(l) = ||P_perp Y||_F^2
  * (Golub and Pereyra's variable projection).  All FRFs share A because the
@@ -17,8 +19,9 @@
  * the exact gradient is dC/dt = -2 sum_a d_a^T R X_a^T over the two pole
  * columns a that depend on t (d_a = dA_a/dt), and Kaufman's Jacobian
  * J_t = -P_perp sum_a d_a X_a gives the Gauss-Newton matrix
- * (J^T J)_tu = sum_ab (e_a . e_b)(X_a . X_b), e = P_perp d.  For a pole,
- * dP1/dRe l = dP2/dIm l = u^2 + v^2 and dP2/dRe l = -dP1/dIm l = j(u^2 - v^2).
+ * (J^T J)_tu = sum_ab (e_a . e_b)(X_a . X_b), e = P_perp d.  For a pair,
+ * d(1/D)/dalpha = -y/D^2, d(y/D)/dalpha = -y^2/D^2, d(1/D)/dbeta = -1/D^2,
+ * d(y/D)/dbeta = -y/D^2.
  * Column scaling of A changes neither the cost nor J (its derivative lies in
  * range(A)), so A is scaled to unit columns for conditioning.
  *
@@ -59,10 +62,10 @@ struct idf_mle {
     double *A, *tau, *cs;       /* [p][2nl], [p], [p] column scales */
     double *QtY;                /* [nrhs][p] */
     double *tri;                /* [p][p] the QR triangle */
-    double *D, *E;              /* [2nm][2nl] pole-column derivatives, projected */
-    double *QtD;                /* [2nm][p] */
+    double *D, *E;              /* [4nm][2nl] pole-column derivatives, projected */
+    double *QtD;                /* [4nm][p] */
     double *M;                  /* [2nm][2nl] R X_poles^T */
-    double *EE, *XX;            /* [2nm][2nm] Grams of E and of the pole rows of X */
+    double *EE, *XX;            /* [4nm][4nm], [2nm][2nm] Grams of E and of the pole rows of X */
     double *jtj[2], *grad[2];   /* [2nm][2nm], [2nm]: current and trial */
     double *work;               /* [(2nm)^2] solve */
     long nevals;
@@ -156,11 +159,11 @@ idf_mle *idf_mle_create(int nl, int nrhs, int nm_max, int residuals, const doubl
     m->cs = malloc(p * sizeof(double));
     m->QtY = malloc(p * nrhs * sizeof(double));
     m->tri = malloc(p * p * sizeof(double));
-    m->D = malloc(rows * q * sizeof(double));
-    m->E = malloc(rows * q * sizeof(double));
-    m->QtD = malloc(p * q * sizeof(double));
+    m->D = malloc(rows * 2 * q * sizeof(double));
+    m->E = malloc(rows * 2 * q * sizeof(double));
+    m->QtD = malloc(p * 2 * q * sizeof(double));
     m->M = malloc(rows * q * sizeof(double));
-    m->EE = malloc(q * q * sizeof(double));
+    m->EE = malloc(4 * q * q * sizeof(double));
     m->XX = malloc(q * q * sizeof(double));
     m->work = malloc(q * q * sizeof(double));
     int ok = m->om && m->g && m->c && m->grp_off && m->grp_shift && m->col && m->Y && m->Rr &&
@@ -205,43 +208,64 @@ long idf_mle_nparam(const idf_mle *m, int nm)
 
 long idf_mle_evals(const idf_mle *m) { return m->nevals; }
 
-static int poles_ok(int nm, const double complex *lam)
+idf_pair idf_pair_of(double complex lambda)
+{
+    idf_pair p = {-2.0 * creal(lambda), creal(lambda * conj(lambda))};
+    return p;
+}
+
+double complex idf_pair_lambda(idf_pair p)
+{
+    double d = p.b - 0.25 * p.a * p.a;
+    if (d >= 0.0)
+        return -0.5 * p.a + I * sqrt(d);
+    return -0.5 * p.a + sqrt(-d);
+}
+
+double idf_pair_f_hz(idf_pair p) { return sqrt(p.b) / (2.0 * M_PI); }
+
+double idf_pair_zeta(idf_pair p) { return p.a / (2.0 * sqrt(p.b)); }
+
+static int poles_ok(int nm, const idf_pair *pp)
 {
     for (int r = 0; r < nm; r++)
-        if (!(creal(lam[r]) < 0.0) || !(cimag(lam[r]) > 0.0) || !isfinite(creal(lam[r])))
+        if (!(pp[r].a > 0.0) || !(pp[r].b > 0.0) || !isfinite(pp[r].a) || !isfinite(pp[r].b))
             return 0;
     return 1;
 }
 
-/* Weighted, unit-scaled basis of group g into m->A (and the pole-column
- * derivatives into m->D when want_d); returns the number of columns. */
-static int build_basis(idf_mle *m, int nm, const double complex *lam, double s, int want_d)
+/* Weighted, unit-scaled basis of a group with window decay s into m->A (and
+ * the pole-column derivatives into m->D when want_d); returns the number of
+ * columns. */
+static int build_basis(idf_mle *m, int nm, const idf_pair *pp, double s, int want_d)
 {
     int nl = m->nl, rows = 2 * nl, p = 2 * nm + m->nres;
-    double *A = m->A;
+    double *A = m->A, sh = s / m->wref;
     for (int r = 0; r < nm; r++) {
-        double a = -(creal(lam[r]) - s), b = cimag(lam[r]);
+        double al = pp[r].a / m->wref, be = pp[r].b / (m->wref * m->wref);
         double *c1 = A + (size_t)(2 * r) * rows, *c2 = c1 + rows;
-        /* unscaled derivative vectors u^2 + v^2 and j(u^2 - v^2); each column's
-         * scale is applied where they are combined (eval) */
-        double *d1 = m->D + (size_t)(2 * r) * rows, *d2 = d1 + rows;
+        /* derivative vectors (alpha: col 1, col 2; beta: col 1, col 2), unscaled;
+         * each column's scale is applied where they are combined */
+        double *d = m->D + (size_t)(4 * r) * rows;
         for (int k = 0; k < nl; k++) {
-            double w = m->om[k], gk = m->g[k];
-            double complex u = 1.0 / (a + I * (w - b)), v = 1.0 / (a + I * (w + b));
-            double complex p1 = u + v, p2 = I * (u - v);
-            c1[k] = gk * creal(p1), c1[nl + k] = gk * cimag(p1);
-            c2[k] = gk * creal(p2), c2[nl + k] = gk * cimag(p2);
+            double gk = m->g[k];
+            double complex y = sh + I * m->om[k] / m->wref;
+            double complex iD = 1.0 / (y * y + al * y + be), v1 = iD, v2 = y * iD;
+            c1[k] = gk * creal(v1), c1[nl + k] = gk * cimag(v1);
+            c2[k] = gk * creal(v2), c2[nl + k] = gk * cimag(v2);
             if (want_d) {
-                double complex q1 = u * u + v * v, q2 = I * (u * u - v * v);
-                d1[k] = gk * creal(q1), d1[nl + k] = gk * cimag(q1);
-                d2[k] = gk * creal(q2), d2[nl + k] = gk * cimag(q2);
+                double complex q0 = -iD * iD, q1 = y * q0, q2 = y * q1;
+                double complex dv[4] = {q1, q2, q0, q1};
+                for (int t = 0; t < 4; t++)
+                    d[(size_t)t * rows + k] = gk * creal(dv[t]),
+                    d[(size_t)t * rows + nl + k] = gk * cimag(dv[t]);
             }
         }
     }
     int cc = 2 * nm;
     for (int t = 0; t < m->nres; t++, cc++) {
         double *col = A + (size_t)cc * rows;
-        int kind = (m->res & IDF_RES_UPPER) ? t : t + 2; /* 0 1, 1 jw, 2 1/jw, 3 1/jw^2 */
+        int kind = (m->res & IDF_RES_UPPER) ? t : t + 2; /* 0 1, 1 y, 2 1/y, 3 1/y^2 */
         for (int k = 0; k < nl; k++) {
             double x = m->om[k] / m->wref, gk = m->g[k];
             col[k] = kind == 0 ? gk : kind == 3 ? -gk / (x * x) : 0.0;
@@ -278,31 +302,28 @@ static int factor(idf_mle *m, int p)
     return LAPACKE_dorgqr(LAPACK_COL_MAJOR, rows, p, p, m->A, rows, m->tau) == 0;
 }
 
-/* Column c and coefficient of the two terms of J_t (t = 2r: Re l_r, 2r+1:
- * Im l_r), and which derivative vector each uses. */
+/* Column c and coefficient of the two terms of J_t (t = 2r: alpha_r,
+ * 2r+1: beta_r), and which derivative vector each uses. */
 static void jterms(const idf_mle *m, int t, int c[2], double al[2], int v[2])
 {
     int r = t / 2;
-    c[0] = 2 * r, c[1] = 2 * r + 1;
-    if (t % 2 == 0)
-        al[0] = m->cs[2 * r], v[0] = 2 * r, al[1] = m->cs[2 * r + 1], v[1] = 2 * r + 1;
-    else
-        al[0] = m->cs[2 * r], v[0] = 2 * r + 1, al[1] = -m->cs[2 * r + 1], v[1] = 2 * r;
-    al[0] *= m->wref, al[1] *= m->wref;
+    for (int a = 0; a < 2; a++)
+        c[a] = 2 * r + a, al[a] = m->cs[2 * r + a], v[a] = 4 * r + 2 * (t % 2) + a;
 }
 
 /* Gradient and Gauss-Newton terms of group g (basis factored, X in QtY). */
 static void accumulate(idf_mle *m, int nm, int p, int g, double *jtj, double *grad)
 {
-    int rows = 2 * m->nl, q = 2 * nm, off = m->grp_off[g], ng = m->grp_off[g + 1] - off;
+    int rows = 2 * m->nl, q = 2 * nm, nd = 2 * q, off = m->grp_off[g];
+    int ng = m->grp_off[g + 1] - off;
     const double *X = m->QtY + (size_t)off * p, *R = m->Rr + (size_t)off * rows;
-    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, p, q, rows, 1.0, m->A, rows, m->D, rows,
+    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, p, nd, rows, 1.0, m->A, rows, m->D, rows,
                 0.0, m->QtD, p);
-    memcpy(m->E, m->D, (size_t)rows * q * sizeof(double));
-    cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, q, p, -1.0, m->A, rows, m->QtD, p,
-                1.0, m->E, rows);
-    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, q, q, rows, 1.0, m->E, rows, m->E, rows,
-                0.0, m->EE, q);
+    memcpy(m->E, m->D, (size_t)rows * nd * sizeof(double));
+    cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, nd, p, -1.0, m->A, rows, m->QtD,
+                p, 1.0, m->E, rows);
+    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, nd, nd, rows, 1.0, m->E, rows, m->E, rows,
+                0.0, m->EE, nd);
     cblas_dgemm(CblasColMajor, CblasNoTrans, CblasTrans, q, q, ng, 1.0, X, p, X, p, 0.0, m->XX, q);
     cblas_dgemm(CblasColMajor, CblasNoTrans, CblasTrans, rows, q, ng, 1.0, R, rows, X, p, 0.0, m->M,
                 rows);
@@ -319,7 +340,7 @@ static void accumulate(idf_mle *m, int nm, int p, int g, double *jtj, double *gr
             jterms(m, u, cu, au, vu);
             for (int a = 0; a < 2; a++)
                 for (int b = 0; b < 2; b++)
-                    s += at[a] * au[b] * m->EE[(size_t)vu[b] * q + vt[a]] *
+                    s += at[a] * au[b] * m->EE[(size_t)vu[b] * nd + vt[a]] *
                          m->XX[(size_t)cu[b] * q + ct[a]];
             jtj[(size_t)u * q + t] += s;
             if (u != t)
@@ -328,19 +349,19 @@ static void accumulate(idf_mle *m, int nm, int p, int g, double *jtj, double *gr
     }
 }
 
-/* Cost at lam; with jtj and grad not NULL also J^T J and J^T r (in units of
- * lam / wref).  Leaves X (scaled) in QtY and P_perp Y in Rr. */
-static double eval(idf_mle *m, int nm, const double complex *lam, double *jtj, double *grad)
+/* Cost at pp; with jtj and grad not NULL also J^T J and J^T r with respect
+ * to (alpha, beta).  Leaves X (scaled) in QtY and P_perp Y in Rr. */
+static double eval(idf_mle *m, int nm, const idf_pair *pp, double *jtj, double *grad)
 {
     m->nevals++;
-    if (!poles_ok(nm, lam))
+    if (!poles_ok(nm, pp))
         return INFINITY;
     int rows = 2 * m->nl, q = 2 * nm;
     if (jtj)
         memset(jtj, 0, (size_t)q * q * sizeof *jtj), memset(grad, 0, (size_t)q * sizeof *grad);
     double cost = 0.0;
     for (int g = 0; g < m->ngrp; g++) {
-        int p = build_basis(m, nm, lam, m->grp_shift[g], jtj != NULL);
+        int p = build_basis(m, nm, pp, m->grp_shift[g], jtj != NULL);
         if (!factor(m, p))
             return INFINITY;
         int off = m->grp_off[g], ng = m->grp_off[g + 1] - off;
@@ -361,20 +382,23 @@ static double eval(idf_mle *m, int nm, const double complex *lam, double *jtj, d
     return cost;
 }
 
-double idf_mle_cost(idf_mle *m, int nm, const double complex *lam)
+double idf_mle_cost(idf_mle *m, int nm, const idf_pair *pp)
 {
     if (nm < 0 || nm > m->nm_max)
         return INFINITY;
-    return eval(m, nm, lam, NULL, NULL);
+    return eval(m, nm, pp, NULL, NULL);
 }
 
-double idf_mle_gradient(idf_mle *m, int nm, const double complex *lam, double *grad)
+/* (a, b) per unit of (alpha, beta). */
+static double pscale(const idf_mle *m, int t) { return t % 2 ? m->wref * m->wref : m->wref; }
+
+double idf_mle_gradient(idf_mle *m, int nm, const idf_pair *pp, double *grad)
 {
     if (nm < 1 || nm > m->nm_max)
         return INFINITY;
-    double c = eval(m, nm, lam, m->jtj[0], m->grad[0]);
+    double c = eval(m, nm, pp, m->jtj[0], m->grad[0]);
     for (int t = 0; t < 2 * nm; t++)
-        grad[t] = 2.0 * m->grad[0][t] / m->wref;
+        grad[t] = 2.0 * m->grad[0][t] / pscale(m, t);
     return c;
 }
 
@@ -393,52 +417,54 @@ static int lm_step(idf_mle *m, int q, const double *jtj, const double *grad, dou
     return LAPACKE_dposv(LAPACK_COL_MAJOR, 'U', q, 1, m->work, q, delta, q) == 0;
 }
 
-ema_status idf_mle_optimise(idf_mle *m, int nm, double complex *lam, int max_iter, double *cost,
+ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, double *cost,
                             ema_error *err)
 {
     if (nm < 1 || nm > m->nm_max)
         return ema_error_set(err, EMA_EARG, NULL, 0, "mle: %d poles, workspace for %d", nm,
                              m->nm_max);
     int q = 2 * nm, cur = 0;
-    double complex trial[nm];
+    idf_pair trial[nm];
     double delta[q];
-    double c0 = eval(m, nm, lam, m->jtj[cur], m->grad[cur]), mu = 1e-3;
+    double c0 = eval(m, nm, pp, m->jtj[cur], m->grad[cur]), mu = 1e-3;
     for (int it = 0; it < max_iter && isfinite(c0); it++) {
         if (!lm_step(m, q, m->jtj[cur], m->grad[cur], mu, delta)) {
             mu *= 10.0;
             continue;
         }
-        double step = 0.0, size = 0.0;
+        /* relative step of each pair's coordinates */
+        double step = 0.0;
         for (int r = 0; r < nm; r++) {
-            trial[r] = lam[r] + m->wref * (delta[2 * r] + I * delta[2 * r + 1]);
-            step = fmax(step, fabs(delta[2 * r]) + fabs(delta[2 * r + 1]));
-            size = fmax(size, cabs(lam[r]) / m->wref);
+            trial[r].a = pp[r].a + pscale(m, 0) * delta[2 * r];
+            trial[r].b = pp[r].b + pscale(m, 1) * delta[2 * r + 1];
+            step = fmax(step, fabs(trial[r].a - pp[r].a) / sqrt(pp[r].b) +
+                                  fabs(trial[r].b - pp[r].b) / pp[r].b);
         }
         double c1 = eval(m, nm, trial, m->jtj[1 - cur], m->grad[1 - cur]);
         if (c1 < c0) {
             double gain = c0 - c1;
-            memcpy(lam, trial, (size_t)nm * sizeof *lam);
+            memcpy(pp, trial, (size_t)nm * sizeof *pp);
             c0 = c1, cur = 1 - cur, mu = fmax(mu / 3.0, 1e-9);
-            if (gain <= MLE_FTOL * c0 && step <= 1e3 * MLE_XTOL * size)
+            if (gain <= MLE_FTOL * c0 && step <= 1e3 * MLE_XTOL)
                 break;
         } else {
             mu *= 4.0;
-            if (mu > 1e10 || step <= MLE_XTOL * size)
+            if (mu > 1e10 || step <= MLE_XTOL)
                 break;
         }
     }
     /* leave the state (X, residual) at the returned poles */
-    *cost = eval(m, nm, lam, NULL, NULL);
+    *cost = eval(m, nm, pp, NULL, NULL);
     return EMA_OK;
 }
 
-ema_status idf_mle_covariance(idf_mle *m, int nm, const double complex *lam, double *cov,
+ema_status idf_mle_covariance(idf_mle *m, int nm, const idf_pair *pp, double *cov,
                               ema_error *err)
 {
     int q = 2 * nm;
     if (nm < 1 || nm > m->nm_max)
         return ema_error_set(err, EMA_EARG, NULL, 0, "mle: %d poles", nm);
-    double c = eval(m, nm, lam, m->jtj[0], m->grad[0]);
+    double c = eval(m, nm, pp, m->jtj[0], m->grad[0]);
     if (!isfinite(c))
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "mle: covariance at invalid poles");
     memcpy(cov, m->jtj[0], (size_t)q * q * sizeof *cov);
@@ -446,25 +472,55 @@ ema_status idf_mle_covariance(idf_mle *m, int nm, const double complex *lam, dou
         LAPACKE_dpotri(LAPACK_COL_MAJOR, 'U', q, cov, q) != 0)
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                              "mle: the Fisher information of the poles is singular");
-    double s = 0.5 * m->wref * m->wref;
     for (int t = 0; t < q; t++)
         for (int u = 0; u <= t; u++) {
-            double v = s * cov[(size_t)t * q + u];
+            double v = 0.5 * pscale(m, t) * pscale(m, u) * cov[(size_t)t * q + u];
             cov[(size_t)t * q + u] = cov[(size_t)u * q + t] = v;
         }
     return EMA_OK;
 }
 
-ema_status idf_mle_residues(idf_mle *m, int nm, const double complex *lam, double complex *R,
+/* Residue of 1/(jw - lambda) and its conditional standard error from the
+ * pair's numerator coefficients (scaled x0, x1, unscaled by cs) of FRF j;
+ * T: rows of the inverse triangle (NULL: no se). */
+static void residue(const idf_mle *m, idf_pair pp, int r, int j, const double *x, const double *T,
+                    int p, double complex *R, double *se)
+{
+    double complex lam = idf_pair_lambda(pp), mu = lam / m->wref;
+    if (!(cimag(lam) > 0.0)) {
+        *R = 0.0;
+        if (se)
+            *se = 0.0;
+        return;
+    }
+    /* (c1 y + c0)/((y - mu)(y - conj mu)) = R_y/(y - mu) + cc, R = wref R_y */
+    double complex k0 = m->wref / (mu - conj(mu)), k1 = k0 * mu;
+    double s0 = m->cs[2 * r], s1 = m->cs[2 * r + 1];
+    *R = (k0 * s0 * x[2 * r] + k1 * s1 * x[2 * r + 1]) / m->c[j];
+    if (!se)
+        return;
+    double v00 = 0.0, v11 = 0.0, v01 = 0.0;
+    for (int k = 2 * r + 1; k < p; k++) {
+        double t0 = T[(size_t)k * p + 2 * r], t1 = T[(size_t)k * p + 2 * r + 1];
+        v00 += t0 * t0, v11 += t1 * t1, v01 += t0 * t1;
+    }
+    v00 += T[(size_t)(2 * r) * p + 2 * r] * T[(size_t)(2 * r) * p + 2 * r];
+    double complex a0 = k0 * s0, a1 = k1 * s1;
+    double v = 0.5 * (creal(a0 * conj(a0)) * v00 + creal(a1 * conj(a1)) * v11 +
+                      2.0 * creal(a0 * conj(a1)) * v01);
+    *se = sqrt(fmax(v, 0.0)) / m->c[j];
+}
+
+ema_status idf_mle_residues(idf_mle *m, int nm, const idf_pair *pp, double complex *R,
                             double complex *Hs, double *se, ema_error *err)
 {
     if (nm < 0 || nm > m->nm_max)
         return ema_error_set(err, EMA_EARG, NULL, 0, "mle: %d poles", nm);
     int rows = 2 * m->nl, nl = m->nl;
-    if (!poles_ok(nm, lam))
+    if (!poles_ok(nm, pp))
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "mle: residues at unstable poles");
     for (int g = 0; g < m->ngrp; g++) {
-        int p = build_basis(m, nm, lam, m->grp_shift[g], 0);
+        int p = build_basis(m, nm, pp, m->grp_shift[g], 0);
         if (!factor(m, p))
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "mle: the basis of %d poles is rank deficient", nm);
@@ -484,21 +540,15 @@ ema_status idf_mle_residues(idf_mle *m, int nm, const double complex *lam, doubl
             if (cj < off || cj >= off + ng)
                 continue;
             const double *x = m->QtY + (size_t)cj * p, *sj = m->Rr + (size_t)cj * rows;
-            for (int r = 0; r < nm && R; r++)
-                R[(size_t)j * nm + r] = (m->cs[2 * r] * x[2 * r] + I * m->cs[2 * r + 1] * x[2 * r + 1]) / m->c[j];
+            for (int r = 0; r < nm && (R || se); r++) {
+                double complex Rv;
+                residue(m, pp[r], r, j, x, se ? m->tri : NULL, p, &Rv,
+                        se ? &se[(size_t)j * nm + r] : NULL);
+                if (R)
+                    R[(size_t)j * nm + r] = Rv;
+            }
             for (int k = 0; k < nl && Hs; k++)
                 Hs[(size_t)j * nl + k] = (sj[k] + I * sj[nl + k]) / (m->g[k] * m->c[j]);
-            for (int r = 0; r < nm && se; r++) {
-                double v = 0.0;
-                for (int a = 0; a < 2; a++) {
-                    int cc = 2 * r + a;
-                    double rn = 0.0; /* row cc of tri^-1: var of scaled coefficient cc */
-                    for (int k = cc; k < p; k++)
-                        rn += m->tri[(size_t)k * p + cc] * m->tri[(size_t)k * p + cc];
-                    v += 0.5 * rn * m->cs[cc] * m->cs[cc];
-                }
-                se[(size_t)j * nm + r] = sqrt(v) / m->c[j];
-            }
         }
     }
     return EMA_OK;

@@ -61,8 +61,11 @@ static void make_problem(problem *p, uint64_t *rng, double noise, int windowed)
 /* Slow reference: per FRF, weighted least squares by the normal equations
  * in complex form (residues complex, conjugate terms explicit, upper
  * residual real constant and real jw term). */
-static double slow_cost(const problem *p, int nm, const double complex *lam, const double complex *H)
+static double slow_cost(const problem *p, int nm, const idf_pair *pp, const double complex *H)
 {
+    double complex lam[8];
+    for (int r = 0; r < nm; r++)
+        lam[r] = idf_pair_lambda(pp[r]);
     int nc = 2 * nm + 2;
     double total = 0.0;
     for (int j = 0; j < NJ; j++) {
@@ -115,22 +118,24 @@ static void test_cost_and_gradient(uint64_t *rng)
         CHECK(0, "mle created");
         return;
     }
-    double complex lam[NP];
+    idf_pair pp[NP];
     for (int r = 0; r < NP; r++)
-        lam[r] = p.lam[r] * (1.0 + 0.02 * th_rand_normal(rng)) + 3.0 * th_rand_normal(rng);
-    double c = idf_mle_cost(m, NP, lam), cs = slow_cost(&p, NP, lam, p.H);
+        pp[r] = idf_pair_of(p.lam[r] * (1.0 + 0.02 * th_rand_normal(rng)) + 3.0 * th_rand_normal(rng));
+    double c = idf_mle_cost(m, NP, pp), cs = slow_cost(&p, NP, pp, p.H);
     CHECK(fabs(c - cs) <= 1e-9 * cs, "cost = direct per-FRF weighted least squares (%.10g vs %.10g)",
           c, cs);
     double worst = 0.0, grad[2 * NP];
-    idf_mle_gradient(m, NP, lam, grad);
+    idf_mle_gradient(m, NP, pp, grad);
     for (int t = 0; t < 2 * NP; t++) {
-        double h = 1e-5 * cabs(lam[t / 2]);
-        double complex lp[NP], lm[NP];
-        memcpy(lp, lam, sizeof lp), memcpy(lm, lam, sizeof lm);
-        lp[t / 2] += t % 2 ? I * h : h, lm[t / 2] -= t % 2 ? I * h : h;
+        double x = t % 2 ? pp[t / 2].b : pp[t / 2].a, h = 1e-6 * x;
+        idf_pair lp[NP], lm[NP];
+        memcpy(lp, pp, sizeof lp), memcpy(lm, pp, sizeof lm);
+        if (t % 2)
+            lp[t / 2].b += h, lm[t / 2].b -= h;
+        else
+            lp[t / 2].a += h, lm[t / 2].a -= h;
         double fd = (slow_cost(&p, NP, lp, p.H) - slow_cost(&p, NP, lm, p.H)) / (2 * h);
-        double an = grad[t];
-        worst = fmax(worst, fabs(fd - an) / (fabs(fd) + 1e-6 * cs / cabs(lam[0])));
+        worst = fmax(worst, fabs(fd - grad[t]) / (fabs(fd) + 1e-6 * cs / x));
     }
     CHECK(worst < 1e-4, "gradient = central differences of the direct cost (worst rel. %.2g)", worst);
     idf_mle_free(m);
@@ -145,12 +150,15 @@ static void test_recover(uint64_t *rng, int windowed)
         CHECK(0, "mle created");
         return;
     }
+    idf_pair pp[NP];
     double complex lam[NP];
     for (int r = 0; r < NP; r++)
-        lam[r] = p.lam[r] * (1.0 + 0.03 * th_rand_normal(rng)) + 5.0 * th_rand_normal(rng);
+        pp[r] = idf_pair_of(p.lam[r] * (1.0 + 0.03 * th_rand_normal(rng)) + 5.0 * th_rand_normal(rng));
     double cost;
     ema_error err;
-    ema_status st = idf_mle_optimise(m, NP, lam, 200, &cost, &err);
+    ema_status st = idf_mle_optimise(m, NP, pp, 200, &cost, &err);
+    for (int r = 0; r < NP; r++)
+        lam[r] = idf_pair_lambda(pp[r]);
     double worst = 0.0;
     for (int r = 0; r < NP; r++) {
         double best = INFINITY;
@@ -162,7 +170,7 @@ static void test_recover(uint64_t *rng, int windowed)
           "%.2g, cost %.3g, %ld evaluations)", windowed ? "windowed" : "rectangular", worst, cost,
           idf_mle_evals(m));
     double complex R[NJ * NP];
-    st = idf_mle_residues(m, NP, lam, R, NULL, NULL, &err);
+    st = idf_mle_residues(m, NP, pp, R, NULL, NULL, &err);
     double rw = 0.0;
     for (int j = 0; j < NJ; j++)
         for (int r = 0; r < NP; r++)
@@ -192,19 +200,21 @@ static void test_crb(uint64_t *rng)
                                       s * (th_rand_normal(rng) + I * th_rand_normal(rng));
                 }
         idf_mle *m = make_mle(&p, 0, p.H);
-        double complex lam[NP];
-        memcpy(lam, p.lam, sizeof lam);
+        idf_pair pp[NP];
+        for (int r = 0; r < NP; r++)
+            pp[r] = idf_pair_of(p.lam[r]);
         double cost, cov[4 * NP * NP];
         ema_error err;
-        ok = m && idf_mle_optimise(m, NP, lam, 200, &cost, &err) == EMA_OK;
+        ok = m && idf_mle_optimise(m, NP, pp, 200, &cost, &err) == EMA_OK;
         if (ok && d == 0) {
-            ok = idf_mle_covariance(m, NP, lam, cov, &err) == EMA_OK;
+            ok = idf_mle_covariance(m, NP, pp, cov, &err) == EMA_OK;
             for (int t = 0; t < 2 * NP; t++)
                 crb[t] = sqrt(cov[t * 2 * NP + t]);
         }
         for (int r = 0; r < NP && ok; r++) {
-            double complex e = lam[r] - p.lam[r];
-            sum2[2 * r] += creal(e) * creal(e), sum2[2 * r + 1] += cimag(e) * cimag(e);
+            idf_pair t = idf_pair_of(p.lam[r]);
+            double ea = pp[r].a - t.a, eb = pp[r].b - t.b;
+            sum2[2 * r] += ea * ea, sum2[2 * r + 1] += eb * eb;
         }
         idf_mle_free(m);
     }
