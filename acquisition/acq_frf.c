@@ -95,6 +95,40 @@ void acq_frf_average(size_t nrep, size_t nline, const double complex *F, const d
     }
 }
 
+void acq_frf_jackknife(size_t nrep, size_t nline, const double complex *F, const double complex *V,
+                       double *s1, double *s2)
+{
+    enum { MAXR = 64 };
+    for (size_t k = 0; k < nline; k++) {
+        s1[k] = s2[k] = 0;
+        if (nrep < 2 || nrep > MAXR)
+            continue;
+        double ff = 0, vv = 0;
+        double complex fv = 0, h1[MAXR], h2[MAXR], m1 = 0, m2 = 0;
+        for (size_t r = 0; r < nrep; r++) {
+            double complex f = F[r * nline + k], v = V[r * nline + k];
+            ff += creal(f * conj(f)), vv += creal(v * conj(v)), fv += conj(f) * v;
+        }
+        int ok = 1;
+        for (size_t r = 0; r < nrep && ok; r++) {
+            double complex f = F[r * nline + k], v = V[r * nline + k];
+            double a = ff - creal(f * conj(f)), b = vv - creal(v * conj(v));
+            double complex c = fv - conj(f) * v;
+            ok = a > 0 && cabs(c) > 0;
+            if (ok)
+                h1[r] = c / a, h2[r] = b / conj(c), m1 += h1[r], m2 += h2[r];
+        }
+        if (!ok)
+            continue;
+        m1 /= (double)nrep, m2 /= (double)nrep;
+        double v1 = 0, v2 = 0;
+        for (size_t r = 0; r < nrep; r++)
+            v1 += creal((h1[r] - m1) * conj(h1[r] - m1)), v2 += creal((h2[r] - m2) * conj(h2[r] - m2));
+        s1[k] = sqrt(v1 * (double)(nrep - 1) / (double)nrep);
+        s2[k] = sqrt(v2 * (double)(nrep - 1) / (double)nrep);
+    }
+}
+
 size_t acq_frf_mask(size_t nline, const double *gff, double rel_floor, size_t alias_line,
                     unsigned char *valid)
 {

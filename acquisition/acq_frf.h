@@ -48,6 +48,15 @@ void acq_frf_convert(size_t nline, double df_hz, acq_quantity q, double delay_s,
  * with Hr: [nrep][nline]; nrep >= 2 (sigma = 0 otherwise). */
 void acq_frf_sigma(size_t nrep, size_t nline, const double complex *Hr, double *sigma);
 
+/* Jackknife standard deviations of H1 and H2 over nrep repeats (same F, V
+ * layout as acq_frf_average): from the delete-one estimates H_(-r) of the
+ * other repeats' spectra, sd^2 = (n-1)/n sum_r |H_(-r) - mean_r H_(-r)|^2,
+ * which follows the ratio estimators themselves (H1 weights repeats by
+ * their plate energy).  s1, s2: [nline], 0 when nrep < 2 or a
+ * denominator vanishes. */
+void acq_frf_jackknife(size_t nrep, size_t nline, const double complex *F, const double complex *V,
+                       double *s1, double *s2);
+
 /* Decay check: RMS of the last `tail` fraction of v[n] over max |v|. */
 double acq_decay_ratio(const double *v, size_t n, double tail);
 

@@ -1,6 +1,7 @@
 /* acq_output.c - the acquisition stage's files: frf.uff, coherence.uff,
- * frf_repeats.uff (UFF 58 after a 2411 node dataset) and acquire.json,
- * written as one group commit so a failure leaves none of them. */
+ * frf_repeats.uff, frf_h2.uff, frf_sigma.uff (UFF 58 after a 2411 node
+ * dataset) and acquire.json, written as one group commit so a failure
+ * leaves none of them. */
 #include <jansson.h>
 #include <stdio.h>
 #include <string.h>
@@ -106,6 +107,53 @@ static ema_status write_frf(FILE *fp, const char *name, const acq_result *res,
             r.y = pr->h1;
         }
         st = uff_write_58(fp, name, &r, err);
+    }
+    return st;
+}
+
+/* frf_h2.uff: H2 per point, in the layout of frf.uff. */
+static ema_status write_h2(FILE *fp, const char *name, const acq_result *res,
+                           const acq_manifest *m, ema_error *err)
+{
+    ema_status st = write_nodes(fp, name, res, err);
+    for (size_t p = 0; p < res->npoint && !st; p++) {
+        const acq_point_result *pr = &res->point[p];
+        if (pr->excluded)
+            continue;
+        uff_58 r;
+        header(&r, res, m, pr, UFF_FUNC_TRANSMISSIBILITY, pr->point->row);
+        snprintf(r.id[0], sizeof r.id[0], "%s H2 acceleration transmissibility point/plate",
+                 pr->point->name);
+        snprintf(r.id[1], sizeof r.id[1], "%s, %d repeat(s)", pr->point->part, pr->naccepted);
+        r.y = pr->h2;
+        st = uff_write_58(fp, name, &r, err);
+    }
+    return st;
+}
+
+/* frf_sigma.uff: per point the jackknife standard deviations of H1
+ * (function id 1) and H2 (function id 2) over its accepted repeats. */
+static ema_status write_sigma(FILE *fp, const char *name, const acq_result *res,
+                              const acq_manifest *m, ema_error *err)
+{
+    ema_status st = write_nodes(fp, name, res, err);
+    double complex y[res->nline > 0 ? res->nline : 1];
+    for (size_t p = 0; p < res->npoint && !st; p++) {
+        const acq_point_result *pr = &res->point[p];
+        for (int e = 1; e <= 2 && !st && !pr->excluded; e++) {
+            uff_58 r;
+            header(&r, res, m, pr, UFF_FUNC_GENERAL, e);
+            snprintf(r.id[0], sizeof r.id[0], "%s standard deviation of H%d", pr->point->name, e);
+            snprintf(r.id[1], sizeof r.id[1], "sd H%d, jackknife over %d repeat(s)", e,
+                     pr->naccepted);
+            r.ord_data_type = UFF_REAL_DOUBLE;
+            r.is_complex = 0;
+            const double *sd = e == 1 ? pr->sd_h1 : pr->sd_h2;
+            for (size_t k = 0; k < res->nline; k++)
+                y[k] = sd[k];
+            r.y = y;
+            st = uff_write_58(fp, name, &r, err);
+        }
     }
     return st;
 }
@@ -301,16 +349,17 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
 
 ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *err)
 {
-    static const char *const names[4] = {"frf.uff", "coherence.uff", "frf_repeats.uff",
-                                         "acquire.json"};
+    enum { NFILE = 6 };
+    static const char *const names[NFILE] = {"frf.uff",     "coherence.uff", "frf_repeats.uff",
+                                             "acquire.json", "frf_h2.uff",    "frf_sigma.uff"};
     const acq_result *res = acq_stage_result(h);
     const acq_manifest *m = acq_session_manifest(acq_stage_session(h));
     ema_status st = ema_mkdir_p(out_dir, err);
     if (st)
         return st;
-    ema_atomic_file af[4];
+    ema_atomic_file af[NFILE];
     int nopen = 0;
-    for (; nopen < 4; nopen++) {
+    for (; nopen < NFILE; nopen++) {
         char path[EMA_PATH_MAX];
         st = ema_path_join(path, sizeof path, out_dir, names[nopen], err);
         if (!st)
@@ -331,10 +380,14 @@ ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *e
                   : ema_error_set(err, EMA_ENOMEM, af[3].final_path, 0, "out of memory");
         json_decref(root);
     }
+    if (!st)
+        st = write_h2(af[4].fp, af[4].final_path, res, m, err);
+    if (!st)
+        st = write_sigma(af[5].fp, af[5].final_path, res, m, err);
     if (st) {
         for (int i = 0; i < nopen; i++)
             ema_atomic_abort(&af[i]);
         return st;
     }
-    return ema_atomic_commit_all(af, 4, err);
+    return ema_atomic_commit_all(af, NFILE, err);
 }

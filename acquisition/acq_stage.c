@@ -135,8 +135,9 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
     h->dist = malloc(nscr * sizeof *h->dist);
     h->scratch = malloc(nscr * sizeof *h->scratch);
     r->point = calloc(P, sizeof *r->point);
-    /* per point: h1, h2, hrep (complex), coh, sigma, gff (double), repeat states, valid */
-    size_t per = (2 + R) * L * sizeof(double complex) + 3 * L * sizeof(double) +
+    /* per point: h1, h2, hrep (complex), coh, sigma, sd_h1, sd_h2, gff (double), repeat
+     * states, valid */
+    size_t per = (2 + R) * L * sizeof(double complex) + 5 * L * sizeof(double) +
                  R * sizeof(acq_repeat_state) + L;
     /* each point's block starts aligned for any type (valid[] has odd sizes) */
     per = (per + _Alignof(max_align_t) - 1) / _Alignof(max_align_t) * _Alignof(max_align_t);
@@ -160,7 +161,9 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
         pr->hrep = pr->h2 + L;
         pr->coh = (double *)(pr->hrep + R * L);
         pr->sigma = pr->coh + L;
-        pr->gff = pr->sigma + L;
+        pr->sd_h1 = pr->sigma + L;
+        pr->sd_h2 = pr->sd_h1 + L;
+        pr->gff = pr->sd_h2 + L;
         pr->repeat = (acq_repeat_state *)(pr->gff + L);
         pr->valid = (unsigned char *)(pr->repeat + R);
         b += per;
@@ -242,6 +245,17 @@ static void repeat_frfs(acq_stage *h, size_t ip)
                                                                                  : 0;
         acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, hr);
     }
+}
+
+/* A standard deviation of a response/acceleration ratio in acceleration
+ * units: the magnitude of the conversion factor (the delay is a phase). */
+static void convert_sd(size_t L, double df_hz, acq_quantity q, double *sd, double complex *tmp)
+{
+    for (size_t k = 0; k < L; k++)
+        tmp[k] = sd[k];
+    acq_frf_convert(L, df_hz, q, 0.0, tmp);
+    for (size_t k = 0; k < L; k++)
+        sd[k] = cabs(tmp[k]);
 }
 
 /* Pack the accepted repeats' spectra of point ip and average them. */
@@ -436,6 +450,7 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
         acq_point_result *pr = &res->point[p];
         size_t na = average_accepted(h, p);
         pr->naccepted = (int)na;
+        acq_frf_jackknife(na, L, h->Fa, h->Va, pr->sd_h1, pr->sd_h2);
         if (!na) {
             pr->excluded = 1;
             snprintf(pr->excluded_why, sizeof pr->excluded_why, "no good repeat of %d", h->nrep);
@@ -461,10 +476,13 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
         memcpy(pr->gff, h->gff, L * sizeof *pr->gff);
         acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, pr->h1);
         acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, pr->h2);
+        convert_sd(L, res->df_hz, m->response.quantity, pr->sd_h1, h->Fa);
+        convert_sd(L, res->df_hz, m->response.quantity, pr->sd_h2, h->Fa);
         for (size_t k = 0; k < L; k++)
             if (!pr->valid[k]) {
                 pr->h1[k] = pr->h2[k] = 0;
                 pr->coh[k] = 0;
+                pr->sd_h1[k] = pr->sd_h2[k] = 0;
             }
         repeat_frfs(h, p);
         size_t np = 0;

@@ -63,6 +63,8 @@ typedef struct {
     double complex *h2;       /* h2: [nline] H2, (m/s^2)/(m/s^2) */
     double *coh;              /* coh: [nline] ordinary coherence, 1 */
     double *sigma;            /* sigma: [nline] std. error of the mean H over repeats, (m/s^2)/(m/s^2) */
+    double *sd_h1, *sd_h2;    /* sd_h1, sd_h2: [nline] jackknife standard deviations of H1 and
+                                 H2 over the accepted repeats, (m/s^2)/(m/s^2); 0 with < 2 */
     unsigned char *valid;     /* valid: [nline] 1 = usable line, 0 = masked */
     double *gff;              /* gff: [nline] plate auto-spectrum over the accepted repeats,
                                  (m/s^2)^2 per line of the unscaled DFT (sum over frames) */

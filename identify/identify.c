@@ -20,8 +20,6 @@
  */
 #include "identify.h"
 
-#include <gsl/gsl_errno.h>
-#include <gsl/gsl_multifit_nlinear.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -30,6 +28,7 @@
 #include "ema_mac.h"
 #include "idf_lscf.h"
 #include "idf_lsfd.h"
+#include "idf_refine.h"
 #include "idf_select.h"
 
 /* Fewest band lines worth fitting. */
@@ -57,12 +56,23 @@ struct idf {
     int *cand_forced;               /* [nm_max] */
     double complex *cand_lam;       /* [nm_max] candidate pole (refined), rad/s */
     double *cand_sef, *cand_sez;    /* [nm_max] refinement standard errors of f (Hz), zeta */
+    double *cand_bf, *cand_bz;      /* [nm_max] bootstrap standard errors of f (Hz), zeta */
     double complex *lam;            /* [nm_max] */
     double complex *R;              /* [no*ni][nm_max] residues */
     double complex *Hs;             /* [no*ni][nf] synthesis */
     double complex *rmat;           /* [no][ni] residue matrix for the SVD */
     double complex *u, *vt;         /* SVD vectors */
     double *sv, *superb;
+    int *kb;                        /* [nf] full-line index of each band line */
+    double *rse;                    /* [no*ni][nm_max] residue standard errors (refined) */
+    const double *sigma;            /* caller's noise [no][ni][nf], or NULL */
+    double sigma_dof;
+    int nrep;                       /* caller's repeats: Hrep [no][ni][nrep][nf] */
+    const int *nrep_of;
+    const double complex *Hrep;
+    const double *tau_s;            /* caller's window time constants [no], or NULL */
+    double shift_mean;              /* mean window decay 1/tau over the FRFs, 1/s */
+    idf_refine *rf;                 /* the refinement of this run, or NULL */
     idf_result res;
 };
 
@@ -112,11 +122,14 @@ void idf_free(idf *h)
     idf_lscf_free(h->lscf);
     idf_lsfd_free(h->lsfd);
     free(h->fb), free(h->wb), free(h->Hb), free(h->poles), free(h->pshape), free(h->cl);
-    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->cand_lam), free(h->cand_sef), free(h->cand_sez), free(h->lam), free(h->R), free(h->Hs);
-    free(h->rmat), free(h->u), free(h->vt), free(h->sv), free(h->superb);
+    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->cand_lam), free(h->cand_sef), free(h->cand_sez), free(h->cand_bf), free(h->cand_bz), free(h->lam), free(h->R), free(h->Hs);
+    free(h->rmat), free(h->u), free(h->vt), free(h->sv), free(h->superb), free(h->kb);
+    free(h->rse);
+    idf_refine_free(h->rf);
     if (h->res.modes)
-        free(h->res.modes[0].shape), free(h->res.modes[0].participation);
-    free(h->res.modes), free(h->res.automac), free(h->res.stab), free(h->res.frac);
+        free(h->res.modes[0].shape), free(h->res.modes[0].participation),
+            free(h->res.modes[0].shape_se);
+    free(h->res.modes), free(h->res.automac), free(h->res.stab), free(h->res.frac), free(h->res.bg);
     free(h->res.fit_err), free(h->res.f_line_hz), free(h->res.H_syn);
     free(h);
 }
@@ -154,6 +167,8 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
     h->cand_lam = malloc(nm * sizeof(double complex));
     h->cand_sef = calloc(nm, sizeof(double));
     h->cand_sez = calloc(nm, sizeof(double));
+    h->cand_bf = calloc(nm, sizeof(double));
+    h->cand_bz = calloc(nm, sizeof(double));
     h->lam = malloc(nm * sizeof(double complex));
     h->R = malloc(noi * nm * sizeof(double complex));
     h->Hs = malloc(noi * nf * sizeof(double complex));
@@ -165,24 +180,32 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
     idf_result *r = &h->res;
     r->modes = calloc(nm, sizeof(idf_mode));
     r->automac = malloc(nm * nm * sizeof(double));
-    r->stab = malloc((size_t)np * sizeof(idf_stab_pole));
+    r->stab = malloc(((size_t)np + IDF_REFINE_MAX) * sizeof(idf_stab_pole));
+    r->bg = malloc(IDF_REFINE_MAX * sizeof(idf_background));
+    h->kb = malloc((size_t)nf * sizeof(int));
+    h->rse = malloc(noi * nm * sizeof(double));
     r->frac = malloc((size_t)no * sizeof(double));
     r->fit_err = malloc((size_t)no * sizeof(double));
     r->f_line_hz = malloc((size_t)nf * sizeof(double));
     r->H_syn = malloc(noi * nf * sizeof(double complex));
     double complex *shp = r->modes ? malloc(nm * no * sizeof(double complex)) : NULL;
     double complex *prt = r->modes ? malloc(nm * ni * sizeof(double complex)) : NULL;
+    double *sse = r->modes ? calloc(nm * no, sizeof(double)) : NULL;
     if (r->modes) {
-        r->modes[0].shape = shp, r->modes[0].participation = prt;
-        for (size_t i = 1; shp && prt && i < nm; i++)
-            r->modes[i].shape = shp + i * no, r->modes[i].participation = prt + i * ni;
+        r->modes[0].shape = shp, r->modes[0].participation = prt, r->modes[0].shape_se = sse;
+        for (size_t i = 1; shp && prt && sse && i < nm; i++)
+            r->modes[i].shape = shp + i * no, r->modes[i].participation = prt + i * ni,
+            r->modes[i].shape_se = sse + i * no;
     }
     if (!h->fb || !h->wb || !h->Hb || !h->poles || !h->pshape || !h->cl || !h->cand ||
-        !h->cand_cl || !h->cand_forced || !h->cand_lam || !h->cand_sef || !h->cand_sez || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
+        !h->cand_cl || !h->cand_forced || !h->cand_lam || !h->cand_sef || !h->cand_sez || !h->cand_bf || !h->cand_bz || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
         !h->vt || !h->sv || !h->superb || !r->modes || !r->automac || !r->stab || !r->frac ||
-        !r->fit_err || !r->f_line_hz || !r->H_syn || !shp || !prt) {
-        if (r->modes && (!shp || !prt))
-            free(shp), free(prt), r->modes[0].shape = NULL, r->modes[0].participation = NULL;
+        !r->fit_err || !r->f_line_hz || !r->H_syn || !shp || !prt || !sse || !r->bg || !h->kb ||
+        !h->rse) {
+        if (r->modes && (!shp || !prt || !sse))
+            free(shp), free(prt), free(sse), r->modes[0].shape = NULL,
+                                             r->modes[0].participation = NULL,
+                                             r->modes[0].shape_se = NULL;
         idf_free(h);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
         return NULL;
@@ -203,6 +226,40 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
 
 const idf_result *idf_get_result(const idf *h) { return &h->res; }
 
+ema_status idf_set_noise(idf *h, const double *sigma, double dof, ema_error *err)
+{
+    if (sigma && !(dof > 0.0))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "identify: noise with %g degrees of freedom",
+                             dof);
+    h->sigma = sigma, h->sigma_dof = dof;
+    return EMA_OK;
+}
+
+ema_status idf_set_repeats(idf *h, int nrep, const int *nrep_of, const double complex *Hrep,
+                           ema_error *err)
+{
+    if (nrep < 0 || (nrep > 0 && (!nrep_of || !Hrep)))
+        return ema_error_set(err, EMA_EARG, NULL, 0, "identify: %d repeats without data", nrep);
+    for (int o = 0; o < h->no && nrep > 0; o++)
+        if (nrep_of[o] < 0 || nrep_of[o] > nrep)
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "identify: output %d has %d of %d repeats", o + 1, nrep_of[o],
+                                 nrep);
+    h->nrep = nrep, h->nrep_of = nrep_of, h->Hrep = Hrep;
+    return EMA_OK;
+}
+
+ema_status idf_set_window(idf *h, const double *tau_s, ema_error *err)
+{
+    for (int o = 0; tau_s && o < h->no; o++)
+        if (!(tau_s[o] >= 0.0) || !isfinite(tau_s[o]))
+            return ema_error_set(err, EMA_EARG, NULL, 0,
+                                 "identify: window time constant %g s of output %d", tau_s[o],
+                                 o + 1);
+    h->tau_s = tau_s;
+    return EMA_OK;
+}
+
 /* Select the band lines and check the data in them. */
 static ema_status take_band(idf *h, const double *f, const double complex *H, const double *w,
                             ema_error *err)
@@ -221,6 +278,7 @@ static ema_status take_band(idf *h, const double *f, const double complex *H, co
             continue;
         h->fb[nl] = f[k];
         h->wb[nl] = w ? w[k] : 1.0;
+        h->kb[nl] = k;
         nl++;
     }
     if (nl < IDF_MIN_LINES)
@@ -409,203 +467,128 @@ static ema_status prune(idf *h, int nc, int *mask, ema_error *err)
     return EMA_OK;
 }
 
-/* Pole refinement (output error).  LSCF is an equation-error estimator:
- * noise on H enters its normal equations quadratically and biases the
- * poles, most for heavily damped modes (at 5 % noise the 137 Hz mode's
- * damping comes out a third low).  The selected poles are therefore refined
- * by variable projection: minimise sum_o c_o^2 sum_k w_k^2 |H_o - Hs_o(lambda)|^2
- * over the poles, the residues being the LSFD solution for each trial set
- * (gsl_multifit_nlinear, trust region, finite-difference Jacobian) on the
- * data's leading singular components (virtual_outputs below).  For
- * white noise on H this is the least-squares output-error estimate, which is
- * consistent.  A refined set is kept only if every pole stays stable, in band,
- * below zeta_max and distinct (two poles converging onto one mean the pair was
- * not resolvable); otherwise the LSCF poles stand.  The Jacobian at the
- * optimum gives standard errors of f and zeta under that white-noise model
- * (measured on the 5-mode tests: the truth lies within 2.3 of them); they do
- * not include model error, which the cluster spread over orders reflects. */
-typedef struct {
-    idf *h;
-    int nm, nv;                 /* poles; virtual outputs */
-    double wref;
-    const double complex *Hv;   /* [nv][nl] virtual data */
-    double complex *Rv, *Hsv;   /* [nv][nm] residues, [nv][nl] synthesis */
-    ema_status st;
-    ema_error *err;
-} refine_ctx;
-
-enum { REFINE_MAX_ITER = 40 };
-/* Converged when no pole coordinate moves by more than this (relative):
- * far below the 1e-3 scatter between orders, so finer costs time for nothing. */
-#define REFINE_XTOL 1e-6
-/* Two refined poles closer than this (relative) have merged. */
-#define REFINE_MERGED 1e-3
-
-static int refine_f(const gsl_vector *x, void *params, gsl_vector *fv)
+/* Window decay of each FRF (1/tau of its output), with values within
+ * WINDOW_POOL of each other pooled to their mean so the refinement needs
+ * few bases; returns the mean over the FRFs (the LSCF poles' correction). */
+#define WINDOW_POOL 0.01
+static double window_shifts(const idf *h, double *shift)
 {
-    refine_ctx *c = params;
-    idf *h = c->h;
-    for (int r = 0; r < c->nm; r++)
-        h->lam[r] = c->wref * (gsl_vector_get(x, 2 * (size_t)r) + I * gsl_vector_get(x, 2 * (size_t)r + 1));
-    ema_status st = idf_lsfd_run_n(h->lsfd, h->nl, c->nv, h->fb, h->wb, c->Hv, c->nm, h->lam, c->Rv,
-                                 c->Hsv, c->err);
-    if (st) {
-        c->st = st;
-        return GSL_EFAILED;
+    int nj = h->no * h->ni;
+    double mean = 0.0;
+    for (int j = 0; j < nj; j++) {
+        double t = h->tau_s ? h->tau_s[j / h->ni] : 0.0;
+        shift[j] = t > 0.0 ? 1.0 / t : 0.0;
     }
-    size_t q = 0;
-    for (int v = 0; v < c->nv; v++)
-        for (int k = 0; k < h->nl; k++) {
-            size_t at = (size_t)v * h->nl + k;
-            double complex d = h->wb[k] * (c->Hv[at] - c->Hsv[at]);
-            gsl_vector_set(fv, q++, creal(d));
-            gsl_vector_set(fv, q++, cimag(d));
-        }
-    return GSL_SUCCESS;
+    for (int j = 0; j < nj; j++) {
+        double s = 0.0;
+        int n = 0;
+        for (int q = 0; q < nj; q++)
+            if (fabs(shift[q] - shift[j]) <= WINDOW_POOL * shift[j])
+                s += shift[q], n++;
+        mean += shift[j];
+        shift[j] = n ? s / n : shift[j];
+    }
+    return mean / nj;
 }
 
-/* Virtual outputs for the refinement.  With the residues eliminated, the
- * output-error cost is ||P_A^perp Y||_F^2 for the weighted, real-stacked data
- * Y = [c_o w (Re H_o; Im H_o)] (2nl x no ni), so it depends on Y only through
- * its column space: with Y = U S V^T it equals sum_j s_j^2 ||P^perp u_j||^2.
- * The model A X has rank at most ncol = 2 nm + residual terms, so the ncol
- * leading singular pairs carry the modal content and the rest is noise the
- * model cannot follow; refining on them (s_j u_j as virtual FRFs) costs
- * ncol instead of no ni LSFD right-hand sides. */
-static ema_status virtual_outputs(idf *h, int ncol, double complex **Hv_out, int *nv_out,
-                                  ema_error *err)
+/* The refinement's start poles: the kept candidates (window-corrected) and
+ * their clusters' poles at the lowest and highest order. */
+static int start_poles(const idf *h, int nc, const int *mask, idf_start_pole *sp, int *from)
 {
-    int nl = h->nl, rows = 2 * nl, noi = h->no * h->ni, kmin = rows < noi ? rows : noi;
-    int nv = ncol < kmin ? ncol : kmin;
-    const double *c = idf_lscf_weights(h->lscf);
-    double *Y = malloc((size_t)rows * noi * sizeof *Y), *U = malloc((size_t)rows * kmin * sizeof *U);
-    double *sv = malloc((size_t)kmin * sizeof *sv), *sup = malloc((size_t)kmin * sizeof *sup);
-    double complex *Hv = malloc((size_t)nv * nl * sizeof *Hv);
-    if (!Y || !U || !sv || !sup || !Hv) {
-        free(Y), free(U), free(sv), free(sup), free(Hv);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
-    }
-    for (int o = 0; o < h->no; o++)
-        for (int i = 0; i < h->ni; i++)
-            for (int k = 0; k < nl; k++) {
-                size_t oi = (size_t)o * h->ni + i;
-                double complex v = c[o] * h->wb[k] * h->Hb[oi * nl + k];
-                Y[oi * rows + k] = creal(v), Y[oi * rows + nl + k] = cimag(v);
+    int n = 0;
+    for (int c = 0; c < nc; c++) {
+        if (!mask[c])
+            continue;
+        idf_start_pole *s = &sp[n];
+        s->lam = h->cand_lam[c] + h->shift_mean, s->forced = h->cand_forced[c], s->nalt = 0;
+        int lo = -1, hi = -1;
+        for (int i = 0; h->cand_cl[c] >= 0 && i < h->npole; i++)
+            if (h->poles[i].cluster == h->cand_cl[c]) {
+                if (lo < 0 || h->poles[i].order < h->poles[lo].order)
+                    lo = i;
+                if (hi < 0 || h->poles[i].order > h->poles[hi].order)
+                    hi = i;
             }
-    lapack_int info = LAPACKE_dgesvd(LAPACK_COL_MAJOR, 'S', 'N', rows, noi, Y, rows, sv, U, rows,
-                                     NULL, 1, sup);
-    if (info == 0)
-        for (int j = 0; j < nv; j++)
-            for (int k = 0; k < nl; k++)
-                Hv[(size_t)j * nl + k] =
-                    sv[j] * (U[(size_t)j * rows + k] + I * U[(size_t)j * rows + nl + k]) / h->wb[k];
-    free(Y), free(U), free(sv), free(sup);
-    if (info != 0) {
-        free(Hv);
-        return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "identify: SVD of the data failed");
+        if (lo >= 0)
+            s->alt[s->nalt++] = h->poles[lo].lambda + h->shift_mean;
+        if (hi >= 0 && hi != lo)
+            s->alt[s->nalt++] = h->poles[hi].lambda + h->shift_mean;
+        from[n++] = c;
     }
-    *Hv_out = Hv, *nv_out = nv;
+    return n;
+}
+
+/* Band copies of the caller's noise and repeats for the refinement. */
+static ema_status band_inputs(const idf *h, double **sig, double complex **Hr, ema_error *err)
+{
+    int nl = h->nl, nj = h->no * h->ni, nf = h->nf;
+    *sig = NULL, *Hr = NULL;
+    if (h->sigma && !(*sig = malloc((size_t)nj * nl * sizeof **sig)))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    if (h->nrep > 0 && !(*Hr = malloc((size_t)nj * h->nrep * nl * sizeof **Hr)))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    for (int j = 0; j < nj; j++)
+        for (int k = 0; k < nl; k++) {
+            if (*sig)
+                (*sig)[(size_t)j * nl + k] = h->sigma[(size_t)j * nf + h->kb[k]];
+            for (int r = 0; r < h->nrep; r++)
+                (*Hr)[((size_t)j * h->nrep + r) * nl + k] =
+                    h->Hrep[((size_t)j * h->nrep + r) * nf + h->kb[k]];
+        }
     return EMA_OK;
 }
 
-static ema_status refine(idf *h, int nc, const int *mask, ema_error *err)
+/* The maximum-likelihood refinement (idf_refine.c): replaces the kept
+ * candidates by the refined modes (the background poles go to the result)
+ * and keeps the fit in h->rf for the final residues. */
+static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
 {
-    int nm = 0, *map = malloc((size_t)(nc + 1) * sizeof *map);
-    if (!map)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
-    for (int c = 0; c < nc; c++)
-        if (mask[c])
-            map[nm++] = c;
-    if (nm == 0) {
-        free(map);
-        return EMA_OK;
+    int nj = h->no * h->ni, n = 0;
+    idf_start_pole *sp = malloc((size_t)(*nc + 1) * sizeof *sp);
+    int *from = malloc((size_t)(*nc + 1) * sizeof *from);
+    double *shift = malloc((size_t)nj * sizeof *shift), *sig = NULL;
+    double complex *Hr = NULL;
+    idf_refine_out *out = malloc(sizeof *out);
+    ema_status st = sp && from && shift && out ? band_inputs(h, &sig, &Hr, err)
+                                               : ema_error_set(err, EMA_ENOMEM, NULL, 0,
+                                                               "identify: out of memory");
+    if (!st && (n = start_poles(h, *nc, mask, sp, from)) > 0) {
+        window_shifts(h, shift);
+        idf_refine_in in = {h->nl, nj, h->no, h->fb, h->Hb, sig, h->sigma_dof, shift, h->nrep,
+                            h->nrep_of, Hr, h->par.f_lo_hz, h->par.f_hi_hz, h->par.zeta_max,
+                            h->par.residuals, 0x5eed};
+        st = idf_refine_run(&in, sp, n, &h->rf, out, err);
     }
-    int ncol = 2 * nm + (h->par.residuals & IDF_RES_UPPER ? 2 : 0) +
-               (h->par.residuals & IDF_RES_LOWER ? 2 : 0);
-    double complex *Hv = NULL;
-    int nv = 0;
-    ema_status st = virtual_outputs(h, ncol, &Hv, &nv, err);
-    if (st) {
-        free(map);
-        return st;
-    }
-    double complex *Rv = malloc((size_t)nv * nm * sizeof *Rv), *Hsv = malloc((size_t)nv * h->nl * sizeof *Hsv);
-    refine_ctx ctx = {h, nm, nv, 2.0 * M_PI * h->par.f_hi_hz, Hv, Rv, Hsv, EMA_OK, err};
-    size_t n = 2 * (size_t)nv * h->nl, np = 2 * (size_t)nm;
-    gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
-    gsl_multifit_nlinear_workspace *w =
-        gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, np);
-    gsl_vector *x = gsl_vector_alloc(np);
-    if (!w || !x || !Rv || !Hsv) {
-        gsl_multifit_nlinear_free(w);
-        gsl_vector_free(x);
-        free(map), free(Hv), free(Rv), free(Hsv);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
-    }
-    for (int r = 0; r < nm; r++) {
-        gsl_vector_set(x, 2 * (size_t)r, creal(h->cand_lam[map[r]]) / ctx.wref);
-        gsl_vector_set(x, 2 * (size_t)r + 1, cimag(h->cand_lam[map[r]]) / ctx.wref);
-    }
-    gsl_multifit_nlinear_fdf fdf;
-    memset(&fdf, 0, sizeof fdf);
-    fdf.f = refine_f;
-    fdf.n = n;
-    fdf.p = np;
-    fdf.params = &ctx;
-    gsl_error_handler_t *old = gsl_set_error_handler_off();
-    int info = 0, ok = gsl_multifit_nlinear_init(x, &fdf, w) == GSL_SUCCESS;
-    if (ok) {
-        int gs = gsl_multifit_nlinear_driver(REFINE_MAX_ITER, REFINE_XTOL, 1e-8, 1e-8, NULL, NULL,
-                                             &info, w);
-        ok = gs == GSL_SUCCESS || gs == GSL_EMAXITER || gs == GSL_ENOPROG;
-    }
-    gsl_set_error_handler(old);
-    st = ctx.st;
-    if (ok && !st) {
-        const gsl_vector *xf = gsl_multifit_nlinear_position(w);
-        for (int r = 0; r < nm && ok; r++) {
-            double complex l = ctx.wref * (gsl_vector_get(xf, 2 * (size_t)r) +
-                                           I * gsl_vector_get(xf, 2 * (size_t)r + 1));
-            double fn = cabs(l) / (2.0 * M_PI), z = -creal(l) / cabs(l);
-            ok = cimag(l) > 0.0 && z > 0.0 && z <= h->par.zeta_max && fn >= h->par.f_lo_hz &&
-                 fn <= h->par.f_hi_hz;
-            h->lam[r] = l;
+    if (!st && n > 0) {
+        idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
+        int *old = malloc(3 * (size_t)(*nc + 1) * sizeof *old);
+        if (!old || out->nmode > h->nm_max) {
+            free(old);
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
+        } else {
+            for (int c = 0; c < *nc; c++)
+                old[c] = h->cand[c], old[*nc + c] = h->cand_cl[c];
+            for (int q = 0; q < out->nmode; q++) {
+                int c = out->src[q] >= 0 ? from[out->src[q]] : -1;
+                h->cand[q] = c >= 0 ? old[c] : -1, h->cand_cl[q] = c >= 0 ? old[*nc + c] : -1;
+                h->cand_forced[q] = out->forced[q], h->cand_lam[q] = out->lam[q];
+                h->cand_sef[q] = out->se_f_hz[q], h->cand_sez[q] = out->se_zeta[q];
+                h->cand_bf[q] = out->boot_f_hz[q], h->cand_bz[q] = out->boot_zeta[q];
+                mask[q] = 1;
+            }
+            *nc = out->nmode;
+            free(old);
+            idf_result *r = &h->res;
+            r->nbg = out->nbg;
+            for (int b = 0; b < out->nbg; b++)
+                r->bg[b] = (idf_background){idf_pair_f_hz(out->bg[b]), idf_pair_zeta(out->bg[b]),
+                                            out->bg[b].a, out->bg[b].b};
+            r->refinement = (idf_refinement){1, out->noise_known, out->cost, out->chi2_dof,
+                                             out->bic, out->ndata, out->nparam, out->evals,
+                                             out->nstart, out->nboot};
         }
-        for (int a = 0; a < nm && ok; a++)
-            for (int b = a + 1; b < nm && ok; b++)
-                ok = idf_dlambda(h->lam[a], h->lam[b]) > REFINE_MERGED;
-        gsl_matrix *cov = ok ? gsl_matrix_alloc(np, np) : NULL;
-        double chi2 = 0.0;
-        const gsl_vector *res = gsl_multifit_nlinear_residual(w);
-        for (size_t q = 0; q < n; q++)
-            chi2 += gsl_vector_get(res, q) * gsl_vector_get(res, q);
-        double s2 = n > np ? chi2 / (double)(n - np) : 0.0;
-        if (cov && gsl_multifit_nlinear_covar(gsl_multifit_nlinear_jac(w), 0.0, cov) != GSL_SUCCESS)
-            gsl_matrix_free(cov), cov = NULL;
-        for (int r = 0; r < nm && ok; r++) {
-            h->cand_lam[map[r]] = h->lam[r];
-            h->cand_sef[map[r]] = h->cand_sez[map[r]] = 0.0;
-            if (!cov)
-                continue;
-            /* first-order propagation of the (sigma, omega_d) covariance to f_n and zeta */
-            double complex l = h->lam[r];
-            double a = cabs(l), sg = creal(l), om = cimag(l), wr = ctx.wref;
-            double gf[2] = {sg / a / (2.0 * M_PI) * wr, om / a / (2.0 * M_PI) * wr};
-            double gz[2] = {(-1.0 / a + sg * sg / (a * a * a)) * wr, sg * om / (a * a * a) * wr};
-            double vf = 0.0, vz = 0.0;
-            for (int u = 0; u < 2; u++)
-                for (int v = 0; v < 2; v++) {
-                    double c = s2 * gsl_matrix_get(cov, 2 * (size_t)r + u, 2 * (size_t)r + v);
-                    vf += gf[u] * c * gf[v], vz += gz[u] * c * gz[v];
-                }
-            h->cand_sef[map[r]] = sqrt(fmax(0.0, vf));
-            h->cand_sez[map[r]] = sqrt(fmax(0.0, vz));
-        }
-        gsl_matrix_free(cov);
     }
-    gsl_multifit_nlinear_free(w);
-    gsl_vector_free(x);
-    free(map), free(Hv), free(Rv), free(Hsv);
+    free(sp), free(from), free(shift), free(sig), free(Hr), free(out);
     return st;
 }
 
@@ -620,18 +603,20 @@ static int by_freq(const void *a, const void *b)
     return fa < fb ? -1 : fa > fb;
 }
 
-/* Final LSFD with the kept candidates (sorted by frequency), shapes and
- * indicators into h->res. */
-static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
+/* The kept candidates in frequency order (so the LSFD columns follow it)
+ * and their residues into h->R, h->Hs: from the refinement when it ran,
+ * else by LSFD.  Returns the number of modes in *nm. */
+static ema_status final_residues(idf *h, int nc, const int *mask, int *nm_out, ema_error *err)
 {
-    int no = h->no, ni = h->ni, nl = h->nl;
-    idf_result *r = &h->res;
+    if (h->rf) {
+        *nm_out = nc;
+        return idf_refine_residues(h->rf, h->R, h->rse, h->Hs, err);
+    }
     fkey *keys = malloc((size_t)(nc + 1) * sizeof *keys);
     int *tmp = malloc(3 * (size_t)(nc + 1) * sizeof *tmp);
     double complex *ltmp = malloc((size_t)(nc + 1) * sizeof *ltmp);
-    double *etmp = malloc(2 * (size_t)(nc + 1) * sizeof *etmp);
-    if (!keys || !tmp || !ltmp || !etmp) {
-        free(keys), free(tmp), free(ltmp), free(etmp);
+    if (!keys || !tmp || !ltmp) {
+        free(keys), free(tmp), free(ltmp);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
     }
     int nm = 0;
@@ -639,76 +624,84 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
         if (mask[c])
             keys[nm].f = cabs(h->cand_lam[c]), keys[nm].c = c, nm++;
     qsort(keys, (size_t)nm, sizeof *keys, by_freq);
-    /* the candidate list in frequency order, so the LSFD columns follow it */
     for (int q = 0; q < nm; q++) {
         tmp[q] = h->cand[keys[q].c];
         tmp[nm + q] = h->cand_cl[keys[q].c];
         tmp[2 * nm + q] = h->cand_forced[keys[q].c];
         ltmp[q] = h->cand_lam[keys[q].c];
-        etmp[q] = h->cand_sef[keys[q].c], etmp[nm + q] = h->cand_sez[keys[q].c];
     }
-    for (int q = 0; q < nm; q++)
-        h->cand[q] = tmp[q], h->cand_cl[q] = tmp[nm + q], h->cand_forced[q] = tmp[2 * nm + q],
-        h->cand_lam[q] = ltmp[q], h->cand_sef[q] = etmp[q], h->cand_sez[q] = etmp[nm + q];
+    for (int q = 0; q < nm; q++) {
+        h->cand[q] = tmp[q], h->cand_cl[q] = tmp[nm + q], h->cand_forced[q] = tmp[2 * nm + q];
+        h->cand_lam[q] = ltmp[q];
+        h->cand_sef[q] = h->cand_sez[q] = h->cand_bf[q] = h->cand_bz[q] = 0.0;
+    }
     for (int q = 0; q <= nm; q++)
         tmp[q] = 1;
     double e;
     ema_status st = lsfd_error(h, nm, tmp, &e, NULL, err);
-    free(keys), free(tmp), free(ltmp), free(etmp);
-    if (st)
-        return st;
-    r->nmode = nm;
-    for (int q = 0; q < nm; q++) {
-        idf_mode *m = &r->modes[q];
-        m->lambda = h->cand_lam[q];
-        m->freq_hz = cabs(m->lambda) / (2.0 * M_PI);
-        m->zeta = -creal(m->lambda) / cabs(m->lambda);
-        m->forced = h->cand_forced[q];
-        m->se_f_hz = h->cand_sef[q], m->se_zeta = h->cand_sez[q];
-        int c = h->cand_cl[q];
-        if (c >= 0) {
-            m->std_f_hz = h->cl[c].std_f_hz, m->std_zeta = h->cl[c].std_zeta;
-            m->min_mac = h->cl[c].min_mac, m->cluster_size = h->cl[c].size;
-        } else {
-            m->std_f_hz = m->std_zeta = 0.0, m->min_mac = 1.0, m->cluster_size = 1;
-        }
-        if (ni == 1) {
-            for (int o = 0; o < no; o++)
-                m->shape[o] = h->R[(size_t)o * nm + q];
-            m->participation[0] = 1.0;
-        } else {
-            /* rank-1 part of the residue matrix: R ~ s u v^H -> shape s u, part. conj(v) */
-            for (int o = 0; o < no; o++)
-                for (int i = 0; i < ni; i++)
-                    h->rmat[(size_t)o * ni + i] = h->R[((size_t)o * ni + i) * nm + q];
-            lapack_int info = LAPACKE_zgesvd(LAPACK_ROW_MAJOR, 'S', 'S', no, ni, h->rmat, ni, h->sv,
-                                             h->u, no < ni ? no : ni, h->vt, ni, h->superb);
-            if (info != 0)
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "identify: SVD of the residues failed at %g Hz", m->freq_hz);
-            int ku = no < ni ? no : ni;
-            for (int o = 0; o < no; o++)
-                m->shape[o] = h->sv[0] * h->u[(size_t)o * ku];
+    free(keys), free(tmp), free(ltmp);
+    *nm_out = nm;
+    return st;
+}
+
+/* Shape (and participation, shape standard errors) of mode q of nm from
+ * the residues: for one reference the residues themselves, for several the
+ * rank-1 part of the [outputs x references] residue matrix, R ~ s u v^H ->
+ * shape s u, participation conj(v); then unit scaling. */
+static ema_status mode_shape(idf *h, int q, int nm, idf_mode *m, ema_error *err)
+{
+    int no = h->no, ni = h->ni;
+    if (ni == 1) {
+        for (int o = 0; o < no; o++)
+            m->shape[o] = h->R[(size_t)o * nm + q];
+        m->participation[0] = 1.0;
+    } else {
+        for (int o = 0; o < no; o++)
             for (int i = 0; i < ni; i++)
-                m->participation[i] = h->vt[i]; /* row 0 of V^H = conj(v) */
-        }
-        int imax = 0;
-        for (int o = 1; o < no; o++)
-            if (cabs(m->shape[o]) > cabs(m->shape[imax]))
-                imax = o;
-        double complex before = m->shape[imax];
-        idf_unit_scale(m->shape, no);
-        if (cabs(before) > 0.0) {
-            double complex k = m->shape[imax] / before;
-            for (int i = 0; i < ni; i++)
-                m->participation[i] /= k;
-        }
-        m->mpc = idf_mpc(m->shape, no);
-        m->mpd_deg = idf_mpd_deg(m->shape, no);
+                h->rmat[(size_t)o * ni + i] = h->R[((size_t)o * ni + i) * nm + q];
+        lapack_int info = LAPACKE_zgesvd(LAPACK_ROW_MAJOR, 'S', 'S', no, ni, h->rmat, ni, h->sv,
+                                         h->u, no < ni ? no : ni, h->vt, ni, h->superb);
+        if (info != 0)
+            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                 "identify: SVD of the residues failed at %g Hz", m->freq_hz);
+        int ku = no < ni ? no : ni;
+        for (int o = 0; o < no; o++)
+            m->shape[o] = h->sv[0] * h->u[(size_t)o * ku];
+        for (int i = 0; i < ni; i++)
+            m->participation[i] = h->vt[i]; /* row 0 of V^H = conj(v) */
     }
-    for (int a = 0; a < nm; a++)
-        for (int b = 0; b < nm; b++)
-            r->automac[(size_t)a * nm + b] = ema_mac(r->modes[a].shape, r->modes[b].shape, no);
+    int imax = 0;
+    for (int o = 1; o < no; o++)
+        if (cabs(m->shape[o]) > cabs(m->shape[imax]))
+            imax = o;
+    double complex before = m->shape[imax];
+    idf_unit_scale(m->shape, no);
+    double scale = cabs(before) > 0.0 ? 1.0 / cabs(before) : 0.0;
+    if (cabs(before) > 0.0) {
+        double complex k = m->shape[imax] / before;
+        for (int i = 0; i < ni; i++)
+            m->participation[i] /= k;
+    }
+    /* the residues' errors through the same projection onto v and scale */
+    for (int o = 0; o < no; o++) {
+        double v = 0.0;
+        for (int i = 0; h->rf && i < ni; i++) {
+            double s = h->rse[((size_t)o * ni + i) * nm + q];
+            double vi = ni == 1 ? 1.0 : cabs(h->vt[i]);
+            v += s * s * vi * vi;
+        }
+        m->shape_se[o] = sqrt(v) * scale;
+    }
+    m->mpc = idf_mpc(m->shape, no);
+    m->mpd_deg = idf_mpd_deg(m->shape, no);
+    return EMA_OK;
+}
+
+/* Correlation and error of synthesis and data per output, the lines. */
+static void fit_figures(idf *h)
+{
+    int no = h->no, ni = h->ni, nl = h->nl;
+    idf_result *r = &h->res;
     for (int o = 0; o < no; o++) {
         double complex cross = 0.0;
         double hh = 0.0, ss = 0.0, dd = 0.0;
@@ -726,12 +719,21 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
     r->nline = nl;
     memcpy(r->f_line_hz, h->fb, (size_t)nl * sizeof(double));
     memcpy(r->H_syn, h->Hs, (size_t)no * ni * nl * sizeof(double complex));
-    /* diagram: map clusters to final modes */
-    r->nstab = h->npole;
+}
+
+/* The diagram: PolyMAX poles (window-corrected like the modes) mapped to
+ * the final modes through their clusters, then the refined poles at order
+ * p_max + p_step: class 'm' for a mode, 'b' for a background pole. */
+static void stab_diagram(idf *h, int nm)
+{
+    idf_result *r = &h->res;
+    r->nstab = 0;
     for (int i = 0; i < h->npole; i++) {
         const idf_pole *pp = &h->poles[i];
-        idf_stab_pole *sp = &r->stab[i];
-        sp->order = pp->order, sp->freq_hz = pp->f_hz, sp->zeta = pp->zeta, sp->cls = pp->cls;
+        idf_stab_pole *sp = &r->stab[r->nstab++];
+        double complex l = pp->lambda + h->shift_mean;
+        sp->order = pp->order, sp->cls = pp->cls;
+        sp->freq_hz = cabs(l) / (2.0 * M_PI), sp->zeta = -creal(l) / cabs(l);
         sp->mode = -1, sp->selected = 0;
         for (int q = 0; q < nm; q++) {
             if (h->cand[q] == i)
@@ -740,6 +742,48 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
                 sp->mode = q;
         }
     }
+    if (!h->rf)
+        return;
+    int top = h->par.p_max + h->par.p_step;
+    for (int q = 0; q < nm; q++)
+        r->stab[r->nstab++] = (idf_stab_pole){top, r->modes[q].freq_hz, r->modes[q].zeta, 'm', q, 0};
+    for (int b = 0; b < r->nbg && r->bg[b].zeta < 1.0; b++)
+        r->stab[r->nstab++] = (idf_stab_pole){top, r->bg[b].freq_hz, r->bg[b].zeta, 'b', -1, 0};
+}
+
+/* Final residues, shapes and indicators into h->res. */
+static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
+{
+    idf_result *r = &h->res;
+    int nm = 0;
+    ema_status st = final_residues(h, nc, mask, &nm, err);
+    if (st)
+        return st;
+    r->nmode = nm;
+    for (int q = 0; q < nm; q++) {
+        idf_mode *m = &r->modes[q];
+        m->lambda = h->cand_lam[q] + (h->rf ? 0.0 : h->shift_mean);
+        m->freq_hz = cabs(m->lambda) / (2.0 * M_PI);
+        m->zeta = -creal(m->lambda) / cabs(m->lambda);
+        m->forced = h->cand_forced[q];
+        m->se_f_hz = h->cand_sef[q], m->se_zeta = h->cand_sez[q];
+        m->boot_f_hz = h->cand_bf[q], m->boot_zeta = h->cand_bz[q];
+        int c = h->cand_cl[q];
+        if (c >= 0) {
+            m->std_f_hz = h->cl[c].std_f_hz, m->std_zeta = h->cl[c].std_zeta;
+            m->min_mac = h->cl[c].min_mac, m->cluster_size = h->cl[c].size;
+        } else {
+            m->std_f_hz = m->std_zeta = 0.0, m->min_mac = 1.0, m->cluster_size = 0;
+        }
+        if ((st = mode_shape(h, q, nm, m, err)))
+            return st;
+    }
+    for (int a = 0; a < nm; a++)
+        for (int b = 0; b < nm; b++)
+            r->automac[(size_t)a * nm + b] = ema_mac(r->modes[a].shape, r->modes[b].shape, h->no);
+    fit_figures(h);
+    r->window_tau_s = h->shift_mean > 0.0 ? 1.0 / h->shift_mean : 0.0;
+    stab_diagram(h, nm);
     return EMA_OK;
 }
 
@@ -761,8 +805,14 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
 {
     const idf_params *par = &h->par;
     idf_result *r = &h->res;
-    r->nmode = r->nstab = r->nline = 0;
+    r->nmode = r->nstab = r->nline = r->nbg = 0;
+    memset(&r->refinement, 0, sizeof r->refinement);
     h->npole = 0;
+    idf_refine_free(h->rf);
+    h->rf = NULL;
+    h->shift_mean = 0.0;
+    for (int o = 0; h->tau_s && o < h->no; o++)
+        h->shift_mean += h->tau_s[o] > 0.0 ? 1.0 / (h->tau_s[o] * h->no) : 0.0;
     ema_status st = take_band(h, f_hz, H, w, err);
     if (st)
         return st;
@@ -804,19 +854,15 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
     for (int i = 0; i < par->npick; i++)
         if ((st = apply_pick(h, ncl, &nc, par->pick_hz[i], err)))
             return st;
-    int *mask = malloc((size_t)(nc + 1) * sizeof *mask);
+    int *mask = malloc((size_t)h->nm_max * sizeof *mask);
     if (!mask)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory");
     for (int c = 0; c < nc; c++)
         mask[c] = 1;
     drop_near(h, nc, mask);
     st = prune(h, nc, mask, err);
-    if (!st && par->refine) {
-        st = refine(h, nc, mask, err);
-        /* a refined pole may have moved onto a dropped mode (the data still
-         * hold it): the technician's word stands */
-        drop_near(h, nc, mask);
-    }
+    if (!st && par->refine)
+        st = refine(h, &nc, mask, err);
     if (!st)
         st = finish(h, nc, mask, err);
     free(mask);

@@ -36,8 +36,8 @@ typedef struct {
     double prune_gain;          /* LSFD pruning: a mode whose removal raises the normalised
                                    synthesis error by less than this is dropped (0.005) */
     int residuals;              /* IDF_RES_* flags (default both) */
-    int refine;                 /* 1: refine the selected poles by output-error least
-                                   squares over LSFD (default 1); 0: LSCF poles as they are */
+    int refine;                 /* 1: maximum-likelihood refinement of the selected poles
+                                   from several start sets (default 1); 0: LSCF poles */
     double pick_hz[IDF_MAX_LIST];  /* technician: force a mode near each (Hz) */
     int npick;
     double drop_hz[IDF_MAX_LIST];  /* technician: drop the mode nearest each (Hz) */
@@ -62,10 +62,35 @@ typedef struct {
     double std_zeta;            /* std of member damping ratios */
     double min_mac;             /* smallest MAC of a member's shape to the representative */
     int cluster_size;           /* members (at most one per order) */
-    double se_f_hz, se_zeta;    /* standard errors of f and zeta from the refinement's
-                                   Jacobian (white-noise model), 0 when not refined */
+    double se_f_hz, se_zeta;    /* Cramer-Rao standard errors of f and zeta from the
+                                   maximum-likelihood refinement (scaled by its chi^2 per
+                                   degree of freedom when above 1), 0 when not refined */
+    double boot_f_hz, boot_zeta; /* bootstrap-over-repeats standard errors, 0 without repeats */
+    double *shape_se;           /* shape_se: [no] standard error of each unit-scaled shape
+                                   value given the poles, 0 when not refined */
     int forced;                 /* 1 when kept or added by a --pick */
 } idf_mode;
+
+/* A background pole pair of the refinement: s^2 + a s + b, broad dynamics
+ * (zeta above zeta_max, overdamped, or outside the band), not a mode. */
+typedef struct {
+    double freq_hz;             /* sqrt(b) / (2 pi), Hz */
+    double zeta;                /* a / (2 sqrt(b)); > 1 when overdamped */
+    double a, b;                /* rad/s, rad^2/s^2 */
+} idf_background;
+
+/* What the maximum-likelihood refinement did. */
+typedef struct {
+    int done;                   /* 1 when it ran */
+    int noise_known;            /* 1 when weighted by the measured repeat noise */
+    double cost;                /* weighted residual sum of squares at the optimum */
+    double chi2_dof;            /* 2 cost / (N - k) with measured noise (1 = noise level), else 0 */
+    double bic;                 /* information criterion of the chosen model */
+    long ndata, nparam;         /* N real data, k real parameters */
+    long evals;                 /* cost evaluations */
+    int nstart;                 /* start sets */
+    int nboot;                  /* bootstrap replicates used */
+} idf_refinement;
 
 /* One pole of the stabilisation diagram (stable and in band). */
 typedef struct {
@@ -89,6 +114,11 @@ typedef struct {
     int nline;
     double *f_line_hz;          /* f_line_hz: [nline] band lines used, Hz */
     double complex *H_syn;      /* H_syn: [no][ni][nline] LSFD synthesis, units of H */
+    int nbg;
+    idf_background *bg;         /* bg: [nbg] background pole pairs, by frequency */
+    idf_refinement refinement;
+    double window_tau_s;        /* mean exponential-window time constant corrected for
+                                   (lambda = lambda_w + 1/tau), s; 0 for none */
 } idf_result;
 
 /* modes.json in memory: what the identify stage writes and idf_modes_read
@@ -147,6 +177,22 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err);
  * scratch: the clustering's distance matrix and the refinement's. */
 ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const double *w,
                    ema_error *err);
+
+/* Optional inputs for the next idf_run; the arrays are not copied and must
+ * stay valid until it returns.
+ * Noise: sigma [no][ni][nf] standard deviation of H (units of H) on each
+ * line, each sigma^2 estimated with dof real degrees of freedom (2 (n - 1)
+ * for n repeats); weights the refinement and lets it test the number of
+ * poles against the noise.  NULL: unknown (white, level estimated). */
+ema_status idf_set_noise(idf *h, const double *sigma, double dof, ema_error *err);
+/* Repeats for the bootstrap: Hrep [no][ni][nrep][nf], output o having
+ * nrep_of[o] <= nrep of them (the rest ignored).  nrep 0: none. */
+ema_status idf_set_repeats(idf *h, int nrep, const int *nrep_of, const double complex *Hrep,
+                           ema_error *err);
+/* Exponential-window time constant of each output's FRFs, tau_s [no] (s,
+ * 0 for none): the identified poles are corrected to the structure's,
+ * lambda = lambda_w + 1/tau.  NULL: no window. */
+ema_status idf_set_window(idf *h, const double *tau_s, ema_error *err);
 
 const idf_result *idf_get_result(const idf *h);
 

@@ -43,6 +43,14 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
     json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
     json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
     json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
+    json_object_set_new(unc, "bootstrap_frequency_hz",
+                        ema_jreal(g, "bootstrap_frequency_hz", m->boot_f_hz));
+    json_object_set_new(unc, "bootstrap_damping_ratio",
+                        ema_jreal(g, "bootstrap_damping_ratio", m->boot_zeta));
+    json_t *sse = json_object();
+    for (int o = 0; o < r->no; o++)
+        json_object_set_new(sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
+    json_object_set_new(unc, "shape_se", sse);
     json_object_set_new(jm, "uncertainty", unc);
     json_object_set_new(jm, "forced", json_boolean(m->forced));
     if (r->ni > 1) {
@@ -93,6 +101,31 @@ static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
                         json_pack("[i,i,i]", mf->orders[0], mf->orders[1], mf->orders[2]));
     json_object_set_new(root, "lines", json_integer(r->nline));
     json_object_set_new(root, "method", json_string(mf->method));
+    json_object_set_new(root, "window_tau_s", ema_jreal(g, "window_tau_s", r->window_tau_s));
+    json_t *bg = json_array();
+    for (int b = 0; b < r->nbg; b++) {
+        const idf_background *p = &r->bg[b];
+        json_t *jb = json_object();
+        json_object_set_new(jb, "frequency_hz", ema_jreal(g, "background frequency_hz", p->freq_hz));
+        json_object_set_new(jb, "damping_ratio", ema_jreal(g, "background damping_ratio", p->zeta));
+        json_object_set_new(jb, "a", ema_jreal(g, "background a", p->a));
+        json_object_set_new(jb, "b", ema_jreal(g, "background b", p->b));
+        json_array_append_new(bg, jb);
+    }
+    json_object_set_new(root, "background_poles", bg);
+    const idf_refinement *rf = &r->refinement;
+    json_t *jr = json_object();
+    json_object_set_new(jr, "done", json_boolean(rf->done));
+    json_object_set_new(jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
+    json_object_set_new(jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
+    json_object_set_new(jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
+    json_object_set_new(jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
+    json_object_set_new(jr, "data", json_integer(rf->ndata));
+    json_object_set_new(jr, "parameters", json_integer(rf->nparam));
+    json_object_set_new(jr, "evaluations", json_integer(rf->evals));
+    json_object_set_new(jr, "start_sets", json_integer(rf->nstart));
+    json_object_set_new(jr, "bootstrap_replicates", json_integer(rf->nboot));
+    json_object_set_new(root, "refinement", jr);
     return root;
 }
 
@@ -222,8 +255,10 @@ void idf_modes_free(idf_modes_file *m)
     if (!m)
         return;
     if (m->res.modes)
-        free(m->res.modes[0].shape), free(m->res.modes[0].participation);
+        free(m->res.modes[0].shape), free(m->res.modes[0].participation),
+            free(m->res.modes[0].shape_se);
     free(m->res.modes), free(m->res.automac), free(m->res.frac), free(m->res.fit_err);
+    free(m->res.bg);
     free(m->point), free(m->ref);
     free(m);
 }
@@ -317,6 +352,22 @@ static ema_status read_mode(rd *c, json_t *jm, int q, idf_modes_file *m)
     md->cluster_size = (int)int_key(c, u, "cluster_size", what, 0, 1000000);
     md->se_f_hz = num_key(c, u, "se_frequency_hz", what, 0.0, INFINITY);
     md->se_zeta = num_key(c, u, "se_damping_ratio", what, 0.0, INFINITY);
+    md->boot_f_hz = num_key(c, u, "bootstrap_frequency_hz", what, 0.0, INFINITY);
+    md->boot_zeta = num_key(c, u, "bootstrap_damping_ratio", what, 0.0, INFINITY);
+    json_t *sse = need(c, u, "shape_se", what);
+    if (c->st)
+        return c->st;
+    if (!json_is_object(sse) || (int)json_object_size(sse) != r->no)
+        return fail(c, EMA_EFORMAT, "\"%s.shape_se\" does not have one value per point (%d)",
+                    what, r->no);
+    for (int o = 0; o < r->no && !c->st; o++) {
+        char w2[IDF_NAME_LEN + 128];
+        snprintf(w2, sizeof w2, "%s.shape_se.%s", what, m->point[o]);
+        json_t *v = json_object_get(sse, m->point[o]);
+        if (!v)
+            return fail(c, EMA_EMISSING, "missing key \"%s\"", w2);
+        md->shape_se[o] = num(c, v, w2, 0.0, INFINITY);
+    }
     json_t *fo = need(c, jm, "forced", where);
     if (fo && !json_is_boolean(fo))
         return fail(c, EMA_EFORMAT, "\"%s.forced\" is not true or false", where);
@@ -353,12 +404,14 @@ static ema_status read_modes(rd *c, json_t *root, idf_modes_file *m)
     r->automac = calloc(n1 * n1, sizeof *r->automac);
     double complex *shp = malloc(n1 * (size_t)r->no * sizeof *shp);
     double complex *prt = malloc(n1 * (size_t)r->ni * sizeof *prt);
-    if (!r->modes || !r->automac || !shp || !prt) {
-        free(shp), free(prt);
+    double *sse = malloc(n1 * (size_t)r->no * sizeof *sse);
+    if (!r->modes || !r->automac || !shp || !prt || !sse) {
+        free(shp), free(prt), free(sse);
         return fail(c, EMA_ENOMEM, "out of memory");
     }
     for (size_t q = 0; q < n1; q++)
-        r->modes[q].shape = shp + q * r->no, r->modes[q].participation = prt + q * r->ni;
+        r->modes[q].shape = shp + q * r->no, r->modes[q].participation = prt + q * r->ni,
+        r->modes[q].shape_se = sse + q * r->no;
     for (int q = 0; q < nm && !c->st; q++) {
         read_mode(c, json_array_get(modes, (size_t)q), q, m);
         if (!c->st && q > 0 && r->modes[q].freq_hz < r->modes[q - 1].freq_hz)
@@ -409,6 +462,51 @@ static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
     return c->st;
 }
 
+/* The refinement's keys: window, background poles, summary. */
+static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
+{
+    idf_result *r = &m->res;
+    r->window_tau_s = num_key(c, root, "window_tau_s", "", 0.0, INFINITY);
+    json_t *bg = need(c, root, "background_poles", "");
+    if (c->st)
+        return c->st;
+    if (!json_is_array(bg) || json_array_size(bg) > 10000)
+        return fail(c, EMA_EFORMAT, "\"background_poles\" is not an array");
+    r->nbg = (int)json_array_size(bg);
+    if (!(r->bg = calloc((size_t)r->nbg + 1, sizeof *r->bg)))
+        return fail(c, EMA_ENOMEM, "out of memory");
+    for (int b = 0; b < r->nbg && !c->st; b++) {
+        char where[48];
+        snprintf(where, sizeof where, "background_poles[%d]", b);
+        json_t *jb = json_array_get(bg, (size_t)b);
+        r->bg[b].freq_hz = num_key(c, jb, "frequency_hz", where, 0.0, INFINITY);
+        r->bg[b].zeta = num_key(c, jb, "damping_ratio", where, 0.0, INFINITY);
+        r->bg[b].a = num_key(c, jb, "a", where, 0.0, INFINITY);
+        r->bg[b].b = num_key(c, jb, "b", where, 0.0, INFINITY);
+    }
+    json_t *jr = need(c, root, "refinement", "");
+    if (c->st)
+        return c->st;
+    idf_refinement *rf = &r->refinement;
+    json_t *done = need(c, jr, "done", "refinement"), *noise = need(c, jr, "noise", "refinement");
+    if (c->st)
+        return c->st;
+    const char *ns = json_string_value(noise);
+    if (!json_is_boolean(done) || !ns || (strcmp(ns, "measured") && strcmp(ns, "unknown")))
+        return fail(c, EMA_EFORMAT, "\"refinement.done\" is not true or false or "
+                    "\"refinement.noise\" not \"measured\" or \"unknown\"");
+    rf->done = json_is_true(done), rf->noise_known = !strcmp(ns, "measured");
+    rf->cost = num_key(c, jr, "cost", "refinement", 0.0, INFINITY);
+    rf->chi2_dof = num_key(c, jr, "chi2_per_dof", "refinement", 0.0, INFINITY);
+    rf->bic = num_key(c, jr, "bic", "refinement", -INFINITY, INFINITY);
+    rf->ndata = int_key(c, jr, "data", "refinement", 0, 2147483647L);
+    rf->nparam = int_key(c, jr, "parameters", "refinement", 0, 2147483647L);
+    rf->evals = int_key(c, jr, "evaluations", "refinement", 0, 2147483647L);
+    rf->nstart = (int)int_key(c, jr, "start_sets", "refinement", 0, 1000000);
+    rf->nboot = (int)int_key(c, jr, "bootstrap_replicates", "refinement", 0, 1000000);
+    return c->st;
+}
+
 ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err)
 {
     *out = NULL;
@@ -424,6 +522,7 @@ ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err
     read_head(&c, root, m);
     read_points(&c, root, m);
     read_modes(&c, root, m);
+    read_refinement(&c, root, m);
     json_decref(root);
     if (c.st) {
         idf_modes_free(m);

@@ -31,13 +31,19 @@ typedef struct {
     char (*name)[IDF_NAME_LEN];    /* [no] point names */
     double *f, *w;                 /* [nf] Hz, weights */
     double complex *H;             /* [no][ni][nf] */
+    double *tau;                   /* [no] exponential-window time constant, s (0 none) */
+    double *sigma;                 /* [no][ni][nf] sd of H (frf_sigma.uff or repeats), or NULL */
+    double sigma_dof;
+    int nrep, *nrep_of;            /* repeats (frf_repeats.uff): [no] present per output */
+    double complex *Hrep;          /* [no][ni][nrep][nf], or NULL */
     const uff_nodes *nodes;        /* the first node dataset, or NULL */
     char specimen[256];
 } stage_data;
 
 static void stage_free(stage_data *d)
 {
-    free(d->out), free(d->ref), free(d->name), free(d->f), free(d->w), free(d->H);
+    free(d->out), free(d->ref), free(d->name), free(d->f), free(d->w), free(d->H), free(d->tau);
+    free(d->sigma), free(d->nrep_of), free(d->Hrep);
 }
 
 static int find_dof(const dof *v, int n, int node, int dir)
@@ -118,8 +124,9 @@ static ema_status read_frfs(stage_data *d, const uff_file *uf, ema_error *err)
     d->f = malloc(nf * sizeof *d->f);
     d->w = malloc(nf * sizeof *d->w);
     d->H = malloc((size_t)d->no * d->ni * nf * sizeof *d->H);
+    d->tau = calloc((size_t)d->no, sizeof *d->tau);
     char *seen = calloc((size_t)d->no * d->ni, 1);
-    if (!d->f || !d->w || !d->H || !seen) {
+    if (!d->f || !d->w || !d->H || !d->tau || !seen) {
         free(seen);
         return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
     }
@@ -139,6 +146,10 @@ static ema_status read_frfs(stage_data *d, const uff_file *uf, ema_error *err)
                                  r->rsp_node, r->rsp_dir, r->ref_node, r->ref_dir);
         }
         seen[at] = 1;
+        /* acquire's ID line 5: "window exponential tau T s; ..." */
+        double tau = 0.0;
+        if (sscanf(r->id[4], "window exponential tau %lf", &tau) == 1 && tau > 0.0)
+            d->tau[o] = tau;
         for (size_t k = 0; k < nf; k++) {
             double complex v = r->y[k];
             if (!isfinite(creal(v)) || !isfinite(cimag(v))) {
@@ -155,6 +166,162 @@ static ema_status read_frfs(stage_data *d, const uff_file *uf, ema_error *err)
     for (long i = 0; i < (long)uff_count(uf) && !d->nodes; i++)
         if (uff_type(uf, (size_t)i) == 15 || uff_type(uf, (size_t)i) == 2411)
             d->nodes = uff_get_nodes(uf, (size_t)i);
+    return EMA_OK;
+}
+
+/* The output/reference slot of dataset r of an extra file, checked against
+ * frf.uff's abscissa; -1 with err set when it does not fit. */
+static long extra_slot(const stage_data *d, const uff_58 *r, const char *path, long line,
+                       ema_error *err)
+{
+    int o = find_dof(d->out, d->no, r->rsp_node, r->rsp_dir);
+    int i = find_dof(d->ref, d->ni, r->ref_node, r->ref_dir);
+    if (o < 0 || i < 0) {
+        ema_error_set(err, EMA_EFORMAT, path, line,
+                      "node %d dir %d, reference %d dir %d is not an FRF of frf.uff", r->rsp_node,
+                      r->rsp_dir, r->ref_node, r->ref_dir);
+        return -1;
+    }
+    double inc = d->nf > 1 ? d->f[1] - d->f[0] : 1.0;
+    if (!r->even || r->num_pts != d->nf || fabs(r->abscissa_min - d->f[0]) > 1e-9 * inc ||
+        fabs(r->abscissa_inc - inc) > 1e-9 * inc) {
+        ema_error_set(err, EMA_EFORMAT, path, line, "abscissa differs from frf.uff's");
+        return -1;
+    }
+    for (long k = 0; k < r->num_pts; k++)
+        if (!isfinite(creal(r->y[k])) || !isfinite(cimag(r->y[k]))) {
+            ema_error_set(err, EMA_EDATA, path, line, "value at line %ld is not finite", k + 1);
+            return -1;
+        }
+    return (long)o * d->ni + i;
+}
+
+/* Open an optional file of out_dir; *uf NULL when it does not exist. */
+static ema_status open_extra(const char *out_dir, const char *name, char *path, uff_file **uf,
+                             ema_error *err)
+{
+    *uf = NULL;
+    ema_status st = ema_path_join(path, EMA_PATH_MAX, out_dir, name, err);
+    if (st)
+        return st;
+    FILE *fp = fopen(path, "r");
+    if (!fp)
+        return EMA_OK;
+    fclose(fp);
+    return uff_read_file(path, uf, err);
+}
+
+/* frf_repeats.uff (acquire): each FRF's accepted repeats, for the bootstrap
+ * and, without frf_sigma.uff, the noise (standard error of the mean). */
+static ema_status read_repeats(stage_data *d, const char *out_dir, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    uff_file *uf;
+    ema_status st = open_extra(out_dir, "frf_repeats.uff", path, &uf, err);
+    if (st || !uf)
+        return st;
+    size_t nj = (size_t)d->no * d->ni, nf = (size_t)d->nf;
+    int *cnt = calloc(nj, sizeof *cnt);
+    if (!cnt) {
+        uff_file_free(uf);
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    }
+    for (int pass = 0; pass < 2 && !st; pass++) {
+        memset(cnt, 0, nj * sizeof *cnt);
+        for (long i = uff_next(uf, 58, -1); i >= 0 && !st; i = uff_next(uf, 58, i)) {
+            const uff_58 *r = uff_get_58(uf, (size_t)i);
+            long at = is_frf(r) ? extra_slot(d, r, path, uff_line(uf, (size_t)i), err) : -2;
+            if (at == -1)
+                st = err ? err->code : EMA_EFORMAT;
+            if (at < 0)
+                continue;
+            if (pass == 1 && cnt[at] < d->nrep)
+                for (size_t k = 0; k < nf; k++)
+                    d->Hrep[((size_t)at * d->nrep + cnt[at]) * nf + k] = r->y[k];
+            cnt[at]++;
+        }
+        if (pass == 0 && !st) {
+            for (size_t j = 0; j < nj; j++)
+                d->nrep = cnt[j] > d->nrep ? cnt[j] : d->nrep;
+            d->Hrep = calloc(nj * (size_t)d->nrep * nf + 1, sizeof *d->Hrep);
+            d->nrep_of = calloc((size_t)d->no, sizeof *d->nrep_of);
+            if (!d->Hrep || !d->nrep_of)
+                st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+        }
+    }
+    /* an output's repeats count only when every reference has them */
+    for (int o = 0; o < d->no && !st; o++) {
+        d->nrep_of[o] = d->nrep;
+        for (int i = 0; i < d->ni; i++)
+            d->nrep_of[o] = cnt[o * d->ni + i] < d->nrep_of[o] ? cnt[o * d->ni + i] : d->nrep_of[o];
+    }
+    free(cnt);
+    uff_file_free(uf);
+    return st;
+}
+
+/* The noise of H: frf_sigma.uff (acquire: jackknife sd of H1, function id
+ * 1), else the standard error of the mean of the repeats, else unknown. */
+static ema_status read_noise(stage_data *d, const char *out_dir, ema_error *err)
+{
+    char path[EMA_PATH_MAX];
+    uff_file *uf;
+    size_t nj = (size_t)d->no * d->ni, nf = (size_t)d->nf;
+    ema_status st = open_extra(out_dir, "frf_sigma.uff", path, &uf, err);
+    if (st)
+        return st;
+    int nmin = 0, nr;
+    if (!(d->sigma = calloc(nj * nf, sizeof *d->sigma))) {
+        uff_file_free(uf);
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    }
+    size_t got = 0;
+    for (long i = uf ? uff_next(uf, 58, -1) : -1; i >= 0 && !st; i = uff_next(uf, 58, i)) {
+        const uff_58 *r = uff_get_58(uf, (size_t)i);
+        if (r->func_type != UFF_FUNC_GENERAL || r->func_id != 1)
+            continue;
+        long at = extra_slot(d, r, path, uff_line(uf, (size_t)i), err);
+        if (at < 0)
+            st = err ? err->code : EMA_EFORMAT;
+        for (size_t k = 0; at >= 0 && k < nf; k++)
+            d->sigma[(size_t)at * nf + k] = fabs(creal(r->y[k]));
+        if (at >= 0 && sscanf(r->id[1], "sd H1, jackknife over %d", &nr) == 1)
+            nmin = nmin == 0 || nr < nmin ? nr : nmin;
+        got += at >= 0;
+    }
+    uff_file_free(uf);
+    if (st)
+        return st;
+    if (got == nj && nmin >= 2) {
+        d->sigma_dof = 2.0 * (nmin - 1);
+        return EMA_OK;
+    }
+    if (got > 0)
+        return ema_error_set(err, EMA_EMISSING, path, 0,
+                             "%zu of %zu FRFs have a standard deviation of H1 (function id 1) "
+                             "with its repeat count", got, nj);
+    int n = 0;
+    for (int o = 0; o < d->no; o++)
+        n = o == 0 || (d->nrep_of && d->nrep_of[o] < n) ? (d->nrep_of ? d->nrep_of[o] : 0) : n;
+    if (n < 2) {
+        free(d->sigma), d->sigma = NULL;
+        return EMA_OK;
+    }
+    for (size_t j = 0; j < nj; j++)
+        for (size_t k = 0; k < nf; k++) {
+            int m = d->nrep_of[j / d->ni];
+            double complex mean = 0.0;
+            double ss = 0.0;
+            for (int r = 0; r < m; r++)
+                mean += d->Hrep[(j * d->nrep + r) * nf + k];
+            mean /= m;
+            for (int r = 0; r < m; r++) {
+                double complex e = d->Hrep[(j * d->nrep + r) * nf + k] - mean;
+                ss += creal(e * conj(e));
+            }
+            d->sigma[j * nf + k] = sqrt(ss / (m * (m - 1.0)));
+        }
+    d->sigma_dof = 2.0 * (n - 1);
     return EMA_OK;
 }
 
@@ -300,10 +467,16 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     if ((st = read_frfs(&d, uf, err)))
         goto done;
     find_specimen(&d, out_dir);
+    if ((st = read_repeats(&d, out_dir, err)) || (st = read_noise(&d, out_dir, err)))
+        goto done;
     if (!(h = idf_create(d.nf, d.no, d.ni, par, err))) {
         st = err ? err->code : EMA_EARG;
         goto done;
     }
+    if ((st = idf_set_noise(h, d.sigma, d.sigma_dof, err)) ||
+        (st = idf_set_repeats(h, d.Hrep ? d.nrep : 0, d.nrep_of, d.Hrep, err)) ||
+        (st = idf_set_window(h, d.tau, err)))
+        goto done;
     if ((st = idf_run(h, d.f, d.H, d.w, err))) {
         if (err && !err->file[0])
             snprintf(err->file, sizeof err->file, "%.1000s", d.path);

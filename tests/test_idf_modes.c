@@ -18,6 +18,9 @@
 enum { NO = 4, NM = 3 };
 
 /* A file with random but valid content. */
+static double shape_se_buf[NM * NO];
+static idf_background bg_buf[2];
+
 static void make_file(idf_modes_file *m, int ni, uint64_t *rng, idf_mode *modes,
                       double complex *shp, double complex *prt, double *am, double *frac,
                       double *fe, char (*names)[IDF_NAME_LEN], idf_dof *refs)
@@ -49,12 +52,22 @@ static void make_file(idf_modes_file *m, int ni, uint64_t *rng, idf_mode *modes,
         md->std_f_hz = 0.01, md->std_zeta = 0.002, md->min_mac = 0.99;
         md->cluster_size = 7 + q, md->se_f_hz = 1e-3 * th_rand_uniform(rng);
         md->se_zeta = 1e-4 * th_rand_uniform(rng), md->forced = q == 1;
+        md->boot_f_hz = 2e-3 * th_rand_uniform(rng), md->boot_zeta = 3e-4 * th_rand_uniform(rng);
+        md->shape_se = shape_se_buf + q * NO;
+        for (int o = 0; o < NO; o++)
+            md->shape_se[o] = 0.01 * th_rand_uniform(rng);
         for (int b = 0; b < NM; b++)
             am[q * NM + b] = q == b ? 1.0 : 0.5 * th_rand_uniform(rng);
     }
     m->point = names, m->ref = refs;
     m->res.no = NO, m->res.ni = ni, m->res.nmode = NM, m->res.modes = modes;
     m->res.automac = am, m->res.frac = frac, m->res.fit_err = fe, m->res.nline = 231;
+    for (int b = 0; b < 2; b++) {
+        double w = 2 * M_PI * (10.0 + 200.0 * b), z = 0.7 + 0.6 * b;
+        bg_buf[b] = (idf_background){w / (2 * M_PI), z, 2 * z * w, w * w};
+    }
+    m->res.nbg = 2, m->res.bg = bg_buf, m->res.window_tau_s = 0.25 * th_rand_uniform(rng);
+    m->res.refinement = (idf_refinement){1, 1, 123.4, 1.05, -56.7, 2000, 120, 345, 9, 20};
 }
 
 static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
@@ -69,12 +82,16 @@ static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
             d = fmax(d, cabs(x->shape[o] - y->shape[o]));
         for (int i = 0; i < a->res.ni; i++)
             d = fmax(d, cabs(x->participation[i] - y->participation[i]));
+        d = fmax(d, fabs(x->boot_zeta - y->boot_zeta) / 1e-4 + fabs(x->shape_se[1] - y->shape_se[1]));
         if (x->cluster_size != y->cluster_size || x->forced != y->forced)
             d = INFINITY;
     }
     if (strcmp(a->specimen, b->specimen) || strcmp(a->point[3], b->point[3]) ||
-        a->res.nline != b->res.nline || a->orders[1] != b->orders[1] || a->ref[0].dir != b->ref[0].dir)
+        a->res.nline != b->res.nline || a->orders[1] != b->orders[1] || a->ref[0].dir != b->ref[0].dir ||
+        a->res.nbg != b->res.nbg || a->res.refinement.nboot != b->res.refinement.nboot ||
+        a->res.refinement.noise_known != b->res.refinement.noise_known)
         d = INFINITY;
+    d = fmax(d, fabs(a->res.bg[1].zeta - b->res.bg[1].zeta) + fabs(a->res.window_tau_s - b->res.window_tau_s));
     return d;
 }
 

@@ -1,0 +1,549 @@
+/* idf_refine.c - maximum-likelihood refinement of the PolyMAX poles.
+ *
+ * Design.  PolyMAX (an equation-error estimator) gives good starting poles
+ * for light, separated modes; for heavily damped overlapping pairs it gives
+ * a broad pole where there are two, and the output-error cost around it has
+ * several local minima (on GP-001 a single refinement from its poles stays in
+ * a worse one).  So the refinement (idf_mle.c: the noise-weighted output-error
+ * cost with the residues projected out) is started from several pole sets:
+ *   - the selected poles;
+ *   - each selected pole replaced by its cluster's pole at the lowest and the
+ *     highest order (the diagram's spread is the pole's uncertainty);
+ *   - each broad pole (zeta >= SPLIT_ZETA) split into two at f (1 -+ zeta/2),
+ *     each with half its damping (two modes seen as one);
+ *   - each close pair (spacing below the sum of their half-power half
+ *     bandwidths) merged into one (one mode seen as two);
+ * and each of the best distinct results is then offered heavily damped
+ * background pole pairs (below, inside and above the band) one at a time.
+ * Broad dynamics the residual terms cannot follow (modes far outside the
+ * band, the support) are then absorbed by poles that are reported as
+ * background, never as modes: a pole is background when, after the fit, its
+ * damping ratio exceeds zeta_max, it is overdamped, or it lies outside the band.
+ *
+ * Which model: the Bayesian information criterion on the likelihood of the
+ * measured noise, BIC = 2 C + k ln N (C the weighted cost, whose weighted real
+ * and imaginary parts have variance 1/2; k real parameters: 2 per pole pair,
+ * 2 per residue and FRF, the residual terms; N real data).  Each pole pair
+ * costs 2 + 2 nrhs parameters, so a pole is kept only when it explains much
+ * more than the noise would by chance; the criterion is consistent, unlike a
+ * fixed number of modes.  Without a measured noise level the noise variance
+ * is a free parameter and BIC = N ln(C/N) + k ln N.
+ *
+ * Noise model: the weights are 1/sigma with sigma_jk ~ s_j t_k (an FRF part
+ * and a line part) fitted to the measured standard deviations by two-way
+ * least squares on log sigma^2, with the known bias of the log of a variance
+ * estimate with nu degrees of freedom, E ln(chi2_nu/nu) = psi(nu/2) -
+ * ln(nu/2), removed.  The separable form keeps one basis for all FRFs
+ * (idf_mle.c); it averages each factor over many estimates, where a
+ * per-value weight from three repeats would be noisier than the noise.
+ *
+ * Uncertainty: the Cramer-Rao covariance of the pole pairs (the inverse Fisher
+ * information with the residues profiled out), propagated to f and zeta;
+ * when the fit's chi^2 per degree of freedom exceeds 1 (model error) the
+ * variances are scaled by it.  The bootstrap resamples each output's repeats
+ * with replacement, refits from the optimum and takes the spread of f and
+ * zeta, scaled by sqrt(n/(n-1)) for n repeats (the bootstrap of a mean of n
+ * values underestimates its variance by (n-1)/n).
+ */
+#include "idf_refine.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "identify.h"
+#include "idf_select.h"
+
+/* A pole at least this damped is broad: it may be two modes. */
+#define SPLIT_ZETA 0.1
+/* Start damping of a background pole pair. */
+#define BG_ZETA 0.8
+/* At most this many background pole pairs. */
+#define MAX_BG 3
+/* Iterations for the start sets, and for the background steps and polish. */
+#define ITER_START 25
+#define ITER_FULL 60
+/* Start sets kept for the background search. */
+#define KEEP_BEST 2
+/* Bootstrap replicates and their refit iterations. */
+#define NBOOT 20
+#define ITER_BOOT 10
+/* Two results with every pole within this relative distance are the same. */
+#define SAME_TOL 1e-4
+
+typedef struct {
+    int n;
+    idf_pair p[IDF_REFINE_MAX];
+    int forced[IDF_REFINE_MAX];
+    double cost, bic;
+} model;
+
+struct idf_refine {
+    idf_refine_in in;
+    idf_mle *mle;
+    double *g, *c;              /* weights: [nl], [nrhs] */
+    model best;                 /* modes first (by frequency), then background */
+    int nmode;
+    double var_scale;           /* variance scale of the standard errors */
+    int noise_known;            /* sigma given: the cost is a chi^2 */
+    idf_refine_out *out;
+};
+
+void idf_refine_free(idf_refine *h)
+{
+    if (!h)
+        return;
+    idf_mle_free(h->mle);
+    free(h->g), free(h->c);
+    free(h);
+}
+
+/* Two-way least squares on ln sigma^2 = u_j + v_k over the finite, positive
+ * values, bias-corrected; weights c_j = exp(-u_j/2), g_k = exp(-v_k/2). */
+static void noise_weights(const idf_refine_in *in, double *g, double *c)
+{
+    int nl = in->nl, nj = in->nrhs;
+    for (int k = 0; k < nl; k++)
+        g[k] = 1.0;
+    for (int j = 0; j < nj; j++)
+        c[j] = 1.0;
+    if (!in->sigma)
+        return;
+    double nu = in->sigma_dof > 0.0 ? in->sigma_dof : 1e9;
+    /* psi(nu/2) - ln(nu/2) by the asymptotic series (nu >= 2: error < 1e-3) */
+    double x = nu / 2.0, bias = -1.0 / (2 * x) - 1.0 / (12 * x * x) + 1.0 / (120 * x * x * x * x);
+    if (nu <= 2.0)
+        bias = -0.5772156649; /* psi(1) - ln 1 */
+    double *u = calloc((size_t)nj, sizeof *u), *v = calloc((size_t)nl, sizeof *v);
+    if (!u || !v) {
+        free(u), free(v);
+        return;
+    }
+    for (int it = 0; it < 20; it++) {
+        for (int k = 0; k < nl; k++) {
+            double s = 0.0;
+            int n = 0;
+            for (int j = 0; j < nj; j++) {
+                double sg = in->sigma[(size_t)j * nl + k];
+                if (sg > 0.0 && isfinite(sg))
+                    s += log(sg * sg) - bias - u[j], n++;
+            }
+            v[k] = n ? s / n : 0.0;
+        }
+        for (int j = 0; j < nj; j++) {
+            double s = 0.0;
+            int n = 0;
+            for (int k = 0; k < nl; k++) {
+                double sg = in->sigma[(size_t)j * nl + k];
+                if (sg > 0.0 && isfinite(sg))
+                    s += log(sg * sg) - bias - v[k], n++;
+            }
+            u[j] = n ? s / n : 0.0;
+        }
+    }
+    for (int k = 0; k < nl; k++)
+        g[k] = exp(-0.5 * v[k]);
+    for (int j = 0; j < nj; j++)
+        c[j] = exp(-0.5 * u[j]);
+    free(u), free(v);
+}
+
+static double bic_of(const idf_refine *h, double cost, int n)
+{
+    double N = (double)idf_mle_ndata(h->mle), k = (double)idf_mle_nparam(h->mle, n);
+    if (!isfinite(cost))
+        return INFINITY;
+    if (h->noise_known)
+        return 2.0 * cost + k * log(N);
+    return N * log(fmax(cost, 1e-300) / N) + k * log(N);
+}
+
+static void optimise(idf_refine *h, model *m, int max_iter)
+{
+    m->cost = INFINITY, m->bic = INFINITY;
+    if (m->n < 1)
+        return;
+    double cost;
+    if (idf_mle_optimise(h->mle, m->n, m->p, max_iter, &cost, NULL) == EMA_OK)
+        m->cost = cost, m->bic = bic_of(h, cost, m->n);
+}
+
+static idf_pair pair_fz(double f_hz, double zeta)
+{
+    double w = 2.0 * M_PI * f_hz;
+    idf_pair p = {2.0 * zeta * w, w * w};
+    return p;
+}
+
+static void add_pole(model *m, idf_pair p, int forced)
+{
+    if (m->n < IDF_REFINE_MAX)
+        m->p[m->n] = p, m->forced[m->n++] = forced;
+}
+
+/* The start sets from the selected poles (see the design note). */
+static int start_sets(const idf_start_pole *s, int n, model *sets, int max_sets)
+{
+    int ns = 0;
+    model base = {0};
+    for (int i = 0; i < n; i++)
+        add_pole(&base, idf_pair_of(s[i].lam), s[i].forced);
+    sets[ns++] = base;
+    for (int i = 0; i < n; i++)
+        for (int a = 0; a < s[i].nalt && ns < max_sets; a++) {
+            if (idf_dlambda(s[i].alt[a], s[i].lam) < SAME_TOL)
+                continue;
+            sets[ns] = base;
+            sets[ns++].p[i] = idf_pair_of(s[i].alt[a]);
+        }
+    for (int i = 0; i < n && ns < max_sets; i++) {
+        double f = idf_pair_f_hz(base.p[i]), z = idf_pair_zeta(base.p[i]);
+        if (s[i].forced || z < SPLIT_ZETA || n + 1 > IDF_REFINE_MAX)
+            continue;
+        model m = {0};
+        for (int k = 0; k < n; k++)
+            if (k != i)
+                add_pole(&m, base.p[k], base.forced[k]);
+        add_pole(&m, pair_fz(f * (1.0 - 0.5 * z), 0.5 * z), 0);
+        add_pole(&m, pair_fz(f * (1.0 + 0.5 * z), 0.5 * z), 0);
+        sets[ns++] = m;
+    }
+    for (int i = 0; i < n && ns < max_sets; i++)
+        for (int k = 0; k < n && ns < max_sets; k++) {
+            double fi = idf_pair_f_hz(base.p[i]), fk = idf_pair_f_hz(base.p[k]);
+            double zi = idf_pair_zeta(base.p[i]), zk = idf_pair_zeta(base.p[k]);
+            if (s[i].forced || s[k].forced || !(fk > fi) || fk - fi >= zi * fi + zk * fk)
+                continue;
+            int between = 0;
+            for (int q = 0; q < n; q++) {
+                double fq = idf_pair_f_hz(base.p[q]);
+                between |= q != i && q != k && fq > fi && fq < fk;
+            }
+            if (between || n < 2)
+                continue;
+            model m = {0};
+            for (int q = 0; q < n; q++)
+                if (q != i && q != k)
+                    add_pole(&m, base.p[q], base.forced[q]);
+            add_pole(&m, pair_fz(0.5 * (fi + fk), fmax(zi, zk)), 0);
+            sets[ns++] = m;
+        }
+    return ns;
+}
+
+/* 1 when a and b hold the same poles (in any order). */
+static int same_model(const model *a, const model *b)
+{
+    if (a->n != b->n)
+        return 0;
+    for (int i = 0; i < a->n; i++) {
+        int found = 0;
+        for (int k = 0; k < b->n && !found; k++)
+            found = fabs(a->p[i].a - b->p[k].a) <= SAME_TOL * sqrt(a->p[i].b) + 1e-12 &&
+                    fabs(a->p[i].b - b->p[k].b) <= SAME_TOL * a->p[i].b;
+        if (!found)
+            return 0;
+    }
+    return 1;
+}
+
+/* Offer background pole pairs to m one at a time while the criterion falls. */
+static void add_background(idf_refine *h, model *m)
+{
+    const idf_refine_in *in = &h->in;
+    const double fbg[3] = {0.5 * in->f_lo_hz, sqrt(in->f_lo_hz * in->f_hi_hz), 1.5 * in->f_hi_hz};
+    for (int round = 0; round < MAX_BG && m->n < IDF_REFINE_MAX; round++) {
+        model best = *m;
+        for (int b = 0; b < 3; b++) {
+            model t = *m;
+            add_pole(&t, pair_fz(fbg[b], BG_ZETA), 0);
+            optimise(h, &t, ITER_FULL);
+            if (t.bic < best.bic)
+                best = t;
+        }
+        if (!(best.bic < m->bic))
+            return;
+        *m = best;
+    }
+}
+
+static int is_background(const idf_refine_in *in, idf_pair p, int forced)
+{
+    double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
+    return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
+}
+
+/* Modes (by frequency) first, then background; h->nmode. */
+static void order_poles(idf_refine *h)
+{
+    model *m = &h->best, t = *m;
+    int n = 0;
+    h->nmode = 0;
+    for (int pass = 0; pass < 2; pass++)
+        for (int i = 0; i < t.n; i++)
+            if (is_background(&h->in, t.p[i], t.forced[i]) == pass)
+                m->p[n] = t.p[i], m->forced[n++] = t.forced[i], h->nmode += !pass;
+    for (int i = 1; i < h->nmode; i++)
+        for (int k = i; k > 0 && m->p[k].b < m->p[k - 1].b; k--) {
+            idf_pair p = m->p[k];
+            int fo = m->forced[k];
+            m->p[k] = m->p[k - 1], m->forced[k] = m->forced[k - 1];
+            m->p[k - 1] = p, m->forced[k - 1] = fo;
+        }
+}
+
+/* Standard errors of f and zeta of pair r from the covariance of (a, b). */
+static void fz_se(idf_pair p, const double *cov, int q, int r, double *sf, double *sz)
+{
+    double sb = sqrt(p.b);
+    double gf[2] = {0.0, 1.0 / (4.0 * M_PI * sb)};
+    double gz[2] = {1.0 / (2.0 * sb), -p.a / (4.0 * p.b * sb)};
+    double vf = 0.0, vz = 0.0;
+    for (int u = 0; u < 2; u++)
+        for (int v = 0; v < 2; v++) {
+            double c = cov[(size_t)(2 * r + v) * q + 2 * r + u];
+            vf += gf[u] * c * gf[v], vz += gz[u] * c * gz[v];
+        }
+    *sf = sqrt(fmax(vf, 0.0)), *sz = sqrt(fmax(vz, 0.0));
+}
+
+static ema_status crb(idf_refine *h, idf_refine_out *out, ema_error *err)
+{
+    const model *m = &h->best;
+    int q = 2 * m->n;
+    double *cov = malloc((size_t)q * q * sizeof *cov);
+    if (!cov)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (uncertainty)");
+    ema_status st = idf_mle_covariance(h->mle, m->n, m->p, cov, err);
+    for (int r = 0; r < h->nmode && !st; r++) {
+        fz_se(m->p[r], cov, q, r, &out->se_f_hz[r], &out->se_zeta[r]);
+        out->se_f_hz[r] *= sqrt(h->var_scale), out->se_zeta[r] *= sqrt(h->var_scale);
+    }
+    free(cov);
+    return st;
+}
+
+/* Bootstrap over repeats: resample each output's repeats, refit from the
+ * optimum, spread of f and zeta. */
+static ema_status bootstrap(idf_refine *h, idf_refine_out *out, ema_error *err)
+{
+    const idf_refine_in *in = &h->in;
+    int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
+    out->nboot = 0;
+    if (in->nrep < 2 || !in->Hrep || nm == 0)
+        return EMA_OK;
+    double complex *Hb = malloc((size_t)nj * nl * sizeof *Hb);
+    double *s1 = calloc(2 * (size_t)nm, sizeof *s1), *s2 = calloc(2 * (size_t)nm, sizeof *s2);
+    if (!Hb || !s1 || !s2) {
+        free(Hb), free(s1), free(s2);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (bootstrap)");
+    }
+    uint64_t rng = in->seed ? in->seed : 1;
+    int nmed = 0;
+    for (int b = 0; b < NBOOT; b++) {
+        for (int o = 0; o < in->no; o++) {
+            int n = in->nrep_of[o] < in->nrep ? in->nrep_of[o] : in->nrep, pick[64];
+            for (int d = 0; d < n && d < 64; d++) {
+                rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
+                pick[d] = (int)((rng >> 33) % (uint64_t)n);
+            }
+            for (int i = 0; i < ni; i++) {
+                int j = o * ni + i;
+                for (int k = 0; k < nl; k++) {
+                    double complex s = 0.0;
+                    for (int d = 0; d < n && d < 64; d++)
+                        s += in->Hrep[((size_t)j * in->nrep + pick[d]) * nl + k];
+                    Hb[(size_t)j * nl + k] = n >= 2 ? s / n : in->H[(size_t)j * nl + k];
+                }
+            }
+            if (b == 0)
+                nmed += n;
+        }
+        idf_mle_set_data(h->mle, Hb);
+        model t = h->best;
+        optimise(h, &t, ITER_BOOT);
+        int ok = isfinite(t.cost);
+        for (int r = 0; r < nm && ok; r++)
+            ok = !is_background(in, t.p[r], t.forced[r]) &&
+                 fabs(idf_pair_f_hz(t.p[r]) / idf_pair_f_hz(h->best.p[r]) - 1.0) < 0.1;
+        for (int r = 0; r < nm && ok; r++) {
+            double f = idf_pair_f_hz(t.p[r]), z = idf_pair_zeta(t.p[r]);
+            s1[2 * r] += f, s2[2 * r] += f * f, s1[2 * r + 1] += z, s2[2 * r + 1] += z * z;
+        }
+        out->nboot += ok;
+    }
+    idf_mle_set_data(h->mle, in->H);
+    (void)idf_mle_cost(h->mle, ntot, h->best.p);
+    double n = (double)nmed / in->no, B = out->nboot;
+    double corr = n > 1.0 ? n / (n - 1.0) : 1.0;
+    for (int r = 0; r < nm && out->nboot >= 2; r++) {
+        double vf = (s2[2 * r] - s1[2 * r] * s1[2 * r] / B) / (B - 1.0);
+        double vz = (s2[2 * r + 1] - s1[2 * r + 1] * s1[2 * r + 1] / B) / (B - 1.0);
+        out->boot_f_hz[r] = sqrt(fmax(vf * corr, 0.0));
+        out->boot_zeta[r] = sqrt(fmax(vz * corr, 0.0));
+    }
+    free(Hb), free(s1), free(s2);
+    return EMA_OK;
+}
+
+/* The modes' start poles: each start pole to the nearest unclaimed mode. */
+static void map_sources(const idf_start_pole *s, int n, idf_refine_out *out)
+{
+    for (int r = 0; r < out->nmode; r++)
+        out->src[r] = -1;
+    for (int i = 0; i < n; i++) {
+        int best = -1;
+        double bd = 0.1;
+        for (int r = 0; r < out->nmode; r++) {
+            double d = idf_dlambda(out->lam[r], s[i].lam);
+            if (out->src[r] < 0 && d < bd)
+                bd = d, best = r;
+        }
+        if (best >= 0)
+            out->src[best] = i;
+    }
+}
+
+/* Search the start sets and background poles for the lowest criterion. */
+static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_refine_out *out,
+                         ema_error *err)
+{
+    int max_sets = 1 + 3 * n + n * n;
+    model *sets = malloc((size_t)max_sets * sizeof *sets);
+    if (!sets)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    int ns = start_sets(start, n, sets, max_sets);
+    out->nstart = ns;
+    for (int i = 0; i < ns; i++)
+        optimise(h, &sets[i], ITER_START);
+    /* the best distinct results, each offered background poles */
+    model keep[KEEP_BEST];
+    int nk = 0;
+    for (int k = 0; k < KEEP_BEST; k++) {
+        int bi = -1;
+        for (int i = 0; i < ns; i++) {
+            int dup = 0;
+            for (int q = 0; q < nk; q++)
+                dup |= same_model(&sets[i], &keep[q]);
+            if (!dup && isfinite(sets[i].bic) && (bi < 0 || sets[i].bic < sets[bi].bic))
+                bi = i;
+        }
+        if (bi >= 0)
+            keep[nk++] = sets[bi];
+    }
+    free(sets);
+    if (nk == 0)
+        return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                             "identify: the refinement failed from every start set");
+    h->best.bic = INFINITY;
+    for (int k = 0; k < nk; k++) {
+        optimise(h, &keep[k], ITER_FULL);
+        add_background(h, &keep[k]);
+        if (keep[k].bic < h->best.bic)
+            h->best = keep[k];
+    }
+    return isfinite(h->best.bic) ? EMA_OK
+                                 : ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                                 "identify: the refinement did not converge");
+}
+
+ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, int n,
+                          idf_refine **h_out, idf_refine_out *out, ema_error *err)
+{
+    *h_out = NULL;
+    memset(out, 0, sizeof *out);
+    if (n < 1 || n > IDF_REFINE_MAX - MAX_BG - 2)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "identify: %d poles to refine", n);
+    idf_refine *h = calloc(1, sizeof *h);
+    if (!h)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    h->in = *in;
+    h->noise_known = in->sigma != NULL;
+    h->g = malloc((size_t)in->nl * sizeof *h->g);
+    h->c = malloc((size_t)in->nrhs * sizeof *h->c);
+    if (!h->g || !h->c) {
+        idf_refine_free(h);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
+    }
+    noise_weights(in, h->g, h->c);
+    h->mle = idf_mle_create(in->nl, in->nrhs, IDF_REFINE_MAX, in->residuals, in->f_hz, in->H, h->g,
+                            h->c, in->shift, err);
+    ema_status st = h->mle ? search(h, start, n, out, err) : err ? err->code : EMA_ENOMEM;
+    if (!st) {
+        order_poles(h);
+        const model *m = &h->best;
+        out->nmode = h->nmode, out->nbg = m->n - h->nmode;
+        for (int r = 0; r < m->n; r++) {
+            if (r < h->nmode)
+                out->lam[r] = idf_pair_lambda(m->p[r]), out->forced[r] = m->forced[r];
+            else
+                out->bg[r - h->nmode] = m->p[r];
+        }
+        map_sources(start, n, out);
+        out->cost = m->cost, out->bic = m->bic, out->noise_known = in->sigma != NULL;
+        out->ndata = idf_mle_ndata(h->mle), out->nparam = idf_mle_nparam(h->mle, m->n);
+        double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
+        out->chi2_dof = in->sigma ? r : 0.0;
+        h->var_scale = in->sigma ? fmax(1.0, r) : r;
+        st = crb(h, out, err);
+    }
+    if (!st)
+        st = bootstrap(h, out, err);
+    out->evals = h->mle ? idf_mle_evals(h->mle) : 0;
+    if (st) {
+        idf_refine_free(h);
+        return st;
+    }
+    *h_out = h;
+    return EMA_OK;
+}
+
+ema_status idf_refine_residues(idf_refine *h, double complex *R, double *se, double complex *Hs,
+                               ema_error *err)
+{
+    int n = h->best.n, nm = h->nmode, nj = h->in.nrhs;
+    double complex *Ra = malloc((size_t)nj * (n ? n : 1) * sizeof *Ra);
+    double *sa = malloc((size_t)nj * (n ? n : 1) * sizeof *sa);
+    if (!Ra || !sa) {
+        free(Ra), free(sa);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (residues)");
+    }
+    ema_status st = idf_mle_residues(h->mle, n, h->best.p, Ra, Hs, sa, err);
+    for (int j = 0; j < nj && !st; j++)
+        for (int r = 0; r < nm; r++) {
+            if (R)
+                R[(size_t)j * nm + r] = Ra[(size_t)j * n + r];
+            if (se)
+                se[(size_t)j * nm + r] = sa[(size_t)j * n + r] * sqrt(h->var_scale);
+        }
+    free(Ra), free(sa);
+    return st;
+}
+
+void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, int ndrop,
+                     double tol)
+{
+    for (int r = 0; r < out->nmode; r++) {
+        double f = idf_pair_f_hz(h->best.p[r]);
+        int drop = 0;
+        for (int i = 0; i < ndrop; i++)
+            drop |= fabs(f - drop_hz[i]) <= tol * drop_hz[i];
+        if (!drop)
+            continue;
+        /* move pole r behind the modes: the arrays shift down by one */
+        idf_pair p = h->best.p[r];
+        for (int k = r; k < h->best.n - 1; k++)
+            h->best.p[k] = h->best.p[k + 1], h->best.forced[k] = h->best.forced[k + 1];
+        h->best.p[h->best.n - 1] = p, h->best.forced[h->best.n - 1] = 0;
+        for (int k = r; k < out->nmode - 1; k++) {
+            out->lam[k] = out->lam[k + 1], out->src[k] = out->src[k + 1];
+            out->forced[k] = out->forced[k + 1];
+            out->se_f_hz[k] = out->se_f_hz[k + 1], out->se_zeta[k] = out->se_zeta[k + 1];
+            out->boot_f_hz[k] = out->boot_f_hz[k + 1], out->boot_zeta[k] = out->boot_zeta[k + 1];
+        }
+        for (int b = out->nbg; b > 0; b--)
+            out->bg[b] = out->bg[b - 1];
+        out->bg[0] = p, out->nbg++, out->nmode--, h->nmode--;
+        r--;
+    }
+}
