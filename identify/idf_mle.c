@@ -35,6 +35,7 @@
 #include <gsl/gsl_cblas.h>
 #include <lapacke.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -43,9 +44,13 @@
 /* A basis column whose QR diagonal falls below this (columns have unit
  * norm) duplicates others: two poles on top of each other. */
 #define MLE_RANK_TOL 1e-10
-/* Convergence: relative cost decrease and relative pole step. */
-#define MLE_FTOL 1e-10
-#define MLE_XTOL 1e-9
+/* Converged when an accepted step lowers the cost by less than this
+ * (relative): the criteria that use the cost differ by hundreds of units on
+ * costs of about the number of data, so further digits change nothing. */
+#define MLE_FTOL 1e-9
+/* Stop after this many rejected steps in a row (the damping has grown so
+ * large that the steps are negligible, or the poles run off to infinity). */
+#define MLE_MAX_REJECT 6
 
 struct idf_mle {
     int nl, nrhs, nm_max, res, nres, pmax;
@@ -302,6 +307,48 @@ static int factor(idf_mle *m, int p)
     return LAPACKE_dorgqr(LAPACK_COL_MAJOR, rows, p, p, m->A, rows, m->tau) == 0;
 }
 
+/* The products of the hot path, for column-major operands with contiguous
+ * columns.  (The generic CBLAS the project links is a plain triple loop
+ * whose indexing costs more than these shapes need; these keep the inner
+ * loops contiguous and independent so the compiler can vectorise them.)
+ * C (m x n, ldc) = alpha A^T B + beta C, A: k x m (lda), B: k x n (ldb). */
+static void gemm_tn(int m, int n, int k, double alpha, const double *restrict A, int lda,
+                    const double *restrict B, int ldb, double beta, double *restrict C, int ldc)
+{
+    for (int j = 0; j < n; j++) {
+        const double *b = B + (size_t)j * ldb;
+        for (int i = 0; i < m; i++) {
+            const double *a = A + (size_t)i * lda;
+            double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+            int l = 0;
+            for (; l + 4 <= k; l += 4)
+                s0 += a[l] * b[l], s1 += a[l + 1] * b[l + 1], s2 += a[l + 2] * b[l + 2],
+                    s3 += a[l + 3] * b[l + 3];
+            for (; l < k; l++)
+                s0 += a[l] * b[l];
+            double *c = C + (size_t)j * ldc + i;
+            *c = alpha * ((s0 + s1) + (s2 + s3)) + (beta != 0.0 ? beta * *c : 0.0);
+        }
+    }
+}
+
+/* C (m x n) += alpha A B, A: m x k (lda), B: k x n (ldb, element (l, j) at
+ * B[j * ldb + l]); or with trans_b, B: n x k (element (j, l) at B[l * ldb + j]). */
+static void gemm_nx(int m, int n, int k, double alpha, const double *restrict A, int lda,
+                    const double *restrict B, int ldb, int trans_b, double *restrict C, int ldc)
+{
+    for (int j = 0; j < n; j++) {
+        double *restrict c = C + (size_t)j * ldc;
+        for (int l = 0; l < k; l++) {
+            double f = alpha * (trans_b ? B[(size_t)l * ldb + j] : B[(size_t)j * ldb + l]);
+            const double *restrict a = A + (size_t)l * lda;
+            if (f != 0.0)
+                for (int i = 0; i < m; i++)
+                    c[i] += f * a[i];
+        }
+    }
+}
+
 /* Column c and coefficient of the two terms of J_t (t = 2r: alpha_r,
  * 2r+1: beta_r), and which derivative vector each uses. */
 static void jterms(const idf_mle *m, int t, int c[2], double al[2], int v[2])
@@ -317,16 +364,14 @@ static void accumulate(idf_mle *m, int nm, int p, int g, double *jtj, double *gr
     int rows = 2 * m->nl, q = 2 * nm, nd = 2 * q, off = m->grp_off[g];
     int ng = m->grp_off[g + 1] - off;
     const double *X = m->QtY + (size_t)off * p, *R = m->Rr + (size_t)off * rows;
-    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, p, nd, rows, 1.0, m->A, rows, m->D, rows,
-                0.0, m->QtD, p);
+    gemm_tn(p, nd, rows, 1.0, m->A, rows, m->D, rows, 0.0, m->QtD, p);
     memcpy(m->E, m->D, (size_t)rows * nd * sizeof(double));
-    cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, nd, p, -1.0, m->A, rows, m->QtD,
-                p, 1.0, m->E, rows);
-    cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, nd, nd, rows, 1.0, m->E, rows, m->E, rows,
-                0.0, m->EE, nd);
-    cblas_dgemm(CblasColMajor, CblasNoTrans, CblasTrans, q, q, ng, 1.0, X, p, X, p, 0.0, m->XX, q);
-    cblas_dgemm(CblasColMajor, CblasNoTrans, CblasTrans, rows, q, ng, 1.0, R, rows, X, p, 0.0, m->M,
-                rows);
+    gemm_nx(rows, nd, p, -1.0, m->A, rows, m->QtD, p, 0, m->E, rows);
+    gemm_tn(nd, nd, rows, 1.0, m->E, rows, m->E, rows, 0.0, m->EE, nd);
+    memset(m->XX, 0, (size_t)q * q * sizeof *m->XX);
+    gemm_nx(q, q, ng, 1.0, X, p, X, p, 1, m->XX, q);
+    memset(m->M, 0, (size_t)rows * q * sizeof *m->M);
+    gemm_nx(rows, q, ng, 1.0, R, rows, X, p, 1, m->M, rows);
     for (int t = 0; t < q; t++) {
         int ct[2], vt[2];
         double at[2];
@@ -367,11 +412,9 @@ static double eval(idf_mle *m, int nm, const idf_pair *pp, double *jtj, double *
         int off = m->grp_off[g], ng = m->grp_off[g + 1] - off;
         const double *Y = m->Y + (size_t)off * rows;
         double *R = m->Rr + (size_t)off * rows, *QtY = m->QtY + (size_t)off * p;
-        cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, p, ng, rows, 1.0, m->A, rows, Y, rows,
-                    0.0, QtY, p);
+        gemm_tn(p, ng, rows, 1.0, m->A, rows, Y, rows, 0.0, QtY, p);
         memcpy(R, Y, (size_t)rows * ng * sizeof *R);
-        cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, ng, p, -1.0, m->A, rows, QtY,
-                    p, 1.0, R, rows);
+        gemm_nx(rows, ng, p, -1.0, m->A, rows, QtY, p, 0, R, rows);
         for (size_t i = 0; i < (size_t)rows * ng; i++)
             cost += R[i] * R[i];
         cblas_dtrsm(CblasColMajor, CblasLeft, CblasUpper, CblasNoTrans, CblasNonUnit, p, ng, 1.0,
@@ -427,32 +470,28 @@ ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, doub
     idf_pair trial[nm];
     double delta[q];
     double c0 = eval(m, nm, pp, m->jtj[cur], m->grad[cur]), mu = 1e-3;
-    for (int it = 0; it < max_iter && isfinite(c0); it++) {
+    int rejected = 0;
+    for (int it = 0; it < max_iter && isfinite(c0) && rejected < MLE_MAX_REJECT; it++) {
         if (!lm_step(m, q, m->jtj[cur], m->grad[cur], mu, delta)) {
-            mu *= 10.0;
+            mu *= 10.0, rejected++;
             continue;
         }
-        /* relative step of each pair's coordinates */
-        double step = 0.0;
         for (int r = 0; r < nm; r++) {
             trial[r].a = pp[r].a + pscale(m, 0) * delta[2 * r];
             trial[r].b = pp[r].b + pscale(m, 1) * delta[2 * r + 1];
-            step = fmax(step, fabs(trial[r].a - pp[r].a) / sqrt(pp[r].b) +
-                                  fabs(trial[r].b - pp[r].b) / pp[r].b);
         }
         double c1 = eval(m, nm, trial, m->jtj[1 - cur], m->grad[1 - cur]);
         if (c1 < c0) {
             double gain = c0 - c1;
             memcpy(pp, trial, (size_t)nm * sizeof *pp);
-            c0 = c1, cur = 1 - cur, mu = fmax(mu / 3.0, 1e-9);
-            if (gain <= MLE_FTOL * c0 && step <= 1e3 * MLE_XTOL)
+            c0 = c1, cur = 1 - cur, mu = fmax(mu / 3.0, 1e-9), rejected = 0;
+            if (gain <= MLE_FTOL * c0)
                 break;
         } else {
-            mu *= 4.0;
-            if (mu > 1e10 || step <= MLE_XTOL)
-                break;
+            mu *= 4.0, rejected++;
         }
     }
+    if (getenv("IDF_DEBUG2")) fprintf(stderr, "opt nm %d: cost %.2f mu %.3g\n", nm, c0, mu);
     /* leave the state (X, residual) at the returned poles */
     *cost = eval(m, nm, pp, NULL, NULL);
     return EMA_OK;
@@ -527,10 +566,9 @@ ema_status idf_mle_residues(idf_mle *m, int nm, const idf_pair *pp, double compl
         int off = m->grp_off[g], ng = m->grp_off[g + 1] - off;
         const double *Y = m->Y + (size_t)off * rows;
         double *QtY = m->QtY + (size_t)off * p, *S = m->Rr + (size_t)off * rows;
-        cblas_dgemm(CblasColMajor, CblasTrans, CblasNoTrans, p, ng, rows, 1.0, m->A, rows, Y, rows,
-                    0.0, QtY, p);
-        cblas_dgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, rows, ng, p, 1.0, m->A, rows, QtY, p,
-                    0.0, S, rows);
+        gemm_tn(p, ng, rows, 1.0, m->A, rows, Y, rows, 0.0, QtY, p);
+        memset(S, 0, (size_t)rows * ng * sizeof *S);
+        gemm_nx(rows, ng, p, 1.0, m->A, rows, QtY, p, 0, S, rows);
         cblas_dtrsm(CblasColMajor, CblasLeft, CblasUpper, CblasNoTrans, CblasNonUnit, p, ng, 1.0,
                     m->tri, p, QtY, p);
         if (se && LAPACKE_dtrtri(LAPACK_COL_MAJOR, 'U', 'N', p, m->tri, p) != 0)

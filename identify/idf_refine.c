@@ -48,6 +48,7 @@
 #include "idf_refine.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -67,9 +68,10 @@
 #define KEEP_BEST 2
 /* Bootstrap replicates and their refit iterations. */
 #define NBOOT 20
-#define ITER_BOOT 10
-/* Two results with every pole within this relative distance are the same. */
-#define SAME_TOL 1e-4
+#define ITER_BOOT 6
+/* Two results with every pole within this relative distance are the same
+ * basin (for the search; the optimum itself is polished). */
+#define SAME_TOL 1e-2
 
 typedef struct {
     int n;
@@ -414,8 +416,10 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
     int ns = start_sets(start, n, sets, max_sets);
     out->nstart = ns;
-    for (int i = 0; i < ns; i++)
+    for (int i = 0; i < ns; i++) {
         optimise(h, &sets[i], ITER_START);
+        if (getenv("IDF_DEBUG")) fprintf(stderr, "set %d n %d cost %.1f bic %.1f evals %ld\n", i, sets[i].n, sets[i].cost, sets[i].bic, idf_mle_evals(h->mle));
+    }
     /* the best distinct results, each offered background poles */
     model keep[KEEP_BEST];
     int nk = 0;
@@ -438,7 +442,14 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
     h->best.bic = INFINITY;
     for (int k = 0; k < nk; k++) {
         optimise(h, &keep[k], ITER_FULL);
+        int dup = 0;
+        for (int q = 0; q < k; q++)
+            dup |= same_model(&keep[k], &keep[q]);
+        if (getenv("IDF_DEBUG")) for (int q = 0; q < k; q++) for (int i = 0; i < keep[k].n; i++) fprintf(stderr, "  cmp %d: a %.6g b %.6g | q a %.6g b %.6g\n", i, keep[k].p[i].a, keep[k].p[i].b, keep[q].p[i].a, keep[q].p[i].b);
+        if (dup)
+            continue; /* polished onto an earlier result: its search is done */
         add_background(h, &keep[k]);
+        if (getenv("IDF_DEBUG")) { fprintf(stderr, "kept %d n %d cost %.1f bic %.1f evals %ld:", k, keep[k].n, keep[k].cost, keep[k].bic, idf_mle_evals(h->mle)); for (int r = 0; r < keep[k].n; r++) fprintf(stderr, " %.2f/%.3f", idf_pair_f_hz(keep[k].p[r]), idf_pair_zeta(keep[k].p[r])); fprintf(stderr, "\n"); }
         if (keep[k].bic < h->best.bic)
             h->best = keep[k];
     }
