@@ -117,8 +117,9 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
     if (nu <= 2.0)
         bias = -0.5772156649; /* psi(1) - ln 1 */
     double *u = calloc((size_t)nj, sizeof *u), *v = calloc((size_t)nl, sizeof *v);
-    if (!u || !v) {
-        free(u), free(v);
+    char *has = calloc((size_t)nj, 1);
+    if (!u || !v || !has) {
+        free(u), free(v), free(has);
         return;
     }
     for (int it = 0; it < 20; it++) {
@@ -140,14 +141,28 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
                 if (sg > 0.0 && isfinite(sg))
                     s += log(sg * sg) - bias - v[k], n++;
             }
-            u[j] = n ? s / n : 0.0;
+            u[j] = n ? s / n : 0.0, has[j] = n > 0;
         }
     }
+    /* an FRF without any estimate (one repeat) gets the median FRF level */
+    double *tmp = malloc((size_t)nj * sizeof *tmp), med = 0.0;
+    int nhave = 0;
+    for (int j = 0; tmp && j < nj; j++)
+        if (has[j])
+            tmp[nhave++] = u[j];
+    for (int a = 1; a < nhave; a++)
+        for (int b = a; b > 0 && tmp[b] < tmp[b - 1]; b--) {
+            double t = tmp[b];
+            tmp[b] = tmp[b - 1], tmp[b - 1] = t;
+        }
+    if (nhave)
+        med = tmp[nhave / 2];
+    free(tmp);
     for (int k = 0; k < nl; k++)
         g[k] = exp(-0.5 * v[k]);
     for (int j = 0; j < nj; j++)
-        c[j] = exp(-0.5 * u[j]);
-    free(u), free(v);
+        c[j] = exp(-0.5 * (has[j] ? u[j] : med));
+    free(u), free(v), free(has);
 }
 
 static double bic_of(const idf_refine *h, double cost, int n)

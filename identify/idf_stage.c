@@ -285,7 +285,8 @@ static ema_status read_noise(stage_data *d, const char *out_dir, ema_error *err)
             st = err ? err->code : EMA_EFORMAT;
         for (size_t k = 0; at >= 0 && k < nf; k++)
             d->sigma[(size_t)at * nf + k] = fabs(creal(r->y[k]));
-        if (at >= 0 && sscanf(r->id[1], "sd H1, jackknife over %d", &nr) == 1)
+        /* a point with one accepted repeat has sd 0: no estimate, not no noise */
+        if (at >= 0 && sscanf(r->id[1], "sd H1, jackknife over %d", &nr) == 1 && nr >= 2)
             nmin = nmin == 0 || nr < nmin ? nr : nmin;
         got += at >= 0;
     }

@@ -783,12 +783,23 @@ static void test_pick_drop(uint64_t seed)
     ok = !run_modes(&d, &par, 1.0, &a);
     CHECK(ok && a.n == NMODE, "--pick 31.8,37.6 on modes already found keeps %d modes", a.n);
     ds_free(&d);
-    /* a mode too weak for the LSFD test (0.2 % of the FRF energy) comes back with --pick */
+    /* a mode too weak for the LSFD test (0.2 % of the FRF energy) comes back with --pick;
+     * the refinement's information criterion, which weighs it against the (here zero)
+     * noise, finds it unaided */
     mode5_scale = 0.03;
     make_five(&d, 1, 0.0, seed);
     par = idf_default_params();
+    par.refine = 0;
     ok = !run_modes(&d, &par, 1.0, &a);
-    CHECK(ok && a.n == NMODE - 1, "weak 137 Hz mode: the automatic selection leaves it out (%d modes)", a.n);
+    CHECK(ok && a.n == NMODE - 1, "weak 137 Hz mode: the PolyMAX selection leaves it out (%d modes)", a.n);
+    par.refine = 1;
+    ok = !run_modes(&d, &par, 1.0, &a);
+    int found137 = 0;
+    for (int q = 0; q < a.n; q++)
+        found137 |= fabs(a.f[q] - 137.41) < 0.01 * 137.41;
+    CHECK(ok && a.n == NMODE && found137, "weak 137 Hz mode: the refinement finds it in noise-free "
+          "data (%d modes)", a.n);
+    par.refine = 0;
     par.npick = 1, par.pick_hz[0] = 137.0;
     ok = !run_modes(&d, &par, 1.0, &a);
     int has137 = 0;
