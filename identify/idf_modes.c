@@ -131,7 +131,7 @@ static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
 
 ema_status idf_modes_dump(const idf_modes_file *m, ema_atomic_file *af, ema_error *err)
 {
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = modes_json(m, &g);
     if (!root)
         return ema_error_set(err, EMA_ENOMEM, af->final_path, 0, "out of memory");
