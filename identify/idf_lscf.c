@@ -342,24 +342,11 @@ static ema_status solve_alpha(idf_lscf *s, int m, ema_error *err)
     return EMA_OK;
 }
 
-ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, double zeta_max,
-                          idf_lscf_poles *out, ema_error *err)
+/* Eigenvalues (s->wr, s->wi) of the companion matrix of A(z) v = 0 at
+ * order p, alpha_p = I: first block row -alpha_{p-1} .. -alpha_0. */
+static ema_status companion_roots(idf_lscf *s, int p, ema_error *err)
 {
-    int ni = s->ni, no = s->no, P = s->P, M = s->M;
-    if (p < 1 || p > s->pmax || p <= s->p_done)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "lscf: order %d out of sequence", p);
-    update_c(s, p);
-    int m = (p + 1) * ni, ma = p * ni;
-    for (int cidx = 0; cidx < m; cidx++)
-        for (int r = 0; r < m; r++) {
-            int a = r < cidx ? r : cidx, b = r < cidx ? cidx : r; /* upper triangle of C */
-            s->D[(size_t)cidx * m + r] = s->T[(size_t)cidx * M + r] - s->C[(size_t)b * M + a];
-        }
-    s->m_cur = m;
-    ema_status st = solve_alpha(s, m, err);
-    if (st)
-        return st;
-    /* companion of A(z) v = 0 with alpha_p = I: first block row -alpha_{p-1} .. -alpha_0 */
+    int ni = s->ni, ma = p * ni;
     int n = ma;
     memset(s->comp, 0, (size_t)n * n * sizeof(double));
     for (int bj = 0; bj < p; bj++) {
@@ -388,45 +375,13 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
     if (info != 0)
         return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                              "lscf: companion eigenvalues did not converge at order %d", p);
-    int nk = 0;
-    for (int e = 0; e < n; e++) {
-        double complex z = s->wr[e] + I * s->wi[e];
-        if (cabs(z) == 0.0)
-            continue;
-        double complex lam = -clog(z) / s->dt;
-        double wn = cabs(lam), fn = wn / (2.0 * M_PI), zeta = -creal(lam) / wn;
-        if (!(cimag(lam) > 0.0) || !(zeta > 0.0) || zeta > zeta_max || fn < f_lo_hz ||
-            fn > f_hi_hz)
-            continue;
-        s->lam[nk] = lam;
-        if (ni == 1) {
-            s->v[nk] = 1.0;
-        } else {
-            /* right null vector of A(z) (ni x ni) from its smallest singular pair: far
-             * cheaper than the companion's eigenvectors for the few poles kept */
-            double complex zr = 1.0;
-            for (int q = 0; q < ni * ni; q++)
-                s->Az[q] = 0.0;
-            for (int rr = 0; rr <= p; rr++, zr *= z)
-                for (int cidx = 0; cidx < ni; cidx++)
-                    for (int i = 0; i < ni; i++) {
-                        double a = rr < p ? s->rhs[(size_t)cidx * ma + rr * ni + i] : (i == cidx);
-                        s->Az[(size_t)cidx * ni + i] += a * zr;
-                    }
-            if (LAPACKE_zgesvd(LAPACK_COL_MAJOR, 'N', 'A', ni, ni, s->Az, ni, s->svs, NULL, 1,
-                               s->vt, ni, s->sup) != 0)
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "lscf: null vector of A(z) failed at order %d", p);
-            for (int i = 0; i < ni; i++) /* last row of V^H, conjugated */
-                s->v[(size_t)nk * ni + i] = conj(s->vt[(size_t)i * ni + ni - 1]);
-        }
-        nk++;
-    }
-    out->n = nk;
-    out->lambda = s->lam;
-    out->shape = s->shape;
-    if (nk == 0)
-        return EMA_OK;
+    return EMA_OK;
+}
+
+/* The numerator shapes of the nk kept poles (s->lam) into s->shape. */
+static void numerator_shapes(idf_lscf *s, int p, int nk)
+{
+    int ni = s->ni, no = s->no, P = s->P, M = s->M, ma = p * ni;
     /* numerators: beta_o = -(1/c_o) L_p^-T u_o with u_o = Q_o[0..p][0..m) alpha */
     int pp = p + 1;
     for (int o = 0; o < no; o++) {
@@ -465,5 +420,66 @@ ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, do
             s->shape[(size_t)e * no + o] = -acc / s->c[o];
         }
     }
+}
+
+ema_status idf_lscf_order(idf_lscf *s, int p, double f_lo_hz, double f_hi_hz, double zeta_max,
+                          idf_lscf_poles *out, ema_error *err)
+{
+    int ni = s->ni, M = s->M;
+    if (p < 1 || p > s->pmax || p <= s->p_done)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "lscf: order %d out of sequence", p);
+    update_c(s, p);
+    int m = (p + 1) * ni, ma = p * ni;
+    for (int cidx = 0; cidx < m; cidx++)
+        for (int r = 0; r < m; r++) {
+            int a = r < cidx ? r : cidx, b = r < cidx ? cidx : r; /* upper triangle of C */
+            s->D[(size_t)cidx * m + r] = s->T[(size_t)cidx * M + r] - s->C[(size_t)b * M + a];
+        }
+    s->m_cur = m;
+    ema_status st = solve_alpha(s, m, err);
+    if (st)
+        return st;
+    if ((st = companion_roots(s, p, err)))
+        return st;
+    int n = ma, nk = 0;
+    for (int e = 0; e < n; e++) {
+        double complex z = s->wr[e] + I * s->wi[e];
+        if (cabs(z) == 0.0)
+            continue;
+        double complex lam = -clog(z) / s->dt;
+        double wn = cabs(lam), fn = wn / (2.0 * M_PI), zeta = -creal(lam) / wn;
+        if (!(cimag(lam) > 0.0) || !(zeta > 0.0) || zeta > zeta_max || fn < f_lo_hz ||
+            fn > f_hi_hz)
+            continue;
+        s->lam[nk] = lam;
+        if (ni == 1) {
+            s->v[nk] = 1.0;
+        } else {
+            /* right null vector of A(z) (ni x ni) from its smallest singular pair: far
+             * cheaper than the companion's eigenvectors for the few poles kept */
+            double complex zr = 1.0;
+            for (int q = 0; q < ni * ni; q++)
+                s->Az[q] = 0.0;
+            for (int rr = 0; rr <= p; rr++, zr *= z)
+                for (int cidx = 0; cidx < ni; cidx++)
+                    for (int i = 0; i < ni; i++) {
+                        double a = rr < p ? s->rhs[(size_t)cidx * ma + rr * ni + i] : (i == cidx);
+                        s->Az[(size_t)cidx * ni + i] += a * zr;
+                    }
+            if (LAPACKE_zgesvd(LAPACK_COL_MAJOR, 'N', 'A', ni, ni, s->Az, ni, s->svs, NULL, 1,
+                               s->vt, ni, s->sup) != 0)
+                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
+                                     "lscf: null vector of A(z) failed at order %d", p);
+            for (int i = 0; i < ni; i++) /* last row of V^H, conjugated */
+                s->v[(size_t)nk * ni + i] = conj(s->vt[(size_t)i * ni + ni - 1]);
+        }
+        nk++;
+    }
+    out->n = nk;
+    out->lambda = s->lam;
+    out->shape = s->shape;
+    if (nk == 0)
+        return EMA_OK;
+    numerator_shapes(s, p, nk);
     return EMA_OK;
 }

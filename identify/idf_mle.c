@@ -35,7 +35,6 @@
 #include <gsl/gsl_cblas.h>
 #include <lapacke.h>
 #include <math.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -491,7 +490,6 @@ ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, doub
             mu *= 4.0, rejected++;
         }
     }
-    if (getenv("IDF_DEBUG2")) fprintf(stderr, "opt nm %d: cost %.2f mu %.3g\n", nm, c0, mu);
     /* leave the state (X, residual) at the returned poles */
     *cost = eval(m, nm, pp, NULL, NULL);
     return EMA_OK;

@@ -48,7 +48,6 @@
 #include "idf_refine.h"
 
 #include <math.h>
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -433,7 +432,6 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
     out->nstart = ns;
     for (int i = 0; i < ns; i++) {
         optimise(h, &sets[i], ITER_START);
-        if (getenv("IDF_DEBUG")) fprintf(stderr, "set %d n %d cost %.1f bic %.1f evals %ld\n", i, sets[i].n, sets[i].cost, sets[i].bic, idf_mle_evals(h->mle));
     }
     /* the best distinct results, each offered background poles */
     model keep[KEEP_BEST];
@@ -460,11 +458,9 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
         int dup = 0;
         for (int q = 0; q < k; q++)
             dup |= same_model(&keep[k], &keep[q]);
-        if (getenv("IDF_DEBUG")) for (int q = 0; q < k; q++) for (int i = 0; i < keep[k].n; i++) fprintf(stderr, "  cmp %d: a %.6g b %.6g | q a %.6g b %.6g\n", i, keep[k].p[i].a, keep[k].p[i].b, keep[q].p[i].a, keep[q].p[i].b);
         if (dup)
             continue; /* polished onto an earlier result: its search is done */
         add_background(h, &keep[k]);
-        if (getenv("IDF_DEBUG")) { fprintf(stderr, "kept %d n %d cost %.1f bic %.1f evals %ld:", k, keep[k].n, keep[k].cost, keep[k].bic, idf_mle_evals(h->mle)); for (int r = 0; r < keep[k].n; r++) fprintf(stderr, " %.2f/%.3f", idf_pair_f_hz(keep[k].p[r]), idf_pair_zeta(keep[k].p[r])); fprintf(stderr, "\n"); }
         if (keep[k].bic < h->best.bic)
             h->best = keep[k];
     }

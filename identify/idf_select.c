@@ -152,38 +152,11 @@ static ema_status classify(idf_pole *p, int n, int no, const idf_params *par,
     return EMA_OK;
 }
 
-ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_cluster *cl,
-                      int *ncl, double *dc_out, ema_error *err)
+/* Stage 1, soft validation: two-means on the normalised features; the
+ * poles of the "physical" group with a match at the previous order go to
+ * idx[0..nk).  Returns nk; *dc the data-driven linkage cut-off. */
+static int soft_validate(idf_pole *p, int n, double *feat, int *label, int *idx, double *dc)
 {
-    *ncl = 0;
-    *dc_out = 0.0;
-    for (int i = 0; i < n; i++)
-        p[i].cls = 'o', p[i].soft_ok = 0, p[i].cluster = -1;
-    if (n == 0)
-        return EMA_OK;
-    double complex *u = malloc((size_t)n * no * sizeof *u);
-    double *feat = malloc((size_t)n * NFEAT * sizeof *feat);
-    int *label = malloc((size_t)n * sizeof *label), *idx = malloc((size_t)n * sizeof *idx);
-    if (!u || !feat || !label || !idx) {
-        free(u), free(feat), free(label), free(idx);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", n);
-    }
-    /* the shapes side by side, unit-norm, for the pairwise MACs */
-    for (int i = 0; i < n; i++) {
-        double ss = 0.0;
-        for (int o = 0; o < no; o++)
-            ss += creal(p[i].shape[o] * conj(p[i].shape[o]));
-        double sc = ss > 0.0 ? 1.0 / sqrt(ss) : 0.0;
-        for (int o = 0; o < no; o++)
-            u[(size_t)i * no + o] = p[i].shape[o] * sc;
-    }
-    ema_status st = classify(p, n, no, par, u, feat, err);
-    double *D = NULL;
-    int *parent = NULL, *size = NULL, *chain = NULL, *members = NULL, *mlab = NULL;
-    if (st)
-        goto done;
-
-    /* stage 1: soft validation */
     double lo[NFEAT], hi[NFEAT];
     for (int k = 0; k < NFEAT; k++) {
         lo[k] = INFINITY, hi[k] = -INFINITY;
@@ -208,39 +181,31 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
                        feat[(size_t)i * NFEAT + 3] * (hi[3] - lo[3]) + lo[3];
             sum += v, sum2 += v * v;
         }
-    if (nk < 2)
-        goto done;
-    double mean = sum / nk, var = fmax(0.0, sum2 / nk - mean * mean);
-    double dc = mean + 2.0 * sqrt(var);
-    *dc_out = dc;
+    double mean = nk ? sum / nk : 0.0, var = nk ? fmax(0.0, sum2 / nk - mean * mean) : 0.0;
+    *dc = mean + 2.0 * sqrt(var);
+    return nk;
+}
 
-    /* stage 2: average linkage by nearest-neighbour chain */
-    D = malloc((size_t)nk * nk * sizeof *D);
-    parent = malloc((size_t)nk * sizeof *parent);
-    size = malloc((size_t)nk * sizeof *size);
-    chain = malloc((size_t)nk * sizeof *chain);
-    members = malloc((size_t)nk * sizeof *members);
-    mlab = malloc((size_t)nk * sizeof *mlab);
-    if (!D || !parent || !size || !chain || !members || !mlab) {
-        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", nk);
-        goto done;
-    }
-    for (int a = 0; a < nk; a++) {
-        D[(size_t)a * nk + a] = 0.0;
-        for (int b = a + 1; b < nk; b++) {
-            int i = idx[a], j = idx[b];
-            double d = idf_dlambda(p[i].lambda, p[j].lambda) + 1.0 -
-                       ema_mac(u + (size_t)i * no, u + (size_t)j * no, no);
-            D[(size_t)a * nk + b] = D[(size_t)b * nk + a] = d;
-        }
-    }
-    /* the linkage overwrites D; keep the pole-to-pole distances for the medoids */
-    double *D0 = malloc((size_t)nk * nk * sizeof *D0);
-    if (!D0) {
-        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", nk);
-        goto done;
-    }
-    memcpy(D0, D, (size_t)nk * nk * sizeof *D0);
+/* Stage 2 workspace: distances D (overwritten by the linkage) and D0 (kept),
+ * union-find parent, and scratch, all for nk poles. */
+typedef struct {
+    int nk;
+    double *D, *D0;
+    int *parent, *size, *chain, *members, *mlab;
+} link_ws;
+
+static void link_free(link_ws *w)
+{
+    free(w->D), free(w->D0), free(w->parent), free(w->size), free(w->chain), free(w->members);
+    free(w->mlab);
+}
+
+/* Stage 2: average linkage by nearest-neighbour chain; merges closer than
+ * dc join the same component (parent). */
+static void link_poles(link_ws *w, double dc)
+{
+    int nk = w->nk, *parent = w->parent, *size = w->size, *chain = w->chain, *mlab = w->mlab;
+    double *D = w->D;
     for (int a = 0; a < nk; a++)
         parent[a] = a, size[a] = 1, mlab[a] = 1; /* mlab: slot active */
     int nactive = nk, top = 0;
@@ -282,71 +247,72 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
             chain[top++] = y;
         }
     }
-    /* components -> clusters */
-    int nc = 0;
+}
+
+/* Stage 3 for cluster c: medoid, one pole per order, spread into cl[c]. */
+static void cluster_stats(idf_pole *p, const int *idx, link_ws *w, const double complex *u, int no,
+                          int c, idf_cluster *cl)
+{
+    int nk = w->nk, nm = 0, *members = w->members;
+    const double *D0 = w->D0;
     for (int a = 0; a < nk; a++)
-        mlab[a] = -1;
-    for (int a = 0; a < nk; a++) {
-        int r = find_root(parent, a);
-        if (mlab[r] < 0)
-            mlab[r] = nc++;
-        p[idx[a]].cluster = mlab[r];
-    }
-    /* stage 3 per cluster: medoid, one pole per order, spread */
-    for (int c = 0; c < nc; c++) {
-        int nm = 0;
-        for (int a = 0; a < nk; a++)
-            if (p[idx[a]].cluster == c)
-                members[nm++] = a;
-        int med = members[0];
-        for (int pass = 0; pass < 2; pass++) {
-            double bestsum = INFINITY;
-            for (int q = 0; q < nm; q++) {
-                double s = 0.0;
-                for (int r = 0; r < nm; r++)
-                    s += D0[(size_t)members[q] * nk + members[r]];
-                if (s < bestsum)
-                    bestsum = s, med = members[q];
-            }
-            if (pass == 1)
-                break;
-            /* one pole per order: keep the member nearest the medoid */
-            int kept = 0;
-            for (int q = 0; q < nm; q++) {
-                int a = members[q], dup = 0;
-                for (int r = 0; r < nm; r++) {
-                    int b = members[r];
-                    if (b == a || p[idx[b]].order != p[idx[a]].order)
-                        continue;
-                    double da = D0[(size_t)a * nk + med], db = D0[(size_t)b * nk + med];
-                    if (db < da || (db == da && b < a))
-                        dup = 1;
-                }
-                if (dup)
-                    p[idx[a]].cluster = -1; /* removed from the cluster */
-                else
-                    members[kept++] = a;
-            }
-            nm = kept;
-        }
-        double mf = 0.0, mz = 0.0, minmac = 1.0;
-        for (int q = 0; q < nm; q++)
-            mf += p[idx[members[q]]].f_hz, mz += p[idx[members[q]]].zeta;
-        mf /= nm, mz /= nm;
-        double vf = 0.0, vz = 0.0;
+        if (p[idx[a]].cluster == c)
+            members[nm++] = a;
+    int med = members[0];
+    for (int pass = 0; pass < 2; pass++) {
+        double bestsum = INFINITY;
         for (int q = 0; q < nm; q++) {
-            const idf_pole *pq = &p[idx[members[q]]];
-            vf += (pq->f_hz - mf) * (pq->f_hz - mf), vz += (pq->zeta - mz) * (pq->zeta - mz);
-            minmac = fmin(minmac, ema_mac(u + (size_t)idx[members[q]] * no, u + (size_t)idx[med] * no, no));
+            double s = 0.0;
+            for (int r = 0; r < nm; r++)
+                s += D0[(size_t)members[q] * nk + members[r]];
+            if (s < bestsum)
+                bestsum = s, med = members[q];
         }
-        cl[c].rep = idx[med];
-        cl[c].size = nm;
-        cl[c].std_f_hz = nm > 1 ? sqrt(vf / (nm - 1)) : 0.0;
-        cl[c].std_zeta = nm > 1 ? sqrt(vz / (nm - 1)) : 0.0;
-        cl[c].min_mac = minmac;
-        cl[c].keep = nm >= 2;
+        if (pass == 1)
+            break;
+        /* one pole per order: keep the member nearest the medoid */
+        int kept = 0;
+        for (int q = 0; q < nm; q++) {
+            int a = members[q], dup = 0;
+            for (int r = 0; r < nm; r++) {
+                int b = members[r];
+                if (b == a || p[idx[b]].order != p[idx[a]].order)
+                    continue;
+                double da = D0[(size_t)a * nk + med], db = D0[(size_t)b * nk + med];
+                if (db < da || (db == da && b < a))
+                    dup = 1;
+            }
+            if (dup)
+                p[idx[a]].cluster = -1; /* removed from the cluster */
+            else
+                members[kept++] = a;
+        }
+        nm = kept;
     }
-    /* G: duplicates */
+    double mf = 0.0, mz = 0.0, minmac = 1.0;
+    for (int q = 0; q < nm; q++)
+        mf += p[idx[members[q]]].f_hz, mz += p[idx[members[q]]].zeta;
+    mf /= nm, mz /= nm;
+    double vf = 0.0, vz = 0.0;
+    for (int q = 0; q < nm; q++) {
+        const idf_pole *pq = &p[idx[members[q]]];
+        vf += (pq->f_hz - mf) * (pq->f_hz - mf), vz += (pq->zeta - mz) * (pq->zeta - mz);
+        minmac = fmin(minmac, ema_mac(u + (size_t)idx[members[q]] * no, u + (size_t)idx[med] * no, no));
+    }
+    cl[c].rep = idx[med];
+    cl[c].size = nm;
+    cl[c].std_f_hz = nm > 1 ? sqrt(vf / (nm - 1)) : 0.0;
+    cl[c].std_zeta = nm > 1 ? sqrt(vz / (nm - 1)) : 0.0;
+    cl[c].min_mac = minmac;
+    cl[c].keep = nm >= 2;
+}
+
+/* G: of two kept clusters with close, collinear representatives the
+ * smaller goes. */
+static void drop_duplicates(const int *idx, const link_ws *w, const double complex *u, int no,
+                            double dc, idf_cluster *cl, int nc)
+{
+    int nk = w->nk;
     for (int a = 0; a < nc; a++)
         for (int b = 0; b < nc; b++) {
             if (a == b || !cl[a].keep || !cl[b].keep)
@@ -360,15 +326,91 @@ ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_clu
                     sb = q;
             }
             double mac = ema_mac(u + (size_t)ia * no, u + (size_t)ib * no, no);
-            if (D0[(size_t)sa * nk + sb] < dc && mac > DUP_MAC) {
+            if (w->D0[(size_t)sa * nk + sb] < dc && mac > DUP_MAC) {
                 int lose = cl[a].size < cl[b].size || (cl[a].size == cl[b].size && a > b) ? a : b;
                 cl[lose].keep = 0;
             }
         }
+}
+
+/* Stages 2 and 3 on the nk soft-validated poles idx. */
+static ema_status cluster_poles(idf_pole *p, const int *idx, int nk, const double complex *u,
+                                int no, double dc, idf_cluster *cl, int *ncl, ema_error *err)
+{
+    link_ws w = {nk, NULL, NULL, NULL, NULL, NULL, NULL, NULL};
+    size_t n2 = (size_t)nk * nk, n1 = (size_t)nk;
+    w.D = malloc(n2 * sizeof *w.D), w.D0 = malloc(n2 * sizeof *w.D0);
+    w.parent = malloc(n1 * sizeof(int)), w.size = malloc(n1 * sizeof(int));
+    w.chain = malloc(n1 * sizeof(int)), w.members = malloc(n1 * sizeof(int));
+    w.mlab = malloc(n1 * sizeof(int));
+    if (!w.D || !w.D0 || !w.parent || !w.size || !w.chain || !w.members || !w.mlab) {
+        link_free(&w);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", nk);
+    }
+    for (int a = 0; a < nk; a++) {
+        w.D[(size_t)a * nk + a] = 0.0;
+        for (int b = a + 1; b < nk; b++) {
+            int i = idx[a], j = idx[b];
+            double d = idf_dlambda(p[i].lambda, p[j].lambda) + 1.0 -
+                       ema_mac(u + (size_t)i * no, u + (size_t)j * no, no);
+            w.D[(size_t)a * nk + b] = w.D[(size_t)b * nk + a] = d;
+        }
+    }
+    /* the linkage overwrites D; keep the pole-to-pole distances for the medoids */
+    memcpy(w.D0, w.D, n2 * sizeof *w.D0);
+    link_poles(&w, dc);
+    /* components -> clusters */
+    int nc = 0;
+    for (int a = 0; a < nk; a++)
+        w.mlab[a] = -1;
+    for (int a = 0; a < nk; a++) {
+        int r = find_root(w.parent, a);
+        if (w.mlab[r] < 0)
+            w.mlab[r] = nc++;
+        p[idx[a]].cluster = w.mlab[r];
+    }
+    for (int c = 0; c < nc; c++)
+        cluster_stats(p, idx, &w, u, no, c, cl);
+    drop_duplicates(idx, &w, u, no, dc, cl, nc);
     *ncl = nc;
-    free(D0);
-done:
-    free(u), free(feat), free(label), free(idx), free(D), free(parent), free(size), free(chain);
-    free(members), free(mlab);
+    link_free(&w);
+    return EMA_OK;
+}
+
+ema_status idf_select(idf_pole *p, int n, int no, const idf_params *par, idf_cluster *cl,
+                      int *ncl, double *dc_out, ema_error *err)
+{
+    *ncl = 0;
+    *dc_out = 0.0;
+    for (int i = 0; i < n; i++)
+        p[i].cls = 'o', p[i].soft_ok = 0, p[i].cluster = -1;
+    if (n == 0)
+        return EMA_OK;
+    double complex *u = malloc((size_t)n * no * sizeof *u);
+    double *feat = malloc((size_t)n * NFEAT * sizeof *feat);
+    int *label = malloc((size_t)n * sizeof *label), *idx = malloc((size_t)n * sizeof *idx);
+    if (!u || !feat || !label || !idx) {
+        free(u), free(feat), free(label), free(idx);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "select: out of memory for %d poles", n);
+    }
+    /* the shapes side by side, unit-norm, for the pairwise MACs */
+    for (int i = 0; i < n; i++) {
+        double ss = 0.0;
+        for (int o = 0; o < no; o++)
+            ss += creal(p[i].shape[o] * conj(p[i].shape[o]));
+        double sc = ss > 0.0 ? 1.0 / sqrt(ss) : 0.0;
+        for (int o = 0; o < no; o++)
+            u[(size_t)i * no + o] = p[i].shape[o] * sc;
+    }
+    ema_status st = classify(p, n, no, par, u, feat, err);
+    if (!st) {
+        double dc;
+        int nk = soft_validate(p, n, feat, label, idx, &dc);
+        if (nk >= 2) {
+            *dc_out = dc;
+            st = cluster_poles(p, idx, nk, u, no, dc, cl, ncl, err);
+        }
+    }
+    free(u), free(feat), free(label), free(idx);
     return st;
 }

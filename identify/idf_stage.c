@@ -364,9 +364,11 @@ static idf_modes_file modes_view(const stage_data *d, const idf_params *par, con
     snprintf(mf.specimen, sizeof mf.specimen, "%s", d->specimen);
     mf.band_hz[0] = par->f_lo_hz, mf.band_hz[1] = par->f_hi_hz;
     mf.orders[0] = par->p_min, mf.orders[1] = par->p_max, mf.orders[2] = par->p_step;
-    snprintf(mf.method, sizeof mf.method, "%s",
+    snprintf(mf.method, sizeof mf.method, "%s%s",
              "PolyMAX (poly-reference LSCF, all orders from one build), 3-stage clustering, "
-             "transmissibility LSFD");
+             "transmissibility LSFD",
+             r->refinement.done ? "; maximum-likelihood refinement from several start sets, "
+                                  "number of poles by BIC" : "");
     mf.point = d->name;
     mf.ref = d->ref;
     mf.res = *r;

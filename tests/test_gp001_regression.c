@@ -10,7 +10,11 @@
  * the table below deliberately, in the same commit, and say so in the
  * commit message; docs/reliability.md says where the figures came from.
  *
- * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.
+ * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.  The
+ * identified f and zeta moved with the maximum-likelihood refinement of
+ * identify (issue 12): modes 1-2 from 30.13/0.416 and 36.98/0.162 to
+ * 31.84/0.225 and 37.73/0.176 (Table 2: 31.75/0.227, 37.65/0.175); the
+ * model-side figures stayed within their tolerances.
  */
 #include <jansson.h>
 #include <math.h>
@@ -32,11 +36,11 @@ typedef struct {
 
 enum { GP_NMODE = 5 };
 static const gp_mode expect_modes[GP_NMODE] = {
-    {30.134, 0.4155, 0.0002, -0.1727, 0.983},
-    {36.978, 0.1621, -0.0005, -0.1782, 0.978},
-    {74.139, 0.0912, 0.0001, 0.0793, 0.989},
-    {108.427, 0.0756, -0.0008, 0.0608, 0.948},
-    {137.592, 0.1019, 0.0008, 0.2430, 0.963},
+    {31.840, 0.2250, 0.0002, -0.1727, 0.983},
+    {37.727, 0.1757, -0.0005, -0.1782, 0.978},
+    {74.147, 0.0921, 0.0001, 0.0793, 0.989},
+    {108.450, 0.0762, -0.0008, 0.0608, 0.948},
+    {137.540, 0.1029, 0.0008, 0.2430, 0.963},
 };
 
 /* Tolerances: identified frequencies to 0.5 %, damping ratios to 15 % of
