@@ -732,7 +732,7 @@ static void stab_diagram(idf *h, int nm)
         const idf_pole *pp = &h->poles[i];
         idf_stab_pole *sp = &r->stab[r->nstab++];
         double complex l = pp->lambda + h->shift_mean;
-        sp->order = pp->order, sp->cls = pp->cls;
+        sp->order = pp->order, sp->cls = pp->cls, sp->mpc = pp->mpc;
         sp->freq_hz = cabs(l) / (2.0 * M_PI), sp->zeta = -creal(l) / cabs(l);
         sp->mode = -1, sp->selected = 0;
         for (int q = 0; q < nm; q++) {
@@ -746,9 +746,13 @@ static void stab_diagram(idf *h, int nm)
         return;
     int top = h->par.p_max + h->par.p_step;
     for (int q = 0; q < nm; q++)
-        r->stab[r->nstab++] = (idf_stab_pole){top, r->modes[q].freq_hz, r->modes[q].zeta, 'm', q, 0};
+        r->stab[r->nstab++] = (idf_stab_pole){.order = top, .freq_hz = r->modes[q].freq_hz,
+                                              .zeta = r->modes[q].zeta, .cls = 'm', .mode = q,
+                                              .selected = 0, .mpc = r->modes[q].mpc};
     for (int b = 0; b < r->nbg && r->bg[b].zeta < 1.0; b++)
-        r->stab[r->nstab++] = (idf_stab_pole){top, r->bg[b].freq_hz, r->bg[b].zeta, 'b', -1, 0};
+        r->stab[r->nstab++] = (idf_stab_pole){.order = top, .freq_hz = r->bg[b].freq_hz,
+                                              .zeta = r->bg[b].zeta, .cls = 'b', .mode = -1,
+                                              .selected = 0, .mpc = 0.0};
 }
 
 /* Final residues, shapes and indicators into h->res. */
