@@ -556,7 +556,7 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
         window_shifts(h, shift);
         idf_refine_in in = {h->nl, nj, h->no, h->fb, h->Hb, sig, h->sigma_dof, shift, h->nrep,
                             h->nrep_of, Hr, h->par.f_lo_hz, h->par.f_hi_hz, h->par.zeta_max,
-                            h->par.residuals, 0x5eed};
+                            h->par.pick_tol, h->par.residuals, 0x5eed};
         st = idf_refine_run(&in, sp, n, &h->rf, out, err);
     }
     if (!st && n > 0) {

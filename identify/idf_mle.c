@@ -444,6 +444,19 @@ double idf_mle_gradient(idf_mle *m, int nm, const idf_pair *pp, double *grad)
     return c;
 }
 
+/* Decouple the parameters of fixed pairs: unit rows and columns, zero
+ * gradient, so their step is 0. */
+static void hold(int q, const int *fixed, double *jtj, double *grad)
+{
+    for (int t = 0; t < q; t++) {
+        if (!fixed[t / 2])
+            continue;
+        for (int u = 0; u < q; u++)
+            jtj[(size_t)t * q + u] = jtj[(size_t)u * q + t] = 0.0;
+        jtj[(size_t)t * q + t] = 1.0, grad[t] = 0.0;
+    }
+}
+
 /* Solve (J^T J + mu diag) delta = -g; 0 when not positive definite. */
 static int lm_step(idf_mle *m, int q, const double *jtj, const double *grad, double mu,
                    double *delta)
@@ -459,8 +472,8 @@ static int lm_step(idf_mle *m, int q, const double *jtj, const double *grad, dou
     return LAPACKE_dposv(LAPACK_COL_MAJOR, 'U', q, 1, m->work, q, delta, q) == 0;
 }
 
-ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, double *cost,
-                            ema_error *err)
+ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, const int *fixed, int max_iter,
+                            double *cost, ema_error *err)
 {
     if (nm < 1 || nm > m->nm_max)
         return ema_error_set(err, EMA_EARG, NULL, 0, "mle: %d poles, workspace for %d", nm,
@@ -471,6 +484,8 @@ ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, doub
     double c0 = eval(m, nm, pp, m->jtj[cur], m->grad[cur]), mu = 1e-3;
     int rejected = 0;
     for (int it = 0; it < max_iter && isfinite(c0) && rejected < MLE_MAX_REJECT; it++) {
+        if (fixed)
+            hold(q, fixed, m->jtj[cur], m->grad[cur]);
         if (!lm_step(m, q, m->jtj[cur], m->grad[cur], mu, delta)) {
             mu *= 10.0, rejected++;
             continue;

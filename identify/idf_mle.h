@@ -57,10 +57,12 @@ double idf_mle_cost(idf_mle *m, int nm, const idf_pair *pp);
 double idf_mle_gradient(idf_mle *m, int nm, const idf_pair *pp, double *grad);
 
 /* Levenberg-Marquardt on the pairs from pp (in/out), at most max_iter
- * iterations; *cost receives the final cost.  The step uses the exact
+ * iterations; pairs with fixed[r] set (fixed may be NULL) stay where they
+ * are; *cost receives the final cost.  The step uses the exact
  * gradient of the projected cost and Kaufman's approximation of its
  * Hessian. */
-ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, int max_iter, double *cost,
+ema_status idf_mle_optimise(idf_mle *m, int nm, idf_pair *pp, const int *fixed, int max_iter,
+                            double *cost,
                             ema_error *err);
 
 /* Covariance of (a_1, b_1, a_2, ...) at pp: the inverse Fisher

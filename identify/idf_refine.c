@@ -75,7 +75,9 @@
 typedef struct {
     int n;
     idf_pair p[IDF_REFINE_MAX];
-    int forced[IDF_REFINE_MAX];
+    int forced[IDF_REFINE_MAX];     /* --pick: a mode, never background */
+    int fixed[IDF_REFINE_MAX];      /* held at its start: a --pick pole the fit moved away */
+    idf_pair anchor[IDF_REFINE_MAX]; /* start of a forced pole */
     double cost, bic;
 } model;
 
@@ -174,14 +176,29 @@ static double bic_of(const idf_refine *h, double cost, int n)
     return N * log(fmax(cost, 1e-300) / N) + k * log(N);
 }
 
+/* A --pick pole that the fit moves out of the technician's window is held
+ * at the picked pole and the fit repeated: the technician's word stands. */
 static void optimise(idf_refine *h, model *m, int max_iter)
 {
     m->cost = INFINITY, m->bic = INFINITY;
     if (m->n < 1)
         return;
     double cost;
-    if (idf_mle_optimise(h->mle, m->n, m->p, max_iter, &cost, NULL) == EMA_OK)
-        m->cost = cost, m->bic = bic_of(h, cost, m->n);
+    for (int pass = 0; pass < 2; pass++) {
+        model start = *m;
+        if (idf_mle_optimise(h->mle, m->n, m->p, m->fixed, max_iter, &cost, NULL) != EMA_OK)
+            return;
+        int moved = 0;
+        for (int r = 0; r < m->n; r++)
+            if (m->forced[r] && !m->fixed[r] &&
+                fabs(idf_pair_f_hz(m->p[r]) / idf_pair_f_hz(m->anchor[r]) - 1.0) > h->in.pick_tol)
+                moved = 1, m->fixed[r] = 1;
+        if (!moved)
+            break;
+        for (int r = 0; r < m->n; r++)
+            m->p[r] = m->fixed[r] ? m->anchor[r] : start.p[r];
+    }
+    m->cost = cost, m->bic = bic_of(h, cost, m->n);
 }
 
 static idf_pair pair_fz(double f_hz, double zeta)
@@ -194,7 +211,7 @@ static idf_pair pair_fz(double f_hz, double zeta)
 static void add_pole(model *m, idf_pair p, int forced)
 {
     if (m->n < IDF_REFINE_MAX)
-        m->p[m->n] = p, m->forced[m->n++] = forced;
+        m->p[m->n] = p, m->anchor[m->n] = p, m->fixed[m->n] = 0, m->forced[m->n++] = forced;
 }
 
 /* The start sets from the selected poles (see the design note). */
@@ -210,7 +227,8 @@ static int start_sets(const idf_start_pole *s, int n, model *sets, int max_sets)
             if (idf_dlambda(s[i].alt[a], s[i].lam) < SAME_TOL)
                 continue;
             sets[ns] = base;
-            sets[ns++].p[i] = idf_pair_of(s[i].alt[a]);
+            sets[ns].p[i] = sets[ns].anchor[i] = idf_pair_of(s[i].alt[a]);
+            ns++;
         }
     for (int i = 0; i < n && ns < max_sets; i++) {
         double f = idf_pair_f_hz(base.p[i]), z = idf_pair_zeta(base.p[i]);
@@ -295,17 +313,19 @@ static void order_poles(idf_refine *h)
     model *m = &h->best, t = *m;
     int n = 0;
     h->nmode = 0;
+    int at[IDF_REFINE_MAX];
     for (int pass = 0; pass < 2; pass++)
         for (int i = 0; i < t.n; i++)
             if (is_background(&h->in, t.p[i], t.forced[i]) == pass)
-                m->p[n] = t.p[i], m->forced[n++] = t.forced[i], h->nmode += !pass;
+                at[n++] = i, h->nmode += !pass;
     for (int i = 1; i < h->nmode; i++)
-        for (int k = i; k > 0 && m->p[k].b < m->p[k - 1].b; k--) {
-            idf_pair p = m->p[k];
-            int fo = m->forced[k];
-            m->p[k] = m->p[k - 1], m->forced[k] = m->forced[k - 1];
-            m->p[k - 1] = p, m->forced[k - 1] = fo;
+        for (int k = i; k > 0 && t.p[at[k]].b < t.p[at[k - 1]].b; k--) {
+            int x = at[k];
+            at[k] = at[k - 1], at[k - 1] = x;
         }
+    for (int i = 0; i < t.n; i++)
+        m->p[i] = t.p[at[i]], m->forced[i] = t.forced[at[i]], m->fixed[i] = t.fixed[at[i]],
+        m->anchor[i] = t.anchor[at[i]];
 }
 
 /* Standard errors of f and zeta of pair r from the covariance of (a, b). */
@@ -555,8 +575,10 @@ void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, 
         /* move pole r behind the modes: the arrays shift down by one */
         idf_pair p = h->best.p[r];
         for (int k = r; k < h->best.n - 1; k++)
-            h->best.p[k] = h->best.p[k + 1], h->best.forced[k] = h->best.forced[k + 1];
+            h->best.p[k] = h->best.p[k + 1], h->best.forced[k] = h->best.forced[k + 1],
+            h->best.fixed[k] = h->best.fixed[k + 1], h->best.anchor[k] = h->best.anchor[k + 1];
         h->best.p[h->best.n - 1] = p, h->best.forced[h->best.n - 1] = 0;
+        h->best.fixed[h->best.n - 1] = 0;
         for (int k = r; k < out->nmode - 1; k++) {
             out->lam[k] = out->lam[k + 1], out->src[k] = out->src[k + 1];
             out->forced[k] = out->forced[k + 1];

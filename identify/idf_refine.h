@@ -32,6 +32,7 @@ typedef struct {
     const int *nrep_of;         /* [no] repeats of output o actually present (<= nrep) */
     const double complex *Hrep; /* [nrhs][nrep][nl] band data of each repeat */
     double f_lo_hz, f_hi_hz, zeta_max;
+    double pick_tol;            /* a --pick pole moved further than this (relative) is held */
     int residuals;              /* IDF_RES_* */
     uint64_t seed;              /* bootstrap resampling */
 } idf_refine_in;

@@ -156,7 +156,7 @@ static void test_recover(uint64_t *rng, int windowed)
         pp[r] = idf_pair_of(p.lam[r] * (1.0 + 0.03 * th_rand_normal(rng)) + 5.0 * th_rand_normal(rng));
     double cost;
     ema_error err;
-    ema_status st = idf_mle_optimise(m, NP, pp, 200, &cost, &err);
+    ema_status st = idf_mle_optimise(m, NP, pp, NULL, 200, &cost, &err);
     for (int r = 0; r < NP; r++)
         lam[r] = idf_pair_lambda(pp[r]);
     double worst = 0.0;
@@ -205,7 +205,7 @@ static void test_crb(uint64_t *rng)
             pp[r] = idf_pair_of(p.lam[r]);
         double cost, cov[4 * NP * NP];
         ema_error err;
-        ok = m && idf_mle_optimise(m, NP, pp, 200, &cost, &err) == EMA_OK;
+        ok = m && idf_mle_optimise(m, NP, pp, NULL, 200, &cost, &err) == EMA_OK;
         if (ok && d == 0) {
             ok = idf_mle_covariance(m, NP, pp, cov, &err) == EMA_OK;
             for (int t = 0; t < 2 * NP; t++)
