@@ -93,6 +93,9 @@ static double complex *make_data(int no, int nf, const double *f)
 }
 
 /* Median wall and CPU seconds of create + run + free. */
+/* Cost evaluations of the last run's maximum-likelihood refinement. */
+static long last_evals;
+
 static int time_identify(int no, int ni, int pmax, int runs, double *wall, double *cpu,
                          int *nmode)
 {
@@ -130,6 +133,7 @@ static int time_identify(int no, int ni, int pmax, int runs, double *wall, doubl
             rc = -1;
         } else {
             *nmode = idf_get_result(h)->nmode;
+            last_evals = idf_get_result(h)->refinement.evals;
         }
         idf_free(h);
         w[r] = clock_s(CLOCK_MONOTONIC) - w0, c[r] = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
@@ -155,13 +159,13 @@ int main(int argc, char **argv)
     static const int orders[] = {40, 80, 120, 160, 200};
     for (size_t i = 0; i < sizeof orders / sizeof orders[0]; i++)
         if (!time_identify(50, 1, orders[i], runs > 3 ? 3 : runs, &wall, &cpu, &nm))
-            printf("identify synthetic 50 outputs, max order %3d: median %.3f s wall, %.3f s CPU\n",
-                   orders[i], wall, cpu);
+            printf("identify synthetic 50 outputs, max order %3d: median %.3f s wall, %.3f s CPU, "
+                   "%ld refinement evaluations\n", orders[i], wall, cpu, last_evals);
     static const int outs[] = {10, 25, 50, 100, 200};
     for (size_t i = 0; i < sizeof outs / sizeof outs[0]; i++)
         if (!time_identify(outs[i], 1, 120, runs > 3 ? 3 : runs, &wall, &cpu, &nm))
-            printf("identify synthetic %3d outputs, max order 120: median %.3f s wall, %.3f s CPU\n",
-                   outs[i], wall, cpu);
+            printf("identify synthetic %3d outputs, max order 120: median %.3f s wall, %.3f s CPU, "
+                   "%ld refinement evaluations\n", outs[i], wall, cpu, last_evals);
     if (!time_identify(50, 2, 120, runs > 3 ? 3 : runs, &wall, &cpu, &nm))
         printf("identify synthetic 50 outputs x 2 references, max order 120: median %.3f s wall, "
                "%.3f s CPU\n", wall, cpu);
@@ -184,15 +188,16 @@ int main(int argc, char **argv)
             w[r] = clock_s(CLOCK_MONOTONIC) - w0, c[r] = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
         }
         if (ok)
-            printf("identify stage %s (read frf.uff, identify, write 3 files): median %.3f s wall, "
-                   "%.3f s CPU, %d modes, peak %.0f MB\n", session, median(w, runs),
-                   median(c, runs), nm, peak_mb());
+            printf("identify stage %s (read frf.uff, frf_sigma.uff, frf_repeats.uff; identify "
+                   "with the ML refinement and bootstrap; write 3 files): median %.3f s wall, "
+                   "%.3f s CPU (target 1 s on one core), %d modes, peak %.0f MB\n", session,
+                   median(w, runs), median(c, runs), nm, peak_mb());
         else
             fprintf(stderr, "bench_identify: %s\n", err.message);
     }
-    static const char *const names[] = {"frf.uff", "coherence.uff", "frf_repeats.uff",
-                                        "acquire.json", "modes.json", "modes.uff",
-                                        "stabilisation.csv"};
+    static const char *const names[] = {"frf.uff",      "coherence.uff", "frf_repeats.uff",
+                                        "acquire.json", "modes.json",    "modes.uff",
+                                        "stabilisation.csv", "frf_h2.uff", "frf_sigma.uff"};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         char p[4200];
         snprintf(p, sizeof p, "%s/%s", dir, names[i]);

@@ -343,20 +343,24 @@ static void fz_se(idf_pair p, const double *cov, int q, int r, double *sf, doubl
     *sf = sqrt(fmax(vf, 0.0)), *sz = sqrt(fmax(vz, 0.0));
 }
 
-static ema_status crb(idf_refine *h, idf_refine_out *out, ema_error *err)
+/* Cramer-Rao standard errors of the modes' f and zeta.  A singular
+ * information matrix (a pole the data do not pin down, such as a held
+ * --pick pole on nothing) or no memory leaves them at 0 ("not available"):
+ * it does not fail the identification. */
+static void crb(idf_refine *h, idf_refine_out *out)
 {
     const model *m = &h->best;
     int q = 2 * m->n;
     double *cov = malloc((size_t)q * q * sizeof *cov);
-    if (!cov)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (uncertainty)");
-    ema_status st = idf_mle_covariance(h->mle, m->n, m->p, cov, err);
-    for (int r = 0; r < h->nmode && !st; r++) {
+    ema_status st = cov ? idf_mle_covariance(h->mle, m->n, m->p, cov, NULL) : EMA_ENOMEM;
+    for (int r = 0; r < h->nmode; r++) {
+        out->se_f_hz[r] = out->se_zeta[r] = 0.0;
+        if (st)
+            continue;
         fz_se(m->p[r], cov, q, r, &out->se_f_hz[r], &out->se_zeta[r]);
         out->se_f_hz[r] *= sqrt(h->var_scale), out->se_zeta[r] *= sqrt(h->var_scale);
     }
     free(cov);
-    return st;
 }
 
 /* Bootstrap over repeats: resample each output's repeats, refit from the
@@ -527,7 +531,7 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
         out->chi2_dof = in->sigma ? r : 0.0;
         h->var_scale = in->sigma ? fmax(1.0, r) : r;
-        st = crb(h, out, err);
+        crb(h, out);
     }
     if (!st)
         st = bootstrap(h, out, err);

@@ -7,7 +7,9 @@
  * of a known, output- and line-dependent level given to idf_set_noise.
  * Every mode must come out with f within 0.5 %, zeta within 5 %, MAC >= 0.95,
  * no extra or missing modes, and the stated (Cramer-Rao) standard errors
- * must cover the truth about as often as they claim.
+ * must cover the truth about as often as they claim.  Two more cases are
+ * exponentially windowed (poles moved by -1/tau per output), with the time
+ * constants given through idf_set_window.
  */
 #include <complex.h>
 #include <math.h>
@@ -28,6 +30,7 @@ typedef struct {
     double sigma[NO * NF];
     double fn[NMODE], zeta[NMODE];
     double complex lam[NMODE], shape[NMODE][NO];
+    double tau[NO];             /* exponential window of each output, s (0 none) */
 } truth;
 
 static double complex pole(double f_hz, double zeta)
@@ -38,7 +41,7 @@ static double complex pole(double f_hz, double zeta)
 
 /* A pair at 28-36 Hz with its spacing a fraction of the half-power
  * bandwidth, a mode near 80 Hz and one near 140 Hz. */
-static void make_truth(truth *t, uint64_t *rng, double noise)
+static void make_truth(truth *t, uint64_t *rng, double noise, int windowed)
 {
     t->zeta[0] = 0.15 + 0.15 * th_rand_uniform(rng);
     t->zeta[1] = 0.15 + 0.15 * th_rand_uniform(rng);
@@ -59,11 +62,14 @@ static void make_truth(truth *t, uint64_t *rng, double noise)
         t->f[k] = k * DF;
     for (int o = 0; o < NO; o++) {
         double rms = 0.0;
+        /* a window exp(-t/tau) on a decaying response moves its poles by -1/tau */
+        t->tau[o] = windowed ? (o % 2 ? 0.25 : 0.3) : 0.0;
+        double decay = windowed ? 1.0 / t->tau[o] : 0.0;
         for (int k = 0; k < NF; k++) {
             double complex jw = I * 2 * M_PI * t->f[k], v = 0.0;
             for (int r = 0; r < NMODE; r++) {
-                double complex R = -t->lam[r] * 0.3 * t->shape[r][o];
-                v += R / (jw - t->lam[r]) + conj(R) / (jw - conj(t->lam[r]));
+                double complex R = -t->lam[r] * 0.3 * t->shape[r][o], l = t->lam[r] - decay;
+                v += R / (jw - l) + conj(R) / (jw - conj(l));
             }
             t->H[o * NF + k] = v;
             rms += creal(v * conj(v)) / NF;
@@ -82,15 +88,17 @@ typedef struct {
     double worst_f, worst_z, worst_mac, z2;
 } tally;
 
-static void run_case(uint64_t seed, double noise, tally *ty)
+static void run_case(uint64_t seed, double noise, int windowed, tally *ty)
 {
     uint64_t rng = seed;
     truth *t = malloc(sizeof *t);
-    make_truth(t, &rng, noise);
+    make_truth(t, &rng, noise, windowed);
     idf_params par = idf_default_params();
     ema_error err;
     idf *h = idf_create(NF, NO, 1, &par, &err);
     ema_status st = h ? idf_set_noise(h, t->sigma, 1e6, &err) : err.code;
+    if (!st && windowed)
+        st = idf_set_window(h, t->tau, &err);
     if (!st)
         st = idf_run(h, t->f, t->H, NULL, &err);
     ty->cases++;
@@ -141,7 +149,7 @@ int main(void)
     ty.worst_mac = 1.0;
     for (int n = 0; n < 2; n++)
         for (int s = 0; s < 4; s++)
-            run_case(seed + 101 * (uint64_t)s + 7 * (uint64_t)n, noise[n], &ty);
+            run_case(seed + 101 * (uint64_t)s + 7 * (uint64_t)n, noise[n], 0, &ty);
     CHECK(ty.bad_count == 0, "%d cases (4 seeds x noise 0.3 %%, 1 %% of the rms FRF): 4 modes each, no split or "
           "missing mode (%d wrong)", ty.cases, ty.bad_count);
     CHECK(ty.bad_f == 0, "every f within 0.5 %% (worst %.3f %%)", 100 * ty.worst_f);
@@ -153,5 +161,14 @@ int main(void)
     CHECK(cover >= 0.85, "the 95 %% intervals (1.96 Cramer-Rao se) cover the truth in %.1f %% of "
           "%d cases", 100 * cover, ty.checks);
     CHECK(rmsz > 0.6 && rmsz < 1.6, "rms standardised error %.2f (1 when the se are right)", rmsz);
+    /* exponentially windowed FRFs (tau 0.25 and 0.3 s on alternate outputs: zeta of the pair
+     * would read 0.02 too high): with the time constants given, the structure's poles */
+    tally tw = {0};
+    tw.worst_mac = 1.0;
+    for (int s = 0; s < 2; s++)
+        run_case(seed + 977 * (uint64_t)(s + 1), 0.003, 1, &tw);
+    CHECK(tw.bad_count == 0 && tw.bad_f == 0 && tw.bad_z == 0 && tw.bad_mac == 0,
+          "windowed: %d cases, f within 0.5 %% (worst %.3f %%), zeta within 5 %% (worst %.2f %%), "
+          "MAC >= 0.95 (worst %.4f)", tw.cases, 100 * tw.worst_f, 100 * tw.worst_z, tw.worst_mac);
     return th_done();
 }
