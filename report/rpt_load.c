@@ -167,6 +167,10 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
     if (!dir || acq_session_open(dir, &s, &e2) != EMA_OK)
         return 0;
     const acq_manifest *m = acq_session_manifest(s);
+    if (c->specimen[0] && strcmp(c->specimen, m->specimen)) {
+        acq_session_free(s); /* a folder of that name, but another specimen's */
+        return 0;
+    }
     size_t n = acq_session_npoint(s), k = 0;
     c->geo = calloc(n + c->npts + 1, sizeof *c->geo);
     if (!c->geo) {
