@@ -166,6 +166,12 @@
       return pn.proj(p.x, p.y, p.z + d);
     });
     var R = D.geo.map(function (p) { return pn.proj(p.x, p.y, p.z); });
+    if (pn.plate) {                  /* the shaker plate under the spider, for depth */
+      ctx.beginPath();
+      pn.plate.forEach(function (q, j) { if (j) ctx.lineTo(q[0], q[1]); else ctx.moveTo(q[0], q[1]); });
+      ctx.closePath();
+      ctx.fillStyle = '#f3f3ef'; ctx.fill(); ctx.strokeStyle = '#d8d8d0'; ctx.stroke();
+    }
     ctx.lineWidth = 1; ctx.strokeStyle = '#dddddd';
     SK.lines.forEach(function (l) {
       ctx.beginPath();
@@ -219,8 +225,10 @@
       if (k === 0) title += ', MPC ' + fix(m.mpc, 2);
       html('div', {}, div, title);
       var cv = html('canvas', {width: 430, height: 330, id: 'shape-canvas-' + k}, div);
-      anim.panels.push({canvas: cv, ctx: cv.getContext('2d'), shape: sh,
-                        proj: projector(anim.view, 430, 330, SK.span)});
+      var proj = projector(anim.view, 430, 330, SK.span), e = 0.85 * SK.span;
+      anim.panels.push({canvas: cv, ctx: cv.getContext('2d'), shape: sh, proj: proj,
+                        plate: anim.view === 'persp' ? [[-e, -e], [e, -e], [e, e], [-e, e]].map(
+                          function (q) { return proj(q[0], q[1], 0); }) : null});
     });
   }
 
