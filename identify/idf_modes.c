@@ -26,39 +26,39 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
 {
     const idf_result *r = &mf->res;
     json_t *jm = json_object();
-    json_object_set_new(jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
-    json_object_set_new(jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
-    json_object_set_new(jm, "mpc", ema_jreal(g, "mpc", m->mpc));
-    json_object_set_new(jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
+    ema_jset(g, jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
+    ema_jset(g, jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
+    ema_jset(g, jm, "mpc", ema_jreal(g, "mpc", m->mpc));
+    ema_jset(g, jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
     json_t *shape = json_object();
     for (int o = 0; o < r->no; o++)
-        json_object_set_new(shape, mf->point[o],
+        ema_jset(g, shape, mf->point[o],
                             ema_jcomplex(g, "shape", creal(m->shape[o]), cimag(m->shape[o])));
-    json_object_set_new(jm, "shape", shape);
-    json_object_set_new(jm, "lambda", ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
+    ema_jset(g, jm, "shape", shape);
+    ema_jset(g, jm, "lambda", ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
     json_t *unc = json_object();
-    json_object_set_new(unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
-    json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
-    json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
-    json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
-    json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
-    json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
-    json_object_set_new(unc, "bootstrap_frequency_hz",
+    ema_jset(g, unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
+    ema_jset(g, unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
+    ema_jset(g, unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
+    ema_jset(g, unc, "cluster_size", json_integer(m->cluster_size));
+    ema_jset(g, unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
+    ema_jset(g, unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
+    ema_jset(g, unc, "bootstrap_frequency_hz",
                         ema_jreal(g, "bootstrap_frequency_hz", m->boot_f_hz));
-    json_object_set_new(unc, "bootstrap_damping_ratio",
+    ema_jset(g, unc, "bootstrap_damping_ratio",
                         ema_jreal(g, "bootstrap_damping_ratio", m->boot_zeta));
     json_t *sse = json_object();
     for (int o = 0; o < r->no; o++)
-        json_object_set_new(sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
-    json_object_set_new(unc, "shape_se", sse);
-    json_object_set_new(jm, "uncertainty", unc);
-    json_object_set_new(jm, "forced", json_boolean(m->forced));
+        ema_jset(g, sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
+    ema_jset(g, unc, "shape_se", sse);
+    ema_jset(g, jm, "uncertainty", unc);
+    ema_jset(g, jm, "forced", json_boolean(m->forced));
     if (r->ni > 1) {
         json_t *pa = json_array();
         for (int i = 0; i < r->ni; i++)
-            json_array_append_new(pa, ema_jcomplex(g, "participation", creal(m->participation[i]),
+            ema_jappend(g, pa, "participation", ema_jcomplex(g, "participation", creal(m->participation[i]),
                                                    cimag(m->participation[i])));
-        json_object_set_new(jm, "participation", pa);
+        ema_jset(g, jm, "participation", pa);
     }
     return jm;
 }
@@ -67,65 +67,65 @@ static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
 {
     const idf_result *r = &mf->res;
     json_t *root = json_object();
-    json_object_set_new(root, "specimen", json_string(mf->specimen));
+    ema_jset(g, root, "specimen", json_string(mf->specimen));
     json_t *band = json_array();
-    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[0]));
-    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[1]));
-    json_object_set_new(root, "band_hz", band);
+    ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[0]));
+    ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[1]));
+    ema_jset(g, root, "band_hz", band);
     json_t *modes = json_array();
     for (int q = 0; q < r->nmode; q++)
-        json_array_append_new(modes, mode_json(mf, &r->modes[q], g));
-    json_object_set_new(root, "modes", modes);
+        ema_jappend(g, modes, "modes", mode_json(mf, &r->modes[q], g));
+    ema_jset(g, root, "modes", modes);
     json_t *am = json_array();
     for (int a = 0; a < r->nmode; a++) {
         json_t *row = json_array();
         for (int b = 0; b < r->nmode; b++)
-            json_array_append_new(row, ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
-        json_array_append_new(am, row);
+            ema_jappend(g, row, "automac row", ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
+        ema_jappend(g, am, "automac", row);
     }
-    json_object_set_new(root, "automac", am);
+    ema_jset(g, root, "automac", am);
     json_t *pts = json_object();
     for (int o = 0; o < r->no; o++) {
         json_t *jp = json_object();
-        json_object_set_new(jp, "frac", ema_jreal(g, "frac", r->frac[o]));
-        json_object_set_new(jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
-        json_object_set_new(pts, mf->point[o], jp);
+        ema_jset(g, jp, "frac", ema_jreal(g, "frac", r->frac[o]));
+        ema_jset(g, jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
+        ema_jset(g, pts, mf->point[o], jp);
     }
-    json_object_set_new(root, "points", pts);
+    ema_jset(g, root, "points", pts);
     json_t *refs = json_array();
     for (int i = 0; i < r->ni; i++)
-        json_array_append_new(refs, json_pack("{s:i,s:i}", "node", mf->ref[i].node, "dir",
+        ema_jappend(g, refs, "references", json_pack("{s:i,s:i}", "node", mf->ref[i].node, "dir",
                                               mf->ref[i].dir));
-    json_object_set_new(root, "references", refs);
-    json_object_set_new(root, "orders",
+    ema_jset(g, root, "references", refs);
+    ema_jset(g, root, "orders",
                         json_pack("[i,i,i]", mf->orders[0], mf->orders[1], mf->orders[2]));
-    json_object_set_new(root, "lines", json_integer(r->nline));
-    json_object_set_new(root, "method", json_string(mf->method));
-    json_object_set_new(root, "window_tau_s", ema_jreal(g, "window_tau_s", r->window_tau_s));
+    ema_jset(g, root, "lines", json_integer(r->nline));
+    ema_jset(g, root, "method", json_string(mf->method));
+    ema_jset(g, root, "window_tau_s", ema_jreal(g, "window_tau_s", r->window_tau_s));
     json_t *bg = json_array();
     for (int b = 0; b < r->nbg; b++) {
         const idf_background *p = &r->bg[b];
         json_t *jb = json_object();
-        json_object_set_new(jb, "frequency_hz", ema_jreal(g, "background frequency_hz", p->freq_hz));
-        json_object_set_new(jb, "damping_ratio", ema_jreal(g, "background damping_ratio", p->zeta));
-        json_object_set_new(jb, "a", ema_jreal(g, "background a", p->a));
-        json_object_set_new(jb, "b", ema_jreal(g, "background b", p->b));
-        json_array_append_new(bg, jb);
+        ema_jset(g, jb, "frequency_hz", ema_jreal(g, "background frequency_hz", p->freq_hz));
+        ema_jset(g, jb, "damping_ratio", ema_jreal(g, "background damping_ratio", p->zeta));
+        ema_jset(g, jb, "a", ema_jreal(g, "background a", p->a));
+        ema_jset(g, jb, "b", ema_jreal(g, "background b", p->b));
+        ema_jappend(g, bg, "background_poles", jb);
     }
-    json_object_set_new(root, "background_poles", bg);
+    ema_jset(g, root, "background_poles", bg);
     const idf_refinement *rf = &r->refinement;
     json_t *jr = json_object();
-    json_object_set_new(jr, "done", json_boolean(rf->done));
-    json_object_set_new(jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
-    json_object_set_new(jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
-    json_object_set_new(jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
-    json_object_set_new(jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
-    json_object_set_new(jr, "data", json_integer(rf->ndata));
-    json_object_set_new(jr, "parameters", json_integer(rf->nparam));
-    json_object_set_new(jr, "evaluations", json_integer(rf->evals));
-    json_object_set_new(jr, "start_sets", json_integer(rf->nstart));
-    json_object_set_new(jr, "bootstrap_replicates", json_integer(rf->nboot));
-    json_object_set_new(root, "refinement", jr);
+    ema_jset(g, jr, "done", json_boolean(rf->done));
+    ema_jset(g, jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
+    ema_jset(g, jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
+    ema_jset(g, jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
+    ema_jset(g, jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
+    ema_jset(g, jr, "data", json_integer(rf->ndata));
+    ema_jset(g, jr, "parameters", json_integer(rf->nparam));
+    ema_jset(g, jr, "evaluations", json_integer(rf->evals));
+    ema_jset(g, jr, "start_sets", json_integer(rf->nstart));
+    ema_jset(g, jr, "bootstrap_replicates", json_integer(rf->nboot));
+    ema_jset(g, root, "refinement", jr);
     return root;
 }
 
