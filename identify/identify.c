@@ -4,19 +4,22 @@
  *
  * Sequence: band lines -> idf_lscf (every order from one build) ->
  * idf_select (classes, clusters, representatives) -> --pick / --drop ->
- * LSFD pruning -> output-error refinement -> --drop again -> final LSFD.
+ * LSFD pruning -> maximum-likelihood refinement (idf_refine.c: several start
+ * sets, background poles, number of poles by BIC) -> final residues.
  *
- * Design.  The physical poles come from the clusters of idf_select.c.  Step
- * H of algorithms.md section 3 is done here because it needs the data: the
+ * Design.  The candidate poles come from the clusters of idf_select.c.  The
+ * pruning is done here because it needs the data: the
  * representatives are re-fitted by LSFD (idf_lsfd.c) and, greedily, the mode
  * whose removal raises the mean normalised synthesis error the least is
  * removed while that rise stays below prune_gain (it explains less than that
  * share of the measured FRF energy), as is any mode with MPC < 0.7 and a
- * residue under 1 % of the largest.  --pick modes are exempt.  The final
- * shapes are the LSFD residues (a transmissibility's residue is proportional
- * to the mode shape, see idf_lsfd.c); with several references the dominant
- * singular pair of the [outputs x references] residue matrix gives shape and
- * participation.
+ * residue under 1 % of the largest.  --pick modes are exempt.  The
+ * refinement then decides the modes (and background poles) on the
+ * likelihood of the measured noise.  The final shapes are the refined
+ * model's residues (LSFD ones without the refinement; a transmissibility's
+ * residue is proportional to the mode shape, see idf_lsfd.c); with several
+ * references the dominant singular pair of the [outputs x references]
+ * residue matrix gives shape and participation.
  */
 #include "identify.h"
 

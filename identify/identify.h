@@ -19,7 +19,7 @@
 
 enum { IDF_MAX_LIST = 32 };     /* most --pick / --drop frequencies */
 
-/* Residual terms of the LSFD model (bit flags); see lsfd.c for why these. */
+/* Residual terms of the LSFD model (bit flags); see idf_lsfd.c for why these. */
 enum {
     IDF_RES_UPPER = 1,          /* modes above the band: real constant + real * j omega */
     IDF_RES_LOWER = 2           /* modes below the band: real / (j omega) + real / (j omega)^2 */

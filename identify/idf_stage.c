@@ -1,14 +1,18 @@
 /* idf_stage.c - the `ema identify` stage on a folder: frf.uff in; modes.json,
  * modes.uff and stabilisation.csv out, in one group commit.
  *
- * Input rules (spec/outputs.md, reference/formats.md): FRFs are dataset 58
+ * Input rules (docs/outputs.md, docs/outputs-extra.md): FRFs are dataset 58
  * of function type 5 (transmissibility) or 4 (FRF); each distinct
  * (rsp_node, rsp_dir) is an output, each distinct (ref_node, ref_dir) a
  * reference, both in order of first appearance; every pair must be present
  * once, with one common even abscissa.  The point name is the first word of
  * ID line 1.  A line that is exactly zero in some FRF was masked upstream
  * (acquire writes masked lines as 0) and is given weight 0 for all, because
- * the LSCF weights are common to the outputs.
+ * the LSCF weights are common to the outputs.  Beside frf.uff, when present:
+ * frf_sigma.uff (the noise of H1, which weights the maximum-likelihood
+ * refinement), frf_repeats.uff (the bootstrap over repeats, and the noise
+ * when frf_sigma.uff is absent) and the window time constant of each point
+ * from frf.uff's ID line 5 (the poles' exponential-window correction).
  */
 #include "identify.h"
 
