@@ -360,9 +360,61 @@ static void test_reject(uint64_t *rng)
           sc);
 }
 
+/* Jackknife sd of H1/H2 against slow references: with equal plate spectra
+ * H1 is the plain mean of V/F, whose jackknife sd is the standard error of
+ * the mean; in general each delete-one estimate recomputed from scratch. */
+static void test_jackknife(uint64_t *rng)
+{
+    enum { R = 4, L = 3 };
+    double complex F[R * L], V[R * L];
+    for (int i = 0; i < R * L; i++)
+        F[i] = 2.0, V[i] = th_rand_normal(rng) + I * th_rand_normal(rng);
+    double s1[L], s2[L];
+    acq_frf_jackknife(R, L, F, V, s1, s2);
+    double worst = 0.0;
+    for (int k = 0; k < L; k++) {
+        double complex m = 0;
+        for (int r = 0; r < R; r++)
+            m += V[r * L + k] / F[r * L + k];
+        m /= R;
+        double ss = 0;
+        for (int r = 0; r < R; r++)
+            ss += creal((V[r * L + k] / F[r * L + k] - m) * conj(V[r * L + k] / F[r * L + k] - m));
+        worst = fmax(worst, fabs(s1[k] - sqrt(ss / (R * (R - 1.0)))));
+    }
+    CHECK(worst < 1e-12, "jackknife sd of H1 with equal plate spectra = standard error of the mean "
+          "(worst %.2g)", worst);
+    for (int i = 0; i < R * L; i++)
+        F[i] = th_rand_normal(rng) + I * th_rand_normal(rng);
+    acq_frf_jackknife(R, L, F, V, s1, s2);
+    worst = 0.0;
+    for (int k = 0; k < L; k++) {
+        double complex h1[R], h2[R], m1 = 0, m2 = 0;
+        for (int d = 0; d < R; d++) {
+            double ff = 0, vv = 0;
+            double complex fv = 0;
+            for (int r = 0; r < R; r++)
+                if (r != d) {
+                    double complex f = F[r * L + k], v = V[r * L + k];
+                    ff += creal(f * conj(f)), vv += creal(v * conj(v)), fv += conj(f) * v;
+                }
+            h1[d] = fv / ff, h2[d] = vv / conj(fv), m1 += h1[d] / R, m2 += h2[d] / R;
+        }
+        double v1 = 0, v2 = 0;
+        for (int d = 0; d < R; d++)
+            v1 += creal((h1[d] - m1) * conj(h1[d] - m1)), v2 += creal((h2[d] - m2) * conj(h2[d] - m2));
+        worst = fmax(worst, fabs(s1[k] - sqrt(v1 * (R - 1.0) / R)) + fabs(s2[k] - sqrt(v2 * (R - 1.0) / R)));
+    }
+    CHECK(worst < 1e-12, "jackknife sd of H1 and H2 = delete-one estimates from scratch (worst %.2g)",
+          worst);
+    acq_frf_jackknife(1, L, F, V, s1, s2);
+    CHECK(s1[0] == 0 && s2[2] == 0, "one repeat: sd 0 (no estimate)");
+}
+
 int main(void)
 {
     uint64_t rng = th_seed("test_acq_frf", 20261213);
+    test_jackknife(&rng);
     test_fft_vs_dft(&rng);
     test_h1_vs_slow(&rng);
     test_properties(&rng);
