@@ -53,7 +53,8 @@ typedef struct {
 /* One identified mode of modes.json. */
 typedef struct {
     double f_hz, zeta, mpc, mpd_deg;
-    double se_f_hz, se_zeta;  /* standard errors, 0 when modes.json has none */
+    double se_f_hz, se_zeta;  /* standard errors (Cramer-Rao), 0 when modes.json has none */
+    double boot_f_hz, boot_zeta; /* bootstrap-over-repeats standard errors, 0 when none */
     int forced;
     double complex *shape;    /* shape: [npts] at the measured points, 0 where absent */
 } rpt_mode;

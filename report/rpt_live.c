@@ -126,6 +126,10 @@ static void data_modes(const rpt_ctx *c, FILE *h)
         js_num(h, mi->se_f_hz, 3);
         fputs(",\"sez\":", h);
         js_num(h, mi->se_zeta, 3);
+        fputs(",\"bf\":", h);
+        js_num(h, mi->boot_f_hz, 3);
+        fputs(",\"bz\":", h);
+        js_num(h, mi->boot_zeta, 3);
         fprintf(h, ",\"forced\":%d,\"sh\":", mi->forced);
         js_shape(h, mi->shape, c->npts);
         fputs("}", h);
@@ -159,7 +163,7 @@ static void data_poles(const rpt_ctx *c, FILE *h)
     }
     fputs(",\"c\":\"", h);
     for (size_t i = 0; i < c->npoles; i++)
-        fputc(strchr("svdfo", c->poles[i].cls) && c->poles[i].cls ? c->poles[i].cls : 'o', h);
+        fputc(strchr("svdfomb", c->poles[i].cls) && c->poles[i].cls ? c->poles[i].cls : 'o', h);
     fputs("\"}", h);
     /* what the command line needs to reproduce an edited selection */
     idf_params dp = idf_default_params();

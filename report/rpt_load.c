@@ -278,6 +278,7 @@ ema_status rpt_load_modes(rpt_ctx *c, ema_error *err)
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mi->f_hz = im->freq_hz, mi->zeta = im->zeta, mi->mpc = im->mpc;
         mi->mpd_deg = im->mpd_deg, mi->se_f_hz = im->se_f_hz, mi->se_zeta = im->se_zeta;
+        mi->boot_f_hz = im->boot_f_hz, mi->boot_zeta = im->boot_zeta;
         mi->forced = im->forced;
         for (int q = 0; q < r->no; q++) {
             long p = point_index(c, c->mf->point[q]);

@@ -295,7 +295,8 @@
   /* ---- stabilisation diagram ---- */
 
   var CLASS_NAME = {s: 'stable (f, \u03b6, shape)', v: 'stable f + shape', d: 'stable f + damping',
-                    f: 'stable f', o: 'new / unstable'};
+                    f: 'stable f', o: 'new / unstable', m: 'refined mode (maximum likelihood)',
+                    b: 'background pole (broad dynamics, not a mode)'};
   var stab = {sel: [], orig: [], marks: []};
 
   function shq(s) { return /^[A-Za-z0-9_\/.,:=+@-]+$/.test(s) ? s : "'" + s.replace(/'/g, "'\\''") + "'"; }
@@ -354,7 +355,7 @@
   function setupStab() {
     var P = D.poles, host = document.getElementById('stab-plot'), tip = document.getElementById('stab-tip');
     if (!P.f.length) { host.textContent = 'No stabilisation.csv: identification has not run.'; return; }
-    var W = 1100, H = 440, box = {x: 56, y: 12, w: W - 120, h: H - 56};
+    var W = 1220, H = 440, box = {x: 56, y: 12, w: 1000, h: H - 56};
     var root = svg('svg', {width: W, height: H, viewBox: '0 0 ' + W + ' ' + H}, host);
     var lo = D.ident.band[0], hi = D.ident.band[1], omax = 0;
     P.o.forEach(function (o) { omax = Math.max(omax, o); });
@@ -379,7 +380,16 @@
       svg('text', {x: x + 3, y: box.y + 12 + 13 * (k % 2), 'font-size': 11, fill: '#d73027'}, root).textContent = 'mode ' + (k + 1);
     });
     var style = {s: ['#1b7837', '#1b7837', 3], v: ['none', '#5aae61', 3], d: ['none', '#762a83', 3],
-                 f: ['none', '#9970ab', 2.5], o: ['#cccccc', '#bbbbbb', 1.6]};
+                 f: ['none', '#9970ab', 2.5], o: ['#cccccc', '#bbbbbb', 1.6],
+                 m: ['#d73027', '#67001f', 4.5], b: ['#777777', '#333333', 3.5]};
+    var lx = box.x + box.w + 8;               /* legend of the marks, right of the plot */
+    'svdfomb'.split('').forEach(function (k, n) {
+      if (P.c.indexOf(k) < 0) return;
+      var st = style[k], y = box.y + 10 + 34 * n;
+      svg('circle', {cx: lx + 4, cy: y, r: st[2], fill: st[0], stroke: st[1]}, root);
+      var t = svg('text', {x: lx + 12, y: y + 4, 'font-size': 10}, root);
+      t.textContent = CLASS_NAME[k].split(' (')[0];
+    });
     for (var i = 0; i < P.f.length; i++) {
       stab.orig[i] = stab.sel[i] = !!P.s[i];
       if (P.f[i] < lo || P.f[i] > hi) { stab.marks.push(null); continue; }
@@ -393,6 +403,14 @@
     function describe(i) {
       var t = 'order ' + P.o[i] + ' \u00b7 f ' + fix(P.f[i], 2) + ' Hz \u00b7 \u03b6 ' + fix(P.z[i], 4) +
               ' \u00b7 MPC ' + fix(P.m[i], 2) + ' \u00b7 ' + (CLASS_NAME[P.c[i]] || P.c[i]);
+      var md = P.mode[i] > 0 ? D.modes[P.mode[i] - 1] : null;
+      if (P.c[i] === 'm' && md) {
+        t += ' \u00b7 mode ' + P.mode[i];
+        if (md.sef > 0) t += ' \u00b7 se f ' + fix(md.sef, 3) + ' Hz, \u03b6 ' + fix(md.sez, 4);
+        if (md.bf > 0) t += ' \u00b7 bootstrap f ' + fix(md.bf, 3) + ' Hz, \u03b6 ' + fix(md.bz, 4);
+        return t;
+      }
+      if (P.c[i] === 'b') return t;
       if (P.mode[i] > 0) t += ' \u00b7 in the cluster of mode ' + P.mode[i];
       if (stab.sel[i]) t += ' \u00b7 selected';
       return t;
@@ -410,6 +428,7 @@
       var i = e.target.getAttribute && e.target.getAttribute('data-i');
       if (i === null || i === undefined) return;
       i = +i;
+      if (P.c[i] === 'm' || P.c[i] === 'b') return; /* results of the refinement, not choices */
       stab.sel[i] = !stab.sel[i];
       paintPole(i);
       tip.textContent = describe(i);

@@ -283,6 +283,45 @@ static ema_status automac_plot(rpt_ctx *c, ema_error *err)
     return st;
 }
 
+/* What the maximum-likelihood refinement did, the bootstrap spread and the
+ * background poles it fitted beside the modes. */
+static void refinement_text(FILE *h, const idf_modes_file *mf)
+{
+    const idf_result *r = &mf->res;
+    const idf_refinement *rf = &r->refinement;
+    if (rf->done) {
+        fprintf(h, "<p>Poles refined by maximum likelihood over all FRFs (%d start set%s, %ld "
+                   "cost evaluations", rf->nstart, rf->nstart == 1 ? "" : "s", rf->evals);
+        if (rf->noise_known && rf->chi2_dof > 0)
+            fprintf(h, "; residual %.2f &times; the measured noise level (&chi;&sup2;/dof)",
+                    rf->chi2_dof);
+        if (rf->nboot > 0)
+            fprintf(h, "; %d bootstrap replicates over the repeats", rf->nboot);
+        fputs(").</p>\n", h);
+    }
+    int boot = 0;
+    for (int m = 0; m < r->nmode; m++)
+        boot |= r->modes[m].boot_f_hz > 0;
+    if (boot) {
+        fputs("<p>Bootstrap standard errors over the repeats: ", h);
+        for (int m = 0; m < r->nmode; m++)
+            fprintf(h, "%smode %d &plusmn;%.2g&nbsp;Hz, &zeta; &plusmn;%.2g", m ? "; " : "", m + 1,
+                    r->modes[m].boot_f_hz, r->modes[m].boot_zeta);
+        fputs(".</p>\n", h);
+    }
+    if (r->nbg > 0) {
+        fputs("<p>Background poles (broad dynamics the refinement fitted beside the modes; not "
+              "modes): ", h);
+        for (int b = 0; b < r->nbg; b++)
+            fprintf(h, "%s%.1f&nbsp;Hz, &zeta; %.2f", b ? "; " : "", r->bg[b].freq_hz,
+                    r->bg[b].zeta);
+        fputs(".</p>\n", h);
+    }
+    if (mf->res.window_tau_s > 0)
+        fprintf(h, "<p>Frequencies and damping corrected for the exponential window "
+                   "(&tau; = %.3g&nbsp;s).</p>\n", mf->res.window_tau_s);
+}
+
 ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
@@ -309,7 +348,9 @@ ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
     }
     fputs("</table>\n", h);
     if (have_se)
-        fputs("<p class=\"note\">&plusmn;: one standard error of the refined pole.</p>\n", h);
+        fputs("<p class=\"note\">&plusmn;: one standard error of the refined pole (from the "
+              "likelihood).</p>\n", h);
+    refinement_text(h, c->mf);
     return c->nmodes ? automac_plot(c, err) : EMA_OK;
 }
 
