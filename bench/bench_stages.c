@@ -2,8 +2,10 @@
  *
  * usage: bench_stages EMA SESSION_DIR [RUNS]
  * Runs each stage as a user would (a child process), RUNS times (default 5),
- * and prints the median wall time and the largest peak resident set size
- * of the child (wait4's ru_maxrss).  Stages run in pipeline order on one
+ * and prints the median wall time, the median CPU time (user + system over
+ * all its threads: on a shared machine the wall time measures the
+ * neighbours too) and the largest peak resident set size of the child
+ * (wait4's ru_maxrss).  Stages run in pipeline order on one
  * scratch output folder, so each reads what the previous one wrote; a stage
  * the front end does not offer yet is skipped with a note.
  */
@@ -24,8 +26,9 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Run argv silently; *wall_s and *peak_mb of the child. Returns its exit status. */
-static int run_child(char *const argv[], double *wall_s, double *peak_mb)
+/* Run argv silently; *wall_s, *cpu_s (user + system, every thread) and
+ * *peak_mb of the child.  Returns its exit status. */
+static int run_child(char *const argv[], double *wall_s, double *cpu_s, double *peak_mb)
 {
     fflush(stdout); /* or the child's freopen would print our buffer again */
     double t0 = now_s();
@@ -44,6 +47,8 @@ static int run_child(char *const argv[], double *wall_s, double *peak_mb)
         return -1;
     *wall_s = now_s() - t0;
     *peak_mb = (double)ru.ru_maxrss / 1024.0;
+    *cpu_s = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
 }
 
@@ -81,13 +86,14 @@ int main(int argc, char **argv)
     };
     const char *specimen = strrchr(session, '/') ? strrchr(session, '/') + 1 : session;
     for (size_t s = 0; s < sizeof stages / sizeof stages[0]; s++) {
-        double wall[MAX_RUNS], peak = 0, w, p;
+        double wall[MAX_RUNS], cpu[MAX_RUNS], peak = 0, w, cs, p;
         int rc = 0, r;
         for (r = 0; r < runs; r++) {
-            rc = run_child(stages[s].argv, &w, &p);
+            rc = run_child(stages[s].argv, &w, &cs, &p);
             if (rc != 0)
                 break;
             wall[r] = w;
+            cpu[r] = cs;
             if (p > peak)
                 peak = p;
         }
@@ -96,8 +102,9 @@ int main(int argc, char **argv)
             continue;
         }
         qsort(wall, (size_t)runs, sizeof wall[0], cmp_double);
-        printf("%-18s %s: median %.3f s wall, peak %.1f MB (%d runs)\n", stages[s].name,
-               specimen, wall[runs / 2], peak, runs);
+        qsort(cpu, (size_t)runs, sizeof cpu[0], cmp_double);
+        printf("%-18s %s: median %.3f s wall, %.3f s cpu, peak %.1f MB (%d runs)\n",
+               stages[s].name, specimen, wall[runs / 2], cpu[runs / 2], peak, runs);
     }
     char cmd[256];
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", out);
