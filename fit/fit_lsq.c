@@ -267,6 +267,11 @@ static int slot_init(fit_lsq *w, lsq_slot *sl)
     return sl->ws && sl->u0 && sl->fx && sl->fwork && sl->p && sl->rbuf && sl->jbuf && sl->dpdu;
 }
 
+/* GSL's handler is process-wide: switched off once, not by every (possibly
+ * concurrent) workspace */
+static pthread_once_t gsl_quiet_once = PTHREAD_ONCE_INIT;
+static void gsl_quiet(void) { gsl_set_error_handler_off(); }
+
 fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
 {
     if (npar < 1 || nres < npar) {
@@ -275,7 +280,7 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
                       nres);
         return NULL;
     }
-    gsl_set_error_handler_off();
+    pthread_once(&gsl_quiet_once, gsl_quiet);
     fit_lsq *w = calloc(1, sizeof *w);
     if (!w) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
