@@ -24,14 +24,21 @@ for i in 1 2 3 4 5 6 7 8; do
 done
 for j in 1 2; do
     per=$((cores / j)); [ "$per" -ge 1 ] || per=1
+    rm -f "$tmp/time"
     t0=$(date +%s.%N)
-    /usr/bin/env time -f "%U %S" -o "$tmp/time" "$ema" batch "$tmp/root" -o "$tmp/out$j" -j $j \
-        >/dev/null 2>&1
+    # CPU time through GNU time when it is installed (not a dependency)
+    if [ -x /usr/bin/time ]; then
+        /usr/bin/time -f "%U %S" -o "$tmp/time" "$ema" batch "$tmp/root" -o "$tmp/out$j" -j $j \
+            >/dev/null 2>&1
+    else
+        "$ema" batch "$tmp/root" -o "$tmp/out$j" -j $j >/dev/null 2>&1
+    fi
     st=$?
     t1=$(date +%s.%N)
     awk -v a="$t0" -v b="$t1" -v j=$j -v per=$per -v st=$st -v cpu="$(cat "$tmp/time" 2>/dev/null)" 'BEGIN {
-        split(cpu, c, " "); w = b - a;
-        printf "batch -j %d: 8 sessions in %.1f s wall, %.1f s cpu, %.1f sessions/minute (%d session%s at once x %d thread%s each)%s\n",
-               j, w, c[1] + c[2], 8 * 60 / w, j, j > 1 ? "s" : "", per, per > 1 ? "s" : "", st ? " FAILED" : "" }'
+        n = split(cpu, c, " "); w = b - a;
+        cs = n == 2 ? sprintf("%.1f s cpu", c[1] + c[2]) : "cpu not measured";
+        printf "batch -j %d: 8 sessions in %.1f s wall, %s, %.1f sessions/minute (%d session%s at once x %d thread%s each)%s\n",
+               j, w, cs, 8 * 60 / w, j, (j > 1 ? "s" : ""), per, (per > 1 ? "s" : ""), (st ? " FAILED" : "") }'
 done
 rm -rf "$tmp"
