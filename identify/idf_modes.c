@@ -19,6 +19,9 @@
 
 /* MAC, MPC and the correlation are 0..1 up to rounding. */
 #define UNIT_SLACK 1e-9
+/* Sizes a reader accepts: far above any test, low enough that a hostile
+ * file cannot ask for gigabytes. */
+enum { MAX_POINTS = 100000, MAX_REFS = 1000, MAX_MODES = 1000, MAX_VALUES = 10000000 };
 
 /* ---- writing ---- */
 
@@ -277,9 +280,9 @@ static ema_status read_points(rd *c, json_t *root, idf_modes_file *m)
     json_t *pts = need(c, root, "points", ""), *refs = need(c, root, "references", "");
     if (c->st)
         return c->st;
-    if (!json_is_object(pts) || json_object_size(pts) == 0 || json_object_size(pts) > 1000000)
+    if (!json_is_object(pts) || json_object_size(pts) == 0 || json_object_size(pts) > MAX_POINTS)
         return fail(c, EMA_EFORMAT, "\"points\" is not a non-empty object");
-    if (!json_is_array(refs) || json_array_size(refs) == 0 || json_array_size(refs) > 1000)
+    if (!json_is_array(refs) || json_array_size(refs) == 0 || json_array_size(refs) > MAX_REFS)
         return fail(c, EMA_EFORMAT, "\"references\" is not a non-empty array");
     idf_result *r = &m->res;
     r->no = (int)json_object_size(pts), r->ni = (int)json_array_size(refs);
@@ -395,9 +398,12 @@ static ema_status read_modes(rd *c, json_t *root, idf_modes_file *m)
     json_t *modes = need(c, root, "modes", ""), *am = need(c, root, "automac", "");
     if (c->st)
         return c->st;
-    if (!json_is_array(modes) || json_array_size(modes) > 100000)
-        return fail(c, EMA_EFORMAT, "\"modes\" is not an array");
+    if (!json_is_array(modes) || json_array_size(modes) > MAX_MODES)
+        return fail(c, EMA_EFORMAT, "\"modes\" is not an array of at most %d modes", MAX_MODES);
     int nm = (int)json_array_size(modes);
+    if ((long)nm * (r->no + r->ni) > MAX_VALUES)
+        return fail(c, EMA_ERANGE, "%d modes of %d points and %d references is too large", nm,
+                    r->no, r->ni);
     r->nmode = nm;
     size_t n1 = (size_t)(nm ? nm : 1);
     r->modes = calloc(n1, sizeof *r->modes);
@@ -470,7 +476,7 @@ static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
     json_t *bg = need(c, root, "background_poles", "");
     if (c->st)
         return c->st;
-    if (!json_is_array(bg) || json_array_size(bg) > 10000)
+    if (!json_is_array(bg) || json_array_size(bg) > MAX_MODES)
         return fail(c, EMA_EFORMAT, "\"background_poles\" is not an array");
     r->nbg = (int)json_array_size(bg);
     if (!(r->bg = calloc((size_t)r->nbg + 1, sizeof *r->bg)))
