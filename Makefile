@@ -21,7 +21,9 @@ WARN := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wpointe
 CPPFLAGS += $(addprefix -I,$(MODULES)) -D_GNU_SOURCE
 CFLAGS += -std=c11 $(OPT) $(WARN) -MMD -MP
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS))
-PKG_LIBS = $(shell pkg-config --libs $(PKGS)) -llapack -lblas -lm -lpthread
+# GSL gets its CBLAS from the system BLAS (also LAPACK's): GSL's own reference
+# CBLAS spent half of each fit forming J^T J.
+PKG_LIBS = $(filter-out -lgslcblas,$(shell pkg-config --libs $(PKGS))) -llapack -lblas -lm -lpthread
 
 LIB_SRC := $(foreach m,$(MODULES),$(wildcard $(m)/*.c))
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/%.o)
@@ -32,6 +34,9 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# check-long only programs (tests/run.sh runs them when EMA_LONG asks)
+LONG_SRC := $(wildcard tests/long_*.c)
+LONG_BIN := $(LONG_SRC:tests/%.c=$(BUILD)/tests/%)
 # The independent test truth (tests/truth/): its own program, sharing no code
 # with libema, so it links none of it.
 TRUTH_SRC := $(wildcard tests/truth/*.c)
@@ -49,6 +54,14 @@ all: $(EMA_BIN) ema
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+# The report's script goes into the program as one C string.
+$(BUILD)/gen/rpt_page_js.h: report/rpt_page.js
+	@mkdir -p $(dir $@)
+	{ echo 'static const char rpt_page_js[] ='; \
+	  sed -e 's/\\/\\\\/g' -e 's/"/\\"/g' -e 's/^/"/' -e 's/$$/\\n"/' $<; echo ';'; } > $@
+$(BUILD)/report/rpt_live.o: $(BUILD)/gen/rpt_page_js.h
+CPPFLAGS += -I$(BUILD)/gen
 
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
@@ -71,7 +84,7 @@ $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 $(TRUTHGEN): $(TRUTH_OBJ)
 	$(CC) $(CFLAGS) -o $@ $(TRUTH_OBJ) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN) $(TRUTHGEN)
+tests: $(TEST_BIN) $(LONG_BIN) $(EMA_BIN) $(TRUTHGEN)
 
 deps:
 	@sh mk/deps.sh
@@ -89,7 +102,7 @@ check:
 	@EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
 check-long:
-	@sh mk/deps.sh --tests
+	@sh mk/deps.sh --long
 	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
 
@@ -118,8 +131,17 @@ ubsan:
 BUILD_ASAN_TARGETS = build-asan/ema $(TEST_SRC:tests/%.c=build-asan/tests/%) build-asan/tests/truthgen
 BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%) build-ubsan/tests/truthgen
 
-# Every public header compiles on its own as strict C99.
-PUBLIC_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*.h))
+# Headers of the installed API, and the internal ones: a module's internals
+# (struct layouts, helpers shared by its own files, routines exposed for its
+# tests) are named *_impl.h or listed here; they are not installed and no
+# public header includes them (test_install compiles every installed header
+# against the installed folder alone).  Every public header compiles on its
+# own as strict C99.
+INTERNAL_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*_impl.h)) \
+    common/uff_lex.h common/uff_read_58.h \
+    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h report/plot.h \
+    report/rpt_int.h
+PUBLIC_HEADERS := $(filter-out $(INTERNAL_HEADERS),$(foreach m,$(MODULES),$(wildcard $(m)/*.h)))
 headers:
 	@for h in $(PUBLIC_HEADERS); do \
 	    printf '#include "%s"\n' "$$h" | \
@@ -145,8 +167,8 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d) \
-         $(TRUTH_OBJ:.o=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(LONG_BIN:=.d) \
+         $(BENCH_BIN:=.d) $(TRUTH_OBJ:.o=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)

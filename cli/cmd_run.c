@@ -14,6 +14,7 @@
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
+#include "cli_progress.h"
 #include "diag.h"
 #include "fit_stage.h"
 #include "identify.h"
@@ -23,7 +24,7 @@
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--quiet]\n\n"
+            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [-j N] [--quiet]\n\n"
             "Runs every stage on one recording session: acquire (transmissibilities),\n"
             "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
             "the cause, the gain), report (report.html), each writing\n"
@@ -34,6 +35,8 @@ static void usage(FILE *fp)
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
             "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
+            "  -j, --threads N   threads for independent fits (default: EMA_THREADS, else\n"
+            "                    the machine's cores); results do not depend on it\n"
             "  -q, --quiet       no progress or notes on stderr\n");
 }
 
@@ -44,19 +47,59 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* The stage running now, for the progress line. */
+enum { NSTAGE = 5 };
+typedef struct {
+    cli_progress bar;
+    int index;          /* 1..NSTAGE */
+    const char *name;
+    double started_s;
+} run_progress;
+
+/* A stage begins: on a terminal the progress line names it; elsewhere a
+ * plain line does (`what` adds the session for acquire). */
+static void stage_begin(run_progress *rp, int index, const char *name, const char *what)
+{
+    rp->index = index;
+    rp->name = name;
+    rp->started_s = now_s();
+    if (rp->bar.on)
+        cli_progress_show(&rp->bar, "run: [%d/%d] %s%s%s", index, NSTAGE, name, what ? " " : "",
+                          what ? what : "");
+    else
+        cli_note("run: %s%s%s", name, what ? " " : "", what ? what : "");
+}
+
+/* A progress line from a slow stage (fit, diagnose): redrawn in place on
+ * a terminal with the stage's elapsed time, a plain line elsewhere. */
+static void note_progress(const char *line, void *user)
+{
+    run_progress *rp = user;
+    if (!rp->bar.on) {
+        cli_note("%s", line);
+        return;
+    }
+    char el[32];
+    cli_duration(now_s() - rp->started_s, el, sizeof el);
+    cli_progress_show(&rp->bar, "run: [%d/%d] %s %s: %s", rp->index, NSTAGE, rp->name, el, line);
+}
+
+/* A note that must stay on screen (dropped repeats, mode count). */
 static void note_dropped(void *user, const char *file, long line, const char *message)
 {
-    (void)user;
+    run_progress *rp = user;
+    cli_progress_clear(&rp->bar);
     if (line > 0)
         cli_note("ema: %s:%ld: %s", file, line, message);
     else
         cli_note("ema: %s: %s", file, message);
 }
 
-static void note_progress(const char *line, void *user)
+/* A stage failed: the progress line gives way to the message. */
+static int stage_fail(run_progress *rp, const ema_error *err)
 {
-    (void)user;
-    cli_note("%s", line);
+    cli_progress_clear(&rp->bar);
+    return cli_fail(err);
 }
 
 typedef struct {
@@ -70,19 +113,19 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     ema_json_guard g = {0};
     json_t *root = json_object();
     json_t *stages = json_array();
-    json_object_set_new(root, "ema_version", json_string(EMA_VERSION));
-    json_object_set_new(root, "session", json_string(session));
-    json_object_set_new(root, "status", json_string("ok"));
+    ema_jset(&g, root, "ema_version", json_string(EMA_VERSION));
+    ema_jset(&g, root, "session", json_string(session));
+    ema_jset(&g, root, "status", json_string("ok"));
     double total = 0;
     for (int i = 0; i < n; i++) {
         json_t *s = json_object();
-        json_object_set_new(s, "stage", json_string(t[i].name));
-        json_object_set_new(s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
-        json_array_append_new(stages, s);
+        ema_jset(&g, s, "stage", json_string(t[i].name));
+        ema_jset(&g, s, "seconds", ema_jreal(&g, "seconds", t[i].seconds));
+        ema_jappend(&g, stages, "stages", s);
         total += t[i].seconds;
     }
-    json_object_set_new(root, "stages", stages);
-    json_object_set_new(root, "total_seconds", ema_jreal(&g, "total_seconds", total));
+    ema_jset(&g, root, "stages", stages);
+    ema_jset(&g, root, "total_seconds", ema_jreal(&g, "total_seconds", total));
     char path[EMA_PATH_MAX];
     ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
     if (!st)
@@ -100,28 +143,40 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     json_t *run = st ? NULL : ema_json_read(path, err);
     if (!run)
         return err->code;
+    ema_json_guard g = {0};
     json_t *modes = json_array();
-    if (!ema_path_join(path, sizeof path, out_dir, "modes.json", err)) {
-        json_t *m = ema_json_read(path, err);
-        size_t i;
-        json_t *mode;
-        json_array_foreach(json_object_get(m, "modes"), i, mode)
-            json_array_append_new(modes, json_pack("{s:O,s:O}", "frequency_hz",
-                                                   json_object_get(mode, "frequency_hz"),
-                                                   "damping_ratio",
-                                                   json_object_get(mode, "damping_ratio")));
-        json_decref(m);
+    idf_modes_file *mf = NULL;
+    if (!(st = ema_path_join(path, sizeof path, out_dir, "modes.json", err)))
+        st = idf_modes_read(path, &mf, err);
+    for (int i = 0; !st && i < mf->res.nmode; i++)
+        ema_jappend(&g, modes, "modes",
+                    json_pack("{s:f,s:f}", "frequency_hz", mf->res.modes[i].freq_hz,
+                              "damping_ratio", mf->res.modes[i].zeta));
+    idf_modes_free(mf);
+    ema_jset(&g, run, "modes", modes);
+    diag_result *d = NULL;
+    if (!st && !(st = ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)))
+        st = diag_result_read(path, &d, err);
+    if (!st) {
+        /* the gain object as diagnosis.json has it */
+        ema_json_guard dg = {0};
+        json_t *dj = diag_result_json(d, &dg);
+        ema_jset(&g, run, "cause", json_string(diag_verdict_name(d->verdict)));
+        ema_jset(&g, run, "gain", dj ? json_incref(json_object_get(dj, "gain")) : NULL);
+        json_decref(dj);
     }
-    json_object_set_new(run, "modes", modes);
-    if (!ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err)) {
-        json_t *d = ema_json_read(path, err);
-        if (d) {
-            json_object_set(run, "cause", json_object_get(d, "cause"));
-            json_object_set(run, "gain", json_object_get(d, "gain"));
-        }
-        json_decref(d);
+    diag_result_free(d);
+    if (st) {
+        json_decref(run);
+        return st;
     }
-    json_object_set_new(run, "out_dir", json_string(out_dir));
+    ema_jset(&g, run, "out_dir", json_string(out_dir));
+    if (g.unbuilt) {
+        json_decref(run);
+        return ema_error_set(err, EMA_ENOMEM, "stdout", 0,
+                             "out of memory building the summary (first value lost: %s)",
+                             g.first_unbuilt);
+    }
     int bad = json_dumpf(run, stdout, JSON_INDENT(2) | JSON_PRESERVE_ORDER) != 0 ||
               fputc('\n', stdout) == EOF;
     json_decref(run);
@@ -134,7 +189,8 @@ int ema_cmd_run(int argc, char **argv)
                                           {"pick", required_argument, NULL, 'p'},
                                           {"drop", required_argument, NULL, 'd'},
                                           {"quiet", no_argument, NULL, 'q'},
-                                          {"json", no_argument, NULL, 'j'},
+                                          {"json", no_argument, NULL, 'J'},
+                                          {"threads", required_argument, NULL, 'j'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_dir = NULL;
@@ -142,7 +198,7 @@ int ema_cmd_run(int argc, char **argv)
     idf_params idp = idf_default_params();
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "o:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "o:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 'o': out_dir = optarg; break;
         case 'p':
@@ -156,7 +212,11 @@ int ema_cmd_run(int argc, char **argv)
                                        optarg);
             break;
         case 'q': cli_quiet = 1; break;
-        case 'j': json_out = 1; break;
+        case 'J': json_out = 1; break;
+        case 'j':
+            if (cli_threads_option("run", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("run", "unknown option");
         }
@@ -170,43 +230,50 @@ int ema_cmd_run(int argc, char **argv)
     int n = 0;
     double t0;
 
-    cli_note("run: acquire %s", session);
+    run_progress rp;
+    cli_progress_init(&rp.bar);
+
+    stage_begin(&rp, 1, "acquire", session);
     acq_params ap = acq_default_params();
     t0 = now_s();
-    if (acq_stage_run(session, out_dir, &ap, note_dropped, NULL, &err))
-        return cli_fail(&err);
+    if (acq_stage_run(session, out_dir, &ap, note_dropped, &rp, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"acquire", now_s() - t0};
 
-    cli_note("run: identify");
+    stage_begin(&rp, 2, "identify", NULL);
     int nmode = 0;
     t0 = now_s();
     if (idf_stage_run(out_dir, &idp, &nmode, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"identify", now_s() - t0};
+    cli_progress_clear(&rp.bar);
     cli_note("run: %d modes identified", nmode);
 
-    cli_note("run: fit");
+    stage_begin(&rp, 3, "fit", NULL);
     fit_stage_params fp = fit_stage_default_params();
     fp.progress = note_progress;
+    fp.progress_user = &rp;
     t0 = now_s();
     if (fit_stage_run(out_dir, session, &fp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"fit", now_s() - t0};
 
-    cli_note("run: diagnose");
+    stage_begin(&rp, 4, "diagnose", NULL);
     diag_params dp = diag_default_params();
     dp.progress = note_progress;
+    dp.progress_user = &rp;
     t0 = now_s();
     if (diag_stage_run(out_dir, session, &dp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"diagnose", now_s() - t0};
 
-    cli_note("run: report");
-    rpt_params rp = rpt_default_params();
+    stage_begin(&rp, 5, "report", NULL);
+    rpt_params rp_params = rpt_default_params();
     t0 = now_s();
-    if (rpt_stage_run(out_dir, &rp, &err))
-        return cli_fail(&err);
+    if (rpt_stage_run(out_dir, &rp_params, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"report", now_s() - t0};
+    cli_progress_clear(&rp.bar);
 
     if (write_run_json(session, out_dir, t, n, &err))
         return cli_fail(&err);

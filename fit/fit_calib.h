@@ -1,5 +1,5 @@
 /* fit_calib.h - calibrating a lumped model against measured modes and
- * transmissibilities (the paper's four objectives, algorithms.md section 5).
+ * transmissibilities (the paper's four objectives, docs/algorithms.md section 5).
  *
  * Lifecycle: fit_calib_create (model, data, settings) / fit_calib_run /
  * read the result / fit_calib_free.  The model is borrowed: run leaves the
@@ -54,10 +54,13 @@ typedef struct {
     int bound_retry_starts; /* a fit that ends with a parameter on a bound is a
                                calibration failure: it is retried once from this many
                                starts spread a decade around the optimum (6; 0: never) */
-    /* NULL, or 1 when parameter `name` may legitimately end on its lower
-     * (upper = 0) or upper bound: an extension at its neutral value, say.
-     * Every other bound reached is reported as a calibration failure. */
-    int (*bound_ok)(const char *name, int upper);
+    /* NULL, or 1 when parameter pi may legitimately end on its lower
+     * (upper = 0) or upper bound: an extension at its neutral value, say
+     * (decided by pi->role).  Every other bound reached is reported as a
+     * calibration failure. */
+    int (*bound_ok)(const mdl_param *pi, int upper);
+    int exact_jacobian;     /* 1: Jacobians from the model's exact derivatives (default);
+                               0: central / forward differences of the residuals */
     fit_pair_params pair;
     fit_lsq_params lsq;
     fit_ident_params ident;
@@ -97,6 +100,7 @@ typedef struct {
     fit_lsq_result lsq;     /* of the last LM run */
     fit_lsq_result lsq_first; /* of the first, multistart run */
     long n_evals;           /* residual evaluations over all runs */
+    long n_jac;             /* exact Jacobian evaluations over all runs */
     fit_pair_result pair[FIT_MAX_MODES]; /* [nmode] */
     double mass_model_kg;
     double frf_err;         /* mean coherence-weighted |log H_model - log H|^2 over the
@@ -107,12 +111,32 @@ typedef struct {
                                the calibration; valid when ident_status is EMA_OK) */
 } fit_calib_result;
 
+/* The parameters of a calibration that ended on a bound, for fit.json and
+ * diagnosis.json ("calibration"): failed when one is material. */
+typedef struct {
+    char name[MDL_NAME_MAX];
+    int side;                 /* -1 lower, +1 upper */
+    double value, lo, hi;     /* SI */
+    int neutral;              /* an extension's neutral end, allowed (bound_ok) */
+    int material;             /* the data push against it: a calibration failure */
+} fit_bound_entry;
+
+typedef struct {
+    int failed;               /* a material bound was reached */
+    int retried;              /* the fit was retried from other starts */
+    int n;
+    fit_bound_entry p[FIT_MAX_PARAMS];
+} fit_bound_report;
+
+/* The report of result r of model m (at its fitted values). */
+void fit_bound_report_make(const fit_calib_result *r, const mdl_model *m, fit_bound_report *b);
+
 typedef struct fit_calib fit_calib;
 
 /* Bind model m (borrowed; its points are set from d) to data d (borrowed,
  * must outlive the calibration).  EMA_EARG for inconsistent sizes. */
-fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
-                            ema_error *err);
+ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+                            fit_calib **out, ema_error *err);
 
 /* Fit.  On success the model holds the calibrated values and the result
  * (owned by the calibration, valid until the next run or free) describes
@@ -149,11 +173,19 @@ double fit_coherence_weight(double g, double coh_max);
  * columns in the result's free_index order; NULL before a successful run.
  * Rows follow the residual vector: the modal block, then two rows (real,
  * imaginary) per fitted point and line (fit_calib_frf_row), then the mass. */
-const double *fit_calib_jacobian(const fit_calib *c, int *nres, int *nfree);
+const double *fit_calib_optimum_jacobian(const fit_calib *c, int *nres, int *nfree);
 
 /* The row of the real part of the FRF residual of point o at line k (the
  * imaginary part is the next row); -1 when that point is not fitted. */
 int fit_calib_frf_row(const fit_calib *c, int o, int k);
+/* The residual vector r [nres] and its Jacobian J [nres][nparam]
+ * (row-major, per SI unit of each model parameter, all of them) at the
+ * model's current values with the pairing of the last run (or of the
+ * model's modes now, before any run): exactly (exact != 0) or by central
+ * differences (always for a model with nuisance geometry, which the exact
+ * derivatives do not cover).  nres as in the result (fit_calib_nres). */
+ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema_error *err);
+int fit_calib_nres(const fit_calib *c);
 
 void fit_calib_free(fit_calib *c);
 

@@ -1,6 +1,6 @@
 /* fit_modal.c - MAC, weighted MAC, the MAC residual and mode pairing.
  *
- * Design: pairing follows algorithms.md section 5.  The cost of pairing
+ * Design: pairing follows docs/algorithms.md section 5.  The cost of pairing
  * identified mode i with model mode j is (1 - MAC_ij) + w_f |fa_j - fe_i| / fe_i
  * and the one-to-one assignment minimising the total cost is found with the
  * Hungarian method (potentials form, O(ne^2 na)), which is exact for any
@@ -34,6 +34,26 @@ void fit_mac_residual(const double complex *e, const double complex *a, const do
         double complex eh = ee > 0 ? e[i] / ee : 0, ah = aa > 0 ? a[i] / aa : 0;
         r[i] = (eh - alpha * ah) * sqrt(w ? w[i] : 1.0);
     }
+}
+
+/* With s = a^H W a, t = a^H W e and |e|_W: r = sqrt(w) (e - a t / s) / |e|_W,
+ * so dr = -sqrt(w) (da t / s + a dt / s - a t ds / s^2) / |e|_W with
+ * dt = da^H W e and ds = 2 Re a^H W da. */
+void fit_mac_residual_deriv(const double complex *e, const double complex *a,
+                            const double complex *da, const double *w, int n,
+                            double complex *dr)
+{
+    double ee = sqrt(creal(wdot(e, e, w, n))), s = creal(wdot(a, a, w, n));
+    if (!(ee > 0) || !(s > 0)) {
+        for (int i = 0; i < n; i++)
+            dr[i] = 0;
+        return;
+    }
+    double complex t = wdot(a, e, w, n), dt = wdot(da, e, w, n);
+    double ds = 2 * creal(wdot(a, da, w, n));
+    double complex ca = dt / s - t * ds / (s * s), cd = t / s;
+    for (int i = 0; i < n; i++)
+        dr[i] = -(da[i] * cd + a[i] * ca) * sqrt(w ? w[i] : 1.0) / ee;
 }
 
 fit_pair_params fit_pair_default_params(void)

@@ -19,6 +19,9 @@
 
 /* MAC, MPC and the correlation are 0..1 up to rounding. */
 #define UNIT_SLACK 1e-9
+/* Sizes a reader accepts: far above any test, low enough that a hostile
+ * file cannot ask for gigabytes. */
+enum { MAX_POINTS = 100000, MAX_REFS = 1000, MAX_MODES = 1000, MAX_VALUES = 10000000 };
 
 /* ---- writing ---- */
 
@@ -26,31 +29,39 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
 {
     const idf_result *r = &mf->res;
     json_t *jm = json_object();
-    json_object_set_new(jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
-    json_object_set_new(jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
-    json_object_set_new(jm, "mpc", ema_jreal(g, "mpc", m->mpc));
-    json_object_set_new(jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
+    ema_jset(g, jm, "frequency_hz", ema_jreal(g, "frequency_hz", m->freq_hz));
+    ema_jset(g, jm, "damping_ratio", ema_jreal(g, "damping_ratio", m->zeta));
+    ema_jset(g, jm, "mpc", ema_jreal(g, "mpc", m->mpc));
+    ema_jset(g, jm, "mpd_deg", ema_jreal(g, "mpd_deg", m->mpd_deg));
     json_t *shape = json_object();
     for (int o = 0; o < r->no; o++)
-        json_object_set_new(shape, mf->point[o],
+        ema_jset(g, shape, mf->point[o],
                             ema_jcomplex(g, "shape", creal(m->shape[o]), cimag(m->shape[o])));
-    json_object_set_new(jm, "shape", shape);
-    json_object_set_new(jm, "lambda", ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
+    ema_jset(g, jm, "shape", shape);
+    ema_jset(g, jm, "lambda", ema_jcomplex(g, "lambda", creal(m->lambda), cimag(m->lambda)));
     json_t *unc = json_object();
-    json_object_set_new(unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
-    json_object_set_new(unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
-    json_object_set_new(unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
-    json_object_set_new(unc, "cluster_size", json_integer(m->cluster_size));
-    json_object_set_new(unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
-    json_object_set_new(unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
-    json_object_set_new(jm, "uncertainty", unc);
-    json_object_set_new(jm, "forced", json_boolean(m->forced));
+    ema_jset(g, unc, "std_frequency_hz", ema_jreal(g, "std_frequency_hz", m->std_f_hz));
+    ema_jset(g, unc, "std_damping_ratio", ema_jreal(g, "std_damping_ratio", m->std_zeta));
+    ema_jset(g, unc, "min_mac", ema_jreal(g, "min_mac", m->min_mac));
+    ema_jset(g, unc, "cluster_size", json_integer(m->cluster_size));
+    ema_jset(g, unc, "se_frequency_hz", ema_jreal(g, "se_frequency_hz", m->se_f_hz));
+    ema_jset(g, unc, "se_damping_ratio", ema_jreal(g, "se_damping_ratio", m->se_zeta));
+    ema_jset(g, unc, "bootstrap_frequency_hz",
+                        ema_jreal(g, "bootstrap_frequency_hz", m->boot_f_hz));
+    ema_jset(g, unc, "bootstrap_damping_ratio",
+                        ema_jreal(g, "bootstrap_damping_ratio", m->boot_zeta));
+    json_t *sse = json_object();
+    for (int o = 0; o < r->no; o++)
+        ema_jset(g, sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
+    ema_jset(g, unc, "shape_se", sse);
+    ema_jset(g, jm, "uncertainty", unc);
+    ema_jset(g, jm, "forced", json_boolean(m->forced));
     if (r->ni > 1) {
         json_t *pa = json_array();
         for (int i = 0; i < r->ni; i++)
-            json_array_append_new(pa, ema_jcomplex(g, "participation", creal(m->participation[i]),
+            ema_jappend(g, pa, "participation", ema_jcomplex(g, "participation", creal(m->participation[i]),
                                                    cimag(m->participation[i])));
-        json_object_set_new(jm, "participation", pa);
+        ema_jset(g, jm, "participation", pa);
     }
     return jm;
 }
@@ -59,46 +70,71 @@ static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
 {
     const idf_result *r = &mf->res;
     json_t *root = json_object();
-    json_object_set_new(root, "specimen", json_string(mf->specimen));
+    ema_jset(g, root, "specimen", json_string(mf->specimen));
     json_t *band = json_array();
-    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[0]));
-    json_array_append_new(band, ema_jreal(g, "band_hz", mf->band_hz[1]));
-    json_object_set_new(root, "band_hz", band);
+    ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[0]));
+    ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[1]));
+    ema_jset(g, root, "band_hz", band);
     json_t *modes = json_array();
     for (int q = 0; q < r->nmode; q++)
-        json_array_append_new(modes, mode_json(mf, &r->modes[q], g));
-    json_object_set_new(root, "modes", modes);
+        ema_jappend(g, modes, "modes", mode_json(mf, &r->modes[q], g));
+    ema_jset(g, root, "modes", modes);
     json_t *am = json_array();
     for (int a = 0; a < r->nmode; a++) {
         json_t *row = json_array();
         for (int b = 0; b < r->nmode; b++)
-            json_array_append_new(row, ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
-        json_array_append_new(am, row);
+            ema_jappend(g, row, "automac row", ema_jreal(g, "automac", r->automac[(size_t)a * r->nmode + b]));
+        ema_jappend(g, am, "automac", row);
     }
-    json_object_set_new(root, "automac", am);
+    ema_jset(g, root, "automac", am);
     json_t *pts = json_object();
     for (int o = 0; o < r->no; o++) {
         json_t *jp = json_object();
-        json_object_set_new(jp, "frac", ema_jreal(g, "frac", r->frac[o]));
-        json_object_set_new(jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
-        json_object_set_new(pts, mf->point[o], jp);
+        ema_jset(g, jp, "frac", ema_jreal(g, "frac", r->frac[o]));
+        ema_jset(g, jp, "fit_error", ema_jreal(g, "fit_error", r->fit_err[o]));
+        ema_jset(g, pts, mf->point[o], jp);
     }
-    json_object_set_new(root, "points", pts);
+    ema_jset(g, root, "points", pts);
     json_t *refs = json_array();
     for (int i = 0; i < r->ni; i++)
-        json_array_append_new(refs, json_pack("{s:i,s:i}", "node", mf->ref[i].node, "dir",
+        ema_jappend(g, refs, "references", json_pack("{s:i,s:i}", "node", mf->ref[i].node, "dir",
                                               mf->ref[i].dir));
-    json_object_set_new(root, "references", refs);
-    json_object_set_new(root, "orders",
+    ema_jset(g, root, "references", refs);
+    ema_jset(g, root, "orders",
                         json_pack("[i,i,i]", mf->orders[0], mf->orders[1], mf->orders[2]));
-    json_object_set_new(root, "lines", json_integer(r->nline));
-    json_object_set_new(root, "method", json_string(mf->method));
+    ema_jset(g, root, "lines", json_integer(r->nline));
+    ema_jset(g, root, "method", json_string(mf->method));
+    ema_jset(g, root, "window_tau_s", ema_jreal(g, "window_tau_s", r->window_tau_s));
+    json_t *bg = json_array();
+    for (int b = 0; b < r->nbg; b++) {
+        const idf_background *p = &r->bg[b];
+        json_t *jb = json_object();
+        ema_jset(g, jb, "frequency_hz", ema_jreal(g, "background frequency_hz", p->freq_hz));
+        ema_jset(g, jb, "damping_ratio", ema_jreal(g, "background damping_ratio", p->zeta));
+        ema_jset(g, jb, "a", ema_jreal(g, "background a", p->a));
+        ema_jset(g, jb, "b", ema_jreal(g, "background b", p->b));
+        ema_jappend(g, bg, "background_poles", jb);
+    }
+    ema_jset(g, root, "background_poles", bg);
+    const idf_refinement *rf = &r->refinement;
+    json_t *jr = json_object();
+    ema_jset(g, jr, "done", json_boolean(rf->done));
+    ema_jset(g, jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
+    ema_jset(g, jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
+    ema_jset(g, jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
+    ema_jset(g, jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
+    ema_jset(g, jr, "data", json_integer(rf->ndata));
+    ema_jset(g, jr, "parameters", json_integer(rf->nparam));
+    ema_jset(g, jr, "evaluations", json_integer(rf->evals));
+    ema_jset(g, jr, "start_sets", json_integer(rf->nstart));
+    ema_jset(g, jr, "bootstrap_replicates", json_integer(rf->nboot));
+    ema_jset(g, root, "refinement", jr);
     return root;
 }
 
 ema_status idf_modes_dump(const idf_modes_file *m, ema_atomic_file *af, ema_error *err)
 {
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = modes_json(m, &g);
     if (!root)
         return ema_error_set(err, EMA_ENOMEM, af->final_path, 0, "out of memory");
@@ -222,8 +258,10 @@ void idf_modes_free(idf_modes_file *m)
     if (!m)
         return;
     if (m->res.modes)
-        free(m->res.modes[0].shape), free(m->res.modes[0].participation);
+        free(m->res.modes[0].shape), free(m->res.modes[0].participation),
+            free(m->res.modes[0].shape_se);
     free(m->res.modes), free(m->res.automac), free(m->res.frac), free(m->res.fit_err);
+    free(m->res.bg);
     free(m->point), free(m->ref);
     free(m);
 }
@@ -242,9 +280,9 @@ static ema_status read_points(rd *c, json_t *root, idf_modes_file *m)
     json_t *pts = need(c, root, "points", ""), *refs = need(c, root, "references", "");
     if (c->st)
         return c->st;
-    if (!json_is_object(pts) || json_object_size(pts) == 0 || json_object_size(pts) > 1000000)
+    if (!json_is_object(pts) || json_object_size(pts) == 0 || json_object_size(pts) > MAX_POINTS)
         return fail(c, EMA_EFORMAT, "\"points\" is not a non-empty object");
-    if (!json_is_array(refs) || json_array_size(refs) == 0 || json_array_size(refs) > 1000)
+    if (!json_is_array(refs) || json_array_size(refs) == 0 || json_array_size(refs) > MAX_REFS)
         return fail(c, EMA_EFORMAT, "\"references\" is not a non-empty array");
     idf_result *r = &m->res;
     r->no = (int)json_object_size(pts), r->ni = (int)json_array_size(refs);
@@ -317,6 +355,22 @@ static ema_status read_mode(rd *c, json_t *jm, int q, idf_modes_file *m)
     md->cluster_size = (int)int_key(c, u, "cluster_size", what, 0, 1000000);
     md->se_f_hz = num_key(c, u, "se_frequency_hz", what, 0.0, INFINITY);
     md->se_zeta = num_key(c, u, "se_damping_ratio", what, 0.0, INFINITY);
+    md->boot_f_hz = num_key(c, u, "bootstrap_frequency_hz", what, 0.0, INFINITY);
+    md->boot_zeta = num_key(c, u, "bootstrap_damping_ratio", what, 0.0, INFINITY);
+    json_t *sse = need(c, u, "shape_se", what);
+    if (c->st)
+        return c->st;
+    if (!json_is_object(sse) || (int)json_object_size(sse) != r->no)
+        return fail(c, EMA_EFORMAT, "\"%s.shape_se\" does not have one value per point (%d)",
+                    what, r->no);
+    for (int o = 0; o < r->no && !c->st; o++) {
+        char w2[IDF_NAME_LEN + 128];
+        snprintf(w2, sizeof w2, "%s.shape_se.%s", what, m->point[o]);
+        json_t *v = json_object_get(sse, m->point[o]);
+        if (!v)
+            return fail(c, EMA_EMISSING, "missing key \"%s\"", w2);
+        md->shape_se[o] = num(c, v, w2, 0.0, INFINITY);
+    }
     json_t *fo = need(c, jm, "forced", where);
     if (fo && !json_is_boolean(fo))
         return fail(c, EMA_EFORMAT, "\"%s.forced\" is not true or false", where);
@@ -344,21 +398,26 @@ static ema_status read_modes(rd *c, json_t *root, idf_modes_file *m)
     json_t *modes = need(c, root, "modes", ""), *am = need(c, root, "automac", "");
     if (c->st)
         return c->st;
-    if (!json_is_array(modes) || json_array_size(modes) > 100000)
-        return fail(c, EMA_EFORMAT, "\"modes\" is not an array");
+    if (!json_is_array(modes) || json_array_size(modes) > MAX_MODES)
+        return fail(c, EMA_EFORMAT, "\"modes\" is not an array of at most %d modes", MAX_MODES);
     int nm = (int)json_array_size(modes);
+    if ((long)nm * (r->no + r->ni) > MAX_VALUES)
+        return fail(c, EMA_ERANGE, "%d modes of %d points and %d references is too large", nm,
+                    r->no, r->ni);
     r->nmode = nm;
     size_t n1 = (size_t)(nm ? nm : 1);
     r->modes = calloc(n1, sizeof *r->modes);
     r->automac = calloc(n1 * n1, sizeof *r->automac);
     double complex *shp = malloc(n1 * (size_t)r->no * sizeof *shp);
     double complex *prt = malloc(n1 * (size_t)r->ni * sizeof *prt);
-    if (!r->modes || !r->automac || !shp || !prt) {
-        free(shp), free(prt);
+    double *sse = malloc(n1 * (size_t)r->no * sizeof *sse);
+    if (!r->modes || !r->automac || !shp || !prt || !sse) {
+        free(shp), free(prt), free(sse);
         return fail(c, EMA_ENOMEM, "out of memory");
     }
     for (size_t q = 0; q < n1; q++)
-        r->modes[q].shape = shp + q * r->no, r->modes[q].participation = prt + q * r->ni;
+        r->modes[q].shape = shp + q * r->no, r->modes[q].participation = prt + q * r->ni,
+        r->modes[q].shape_se = sse + q * r->no;
     for (int q = 0; q < nm && !c->st; q++) {
         read_mode(c, json_array_get(modes, (size_t)q), q, m);
         if (!c->st && q > 0 && r->modes[q].freq_hz < r->modes[q - 1].freq_hz)
@@ -409,6 +468,51 @@ static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
     return c->st;
 }
 
+/* The refinement's keys: window, background poles, summary. */
+static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
+{
+    idf_result *r = &m->res;
+    r->window_tau_s = num_key(c, root, "window_tau_s", "", 0.0, INFINITY);
+    json_t *bg = need(c, root, "background_poles", "");
+    if (c->st)
+        return c->st;
+    if (!json_is_array(bg) || json_array_size(bg) > MAX_MODES)
+        return fail(c, EMA_EFORMAT, "\"background_poles\" is not an array");
+    r->nbg = (int)json_array_size(bg);
+    if (!(r->bg = calloc((size_t)r->nbg + 1, sizeof *r->bg)))
+        return fail(c, EMA_ENOMEM, "out of memory");
+    for (int b = 0; b < r->nbg && !c->st; b++) {
+        char where[48];
+        snprintf(where, sizeof where, "background_poles[%d]", b);
+        json_t *jb = json_array_get(bg, (size_t)b);
+        r->bg[b].freq_hz = num_key(c, jb, "frequency_hz", where, 0.0, INFINITY);
+        r->bg[b].zeta = num_key(c, jb, "damping_ratio", where, 0.0, INFINITY);
+        r->bg[b].a = num_key(c, jb, "a", where, 0.0, INFINITY);
+        r->bg[b].b = num_key(c, jb, "b", where, 0.0, INFINITY);
+    }
+    json_t *jr = need(c, root, "refinement", "");
+    if (c->st)
+        return c->st;
+    idf_refinement *rf = &r->refinement;
+    json_t *done = need(c, jr, "done", "refinement"), *noise = need(c, jr, "noise", "refinement");
+    if (c->st)
+        return c->st;
+    const char *ns = json_string_value(noise);
+    if (!json_is_boolean(done) || !ns || (strcmp(ns, "measured") && strcmp(ns, "unknown")))
+        return fail(c, EMA_EFORMAT, "\"refinement.done\" is not true or false or "
+                    "\"refinement.noise\" not \"measured\" or \"unknown\"");
+    rf->done = json_is_true(done), rf->noise_known = !strcmp(ns, "measured");
+    rf->cost = num_key(c, jr, "cost", "refinement", 0.0, INFINITY);
+    rf->chi2_dof = num_key(c, jr, "chi2_per_dof", "refinement", 0.0, INFINITY);
+    rf->bic = num_key(c, jr, "bic", "refinement", -INFINITY, INFINITY);
+    rf->ndata = int_key(c, jr, "data", "refinement", 0, 2147483647L);
+    rf->nparam = int_key(c, jr, "parameters", "refinement", 0, 2147483647L);
+    rf->evals = int_key(c, jr, "evaluations", "refinement", 0, 2147483647L);
+    rf->nstart = (int)int_key(c, jr, "start_sets", "refinement", 0, 1000000);
+    rf->nboot = (int)int_key(c, jr, "bootstrap_replicates", "refinement", 0, 1000000);
+    return c->st;
+}
+
 ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err)
 {
     *out = NULL;
@@ -424,6 +528,7 @@ ema_status idf_modes_read(const char *path, idf_modes_file **out, ema_error *err
     read_head(&c, root, m);
     read_points(&c, root, m);
     read_modes(&c, root, m);
+    read_refinement(&c, root, m);
     json_decref(root);
     if (c.st) {
         idf_modes_free(m);

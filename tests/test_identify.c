@@ -154,7 +154,7 @@ static void compare(const idf_result *res, const dataset *d, int nmode, double *
 static const idf_result *identify(idf **hp, const dataset *d, const idf_params *par,
                                   ema_error *err, ema_status *st)
 {
-    *hp = idf_create(d->nf, d->no, d->ni, par, err);
+    idf_create(d->nf, d->no, d->ni, par, hp, err);
     if (!*hp) {
         *st = err->code;
         return NULL;
@@ -463,7 +463,8 @@ static int run_modes(const dataset *d, const idf_params *par, double scale, mode
     for (size_t q = 0; q < (size_t)d->no * d->ni * d->nf; q++)
         H[q] = d->H[q] * scale;
     ema_error err;
-    idf *h = idf_create(d->nf, d->no, d->ni, par, &err);
+    idf *h = NULL;
+    idf_create(d->nf, d->no, d->ni, par, &h, &err);
     ema_status st = h ? idf_run(h, d->f, H, NULL, &err) : err.code;
     ms->n = 0;
     if (!st) {
@@ -668,21 +669,23 @@ static void test_stage_multiref(uint64_t seed)
     snprintf(path, sizeof path, "%s/stabilisation.csv", dir);
     FILE *fp = fopen(path, "r");
     char line[256] = "";
-    int rows = 0, sel = 0;
+    int rows = 0, sel = 0, bad_mpc = 0;
     if (fp && fgets(line, sizeof line, fp)) {
         char row[256];
         while (fgets(row, sizeof row, fp)) {
             int o, s, md;
-            double f, z;
+            double f, z, mpc;
             char c;
-            if (sscanf(row, "%d,%lf,%lf,%c,%d,%d", &o, &f, &z, &c, &s, &md) == 6)
-                rows++, sel += s;
+            if (sscanf(row, "%d,%lf,%lf,%c,%d,%d,%lf", &o, &f, &z, &c, &s, &md, &mpc) == 7)
+                rows++, sel += s, bad_mpc += !(mpc >= 0 && mpc <= 1);
         }
     }
     if (fp)
         fclose(fp);
-    CHECK(!strncmp(line, "order,f_hz,zeta,class,selected", 30) && rows > 100 && sel == NMODE,
-          "stage: stabilisation.csv has %d poles, %d selected", rows, sel);
+    CHECK(!strncmp(line, "order,f_hz,zeta,class,selected,mode,mpc", 39) && rows > 100 &&
+              sel == NMODE && bad_mpc == 0,
+          "stage: stabilisation.csv has %d poles, %d selected, %d MPC outside 0..1", rows, sel,
+          bad_mpc);
     /* bad input: no FRF at all (coherence only) */
     {
         ema_atomic_file af;
@@ -725,32 +728,33 @@ static void test_bad_inputs(uint64_t seed)
     ema_error err;
     idf_params par = idf_default_params();
     par.f_lo_hz = 120.0, par.f_hi_hz = 120.0;
-    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf *h = NULL;
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     CHECK(!h && err.code == EMA_EARG && strstr(err.message, "band"), "bad: empty band refused (%s)",
           err.message);
     idf_free(h);
     par = idf_default_params();
     par.f_lo_hz = 20.0, par.f_hi_hz = 23.0;
     par.p_max = 4;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     ema_status st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_EDATA && strstr(err.message, "too few lines"), "bad: too few lines (%s)", err.message);
     idf_free(h);
     par = idf_default_params();
     par.f_hi_hz = 100.0, par.p_max = 220; /* 103 lines: 206 real equations per output */
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_ERANGE && strstr(err.message, "order 220"), "bad: order larger than the data allow (%s)",
           err.message);
     idf_free(h);
     par = idf_default_params();
     d.H[7 * d.nf + 100] = NAN;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     st = h ? idf_run(h, d.f, d.H, NULL, &err) : EMA_EARG;
     CHECK(st == EMA_EDATA && strstr(err.message, "output 8"), "bad: NaN in an FRF (%s)", err.message);
     idf_free(h);
     par.npick = 1, par.pick_hz[0] = 500.0;
-    h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     CHECK(!h && err.code == EMA_EARG, "bad: --pick outside the band (%s)", err.message);
     idf_free(h);
     char dir[] = "/tmp/test_identify_XXXXXX";
@@ -783,12 +787,23 @@ static void test_pick_drop(uint64_t seed)
     ok = !run_modes(&d, &par, 1.0, &a);
     CHECK(ok && a.n == NMODE, "--pick 31.8,37.6 on modes already found keeps %d modes", a.n);
     ds_free(&d);
-    /* a mode too weak for the LSFD test (0.2 % of the FRF energy) comes back with --pick */
+    /* a mode too weak for the LSFD test (0.2 % of the FRF energy) comes back with --pick;
+     * the refinement's information criterion, which weighs it against the (here zero)
+     * noise, finds it unaided */
     mode5_scale = 0.03;
     make_five(&d, 1, 0.0, seed);
     par = idf_default_params();
+    par.refine = 0;
     ok = !run_modes(&d, &par, 1.0, &a);
-    CHECK(ok && a.n == NMODE - 1, "weak 137 Hz mode: the automatic selection leaves it out (%d modes)", a.n);
+    CHECK(ok && a.n == NMODE - 1, "weak 137 Hz mode: the PolyMAX selection leaves it out (%d modes)", a.n);
+    par.refine = 1;
+    ok = !run_modes(&d, &par, 1.0, &a);
+    int found137 = 0;
+    for (int q = 0; q < a.n; q++)
+        found137 |= fabs(a.f[q] - 137.41) < 0.01 * 137.41;
+    CHECK(ok && a.n == NMODE && found137, "weak 137 Hz mode: the refinement finds it in noise-free "
+          "data (%d modes)", a.n);
+    par.refine = 0;
     par.npick = 1, par.pick_hz[0] = 137.0;
     ok = !run_modes(&d, &par, 1.0, &a);
     int has137 = 0;
@@ -813,7 +828,8 @@ static void test_weights_orders(uint64_t seed)
             d.H[5 * d.nf + k] = NAN; /* a masked line is never read */
     idf_params par = idf_default_params();
     ema_error err;
-    idf *h = idf_create(d.nf, d.no, 1, &par, &err);
+    idf *h = NULL;
+    idf_create(d.nf, d.no, 1, &par, &h, &err);
     ema_status st = h ? idf_run(h, d.f, d.H, w, &err) : err.code;
     if (st)
         printf("# idf_run: %s\n", err.message);

@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "model_json.h"
 #include "harness.h"
 #include "model.h"
 
@@ -35,7 +36,8 @@ static mdl_model *spider(int variant)
     default: break;
     }
     ema_error e;
-    mdl_model *m = mdl_spider_create(&p, &o, &e);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, &e);
     if (m && variant >= 3) {
         /* non-neutral extension values, so the round trip carries them */
         for (int i = 0; i < mdl_nparam(m); i++) {
@@ -117,7 +119,7 @@ static void test_round_trips(void)
     }
     /* embedded in a fit.json-like object under "model" */
     mdl_model *m = spider(0);
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = json_object();
     json_object_set_new(root, "format", json_string("ema-fit-1"));
     json_object_set_new(root, "specimen", json_string("GP-001"));
@@ -138,7 +140,7 @@ static void test_round_trips(void)
 static ema_status bad_file(const char *name, void (*edit)(json_t *), const char *want)
 {
     mdl_model *m = spider(0);
-    ema_json_guard g = {0, ""};
+    ema_json_guard g = {0};
     json_t *root = mdl_to_json(m, &g);
     mdl_free(m);
     edit(root);

@@ -58,8 +58,10 @@ static mdl_model *make(const mdl_spider_params *p, int geometry, const mdl_point
     mdl_spider_default_options(&o);
     o.geometry = geometry;
     ema_error e;
-    mdl_model *m = mdl_spider_create(p, &o, &e);
-    if (m && mdl_set_points(m, np, pts, &e)) {
+    mdl_model *m = NULL;
+    if (mdl_spider_create(p, &o, &m, &e) != EMA_OK)
+        return NULL;
+    if (mdl_set_points(m, np, pts, &e)) {
         mdl_free(m);
         return NULL;
     }
