@@ -206,7 +206,8 @@ static void test_round_trip(const char *dir)
     /* a candidate's status that is not a string: the table reader used to
      * pass NULL to strcmp */
     char *text = tmpdir_slurp(p1);
-    char *at = text ? strstr(text, "\"status\": \"ok\"") : NULL;
+    char *cands = text ? strstr(text, "\"candidates\"") : NULL;
+    char *at = cands ? strstr(cands, "\"status\": \"ok\"") : NULL;
     if (at) {
         memcpy(at, "\"status\": 5   ", strlen("\"status\": \"ok\""));
         tmpdir_write(p1, text);

@@ -195,8 +195,7 @@ int main(void)
           lie.refused, lie.named, lie.first_bad[0] ? "; first not: " : "", lie.first_bad);
     json_decref(fj);
     mdl_model *m = mdl_read_file(path, &err);
-    /* 23 + y_cm + s_joint and pivot per pair */
-    CHECK(m != NULL && mdl_nparam(m) == 32, "fit.json reads back as a model file");
+    CHECK(m != NULL && mdl_nparam(m) == 23, "fit.json reads back as a model file");
     mdl_free(m);
     char *table = NULL;
     CHECK(fit_stage_table(out, &table, &err) == EMA_OK && table && strstr(table, "MAC") &&

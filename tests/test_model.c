@@ -635,8 +635,8 @@ static void test_extensions(void)
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     mdl_model *m = spider(&o);
-    /* body 3, y_cm, per leg 5 + s_joint + pivot */
-    CHECK(m && mdl_nparam(m) == 4 + 8 * 7, "asymmetric: 60 parameters");
+    /* body 3, per leg 5 (no nuisance geometry by default) */
+    CHECK(m && mdl_nparam(m) == 3 + 8 * 5, "asymmetric: 43 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
     for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
