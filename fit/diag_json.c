@@ -25,16 +25,21 @@ static const char *const fail_text[4] = {
 static const char HELDOUT_TEXT[] =
     "last accepted repeat of every point with >= 2; training = mean of the other repeats";
 
-/* Set key on o; a failed set (out of memory) is remembered in *bad. */
+/* Set key on o through ema_jset; a failed set (out of memory, a NULL value
+ * from a failed builder) is remembered in *bad and the writer returns NULL. */
 static void put(json_t *o, const char *key, json_t *v, int *bad)
 {
-    if (!v || json_object_set_new(o, key, v) != 0)
+    ema_json_guard g = {0};
+    ema_jset(&g, o, key, v);
+    if (g.unbuilt)
         *bad = 1;
 }
 
 static void push(json_t *a, json_t *v, int *bad)
 {
-    if (!v || json_array_append_new(a, v) != 0)
+    ema_json_guard g = {0};
+    ema_jappend(&g, a, "array", v);
+    if (g.unbuilt)
         *bad = 1;
 }
 

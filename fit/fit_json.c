@@ -197,16 +197,21 @@ ema_status fit_result_make(const fit_calib_result *r, const fit_inputs *in, cons
 
 /* --- writing ------------------------------------------------------------ */
 
-/* Set key on o; a failed set (out of memory) is remembered in *bad. */
+/* Set key on o through ema_jset; a failed set (out of memory, a NULL value
+ * from a failed builder) is remembered in *bad and the writer returns NULL. */
 static void put(json_t *o, const char *key, json_t *v, int *bad)
 {
-    if (!v || json_object_set_new(o, key, v) != 0)
+    ema_json_guard g = {0};
+    ema_jset(&g, o, key, v);
+    if (g.unbuilt)
         *bad = 1;
 }
 
 static void push(json_t *a, json_t *v, int *bad)
 {
-    if (!v || json_array_append_new(a, v) != 0)
+    ema_json_guard g = {0};
+    ema_jappend(&g, a, "array", v);
+    if (g.unbuilt)
         *bad = 1;
 }
 
