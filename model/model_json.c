@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "model_json.h"
 #include "model_impl.h"
 
 static const char *const format_tag = "ema-model-1";
@@ -447,7 +448,7 @@ mdl_model *mdl_from_json(const json_t *root, const char *file, ema_error *err)
     mdl_model *m = NULL;
     if (read_desc(&r, obj) == EMA_OK) {
         ema_error e;
-        m = mdl_create(r.d, &e);
+        mdl_create(r.d, &m, &e);
         if (!m)
             ema_error_set(err, e.code, file, 0, "%s", e.message);
     }
