@@ -90,6 +90,7 @@ diag_params diag_default_params(void)
                      .tau_none = 1.5,
                      .alpha = 0.05,
                      .min_gain = 0.2,
+                     .min_gain_noise = 0.5,
                      .null_replicates = 1000,
                      .null_seed = 20261215ul};
     p.calib.lsq.max_iter = 50;
@@ -406,6 +407,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     r->excess = w->base.E_test - w->s.F;
     r->heldout_points = w->s.ntest;
     r->tau_none = w->p.tau_none, r->min_gain = w->p.min_gain, r->alpha = w->p.alpha;
+    r->min_gain_noise = w->p.min_gain_noise;
     r->null_replicates = diag_null_replicates(&w->p);
     r->null_seed = w->p.null_seed;
     errors_of(&w->base, in, &w->s, &r->baseline);
@@ -433,6 +435,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
         c->E_over_noise = mr->E_test / w->s.F;
         c->explained = mr->explained;
         c->z = mr->z;
+        c->gain_heldout = w->base.E_test - mr->E_test;
         c->p_value = mr->pval;
         c->null_quantile = mr->null_q;
         c->null_mean_gain = mr->null_mean;
@@ -596,7 +599,7 @@ int diag_decide(const diag_params *p, double E_base, double F, int n, const int 
         if (*best < 0 || E[c] < E[*best])
             *best = c;
         if (X > 0 && pval[c] <= alpha_c && E_base - E[c] >= p->min_gain * X &&
-            (win < 0 || E[c] < E[win]))
+            E_base - E[c] >= p->min_gain_noise * F && (win < 0 || E[c] < E[win]))
             win = c;
     }
     if (win >= 0) {

@@ -43,6 +43,9 @@ typedef struct {
                                alpha / DIAG_NCANDIDATES (Bonferroni) */
     double min_gain;        /* a significant candidate must also remove at least this
                                fraction of the baseline's held-out excess error (0.2) */
+    double min_gain_noise;  /* ... and gain at least this fraction of the noise floor (0.5):
+                               the null knows only the repeat noise, not the structural misfit
+                               every model has on real data (docs/diagnosis.md) */
     int null_replicates;    /* replicates of the null distribution of each candidate's
                                held-out gain (1000) */
     unsigned long null_seed; /* their seed (fixed: the same session gives the same verdict) */
@@ -64,8 +67,9 @@ enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
  * floor, and for n candidates ok[c] (1 when its fit succeeded inside its
  * bounds), E[c] and pval[c] (the p-value of its held-out gain E_base -
  * E[c] against its null distribution).  A candidate is significant when
- * pval <= alpha / DIAG_NCANDIDATES and removes at least min_gain of the
- * excess E_base - F; the significant one with the lowest E wins.  Returns
+ * pval <= alpha / DIAG_NCANDIDATES, removes at least min_gain of the
+ * excess E_base - F and gains at least min_gain_noise x F; the significant
+ * one with the lowest E wins.  Returns
  * its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the candidate with
  * the lowest error (-1 when none succeeded) and *why a one-line reason. */
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
@@ -123,7 +127,8 @@ typedef struct {
     int ok;               /* 1 when the candidate's fit succeeded */
     char message[EMA_ERROR_TEXT_MAX]; /* why it failed (ok 0) */
     double E_heldout, E_over_noise, explained, z;
-    double p_value;       /* of its held-out gain against the null distribution */
+    double gain_heldout;  /* E_baseline - E_heldout */
+    double p_value;       /* of that gain against the null distribution */
     double null_quantile; /* the null gain's 1 - alpha / DIAG_NCANDIDATES quantile */
     double null_mean_gain;
     int calibration_failed; /* it ended on a material bound: no explanation */
@@ -203,7 +208,7 @@ typedef struct {
     double noise_floor;   /* F */
     double excess;        /* X = E_baseline - F */
     int heldout_points;
-    double tau_none, min_gain, alpha; /* the rule's settings */
+    double tau_none, min_gain, min_gain_noise, alpha; /* the rule's settings */
     int null_replicates;
     unsigned long null_seed;
     int calibration_failed; /* the baseline ended on a material bound */

@@ -136,7 +136,7 @@ static json_t *candidate_json(const diag_result *r, int ci, ema_json_guard *g, i
     put(o, "frf_heldout_over_noise", ema_jreal(g, "E", c->E_over_noise), bad);
     put(o, "excess_error_explained", ema_jreal(g, "x", c->explained), bad);
     put(o, "z", ema_jreal(g, "z", c->z), bad);
-    put(o, "gain_heldout", ema_jreal(g, "G", r->baseline.E_heldout - c->E_heldout), bad);
+    put(o, "gain_heldout", ema_jreal(g, "G", c->gain_heldout), bad);
     put(o, "p_value", ema_jreal(g, "p", c->p_value), bad);
     put(o, "null_quantile", ema_jreal(g, "q", c->null_quantile), bad);
     put(o, "null_quantile_level", ema_jreal(g, "q", 1 - r->alpha / DIAG_NCANDIDATES), bad);
@@ -250,6 +250,7 @@ static json_t *decision_json(const diag_result *r, ema_json_guard *g, int *bad)
     put(o, "baseline_excess", ema_jreal(g, "X", r->excess), bad);
     put(o, "tau_none", ema_jreal(g, "tau", r->tau_none), bad);
     put(o, "min_gain", ema_jreal(g, "g", r->min_gain), bad);
+    put(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
     put(o, "alpha", ema_jreal(g, "alpha", r->alpha), bad);
     put(o, "alpha_per_candidate", ema_jreal(g, "alpha", r->alpha / DIAG_NCANDIDATES), bad);
     put(o, "null_replicates", json_integer(r->null_replicates), bad);
@@ -448,7 +449,7 @@ static ema_status read_candidate(const rd *c, const json_t *o, const char *at, i
     TRY(ema_jin_real(o, "z", c->file, at, &x->z, c->err));
     double v;
     int sig;
-    TRY(ema_jin_real(o, "gain_heldout", c->file, at, &v, c->err));
+    TRY(ema_jin_real(o, "gain_heldout", c->file, at, &x->gain_heldout, c->err));
     TRY(ema_jin_real(o, "p_value", c->file, at, &x->p_value, c->err));
     if (!(x->p_value > 0 && x->p_value <= 1))
         return bad_value(c, at, "p_value", "%g is not in (0, 1]", x->p_value);
@@ -605,6 +606,7 @@ static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
     TRY(ema_jin_real(o, "baseline_excess", c->file, at, &r->excess, c->err));
     TRY(ema_jin_real(o, "tau_none", c->file, at, &r->tau_none, c->err));
     TRY(ema_jin_real(o, "min_gain", c->file, at, &r->min_gain, c->err));
+    TRY(ema_jin_real(o, "min_gain_noise", c->file, at, &r->min_gain_noise, c->err));
     TRY(ema_jin_real(o, "alpha", c->file, at, &r->alpha, c->err));
     if (!(r->alpha > 0 && r->alpha < 1))
         return bad_value(c, at, "alpha", "%g is not in (0, 1)", r->alpha);

@@ -53,7 +53,7 @@ static diag_result *hand_made(ema_error *err)
     r->noise_floor = 0.004781234567;
     r->excess = 0.11;
     r->heldout_points = 44;
-    r->tau_none = 1.5, r->min_gain = 0.2, r->alpha = 0.05;
+    r->tau_none = 1.5, r->min_gain = 0.2, r->min_gain_noise = 0.5, r->alpha = 0.05;
     r->null_replicates = 1000, r->null_seed = 20261215ul;
     /* the baseline on one immaterial bound, not failed */
     r->baseline_calibration.n = 1;
@@ -84,6 +84,7 @@ static diag_result *hand_made(ema_error *err)
         c->E_over_noise = c->E_heldout / r->noise_floor;
         c->explained = 0.7 - 0.1 * ci;
         c->z = 2.5 - 0.3 * ci;
+        c->gain_heldout = 0.11 - c->E_heldout;
         c->p_value = 0.001 + 0.2 * ci;
         c->null_quantile = 1e-5 * (ci + 1);
         c->null_mean_gain = -2e-6 * ci;

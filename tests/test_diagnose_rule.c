@@ -41,6 +41,10 @@ int main(void)
     E[4] = 1.05 * F;
     CHECK(diag_decide(&p, 1.3 * F, F, 5, ok, E, pv, &best, &why) == DIAG_NONE && best == 4,
           "most of a tiny excess removed, but no more than noise would give: none");
+    E[4] = 1.2 * F, pv[4] = 0.001;
+    CHECK(diag_decide(&p, 1.3 * F, F, 5, ok, E, pv, &best, &why) == DIAG_NONE && best == 4,
+          "significant and a third of the excess, but a tenth of the noise floor: none");
+    E[4] = 1.05 * F, pv[4] = nonsig;
     E[1] = 0.1 * F, pv[1] = 0.0001, ok[1] = 0;
     E[3] = 3 * F, pv[3] = 0.002;
     E[0] = 2.5 * F, pv[0] = 0.02; /* lower than 3 but not significant */
@@ -55,7 +59,7 @@ int main(void)
           "no candidate at all on a failing baseline: unexplained");
 
     /* property: a named cause is significant at alpha / candidates, removes
-     * min_gain of the excess, and has the lowest held-out error among the
+     * min_gain of the excess and min_gain_noise of the floor, and has the lowest held-out error among the
      * candidates that qualify */
     int prop = 1;
     for (int trial = 0; trial < 500; trial++) {
@@ -68,11 +72,14 @@ int main(void)
         int v = diag_decide(&p, Eb, F, 5, ok, E, pv, &best, &why);
         if (v >= 0) {
             for (int c = 0; c < 5; c++)
-                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) || E[c] >= E[v];
-            prop &= ok[v] && pv[v] <= sig && Eb > F && Eb - E[v] >= p.min_gain * (Eb - F);
+                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) ||
+                        Eb - E[c] < p.min_gain_noise * F || E[c] >= E[v];
+            prop &= ok[v] && pv[v] <= sig && Eb > F && Eb - E[v] >= p.min_gain * (Eb - F) &&
+                    Eb - E[v] >= p.min_gain_noise * F;
         } else {
             for (int c = 0; c < 5; c++)
-                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) || Eb <= F;
+                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) ||
+                        Eb - E[c] < p.min_gain_noise * F || Eb <= F;
             if (v == DIAG_NONE)
                 prop &= Eb - F <= p.tau_none * F;
         }

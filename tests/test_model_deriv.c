@@ -63,7 +63,7 @@ static void perturb(mdl_model *m, uint64_t *seed)
         else if (!strncmp(p->name, "eta_", 4))
             v = rnd(seed, 0.03, 0.12);
         else if (!strncmp(p->name, "cf_", 3))
-            v = p->lo + (p->hi - p->lo) * rnd(seed, 0.01, 0.04);
+            v = rnd(seed, 0.2, 0.8); /* N s^a/m: well inside underdamped, whatever the box */
         else
             v = p->lo + (p->hi - p->lo) * rnd(seed, 0.1, 0.4);
         mdl_param_set(m, i, v, NULL);
