@@ -185,7 +185,16 @@ static void decision_text(FILE *h, const json_t *d)
     fprintf(h, "<p>Decision rule: the held-out data are the last accepted repeat of each point "
                "(%.0f points); their error floor from the repeat noise alone is %.3g.",
             num(dec, "heldout_points"), floor_err);
-    if (isfinite(tau) && isfinite(gain) && isfinite(z))
+    double alpha = num(dec, "alpha"), ac = num(dec, "alpha_per_candidate"),
+           gn = num(dec, "min_gain_noise");
+    if (isfinite(alpha) && isfinite(ac) && isfinite(tau) && isfinite(gain) && isfinite(gn))
+        fprintf(h, " An extension is adopted when its held-out gain has a p-value of at most "
+                   "%.3g against what it gains on noise alone (false-positive rate %.2g over "
+                   "the candidates), and removes at least %.0f %% of the baseline's excess and "
+                   "at least %.0f %% of the floor; otherwise the baseline is adequate when its "
+                   "excess is at most %.1f &times; the floor.", ac, alpha, 100 * gain, 100 * gn,
+                tau);
+    else if (isfinite(tau) && isfinite(gain) && isfinite(z))
         fprintf(h, " An extension is adopted when the baseline's held-out error exceeds %.1f "
                    "&times; that floor, and the extension removes at least %.0f %% of the excess "
                    "with z &ge; %.1f.", tau, 100 * gain, z);

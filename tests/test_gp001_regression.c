@@ -15,6 +15,14 @@
  * identify (issue 12): modes 1-2 from 30.13/0.416 and 36.98/0.162 to
  * 31.84/0.225 and 37.73/0.176 (Table 2: 31.75/0.227, 37.65/0.175); the
  * model-side figures stayed within their tolerances.
+ *
+ * Moved deliberately by the physical bounds (issue 11 item 2, the fit no
+ * longer held inside a decade around the tuned defaults) and the null-
+ * distribution decision rule (item 4): Table 2 damping errors of modes 1-4
+ * from -0.173/-0.178/0.079/0.061 to -0.053/-0.032/-0.004/-0.073 (mean
+ * |dz| 0.147 -> 0.082), FRF error 0.144 -> 0.124; diagnosis still
+ * body-split (p 0.001), gain 0.696 -> 0.654, explained 0.725 -> 0.687,
+ * baseline 24.7 -> 20.8 x noise.
  */
 #include <jansson.h>
 #include <math.h>
@@ -36,11 +44,11 @@ typedef struct {
 
 enum { GP_NMODE = 5 };
 static const gp_mode expect_modes[GP_NMODE] = {
-    {31.840, 0.2250, 0.0002, -0.1727, 0.983},
-    {37.727, 0.1757, -0.0005, -0.1782, 0.978},
-    {74.147, 0.0921, 0.0001, 0.0793, 0.989},
-    {108.450, 0.0762, -0.0008, 0.0608, 0.948},
-    {137.540, 0.1029, 0.0008, 0.2430, 0.963},
+    {31.840, 0.2250, 0.0002, -0.0528, 0.983},
+    {37.727, 0.1757, 0.0000, -0.0319, 0.978},
+    {74.147, 0.0921, -0.0001, -0.0040, 0.989},
+    {108.450, 0.0762, -0.0006, -0.0731, 0.948},
+    {137.540, 0.1029, 0.0008, 0.2475, 0.960},
 };
 
 /* Tolerances: identified frequencies to 0.5 %, damping ratios to 15 % of
@@ -51,14 +59,14 @@ static const double tol_f_rel = 0.005, tol_zeta_rel = 0.15, tol_f_err = 0.005,
                     tol_zeta_err = 0.08, tol_mac = 0.03;
 
 /* The fit's summary (fit.json errors) and the diagnosis. */
-static const double expect_mean_f_err = 0.00047, tol_mean_f_err = 0.004;
-static const double expect_mean_zeta_err = 0.1468, tol_mean_zeta_err = 0.05;
-static const double expect_mean_mac = 0.972, tol_mean_mac = 0.02;
-static const double expect_frf_error = 0.1441, tol_frf_error = 0.03;
+static const double expect_mean_f_err = 0.00033, tol_mean_f_err = 0.004;
+static const double expect_mean_zeta_err = 0.0819, tol_mean_zeta_err = 0.05;
+static const double expect_mean_mac = 0.977, tol_mean_mac = 0.02;
+static const double expect_frf_error = 0.1236, tol_frf_error = 0.03;
 static const char *const expect_cause = "body-split";
-static const double expect_gain = 0.696, tol_gain = 0.10;       /* held-out FRF error reduction */
-static const double expect_explained = 0.725, tol_explained = 0.10;
-static const double expect_excess_ratio = 24.7, tol_excess_ratio = 5; /* baseline / noise */
+static const double expect_gain = 0.654, tol_gain = 0.10;       /* held-out FRF error reduction */
+static const double expect_explained = 0.687, tol_explained = 0.10;
+static const double expect_excess_ratio = 20.8, tol_excess_ratio = 5; /* baseline / noise */
 
 static double num(json_t *o, const char *key)
 {
