@@ -118,8 +118,12 @@ static void gather_row(const job *j, summary_row *row)
     char ini[EMA_PATH_MAX];
     if (!ema_path_join(ini, sizeof ini, j->session, "session.ini", NULL))
         ini_parse(ini, info_handler, &row->info);
-    gather_modes(j, row);
-    gather_diagnosis(j, row);
+    /* only a finished session's outputs are its results: a failed or
+     * running one may still hold an earlier run's files */
+    if (j->state == JOB_OK || j->state == JOB_SKIPPED) {
+        gather_modes(j, row);
+        gather_diagnosis(j, row);
+    }
     static const char *const status[] = {"not run", "running", "ok", "failed", "ok (up to date)"};
     snprintf(row->status, sizeof row->status, "%s", status[j->state]);
     if (j->state == JOB_FAILED)
