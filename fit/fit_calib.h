@@ -1,5 +1,5 @@
 /* fit_calib.h - calibrating a lumped model against measured modes and
- * transmissibilities (the paper's four objectives, algorithms.md section 5).
+ * transmissibilities (the paper's four objectives, docs/algorithms.md section 5).
  *
  * Lifecycle: fit_calib_create (model, data, settings) / fit_calib_run /
  * read the result / fit_calib_free.  The model is borrowed: run leaves the
@@ -97,8 +97,8 @@ typedef struct fit_calib fit_calib;
 
 /* Bind model m (borrowed; its points are set from d) to data d (borrowed,
  * must outlive the calibration).  EMA_EARG for inconsistent sizes. */
-fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
-                            ema_error *err);
+ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+                            fit_calib **out, ema_error *err);
 
 /* Fit.  On success the model holds the calibrated values and the result
  * (owned by the calibration, valid until the next run or free) describes

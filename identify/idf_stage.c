@@ -476,10 +476,8 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     find_specimen(&d, out_dir);
     if ((st = read_repeats(&d, out_dir, err)) || (st = read_noise(&d, out_dir, err)))
         goto done;
-    if (!(h = idf_create(d.nf, d.no, d.ni, par, err))) {
-        st = err ? err->code : EMA_EARG;
+    if ((st = idf_create(d.nf, d.no, d.ni, par, &h, err)))
         goto done;
-    }
     if ((st = idf_set_noise(h, d.sigma, d.sigma_dof, err)) ||
         (st = idf_set_repeats(h, d.Hrep ? d.nrep : 0, d.nrep_of, d.Hrep, err)) ||
         (st = idf_set_window(h, d.tau, err)))

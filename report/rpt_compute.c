@@ -10,6 +10,7 @@
 #include "identify.h"
 #include "idf_lsfd.h"
 #include "model.h"
+#include "model_json.h"
 #include "rpt_int.h"
 
 typedef struct {

@@ -1,0 +1,405 @@
+/* diag_cand.c - the diagnosis's models: the held-out split, fitting and
+ * scoring one model, and the candidates as independent units (build,
+ * start at the calibrated baseline, fit, score), with the maps between a
+ * candidate's parameters and the baseline's.
+ */
+#include "diag_impl.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+void diag_free_run(model_run *mr)
+{
+    fit_calib_free(mr->c);
+    mdl_free(mr->m);
+    free(mr->e_pt), free(mr->e_line);
+    memset(mr, 0, sizeof *mr);
+}
+
+void diag_free_split(diag_split *s)
+{
+    free(s->Htrain), free(s->Htest), free(s->test_ok), free(s->floor_pt), free(s->floor_line);
+}
+
+ema_status diag_make_split(const fit_inputs *in, const fit_calib_params *cp, diag_split *s,
+                           ema_error *err)
+{
+    size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq, nr = (size_t)in->nrep;
+    memset(s, 0, sizeof *s);
+    s->Htrain = malloc(np * nf * sizeof *s->Htrain);
+    s->Htest = calloc(np * nf, sizeof *s->Htest);
+    s->test_ok = calloc(np, 1);
+    s->floor_pt = calloc(np, sizeof *s->floor_pt);
+    s->floor_line = calloc(np * nf, sizeof *s->floor_line);
+    if (!s->Htrain || !s->Htest || !s->test_ok || !s->floor_pt || !s->floor_line)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the held-out split");
+    double Fs = 0;
+    for (size_t o = 0; o < np; o++) {
+        int last = -1, n = 0;
+        for (size_t r = 0; r < nr; r++)
+            if (in->rep_ok[o * nr + r])
+                last = (int)r, n++;
+        if (n < 2) {
+            memcpy(s->Htrain + o * nf, in->H + o * nf, nf * sizeof *s->Htrain);
+            continue;
+        }
+        s->test_ok[o] = 1;
+        s->ntest++;
+        int ntr = n - 1;
+        double sw = 0, se = 0;
+        for (size_t k = 0; k < nf; k++) {
+            double complex sum = 0;
+            for (size_t r = 0; r < nr; r++)
+                if (in->rep_ok[o * nr + r] && (int)r != last)
+                    sum += in->Hrep[(o * nr + r) * nf + k];
+            s->Htrain[o * nf + k] = sum / ntr;
+            s->Htest[o * nf + k] = in->Hrep[(o * nr + (size_t)last) * nf + k];
+            double w = fit_coherence_weight(in->coh[o * nf + k], cp->coh_max);
+            double e = w * fit_log_misfit2(s->Htrain[o * nf + k], s->Htest[o * nf + k]) * ntr /
+                       (ntr + 1.0);
+            s->floor_line[o * nf + k] = e;
+            se += e, sw += w;
+        }
+        s->floor_pt[o] = sw > 0 ? se / sw : 0;
+        Fs += s->floor_pt[o];
+    }
+    if (s->ntest == 0)
+        return ema_error_set(err, EMA_EDATA, NULL, 0,
+                             "no point has two accepted repeats: nothing to hold out");
+    s->F = Fs / s->ntest;
+    return EMA_OK;
+}
+
+void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, const fit_data *d,
+                    const fit_calib_params *cp, ema_error *err)
+{
+    size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq;
+    mr->nparam = mdl_nparam(mr->m);
+    mr->e_pt = calloc(np, sizeof *mr->e_pt);
+    mr->e_line = calloc(np * nf, sizeof *mr->e_line);
+    if (!mr->e_pt || !mr->e_line) {
+        mr->st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        return;
+    }
+    if ((mr->st = fit_calib_create(mr->m, d, cp, &mr->c, err)) != EMA_OK)
+        return;
+    if ((mr->st = fit_calib_run(mr->c, &mr->r, err)) != EMA_OK)
+        return;
+    mr->E_train = mr->r->frf_err;
+    double tot;
+    if ((mr->st = fit_calib_frf_error(mr->c, s->Htest, in->coh, NULL, mr->e_pt, mr->e_line, &tot,
+                                      err)) != EMA_OK)
+        return;
+    double sum = 0;
+    for (size_t o = 0; o < np; o++)
+        if (s->test_ok[o])
+            sum += mr->e_pt[o];
+    mr->E_test = sum / s->ntest;
+    memcpy(mr->pr, mr->r->pair, sizeof mr->pr);
+}
+
+/* Roles the maps below use. */
+static mdl_role role(mdl_part_role part, mdl_quantity q, unsigned motion, int pair)
+{
+    return mdl_role_make(part, q, motion, pair, -1);
+}
+
+/* Value of the parameter with role r; NAN when the model has none. */
+static double value(const mdl_model *m, mdl_role r)
+{
+    int j = mdl_param_find_role(m, &r);
+    return j >= 0 ? mdl_param_get(m, j) : NAN;
+}
+
+static void set_if(mdl_model *m, mdl_role r, double v)
+{
+    int j = mdl_param_find_role(m, &r);
+    if (j >= 0 && isfinite(v) && v > 0)
+        mdl_param_set(m, j, v, NULL);
+}
+
+static int is_spring_of(const mdl_role *r, mdl_part_role part)
+{
+    return r->part == part && r->quantity == MDL_Q_STIFFNESS;
+}
+
+/* The pedicel's and the knees' springs and dampers: the extension's own
+ * resonances. */
+static int is_extension_spring(const mdl_role *r)
+{
+    return is_spring_of(r, MDL_ROLE_PEDICEL) || is_spring_of(r, MDL_ROLE_KNEE);
+}
+
+static int is_extension_damper(const mdl_role *r)
+{
+    return (r->part == MDL_ROLE_PEDICEL || r->part == MDL_ROLE_KNEE) &&
+           r->quantity == MDL_Q_DAMPING;
+}
+
+/* The split body starts with the baseline's mass in the builder's shares
+ * and the baseline's inertias scaled from the builder's. */
+static void start_split_body(mdl_model *c, const mdl_model *b, double mc, double ma)
+{
+    mdl_spider_params def;
+    mdl_spider_default_params(&def);
+    double mb = value(b, role(MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ip = value(b, role(MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_PITCH, -1));
+    double ir = value(b, role(MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_ROLL, -1));
+    if (!isfinite(mc) || !isfinite(ma) || !isfinite(mb))
+        return;
+    double f = mb / (mc + ma);
+    set_if(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), mc * f);
+    set_if(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), ma * f);
+    static const mdl_part_role half[2] = {MDL_ROLE_CEPH, MDL_ROLE_ABD};
+    for (int k = 0; k < 2; k++) {
+        mdl_role rp = role(half[k], MDL_Q_INERTIA, MDL_DOF_PITCH, -1);
+        mdl_role rr = role(half[k], MDL_Q_INERTIA, MDL_DOF_ROLL, -1);
+        set_if(c, rp, value(c, rp) * ip / def.i_pitch);
+        set_if(c, rr, value(c, rr) * ir / def.i_roll);
+    }
+}
+
+/* Start a candidate at the calibrated baseline: copy the parameters both
+ * share, then map the ones the extension renames or splits so that the
+ * candidate starts as close to the baseline's behaviour as its structure
+ * allows (mirrored legs start equal; split bodies and segmented legs keep
+ * the baseline's masses and inertias; neutral extension values stay). */
+static void start_from_baseline(mdl_model *c, const mdl_model *b)
+{
+    /* the candidate's own defaults, before copying, give its split shares */
+    double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ma = value(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double mleg_def[MDL_NPAIR], mdist_def[MDL_NPAIR];
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        mleg_def[k] = value(c, role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
+        mdist_def[k] = value(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
+    }
+    mdl_params_copy_by_name(c, b);
+    start_split_body(c, b, mc, ma);
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        if (!isfinite(mdist_def[k]))
+            continue;
+        mdl_role rl = role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k);
+        double mtot = value(b, rl), share = mleg_def[k] / (mleg_def[k] + mdist_def[k]);
+        set_if(c, rl, mtot * share);
+        set_if(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k), mtot * (1 - share));
+    }
+    /* pedicel and knees start stiff (near the top of their boxes), so the
+     * split body and the segmented legs start close to the rigid baseline */
+    for (int j = 0; j < mdl_nparam(c); j++) {
+        const mdl_param *pi = mdl_param_info(c, j);
+        if (is_extension_spring(&pi->role))
+            mdl_param_set(c, j, sqrt(pi->value * pi->hi), NULL);
+    }
+    /* asymmetric: every per-leg parameter from its mirrored pair's */
+    for (int j = 0; j < mdl_nparam(c); j++) {
+        const mdl_param *pi = mdl_param_info(c, j);
+        if (pi->role.leg < 0 || mdl_param_find_role(b, &pi->role) >= 0)
+            continue;
+        mdl_role pair = pi->role;
+        pair.leg = -1;
+        double v = value(b, pair);
+        if (isfinite(v))
+            mdl_param_set(c, j, v, NULL);
+    }
+}
+
+/* The baseline nearest a fitted candidate, as a start for refitting the
+ * baseline: shared parameters copied, a split body's masses added, left and
+ * right legs by their geometric mean, a segmented leg's two masses added;
+ * inertias and the extension's own parameters (pedicel, knees, loss factors,
+ * gradient) have no baseline counterpart and keep the baseline's values. */
+void diag_project_to_baseline(mdl_model *b, const mdl_model *c)
+{
+    mdl_params_copy_by_name(b, c);
+    double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    double ma = value(c, role(MDL_ROLE_ABD, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
+    set_if(b, role(MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1), mc + ma);
+    /* a pair's parameter from its left and right legs' */
+    for (int j = 0; j < mdl_nparam(b); j++) {
+        const mdl_param *pi = mdl_param_info(b, j);
+        if (pi->role.pair < 0 || pi->role.leg >= 0 || mdl_param_find_role(c, &pi->role) >= 0)
+            continue;
+        double v[2] = {NAN, NAN};
+        int side = 0;
+        for (int l = 0; l < MDL_NLEG && side < 2; l++)
+            if (mdl_leg_pair[l] == pi->role.pair) {
+                mdl_role one = pi->role;
+                one.leg = l;
+                v[side++] = value(c, one);
+            }
+        if (isfinite(v[0]) && isfinite(v[1]) && v[0] > 0 && v[1] > 0)
+            mdl_param_set(b, j, sqrt(v[0] * v[1]), NULL);
+    }
+    for (int k = 0; k < MDL_NPAIR; k++) {
+        mdl_role rl = role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k);
+        double md = value(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k));
+        set_if(b, rl, value(c, rl) + md);
+    }
+}
+
+/* Candidates whose extension has its own resonance (pedicel, knees). */
+static int has_soft_start(diag_candidate c)
+{
+    return c == DIAG_BODY_SPLIT || c == DIAG_LEG_FLEXIBILITY;
+}
+
+/* Put the pedicel and knee springs and dampers back to the builder's
+ * defaults (soft: resonances at a few hundred Hz) and halve the springs,
+ * which brings those resonances into the upper band. */
+static void soften(mdl_model *m, const double *defaults)
+{
+    for (int j = 0; j < mdl_nparam(m); j++) {
+        const mdl_role *r = &mdl_param_info(m, j)->role;
+        if (is_extension_spring(r))
+            mdl_param_set(m, j, 0.5 * defaults[j], NULL);
+        else if (is_extension_damper(r))
+            mdl_param_set(m, j, defaults[j], NULL);
+    }
+}
+
+/* Every role the maps above use for candidate ci, in the candidate (c)
+ * and in the baseline (b). */
+ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_model *b,
+                            ema_error *err)
+{
+    enum { MAXR = 64 };
+    mdl_role need[MAXR];
+    int of_cand[MAXR]; /* 1: needed in the candidate, 0: in the baseline */
+    int n = 0;
+#define NEED(cand, part, q, motion, pair, leg)                                                \
+    (need[n] = mdl_role_make(part, q, motion, pair, leg), of_cand[n++] = (cand))
+    NEED(0, MDL_ROLE_BODY, MDL_Q_MASS, MDL_DOF_BOUNCE, -1, -1);
+    NEED(0, MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_PITCH, -1, -1);
+    NEED(0, MDL_ROLE_BODY, MDL_Q_INERTIA, MDL_DOF_ROLL, -1, -1);
+    for (int k = 0; k < MDL_NPAIR; k++)
+        NEED(0, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+    static const unsigned motion[3] = {MDL_DOF_BOUNCE, MDL_DOF_PITCH, MDL_DOF_ROLL};
+    switch (ci) {
+    case DIAG_BODY_SPLIT:
+        for (int h = 0; h < 2; h++) {
+            mdl_part_role half = h ? MDL_ROLE_ABD : MDL_ROLE_CEPH;
+            NEED(1, half, MDL_Q_MASS, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, half, MDL_Q_INERTIA, MDL_DOF_PITCH, -1, -1);
+            NEED(1, half, MDL_Q_INERTIA, MDL_DOF_ROLL, -1, -1);
+        }
+        for (int k = 0; k < 3; k++) {
+            NEED(1, MDL_ROLE_PEDICEL, MDL_Q_STIFFNESS, motion[k], -1, -1);
+            NEED(1, MDL_ROLE_PEDICEL, MDL_Q_DAMPING, motion[k], -1, -1);
+        }
+        break;
+    case DIAG_LEG_FLEXIBILITY:
+        for (int k = 0; k < MDL_NPAIR; k++) {
+            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_KNEE, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_KNEE, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, -1);
+        }
+        break;
+    case DIAG_BILATERAL_ASYMMETRY:
+        for (int l = 0; l < MDL_NLEG; l++) {
+            int k = mdl_leg_pair[l];
+            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
+        }
+        break;
+    case DIAG_FREQ_DAMPING:
+        for (int k = 0; k < MDL_NPAIR; k++) {
+            NEED(1, MDL_ROLE_JOINT, MDL_Q_FRAC_COEFF, MDL_DOF_BOUNCE, k, -1);
+            NEED(1, MDL_ROLE_GROUND, MDL_Q_FRAC_ORDER, MDL_DOF_BOUNCE, k, -1);
+        }
+        break;
+    case DIAG_NON_UNIFORM_INPUT:
+        NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE, -1, -1);
+        break;
+    case DIAG_NCANDIDATES:
+        break;
+    }
+#undef NEED
+    for (int i = 0; i < n; i++)
+        if (mdl_param_find_role(of_cand[i] ? c : b, &need[i]) < 0) {
+            char t[128];
+            return ema_error_set(err, EMA_EARG, NULL, 0, "%s: the %s has no parameter for %s",
+                                 diag_candidate_name(ci), of_cand[i] ? "candidate" : "baseline",
+                                 mdl_role_text(&need[i], t, (int)sizeof t));
+        }
+    return EMA_OK;
+}
+
+/* A new model of candidate ci for in's geometry into *out, started at the
+ * fitted baseline `from`.  defaults (may be NULL) receives the builder's
+ * values before the start, [nparam], malloc'd. */
+static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
+                                  const fit_inputs *in, double **defaults, mdl_model **out,
+                                  ema_error *err)
+{
+    mdl_spider_options o;
+    diag_candidate_options(ci, &o);
+    ema_status st = fit_inputs_model(in, &o, out, err);
+    if (st == EMA_OK)
+        st = diag_check_roles(ci, *out, from, err);
+    if (st == EMA_OK && defaults) {
+        if ((*defaults = malloc((size_t)mdl_nparam(*out) * sizeof **defaults)))
+            mdl_params_get(*out, *defaults);
+        else
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the %s start",
+                               diag_candidate_name(ci));
+    }
+    if (st != EMA_OK) {
+        mdl_free(*out);
+        *out = NULL;
+        return st;
+    }
+    start_from_baseline(*out, from);
+    return EMA_OK;
+}
+
+ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
+                              const fit_inputs *in, const diag_split *s, const fit_data *d,
+                              const fit_calib_params *cp)
+{
+    snprintf(mr->name, sizeof mr->name, "%s", diag_candidate_name(ci));
+    ema_error cerr;
+    ema_error_clear(&cerr);
+    /* the builder's defaults: a soft pedicel or knee, for the second start */
+    double *soft = NULL;
+    mr->st = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &mr->m, &cerr);
+    if (mr->st == EMA_OK)
+        diag_run_model(mr, in, s, d, cp, &cerr);
+    if (soft) {
+        /* the extension's own resonance may sit inside the band, far from
+         * the stiff start: try it there too and keep the better fit.  This
+         * start is built afresh, not copied from the first fit, so the
+         * baseline's values are mapped onto the builder's defaults once. */
+        model_run alt = {0};
+        memcpy(alt.name, mr->name, sizeof alt.name);
+        ema_error aerr;
+        ema_error_clear(&aerr);
+        ema_status built = start_candidate(ci, from, in, NULL, &alt.m, &aerr);
+        if (built == EMA_OK) {
+            soften(alt.m, soft);
+            diag_run_model(&alt, in, s, d, cp, &aerr);
+        }
+        if (built == EMA_OK && alt.st == EMA_OK &&
+            (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
+            diag_free_run(mr);
+            *mr = alt;
+        } else {
+            if (built != EMA_OK) { /* no memory for the second start: not whole */
+                mr->st = built;
+                cerr = aerr;
+            }
+            diag_free_run(&alt);
+        }
+        free(soft);
+    }
+    if (mr->st != EMA_OK)
+        snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
+    return mr->st;
+}
