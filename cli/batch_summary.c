@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include "batch.h"
+#include "diag.h"
 #include "ema_html.h"
 #include "identify.h"
 #include "json_out.h"
@@ -96,20 +97,21 @@ static void gather_modes(const job *j, summary_row *row)
     idf_modes_free(m);
 }
 
+/* The cause and the gain (the best candidate's held-out FRF error
+ * reduction, the "gain" block of diagnosis.json) through the typed
+ * reader: a diagnosis.json that does not read leaves both empty. */
 static void gather_diagnosis(const job *j, summary_row *row)
 {
     char path[EMA_PATH_MAX];
+    diag_result *d = NULL;
+    ema_error err;
     if (ema_path_join(path, sizeof path, j->out, "diagnosis.json", NULL) ||
-        access(path, R_OK) != 0)
+        access(path, R_OK) != 0 || diag_result_read(path, &d, &err) != EMA_OK)
         return;
-    json_t *diag = ema_json_read(path, NULL);
-    const char *cause = json_string_value(json_object_get(diag, "cause"));
-    snprintf(row->cause, sizeof row->cause, "%s", cause ? cause : "");
-    /* the gain as the share of the baseline's held-out FRF error removed */
-    json_t *g = json_object_get(json_object_get(diag, "gain"), "frf_error_heldout_reduction");
-    if (json_is_number(g))
-        snprintf(row->gain, sizeof row->gain, "%.3f", json_number_value(g));
-    json_decref(diag);
+    snprintf(row->cause, sizeof row->cause, "%s", diag_verdict_name(d->verdict));
+    if (d->best >= 0 && d->best < DIAG_NCANDIDATES)
+        snprintf(row->gain, sizeof row->gain, "%.3f", d->cand[d->best].gain.frf_reduction);
+    diag_result_free(d);
 }
 
 static void gather_row(const job *j, summary_row *row)
