@@ -10,7 +10,8 @@
  * FRFs and the identified modes, starting from the calibrated baseline's
  * values, and judged by its held-out error
  *   E = mean over test points of sum_k w_k |log(H_model / H_test)|^2 / sum_k w_k
- * with w = g / (1 - g) from the coherence.  The repeat-to-repeat noise sets
+ * with w = g / (1 - g) from the coherence of the training repeats (never
+ * of the test repeat: fit_heldout.h says why).  The repeat-to-repeat noise sets
  * the floor: a model equal to the truth would score about
  *   F = mean_o n_o / (n_o + 1) * e(H_train, H_test)
  * (n_o training repeats), since the test repeat carries one repeat's noise
@@ -39,6 +40,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "fit_heldout.h"
 #include "fit_io.h"
 #include "fit_stage.h"
 #include "json_out.h"
@@ -134,16 +136,6 @@ typedef struct {
  * triggers a refit of the baseline from the candidate's nearest baseline. */
 static const double REFIT_COST_RATIO = 0.9;
 
-/* The held-out split and the noise floor. */
-typedef struct {
-    double complex *Htrain, *Htest; /* [npoint][nfreq] */
-    unsigned char *test_ok;         /* [npoint] */
-    double *floor_pt;               /* [npoint] */
-    double *floor_line;             /* [npoint][nfreq] */
-    int ntest;
-    double F;
-} split;
-
 static void free_run(model_run *mr)
 {
     fit_calib_free(mr->c);
@@ -152,63 +144,10 @@ static void free_run(model_run *mr)
     memset(mr, 0, sizeof *mr);
 }
 
-static void free_split(split *s)
-{
-    free(s->Htrain), free(s->Htest), free(s->test_ok), free(s->floor_pt), free(s->floor_line);
-}
-
-static ema_status make_split(const fit_inputs *in, const fit_calib_params *cp, split *s,
-                             ema_error *err)
-{
-    size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq, nr = (size_t)in->nrep;
-    memset(s, 0, sizeof *s);
-    s->Htrain = malloc(np * nf * sizeof *s->Htrain);
-    s->Htest = calloc(np * nf, sizeof *s->Htest);
-    s->test_ok = calloc(np, 1);
-    s->floor_pt = calloc(np, sizeof *s->floor_pt);
-    s->floor_line = calloc(np * nf, sizeof *s->floor_line);
-    if (!s->Htrain || !s->Htest || !s->test_ok || !s->floor_pt || !s->floor_line)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the held-out split");
-    double Fs = 0;
-    for (size_t o = 0; o < np; o++) {
-        int last = -1, n = 0;
-        for (size_t r = 0; r < nr; r++)
-            if (in->rep_ok[o * nr + r])
-                last = (int)r, n++;
-        if (n < 2) {
-            memcpy(s->Htrain + o * nf, in->H + o * nf, nf * sizeof *s->Htrain);
-            continue;
-        }
-        s->test_ok[o] = 1;
-        s->ntest++;
-        int ntr = n - 1;
-        double sw = 0, se = 0;
-        for (size_t k = 0; k < nf; k++) {
-            double complex sum = 0;
-            for (size_t r = 0; r < nr; r++)
-                if (in->rep_ok[o * nr + r] && (int)r != last)
-                    sum += in->Hrep[(o * nr + r) * nf + k];
-            s->Htrain[o * nf + k] = sum / ntr;
-            s->Htest[o * nf + k] = in->Hrep[(o * nr + (size_t)last) * nf + k];
-            double w = fit_coherence_weight(in->coh[o * nf + k], cp->coh_max);
-            double e = w * fit_log_misfit2(s->Htrain[o * nf + k], s->Htest[o * nf + k]) * ntr /
-                       (ntr + 1.0);
-            s->floor_line[o * nf + k] = e;
-            se += e, sw += w;
-        }
-        s->floor_pt[o] = sw > 0 ? se / sw : 0;
-        Fs += s->floor_pt[o];
-    }
-    if (s->ntest == 0)
-        return ema_error_set(err, EMA_EDATA, NULL, 0,
-                             "no point has two accepted repeats: nothing to hold out");
-    s->F = Fs / s->ntest;
-    return EMA_OK;
-}
-
 /* Fit one model (already holding its start values) to the training data
  * and measure it on the test repeat. */
-static void run_model(model_run *mr, const fit_inputs *in, const split *s, const fit_data *d,
+static void run_model(model_run *mr, const fit_inputs *in, const fit_heldout *s,
+                      const fit_data *d,
                       const fit_calib_params *cp, ema_error *err)
 {
     size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq;
@@ -228,7 +167,7 @@ static void run_model(model_run *mr, const fit_inputs *in, const split *s, const
         return;
     mr->E_train = mr->r->frf_err;
     double tot;
-    if ((mr->st = fit_calib_frf_error(mr->c, s->Htest, in->coh, NULL, mr->e_pt, mr->e_line, &tot,
+    if ((mr->st = fit_calib_frf_error(mr->c, s->Htest, s->coh_test, NULL, mr->e_pt, mr->e_line, &tot,
                                       err)) != EMA_OK)
         return;
     double sum = 0;
@@ -382,7 +321,7 @@ static void soften(mdl_model *m, const double *defaults)
  * to the training data and score it on the test repeat.  On failure mr->st
  * and mr->message say why. */
 static ema_status fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
-                                const fit_inputs *in, const split *s, const fit_data *d,
+                                const fit_inputs *in, const fit_heldout *s, const fit_data *d,
                                 const fit_calib_params *cp)
 {
     snprintf(mr->name, sizeof mr->name, "%s", cand_names[ci]);
@@ -507,7 +446,7 @@ static double pair_misfit(const fit_inputs *in, const fit_calib_params *cp, int 
     return ws > 0 ? s / ws : 0;
 }
 
-static json_t *patterns_json(const fit_inputs *in, const split *s, const model_run *base,
+static json_t *patterns_json(const fit_inputs *in, const fit_heldout *s, const model_run *base,
                              const fit_calib_params *cp, ema_json_guard *g)
 {
     json_t *pat = json_object();
@@ -648,7 +587,7 @@ static int in_leg(const mdl_point *p, int leg)
     return leg_of(p, &n) == leg;
 }
 
-static json_t *failures_json(const fit_inputs *in, const split *s, const model_run *base,
+static json_t *failures_json(const fit_inputs *in, const fit_heldout *s, const model_run *base,
                              const fit_calib_params *cp, ema_json_guard *g)
 {
     json_t *f = json_object();
@@ -744,7 +683,7 @@ static json_t *failures_json(const fit_inputs *in, const split *s, const model_r
 
 /* --- figures and JSON ----------------------------------------------------- */
 
-static json_t *errors_json(const model_run *mr, const fit_inputs *in, const split *s,
+static json_t *errors_json(const model_run *mr, const fit_inputs *in, const fit_heldout *s,
                            ema_json_guard *g)
 {
     json_t *e = json_object();
@@ -850,12 +789,12 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     ema_status st = fit_inputs_load(out_dir, session_dir, 1, p.max_lines, &in, err);
     if (st)
         return st;
-    split s;
+    fit_heldout s;
     model_run base = {0}, cand[DIAG_NCANDIDATES];
     memset(cand, 0, sizeof cand);
     json_t *root = NULL;
     int base_refits = 0;
-    if ((st = make_split(&in, &p.calib, &s, err)) != EMA_OK)
+    if ((st = fit_heldout_make(&in, p.calib.coh_max, &s, err)) != EMA_OK)
         goto out;
     say(&p, "diagnose: %d points held out (last accepted repeat), noise floor %.4g", s.ntest, s.F);
     fit_data d;
@@ -1059,7 +998,7 @@ out:
     free_run(&base);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         free_run(&cand[ci]);
-    free_split(&s);
+    fit_heldout_free(&s);
     fit_inputs_free(&in);
     return st;
 }
