@@ -92,9 +92,15 @@ diag_params diag_default_params(void)
                      .min_gain_noise = 0.5};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that
-     * biases of the identified damping ratios do not pull the models off
-     * the measured FRFs */
-    p.calib.frf_share = 100;
+     * biases of the identified modes do not pull the models off the
+     * measured FRFs.  At 100 they still did: on a session of the
+     * independent truth that the baseline contains exactly (the control of
+     * tests/test_truth_control.c), identification merged two close modes
+     * near 145 Hz, the frequency and shape residuals of that pair cost 3
+     * times the FRF block at the truth's parameters, and the baseline
+     * settled at 1.8 times the noise floor; at 1e4 the modes weigh about 1 %
+     * of the FRFs (they only steer the pairing) and it reaches 1.05 */
+    p.calib.frf_share = 1e4;
     return p;
 }
 

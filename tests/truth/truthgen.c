@@ -61,6 +61,17 @@ static void peaks(const tg_truth *t)
         if (m[k] > m[k - 1] && m[k] >= m[k + 1])
             printf(" %.1f (%.2f)", f[k], m[k]);
     printf("\n");
+    const tg_spider *s = &t->s;
+    printf("prosoma %.4g g jx %.4g jy %.4g kg m^2 at (%.2f, %.2f) mm; opisthosoma %.4g g jx %.4g "
+           "jy %.4g at (%.2f, %.2f) mm\n",
+           1e3 * s->pro.mass, s->pro.jx, s->pro.jy, 1e3 * s->pro.cg.x, 1e3 * s->pro.cg.y,
+           1e3 * s->opi.mass, s->opi.jx, s->opi.jy, 1e3 * s->opi.cg.x, 1e3 * s->opi.cg.y);
+    for (int i = 0; i < TG_NLEG; i++) {
+        const tg_leg *l = &s->leg[i];
+        printf("leg %c: %.4g g, coxa k %.4g c %.4g, foot k %.4g c %.4g%s\n", 'A' + i, 1e3 * l->mass,
+               l->coxa.k, l->coxa.c, l->foot.k, l->foot.c,
+               l->lumped ? " (vertical, N/m)" : " (coxa rotational, N m/rad)");
+    }
     double fm[2 * TG_MAXDOF], zm[2 * TG_MAXDOF];
     int nm = tg_modes(&t->s, 80, fm, zm, 2 * TG_MAXDOF);
     printf("modes (laws at 80 Hz):");
