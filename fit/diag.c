@@ -98,8 +98,9 @@ diag_params diag_default_params(void)
      * tests/test_truth_control.c), identification merged two close modes
      * near 145 Hz, the frequency and shape residuals of that pair cost 3
      * times the FRF block at the truth's parameters, and the baseline
-     * settled at 1.8 times the noise floor; at 1e4 the modes weigh about 1 %
-     * of the FRFs (they only steer the pairing) and it reaches 1.05 */
+     * settled at 1.8 times the noise floor; at 1e4 the modal block's weight is
+     * 1e-4 of the FRF block's (the modes only steer the pairing) and it
+     * reaches 1.05 */
     p.calib.frf_share = 1e4;
     return p;
 }
