@@ -32,6 +32,9 @@ TESTLIB_SRC := $(wildcard tests/lib/*.c)
 TESTLIB_OBJ := $(TESTLIB_SRC:%.c=$(BUILD)/%.o)
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+# check-long only programs (tests/run.sh runs them when EMA_LONG asks)
+LONG_SRC := $(wildcard tests/long_*.c)
+LONG_BIN := $(LONG_SRC:tests/%.c=$(BUILD)/tests/%)
 # The independent test truth (tests/truth/): its own program, sharing no code
 # with libema, so it links none of it.
 TRUTH_SRC := $(wildcard tests/truth/*.c)
@@ -49,6 +52,14 @@ all: $(EMA_BIN) ema
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+# The report's script goes into the program as one C string.
+$(BUILD)/gen/rpt_page_js.h: report/rpt_page.js
+	@mkdir -p $(dir $@)
+	{ echo 'static const char rpt_page_js[] ='; \
+	  sed -e 's/\\/\\\\/g' -e 's/"/\\"/g' -e 's/^/"/' -e 's/$$/\\n"/' $<; echo ';'; } > $@
+$(BUILD)/report/rpt_live.o: $(BUILD)/gen/rpt_page_js.h
+CPPFLAGS += -I$(BUILD)/gen
 
 $(LIB): $(LIB_OBJ)
 	@mkdir -p $(dir $@)
@@ -71,7 +82,7 @@ $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 $(TRUTHGEN): $(TRUTH_OBJ)
 	$(CC) $(CFLAGS) -o $@ $(TRUTH_OBJ) $(PKG_LIBS)
 
-tests: $(TEST_BIN) $(EMA_BIN) $(TRUTHGEN)
+tests: $(TEST_BIN) $(LONG_BIN) $(EMA_BIN) $(TRUTHGEN)
 
 deps:
 	@sh mk/deps.sh
@@ -145,8 +156,8 @@ uninstall:
 clean:
 	rm -rf build build-asan build-ubsan ema out
 
--include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(BENCH_BIN:=.d) \
-         $(TRUTH_OBJ:.o=.d)
+-include $(LIB_OBJ:.o=.d) $(CLI_OBJ:.o=.d) $(TESTLIB_OBJ:.o=.d) $(TEST_BIN:=.d) $(LONG_BIN:=.d) \
+         $(BENCH_BIN:=.d) $(TRUTH_OBJ:.o=.d)
 
 # Fragments for extra targets (fuzzing, valgrind, ...) live in mk/*.mk.
 -include $(wildcard mk/*.mk)
