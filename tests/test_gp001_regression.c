@@ -10,7 +10,11 @@
  * the table below deliberately, in the same commit, and say so in the
  * commit message; docs/reliability.md says where the figures came from.
  *
- * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.
+ * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.  The
+ * diagnosis figures moved deliberately with the truth branch's held-out
+ * weights (training repeats' coherence) and FRF-dominated diagnosis fits
+ * (frf_share 1e4): gain 0.696 -> 0.654, explained 0.725 -> 0.704, baseline
+ * 24.7 -> 14.1 times the (now unbiased) noise floor; z 2.1.
  */
 #include <jansson.h>
 #include <math.h>
@@ -52,9 +56,9 @@ static const double expect_mean_zeta_err = 0.1468, tol_mean_zeta_err = 0.05;
 static const double expect_mean_mac = 0.972, tol_mean_mac = 0.02;
 static const double expect_frf_error = 0.1441, tol_frf_error = 0.03;
 static const char *const expect_cause = "body-split";
-static const double expect_gain = 0.696, tol_gain = 0.10;       /* held-out FRF error reduction */
-static const double expect_explained = 0.725, tol_explained = 0.10;
-static const double expect_excess_ratio = 24.7, tol_excess_ratio = 5; /* baseline / noise */
+static const double expect_gain = 0.654, tol_gain = 0.10;       /* held-out FRF error reduction */
+static const double expect_explained = 0.704, tol_explained = 0.10;
+static const double expect_excess_ratio = 14.1, tol_excess_ratio = 3; /* baseline / noise */
 
 static double num(json_t *o, const char *key)
 {
