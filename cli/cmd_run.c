@@ -14,6 +14,7 @@
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
+#include "cli_progress.h"
 #include "diag.h"
 #include "fit_stage.h"
 #include "identify.h"
@@ -23,7 +24,7 @@
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--quiet]\n\n"
+            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [-j N] [--quiet]\n\n"
             "Runs every stage on one recording session: acquire (transmissibilities),\n"
             "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
             "the cause, the gain), report (report.html), each writing\n"
@@ -34,6 +35,8 @@ static void usage(FILE *fp)
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
             "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
+            "  -j, --threads N   threads for independent fits (default: EMA_THREADS, else\n"
+            "                    the machine's cores); results do not depend on it\n"
             "  -q, --quiet       no progress or notes on stderr\n");
 }
 
@@ -44,19 +47,59 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* The stage running now, for the progress line. */
+enum { NSTAGE = 5 };
+typedef struct {
+    cli_progress bar;
+    int index;          /* 1..NSTAGE */
+    const char *name;
+    double started_s;
+} run_progress;
+
+/* A stage begins: on a terminal the progress line names it; elsewhere a
+ * plain line does (`what` adds the session for acquire). */
+static void stage_begin(run_progress *rp, int index, const char *name, const char *what)
+{
+    rp->index = index;
+    rp->name = name;
+    rp->started_s = now_s();
+    if (rp->bar.on)
+        cli_progress_show(&rp->bar, "run: [%d/%d] %s%s%s", index, NSTAGE, name, what ? " " : "",
+                          what ? what : "");
+    else
+        cli_note("run: %s%s%s", name, what ? " " : "", what ? what : "");
+}
+
+/* A progress line from a slow stage (fit, diagnose): redrawn in place on
+ * a terminal with the stage's elapsed time, a plain line elsewhere. */
+static void note_progress(const char *line, void *user)
+{
+    run_progress *rp = user;
+    if (!rp->bar.on) {
+        cli_note("%s", line);
+        return;
+    }
+    char el[32];
+    cli_duration(now_s() - rp->started_s, el, sizeof el);
+    cli_progress_show(&rp->bar, "run: [%d/%d] %s %s: %s", rp->index, NSTAGE, rp->name, el, line);
+}
+
+/* A note that must stay on screen (dropped repeats, mode count). */
 static void note_dropped(void *user, const char *file, long line, const char *message)
 {
-    (void)user;
+    run_progress *rp = user;
+    cli_progress_clear(&rp->bar);
     if (line > 0)
         cli_note("ema: %s:%ld: %s", file, line, message);
     else
         cli_note("ema: %s: %s", file, message);
 }
 
-static void note_progress(const char *line, void *user)
+/* A stage failed: the progress line gives way to the message. */
+static int stage_fail(run_progress *rp, const ema_error *err)
 {
-    (void)user;
-    cli_note("%s", line);
+    cli_progress_clear(&rp->bar);
+    return cli_fail(err);
 }
 
 typedef struct {
@@ -141,7 +184,8 @@ int ema_cmd_run(int argc, char **argv)
                                           {"pick", required_argument, NULL, 'p'},
                                           {"drop", required_argument, NULL, 'd'},
                                           {"quiet", no_argument, NULL, 'q'},
-                                          {"json", no_argument, NULL, 'j'},
+                                          {"json", no_argument, NULL, 'J'},
+                                          {"threads", required_argument, NULL, 'j'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_dir = NULL;
@@ -149,7 +193,7 @@ int ema_cmd_run(int argc, char **argv)
     idf_params idp = idf_default_params();
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "o:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "o:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 'o': out_dir = optarg; break;
         case 'p':
@@ -163,7 +207,11 @@ int ema_cmd_run(int argc, char **argv)
                                        optarg);
             break;
         case 'q': cli_quiet = 1; break;
-        case 'j': json_out = 1; break;
+        case 'J': json_out = 1; break;
+        case 'j':
+            if (cli_threads_option("run", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'h': usage(stdout); return EMA_EXIT_OK;
         default: return cli_usage_error("run", "unknown option");
         }
@@ -177,43 +225,50 @@ int ema_cmd_run(int argc, char **argv)
     int n = 0;
     double t0;
 
-    cli_note("run: acquire %s", session);
+    run_progress rp;
+    cli_progress_init(&rp.bar);
+
+    stage_begin(&rp, 1, "acquire", session);
     acq_params ap = acq_default_params();
     t0 = now_s();
-    if (acq_stage_run(session, out_dir, &ap, note_dropped, NULL, &err))
-        return cli_fail(&err);
+    if (acq_stage_run(session, out_dir, &ap, note_dropped, &rp, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"acquire", now_s() - t0};
 
-    cli_note("run: identify");
+    stage_begin(&rp, 2, "identify", NULL);
     int nmode = 0;
     t0 = now_s();
     if (idf_stage_run(out_dir, &idp, &nmode, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"identify", now_s() - t0};
+    cli_progress_clear(&rp.bar);
     cli_note("run: %d modes identified", nmode);
 
-    cli_note("run: fit");
+    stage_begin(&rp, 3, "fit", NULL);
     fit_stage_params fp = fit_stage_default_params();
     fp.progress = note_progress;
+    fp.progress_user = &rp;
     t0 = now_s();
     if (fit_stage_run(out_dir, session, &fp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"fit", now_s() - t0};
 
-    cli_note("run: diagnose");
+    stage_begin(&rp, 4, "diagnose", NULL);
     diag_params dp = diag_default_params();
     dp.progress = note_progress;
+    dp.progress_user = &rp;
     t0 = now_s();
     if (diag_stage_run(out_dir, session, &dp, &err))
-        return cli_fail(&err);
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"diagnose", now_s() - t0};
 
-    cli_note("run: report");
-    rpt_params rp = rpt_default_params();
+    stage_begin(&rp, 5, "report", NULL);
+    rpt_params rp_params = rpt_default_params();
     t0 = now_s();
-    if (rpt_stage_run(out_dir, &rp, &err))
-        return cli_fail(&err);
+    if (rpt_stage_run(out_dir, &rp_params, &err))
+        return stage_fail(&rp, &err);
     t[n++] = (stage_time){"report", now_s() - t0};
+    cli_progress_clear(&rp.bar);
 
     if (write_run_json(session, out_dir, t, n, &err))
         return cli_fail(&err);

@@ -283,11 +283,50 @@ static ema_status automac_plot(rpt_ctx *c, ema_error *err)
     return st;
 }
 
+/* What the maximum-likelihood refinement did, the bootstrap spread and the
+ * background poles it fitted beside the modes. */
+static void refinement_text(FILE *h, const idf_modes_file *mf)
+{
+    const idf_result *r = &mf->res;
+    const idf_refinement *rf = &r->refinement;
+    if (rf->done) {
+        fprintf(h, "<p>Poles refined by maximum likelihood over all FRFs (%d start set%s, %ld "
+                   "cost evaluations", rf->nstart, rf->nstart == 1 ? "" : "s", rf->evals);
+        if (rf->noise_known && rf->chi2_dof > 0)
+            fprintf(h, "; residual %.2f &times; the measured noise level (&chi;&sup2;/dof)",
+                    rf->chi2_dof);
+        if (rf->nboot > 0)
+            fprintf(h, "; %d bootstrap replicates over the repeats", rf->nboot);
+        fputs(").</p>\n", h);
+    }
+    int boot = 0;
+    for (int m = 0; m < r->nmode; m++)
+        boot |= r->modes[m].boot_f_hz > 0;
+    if (boot) {
+        fputs("<p>Bootstrap standard errors over the repeats: ", h);
+        for (int m = 0; m < r->nmode; m++)
+            fprintf(h, "%smode %d &plusmn;%.2g&nbsp;Hz, &zeta; &plusmn;%.2g", m ? "; " : "", m + 1,
+                    r->modes[m].boot_f_hz, r->modes[m].boot_zeta);
+        fputs(".</p>\n", h);
+    }
+    if (r->nbg > 0) {
+        fputs("<p>Background poles (broad dynamics the refinement fitted beside the modes; not "
+              "modes): ", h);
+        for (int b = 0; b < r->nbg; b++)
+            fprintf(h, "%s%.1f&nbsp;Hz, &zeta; %.2f", b ? "; " : "", r->bg[b].freq_hz,
+                    r->bg[b].zeta);
+        fputs(".</p>\n", h);
+    }
+    if (mf->res.window_tau_s > 0)
+        fprintf(h, "<p>Frequencies and damping corrected for the exponential window "
+                   "(&tau; = %.3g&nbsp;s).</p>\n", mf->res.window_tau_s);
+}
+
 ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
     fputs("<h2 id=\"modes\">Identified modes</h2>\n", h);
-    if (!c->modes_json) {
+    if (!c->mf) {
         fputs("<p class=\"note\">No modes.json: identification has not run.</p>\n", h);
         return EMA_OK;
     }
@@ -309,7 +348,9 @@ ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
     }
     fputs("</table>\n", h);
     if (have_se)
-        fputs("<p class=\"note\">&plusmn;: one standard error of the refined pole.</p>\n", h);
+        fputs("<p class=\"note\">&plusmn;: one standard error of the refined pole (from the "
+              "likelihood).</p>\n", h);
+    refinement_text(h, c->mf);
     return c->nmodes ? automac_plot(c, err) : EMA_OK;
 }
 
@@ -339,7 +380,8 @@ static void fit_modes_table(FILE *h, const json_t *f)
 static void fit_parameters(FILE *h, const json_t *f)
 {
     fputs("<h3>Parameters (95 % intervals)</h3>\n<table class=\"grid\"><tr><th>parameter</th>"
-          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th></tr>\n", h);
+          "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th>"
+          "<th>physical bounds</th></tr>\n", h);
     size_t i;
     json_t *m;
     json_array_foreach(json_object_get(f, "parameters"), i, m)
@@ -354,8 +396,15 @@ static void fit_parameters(FILE *h, const json_t *f)
                     json_number_value(json_array_get(ci, 1)));
         else
             fputs("</td><td>&ndash;", h);
-        fprintf(h, "</td><td>%s</td></tr>\n",
-                json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+        json_t *b = json_object_get(m, "bounds");
+        fprintf(h, "</td><td>%s</td>", json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
+        if (json_array_size(b) == 2)
+            fprintf(h, "<td%s>%.3g &ndash; %.3g%s</td></tr>\n",
+                    json_is_true(json_object_get(m, "at_bound")) ? " class=\"bad\"" : "",
+                    json_number_value(json_array_get(b, 0)), json_number_value(json_array_get(b, 1)),
+                    json_is_true(json_object_get(m, "at_bound")) ? " (on it)" : "");
+        else
+            fputs("<td>&ndash;</td></tr>\n", h);
     }
     fputs("</table>\n", h);
     json_t *ident = json_object_get(f, "identifiability");
@@ -422,6 +471,16 @@ ema_status rpt_fit_section(rpt_ctx *c, ema_error *err)
         fputs("<p>Model: ", h);
         rpt_esc(h, model_name);
         fputs("</p>\n", h);
+    }
+    const json_t *cal = json_object_get(c->fit_json, "calibration");
+    if (rpt_calibration_failed(cal)) {
+        fputs("<p class=\"failed\"><b>Calibration failed:</b> ", h);
+        rpt_on_bound_list(h, cal);
+        fputs(" ended on a physical bound the data push against; the figures below are not a "
+              "fit of this spider.</p>\n", h);
+    } else if (cal) {
+        fputs("<p>Calibration: ok (no fitted parameter on a physical bound the data push "
+              "against).</p>\n", h);
     }
     fit_modes_table(h, c->fit_json);
     const json_t *e = json_object_get(c->fit_json, "errors");

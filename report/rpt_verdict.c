@@ -154,13 +154,62 @@ static const json_t *best_candidate(const json_t *d)
     return best;
 }
 
-static void stats(FILE *h, const json_t *cd)
+/* " (z = 2.3, p = 0.01)", or ", z = 2.3, p = 0.01" inside a parenthesis. */
+static void stats(FILE *h, const json_t *cd, int nested)
 {
     double z = rpt_num(cd, "z"), p = rpt_p_value(cd);
-    if (isfinite(z) && isfinite(p))
-        fprintf(h, " (z&nbsp;=&nbsp;%.1f, p&nbsp;=&nbsp;%.2g)", z, p);
-    else if (isfinite(z))
-        fprintf(h, " (z&nbsp;=&nbsp;%.1f)", z);
+    if (!isfinite(z) && !isfinite(p))
+        return;
+    fputs(nested ? ", " : " (", h);
+    if (isfinite(z))
+        fprintf(h, "z&nbsp;=&nbsp;%.1f%s", z, isfinite(p) ? ", " : "");
+    if (isfinite(p))
+        fprintf(h, "p&nbsp;=&nbsp;%.2g", p);
+    if (!nested)
+        fputs(")", h);
+}
+
+/* The parameters a failed calibration left on a bound, named; see
+ * docs/outputs-extra.md "calibration failures". */
+void rpt_on_bound_list(FILE *h, const json_t *cal)
+{
+    size_t i, n = 0;
+    json_t *pb;
+    json_array_foreach(json_object_get(cal, "parameters_on_bound"), i, pb)
+    {
+        if (json_is_false(json_object_get(pb, "material")))
+            continue; /* an extension at its neutral end is allowed */
+        fputs(n++ ? ", " : "", h);
+        rpt_esc(h, json_string_value(json_object_get(pb, "name")));
+        const char *b = json_string_value(json_object_get(pb, "bound"));
+        if (b) {
+            fputs(" (", h);
+            rpt_esc(h, b);
+            fputs(" bound)", h);
+        }
+    }
+    if (!n)
+        fputs("a parameter", h);
+}
+
+int rpt_calibration_failed(const json_t *cal)
+{
+    const char *st = json_string_value(json_object_get(cal, "status"));
+    return json_is_true(json_object_get(cal, "failed")) || (st && !strcmp(st, "on-bound"));
+}
+
+static void verdict_failed(FILE *h, const json_t *cal, const json_t *d)
+{
+    fputs("The calibration failed: ", h);
+    rpt_on_bound_list(h, cal);
+    fputs(" ended on a physical bound the data push against, so the model does not describe "
+          "this spider", h);
+    fputs(d ? " and the diagnosis cannot name a cause." : ".", h);
+    const char *msg = json_string_value(json_object_get(cal, "message"));
+    if (msg) {
+        fputs(" ", h);
+        rpt_esc(h, msg);
+    }
 }
 
 static void verdict_diagnosis(FILE *h, const json_t *d)
@@ -180,20 +229,29 @@ static void verdict_diagnosis(FILE *h, const json_t *d)
         rpt_esc(h, rpt_cause_phrase(cause));
         fprintf(h, " explains %.0f&nbsp;%% of the excess held-out error",
                 100 * rpt_num(json_object_get(d, "gain"), "excess_error_explained"));
-        stats(h, cd ? cd : json_object_get(d, "gain"));
+        stats(h, cd ? cd : json_object_get(d, "gain"), 0);
         fputs(".", h);
         return;
     }
     const json_t *best = best_candidate(d);
-    if (within)
+    if (within) {
         fprintf(h, "%sits held-out error is %.1f&nbsp;&times; the repeat noise, within the "
-                   "%.1f&nbsp;&times; the decision allows: no extension is needed.",
+                   "%.1f&nbsp;&times; the decision allows: no extension is needed",
                 n ? "; " : " explains the data: ", over, tau);
+        if (best) {
+            fputs(" (the best candidate, ", h);
+            rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
+            fprintf(h, ", would explain %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
+            stats(h, best, 1);
+            fputs(")", h);
+        }
+        fputs(".", h);
+    }
     else if (best) {
         fputs("; no extension explains enough of the excess held-out error: the best, ", h);
         rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
         fprintf(h, ", explains %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
-        stats(h, best);
+        stats(h, best, 0);
         fputs(".", h);
     } else {
         fputs("; no extension was tried.", h);
@@ -212,11 +270,9 @@ static void verdict_fit(FILE *h, const rpt_ctx *c)
                 100 * rpt_num(e, "mean_abs_damping_error"), rpt_num(e, "mean_mac"));
         return;
     }
-    json_t *band = json_object_get(c->modes_json, "band_hz");
-    if (c->modes_json)
+    if (c->mf)
         fprintf(h, "%zu modes identified in %g\xe2\x80\x93%g&nbsp;Hz; no model has been "
-                   "calibrated yet.", c->nmodes, json_number_value(json_array_get(band, 0)),
-                json_number_value(json_array_get(band, 1)));
+                   "calibrated yet.", c->nmodes, c->mf->band_hz[0], c->mf->band_hz[1]);
     else
         fprintf(h, "Transmissibilities of %zu points; the modes have not been identified yet.",
                 c->npts);
@@ -260,8 +316,9 @@ static void comparison_table(FILE *h, const rpt_ctx *c)
     fputs("<table class=\"grid t2\"><caption>Identified modes against the models, on held-out "
           "data</caption><tr><th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th>"
           "<th rowspan=\"2\">&zeta;</th><th colspan=\"3\">baseline</th>", h);
+    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
     if (have_ext) {
-        fputs("<th colspan=\"3\">", h);
+        fputs(adopted ? "<th colspan=\"3\">" : "<th colspan=\"3\">not adopted: ", h);
         rpt_esc(h, rpt_cause_phrase(ext));
         fputs("</th>", h);
     }
@@ -291,11 +348,13 @@ static void gain_box(FILE *h, const json_t *d)
     double b = rpt_num(be, "frf_error_heldout"), e = rpt_num(ee, "frf_error_heldout");
     if (!(b > 0) || !(e > 0))
         return;
-    fprintf(h, "<div class=\"gain\"><b>Gain</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
+    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
+    fprintf(h, "<div class=\"gain\"><b>%s</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
                "(%+.0f&nbsp;%%)</li><li>%.1f &rarr; %.1f&nbsp;&times; the repeat noise</li>"
                "<li>mean damping error %.0f &rarr; %.0f&nbsp;%%</li><li>mean MAC %.3f &rarr; "
                "%.3f</li></ul></div>\n",
-            b, e, 100 * (e / b - 1), rpt_num(be, "frf_heldout_over_noise"),
+            adopted ? "Gain" : "What the best candidate would gain (not adopted)", b, e,
+            100 * (e / b - 1), rpt_num(be, "frf_heldout_over_noise"),
             rpt_num(ee, "frf_heldout_over_noise"), 100 * rpt_num(be, "mean_abs_damping_error"),
             100 * rpt_num(ee, "mean_abs_damping_error"), rpt_num(be, "mean_mac"),
             rpt_num(ee, "mean_mac"));
@@ -337,7 +396,7 @@ static void facts_line(FILE *h, const rpt_ctx *c)
 {
     char fs[32];
     const json_t *a = c->acq_json, *s = json_object_get(a, "summary");
-    json_t *band = json_object_get(a, "band_hz"), *ib = json_object_get(c->modes_json, "band_hz");
+    json_t *band = json_object_get(a, "band_hz");
     fprintf(h, "<p class=\"facts\">%zu points", c->npts);
     double acc = rpt_num(s, "repeats_accepted"), rej = rpt_num(s, "repeats_rejected");
     if (acc >= 0 && rej >= 0)
@@ -349,9 +408,9 @@ static void facts_line(FILE *h, const rpt_ctx *c)
     if (json_array_size(band) == 2)
         fprintf(h, " &middot; band %g\xe2\x80\x93%g&nbsp;Hz", json_number_value(json_array_get(band, 0)),
                 json_number_value(json_array_get(band, 1)));
-    if (json_array_size(ib) == 2)
+    if (c->mf)
         fprintf(h, " &middot; %zu modes identified in %g\xe2\x80\x93%g&nbsp;Hz", c->nmodes,
-                json_number_value(json_array_get(ib, 0)), json_number_value(json_array_get(ib, 1)));
+                c->mf->band_hz[0], c->mf->band_hz[1]);
     fputs("</p>\n", h);
 }
 
@@ -374,8 +433,16 @@ ema_status rpt_first_screen(rpt_ctx *c, ema_error *err)
         fputs(" of ", h);
         rpt_esc(h, c->date);
     }
-    fputs("</span></h1>\n<p class=\"verdict\" id=\"verdict\">", h);
-    if (c->diag_json)
+    const json_t *cal = json_object_get(json_object_get(c->diag_json, "baseline"), "calibration");
+    if (!rpt_calibration_failed(cal) && !json_is_true(json_object_get(c->diag_json,
+                                                                     "calibration_failed")))
+        cal = json_object_get(c->fit_json, "calibration");
+    int failed = rpt_calibration_failed(cal) ||
+                 json_is_true(json_object_get(c->diag_json, "calibration_failed"));
+    fprintf(h, "</span></h1>\n<p class=\"verdict%s\" id=\"verdict\">", failed ? " failed" : "");
+    if (failed)
+        verdict_failed(h, cal, c->diag_json);
+    else if (c->diag_json)
         verdict_diagnosis(h, c->diag_json);
     else
         verdict_fit(h, c);

@@ -11,10 +11,12 @@
  * commit message; docs/reliability.md says where the figures came from.
  *
  * Figures of commit 647c73b (2026-12-15): 5 modes, cause body-split.  The
- * diagnosis figures moved deliberately with the truth branch's held-out
- * weights (training repeats' coherence) and FRF-dominated diagnosis fits
- * (frf_share 1e4): gain 0.696 -> 0.654, explained 0.725 -> 0.704, baseline
- * 24.7 -> 14.1 times the (now unbiased) noise floor; z 2.1.
+ * identified f and zeta moved with the maximum-likelihood refinement of
+ * identify (issue 12): modes 1-2 from 30.13/0.416 and 36.98/0.162 to
+ * 31.84/0.225 and 37.73/0.176 (Table 2: 31.75/0.227, 37.65/0.175); the
+ * model-side figures stayed within their tolerances.  The diagnosis
+ * figures moved deliberately with the held-out weights (training repeats'
+ * coherence) and the FRF-dominated diagnosis fits (frf_share 1e4).
  */
 #include <jansson.h>
 #include <math.h>
@@ -36,11 +38,11 @@ typedef struct {
 
 enum { GP_NMODE = 5 };
 static const gp_mode expect_modes[GP_NMODE] = {
-    {30.134, 0.4155, 0.0002, -0.1727, 0.983},
-    {36.978, 0.1621, -0.0005, -0.1782, 0.978},
-    {74.139, 0.0912, 0.0001, 0.0793, 0.989},
-    {108.427, 0.0756, -0.0008, 0.0608, 0.948},
-    {137.592, 0.1019, 0.0008, 0.2430, 0.963},
+    {31.840, 0.2250, 0.0002, -0.1727, 0.983},
+    {37.727, 0.1757, -0.0005, -0.1782, 0.978},
+    {74.147, 0.0921, 0.0001, 0.0793, 0.989},
+    {108.450, 0.0762, -0.0008, 0.0608, 0.948},
+    {137.540, 0.1029, 0.0008, 0.2430, 0.963},
 };
 
 /* Tolerances: identified frequencies to 0.5 %, damping ratios to 15 % of
