@@ -16,7 +16,9 @@
  * 31.84/0.225 and 37.73/0.176 (Table 2: 31.75/0.227, 37.65/0.175); the
  * model-side figures stayed within their tolerances.  The diagnosis
  * figures moved deliberately with the held-out weights (training repeats'
- * coherence) and the FRF-dominated diagnosis fits (frf_share 1e4).
+ * coherence) and the FRF-dominated diagnosis fits (frf_share 1e4): gain
+ * 0.696 -> 0.656, excess explained 0.725 -> 0.706, baseline 24.7 -> 14.1
+ * times the (no longer biased) noise floor, z 2.1, still body-split.
  */
 #include <jansson.h>
 #include <math.h>
