@@ -1,7 +1,7 @@
 /* fit_calib.c - the calibration problem: residual vector, pairing rounds,
  * free-parameter choice, and the figures at the optimum.
  *
- * Design (algorithms.md section 5).  The residual vector is
+ * Design (docs/algorithms.md section 5).  The residual vector is
  *   r = [ (f_a - f_e) / (f_e s_f) ; (z_a - z_e) / (z_e s_z) ;
  *         (e^ - alpha a^) / s_phi ; w_H sqrt(w_ok) log(H_a / H_e)_{o,k} ;
  *         (M_a - M) / (M s_M) ]
@@ -121,7 +121,7 @@ void fit_calib_free(fit_calib *c)
     free(c);
 }
 
-fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
                             ema_error *err)
 {
     if (d->npoint < 1 || d->nmode < 0 || d->nmode > FIT_MAX_MODES || d->nfreq < 0 ||
@@ -204,6 +204,20 @@ fit_calib *fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_par
     for (int i = 0; i < d->nmode; i++)
         c->assign[i] = -1;
     return c;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_params *cp,
+                            fit_calib **out, ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = calib_new(m, d, cp, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 /* Modes and FRFs at the model's current values. */
@@ -453,11 +467,11 @@ static void to_log_columns(int nres, int n, const int *is_log, const double *p, 
 static void *calib_clone(void *ctx, ema_error *err)
 {
     const fit_calib *c = ctx;
-    mdl_model *m = mdl_copy(c->m, err);
-    if (!m)
+    mdl_model *m = NULL;
+    fit_calib *k = NULL;
+    if (mdl_copy(c->m, &m, err) != EMA_OK)
         return NULL;
-    fit_calib *k = fit_calib_create(m, c->d, &c->cp, err);
-    if (!k) {
+    if (fit_calib_create(m, c->d, &c->cp, &k, err) != EMA_OK) {
         mdl_free(m);
         return NULL;
     }
@@ -659,9 +673,9 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         return st;
     say(c, "fitting %d of %d parameters (%d held: the data do not see them), %d residuals",
         c->nfree, c->nparam, c->res.nfixed_insensitive, c->nres);
-    fit_lsq *w = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, err);
-    if (!w)
-        return err ? err->code : EMA_ENOMEM;
+    fit_lsq *w = NULL;
+    if ((st = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, &w, err)) != EMA_OK)
+        return st;
     if (c->cp.exact_jacobian)
         fit_lsq_set_jacobian(w, lsq_jacobian);
     fit_lsq_set_parallel(w, calib_clone, calib_unclone);
@@ -673,9 +687,8 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
             fit_lsq_free(w);
             fit_lsq_params one = c->cp.lsq;
             one.n_starts = 1;
-            w = fit_lsq_create(c->nfree, c->nres, &one, err);
-            if (!w)
-                return err ? err->code : EMA_ENOMEM;
+            if ((st = fit_lsq_create(c->nfree, c->nres, &one, &w, err)) != EMA_OK)
+                return st;
             if (c->cp.exact_jacobian)
                 fit_lsq_set_jacobian(w, lsq_jacobian);
             fit_lsq_set_parallel(w, calib_clone, calib_unclone);

@@ -1,6 +1,6 @@
 /* fit_lsq.c - multistart bounded Levenberg-Marquardt over GSL.
  *
- * Design (algorithms.md section 5): the search variable u_j maps onto the
+ * Design (docs/algorithms.md section 5): the search variable u_j maps onto the
  * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
  * every trial point is positive and inside the bounds, relative changes are
  * uniform across parameters of different size, and the unconstrained GSL
@@ -267,7 +267,12 @@ static int slot_init(fit_lsq *w, lsq_slot *sl)
     return sl->ws && sl->u0 && sl->fx && sl->fwork && sl->p && sl->rbuf && sl->jbuf && sl->dpdu;
 }
 
-fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
+/* GSL's handler is process-wide: switched off once, not by every (possibly
+ * concurrent) workspace */
+static pthread_once_t gsl_quiet_once = PTHREAD_ONCE_INIT;
+static void gsl_quiet(void) { gsl_set_error_handler_off(); }
+
+static fit_lsq *lsq_new(int npar, int nres, const fit_lsq_params *pp, ema_error *err)
 {
     if (npar < 1 || nres < npar) {
         ema_error_set(err, EMA_EARG, NULL, 0,
@@ -275,7 +280,7 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
                       nres);
         return NULL;
     }
-    gsl_set_error_handler_off();
+    pthread_once(&gsl_quiet_once, gsl_quiet);
     fit_lsq *w = calloc(1, sizeof *w);
     if (!w) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
@@ -317,6 +322,20 @@ fit_lsq *fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, ema_error 
         return NULL;
     }
     return w;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, fit_lsq **out,
+                          ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = lsq_new(npar, nres, pp, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 void fit_lsq_free(fit_lsq *w)

@@ -4,19 +4,22 @@
  *
  * Sequence: band lines -> idf_lscf (every order from one build) ->
  * idf_select (classes, clusters, representatives) -> --pick / --drop ->
- * LSFD pruning -> output-error refinement -> --drop again -> final LSFD.
+ * LSFD pruning -> maximum-likelihood refinement (idf_refine.c: several start
+ * sets, background poles, number of poles by BIC) -> final residues.
  *
- * Design.  The physical poles come from the clusters of idf_select.c.  Step
- * H of algorithms.md section 3 is done here because it needs the data: the
+ * Design.  The candidate poles come from the clusters of idf_select.c.  The
+ * pruning is done here because it needs the data: the
  * representatives are re-fitted by LSFD (idf_lsfd.c) and, greedily, the mode
  * whose removal raises the mean normalised synthesis error the least is
  * removed while that rise stays below prune_gain (it explains less than that
  * share of the measured FRF energy), as is any mode with MPC < 0.7 and a
- * residue under 1 % of the largest.  --pick modes are exempt.  The final
- * shapes are the LSFD residues (a transmissibility's residue is proportional
- * to the mode shape, see idf_lsfd.c); with several references the dominant
- * singular pair of the [outputs x references] residue matrix gives shape and
- * participation.
+ * residue under 1 % of the largest.  --pick modes are exempt.  The
+ * refinement then decides the modes (and background poles) on the
+ * likelihood of the measured noise.  The final shapes are the refined
+ * model's residues (LSFD ones without the refinement; a transmissibility's
+ * residue is proportional to the mode shape, see idf_lsfd.c); with several
+ * references the dominant singular pair of the [outputs x references]
+ * residue matrix gives shape and participation.
  */
 #include "identify.h"
 
@@ -134,7 +137,7 @@ void idf_free(idf *h)
     free(h);
 }
 
-idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
+static idf *idf_new(int nf, int no, int ni, const idf_params *par, ema_error *err)
 {
     if (nf < 1 || no < 1 || ni < 1) {
         ema_error_set(err, EMA_EARG, NULL, 0, "identify: %d lines, %d outputs, %d references",
@@ -222,6 +225,19 @@ idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err)
         return NULL;
     }
     return h;
+}
+
+/* The one constructor shape: status returned, object through out (NULL on
+ * failure), the reason in err. */
+ema_status idf_create(int nf, int no, int ni, const idf_params *par, idf **out, ema_error *err)
+{
+    ema_error local;
+    ema_error *e = err ? err : &local;
+    ema_error_clear(e);
+    *out = idf_new(nf, no, ni, par, e);
+    if (*out)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
 }
 
 const idf_result *idf_get_result(const idf *h) { return &h->res; }

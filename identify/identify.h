@@ -19,7 +19,7 @@
 
 enum { IDF_MAX_LIST = 32 };     /* most --pick / --drop frequencies */
 
-/* Residual terms of the LSFD model (bit flags); see lsfd.c for why these. */
+/* Residual terms of the LSFD model (bit flags); see idf_lsfd.c for why these. */
 enum {
     IDF_RES_UPPER = 1,          /* modes above the band: real constant + real * j omega */
     IDF_RES_LOWER = 2           /* modes below the band: real / (j omega) + real / (j omega)^2 */
@@ -163,9 +163,10 @@ int idf_modes_point(const idf_modes_file *m, const char *name);
 
 typedef struct idf idf;
 
-/* Workspaces for nf lines, no outputs, ni references.  Checks the params
- * (EMA_EARG: empty band, bad orders, ...).  Returns NULL with err filled. */
-idf *idf_create(int nf, int no, int ni, const idf_params *par, ema_error *err);
+/* Workspaces for nf lines, no outputs, ni references into *out.  Checks the
+ * params (EMA_EARG: empty band, bad orders, ...); on failure *out is NULL
+ * and err says why. */
+ema_status idf_create(int nf, int no, int ni, const idf_params *par, idf **out, ema_error *err);
 
 /* Identify.
  *   f_hz: [nf] evenly spaced line frequencies, Hz

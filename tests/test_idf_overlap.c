@@ -95,7 +95,8 @@ static void run_case(uint64_t seed, double noise, int windowed, tally *ty)
     make_truth(t, &rng, noise, windowed);
     idf_params par = idf_default_params();
     ema_error err;
-    idf *h = idf_create(NF, NO, 1, &par, &err);
+    idf *h = NULL;
+    idf_create(NF, NO, 1, &par, &h, &err);
     ema_status st = h ? idf_set_noise(h, t->sigma, 1e6, &err) : err.code;
     if (!st && windowed)
         st = idf_set_window(h, t->tau, &err);
