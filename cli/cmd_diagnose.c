@@ -11,7 +11,8 @@
 static void diagnose_usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema diagnose OUT_DIR [--session DIR] [--quiet]\n\n"
+            "usage: ema diagnose OUT_DIR [--session DIR] [--frf-share X] [--max-lines N]\n"
+            "                    [--max-iter N] [--quiet]\n\n"
             "Hold out the last accepted repeat of every point (frf_repeats.uff), refit the\n"
             "baseline and every candidate extension (body-split, bilateral-asymmetry,\n"
             "frequency-dependent-damping, leg-flexibility, non-uniform-input) the same way\n"
@@ -21,6 +22,8 @@ static void diagnose_usage(FILE *fp)
             "fails) and prints a table.  Reads fit.json when present.\n\n"
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
             "      --frf-share X  weight of the FRF block against the modal block\n"
+            "      --max-lines N  FRF lines of the band used, at most (default 80, >= 8)\n"
+            "      --max-iter N   Levenberg-Marquardt iterations per refit (default 50)\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -36,6 +39,8 @@ int ema_cmd_diagnose(int argc, char **argv)
     static const struct option opts[] = {
         {"session", required_argument, NULL, 's'},
         {"frf-share", required_argument, NULL, 'f'},
+        {"max-lines", required_argument, NULL, 'l'},
+        {"max-iter", required_argument, NULL, 'i'},
         {"quiet", no_argument, NULL, 'q'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
@@ -55,6 +60,21 @@ int ema_cmd_diagnose(int argc, char **argv)
             if (end == optarg || *end || !(p.calib.frf_share > 0))
                 return cli_usage_error("diagnose", "--frf-share '%s' is not a positive number",
                                        optarg);
+            break;
+        }
+        case 'l':
+        case 'i': {
+            /* smaller problems: quick looks, and the allocation-failure runs */
+            char *end;
+            long n = strtol(optarg, &end, 10);
+            if (end == optarg || *end || n < (c == 'l' ? 8 : 1) || n > 100000)
+                return cli_usage_error("diagnose", "--%s '%s' is not a count %d..100000",
+                                       c == 'l' ? "max-lines" : "max-iter", optarg,
+                                       c == 'l' ? 8 : 1);
+            if (c == 'l')
+                p.max_lines = (int)n;
+            else
+                p.calib.lsq.max_iter = (int)n;
             break;
         }
         case 'q':

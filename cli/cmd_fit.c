@@ -11,7 +11,8 @@
 static void fit_usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema fit OUT_DIR [--session DIR] [--starts N] [--quiet]\n\n"
+            "usage: ema fit OUT_DIR [--session DIR] [--starts N] [--max-lines N] [--max-iter N]\n"
+            "               [--quiet]\n\n"
             "Calibrate the baseline 11-DOF spider model (paper section 3) against the\n"
             "identified modes (modes.json) and transmissibilities (frf.uff, coherence.uff)\n"
             "in OUT_DIR: frequency, damping, mode shape (MAC residual) and FRF objectives,\n"
@@ -23,6 +24,8 @@ static void fit_usage(FILE *fp)
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
             "      --starts N     optimiser starts, each screened for 10 iterations; the best\n"
             "                     2 run to the end (default 12)\n"
+            "      --max-lines N  FRF lines of the band used, at most (default 120, >= 8)\n"
+            "      --max-iter N   Levenberg-Marquardt iterations per start (default 100)\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -37,6 +40,7 @@ int ema_cmd_fit(int argc, char **argv)
 {
     static const struct option opts[] = {
         {"session", required_argument, NULL, 's'}, {"starts", required_argument, NULL, 'n'},
+        {"max-lines", required_argument, NULL, 'l'}, {"max-iter", required_argument, NULL, 'i'},
         {"quiet", no_argument, NULL, 'q'},         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -55,6 +59,21 @@ int ema_cmd_fit(int argc, char **argv)
             if (end == optarg || *end || n < 1 || n > 1000)
                 return cli_usage_error("fit", "--starts '%s' is not a count 1..1000", optarg);
             p.calib.lsq.n_starts = (int)n;
+            break;
+        }
+        case 'l':
+        case 'i': {
+            /* smaller problems: quick looks, and the allocation-failure runs */
+            char *end;
+            long n = strtol(optarg, &end, 10);
+            if (end == optarg || *end || n < (c == 'l' ? 8 : 1) || n > 100000)
+                return cli_usage_error("fit", "--%s '%s' is not a count %d..100000",
+                                       c == 'l' ? "max-lines" : "max-iter", optarg,
+                                       c == 'l' ? 8 : 1);
+            if (c == 'l')
+                p.max_lines = (int)n;
+            else
+                p.calib.lsq.max_iter = (int)n;
             break;
         }
         case 'q':
