@@ -88,3 +88,40 @@ valgrind: all
 	if [ $$rc -eq 0 ]; then echo "valgrind: no errors, no leaks"; \
 	else echo "valgrind: exit $$rc (99: memcheck errors, see $(VALGRIND_DIR)/memcheck.log)"; \
 	    exit 1; fi
+
+# Allocation-failure injection (tests/alloc/): ema built with AddressSanitizer
+# and tests/alloc/failalloc.c, every allocating call of ema's own code
+# wrapped (-Wl,--wrap) plus jansson's allocator, then every stage run once
+# per allocation point with that allocation failing, on a small synthetic
+# session (ALLOC_POINTS: the body, the leg tips and roots, 26 measured
+# points, 78 records; fit and diagnose on 24 lines, 10 iterations, one
+# start).  ALLOC_STAGES picks stages, EMA_ALLOC_JOBS runs in parallel.
+ALLOC_BUILD := build-asan
+ALLOC_OPT := -O1 -g -fsanitize=address -fno-omit-frame-pointer
+ALLOC_WRAP := malloc calloc realloc strdup fopen opendir open_memstream fftw_malloc \
+    fftw_plan_dft_r2c_1d fftw_plan_dft_c2r_1d gsl_vector_alloc gsl_matrix_alloc \
+    gsl_multifit_nlinear_alloc gsl_qrng_alloc gsl_rng_alloc sf_open
+ALLOC_POINTS ?= ^(K[0-4]|L[0-4]|[A-H][015])$$
+ALLOC_STAGES ?= acquire identify fit diagnose report
+ALLOC_DIR := $(ALLOC_BUILD)/allocfail
+
+.PHONY: allocfail allocfail-build
+allocfail-build:
+	@sh mk/deps.sh --tests
+	@$(MAKE) --no-print-directory BUILD=$(ALLOC_BUILD) -j$(NPROC) OPT="$(ALLOC_OPT)" \
+	    $(ALLOC_BUILD)/ema $(ALLOC_BUILD)/libema.a
+	$(CC) $(CPPFLAGS) -std=c11 $(ALLOC_OPT) $(WARN) $(PKG_CFLAGS) -c tests/alloc/failalloc.c \
+	    -o $(ALLOC_BUILD)/failalloc.o
+	$(CC) $(ALLOC_OPT) -no-pie -o $(ALLOC_BUILD)/ema-failalloc $(CLI_SRC:%.c=$(ALLOC_BUILD)/%.o) \
+	    $(ALLOC_BUILD)/failalloc.o $(ALLOC_BUILD)/libema.a $(PKG_LIBS) \
+	    $(foreach s,$(ALLOC_WRAP),-Wl,--wrap=$(s))
+
+allocfail: allocfail-build
+	@rm -rf $(ALLOC_DIR) && mkdir -p $(ALLOC_DIR)
+	@s=$(ALLOC_DIR)/session; \
+	ASAN_OPTIONS=detect_leaks=0 $(ALLOC_BUILD)/ema synth --cause none --seed 3 -o $$s 2>/dev/null || exit 1; \
+	awk -F, 'NR == 1 || $$1 ~ /$(ALLOC_POINTS)/' $$s/points.csv > $$s/p.csv && \
+	    mv $$s/p.csv $$s/points.csv || exit 1; \
+	for f in $$s/records/*; do p=$$(basename $$f); p=$${p%%_*}; \
+	    grep -q "^$$p," $$s/points.csv || rm -f $$f; done; \
+	sh tests/alloc/run.sh $(ALLOC_BUILD)/ema-failalloc $$s $(ALLOC_DIR)/work $(ALLOC_STAGES)
