@@ -103,6 +103,7 @@ check-long:
 	@sh mk/deps.sh --tests
 	@$(MAKE) --no-print-directory -j$(NPROC) all tests
 	@EMA_LONG=1 EMA_BIN=$(EMA_BIN) sh tests/run.sh $(BUILD)
+	@$(MAKE) --no-print-directory allocfail
 
 bench:
 	@$(MAKE) --no-print-directory deps

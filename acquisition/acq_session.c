@@ -865,8 +865,13 @@ ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, do
     }
     SF_INFO info;
     memset(&info, 0, sizeof info);
+    errno = 0;
     SNDFILE *f = sf_open(path, SFM_READ, &info);
     if (!f) {
+        /* running out of memory is not a bad record: skipping the repeat
+         * would give other results without saying why */
+        if (errno == ENOMEM)
+            return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the record");
         set_issue(issue, ACQ_UNREADABLE, 0, "unreadable record: %s", sf_strerror(NULL));
         return EMA_OK;
     }

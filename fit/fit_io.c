@@ -126,11 +126,18 @@ static ema_status read_modes(const char *path, fit_inputs *in, ema_error *err)
         }
         const char *key;
         json_t *v;
+        /* the shape is over exactly frf.uff's points: identify writes it
+         * from that file, so any other list means the files do not belong
+         * together */
         json_object_foreach(sh, key, v)
         {
             int o = find_point(in, key);
-            if (o < 0)
-                continue; /* a point without a usable FRF */
+            if (o < 0) {
+                st = ema_error_set(err, EMA_EFORMAT, path, 0,
+                                   "modes[%d].shape names point %s, which frf.uff lacks", i,
+                                   key);
+                goto out;
+            }
             if (!json_is_array(v) || json_array_size(v) != 2) {
                 st = ema_error_set(err, EMA_EFORMAT, path, 0,
                                    "mode %d: shape value of %s is not [re, im]", i + 1, key);
@@ -140,6 +147,13 @@ static ema_status read_modes(const char *path, fit_inputs *in, ema_error *err)
                 json_number_value(json_array_get(v, 0)) +
                 I * json_number_value(json_array_get(v, 1));
         }
+        for (int o = 0; o < in->npoint; o++)
+            if (!json_object_get(sh, in->points[o].name)) {
+                st = ema_error_set(err, EMA_EMISSING, path, 0,
+                                   "modes[%d].shape lacks point %s, which frf.uff holds", i,
+                                   in->points[o].name);
+                goto out;
+            }
     }
 out:
     json_decref(root);

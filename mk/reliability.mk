@@ -13,7 +13,7 @@ FUZZ_SECONDS ?= 120
 FUZZ_BUILD := build-fuzz
 FUZZ_CC ?= clang
 FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined
-FUZZ_TARGETS := manifest points record model uff
+FUZZ_TARGETS := manifest points record model uff modes_json
 # fuzz_uff.c and corpus_uff/ belong to the UFF reader; its dataset-focused
 # seeds and findings from this target live in corpus_uff_ds/.
 FUZZ_CORPUS_manifest := tests/fuzz/corpus_manifest
@@ -21,6 +21,7 @@ FUZZ_CORPUS_points := tests/fuzz/corpus_points
 FUZZ_CORPUS_record := tests/fuzz/corpus_record
 FUZZ_CORPUS_model := tests/fuzz/corpus_model
 FUZZ_CORPUS_uff := tests/fuzz/corpus_uff_ds
+FUZZ_CORPUS_modes_json := tests/fuzz/corpus_modes_json
 FUZZ_SEEDS_uff := tests/fuzz/corpus_uff
 
 .PHONY: fuzz fuzz-build fuzz-lib valgrind
@@ -47,7 +48,8 @@ fuzz: fuzz-build
 	    case $$t in \
 	    manifest) c=$(FUZZ_CORPUS_manifest) s= ;; points) c=$(FUZZ_CORPUS_points) s= ;; \
 	    record) c=$(FUZZ_CORPUS_record) s= ;; model) c=$(FUZZ_CORPUS_model) s= ;; \
-	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; esac; \
+	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; \
+	    modes_json) c=$(FUZZ_CORPUS_modes_json) s= ;; esac; \
 	    w=$(FUZZ_BUILD)/new_$$t; mkdir -p $$w $$c; \
 	    echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus $$c $$s)"; \
 	    ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=tests/fuzz/lsan.supp \

@@ -270,12 +270,16 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
             char letter[2] = {pt->name[0], '\0'};
             int leg = mdl_leg_index(letter);
             int num = pt->name[1] - '0';
-            if (leg < 0 || num < 1 || num > 5 || pt->name[2] != '\0') {
+            if (leg < 0 || num < 1 || num > 9 || pt->name[2] != '\0') {
                 free(np);
                 free(t);
                 return ema_error_set(err, EMA_EARG, NULL, 0,
-                                     "point %s: a leg point is named A1..H5", pt->name);
+                                     "point %s: a leg point is named A1..H9", pt->name);
             }
+            /* points beyond the usual five (a lab's extra, more proximal
+             * ones) sit on the leg's most proximal mass, as point 5 does */
+            if (num > 5)
+                num = 5;
             for (int i = 0; i < m->d.nmass && !found; i++) {
                 const mdl_mass *ms = &m->d.mass[i];
                 if (!strcmp(ms->leg, mdl_leg_names[leg]) && num >= ms->pt_lo &&

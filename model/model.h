@@ -292,7 +292,7 @@ int mdl_ground_find(const mdl_model *m, const char *leg);
 /* Measurement points                                                  */
 
 typedef struct {
-    char name[8];   /* "A1".."H5", "K0".."K4", "L0".."L4" */
+    char name[8];   /* "A1".."H5" (up to "H9": 6-9 sit where 5 does), "K0".., "L0".. */
     char part[16];  /* "leg", "cephalothorax", "abdomen" */
     double x_m, y_m;
 } mdl_point;

@@ -34,6 +34,9 @@
 #define LLVMFuzzerTestOneInput replay_uff
 #include "fuzz/fuzz_uff.c"
 #undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput replay_modes_json
+#include "fuzz/fuzz_modes_json.c"
+#undef LLVMFuzzerTestOneInput
 
 typedef int (*entry_fn)(const uint8_t *data, size_t size);
 
@@ -67,6 +70,7 @@ static const target targets[] = {
     {"corpus_model", replay_model, 8},
     {"corpus_uff_ds", replay_uff, 5},
     {"corpus_uff", replay_uff, 10},
+    {"corpus_modes_json", replay_modes_json, 6},
 };
 
 enum { REPLAY_ALARM_S = 60, REPLAY_MAX_BYTES = 1 << 22 };

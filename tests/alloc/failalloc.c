@@ -17,7 +17,8 @@
  * and EMA_FAIL_STACK=HASH fails the first call made from that stack.  A
  * stage that allocates in loops makes tens of thousands of calls from a few
  * hundred stacks; failing each stack once reaches every error path its
- * allocations have, in the time failing every call would take for a few.  Allocations inside the libraries
+ * allocations have, in the time failing every call would take for a few.
+ * EMA_ALLOC_TRACE=1 prints the stack of the failed call on stderr.  Allocations inside the libraries
  * themselves (fftw's and GSL's internals, libsndfile's decoders, LAPACK)
  * are out of reach of --wrap and are not counted.
  */
@@ -98,6 +99,11 @@ static int fail_now(void)
             fail = stack_failed = 1;
         pthread_mutex_unlock(&stack_lock);
         if (fail) {
+            if (getenv("EMA_ALLOC_TRACE")) {
+                /* where it failed, for a person replaying one case */
+                void *bt[48];
+                backtrace_symbols_fd(bt, backtrace(bt, 48), 2);
+            }
             errno = ENOMEM;
             return 1;
         }
