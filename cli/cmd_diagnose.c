@@ -12,7 +12,7 @@ static void diagnose_usage(FILE *fp)
 {
     fprintf(fp,
             "usage: ema diagnose OUT_DIR [--session DIR] [--frf-share X] [--max-lines N]\n"
-            "                    [--max-iter N] [--quiet]\n\n"
+            "                    [--max-iter N] [-j N] [--quiet]\n\n"
             "Hold out the last accepted repeat of every point (frf_repeats.uff), refit the\n"
             "baseline and every candidate extension (body-split, bilateral-asymmetry,\n"
             "frequency-dependent-damping, leg-flexibility, non-uniform-input) the same way\n"
@@ -24,6 +24,8 @@ static void diagnose_usage(FILE *fp)
             "      --frf-share X  weight of the FRF block against the modal block\n"
             "      --max-lines N  FRF lines of the band used, at most (default 80, >= 8)\n"
             "      --max-iter N   Levenberg-Marquardt iterations per refit (default 50)\n"
+            "  -j, --threads N    threads for independent fits (default: EMA_THREADS, else\n"
+            "                     the machine's cores); results do not depend on it\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -42,6 +44,7 @@ int ema_cmd_diagnose(int argc, char **argv)
         {"max-lines", required_argument, NULL, 'l'},
         {"max-iter", required_argument, NULL, 'i'},
         {"quiet", no_argument, NULL, 'q'},
+        {"threads", required_argument, NULL, 'j'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -49,7 +52,7 @@ int ema_cmd_diagnose(int argc, char **argv)
     const char *session = NULL;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "s:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 's':
             session = optarg;
@@ -77,6 +80,10 @@ int ema_cmd_diagnose(int argc, char **argv)
                 p.calib.lsq.max_iter = (int)n;
             break;
         }
+        case 'j':
+            if (cli_threads_option("diagnose", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'q':
             cli_quiet = 1;
             break;

@@ -12,7 +12,7 @@ static void fit_usage(FILE *fp)
 {
     fprintf(fp,
             "usage: ema fit OUT_DIR [--session DIR] [--starts N] [--max-lines N] [--max-iter N]\n"
-            "               [--quiet]\n\n"
+            "               [-j N] [--quiet]\n\n"
             "Calibrate the baseline 11-DOF spider model (paper section 3) against the\n"
             "identified modes (modes.json) and transmissibilities (frf.uff, coherence.uff)\n"
             "in OUT_DIR: frequency, damping, mode shape (MAC residual) and FRF objectives,\n"
@@ -26,6 +26,8 @@ static void fit_usage(FILE *fp)
             "                     2 run to the end (default 12)\n"
             "      --max-lines N  FRF lines of the band used, at most (default 120, >= 8)\n"
             "      --max-iter N   Levenberg-Marquardt iterations per start (default 100)\n"
+            "  -j, --threads N    threads for independent fits (default: EMA_THREADS, else\n"
+            "                     the machine's cores); results do not depend on it\n"
             "  -q, --quiet        no progress on stderr\n"
             "  -h, --help         this text\n");
 }
@@ -42,13 +44,14 @@ int ema_cmd_fit(int argc, char **argv)
         {"session", required_argument, NULL, 's'}, {"starts", required_argument, NULL, 'n'},
         {"max-lines", required_argument, NULL, 'l'}, {"max-iter", required_argument, NULL, 'i'},
         {"quiet", no_argument, NULL, 'q'},         {"help", no_argument, NULL, 'h'},
+        {"threads", required_argument, NULL, 'j'},
         {NULL, 0, NULL, 0},
     };
     fit_stage_params p = fit_stage_default_params();
     const char *session = NULL;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "s:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
         switch (c) {
         case 's':
             session = optarg;
@@ -76,6 +79,10 @@ int ema_cmd_fit(int argc, char **argv)
                 p.calib.lsq.max_iter = (int)n;
             break;
         }
+        case 'j':
+            if (cli_threads_option("fit", optarg))
+                return EMA_EXIT_USAGE;
+            break;
         case 'q':
             cli_quiet = 1;
             break;

@@ -11,9 +11,12 @@ done
 # With --tests: the report test renders report.html in headless Chromium.
 # Elsewhere it is optional (where the package cannot be had, that test
 # prints "skipped" for its browser part); under CI=true it is required, and
-# the report test fails without it.
+# the report test fails without it.  With --long (make check-long) also
+# Slurm, munge and GNU parallel, for the batch tests beyond one machine
+# (tests/test_cluster.c; they print "skipped" without them).
 OPTIONAL=""
 [ "${1:-}" = "--tests" ] && OPTIONAL="chromium"
+[ "${1:-}" = "--long" ] && OPTIONAL="chromium slurm-wlm munge parallel"
 optional=""
 for p in $OPTIONAL; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || optional="$optional $p"
@@ -33,5 +36,5 @@ if [ -n "$optional" ] && ! $SUDO apt-get install -y -qq --no-install-recommends 
     if [ "${CI:-}" = true ]; then
         echo "deps:$optional could not be installed; CI needs it for the report test" >&2; exit 1
     fi
-    echo "deps: optional$optional not installed; the report test will skip its browser checks" >&2
+    echo "deps: optional$optional not installed; the tests that need them will skip" >&2
 fi
