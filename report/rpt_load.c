@@ -249,6 +249,15 @@ ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
         st = load_json(c, "fit.json", &c->fit_json, err);
     if (!st)
         st = load_json(c, "diagnosis.json", &c->diag_json, err);
+    /* the verdict is the page's first line: a diagnosis without one is
+     * not a diagnosis */
+    if (!st && c->diag_json && !json_is_string(json_object_get(c->diag_json, "cause"))) {
+        char path[EMA_PATH_MAX];
+        ema_path_join(path, sizeof path, c->out_dir, "diagnosis.json", err);
+        st = ema_error_set(err, json_object_get(c->diag_json, "cause") ? EMA_EFORMAT : EMA_EMISSING,
+                           path, 0, "key \"cause\" %s",
+                           json_object_get(c->diag_json, "cause") ? "is not a string" : "is missing");
+    }
     return st;
 }
 

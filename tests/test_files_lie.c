@@ -255,7 +255,8 @@ int main(void)
         replace_value(fit, "\"model\"", "value", "\"heavy\""), "value", of_fit);
     lie("a parameter value of NaN", "fit.json", replace_value(fit, "\"model\"", "value", "NaN"),
         NULL, of_fit);
-    lie("fit.json without its model", "fit.json", drop_key(fit, NULL, "model"), "model", of_fit);
+    /* fit.json without "model" is not a lie: its top level is a model file
+     * too (parameters with values), which is what the readers fall back to */
 
     /* diagnosis.json */
     t = strdup(diag);
