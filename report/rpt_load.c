@@ -167,6 +167,10 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
     if (!dir || acq_session_open(dir, &s, &e2) != EMA_OK)
         return 0;
     const acq_manifest *m = acq_session_manifest(s);
+    if (c->specimen[0] && strcmp(c->specimen, m->specimen)) {
+        acq_session_free(s); /* a folder of that name, but another specimen's */
+        return 0;
+    }
     size_t n = acq_session_npoint(s), k = 0;
     c->geo = calloc(n + c->npts + 1, sizeof *c->geo);
     if (!c->geo) {
@@ -283,6 +287,7 @@ ema_status rpt_load_modes(rpt_ctx *c, ema_error *err)
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mi->f_hz = im->freq_hz, mi->zeta = im->zeta, mi->mpc = im->mpc;
         mi->mpd_deg = im->mpd_deg, mi->se_f_hz = im->se_f_hz, mi->se_zeta = im->se_zeta;
+        mi->boot_f_hz = im->boot_f_hz, mi->boot_zeta = im->boot_zeta;
         mi->forced = im->forced;
         for (int q = 0; q < r->no; q++) {
             long p = point_index(c, c->mf->point[q]);
