@@ -73,7 +73,8 @@ static int model_write(int argc, char **argv)
     mdl_spider_params p;
     mdl_spider_default_params(&p);
     ema_error err;
-    mdl_model *m = mdl_spider_create(&p, &o, &err);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, &err);
     if (!m)
         return cli_fail(&err);
     int rc = mdl_write_file(m, argv[optind], &err) ? cli_fail(&err) : EMA_EXIT_OK;
@@ -108,7 +109,7 @@ static int model_modes(int argc, char **argv)
         mdl_spider_options o;
         mdl_spider_default_params(&p);
         mdl_spider_default_options(&o);
-        m = mdl_spider_create(&p, &o, &err);
+        mdl_spider_create(&p, &o, &m, &err);
     }
     if (!m)
         return cli_fail(&err);
@@ -162,12 +163,11 @@ static int model_tune(void)
     for (int r = 0; r < rep.nmode; r++)
         printf("%d,%.2f,%.3f,%.3f,%.4f\n", r + 1, tp.f_hz[r], rep.f_hz[r], tp.zeta[r],
                rep.zeta[r]);
-    static const char *const pair[MDL_NPAIR] = {"f1", "f2", "r2", "r1"};
     printf("i_pitch = %.6g kg m^2\n", p.i_pitch);
     for (int q = 0; q < MDL_NPAIR; q++)
         printf("%s: k_leg = %.6g N/m, c_leg = %.6g N s/m, k_ground = %.6g N/m, "
                "c_ground = %.6g N s/m\n",
-               pair[q], p.k_leg[q], p.c_leg[q], p.k_ground[q], p.c_ground[q]);
+               mdl_pair_names[q], p.k_leg[q], p.c_leg[q], p.k_ground[q], p.c_ground[q]);
     return EMA_EXIT_OK;
 }
 

@@ -40,7 +40,8 @@ int main(void)
                        "    idf_params p = idf_default_params();\n"
                        "    mdl_spider_params sp; mdl_spider_options so; ema_error err;\n"
                        "    mdl_spider_default_params(&sp); mdl_spider_default_options(&so);\n"
-                       "    mdl_model *m = mdl_spider_create(&sp, &so, &err);\n"
+                       "    mdl_model *m = NULL;\n"
+                       "    mdl_spider_create(&sp, &so, &m, &err);\n"
                        "    int ok = m && mdl_ndof(m) == 11 && p.f_hi_hz > p.f_lo_hz;\n"
                        "    mdl_free(m);\n"
                        "    printf(\"%s\\n\", ema_strerror(EMA_EDATA));\n"
@@ -52,6 +53,26 @@ int main(void)
              ">%s/cc.log 2>&1 && %s/client >%s/client.out",
              dir, dir, dir, dir, dir, dir, dir, dir);
     CHECK(run_status(cmd) == 0, "a C program builds against the installed library and runs");
+
+    /* the installed headers alone: each compiles with only the installed
+     * folder on the include path, and no internal header is there */
+    snprintf(cmd, sizeof cmd,
+             "cd %s/stage/opt/ema/include/ema && for h in *.h; do "
+             "printf '#include \"%%s\"\\n' $h | cc -std=c99 -pedantic -Wall -Wextra -Werror "
+             "-I. $(pkg-config --cflags fftw3 sndfile inih jansson gsl lapacke) -x c "
+             "-fsyntax-only - || exit 1; done >%s/inst_headers.log 2>&1",
+             dir, dir);
+    CHECK(run_status(cmd) == 0, "every installed header compiles against the installed "
+          "headers alone");
+    snprintf(cmd, sizeof cmd,
+             "ls %s/stage/opt/ema/include/ema | grep -E '_impl\\.h$|^uff_lex\\.h$|^idf_lscf\\.h$' "
+             ">/dev/null",
+             dir);
+    CHECK(run_status(cmd) != 0, "no internal header (*_impl.h, uff_lex.h, idf_lscf.h) installed");
+    snprintf(path, sizeof path, "%s/stage/opt/ema/include/ema/model.h", dir);
+    char *mh = tmpdir_slurp(path);
+    CHECK(mh && !strstr(mh, "jansson"), "model.h does not need jansson");
+    free(mh);
 
     snprintf(cmd, sizeof cmd, "make -s headers >%s/headers.log 2>&1", dir);
     CHECK(run_status(cmd) == 0, "every public header compiles alone as C99 -pedantic");
