@@ -10,7 +10,8 @@
  * FRFs and the identified modes, starting from the calibrated baseline's
  * values, and judged by its held-out error
  *   E = mean over test points of sum_k w_k |log(H_model / H_test)|^2 / sum_k w_k
- * with w = g / (1 - g) from the coherence.  The repeat-to-repeat noise sets
+ * with w = g / (1 - g) from the coherence of the training repeats (never
+ * of the test repeat: fit_heldout.h says why).  The repeat-to-repeat noise sets
  * the floor: a model equal to the truth would score about
  *   F = mean_o n_o / (n_o + 1) * e(H_train, H_test)
  * (n_o training repeats), since the test repeat carries one repeat's noise
@@ -95,9 +96,16 @@ diag_params diag_default_params(void)
                      .null_seed = 20261215ul};
     p.calib.lsq.max_iter = 50;
     /* the held-out test is on the FRFs: let them dominate the fits, so that
-     * biases of the identified damping ratios do not pull the models off
-     * the measured FRFs */
-    p.calib.frf_share = 100;
+     * biases of the identified modes do not pull the models off the
+     * measured FRFs.  At 100 they still did: on a session of the
+     * independent truth that the baseline contains exactly (the control of
+     * tests/test_truth_control.c), identification merged two close modes
+     * near 145 Hz, the frequency and shape residuals of that pair cost 3
+     * times the FRF block at the truth's parameters, and the baseline
+     * settled at 1.8 times the noise floor; at 1e4 the modal block's weight is
+     * 1e-4 of the FRF block's (the modes only steer the pairing) and it
+     * reaches 1.05 */
+    p.calib.frf_share = 1e4;
     return p;
 }
 
@@ -503,7 +511,7 @@ ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_
     w->in = in;
     w->cp = w->p.calib;
     w->cp.lsq.progress = NULL; /* one line per model instead of one per start */
-    ema_status st = diag_make_split(in, &w->p.calib, &w->s, err);
+    ema_status st = fit_heldout_make(in, w->p.calib.coh_max, &w->s, err);
     if (st == EMA_OK) {
         say(&w->p, "diagnose: %d points held out (last accepted repeat), noise floor %.4g",
             w->s.ntest, w->s.F);
@@ -524,7 +532,7 @@ ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_
     diag_free_run(&w->base);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         diag_free_run(&w->cand[ci]);
-    diag_free_split(&w->s);
+    fit_heldout_free(&w->s);
     free(w);
     if (st != EMA_OK)
         diag_result_free(r);

@@ -1,5 +1,5 @@
-/* diag_cand.c - the diagnosis's models: the held-out split, fitting and
- * scoring one model, and the candidates as independent units (build,
+/* diag_cand.c - the diagnosis's models: fitting and scoring one model (on
+ * the held-out split of fit_heldout.h), and the candidates as independent units (build,
  * start at the calibrated baseline, fit, score), with the maps between a
  * candidate's parameters and the baseline's.
  */
@@ -16,60 +16,6 @@ void diag_free_run(model_run *mr)
     mdl_free(mr->m);
     free(mr->e_pt), free(mr->e_line);
     memset(mr, 0, sizeof *mr);
-}
-
-void diag_free_split(diag_split *s)
-{
-    free(s->Htrain), free(s->Htest), free(s->test_ok), free(s->floor_pt), free(s->floor_line);
-}
-
-ema_status diag_make_split(const fit_inputs *in, const fit_calib_params *cp, diag_split *s,
-                           ema_error *err)
-{
-    size_t np = (size_t)in->npoint, nf = (size_t)in->nfreq, nr = (size_t)in->nrep;
-    memset(s, 0, sizeof *s);
-    s->Htrain = malloc(np * nf * sizeof *s->Htrain);
-    s->Htest = calloc(np * nf, sizeof *s->Htest);
-    s->test_ok = calloc(np, 1);
-    s->floor_pt = calloc(np, sizeof *s->floor_pt);
-    s->floor_line = calloc(np * nf, sizeof *s->floor_line);
-    if (!s->Htrain || !s->Htest || !s->test_ok || !s->floor_pt || !s->floor_line)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the held-out split");
-    double Fs = 0;
-    for (size_t o = 0; o < np; o++) {
-        int last = -1, n = 0;
-        for (size_t r = 0; r < nr; r++)
-            if (in->rep_ok[o * nr + r])
-                last = (int)r, n++;
-        if (n < 2) {
-            memcpy(s->Htrain + o * nf, in->H + o * nf, nf * sizeof *s->Htrain);
-            continue;
-        }
-        s->test_ok[o] = 1;
-        s->ntest++;
-        int ntr = n - 1;
-        double sw = 0, se = 0;
-        for (size_t k = 0; k < nf; k++) {
-            double complex sum = 0;
-            for (size_t r = 0; r < nr; r++)
-                if (in->rep_ok[o * nr + r] && (int)r != last)
-                    sum += in->Hrep[(o * nr + r) * nf + k];
-            s->Htrain[o * nf + k] = sum / ntr;
-            s->Htest[o * nf + k] = in->Hrep[(o * nr + (size_t)last) * nf + k];
-            double w = fit_coherence_weight(in->coh[o * nf + k], cp->coh_max);
-            double e = w * fit_log_misfit2(s->Htrain[o * nf + k], s->Htest[o * nf + k]) * ntr /
-                       (ntr + 1.0);
-            s->floor_line[o * nf + k] = e;
-            se += e, sw += w;
-        }
-        s->floor_pt[o] = sw > 0 ? se / sw : 0;
-        Fs += s->floor_pt[o];
-    }
-    if (s->ntest == 0)
-        return ema_error_set(err, EMA_EDATA, NULL, 0,
-                             "no point has two accepted repeats: nothing to hold out");
-    s->F = Fs / s->ntest;
-    return EMA_OK;
 }
 
 void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, const fit_data *d,
@@ -89,8 +35,8 @@ void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, co
         return;
     mr->E_train = mr->r->frf_err;
     double tot;
-    if ((mr->st = fit_calib_frf_error(mr->c, s->Htest, in->coh, NULL, mr->e_pt, mr->e_line, &tot,
-                                      err)) != EMA_OK)
+    if ((mr->st = fit_calib_frf_error(mr->c, s->Htest, s->coh_test, NULL, mr->e_pt,
+                                      mr->e_line, &tot, err)) != EMA_OK)
         return;
     double sum = 0;
     for (size_t o = 0; o < np; o++)

@@ -10,6 +10,7 @@
 #define EMA_DIAG_IMPL_H
 
 #include "diag.h"
+#include "fit_heldout.h"
 
 /* One fitted model and its held-out figures. */
 typedef struct {
@@ -31,21 +32,10 @@ typedef struct {
     int projected; /* 1 once the baseline was refitted from this candidate */
 } model_run;
 
-/* The held-out split and the noise floor. */
-typedef struct {
-    double complex *Htrain, *Htest; /* [npoint][nfreq] */
-    unsigned char *test_ok;         /* [npoint] */
-    double *floor_pt;               /* [npoint] */
-    double *floor_line;             /* [npoint][nfreq] */
-    int ntest;
-    double F;
-} diag_split;
-
-/* The split of in: the last accepted repeat of each point with two or more
- * is its test repeat; the mean of the others trains. */
-ema_status diag_make_split(const fit_inputs *in, const fit_calib_params *cp, diag_split *s,
-                           ema_error *err);
-void diag_free_split(diag_split *s);
+/* The held-out split and the noise floor (fit_heldout.h: the last accepted
+ * repeat of each point with two or more is its test repeat, the mean of
+ * the others trains; the weights come from the training repeats). */
+typedef fit_heldout diag_split;
 
 void diag_free_run(model_run *mr);
 

@@ -35,8 +35,9 @@ typedef struct {
     int ntest;
     const int *row;        /* [np][nf] fit row of the real part, -1 unused */
     const int *trow;       /* [np][nf] test row of the real part, -1 unused */
-    const double *w;       /* [np][nf] line weights */
-    const double *W;       /* [np] their sums */
+    const double *w;       /* [np][nf] line weights of the fits (the training data's) */
+    const double *wt;      /* [np][nf] line weights of the held-out error (fit_heldout.h) */
+    const double *Wt;      /* [np] their sums */
     const int *ntr;        /* [np] training repeats */
     const int *ndev;       /* [np] deviations available (0: Gaussian) */
     const double complex *dev; /* [np][nr][nf] */
@@ -89,7 +90,7 @@ static void wild_draw(void *user, void *rng, double *z_fit, double *z_test)
                 z_fit[wn->row[i] + 1] = wn->wH * sw * cimag(acc[k]);
             }
             if (wn->trow[i] >= 0) {
-                double sc = sw / sqrt(wn->W[o] * wn->ntest);
+                double sc = sqrt(wn->wt[i] / (wn->Wt[o] * wn->ntest));
                 z_test[wn->trow[i]] = sc * creal(d[k]);
                 z_test[wn->trow[i] + 1] = sc * cimag(d[k]);
             }
@@ -110,7 +111,8 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
     if (nf > 4096)
         return ema_error_set(err, EMA_ERANGE, NULL, 0, "null distribution: %zu lines, at most 4096",
                              nf);
-    double *W = calloc(np, sizeof *W), *w = calloc(np * nf, sizeof *w);
+    double *w = calloc(np * nf, sizeof *w);
+    double *Wt = calloc(np, sizeof *Wt), *wt = calloc(np * nf, sizeof *wt);
     int *ntr = calloc(np, sizeof *ntr), *ndev = calloc(np, sizeof *ndev);
     int *row = malloc(np * nf * sizeof *row), *trowp = malloc(np * nf * sizeof *trowp);
     double complex *dev = calloc(np * (nr ? nr : 1) * nf, sizeof *dev);
@@ -122,7 +124,7 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
     diag_null_candidate nc[DIAG_NCANDIDATES];
     int idx[DIAG_NCANDIDATES], ncand = 0;
     ema_status st = EMA_OK;
-    if (!W || !w || !ntr || !ndev || !row || !trowp || !dev || !sd_fit || !trow || !tscale || !tsd ||
+    if (!w || !Wt || !wt || !ntr || !ndev || !row || !trowp || !dev || !sd_fit || !trow || !tscale || !tsd ||
         !gains) {
         st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
         goto out;
@@ -136,11 +138,12 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
         ntr[o] = s->test_ok[o] ? n - 1 : (n > 0 ? n : 1);
         for (size_t k = 0; k < nf; k++) {
             w[o * nf + k] = fit_coherence_weight(in->coh[o * nf + k], p->calib.coh_max);
-            W[o] += w[o * nf + k];
-            lines += w[o * nf + k] > 0;
+            wt[o * nf + k] = fit_coherence_weight(s->coh_test[o * nf + k], p->calib.coh_max);
+            Wt[o] += wt[o * nf + k];
+            lines += wt[o * nf + k] > 0;
         }
         if (s->test_ok[o] && lines > 0)
-            vs += s->floor_pt[o] * W[o] / lines, nv++;
+            vs += s->floor_pt[o] * Wt[o] / lines, nv++;
         if (n < 2)
             continue;
         /* centred log deviations of the accepted repeats */
@@ -171,12 +174,12 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
                 continue;
             }
             sd_fit[row[i]] = sd_fit[row[i] + 1] = 1; /* marks the rows with noise */
-            if (!s->test_ok[o] || !(W[o] > 0))
+            if (!s->test_ok[o] || !(Wt[o] > 0) || !(wt[i] > 0))
                 continue;
             trowp[i] = nt;
             for (int part = 0; part < 2; part++) {
                 trow[nt] = row[i] + part;
-                tscale[nt] = 1 / (wH * sqrt(W[o] * s->ntest));
+                tscale[nt] = sqrt(wt[i] / w[i]) / (wH * sqrt(Wt[o] * s->ntest));
                 nt++;
             }
         }
@@ -188,7 +191,7 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
         nc[ncand] = (diag_null_candidate){pc, Jc, pc - pb};
         idx[ncand++] = ci;
     }
-    wild_noise wn = {np, nf, nr, wH, s->ntest, row, trowp, w, W, ntr, ndev, dev,
+    wild_noise wn = {np, nf, nr, wH, s->ntest, row, trowp, w, wt, Wt, ntr, ndev, dev,
                      nv ? vs / nv : 0};
     diag_null_problem pr = {nres, pb, Jb, sd_fit, nt, trow, tscale, tsd, wild_draw, &wn};
     if ((st = diag_null_gains(&pr, ncand, nc, nrep, p->null_seed, gains, err)) != EMA_OK)
@@ -204,7 +207,7 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
         mr->null_mean = mean;
     }
 out:
-    free(W), free(w), free(ntr), free(ndev), free(row), free(trowp), free(dev), free(sd_fit);
+    free(w), free(Wt), free(wt), free(ntr), free(ndev), free(row), free(trowp), free(dev), free(sd_fit);
     free(trow), free(tscale), free(tsd), free(gains);
     return st;
 }

@@ -84,14 +84,26 @@ static ema_status take_modes(const char *path, const idf_modes_file *m, fit_inpu
     in->shape = calloc((size_t)in->nmode * (size_t)in->npoint + 1, sizeof *in->shape);
     if (!in->shape)
         return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    /* the shape's points in frf.uff order; a point without a usable FRF is
-     * left out, one frf.uff has and the shape lacks gets 0 */
+    /* the shape's points in frf.uff order.  identify writes the shapes from
+     * frf.uff, so the two lists are the same; any other list means the files
+     * do not belong together, and a fit of them would be silently wrong */
     int *at = malloc(((size_t)r->no + 1) * sizeof *at);
     if (!at)
         return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    for (int q = 0; q < r->no; q++)
-        at[q] = find_point(in, m->point[q]);
     ema_status st = EMA_OK;
+    for (int q = 0; q < r->no && !st; q++)
+        if ((at[q] = find_point(in, m->point[q])) < 0)
+            st = ema_error_set(err, EMA_EFORMAT, path, 0,
+                               "modes[].shape names point %s, which frf.uff lacks", m->point[q]);
+    for (int o = 0; o < in->npoint && !st; o++) {
+        int q = 0;
+        while (q < r->no && at[q] != o)
+            q++;
+        if (q == r->no)
+            st = ema_error_set(err, EMA_EMISSING, path, 0,
+                               "modes[].shape lacks point %s, which frf.uff holds",
+                               in->points[o].name);
+    }
     for (int i = 0; i < in->nmode && st == EMA_OK; i++) {
         const idf_mode *md = &r->modes[i];
         in->f_hz[i] = md->freq_hz;

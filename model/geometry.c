@@ -48,8 +48,10 @@ int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row)
     if (!strcmp(pt->part, "leg")) {
         char letter[2] = {pt->name[0], '\0'};
         int leg = mdl_leg_index(letter), num = pt->name[1] - '0';
-        if (leg < 0 || num < 1 || num > 5 || pt->name[2] != '\0')
+        if (leg < 0 || num < 1 || num > 9 || pt->name[2] != '\0')
             return -1;
+        if (num > 5)
+            num = 5;
         for (int i = 0; i < m->d.nmass; i++) {
             const mdl_mass *ms = &m->d.mass[i];
             if (strcmp(ms->leg, mdl_leg_names[leg]) || num < ms->pt_lo || num > ms->pt_hi)

@@ -274,7 +274,7 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
             free(np);
             free(t);
             return found < 0 ? ema_error_set(err, EMA_EARG, NULL, 0,
-                                             "point %s: a leg point is named A1..H5", pt->name)
+                                             "point %s: a leg point is named A1..H9", pt->name)
                              : ema_error_set(err, EMA_EARG, NULL, 0,
                                              "point %s: part '%s' is not leg, cephalothorax or "
                                              "abdomen",

@@ -86,7 +86,8 @@ void mdl_conn_geometry(mdl_model *m, int ic);
 
 /* Row [n] of the point map for point pt (zeroed first).  Returns 1 when a
  * body or leg mass of the model carries the point, 0 when none does, -1
- * when a leg point is not named A1..H5. */
+ * when a leg point is not named A1..H9 (points beyond 5, a lab's extra
+ * proximal ones, sit on the leg's most proximal mass, as point 5 does). */
 int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
 
 /* Connector law at angular frequency w > 0 from the model's values. */

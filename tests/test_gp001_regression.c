@@ -14,15 +14,13 @@
  * identified f and zeta moved with the maximum-likelihood refinement of
  * identify (issue 12): modes 1-2 from 30.13/0.416 and 36.98/0.162 to
  * 31.84/0.225 and 37.73/0.176 (Table 2: 31.75/0.227, 37.65/0.175); the
- * model-side figures stayed within their tolerances.
- *
- * Moved deliberately by the physical bounds (issue 11 item 2, the fit no
- * longer held inside a decade around the tuned defaults) and the null-
- * distribution decision rule (item 4): Table 2 damping errors of modes 1-4
- * from -0.173/-0.178/0.079/0.061 to -0.053/-0.032/-0.004/-0.073 (mean
- * |dz| 0.147 -> 0.082), FRF error 0.144 -> 0.124; diagnosis still
- * body-split (p 0.001), gain 0.696 -> 0.654, explained 0.725 -> 0.687,
- * baseline 24.7 -> 20.8 x noise.
+ * model-side figures stayed within their tolerances.  The diagnosis
+ * figures moved deliberately with the held-out weights (training repeats'
+ * coherence) and the FRF-dominated diagnosis fits (frf_share 1e4): gain
+ * 0.696 -> 0.656, excess explained 0.725 -> 0.706, baseline 24.7 -> 14.1
+ * times the (no longer biased) noise floor, z 2.1, still body-split.
+ * Then by the physical bounds and the null-distribution rule (issue 11): see
+ * the figures below (commit message of the merge with truth).
  */
 #include <jansson.h>
 #include <math.h>
@@ -65,8 +63,8 @@ static const double expect_mean_mac = 0.977, tol_mean_mac = 0.02;
 static const double expect_frf_error = 0.1236, tol_frf_error = 0.03;
 static const char *const expect_cause = "body-split";
 static const double expect_gain = 0.654, tol_gain = 0.10;       /* held-out FRF error reduction */
-static const double expect_explained = 0.687, tol_explained = 0.10;
-static const double expect_excess_ratio = 20.8, tol_excess_ratio = 5; /* baseline / noise */
+static const double expect_explained = 0.704, tol_explained = 0.10;
+static const double expect_excess_ratio = 14.1, tol_excess_ratio = 3; /* baseline / noise */
 
 static double num(json_t *o, const char *key)
 {
