@@ -458,14 +458,32 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     return EMA_OK;
 }
 
+/* 1 when a parameter of the candidate's extension (a role the baseline
+ * b lacks) ended on a material bound.  A material bound on a parameter it
+ * shares with the baseline (the roll inertia, say) is a shortcoming of
+ * the shared part of the model, reported in the candidate's calibration
+ * but no evidence against the extension. */
+static int extension_on_bound(const model_run *mr, const mdl_model *b)
+{
+    const fit_calib_result *r = mr->r;
+    for (int k = 0; k < r->nfree; k++) {
+        if (!r->bound_material[k])
+            continue;
+        const mdl_param *pi = mdl_param_info(mr->m, r->free_index[k]);
+        if (mdl_param_find_role(b, &pi->role) < 0)
+            return 1;
+    }
+    return 0;
+}
+
 /* The decision and the located failures, once every model is fitted. */
 static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
 {
     double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
     int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
-        /* a candidate whose calibration ended on a bound is no explanation */
-        okc[ci] = w->cand[ci].st == EMA_OK && w->cand[ci].r->n_on_bound == 0;
+        /* a candidate whose own extension ended on a bound is no explanation */
+        okc[ci] = w->cand[ci].st == EMA_OK && !extension_on_bound(&w->cand[ci], w->base.m);
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
     }
