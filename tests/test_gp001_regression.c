@@ -19,8 +19,12 @@
  * coherence) and the FRF-dominated diagnosis fits (frf_share 1e4): gain
  * 0.696 -> 0.656, excess explained 0.725 -> 0.706, baseline 24.7 -> 14.1
  * times the (no longer biased) noise floor, z 2.1, still body-split.
- * Then by the physical bounds and the null-distribution rule (issue 11): see
- * the figures below (commit message of the merge with truth).
+ * Then moved deliberately by the physical bounds (issue 11 item 2: the fit
+ * is no longer held to a decade around the tuned defaults) and the
+ * null-distribution rule (item 4): Table 2 damping errors of modes 1-4
+ * from -0.173/-0.178/0.079/0.061 to -0.053/-0.032/-0.004/-0.073 (mean
+ * |dz| 0.147 -> 0.082), FRF error 0.144 -> 0.124; the diagnosis stays
+ * body-split at p 0.001, gain 0.654, explained 0.704, 14.0 x noise.
  */
 #include <jansson.h>
 #include <math.h>
