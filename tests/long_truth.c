@@ -1,4 +1,4 @@
-/* test_truth.c - the diagnosis on sessions it did not make: `ema run` on
+/* long_truth.c - the diagnosis on sessions it did not make: `ema run` on
  * sessions of the independent truth (tests/truth/: its own equations of
  * motion, geometry, damping laws and recording chain; nothing shared with
  * model/, synth/ or the candidates), as a user runs it.  Every cause at two
@@ -9,8 +9,8 @@
  *
  * The seeds (301-314) are the check set of docs/diagnosis.md: neither
  * development seeds nor held-out ones.  Until the diagnosis holds on them
- * this program runs only under EMA_LONG=1 (make check-long) and says
- * skipped otherwise. */
+ * this program is a long_* one (make check-long): make check does not run it,
+ * and says so. */
 #define _XOPEN_SOURCE 700
 #include <stdio.h>
 #include <stdlib.h>
@@ -48,12 +48,7 @@ static const tcase cases[] = {
 int main(int argc, char **argv)
 {
     (void)argc;
-    th_seed("test_truth", 301);
-    if (!th_long("test_truth")) {
-        TH_SKIP("test_truth: the diagnosis does not yet hold on the independent truth; runs "
-                "under EMA_LONG=1");
-        return th_done();
-    }
+    th_seed("long_truth", 301);
     const char *gen = truth_gen_bin(argv[0]);
     char tmp[4096];
     if (tmpdir_make("ema_truth", tmp, sizeof tmp)) {
@@ -82,7 +77,7 @@ int main(int argc, char **argv)
         CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s", c->cause, args,
               r.cause, c->want);
     }
-    printf("# test_truth: %d of %d sessions got the right word\n", right, n);
+    printf("# long_truth: %d of %d sessions got the right word\n", right, n);
     tmpdir_remove(tmp);
     return th_done();
 }

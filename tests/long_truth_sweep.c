@@ -1,4 +1,4 @@
-/* test_truth_sweep.c - the held-out sweep of the diagnosis on the
+/* long_truth_sweep.c - the held-out sweep of the diagnosis on the
  * independent truth (make check-long): every listed cause over a range of
  * sizes, none at 20 seeds (geometry from the seed), and six effects on no
  * candidate list (three legs off the plate, three masses stuck to one side
@@ -173,12 +173,8 @@ static void report(void)
 int main(int argc, char **argv)
 {
     (void)argc;
-    th_seed("test_truth_sweep", 7000);
+    th_seed("long_truth_sweep", 7000);
     const char *set = getenv("EMA_TRUTH_SET");
-    if (!th_long("test_truth_sweep")) {
-        TH_SKIP("test_truth_sweep: a long sweep; runs under EMA_LONG=1");
-        return th_done();
-    }
     int dev = set && !strcmp(set, "dev");
     design(dev ? 0 : 7000);
     printf("# %s set: %d sessions\n", dev ? "development" : "held-out", ncase);
