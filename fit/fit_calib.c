@@ -21,44 +21,13 @@
  * the Fisher information would be singular by construction.
  */
 #include "fit_calib.h"
+#include "fit_calib_impl.h"
 
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-struct fit_calib {
-    mdl_model *m;
-    const fit_data *d;
-    fit_calib_params cp;
-    int ndof, nparam, nuse;
-    double *values;              /* [nparam] all parameter values */
-    int nfree, free_index[FIT_MAX_PARAMS], islog[FIT_MAX_PARAMS];
-    double lo[FIT_MAX_PARAMS], hi[FIT_MAX_PARAMS], p[FIT_MAX_PARAMS];
-    mdl_mode *modes;             /* [ndof] */
-    double complex *shape_pt;    /* [ndof][npoint] */
-    double complex *Hm;          /* [npoint][nfreq] */
-    double *wline;               /* [npoint][nfreq] sqrt of the line weights, 0 unused */
-    double complex *ihx;         /* [npoint][nfreq] 1 / H measured, 0 where H is 0 */
-    int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
-    double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
-    double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
-    double complex *dH;          /* [nparam][npoint][nfreq] and of the transmissibilities */
-    double complex *dres;        /* [npoint] shape residual derivative scratch */
-    double complex *sres;        /* [npoint] shape residual scratch */
-    int nres, nmodal;
-    int assign[FIT_MAX_MODES];     /* model mode paired with each identified mode, at pairing */
-    double complex *ref_shape;     /* [nmode][npoint] that model mode's shape at pairing */
-    double ref_f[FIT_MAX_MODES];   /* and its frequency */
-    int track[FIT_MAX_MODES];      /* the current model mode that continues assign[i] */
-    double frf_weight;
-    fit_calib_result res;
-    mdl_input input;
-    double *J;                     /* [nres][nfree] at the last optimum, in ln p (p for a
-                                      linear parameter); NULL before the first run */
-    int paired;                    /* assign[] and the frozen shapes are set */
-};
 
 fit_calib_params fit_calib_default_params(void)
 {
@@ -80,12 +49,7 @@ fit_calib_params fit_calib_default_params(void)
     return p;
 }
 
-static void say(const fit_calib *c, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-static void say(const fit_calib *c, const char *fmt, ...)
+void fit_calib_say(const fit_calib *c, const char *fmt, ...)
 {
     if (!c->cp.lsq.progress)
         return;
@@ -388,7 +352,7 @@ static void residuals(fit_calib *c, int nm, double *r, double *blocks)
 }
 
 /* fit_lsq_fn over the free parameters. */
-static ema_status lsq_residual(const double *p, double *r, void *ctx, ema_error *err)
+ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_error *err)
 {
     fit_calib *c = ctx;
     for (int j = 0; j < c->nfree; j++)
@@ -472,7 +436,7 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
 }
 
 /* fit_lsq_jac_fn over the free parameters. */
-static ema_status lsq_jacobian(const double *p, double *r, double *J, void *ctx, ema_error *err)
+ema_status fit_calib_lsq_jacobian(const double *p, double *r, double *J, void *ctx, ema_error *err)
 {
     fit_calib *c = ctx;
     for (int j = 0; j < c->nfree; j++)
@@ -484,7 +448,7 @@ static ema_status lsq_jacobian(const double *p, double *r, double *J, void *ctx,
 }
 
 /* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
-static void to_log_columns(int nres, int n, const int *is_log, const double *p, double *J)
+void fit_calib_log_columns(int nres, int n, const int *is_log, const double *p, double *J)
 {
     for (int j = 0; j < n; j++)
         if (is_log[j])
@@ -494,7 +458,7 @@ static void to_log_columns(int nres, int n, const int *is_log, const double *p, 
 
 /* fit_lsq_clone_fn: a calibration of a copy of the model with the same
  * data, settings, free parameters and frozen pairing, for one thread. */
-static void *calib_clone(void *ctx, ema_error *err)
+void *fit_calib_clone(void *ctx, ema_error *err)
 {
     const fit_calib *c = ctx;
     mdl_model *m = NULL;
@@ -520,7 +484,7 @@ static void *calib_clone(void *ctx, ema_error *err)
     return k;
 }
 
-static void calib_unclone(void *copy)
+void fit_calib_unclone(void *copy)
 {
     fit_calib *k = copy;
     mdl_model *m = k->m;
@@ -567,7 +531,7 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
     if (c->cp.exact_jacobian) {
         st = exact_jacobian(c, n, c->all_index, r, J, err);
         if (st == EMA_OK)
-            to_log_columns(c->nres, n, islog, c->values, J);
+            fit_calib_log_columns(c->nres, n, islog, c->values, J);
     } else {
         st = fit_lsq_jacobian_log(n, c->nres, all_residual, &ac, c->values, islog, J, r, err);
     }
@@ -607,123 +571,6 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
     mdl_params_set(c->m, c->values, NULL);
     free(J), free(r);
     return st;
-}
-
-/* A parameter closer to a bound than this fraction of its box (in ln p for
- * a log-scale one) has ended on it: the tanh mapping approaches a bound
- * only asymptotically, so an optimum beyond the box stops just inside. */
-static const double BOUND_EDGE = 1e-3;
-
-/* chi^2 with one degree of freedom at 95 %: releasing a bound is worth it
- * when it would lower the cost by more than this many residual variances */
-static const double BOUND_CHI2 = 3.84;
-
-/* Mark the free parameters at c->p that sit on a bound (side: -1 lower,
- * +1 upper, 0 inside; neutral: 1 where bound_ok allows it, may be NULL).
- * Returns how many of the others are MATERIAL: with J [nres][nfree] and r
- * [nres] at c->p, the cost would fall by more than BOUND_CHI2 residual
- * variances s^2 = |r|^2 / (n - p) if that one parameter were let through
- * its bound (one Gauss-Newton step, (J_j . r)^2 / |J_j|^2, with the
- * gradient pointing out of the box).  A bound the data do not push against
- * (a weakly identified roll inertia, say) is no failure.  Without J every
- * bound reached counts. */
-static int mark_bounds(const fit_calib *c, const double *J, const double *r, signed char *side,
-                       unsigned char *neutral, unsigned char *material)
-{
-    int bad = 0, n = c->nres, np = c->nfree;
-    double rr = 0;
-    if (J)
-        for (int i = 0; i < n; i++)
-            rr += r[i] * r[i];
-    double s2 = n > np ? rr / (n - np) : rr;
-    for (int k = 0; k < np; k++) {
-        double v = c->p[k], lo = c->lo[k], hi = c->hi[k];
-        double t = c->islog[k] ? (log(v) - log(lo)) / (log(hi) - log(lo)) : (v - lo) / (hi - lo);
-        side[k] = t < BOUND_EDGE ? -1 : t > 1 - BOUND_EDGE ? 1 : 0;
-        const mdl_param *pi = mdl_param_info(c->m, c->free_index[k]);
-        int ok = side[k] && c->cp.bound_ok && c->cp.bound_ok(pi, side[k] > 0);
-        if (neutral)
-            neutral[k] = (unsigned char)ok;
-        if (material)
-            material[k] = 0;
-        if (!side[k] || ok)
-            continue;
-        if (J) {
-            double g = 0, jj = 0;
-            for (int i = 0; i < n; i++)
-                g += J[(size_t)i * np + k] * r[i], jj += J[(size_t)i * np + k] * J[(size_t)i * np + k];
-            /* d cost / d p_k = 2 g: outward means g > 0 on the lower bound */
-            int outward = side[k] < 0 ? g > 0 : g < 0;
-            if (!(outward && jj > 0 && g * g / jj > BOUND_CHI2 * s2))
-                continue;
-        }
-        if (material)
-            material[k] = 1;
-        bad++;
-    }
-    return bad;
-}
-
-/* J [nres][nfree] and r [nres] at c->p; the model is left at c->p. */
-static ema_status jacobian_at_optimum(fit_calib *c, double *J, double *r, ema_error *err)
-{
-    ema_status st;
-    if (c->cp.exact_jacobian) {
-        st = lsq_jacobian(c->p, r, J, c, err);
-        if (st == EMA_OK)
-            to_log_columns(c->nres, c->nfree, c->islog, c->p, J);
-    } else {
-        st = fit_lsq_jacobian_log(c->nfree, c->nres, lsq_residual, c, c->p, c->islog, J, r,
-                                  err);
-    }
-    /* back to the optimum itself: the Jacobian left the model at a perturbed point */
-    for (int j = 0; j < c->nfree; j++)
-        c->values[c->free_index[j]] = c->p[j];
-    ema_status st2 = mdl_params_set(c->m, c->values, st == EMA_OK ? err : NULL);
-    return st != EMA_OK ? st : st2;
-}
-
-/* The fit ended on a bound: search again from starts spread a decade
- * around it (other basins), keep the result if it costs less or costs
- * the same off the bounds. */
-static ema_status retry_off_bounds(fit_calib *c, ema_error *err)
-{
-    fit_lsq_params rp = c->cp.lsq;
-    rp.n_starts = c->cp.bound_retry_starts;
-    rp.n_polish = rp.n_starts > 2 ? 2 : 0;
-    rp.start_spread = 10;
-    fit_lsq *w = NULL;
-    ema_status st = fit_lsq_create(c->nfree, c->nres, &rp, &w, err);
-    if (st != EMA_OK)
-        return st;
-    if (c->cp.exact_jacobian)
-        fit_lsq_set_jacobian(w, lsq_jacobian);
-    fit_lsq_set_parallel(w, calib_clone, calib_unclone);
-    double pnew[FIT_MAX_PARAMS], pold[FIT_MAX_PARAMS];
-    memcpy(pold, c->p, (size_t)c->nfree * sizeof *pold);
-    signed char side[FIT_MAX_PARAMS];
-    int bad_old = mark_bounds(c, NULL, NULL, side, NULL, NULL);
-    fit_lsq_result res;
-    st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pnew, &res, err);
-    fit_lsq_free(w);
-    if (st != EMA_OK)
-        return st;
-    c->res.n_evals += res.n_evals;
-    c->res.n_jac += res.n_jac;
-    memcpy(c->p, pnew, (size_t)c->nfree * sizeof *pnew);
-    int bad_new = mark_bounds(c, NULL, NULL, side, NULL, NULL);
-    double old_cost = c->res.lsq.cost;
-    if (res.cost < old_cost * (1 - 1e-6) || (res.cost <= old_cost * (1 + 1e-3) && bad_new < bad_old)) {
-        say(c, "bound retry: cost %.6g (was %.6g), %d parameters on a bound (were %d)", res.cost,
-            old_cost, bad_new, bad_old);
-        c->res.lsq = res;
-    } else {
-        say(c, "bound retry: no better optimum (cost %.6g against %.6g)", res.cost, old_cost);
-        memcpy(c->p, pold, (size_t)c->nfree * sizeof *pold);
-    }
-    for (int j = 0; j < c->nfree; j++)
-        c->values[c->free_index[j]] = c->p[j];
-    return mdl_params_set(c->m, c->values, err);
 }
 
 static int same_assign(const int *a, const int *b, int n)
@@ -800,6 +647,43 @@ ema_status fit_calib_frf_error(fit_calib *c, const double complex *Hx, const dou
     return EMA_OK;
 }
 
+/* An LM workspace with settings lp over the free parameters, with the exact
+ * Jacobian when asked for and a calibration copy per thread. */
+static ema_status new_solver(fit_calib *c, const fit_lsq_params *lp, fit_lsq **w,
+                             ema_error *err)
+{
+    ema_status st = fit_lsq_create(c->nfree, c->nres, lp, w, err);
+    if (st != EMA_OK)
+        return st;
+    if (c->cp.exact_jacobian)
+        fit_lsq_set_jacobian(*w, fit_calib_lsq_jacobian);
+    fit_lsq_set_parallel(*w, fit_calib_clone, fit_calib_unclone);
+    return EMA_OK;
+}
+
+/* The cost and its blocks at the optimum (nm model modes evaluated), and
+ * the identifiability from J [nres][nfree] and r [nres] (overwritten). A
+ * singular fit does not fail the run: it is reported in the result. */
+static void costs_and_identifiability(fit_calib *c, int nm, const double *J, double *r)
+{
+    double blocks[5];
+    residuals(c, nm, r, blocks);
+    c->res.cost_freq = blocks[0];
+    c->res.cost_damp = blocks[1];
+    c->res.cost_shape = blocks[2];
+    c->res.cost_frf = blocks[3];
+    c->res.cost_mass = blocks[4];
+    c->res.cost = blocks[0] + blocks[1] + blocks[2] + blocks[3] + blocks[4];
+    const char *names[FIT_MAX_PARAMS];
+    for (int j = 0; j < c->nfree; j++)
+        names[j] = mdl_param_info(c->m, c->free_index[j])->name;
+    ema_error ierr;
+    ema_error_clear(&ierr);
+    c->res.ident_status = fit_ident_compute(&c->cp.ident, c->nfree, c->nres, J, r, names,
+                                            &c->res.ident, &ierr);
+    snprintf(c->res.ident_message, sizeof c->res.ident_message, "%s", ierr.message);
+}
+
 ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_error *err)
 {
     const fit_data *d = c->d;
@@ -818,14 +702,11 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     }
     if (st != EMA_OK)
         return st;
-    say(c, "fitting %d of %d parameters (%d held: the data do not see them), %d residuals",
+    fit_calib_say(c, "fitting %d of %d parameters (%d held: the data do not see them), %d residuals",
         c->nfree, c->nparam, c->res.nfixed_insensitive, c->nres);
     fit_lsq *w = NULL;
-    if ((st = fit_lsq_create(c->nfree, c->nres, &c->cp.lsq, &w, err)) != EMA_OK)
+    if ((st = new_solver(c, &c->cp.lsq, &w, err)) != EMA_OK)
         return st;
-    if (c->cp.exact_jacobian)
-        fit_lsq_set_jacobian(w, lsq_jacobian);
-    fit_lsq_set_parallel(w, calib_clone, calib_unclone);
     double pbest[FIT_MAX_PARAMS];
     int round = 0;
     for (; round < (c->cp.pair_rounds > 0 ? c->cp.pair_rounds : 1); round++) {
@@ -834,13 +715,10 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
             fit_lsq_free(w);
             fit_lsq_params one = c->cp.lsq;
             one.n_starts = 1;
-            if ((st = fit_lsq_create(c->nfree, c->nres, &one, &w, err)) != EMA_OK)
+            if ((st = new_solver(c, &one, &w, err)) != EMA_OK)
                 return st;
-            if (c->cp.exact_jacobian)
-                fit_lsq_set_jacobian(w, lsq_jacobian);
-            fit_lsq_set_parallel(w, calib_clone, calib_unclone);
         }
-        st = fit_lsq_run(w, lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
+        st = fit_lsq_run(w, fit_calib_lsq_residual, c, c->p, c->lo, c->hi, c->islog, pbest, &c->res.lsq,
                          err);
         if (st != EMA_OK)
             break;
@@ -858,7 +736,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         if ((st = pair_now(c, nm, a, mac, NULL, err)) != EMA_OK)
             break;
         int same = same_assign(a, c->assign, d->nmode);
-        say(c, "pairing round %d: cost %.6g, pairing %s", round + 1, c->res.lsq.cost,
+        fit_calib_say(c, "pairing round %d: cost %.6g, pairing %s", round + 1, c->res.lsq.cost,
             same ? "unchanged" : "changed");
         memcpy(c->assign, a, sizeof a);
         freeze_pairing(c);
@@ -882,36 +760,20 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         free(r);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the Jacobian");
     }
-    st = jacobian_at_optimum(c, J, r, err);
+    st = fit_calib_jacobian_at_optimum(c, J, r, err);
     if (st == EMA_OK && c->cp.bound_retry_starts > 0 &&
-        mark_bounds(c, J, r, c->res.on_bound, NULL, NULL) > 0) {
+        fit_calib_mark_bounds(c, J, r, c->res.on_bound, NULL, NULL) > 0) {
         c->res.bound_retried = 1;
-        if ((st = retry_off_bounds(c, err)) == EMA_OK)
-            st = jacobian_at_optimum(c, J, r, err);
+        if ((st = fit_calib_retry_off_bounds(c, err)) == EMA_OK)
+            st = fit_calib_jacobian_at_optimum(c, J, r, err);
     }
     if (st == EMA_OK)
-        c->res.n_on_bound = mark_bounds(c, J, r, c->res.on_bound, c->res.bound_neutral,
+        c->res.n_on_bound = fit_calib_mark_bounds(c, J, r, c->res.on_bound, c->res.bound_neutral,
                                         c->res.bound_material);
     if (st == EMA_OK)
         st = evaluate(c, &nm, err);
-    if (st == EMA_OK) {
-        double blocks[5];
-        residuals(c, nm, r, blocks);
-        c->res.cost_freq = blocks[0];
-        c->res.cost_damp = blocks[1];
-        c->res.cost_shape = blocks[2];
-        c->res.cost_frf = blocks[3];
-        c->res.cost_mass = blocks[4];
-        c->res.cost = blocks[0] + blocks[1] + blocks[2] + blocks[3] + blocks[4];
-        const char *names[FIT_MAX_PARAMS];
-        for (int j = 0; j < c->nfree; j++)
-            names[j] = mdl_param_info(c->m, c->free_index[j])->name;
-        ema_error ierr;
-        ema_error_clear(&ierr);
-        c->res.ident_status = fit_ident_compute(&c->cp.ident, c->nfree, c->nres, J, r, names,
-                                                &c->res.ident, &ierr);
-        snprintf(c->res.ident_message, sizeof c->res.ident_message, "%s", ierr.message);
-    }
+    if (st == EMA_OK)
+        costs_and_identifiability(c, nm, J, r);
     free(r);
     if (st == EMA_OK)
         st = fit_calib_compare_modes(c, c->res.pair, err);
@@ -921,24 +783,6 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     if (st == EMA_OK)
         *result = &c->res;
     return st;
-}
-
-void fit_bound_report_make(const fit_calib_result *r, const mdl_model *m, fit_bound_report *b)
-{
-    memset(b, 0, sizeof *b);
-    b->failed = r->n_on_bound > 0;
-    b->retried = r->bound_retried;
-    for (int k = 0; k < r->nfree; k++) {
-        if (!r->on_bound[k])
-            continue;
-        const mdl_param *pi = mdl_param_info(m, r->free_index[k]);
-        fit_bound_entry *e = &b->p[b->n++];
-        snprintf(e->name, sizeof e->name, "%s", pi->name);
-        e->side = r->on_bound[k];
-        e->value = pi->value, e->lo = pi->lo, e->hi = pi->hi;
-        e->neutral = r->bound_neutral[k];
-        e->material = r->bound_material[k];
-    }
 }
 
 int fit_calib_nres(const fit_calib *c) { return c->nres; }

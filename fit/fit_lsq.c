@@ -482,6 +482,32 @@ static void run_phase(fit_lsq *w, const int *list, int n, int from_end)
     ema_pool_run(n, phase_task, w);
 }
 
+/* The starts: p0 itself, then Sobol points spread around it, each inside its
+ * box; list[s] = s for the first phase. */
+static void draw_starts(fit_lsq *w, const double *p0, int ns, int *list)
+{
+    double spread = log(w->pp.start_spread > 1 ? w->pp.start_spread : 1.0);
+    gsl_qrng_init(w->qrng);
+    gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
+    for (int s = 0; s < ns; s++) {
+        if (s > 0)
+            gsl_qrng_get(w->qrng, w->q);
+        for (int j = 0; j < w->npar; j++) {
+            /* linear parameters spread over the same fraction of their box as
+             * ln(spread) is of a log box decade-wise: a quarter of the box */
+            double sp = w->islog[j] ? spread : 0.25 * w->lnw[j];
+            double lp = fwd(w, j, p0[j]) + (s > 0 ? sp * (2 * w->q[j] - 1) : 0.0);
+            double plo = w->lnlo[j], phi = w->lnlo[j] + w->lnw[j];
+            lp = lp < plo ? plo : lp > phi ? phi : lp;
+            w->u_start[(size_t)s * w->npar + j] = p_to_u(w, j, back(w, j, lp), START_EDGE);
+        }
+        w->iters[s] = 0;
+        w->s_count[3 * s] = w->s_count[3 * s + 1] = w->s_count[3 * s + 2] = 0;
+        ema_error_clear(&w->serr[s]);
+        list[s] = s;
+    }
+}
+
 ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, const double *lo,
                        const double *hi, const int *is_log, double *p, fit_lsq_result *res,
                        ema_error *err)
@@ -510,27 +536,8 @@ ema_status fit_lsq_run(fit_lsq *w, fit_lsq_fn f, void *ctx, const double *p0, co
     int screening = w->pp.n_polish > 0 && w->pp.n_polish < ns && w->pp.screen_iter > 0 &&
                     w->pp.screen_iter < w->pp.max_iter;
     w->budget = screening ? w->pp.screen_iter : w->pp.max_iter;
-    double spread = log(w->pp.start_spread > 1 ? w->pp.start_spread : 1.0);
-    gsl_qrng_init(w->qrng);
-    gsl_qrng_get(w->qrng, w->q); /* the first Sobol point is the corner 0: skip it */
     int list[ns > 0 ? ns : 1];
-    for (int s = 0; s < ns; s++) {
-        if (s > 0)
-            gsl_qrng_get(w->qrng, w->q);
-        for (int j = 0; j < w->npar; j++) {
-            /* linear parameters spread over the same fraction of their box as
-             * ln(spread) is of a log box decade-wise: a quarter of the box */
-            double sp = w->islog[j] ? spread : 0.25 * w->lnw[j];
-            double lp = fwd(w, j, p0[j]) + (s > 0 ? sp * (2 * w->q[j] - 1) : 0.0);
-            double plo = w->lnlo[j], phi = w->lnlo[j] + w->lnw[j];
-            lp = lp < plo ? plo : lp > phi ? phi : lp;
-            w->u_start[(size_t)s * w->npar + j] = p_to_u(w, j, back(w, j, lp), START_EDGE);
-        }
-        w->iters[s] = 0;
-        w->s_count[3 * s] = w->s_count[3 * s + 1] = w->s_count[3 * s + 2] = 0;
-        ema_error_clear(&w->serr[s]);
-        list[s] = s;
-    }
+    draw_starts(w, p0, ns, list);
     long evals = 0, pen = 0, jac = 0;
     run_phase(w, list, ns, 0);
     for (int s = 0; s < ns; s++) {
