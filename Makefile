@@ -140,7 +140,8 @@ BUILD_UBSAN_TARGETS = build-ubsan/ema $(TEST_SRC:tests/%.c=build-ubsan/tests/%) 
 # own as strict C99.
 INTERNAL_HEADERS := $(foreach m,$(MODULES),$(wildcard $(m)/*_impl.h)) \
     common/uff_lex.h common/uff_read_58.h \
-    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h report/plot.h \
+    identify/idf_lscf.h identify/idf_lsfd.h identify/idf_select.h identify/idf_mle.h \
+    identify/idf_refine.h report/plot.h \
     report/rpt_int.h
 PUBLIC_HEADERS := $(filter-out $(INTERNAL_HEADERS),$(foreach m,$(MODULES),$(wildcard $(m)/*.h)))
 headers:

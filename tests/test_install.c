@@ -65,10 +65,10 @@ int main(void)
     CHECK(run_status(cmd) == 0, "every installed header compiles against the installed "
           "headers alone");
     snprintf(cmd, sizeof cmd,
-             "ls %s/stage/opt/ema/include/ema | grep -E '_impl\\.h$|^uff_lex\\.h$|^idf_lscf\\.h$' "
+             "ls %s/stage/opt/ema/include/ema | grep -E '_impl\\.h$|^uff_lex\\.h$|^idf_(lscf|mle|refine)\\.h$' "
              ">/dev/null",
              dir);
-    CHECK(run_status(cmd) != 0, "no internal header (*_impl.h, uff_lex.h, idf_lscf.h) installed");
+    CHECK(run_status(cmd) != 0, "no internal header (*_impl.h, uff_lex.h, idf_lscf/mle/refine.h) installed");
     snprintf(path, sizeof path, "%s/stage/opt/ema/include/ema/model.h", dir);
     char *mh = tmpdir_slurp(path);
     CHECK(mh && !strstr(mh, "jansson"), "model.h does not need jansson");
