@@ -743,6 +743,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         if (same)
             break;
     }
+    fit_lsq_free(w);
     if (st != EMA_OK)
         return st;
     c->res.rounds = round + 1 > c->cp.pair_rounds ? c->cp.pair_rounds : round + 1;
