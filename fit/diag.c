@@ -174,7 +174,7 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
     if (st != EMA_OK)
         return st;
     w->cp.lsq.n_starts = w->p.baseline_starts;
-    w->cp.bound_ok = NULL;
+    w->cp.bound_ok = fit_physical_bound_ok;
     diag_run_model(b, w->in, &w->s, &w->d, &w->cp, err);
     if (b->st != EMA_OK)
         return b->st;
@@ -242,7 +242,7 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
             return st;
         diag_project_to_baseline(alt.m, w->cand[pick].m);
         w->cp.lsq.n_starts = w->p.baseline_starts;
-        w->cp.bound_ok = NULL;
+        w->cp.bound_ok = fit_physical_bound_ok;
         diag_run_model(&alt, w->in, &w->s, &w->d, &w->cp, &aerr);
         w->cp.lsq.n_starts = w->p.candidate_starts;
         w->cp.bound_ok = diag_extension_bound_ok;

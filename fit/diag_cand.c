@@ -87,11 +87,13 @@ static int is_extension_damper(const mdl_role *r)
 /* A fractional or hysteretic term may end at 0 (absent), a pedicel or a
  * knee at its stiff end (rigid), their dampers anywhere (they do nothing
  * once the spring is rigid), a fractional order at either end of its
- * family.  Every other bound, and every bound of the baseline, is a
- * calibration failure. */
+ * family; and, as for every model, a damper at no damping
+ * (fit_physical_bound_ok).  Every other bound is a calibration failure. */
 int diag_extension_bound_ok(const mdl_param *pi, int upper)
 {
     const mdl_role *r = &pi->role;
+    if (fit_physical_bound_ok(pi, upper))
+        return 1;
     if (r->quantity == MDL_Q_FRAC_COEFF || r->quantity == MDL_Q_LOSS_FACTOR)
         return !upper;
     if (is_extension_spring(r))
@@ -191,7 +193,11 @@ void diag_project_to_baseline(mdl_model *b, const mdl_model *c)
                 one.leg = l;
                 v[side++] = value(c, one);
             }
-        if (isfinite(v[0]) && isfinite(v[1]) && v[0] > 0 && v[1] > 0)
+        /* geometric mean of a positive quantity, plain mean of a linear one
+         * (nuisance geometry, loss factors) */
+        if (isfinite(v[0]) && isfinite(v[1]) && !pi->log_scale)
+            mdl_param_set(b, j, (v[0] + v[1]) / 2, NULL);
+        else if (isfinite(v[0]) && isfinite(v[1]) && v[0] > 0 && v[1] > 0)
             mdl_param_set(b, j, sqrt(v[0] * v[1]), NULL);
     }
     for (int k = 0; k < MDL_NPAIR; k++) {

@@ -64,6 +64,11 @@ int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r, 
     return bad;
 }
 
+int fit_physical_bound_ok(const mdl_param *pi, int upper)
+{
+    return !upper && pi->role.quantity == MDL_Q_DAMPING;
+}
+
 /* J [nres][nfree] and r [nres] at c->p; the model is left at c->p. */
 ema_status fit_calib_jacobian_at_optimum(fit_calib *c, double *J, double *r, ema_error *err)
 {

@@ -41,7 +41,7 @@ fit_calib_params fit_calib_default_params(void)
                           .pair_rounds = 3,
                           .sens_min = 1e-6,
                           .bound_retry_starts = 6,
-                          .bound_ok = NULL,
+                          .bound_ok = fit_physical_bound_ok,
                           .exact_jacobian = 1};
     p.pair = fit_pair_default_params();
     p.lsq = fit_lsq_default_params();

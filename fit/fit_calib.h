@@ -58,7 +58,7 @@ typedef struct {
      * (upper = 0) or upper bound: an extension at its neutral value, say
      * (decided by pi->role).  Every other bound reached is reported as a
      * calibration failure. */
-    int (*bound_ok)(const mdl_param *pi, int upper);
+    int (*bound_ok)(const mdl_param *pi, int upper);   /* (fit_physical_bound_ok) */
     int exact_jacobian;     /* 1: Jacobians from the model's exact derivatives (default);
                                0: central / forward differences of the residuals */
     fit_pair_params pair;
@@ -67,6 +67,13 @@ typedef struct {
 } fit_calib_params;
 
 fit_calib_params fit_calib_default_params(void);
+
+/* The bounds that are physics rather than a box: a viscous damper's lower
+ * bound (damping ratio 0.001, the log scale's stand-in for c = 0) means
+ * the data see no viscous damping in that element, a value damping
+ * cannot go below.  Every other bound is a range we chose and ending on
+ * it is a calibration failure (docs/diagnosis.md, "Bounds from physics"). */
+int fit_physical_bound_ok(const mdl_param *pi, int upper);
 
 /* One identified mode against the model after the fit. */
 typedef struct {

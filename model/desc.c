@@ -234,6 +234,15 @@ ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
              d->conn[g->joint].b.kind == MDL_AT_BODY &&
              d->conn[g->ground].b.kind == MDL_AT_GROUND;
         break;
+    case MDL_GEOM_COUPLE:
+        ok = ok && g->target >= 0 && g->target < d->nmass && g->joint >= 0 &&
+             g->joint < d->nconn && d->conn[g->joint].b.kind == MDL_AT_BODY;
+        break;
+    case MDL_GEOM_LEVER:
+        ok = ok && g->target >= 0 && g->target < d->nconn && g->ground >= 0 &&
+             g->ground < d->nconn && d->conn[g->target].b.kind == MDL_AT_BODY &&
+             d->conn[g->ground].b.kind == MDL_AT_GROUND;
+        break;
     default:
         ok = 0;
     }

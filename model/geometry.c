@@ -11,6 +11,14 @@
  * it.  A pivoting leg maps its measured points linearly between the leg
  * DOF and the body's motion at the joint, by their fraction along the
  * joint-claw line (points beyond either end are clipped to it).
+ *
+ * A lever moves only where a joint's spring and damper act on the body,
+ * not the pivot: a leg that pivots at its coxa with a rotational spring
+ * there resists the angle between the leg and the body, i.e. the leg's
+ * motion at the claw against the body's rigid extension out to the claw.
+ * With the leg DOF at the claw (pivot 1) that is exactly a vertical
+ * spring whose body end sits at the claw's place (lever 1); the paper's
+ * vertical joint is lever 0.  Real joints lie between.
  */
 #include <math.h>
 #include <string.h>
@@ -42,6 +50,19 @@ static double pivot_of(const mdl_model *m, int i, const mdl_geom **out)
     return 0;
 }
 
+double mdl_mass_coupling(const mdl_model *m, int i, int *joint)
+{
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        if (g->kind == MDL_GEOM_COUPLE && g->target == i) {
+            *joint = g->joint;
+            return m->d.param[g->param].value;
+        }
+    }
+    *joint = -1;
+    return 0;
+}
+
 int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row)
 {
     memset(row, 0, (size_t)m->n * sizeof *row);
@@ -60,13 +81,22 @@ int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row)
             double c = pivot_of(m, i, &g);
             row[m->mass_dof[i]] = 1.0;
             if (c != 0) {
-                const double *J = m->anchor_xy[g->joint][1], *C = m->anchor_xy[g->ground][1];
+                const double *J = m->pivot_xy[g->joint], *C = m->anchor_xy[g->ground][1];
                 double dx = C[0] - J[0], dy = C[1] - J[1], L2 = dx * dx + dy * dy;
                 double rho = L2 > 0 ? ((pt->x_m - J[0]) * dx + (pt->y_m - J[1]) * dy) / L2 : 1;
                 rho = rho < 0 ? 0 : rho > 1 ? 1 : rho;
                 double w = c * (1 - rho);
                 row[m->mass_dof[i]] -= w;
                 add_body_point(m, m->d.conn[g->joint].b.index, J[0], J[1], w, row);
+            }
+            /* the leg's own motion g is the DOF minus the coupling's share of
+             * the body's motion at the pivot */
+            int joint;
+            double kappa = mdl_mass_coupling(m, i, &joint);
+            if (kappa != 0) {
+                const double *P = m->pivot_xy[joint];
+                add_body_point(m, m->d.conn[joint].b.index, P[0], P[1],
+                               -kappa * row[m->mass_dof[i]], row);
             }
             return 1;
         }
@@ -98,6 +128,18 @@ void mdl_geom_apply(mdl_model *m)
             m->body_xy[g->target][1] += v;
         else if (g->kind == MDL_GEOM_ANCHOR)
             m->anchor_xy[g->target][1][0] += v * g->dx, m->anchor_xy[g->target][1][1] += v * g->dy;
+    }
+    for (int c = 0; c < m->d.nconn; c++)
+        m->pivot_xy[c][0] = m->anchor_xy[c][1][0], m->pivot_xy[c][1] = m->anchor_xy[c][1][1];
+    /* after the anchors: a lever is measured from the joint's place */
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        if (g->kind != MDL_GEOM_LEVER)
+            continue;
+        double v = m->d.param[g->param].value;
+        const double *P = m->pivot_xy[g->target], *C = m->anchor_xy[g->ground][1];
+        m->anchor_xy[g->target][1][0] += v * (C[0] - P[0]);
+        m->anchor_xy[g->target][1][1] += v * (C[1] - P[1]);
     }
     for (int c = 0; c < m->d.nconn; c++)
         mdl_conn_geometry(m, c);

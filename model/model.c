@@ -36,33 +36,52 @@ static const double two_pi = 6.283185307179586;
 /* The DOFs through which anchor an (at the effective position x, y) of a
  * connector of kind kind moves, with sign sg, added to the sparse vector
  * of connector ic. */
+static void add_entry(mdl_model *m, int ic, int dof, double v)
+{
+    int *nz = &m->snnz[ic];
+    for (int a = 0; a < *nz; a++)
+        if (m->sidx[ic][a] == dof) {
+            m->sval[ic][a] += v;
+            return;
+        }
+    m->sidx[ic][*nz] = dof;
+    m->sval[ic][*nz] = v;
+    ++*nz;
+}
+
+/* The vertical motion of body b at (x, y) with weight w. */
+static void add_body_at(mdl_model *m, int ic, int b, const double *xy, double w)
+{
+    const double *bc = m->body_xy[b];
+    const int *bd = m->body_dof[b];
+    double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
+    for (int r = 0; r < 3; r++)
+        if (bd[r] >= 0)
+            add_entry(m, ic, bd[r], w * arm[r]);
+}
+
+/* The DOFs through which anchor an (at the effective position x, y) of a
+ * connector of kind kind moves, with sign sg, added to the sparse vector
+ * of connector ic (one entry per DOF: a coupled leg mass and the body end
+ * of its joint share the body's DOFs). */
 static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *an,
                     const double *xy, double sg)
 {
-    int *nz = &m->snnz[ic];
     if (an->kind == MDL_AT_GROUND)
         return;
     if (an->kind == MDL_AT_MASS) {
-        m->sidx[ic][*nz] = m->mass_dof[an->index];
-        m->sval[ic][*nz] = sg;
-        ++*nz;
+        add_entry(m, ic, m->mass_dof[an->index], sg);
+        int joint;
+        double kappa = mdl_mass_coupling(m, an->index, &joint);
+        if (kappa != 0)
+            add_body_at(m, ic, m->d.conn[joint].b.index, m->pivot_xy[joint], -kappa * sg);
         return;
     }
-    const double *bc = m->body_xy[an->index];
-    const int *bd = m->body_dof[an->index];
     if (kind == MDL_CONN_PITCH || kind == MDL_CONN_ROLL) {
-        m->sidx[ic][*nz] = bd[kind == MDL_CONN_PITCH ? 1 : 2];
-        m->sval[ic][*nz] = sg;
-        ++*nz;
+        add_entry(m, ic, m->body_dof[an->index][kind == MDL_CONN_PITCH ? 1 : 2], sg);
         return;
     }
-    double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
-    for (int r = 0; r < 3; r++)
-        if (bd[r] >= 0) {
-            m->sidx[ic][*nz] = bd[r];
-            m->sval[ic][*nz] = sg * arm[r];
-            ++*nz;
-        }
+    add_body_at(m, ic, an->index, xy, sg);
 }
 
 void mdl_conn_geometry(mdl_model *m, int ic)
@@ -119,6 +138,7 @@ void mdl_free(mdl_model *m)
     free(m->sval);
     free(m->body_xy);
     free(m->anchor_xy);
+    free(m->pivot_xy);
     free(m);
 }
 
@@ -186,7 +206,8 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
     m->scale = calloc((size_t)n, sizeof *m->scale);
     m->body_xy = calloc((size_t)d->nbody + 1, sizeof *m->body_xy);
     m->anchor_xy = calloc((size_t)nc + 1, sizeof *m->anchor_xy);
-    if (!m->body_xy || !m->anchor_xy || !m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
+    m->pivot_xy = calloc((size_t)nc + 1, sizeof *m->pivot_xy);
+    if (!m->body_xy || !m->anchor_xy || !m->pivot_xy || !m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
         !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
         !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
         !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->tpx ||

@@ -103,7 +103,12 @@ typedef enum {
     MDL_Q_FRAC_COEFF,  /* fractional c_frac */
     MDL_Q_FRAC_ORDER,  /* fractional alpha */
     MDL_Q_GRADIENT_X,  /* base gradient g_x, 1/m */
-    MDL_Q_GRADIENT_Y   /* base gradient g_y, 1/m */
+    MDL_Q_GRADIENT_Y,  /* base gradient g_y, 1/m */
+    MDL_Q_CENTRE,      /* nuisance geometry: the body's centre of mass along y, m */
+    MDL_Q_POSITION,    /* nuisance geometry: a joint's place along its leg, 1 */
+    MDL_Q_PIVOT,       /* nuisance geometry: how a leg's points pivot at the joint, 1 */
+    MDL_Q_LEVER,       /* nuisance geometry: where a joint's spring acts on the body, 1 */
+    MDL_Q_COUPLING     /* nuisance geometry: a leg's inertia coupling to the body, 1 */
 } mdl_quantity;
 
 typedef struct {
@@ -223,12 +228,27 @@ typedef enum {
                           points and anchors stay where they are) */
     MDL_GEOM_ANCHOR,   /* the body end (b) of connector `target` moves by value x (dx, dy),
                           m per unit (a joint along its leg) */
-    MDL_GEOM_PIVOT     /* the measured points of leg mass `target` see the leg pivot at the
+    MDL_GEOM_PIVOT,    /* the measured points of leg mass `target` see the leg pivot at the
                           body end of connector `joint`: a point at fraction rho of the way
                           from that joint to the claw of connector `ground` moves by
                           g + value (1 - rho) (u_J - g), u_J the body's motion at the joint
                           (0: the whole leg moves as g; 1: a rigid link pivoting at the
                           joint, g at the claw) */
+    MDL_GEOM_LEVER,    /* the spring and damper of joint connector `target` act on the body
+                          at a point moved from the pivot (the joint's body end after
+                          MDL_GEOM_ANCHOR) towards the claw of connector `ground` by value
+                          times that span; the pivot of MDL_GEOM_PIVOT stays (0: a vertical
+                          joint at the pivot; 1: the leg's motion at the claw against the
+                          body's rigid extension there, i.e. a rotational spring at the
+                          pivot) */
+    MDL_GEOM_COUPLE    /* leg mass `target`'s DOF h is not the leg's own motion g but
+                          g + value u_J, u_J the body's motion at the pivot of connector
+                          `joint`: every connector end on the mass and its points see
+                          h - value u_J.  A rigid link whose mass is spread along it has
+                          the kinetic energy of masses at the pivot and the tip coupled by
+                          a cross term; in h that cross term vanishes (value = the cross
+                          term over the tip's share, 0.5 for a uniform link, 0 for a tip
+                          mass) and the body's own mass and inertias take the rest */
 } mdl_geom_kind;
 
 typedef struct {
@@ -236,7 +256,8 @@ typedef struct {
     int param;                /* parameter index (linear, 0 = the description's geometry) */
     int target;               /* body, connector or mass index, as kind says */
     double dx, dy;            /* MDL_GEOM_ANCHOR: displacement per unit value, m */
-    int joint, ground;        /* MDL_GEOM_PIVOT: connector indices */
+    int joint, ground;        /* MDL_GEOM_PIVOT: connector indices; MDL_GEOM_LEVER: ground;
+                                 MDL_GEOM_COUPLE: joint */
 } mdl_geom;
 
 ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err);

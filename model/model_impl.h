@@ -72,7 +72,9 @@ struct mdl_model {
     /* geometry with the nuisance parameters applied (geometry.c); the
      * description keeps it at their value 0 */
     double (*body_xy)[2];     /* [nbody] centres of mass */
-    double (*anchor_xy)[2][2];/* [nconn][end a, b] anchor positions */
+    double (*anchor_xy)[2][2];/* [nconn][end a, b] anchor positions (lever arms) */
+    double (*pivot_xy)[2];    /* [nconn] the body end before MDL_GEOM_LEVER moves it: where
+                                 a leg pivots */
     struct mdl_dwork *dw;     /* derivative workspace, made on first use (model_deriv.c) */
 };
 
@@ -80,6 +82,10 @@ struct mdl_model {
  * parameters' values, then every connector's lever arms and every
  * measured point's row of the point map. */
 void mdl_geom_apply(mdl_model *m);
+
+/* The inertia coupling of leg mass i (MDL_GEOM_COUPLE's value, 0 when it
+ * has none) and the connector whose pivot it couples to (geometry.c). */
+double mdl_mass_coupling(const mdl_model *m, int i, int *joint);
 
 /* Lever arms of connector ic from the effective geometry (model.c). */
 void mdl_conn_geometry(mdl_model *m, int ic);

@@ -18,7 +18,7 @@ static const char *const format_tag = "ema-model-1";
 static const char *const kind_names[3] = {"vertical", "pitch", "roll"};
 static const char *const at_names[3] = {"ground", "body", "mass"};
 static const char *const dof_names[3] = {"bounce", "pitch", "roll"};
-static const char *const geom_names[3] = {"centre_y", "anchor", "pivot"};
+static const char *const geom_names[5] = {"centre_y", "anchor", "pivot", "lever", "couple"};
 
 static json_t *pname(const mdl_desc *d, int i)
 {
@@ -128,6 +128,12 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
             ema_jset(g, o, "connector", json_string(d->conn[ge->target].name));
             ema_jset(g, o, "dx_m", ema_jreal(g, "dx", ge->dx));
             ema_jset(g, o, "dy_m", ema_jreal(g, "dy", ge->dy));
+        } else if (ge->kind == MDL_GEOM_LEVER) {
+            ema_jset(g, o, "connector", json_string(d->conn[ge->target].name));
+            ema_jset(g, o, "ground", json_string(d->conn[ge->ground].name));
+        } else if (ge->kind == MDL_GEOM_COUPLE) {
+            ema_jset(g, o, "mass", json_string(d->mass[ge->target].name));
+            ema_jset(g, o, "joint", json_string(d->conn[ge->joint].name));
         } else {
             ema_jset(g, o, "mass", json_string(d->mass[ge->target].name));
             ema_jset(g, o, "joint", json_string(d->conn[ge->joint].name));
@@ -467,11 +473,11 @@ static ema_status read_desc(reader *r, const json_t *root)
             (st = get_pref(r, go, "parameter", gwhere, 1, &ge.param)))
             return st;
         int kd = -1;
-        for (int k = 0; k < 3; k++)
+        for (int k = 0; k < 5; k++)
             if (!strcmp(kind, geom_names[k]))
                 kd = k;
         if (kd < 0)
-            return bad(r, EMA_EFORMAT, "%s.kind: '%s' is not centre_y, anchor or pivot", gwhere,
+            return bad(r, EMA_EFORMAT, "%s.kind: '%s' is not centre_y, anchor, pivot, lever or couple", gwhere,
                        kind);
         ge.kind = (mdl_geom_kind)kd;
         if (kd == MDL_GEOM_CENTRE_Y) {
@@ -484,6 +490,20 @@ static ema_status read_desc(reader *r, const json_t *root)
                 (st = get_number(r, go, "dy_m", gwhere, &ge.dy)))
                 return st;
             ge.target = find_name(name, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        } else if (kd == MDL_GEOM_LEVER) {
+            char gn[MDL_NAME_MAX];
+            if ((st = get_string(r, go, "connector", gwhere, name, sizeof name)) ||
+                (st = get_string(r, go, "ground", gwhere, gn, sizeof gn)))
+                return st;
+            ge.target = find_name(name, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+            ge.ground = find_name(gn, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        } else if (kd == MDL_GEOM_COUPLE) {
+            char jn[MDL_NAME_MAX];
+            if ((st = get_string(r, go, "mass", gwhere, name, sizeof name)) ||
+                (st = get_string(r, go, "joint", gwhere, jn, sizeof jn)))
+                return st;
+            ge.target = find_name(name, r->d->mass, r->d->nmass, sizeof *r->d->mass);
+            ge.joint = find_name(jn, r->d->conn, r->d->nconn, sizeof *r->d->conn);
         } else {
             char jn[MDL_NAME_MAX], gn[MDL_NAME_MAX];
             if ((st = get_string(r, go, "mass", gwhere, name, sizeof name)) ||

@@ -41,6 +41,7 @@
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "model_impl.h"
@@ -99,7 +100,7 @@ void mdl_spider_default_options(mdl_spider_options *o)
     o->leg_segments = 1;
     /* off until the exact derivatives cover the geometry and its staged
      * calibration is back on the threaded multistart (docs/model.md) */
-    o->geometry = 0;
+    o->geometry = getenv("EMA_GEOM") ? 1 : 0;
 }
 
 ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
@@ -162,6 +163,13 @@ static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a
 static const double com_reach = 0.25;
 static const double joint_out = 0.2, joint_in = 0.9;
 static const double pivot_range[2] = {-0.5, 2.0};
+/* a joint's spring from the pivot (0) to a rotational spring (1), and a
+ * little beyond either */
+static const double lever_range[2] = {-0.5, 1.5};
+/* a leg's inertia coupling (the cross term of a rigid link's mass over
+ * its tip share): 0 a tip mass, 0.5 a uniform link, more when the mass
+ * lies near the coxa */
+static const double coupling_range[2] = {-0.25, 1.5};
 
 typedef struct {
     double w_lo, w_hi;                /* rad/s, the elements' frequency range */
@@ -384,7 +392,8 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     /* leg parameters: per pair (symmetric) or per leg */
     int nkey = o->asymmetric ? MDL_NLEG : MDL_NPAIR;
     int pm[MDL_NLEG], pk[MDL_NLEG], pc[MDL_NLEG], pkg[MDL_NLEG], pcg[MDL_NLEG];
-    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG], psj[MDL_NLEG], ppv[MDL_NLEG];
+    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG], psj[MDL_NLEG], ppv[MDL_NLEG], plv[MDL_NLEG],
+        pkc[MDL_NLEG];
     law_params lj[MDL_NLEG], lg[MDL_NLEG];
     /* a joint or contact carries its leg, or at most an eighth of the body */
     conn_range cl = conn_ranges(&R, R.leg[0], R.body[1] / MDL_NLEG);
@@ -419,6 +428,10 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                      err));
             TRY(addp(d, "pivot", key, "1", 0.0, 0, pivot_range[0], pivot_range[1], &ppv[kidx],
                      err));
+            TRY(addp(d, "l_joint", key, "1", 0.0, 0, lever_range[0], lever_range[1],
+                     &plv[kidx], err));
+            TRY(addp(d, "kappa", key, "1", 0.0, 0, coupling_range[0], coupling_range[1],
+                     &pkc[kidx], err));
         }
         if (o->leg_segments == 2) {
             double md = p->m_leg[pr] * (1 - proximal_share);
@@ -477,6 +490,10 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
             /* the joint moves along the leg's line, away from the claw */
             mdl_geom ge = {MDL_GEOM_ANCHOR, psj[kidx], cj, jx[0] - cx[0], jx[1] - cx[1], -1, -1};
             TRY(mdl_desc_add_geom(d, &ge, err));
+            mdl_geom gl = {MDL_GEOM_LEVER, plv[kidx], cj, 0, 0, -1, cg};
+            TRY(mdl_desc_add_geom(d, &gl, err));
+            mdl_geom gc = {MDL_GEOM_COUPLE, pkc[kidx], prox, 0, 0, cj, -1};
+            TRY(mdl_desc_add_geom(d, &gc, err));
             mdl_geom gp = {MDL_GEOM_PIVOT, ppv[kidx], prox, 0, 0, cj, cg};
             TRY(mdl_desc_add_geom(d, &gp, err));
             if (claw_mass != prox) {

@@ -1,7 +1,10 @@
 /* test_model_geometry.c - nuisance geometry of the spider (model/geometry.c):
  * value 0 is the model without it, a moved centre of mass and a pivoting
  * leg give the point map their definitions say, a joint parameter equals
- * moving the joint by hand, and files carry it. */
+ * moving the joint by hand, a lever equals moving the joint spring's body
+ * end by hand while the pivot stays, an inertia coupling gives the
+ * stiffness matrix assembled by hand from the coupled coordinate, and
+ * files carry it. */
 #include <complex.h>
 #include <math.h>
 #include <stdio.h>
@@ -85,9 +88,9 @@ int main(void)
     CHECK(g && plain, "models with and without nuisance geometry");
     if (!g || !plain)
         return th_done();
-    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 1 + 2 * MDL_NPAIR,
-          "geometry adds y_cm and s_joint, pivot per pair (%d -> %d)", mdl_nparam(plain),
-          mdl_nparam(g));
+    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 1 + 4 * MDL_NPAIR,
+          "geometry adds y_cm and s_joint, pivot, l_joint, kappa per pair (%d -> %d)",
+          mdl_nparam(plain), mdl_nparam(g));
     CHECK(max_rel_diff(g, plain) == 0, "at 0 the nuisance geometry is the model without it");
 
     /* centre of mass: a body point's row is [1, y - y_cm, x] */
@@ -139,17 +142,110 @@ int main(void)
     CHECK(fabs(map[(size_t)(leg * 5) * n + gd] - 1) < 1e-12,
           "the claw end sees the leg DOF alone");
 
+    /* a lever moves the joint spring's body end towards the claw; the
+     * pivot of the point map stays at the joint */
+    mdl_model *gl = make(&p, 1, pts, np), *hand = make(&p, 0, pts, np);
+    CHECK(gl && hand, "fresh models for the lever");
+    if (!gl || !hand)
+        return th_done();
+    set(gl, "l_joint_r2", 0.7);
+    set(gl, "pivot_r2", 1.0);
+    for (int l = 0; l < MDL_NLEG; l++) {
+        if (strcmp(mdl_leg_names[l] + 1, "r2"))
+            continue;
+        char cname[MDL_NAME_MAX];
+        snprintf(cname, sizeof cname, "joint_%s", mdl_leg_names[l]);
+        const double *J = p.joint_xy[l], *C = p.claw_xy[l];
+        mdl_connector_move(hand, mdl_connector_find(hand, cname), 1, J[0] + 0.7 * (C[0] - J[0]),
+                           J[1] + 0.7 * (C[1] - J[1]), &e);
+    }
+    {
+        int nn = mdl_ndof(gl);
+        double Kl[32 * 32], Kh[32 * 32], dk = 0;
+        mdl_matrices(gl, 100.0, NULL, Kl, NULL, NULL, NULL);
+        mdl_matrices(hand, 100.0, NULL, Kh, NULL, NULL, NULL);
+        for (int i = 0; i < nn * nn; i++)
+            dk = fmax(dk, fabs(Kl[i] - Kh[i]) / fmax(fabs(Kh[i]), 1e-300));
+        CHECK(nn <= 32 && dk < 1e-12,
+              "l_joint_r2 = 0.7 gives the stiffness of the r2 joints' springs moved 70 %% of the "
+              "way to the claw by hand (%.3g)", dk);
+        /* the point map still pivots at the joint: leg B's point 3 halfway */
+        int gb = mdl_dof_find(gl, "leg_lr2");
+        const double *rw = mdl_point_map(gl) + (size_t)(1 * 5 + 2) * nn;
+        double bx = p.joint_xy[1][0], by = p.joint_xy[1][1];
+        CHECK(fabs(rw[gb] - 0.5) < 1e-12 && fabs(rw[wb] - 0.5) < 1e-12 &&
+                  fabs(rw[wp] - 0.5 * by) < 1e-12 && fabs(rw[wr] - 0.5 * bx) < 1e-12,
+              "with a lever, leg B's middle point still pivots at the joint");
+    }
+    mdl_free(hand);
+    mdl_free(gl);
+
+    /* an inertia coupling: leg mass D's DOF h is g + kappa u_J, so the
+     * ground contact deforms by h - kappa u_J and the joint by
+     * h - (1 + kappa) u_J; K is rebuilt from those vectors by hand */
+    mdl_model *gc = make(&p, 1, pts, np), *g0 = make(&p, 1, pts, np);
+    CHECK(gc && g0, "fresh models for the coupling");
+    if (!gc || !g0)
+        return th_done();
+    const double kappa = 0.6;
+    set(gc, "kappa_f1", kappa);
+    {
+        int nn = mdl_ndof(gc);
+        double Kc[32 * 32], K0[32 * 32], Kx[32 * 32];
+        mdl_matrices(gc, 100.0, NULL, Kc, NULL, NULL, NULL);
+        mdl_matrices(g0, 100.0, NULL, K0, NULL, NULL, NULL);
+        memcpy(Kx, K0, sizeof Kx);
+        double kj = mdl_param_info(g0, mdl_param_find(g0, "k_leg_f1"))->value;
+        double kg = mdl_param_info(g0, mdl_param_find(g0, "k_ground_f1"))->value;
+        for (int l = 3; l <= 4; l++) { /* D = lf1, E = rf1 */
+            char dn[MDL_NAME_MAX];
+            snprintf(dn, sizeof dn, "leg_%s", mdl_leg_names[l]);
+            int h = mdl_dof_find(gc, dn);
+            double a[32] = {0}, dj0[32] = {0}, djc[32] = {0}, dg0[32] = {0}, dgc[32] = {0};
+            a[wb] = 1, a[wp] = p.joint_xy[l][1], a[wr] = p.joint_xy[l][0];
+            for (int i = 0; i < nn; i++) {
+                double eh = i == h;
+                dj0[i] = eh - a[i], djc[i] = eh - (1 + kappa) * a[i];
+                dg0[i] = eh, dgc[i] = eh - kappa * a[i];
+            }
+            for (int i = 0; i < nn; i++)
+                for (int k = 0; k < nn; k++)
+                    Kx[i * nn + k] += kj * (djc[i] * djc[k] - dj0[i] * dj0[k]) +
+                                      kg * (dgc[i] * dgc[k] - dg0[i] * dg0[k]);
+        }
+        double dk = 0, scale = 0;
+        for (int i = 0; i < nn * nn; i++)
+            scale = fmax(scale, fabs(K0[i]));
+        for (int i = 0; i < nn * nn; i++)
+            dk = fmax(dk, fabs(Kc[i] - Kx[i]) / scale);
+        CHECK(dk < 1e-12, "kappa_f1 = 0.6: K equals the hand assembly in the coupled coordinate "
+                          "(%.3g of its largest entry)", dk);
+        /* the claw end of leg D sees h - kappa u_J */
+        int h = mdl_dof_find(gc, "leg_lf1");
+        const double *rw = mdl_point_map(gc) + (size_t)(3 * 5) * nn;
+        CHECK(fabs(rw[h] - 1) < 1e-12 && fabs(rw[wb] + kappa) < 1e-12 &&
+                  fabs(rw[wp] + kappa * p.joint_xy[3][1]) < 1e-12 &&
+                  fabs(rw[wr] + kappa * p.joint_xy[3][0]) < 1e-12,
+              "leg D's claw point sees its DOF minus kappa times the body at the joint");
+        CHECK(max_rel_diff(gc, g0) > 1e-3, "the coupling changes the FRFs (%.3g)",
+              max_rel_diff(gc, g0));
+    }
+    mdl_free(g0);
+
     /* files carry the geometry and its values */
     char dir[] = "/tmp/ema_test_geom_XXXXXX", path[128];
     CHECK(mkdtemp(dir) != NULL, "temporary folder");
     snprintf(path, sizeof path, "%s/m.json", dir);
     set(g, "y_cm", -0.001);
+    set(g, "l_joint_r1", 0.4);
+    set(g, "kappa_r2", 0.3);
     CHECK(mdl_write_file(g, path, &e) == EMA_OK, "written with geometry");
     mdl_model *r = mdl_read_file(path, &e);
     CHECK(r && mdl_set_points(r, np, pts, &e) == EMA_OK, "read back");
     CHECK(r && max_rel_diff(r, g) < 1e-12, "the read model has the same FRFs (%.3g)",
           r ? max_rel_diff(r, g) : INFINITY);
     mdl_free(r);
+    mdl_free(gc);
     remove(path);
     rmdir(dir);
     mdl_free(g);
