@@ -254,6 +254,11 @@ static const char CALIB_FAILED[] = "the calibration ended with parameters on phy
                                    "that the data push against (material): a calibration "
                                    "failure, not a result";
 
+const char *fit_bound_report_message(const fit_bound_report *b)
+{
+    return b->failed ? CALIB_FAILED : NULL;
+}
+
 json_t *fit_bound_report_json(const fit_bound_report *b, ema_json_guard *g)
 {
     int bad = 0;
@@ -276,7 +281,7 @@ json_t *fit_bound_report_json(const fit_bound_report *b, ema_json_guard *g)
     put(cal, "parameters_on_bound", list, &bad);
     put(cal, "retried_from_other_starts", json_boolean(b->retried), &bad);
     if (b->failed)
-        put(cal, "message", json_string(CALIB_FAILED), &bad);
+        put(cal, "message", json_string(fit_bound_report_message(b)), &bad);
     if (bad) {
         json_decref(cal);
         return NULL;

@@ -137,6 +137,10 @@ ema_status fit_result_read(const char *path, fit_result **out, ema_error *err);
  * memory. */
 json_t *fit_bound_report_json(const fit_bound_report *b, ema_json_guard *g);
 
+/* The "message" of a calibration block: a fixed text when b failed, NULL
+ * otherwise. */
+const char *fit_bound_report_message(const fit_bound_report *b);
+
 /* Read one written by fit_bound_report_json: o is the block, at its path
  * for messages. */
 ema_status fit_bound_report_read(const json_t *o, const char *file, const char *at,

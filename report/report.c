@@ -115,10 +115,10 @@ static ema_status write_page(rpt_ctx *c, ema_error *err)
         st = rpt_diagnosis_section(c, err);
     if (!st)
         st = rpt_study_section(c, err);
-    if (!st) {
-        rpt_files_section(c);
+    if (!st)
+        st = rpt_files_section(c, err);
+    if (!st)
         st = rpt_live_script(c, err);
-    }
     if (!st)
         fputs("<p class=\"note\">Written by ema.</p>\n</body></html>\n", c->html);
     return st;
@@ -142,8 +142,8 @@ static void ctx_free(rpt_ctx *c)
     json_decref(c->acq_json);
     idf_modes_free(c->mf);
     json_decref(c->modes_json);
-    json_decref(c->fit_json);
-    json_decref(c->diag_json);
+    fit_result_free(c->fit);
+    diag_result_free(c->diag);
 }
 
 ema_status rpt_stage_run(const char *out_dir, const rpt_params *params, ema_error *err)

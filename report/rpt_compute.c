@@ -10,7 +10,6 @@
 #include "identify.h"
 #include "idf_lsfd.h"
 #include "model.h"
-#include "model_json.h"
 #include "rpt_int.h"
 
 typedef struct {
@@ -106,14 +105,15 @@ void rpt_model_view_free(rpt_model_view *v)
     memset(v, 0, sizeof *v);
 }
 
-/* The model of holder["model"] under equal input at the points it can
- * place, and its modes there. */
-static ema_status model_view(rpt_ctx *c, const json_t *holder, const char *file,
-                             rpt_model_view *v, ema_error *err)
+/* Model src (copied: its points are set to the measured ones) under equal
+ * input at the points it can place, and its modes there. */
+static ema_status model_view(rpt_ctx *c, const mdl_model *src, rpt_model_view *v,
+                             ema_error *err)
 {
-    mdl_model *m = mdl_from_json(holder, file, err);
-    if (!m)
-        return err->code;
+    mdl_model *m = NULL;
+    ema_status st = mdl_copy(src, &m, err);
+    if (st)
+        return st;
     int np = 0, ndof = mdl_ndof(m);
     size_t nb = c->nband;
     mdl_point *pts = calloc(c->npts, sizeof *pts);
@@ -125,7 +125,6 @@ static ema_status model_view(rpt_ctx *c, const json_t *holder, const char *file,
     v->zeta = malloc((size_t)ndof * sizeof *v->zeta);
     v->shape = calloc((size_t)ndof * c->npts, sizeof *v->shape);
     v->frf = malloc(c->npts * nb * sizeof *v->frf);
-    ema_status st = EMA_OK;
     if (!pts || !idx || !t || !sh || !modes || !v->f_hz || !v->zeta || !v->shape || !v->frf) {
         st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         goto done;
@@ -168,19 +167,17 @@ done:
 ema_status rpt_model_views(rpt_ctx *c, ema_error *err)
 {
     ema_status st = EMA_OK;
-    if (json_object_get(c->fit_json, "model")) {
-        st = model_view(c, c->fit_json, "fit.json", &c->base, err);
+    if (c->fit) {
+        st = model_view(c, c->fit->model, &c->base, err);
         snprintf(c->base.label, sizeof c->base.label, "calibrated model");
     }
-    json_t *ext = json_object_get(c->diag_json, "extended");
-    const char *name = json_string_value(json_object_get(ext, "name"));
-    if (!st && json_object_get(ext, "model")) {
-        st = model_view(c, ext, "diagnosis.json", &c->ext, err);
+    const diag_result *d = c->diag;
+    if (!st && d && d->best >= 0) {
+        st = model_view(c, d->cand[d->best].model, &c->ext, err);
         /* a candidate the decision did not adopt is shown as what it is */
         snprintf(c->ext.label, sizeof c->ext.label, "%s (%.60s)",
-                 json_is_false(json_object_get(ext, "adopted")) ? "best candidate, not adopted"
-                                                                : "extended model",
-                 name ? name : "extension");
+                 d->verdict != d->best ? "best candidate, not adopted" : "extended model",
+                 diag_candidate_name((diag_candidate)d->best));
     }
     return st;
 }

@@ -8,39 +8,30 @@
 
 #include "rpt_int.h"
 
-static double num(const json_t *obj, const char *key) { return rpt_num(obj, key); }
-
 /* Held-out FRF error of the baseline and every candidate against the
  * repeat-noise floor: the statistic the decision is made on. */
-static ema_status diag_candidates_plot(rpt_ctx *c, json_t *d, ema_error *err)
+static ema_status diag_candidates_plot(rpt_ctx *c, const diag_result *d, ema_error *err)
 {
-    json_t *cands = json_object_get(d, "candidates");
-    double floor_err = num(json_object_get(d, "decision"), "noise_floor");
-    double base = num(json_object_get(json_object_get(d, "baseline"), "errors"),
-                      "frf_error_heldout");
-    if (!json_array_size(cands) || !(base > 0))
+    double floor_err = d->noise_floor, base = d->baseline.E_heldout;
+    if (!(base > 0))
         return EMA_OK;
     rpt_plot *pl = rpt_plot_create(c->p.width_px, 380);
     if (!pl)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     FILE *s = rpt_plot_script(pl);
-    const char *cause = json_string_value(json_object_get(d, "cause"));
     fprintf(s, "$B << EOD\n0 \"baseline\" %g 0\n", base);
-    size_t i;
-    json_t *cd;
-    json_array_foreach(cands, i, cd)
-    {
-        const char *name = json_string_value(json_object_get(cd, "cause"));
-        double e = num(cd, "frf_error_heldout");
-        fprintf(s, "%zu \"%s\" %g %d\n", i + 1, name ? name : "?", e > 0 ? e : NAN,
-                name && cause && !strcmp(name, cause) ? 1 : 0);
+    for (int i = 0; i < DIAG_NCANDIDATES; i++) {
+        const diag_cand_result *cd = &d->cand[i];
+        double e = cd->ok ? cd->E_heldout : NAN; /* a failed fit has no error */
+        fprintf(s, "%d \"%s\" %g %d\n", i + 1, diag_candidate_name((diag_candidate)i),
+                e > 0 ? e : NAN, d->verdict == i ? 1 : 0);
     }
     fputs("EOD\n", s);
     fprintf(s,
             "set style fill solid 0.8 border -1\nset boxwidth 0.6\nset logscale y\n"
             "set ylabel 'held-out FRF error'\nset grid ytics\nset key top right\n"
-            "set xrange [-0.6:%zu.6]\nset xtics rotate by 20 right\n",
-            json_array_size(cands));
+            "set xrange [-0.6:%d.6]\nset xtics rotate by 20 right\n",
+            DIAG_NCANDIDATES);
     if (floor_err > 0)
         fprintf(s, "set yrange [%g:*]\n", 0.5 * floor_err);
     if (floor_err > 0)
@@ -60,46 +51,37 @@ static ema_status diag_candidates_plot(rpt_ctx *c, json_t *d, ema_error *err)
 
 /* Where the baseline fails: held-out error over noise per group of points
  * and frequency range. */
-static ema_status diag_located_plot(rpt_ctx *c, json_t *d, ema_error *err)
+static ema_status diag_located_plot(rpt_ctx *c, const diag_result *d, ema_error *err)
 {
-    json_t *ranges = json_object_get(json_object_get(d, "baseline_failures"),
-                                     "frequency_ranges_beyond_twice_noise");
-    if (!json_array_size(ranges))
+    const diag_failures *f = &d->failures;
+    if (!f->ncell)
         return EMA_OK;
     /* rows: groups in order of appearance; columns: band centres */
     char groups[32][48];
     int ngroup = 0;
-    size_t i;
-    json_t *r;
-    json_array_foreach(ranges, i, r)
-    {
-        const char *g = json_string_value(json_object_get(r, "group"));
+    for (int i = 0; i < f->ncell; i++) {
+        const char *g = f->cell[i].group;
         int k;
-        for (k = 0; g && k < ngroup && strcmp(groups[k], g); k++)
+        for (k = 0; k < ngroup && strcmp(groups[k], g); k++)
             ;
-        if (g && k == ngroup && ngroup < 32)
+        if (k == ngroup && ngroup < 32)
             snprintf(groups[ngroup++], sizeof groups[0], "%s", g);
     }
-    if (!ngroup)
-        return EMA_OK;
     rpt_plot *pl = rpt_plot_create(c->p.width_px, 120 + 28 * ngroup);
     if (!pl)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     FILE *s = rpt_plot_script(pl);
     fputs("$R << EOD\n", s);
     double fmin = INFINITY, fmax = -INFINITY, rmin = INFINITY, rmax = 0;
-    json_array_foreach(ranges, i, r)
-    {
-        const char *g = json_string_value(json_object_get(r, "group"));
-        json_t *band = json_object_get(r, "band_hz");
-        double lo = json_number_value(json_array_get(band, 0)),
-               hi = json_number_value(json_array_get(band, 1));
+    for (int i = 0; i < f->ncell; i++) {
+        const diag_cell *r = &f->cell[i];
+        double lo = r->lo_hz, hi = r->hi_hz;
         int k;
-        for (k = 0; g && k < ngroup && strcmp(groups[k], g); k++)
+        for (k = 0; k < ngroup && strcmp(groups[k], r->group); k++)
             ;
-        if (!g || k == ngroup)
+        if (k == ngroup)
             continue;
-        double ratio = num(r, "heldout_error_over_noise");
+        double ratio = r->ratio;
         if (!(ratio > 0)) /* the log colour scale shows only a positive excess */
             continue;
         fmin = fmin < lo ? fmin : lo;
@@ -133,96 +115,67 @@ static ema_status diag_located_plot(rpt_ctx *c, json_t *d, ema_error *err)
     return st;
 }
 
-/* A candidate's probability of a gain this large by chance, under the
- * name the decision rule writes it (either spelling); NaN when absent. */
-double rpt_p_value(const json_t *o)
+static void candidates_table(FILE *h, const diag_result *d)
 {
-    double p = rpt_num(o, "p_value");
-    return isfinite(p) ? p : rpt_num(o, "p");
-}
-
-static void candidates_table(FILE *h, const json_t *d)
-{
-    size_t i;
-    json_t *cd;
     int have_p = 0;
-    json_array_foreach(json_object_get(d, "candidates"), i, cd)
-        have_p |= isfinite(rpt_p_value(cd));
+    for (int i = 0; i < DIAG_NCANDIDATES; i++)
+        have_p |= d->cand[i].ok;
     fprintf(h, "<h3>Candidates</h3>\n<table class=\"grid\"><tr><th>extension</th><th>fit</th>"
                "<th>held-out FRF error</th><th>&times; repeat noise</th><th>excess error "
                "explained</th><th>z</th>%s<th>extra parameters</th></tr>\n",
             have_p ? "<th>p</th>" : "");
-    const char *cause = json_string_value(json_object_get(d, "cause"));
-    json_array_foreach(json_object_get(d, "candidates"), i, cd)
-    {
-        const char *name = json_string_value(json_object_get(cd, "cause"));
-        int adopted = name && cause && !strcmp(name, cause);
-        fputs(adopted ? "<tr class=\"adopted\"><td>" : "<tr><td>", h);
-        rpt_esc(h, rpt_cause_phrase(name));
+    for (int i = 0; i < DIAG_NCANDIDATES; i++) {
+        const diag_cand_result *cd = &d->cand[i];
+        fputs(d->verdict == i ? "<tr class=\"adopted\"><td>" : "<tr><td>", h);
+        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)i)));
         fputs("</td><td>", h);
-        if (json_is_true(json_object_get(cd, "calibration_failed")))
+        if (cd->ok && cd->calibration_failed)
             fputs("<b>calibration failed</b>", h);
         else
-            rpt_esc(h, json_string_value(json_object_get(cd, "status")));
+            fputs(cd->ok ? "ok" : "failed", h);
+        /* a candidate whose fit failed has no figures */
         fprintf(h, "</td><td>%.3g</td><td>%.1f</td><td>%.0f %%</td><td>%.1f</td>",
-                num(cd, "frf_error_heldout"), num(cd, "frf_heldout_over_noise"),
-                100 * num(cd, "excess_error_explained"), num(cd, "z"));
+                cd->ok ? cd->E_heldout : NAN, cd->ok ? cd->E_over_noise : NAN,
+                cd->ok ? 100 * cd->explained : NAN, cd->ok ? cd->z : NAN);
         if (have_p)
-            fprintf(h, "<td>%.2g</td>", rpt_p_value(cd));
-        fprintf(h, "<td>%lld</td></tr>\n",
-                (long long)json_integer_value(json_object_get(cd, "extra_parameters")));
+            fprintf(h, "<td>%.2g</td>", cd->ok ? cd->p_value : NAN);
+        fprintf(h, "<td>%d</td></tr>\n", cd->ok ? cd->extra_parameters : 0);
     }
     fputs("</table>\n", h);
 }
 
-static void decision_text(FILE *h, const json_t *d)
+static void decision_text(FILE *h, const diag_result *d)
 {
-    const json_t *dec = json_object_get(d, "decision");
-    double floor_err = num(dec, "noise_floor"), tau = num(dec, "tau_none"),
-           gain = num(dec, "min_gain"), z = num(dec, "z_min");
-    if (!isfinite(floor_err))
-        return;
     fprintf(h, "<p>Decision rule: the held-out data are the last accepted repeat of each point "
-               "(%.0f points); their error floor from the repeat noise alone is %.3g.",
-            num(dec, "heldout_points"), floor_err);
-    double alpha = num(dec, "alpha"), ac = num(dec, "alpha_per_candidate"),
-           gn = num(dec, "min_gain_noise");
-    if (isfinite(alpha) && isfinite(ac) && isfinite(tau) && isfinite(gain) && isfinite(gn))
-        fprintf(h, " An extension is adopted when its held-out gain has a p-value of at most "
-                   "%.3g against what it gains on noise alone (false-positive rate %.2g over "
-                   "the candidates), and removes at least %.0f %% of the baseline's excess and "
-                   "at least %.0f %% of the floor; otherwise the baseline is adequate when its "
-                   "excess is at most %.1f &times; the floor.", ac, alpha, 100 * gain, 100 * gn,
-                tau);
-    else if (isfinite(tau) && isfinite(gain) && isfinite(z))
-        fprintf(h, " An extension is adopted when the baseline's held-out error exceeds %.1f "
-                   "&times; that floor, and the extension removes at least %.0f %% of the excess "
-                   "with z &ge; %.1f.", tau, 100 * gain, z);
+               "(%d points); their error floor from the repeat noise alone is %.3g.",
+            d->heldout_points, d->noise_floor);
+    fprintf(h, " An extension is adopted when its held-out gain has a p-value of at most "
+               "%.3g against what it gains on noise alone (false-positive rate %.2g over "
+               "the candidates), and removes at least %.0f %% of the baseline's excess and "
+               "at least %.0f %% of the floor; otherwise the baseline is adequate when its "
+               "excess is at most %.1f &times; the floor.", d->alpha / DIAG_NCANDIDATES,
+            d->alpha, 100 * d->min_gain, 100 * d->min_gain_noise, d->tau_none);
     fputs("</p>\n", h);
 }
 
 ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err)
 {
-    const json_t *d = c->diag_json;
+    const diag_result *d = c->diag;
     FILE *h = c->html;
     fputs("<h2 id=\"diagnosis\">Diagnosis</h2>\n", h);
     if (!d) {
         fputs("<p class=\"note\">No diagnosis.json: the diagnosis has not run.</p>\n", h);
         return EMA_OK;
     }
-    const char *reason = json_string_value(json_object_get(d, "reason"));
     fputs("<p>Adopted: <b>", h);
-    rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(d, "cause"))));
-    fputs("</b>", h);
-    if (reason) {
-        fputs(" &mdash; ", h);
-        rpt_esc(h, reason);
-    }
+    rpt_esc(h, rpt_cause_phrase(diag_verdict_name(d->verdict)));
+    fputs("</b> &mdash; ", h);
+    rpt_esc(h, d->reason);
     fputs(".</p>\n", h);
     decision_text(h, d);
-    ema_status st = diag_located_plot(c, (json_t *)d, err);
+    ema_status st = diag_located_plot(c, d, err);
     if (!st)
-        st = diag_candidates_plot(c, (json_t *)d, err);
+        st = diag_candidates_plot(c, d, err);
     if (st)
         return st;
     candidates_table(h, d);

@@ -90,7 +90,9 @@ static void raw_file(FILE *h, const char *name, const json_t *j, const char *con
     fputs("</table></details>\n", h);
 }
 
-void rpt_files_section(rpt_ctx *c)
+/* fit.json and diagnosis.json are shown as their writers put the typed
+ * results (write -> read -> write is byte-identical, so this is the file). */
+ema_status rpt_files_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
     static const char *const acq_skip[] = {"points", NULL};
@@ -100,12 +102,19 @@ void rpt_files_section(rpt_ctx *c)
           "keys</summary>\n", h);
     raw_file(h, "acquire.json", c->acq_json, acq_skip);
     raw_file(h, "modes.json", c->modes_json, modes_skip);
-    raw_file(h, "fit.json", c->fit_json, fit_skip);
-    if (c->diag_json) {
+    json_t *fit = c->fit ? fit_result_json(c->fit, NULL) : NULL;
+    json_t *diag = c->diag ? diag_result_json(c->diag, NULL) : NULL;
+    if ((c->fit && !fit) || (c->diag && !diag)) {
+        json_decref(fit), json_decref(diag);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the files part");
+    }
+    raw_file(h, "fit.json", fit, fit_skip);
+    json_decref(fit);
+    if (diag) {
         const char *parts[] = {"decision", "gain", "baseline_failures", "patterns"};
         fputs("<details><summary>diagnosis.json</summary>\n", h);
         for (int k = 0; k < 4; k++) {
-            json_t *v = json_object_get(c->diag_json, parts[k]);
+            json_t *v = json_object_get(diag, parts[k]);
             if (!v)
                 continue;
             fprintf(h, "<details><summary>%s</summary>\n", parts[k]);
@@ -114,5 +123,7 @@ void rpt_files_section(rpt_ctx *c)
         }
         fputs("</details>\n", h);
     }
+    json_decref(diag);
     fputs("</details>\n", h);
+    return EMA_OK;
 }

@@ -16,6 +16,8 @@
 #include "atomic_file.h"
 #include "ema_error.h"
 #include "plot.h"
+#include "diag.h"
+#include "fit_stage.h"
 #include "identify.h"
 #include "report.h"
 #include "uff.h"
@@ -94,8 +96,11 @@ typedef struct {
     size_t npoles;
     int poles_have_mpc;
     idf_modes_file *mf;       /* modes.json through identify's reader, NULL when absent */
-    json_t *acq_json, *modes_json, *fit_json, *diag_json; /* NULL when absent; modes_json
-                                 only for the raw "files" part */
+    fit_result *fit;          /* fit.json through fit's reader, NULL when absent */
+    diag_result *diag;        /* diagnosis.json through the diagnosis's reader, NULL when
+                                 absent */
+    json_t *acq_json, *modes_json; /* NULL when absent; modes_json only for the raw
+                                 "files" part */
     size_t nband;             /* lines of the FRF plots' band */
     double *band_f;           /* band_f: [nband] Hz */
     long band_k0;             /* index of band_f[0] in the UFF abscissa */
@@ -133,10 +138,8 @@ void rpt_fmt_thousands(char *out, size_t n, double v, int decimals);
 
 /* ---- sections ---- */
 ema_status rpt_first_screen(rpt_ctx *c, ema_error *err);       /* rpt_verdict.c */
-int rpt_calibration_failed(const json_t *calibration); /* status on-bound / failed */
-void rpt_on_bound_list(FILE *h, const json_t *calibration);
+void rpt_on_bound_list(FILE *h, const fit_bound_report *calibration);
 ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err);  /* rpt_diag.c */
-double rpt_p_value(const json_t *candidate); /* NaN when the file has none */
 ema_status rpt_acquisition_section(rpt_ctx *c, ema_error *err);/* rpt_static.c */
 ema_status rpt_frf_overview(rpt_ctx *c, int coherence, ema_error *err);
 ema_status rpt_modes_section(rpt_ctx *c, ema_error *err);
@@ -144,6 +147,6 @@ ema_status rpt_fit_section(rpt_ctx *c, ema_error *err);
 ema_status rpt_live_sections(rpt_ctx *c, ema_error *err);      /* rpt_live.c */
 ema_status rpt_live_script(rpt_ctx *c, ema_error *err);
 ema_status rpt_study_section(rpt_ctx *c, ema_error *err);      /* rpt_files.c */
-void rpt_files_section(rpt_ctx *c);
+ema_status rpt_files_section(rpt_ctx *c, ema_error *err);
 
 #endif

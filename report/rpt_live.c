@@ -85,16 +85,30 @@ static int nearest_mode(const rpt_model_view *v, double f_hz)
     return best >= 0 && fabs(v->f_hz[best] - f_hz) <= 0.02 * f_hz + 0.05 ? best : -1;
 }
 
-static void data_model(const rpt_ctx *c, FILE *h, const rpt_model_view *v, const json_t *pairs,
-                       const char *f_key, int nested)
+/* The model frequency paired with identified mode m, NaN when it is not
+ * paired: fit.json's for the calibrated model, diagnosis.json's for the
+ * extended one. */
+static double fit_pair_f(const rpt_ctx *c, size_t m)
+{
+    const fit_result *f = c->fit;
+    return m < (size_t)f->nmode && f->mode[m].paired ? f->mode[m].f_model_hz : NAN;
+}
+
+static double ext_pair_f(const rpt_ctx *c, size_t m)
+{
+    const diag_errors *e = &c->diag->cand[c->diag->best].errors;
+    const diag_mode_error *em = m < (size_t)e->nmode ? &e->mode[m] : NULL;
+    return em && em->paired && em->has_model ? em->f_model_hz : NAN;
+}
+
+static void data_model(const rpt_ctx *c, FILE *h, const rpt_model_view *v,
+                       double (*pair_f)(const rpt_ctx *, size_t))
 {
     fputs(",{\"label\":", h);
     js_str(h, v->label);
     fputs(",\"modes\":[", h);
     for (size_t m = 0; m < c->nmodes; m++) {
-        const json_t *pm = json_array_get(pairs, m);
-        double f = nested ? rpt_num(json_object_get(pm, "model"), f_key) : rpt_num(pm, f_key);
-        int r = json_is_true(json_object_get(pm, "paired")) ? nearest_mode(v, f) : -1;
+        int r = nearest_mode(v, pair_f(c, m));
         fputs(m ? "," : "", h);
         if (r < 0) {
             fputs("null", h);
@@ -136,12 +150,9 @@ static void data_modes(const rpt_ctx *c, FILE *h)
     }
     fputs("],\"models\":[{\"label\":\"identified\"}", h);
     if (c->base.nmode)
-        data_model(c, h, &c->base, json_object_get(c->fit_json, "modes"), "frequency_hz", 1);
+        data_model(c, h, &c->base, fit_pair_f);
     if (c->ext.nmode)
-        data_model(c, h, &c->ext,
-                   json_object_get(json_object_get(json_object_get(c->diag_json, "extended"),
-                                                   "errors"), "modes"),
-                   "model_frequency_hz", 0);
+        data_model(c, h, &c->ext, ext_pair_f);
     fputs("]", h);
 }
 

@@ -244,24 +244,22 @@ static ema_status load_json(rpt_ctx *c, const char *name, json_t **out, ema_erro
     return *out ? EMA_OK : err->code;
 }
 
+/* acquire.json and modes.json as trees (the facts and the "files" part);
+ * fit.json and diagnosis.json through their stages' typed readers, which
+ * check every key and name the file and key on a fault.  Each file is
+ * optional: a stage that has not run leaves its part of the page empty. */
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
 {
+    char path[EMA_PATH_MAX];
     ema_status st = load_json(c, "acquire.json", &c->acq_json, err);
     if (!st)
         st = load_json(c, "modes.json", &c->modes_json, err);
-    if (!st)
-        st = load_json(c, "fit.json", &c->fit_json, err);
-    if (!st)
-        st = load_json(c, "diagnosis.json", &c->diag_json, err);
-    /* the verdict is the page's first line: a diagnosis without one is
-     * not a diagnosis */
-    if (!st && c->diag_json && !json_is_string(json_object_get(c->diag_json, "cause"))) {
-        char path[EMA_PATH_MAX];
-        ema_path_join(path, sizeof path, c->out_dir, "diagnosis.json", err);
-        st = ema_error_set(err, json_object_get(c->diag_json, "cause") ? EMA_EFORMAT : EMA_EMISSING,
-                           path, 0, "key \"cause\" %s",
-                           json_object_get(c->diag_json, "cause") ? "is not a string" : "is missing");
-    }
+    if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "fit.json", err)) &&
+        access(path, R_OK) == 0)
+        st = fit_result_read(path, &c->fit, err);
+    if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "diagnosis.json", err)) &&
+        access(path, R_OK) == 0)
+        st = diag_result_read(path, &c->diag, err);
     return st;
 }
 

@@ -354,69 +354,50 @@ ema_status rpt_modes_section(rpt_ctx *c, ema_error *err)
     return c->nmodes ? automac_plot(c, err) : EMA_OK;
 }
 
-static void fit_modes_table(FILE *h, const json_t *f)
+static void fit_modes_table(FILE *h, const fit_result *f)
 {
     fputs("<table class=\"grid\"><tr><th>mode</th><th>f identified (Hz)</th><th>f model (Hz)"
           "</th><th>error</th><th>&zeta; identified</th><th>&zeta; model</th><th>error</th>"
           "<th>MAC</th><th>WMAC</th></tr>\n", h);
-    size_t i;
-    json_t *m;
-    json_array_foreach(json_object_get(f, "modes"), i, m)
-    {
-        json_t *id = json_object_get(m, "identified"), *mo = json_object_get(m, "model");
-        fprintf(h, "<tr><td>%zu</td><td>%.2f</td>", i + 1, rpt_num(id, "frequency_hz"));
-        if (json_is_true(json_object_get(m, "paired")))
+    for (int i = 0; i < f->nmode; i++) {
+        const fit_mode_out *m = &f->mode[i];
+        fprintf(h, "<tr><td>%d</td><td>%.2f</td>", i + 1, m->f_hz);
+        if (m->paired) /* fit.json's reader has refused a pair without a model mode */
             fprintf(h, "<td>%.2f</td><td>%+.1f %%</td><td>%.3f</td><td>%.3f</td><td>%+.1f %%</td>"
                        "<td>%.2f</td><td>%.2f</td></tr>\n",
-                    rpt_num(mo, "frequency_hz"), 100 * rpt_num(m, "frequency_error"),
-                    rpt_num(id, "damping_ratio"), rpt_num(mo, "damping_ratio"),
-                    100 * rpt_num(m, "damping_error"), rpt_num(m, "mac"), rpt_num(m, "wmac"));
+                    m->f_model_hz, 100 * m->f_err, m->zeta, m->zeta_model, 100 * m->zeta_err,
+                    m->mac, m->wmac);
         else
             fputs("<td colspan=\"7\">not paired with a model mode</td></tr>\n", h);
     }
     fputs("</table>\n", h);
 }
 
-static void fit_parameters(FILE *h, const json_t *f)
+static void fit_parameters(FILE *h, const fit_result *f)
 {
     fputs("<h3>Parameters (95 % intervals)</h3>\n<table class=\"grid\"><tr><th>parameter</th>"
           "<th>value</th><th>unit</th><th>95 % interval</th><th>fitted</th>"
           "<th>physical bounds</th></tr>\n", h);
-    size_t i;
-    json_t *m;
-    json_array_foreach(json_object_get(f, "parameters"), i, m)
-    {
-        json_t *ci = json_object_get(m, "ci95");
+    for (int i = 0; i < f->nparam; i++) {
+        const fit_param_out *m = &f->param[i];
         fputs("<tr><td>", h);
-        rpt_esc(h, json_string_value(json_object_get(m, "name")));
-        fprintf(h, "</td><td>%.4g</td><td>", rpt_num(m, "value"));
-        rpt_esc(h, json_string_value(json_object_get(m, "unit")));
-        if (json_array_size(ci) == 2)
-            fprintf(h, "</td><td>%.4g &ndash; %.4g", json_number_value(json_array_get(ci, 0)),
-                    json_number_value(json_array_get(ci, 1)));
-        else
+        rpt_esc(h, m->name);
+        fprintf(h, "</td><td>%.4g</td><td>", m->value);
+        rpt_esc(h, m->unit);
+        if (m->ci == 1)
+            fprintf(h, "</td><td>%.4g &ndash; %.4g", m->ci_lo, m->ci_hi);
+        else /* none, or "unbounded" */
             fputs("</td><td>&ndash;", h);
-        json_t *b = json_object_get(m, "bounds");
-        fprintf(h, "</td><td>%s</td>", json_is_true(json_object_get(m, "fitted")) ? "yes" : "held");
-        if (json_array_size(b) == 2)
-            fprintf(h, "<td%s>%.3g &ndash; %.3g%s</td></tr>\n",
-                    json_is_true(json_object_get(m, "at_bound")) ? " class=\"bad\"" : "",
-                    json_number_value(json_array_get(b, 0)), json_number_value(json_array_get(b, 1)),
-                    json_is_true(json_object_get(m, "at_bound")) ? " (on it)" : "");
-        else
-            fputs("<td>&ndash;</td></tr>\n", h);
+        fprintf(h, "</td><td>%s</td>", m->fitted ? "yes" : "held");
+        fprintf(h, "<td%s>%.3g &ndash; %.3g%s</td></tr>\n", m->at_bound ? " class=\"bad\"" : "",
+                m->lo, m->hi, m->at_bound ? " (on it)" : "");
     }
     fputs("</table>\n", h);
-    json_t *ident = json_object_get(f, "identifiability");
-    if (!ident)
-        return;
-    const char *status = json_string_value(json_object_get(ident, "status"));
-    double un = rpt_num(ident, "unidentifiable_directions");
+    int un = f->ident_ok ? f->unidentifiable_directions : 0;
     fprintf(h, "<p>Identifiability: <b>");
-    rpt_esc(h, status ? status : "not stated");
+    rpt_esc(h, f->ident_ok ? "ok" : "singular");
     if (un > 0)
-        fprintf(h, "</b>; %.0f parameter combination%s the data cannot fix", un,
-                un > 1 ? "s" : "");
+        fprintf(h, "</b>; %d parameter combination%s the data cannot fix", un, un > 1 ? "s" : "");
     else
         fputs("</b>", h);
     fputs(".</p>\n", h);
@@ -461,37 +442,30 @@ static ema_status model_mac_plot(rpt_ctx *c, ema_error *err)
 ema_status rpt_fit_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
+    const fit_result *f = c->fit;
     fputs("<h2 id=\"model\">Calibrated model</h2>\n", h);
-    if (!c->fit_json) {
+    if (!f) {
         fputs("<p class=\"note\">No fit.json: the model has not been calibrated.</p>\n", h);
         return EMA_OK;
     }
-    const char *model_name = json_string_value(json_object_get(c->fit_json, "model_name"));
-    if (model_name) {
-        fputs("<p>Model: ", h);
-        rpt_esc(h, model_name);
-        fputs("</p>\n", h);
-    }
-    const json_t *cal = json_object_get(c->fit_json, "calibration");
-    if (rpt_calibration_failed(cal)) {
+    fputs("<p>Model: ", h);
+    rpt_esc(h, f->model_name);
+    fputs("</p>\n", h);
+    if (f->calibration.failed) {
         fputs("<p class=\"failed\"><b>Calibration failed:</b> ", h);
-        rpt_on_bound_list(h, cal);
+        rpt_on_bound_list(h, &f->calibration);
         fputs(" ended on a physical bound the data push against; the figures below are not a "
               "fit of this spider.</p>\n", h);
-    } else if (cal) {
+    } else {
         fputs("<p>Calibration: ok (no fitted parameter on a physical bound the data push "
               "against).</p>\n", h);
     }
-    fit_modes_table(h, c->fit_json);
-    const json_t *e = json_object_get(c->fit_json, "errors");
-    if (e)
-        fprintf(h, "<p>%.0f of %.0f modes paired; mean frequency error %.2f %%, mean damping "
-                   "error %.1f %%, mean MAC %.2f; FRF error %.3f.</p>\n",
-                rpt_num(e, "paired_modes"), rpt_num(e, "identified_modes"),
-                100 * rpt_num(e, "mean_abs_frequency_error"),
-                100 * rpt_num(e, "mean_abs_damping_error"), rpt_num(e, "mean_mac"),
-                rpt_num(e, "frf_error"));
-    fit_parameters(h, c->fit_json);
+    fit_modes_table(h, f);
+    fprintf(h, "<p>%d of %d modes paired; mean frequency error %.2f %%, mean damping "
+               "error %.1f %%, mean MAC %.2f; FRF error %.3f.</p>\n",
+            f->paired_modes, f->identified_modes, 100 * f->mean_abs_f_err,
+            100 * f->mean_abs_zeta_err, f->mean_mac, f->frf_error);
+    fit_parameters(h, f);
     if (!c->base.nmode || !c->nmodes)
         return EMA_OK;
     return model_mac_plot(c, err);

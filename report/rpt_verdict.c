@@ -44,27 +44,24 @@ static void miss_range(FILE *h, const miss *s, double scale, const char *unit)
         fprintf(h, " by %.0f\xe2\x80\x93%.0f%s", s->lo * scale, s->hi * scale, unit);
 }
 
-/* What the baseline misses, from baseline_failures.modes[].fails. Returns
- * the number of clauses written. */
-static int baseline_misses(FILE *h, const json_t *d)
+/* What the baseline misses, from the per-mode failures: damping,
+ * frequency, and the shape for the other reasons (unpaired, low MAC).
+ * Returns the number of clauses written. */
+static int baseline_misses(FILE *h, const diag_result *d)
 {
     miss damp = {0}, freq = {0}, shape = {0};
-    size_t i, k;
-    json_t *m, *why;
-    json_array_foreach(json_object_get(json_object_get(d, "baseline_failures"), "modes"), i, m)
-    {
-        int mode = (int)json_integer_value(json_object_get(m, "mode"));
-        json_array_foreach(json_object_get(m, "fails"), k, why)
-        {
-            const char *w = json_string_value(why);
-            if (!w)
+    const diag_failures *f = &d->failures;
+    for (int i = 0; i < f->nmode; i++) {
+        const diag_mode_failure *m = &f->mode[i];
+        for (unsigned bit = 1; bit <= DIAG_FAIL_MAC; bit <<= 1) {
+            if (!(m->fails & bit))
                 continue;
-            if (strstr(w, "damping"))
-                miss_add(&damp, mode, fabs(rpt_num(m, "damping_error")));
-            else if (strstr(w, "frequency"))
-                miss_add(&freq, mode, fabs(rpt_num(m, "frequency_error")));
+            if (bit == DIAG_FAIL_DAMP)
+                miss_add(&damp, i + 1, fabs(m->zeta_err));
+            else if (bit == DIAG_FAIL_FREQ)
+                miss_add(&freq, i + 1, fabs(m->f_err));
             else
-                miss_add(&shape, mode, rpt_num(m, "mac"));
+                miss_add(&shape, i + 1, m->mac);
         }
     }
     int clauses = 0;
@@ -88,160 +85,125 @@ static int baseline_misses(FILE *h, const json_t *d)
     return clauses;
 }
 
-static void group_name(FILE *h, const json_t *g)
+static void group_name(FILE *h, const diag_group *g)
 {
-    const char *name = json_string_value(json_object_get(g, "group"));
-    if (name && strncmp(name, "leg ", 4))
+    if (strncmp(g->name, "leg ", 4))
         fputs("the ", h); /* "the cephalothorax", but "leg A" */
-    rpt_esc(h, name);
+    rpt_esc(h, g->name);
 }
 
 /* The two parts of the spider the baseline fits worst on held-out data. */
-static void worst_groups(FILE *h, const json_t *d, int after_misses)
+static void worst_groups(FILE *h, const diag_result *d, int after_misses)
 {
-    const json_t *best[2] = {NULL, NULL};
-    size_t i;
-    json_t *g;
-    json_array_foreach(json_object_get(json_object_get(d, "baseline_failures"), "groups"), i, g)
-    {
-        const char *name = json_string_value(json_object_get(g, "group"));
-        double v = rpt_num(g, "heldout_error_over_noise");
-        if (!name || !isfinite(v) || strstr(name, " legs")) /* sides overlap the legs */
+    const diag_group *best[2] = {NULL, NULL};
+    const diag_failures *f = &d->failures;
+    for (int i = 0; i < f->ngroup; i++) {
+        const diag_group *g = &f->group[i];
+        if (strstr(g->name, " legs")) /* sides overlap the legs */
             continue;
-        if (!best[0] || v > rpt_num(best[0], "heldout_error_over_noise"))
+        if (!best[0] || g->ratio > best[0]->ratio)
             best[1] = best[0], best[0] = g;
-        else if (!best[1] || v > rpt_num(best[1], "heldout_error_over_noise"))
+        else if (!best[1] || g->ratio > best[1]->ratio)
             best[1] = g;
     }
     if (!best[0])
         return;
     fputs(after_misses ? "; it fits " : " fits ", h);
     group_name(h, best[0]);
-    double v0 = rpt_num(best[0], "heldout_error_over_noise");
+    double v0 = best[0]->ratio;
     int digits = v0 < 10 ? 1 : 0;
     /* name the second only when it is of the same order */
-    if (best[1] && rpt_num(best[1], "heldout_error_over_noise") > 0.4 * v0) {
+    if (best[1] && best[1]->ratio > 0.4 * v0) {
         fputs(" and ", h);
         group_name(h, best[1]);
         fprintf(h, " worst (%.*f and %.*f&nbsp;&times; the repeat noise)", digits, v0, digits,
-                rpt_num(best[1], "heldout_error_over_noise"));
+                best[1]->ratio);
     } else {
         fprintf(h, " worst (%.*f&nbsp;&times; the repeat noise)", digits, v0);
     }
 }
 
-static const json_t *candidate(const json_t *d, const char *cause)
+/* The candidate that explains most of the excess among those whose fit
+ * succeeded; NULL when none did. */
+static const diag_cand_result *best_candidate(const diag_result *d, int *index)
 {
-    size_t i;
-    json_t *cd;
-    json_array_foreach(json_object_get(d, "candidates"), i, cd)
-    {
-        const char *n = json_string_value(json_object_get(cd, "cause"));
-        if (n && cause && !strcmp(n, cause))
-            return cd;
+    const diag_cand_result *best = NULL;
+    for (int i = 0; i < DIAG_NCANDIDATES; i++) {
+        const diag_cand_result *cd = &d->cand[i];
+        if (cd->ok && (!best || cd->explained > best->explained))
+            best = cd, *index = i;
     }
-    return NULL;
-}
-
-static const json_t *best_candidate(const json_t *d)
-{
-    const json_t *best = NULL;
-    size_t i;
-    json_t *cd;
-    json_array_foreach(json_object_get(d, "candidates"), i, cd)
-        if (!best || rpt_num(cd, "excess_error_explained") > rpt_num(best, "excess_error_explained"))
-            best = cd;
     return best;
 }
 
 /* " (z = 2.3, p = 0.01)", or ", z = 2.3, p = 0.01" inside a parenthesis. */
-static void stats(FILE *h, const json_t *cd, int nested)
+static void stats(FILE *h, const diag_cand_result *cd, int nested)
 {
-    double z = rpt_num(cd, "z"), p = rpt_p_value(cd);
-    if (!isfinite(z) && !isfinite(p))
-        return;
     fputs(nested ? ", " : " (", h);
-    if (isfinite(z))
-        fprintf(h, "z&nbsp;=&nbsp;%.1f%s", z, isfinite(p) ? ", " : "");
-    if (isfinite(p))
-        fprintf(h, "p&nbsp;=&nbsp;%.2g", p);
+    fprintf(h, "z&nbsp;=&nbsp;%.1f, p&nbsp;=&nbsp;%.2g", cd->z, cd->p_value);
     if (!nested)
         fputs(")", h);
 }
 
 /* The parameters a failed calibration left on a bound, named; see
  * docs/outputs-extra.md "calibration failures". */
-void rpt_on_bound_list(FILE *h, const json_t *cal)
+void rpt_on_bound_list(FILE *h, const fit_bound_report *cal)
 {
-    size_t i, n = 0;
-    json_t *pb;
-    json_array_foreach(json_object_get(cal, "parameters_on_bound"), i, pb)
-    {
-        if (json_is_false(json_object_get(pb, "material")))
+    int n = 0;
+    for (int i = 0; i < cal->n; i++) {
+        const fit_bound_entry *pb = &cal->p[i];
+        if (!pb->material)
             continue; /* an extension at its neutral end is allowed */
         fputs(n++ ? ", " : "", h);
-        rpt_esc(h, json_string_value(json_object_get(pb, "name")));
-        const char *b = json_string_value(json_object_get(pb, "bound"));
-        if (b) {
-            fputs(" (", h);
-            rpt_esc(h, b);
-            fputs(" bound)", h);
-        }
+        rpt_esc(h, pb->name);
+        fputs(pb->side < 0 ? " (lower bound)" : " (upper bound)", h);
     }
     if (!n)
         fputs("a parameter", h);
 }
 
-int rpt_calibration_failed(const json_t *cal)
-{
-    const char *st = json_string_value(json_object_get(cal, "status"));
-    return json_is_true(json_object_get(cal, "failed")) || (st && !strcmp(st, "on-bound"));
-}
-
-static void verdict_failed(FILE *h, const json_t *cal, const json_t *d)
+static void verdict_failed(FILE *h, const fit_bound_report *cal, const diag_result *d)
 {
     fputs("The calibration failed: ", h);
     rpt_on_bound_list(h, cal);
     fputs(" ended on a physical bound the data push against, so the model does not describe "
           "this spider", h);
     fputs(d ? " and the diagnosis cannot name a cause." : ".", h);
-    const char *msg = json_string_value(json_object_get(cal, "message"));
+    const char *msg = fit_bound_report_message(cal);
     if (msg) {
         fputs(" ", h);
         rpt_esc(h, msg);
     }
 }
 
-static void verdict_diagnosis(FILE *h, const json_t *d)
+static void verdict_diagnosis(FILE *h, const diag_result *d)
 {
-    const char *cause = json_string_value(json_object_get(d, "cause"));
-    const json_t *be = json_object_get(json_object_get(d, "baseline"), "errors");
-    double over = rpt_num(be, "frf_heldout_over_noise"),
-           tau = rpt_num(json_object_get(d, "decision"), "tau_none");
-    int within = isfinite(over) && isfinite(tau) && over <= tau;
+    double over = d->baseline.E_over_noise, tau = d->tau_none;
+    int within = over <= tau;
     fputs("The calibrated baseline model", h);
     int n = baseline_misses(h, d);
     if (!within) /* where it fails, only when it does */
         worst_groups(h, d, n);
-    if (cause && strcmp(cause, "none")) {
-        const json_t *cd = candidate(d, cause);
+    if (d->verdict >= 0) {
+        const diag_cand_result *cd = &d->cand[d->verdict];
         fputs("; ", h);
-        rpt_esc(h, rpt_cause_phrase(cause));
+        rpt_esc(h, rpt_cause_phrase(diag_verdict_name(d->verdict)));
         fprintf(h, " explains %.0f&nbsp;%% of the excess held-out error",
-                100 * rpt_num(json_object_get(d, "gain"), "excess_error_explained"));
-        stats(h, cd ? cd : json_object_get(d, "gain"), 0);
+                100 * cd->gain.explained);
+        stats(h, cd, 0);
         fputs(".", h);
         return;
     }
-    const json_t *best = best_candidate(d);
+    int bi = -1;
+    const diag_cand_result *best = best_candidate(d, &bi);
     if (within) {
         fprintf(h, "%sits held-out error is %.1f&nbsp;&times; the repeat noise, within the "
                    "%.1f&nbsp;&times; the decision allows: no extension is needed",
                 n ? "; " : " explains the data: ", over, tau);
         if (best) {
             fputs(" (the best candidate, ", h);
-            rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
-            fprintf(h, ", would explain %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
+            rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)bi)));
+            fprintf(h, ", would explain %.0f&nbsp;%%", 100 * best->explained);
             stats(h, best, 1);
             fputs(")", h);
         }
@@ -249,8 +211,8 @@ static void verdict_diagnosis(FILE *h, const json_t *d)
     }
     else if (best) {
         fputs("; no extension explains enough of the excess held-out error: the best, ", h);
-        rpt_esc(h, rpt_cause_phrase(json_string_value(json_object_get(best, "cause"))));
-        fprintf(h, ", explains %.0f&nbsp;%%", 100 * rpt_num(best, "excess_error_explained"));
+        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)bi)));
+        fprintf(h, ", explains %.0f&nbsp;%%", 100 * best->explained);
         stats(h, best, 0);
         fputs(".", h);
     } else {
@@ -260,14 +222,13 @@ static void verdict_diagnosis(FILE *h, const json_t *d)
 
 static void verdict_fit(FILE *h, const rpt_ctx *c)
 {
-    const json_t *e = json_object_get(c->fit_json, "errors");
-    if (e) {
-        fprintf(h, "The calibrated model pairs %.0f of the %.0f identified modes, within "
+    const fit_result *f = c->fit;
+    if (f) {
+        fprintf(h, "The calibrated model pairs %d of the %d identified modes, within "
                    "%.2f&nbsp;%% in frequency and %.0f&nbsp;%% in damping on average "
                    "(mean MAC %.2f); the diagnosis has not run.",
-                rpt_num(e, "paired_modes"), rpt_num(e, "identified_modes"),
-                100 * rpt_num(e, "mean_abs_frequency_error"),
-                100 * rpt_num(e, "mean_abs_damping_error"), rpt_num(e, "mean_mac"));
+                f->paired_modes, f->identified_modes, 100 * f->mean_abs_f_err,
+                100 * f->mean_abs_zeta_err, f->mean_mac);
         return;
     }
     if (c->mf)
@@ -278,98 +239,80 @@ static void verdict_fit(FILE *h, const rpt_ctx *c)
                 c->npts);
 }
 
-/* One row of the comparison: f error, damping error, MAC of one model. */
-static void error_cells(FILE *h, const json_t *m, const json_t *fails)
+/* One row of the comparison: f error, damping error, MAC of one model;
+ * fails: the DIAG_FAIL_* bits of the baseline's mode (0 for others). */
+static void error_cells(FILE *h, const diag_mode_error *m, unsigned fails)
 {
-    if (!m || !json_is_true(json_object_get(m, "paired"))) {
+    if (!m || !m->paired) {
         fputs("<td colspan=\"3\">not paired</td>", h);
         return;
     }
-    int bad_z = 0, bad_f = 0, bad_s = 0;
-    size_t k;
-    json_t *w;
-    json_array_foreach((json_t *)fails, k, w)
-    {
-        const char *s = json_string_value(w);
-        bad_z |= s && strstr(s, "damping");
-        bad_f |= s && strstr(s, "frequency");
-        bad_s |= s && !strstr(s, "damping") && !strstr(s, "frequency");
-    }
+    int bad_z = (fails & DIAG_FAIL_DAMP) != 0, bad_f = (fails & DIAG_FAIL_FREQ) != 0,
+        bad_s = (fails & (DIAG_FAIL_UNPAIRED | DIAG_FAIL_MAC)) != 0;
+    /* a paired mode without an assigned model mode has no figures */
     fprintf(h, "<td%s>%+.1f&nbsp;%%</td><td%s>%+.0f&nbsp;%%</td><td%s>%.2f</td>",
-            bad_f ? " class=\"bad\"" : "", 100 * rpt_num(m, "frequency_error"),
-            bad_z ? " class=\"bad\"" : "", 100 * rpt_num(m, "damping_error"),
-            bad_s ? " class=\"bad\"" : "", rpt_num(m, "mac"));
+            bad_f ? " class=\"bad\"" : "", m->has_model ? 100 * m->f_err : NAN,
+            bad_z ? " class=\"bad\"" : "", m->has_model ? 100 * m->zeta_err : NAN,
+            bad_s ? " class=\"bad\"" : "", m->has_model ? m->mac : NAN);
 }
 
 static void comparison_table(FILE *h, const rpt_ctx *c)
 {
-    const json_t *d = c->diag_json;
-    const json_t *bm = json_object_get(json_object_get(json_object_get(d, "baseline"), "errors"),
-                                       "modes");
-    const json_t *em = json_object_get(json_object_get(json_object_get(d, "extended"), "errors"),
-                                       "modes");
-    const json_t *fails = json_object_get(json_object_get(d, "baseline_failures"), "modes");
-    const char *ext = json_string_value(json_object_get(json_object_get(d, "extended"), "name"));
-    int have_ext = json_array_size(em) > 0;
-    if (!json_array_size(bm))
+    const diag_result *d = c->diag;
+    if (!d || !d->baseline.nmode)
         return;
+    const diag_errors *bm = &d->baseline;
+    const diag_errors *em = d->best >= 0 ? &d->cand[d->best].errors : NULL;
+    int have_ext = em && em->nmode > 0;
     fputs("<table class=\"grid t2\"><caption>Identified modes against the models, on held-out "
           "data</caption><tr><th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th>"
           "<th rowspan=\"2\">&zeta;</th><th colspan=\"3\">baseline</th>", h);
-    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
     if (have_ext) {
-        fputs(adopted ? "<th colspan=\"3\">" : "<th colspan=\"3\">not adopted: ", h);
-        rpt_esc(h, rpt_cause_phrase(ext));
+        fputs(d->verdict == d->best ? "<th colspan=\"3\">" : "<th colspan=\"3\">not adopted: ", h);
+        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)d->best)));
         fputs("</th>", h);
     }
     fputs("</tr><tr><th>&Delta;f</th><th>&Delta;&zeta;</th><th>MAC</th>", h);
     if (have_ext)
         fputs("<th>&Delta;f</th><th>&Delta;&zeta;</th><th>MAC</th>", h);
     fputs("</tr>\n", h);
-    size_t i;
-    json_t *b;
-    json_array_foreach((json_t *)bm, i, b)
-    {
-        double zeta = i < c->nmodes ? c->modes[i].zeta : NAN;
-        fprintf(h, "<tr><td>%zu</td><td>%.2f</td><td>%.3f</td>", i + 1, rpt_num(b, "frequency_hz"),
-                zeta);
-        error_cells(h, b, json_object_get(json_array_get(fails, i), "fails"));
+    for (int i = 0; i < bm->nmode; i++) {
+        double zeta = (size_t)i < c->nmodes ? c->modes[i].zeta : NAN;
+        fprintf(h, "<tr><td>%d</td><td>%.2f</td><td>%.3f</td>", i + 1, bm->mode[i].f_hz, zeta);
+        error_cells(h, &bm->mode[i], i < d->failures.nmode ? d->failures.mode[i].fails : 0);
         if (have_ext)
-            error_cells(h, json_array_get(em, i), NULL);
+            error_cells(h, i < em->nmode ? &em->mode[i] : NULL, 0);
         fputs("</tr>\n", h);
     }
     fputs("</table>\n", h);
 }
 
-static void gain_box(FILE *h, const json_t *d)
+static void gain_box(FILE *h, const diag_result *d)
 {
-    const json_t *be = json_object_get(json_object_get(d, "baseline"), "errors");
-    const json_t *ee = json_object_get(json_object_get(d, "extended"), "errors");
-    double b = rpt_num(be, "frf_error_heldout"), e = rpt_num(ee, "frf_error_heldout");
+    if (d->best < 0)
+        return;
+    const diag_errors *be = &d->baseline, *ee = &d->cand[d->best].errors;
+    double b = be->E_heldout, e = ee->E_heldout;
     if (!(b > 0) || !(e > 0))
         return;
-    int adopted = !json_is_false(json_object_get(json_object_get(d, "extended"), "adopted"));
+    int adopted = d->verdict == d->best;
     fprintf(h, "<div class=\"gain\"><b>%s</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
                "(%+.0f&nbsp;%%)</li><li>%.1f &rarr; %.1f&nbsp;&times; the repeat noise</li>"
                "<li>mean damping error %.0f &rarr; %.0f&nbsp;%%</li><li>mean MAC %.3f &rarr; "
                "%.3f</li></ul></div>\n",
             adopted ? "Gain" : "What the best candidate would gain (not adopted)", b, e,
-            100 * (e / b - 1), rpt_num(be, "frf_heldout_over_noise"),
-            rpt_num(ee, "frf_heldout_over_noise"), 100 * rpt_num(be, "mean_abs_damping_error"),
-            100 * rpt_num(ee, "mean_abs_damping_error"), rpt_num(be, "mean_mac"),
-            rpt_num(ee, "mean_mac"));
+            100 * (e / b - 1), be->E_over_noise, ee->E_over_noise, 100 * be->mean_abs_zeta_err,
+            100 * ee->mean_abs_zeta_err, be->mean_mac, ee->mean_mac);
 }
 
 /* What to look at next, each item a link to the part of the page. */
 static void look_next(FILE *h, const rpt_ctx *c)
 {
     fputs("<div class=\"next\"><b>Look next at</b><ul>", h);
-    const json_t *d = c->diag_json;
-    const char *cause = json_string_value(json_object_get(d, "cause"));
     if (c->nmodes)
         fprintf(h, "<li><a href=\"#shapes\">the mode shapes</a> on the spider%s</li>",
-                cause && strcmp(cause, "none") ? ", beside the baseline's and the extended "
-                                                 "model's" : "");
+                c->diag && c->diag->verdict != DIAG_NONE ? ", beside the baseline's and the "
+                                                           "extended model's" : "");
     for (size_t m = 0; m < c->nmodes; m++)
         if (c->modes[m].mpc < 0.5) {
             fprintf(h, "<li>mode %zu (%.1f&nbsp;Hz) has MPC %.2f: a complex shape or a doubtful "
@@ -384,10 +327,9 @@ static void look_next(FILE *h, const rpt_ctx *c)
     if (rej > 0)
         fprintf(h, "<li>%.0f repeat%s left out in <a href=\"#acquisition\">acquisition</a></li>",
                 rej, rej > 1 ? "s" : "");
-    double un = rpt_num(json_object_get(c->fit_json, "identifiability"),
-                        "unidentifiable_directions");
+    int un = c->fit && c->fit->ident_ok ? c->fit->unidentifiable_directions : 0;
     if (un > 0)
-        fprintf(h, "<li>%.0f parameter combination%s the data cannot fix in the "
+        fprintf(h, "<li>%d parameter combination%s the data cannot fix in the "
                    "<a href=\"#model\">calibrated model</a></li>", un, un > 1 ? "s" : "");
     fputs("</ul></div>\n", h);
 }
@@ -433,24 +375,23 @@ ema_status rpt_first_screen(rpt_ctx *c, ema_error *err)
         fputs(" of ", h);
         rpt_esc(h, c->date);
     }
-    const json_t *cal = json_object_get(json_object_get(c->diag_json, "baseline"), "calibration");
-    if (!rpt_calibration_failed(cal) && !json_is_true(json_object_get(c->diag_json,
-                                                                     "calibration_failed")))
-        cal = json_object_get(c->fit_json, "calibration");
-    int failed = rpt_calibration_failed(cal) ||
-                 json_is_true(json_object_get(c->diag_json, "calibration_failed"));
+    /* the diagnosis's baseline when it failed there, else fit.json's */
+    const fit_bound_report *cal = c->diag ? &c->diag->baseline_calibration : NULL;
+    if (!(cal && cal->failed))
+        cal = c->fit ? &c->fit->calibration : NULL;
+    int failed = cal && cal->failed;
     fprintf(h, "</span></h1>\n<p class=\"verdict%s\" id=\"verdict\">", failed ? " failed" : "");
     if (failed)
-        verdict_failed(h, cal, c->diag_json);
-    else if (c->diag_json)
-        verdict_diagnosis(h, c->diag_json);
+        verdict_failed(h, cal, c->diag);
+    else if (c->diag)
+        verdict_diagnosis(h, c->diag);
     else
         verdict_fit(h, c);
     fputs("</p>\n<div class=\"cols\"><div>", h);
     comparison_table(h, c);
     fputs("</div><div>", h);
-    if (c->diag_json)
-        gain_box(h, c->diag_json);
+    if (c->diag)
+        gain_box(h, c->diag);
     look_next(h, c);
     fputs("</div></div>\n", h);
     facts_line(h, c);

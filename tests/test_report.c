@@ -334,15 +334,46 @@ static int edit_json(const char *path, void (*f)(json_t *))
     return rc;
 }
 
-/* A failed calibration as docs/outputs-extra.md writes it. */
+/* The parameter fail_calibration puts on its upper bound. */
+static char failed_param[64];
+
+/* A failed calibration as docs/outputs-extra.md writes it: the first
+ * fitted parameter not on a bound is put on its upper bound, marked so in
+ * "parameters" and listed, in parameter order with those already on a
+ * bound, in "calibration" (fit.json's reader checks that the two agree). */
 static void fail_calibration(json_t *fit)
 {
-    json_t *pb = json_pack("{s:s,s:s,s:f,s:[f,f],s:b,s:b}", "name", "k_ped", "bound", "upper",
-                           "value", 1e3, "bounds", 1e-3, 1e3, "neutral", 0, "material", 1);
+    json_t *pars = json_object_get(fit, "parameters"), *cal = json_object_get(fit, "calibration");
+    json_t *old = json_object_get(cal, "parameters_on_bound"), *list = json_array(), *p;
+    size_t i, k;
+    failed_param[0] = '\0';
+    json_array_foreach(pars, i, p)
+    {
+        const char *name = json_string_value(json_object_get(p, "name"));
+        json_t *entry = NULL, *e;
+        json_array_foreach(old, k, e)
+            if (name && !strcmp(name, json_string_value(json_object_get(e, "name"))))
+                entry = json_incref(e);
+        if (!entry && !failed_param[0] && json_is_true(json_object_get(p, "fitted")) &&
+            !json_object_get(p, "at_bound")) {
+            json_t *b = json_object_get(p, "bounds");
+            snprintf(failed_param, sizeof failed_param, "%s", name);
+            json_object_set(p, "value", json_array_get(b, 1));
+            json_object_set_new(p, "at_bound", json_true());
+            json_object_set_new(p, "bound", json_string("upper"));
+            entry = json_pack("{s:s,s:s,s:O,s:O,s:b,s:b}", "name", name, "bound", "upper",
+                              "value", json_array_get(b, 1), "bounds", b, "neutral", 0,
+                              "material", 1);
+        }
+        if (entry)
+            json_array_append_new(list, entry);
+    }
     json_object_set_new(fit, "calibration",
-                        json_pack("{s:s,s:b,s:[o],s:b,s:s}", "status", "on-bound", "failed", 1,
-                                  "parameters_on_bound", pb, "retried_from_other_starts", 1,
-                                  "message", "the data push k_ped through its bound"));
+                        json_pack("{s:s,s:b,s:o,s:b,s:s}", "status", "on-bound", "failed", 1,
+                                  "parameters_on_bound", list, "retried_from_other_starts", 1,
+                                  "message", "the calibration ended with parameters on physical "
+                                  "bounds that the data push against (material): a calibration "
+                                  "failure, not a result"));
 }
 
 /* Per-candidate probabilities as the decision rule writes them. */
@@ -388,9 +419,12 @@ static void doctored_inputs(const char *dir, const char *src)
     CHECK(run_status(cmd) == 0, "ema report on it");
     snprintf(path, sizeof path, "%s/report.html", o);
     html = tmpdir_slurp(path);
-    v = html ? strstr(html, "class=\"verdict failed\" id=\"verdict\">The calibration "
-                                        "failed: k_ped (upper bound)") : NULL;
-    CHECK(v != NULL, "a failed calibration is the first screen's verdict, shown as a failure");
+    char want[256];
+    snprintf(want, sizeof want, "class=\"verdict failed\" id=\"verdict\">The calibration "
+                                "failed: %s (upper bound)", failed_param);
+    v = html && failed_param[0] ? strstr(html, want) : NULL;
+    CHECK(v != NULL, "a failed calibration (%s) is the first screen's verdict, shown as a failure",
+          failed_param);
     CHECK(html && strstr(html, "<b>Calibration failed:</b>"), "and in the model part");
     free(html);
     remove(path);
