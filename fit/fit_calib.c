@@ -141,11 +141,6 @@ static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_par
     c->m = m;
     c->d = d;
     c->cp = cp ? *cp : fit_calib_default_params();
-    /* the model's exact derivatives do not follow the nuisance geometry
-     * (it moves lever arms and the point map): differences for such models */
-    for (int j = 0; j < mdl_nparam(m); j++)
-        if (mdl_param_is_geometry(m, j))
-            c->cp.exact_jacobian = 0;
     if (mdl_set_points(m, d->npoint, d->points, err) != EMA_OK) {
         fit_calib_free(c);
         return NULL;

@@ -182,8 +182,7 @@ int fit_calib_frf_row(const fit_calib *c, int o, int k);
  * (row-major, per SI unit of each model parameter, all of them) at the
  * model's current values with the pairing of the last run (or of the
  * model's modes now, before any run): exactly (exact != 0) or by central
- * differences (always for a model with nuisance geometry, which the exact
- * derivatives do not cover).  nres as in the result (fit_calib_nres). */
+ * differences.  nres as in the result (fit_calib_nres). */
 ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema_error *err);
 int fit_calib_nres(const fit_calib *c);
 

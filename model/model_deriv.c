@@ -25,9 +25,31 @@
  *     simple eigenvalue).  The true derivative differs from v by a multiple
  *     of phi only (the normalisation's change), which no scale-invariant
  *     use of a shape (MAC, MAC residual) sees, so it is not computed.
+ *   - nuisance geometry (geometry.c) enters elsewhere: it moves connectors'
+ *     lever arms, so d itself depends on p, and the point map's rows.
+ *     Every lever arm is affine in the geometry parameters (an arm is an
+ *     anchor's position minus its body's centre, each moved linearly), so
+ *     d' = dd/dp is a constant vector on d's own entries:
+ *         bounce 0, pitch s (y_anchor' - y_centre'), roll s (x_anchor' - x_centre')
+ *     (s = +1 at end a, -1 at end b).  Then dZ/dp = k_dyn (d' d^T + d d'^T)
+ *     and db/dp = -s k_dyn d' u, so the right-hand side is
+ *         -k_dyn (d' (d^T q + s u) + d (d'^T q))
+ *     and for a mode dT/dp = e_c (d' d^T + d d'^T): phi^T dT/dp phi =
+ *     2 e_c (d^T phi)(d'^T phi), dT/dp phi = e_c (d' (d^T phi) + d (d'^T phi)).
+ *     An output is row . q, so its derivative is row' . q + row . dq/dp
+ *     (row' . phi + row . v for a shape).  A body point's row has pitch arm
+ *     y - y_centre, so row' = -y_centre' at pitch.  A pivoting leg's point
+ *     at fraction rho = (P - J).D / D.D along D = C - J (joint J, claw C)
+ *     has w = c (1 - rho), row = e_g (1 - w) + w (body row at J), so with
+ *         rho' = ((P - J).D' - J'.D - 2 rho D.D') / D.D,   w' = c'(1 - rho) - c rho'
+ *     row' = -w' e_g + w' (body row at J) + w (0, J_y' - y_centre', J_x').
+ *     rho is clipped to [0, 1]; beyond either end it is constant, rho' = 0,
+ *     and at the ends themselves (a joint at its point 5 when s_joint = 0)
+ *     the derivative taken is the inner side's, where rho is not clipped.
  * Complex-step checking does not apply here: the outputs are complex already.
  * The tests compare against central differences instead.
  */
+#include <assert.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -208,6 +230,17 @@ struct mdl_dwork {
     int lwork;
     int *ipiv;             /* [n] */
     int *keep;             /* [n] */
+    /* nuisance geometry, at the model's current values (geom_partials) */
+    int ngp;               /* geometry parameters of the model */
+    int *gpar;             /* [ngp] their parameter indices */
+    int *gcol;             /* [ngp] their position in `which`, -1 if absent */
+    double (*dsv)[6];      /* [ngp][nconn] d' on the entries of sval */
+    unsigned char *dcon;   /* [ngp][nconn] 1 when d' is not zero */
+    int cap_pt;            /* points the row' arrays hold */
+    int *drn;              /* [ngp][cap_pt] nonzeros of row' */
+    int (*dri)[MDL_ROW_NZ];    /* [ngp][cap_pt] their columns */
+    double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
+    double *drow;          /* [n] one dense row' */
 };
 
 void mdl_dwork_free(struct mdl_dwork *dw)
@@ -216,6 +249,8 @@ void mdl_dwork_free(struct mdl_dwork *dw)
         return;
     free(dw->jof), free(dw->b), free(dw->u0), free(dw->sdof), free(dw->s), free(dw->tp);
     free(dw->tw), free(dw->t), free(dw->work), free(dw->ipiv), free(dw->keep);
+    free(dw->gpar), free(dw->gcol), free(dw->dsv), free(dw->dcon), free(dw->drn);
+    free(dw->dri), free(dw->drv), free(dw->drow);
     free(dw);
 }
 
@@ -241,13 +276,26 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         dw->t = malloc(nn * sizeof *dw->t);
         dw->ipiv = malloc((size_t)n * sizeof *dw->ipiv);
         dw->keep = malloc((size_t)n * sizeof *dw->keep);
+        for (int i = 0; i < np; i++)
+            dw->ngp += mdl_param_is_geometry(m, i);
+        size_t ng1 = (size_t)dw->ngp + 1, nc1 = (size_t)m->d.nconn + 1;
+        dw->gpar = malloc(ng1 * sizeof *dw->gpar);
+        dw->gcol = malloc(ng1 * sizeof *dw->gcol);
+        dw->dsv = malloc(ng1 * nc1 * sizeof *dw->dsv);
+        dw->dcon = malloc(ng1 * nc1 * sizeof *dw->dcon);
+        dw->drow = malloc((size_t)n * sizeof *dw->drow);
+        if (dw->gpar)
+            for (int i = 0, g = 0; i < np; i++)
+                if (mdl_param_is_geometry(m, i))
+                    dw->gpar[g++] = i;
         double complex q;
         lapack_int info = LAPACKE_zsytrf_work(LAPACK_COL_MAJOR, 'L', n, dw->t, n, dw->ipiv, &q, -1);
         dw->lwork = info == 0 ? (int)creal(q) + n + 1 : 16 * n;
         dw->work = malloc((size_t)dw->lwork * sizeof *dw->work);
         m->dw = dw;
         if (!dw->jof || !dw->b || !dw->u0 || !dw->sdof || !dw->s || !dw->tp || !dw->tw ||
-            !dw->t || !dw->ipiv || !dw->keep || !dw->work) {
+            !dw->t || !dw->ipiv || !dw->keep || !dw->work || !dw->gpar || !dw->gcol ||
+            !dw->dsv || !dw->dcon || !dw->drow) {
             mdl_dwork_free(dw);
             m->dw = NULL;
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
@@ -260,7 +308,179 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
             return ema_error_set(err, EMA_EARG, NULL, 0, "no parameter %d", which[j]);
         m->dw->jof[which[j]] = j;
     }
+    struct mdl_dwork *dw = m->dw;
+    for (int g = 0; g < dw->ngp; g++)
+        dw->gcol[g] = dw->jof[dw->gpar[g]];
+    /* the point map's derivative rows, for as many points as are set
+     * (mdl_set_points may grow them; not in an evaluation) */
+    if (dw->ngp > 0 && m->npoint > dw->cap_pt) {
+        size_t cnt = (size_t)dw->ngp * m->npoint;
+        int *drn = malloc(cnt * sizeof *drn);
+        int(*dri)[MDL_ROW_NZ] = malloc(cnt * sizeof *dri);
+        double(*drv)[MDL_ROW_NZ] = malloc(cnt * sizeof *drv);
+        if (!drn || !dri || !drv) {
+            free(drn), free(dri), free(drv);
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        }
+        free(dw->drn), free(dw->dri), free(dw->drv);
+        dw->drn = drn, dw->dri = dri, dw->drv = drv;
+        dw->cap_pt = m->npoint;
+    }
     return EMA_OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* Nuisance geometry: d' and row' (header comment)                    */
+
+/* y of body b's centre per unit of parameter p. */
+static double centre_y_rate(const mdl_model *m, int b, int p)
+{
+    double r = 0;
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        r += g->kind == MDL_GEOM_CENTRE_Y && g->param == p && g->target == b;
+    }
+    return r;
+}
+
+/* Position of end b of connector ic per unit of parameter p (end a never
+ * moves) into v[2]. */
+static void anchor_rate(const mdl_model *m, int ic, int p, double v[2])
+{
+    v[0] = v[1] = 0;
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        if (g->kind == MDL_GEOM_ANCHOR && g->param == p && g->target == ic)
+            v[0] += g->dx, v[1] += g->dy;
+    }
+}
+
+/* d' of connector ic by parameter p on the entries mdl_conn_geometry
+ * makes, in its order, into dv; 1 when any is not zero. */
+static int conn_rate(const mdl_model *m, int ic, int p, double *dv)
+{
+    const mdl_connector *c = &m->d.conn[ic];
+    const mdl_anchor *end[2] = {&c->a, &c->b};
+    int nz = 0, any = 0;
+    for (int e = 0; e < 2; e++) {
+        const mdl_anchor *an = end[e];
+        if (an->kind == MDL_AT_GROUND)
+            continue;
+        if (an->kind == MDL_AT_MASS || c->kind != MDL_CONN_VERTICAL) {
+            dv[nz++] = 0; /* no lever arm */
+            continue;
+        }
+        double xy[2] = {0, 0}, sg = e ? -1.0 : 1.0;
+        if (e)
+            anchor_rate(m, ic, p, xy);
+        double arm[3] = {0, xy[1] - centre_y_rate(m, an->index, p), xy[0]};
+        for (int r = 0; r < 3; r++)
+            if (m->body_dof[an->index][r] >= 0) {
+                dv[nz] = sg * arm[r];
+                any |= dv[nz++] != 0;
+            }
+    }
+    assert(nz == m->snnz[ic]);
+    return any;
+}
+
+/* row' of point pt by parameter p into row [n] (zeroed first), following
+ * mdl_point_row. */
+static void point_rate(const mdl_model *m, const mdl_point *pt, int p, double *row)
+{
+    memset(row, 0, (size_t)m->n * sizeof *row);
+    int b = -1, mass = -1;
+    if (!strcmp(pt->part, "leg")) {
+        char letter[2] = {pt->name[0], '\0'};
+        int leg = mdl_leg_index(letter), num = pt->name[1] - '0';
+        num = num > 5 ? 5 : num;
+        for (int i = 0; i < m->d.nmass && mass < 0; i++) {
+            const mdl_mass *ms = &m->d.mass[i];
+            if (!strcmp(ms->leg, mdl_leg_names[leg]) && num >= ms->pt_lo && num <= ms->pt_hi)
+                mass = i;
+        }
+    } else {
+        unsigned want = !strcmp(pt->part, "cephalothorax") ? MDL_PART_CEPH : MDL_PART_ABD;
+        for (int i = 0; i < m->d.nbody && b < 0; i++)
+            if (m->d.body[i].covers & want)
+                b = i;
+        /* a body point: pitch arm y - y_centre */
+        if (m->body_dof[b][1] >= 0)
+            row[m->body_dof[b][1]] = -centre_y_rate(m, b, p);
+        return;
+    }
+    const mdl_geom *g = NULL;
+    for (int k = 0; k < m->d.ngeom && !g; k++)
+        if (m->d.geom[k].kind == MDL_GEOM_PIVOT && m->d.geom[k].target == mass)
+            g = &m->d.geom[k];
+    if (!g)
+        return;
+    double c = m->d.param[g->param].value, dc = g->param == p;
+    const double *J = m->anchor_xy[g->joint][1], *C = m->anchor_xy[g->ground][1];
+    double dJ[2], dC[2];
+    anchor_rate(m, g->joint, p, dJ);
+    anchor_rate(m, g->ground, p, dC);
+    double D[2] = {C[0] - J[0], C[1] - J[1]}, dD[2] = {dC[0] - dJ[0], dC[1] - dJ[1]};
+    double L2 = D[0] * D[0] + D[1] * D[1], rho = 1, drho = 0;
+    if (L2 > 0) {
+        double PJ[2] = {pt->x_m - J[0], pt->y_m - J[1]};
+        rho = (PJ[0] * D[0] + PJ[1] * D[1]) / L2;
+        /* clipped: constant beyond the ends; at an end, the inner side */
+        if (rho >= 0 && rho <= 1)
+            drho = (PJ[0] * dD[0] + PJ[1] * dD[1] - dJ[0] * D[0] - dJ[1] * D[1] -
+                    2 * rho * (D[0] * dD[0] + D[1] * dD[1])) / L2;
+        rho = rho < 0 ? 0 : rho > 1 ? 1 : rho;
+    }
+    double w = c * (1 - rho), dwp = dc * (1 - rho) - c * drho;
+    row[m->mass_dof[mass]] = -dwp;
+    b = m->d.conn[g->joint].b.index;
+    const double *bc = m->body_xy[b];
+    double arm[3] = {1.0, J[1] - bc[1], J[0] - bc[0]};
+    double darm[3] = {0, dJ[1] - centre_y_rate(m, b, p), dJ[0]};
+    for (int r = 0; r < 3; r++)
+        if (m->body_dof[b][r] >= 0)
+            row[m->body_dof[b][r]] += dwp * arm[r] + w * darm[r];
+}
+
+/* d' of every connector and row' of every point for the geometry
+ * parameters in `which`, at the model's current values: O(geometry
+ * parameters x (connectors + points) x DOFs) per call, once for all lines
+ * or modes. */
+static void geom_partials(mdl_model *m)
+{
+    struct mdl_dwork *dw = m->dw;
+    int nc = m->d.nconn, n = m->n;
+    for (int g = 0; g < dw->ngp; g++) {
+        if (dw->gcol[g] < 0)
+            continue;
+        int p = dw->gpar[g];
+        for (int c = 0; c < nc; c++) {
+            size_t gc = (size_t)g * nc + c;
+            dw->dcon[gc] = (unsigned char)conn_rate(m, c, p, dw->dsv[gc]);
+        }
+        for (int q = 0; q < m->npoint && m->tmap; q++) {
+            size_t at = (size_t)g * dw->cap_pt + q;
+            point_rate(m, &m->pts[q], p, dw->drow);
+            dw->drn[at] = 0;
+            for (int i = 0; i < n; i++)
+                if (dw->drow[i] != 0) {
+                    assert(dw->drn[at] < MDL_ROW_NZ);
+                    dw->dri[at][dw->drn[at]] = i;
+                    dw->drv[at][dw->drn[at]++] = dw->drow[i];
+                }
+        }
+    }
+}
+
+/* row' . v of point q by geometry slot g. */
+static double complex row_rate_dot(const struct mdl_dwork *dw, int g, int q,
+                                   const double complex *v)
+{
+    size_t at = (size_t)g * dw->cap_pt + q;
+    double complex s = 0;
+    for (int a = 0; a < dw->drn[at]; a++)
+        s += dw->drv[at][a] * v[dw->dri[at][a]];
+    return s;
 }
 
 /* Column j of the mass-parameter term: for each body or mass DOF q whose
@@ -301,6 +521,7 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
     struct mdl_dwork *dw = m->dw;
     const int *jof = dw->jof;
     int jgx = m->d.p_gx >= 0 ? jof[m->d.p_gx] : -1, jgy = m->d.p_gy >= 0 ? jof[m->d.p_gy] : -1;
+    geom_partials(m);
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
         mdl_line_system(m, in, w, dw->u0);
@@ -330,6 +551,20 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                     continue;
                 for (int a = 0; a < nz; a++)
                     b[(size_t)j * n + m->sidx[c][a]] -= dk[r] * m->sval[c][a] * rel;
+            }
+            /* geometry: -k_dyn (d' rel + d (d'^T q)) */
+            for (int gi = 0; gi < dw->ngp; gi++) {
+                size_t gc = (size_t)gi * m->d.nconn + c;
+                int j = dw->gcol[gi];
+                if (j < 0 || !dw->dcon[gc])
+                    continue;
+                const double *dv = dw->dsv[gc];
+                double complex dq = 0;
+                for (int a = 0; a < nz; a++)
+                    dq += dv[a] * q[m->sidx[c][a]];
+                for (int a = 0; a < nz; a++)
+                    b[(size_t)j * n + m->sidx[c][a]] -=
+                        m->kdyn[c] * (dv[a] * rel + m->sval[c][a] * dq);
             }
             if (g >= 0 && (jgx >= 0 || jgy >= 0)) {
                 /* db/dg: the forcing of this contact scales with the plate's x or y */
@@ -366,6 +601,9 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                     dv += row[ti[a]] * bj[ti[a]];
                 dt_pt[((size_t)j * np + p) * nfreq + f] = dv;
             }
+            for (int g = 0; g < dw->ngp; g++)
+                if (dw->gcol[g] >= 0)
+                    dt_pt[((size_t)dw->gcol[g] * np + p) * nfreq + f] += row_rate_dot(dw, g, p, q);
         }
     }
     return EMA_OK;
@@ -426,6 +664,21 @@ static ema_status mode_deriv(mdl_model *m, int nwhich, double complex l,
             dl[j * ldl] += ep * s * s;
             for (int a = 0; a < nz; a++)
                 b[(size_t)j * n + m->sidx[c][a]] += ep * m->sval[c][a] * s;
+        }
+        /* geometry: e (d' d^T + d d'^T) */
+        double complex e = creal(kd) + l * cimag(kd) / w;
+        for (int gi = 0; gi < dw->ngp; gi++) {
+            size_t gc = (size_t)gi * m->d.nconn + c;
+            int j = dw->gcol[gi];
+            if (j < 0 || !dw->dcon[gc])
+                continue;
+            const double *dv = dw->dsv[gc];
+            double complex ds = 0;
+            for (int a = 0; a < nz; a++)
+                ds += dv[a] * phi[m->sidx[c][a]];
+            dl[j * ldl] += 2 * e * s * ds;
+            for (int a = 0; a < nz; a++)
+                b[(size_t)j * n + m->sidx[c][a]] += e * (dv[a] * s + m->sval[c][a] * ds);
         }
     }
     /* dl + g Im dl = -F as two real equations */
@@ -496,6 +749,7 @@ ema_status mdl_modes_deriv(mdl_model *m, int nwhich, const int *which, int *nmod
     if (st || (st = mdl_modes(m, nmode, modes, m->dw->sdof, shape_pt, err)))
         return st;
     struct mdl_dwork *dw = m->dw;
+    geom_partials(m);
     for (int r = 0; r < *nmode; r++) {
         double complex l = modes[r].lambda;
         /* the laws at the mode's own frequency (viscous: any) */
@@ -513,6 +767,12 @@ ema_status mdl_modes_deriv(mdl_model *m, int nwhich, const int *which, int *nmod
                 dshape_pt[((size_t)j * n + r) * np + p] = v;
             }
         }
+        /* row' phi: the geometry's own change of the point map */
+        for (int g = 0; dshape_pt && g < dw->ngp; g++)
+            if (dw->gcol[g] >= 0)
+                for (int p = 0; p < np; p++)
+                    dshape_pt[((size_t)dw->gcol[g] * n + r) * np + p] +=
+                        row_rate_dot(dw, g, p, dw->sdof + (size_t)r * n);
     }
     return EMA_OK;
 }

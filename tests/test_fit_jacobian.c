@@ -3,7 +3,10 @@
  * differences of its residual vector, for models with every damping law
  * and part, at points away from any optimum (the data come from another,
  * perturbed structure with noise, so no residual is zero).  This checks
- * derivatives, not a fit: any data would do.
+ * derivatives, not a fit: any data would do.  Models with the nuisance
+ * geometry too: its joints are set clear of s_joint = 0, where a point at
+ * its joint meets the clipped end of the point map (a kink; see
+ * tests/test_model_deriv.c).
  */
 #include <complex.h>
 #include <math.h>
@@ -49,6 +52,12 @@ static void perturb(mdl_model *m, uint64_t *seed, double spread)
             v = rnd(seed, 0.03, 0.12);
         else if (!strncmp(p->name, "cf_", 3))
             v = rnd(seed, 0.2, 0.8); /* N s^a/m: well inside underdamped, whatever the box */
+        else if (!strncmp(p->name, "s_joint", 7))
+            v = (rnd(seed, 0, 1) < 0.5 ? p->lo : p->hi) * rnd(seed, 0.15, 0.6);
+        else if (!strncmp(p->name, "pivot", 5))
+            v = rnd(seed, 0.3, 1.2);
+        else if (!strcmp(p->name, "y_cm"))
+            v = rnd(seed, -0.4, 0.4) * p->hi;
         else
             v = p->lo + (p->hi - p->lo) * rnd(seed, 0.1, 0.4);
         mdl_param_set(m, i, v, NULL);
@@ -112,12 +121,15 @@ int main(void)
     static const struct {
         const char *what;
         mdl_law law;
-        int split, asym, seg, grad;
+        int split, asym, seg, grad, geom;
     } vs[] = {
-        {"baseline viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0},
-        {"hysteretic, asymmetric", MDL_LAW_HYSTERETIC, 0, 1, 1, 0},
-        {"fractional, body split", MDL_LAW_FRACTIONAL, 1, 0, 1, 0},
-        {"two segments, base gradient", MDL_LAW_VISCOUS, 0, 0, 2, 1},
+        {"baseline viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 0},
+        {"hysteretic, asymmetric", MDL_LAW_HYSTERETIC, 0, 1, 1, 0, 0},
+        {"fractional, body split", MDL_LAW_FRACTIONAL, 1, 0, 1, 0, 0},
+        {"two segments, base gradient", MDL_LAW_VISCOUS, 0, 0, 2, 1, 0},
+        {"geometry, viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 1},
+        {"geometry, fractional, asymmetric, body split", MDL_LAW_FRACTIONAL, 1, 1, 1, 0, 1},
+        {"geometry, two segments, hysteretic", MDL_LAW_HYSTERETIC, 0, 0, 2, 0, 1},
     };
     for (size_t v = 0; v < sizeof vs / sizeof vs[0]; v++) {
         mdl_spider_options o;
@@ -127,6 +139,7 @@ int main(void)
         o.asymmetric = vs[v].asym;
         o.leg_segments = vs[v].seg;
         o.base_gradient = vs[v].grad;
+        o.geometry = vs[v].geom;
         mdl_model *m = NULL;
         mdl_spider_create(&sp, &o, &m, &err);
         perturb(m, &seed, 0.15);
@@ -172,6 +185,22 @@ int main(void)
             double tol = mdl_is_frequency_dependent(m) ? 1e-4 : 1e-5;
             CHECK(worst < tol, "%s: exact Jacobian of %d parameters = central differences "
                   "(worst %.2g relative, %s)", vs[v].what, n, worst, mdl_param_info(m, wj)->name);
+            if (vs[v].geom) {
+                /* the geometry's columns on their own, and proof that the exact
+                 * path ran (differences would agree bit for bit) */
+                double gw = 0, dmax = 0;
+                int ng = 0;
+                for (int j = 0; j < n; j++) {
+                    for (int i = 0; i < nr; i++)
+                        dmax = fmax(dmax, fabs(J1[(size_t)i * n + j] - J2[(size_t)i * n + j]));
+                    if (mdl_param_is_geometry(m, j))
+                        ng++, gw = fmax(gw, ej[j] / fmax(sj[j], 1e-4 * big));
+                }
+                CHECK(ng > 0 && gw < tol && dmax > 0,
+                      "%s: the %d geometry columns are exact (worst %.2g relative; exact and "
+                      "differenced Jacobians differ by %.2g)",
+                      vs[v].what, ng, gw, dmax);
+            }
             free(ej), free(sj);
         }
         free(r1), free(r2), free(J1), free(J2);

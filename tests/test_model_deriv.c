@@ -2,10 +2,17 @@
  * and the total mass against central differences of the functions
  * themselves, for every part and damping law: viscous, hysteretic,
  * fractional (c (jw)^alpha), body split, left/right asymmetry, two-segment
- * legs, base gradient; uniform, single-contact and point-source inputs.
- * Parameters are moved off their neutral values (a loss factor or gradient
- * at 0 would hide its terms).  Complex-step differences do not apply: the
- * outputs are complex already.
+ * legs, base gradient; uniform, single-contact and point-source inputs;
+ * and the nuisance geometry (centre of mass, joint anchors, pivoting legs)
+ * in symmetric, asymmetric, two-segment and split-body models.
+ * Parameters are moved off their neutral values (a loss factor, gradient
+ * or pivot at 0 would hide its terms).  A pivoting leg's point map clips
+ * its fraction along the leg to [0, 1], a kink where central differences
+ * do not apply: the geometry is set so that no point lies within a step of
+ * a kink (a joint's s_joint at least 0.03 from 0, where point 5 sits at
+ * the joint), and the kink itself is checked one-sided (the inner side's
+ * derivative).  Complex-step differences do not apply: the outputs are
+ * complex already.
  */
 #include <complex.h>
 #include <math.h>
@@ -64,6 +71,13 @@ static void perturb(mdl_model *m, uint64_t *seed)
             v = rnd(seed, 0.03, 0.12);
         else if (!strncmp(p->name, "cf_", 3))
             v = rnd(seed, 0.2, 0.8); /* N s^a/m: well inside underdamped, whatever the box */
+        else if (!strncmp(p->name, "s_joint", 7))
+            /* either way along the leg, clear of 0 (point 5 at the joint: a kink) */
+            v = (rnd(seed, 0, 1) < 0.5 ? p->lo : p->hi) * rnd(seed, 0.15, 0.6);
+        else if (!strncmp(p->name, "pivot", 5))
+            v = rnd(seed, 0.3, 1.5) * (rnd(seed, 0, 1) < 0.2 ? -0.3 : 1.0);
+        else if (!strcmp(p->name, "y_cm"))
+            v = rnd(seed, -0.4, 0.4) * p->hi;
         else
             v = p->lo + (p->hi - p->lo) * rnd(seed, 0.1, 0.4);
         mdl_param_set(m, i, v, NULL);
@@ -142,6 +156,19 @@ static void check_frf(const variant *v, mdl_model *m, int np)
     CHECK(worst < 1e-5 && nseen > 0,
           "%s: dH/dp of %d parameters (%d seen) match central differences (worst %.2g, %s)",
           v->what, npar, nseen, worst, wj >= 0 ? mdl_param_info(m, wj)->name : "-");
+    /* the geometry on its own: every such parameter seen and matched */
+    int ngeo = 0, gseen = 0;
+    double gworst = 0;
+    for (int j = 0; j < npar; j++)
+        if (mdl_param_is_geometry(m, j)) {
+            ngeo++;
+            gseen += sj[j] > 1e-4 * big;
+            gworst = fmax(gworst, ej[j] / fmax(sj[j], 1e-4 * big));
+        }
+    if (ngeo > 0)
+        CHECK(gworst < 1e-5 && gseen == ngeo,
+              "%s: dH/dp of the %d geometry parameters (%d seen) match (worst %.2g)", v->what,
+              ngeo, gseen, gworst);
 }
 
 /* The point shape divided by its entry k: invariant to the shape's scale. */
@@ -170,14 +197,15 @@ static void check_modes(const variant *v, mdl_model *m, int np)
      * step, and the fourth-order stencil keeps its truncation error small */
     int fdep = mdl_is_frequency_dependent(m);
     double rel = fdep ? 2e-4 : 1e-4, tol_l = fdep ? 1e-6 : 1e-7, tol_s = fdep ? 2e-5 : 1e-5;
-    double worst_l = 0, worst_s = 0;
-    int wl = -1, ws = -1, order_ok = 1;
+    double worst_l = 0, worst_s = 0, geo_l = 0, geo_s = 0;
+    int wl = -1, ws = -1, order_ok = 1, ngeo = 0;
     static mdl_mode mq[4][MAXN];
     static double complex shq[4][MAXN * MAXPT];
     static const double at[4] = {1, -1, 2, -2};
     for (int j = 0; j < npar; j++) {
         double p0 = mdl_param_get(m, j), h = step(m, j, rel);
-        int ok = 1;
+        int ok = 1, geo = mdl_param_is_geometry(m, j);
+        ngeo += geo;
         for (int t = 0; t < 4 && ok; t++) {
             int nq = 0;
             mdl_param_set(m, j, p0 + at[t] * h, NULL);
@@ -195,6 +223,8 @@ static void check_modes(const variant *v, mdl_model *m, int np)
             double el = cabs(an - fdl) / cabs(md[r].lambda) * fabs(p0 != 0 ? p0 : 1);
             if (el > worst_l)
                 worst_l = el, wl = j;
+            if (geo)
+                geo_l = fmax(geo_l, el);
             /* shapes through the scale-free ratio to the largest entry */
             const double complex *s0 = sh + (size_t)r * np;
             int k = 0;
@@ -213,6 +243,8 @@ static void check_modes(const variant *v, mdl_model *m, int np)
                 double es = cabs(an_s - fd_s) * fabs(p0 != 0 ? p0 : 1);
                 if (es > worst_s)
                     worst_s = es, ws = j;
+                if (geo)
+                    geo_s = fmax(geo_s, es);
             }
         }
     }
@@ -222,6 +254,11 @@ static void check_modes(const variant *v, mdl_model *m, int np)
     CHECK(worst_s < tol_s,
           "%s: d shape/dp match central differences up to scale (worst %.2g, %s)", v->what,
           worst_s, ws >= 0 ? mdl_param_info(m, ws)->name : "-");
+    if (ngeo > 0)
+        CHECK(order_ok && geo_l < tol_l && geo_s < tol_s,
+              "%s: the %d geometry parameters' dlambda/dp and d shape/dp match (worst %.2g, "
+              "%.2g)",
+              v->what, ngeo, geo_l, geo_s);
 }
 
 static void check_mass(const variant *v, mdl_model *m)
@@ -239,12 +276,65 @@ static void check_mass(const variant *v, mdl_model *m)
     CHECK(bad == 0, "%s: d total mass / dp (%d wrong)", v->what, bad);
 }
 
+/* At s_joint = 0 a point placed at its leg's joint has rho = 0 exactly, the
+ * kink of the clipped map: the derivative by s_joint is the inner side's
+ * (s_joint > 0 moves the joint inward, the point onto the leg), so it
+ * matches forward differences there, and not backward ones (rho stays
+ * clipped at 0 that way). */
+static void check_kink(void)
+{
+    mdl_spider_params sp;
+    mdl_spider_default_params(&sp);
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.geometry = 1;
+    mdl_model *m = NULL;
+    ema_error e;
+    if (mdl_spider_create(&sp, &o, &m, &e) != EMA_OK) {
+        CHECK(0, "kink: model (%s)", e.message);
+        return;
+    }
+    mdl_point pt[2];
+    memset(pt, 0, sizeof pt);
+    snprintf(pt[0].name, sizeof pt[0].name, "C5");
+    snprintf(pt[0].part, sizeof pt[0].part, "leg");
+    pt[0].x_m = sp.joint_xy[2][0], pt[0].y_m = sp.joint_xy[2][1];
+    snprintf(pt[1].name, sizeof pt[1].name, "C3");
+    snprintf(pt[1].part, sizeof pt[1].part, "leg");
+    pt[1].x_m = (sp.joint_xy[2][0] + sp.claw_xy[2][0]) / 2;
+    pt[1].y_m = (sp.joint_xy[2][1] + sp.claw_xy[2][1]) / 2;
+    mdl_set_points(m, 2, pt, &e);
+    int js = mdl_param_find(m, "s_joint_f2");
+    mdl_param_set(m, mdl_param_find(m, "pivot_f2"), 0.9, &e);
+    double f[3] = {30, 70, 140}, h = 1e-7;
+    static double complex t0[2 * 3], dt[2 * 3], tp[2 * 3], tm[2 * 3];
+    mdl_input in;
+    mdl_input_default(&in);
+    ema_status st = mdl_transmissibility_deriv(m, &in, 3, f, 1, &js, t0, dt, &e);
+    mdl_param_set(m, js, h, &e);
+    mdl_transmissibility(m, &in, 3, f, NULL, tp, &e);
+    mdl_param_set(m, js, -h, &e);
+    mdl_transmissibility(m, &in, 3, f, NULL, tm, &e);
+    double efw = 0, ebw = 0, sc = 0;
+    for (int i = 0; i < 3; i++) { /* point C5 */
+        efw = fmax(efw, cabs(dt[i] - (tp[i] - t0[i]) / h));
+        ebw = fmax(ebw, cabs(dt[i] - (t0[i] - tm[i]) / h));
+        sc = fmax(sc, cabs(dt[i]));
+    }
+    CHECK(st == EMA_OK && efw < 1e-4 * sc && ebw > 1e-2 * sc,
+          "kink: at s_joint = 0 the derivative at the joint's point is the inner side's "
+          "(forward %.2g, backward %.2g of %.2g)",
+          efw, ebw, sc);
+    mdl_free(m);
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_model_deriv", 20261215);
-    variant vs[7];
+    enum { NV = 11 };
+    variant vs[NV];
     memset(vs, 0, sizeof vs);
-    for (int i = 0; i < 7; i++) {
+    for (int i = 0; i < NV; i++) {
         mdl_spider_default_options(&vs[i].o);
         mdl_input_default(&vs[i].in);
     }
@@ -272,9 +362,27 @@ int main(void)
     vs[6].o.body_split = 1;
     vs[6].o.asymmetric = 1;
     mdl_input_point_source_default(&vs[6].in);
+    vs[7].what = "geometry, symmetric viscous";
+    vs[7].o.geometry = 1;
+    vs[8].what = "geometry, asymmetric, fractional, single-contact input";
+    vs[8].o.geometry = 1;
+    vs[8].o.asymmetric = 1;
+    vs[8].o.law = MDL_LAW_FRACTIONAL;
+    vs[8].in.kind = MDL_IN_SINGLE;
+    vs[8].in.ground = 5;
+    vs[9].what = "geometry, two-segment legs, hysteretic, base gradient";
+    vs[9].o.geometry = 1;
+    vs[9].o.leg_segments = 2;
+    vs[9].o.law = MDL_LAW_HYSTERETIC;
+    vs[9].o.base_gradient = 1;
+    vs[10].what = "geometry, body split, asymmetric, point source";
+    vs[10].o.geometry = 1;
+    vs[10].o.body_split = 1;
+    vs[10].o.asymmetric = 1;
+    mdl_input_point_source_default(&vs[10].in);
     mdl_point pts[MAXPT];
     int np = points(pts);
-    for (int i = 0; i < 7; i++) {
+    for (int i = 0; i < NV; i++) {
         mdl_spider_params sp;
         mdl_spider_default_params(&sp);
         ema_error e;
@@ -295,6 +403,7 @@ int main(void)
         check_mass(&vs[i], m);
         mdl_free(m);
     }
+    check_kink();
     /* bad calls */
     {
         mdl_spider_params sp;
