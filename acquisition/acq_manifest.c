@@ -59,7 +59,7 @@ typedef struct {
     long key_line[NKEYS];
     ema_status st;     /* first error met in the handler */
     ema_error *err;
-    size_t extra_cap;
+    int extra_cap;
 } ini_ctx;
 
 /* fgets that counts lines, for ini_parse_stream. */
@@ -224,9 +224,14 @@ static int manifest_handler(void *user, const char *section, const char *name, c
         return c->st == EMA_OK;
     }
     acq_session *s = c->s;
+    if (s->nextra == ACQ_MAX_EXTRA) {
+        c->st = ema_error_set(c->err, EMA_ERANGE, s->ini_path, c->line,
+                              "more than %d keys the reader does not know", ACQ_MAX_EXTRA);
+        return 0;
+    }
     if (s->nextra == c->extra_cap) {
-        size_t cap = c->extra_cap ? 2 * c->extra_cap : 8;
-        acq_extra *e = realloc(s->extra, cap * sizeof *e);
+        int cap = c->extra_cap ? 2 * c->extra_cap : 8;
+        acq_extra *e = realloc(s->extra, (size_t)cap * sizeof *e);
         if (!e) {
             c->st = ema_error_set(c->err, EMA_ENOMEM, s->ini_path, c->line, "out of memory");
             return 0;
@@ -268,7 +273,7 @@ ema_status acq_read_manifest(acq_session *s, ema_error *err)
         if (!c.section_line[sec]) {
             /* a section the reader does not know, holding the keys, is most
                likely the missing one misspelt: point at it */
-            for (size_t e = 0; e < s->nextra; e++)
+            for (int e = 0; e < s->nextra; e++)
                 if (strcmp(s->extra[e].section, "session") && strcmp(s->extra[e].section, "reference") &&
                     strcmp(s->extra[e].section, "response"))
                     return ema_error_set(err, EMA_EMISSING, s->ini_path, s->extra[e].line,

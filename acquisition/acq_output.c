@@ -30,7 +30,7 @@ static ema_status write_nodes(FILE *fp, const char *name, const acq_result *res,
 {
     uff_node node[1024];
     size_t n = 0;
-    for (size_t p = 0; p < res->npoint; p++) {
+    for (int p = 0; p < res->npoint; p++) {
         if (n == sizeof node / sizeof node[0]) {
             ema_status st = uff_write_2411(fp, name, node, n, err);
             if (st)
@@ -70,10 +70,10 @@ static void header(uff_58 *r, const acq_result *res, const acq_manifest *m,
     uff_date(m->date, r->id[2], sizeof r->id[2]);
     snprintf(r->id[3], sizeof r->id[3], "%.300s", m->specimen[0] ? m->specimen : "NONE");
     if (pr->tau_s > 0)
-        snprintf(r->id[4], sizeof r->id[4], "window exponential tau %.6g s; %zu lines masked (0)",
+        snprintf(r->id[4], sizeof r->id[4], "window exponential tau %.6g s; %d lines masked (0)",
                  pr->tau_s, pr->nmasked);
     else
-        snprintf(r->id[4], sizeof r->id[4], "window rectangular; %zu lines masked (0)",
+        snprintf(r->id[4], sizeof r->id[4], "window rectangular; %d lines masked (0)",
                  pr->nmasked);
     r->numerator.data_type = UFF_DATA_ACCELERATION;
     r->numerator.length_exp = 1;
@@ -86,7 +86,7 @@ static ema_status write_frf(FILE *fp, const char *name, const acq_result *res,
                             const acq_manifest *m, int coherence, ema_error *err)
 {
     ema_status st = write_nodes(fp, name, res, err);
-    for (size_t p = 0; p < res->npoint && !st; p++) {
+    for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         if (pr->excluded)
             continue;
@@ -100,7 +100,7 @@ static ema_status write_frf(FILE *fp, const char *name, const acq_result *res,
         if (coherence) {
             r.ord_data_type = UFF_REAL_DOUBLE;
             r.is_complex = 0;
-            for (size_t k = 0; k < res->nline; k++)
+            for (int k = 0; k < res->nline; k++)
                 y[k] = pr->coh[k];
             r.y = y;
         } else {
@@ -116,7 +116,7 @@ static ema_status write_h2(FILE *fp, const char *name, const acq_result *res,
                            const acq_manifest *m, ema_error *err)
 {
     ema_status st = write_nodes(fp, name, res, err);
-    for (size_t p = 0; p < res->npoint && !st; p++) {
+    for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         if (pr->excluded)
             continue;
@@ -138,7 +138,7 @@ static ema_status write_sigma(FILE *fp, const char *name, const acq_result *res,
 {
     ema_status st = write_nodes(fp, name, res, err);
     double complex y[res->nline > 0 ? res->nline : 1];
-    for (size_t p = 0; p < res->npoint && !st; p++) {
+    for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         for (int e = 1; e <= 2 && !st && !pr->excluded; e++) {
             uff_58 r;
@@ -149,7 +149,7 @@ static ema_status write_sigma(FILE *fp, const char *name, const acq_result *res,
             r.ord_data_type = UFF_REAL_DOUBLE;
             r.is_complex = 0;
             const double *sd = e == 1 ? pr->sd_h1 : pr->sd_h2;
-            for (size_t k = 0; k < res->nline; k++)
+            for (int k = 0; k < res->nline; k++)
                 y[k] = sd[k];
             r.y = y;
             st = uff_write_58(fp, name, &r, err);
@@ -162,7 +162,7 @@ static ema_status write_repeats(FILE *fp, const char *name, const acq_result *re
                                 const acq_manifest *m, ema_error *err)
 {
     ema_status st = write_nodes(fp, name, res, err);
-    for (size_t p = 0; p < res->npoint && !st; p++) {
+    for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         for (int r = 0; r < m->repeats && !st; r++) {
             if (pr->excluded || pr->repeat[r].reason != ACQ_OK)
@@ -185,15 +185,15 @@ static const char *quantity_name(acq_quantity q)
 }
 
 /* Masked lines of one point as [first, last] line ranges. */
-static json_t *mask_ranges(const acq_point_result *pr, size_t nline, ema_json_guard *g)
+static json_t *mask_ranges(const acq_point_result *pr, int nline, ema_json_guard *g)
 {
     json_t *a = json_array();
-    for (size_t k = 0; k < nline;) {
+    for (int k = 0; k < nline;) {
         if (pr->valid[k]) {
             k++;
             continue;
         }
-        size_t e = k;
+        int e = k;
         while (e + 1 < nline && !pr->valid[e + 1])
             e++;
         ema_jappend(g, a, "a", json_pack("[I,I]", (json_int_t)k, (json_int_t)e));
@@ -202,9 +202,9 @@ static json_t *mask_ranges(const acq_point_result *pr, size_t nline, ema_json_gu
     return a;
 }
 
-static size_t row_of(const acq_session *s, const acq_point *pt)
+static int row_of(const acq_session *s, const acq_point *pt)
 {
-    for (size_t i = 0; i < acq_session_npoint(s); i++)
+    for (int i = 0; i < acq_session_npoint(s); i++)
         if (acq_session_point(s, i) == pt)
             return i;
     return 0;
@@ -253,7 +253,7 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
     int by_reason[ACQ_NREASONS] = {0};
     double coh_sum = 0;
     int coh_n = 0;
-    for (size_t i = 0; i < res->npoint; i++) {
+    for (int i = 0; i < res->npoint; i++) {
         const acq_point_result *pr = &res->point[i];
         json_t *o = json_object();
         ema_jset(g, o, "name", json_string(pr->point->name));
@@ -330,14 +330,14 @@ static json_t *build_json(const acq_stage *h, ema_json_guard *g)
     ema_jset(g, root, "points", points);
     ema_jset(g, root, "excluded_points", excluded);
     json_t *notes = json_array();
-    for (size_t i = 0; i < acq_session_nnote(s); i++) {
+    for (int i = 0; i < acq_session_nnote(s); i++) {
         const acq_note *nt = acq_session_note(s, i);
         ema_jappend(g, notes, "notes", json_pack("{s:s,s:I,s:s}", "file", nt->file, "line",
                                                (json_int_t)nt->line, "message", nt->message));
     }
     ema_jset(g, root, "notes", notes);
     json_t *extra = json_array();
-    for (size_t i = 0; i < acq_session_nextra(s); i++) {
+    for (int i = 0; i < acq_session_nextra(s); i++) {
         const acq_extra *e = acq_session_extra(s, i);
         ema_jappend(g, extra, "extra", json_pack("{s:s,s:s,s:s,s:I}", "section", e->section, "key",
                                                e->key, "value", e->value, "line",

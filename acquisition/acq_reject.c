@@ -24,26 +24,26 @@
 #include <string.h>
 
 struct acq_dropout {
-    size_t n, nwin;
+    int n, nwin;
     int maxrep;
     double *energy;   /* energy: [maxrep][nwin] window energies */
     double *scratch;  /* scratch: [nwin] for medians */
     double *floor;    /* floor: [maxrep] noise floor per repeat */
 };
 
-ema_status acq_dropout_create(size_t nframes, int maxrep, acq_dropout **out, ema_error *err)
+ema_status acq_dropout_create(int nframes, int maxrep, acq_dropout **out, ema_error *err)
 {
     *out = NULL;
     if (nframes < 2 * ACQ_DROPOUT_WINDOW || maxrep < 1)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "acq_dropout_create: %zu frames", nframes);
+        return ema_error_set(err, EMA_EARG, NULL, 0, "acq_dropout_create: %d frames", nframes);
     acq_dropout *h = calloc(1, sizeof *h);
     if (!h)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     h->n = nframes;
     h->nwin = (nframes - 1) / ACQ_DROPOUT_WINDOW;
     h->maxrep = maxrep;
-    h->energy = malloc((size_t)maxrep * h->nwin * sizeof *h->energy);
-    h->scratch = malloc((h->nwin > (size_t)maxrep ? h->nwin : (size_t)maxrep) * sizeof(double));
+    h->energy = malloc((size_t)maxrep * (size_t)h->nwin * sizeof *h->energy);
+    h->scratch = malloc((size_t)(h->nwin > maxrep ? h->nwin : maxrep) * sizeof(double));
     h->floor = malloc((size_t)maxrep * sizeof *h->floor);
     if (!h->energy || !h->scratch || !h->floor) {
         acq_dropout_free(h);
@@ -64,10 +64,10 @@ void acq_dropout_free(acq_dropout *h)
 }
 
 /* Median of x[n], which gsl_stats_median reorders: work on a copy. */
-static double median_copy(const double *x, size_t n, double *scratch)
+static double median_copy(const double *x, int n, double *scratch)
 {
-    memcpy(scratch, x, n * sizeof *x);
-    return gsl_stats_median(scratch, 1, n);
+    memcpy(scratch, x, (size_t)n * sizeof *x);
+    return gsl_stats_median(scratch, 1, (size_t)n);
 }
 
 void acq_dropout_run(acq_dropout *h, int nrep, const double *const *v, double *stat)
@@ -80,11 +80,11 @@ void acq_dropout_run(acq_dropout *h, int nrep, const double *const *v, double *s
         return;
     }
     for (int r = 0; r < nrep; r++) {
-        double *e = h->energy + (size_t)r * h->nwin;
-        for (size_t w = 0; w < h->nwin; w++) {
+        double *e = h->energy + (size_t)r * (size_t)h->nwin;
+        for (int w = 0; w < h->nwin; w++) {
             double s = 0;
-            const double *x = v[r] + w * ACQ_DROPOUT_WINDOW;
-            for (size_t i = 0; i < ACQ_DROPOUT_WINDOW; i++) {
+            const double *x = v[r] + (size_t)w * ACQ_DROPOUT_WINDOW;
+            for (int i = 0; i < ACQ_DROPOUT_WINDOW; i++) {
                 double d = x[i + 1] - x[i];
                 s += d * d;
             }
@@ -92,18 +92,18 @@ void acq_dropout_run(acq_dropout *h, int nrep, const double *const *v, double *s
         }
         h->floor[r] = median_copy(e, h->nwin, h->scratch);
     }
-    double noise = median_copy(h->floor, (size_t)nrep, h->scratch);
+    double noise = median_copy(h->floor, nrep, h->scratch);
     for (int r = 0; r < nrep; r++) {
         double worst = 0;
-        for (size_t w = 0; w < h->nwin; w++) {
+        for (int w = 0; w < h->nwin; w++) {
             size_t m = 0;
             for (int q = 0; q < nrep; q++)
                 if (q != r)
-                    h->scratch[m++] = h->energy[(size_t)q * h->nwin + w];
+                    h->scratch[m++] = h->energy[(size_t)q * (size_t)h->nwin + (size_t)w];
             /* with one other repeat its value is the reference; with more,
              * their median, so a second burst elsewhere cannot mask this one */
             double ref = m == 1 ? h->scratch[0] : gsl_stats_median(h->scratch, 1, m);
-            double ratio = h->energy[(size_t)r * h->nwin + w] / (ref + noise);
+            double ratio = h->energy[(size_t)r * (size_t)h->nwin + (size_t)w] / (ref + noise);
             if (ratio > worst)
                 worst = ratio;
         }
@@ -113,8 +113,8 @@ void acq_dropout_run(acq_dropout *h, int nrep, const double *const *v, double *s
 
 enum { ACQ_MAX_MEDIAN_REP = 64 };
 
-void acq_moved_distance(int nrep, size_t nline, const double complex *Hr,
-                        const unsigned char *valid, size_t lo, size_t hi, double *d)
+void acq_moved_distance(int nrep, int nline, const double complex *Hr,
+                        const unsigned char *valid, int lo, int hi, double *d)
 {
     double re[ACQ_MAX_MEDIAN_REP], im[ACQ_MAX_MEDIAN_REP];
     double num[ACQ_MAX_MEDIAN_REP] = {0}, den = 0;
@@ -122,12 +122,12 @@ void acq_moved_distance(int nrep, size_t nline, const double complex *Hr,
         nrep = ACQ_MAX_MEDIAN_REP;
     if (hi > nline)
         hi = nline;
-    for (size_t k = lo; k < hi; k++) {
+    for (int k = lo < 0 ? 0 : lo; k < hi; k++) {
         if (!valid[k])
             continue;
         for (int r = 0; r < nrep; r++) {
-            re[r] = creal(Hr[(size_t)r * nline + k]);
-            im[r] = cimag(Hr[(size_t)r * nline + k]);
+            re[r] = creal(Hr[(size_t)r * (size_t)nline + (size_t)k]);
+            im[r] = cimag(Hr[(size_t)r * (size_t)nline + (size_t)k]);
         }
         gsl_sort(re, 1, (size_t)nrep);
         gsl_sort(im, 1, (size_t)nrep);
@@ -135,7 +135,7 @@ void acq_moved_distance(int nrep, size_t nline, const double complex *Hr,
                              I * gsl_stats_median_from_sorted_data(im, 1, (size_t)nrep);
         den += creal(med) * creal(med) + cimag(med) * cimag(med);
         for (int r = 0; r < nrep; r++) {
-            double complex e = Hr[(size_t)r * nline + k] - med;
+            double complex e = Hr[(size_t)r * (size_t)nline + (size_t)k] - med;
             num[r] += creal(e) * creal(e) + cimag(e) * cimag(e);
         }
     }
@@ -161,18 +161,19 @@ int acq_moved_pick(int nrep, const double *d, double ratio, double floor, double
     return (q > ratio && d[worst] > floor) ? worst : -1;
 }
 
-double acq_robust_stats(const double *x, size_t n, double *scratch, double *scale)
+double acq_robust_stats(const double *x, int n, double *scratch, double *scale)
 {
-    if (n == 0) {
+    if (n <= 0) {
         *scale = 0;
         return 0;
     }
-    memcpy(scratch, x, n * sizeof *x);
-    gsl_sort(scratch, 1, n);
-    double med = gsl_stats_median_from_sorted_data(scratch, 1, n);
-    for (size_t i = 0; i < n; i++)
+    size_t un = (size_t)n;
+    memcpy(scratch, x, un * sizeof *x);
+    gsl_sort(scratch, 1, un);
+    double med = gsl_stats_median_from_sorted_data(scratch, 1, un);
+    for (int i = 0; i < n; i++)
         scratch[i] = fabs(x[i] - med);
-    gsl_sort(scratch, 1, n);
-    *scale = 1.4826 * gsl_stats_median_from_sorted_data(scratch, 1, n);
+    gsl_sort(scratch, 1, un);
+    *scale = 1.4826 * gsl_stats_median_from_sorted_data(scratch, 1, un);
     return med;
 }

@@ -9,7 +9,6 @@
 #define EMA_ACQ_REJECT_H
 
 #include <complex.h>
-#include <stddef.h>
 
 #include "ema_error.h"
 
@@ -19,7 +18,7 @@ enum { ACQ_DROPOUT_WINDOW = 64 }; /* frames per energy window (2.5 ms at 25.6 kH
  * repeats. */
 typedef struct acq_dropout acq_dropout;
 
-ema_status acq_dropout_create(size_t nframes, int maxrep, acq_dropout **out, ema_error *err);
+ema_status acq_dropout_create(int nframes, int maxrep, acq_dropout **out, ema_error *err);
 void acq_dropout_free(acq_dropout *h);
 
 /* Dropout statistic of each repeat.  v: nrep pointers to [nframes]
@@ -36,8 +35,8 @@ void acq_dropout_run(acq_dropout *h, int nrep, const double *const *v, double *s
  * d[r] = ||H_r - median_r H|| / ||median_r H|| over lines lo..hi-1 with
  * valid[k] set (median of real and imaginary parts separately).
  * Hr: [nrep][nline]; nrep <= 64. */
-void acq_moved_distance(int nrep, size_t nline, const double complex *Hr,
-                        const unsigned char *valid, size_t lo, size_t hi, double *d);
+void acq_moved_distance(int nrep, int nline, const double complex *Hr,
+                        const unsigned char *valid, int lo, int hi, double *d);
 
 /* Which repeat (if any) disagrees: the one with the largest d when it is
  * more than `ratio` times the next largest and above `floor` (a session-wide
@@ -47,6 +46,6 @@ int acq_moved_pick(int nrep, const double *d, double ratio, double floor, double
 
 /* Robust spread of x[n]: median and 1.4826 * MAD (scratch: [n]).  Returns
  * the median; *scale gets the MAD scale. */
-double acq_robust_stats(const double *x, size_t n, double *scratch, double *scale);
+double acq_robust_stats(const double *x, int n, double *scratch, double *scale);
 
 #endif

@@ -86,7 +86,7 @@ static ema_status read_points(acq_session *s, ema_error *err)
     static const char *const col_name[5] = {"point", "part", "x_mm", "y_mm", "z_mm"};
     int nheader = 0;
     long lineno = 0;
-    size_t cap = 0;
+    int cap = 0;
     ema_status st = EMA_OK;
     while (fgets(line, sizeof line, fp)) {
         lineno++;
@@ -128,9 +128,14 @@ static ema_status read_points(acq_session *s, ema_error *err)
                                n, nheader);
             break;
         }
+        if (s->npoint == ACQ_MAX_POINTS) {
+            st = ema_error_set(err, EMA_ERANGE, path, lineno, "more than %d points",
+                               ACQ_MAX_POINTS);
+            break;
+        }
         if (s->npoint == cap) {
             cap = cap ? 2 * cap : 64;
-            acq_point *np = realloc(s->point, cap * sizeof *np);
+            acq_point *np = realloc(s->point, (size_t)cap * sizeof *np);
             if (!np) {
                 st = ema_error_set(err, EMA_ENOMEM, path, lineno, "out of memory");
                 break;
@@ -145,7 +150,7 @@ static ema_status read_points(acq_session *s, ema_error *err)
             st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s'", name);
             break;
         }
-        for (size_t i = 0; i < s->npoint && !st; i++)
+        for (int i = 0; i < s->npoint && !st; i++)
             if (!strcmp(s->point[i].name, name))
                 st = ema_error_set(err, EMA_EFORMAT, path, lineno,
                                    "point '%s' already on line %ld", name, s->point[i].line);
@@ -165,7 +170,7 @@ static ema_status read_points(acq_session *s, ema_error *err)
             break;
         pt->measured = strcmp(pt->part, "claw") != 0;
         if (pt->measured)
-            pt->row = (int)++s->nmeasured;
+            pt->row = ++s->nmeasured;
         s->npoint++;
     }
     if (!st && ferror(fp))
@@ -190,9 +195,12 @@ static ema_status add_note(acq_session *s, const char *file, long line, ema_erro
 static ema_status add_note(acq_session *s, const char *file, long line, ema_error *err,
                            const char *fmt, ...)
 {
+    if (s->nnote == ACQ_MAX_NOTES)
+        return ema_error_set(err, EMA_ERANGE, file, line, "more than %d notes about the session",
+                             ACQ_MAX_NOTES);
     if (s->nnote == s->note_cap) {
-        size_t cap = s->note_cap ? 2 * s->note_cap : 8;
-        acq_note *n = realloc(s->note, cap * sizeof *n);
+        int cap = s->note_cap ? 2 * s->note_cap : 8;
+        acq_note *n = realloc(s->note, (size_t)cap * sizeof *n);
         if (!n)
             return ema_error_set(err, EMA_ENOMEM, file, line, "out of memory");
         s->note = n;
@@ -276,17 +284,17 @@ static int match_name(const char *pat, const char *name, char *point, size_t npo
     return *pat == *name && match_name(pat + 1, name + 1, point, npoint, repeat);
 }
 
-static long find_point(const acq_session *s, const char *name)
+static int find_point(const acq_session *s, const char *name)
 {
-    for (size_t i = 0; i < s->npoint; i++)
+    for (int i = 0; i < s->npoint; i++)
         if (!strcmp(s->point[i].name, name))
-            return (long)i;
+            return i;
     return -1;
 }
 
-static int cmp_size(const void *a, const void *b)
+static int cmp_int(const void *a, const void *b)
 {
-    size_t x = *(const size_t *)a, y = *(const size_t *)b;
+    int x = *(const int *)a, y = *(const int *)b;
     return x < y ? -1 : x > y;
 }
 
@@ -334,7 +342,7 @@ static ema_status scan_records(acq_session *s, ema_error *err)
         char path[EMA_PATH_MAX];
         if ((st = ema_path_join(path, sizeof path, dirpath, e->d_name, err)))
             break;
-        long i = find_point(s, point);
+        int i = find_point(s, point);
         if (i < 0)
             st = add_note(s, path, 0, err, "record for point '%s', which %s lacks; ignored",
                           point, s->m.points);
@@ -349,11 +357,12 @@ static ema_status scan_records(acq_session *s, ema_error *err)
     if (st)
         return st;
 
-    size_t nrec = s->nmeasured * (size_t)s->m.repeats, nfr = 0;
-    size_t *frames = malloc((nrec ? nrec : 1) * sizeof *frames);
+    /* at most ACQ_MAX_POINTS x ACQ_MAX_REPEATS records */
+    int nrec = s->nmeasured * s->m.repeats, nfr = 0;
+    int *frames = malloc((size_t)(nrec ? nrec : 1) * sizeof *frames);
     if (!frames)
         return ema_error_set(err, EMA_ENOMEM, s->dir, 0, "out of memory");
-    for (size_t i = 0; i < s->npoint && !st; i++) {
+    for (int i = 0; i < s->npoint && !st; i++) {
         if (!s->point[i].measured)
             continue;
         int found = 0;
@@ -386,8 +395,11 @@ static ema_status scan_records(acq_session *s, ema_error *err)
             else if (info.frames < ACQ_MIN_FRAMES)
                 note_unusable(s, path, "%lld frames, fewer than %d", (long long)info.frames,
                               ACQ_MIN_FRAMES);
+            else if (info.frames > ACQ_MAX_FRAMES)
+                note_unusable(s, path, "%lld frames, more than %d", (long long)info.frames,
+                              ACQ_MAX_FRAMES);
             else
-                frames[nfr++] = (size_t)info.frames;
+                frames[nfr++] = (int)info.frames;
         }
         if (!found && !st) {
             char path[EMA_PATH_MAX];
@@ -404,10 +416,10 @@ static ema_status scan_records(acq_session *s, ema_error *err)
     }
     if (!st && nfr) {
         /* the most common length, so a few short records do not set it */
-        qsort(frames, nfr, sizeof *frames, cmp_size);
-        size_t best = frames[0], best_n = 0;
-        for (size_t a = 0; a < nfr;) {
-            size_t b = a;
+        qsort(frames, (size_t)nfr, sizeof *frames, cmp_int);
+        int best = frames[0], best_n = 0;
+        for (int a = 0; a < nfr;) {
+            int b = a;
             while (b < nfr && frames[b] == frames[a])
                 b++;
             if (b - a > best_n) {
@@ -422,7 +434,7 @@ static ema_status scan_records(acq_session *s, ema_error *err)
     return st;
 }
 
-ema_status acq_session_record_path(const acq_session *s, size_t i, int repeat, char *buf,
+ema_status acq_session_record_path(const acq_session *s, int i, int repeat, char *buf,
                                    size_t n, ema_error *err)
 {
     char rel[EMA_PATH_MAX];
@@ -474,14 +486,14 @@ void acq_session_free(acq_session *s)
 
 const acq_manifest *acq_session_manifest(const acq_session *s) { return &s->m; }
 const char *acq_session_dir(const acq_session *s) { return s->dir; }
-size_t acq_session_npoint(const acq_session *s) { return s->npoint; }
-const acq_point *acq_session_point(const acq_session *s, size_t i) { return &s->point[i]; }
-size_t acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }
-size_t acq_session_nextra(const acq_session *s) { return s->nextra; }
-const acq_extra *acq_session_extra(const acq_session *s, size_t i) { return &s->extra[i]; }
-size_t acq_session_nnote(const acq_session *s) { return s->nnote; }
-const acq_note *acq_session_note(const acq_session *s, size_t i) { return &s->note[i]; }
-size_t acq_session_nframes(const acq_session *s) { return s->nframes; }
+int acq_session_npoint(const acq_session *s) { return s->npoint; }
+const acq_point *acq_session_point(const acq_session *s, int i) { return &s->point[i]; }
+int acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }
+int acq_session_nextra(const acq_session *s) { return s->nextra; }
+const acq_extra *acq_session_extra(const acq_session *s, int i) { return &s->extra[i]; }
+int acq_session_nnote(const acq_session *s) { return s->nnote; }
+const acq_note *acq_session_note(const acq_session *s, int i) { return &s->note[i]; }
+int acq_session_nframes(const acq_session *s) { return s->nframes; }
 
 const char *acq_session_first_unusable(const acq_session *s, const char **why)
 {
@@ -543,7 +555,7 @@ static void scan_sample(chan_scan *c, double v, long frame)
     }
 }
 
-ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, double *resp,
+ema_status acq_record_read(acq_session *s, int i, int repeat, double *ref, double *resp,
                            acq_issue *issue, ema_error *err)
 {
     memset(issue, 0, sizeof *issue);
@@ -578,11 +590,11 @@ ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, do
     } else if (info.channels < need) {
         set_issue(issue, ACQ_FEW_CHANNELS, info.channels,
                   "%d channel(s), the manifest needs channel %d", info.channels, need);
-    } else if (s->nframes == 0 || (size_t)info.frames < s->nframes) {
-        set_issue(issue, ACQ_SHORT, (double)info.frames, "%lld frames, the session's records have %zu",
+    } else if (s->nframes == 0 || info.frames < s->nframes) {
+        set_issue(issue, ACQ_SHORT, (double)info.frames, "%lld frames, the session's records have %d",
                   (long long)info.frames, s->nframes);
-    } else if ((size_t)info.frames > s->nframes) {
-        set_issue(issue, ACQ_LONG, (double)info.frames, "%lld frames, the session's records have %zu",
+    } else if (info.frames > s->nframes) {
+        set_issue(issue, ACQ_LONG, (double)info.frames, "%lld frames, the session's records have %d",
                   (long long)info.frames, s->nframes);
     }
     if (issue->reason) {
@@ -603,28 +615,28 @@ ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, do
     double gresp = m->response.full_scale / m->response.sensitivity;
     chan_scan cs[2] = {{0, 0, -1, 0, 0, -1, INFINITY, -INFINITY, 0, 0},
                        {0, 0, -1, 0, 0, -1, INFINITY, -INFINITY, 0, 0}};
-    size_t done = 0;
+    int done = 0;
     while (done < s->nframes) {
-        size_t want = s->nframes - done < ACQ_CHUNK_FRAMES ? s->nframes - done : ACQ_CHUNK_FRAMES;
+        int want = s->nframes - done < ACQ_CHUNK_FRAMES ? s->nframes - done : ACQ_CHUNK_FRAMES;
         sf_count_t got = sf_readf_double(f, s->chunk, (sf_count_t)want);
         if (got <= 0)
             break;
         for (sf_count_t k = 0; k < got; k++) {
             const double *fr = s->chunk + (size_t)k * (size_t)info.channels;
-            long frame = (long)(done + (size_t)k);
+            long frame = done + (long)k;
             scan_sample(&cs[0], fr[rc], frame);
             scan_sample(&cs[1], fr[vc], frame);
-            ref[done + (size_t)k] = fr[rc] * gref;
-            resp[done + (size_t)k] = fr[vc] * gresp;
+            ref[frame] = fr[rc] * gref;
+            resp[frame] = fr[vc] * gresp;
         }
-        done += (size_t)got;
+        done += (int)got; /* got <= want */
     }
     int read_err = sf_error(f);
     sf_close(f);
     static const char *const chan_name[2] = {"reference", "response"};
     if (done < s->nframes || read_err) {
         set_issue(issue, ACQ_UNREADABLE, (double)done,
-                  "unreadable record: read %zu of %zu frames", done, s->nframes);
+                  "unreadable record: read %d of %d frames", done, s->nframes);
         return EMA_OK;
     }
     for (int c = 0; c < 2; c++) {

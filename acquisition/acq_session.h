@@ -31,6 +31,9 @@ enum {
 #define ACQ_MAX_CHANNEL 64
 #define ACQ_MAX_DELAY_US 1.0e4     /* a decoder delay beyond 10 ms is a typo */
 #define ACQ_MIN_FRAMES 256         /* shorter records cannot hold a transient */
+#define ACQ_MAX_FRAMES (1 << 24)   /* longer records (11 min at 25.6 kHz) are refused, so
+                                      frame counts fit an int with room for line counts */
+#define ACQ_MAX_POINTS 10000       /* rows of points.csv (GP-001 has 58) */
 #define ACQ_CLIP_LEVEL 0.99        /* |sample| at or above this fraction of full scale ... */
 #define ACQ_CLIP_RUN 3             /* ... for this many consecutive frames is clipping */
 #define ACQ_MIN_CREST 15.0         /* plate peak / RMS below this: no pulse (GP-001: 91;
@@ -128,22 +131,22 @@ void acq_session_free(acq_session *s);
 
 const acq_manifest *acq_session_manifest(const acq_session *s);
 const char *acq_session_dir(const acq_session *s);
-size_t acq_session_npoint(const acq_session *s);           /* all rows, claws included */
-const acq_point *acq_session_point(const acq_session *s, size_t i);
-size_t acq_session_nmeasured(const acq_session *s);
-size_t acq_session_nextra(const acq_session *s);
-const acq_extra *acq_session_extra(const acq_session *s, size_t i);
-size_t acq_session_nnote(const acq_session *s);
-const acq_note *acq_session_note(const acq_session *s, size_t i);
+int acq_session_npoint(const acq_session *s);           /* all rows, claws included */
+const acq_point *acq_session_point(const acq_session *s, int i);
+int acq_session_nmeasured(const acq_session *s);
+int acq_session_nextra(const acq_session *s);
+const acq_extra *acq_session_extra(const acq_session *s, int i);
+int acq_session_nnote(const acq_session *s);
+const acq_note *acq_session_note(const acq_session *s, int i);
 
 /* Path of the record of point i (a measured row) and repeat (1-based) into
  * buf of size n. */
-ema_status acq_session_record_path(const acq_session *s, size_t i, int repeat, char *buf,
+ema_status acq_session_record_path(const acq_session *s, int i, int repeat, char *buf,
                                    size_t n, ema_error *err);
 
 /* The session's record length in frames: the most common frame count among
  * the readable records at the manifest's rate (0 when none is readable). */
-size_t acq_session_nframes(const acq_session *s);
+int acq_session_nframes(const acq_session *s);
 
 /* The first record that exists but could not set the record length (not
  * readable by libsndfile, another rate, too few channels or frames), or NULL
@@ -155,7 +158,7 @@ const char *acq_session_first_unusable(const acq_session *s, const char **why);
  * units (reference m/s^2, response in its quantity's SI unit), nframes =
  * acq_session_nframes().  A bad record returns EMA_OK with issue->reason
  * set (and ref/resp unspecified); only running out of memory is an error. */
-ema_status acq_record_read(acq_session *s, size_t i, int repeat, double *ref, double *resp,
+ema_status acq_record_read(acq_session *s, int i, int repeat, double *ref, double *resp,
                            acq_issue *issue, ema_error *err);
 
 #endif

@@ -13,12 +13,12 @@ struct acq_session {
     char csv_path[EMA_PATH_MAX];
     acq_manifest m;
     acq_point *point;      /* point: [npoint] rows of points.csv in file order */
-    size_t npoint, nmeasured;
+    int npoint, nmeasured;
     acq_extra *extra;      /* extra: [nextra] unknown manifest keys */
-    size_t nextra;
+    int nextra;
     acq_note *note;        /* note: [nnote] */
-    size_t nnote, note_cap;
-    size_t nframes;
+    int nnote, note_cap;
+    int nframes;
     /* the first record found but not usable for the record length, and why,
      * so "no usable record" can say what was wrong */
     char first_unusable[EMA_PATH_MAX];
@@ -27,7 +27,10 @@ struct acq_session {
     int chunk_channels;
 };
 
-enum { ACQ_CHUNK_FRAMES = 4096, ACQ_LINE_MAX = 4096 };
+/* ACQ_MAX_EXTRA unknown manifest keys and ACQ_MAX_NOTES notes at most, so
+ * that a hostile session.ini or records folder cannot overflow the counts. */
+enum { ACQ_CHUNK_FRAMES = 4096, ACQ_LINE_MAX = 4096, ACQ_MAX_EXTRA = 1 << 16,
+       ACQ_MAX_NOTES = 1 << 20 };
 
 /* A number in v (all of it, finite); 1 on success. */
 int acq_parse_real(const char *v, double *out);

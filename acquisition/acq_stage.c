@@ -84,7 +84,7 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
 {
     *out = NULL;
     const acq_manifest *m = acq_session_manifest(s);
-    size_t n = acq_session_nframes(s);
+    int n = acq_session_nframes(s);
     if (n < ACQ_MIN_FRAMES) {
         const char *why = NULL, *bad = acq_session_first_unusable(s, &why);
         if (bad)
@@ -109,23 +109,26 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
     r->nframes = n;
     r->fs_hz = m->sample_rate_hz;
     r->df_hz = r->fs_hz / (double)n;
-    r->nline = (size_t)floor(p->band_hi_hz / r->df_hz + 1e-9) + 1;
+    /* band_hi_hz <= fs / 2 and alias_fraction <= 0.5 (check_params): both
+       within n / 2 + 1 */
+    r->nline = (int)floor(p->band_hi_hz / r->df_hz + 1e-9) + 1;
     if (r->nline > n / 2 + 1)
         r->nline = n / 2 + 1;
-    r->alias_line = (size_t)ceil(p->alias_fraction * r->fs_hz / r->df_hz - 1e-9);
+    r->alias_line = (int)ceil(p->alias_fraction * r->fs_hz / r->df_hz - 1e-9);
     r->npoint = acq_session_nmeasured(s);
-    size_t R = (size_t)h->nrep, L = r->nline, P = r->npoint;
+    /* sizes and offsets in size_t: points x repeats x lines can pass INT_MAX */
+    size_t R = (size_t)h->nrep, L = (size_t)r->nline, P = (size_t)r->npoint, N = (size_t)n;
 
-    st = acq_fft_create(n, L, &h->fft, err);
+    st = acq_fft_create(n, r->nline, &h->fft, err);
     if (!st)
         st = acq_dropout_create(n, h->nrep, &h->drop, err);
     if (st) {
         acq_stage_free(h);
         return st;
     }
-    h->tref = malloc(R * n * sizeof *h->tref);
-    h->tresp = malloc(R * n * sizeof *h->tresp);
-    h->win = malloc(n * sizeof *h->win);
+    h->tref = malloc(R * N * sizeof *h->tref);
+    h->tresp = malloc(R * N * sizeof *h->tresp);
+    h->win = malloc(N * sizeof *h->win);
     h->F = malloc(P * R * L * sizeof *h->F);
     h->V = malloc(P * R * L * sizeof *h->V);
     h->Fa = malloc(R * L * sizeof *h->Fa);
@@ -148,8 +151,8 @@ ema_status acq_stage_create(acq_session *s, const acq_params *p, acq_stage **out
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for %zu points", P);
     }
     char *b = h->block;
-    size_t ip = 0;
-    for (size_t i = 0; i < acq_session_npoint(s); i++) {
+    int ip = 0;
+    for (int i = 0; i < acq_session_npoint(s); i++) {
         const acq_point *pt = acq_session_point(s, i);
         if (!pt->measured)
             continue;
@@ -205,13 +208,13 @@ static void reject(acq_repeat_state *rs, acq_reason why, double stat, const char
 }
 
 /* Report a dropped repeat: a note, or in strict mode the error. */
-static ema_status tell(acq_stage *h, size_t ip, int r, acq_note_fn note, void *user,
+static ema_status tell(acq_stage *h, int ip, int r, acq_note_fn note, void *user,
                        ema_error *err)
 {
     acq_point_result *pr = &h->res.point[ip];
     char path[EMA_PATH_MAX];
-    size_t row = 0;
-    for (size_t i = 0; i < acq_session_npoint(h->s); i++)
+    int row = 0;
+    for (int i = 0; i < acq_session_npoint(h->s); i++)
         if (acq_session_point(h->s, i) == pr->point)
             row = i;
     ema_status st = acq_session_record_path(h->s, row, r + 1, path, sizeof path, err);
@@ -231,59 +234,68 @@ static ema_status tell(acq_stage *h, size_t ip, int r, acq_note_fn note, void *u
 
 /* Per-repeat acceleration transmissibility of every accepted repeat of
  * point ip, given its mask. */
-static void repeat_frfs(acq_stage *h, size_t ip)
+static void repeat_frfs(acq_stage *h, int ip)
 {
     acq_result *res = &h->res;
     acq_point_result *pr = &res->point[ip];
-    size_t L = res->nline, R = (size_t)h->nrep;
+    size_t L = (size_t)res->nline, R = (size_t)h->nrep, P = (size_t)ip;
     const acq_manifest *m = acq_session_manifest(h->s);
     for (size_t r = 0; r < R; r++) {
         double complex *hr = pr->hrep + r * L;
-        const double complex *F = h->F + (ip * R + r) * L, *V = h->V + (ip * R + r) * L;
+        const double complex *F = h->F + (P * R + r) * L, *V = h->V + (P * R + r) * L;
         for (size_t k = 0; k < L; k++)
             hr[k] = (pr->repeat[r].reason == ACQ_OK && pr->valid[k] && F[k] != 0) ? V[k] / F[k]
                                                                                  : 0;
-        acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, hr);
+        acq_frf_convert(res->nline, res->df_hz, m->response.quantity, m->response.delay_s, hr);
     }
 }
 
 /* A standard deviation of a response/acceleration ratio in acceleration
  * units: the magnitude of the conversion factor (the delay is a phase). */
-static void convert_sd(size_t L, double df_hz, acq_quantity q, double *sd, double complex *tmp)
+static void convert_sd(int L, double df_hz, acq_quantity q, double *sd, double complex *tmp)
 {
-    for (size_t k = 0; k < L; k++)
+    for (int k = 0; k < L; k++)
         tmp[k] = sd[k];
     acq_frf_convert(L, df_hz, q, 0.0, tmp);
-    for (size_t k = 0; k < L; k++)
+    for (int k = 0; k < L; k++)
         sd[k] = cabs(tmp[k]);
 }
 
 /* Pack the accepted repeats' spectra of point ip and average them. */
-static size_t average_accepted(acq_stage *h, size_t ip)
+static int average_accepted(acq_stage *h, int ip)
 {
     acq_result *res = &h->res;
     acq_point_result *pr = &res->point[ip];
-    size_t L = res->nline, R = (size_t)h->nrep, na = 0;
+    size_t L = (size_t)res->nline, R = (size_t)h->nrep, P = (size_t)ip;
+    int na = 0;
     for (size_t r = 0; r < R; r++) {
         if (pr->repeat[r].reason != ACQ_OK)
             continue;
-        memcpy(h->Fa + na * L, h->F + (ip * R + r) * L, L * sizeof *h->Fa);
-        memcpy(h->Va + na * L, h->V + (ip * R + r) * L, L * sizeof *h->Va);
+        memcpy(h->Fa + (size_t)na * L, h->F + (P * R + r) * L, L * sizeof *h->Fa);
+        memcpy(h->Va + (size_t)na * L, h->V + (P * R + r) * L, L * sizeof *h->Va);
         na++;
     }
     if (na)
-        acq_frf_average(na, L, h->Fa, h->Va, pr->h1, pr->h2, pr->coh, h->gff);
+        acq_frf_average(na, res->nline, h->Fa, h->Va, pr->h1, pr->h2, pr->coh, h->gff);
     return na;
+}
+
+/* The line at f_hz, rounded up (up) or down, limited to 0..nline. */
+static int line_at(const acq_result *res, double f_hz, int up)
+{
+    double k = up ? ceil(f_hz / res->df_hz) : floor(f_hz / res->df_hz);
+    return k <= 0 ? 0 : k >= res->nline ? res->nline : (int)k;
 }
 
 /* First pass over one point: read, check, dropouts, window, spectra,
  * moved distances. */
-static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn note, void *user,
+static ema_status first_pass(acq_stage *h, int row, int ip, acq_note_fn note, void *user,
                              ema_error *err)
 {
     acq_result *res = &h->res;
     acq_point_result *pr = &res->point[ip];
-    size_t n = res->nframes, L = res->nline, R = (size_t)h->nrep;
+    size_t n = (size_t)res->nframes, L = (size_t)res->nline, R = (size_t)h->nrep,
+           P = (size_t)ip;
     const double *vptr[ACQ_MAX_REPEATS];
     int idx[ACQ_MAX_REPEATS], na = 0, nmissing = 0;
     for (size_t r = 0; r < R; r++) {
@@ -330,7 +342,8 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
     /* decay check over the kept repeats: one window for the whole point */
     pr->decay_ratio = 0;
     for (int a = 0; a < nkeep; a++) {
-        double q = acq_decay_ratio(h->tresp + (size_t)idx[a] * n, n, h->p.decay_tail);
+        double q =
+            acq_decay_ratio(h->tresp + (size_t)idx[a] * n, res->nframes, h->p.decay_tail);
         if (q > pr->decay_ratio)
             pr->decay_ratio = q;
     }
@@ -338,31 +351,30 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
     pr->tau_s = 0;
     if (nkeep && pr->decay_ratio > h->p.decay_limit) {
         const double *ref = h->tref + (size_t)idx[0] * n;
-        size_t i0 = 0;
-        for (size_t i = 1; i < n; i++)
+        int i0 = 0;
+        for (int i = 1; i < res->nframes; i++)
             if (fabs(ref[i]) > fabs(ref[i0]))
                 i0 = i;
-        pr->tau_s = (double)(n - i0) / res->fs_hz / log(1.0 / h->p.exp_end);
-        acq_exp_window(n, res->fs_hz, i0, pr->tau_s, h->win);
+        pr->tau_s = (double)(res->nframes - i0) / res->fs_hz / log(1.0 / h->p.exp_end);
+        acq_exp_window(res->nframes, res->fs_hz, i0, pr->tau_s, h->win);
         w = h->win;
     }
     for (int a = 0; a < nkeep; a++) {
         size_t r = (size_t)idx[a];
-        acq_fft_run(h->fft, h->tref + r * n, w, h->F + (ip * R + r) * L);
-        acq_fft_run(h->fft, h->tresp + r * n, w, h->V + (ip * R + r) * L);
+        acq_fft_run(h->fft, h->tref + r * n, w, h->F + (P * R + r) * L);
+        acq_fft_run(h->fft, h->tresp + r * n, w, h->V + (P * R + r) * L);
     }
     pr->naccepted = nkeep;
     if (nkeep >= 3) {
         average_accepted(h, ip);
-        acq_frf_mask(L, h->gff, h->p.mask_floor, res->alias_line, pr->valid);
+        acq_frf_mask(res->nline, h->gff, h->p.mask_floor, res->alias_line, pr->valid);
         repeat_frfs(h, ip);
         double complex *packed = h->Fa; /* reuse: accepted rows of hrep */
         for (int a = 0; a < nkeep; a++)
             memcpy(packed + (size_t)a * L, pr->hrep + (size_t)idx[a] * L, L * sizeof *packed);
         double d[ACQ_MAX_REPEATS];
-        size_t lo = (size_t)ceil(h->p.moved_lo_hz / res->df_hz);
-        size_t hi = (size_t)floor(h->p.moved_hi_hz / res->df_hz) + 1;
-        acq_moved_distance(nkeep, L, packed, pr->valid, lo, hi, d);
+        int lo = line_at(res, h->p.moved_lo_hz, 1), hi = line_at(res, h->p.moved_hi_hz, 0) + 1;
+        acq_moved_distance(nkeep, res->nline, packed, pr->valid, lo, hi, d);
         for (int a = 0; a < nkeep; a++) {
             pr->repeat[idx[a]].moved_distance = d[a];
             pr->repeat[idx[a]].moved_tested = 1;
@@ -374,11 +386,10 @@ static ema_status first_pass(acq_stage *h, size_t row, size_t ip, acq_note_fn no
 static void quality(acq_stage *h, acq_point_result *pr)
 {
     const acq_result *res = &h->res;
-    size_t lo = (size_t)ceil(h->p.quality_lo_hz / res->df_hz);
-    size_t hi = (size_t)floor(h->p.quality_hi_hz / res->df_hz);
+    int lo = line_at(res, h->p.quality_lo_hz, 1), hi = line_at(res, h->p.quality_hi_hz, 0);
     double s = 0;
-    size_t n = 0, good = 0;
-    for (size_t k = lo; k <= hi && k < res->nline; k++) {
+    int n = 0, good = 0;
+    for (int k = lo; k <= hi && k < res->nline; k++) {
         if (!pr->valid[k])
             continue;
         s += pr->coh[k];
@@ -393,17 +404,17 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
 {
     acq_session *s = h->s;
     acq_result *res = &h->res;
-    size_t L = res->nline, R = (size_t)h->nrep;
+    size_t L = (size_t)res->nline, R = (size_t)h->nrep;
     const acq_manifest *m = acq_session_manifest(s);
-    for (size_t i = 0; i < acq_session_nnote(s); i++) {
+    for (int i = 0; i < acq_session_nnote(s); i++) {
         const acq_note *nt = acq_session_note(s, i);
         if (h->p.strict)
             return ema_error_set(err, EMA_EDATA, nt->file, nt->line, "%s", nt->message);
         if (note)
             note(user, nt->file, nt->line, nt->message);
     }
-    size_t ip = 0;
-    for (size_t row = 0; row < acq_session_npoint(s); row++) {
+    int ip = 0;
+    for (int row = 0; row < acq_session_npoint(s); row++) {
         if (!acq_session_point(s, row)->measured)
             continue;
         ema_status st = first_pass(h, row, ip, note, user, err);
@@ -412,15 +423,15 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
         ip++;
     }
     /* moved: session-wide floor from every distance measured */
-    size_t nd = 0;
-    for (size_t p = 0; p < res->npoint; p++)
+    int nd = 0; /* at most ACQ_MAX_POINTS x ACQ_MAX_REPEATS */
+    for (int p = 0; p < res->npoint; p++)
         if (res->point[p].naccepted >= 3)
             for (size_t r = 0; r < R; r++)
                 if (res->point[p].repeat[r].reason == ACQ_OK)
                     h->dist[nd++] = res->point[p].repeat[r].moved_distance;
     double scale, med = acq_robust_stats(h->dist, nd, h->scratch, &scale);
     res->moved_floor = med + h->p.moved_z * scale;
-    for (size_t p = 0; p < res->npoint; p++) {
+    for (int p = 0; p < res->npoint; p++) {
         acq_point_result *pr = &res->point[p];
         if (pr->naccepted < 3)
             continue;
@@ -446,17 +457,17 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
             return st;
     }
     /* final estimates from the accepted repeats */
-    for (size_t p = 0; p < res->npoint; p++) {
+    for (int p = 0; p < res->npoint; p++) {
         acq_point_result *pr = &res->point[p];
-        size_t na = average_accepted(h, p);
-        pr->naccepted = (int)na;
-        acq_frf_jackknife(na, L, h->Fa, h->Va, pr->sd_h1, pr->sd_h2);
+        int na = average_accepted(h, p);
+        pr->naccepted = na;
+        acq_frf_jackknife(na, res->nline, h->Fa, h->Va, pr->sd_h1, pr->sd_h2);
         if (!na) {
             pr->excluded = 1;
             snprintf(pr->excluded_why, sizeof pr->excluded_why, "no good repeat of %d", h->nrep);
             res->nexcluded++;
             memset(pr->valid, 0, L);
-            pr->nmasked = L;
+            pr->nmasked = res->nline;
             char path[EMA_PATH_MAX];
             ema_status st = ema_path_join(path, sizeof path, acq_session_dir(s), m->points, err);
             if (st)
@@ -472,12 +483,13 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
             }
             continue;
         }
-        pr->nmasked = acq_frf_mask(L, h->gff, h->p.mask_floor, res->alias_line, pr->valid);
+        int nl = res->nline;
+        pr->nmasked = acq_frf_mask(nl, h->gff, h->p.mask_floor, res->alias_line, pr->valid);
         memcpy(pr->gff, h->gff, L * sizeof *pr->gff);
-        acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, pr->h1);
-        acq_frf_convert(L, res->df_hz, m->response.quantity, m->response.delay_s, pr->h2);
-        convert_sd(L, res->df_hz, m->response.quantity, pr->sd_h1, h->Fa);
-        convert_sd(L, res->df_hz, m->response.quantity, pr->sd_h2, h->Fa);
+        acq_frf_convert(nl, res->df_hz, m->response.quantity, m->response.delay_s, pr->h1);
+        acq_frf_convert(nl, res->df_hz, m->response.quantity, m->response.delay_s, pr->h2);
+        convert_sd(nl, res->df_hz, m->response.quantity, pr->sd_h1, h->Fa);
+        convert_sd(nl, res->df_hz, m->response.quantity, pr->sd_h2, h->Fa);
         for (size_t k = 0; k < L; k++)
             if (!pr->valid[k]) {
                 pr->h1[k] = pr->h2[k] = 0;
@@ -485,37 +497,36 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
                 pr->sd_h1[k] = pr->sd_h2[k] = 0;
             }
         repeat_frfs(h, p);
-        size_t np = 0;
+        int np = 0;
         for (size_t r = 0; r < R; r++)
             if (pr->repeat[r].reason == ACQ_OK)
-                memcpy(h->Fa + np++ * L, pr->hrep + r * L, L * sizeof *h->Fa);
-        acq_frf_sigma(np, L, h->Fa, pr->sigma);
+                memcpy(h->Fa + (size_t)np++ * L, pr->hrep + r * L, L * sizeof *h->Fa);
+        acq_frf_sigma(np, nl, h->Fa, pr->sigma);
         quality(h, pr);
     }
     if (res->nexcluded == res->npoint)
         return ema_error_set(err, EMA_EDATA, acq_session_dir(s), 0,
                              "no point has a good repeat; nothing to write");
     /* where the mean plate spectrum drops 20 dB below its plateau */
-    size_t lo = (size_t)ceil(h->p.quality_lo_hz / res->df_hz);
-    size_t hi = (size_t)floor(h->p.quality_hi_hz / res->df_hz);
+    int lo = line_at(res, h->p.quality_lo_hz, 1), hi = line_at(res, h->p.quality_hi_hz, 0);
     for (size_t k = 0; k < L; k++) {
         double g = 0;
-        size_t nr = 0;
-        for (size_t p = 0; p < res->npoint; p++)
+        int nr = 0;
+        for (int p = 0; p < res->npoint; p++)
             for (size_t r = 0; r < R; r++)
                 if (res->point[p].repeat[r].reason == ACQ_OK) {
-                    double complex f = h->F[(p * R + r) * L + k];
+                    double complex f = h->F[((size_t)p * R + r) * L + k];
                     g += creal(f) * creal(f) + cimag(f) * cimag(f);
                     nr++;
                 }
         h->gff[k] = nr ? g / (double)nr : 0;
     }
-    size_t nq = 0;
-    for (size_t k = lo; k <= hi && k < L; k++)
+    int nq = 0;
+    for (int k = lo; k <= hi && k < res->nline; k++)
         h->scratch[nq++] = h->gff[k];
     double sc, plateau = acq_robust_stats(h->scratch, nq, h->dist, &sc);
     res->plate_drop_hz = 0;
-    for (size_t k = hi; k < L; k++)
+    for (int k = hi; k < res->nline; k++)
         if (h->gff[k] < 0.01 * plateau) {
             res->plate_drop_hz = (double)k * res->df_hz;
             break;

@@ -70,23 +70,23 @@ typedef struct {
                                  (m/s^2)^2 per line of the unscaled DFT (sum over frames) */
     double complex *hrep;     /* hrep: [repeats][nline] per-repeat V_r/F_r in acceleration,
                                  (m/s^2)/(m/s^2); rows of rejected repeats are 0 */
-    size_t nmasked;           /* masked lines */
+    int nmasked;              /* masked lines */
     double mean_coh;          /* mean coherence over valid lines in the quality band */
     double frac_coh_090;      /* fraction of those lines with coherence >= 0.9 */
 } acq_point_result;
 
 typedef struct {
-    size_t nframes;           /* record length, frames */
+    int nframes;              /* record length, frames (<= ACQ_MAX_FRAMES) */
     double fs_hz;             /* sample rate */
     double df_hz;             /* line spacing fs / nframes */
-    size_t nline;             /* lines 0..nline-1 written */
-    size_t alias_line;        /* first line of the anti-alias roll-off (masked from here) */
+    int nline;                /* lines 0..nline-1 written */
+    int alias_line;           /* first line of the anti-alias roll-off (masked from here) */
     double plate_drop_hz;     /* where the mean plate spectrum falls 20 dB below its
                                  plateau (quality band); 0 when it does not within the band */
     double moved_floor;       /* session-wide d threshold used by the moved test */
-    size_t npoint;            /* measured points */
+    int npoint;               /* measured points */
     acq_point_result *point;  /* point: [npoint] in points.csv order */
-    size_t nexcluded;
+    int nexcluded;
 } acq_result;
 
 /* A note about data left out (a dropped repeat or point, a stray record):

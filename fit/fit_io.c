@@ -318,7 +318,7 @@ static ema_status read_session(const char *dir, fit_inputs *in, ema_error *err)
     in->mass_kg = m->mass_kg > 0 ? m->mass_kg : 0;
     if (!in->specimen[0])
         snprintf(in->specimen, sizeof in->specimen, "%.255s", m->specimen);
-    for (size_t i = 0; i < acq_session_npoint(s) && in->nclaw < 8; i++) {
+    for (int i = 0; i < acq_session_npoint(s) && in->nclaw < 8; i++) {
         const acq_point *p = acq_session_point(s, i);
         if (p->measured || strcmp(p->part, "claw"))
             continue;

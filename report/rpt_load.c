@@ -171,13 +171,14 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
         acq_session_free(s); /* a folder of that name, but another specimen's */
         return 0;
     }
-    size_t n = acq_session_npoint(s), k = 0;
-    c->geo = calloc(n + c->npts + 1, sizeof *c->geo);
+    int n = acq_session_npoint(s);
+    size_t k = 0;
+    c->geo = calloc((size_t)n + c->npts + 1, sizeof *c->geo);
     if (!c->geo) {
         acq_session_free(s);
         return -1;
     }
-    for (size_t i = 0; i < n; i++) {
+    for (int i = 0; i < n; i++) {
         const acq_point *ap = acq_session_point(s, i);
         rpt_geo *g = &c->geo[k++];
         snprintf(g->name, sizeof g->name, "%.31s", ap->name);

@@ -58,7 +58,7 @@ int main(void)
     } expect[] = {{"C1", 2, ACQ_DROPOUT}, {"C4", 1, ACQ_DROPOUT}, {"F5", 1, ACQ_DROPOUT},
                   {"H5", 3, ACQ_DROPOUT}, {"H4", 3, ACQ_MOVED}};
     int nrej = 0, matched = 0;
-    for (size_t i = 0; i < res->npoint; i++) {
+    for (int i = 0; i < res->npoint; i++) {
         const acq_point_result *pr = &res->point[i];
         for (int r = 0; r < 3; r++) {
             if (pr->repeat[r].reason == ACQ_OK)
@@ -75,7 +75,7 @@ int main(void)
           "rejected: C1_2, C4_1, F5_1, H5_3 (dropout), H4_3 (moved); %d rejected, %d as expected",
           nrej, matched);
     double dmax_clean = 0, drmax_clean = 0;
-    for (size_t i = 0; i < res->npoint; i++)
+    for (int i = 0; i < res->npoint; i++)
         for (int r = 0; r < 3; r++)
             if (res->point[i].repeat[r].reason == ACQ_OK) {
                 dmax_clean = fmax(dmax_clean, res->point[i].repeat[r].moved_distance);
@@ -88,8 +88,8 @@ int main(void)
     CHECK(res->nexcluded == 0, "no point excluded");
     double cmin = 1, cmean = 0;
     int rect = 1;
-    size_t maxmask = 0;
-    for (size_t i = 0; i < res->npoint; i++) {
+    int maxmask = 0;
+    for (int i = 0; i < res->npoint; i++) {
         cmin = fmin(cmin, res->point[i].mean_coh);
         cmean += res->point[i].mean_coh / (double)res->npoint;
         rect &= res->point[i].tau_s == 0;
@@ -101,11 +101,11 @@ int main(void)
     CHECK(rect, "every point decays inside the record: rectangular window");
     CHECK((double)(res->nline - 1) * res->df_hz >= 1000, "band reaches at least 1 kHz");
     int lowmask = 1;
-    for (size_t i = 0; i < res->npoint; i++)
-        for (size_t k = (size_t)(5 / res->df_hz); k < res->nline; k++)
+    for (int i = 0; i < res->npoint; i++)
+        for (int k = (int)(5 / res->df_hz); k < res->nline; k++)
             lowmask &= res->point[i].valid[k];
     CHECK(lowmask && maxmask < 10,
-          "only lines below 5 Hz are masked (suspension high-pass; at most %zu lines)", maxmask);
+          "only lines below 5 Hz are masked (suspension high-pass; at most %d lines)", maxmask);
 
     char tmp[256], out[300], path[400];
     tmpdir_make("test_acq_gp001", tmp, sizeof tmp);

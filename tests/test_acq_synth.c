@@ -85,12 +85,12 @@ static void check_accuracy(const char *what, const acq_result *res, const synth_
     size_t nz = 0;
     double *f = malloc(res->nline * sizeof *f);
     double complex *T = malloc(res->nline * sizeof *T);
-    for (size_t k = 0; k < res->nline; k++)
+    for (int k = 0; k < res->nline; k++)
         f[k] = (double)k * res->df_hz;
-    for (size_t ip = 0; ip < res->npoint; ip++) {
+    for (int ip = 0; ip < res->npoint; ip++) {
         const acq_point_result *pr = &res->point[ip];
         synth_2dof_tf((void *)&chain, (int)ip, f, res->nline, T);
-        for (size_t k = (size_t)(10 / res->df_hz); k < res->nline; k++) {
+        for (int k = (int)(10 / res->df_hz); k < res->nline; k++) {
             if (!pr->valid[k])
                 continue;
             double w = 2 * M_PI * f[k];
@@ -129,7 +129,7 @@ static void test_accuracy(synth_format fmt, const char *fmt_name)
         CHECK(res->npoint == 8 && res->nexcluded == 0 && r.nnote == 0,
               "%s: 8 measured points (the claw row has no records), no notes", fmt_name);
         int all = 1;
-        for (size_t i = 0; i < res->npoint; i++)
+        for (int i = 0; i < res->npoint; i++)
             all &= res->point[i].naccepted == 3 && res->point[i].tau_s == 0;
         CHECK(all, "%s: every repeat accepted, rectangular window", fmt_name);
         check_accuracy(fmt_name, res, &p);
@@ -165,11 +165,11 @@ static void test_exact(void)
         CHECK(res->nline == 2561, "--band-hi 2000: 2561 lines");
         double f[4096], e = 0, e_nodelay = 0;
         double complex T[4096];
-        for (size_t k = 0; k < res->nline; k++)
+        for (int k = 0; k < res->nline; k++)
             f[k] = (double)k * res->df_hz;
-        for (size_t ip = 0; ip < res->npoint; ip++) {
+        for (int ip = 0; ip < res->npoint; ip++) {
             synth_2dof_tf((void *)&chain, (int)ip, f, res->nline, T);
-            for (size_t k = 13; k < res->nline; k++) {
+            for (int k = 13; k < res->nline; k++) {
                 const acq_point_result *pr = &res->point[ip];
                 if (!pr->valid[k])
                     continue;
@@ -182,7 +182,7 @@ static void test_exact(void)
         CHECK(e < 1e-9, "noise-free: |H1 - T|/|T| = %.2g over 10 Hz..2 kHz (float64 records)", e);
         CHECK(e_nodelay > 0.1, "the 25 us delay matters (%.2g without compensation)", e_nodelay);
         double ce = 0;
-        for (size_t k = 13; k < res->nline; k++)
+        for (int k = 13; k < res->nline; k++)
             if (res->point[0].valid[k])
                 ce = fmax(ce, fabs(res->point[0].coh[k] - 1));
         CHECK(ce < 1e-12, "noise-free: coherence 1 (max dev %.2g)", ce);
@@ -216,7 +216,7 @@ static void test_detector(void)
                   (unsigned long long)seed, art[1].repeat, acq_reason_name(m->reason),
                   m->moved_distance);
             int others = 0;
-            for (size_t i = 0; i < res->npoint; i++)
+            for (int i = 0; i < res->npoint; i++)
                 for (int k = 0; k < 3; k++)
                     others += res->point[i].repeat[k].reason != ACQ_OK;
             CHECK(others == 2 && r.nnote == 2, "seed %llu: nothing else rejected (%d in all)",
@@ -234,7 +234,7 @@ static void test_detector(void)
             const acq_result *res = acq_stage_result(r.h);
             int rej = 0;
             double dmax = 0, drmax = 0;
-            for (size_t i = 0; i < res->npoint; i++)
+            for (int i = 0; i < res->npoint; i++)
                 for (int k = 0; k < 3; k++) {
                     rej += res->point[i].repeat[k].reason != ACQ_OK;
                     dmax = fmax(dmax, res->point[i].repeat[k].moved_distance);
@@ -290,7 +290,7 @@ static void test_roundtrip(void)
                    d->abscissa_min == 0 && fabs(d->abscissa_inc - res->df_hz) < 1e-9 &&
                    !strncmp(d->id[0], pr->point->name, strlen(pr->point->name)) &&
                    d->id[0][strlen(pr->point->name)] == ' ';
-            for (size_t k = 0; k < res->nline; k++)
+            for (int k = 0; k < res->nline; k++)
                 e = fmax(e, cabs(d->y[k] - pr->h1[k]) / (cabs(pr->h1[k]) + 1e-300));
         }
         CHECK(hdr, "frf.uff headers: type 5, rsp_node = row, +Z, ref 0, acceleration/acceleration");
@@ -304,7 +304,7 @@ static void test_roundtrip(void)
         long i = uff_next(u, 58, -1);
         const uff_58 *d = i >= 0 ? uff_get_58(u, (size_t)i) : NULL;
         double e = 0;
-        for (size_t k = 0; d && k < res->nline; k++)
+        for (int k = 0; d && k < res->nline; k++)
             e = fmax(e, fabs(creal(d->y[k]) - res->point[0].coh[k]));
         CHECK(d && d->func_type == 6 && e < 1e-11, "coherence.uff: type 6, values back");
         uff_file_free(u);
@@ -322,7 +322,7 @@ static void test_roundtrip(void)
             ok &= !strcmp(d->id[1], want) && d->func_id >= 1 && d->func_id <= 3;
             ok &= !(d->rsp_node == 2 && d->func_id == 2); /* the dropout is not there */
             const acq_point_result *pr = &res->point[d->rsp_node - 1];
-            for (size_t k = 0; k < res->nline; k++)
+            for (int k = 0; k < res->nline; k++)
                 ok &= cabs(d->y[k] - pr->hrep[(size_t)(d->func_id - 1) * res->nline + k]) <=
                       1e-11 * (cabs(d->y[k]) + 1e-300);
         }

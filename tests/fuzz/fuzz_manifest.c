@@ -36,7 +36,7 @@ static void fzm_read_records(acq_session *s)
     if (!ref || !resp)
         abort();
     const acq_manifest *m = acq_session_manifest(s);
-    for (size_t i = 0; i < acq_session_npoint(s); i++) {
+    for (int i = 0; i < acq_session_npoint(s); i++) {
         if (!acq_session_point(s, i)->measured)
             continue;
         for (int r = 1; r <= m->repeats && r <= 4; r++) {

@@ -50,8 +50,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             abort();
         return 0;
     }
-    size_t n = acq_session_npoint(s), nmeas = 0;
-    for (size_t i = 0; i < n; i++) {
+    int n = acq_session_npoint(s), nmeas = 0;
+    for (int i = 0; i < n; i++) {
         const acq_point *p = acq_session_point(s, i);
         if (!p->name[0] || p->line < 2)
             abort();
@@ -60,7 +60,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 abort();
         if (p->measured && p->row != (int)++nmeas)
             abort();
-        for (size_t j = 0; j < i; j++)
+        for (int j = 0; j < i; j++)
             if (!strcmp(acq_session_point(s, j)->name, p->name))
                 abort();
     }
