@@ -43,6 +43,28 @@ int cli_parse_doubles(const char *text, double *out, int max);
  * process (ema_threads_set).  0 or a usage error's exit code. */
 int cli_threads_option(const char *cmd, const char *arg);
 
+/* A whole number lo..hi given to option --name of command cmd: 0 with *out
+ * set, or a usage error's exit code. */
+int cli_count_option(const char *cmd, const char *name, const char *arg, long lo, long hi,
+                     int *out);
+
+/* A stage's progress line (fit_progress_fn) as a note on stderr. */
+void cli_progress_note(const char *line, void *user);
+
+/* The options `ema fit` and `ema diagnose` share: -s/--session DIR,
+ * --max-lines N (8..100000), --max-iter N (1..100000), -j/--threads N and
+ * -q/--quiet.  Fill max_lines and max_iter with the stage's defaults
+ * before parsing. */
+typedef struct {
+    const char *session; /* NULL: the session acquire.json names */
+    int max_lines, max_iter;
+} cli_fit_opts;
+
+/* Getopt's c (argument arg) for command cmd: 0 when it was one of the
+ * shared options (taken into o), EMA_EXIT_USAGE after printing why it is
+ * wrong, -1 when c is not one of them. */
+int cli_fit_option(const char *cmd, int c, const char *arg, cli_fit_opts *o);
+
 /* Print on stdout the text a stage's table function makes for out_dir
  * (fit_stage_table, diag_stage_table); returns an exit code. */
 typedef ema_status (*cli_table_fn)(const char *out_dir, char **text, ema_error *err);

@@ -81,3 +81,42 @@ int cli_threads_option(const char *cmd, const char *arg)
     ema_threads_set((int)n);
     return 0;
 }
+
+int cli_count_option(const char *cmd, const char *name, const char *arg, long lo, long hi,
+                     int *out)
+{
+    char *end;
+    long n = strtol(arg, &end, 10);
+    if (end == arg || *end || n < lo || n > hi)
+        return cli_usage_error(cmd, "--%s '%s' is not a count %ld..%ld", name, arg, lo, hi);
+    *out = (int)n;
+    return 0;
+}
+
+void cli_progress_note(const char *line, void *user)
+{
+    (void)user;
+    cli_note("%s", line);
+}
+
+int cli_fit_option(const char *cmd, int c, const char *arg, cli_fit_opts *o)
+{
+    switch (c) {
+    case 's':
+        o->session = arg;
+        return 0;
+    /* smaller problems than the defaults: quick looks, and the
+       allocation-failure runs */
+    case 'l':
+        return cli_count_option(cmd, "max-lines", arg, 8, 100000, &o->max_lines);
+    case 'i':
+        return cli_count_option(cmd, "max-iter", arg, 1, 100000, &o->max_iter);
+    case 'j':
+        return cli_threads_option(cmd, arg);
+    case 'q':
+        cli_quiet = 1;
+        return 0;
+    default:
+        return -1;
+    }
+}

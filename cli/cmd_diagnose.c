@@ -30,12 +30,6 @@ static void diagnose_usage(FILE *fp)
             "  -h, --help         this text\n");
 }
 
-static void progress(const char *line, void *user)
-{
-    (void)user;
-    cli_note("%s", line);
-}
-
 int ema_cmd_diagnose(int argc, char **argv)
 {
     static const struct option opts[] = {
@@ -49,14 +43,16 @@ int ema_cmd_diagnose(int argc, char **argv)
         {NULL, 0, NULL, 0},
     };
     diag_params p = diag_default_params();
-    const char *session = NULL;
+    cli_fit_opts o = {NULL, p.max_lines, p.calib.lsq.max_iter};
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
+        int taken = cli_fit_option("diagnose", c, optarg, &o);
+        if (taken > 0)
+            return taken;
+        if (taken == 0)
+            continue;
         switch (c) {
-        case 's':
-            session = optarg;
-            break;
         case 'f': {
             char *end;
             p.calib.frf_share = strtod(optarg, &end);
@@ -65,28 +61,6 @@ int ema_cmd_diagnose(int argc, char **argv)
                                        optarg);
             break;
         }
-        case 'l':
-        case 'i': {
-            /* smaller problems: quick looks, and the allocation-failure runs */
-            char *end;
-            long n = strtol(optarg, &end, 10);
-            if (end == optarg || *end || n < (c == 'l' ? 8 : 1) || n > 100000)
-                return cli_usage_error("diagnose", "--%s '%s' is not a count %d..100000",
-                                       c == 'l' ? "max-lines" : "max-iter", optarg,
-                                       c == 'l' ? 8 : 1);
-            if (c == 'l')
-                p.max_lines = (int)n;
-            else
-                p.calib.lsq.max_iter = (int)n;
-            break;
-        }
-        case 'j':
-            if (cli_threads_option("diagnose", optarg))
-                return EMA_EXIT_USAGE;
-            break;
-        case 'q':
-            cli_quiet = 1;
-            break;
         case 'h':
             diagnose_usage(stdout);
             return EMA_EXIT_OK;
@@ -96,10 +70,12 @@ int ema_cmd_diagnose(int argc, char **argv)
     }
     if (optind != argc - 1)
         return cli_usage_error("diagnose", "expected one OUT_DIR");
-    p.progress = progress;
+    p.max_lines = o.max_lines;
+    p.calib.lsq.max_iter = o.max_iter;
+    p.progress = cli_progress_note;
     ema_error err;
     ema_error_clear(&err);
-    if (diag_stage_run(argv[optind], session, &p, &err) != EMA_OK)
+    if (diag_stage_run(argv[optind], o.session, &p, &err) != EMA_OK)
         return cli_fail(&err);
     return cli_print_table(diag_stage_table, argv[optind]);
 }

@@ -3,7 +3,6 @@
  * Table 2. */
 #include <getopt.h>
 #include <stdio.h>
-#include <stdlib.h>
 
 #include "cli.h"
 #include "fit_stage.h"
@@ -32,12 +31,6 @@ static void fit_usage(FILE *fp)
             "  -h, --help         this text\n");
 }
 
-static void progress(const char *line, void *user)
-{
-    (void)user;
-    cli_note("%s", line);
-}
-
 int ema_cmd_fit(int argc, char **argv)
 {
     static const struct option opts[] = {
@@ -48,43 +41,19 @@ int ema_cmd_fit(int argc, char **argv)
         {NULL, 0, NULL, 0},
     };
     fit_stage_params p = fit_stage_default_params();
-    const char *session = NULL;
+    cli_fit_opts o = {NULL, p.max_lines, p.calib.lsq.max_iter};
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "s:j:qh", opts, NULL)) != -1) {
+        int taken = cli_fit_option("fit", c, optarg, &o);
+        if (taken > 0)
+            return taken;
+        if (taken == 0)
+            continue;
         switch (c) {
-        case 's':
-            session = optarg;
-            break;
-        case 'n': {
-            char *end;
-            long n = strtol(optarg, &end, 10);
-            if (end == optarg || *end || n < 1 || n > 1000)
-                return cli_usage_error("fit", "--starts '%s' is not a count 1..1000", optarg);
-            p.calib.lsq.n_starts = (int)n;
-            break;
-        }
-        case 'l':
-        case 'i': {
-            /* smaller problems: quick looks, and the allocation-failure runs */
-            char *end;
-            long n = strtol(optarg, &end, 10);
-            if (end == optarg || *end || n < (c == 'l' ? 8 : 1) || n > 100000)
-                return cli_usage_error("fit", "--%s '%s' is not a count %d..100000",
-                                       c == 'l' ? "max-lines" : "max-iter", optarg,
-                                       c == 'l' ? 8 : 1);
-            if (c == 'l')
-                p.max_lines = (int)n;
-            else
-                p.calib.lsq.max_iter = (int)n;
-            break;
-        }
-        case 'j':
-            if (cli_threads_option("fit", optarg))
+        case 'n':
+            if (cli_count_option("fit", "starts", optarg, 1, 1000, &p.calib.lsq.n_starts))
                 return EMA_EXIT_USAGE;
-            break;
-        case 'q':
-            cli_quiet = 1;
             break;
         case 'h':
             fit_usage(stdout);
@@ -95,10 +64,12 @@ int ema_cmd_fit(int argc, char **argv)
     }
     if (optind != argc - 1)
         return cli_usage_error("fit", "expected one OUT_DIR");
-    p.progress = progress;
+    p.max_lines = o.max_lines;
+    p.calib.lsq.max_iter = o.max_iter;
+    p.progress = cli_progress_note;
     ema_error err;
     ema_error_clear(&err);
-    if (fit_stage_run(argv[optind], session, &p, &err) != EMA_OK)
+    if (fit_stage_run(argv[optind], o.session, &p, &err) != EMA_OK)
         return cli_fail(&err);
     return cli_print_table(fit_stage_table, argv[optind]);
 }

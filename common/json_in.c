@@ -179,3 +179,12 @@ ema_status ema_jin_word(const json_t *o, const char *key, const char *file, cons
         return ema_jin_bad(file, at, key, err, "\"%.200s\", expected \"%.200s\"", buf, want);
     return EMA_OK;
 }
+
+ema_status ema_jin_item(const json_t *a, int i, const char *file, const char *at, const char *key,
+                        char *ai, size_t n, const json_t **o, ema_error *err)
+{
+    char ap[400];
+    ema_jin_path(ap, sizeof ap, at, key, 0);
+    ema_jin_path(ai, n, ap, NULL, i);
+    return ema_jin_elem_object(a, (size_t)i, file, ap, o, err);
+}

@@ -46,6 +46,20 @@ ema_status ema_jin_elem_real(const json_t *a, size_t i, const char *file, const 
 ema_status ema_jin_elem_object(const json_t *a, size_t i, const char *file, const char *at,
                                const json_t **v, ema_error *err);
 
+/* Element i of the array a, read from key of the object at `at`, as an
+ * object; its path ("at.key[i]") goes into ai[n] for the messages about
+ * its own keys. */
+ema_status ema_jin_item(const json_t *a, int i, const char *file, const char *at, const char *key,
+                        char *ai, size_t n, const json_t **o, ema_error *err);
+
+/* Return the status of x from the calling reader unless it is EMA_OK. */
+#define EMA_TRY(x)                                                                          \
+    do {                                                                                    \
+        ema_status ema_try_ = (x);                                                          \
+        if (ema_try_ != EMA_OK)                                                             \
+            return ema_try_;                                                                \
+    } while (0)
+
 /* An array of at most max elements; *count gets its length.  EMA_ERANGE
  * when longer. */
 ema_status ema_jin_array_max(const json_t *o, const char *key, const char *file, const char *at,

@@ -32,6 +32,18 @@ void ema_jappend(ema_json_guard *g, json_t *arr, const char *what, json_t *v)
         unbuilt(g, what);
 }
 
+void ema_jput(json_t *obj, const char *key, json_t *v, int *bad)
+{
+    if (json_object_set_new(obj, key, v) != 0)
+        *bad = 1;
+}
+
+void ema_jpush(json_t *arr, json_t *v, int *bad)
+{
+    if (json_array_append_new(arr, v) != 0)
+        *bad = 1;
+}
+
 json_t *ema_jcomplex(ema_json_guard *g, const char *what, double re, double im)
 {
     json_t *a = json_array();

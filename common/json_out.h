@@ -34,6 +34,12 @@ void ema_jset(ema_json_guard *g, json_t *obj, const char *key, json_t *v);
  * the array in the message).  v is consumed either way. */
 void ema_jappend(ema_json_guard *g, json_t *arr, const char *what, json_t *v);
 
+/* ema_jset / ema_jappend for writers that return NULL when their tree is
+ * incomplete (fit_result_json, diag_result_json): a failed insertion sets
+ * *bad instead of being recorded in a guard.  v is consumed either way. */
+void ema_jput(json_t *obj, const char *key, json_t *v, int *bad);
+void ema_jpush(json_t *arr, json_t *v, int *bad);
+
 /* json_real(v) for finite v; otherwise json_null(), recorded in g under
  * the name what. */
 json_t *ema_jreal(ema_json_guard *g, const char *what, double v);

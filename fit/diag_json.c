@@ -10,11 +10,11 @@
 #include "fit_stage.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "ema_text.h"
 #include "json_in.h"
 #include "model_json.h"
 
@@ -29,24 +29,6 @@ static const char HELDOUT_TEXT[] =
 static const char NULL_METHOD[] =
     "parametric bootstrap from the calibrated baseline with the measured repeat noise, refits "
     "linearised at the optima (docs/diagnosis.md)";
-
-/* Set key on o through ema_jset; a failed set (out of memory, a NULL value
- * from a failed builder) is remembered in *bad and the writer returns NULL. */
-static void put(json_t *o, const char *key, json_t *v, int *bad)
-{
-    ema_json_guard g = {0};
-    ema_jset(&g, o, key, v);
-    if (g.unbuilt)
-        *bad = 1;
-}
-
-static void push(json_t *a, json_t *v, int *bad)
-{
-    ema_json_guard g = {0};
-    ema_jappend(&g, a, "array", v);
-    if (g.unbuilt)
-        *bad = 1;
-}
 
 /* --- writing --------------------------------------------------------- */
 
@@ -65,28 +47,28 @@ static json_t *errors_json(const diag_errors *e, ema_json_guard *g, int *bad)
             *bad = 1;
             break;
         }
-        put(mo, "mode", json_integer(i + 1), bad);
-        put(mo, "frequency_hz", ema_jreal(g, "f", m->f_hz), bad);
-        put(mo, "paired", json_boolean(m->paired), bad);
+        ema_jput(mo, "mode", json_integer(i + 1), bad);
+        ema_jput(mo, "frequency_hz", ema_jreal(g, "f", m->f_hz), bad);
+        ema_jput(mo, "paired", json_boolean(m->paired), bad);
         if (m->has_model) {
-            put(mo, "model_frequency_hz", ema_jreal(g, "f", m->f_model_hz), bad);
-            put(mo, "model_damping_ratio", ema_jreal(g, "z", m->zeta_model), bad);
-            put(mo, "frequency_error", ema_jreal(g, "df", m->f_err), bad);
-            put(mo, "damping_error", ema_jreal(g, "dz", m->zeta_err), bad);
-            put(mo, "mac", ema_jreal(g, "mac", m->mac), bad);
+            ema_jput(mo, "model_frequency_hz", ema_jreal(g, "f", m->f_model_hz), bad);
+            ema_jput(mo, "model_damping_ratio", ema_jreal(g, "z", m->zeta_model), bad);
+            ema_jput(mo, "frequency_error", ema_jreal(g, "df", m->f_err), bad);
+            ema_jput(mo, "damping_error", ema_jreal(g, "dz", m->zeta_err), bad);
+            ema_jput(mo, "mac", ema_jreal(g, "mac", m->mac), bad);
         }
-        push(modes, mo, bad);
+        ema_jpush(modes, mo, bad);
     }
-    put(o, "modes", modes, bad);
-    put(o, "paired_modes", json_integer(e->paired_modes), bad);
-    put(o, "mean_abs_frequency_error", ema_jreal(g, "df", e->mean_abs_f_err), bad);
-    put(o, "mean_abs_damping_error", ema_jreal(g, "dz", e->mean_abs_zeta_err), bad);
-    put(o, "mean_mac", ema_jreal(g, "mac", e->mean_mac), bad);
-    put(o, "frf_error_heldout", ema_jreal(g, "E", e->E_heldout), bad);
-    put(o, "frf_error_train", ema_jreal(g, "E", e->E_train), bad);
-    put(o, "frf_heldout_over_noise", ema_jreal(g, "E", e->E_over_noise), bad);
-    put(o, "parameters", json_integer(e->parameters), bad);
-    put(o, "fitted_parameters", json_integer(e->fitted_parameters), bad);
+    ema_jput(o, "modes", modes, bad);
+    ema_jput(o, "paired_modes", json_integer(e->paired_modes), bad);
+    ema_jput(o, "mean_abs_frequency_error", ema_jreal(g, "df", e->mean_abs_f_err), bad);
+    ema_jput(o, "mean_abs_damping_error", ema_jreal(g, "dz", e->mean_abs_zeta_err), bad);
+    ema_jput(o, "mean_mac", ema_jreal(g, "mac", e->mean_mac), bad);
+    ema_jput(o, "frf_error_heldout", ema_jreal(g, "E", e->E_heldout), bad);
+    ema_jput(o, "frf_error_train", ema_jreal(g, "E", e->E_train), bad);
+    ema_jput(o, "frf_heldout_over_noise", ema_jreal(g, "E", e->E_over_noise), bad);
+    ema_jput(o, "parameters", json_integer(e->parameters), bad);
+    ema_jput(o, "fitted_parameters", json_integer(e->fitted_parameters), bad);
     return o;
 }
 
@@ -98,19 +80,20 @@ static json_t *gain_json(const diag_gain *gn, ema_json_guard *g, int *bad)
         *bad = 1;
         return NULL;
     }
-    put(o, "frf_error_heldout_reduction", ema_jreal(g, "gain", gn->frf_reduction), bad);
-    put(o, "excess_error_explained", ema_jreal(g, "gain", gn->explained), bad);
-    put(o, "z", ema_jreal(g, "z", gn->z), bad);
+    ema_jput(o, "frf_error_heldout_reduction", ema_jreal(g, "gain", gn->frf_reduction), bad);
+    ema_jput(o, "excess_error_explained", ema_jreal(g, "gain", gn->explained), bad);
+    ema_jput(o, "z", ema_jreal(g, "z", gn->z), bad);
     for (int k = 0; k < gn->nmode; k++)
-        push(modes,
-             json_pack("{s:i,s:o,s:o,s:o}", "mode", gn->mode[k] + 1, "frequency_error_reduction",
-                       ema_jreal(g, "df", gn->df[k]), "damping_error_reduction",
-                       ema_jreal(g, "dz", gn->dz[k]), "mac_gain", ema_jreal(g, "dm", gn->dmac[k])),
-             bad);
-    put(o, "modes", modes, bad);
-    put(o, "mean_frequency_error_reduction", ema_jreal(g, "df", gn->mean_df), bad);
-    put(o, "mean_damping_error_reduction", ema_jreal(g, "dz", gn->mean_dz), bad);
-    put(o, "mean_mac_gain", ema_jreal(g, "dm", gn->mean_dmac), bad);
+        ema_jpush(modes,
+                  json_pack("{s:i,s:o,s:o,s:o}", "mode", gn->mode[k] + 1,
+                            "frequency_error_reduction", ema_jreal(g, "df", gn->df[k]),
+                            "damping_error_reduction", ema_jreal(g, "dz", gn->dz[k]), "mac_gain",
+                            ema_jreal(g, "dm", gn->dmac[k])),
+                  bad);
+    ema_jput(o, "modes", modes, bad);
+    ema_jput(o, "mean_frequency_error_reduction", ema_jreal(g, "df", gn->mean_df), bad);
+    ema_jput(o, "mean_damping_error_reduction", ema_jreal(g, "dz", gn->mean_dz), bad);
+    ema_jput(o, "mean_mac_gain", ema_jreal(g, "dm", gn->mean_dmac), bad);
     return o;
 }
 
@@ -122,29 +105,29 @@ static json_t *candidate_json(const diag_result *r, int ci, ema_json_guard *g, i
         *bad = 1;
         return NULL;
     }
-    put(o, "cause", json_string(diag_candidate_name((diag_candidate)ci)), bad);
+    ema_jput(o, "cause", json_string(diag_candidate_name((diag_candidate)ci)), bad);
     if (!c->ok) {
-        put(o, "status", json_string("failed"), bad);
-        put(o, "message", json_string(c->message), bad);
+        ema_jput(o, "status", json_string("failed"), bad);
+        ema_jput(o, "message", json_string(c->message), bad);
         return o;
     }
-    put(o, "status", json_string("ok"), bad);
-    put(o, "calibration_failed", json_boolean(c->calibration_failed), bad);
-    put(o, "calibration", fit_bound_report_json(&c->calibration, g), bad);
-    put(o, "statistic", json_string("held-out FRF error"), bad);
-    put(o, "frf_error_heldout", ema_jreal(g, "E", c->E_heldout), bad);
-    put(o, "frf_heldout_over_noise", ema_jreal(g, "E", c->E_over_noise), bad);
-    put(o, "excess_error_explained", ema_jreal(g, "x", c->explained), bad);
-    put(o, "z", ema_jreal(g, "z", c->z), bad);
-    put(o, "gain_heldout", ema_jreal(g, "G", c->gain_heldout), bad);
-    put(o, "p_value", ema_jreal(g, "p", c->p_value), bad);
-    put(o, "null_quantile", ema_jreal(g, "q", c->null_quantile), bad);
-    put(o, "null_quantile_level", ema_jreal(g, "q", 1 - r->alpha / DIAG_NCANDIDATES), bad);
-    put(o, "null_mean_gain", ema_jreal(g, "m", c->null_mean_gain), bad);
-    put(o, "significant", json_boolean(c->p_value <= r->alpha / DIAG_NCANDIDATES), bad);
-    put(o, "extra_parameters", json_integer(c->extra_parameters), bad);
-    put(o, "errors", errors_json(&c->errors, g, bad), bad);
-    put(o, "gain", gain_json(&c->gain, g, bad), bad);
+    ema_jput(o, "status", json_string("ok"), bad);
+    ema_jput(o, "calibration_failed", json_boolean(c->calibration_failed), bad);
+    ema_jput(o, "calibration", fit_bound_report_json(&c->calibration, g), bad);
+    ema_jput(o, "statistic", json_string("held-out FRF error"), bad);
+    ema_jput(o, "frf_error_heldout", ema_jreal(g, "E", c->E_heldout), bad);
+    ema_jput(o, "frf_heldout_over_noise", ema_jreal(g, "E", c->E_over_noise), bad);
+    ema_jput(o, "excess_error_explained", ema_jreal(g, "x", c->explained), bad);
+    ema_jput(o, "z", ema_jreal(g, "z", c->z), bad);
+    ema_jput(o, "gain_heldout", ema_jreal(g, "G", c->gain_heldout), bad);
+    ema_jput(o, "p_value", ema_jreal(g, "p", c->p_value), bad);
+    ema_jput(o, "null_quantile", ema_jreal(g, "q", c->null_quantile), bad);
+    ema_jput(o, "null_quantile_level", ema_jreal(g, "q", 1 - r->alpha / DIAG_NCANDIDATES), bad);
+    ema_jput(o, "null_mean_gain", ema_jreal(g, "m", c->null_mean_gain), bad);
+    ema_jput(o, "significant", json_boolean(c->p_value <= r->alpha / DIAG_NCANDIDATES), bad);
+    ema_jput(o, "extra_parameters", json_integer(c->extra_parameters), bad);
+    ema_jput(o, "errors", errors_json(&c->errors, g, bad), bad);
+    ema_jput(o, "gain", gain_json(&c->gain, g, bad), bad);
     return o;
 }
 
@@ -162,16 +145,16 @@ static json_t *failures_json(const diag_failures *f, ema_json_guard *g, int *bad
         json_t *why = json_array();
         for (int b = 0; b < 4 && why; b++)
             if (m->fails & (1u << b))
-                push(why, json_string(fail_text[b]), bad);
-        push(modes,
-             json_pack("{s:i,s:o,s:b,s:o,s:o,s:o,s:o}", "mode", i + 1, "frequency_hz",
-                       ema_jreal(g, "f", m->f_hz), "paired", m->paired, "frequency_error",
-                       ema_jreal(g, "df", m->f_err), "damping_error",
-                       ema_jreal(g, "dz", m->zeta_err), "mac", ema_jreal(g, "mac", m->mac),
-                       "fails", why),
-             bad);
+                ema_jpush(why, json_string(fail_text[b]), bad);
+        ema_jpush(modes,
+                  json_pack("{s:i,s:o,s:b,s:o,s:o,s:o,s:o}", "mode", i + 1, "frequency_hz",
+                            ema_jreal(g, "f", m->f_hz), "paired", m->paired, "frequency_error",
+                            ema_jreal(g, "df", m->f_err), "damping_error",
+                            ema_jreal(g, "dz", m->zeta_err), "mac", ema_jreal(g, "mac", m->mac),
+                            "fails", why),
+                  bad);
     }
-    put(o, "modes", modes, bad);
+    ema_jput(o, "modes", modes, bad);
     for (int i = 0; i < f->ngroup; i++) {
         const diag_group *gr = &f->group[i];
         json_t *go = json_pack("{s:s,s:i,s:o}", "group", gr->name, "points", gr->points,
@@ -179,21 +162,21 @@ static json_t *failures_json(const diag_failures *f, ema_json_guard *g, int *bad
         if (go && gr->nalong) {
             json_t *along = json_array();
             for (int k = 0; k < gr->nalong && along; k++)
-                push(along, ema_jreal(g, "ratio", gr->along[k]), bad);
-            put(go, "distal_to_proximal_over_noise", along, bad);
+                ema_jpush(along, ema_jreal(g, "ratio", gr->along[k]), bad);
+            ema_jput(go, "distal_to_proximal_over_noise", along, bad);
         }
-        push(groups, go, bad);
+        ema_jpush(groups, go, bad);
     }
-    put(o, "groups", groups, bad);
+    ema_jput(o, "groups", groups, bad);
     for (int i = 0; i < f->ncell; i++) {
         const diag_cell *c = &f->cell[i];
-        push(cells,
-             json_pack("{s:s,s:[o,o],s:o}", "group", c->group, "band_hz",
-                       ema_jreal(g, "f", c->lo_hz), ema_jreal(g, "f", c->hi_hz),
-                       "heldout_error_over_noise", ema_jreal(g, "ratio", c->ratio)),
-             bad);
+        ema_jpush(cells,
+                  json_pack("{s:s,s:[o,o],s:o}", "group", c->group, "band_hz",
+                            ema_jreal(g, "f", c->lo_hz), ema_jreal(g, "f", c->hi_hz),
+                            "heldout_error_over_noise", ema_jreal(g, "ratio", c->ratio)),
+                  bad);
     }
-    put(o, "frequency_ranges_beyond_twice_noise", cells, bad);
+    ema_jput(o, "frequency_ranges_beyond_twice_noise", cells, bad);
     return o;
 }
 
@@ -212,29 +195,29 @@ static json_t *patterns_json(const diag_patterns *p, ema_json_guard *g, int *bad
             *bad = 1;
             break;
         }
-        put(mo, "mode", json_integer(i + 1), bad);
-        put(mo, "frequency_hz", ema_jreal(g, "f", s->f_hz), bad);
+        ema_jput(mo, "mode", json_integer(i + 1), bad);
+        ema_jput(mo, "frequency_hz", ema_jreal(g, "f", s->f_hz), bad);
         if (s->has_body) {
-            put(mo, "body_rigid_residual", ema_jreal(g, "rigid", s->body_rigid), bad);
-            put(mo, "ceph_abdomen_separate_residual", ema_jreal(g, "rigid", s->ceph_abd_separate),
-                bad);
-            put(mo, "roll_fraction", ema_jreal(g, "roll", s->roll_fraction), bad);
-            put(mo, "pitch_fraction", ema_jreal(g, "pitch", s->pitch_fraction), bad);
+            ema_jput(mo, "body_rigid_residual", ema_jreal(g, "rigid", s->body_rigid), bad);
+            ema_jput(mo, "ceph_abdomen_separate_residual",
+                     ema_jreal(g, "rigid", s->ceph_abd_separate), bad);
+            ema_jput(mo, "roll_fraction", ema_jreal(g, "roll", s->roll_fraction), bad);
+            ema_jput(mo, "pitch_fraction", ema_jreal(g, "pitch", s->pitch_fraction), bad);
         }
-        put(mo, "left_right_difference", ema_jreal(g, "lr", s->left_right), bad);
-        put(mo, "along_leg_spread", ema_jreal(g, "spread", s->along_leg_spread), bad);
-        push(modes, mo, bad);
+        ema_jput(mo, "left_right_difference", ema_jreal(g, "lr", s->left_right), bad);
+        ema_jput(mo, "along_leg_spread", ema_jreal(g, "spread", s->along_leg_spread), bad);
+        ema_jpush(modes, mo, bad);
     }
-    put(o, "identified_shapes", modes, bad);
-    put(o, "frf_left_right_over_noise", ema_jreal(g, "lr", p->frf_left_right_over_noise), bad);
+    ema_jput(o, "identified_shapes", modes, bad);
+    ema_jput(o, "frf_left_right_over_noise", ema_jreal(g, "lr", p->frf_left_right_over_noise), bad);
     for (int l = 0; l < MDL_NLEG; l++)
         if (p->has_leg[l]) {
             char key[2] = {(char)('A' + l), 0};
-            put(legs, key, ema_jreal(g, "leg", p->leg_distal_proximal_over_noise[l]), bad);
+            ema_jput(legs, key, ema_jreal(g, "leg", p->leg_distal_proximal_over_noise[l]), bad);
         }
-    put(o, "frf_distal_vs_proximal_over_noise", legs, bad);
-    put(o, "damping_error_slope_per_100hz", ema_jreal(g, "slope", p->damping_slope_per_100hz),
-        bad);
+    ema_jput(o, "frf_distal_vs_proximal_over_noise", legs, bad);
+    ema_jput(o, "damping_error_slope_per_100hz", ema_jreal(g, "slope", p->damping_slope_per_100hz),
+             bad);
     return o;
 }
 
@@ -245,18 +228,18 @@ static json_t *decision_json(const diag_result *r, ema_json_guard *g, int *bad)
         *bad = 1;
         return NULL;
     }
-    put(o, "heldout", json_string(HELDOUT_TEXT), bad);
-    put(o, "noise_floor", ema_jreal(g, "F", r->noise_floor), bad);
-    put(o, "baseline_excess", ema_jreal(g, "X", r->excess), bad);
-    put(o, "tau_none", ema_jreal(g, "tau", r->tau_none), bad);
-    put(o, "min_gain", ema_jreal(g, "g", r->min_gain), bad);
-    put(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
-    put(o, "alpha", ema_jreal(g, "alpha", r->alpha), bad);
-    put(o, "alpha_per_candidate", ema_jreal(g, "alpha", r->alpha / DIAG_NCANDIDATES), bad);
-    put(o, "null_replicates", json_integer(r->null_replicates), bad);
-    put(o, "null_seed", json_integer((json_int_t)r->null_seed), bad);
-    put(o, "null_method", json_string(NULL_METHOD), bad);
-    put(o, "heldout_points", json_integer(r->heldout_points), bad);
+    ema_jput(o, "heldout", json_string(HELDOUT_TEXT), bad);
+    ema_jput(o, "noise_floor", ema_jreal(g, "F", r->noise_floor), bad);
+    ema_jput(o, "baseline_excess", ema_jreal(g, "X", r->excess), bad);
+    ema_jput(o, "tau_none", ema_jreal(g, "tau", r->tau_none), bad);
+    ema_jput(o, "min_gain", ema_jreal(g, "g", r->min_gain), bad);
+    ema_jput(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
+    ema_jput(o, "alpha", ema_jreal(g, "alpha", r->alpha), bad);
+    ema_jput(o, "alpha_per_candidate", ema_jreal(g, "alpha", r->alpha / DIAG_NCANDIDATES), bad);
+    ema_jput(o, "null_replicates", json_integer(r->null_replicates), bad);
+    ema_jput(o, "null_seed", json_integer((json_int_t)r->null_seed), bad);
+    ema_jput(o, "null_method", json_string(NULL_METHOD), bad);
+    ema_jput(o, "heldout_points", json_integer(r->heldout_points), bad);
     return o;
 }
 
@@ -266,41 +249,41 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
     json_t *root = json_object();
     if (!root)
         return NULL;
-    put(root, "specimen", json_string(r->specimen), &bad);
-    put(root, "cause", json_string(diag_verdict_name(r->verdict)), &bad);
-    put(root, "reason", json_string(r->reason), &bad);
-    put(root, "decision", decision_json(r, g, &bad), &bad);
+    ema_jput(root, "specimen", json_string(r->specimen), &bad);
+    ema_jput(root, "cause", json_string(diag_verdict_name(r->verdict)), &bad);
+    ema_jput(root, "reason", json_string(r->reason), &bad);
+    ema_jput(root, "decision", decision_json(r, g, &bad), &bad);
     json_t *bj = json_object();
     if (bj) {
-        put(bj, "name", json_string("baseline"), &bad);
-        put(bj, "errors", errors_json(&r->baseline, g, &bad), &bad);
-        put(bj, "refitted_from_candidates", json_integer(r->baseline_refits), &bad);
-        put(bj, "calibration", fit_bound_report_json(&r->baseline_calibration, g), &bad);
-        put(bj, "model", mdl_to_json(r->baseline_model, g), &bad);
+        ema_jput(bj, "name", json_string("baseline"), &bad);
+        ema_jput(bj, "errors", errors_json(&r->baseline, g, &bad), &bad);
+        ema_jput(bj, "refitted_from_candidates", json_integer(r->baseline_refits), &bad);
+        ema_jput(bj, "calibration", fit_bound_report_json(&r->baseline_calibration, g), &bad);
+        ema_jput(bj, "model", mdl_to_json(r->baseline_model, g), &bad);
     }
-    put(root, "calibration_failed", json_boolean(r->calibration_failed), &bad);
-    put(root, "baseline", bj, &bad);
+    ema_jput(root, "calibration_failed", json_boolean(r->calibration_failed), &bad);
+    ema_jput(root, "baseline", bj, &bad);
     if (r->best >= 0) {
         const diag_cand_result *c = &r->cand[r->best];
         json_t *xj = json_object();
         if (xj) {
-            put(xj, "name", json_string(diag_candidate_name((diag_candidate)r->best)), &bad);
-            put(xj, "adopted", json_boolean(r->verdict == r->best), &bad);
-            put(xj, "errors", errors_json(&c->errors, g, &bad), &bad);
-            put(xj, "model", mdl_to_json(c->model, g), &bad);
+            ema_jput(xj, "name", json_string(diag_candidate_name((diag_candidate)r->best)), &bad);
+            ema_jput(xj, "adopted", json_boolean(r->verdict == r->best), &bad);
+            ema_jput(xj, "errors", errors_json(&c->errors, g, &bad), &bad);
+            ema_jput(xj, "model", mdl_to_json(c->model, g), &bad);
         }
-        put(root, "extended", xj, &bad);
-        put(root, "gain", gain_json(&c->gain, g, &bad), &bad);
+        ema_jput(root, "extended", xj, &bad);
+        ema_jput(root, "gain", gain_json(&c->gain, g, &bad), &bad);
     } else {
-        put(root, "extended", json_null(), &bad);
-        put(root, "gain", json_null(), &bad);
+        ema_jput(root, "extended", json_null(), &bad);
+        ema_jput(root, "gain", json_null(), &bad);
     }
     json_t *cj = json_array();
     for (int ci = 0; ci < DIAG_NCANDIDATES && cj; ci++)
-        push(cj, candidate_json(r, ci, g, &bad), &bad);
-    put(root, "candidates", cj, &bad);
-    put(root, "baseline_failures", failures_json(&r->failures, g, &bad), &bad);
-    put(root, "patterns", patterns_json(&r->patterns, g, &bad), &bad);
+        ema_jpush(cj, candidate_json(r, ci, g, &bad), &bad);
+    ema_jput(root, "candidates", cj, &bad);
+    ema_jput(root, "baseline_failures", failures_json(&r->failures, g, &bad), &bad);
+    ema_jput(root, "patterns", patterns_json(&r->patterns, g, &bad), &bad);
     if (bad) {
         json_decref(root);
         return NULL;
@@ -316,13 +299,6 @@ typedef struct {
     ema_error *err;
 } rd;
 
-#define TRY(x)                                                                              \
-    do {                                                                                    \
-        ema_status st_ = (x);                                                               \
-        if (st_ != EMA_OK)                                                                  \
-            return st_;                                                                     \
-    } while (0)
-
 #define bad_value(c, at, key, ...) ema_jin_bad((c)->file, at, key, (c)->err, __VA_ARGS__)
 
 /* An array of at most max elements. */
@@ -332,21 +308,15 @@ static ema_status read_array(const rd *c, const json_t *o, const char *key, cons
     return ema_jin_array_max(o, key, c->file, at, max, a, n, c->err);
 }
 
-/* Element i of a as an object, with its path in at_i. */
-static ema_status elem(const rd *c, const json_t *a, int i, const char *at, const char *key,
-                       char *at_i, size_t n, const json_t **o)
-{
-    char ap[400];
-    ema_jin_path(ap, sizeof ap, at, key, 0);
-    ema_jin_path(at_i, n, ap, NULL, i);
-    return ema_jin_elem_object(a, (size_t)i, c->file, ap, o, c->err);
-}
+/* Element i of array key of the object at `at` as an object, its path
+ * into ai. */
+#define ELEM(a, i, at, key, ai, o) ema_jin_item(a, i, c->file, at, key, ai, sizeof ai, o, c->err)
 
 /* The "mode" key of element i must be i + 1. */
 static ema_status mode_number(const rd *c, const json_t *o, const char *at, int i)
 {
     int m;
-    TRY(ema_jin_int(o, "mode", c->file, at, &m, c->err));
+    EMA_TRY(ema_jin_int(o, "mode", c->file, at, &m, c->err));
     if (m != i + 1)
         return bad_value(c, at, "mode", "%d, expected %d", m, i + 1);
     return EMA_OK;
@@ -356,35 +326,35 @@ static ema_status read_errors(const rd *c, const json_t *o, const char *at, diag
 {
     const json_t *modes;
     char ai[512];
-    TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &e->nmode));
+    EMA_TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &e->nmode));
     for (int i = 0; i < e->nmode; i++) {
         const json_t *mo;
         diag_mode_error *m = &e->mode[i];
-        TRY(elem(c, modes, i, at, "modes", ai, sizeof ai, &mo));
-        TRY(mode_number(c, mo, ai, i));
-        TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
-        TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
+        EMA_TRY(ELEM(modes, i, at, "modes", ai, &mo));
+        EMA_TRY(mode_number(c, mo, ai, i));
+        EMA_TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
+        EMA_TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
         m->has_model = json_object_get(mo, "model_frequency_hz") ||
                        json_object_get(mo, "model_damping_ratio") ||
                        json_object_get(mo, "frequency_error") ||
                        json_object_get(mo, "damping_error") || json_object_get(mo, "mac");
         if (m->has_model) { /* all or none */
-            TRY(ema_jin_real(mo, "model_frequency_hz", c->file, ai, &m->f_model_hz, c->err));
-            TRY(ema_jin_real(mo, "model_damping_ratio", c->file, ai, &m->zeta_model, c->err));
-            TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
-            TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
-            TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
+            EMA_TRY(ema_jin_real(mo, "model_frequency_hz", c->file, ai, &m->f_model_hz, c->err));
+            EMA_TRY(ema_jin_real(mo, "model_damping_ratio", c->file, ai, &m->zeta_model, c->err));
+            EMA_TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
+            EMA_TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
+            EMA_TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
         }
     }
-    TRY(ema_jin_int(o, "paired_modes", c->file, at, &e->paired_modes, c->err));
-    TRY(ema_jin_real(o, "mean_abs_frequency_error", c->file, at, &e->mean_abs_f_err, c->err));
-    TRY(ema_jin_real(o, "mean_abs_damping_error", c->file, at, &e->mean_abs_zeta_err, c->err));
-    TRY(ema_jin_real(o, "mean_mac", c->file, at, &e->mean_mac, c->err));
-    TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &e->E_heldout, c->err));
-    TRY(ema_jin_real(o, "frf_error_train", c->file, at, &e->E_train, c->err));
-    TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &e->E_over_noise, c->err));
-    TRY(ema_jin_int(o, "parameters", c->file, at, &e->parameters, c->err));
-    TRY(ema_jin_int(o, "fitted_parameters", c->file, at, &e->fitted_parameters, c->err));
+    EMA_TRY(ema_jin_int(o, "paired_modes", c->file, at, &e->paired_modes, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_abs_frequency_error", c->file, at, &e->mean_abs_f_err, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_abs_damping_error", c->file, at, &e->mean_abs_zeta_err, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_mac", c->file, at, &e->mean_mac, c->err));
+    EMA_TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &e->E_heldout, c->err));
+    EMA_TRY(ema_jin_real(o, "frf_error_train", c->file, at, &e->E_train, c->err));
+    EMA_TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &e->E_over_noise, c->err));
+    EMA_TRY(ema_jin_int(o, "parameters", c->file, at, &e->parameters, c->err));
+    EMA_TRY(ema_jin_int(o, "fitted_parameters", c->file, at, &e->fitted_parameters, c->err));
     return EMA_OK;
 }
 
@@ -393,25 +363,25 @@ static ema_status read_gain(const rd *c, const json_t *o, const char *at, int nm
 {
     const json_t *modes;
     char ai[512];
-    TRY(ema_jin_real(o, "frf_error_heldout_reduction", c->file, at, &g->frf_reduction, c->err));
-    TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &g->explained, c->err));
-    TRY(ema_jin_real(o, "z", c->file, at, &g->z, c->err));
-    TRY(read_array(c, o, "modes", at, (size_t)nmode, &modes, &g->nmode));
+    EMA_TRY(ema_jin_real(o, "frf_error_heldout_reduction", c->file, at, &g->frf_reduction, c->err));
+    EMA_TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &g->explained, c->err));
+    EMA_TRY(ema_jin_real(o, "z", c->file, at, &g->z, c->err));
+    EMA_TRY(read_array(c, o, "modes", at, (size_t)nmode, &modes, &g->nmode));
     for (int k = 0; k < g->nmode; k++) {
         const json_t *mo;
         int m;
-        TRY(elem(c, modes, k, at, "modes", ai, sizeof ai, &mo));
-        TRY(ema_jin_int(mo, "mode", c->file, ai, &m, c->err));
+        EMA_TRY(ELEM(modes, k, at, "modes", ai, &mo));
+        EMA_TRY(ema_jin_int(mo, "mode", c->file, ai, &m, c->err));
         if (m < 1 || m > nmode || (k > 0 && m - 1 <= g->mode[k - 1]))
             return bad_value(c, ai, "mode", "%d: not an increasing mode number 1..%d", m, nmode);
         g->mode[k] = m - 1;
-        TRY(ema_jin_real(mo, "frequency_error_reduction", c->file, ai, &g->df[k], c->err));
-        TRY(ema_jin_real(mo, "damping_error_reduction", c->file, ai, &g->dz[k], c->err));
-        TRY(ema_jin_real(mo, "mac_gain", c->file, ai, &g->dmac[k], c->err));
+        EMA_TRY(ema_jin_real(mo, "frequency_error_reduction", c->file, ai, &g->df[k], c->err));
+        EMA_TRY(ema_jin_real(mo, "damping_error_reduction", c->file, ai, &g->dz[k], c->err));
+        EMA_TRY(ema_jin_real(mo, "mac_gain", c->file, ai, &g->dmac[k], c->err));
     }
-    TRY(ema_jin_real(o, "mean_frequency_error_reduction", c->file, at, &g->mean_df, c->err));
-    TRY(ema_jin_real(o, "mean_damping_error_reduction", c->file, at, &g->mean_dz, c->err));
-    TRY(ema_jin_real(o, "mean_mac_gain", c->file, at, &g->mean_dmac, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_frequency_error_reduction", c->file, at, &g->mean_df, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_damping_error_reduction", c->file, at, &g->mean_dz, c->err));
+    EMA_TRY(ema_jin_real(o, "mean_mac_gain", c->file, at, &g->mean_dmac, c->err));
     return EMA_OK;
 }
 
@@ -426,8 +396,8 @@ static ema_status read_candidate(const rd *c, const json_t *o, const char *at, i
                                  int nmode, diag_cand_result *x)
 {
     char buf[64], sub[512];
-    TRY(read_word(c, o, "cause", at, diag_candidate_name((diag_candidate)ci)));
-    TRY(ema_jin_string(o, "status", c->file, at, buf, sizeof buf, c->err));
+    EMA_TRY(read_word(c, o, "cause", at, diag_candidate_name((diag_candidate)ci)));
+    EMA_TRY(ema_jin_string(o, "status", c->file, at, buf, sizeof buf, c->err));
     if (!strcmp(buf, "failed")) {
         x->ok = 0;
         return ema_jin_string(o, "message", c->file, at, x->message, sizeof x->message, c->err);
@@ -436,46 +406,46 @@ static ema_status read_candidate(const rd *c, const json_t *o, const char *at, i
         return bad_value(c, at, "status", "\"%s\", expected \"ok\" or \"failed\"", buf);
     x->ok = 1;
     const json_t *cal;
-    TRY(ema_jin_bool(o, "calibration_failed", c->file, at, &x->calibration_failed, c->err));
-    TRY(ema_jin_object(o, "calibration", c->file, at, &cal, c->err));
-    TRY(fit_bound_report_read(cal, c->file, ema_jin_path(sub, sizeof sub, at, "calibration", 0),
-                              &x->calibration, c->err));
+    EMA_TRY(ema_jin_bool(o, "calibration_failed", c->file, at, &x->calibration_failed, c->err));
+    EMA_TRY(ema_jin_object(o, "calibration", c->file, at, &cal, c->err));
+    EMA_TRY(fit_bound_report_read(cal, c->file, ema_jin_path(sub, sizeof sub, at, "calibration", 0),
+                                  &x->calibration, c->err));
     if (x->calibration_failed != x->calibration.failed)
         return bad_value(c, at, "calibration_failed", "%s", "differs from calibration.failed");
-    TRY(read_word(c, o, "statistic", at, "held-out FRF error"));
-    TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &x->E_heldout, c->err));
-    TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &x->E_over_noise, c->err));
-    TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &x->explained, c->err));
-    TRY(ema_jin_real(o, "z", c->file, at, &x->z, c->err));
+    EMA_TRY(read_word(c, o, "statistic", at, "held-out FRF error"));
+    EMA_TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &x->E_heldout, c->err));
+    EMA_TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &x->E_over_noise, c->err));
+    EMA_TRY(ema_jin_real(o, "excess_error_explained", c->file, at, &x->explained, c->err));
+    EMA_TRY(ema_jin_real(o, "z", c->file, at, &x->z, c->err));
     double v;
     int sig;
-    TRY(ema_jin_real(o, "gain_heldout", c->file, at, &x->gain_heldout, c->err));
-    TRY(ema_jin_real(o, "p_value", c->file, at, &x->p_value, c->err));
+    EMA_TRY(ema_jin_real(o, "gain_heldout", c->file, at, &x->gain_heldout, c->err));
+    EMA_TRY(ema_jin_real(o, "p_value", c->file, at, &x->p_value, c->err));
     if (!(x->p_value > 0 && x->p_value <= 1))
         return bad_value(c, at, "p_value", "%g is not in (0, 1]", x->p_value);
-    TRY(ema_jin_real(o, "null_quantile", c->file, at, &x->null_quantile, c->err));
-    TRY(ema_jin_real(o, "null_quantile_level", c->file, at, &v, c->err));
-    TRY(ema_jin_real(o, "null_mean_gain", c->file, at, &x->null_mean_gain, c->err));
-    TRY(ema_jin_bool(o, "significant", c->file, at, &sig, c->err));
-    TRY(ema_jin_int(o, "extra_parameters", c->file, at, &x->extra_parameters, c->err));
+    EMA_TRY(ema_jin_real(o, "null_quantile", c->file, at, &x->null_quantile, c->err));
+    EMA_TRY(ema_jin_real(o, "null_quantile_level", c->file, at, &v, c->err));
+    EMA_TRY(ema_jin_real(o, "null_mean_gain", c->file, at, &x->null_mean_gain, c->err));
+    EMA_TRY(ema_jin_bool(o, "significant", c->file, at, &sig, c->err));
+    EMA_TRY(ema_jin_int(o, "extra_parameters", c->file, at, &x->extra_parameters, c->err));
     const json_t *e, *g;
-    TRY(ema_jin_object(o, "errors", c->file, at, &e, c->err));
-    TRY(read_errors(c, e, ema_jin_path(sub, sizeof sub, at, "errors", 0), &x->errors));
-    TRY(ema_jin_object(o, "gain", c->file, at, &g, c->err));
+    EMA_TRY(ema_jin_object(o, "errors", c->file, at, &e, c->err));
+    EMA_TRY(read_errors(c, e, ema_jin_path(sub, sizeof sub, at, "errors", 0), &x->errors));
+    EMA_TRY(ema_jin_object(o, "gain", c->file, at, &g, c->err));
     return read_gain(c, g, ema_jin_path(sub, sizeof sub, at, "gain", 0), nmode, &x->gain);
 }
 
 static ema_status read_mode_failure(const rd *c, const json_t *mo, const char *ai,
                                     diag_mode_failure *m)
 {
-    TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
-    TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
-    TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
-    TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
-    TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
+    EMA_TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &m->f_hz, c->err));
+    EMA_TRY(ema_jin_bool(mo, "paired", c->file, ai, &m->paired, c->err));
+    EMA_TRY(ema_jin_real(mo, "frequency_error", c->file, ai, &m->f_err, c->err));
+    EMA_TRY(ema_jin_real(mo, "damping_error", c->file, ai, &m->zeta_err, c->err));
+    EMA_TRY(ema_jin_real(mo, "mac", c->file, ai, &m->mac, c->err));
     const json_t *why;
     int n;
-    TRY(read_array(c, mo, "fails", ai, 4, &why, &n));
+    EMA_TRY(read_array(c, mo, "fails", ai, 4, &why, &n));
     m->fails = 0;
     for (int k = 0; k < n; k++) {
         const char *t = json_string_value(json_array_get(why, (size_t)k));
@@ -495,21 +465,21 @@ static ema_status read_mode_failure(const rd *c, const json_t *mo, const char *a
 
 static ema_status read_group(const rd *c, const json_t *go, const char *ai, diag_group *gr)
 {
-    TRY(ema_jin_string(go, "group", c->file, ai, gr->name, sizeof gr->name, c->err));
-    TRY(ema_jin_int(go, "points", c->file, ai, &gr->points, c->err));
-    TRY(ema_jin_real(go, "heldout_error_over_noise", c->file, ai, &gr->ratio, c->err));
+    EMA_TRY(ema_jin_string(go, "group", c->file, ai, gr->name, sizeof gr->name, c->err));
+    EMA_TRY(ema_jin_int(go, "points", c->file, ai, &gr->points, c->err));
+    EMA_TRY(ema_jin_real(go, "heldout_error_over_noise", c->file, ai, &gr->ratio, c->err));
     gr->nalong = 0;
     if (!json_object_get(go, "distal_to_proximal_over_noise"))
         return EMA_OK;
     const json_t *along;
     char ap[512];
-    TRY(read_array(c, go, "distal_to_proximal_over_noise", ai, DIAG_ALONG_MAX, &along,
-                   &gr->nalong));
+    EMA_TRY(read_array(c, go, "distal_to_proximal_over_noise", ai, DIAG_ALONG_MAX, &along,
+                       &gr->nalong));
     ema_jin_path(ap, sizeof ap, ai, "distal_to_proximal_over_noise", 0);
     if (gr->nalong == 0)
         return bad_value(c, ai, "distal_to_proximal_over_noise", "empty");
     for (int k = 0; k < gr->nalong; k++)
-        TRY(ema_jin_elem_real(along, (size_t)k, c->file, ap, &gr->along[k], c->err));
+        EMA_TRY(ema_jin_elem_real(along, (size_t)k, c->file, ap, &gr->along[k], c->err));
     return EMA_OK;
 }
 
@@ -517,33 +487,33 @@ static ema_status read_failures(const rd *c, const json_t *o, const char *at, di
 {
     const json_t *modes, *groups, *cells, *x;
     char ai[512];
-    TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &f->nmode));
+    EMA_TRY(read_array(c, o, "modes", at, FIT_MAX_MODES, &modes, &f->nmode));
     for (int i = 0; i < f->nmode; i++) {
-        TRY(elem(c, modes, i, at, "modes", ai, sizeof ai, &x));
-        TRY(mode_number(c, x, ai, i));
-        TRY(read_mode_failure(c, x, ai, &f->mode[i]));
+        EMA_TRY(ELEM(modes, i, at, "modes", ai, &x));
+        EMA_TRY(mode_number(c, x, ai, i));
+        EMA_TRY(read_mode_failure(c, x, ai, &f->mode[i]));
     }
-    TRY(read_array(c, o, "groups", at, DIAG_NGROUP_MAX, &groups, &f->ngroup));
+    EMA_TRY(read_array(c, o, "groups", at, DIAG_NGROUP_MAX, &groups, &f->ngroup));
     for (int i = 0; i < f->ngroup; i++) {
-        TRY(elem(c, groups, i, at, "groups", ai, sizeof ai, &x));
-        TRY(read_group(c, x, ai, &f->group[i]));
+        EMA_TRY(ELEM(groups, i, at, "groups", ai, &x));
+        EMA_TRY(read_group(c, x, ai, &f->group[i]));
     }
-    TRY(read_array(c, o, "frequency_ranges_beyond_twice_noise", at, DIAG_NCELL_MAX, &cells,
-                   &f->ncell));
+    EMA_TRY(read_array(c, o, "frequency_ranges_beyond_twice_noise", at, DIAG_NCELL_MAX, &cells,
+                       &f->ncell));
     for (int i = 0; i < f->ncell; i++) {
         diag_cell *cl = &f->cell[i];
         const json_t *band;
         size_t nb;
-        TRY(elem(c, cells, i, at, "frequency_ranges_beyond_twice_noise", ai, sizeof ai, &x));
-        TRY(ema_jin_string(x, "group", c->file, ai, cl->group, sizeof cl->group, c->err));
-        TRY(ema_jin_array(x, "band_hz", c->file, ai, &band, &nb, c->err));
+        EMA_TRY(ELEM(cells, i, at, "frequency_ranges_beyond_twice_noise", ai, &x));
+        EMA_TRY(ema_jin_string(x, "group", c->file, ai, cl->group, sizeof cl->group, c->err));
+        EMA_TRY(ema_jin_array(x, "band_hz", c->file, ai, &band, &nb, c->err));
         char ab[600];
         ema_jin_path(ab, sizeof ab, ai, "band_hz", 0);
         if (nb != 2)
             return bad_value(c, ai, "band_hz", "%zu elements, expected 2", nb);
-        TRY(ema_jin_elem_real(band, 0, c->file, ab, &cl->lo_hz, c->err));
-        TRY(ema_jin_elem_real(band, 1, c->file, ab, &cl->hi_hz, c->err));
-        TRY(ema_jin_real(x, "heldout_error_over_noise", c->file, ai, &cl->ratio, c->err));
+        EMA_TRY(ema_jin_elem_real(band, 0, c->file, ab, &cl->lo_hz, c->err));
+        EMA_TRY(ema_jin_elem_real(band, 1, c->file, ab, &cl->hi_hz, c->err));
+        EMA_TRY(ema_jin_real(x, "heldout_error_over_noise", c->file, ai, &cl->ratio, c->err));
     }
     return EMA_OK;
 }
@@ -551,18 +521,18 @@ static ema_status read_failures(const rd *c, const json_t *o, const char *at, di
 static ema_status read_shape_pattern(const rd *c, const json_t *mo, const char *ai,
                                      diag_shape_pattern *s)
 {
-    TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &s->f_hz, c->err));
+    EMA_TRY(ema_jin_real(mo, "frequency_hz", c->file, ai, &s->f_hz, c->err));
     s->has_body = json_object_get(mo, "body_rigid_residual") ||
                   json_object_get(mo, "ceph_abdomen_separate_residual") ||
                   json_object_get(mo, "roll_fraction") || json_object_get(mo, "pitch_fraction");
     if (s->has_body) { /* all or none */
-        TRY(ema_jin_real(mo, "body_rigid_residual", c->file, ai, &s->body_rigid, c->err));
-        TRY(ema_jin_real(mo, "ceph_abdomen_separate_residual", c->file, ai,
-                         &s->ceph_abd_separate, c->err));
-        TRY(ema_jin_real(mo, "roll_fraction", c->file, ai, &s->roll_fraction, c->err));
-        TRY(ema_jin_real(mo, "pitch_fraction", c->file, ai, &s->pitch_fraction, c->err));
+        EMA_TRY(ema_jin_real(mo, "body_rigid_residual", c->file, ai, &s->body_rigid, c->err));
+        EMA_TRY(ema_jin_real(mo, "ceph_abdomen_separate_residual", c->file, ai,
+                             &s->ceph_abd_separate, c->err));
+        EMA_TRY(ema_jin_real(mo, "roll_fraction", c->file, ai, &s->roll_fraction, c->err));
+        EMA_TRY(ema_jin_real(mo, "pitch_fraction", c->file, ai, &s->pitch_fraction, c->err));
     }
-    TRY(ema_jin_real(mo, "left_right_difference", c->file, ai, &s->left_right, c->err));
+    EMA_TRY(ema_jin_real(mo, "left_right_difference", c->file, ai, &s->left_right, c->err));
     return ema_jin_real(mo, "along_leg_spread", c->file, ai, &s->along_leg_spread, c->err);
 }
 
@@ -570,15 +540,15 @@ static ema_status read_patterns(const rd *c, const json_t *o, const char *at, di
 {
     const json_t *modes, *legs, *x;
     char ai[512];
-    TRY(read_array(c, o, "identified_shapes", at, FIT_MAX_MODES, &modes, &p->nmode));
+    EMA_TRY(read_array(c, o, "identified_shapes", at, FIT_MAX_MODES, &modes, &p->nmode));
     for (int i = 0; i < p->nmode; i++) {
-        TRY(elem(c, modes, i, at, "identified_shapes", ai, sizeof ai, &x));
-        TRY(mode_number(c, x, ai, i));
-        TRY(read_shape_pattern(c, x, ai, &p->mode[i]));
+        EMA_TRY(ELEM(modes, i, at, "identified_shapes", ai, &x));
+        EMA_TRY(mode_number(c, x, ai, i));
+        EMA_TRY(read_shape_pattern(c, x, ai, &p->mode[i]));
     }
-    TRY(ema_jin_real(o, "frf_left_right_over_noise", c->file, at, &p->frf_left_right_over_noise,
-                     c->err));
-    TRY(ema_jin_object(o, "frf_distal_vs_proximal_over_noise", c->file, at, &legs, c->err));
+    EMA_TRY(ema_jin_real(o, "frf_left_right_over_noise", c->file, at, &p->frf_left_right_over_noise,
+                         c->err));
+    EMA_TRY(ema_jin_object(o, "frf_distal_vs_proximal_over_noise", c->file, at, &legs, c->err));
     ema_jin_path(ai, sizeof ai, at, "frf_distal_vs_proximal_over_noise", 0);
     const char *key;
     json_t *v;
@@ -590,7 +560,8 @@ static ema_status read_patterns(const rd *c, const json_t *o, const char *at, di
             return bad_value(c, ai, key, "not a leg letter A..H in order");
         last = l;
         p->has_leg[l] = 1;
-        TRY(ema_jin_real(legs, key, c->file, ai, &p->leg_distal_proximal_over_noise[l], c->err));
+        EMA_TRY(
+            ema_jin_real(legs, key, c->file, ai, &p->leg_distal_proximal_over_noise[l], c->err));
     }
     return ema_jin_real(o, "damping_error_slope_per_100hz", c->file, at,
                         &p->damping_slope_per_100hz, c->err);
@@ -600,27 +571,27 @@ static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
 {
     const json_t *o;
     const char *at = "decision";
-    TRY(ema_jin_object(root, "decision", c->file, "", &o, c->err));
-    TRY(read_word(c, o, "heldout", at, HELDOUT_TEXT));
-    TRY(ema_jin_real(o, "noise_floor", c->file, at, &r->noise_floor, c->err));
-    TRY(ema_jin_real(o, "baseline_excess", c->file, at, &r->excess, c->err));
-    TRY(ema_jin_real(o, "tau_none", c->file, at, &r->tau_none, c->err));
-    TRY(ema_jin_real(o, "min_gain", c->file, at, &r->min_gain, c->err));
-    TRY(ema_jin_real(o, "min_gain_noise", c->file, at, &r->min_gain_noise, c->err));
-    TRY(ema_jin_real(o, "alpha", c->file, at, &r->alpha, c->err));
+    EMA_TRY(ema_jin_object(root, "decision", c->file, "", &o, c->err));
+    EMA_TRY(read_word(c, o, "heldout", at, HELDOUT_TEXT));
+    EMA_TRY(ema_jin_real(o, "noise_floor", c->file, at, &r->noise_floor, c->err));
+    EMA_TRY(ema_jin_real(o, "baseline_excess", c->file, at, &r->excess, c->err));
+    EMA_TRY(ema_jin_real(o, "tau_none", c->file, at, &r->tau_none, c->err));
+    EMA_TRY(ema_jin_real(o, "min_gain", c->file, at, &r->min_gain, c->err));
+    EMA_TRY(ema_jin_real(o, "min_gain_noise", c->file, at, &r->min_gain_noise, c->err));
+    EMA_TRY(ema_jin_real(o, "alpha", c->file, at, &r->alpha, c->err));
     if (!(r->alpha > 0 && r->alpha < 1))
         return bad_value(c, at, "alpha", "%g is not in (0, 1)", r->alpha);
     double v;
-    TRY(ema_jin_real(o, "alpha_per_candidate", c->file, at, &v, c->err));
-    TRY(ema_jin_int(o, "null_replicates", c->file, at, &r->null_replicates, c->err));
+    EMA_TRY(ema_jin_real(o, "alpha_per_candidate", c->file, at, &v, c->err));
+    EMA_TRY(ema_jin_int(o, "null_replicates", c->file, at, &r->null_replicates, c->err));
     if (r->null_replicates < 1)
         return bad_value(c, at, "null_replicates", "%d, expected at least 1", r->null_replicates);
     int seed;
-    TRY(ema_jin_int(o, "null_seed", c->file, at, &seed, c->err));
+    EMA_TRY(ema_jin_int(o, "null_seed", c->file, at, &seed, c->err));
     if (seed < 0)
         return bad_value(c, at, "null_seed", "%d is negative", seed);
     r->null_seed = (unsigned long)seed;
-    TRY(read_word(c, o, "null_method", at, NULL_METHOD));
+    EMA_TRY(read_word(c, o, "null_method", at, NULL_METHOD));
     return ema_jin_int(o, "heldout_points", c->file, at, &r->heldout_points, c->err);
 }
 
@@ -636,7 +607,7 @@ static int verdict_of(const char *w)
 static ema_status read_model(const rd *c, const json_t *o, const char *at, mdl_model **m)
 {
     const json_t *mj;
-    TRY(ema_jin_object(o, "model", c->file, at, &mj, c->err));
+    EMA_TRY(ema_jin_object(o, "model", c->file, at, &mj, c->err));
     *m = mdl_from_json(mj, c->file, c->err);
     return *m ? EMA_OK : (c->err && c->err->code ? c->err->code : EMA_EFORMAT);
 }
@@ -644,17 +615,17 @@ static ema_status read_model(const rd *c, const json_t *o, const char *at, mdl_m
 static ema_status read_baseline(const rd *c, const json_t *root, diag_result *r)
 {
     const json_t *b, *e;
-    TRY(ema_jin_object(root, "baseline", c->file, "", &b, c->err));
-    TRY(read_word(c, b, "name", "baseline", "baseline"));
-    TRY(ema_jin_object(b, "errors", c->file, "baseline", &e, c->err));
-    TRY(read_errors(c, e, "baseline.errors", &r->baseline));
-    TRY(ema_jin_int(b, "refitted_from_candidates", c->file, "baseline", &r->baseline_refits,
-                    c->err));
+    EMA_TRY(ema_jin_object(root, "baseline", c->file, "", &b, c->err));
+    EMA_TRY(read_word(c, b, "name", "baseline", "baseline"));
+    EMA_TRY(ema_jin_object(b, "errors", c->file, "baseline", &e, c->err));
+    EMA_TRY(read_errors(c, e, "baseline.errors", &r->baseline));
+    EMA_TRY(ema_jin_int(b, "refitted_from_candidates", c->file, "baseline", &r->baseline_refits,
+                        c->err));
     const json_t *cal;
-    TRY(ema_jin_object(b, "calibration", c->file, "baseline", &cal, c->err));
-    TRY(fit_bound_report_read(cal, c->file, "baseline.calibration", &r->baseline_calibration,
-                              c->err));
-    TRY(ema_jin_bool(root, "calibration_failed", c->file, "", &r->calibration_failed, c->err));
+    EMA_TRY(ema_jin_object(b, "calibration", c->file, "baseline", &cal, c->err));
+    EMA_TRY(fit_bound_report_read(cal, c->file, "baseline.calibration", &r->baseline_calibration,
+                                  c->err));
+    EMA_TRY(ema_jin_bool(root, "calibration_failed", c->file, "", &r->calibration_failed, c->err));
     if (r->calibration_failed != r->baseline_calibration.failed)
         return bad_value(c, "", "calibration_failed", "%s",
                          "differs from baseline.calibration.failed");
@@ -672,50 +643,50 @@ static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
     const json_t *e;
     char name[64];
     int adopted;
-    TRY(ema_jin_object(root, "extended", c->file, "", &x, c->err));
-    TRY(ema_jin_object(root, "gain", c->file, "", &g, c->err));
-    TRY(ema_jin_string(x, "name", c->file, "extended", name, sizeof name, c->err));
+    EMA_TRY(ema_jin_object(root, "extended", c->file, "", &x, c->err));
+    EMA_TRY(ema_jin_object(root, "gain", c->file, "", &g, c->err));
+    EMA_TRY(ema_jin_string(x, "name", c->file, "extended", name, sizeof name, c->err));
     r->best = verdict_of(name);
     if (r->best < 0 || !r->cand[r->best].ok)
         return bad_value(c, "extended", "name", "\"%s\" is not a candidate whose fit succeeded",
                          name);
-    TRY(ema_jin_bool(x, "adopted", c->file, "extended", &adopted, c->err));
+    EMA_TRY(ema_jin_bool(x, "adopted", c->file, "extended", &adopted, c->err));
     if (adopted != (r->verdict == r->best))
         return bad_value(c, "extended", "adopted", "disagrees with \"cause\"");
     diag_cand_result *b = &r->cand[r->best];
-    TRY(ema_jin_object(x, "errors", c->file, "extended", &e, c->err));
-    TRY(read_errors(c, e, "extended.errors", &b->errors));
-    TRY(read_gain(c, g, "gain", r->baseline.nmode, &b->gain));
+    EMA_TRY(ema_jin_object(x, "errors", c->file, "extended", &e, c->err));
+    EMA_TRY(read_errors(c, e, "extended.errors", &b->errors));
+    EMA_TRY(read_gain(c, g, "gain", r->baseline.nmode, &b->gain));
     return read_model(c, x, "extended", &b->model);
 }
 
 static ema_status read_root(const rd *c, const json_t *root, diag_result *r)
 {
     char cause[64], ai[64];
-    TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
-    TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
+    EMA_TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
+    EMA_TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
     if ((r->verdict = verdict_of(cause)) < DIAG_UNEXPLAINED)
         return bad_value(c, "", "cause", "\"%s\" is not a cause", cause);
-    TRY(ema_jin_string(root, "reason", c->file, "", r->reason, sizeof r->reason, c->err));
-    TRY(read_decision(c, root, r));
-    TRY(read_baseline(c, root, r));
+    EMA_TRY(ema_jin_string(root, "reason", c->file, "", r->reason, sizeof r->reason, c->err));
+    EMA_TRY(read_decision(c, root, r));
+    EMA_TRY(read_baseline(c, root, r));
     const json_t *cands, *o;
     int n;
-    TRY(read_array(c, root, "candidates", "", DIAG_NCANDIDATES, &cands, &n));
+    EMA_TRY(read_array(c, root, "candidates", "", DIAG_NCANDIDATES, &cands, &n));
     if (n != DIAG_NCANDIDATES)
         return bad_value(c, "", "candidates", "%d elements, expected %d", n, DIAG_NCANDIDATES);
     for (int ci = 0; ci < n; ci++) {
-        TRY(elem(c, cands, ci, "", "candidates", ai, sizeof ai, &o));
-        TRY(read_candidate(c, o, ai, ci, r->baseline.nmode, &r->cand[ci]));
+        EMA_TRY(ELEM(cands, ci, "", "candidates", ai, &o));
+        EMA_TRY(read_candidate(c, o, ai, ci, r->baseline.nmode, &r->cand[ci]));
     }
     if (r->verdict >= 0 && !r->cand[r->verdict].ok)
         return bad_value(c, "", "cause", "\"%s\" names a candidate whose fit failed", cause);
-    TRY(read_extended(c, root, r));
+    EMA_TRY(read_extended(c, root, r));
     if (r->verdict >= 0 && r->verdict != r->best)
         return bad_value(c, "", "cause", "\"%s\" is not the extended model", cause);
-    TRY(ema_jin_object(root, "baseline_failures", c->file, "", &o, c->err));
-    TRY(read_failures(c, o, "baseline_failures", &r->failures));
-    TRY(ema_jin_object(root, "patterns", c->file, "", &o, c->err));
+    EMA_TRY(ema_jin_object(root, "baseline_failures", c->file, "", &o, c->err));
+    EMA_TRY(read_failures(c, o, "baseline_failures", &r->failures));
+    EMA_TRY(ema_jin_object(root, "patterns", c->file, "", &o, c->err));
     return read_patterns(c, o, "patterns", &r->patterns);
 }
 
@@ -746,86 +717,45 @@ ema_status diag_result_read(const char *path, diag_result **out, ema_error *err)
 
 /* --- the table -------------------------------------------------------- */
 
-/* A growing text; oom once any append failed. */
-typedef struct {
-    char *s;
-    size_t n, cap;
-    int oom;
-} text;
-
-static void add(text *t, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-static void add(text *t, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    int need = vsnprintf(NULL, 0, fmt, ap);
-    va_end(ap);
-    if (need < 0 || t->oom) {
-        t->oom = 1;
-        return;
-    }
-    if (t->n + (size_t)need + 1 > t->cap) {
-        size_t cap = (t->cap + (size_t)need + 1) * 2;
-        char *s = realloc(t->s, cap);
-        if (!s) {
-            t->oom = 1;
-            return;
-        }
-        t->s = s, t->cap = cap;
-    }
-    va_start(ap, fmt);
-    vsnprintf(t->s + t->n, t->cap - t->n, fmt, ap);
-    va_end(ap);
-    t->n += (size_t)need;
-}
-
 ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
 {
-    text t = {0};
-    add(&t, "cause: %s  (%s)\n", diag_verdict_name(r->verdict), r->reason);
-    add(&t, "noise floor %.4g; baseline held-out error %.4g (%.2f x noise)\n", r->noise_floor,
-        r->baseline.E_heldout, r->baseline.E_over_noise);
+    ema_text t = {0};
+    ema_text_add(&t, "cause: %s  (%s)\n", diag_verdict_name(r->verdict), r->reason);
+    ema_text_add(&t, "noise floor %.4g; baseline held-out error %.4g (%.2f x noise)\n",
+                 r->noise_floor, r->baseline.E_heldout, r->baseline.E_over_noise);
     if (r->calibration_failed)
-        add(&t, "CALIBRATION FAILURE: the baseline ended on physical bounds\n");
-    add(&t, "%-28s %10s %8s %9s %6s %7s %6s\n", "candidate", "held-out", "x noise", "explained",
-        "z", "p", "+par");
+        ema_text_add(&t, "CALIBRATION FAILURE: the baseline ended on physical bounds\n");
+    ema_text_add(&t, "%-28s %10s %8s %9s %6s %7s %6s\n", "candidate", "held-out", "x noise",
+                 "explained", "z", "p", "+par");
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         const diag_cand_result *c = &r->cand[ci];
         const char *name = diag_candidate_name((diag_candidate)ci);
         if (!c->ok)
-            add(&t, "%-28s failed: %s\n", name, c->message);
+            ema_text_add(&t, "%-28s failed: %s\n", name, c->message);
         else
-            add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %7.4f %6d%s\n", name, c->E_heldout,
-                c->E_over_noise, 100 * c->explained, c->z, c->p_value, c->extra_parameters,
-                c->calibration_failed ? "  (on a bound)" : "");
+            ema_text_add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %7.4f %6d%s\n", name, c->E_heldout,
+                         c->E_over_noise, 100 * c->explained, c->z, c->p_value, c->extra_parameters,
+                         c->calibration_failed ? "  (on a bound)" : "");
     }
     if (r->best >= 0) {
         const diag_cand_result *x = &r->cand[r->best];
-        add(&t, "\n%-4s %9s | %-24s | %-24s\n", "mode", "f id Hz", "baseline df dz MAC",
-            diag_candidate_name((diag_candidate)r->best));
+        ema_text_add(&t, "\n%-4s %9s | %-24s | %-24s\n", "mode", "f id Hz", "baseline df dz MAC",
+                     diag_candidate_name((diag_candidate)r->best));
         for (int k = 0; k < r->baseline.nmode; k++) {
             const diag_mode_error *a = &r->baseline.mode[k];
             diag_mode_error none = {0};
             const diag_mode_error *b = k < x->errors.nmode ? &x->errors.mode[k] : &none;
-            add(&t, "%-4d %9.2f | %6.1f%% %6.1f%% %5.2f   | %6.1f%% %6.1f%% %5.2f\n", k + 1,
-                a->f_hz, 100 * a->f_err, 100 * a->zeta_err, a->mac, 100 * b->f_err,
-                100 * b->zeta_err, b->mac);
+            ema_text_add(&t, "%-4d %9.2f | %6.1f%% %6.1f%% %5.2f   | %6.1f%% %6.1f%% %5.2f\n",
+                         k + 1, a->f_hz, 100 * a->f_err, 100 * a->zeta_err, a->mac, 100 * b->f_err,
+                         100 * b->zeta_err, b->mac);
         }
-        add(&t, "gain: held-out FRF error %.1f%% lower; mean |df| %+.2f, mean |dz| %+.1f "
-                "percentage points; mean MAC %+.3f\n",
-            100 * x->gain.frf_reduction, -100 * x->gain.mean_df, -100 * x->gain.mean_dz,
-            x->gain.mean_dmac);
+        ema_text_add(&t,
+                     "gain: held-out FRF error %.1f%% lower; mean |df| %+.2f, mean |dz| %+.1f "
+                     "percentage points; mean MAC %+.3f\n",
+                     100 * x->gain.frf_reduction, -100 * x->gain.mean_df, -100 * x->gain.mean_dz,
+                     x->gain.mean_dmac);
     }
-    if (t.oom) {
-        free(t.s);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the table");
-    }
-    *out = t.s;
-    return EMA_OK;
+    return ema_text_finish(&t, out, "the table", err);
 }
 
 ema_status diag_stage_table(const char *out_dir, char **text_out, ema_error *err)

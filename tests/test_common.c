@@ -1,17 +1,20 @@
-/* test_common.c - the shared error type and atomic outputs. */
+/* test_common.c - the shared error type, atomic outputs, MAC, HTML escaping
+ * and the growing text of the stdout tables. */
 #include <complex.h>
 #include <errno.h>
 #include <math.h>
-#include <stdlib.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <wchar.h>
 
 #include "atomic_file.h"
 #include "ema_error.h"
 #include "ema_html.h"
 #include "ema_mac.h"
+#include "ema_text.h"
 #include "harness.h"
 #include "json_out.h"
 
@@ -84,11 +87,48 @@ static void test_html(void)
     }
 }
 
+/* ema_text against the same pieces written into a fixed buffer with
+ * snprintf, across many reallocations; an empty text; a failed append. */
+static void test_text(void)
+{
+    static char want[16384];
+    size_t n = 0;
+    ema_text t = {0};
+    for (int i = 0; i < 2000; i++) {
+        ema_text_add(&t, "%d:%s,", i, i % 7 ? "x" : "seven");
+        n += (size_t)snprintf(want + n, sizeof want - n, "%d:%s,", i, i % 7 ? "x" : "seven");
+    }
+    char *got = NULL;
+    ema_error err;
+    CHECK(ema_text_finish(&t, &got, "the test", &err) == EMA_OK && got && strlen(got) == n &&
+              !strcmp(got, want) && !t.s,
+          "2000 appends give the text snprintf gives (%zu bytes)", n);
+    free(got);
+    CHECK(ema_text_finish(&t, &got, "the test", &err) == EMA_OK && got && !*got,
+          "a text with nothing appended is \"\", not NULL");
+    free(got);
+    /* a wide character the C locale cannot write: the C library refuses the
+       conversion, which must mark the text */
+    char probe[8];
+    if (snprintf(probe, sizeof probe, "%lc", (wint_t)0x20ac) >= 0) {
+        TH_SKIP("this C library writes U+20AC in the C locale: no failing append to try");
+        return;
+    }
+    ema_text_add(&t, "before ");
+    ema_text_add(&t, "%lc", (wint_t)0x20ac);
+    ema_text_add(&t, "after");
+    got = (char *)1;
+    ema_status st = ema_text_finish(&t, &got, "the test", &err);
+    CHECK(st == EMA_ENOMEM && !got && strstr(err.message, "the test") && !t.s && !t.failed,
+          "a failed append fails the text, named (%s), and leaves it empty", err.message);
+}
+
 int main(void)
 {
     uint64_t rng = th_seed("test_common", 1);
     test_mac(&rng);
     test_html();
+    test_text();
     for (int c = 0; c < EMA_NCODES; c++)
         CHECK(strcmp(ema_strerror((ema_status)c), "unknown error code") != 0,
               "code %d has a message: %s", c, ema_strerror((ema_status)c));
