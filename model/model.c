@@ -422,6 +422,8 @@ double mdl_total_mass(const mdl_model *m)
 
 int mdl_is_frequency_dependent(const mdl_model *m) { return m->freqdep; }
 
+int mdl_modes_overdamped(const mdl_model *m) { return m->noverdamped; }
+
 int mdl_nconnector(const mdl_model *m) { return m->d.nconn; }
 
 const mdl_connector *mdl_connector_info(const mdl_model *m, int i)
@@ -630,6 +632,10 @@ ema_status mdl_eig(mdl_model *m, double w, int *neig, double complex *lam, doubl
 static const double freqdep_start_hz = 60.0;
 enum { MODE_ITER_MAX = 60 };
 static const double mode_iter_tol = 1e-10;
+/* Im lambda / |lambda| below which an iterated mode counts as overdamped
+ * (zeta above 1 - 5e-7): its iterates, each allowed to halve Im lambda at
+ * most, have walked down to the real axis */
+static const double overdamped_ratio = 1e-3;
 
 /* One mode of a frequency-dependent model: the pair (lambda, x) with
  * T(lambda; w) x = 0, T = lambda^2 M + lambda C(w) + K(w), at w = Im lambda.
@@ -638,20 +644,36 @@ static const double mode_iter_tol = 1e-10;
  * x^T T' x, T' = 2 lambda M + C) and one inverse-iteration step for x
  * (solve T(lambda) y = T' x).  It costs an n x n complex factorisation per
  * step instead of a 2n x 2n dggev, and settles in a few steps because the
- * laws vary slowly with w.  On return x is A-normalised at the final w. */
+ * laws vary slowly with w.  On return x is A-normalised at the final w.
+ *
+ * A mode can have no oscillating solution at all: with a fractional term
+ * of order alpha < 1 the equivalent damping Im k_dyn / w grows without
+ * bound as w falls, so a mode that is damped more at a lower frequency
+ * may find, at every w, its eigenvalue's Im lambda below w, and the
+ * iteration walks down to the real axis (a leg on a soft contact whose
+ * stiffness is mostly the fractional term's, for instance).  Then
+ * *overdamped is set and the mode is not a result; the caller leaves it
+ * out, as the first spectrum's real eigenvalues are.  A Newton step may
+ * halve Im lambda at most, so an overshoot from a distant start is not
+ * mistaken for that walk. */
 static ema_status refine_mode(mdl_model *m, double complex *lam, double complex *x,
-                              ema_error *err)
+                              int *overdamped, ema_error *err)
 {
     int n = m->n;
     double complex l = *lam;
     double complex *tp = m->tpx;
+    *overdamped = 0;
     for (int it = 0; it < MODE_ITER_MAX; it++) {
         double w = cimag(l);
-        if (!(w > 0))
+        if (!(w > 0) || !isfinite(creal(l)))
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                 "mode near %.2f Hz became overdamped in the "
-                                 "frequency-dependent iteration",
-                                 cabs(l) / two_pi);
+                                 "mode near %.2f Hz: the frequency-dependent iteration "
+                                 "failed (lambda %g%+gi rad/s)",
+                                 cabs(l) / two_pi, creal(l), cimag(l));
+        if (w < overdamped_ratio * cabs(l)) {
+            *overdamped = 1;
+            return EMA_OK;
+        }
         assemble(m, w);
         double complex num = 0, den = 0;
         for (int i = 0; i < n; i++) {
@@ -669,6 +691,8 @@ static ema_status refine_mode(mdl_model *m, double complex *lam, double complex 
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "defective mode near %.2f Hz", cabs(l) / two_pi);
         double complex dl = -num / den;
+        if (cimag(l + dl) < 0.5 * w)
+            dl *= 0.5 * w / -cimag(dl);
         l += dl;
         for (int i = 0; i < n; i++)
             for (int k = 0; k < n; k++)
@@ -720,6 +744,7 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
     int n = m->n, ne = 0, nm = 0;
     if (shape_pt && !m->tmap)
         return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
+    m->noverdamped = 0;
     ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
                              m->phi2, err);
     if (st)
@@ -732,8 +757,13 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
         if (m->freqdep) {
             double complex *x = m->xmode;
             memcpy(x, ph, (size_t)n * sizeof *x);
-            if ((st = refine_mode(m, &l, x, err)))
+            int over;
+            if ((st = refine_mode(m, &l, x, &over, err)))
                 return st;
+            if (over) {
+                m->noverdamped++;
+                continue;
+            }
             ph = x;
         }
         /* two starting modes that iterate onto one eigenpair would give a

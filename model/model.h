@@ -431,14 +431,22 @@ ema_status mdl_eig(mdl_model *m, double omega_law, int *neig, double complex *la
  * then each mode is iterated (Newton step on lambda, inverse iteration on
  * the shape) with the laws evaluated at the mode's own Im lambda, until
  * lambda changes by less than 1e-10 relative (EMA_ENUMERIC after 60
- * steps); the result is an eigenpair of mdl_eig(m, Im lambda).
- * *nmode <= ndof.
+ * steps); the result is an eigenpair of mdl_eig(m, Im lambda).  Overdamped
+ * modes are not listed: real eigenvalues of the first spectrum, and modes
+ * whose iteration walks down to the real axis (no oscillating solution at
+ * their own frequency, as a fractional damper of low order allows;
+ * counted by mdl_modes_overdamped).  *nmode <= ndof.
  *   modes:     [ndof]
  *   shape_dof: [ndof][ndof] complex, mode r at [r][.], A-normalised, or NULL
  *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (EMA_EARG
  *              before mdl_set_points) */
 ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
                      double complex *shape_pt, ema_error *err);
+
+/* The number of modes the last mdl_modes call left out because their
+ * frequency-dependent iteration found them overdamped at their own
+ * frequency (0 for viscous models and before any call). */
+int mdl_modes_overdamped(const mdl_model *m);
 
 /* ------------------------------------------------------------------ */
 /* Transmissibilities                                                  */

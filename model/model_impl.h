@@ -38,6 +38,8 @@ struct mdl_model {
     int *ground_conn;         /* [nground] connector index of each ground contact */
     int *conn_ground;         /* [nconn] ground contact index, -1 when none */
     int freqdep;
+    int noverdamped;          /* modes the last mdl_modes left out as overdamped at their
+                                 own frequency (refine_mode) */
     /* connector geometry, rebuilt when an anchor moves:
      * relative motion = sum sval*q[sidx] + gsign * u_ground */
     double *gsign;            /* [nconn]: +1 ground at a, -1 ground at b, 0 none */

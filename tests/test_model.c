@@ -228,6 +228,107 @@ static void test_frequency_dependent_1dof(void)
     mdl_free(md);
 }
 
+/* Im of the underdamped root of m l^2 + (Im kd / w) l + Re kd = 0 with
+ * kd = k + j w c + cf (j w)^alpha at w (0 when overdamped there); the real
+ * part into *re. */
+static double sdof_root_im(double w, double m, double k, double c, double cf, double alpha,
+                           double *re)
+{
+    double complex kd = k + I * w * c + cf * cpow(I * w, alpha);
+    double ce = cimag(kd) / w, disc = creal(kd) / m - ce * ce / (4 * m * m);
+    *re = -ce / (2 * m);
+    return disc > 0 ? sqrt(disc) : 0;
+}
+
+/* Two unconnected masses on fractional contacts: the first mode solves its
+ * law at its own frequency; the second has no such solution (its Im lambda
+ * at any law frequency w lies below w: a soft spring whose stiffness and
+ * damping come mostly from a fractional term of order 0.7), although it
+ * oscillates with the laws at the first spectrum's 60 Hz.  Its iteration
+ * walks to the real axis: the mode is left out as overdamped, not an
+ * error (it was "became overdamped in the frequency-dependent iteration",
+ * failing every fit of such a model). */
+static void test_overdamped_fractional(void)
+{
+    const double m[2] = {1e-3, 1e-4}, k[2] = {400, 0.5}, c[2] = {0.01, 1e-6};
+    const double cf[2] = {0.05, 0.2}, al[2] = {0.4, 0.7};
+    ema_error e;
+    mdl_desc *d = mdl_desc_create();
+    mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0};
+    for (int i = 0; i < 2; i++) {
+        int pm, pk, pc, pf, pa, mi;
+        char nb[16];
+        snprintf(nb, sizeof nb, "m%d", i + 1);
+        mdl_param p = param(nb, "kg", m[i]);
+        mdl_desc_add_param(d, &p, &pm, &e);
+        snprintf(nb, sizeof nb, "k%d", i + 1);
+        p = param(nb, "N/m", k[i]);
+        mdl_desc_add_param(d, &p, &pk, &e);
+        snprintf(nb, sizeof nb, "c%d", i + 1);
+        p = param(nb, "N s/m", c[i]);
+        mdl_desc_add_param(d, &p, &pc, &e);
+        snprintf(nb, sizeof nb, "cf%d", i + 1);
+        p = param(nb, "N s^a/m", cf[i]);
+        mdl_desc_add_param(d, &p, &pf, &e);
+        snprintf(nb, sizeof nb, "alpha%d", i + 1);
+        p = param(nb, "1", al[i]);
+        p.lo = 0.05, p.hi = 0.95;
+        mdl_desc_add_param(d, &p, &pa, &e);
+        mdl_mass ms;
+        memset(&ms, 0, sizeof ms);
+        snprintf(ms.name, sizeof ms.name, "mass%d", i + 1);
+        ms.p_m = pm;
+        mdl_desc_add_mass(d, &ms, &mi, &e);
+        mdl_anchor a = {MDL_AT_MASS, mi, 0, 0};
+        snprintf(nb, sizeof nb, "contact%d", i + 1);
+        mdl_connector cn = vconn(nb, a, g, pk, pc);
+        cn.p_cfrac = pf;
+        cn.p_alpha = pa;
+        mdl_desc_add_connector(d, &cn, NULL, &e);
+    }
+    mdl_model *md = NULL;
+    mdl_create(d, &md, &e);
+    mdl_desc_free(d);
+    if (!md) {
+        CHECK(0, "overdamped: model (%s)", e.message);
+        return;
+    }
+    /* the premise, from the law alone: no fixed point for mass 2 on
+     * 1e-2 .. 1e5 rad/s, and an oscillating mode at the 60 Hz start */
+    double worst = 0, re;
+    for (int i = 0; i <= 4000; i++) {
+        double w = pow(10, -2 + 7.0 * i / 4000);
+        worst = fmax(worst, sdof_root_im(w, m[1], k[1], c[1], cf[1], al[1], &re) / w);
+    }
+    double w60 = sdof_root_im(two_pi * 60, m[1], k[1], c[1], cf[1], al[1], &re);
+    CHECK(worst < 0.9 && w60 > 0,
+          "overdamped: mass 2's Im lambda stays below its law frequency (at most %.2f of it) "
+          "and oscillates at the 60 Hz start (%.1f rad/s)",
+          worst, w60);
+    /* mass 1's mode by the fixed-point iteration of its own law */
+    double w1 = sqrt(k[0] / m[0]), re1 = 0;
+    for (int it = 0; it < 200; it++)
+        w1 = sdof_root_im(w1, m[0], k[0], c[0], cf[0], al[0], &re1);
+    double complex l1 = re1 + I * w1;
+    int nm = -1;
+    mdl_mode mo[2];
+    ema_status st = mdl_modes(md, &nm, mo, NULL, NULL, &e);
+    CHECK(st == EMA_OK && nm == 1 && mdl_modes_overdamped(md) == 1,
+          "overdamped: one mode listed, one left out as overdamped (%s; %d listed, %d left out)",
+          st ? e.message : "ok", nm, mdl_modes_overdamped(md));
+    CHECK(st == EMA_OK && nm == 1 && cabs(mo[0].lambda - l1) < 1e-8 * cabs(l1),
+          "overdamped: the other mode is its law's fixed point (%.6g%+.6gi, expected "
+          "%.6g%+.6gi)",
+          nm > 0 ? creal(mo[0].lambda) : 0, nm > 0 ? cimag(mo[0].lambda) : 0, creal(l1),
+          cimag(l1));
+    double complex dl[5];
+    int which[5] = {0, 1, 2, 3, 4}, nd = 0;
+    st = mdl_modes_deriv(md, 5, which, &nd, mo, NULL, dl, NULL, &e);
+    CHECK(st == EMA_OK && nd == 1, "overdamped: the derivatives of the listed mode (%s)",
+          st ? e.message : "ok");
+    mdl_free(md);
+}
+
 static mdl_model *spider(const mdl_spider_options *o)
 {
     mdl_spider_params p;
@@ -863,6 +964,7 @@ int main(void)
     test_one_dof(&seed);
     test_two_dof(&seed);
     test_frequency_dependent_1dof();
+    test_overdamped_fractional();
     test_superposition();
     test_random_spiders(&seed);
     test_assembly();
