@@ -71,9 +71,11 @@ static void add_end(mdl_model *m, int ic, mdl_conn_kind kind, const mdl_anchor *
         return;
     if (an->kind == MDL_AT_MASS) {
         add_entry(m, ic, m->mass_dof[an->index], sg);
+        /* entries even at kappa 0: the structure must not depend on values
+         * (the derivatives read their rates at these entries) */
         int joint;
         double kappa = mdl_mass_coupling(m, an->index, &joint);
-        if (kappa != 0)
+        if (joint >= 0)
             add_body_at(m, ic, m->d.conn[joint].b.index, m->pivot_xy[joint], -kappa * sg);
         return;
     }

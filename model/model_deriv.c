@@ -241,6 +241,7 @@ struct mdl_dwork {
     int (*dri)[MDL_ROW_NZ];    /* [ngp][cap_pt] their columns */
     double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
     double *drow;          /* [n] one dense row' */
+    double *dconn;         /* [n] one dense d' (zero between uses) */
 };
 
 void mdl_dwork_free(struct mdl_dwork *dw)
@@ -250,7 +251,7 @@ void mdl_dwork_free(struct mdl_dwork *dw)
     free(dw->jof), free(dw->b), free(dw->u0), free(dw->sdof), free(dw->s), free(dw->tp);
     free(dw->tw), free(dw->t), free(dw->work), free(dw->ipiv), free(dw->keep);
     free(dw->gpar), free(dw->gcol), free(dw->dsv), free(dw->dcon), free(dw->drn);
-    free(dw->dri), free(dw->drv), free(dw->drow);
+    free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn);
     free(dw);
 }
 
@@ -284,6 +285,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         dw->dsv = malloc(ng1 * nc1 * sizeof *dw->dsv);
         dw->dcon = malloc(ng1 * nc1 * sizeof *dw->dcon);
         dw->drow = malloc((size_t)n * sizeof *dw->drow);
+        dw->dconn = calloc((size_t)n, sizeof *dw->dconn);
         if (dw->gpar)
             for (int i = 0, g = 0; i < np; i++)
                 if (mdl_param_is_geometry(m, i))
@@ -295,7 +297,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         m->dw = dw;
         if (!dw->jof || !dw->b || !dw->u0 || !dw->sdof || !dw->s || !dw->tp || !dw->tw ||
             !dw->t || !dw->ipiv || !dw->keep || !dw->work || !dw->gpar || !dw->gcol ||
-            !dw->dsv || !dw->dcon || !dw->drow) {
+            !dw->dsv || !dw->dcon || !dw->drow || !dw->dconn) {
             mdl_dwork_free(dw);
             m->dw = NULL;
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
@@ -343,8 +345,8 @@ static double centre_y_rate(const mdl_model *m, int b, int p)
     return r;
 }
 
-/* Position of end b of connector ic per unit of parameter p (end a never
- * moves) into v[2]. */
+/* The pivot of connector ic (its body end before a lever moves it) per
+ * unit of parameter p into v[2] (end a and ground ends never move). */
 static void anchor_rate(const mdl_model *m, int ic, int p, double v[2])
 {
     v[0] = v[1] = 0;
@@ -355,32 +357,97 @@ static void anchor_rate(const mdl_model *m, int ic, int p, double v[2])
     }
 }
 
+/* The effective body end of connector ic per unit of p into v[2]: the
+ * pivot P moved by a lever l towards the claw C, A = P + l (C - P). */
+static void lever_end_rate(const mdl_model *m, int ic, int p, double v[2])
+{
+    anchor_rate(m, ic, p, v);
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        if (g->kind != MDL_GEOM_LEVER || g->target != ic)
+            continue;
+        double l = m->d.param[g->param].value, dl = g->param == p;
+        const double *P = m->pivot_xy[ic], *C = m->anchor_xy[g->ground][1];
+        v[0] = (1 - l) * v[0] + dl * (C[0] - P[0]);
+        v[1] = (1 - l) * v[1] + dl * (C[1] - P[1]);
+    }
+}
+
+/* Add w times the rate of body b's vertical motion at a point moving at
+ * dxy per unit of p, plus dw times its motion at xy, into the dense row. */
+static void add_body_rate(const mdl_model *m, int b, int p, const double *xy,
+                          const double *dxy, double w, double dw, double *row)
+{
+    const double *bc = m->body_xy[b];
+    double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
+    double darm[3] = {0, dxy[1] - centre_y_rate(m, b, p), dxy[0]};
+    for (int r = 0; r < 3; r++)
+        if (m->body_dof[b][r] >= 0)
+            row[m->body_dof[b][r]] += w * darm[r] + dw * arm[r];
+}
+
+/* A leg mass's coupling (MDL_GEOM_COUPLE): its value, its rate by p and
+ * its joint; 0 and -1 when it has none. */
+static double coupling_of(const mdl_model *m, int mass, int p, double *dkappa, int *joint)
+{
+    for (int k = 0; k < m->d.ngeom; k++) {
+        const mdl_geom *g = &m->d.geom[k];
+        if (g->kind == MDL_GEOM_COUPLE && g->target == mass) {
+            *dkappa = g->param == p;
+            *joint = g->joint;
+            return m->d.param[g->param].value;
+        }
+    }
+    *dkappa = 0;
+    *joint = -1;
+    return 0;
+}
+
+/* A coupled leg mass's DOF enters with weight wm (rate dwm) and so does
+ * -kappa wm times the body at its pivot: that term's rate into row. */
+static void add_coupling_rate(const mdl_model *m, int mass, int p, double wm, double dwm,
+                              double *row)
+{
+    int joint;
+    double dk, kappa = coupling_of(m, mass, p, &dk, &joint);
+    if (joint < 0)
+        return;
+    double dP[2];
+    anchor_rate(m, joint, p, dP);
+    add_body_rate(m, m->d.conn[joint].b.index, p, m->pivot_xy[joint], dP, -kappa * wm,
+                  -(dk * wm + kappa * dwm), row);
+}
+
 /* d' of connector ic by parameter p on the entries mdl_conn_geometry
- * makes, in its order, into dv; 1 when any is not zero. */
+ * makes, in its order, into dv; 1 when any is not zero.  Built dense on
+ * the DOFs (a coupled mass and the joint's body end share the body's),
+ * then read at the connector's entries, which do not depend on values. */
 static int conn_rate(const mdl_model *m, int ic, int p, double *dv)
 {
     const mdl_connector *c = &m->d.conn[ic];
     const mdl_anchor *end[2] = {&c->a, &c->b};
-    int nz = 0, any = 0;
+    double *dd = m->dw->dconn;
+    memset(dd, 0, (size_t)m->n * sizeof *dd);
     for (int e = 0; e < 2; e++) {
         const mdl_anchor *an = end[e];
-        if (an->kind == MDL_AT_GROUND)
-            continue;
-        if (an->kind == MDL_AT_MASS || c->kind != MDL_CONN_VERTICAL) {
-            dv[nz++] = 0; /* no lever arm */
-            continue;
+        double sg = e ? -1.0 : 1.0;
+        if (an->kind == MDL_AT_MASS) {
+            add_coupling_rate(m, an->index, p, sg, 0, dd);
+        } else if (an->kind == MDL_AT_BODY && c->kind == MDL_CONN_VERTICAL) {
+            double dxy[2] = {0, 0};
+            if (e)
+                lever_end_rate(m, ic, p, dxy);
+            add_body_rate(m, an->index, p, m->anchor_xy[ic][e], dxy, sg, 0, dd);
         }
-        double xy[2] = {0, 0}, sg = e ? -1.0 : 1.0;
-        if (e)
-            anchor_rate(m, ic, p, xy);
-        double arm[3] = {0, xy[1] - centre_y_rate(m, an->index, p), xy[0]};
-        for (int r = 0; r < 3; r++)
-            if (m->body_dof[an->index][r] >= 0) {
-                dv[nz] = sg * arm[r];
-                any |= dv[nz++] != 0;
-            }
     }
-    assert(nz == m->snnz[ic]);
+    int any = 0;
+    for (int a = 0; a < m->snnz[ic]; a++) {
+        dv[a] = dd[m->sidx[ic][a]];
+        dd[m->sidx[ic][a]] = 0;
+        any |= dv[a] != 0;
+    }
+    for (int i = 0; i < m->n; i++)
+        assert(dd[i] == 0); /* every rate sits on an entry of the connector */
     return any;
 }
 
@@ -413,33 +480,30 @@ static void point_rate(const mdl_model *m, const mdl_point *pt, int p, double *r
     for (int k = 0; k < m->d.ngeom && !g; k++)
         if (m->d.geom[k].kind == MDL_GEOM_PIVOT && m->d.geom[k].target == mass)
             g = &m->d.geom[k];
-    if (!g)
-        return;
-    double c = m->d.param[g->param].value, dc = g->param == p;
-    const double *J = m->anchor_xy[g->joint][1], *C = m->anchor_xy[g->ground][1];
-    double dJ[2], dC[2];
-    anchor_rate(m, g->joint, p, dJ);
-    anchor_rate(m, g->ground, p, dC);
-    double D[2] = {C[0] - J[0], C[1] - J[1]}, dD[2] = {dC[0] - dJ[0], dC[1] - dJ[1]};
-    double L2 = D[0] * D[0] + D[1] * D[1], rho = 1, drho = 0;
-    if (L2 > 0) {
-        double PJ[2] = {pt->x_m - J[0], pt->y_m - J[1]};
-        rho = (PJ[0] * D[0] + PJ[1] * D[1]) / L2;
-        /* clipped: constant beyond the ends; at an end, the inner side */
-        if (rho >= 0 && rho <= 1)
-            drho = (PJ[0] * dD[0] + PJ[1] * dD[1] - dJ[0] * D[0] - dJ[1] * D[1] -
-                    2 * rho * (D[0] * dD[0] + D[1] * dD[1])) / L2;
-        rho = rho < 0 ? 0 : rho > 1 ? 1 : rho;
+    double wm = 1, dwm = 0; /* the mass DOF's weight in the row and its rate */
+    if (g) {
+        double c = m->d.param[g->param].value, dc = g->param == p;
+        const double *J = m->pivot_xy[g->joint], *C = m->anchor_xy[g->ground][1];
+        double dJ[2], dC[2];
+        anchor_rate(m, g->joint, p, dJ);
+        anchor_rate(m, g->ground, p, dC);
+        double D[2] = {C[0] - J[0], C[1] - J[1]}, dD[2] = {dC[0] - dJ[0], dC[1] - dJ[1]};
+        double L2 = D[0] * D[0] + D[1] * D[1], rho = 1, drho = 0;
+        if (L2 > 0) {
+            double PJ[2] = {pt->x_m - J[0], pt->y_m - J[1]};
+            rho = (PJ[0] * D[0] + PJ[1] * D[1]) / L2;
+            /* clipped: constant beyond the ends; at an end, the inner side */
+            if (rho >= 0 && rho <= 1)
+                drho = (PJ[0] * dD[0] + PJ[1] * dD[1] - dJ[0] * D[0] - dJ[1] * D[1] -
+                        2 * rho * (D[0] * dD[0] + D[1] * dD[1])) / L2;
+            rho = rho < 0 ? 0 : rho > 1 ? 1 : rho;
+        }
+        double w = c * (1 - rho), dwp = dc * (1 - rho) - c * drho;
+        wm = 1 - w, dwm = -dwp;
+        row[m->mass_dof[mass]] = dwm;
+        add_body_rate(m, m->d.conn[g->joint].b.index, p, J, dJ, w, dwp, row);
     }
-    double w = c * (1 - rho), dwp = dc * (1 - rho) - c * drho;
-    row[m->mass_dof[mass]] = -dwp;
-    b = m->d.conn[g->joint].b.index;
-    const double *bc = m->body_xy[b];
-    double arm[3] = {1.0, J[1] - bc[1], J[0] - bc[0]};
-    double darm[3] = {0, dJ[1] - centre_y_rate(m, b, p), dJ[0]};
-    for (int r = 0; r < 3; r++)
-        if (m->body_dof[b][r] >= 0)
-            row[m->body_dof[b][r]] += dwp * arm[r] + w * darm[r];
+    add_coupling_rate(m, mass, p, wm, dwm, row);
 }
 
 /* d' of every connector and row' of every point for the geometry

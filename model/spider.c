@@ -41,7 +41,6 @@
  */
 #include <math.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "model_impl.h"
@@ -100,7 +99,7 @@ void mdl_spider_default_options(mdl_spider_options *o)
     o->leg_segments = 1;
     /* off until the exact derivatives cover the geometry and its staged
      * calibration is back on the threaded multistart (docs/model.md) */
-    o->geometry = getenv("EMA_GEOM") ? 1 : 0;
+    o->geometry = 0;
 }
 
 ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,

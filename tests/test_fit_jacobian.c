@@ -56,6 +56,10 @@ static void perturb(mdl_model *m, uint64_t *seed, double spread)
             v = (rnd(seed, 0, 1) < 0.5 ? p->lo : p->hi) * rnd(seed, 0.15, 0.6);
         else if (!strncmp(p->name, "pivot", 5))
             v = rnd(seed, 0.3, 1.2);
+        else if (!strncmp(p->name, "l_joint", 7))
+            v = rnd(seed, 0.2, 1.1);
+        else if (!strncmp(p->name, "kappa", 5))
+            v = rnd(seed, 0.1, 0.9);
         else if (!strcmp(p->name, "y_cm"))
             v = rnd(seed, -0.4, 0.4) * p->hi;
         else

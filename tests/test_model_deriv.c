@@ -3,7 +3,8 @@
  * themselves, for every part and damping law: viscous, hysteretic,
  * fractional (c (jw)^alpha), body split, left/right asymmetry, two-segment
  * legs, base gradient; uniform, single-contact and point-source inputs;
- * and the nuisance geometry (centre of mass, joint anchors, pivoting legs)
+ * and the nuisance geometry (centre of mass, joint anchors, pivoting legs,
+ * joint levers, legs' inertia coupling)
  * in symmetric, asymmetric, two-segment and split-body models.
  * Parameters are moved off their neutral values (a loss factor, gradient
  * or pivot at 0 would hide its terms).  A pivoting leg's point map clips
@@ -76,6 +77,10 @@ static void perturb(mdl_model *m, uint64_t *seed)
             v = (rnd(seed, 0, 1) < 0.5 ? p->lo : p->hi) * rnd(seed, 0.15, 0.6);
         else if (!strncmp(p->name, "pivot", 5))
             v = rnd(seed, 0.3, 1.5) * (rnd(seed, 0, 1) < 0.2 ? -0.3 : 1.0);
+        else if (!strncmp(p->name, "l_joint", 7))
+            v = rnd(seed, -0.3, 1.3); /* a vertical joint to a rotational spring, and beyond */
+        else if (!strncmp(p->name, "kappa", 5))
+            v = rnd(seed, -0.2, 1.2);
         else if (!strcmp(p->name, "y_cm"))
             v = rnd(seed, -0.4, 0.4) * p->hi;
         else
