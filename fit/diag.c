@@ -491,15 +491,21 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     r->verdict =
         diag_decide(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc, &r->best, &why);
     if (w->base.r->n_on_bound > 0) {
-        /* never passed on silently: a baseline that cannot be calibrated
-         * inside its physical bounds is never adequate; a candidate that
-         * fits inside its own bounds and explains the data may still be the
-         * cause (an effect the baseline lacks pushes its parameters to
-         * their bounds) */
+        /* never passed on silently.  A box that stops the baseline leaves
+         * an excess a candidate may then explain, so with an excess beyond
+         * the none zone the baseline is not adequate: the verdict is a
+         * candidate that fits inside its own bounds (an effect the baseline
+         * lacks pushes its parameters to their bounds) or unexplained.  A
+         * baseline that reaches the none zone on a bound left nothing for a
+         * candidate to take: none, with the bound reported. */
         if (r->verdict >= 0) {
             why = "the candidate's held-out gain is beyond what it gains on noise alone and "
                   "removes enough of the baseline's excess error; the baseline itself ended on "
                   "physical bounds (calibration failure, see baseline.calibration)";
+        } else if (r->verdict == DIAG_NONE) {
+            why = "no candidate gains more than it would on noise alone and the baseline's "
+                  "held-out error is consistent with the repeat noise, although its fit ended "
+                  "with parameters on physical bounds (see baseline.calibration)";
         } else {
             r->verdict = DIAG_UNEXPLAINED;
             why = "calibration failure: the baseline's fit ended with parameters on their "

@@ -66,7 +66,7 @@ int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r, 
 
 int fit_physical_bound_ok(const mdl_param *pi, int upper)
 {
-    return !upper && pi->role.quantity == MDL_Q_DAMPING;
+    return !upper && (pi->role.quantity == MDL_Q_DAMPING || pi->role.quantity == MDL_Q_COUPLING);
 }
 
 /* J [nres][nfree] and r [nres] at c->p; the model is left at c->p. */

@@ -71,8 +71,10 @@ fit_calib_params fit_calib_default_params(void);
 /* The bounds that are physics rather than a box: a viscous damper's lower
  * bound (damping ratio 0.001, the log scale's stand-in for c = 0) means
  * the data see no viscous damping in that element, a value damping
- * cannot go below.  Every other bound is a range we chose and ending on
- * it is a calibration failure (docs/diagnosis.md, "Bounds from physics"). */
+ * cannot go below; a leg's inertia coupling at 0 is a tip mass, and no
+ * mass spread along a link makes it negative.  Every other bound is a
+ * range we chose and ending on it is a calibration failure
+ * (docs/diagnosis.md, "Bounds from physics"). */
 int fit_physical_bound_ok(const mdl_param *pi, int upper);
 
 /* One identified mode against the model after the fit. */

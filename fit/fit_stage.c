@@ -22,6 +22,47 @@ static void note(const fit_stage_params *p, const char *line)
         p->progress(line, p->progress_user);
 }
 
+/* The nuisance geometry has two families of start far apart: the paper's
+ * convention (each leg bounces as one on a vertical joint: every value 0)
+ * and a rigid link pivoting at a rotational coxa with its mass spread
+ * along it (pivot 1, lever 1, coupling 1/2, a uniform link).  The
+ * multistart's spread (a quarter of a linear box) does not cross from one
+ * basin to the other, and a spider may sit near either. */
+static void rigid_link_start(mdl_model *m)
+{
+    static const struct {
+        mdl_part_role part;
+        mdl_quantity q;
+        double v;
+    } link[] = {{MDL_ROLE_LEG, MDL_Q_PIVOT, 1.0},
+                {MDL_ROLE_JOINT, MDL_Q_LEVER, 1.0},
+                {MDL_ROLE_LEG, MDL_Q_COUPLING, 0.5}};
+    for (size_t k = 0; k < sizeof link / sizeof *link; k++) {
+        mdl_role r = mdl_role_make(link[k].part, link[k].q, MDL_DOF_BOUNCE, -1, -1);
+        int j = mdl_param_find_role(m, &r);
+        if (j >= 0)
+            mdl_param_set(m, j, link[k].v, NULL);
+    }
+}
+
+/* One calibration of a new baseline from the inputs, started from the
+ * convention or from a rigid link. */
+static ema_status calibrate(const fit_inputs *in, const fit_data *d, const fit_calib_params *cp,
+                            int rigid, mdl_model **m, fit_calib **c, const fit_calib_result **r,
+                            ema_error *err)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    ema_status st = fit_inputs_model(in, &o, m, err);
+    if (st == EMA_OK && rigid)
+        rigid_link_start(*m);
+    if (st == EMA_OK)
+        st = fit_calib_create(*m, d, cp, c, err);
+    if (st == EMA_OK)
+        st = fit_calib_run(*c, r, err);
+    return st;
+}
+
 ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit_stage_params *sp,
                          ema_error *err)
 {
@@ -40,21 +81,31 @@ ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit
              in.nmode, in.nfreq, in.band_hz[0], in.band_hz[1],
              in.mass_kg > 0 ? "constrained" : "free (no mass_g)");
     note(&p, line);
-    mdl_spider_options o;
-    mdl_spider_default_options(&o);
-    mdl_model *m = NULL;
-    fit_calib *c = NULL;
+    mdl_model *m = NULL, *m2 = NULL;
+    fit_calib *c = NULL, *c2 = NULL;
     fit_result *res = NULL;
     json_t *root = NULL;
-    if ((st = fit_inputs_model(&in, &o, &m, err)) != EMA_OK)
-        goto out;
     fit_data d;
     fit_inputs_data(&in, in.H, &d);
-    if ((st = fit_calib_create(m, &d, &p.calib, &c, err)) != EMA_OK)
+    /* half the starts from each family of geometry; the lower cost wins */
+    fit_calib_params half = p.calib;
+    half.lsq.n_starts = (p.calib.lsq.n_starts + 1) / 2;
+    const fit_calib_result *r, *r2;
+    note(&p, "fit: starts from the paper's leg geometry");
+    if ((st = calibrate(&in, &d, &half, 0, &m, &c, &r, err)) != EMA_OK)
         goto out;
-    const fit_calib_result *r;
-    if ((st = fit_calib_run(c, &r, err)) != EMA_OK)
+    note(&p, "fit: starts from rigid legs pivoting at their coxae");
+    if ((st = calibrate(&in, &d, &half, 1, &m2, &c2, &r2, err)) != EMA_OK)
         goto out;
+    snprintf(line, sizeof line, "fit: cost %.6g from the paper's geometry, %.6g from rigid legs",
+             r->lsq.cost, r2->lsq.cost);
+    note(&p, line);
+    if (r2->lsq.cost < r->lsq.cost) {
+        fit_calib *tc = c;
+        mdl_model *tm = m;
+        c = c2, m = m2, r = r2;
+        c2 = tc, m2 = tm;
+    }
     if (r->ident_status != EMA_OK) {
         snprintf(line, sizeof line, "fit: identifiability: %.400s", r->ident_message);
         note(&p, line);
@@ -80,7 +131,9 @@ out:
     json_decref(root);
     fit_result_free(res);
     fit_calib_free(c);
+    fit_calib_free(c2);
     mdl_free(m);
+    mdl_free(m2);
     fit_inputs_free(&in);
     return st;
 }

@@ -40,6 +40,9 @@ static const named_role single[] = {
     {"g_x", MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE},
     {"g_y", MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE},
     {"y_cm", MDL_ROLE_BODY, MDL_Q_CENTRE, MDL_DOF_BOUNCE},
+    {"pivot", MDL_ROLE_LEG, MDL_Q_PIVOT, MDL_DOF_BOUNCE},
+    {"l_joint", MDL_ROLE_JOINT, MDL_Q_LEVER, MDL_DOF_BOUNCE},
+    {"kappa", MDL_ROLE_LEG, MDL_Q_COUPLING, MDL_DOF_BOUNCE},
 };
 
 /* Parameters named prefix_KEY, KEY a pair ("f1") or a leg ("lf1"). */
@@ -59,9 +62,6 @@ static const named_role keyed[] = {
     {"k_knee", MDL_ROLE_KNEE, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE},
     {"c_knee", MDL_ROLE_KNEE, MDL_Q_DAMPING, MDL_DOF_BOUNCE},
     {"s_joint", MDL_ROLE_JOINT, MDL_Q_POSITION, MDL_DOF_BOUNCE},
-    {"l_joint", MDL_ROLE_JOINT, MDL_Q_LEVER, MDL_DOF_BOUNCE},
-    {"pivot", MDL_ROLE_LEG, MDL_Q_PIVOT, MDL_DOF_BOUNCE},
-    {"kappa", MDL_ROLE_LEG, MDL_Q_COUPLING, MDL_DOF_BOUNCE},
 };
 
 mdl_role mdl_role_make(mdl_part_role part, mdl_quantity q, unsigned motion, int pair, int leg)

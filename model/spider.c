@@ -97,9 +97,10 @@ void mdl_spider_default_options(mdl_spider_options *o)
     memset(o, 0, sizeof *o);
     o->law = MDL_LAW_VISCOUS;
     o->leg_segments = 1;
-    /* off until the exact derivatives cover the geometry and its staged
-     * calibration is back on the threaded multistart (docs/model.md) */
-    o->geometry = 0;
+    /* what no experiment measures is fitted (docs/model.md "Nuisance
+     * geometry"): without it a no-effect spider whose centre of mass or
+     * coxae are not where the points put them cannot reach the noise */
+    o->geometry = 1;
 }
 
 ema_status mdl_spider_params_set_geometry(mdl_spider_params *p, int npoint,
@@ -150,8 +151,11 @@ static const double leg_share[2] = {1.0 / 2000, 1.0 / 5};
 static const double part_share[2] = {0.1, 0.9}; /* cephalothorax or abdomen / body */
 /* radius of gyration / body length (pitch) or width (roll): up to the whole
  * length, since the lumped legs only bounce and the body carries their
- * share of the rotational inertia */
+ * share of the rotational inertia; up to twice the width for roll, since
+ * the legs reach two to three body widths to either side (a coupled leg,
+ * kappa, leaves the body the inertia of the mass near its coxa) */
 static const double gyration[2] = {0.05, 1.0};
+static const double roll_gyration_hi = 2.0;
 static const double mass_unknown = 10.0; /* total-mass range without a weighed mass */
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
@@ -167,8 +171,8 @@ static const double pivot_range[2] = {-0.5, 2.0};
 static const double lever_range[2] = {-0.5, 1.5};
 /* a leg's inertia coupling (the cross term of a rigid link's mass over
  * its tip share): 0 a tip mass, 0.5 a uniform link, more when the mass
- * lies near the coxa */
-static const double coupling_range[2] = {-0.25, 1.5};
+ * lies near the coxa; no mass spread along a link makes it negative */
+static const double coupling_range[2] = {0.0, 2.0};
 
 typedef struct {
     double w_lo, w_hi;                /* rad/s, the elements' frequency range */
@@ -197,9 +201,10 @@ static void phys_ranges(const mdl_spider_params *p, phys_range *r)
         r->leg[e] = M[e] * leg_share[e];
         r->part[e] = r->body[e] * part_share[e];
         r->ip[e] = r->body[e] * (gyration[e] * L) * (gyration[e] * L);
-        r->ir[e] = r->body[e] * (gyration[e] * W) * (gyration[e] * W);
+        double gr = e ? roll_gyration_hi : gyration[0];
+        r->ir[e] = r->body[e] * (gr * W) * (gr * W);
         r->ip_part[e] = r->part[e] * (gyration[e] * L) * (gyration[e] * L);
-        r->ir_part[e] = r->part[e] * (gyration[e] * W) * (gyration[e] * W);
+        r->ir_part[e] = r->part[e] * (gr * W) * (gr * W);
     }
     double rmax = 0;
     for (int l = 0; l < MDL_NLEG; l++)
@@ -378,6 +383,15 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         c = connector("pedicel_roll", "", MDL_CONN_ROLL, ac, aa, pkr, pcr);
         TRY(mdl_desc_add_connector(d, &c, NULL, err));
     }
+    /* how every leg's points, joint spring and mass follow it: one value for
+     * all legs (one kind of limb), so that the data, which see each leg's
+     * mechanics only through a few modes, fix it */
+    int ppv = -1, plv = -1, pkc = -1;
+    if (o->geometry) {
+        TRY(addp(d, "pivot", "", "1", 0.0, 0, pivot_range[0], pivot_range[1], &ppv, err));
+        TRY(addp(d, "l_joint", "", "1", 0.0, 0, lever_range[0], lever_range[1], &plv, err));
+        TRY(addp(d, "kappa", "", "1", 0.0, 0, coupling_range[0], coupling_range[1], &pkc, err));
+    }
     if (o->geometry) {
         /* the centre of mass of the body (both parts when split) moves along y */
         int py;
@@ -391,8 +405,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
     /* leg parameters: per pair (symmetric) or per leg */
     int nkey = o->asymmetric ? MDL_NLEG : MDL_NPAIR;
     int pm[MDL_NLEG], pk[MDL_NLEG], pc[MDL_NLEG], pkg[MDL_NLEG], pcg[MDL_NLEG];
-    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG], psj[MDL_NLEG], ppv[MDL_NLEG], plv[MDL_NLEG],
-        pkc[MDL_NLEG];
+    int pmd[MDL_NLEG], pkk[MDL_NLEG], pck[MDL_NLEG], psj[MDL_NLEG];
     law_params lj[MDL_NLEG], lg[MDL_NLEG];
     /* a joint or contact carries its leg, or at most an eighth of the body */
     conn_range cl = conn_ranges(&R, R.leg[0], R.body[1] / MDL_NLEG);
@@ -425,12 +438,6 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
             }
             TRY(addp(d, "s_joint", key, "1", 0.0, 0, -joint_out, joint_in * s_in, &psj[kidx],
                      err));
-            TRY(addp(d, "pivot", key, "1", 0.0, 0, pivot_range[0], pivot_range[1], &ppv[kidx],
-                     err));
-            TRY(addp(d, "l_joint", key, "1", 0.0, 0, lever_range[0], lever_range[1],
-                     &plv[kidx], err));
-            TRY(addp(d, "kappa", key, "1", 0.0, 0, coupling_range[0], coupling_range[1],
-                     &pkc[kidx], err));
         }
         if (o->leg_segments == 2) {
             double md = p->m_leg[pr] * (1 - proximal_share);
@@ -489,11 +496,11 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
             /* the joint moves along the leg's line, away from the claw */
             mdl_geom ge = {MDL_GEOM_ANCHOR, psj[kidx], cj, jx[0] - cx[0], jx[1] - cx[1], -1, -1};
             TRY(mdl_desc_add_geom(d, &ge, err));
-            mdl_geom gl = {MDL_GEOM_LEVER, plv[kidx], cj, 0, 0, -1, cg};
+            mdl_geom gl = {MDL_GEOM_LEVER, plv, cj, 0, 0, -1, cg};
             TRY(mdl_desc_add_geom(d, &gl, err));
-            mdl_geom gc = {MDL_GEOM_COUPLE, pkc[kidx], prox, 0, 0, cj, -1};
+            mdl_geom gc = {MDL_GEOM_COUPLE, pkc, prox, 0, 0, cj, -1};
             TRY(mdl_desc_add_geom(d, &gc, err));
-            mdl_geom gp = {MDL_GEOM_PIVOT, ppv[kidx], prox, 0, 0, cj, cg};
+            mdl_geom gp = {MDL_GEOM_PIVOT, ppv, prox, 0, 0, cj, cg};
             TRY(mdl_desc_add_geom(d, &gp, err));
             if (claw_mass != prox) {
                 gp.target = claw_mass;

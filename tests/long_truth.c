@@ -15,6 +15,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "harness.h"
 #include "lib/tmpdir.h"
@@ -45,6 +47,38 @@ static const tcase cases[] = {
     {"added-mass", 0.8, 314, "", "unexplained"},
 };
 
+/* What one case gave, passed from the worker that ran it. */
+typedef struct {
+    int gen_ok, leak;
+    truth_outcome r;
+    char desc[1024];
+} tresult;
+
+/* Run cases i = job, job + jobs, ... and write their results to
+ * tmp/results_JOB (binary, one tresult per case, in order). */
+static void worker(const char *gen, const char *tmp, int job, int jobs, int n)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%s/results_%d", tmp, job);
+    FILE *fp = fopen(path, "wb");
+    if (!fp)
+        return;
+    for (int i = job; i < n; i += jobs) {
+        const tcase *c = &cases[i];
+        char args[512], label[64];
+        snprintf(args, sizeof args, "--cause %s --size %g --seed %u %s", c->cause, c->size,
+                 c->seed, c->geometry);
+        snprintf(label, sizeof label, "s%u", c->seed);
+        tresult t;
+        memset(&t, 0, sizeof t);
+        t.gen_ok = truth_case(gen, tmp, label, args, c->cause, &t.r, t.desc, sizeof t.desc,
+                              &t.leak) == 0;
+        fwrite(&t, sizeof t, 1, fp);
+        fflush(fp);
+    }
+    fclose(fp);
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -55,28 +89,53 @@ int main(int argc, char **argv)
         CHECK(0, "temporary folder");
         return th_done();
     }
-    int right = 0, n = (int)(sizeof cases / sizeof *cases);
+    /* two sessions at a time: each ema run keeps a core busy only part of
+     * the time (acquire, identify and the report are single-threaded) */
+    enum { JOBS = 2 };
+    int n = (int)(sizeof cases / sizeof *cases);
+    pid_t pid[JOBS];
+    for (int j = 0; j < JOBS; j++) {
+        pid[j] = fork();
+        if (pid[j] == 0) {
+            worker(gen, tmp, j, JOBS, n);
+            _exit(0);
+        }
+    }
+    for (int j = 0; j < JOBS; j++)
+        if (pid[j] > 0)
+            waitpid(pid[j], NULL, 0);
+    FILE *fp[JOBS];
+    for (int j = 0; j < JOBS; j++) {
+        char path[4200];
+        snprintf(path, sizeof path, "%s/results_%d", tmp, j);
+        fp[j] = fopen(path, "rb");
+    }
+    int right = 0;
     for (int i = 0; i < n; i++) {
         const tcase *c = &cases[i];
-        char args[512], label[64], desc[1024];
+        char args[512];
         snprintf(args, sizeof args, "--cause %s --size %g --seed %u %s", c->cause, c->size,
                  c->seed, c->geometry);
-        snprintf(label, sizeof label, "s%u", c->seed);
-        truth_outcome r;
-        int leak;
-        int gen_ok = truth_case(gen, tmp, label, args, c->cause, &r, desc, sizeof desc, &leak) == 0;
-        CHECK(gen_ok && !leak, "truthgen %s (the session names no cause)", args);
+        tresult t;
+        int got = fp[i % JOBS] && fread(&t, sizeof t, 1, fp[i % JOBS]) == 1;
+        if (!got)
+            memset(&t, 0, sizeof t);
+        const truth_outcome *r = &t.r;
+        CHECK(got && t.gen_ok && !t.leak, "truthgen %s (the session names no cause)", args);
         printf("# %s: %s\n#   diagnosed %s; baseline %.2f x noise, best candidate %s %.2f x "
                "(explains %.0f %%, z %.1f), gain %.3f, %.0f s\n",
-               args, desc, r.ok ? r.cause : "(pipeline failed)", r.base_ratio, r.best,
-               r.best_ratio, 100 * r.best_explained, r.best_z, r.gain, r.seconds);
-        CHECK(r.ok, "ema run on %s", args);
-        int ok = r.ok && !strcmp(r.cause, c->want) &&
-                 (!truth_listed_cause(c->want) || r.gain > 0);
+               args, t.desc, r->ok ? r->cause : "(pipeline failed)", r->base_ratio, r->best,
+               r->best_ratio, 100 * r->best_explained, r->best_z, r->gain, r->seconds);
+        CHECK(r->ok, "ema run on %s", args);
+        int ok = r->ok && !strcmp(r->cause, c->want) &&
+                 (!truth_listed_cause(c->want) || r->gain > 0);
         right += ok;
         CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s", c->cause, args,
-              r.cause, c->want);
+              r->cause, c->want);
     }
+    for (int j = 0; j < JOBS; j++)
+        if (fp[j])
+            fclose(fp[j]);
     printf("# long_truth: %d of %d sessions got the right word\n", right, n);
     tmpdir_remove(tmp);
     return th_done();

@@ -86,6 +86,7 @@ int main(void)
     mdl_spider_default_options(&to);
     to.body_split = 1;
     to.asymmetric = 1;
+    to.geometry = 0; /* the data as this test was written for; the variants below vary it */
     ema_error err;
     mdl_model *truth = NULL;
     mdl_spider_create(&sp, &to, &truth, &err);

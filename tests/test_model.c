@@ -736,8 +736,8 @@ static void test_extensions(void)
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     mdl_model *m = spider(&o);
-    /* body 3, per leg 5 (no nuisance geometry by default) */
-    CHECK(m && mdl_nparam(m) == 3 + 8 * 5, "asymmetric: 43 parameters");
+    /* body 3, per leg 5, nuisance geometry 4 + one joint position per leg */
+    CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 4 + 8, "asymmetric: 55 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
     for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
@@ -943,8 +943,9 @@ static void test_geometry_and_copies(void)
     o.asymmetric = 1;
     mdl_model *asym = NULL;
     mdl_spider_create(&p, &o, &asym, &e);
-    CHECK(mdl_params_copy_by_name(asym, b) == 3, "copy by name: only m_body, i_pitch, i_roll "
-                                                "share names with the asymmetric model");
+    CHECK(mdl_params_copy_by_name(asym, b) == 7,
+          "copy by name: only m_body, i_pitch, i_roll and the geometry shared by all legs "
+          "(y_cm, pivot, l_joint, kappa) share names with the asymmetric model");
     o.asymmetric = 0;
     o.base_gradient = 1;
     mdl_model *grad = NULL;

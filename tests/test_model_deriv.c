@@ -310,7 +310,7 @@ static void check_kink(void)
     pt[1].y_m = (sp.joint_xy[2][1] + sp.claw_xy[2][1]) / 2;
     mdl_set_points(m, 2, pt, &e);
     int js = mdl_param_find(m, "s_joint_f2");
-    mdl_param_set(m, mdl_param_find(m, "pivot_f2"), 0.9, &e);
+    mdl_param_set(m, mdl_param_find(m, "pivot"), 0.9, &e);
     double f[3] = {30, 70, 140}, h = 1e-7;
     static double complex t0[2 * 3], dt[2 * 3], tp[2 * 3], tm[2 * 3];
     mdl_input in;

@@ -88,8 +88,8 @@ int main(void)
     CHECK(g && plain, "models with and without nuisance geometry");
     if (!g || !plain)
         return th_done();
-    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 1 + 4 * MDL_NPAIR,
-          "geometry adds y_cm and s_joint, pivot, l_joint, kappa per pair (%d -> %d)",
+    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 4 + MDL_NPAIR,
+          "geometry adds y_cm, pivot, l_joint, kappa and s_joint per pair (%d -> %d)",
           mdl_nparam(plain), mdl_nparam(g));
     CHECK(max_rel_diff(g, plain) == 0, "at 0 the nuisance geometry is the model without it");
 
@@ -125,7 +125,7 @@ int main(void)
                           "inward by hand (%.3g)", djoint);
 
     /* a pivoting leg: point k of leg D sees g + c (1 - rho) (u_J - g) */
-    set(g, "pivot_f1", 0.8);
+    set(g, "pivot", 0.8);
     int leg = 3; /* D = lf1 */
     int gd = mdl_dof_find(g, "leg_lf1");
     const double *map = mdl_point_map(g);
@@ -148,11 +148,9 @@ int main(void)
     CHECK(gl && hand, "fresh models for the lever");
     if (!gl || !hand)
         return th_done();
-    set(gl, "l_joint_r2", 0.7);
-    set(gl, "pivot_r2", 1.0);
+    set(gl, "l_joint", 0.7);
+    set(gl, "pivot", 1.0);
     for (int l = 0; l < MDL_NLEG; l++) {
-        if (strcmp(mdl_leg_names[l] + 1, "r2"))
-            continue;
         char cname[MDL_NAME_MAX];
         snprintf(cname, sizeof cname, "joint_%s", mdl_leg_names[l]);
         const double *J = p.joint_xy[l], *C = p.claw_xy[l];
@@ -167,8 +165,8 @@ int main(void)
         for (int i = 0; i < nn * nn; i++)
             dk = fmax(dk, fabs(Kl[i] - Kh[i]) / fmax(fabs(Kh[i]), 1e-300));
         CHECK(nn <= 32 && dk < 1e-12,
-              "l_joint_r2 = 0.7 gives the stiffness of the r2 joints' springs moved 70 %% of the "
-              "way to the claw by hand (%.3g)", dk);
+              "l_joint = 0.7 gives the stiffness of every joint's spring moved 70 %% of the "
+              "way to its claw by hand (%.3g)", dk);
         /* the point map still pivots at the joint: leg B's point 3 halfway */
         int gb = mdl_dof_find(gl, "leg_lr2");
         const double *rw = mdl_point_map(gl) + (size_t)(1 * 5 + 2) * nn;
@@ -188,17 +186,19 @@ int main(void)
     if (!gc || !g0)
         return th_done();
     const double kappa = 0.6;
-    set(gc, "kappa_f1", kappa);
+    set(gc, "kappa", kappa);
     {
         int nn = mdl_ndof(gc);
         double Kc[32 * 32], K0[32 * 32], Kx[32 * 32];
         mdl_matrices(gc, 100.0, NULL, Kc, NULL, NULL, NULL);
         mdl_matrices(g0, 100.0, NULL, K0, NULL, NULL, NULL);
         memcpy(Kx, K0, sizeof Kx);
-        double kj = mdl_param_info(g0, mdl_param_find(g0, "k_leg_f1"))->value;
-        double kg = mdl_param_info(g0, mdl_param_find(g0, "k_ground_f1"))->value;
-        for (int l = 3; l <= 4; l++) { /* D = lf1, E = rf1 */
-            char dn[MDL_NAME_MAX];
+        for (int l = 0; l < MDL_NLEG; l++) {
+            char dn[MDL_NAME_MAX], kn[MDL_NAME_MAX];
+            snprintf(kn, sizeof kn, "k_leg_%s", mdl_pair_names[mdl_leg_pair[l]]);
+            double kj = mdl_param_info(g0, mdl_param_find(g0, kn))->value;
+            snprintf(kn, sizeof kn, "k_ground_%s", mdl_pair_names[mdl_leg_pair[l]]);
+            double kg = mdl_param_info(g0, mdl_param_find(g0, kn))->value;
             snprintf(dn, sizeof dn, "leg_%s", mdl_leg_names[l]);
             int h = mdl_dof_find(gc, dn);
             double a[32] = {0}, dj0[32] = {0}, djc[32] = {0}, dg0[32] = {0}, dgc[32] = {0};
@@ -218,7 +218,7 @@ int main(void)
             scale = fmax(scale, fabs(K0[i]));
         for (int i = 0; i < nn * nn; i++)
             dk = fmax(dk, fabs(Kc[i] - Kx[i]) / scale);
-        CHECK(dk < 1e-12, "kappa_f1 = 0.6: K equals the hand assembly in the coupled coordinate "
+        CHECK(dk < 1e-12, "kappa = 0.6: K equals the hand assembly in the coupled coordinate "
                           "(%.3g of its largest entry)", dk);
         /* the claw end of leg D sees h - kappa u_J */
         int h = mdl_dof_find(gc, "leg_lf1");
@@ -237,8 +237,8 @@ int main(void)
     CHECK(mkdtemp(dir) != NULL, "temporary folder");
     snprintf(path, sizeof path, "%s/m.json", dir);
     set(g, "y_cm", -0.001);
-    set(g, "l_joint_r1", 0.4);
-    set(g, "kappa_r2", 0.3);
+    set(g, "l_joint", 0.4);
+    set(g, "kappa", 0.3);
     CHECK(mdl_write_file(g, path, &e) == EMA_OK, "written with geometry");
     mdl_model *r = mdl_read_file(path, &e);
     CHECK(r && mdl_set_points(r, np, pts, &e) == EMA_OK, "read back");
