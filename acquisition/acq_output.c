@@ -4,6 +4,7 @@
  * leaves none of them. */
 #include <jansson.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "acq_stage.h"
@@ -82,52 +83,53 @@ static void header(uff_58 *r, const acq_result *res, const acq_manifest *m,
     r->denominator = r->numerator;
 }
 
-static ema_status write_frf(FILE *fp, const char *name, const acq_result *res,
-                            const acq_manifest *m, int coherence, ema_error *err)
+/* What the one dataset per point of frf.uff, coherence.uff and frf_h2.uff
+ * holds. */
+typedef enum { OUT_H1, OUT_COHERENCE, OUT_H2 } point_output;
+
+/* A line buffer for the real-valued datasets (coherence, standard
+ * deviations), from the heap: a wide band of long records has millions of
+ * lines. */
+static double complex *line_buffer(const acq_result *res, const char *name, ema_error *err)
 {
+    double complex *y = malloc((size_t)(res->nline > 0 ? res->nline : 1) * sizeof *y);
+    if (!y)
+        ema_error_set(err, EMA_ENOMEM, name, 0, "out of memory");
+    return y;
+}
+
+static ema_status write_frf(FILE *fp, const char *name, const acq_result *res,
+                            const acq_manifest *m, point_output what, ema_error *err)
+{
+    static const char *const title[3] = {"H1 acceleration transmissibility point/plate",
+                                         "coherence of H1",
+                                         "H2 acceleration transmissibility point/plate"};
+    double complex *y = what == OUT_COHERENCE ? line_buffer(res, name, err) : NULL;
+    if (what == OUT_COHERENCE && !y)
+        return EMA_ENOMEM;
     ema_status st = write_nodes(fp, name, res, err);
     for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         if (pr->excluded)
             continue;
         uff_58 r;
-        header(&r, res, m, pr, coherence ? UFF_FUNC_COHERENCE : UFF_FUNC_TRANSMISSIBILITY,
+        header(&r, res, m, pr,
+               what == OUT_COHERENCE ? UFF_FUNC_COHERENCE : UFF_FUNC_TRANSMISSIBILITY,
                pr->point->row);
-        snprintf(r.id[0], sizeof r.id[0], "%s %s", pr->point->name,
-                 coherence ? "coherence of H1" : "H1 acceleration transmissibility point/plate");
+        snprintf(r.id[0], sizeof r.id[0], "%s %s", pr->point->name, title[what]);
         snprintf(r.id[1], sizeof r.id[1], "%s, %d repeat(s)", pr->point->part, pr->naccepted);
-        double complex y[res->nline > 0 ? res->nline : 1];
-        if (coherence) {
+        if (what == OUT_COHERENCE) {
             r.ord_data_type = UFF_REAL_DOUBLE;
             r.is_complex = 0;
             for (int k = 0; k < res->nline; k++)
                 y[k] = pr->coh[k];
             r.y = y;
         } else {
-            r.y = pr->h1;
+            r.y = what == OUT_H1 ? pr->h1 : pr->h2;
         }
         st = uff_write_58(fp, name, &r, err);
     }
-    return st;
-}
-
-/* frf_h2.uff: H2 per point, in the layout of frf.uff. */
-static ema_status write_h2(FILE *fp, const char *name, const acq_result *res,
-                           const acq_manifest *m, ema_error *err)
-{
-    ema_status st = write_nodes(fp, name, res, err);
-    for (int p = 0; p < res->npoint && !st; p++) {
-        const acq_point_result *pr = &res->point[p];
-        if (pr->excluded)
-            continue;
-        uff_58 r;
-        header(&r, res, m, pr, UFF_FUNC_TRANSMISSIBILITY, pr->point->row);
-        snprintf(r.id[0], sizeof r.id[0], "%s H2 acceleration transmissibility point/plate",
-                 pr->point->name);
-        snprintf(r.id[1], sizeof r.id[1], "%s, %d repeat(s)", pr->point->part, pr->naccepted);
-        r.y = pr->h2;
-        st = uff_write_58(fp, name, &r, err);
-    }
+    free(y);
     return st;
 }
 
@@ -136,8 +138,10 @@ static ema_status write_h2(FILE *fp, const char *name, const acq_result *res,
 static ema_status write_sigma(FILE *fp, const char *name, const acq_result *res,
                               const acq_manifest *m, ema_error *err)
 {
+    double complex *y = line_buffer(res, name, err);
+    if (!y)
+        return EMA_ENOMEM;
     ema_status st = write_nodes(fp, name, res, err);
-    double complex y[res->nline > 0 ? res->nline : 1];
     for (int p = 0; p < res->npoint && !st; p++) {
         const acq_point_result *pr = &res->point[p];
         for (int e = 1; e <= 2 && !st && !pr->excluded; e++) {
@@ -155,6 +159,7 @@ static ema_status write_sigma(FILE *fp, const char *name, const acq_result *res,
             st = uff_write_58(fp, name, &r, err);
         }
     }
+    free(y);
     return st;
 }
 
@@ -368,9 +373,9 @@ ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *e
             break;
     }
     if (!st)
-        st = write_frf(af[0].fp, af[0].final_path, res, m, 0, err);
+        st = write_frf(af[0].fp, af[0].final_path, res, m, OUT_H1, err);
     if (!st)
-        st = write_frf(af[1].fp, af[1].final_path, res, m, 1, err);
+        st = write_frf(af[1].fp, af[1].final_path, res, m, OUT_COHERENCE, err);
     if (!st)
         st = write_repeats(af[2].fp, af[2].final_path, res, m, err);
     if (!st) {
@@ -381,7 +386,7 @@ ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *e
         json_decref(root);
     }
     if (!st)
-        st = write_h2(af[4].fp, af[4].final_path, res, m, err);
+        st = write_frf(af[4].fp, af[4].final_path, res, m, OUT_H2, err);
     if (!st)
         st = write_sigma(af[5].fp, af[5].final_path, res, m, err);
     if (st) {

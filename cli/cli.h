@@ -4,6 +4,7 @@
 #define EMA_CLI_H
 
 #include "ema_error.h"
+#include "model.h"
 
 #define EMA_VERSION "0.1.0"
 
@@ -64,6 +65,11 @@ typedef struct {
  * shared options (taken into o), EMA_EXIT_USAGE after printing why it is
  * wrong, -1 when c is not one of them. */
 int cli_fit_option(const char *cmd, int c, const char *arg, cli_fit_opts *o);
+
+/* The model of `--model FILE` (a model file or fit.json), or the baseline
+ * spider with its default parameters when file is NULL; NULL with err set
+ * when it cannot be had. */
+mdl_model *cli_model_or_default(const char *file, ema_error *err);
 
 /* Print on stdout the text a stage's table function makes for out_dir
  * (fit_stage_table, diag_stage_table); returns an exit code. */

@@ -120,3 +120,16 @@ int cli_fit_option(const char *cmd, int c, const char *arg, cli_fit_opts *o)
         return -1;
     }
 }
+
+mdl_model *cli_model_or_default(const char *file, ema_error *err)
+{
+    if (file)
+        return mdl_read_file(file, err);
+    mdl_spider_params p;
+    mdl_spider_options o;
+    mdl_spider_default_params(&p);
+    mdl_spider_default_options(&o);
+    mdl_model *m = NULL;
+    mdl_spider_create(&p, &o, &m, err);
+    return m;
+}

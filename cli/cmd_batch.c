@@ -365,29 +365,24 @@ int ema_cmd_batch(int argc, char **argv)
         else if (summary_only)
             j->state = session_ran(j) ? JOB_FAILED : JOB_PENDING;
     }
-    if (summary_only) {
-        size_t bad = 0;
+    /* with --summary-only, the sessions not up to date are the ones to report */
+    size_t bad = 0;
+    if (summary_only)
         for (size_t i = 0; i < L.n; i++)
             bad += L.items[i].state != JOB_SKIPPED;
-        ema_status st = batch_write_summary(&L, out_root, &err);
-        if (!st && json_out)
-            batch_print_json(&L);
-        free(L.items);
-        if (st)
-            return cli_fail(&err);
-        cli_note("batch: %zu sessions, %zu not finished; summary in %s/summary.csv", L.n, bad,
-                 out_root);
-        return bad ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
-    }
-
-    batch_counts n = run_jobs(&L, jobs, self, out_root);
+    else
+        bad = run_jobs(&L, jobs, self, out_root).failed;
     ema_status st = batch_write_summary(&L, out_root, &err);
     if (!st && json_out)
         batch_print_json(&L);
     free(L.items);
     if (st)
         return cli_fail(&err);
-    cli_note("batch: %zu sessions, %zu failed; summary in %s/summary.csv and summary.html", L.n,
-             n.failed, out_root);
-    return n.failed ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
+    if (summary_only)
+        cli_note("batch: %zu sessions, %zu not finished; summary in %s/summary.csv", L.n, bad,
+                 out_root);
+    else
+        cli_note("batch: %zu sessions, %zu failed; summary in %s/summary.csv and summary.html",
+                 L.n, bad, out_root);
+    return bad ? EMA_EXIT_PARTIAL : EMA_EXIT_OK;
 }

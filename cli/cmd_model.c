@@ -101,16 +101,7 @@ static int model_modes(int argc, char **argv)
     if (optind != argc)
         return cli_usage_error("model", "modes takes no operand");
     ema_error err;
-    mdl_model *m;
-    if (file) {
-        m = mdl_read_file(file, &err);
-    } else {
-        mdl_spider_params p;
-        mdl_spider_options o;
-        mdl_spider_default_params(&p);
-        mdl_spider_default_options(&o);
-        mdl_spider_create(&p, &o, &m, &err);
-    }
+    mdl_model *m = cli_model_or_default(file, &err);
     if (!m)
         return cli_fail(&err);
     int n = mdl_ndof(m), nm = 0;

@@ -111,16 +111,7 @@ int ema_cmd_study(int argc, char **argv)
         return cli_usage_error("study", "-o DIR is needed");
     ema_error err;
     ema_error_clear(&err);
-    mdl_model *m;
-    if (model_file) {
-        m = mdl_read_file(model_file, &err);
-    } else {
-        mdl_spider_params p;
-        mdl_spider_options o;
-        mdl_spider_default_params(&p);
-        mdl_spider_default_options(&o);
-        mdl_spider_create(&p, &o, &m, &err);
-    }
+    mdl_model *m = cli_model_or_default(model_file, &err);
     if (!m)
         return cli_fail(&err);
     int rc = EMA_EXIT_OK;

@@ -53,6 +53,20 @@ void ema_error_clear(ema_error *err)
     err->message[0] = '\0';
 }
 
+ema_error *ema_error_use(ema_error *err, ema_error *local)
+{
+    ema_error *e = err ? err : local;
+    ema_error_clear(e);
+    return e;
+}
+
+ema_status ema_created(const void *obj, ema_error *e)
+{
+    if (obj)
+        return EMA_OK;
+    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+}
+
 char *ema_error_format(const ema_error *err, char *buf, size_t n)
 {
     if (!n)

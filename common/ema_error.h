@@ -47,6 +47,15 @@ ema_status ema_error_set(ema_error *err, ema_status code, const char *file, long
 /* Reset err to EMA_OK with empty texts. */
 void ema_error_clear(ema_error *err);
 
+/* err when it is not NULL, else local; cleared either way.  For the
+ * constructors, whose callers may pass no error. */
+ema_error *ema_error_use(ema_error *err, ema_error *local);
+
+/* The status of a constructor that gave obj (NULL on failure) after
+ * filling e: EMA_OK, e's code, or EMA_ENOMEM (set in e) when it failed
+ * without saying why (a failed allocation). */
+ema_status ema_created(const void *obj, ema_error *e);
+
 /* Write "file:line: message" (parts omitted when absent) into buf of size n;
  * returns buf. */
 char *ema_error_format(const ema_error *err, char *buf, size_t n);

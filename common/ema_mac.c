@@ -3,8 +3,7 @@
 
 #include <stddef.h>
 
-static double complex wdot(const double complex *a, const double complex *b, const double *w,
-                           int n)
+double complex ema_wdot(const double complex *a, const double complex *b, const double *w, int n)
 {
     double complex s = 0;
     for (int i = 0; i < n; i++)
@@ -14,10 +13,10 @@ static double complex wdot(const double complex *a, const double complex *b, con
 
 double ema_wmac(const double complex *a, const double complex *b, const double *w, int n)
 {
-    double aa = creal(wdot(a, a, w, n)), bb = creal(wdot(b, b, w, n));
+    double aa = creal(ema_wdot(a, a, w, n)), bb = creal(ema_wdot(b, b, w, n));
     if (!(aa > 0) || !(bb > 0))
         return 0;
-    double complex ab = wdot(a, b, w, n);
+    double complex ab = ema_wdot(a, b, w, n);
     double m = (creal(ab) * creal(ab) + cimag(ab) * cimag(ab)) / (aa * bb);
     return m > 1 ? 1 : m;
 }

@@ -10,6 +10,10 @@
 
 #include <complex.h>
 
+/* The weighted inner product a^H diag(w) b of a[n] and b[n] (w NULL: all
+ * 1); fit's shape residuals build on it. */
+double complex ema_wdot(const double complex *a, const double complex *b, const double *w, int n);
+
 /* Weighted MAC of a[n] and b[n] with weights w[n] >= 0 (NULL: all 1).
  * Clipped to [0, 1] against rounding; 0 when either vector has zero
  * weighted norm (not NaN). */

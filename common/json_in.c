@@ -7,6 +7,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "json_out.h"
+
 char *ema_jin_path(char *buf, size_t n, const char *at, const char *key, long i)
 {
     if (!key)
@@ -187,4 +189,16 @@ ema_status ema_jin_item(const json_t *a, int i, const char *file, const char *at
     ema_jin_path(ap, sizeof ap, at, key, 0);
     ema_jin_path(ai, n, ap, NULL, i);
     return ema_jin_elem_object(a, (size_t)i, file, ap, o, err);
+}
+
+ema_status ema_jin_load(const char *path, json_t **root, ema_error *err)
+{
+    *root = ema_json_read(path, err);
+    if (!*root)
+        return err && err->code ? err->code : EMA_EIO;
+    if (json_is_object(*root))
+        return EMA_OK;
+    json_decref(*root);
+    *root = NULL;
+    return ema_error_set(err, EMA_EFORMAT, path, 0, "not a JSON object");
 }

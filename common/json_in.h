@@ -15,6 +15,11 @@
 
 #include "ema_error.h"
 
+/* Load the JSON file path, which must hold an object, into *root (the
+ * caller json_decref()s it); otherwise an error naming the file (EMA_EIO,
+ * EMA_EFORMAT with the line of a syntax error) and *root NULL. */
+ema_status ema_jin_load(const char *path, json_t **root, ema_error *err);
+
 /* A finite number (integer or real).  EMA_EMISSING when absent,
  * EMA_EFORMAT for another type, EMA_ERANGE when not finite. */
 ema_status ema_jin_real(const json_t *o, const char *key, const char *file, const char *at,

@@ -693,20 +693,13 @@ static ema_status read_root(const rd *c, const json_t *root, diag_result *r)
 ema_status diag_result_read(const char *path, diag_result **out, ema_error *err)
 {
     *out = NULL;
-    json_t *root = ema_json_read(path, err);
-    if (!root)
-        return err && err->code ? err->code : EMA_EIO;
+    json_t *root;
+    ema_status st = ema_jin_load(path, &root, err);
+    if (st)
+        return st;
     diag_result *r = calloc(1, sizeof *r);
-    ema_status st;
-    if (!r) {
-        st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    } else {
-        rd c = {path, err};
-        if (!json_is_object(root))
-            st = ema_error_set(err, EMA_EFORMAT, path, 0, "not a JSON object");
-        else
-            st = read_root(&c, root, r);
-    }
+    rd c = {path, err};
+    st = r ? read_root(&c, root, r) : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
     json_decref(root);
     if (st != EMA_OK)
         diag_result_free(r);

@@ -767,18 +767,13 @@ static ema_status read_root(const rd *c, const json_t *root, fit_result *r)
 ema_status fit_result_read(const char *path, fit_result **out, ema_error *err)
 {
     *out = NULL;
-    json_t *root = ema_json_read(path, err);
-    if (!root)
-        return err && err->code ? err->code : EMA_EIO;
+    json_t *root;
+    ema_status st = ema_jin_load(path, &root, err);
+    if (st)
+        return st;
     fit_result *r = calloc(1, sizeof *r);
-    ema_status st;
-    if (!r) {
-        st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    } else {
-        rd c = {path, err};
-        st = json_is_object(root) ? read_root(&c, root, r)
-                                  : ema_error_set(err, EMA_EFORMAT, path, 0, "not a JSON object");
-    }
+    rd c = {path, err};
+    st = r ? read_root(&c, root, r) : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
     json_decref(root);
     if (st != EMA_OK)
         fit_result_free(r);

@@ -331,13 +331,9 @@ static fit_lsq *lsq_new(int npar, int nres, const fit_lsq_params *pp, ema_error 
 ema_status fit_lsq_create(int npar, int nres, const fit_lsq_params *pp, fit_lsq **out,
                           ema_error *err)
 {
-    ema_error local;
-    ema_error *e = err ? err : &local;
-    ema_error_clear(e);
+    ema_error local, *e = ema_error_use(err, &local);
     *out = lsq_new(npar, nres, pp, e);
-    if (*out)
-        return EMA_OK;
-    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+    return ema_created(*out, e);
 }
 
 void fit_lsq_free(fit_lsq *w)

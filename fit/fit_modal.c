@@ -14,22 +14,12 @@
 #include <math.h>
 #include <stdlib.h>
 
-/* The weighted inner product a^H diag(w) b (w NULL: all 1). */
-static double complex wdot(const double complex *a, const double complex *b, const double *w,
-                           int n)
-{
-    double complex s = 0;
-    for (int i = 0; i < n; i++)
-        s += conj(a[i]) * b[i] * (w ? w[i] : 1.0);
-    return s;
-}
-
 void fit_mac_residual(const double complex *e, const double complex *a, const double *w, int n,
                       double complex *r)
 {
-    double ee = sqrt(creal(wdot(e, e, w, n))), aa = sqrt(creal(wdot(a, a, w, n)));
+    double ee = sqrt(creal(ema_wdot(e, e, w, n))), aa = sqrt(creal(ema_wdot(a, a, w, n)));
     /* alpha = a^^H e^ in the same inner product */
-    double complex alpha = (ee > 0 && aa > 0) ? wdot(a, e, w, n) / (ee * aa) : 0;
+    double complex alpha = (ee > 0 && aa > 0) ? ema_wdot(a, e, w, n) / (ee * aa) : 0;
     for (int i = 0; i < n; i++) {
         double complex eh = ee > 0 ? e[i] / ee : 0, ah = aa > 0 ? a[i] / aa : 0;
         r[i] = (eh - alpha * ah) * sqrt(w ? w[i] : 1.0);
@@ -43,14 +33,14 @@ void fit_mac_residual_deriv(const double complex *e, const double complex *a,
                             const double complex *da, const double *w, int n,
                             double complex *dr)
 {
-    double ee = sqrt(creal(wdot(e, e, w, n))), s = creal(wdot(a, a, w, n));
+    double ee = sqrt(creal(ema_wdot(e, e, w, n))), s = creal(ema_wdot(a, a, w, n));
     if (!(ee > 0) || !(s > 0)) {
         for (int i = 0; i < n; i++)
             dr[i] = 0;
         return;
     }
-    double complex t = wdot(a, e, w, n), dt = wdot(da, e, w, n);
-    double ds = 2 * creal(wdot(a, da, w, n));
+    double complex t = ema_wdot(a, e, w, n), dt = ema_wdot(da, e, w, n);
+    double ds = 2 * creal(ema_wdot(a, da, w, n));
     double complex ca = dt / s - t * ds / (s * s), cd = t / s;
     for (int i = 0; i < n; i++)
         dr[i] = -(da[i] * cd + a[i] * ca) * sqrt(w ? w[i] : 1.0) / ee;

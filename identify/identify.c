@@ -231,13 +231,9 @@ static idf *idf_new(int nf, int no, int ni, const idf_params *par, ema_error *er
  * failure), the reason in err. */
 ema_status idf_create(int nf, int no, int ni, const idf_params *par, idf **out, ema_error *err)
 {
-    ema_error local;
-    ema_error *e = err ? err : &local;
-    ema_error_clear(e);
+    ema_error local, *e = ema_error_use(err, &local);
     *out = idf_new(nf, no, ni, par, e);
-    if (*out)
-        return EMA_OK;
-    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+    return ema_created(*out, e);
 }
 
 const idf_result *idf_get_result(const idf *h) { return &h->res; }

@@ -244,13 +244,9 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
  * failure), the reason in err. */
 ema_status mdl_create(const mdl_desc *d, mdl_model **out, ema_error *err)
 {
-    ema_error local;
-    ema_error *e = err ? err : &local;
-    ema_error_clear(e);
+    ema_error local, *e = ema_error_use(err, &local);
     *out = mdl_new(d, e);
-    if (*out)
-        return EMA_OK;
-    return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+    return ema_created(*out, e);
 }
 
 ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_error *err)

@@ -61,6 +61,14 @@ static void test_mac(uint64_t *rng)
         CHECK_CLOSE(ema_mac(a, c, N), 1.0, 1e-13, "MAC of a complex multiple is 1 (trial %d)",
                     trial);
         CHECK(ema_wmac(a, c, w, N) <= 1.0, "weighted MAC never above 1 (trial %d)", trial);
+        double re = 0, im = 0;
+        for (int i = 0; i < N; i++) {
+            re += w[i] * (creal(a[i]) * creal(b[i]) + cimag(a[i]) * cimag(b[i]));
+            im += w[i] * (creal(a[i]) * cimag(b[i]) - cimag(a[i]) * creal(b[i]));
+        }
+        double complex d = ema_wdot(a, b, w, N);
+        CHECK(fabs(creal(d) - re) < 1e-12 && fabs(cimag(d) - im) < 1e-12,
+              "weighted inner product a^H W b against real arithmetic (trial %d)", trial);
         CHECK(ema_mac(a, b, N) == ema_mac(b, a, N) || fabs(ema_mac(a, b, N) - ema_mac(b, a, N)) < 1e-15,
               "MAC is symmetric (trial %d)", trial);
     }
@@ -143,6 +151,22 @@ int main(void)
     CHECK(!strcmp(ema_error_format(&err, buf, sizeof buf), "b.flac: cannot open"),
           "file: message format without line");
     CHECK(ema_error_set(NULL, EMA_EDATA, NULL, 0, "x") == EMA_EDATA, "NULL error is allowed");
+    ema_error local;
+    ema_error_set(&local, EMA_EIO, "old", 3, "stale");
+    ema_error *e = ema_error_use(NULL, &local);
+    CHECK(e == &local && local.code == EMA_OK && !local.file[0] && !local.message[0],
+          "ema_error_use without an error gives the local one, cleared");
+    e = ema_error_use(&err, &local);
+    CHECK(e == &err && err.code == EMA_OK && !err.message[0], "... and the caller's, cleared");
+    int obj;
+    CHECK(ema_created(&obj, e) == EMA_OK, "a constructor that gave an object: EMA_OK");
+    ema_error_set(e, EMA_EFORMAT, "m.json", 0, "bad key");
+    CHECK(ema_created(NULL, e) == EMA_EFORMAT && !strcmp(e->message, "bad key"),
+          "a constructor that failed saying why: its code and message kept");
+    ema_error_clear(e);
+    CHECK(ema_created(NULL, e) == EMA_ENOMEM && e->code == EMA_ENOMEM &&
+              strstr(e->message, "out of memory"),
+          "a constructor that failed silently: out of memory, set in the error");
 
     char dir[] = "/tmp/ema_test_common_XXXXXX";
     CHECK(mkdtemp(dir) != NULL, "temporary folder");
