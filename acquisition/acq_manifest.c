@@ -252,7 +252,8 @@ ema_status acq_read_manifest(acq_session *s, ema_error *err)
     s->m.mass_kg = -1;
     c.fp = fopen(s->ini_path, "r");
     if (!c.fp)
-        return ema_error_set(err, EMA_EIO, s->ini_path, 0, "cannot open: %s", strerror(errno));
+        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, s->ini_path, 0,
+                             "cannot open: %s", strerror(errno));
     int r = ini_parse_stream(counting_reader, &c, manifest_handler, &c);
     fclose(c.fp);
     if (c.st)

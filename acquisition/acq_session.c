@@ -79,7 +79,8 @@ static ema_status read_points(acq_session *s, ema_error *err)
     const char *path = s->csv_path;
     FILE *fp = fopen(path, "r");
     if (!fp)
-        return ema_error_set(err, EMA_EIO, path, 0, "cannot open: %s", strerror(errno));
+        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0,
+                             "cannot open: %s", strerror(errno));
     char line[ACQ_LINE_MAX];
     char *field[CSV_MAX_FIELDS];
     int col[5] = {-1, -1, -1, -1, -1}; /* point, part, x_mm, y_mm, z_mm */
@@ -323,8 +324,8 @@ static ema_status scan_records(acq_session *s, ema_error *err)
         return st;
     DIR *d = opendir(dirpath);
     if (!d)
-        return ema_error_set(err, EMA_EIO, dirpath, 0, "cannot list the records folder: %s",
-                             strerror(errno));
+        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, dirpath, 0,
+                             "cannot list the records folder: %s", strerror(errno));
     struct dirent *e;
     while ((e = readdir(d)) && !st) {
         char point[ACQ_NAME_MAX];
@@ -367,7 +368,12 @@ static ema_status scan_records(acq_session *s, ema_error *err)
             if (stat(path, &sb) != 0)
                 continue;
             found = 1;
+            errno = 0;
             SNDFILE *f = sf_open(path, SFM_READ, &info);
+            if (!f && errno == ENOMEM) { /* not an unreadable record (acq_record_read) */
+                st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the record");
+                break;
+            }
             if (!f) {
                 note_unusable(s, path, "unreadable record: %s", sf_strerror(NULL));
                 continue;

@@ -1,8 +1,10 @@
 /* json_out.c - guarded JSON numbers and atomic JSON files. */
 #include "json_out.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 json_t *ema_jreal(ema_json_guard *g, const char *what, double v)
 {
@@ -80,11 +82,14 @@ json_t *ema_json_read(const char *path, ema_error *err)
     json_error_t je;
     FILE *fp = fopen(path, "rb");
     if (!fp) {
-        ema_error_set(err, EMA_EIO, path, 0, "cannot open");
+        ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0, "cannot open: %s",
+                      strerror(errno));
         return NULL;
     }
     json_t *root = json_loadf(fp, 0, &je);
     fclose(fp);
+    /* jansson reports running out of memory as a syntax error: a caller
+     * cannot tell the two apart, so none may skip a file that fails here */
     if (!root)
         ema_error_set(err, EMA_EFORMAT, path, je.line > 0 ? je.line : 0, "%s", je.text);
     return root;

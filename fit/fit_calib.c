@@ -664,7 +664,10 @@ static ema_status new_solver(fit_calib *c, const fit_lsq_params *lp, fit_lsq **w
 /* The cost and its blocks at the optimum (nm model modes evaluated), and
  * the identifiability from J [nres][nfree] and r [nres] (overwritten). A
  * singular fit does not fail the run: it is reported in the result. */
-static void costs_and_identifiability(fit_calib *c, int nm, const double *J, double *r)
+/* EMA_ENOMEM when identifiability could not be computed for want of
+ * memory: that is no finding about the parameters to write in fit.json. */
+static ema_status costs_and_identifiability(fit_calib *c, int nm, const double *J, double *r,
+                                            ema_error *err)
 {
     double blocks[5];
     residuals(c, nm, r, blocks);
@@ -682,6 +685,9 @@ static void costs_and_identifiability(fit_calib *c, int nm, const double *J, dou
     c->res.ident_status = fit_ident_compute(&c->cp.ident, c->nfree, c->nres, J, r, names,
                                             &c->res.ident, &ierr);
     snprintf(c->res.ident_message, sizeof c->res.ident_message, "%s", ierr.message);
+    if (c->res.ident_status == EMA_ENOMEM && err)
+        *err = ierr;
+    return c->res.ident_status == EMA_ENOMEM ? EMA_ENOMEM : EMA_OK;
 }
 
 ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_error *err)
@@ -774,7 +780,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     if (st == EMA_OK)
         st = evaluate(c, &nm, err);
     if (st == EMA_OK)
-        costs_and_identifiability(c, nm, J, r);
+        st = costs_and_identifiability(c, nm, J, r, err);
     free(r);
     if (st == EMA_OK)
         st = fit_calib_compare_modes(c, c->res.pair, err);

@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "acq_session.h"
 #include "identify.h"
@@ -369,19 +370,30 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     if (!st) {
         if (session_dir && *session_dir) {
             snprintf(in->session_dir, sizeof in->session_dir, "%s", session_dir);
-        } else if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK) {
-            json_t *aj = ema_json_read(path, NULL);
+        } else if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
+                   access(path, F_OK) == 0) {
+            /* an acquire.json that cannot be read (cut, or out of memory,
+             * which the JSON parser reports as a syntax error) is an error,
+             * not a session left unnamed */
+            json_t *aj = ema_json_read(path, err);
             json_t *s = aj ? json_object_get(aj, "session") : NULL;
             if (json_is_string(s))
                 snprintf(in->session_dir, sizeof in->session_dir, "%s", json_string_value(s));
             json_decref(aj);
+            if (!aj)
+                st = err && err->code ? err->code : EMA_EFORMAT;
         }
         /* the session is optional when not named: without it the mass is
-         * free and the claws keep the model's default geometry */
-        if (in->session_dir[0]) {
+         * free and the claws keep the model's default geometry; running
+         * out of memory reading it is no reason to go on without it */
+        if (!st && in->session_dir[0]) {
             ema_error serr;
+            ema_error_clear(&serr);
             st = read_session(in->session_dir, in, session_dir ? err : &serr);
-            if (st && !session_dir) {
+            if (st == EMA_ENOMEM && !session_dir) {
+                if (err)
+                    *err = serr;
+            } else if (st && !session_dir) {
                 in->session_dir[0] = 0;
                 st = EMA_OK;
             }

@@ -102,8 +102,10 @@ void idf_refine_free(idf_refine *h)
 }
 
 /* Two-way least squares on ln sigma^2 = u_j + v_k over the finite, positive
- * values, bias-corrected; weights c_j = exp(-u_j/2), g_k = exp(-v_k/2). */
-static void noise_weights(const idf_refine_in *in, double *g, double *c)
+ * values, bias-corrected; weights c_j = exp(-u_j/2), g_k = exp(-v_k/2).
+ * EMA_ENOMEM when its scratch cannot be had: unit weights instead would
+ * give other modes silently. */
+static ema_status noise_weights(const idf_refine_in *in, double *g, double *c, ema_error *err)
 {
     int nl = in->nl, nj = in->nrhs;
     for (int k = 0; k < nl; k++)
@@ -111,7 +113,7 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
     for (int j = 0; j < nj; j++)
         c[j] = 1.0;
     if (!in->sigma)
-        return;
+        return EMA_OK;
     double nu = in->sigma_dof > 0.0 ? in->sigma_dof : 1e9;
     /* psi(nu/2) - ln(nu/2) by the asymptotic series (nu >= 2: error < 1e-3) */
     double x = nu / 2.0, bias = -1.0 / (2 * x) - 1.0 / (12 * x * x) + 1.0 / (120 * x * x * x * x);
@@ -119,9 +121,10 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
         bias = -0.5772156649; /* psi(1) - ln 1 */
     double *u = calloc((size_t)nj, sizeof *u), *v = calloc((size_t)nl, sizeof *v);
     char *has = calloc((size_t)nj, 1);
-    if (!u || !v || !has) {
-        free(u), free(v), free(has);
-        return;
+    double *tmp = malloc((size_t)nj * sizeof *tmp), med = 0.0;
+    if (!u || !v || !has || !tmp) {
+        free(u), free(v), free(has), free(tmp);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (noise weights)");
     }
     for (int it = 0; it < 20; it++) {
         for (int k = 0; k < nl; k++) {
@@ -146,9 +149,8 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
         }
     }
     /* an FRF without any estimate (one repeat) gets the median FRF level */
-    double *tmp = malloc((size_t)nj * sizeof *tmp), med = 0.0;
     int nhave = 0;
-    for (int j = 0; tmp && j < nj; j++)
+    for (int j = 0; j < nj; j++)
         if (has[j])
             tmp[nhave++] = u[j];
     for (int a = 1; a < nhave; a++)
@@ -164,6 +166,7 @@ static void noise_weights(const idf_refine_in *in, double *g, double *c)
     for (int j = 0; j < nj; j++)
         c[j] = exp(-0.5 * (has[j] ? u[j] : med));
     free(u), free(v), free(has);
+    return EMA_OK;
 }
 
 static double bic_of(const idf_refine *h, double cost, int n)
@@ -345,14 +348,17 @@ static void fz_se(idf_pair p, const double *cov, int q, int r, double *sf, doubl
 
 /* Cramer-Rao standard errors of the modes' f and zeta.  A singular
  * information matrix (a pole the data do not pin down, such as a held
- * --pick pole on nothing) or no memory leaves them at 0 ("not available"):
- * it does not fail the identification. */
-static void crb(idf_refine *h, idf_refine_out *out)
+ * --pick pole on nothing) leaves them at 0 ("not available"): it does not
+ * fail the identification.  No memory for it does: zeros would then stand
+ * for a shortage, not for the data. */
+static ema_status crb(idf_refine *h, idf_refine_out *out, ema_error *err)
 {
     const model *m = &h->best;
     int q = 2 * m->n;
     double *cov = malloc((size_t)q * q * sizeof *cov);
-    ema_status st = cov ? idf_mle_covariance(h->mle, m->n, m->p, cov, NULL) : EMA_ENOMEM;
+    if (!cov)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (standard errors)");
+    ema_status st = idf_mle_covariance(h->mle, m->n, m->p, cov, NULL);
     for (int r = 0; r < h->nmode; r++) {
         out->se_f_hz[r] = out->se_zeta[r] = 0.0;
         if (st)
@@ -361,6 +367,7 @@ static void crb(idf_refine *h, idf_refine_out *out)
         out->se_f_hz[r] *= sqrt(h->var_scale), out->se_zeta[r] *= sqrt(h->var_scale);
     }
     free(cov);
+    return EMA_OK;
 }
 
 /* Bootstrap over repeats: resample each output's repeats, refit from the
@@ -511,7 +518,10 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         idf_refine_free(h);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
     }
-    noise_weights(in, h->g, h->c);
+    if (noise_weights(in, h->g, h->c, err) != EMA_OK) {
+        idf_refine_free(h);
+        return EMA_ENOMEM;
+    }
     h->mle = idf_mle_create(in->nl, in->nrhs, IDF_REFINE_MAX, in->residuals, in->f_hz, in->H, h->g,
                             h->c, in->shift, err);
     ema_status st = h->mle ? search(h, start, n, out, err) : err ? err->code : EMA_ENOMEM;
@@ -531,7 +541,7 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
         out->chi2_dof = in->sigma ? r : 0.0;
         h->var_scale = in->sigma ? fmax(1.0, r) : r;
-        crb(h, out);
+        st = crb(h, out, err);
     }
     if (!st)
         st = bootstrap(h, out, err);

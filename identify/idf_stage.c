@@ -21,6 +21,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "atomic_file.h"
 #include "json_out.h"
@@ -200,7 +201,9 @@ static long extra_slot(const stage_data *d, const uff_58 *r, const char *path, l
     return (long)o * d->ni + i;
 }
 
-/* Open an optional file of out_dir; *uf NULL when it does not exist. */
+/* Open an optional file of out_dir; *uf NULL when it does not exist (any
+ * other reason it cannot be opened, out of memory included, is the
+ * reader's error, not an absent file). */
 static ema_status open_extra(const char *out_dir, const char *name, char *path, uff_file **uf,
                              ema_error *err)
 {
@@ -208,10 +211,8 @@ static ema_status open_extra(const char *out_dir, const char *name, char *path, 
     ema_status st = ema_path_join(path, EMA_PATH_MAX, out_dir, name, err);
     if (st)
         return st;
-    FILE *fp = fopen(path, "r");
-    if (!fp)
+    if (access(path, F_OK) != 0 && errno == ENOENT)
         return EMA_OK;
-    fclose(fp);
     return uff_read_file(path, uf, err);
 }
 

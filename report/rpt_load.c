@@ -8,6 +8,7 @@
  * are accepted: a point the lumped model cannot place is shown without
  * model curves, a group without points is left out.
  */
+#include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -164,8 +165,11 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
     const char *dir = json_string_value(json_object_get(c->acq_json, "session"));
     acq_session *s = NULL;
     ema_error e2;
+    ema_error_clear(&e2);
+    /* a session that cannot be read leaves the node dataset's geometry; one
+     * that cannot be read for want of memory stops the report */
     if (!dir || acq_session_open(dir, &s, &e2) != EMA_OK)
-        return 0;
+        return e2.code == EMA_ENOMEM ? -1 : 0;
     const acq_manifest *m = acq_session_manifest(s);
     if (c->specimen[0] && strcmp(c->specimen, m->specimen)) {
         acq_session_free(s); /* a folder of that name, but another specimen's */
@@ -325,6 +329,8 @@ ema_status rpt_load_poles(rpt_ctx *c, ema_error *err)
     if (st)
         return st;
     FILE *in = fopen(path, "r");
+    if (!in && errno == ENOMEM)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the file");
     if (!in)
         return EMA_OK;
     char line[1024], *f[16];

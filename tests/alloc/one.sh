@@ -7,7 +7,13 @@ work=$1 s=$2 h=$3
 shift 3
 t="$work/try.$s.$h"
 rm -rf "$t" && cp -r "$work/snap_$s" "$t" || exit 1
-listing() { (cd "$1" && find . -type f | LC_ALL=C sort | xargs -r md5sum); }
+# each file's checksum with the folder's own path written as @DIR@ (the
+# report names its folder), so that runs in different folders compare
+listing() {
+    (cd "$1" && find . -type f | LC_ALL=C sort | while IFS= read -r f; do
+        printf '%s  %s\n' "$(sed "s|$1|@DIR@|g" "$f" | md5sum | cut -d' ' -f1)" "$f"
+    done)
+}
 # the command names the folder as @DIR@
 cmd=$(echo "$*" | sed "s|@DIR@|$t|g")
 # shellcheck disable=SC2086
@@ -20,10 +26,17 @@ case $rc in
         why="exit 0 but the outputs differ from the unfailed run"
     res="ok recovered" ;;
 1)
+    # a failure after the stage committed its outputs (printing its table
+    # from them) leaves them whole, byte-identical to the unfailed run's
     grep -q '^ema: ' "$t.err" || why="exit 1 without an 'ema: ' message"
-    listing "$t" | cmp -s "$work/snap_$s.list" - ||
-        why="${why:+$why; }the folder changed (a partial or new output)"
-    res="ok refused" ;;
+    res="ok refused"
+    if ! listing "$t" | cmp -s "$work/snap_$s.list" -; then
+        if listing "$t" | cmp -s "$work/ref_$s.list" -; then
+            res="ok refused after commit"
+        else
+            why="${why:+$why; }the folder changed (a partial or new output)"
+        fi
+    fi ;;
 86) why="sanitizer report" ;;
 *) why="exit $rc" ;;
 esac

@@ -10,11 +10,15 @@
 #   - exit 0 or 1: no signal, no sanitizer report (ASan exits 86 here, and
 #     LeakSanitizer reports every leak),
 #   - when it fails, print an "ema: " line and leave the folder as it found
-#     it (no new file, no temporary, nothing rewritten),
+#     it (no new file, no temporary, nothing rewritten) or, when it failed
+#     after committing its outputs (printing its table from them), as the
+#     unfailed run left it,
 #   - when it succeeds (the failed call had a fallback), leave what the
 #     unfailed run left, byte for byte.
-# Fit and diagnose run on a small problem (one start, 24 lines, 10
-# iterations): the allocation stacks are the same, the runs shorter.
+# Fit and diagnose run on a small problem (fit: one start, 24 lines, 10
+# iterations; diagnose: 8 lines, 2 iterations, one thread, about 1 s a run
+# under ASan on an idle core): the allocation stacks are the same (858
+# with 24 lines and 10 iterations, 861 so), the runs shorter.
 # Prints one line per stage and "N passed, N failed" last.
 fa=$1 sess=$2 work=$3
 shift 3
@@ -29,11 +33,17 @@ stage_cmd() {
     acquire) echo "$fa acquire $sess -o @DIR@ --quiet" ;;
     identify) echo "$fa identify @DIR@ --quiet" ;;
     fit) echo "$fa fit @DIR@ --starts 1 --max-lines 24 --max-iter 10 --quiet" ;;
-    diagnose) echo "$fa diagnose @DIR@ --max-lines 24 --max-iter 10 --quiet" ;;
+    diagnose) echo "$fa diagnose @DIR@ --max-lines 8 --max-iter 2 -j 1 --quiet" ;;
     report) echo "$fa report @DIR@ --quiet" ;;
     esac
 }
-listing() { (cd "$1" && find . -type f | LC_ALL=C sort | xargs -r md5sum); }
+# each file's checksum with the folder's own path written as @DIR@ (the
+# report names its folder), so that runs in different folders compare
+listing() {
+    (cd "$1" && find . -type f | LC_ALL=C sort | while IFS= read -r f; do
+        printf '%s  %s\n' "$(sed "s|$1|@DIR@|g" "$f" | md5sum | cut -d' ' -f1)" "$f"
+    done)
+}
 
 # snap_S: what stage S reads (the outputs of the stages before it, unfailed);
 # ref_S: the same after S ran unfailed; count_S: its calls, then its stacks
@@ -62,12 +72,13 @@ for s in $stages; do
         <"$work/stacks_$s"
     fail=$(cat "$work/res/$s".* | grep -c '^FAIL')
     refused=$(cat "$work/res/$s".* | grep -c '^ok refused')
+    late=$(cat "$work/res/$s".* | grep -c '^ok refused after commit')
     recovered=$(cat "$work/res/$s".* | grep -c '^ok recovered')
     pass=$((refused + recovered))
     missing=$((nstack - pass - fail))
     [ "$missing" -gt 0 ] && fail=$((fail + missing))
     cat "$work/res/$s".* | grep -A40 '^FAIL' | head -200
-    echo "alloc: $s: $calls allocating calls from $nstack stacks; $pass passed ($refused refused with a message, $recovered recovered with identical outputs), $fail failed, $(( $(date +%s) - start )) s"
+    echo "alloc: $s: $calls allocating calls from $nstack stacks; $pass passed ($refused refused with a message, $late of them after committing whole outputs; $recovered recovered with identical outputs), $fail failed, $(( $(date +%s) - start )) s"
     total_pass=$((total_pass + pass)) total_fail=$((total_fail + fail))
 done
 echo "$total_pass passed, $total_fail failed"
