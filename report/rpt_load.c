@@ -175,13 +175,14 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
         acq_session_free(s); /* a folder of that name, but another specimen's */
         return 0;
     }
-    size_t n = acq_session_npoint(s), k = 0;
-    c->geo = calloc(n + c->npts + 1, sizeof *c->geo);
+    int n = acq_session_npoint(s);
+    size_t k = 0;
+    c->geo = calloc((size_t)n + c->npts + 1, sizeof *c->geo);
     if (!c->geo) {
         acq_session_free(s);
         return -1;
     }
-    for (size_t i = 0; i < n; i++) {
+    for (int i = 0; i < n; i++) {
         const acq_point *ap = acq_session_point(s, i);
         rpt_geo *g = &c->geo[k++];
         snprintf(g->name, sizeof g->name, "%.31s", ap->name);
@@ -248,24 +249,22 @@ static ema_status load_json(rpt_ctx *c, const char *name, json_t **out, ema_erro
     return *out ? EMA_OK : err->code;
 }
 
+/* acquire.json and modes.json as trees (the facts and the "files" part);
+ * fit.json and diagnosis.json through their stages' typed readers, which
+ * check every key and name the file and key on a fault.  Each file is
+ * optional: a stage that has not run leaves its part of the page empty. */
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
 {
+    char path[EMA_PATH_MAX];
     ema_status st = load_json(c, "acquire.json", &c->acq_json, err);
     if (!st)
         st = load_json(c, "modes.json", &c->modes_json, err);
-    if (!st)
-        st = load_json(c, "fit.json", &c->fit_json, err);
-    if (!st)
-        st = load_json(c, "diagnosis.json", &c->diag_json, err);
-    /* the verdict is the page's first line: a diagnosis without one is
-     * not a diagnosis */
-    if (!st && c->diag_json && !json_is_string(json_object_get(c->diag_json, "cause"))) {
-        char path[EMA_PATH_MAX];
-        ema_path_join(path, sizeof path, c->out_dir, "diagnosis.json", err);
-        st = ema_error_set(err, json_object_get(c->diag_json, "cause") ? EMA_EFORMAT : EMA_EMISSING,
-                           path, 0, "key \"cause\" %s",
-                           json_object_get(c->diag_json, "cause") ? "is not a string" : "is missing");
-    }
+    if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "fit.json", err)) &&
+        access(path, R_OK) == 0)
+        st = fit_result_read(path, &c->fit, err);
+    if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "diagnosis.json", err)) &&
+        access(path, R_OK) == 0)
+        st = diag_result_read(path, &c->diag, err);
     return st;
 }
 
