@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "idf_modes_json.h"
 #include "json_out.h"
 
 /* MAC, MPC and the correlation are 0..1 up to rounding. */
@@ -66,7 +67,7 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
     return jm;
 }
 
-static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
+json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
 {
     const idf_result *r = &mf->res;
     json_t *root = json_object();
@@ -135,7 +136,7 @@ static json_t *modes_json(const idf_modes_file *mf, ema_json_guard *g)
 ema_status idf_modes_dump(const idf_modes_file *m, ema_atomic_file *af, ema_error *err)
 {
     ema_json_guard g = {0};
-    json_t *root = modes_json(m, &g);
+    json_t *root = idf_modes_json(m, &g);
     if (!root)
         return ema_error_set(err, EMA_ENOMEM, af->final_path, 0, "out of memory");
     ema_status st = ema_json_dump(root, &g, af, err);

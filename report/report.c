@@ -141,7 +141,6 @@ static void ctx_free(rpt_ctx *c)
     rpt_model_view_free(&c->ext);
     json_decref(c->acq_json);
     idf_modes_free(c->mf);
-    json_decref(c->modes_json);
     fit_result_free(c->fit);
     diag_result_free(c->diag);
 }

@@ -99,8 +99,7 @@ typedef struct {
     fit_result *fit;          /* fit.json through fit's reader, NULL when absent */
     diag_result *diag;        /* diagnosis.json through the diagnosis's reader, NULL when
                                  absent */
-    json_t *acq_json, *modes_json; /* NULL when absent; modes_json only for the raw
-                                 "files" part */
+    json_t *acq_json;         /* acquire.json, NULL when absent */
     size_t nband;             /* lines of the FRF plots' band */
     double *band_f;           /* band_f: [nband] Hz */
     long band_k0;             /* index of band_f[0] in the UFF abscissa */

@@ -249,16 +249,15 @@ static ema_status load_json(rpt_ctx *c, const char *name, json_t **out, ema_erro
     return *out ? EMA_OK : err->code;
 }
 
-/* acquire.json and modes.json as trees (the facts and the "files" part);
- * fit.json and diagnosis.json through their stages' typed readers, which
- * check every key and name the file and key on a fault.  Each file is
- * optional: a stage that has not run leaves its part of the page empty. */
+/* acquire.json as a tree (it has no typed reader; the facts and the
+ * "files" part); fit.json and diagnosis.json through their stages' typed
+ * readers, which check every key and name the file and key on a fault
+ * (modes.json: rpt_load_modes).  Each file is optional: a stage that has
+ * not run leaves its part of the page empty. */
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
 {
     char path[EMA_PATH_MAX];
     ema_status st = load_json(c, "acquire.json", &c->acq_json, err);
-    if (!st)
-        st = load_json(c, "modes.json", &c->modes_json, err);
     if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "fit.json", err)) &&
         access(path, R_OK) == 0)
         st = fit_result_read(path, &c->fit, err);
