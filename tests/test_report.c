@@ -385,6 +385,17 @@ static void add_p_values(json_t *diag)
         json_object_set_new(cd, "p_value", json_real(0.0123 + 0.1 * (double)i));
 }
 
+/* An "unexplained" verdict (the baseline beyond the rule's tolerance, no
+ * candidate adopted), as the decision rule writes it. */
+static void make_unexplained(json_t *diag)
+{
+    json_object_set_new(diag, "cause", json_string("unexplained"));
+    json_object_set_new(json_object_get(diag, "decision"), "tau_none", json_real(0.01));
+    json_t *ext = json_object_get(diag, "extended");
+    if (json_is_object(ext))
+        json_object_set_new(ext, "adopted", json_false());
+}
+
 static void drop_damping(json_t *modes)
 {
     json_object_del(json_array_get(json_object_get(modes, "modes"), 0), "damping_ratio");
@@ -410,6 +421,19 @@ static void doctored_inputs(const char *dir, const char *src)
     const char *p = v ? strstr(v, "p&nbsp;=&nbsp;0.") : NULL;
     CHECK(p && end && p < end && strstr(html, "<th>p</th>"),
           "a candidate's p-value is in the verdict and the candidate table");
+    free(html);
+    snprintf(path, sizeof path, "%s/diagnosis.json", o);
+    CHECK(edit_json(path, make_unexplained) == 0, "diagnosis.json with an unexplained verdict");
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    CHECK(run_status(cmd) == 0, "ema report on it");
+    snprintf(path, sizeof path, "%s/report.html", o);
+    html = tmpdir_slurp(path);
+    v = html ? strstr(html, "id=\"verdict\">") : NULL;
+    end = v ? strstr(v, "</p>") : NULL;
+    const char *none = v ? strstr(v, "no extension explains enough of the excess held-out "
+                                     "error: the best, ") : NULL;
+    CHECK(none && end && none < end && !strstr(v, "nothing the candidates explain explains"),
+          "an unexplained verdict says no extension explains enough, naming the best candidate");
     free(html);
     snprintf(path, sizeof path, "%s/diagnosis.json", o);
     remove(path);
