@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "acq_file.h"
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "json_out.h"
@@ -184,174 +185,6 @@ static ema_status write_repeats(FILE *fp, const char *name, const acq_result *re
     return st;
 }
 
-static const char *quantity_name(acq_quantity q)
-{
-    return q == ACQ_VELOCITY ? "velocity" : q == ACQ_DISPLACEMENT ? "displacement" : "acceleration";
-}
-
-/* Masked lines of one point as [first, last] line ranges. */
-static json_t *mask_ranges(const acq_point_result *pr, int nline, ema_json_guard *g)
-{
-    json_t *a = json_array();
-    for (int k = 0; k < nline;) {
-        if (pr->valid[k]) {
-            k++;
-            continue;
-        }
-        int e = k;
-        while (e + 1 < nline && !pr->valid[e + 1])
-            e++;
-        ema_jappend(g, a, "a", json_pack("[I,I]", (json_int_t)k, (json_int_t)e));
-        k = e + 1;
-    }
-    return a;
-}
-
-static int row_of(const acq_session *s, const acq_point *pt)
-{
-    for (int i = 0; i < acq_session_npoint(s); i++)
-        if (acq_session_point(s, i) == pt)
-            return i;
-    return 0;
-}
-
-static json_t *build_json(const acq_stage *h, ema_json_guard *g)
-{
-    const acq_result *res = acq_stage_result(h);
-    const acq_session *s = acq_stage_session(h);
-    const acq_params *p = acq_stage_params(h);
-    const acq_manifest *m = acq_session_manifest(s);
-    json_t *root = json_object();
-    ema_jset(g, root, "specimen", json_string(m->specimen));
-    ema_jset(g, root, "session", json_string(acq_session_dir(s)));
-    ema_jset(g, root, "sample_rate_hz", ema_jreal(g, "sample_rate_hz", res->fs_hz));
-    ema_jset(g, root, "frames", json_integer((json_int_t)res->nframes));
-    ema_jset(g, root, "line_spacing_hz", ema_jreal(g, "line_spacing_hz", res->df_hz));
-    json_t *band = json_array();
-    ema_jappend(g, band, "band", ema_jreal(g, "band", 0.0));
-    ema_jappend(g, band, "band", ema_jreal(g, "band", (double)(res->nline - 1) * res->df_hz));
-    ema_jset(g, root, "band_hz", band);
-    ema_jset(g, root, "lines", json_integer((json_int_t)res->nline));
-    ema_jset(g, root, "alias_free_hz",
-                        ema_jreal(g, "alias_free_hz", (double)res->alias_line * res->df_hz));
-    ema_jset(g, root, "plate_minus_20db_hz",
-                        ema_jreal(g, "plate_minus_20db_hz", res->plate_drop_hz));
-    ema_jset(g, root, "response_quantity",
-                        json_string(quantity_name(m->response.quantity)));
-    ema_jset(g, root, "delay_us", ema_jreal(g, "delay_us", m->response.delay_s * 1e6));
-    ema_jset(g, root, "estimator", json_string("H1 over repeats, one block per repeat"));
-    json_t *th = json_object();
-    ema_jset(g, th, "mask_floor", ema_jreal(g, "mask_floor", p->mask_floor));
-    ema_jset(g, th, "dropout_ratio", ema_jreal(g, "dropout_ratio", p->dropout_ratio));
-    ema_jset(g, th, "moved_ratio", ema_jreal(g, "moved_ratio", p->moved_ratio));
-    ema_jset(g, th, "moved_floor", ema_jreal(g, "moved_floor", res->moved_floor));
-    ema_jset(g, th, "moved_band_hz",
-                        json_pack("[o,o]", ema_jreal(g, "moved_band", p->moved_lo_hz),
-                                  ema_jreal(g, "moved_band", p->moved_hi_hz)));
-    ema_jset(g, th, "decay_limit", ema_jreal(g, "decay_limit", p->decay_limit));
-    ema_jset(g, th, "clip_level", ema_jreal(g, "clip_level", ACQ_CLIP_LEVEL));
-    ema_jset(g, th, "clip_run", json_integer(ACQ_CLIP_RUN));
-    ema_jset(g, root, "thresholds", th);
-
-    json_t *points = json_array(), *excluded = json_array();
-    int nacc = 0, nrej = 0;
-    int by_reason[ACQ_NREASONS] = {0};
-    double coh_sum = 0;
-    int coh_n = 0;
-    for (int i = 0; i < res->npoint; i++) {
-        const acq_point_result *pr = &res->point[i];
-        json_t *o = json_object();
-        ema_jset(g, o, "name", json_string(pr->point->name));
-        ema_jset(g, o, "row", json_integer(pr->point->row));
-        ema_jset(g, o, "part", json_string(pr->point->part));
-        ema_jset(g, o, "status", json_string(pr->excluded ? "excluded" : "ok"));
-        if (pr->excluded)
-            ema_jset(g, o, "reason", json_string(pr->excluded_why));
-        ema_jset(g, o, "accepted", json_integer(pr->naccepted));
-        json_t *win = json_object();
-        ema_jset(g, win, "type", json_string(pr->tau_s > 0 ? "exponential" : "rectangular"));
-        if (pr->tau_s > 0)
-            ema_jset(g, win, "tau_s", ema_jreal(g, "tau_s", pr->tau_s));
-        ema_jset(g, o, "window", win);
-        ema_jset(g, o, "decay_ratio", ema_jreal(g, "decay_ratio", pr->decay_ratio));
-        ema_jset(g, o, "mean_coherence_quality_band",
-                            ema_jreal(g, "mean_coherence", pr->mean_coh));
-        ema_jset(g, o, "fraction_coherence_ge_0_9",
-                            ema_jreal(g, "fraction_coherence", pr->frac_coh_090));
-        ema_jset(g, o, "masked_lines", json_integer((json_int_t)pr->nmasked));
-        ema_jset(g, o, "masked_ranges", mask_ranges(pr, res->nline, g));
-        json_t *reps = json_array();
-        for (int r = 0; r < m->repeats; r++) {
-            const acq_repeat_state *rs = &pr->repeat[r];
-            json_t *ro = json_object();
-            ema_jset(g, ro, "repeat", json_integer(r + 1));
-            char rel[EMA_PATH_MAX];
-            if (acq_session_record_path(s, row_of(s, pr->point), r + 1, rel, sizeof rel, NULL) ==
-                EMA_OK)
-                ema_jset(g, ro, "file", json_string(rel));
-            ema_jset(g, ro, "status", json_string(rs->reason ? "rejected" : "accepted"));
-            if (rs->reason) {
-                ema_jset(g, ro, "reason", json_string(acq_reason_name(rs->reason)));
-                ema_jset(g, ro, "statistic", ema_jreal(g, "statistic", rs->statistic));
-                ema_jset(g, ro, "message", json_string(rs->message));
-                nrej++;
-                by_reason[rs->reason]++;
-            } else {
-                nacc++;
-            }
-            ema_jset(g, ro, "dropout_ratio",
-                                ema_jreal(g, "dropout_ratio", rs->dropout_ratio));
-            if (rs->moved_tested)
-                ema_jset(g, ro, "moved_distance",
-                                    ema_jreal(g, "moved_distance", rs->moved_distance));
-            ema_jappend(g, reps, "reps", ro);
-        }
-        ema_jset(g, o, "repeats", reps);
-        ema_jappend(g, points, "points", o);
-        if (pr->excluded)
-            ema_jappend(g, excluded, "excluded", json_pack("{s:s,s:s}", "name", pr->point->name,
-                                                      "reason", pr->excluded_why));
-        else {
-            coh_sum += pr->mean_coh;
-            coh_n++;
-        }
-    }
-    json_t *sum = json_object();
-    ema_jset(g, sum, "points", json_integer((json_int_t)res->npoint));
-    ema_jset(g, sum, "points_excluded", json_integer((json_int_t)res->nexcluded));
-    ema_jset(g, sum, "repeats_accepted", json_integer(nacc));
-    ema_jset(g, sum, "repeats_rejected", json_integer(nrej));
-    json_t *br = json_object();
-    for (int k = 1; k < ACQ_NREASONS; k++)
-        if (by_reason[k])
-            ema_jset(g, br, acq_reason_name((acq_reason)k), json_integer(by_reason[k]));
-    ema_jset(g, sum, "rejected_by_reason", br);
-    ema_jset(g, sum, "quality_band_hz",
-                        json_pack("[o,o]", ema_jreal(g, "quality_band", p->quality_lo_hz),
-                                  ema_jreal(g, "quality_band", p->quality_hi_hz)));
-    ema_jset(g, sum, "mean_coherence_quality_band",
-                        ema_jreal(g, "mean_coherence", coh_n ? coh_sum / coh_n : 0));
-    ema_jset(g, root, "summary", sum);
-    ema_jset(g, root, "points", points);
-    ema_jset(g, root, "excluded_points", excluded);
-    json_t *notes = json_array();
-    for (int i = 0; i < acq_session_nnote(s); i++) {
-        const acq_note *nt = acq_session_note(s, i);
-        ema_jappend(g, notes, "notes", json_pack("{s:s,s:I,s:s}", "file", nt->file, "line",
-                                               (json_int_t)nt->line, "message", nt->message));
-    }
-    ema_jset(g, root, "notes", notes);
-    json_t *extra = json_array();
-    for (int i = 0; i < acq_session_nextra(s); i++) {
-        const acq_extra *e = acq_session_extra(s, i);
-        ema_jappend(g, extra, "extra", json_pack("{s:s,s:s,s:s,s:I}", "section", e->section, "key",
-                                               e->key, "value", e->value, "line",
-                                               (json_int_t)e->line));
-    }
-    ema_jset(g, root, "manifest_extra", extra);
-    return root;
-}
-
 ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *err)
 {
     enum { NFILE = 6 };
@@ -379,11 +212,15 @@ ema_status acq_stage_write(const acq_stage *h, const char *out_dir, ema_error *e
     if (!st)
         st = write_repeats(af[2].fp, af[2].final_path, res, m, err);
     if (!st) {
+        acq_file *f = NULL;
         ema_json_guard g = {0};
-        json_t *root = build_json(h, &g);
-        st = root ? ema_json_dump(root, &g, &af[3], err)
-                  : ema_error_set(err, EMA_ENOMEM, af[3].final_path, 0, "out of memory");
+        st = acq_file_make(h, &f, err);
+        json_t *root = st ? NULL : acq_file_json(f, &g);
+        if (!st)
+            st = root ? ema_json_dump(root, &g, &af[3], err)
+                      : ema_error_set(err, EMA_ENOMEM, af[3].final_path, 0, "out of memory");
         json_decref(root);
+        acq_file_free(f);
     }
     if (!st)
         st = write_frf(af[4].fp, af[4].final_path, res, m, OUT_H2, err);

@@ -23,8 +23,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "acq_file.h"
 #include "atomic_file.h"
-#include "json_out.h"
 #include "uff.h"
 
 typedef idf_dof dof;
@@ -331,27 +331,29 @@ static ema_status read_noise(stage_data *d, const char *out_dir, ema_error *err)
     return EMA_OK;
 }
 
-/* Specimen: acquire.json, else the UFF ID line 4, else the folder name. */
-static void find_specimen(stage_data *d, const char *out_dir)
+/* Specimen: acquire.json (through acquire's reader: a file it refuses
+ * stops the stage, naming the file and key), else the UFF ID line 4, else
+ * the folder name. */
+static ema_status find_specimen(stage_data *d, const char *out_dir, ema_error *err)
 {
     char p[EMA_PATH_MAX];
-    ema_error e;
-    if (!ema_path_join(p, sizeof p, out_dir, "acquire.json", &e)) {
-        FILE *fp = fopen(p, "r");
-        if (fp) {
-            fclose(fp);
-            json_t *j = ema_json_read(p, &e);
-            const char *s = j ? json_string_value(json_object_get(j, "specimen")) : NULL;
-            int found = s && *s;
-            if (found)
-                snprintf(d->specimen, sizeof d->specimen, "%s", s);
-            json_decref(j);
-            if (found)
-                return;
-        }
+    ema_status st = ema_path_join(p, sizeof p, out_dir, "acquire.json", err);
+    if (st)
+        return st;
+    if (access(p, F_OK) == 0) {
+        acq_file *f = NULL;
+        if ((st = acq_file_read(p, &f, err)))
+            return st;
+        if (f->specimen[0])
+            snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)sizeof d->specimen - 1,
+                     f->specimen);
+        int found = f->specimen[0] != '\0';
+        acq_file_free(f);
+        if (found)
+            return EMA_OK;
     }
     if (d->specimen[0])
-        return;
+        return EMA_OK;
     size_t n = strlen(out_dir);
     while (n > 1 && out_dir[n - 1] == '/')
         n--;
@@ -359,6 +361,7 @@ static void find_specimen(stage_data *d, const char *out_dir)
     while (b > 0 && out_dir[b - 1] != '/')
         b--;
     snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)(n - b), out_dir + b);
+    return EMA_OK;
 }
 
 /* The modes.json view of a run: borrowed pointers, nothing to free. */
@@ -474,8 +477,8 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     memset(af, 0, sizeof af);
     if ((st = read_frfs(&d, uf, err)))
         goto done;
-    find_specimen(&d, out_dir);
-    if ((st = read_repeats(&d, out_dir, err)) || (st = read_noise(&d, out_dir, err)))
+    if ((st = find_specimen(&d, out_dir, err)) || (st = read_repeats(&d, out_dir, err)) ||
+        (st = read_noise(&d, out_dir, err)))
         goto done;
     if ((st = idf_create(d.nf, d.no, d.ni, par, &h, err)))
         goto done;

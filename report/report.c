@@ -139,7 +139,7 @@ static void ctx_free(rpt_ctx *c)
     free(c->lsfd);
     rpt_model_view_free(&c->base);
     rpt_model_view_free(&c->ext);
-    json_decref(c->acq_json);
+    acq_file_free(c->acq);
     idf_modes_free(c->mf);
     fit_result_free(c->fit);
     diag_result_free(c->diag);

@@ -91,9 +91,8 @@ static void raw_file(FILE *h, const char *name, const json_t *j, const char *con
     fputs("</table></details>\n", h);
 }
 
-/* modes.json, fit.json and diagnosis.json are shown as their writers put
- * the typed results (write -> read -> write is byte-identical, so this is
- * the file). */
+/* The JSON files are shown as their writers put the typed results (write -> read -> write is
+ * byte-identical, so this is the file). */
 ema_status rpt_files_section(rpt_ctx *c, ema_error *err)
 {
     FILE *h = c->html;
@@ -101,16 +100,20 @@ ema_status rpt_files_section(rpt_ctx *c, ema_error *err)
     static const char *const modes_skip[] = {"points", NULL};
     static const char *const fit_skip[] = {"model", "parameters", NULL};
     fputs("<details id=\"files\"><summary>Files: what the stages wrote, under their own "
-          "keys</summary>\n", h);
-    raw_file(h, "acquire.json", c->acq_json, acq_skip);
+          "keys</summary>\n",
+          h);
     ema_json_guard g = {0};
+    json_t *acq = c->acq ? acq_file_json(c->acq, &g) : NULL;
     json_t *modes = c->mf ? idf_modes_json(c->mf, &g) : NULL;
     json_t *fit = c->fit ? fit_result_json(c->fit, NULL) : NULL;
     json_t *diag = c->diag ? diag_result_json(c->diag, NULL) : NULL;
-    if ((c->mf && (!modes || g.unbuilt)) || (c->fit && !fit) || (c->diag && !diag)) {
-        json_decref(modes), json_decref(fit), json_decref(diag);
+    if ((c->acq && !acq) || (c->mf && !modes) || g.unbuilt || (c->fit && !fit) ||
+        (c->diag && !diag)) {
+        json_decref(acq), json_decref(modes), json_decref(fit), json_decref(diag);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the files part");
     }
+    raw_file(h, "acquire.json", acq, acq_skip);
+    json_decref(acq);
     raw_file(h, "modes.json", modes, modes_skip);
     json_decref(modes);
     raw_file(h, "fit.json", fit, fit_skip);

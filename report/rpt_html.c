@@ -10,12 +10,6 @@
 
 void rpt_esc(FILE *fp, const char *s) { ema_html_escape(fp, s); }
 
-double rpt_num(const json_t *obj, const char *key)
-{
-    const json_t *v = json_object_get(obj, key);
-    return json_is_number(v) ? json_number_value(v) : NAN;
-}
-
 void rpt_fmt_thousands(char *out, size_t n, double v, int decimals)
 {
     char raw[64];

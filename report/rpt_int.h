@@ -15,6 +15,7 @@
 
 #include "atomic_file.h"
 #include "ema_error.h"
+#include "acq_file.h"
 #include "plot.h"
 #include "diag.h"
 #include "fit_stage.h"
@@ -99,7 +100,7 @@ typedef struct {
     fit_result *fit;          /* fit.json through fit's reader, NULL when absent */
     diag_result *diag;        /* diagnosis.json through the diagnosis's reader, NULL when
                                  absent */
-    json_t *acq_json;         /* acquire.json, NULL when absent */
+    acq_file *acq;            /* acquire.json through acquire's reader, NULL when absent */
     size_t nband;             /* lines of the FRF plots' band */
     double *band_f;           /* band_f: [nband] Hz */
     long band_k0;             /* index of band_f[0] in the UFF abscissa */
@@ -126,7 +127,6 @@ void rpt_model_view_free(rpt_model_view *v);
 
 /* ---- rpt_html.c: page helpers ---- */
 void rpt_esc(FILE *fp, const char *s);
-double rpt_num(const json_t *obj, const char *key); /* NaN when absent or not a number */
 void rpt_json_html(FILE *fp, const json_t *v, int depth);
 ema_status rpt_embed_plot(rpt_ctx *c, rpt_plot *plot, const char *caption, ema_error *err);
 int rpt_embed_png(FILE *h, const char *path);

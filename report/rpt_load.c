@@ -15,7 +15,6 @@
 #include <unistd.h>
 
 #include "acq_session.h"
-#include "json_out.h"
 #include "rpt_int.h"
 
 const char *const rpt_group_title[RPT_GROUPS] = {
@@ -162,13 +161,13 @@ static long point_index(const rpt_ctx *c, const char *name)
  * session folder that still opens; its manifest gives the date and species. */
 static int geometry_from_session(rpt_ctx *c, size_t *n_out)
 {
-    const char *dir = json_string_value(json_object_get(c->acq_json, "session"));
+    const char *dir = c->acq->session;
     acq_session *s = NULL;
     ema_error e2;
     ema_error_clear(&e2);
     /* a session that cannot be read leaves the node dataset's geometry; one
      * that cannot be read for want of memory stops the report */
-    if (!dir || acq_session_open(dir, &s, &e2) != EMA_OK)
+    if (!dir[0] || acq_session_open(dir, &s, &e2) != EMA_OK)
         return e2.code == EMA_ENOMEM ? -1 : 0;
     const acq_manifest *m = acq_session_manifest(s);
     if (c->specimen[0] && strcmp(c->specimen, m->specimen)) {
@@ -207,7 +206,7 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
 ema_status rpt_load_geometry(rpt_ctx *c, ema_error *err)
 {
     size_t n = 0;
-    int got = c->acq_json ? geometry_from_session(c, &n) : 0;
+    int got = c->acq ? geometry_from_session(c, &n) : 0;
     if (got < 0)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     c->ngeo = n;
@@ -239,25 +238,16 @@ ema_status rpt_load_geometry(rpt_ctx *c, ema_error *err)
     return EMA_OK;
 }
 
-static ema_status load_json(rpt_ctx *c, const char *name, json_t **out, ema_error *err)
-{
-    char path[EMA_PATH_MAX];
-    ema_status st = ema_path_join(path, sizeof path, c->out_dir, name, err);
-    if (st || access(path, R_OK) != 0)
-        return st;
-    *out = ema_json_read(path, err);
-    return *out ? EMA_OK : err->code;
-}
-
-/* acquire.json as a tree (it has no typed reader; the facts and the
- * "files" part); fit.json and diagnosis.json through their stages' typed
+/* acquire.json, fit.json and diagnosis.json through their stages' typed
  * readers, which check every key and name the file and key on a fault
  * (modes.json: rpt_load_modes).  Each file is optional: a stage that has
  * not run leaves its part of the page empty. */
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
 {
     char path[EMA_PATH_MAX];
-    ema_status st = load_json(c, "acquire.json", &c->acq_json, err);
+    ema_status st = ema_path_join(path, sizeof path, c->out_dir, "acquire.json", err);
+    if (!st && access(path, R_OK) == 0)
+        st = acq_file_read(path, &c->acq, err);
     if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "fit.json", err)) &&
         access(path, R_OK) == 0)
         st = fit_result_read(path, &c->fit, err);

@@ -19,11 +19,10 @@ static void kv_row(FILE *h, const char *label, const char *value)
     fputs("</td></tr>\n", h);
 }
 
-static void acq_facts(FILE *h, const json_t *a)
+static void acq_facts(FILE *h, const acq_file *a)
 {
     char v[256], n1[32], n2[32];
-    double fs = rpt_num(a, "sample_rate_hz"), frames = rpt_num(a, "frames");
-    json_t *band = json_object_get(a, "band_hz");
+    double fs = a->fs_hz, frames = a->frames;
     fputs("<table class=\"kv\">", h);
     if (fs > 0) {
         rpt_fmt_thousands(n1, sizeof n1, fs, 0);
@@ -35,88 +34,64 @@ static void acq_facts(FILE *h, const json_t *a)
         snprintf(v, sizeof v, "%s samples (%.2f s) per repeat", n1, frames / fs);
         kv_row(h, "record length", v);
     }
-    if (json_array_size(band) == 2) {
-        snprintf(v, sizeof v, "%g\xe2\x80\x93%g Hz, %g lines %.3g Hz apart",
-                 json_number_value(json_array_get(band, 0)),
-                 json_number_value(json_array_get(band, 1)), rpt_num(a, "lines"),
-                 rpt_num(a, "line_spacing_hz"));
-        kv_row(h, "band", v);
-    }
-    double af = rpt_num(a, "alias_free_hz");
-    if (af > 0) {
-        rpt_fmt_thousands(n1, sizeof n1, af, 0);
+    snprintf(v, sizeof v, "%g\xe2\x80\x93%g Hz, %g lines %.3g Hz apart", 0.0, a->band_hi_hz,
+             (double)a->lines, a->df_hz);
+    kv_row(h, "band", v);
+    if (a->alias_free_hz > 0) {
+        rpt_fmt_thousands(n1, sizeof n1, a->alias_free_hz, 0);
         snprintf(v, sizeof v, "up to %s Hz", n1);
         kv_row(h, "alias-free", v);
     }
-    double p20 = rpt_num(a, "plate_minus_20db_hz");
-    if (isfinite(p20)) {
-        if (p20 > 0)
-            snprintf(v, sizeof v, "20 dB below its peak from %.0f Hz", p20);
-        else
-            snprintf(v, sizeof v, "within 20 dB of its peak over the whole band");
-        kv_row(h, "plate input", v);
-    }
-    const char *q = json_string_value(json_object_get(a, "response_quantity"));
-    double delay = rpt_num(a, "delay_us");
-    if (q) {
-        snprintf(v, sizeof v, "%s (LDV), delay %.1f \xc2\xb5s compensated", q,
-                 isfinite(delay) ? delay : 0.0);
-        kv_row(h, "response", v);
-    }
-    const json_t *s = json_object_get(a, "summary");
-    double np = rpt_num(s, "points"), ex = rpt_num(s, "points_excluded"),
-           acc = rpt_num(s, "repeats_accepted"), rej = rpt_num(s, "repeats_rejected");
-    if (np > 0) {
-        snprintf(v, sizeof v, "%.0f measured, %.0f excluded", np, isfinite(ex) ? ex : 0.0);
+    if (a->plate_drop_hz > 0)
+        snprintf(v, sizeof v, "20 dB below its peak from %.0f Hz", a->plate_drop_hz);
+    else
+        snprintf(v, sizeof v, "within 20 dB of its peak over the whole band");
+    kv_row(h, "plate input", v);
+    static const char *const quantity[3] = {"displacement", "velocity", "acceleration"};
+    snprintf(v, sizeof v, "%s (LDV), delay %.1f \xc2\xb5s compensated", quantity[a->quantity],
+             a->delay_us);
+    kv_row(h, "response", v);
+    if (a->npoint > 0) {
+        snprintf(v, sizeof v, "%d measured, %d excluded", a->npoint, a->points_excluded);
         kv_row(h, "points", v);
     }
-    if (acc >= 0 && rej >= 0) {
-        snprintf(n1, sizeof n1, "%.0f", acc);
-        snprintf(n2, sizeof n2, "%.0f", acc + rej);
-        snprintf(v, sizeof v, "%s of %s accepted", n1, n2);
-        const char *key;
-        json_t *val;
-        int k = 0;
-        json_object_foreach(json_object_get((json_t *)s, "rejected_by_reason"), key, val)
-        {
-            size_t len = strlen(v);
-            snprintf(v + len, sizeof v - len, "%s%lld %s", k++ ? ", " : "; left out: ",
-                     (long long)json_integer_value(val), key);
-        }
-        kv_row(h, "repeats", v);
+    snprintf(n1, sizeof n1, "%d", a->repeats_accepted);
+    snprintf(n2, sizeof n2, "%d", a->repeats_accepted + a->repeats_rejected);
+    snprintf(v, sizeof v, "%s of %s accepted", n1, n2);
+    for (int r = 1, k = 0; r < ACQ_NREASONS; r++) {
+        if (!a->rejected_by_reason[r])
+            continue;
+        size_t len = strlen(v);
+        snprintf(v + len, sizeof v - len, "%s%d %s",
+                 k++ ? ", " : "; left out: ", a->rejected_by_reason[r],
+                 acq_reason_name((acq_reason)r));
     }
-    json_t *qb = json_object_get(s, "quality_band_hz");
-    double coh = rpt_num(s, "mean_coherence_quality_band");
-    if (isfinite(coh) && json_array_size(qb) == 2) {
-        snprintf(v, sizeof v, "%.3f mean over %g\xe2\x80\x93%g Hz", coh,
-                 json_number_value(json_array_get(qb, 0)), json_number_value(json_array_get(qb, 1)));
-        kv_row(h, "coherence", v);
-    }
+    kv_row(h, "repeats", v);
+    snprintf(v, sizeof v, "%.3f mean over %g\xe2\x80\x93%g Hz", a->mean_coh, a->quality_band_hz[0],
+             a->quality_band_hz[1]);
+    kv_row(h, "coherence", v);
     fputs("</table>\n", h);
 }
 
-static void acq_rejections(FILE *h, const json_t *points)
+static void acq_rejections(FILE *h, const acq_file *a)
 {
-    size_t i, r, nrej = 0;
-    json_t *pt, *rep;
+    int nrej = 0;
     fputs("<h3>Repeats left out</h3>\n", h);
-    json_array_foreach((json_t *)points, i, pt)
-    {
-        json_array_foreach(json_object_get(pt, "repeats"), r, rep)
-        {
-            const char *status = json_string_value(json_object_get(rep, "status"));
-            if (status && !strcmp(status, "accepted"))
+    for (int i = 0; i < a->npoint; i++) {
+        const acq_file_point *pt = &a->point[i];
+        for (int r = 0; r < pt->nrepeat; r++) {
+            const acq_file_repeat *rep = &pt->repeat[r];
+            if (rep->reason == ACQ_OK)
                 continue;
             if (!nrej++)
                 fputs("<table class=\"grid\"><tr><th>point</th><th>repeat</th><th>reason</th>"
                       "<th>why</th></tr>\n", h);
             fputs("<tr><td>", h);
-            rpt_esc(h, json_string_value(json_object_get(pt, "name")));
-            fprintf(h, "</td><td>%lld</td><td>",
-                    (long long)json_integer_value(json_object_get(rep, "repeat")));
-            rpt_esc(h, json_string_value(json_object_get(rep, "reason")));
+            rpt_esc(h, pt->name);
+            fprintf(h, "</td><td>%d</td><td>", rep->repeat);
+            rpt_esc(h, acq_reason_name(rep->reason));
             fputs("</td><td>", h);
-            rpt_esc(h, json_string_value(json_object_get(rep, "message")));
+            rpt_esc(h, rep->message);
             fputs("</td></tr>\n", h);
         }
     }
@@ -124,19 +99,14 @@ static void acq_rejections(FILE *h, const json_t *points)
     fputs("<details><summary>Per-point quality</summary>\n<table class=\"grid\"><tr><th>point"
           "</th><th>status</th><th>accepted repeats</th><th>window</th><th>mean coherence</th>"
           "<th>lines with coherence &ge; 0.9</th><th>masked lines</th></tr>\n", h);
-    json_array_foreach((json_t *)points, i, pt)
-    {
+    for (int i = 0; i < a->npoint; i++) {
+        const acq_file_point *pt = &a->point[i];
         fputs("<tr><td>", h);
-        rpt_esc(h, json_string_value(json_object_get(pt, "name")));
-        fputs("</td><td>", h);
-        rpt_esc(h, json_string_value(json_object_get(pt, "status")));
-        fprintf(h, "</td><td>%lld</td><td>",
-                (long long)json_integer_value(json_object_get(pt, "accepted")));
-        rpt_esc(h, json_string_value(json_object_get(json_object_get(pt, "window"), "type")));
-        fprintf(h, "</td><td>%.3f</td><td>%.0f %%</td><td>%lld</td></tr>\n",
-                rpt_num(pt, "mean_coherence_quality_band"),
-                100 * rpt_num(pt, "fraction_coherence_ge_0_9"),
-                (long long)json_integer_value(json_object_get(pt, "masked_lines")));
+        rpt_esc(h, pt->name);
+        fprintf(h, "</td><td>%s</td><td>%d</td><td>%s", pt->excluded ? "excluded" : "ok",
+                pt->accepted, pt->tau_s > 0 ? "exponential" : "rectangular");
+        fprintf(h, "</td><td>%.3f</td><td>%.0f %%</td><td>%d</td></tr>\n", pt->mean_coh,
+                100 * pt->frac_coh_090, pt->masked_lines);
     }
     fputs("</table></details>\n", h);
 }
@@ -146,12 +116,12 @@ ema_status rpt_acquisition_section(rpt_ctx *c, ema_error *err)
     (void)err;
     FILE *h = c->html;
     fputs("<h2 id=\"acquisition\">Acquisition</h2>\n", h);
-    if (!c->acq_json) {
+    if (!c->acq) {
         fputs("<p class=\"note\">No acquire.json: acquisition has not run.</p>\n", h);
         return EMA_OK;
     }
-    acq_facts(h, c->acq_json);
-    acq_rejections(h, json_object_get(c->acq_json, "points"));
+    acq_facts(h, c->acq);
+    acq_rejections(h, c->acq);
     return EMA_OK;
 }
 

@@ -322,11 +322,10 @@ static void look_next(FILE *h, const rpt_ctx *c)
         }
     fputs("<li>any point's transmissibility against the models in the <a href=\"#frf\">FRF "
           "viewer</a> (click a point on the spider)</li>", h);
-    const json_t *s = json_object_get(c->acq_json, "summary");
-    double rej = rpt_num(s, "repeats_rejected");
+    int rej = c->acq ? c->acq->repeats_rejected : 0;
     if (rej > 0)
-        fprintf(h, "<li>%.0f repeat%s left out in <a href=\"#acquisition\">acquisition</a></li>",
-                rej, rej > 1 ? "s" : "");
+        fprintf(h, "<li>%d repeat%s left out in <a href=\"#acquisition\">acquisition</a></li>", rej,
+                rej > 1 ? "s" : "");
     int un = c->fit && c->fit->ident_ok ? c->fit->unidentifiable_directions : 0;
     if (un > 0)
         fprintf(h, "<li>%d parameter combination%s the data cannot fix in the "
@@ -337,19 +336,17 @@ static void look_next(FILE *h, const rpt_ctx *c)
 static void facts_line(FILE *h, const rpt_ctx *c)
 {
     char fs[32];
-    const json_t *a = c->acq_json, *s = json_object_get(a, "summary");
-    json_t *band = json_object_get(a, "band_hz");
+    const acq_file *a = c->acq;
     fprintf(h, "<p class=\"facts\">%zu points", c->npts);
-    double acc = rpt_num(s, "repeats_accepted"), rej = rpt_num(s, "repeats_rejected");
-    if (acc >= 0 && rej >= 0)
-        fprintf(h, " &middot; %.0f of %.0f repeats accepted", acc, acc + rej);
-    if (rpt_num(a, "sample_rate_hz") > 0) {
-        rpt_fmt_thousands(fs, sizeof fs, rpt_num(a, "sample_rate_hz"), 0);
-        fprintf(h, " &middot; sample rate %s&nbsp;Hz", fs);
+    if (a) {
+        fprintf(h, " &middot; %d of %d repeats accepted", a->repeats_accepted,
+                a->repeats_accepted + a->repeats_rejected);
+        if (a->fs_hz > 0) {
+            rpt_fmt_thousands(fs, sizeof fs, a->fs_hz, 0);
+            fprintf(h, " &middot; sample rate %s&nbsp;Hz", fs);
+        }
+        fprintf(h, " &middot; band %g\xe2\x80\x93%g&nbsp;Hz", 0.0, a->band_hi_hz);
     }
-    if (json_array_size(band) == 2)
-        fprintf(h, " &middot; band %g\xe2\x80\x93%g&nbsp;Hz", json_number_value(json_array_get(band, 0)),
-                json_number_value(json_array_get(band, 1)));
     if (c->mf)
         fprintf(h, " &middot; %zu modes identified in %g\xe2\x80\x93%g&nbsp;Hz", c->nmodes,
                 c->mf->band_hz[0], c->mf->band_hz[1]);
