@@ -13,7 +13,7 @@ FUZZ_SECONDS ?= 120
 FUZZ_BUILD := build-fuzz
 FUZZ_CC ?= clang
 FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined
-FUZZ_TARGETS := manifest points record model uff modes_json
+FUZZ_TARGETS := manifest points record model uff modes_json fit_json diag_json
 # fuzz_uff.c and corpus_uff/ belong to the UFF reader; its dataset-focused
 # seeds and findings from this target live in corpus_uff_ds/.
 FUZZ_CORPUS_manifest := tests/fuzz/corpus_manifest
@@ -22,6 +22,8 @@ FUZZ_CORPUS_record := tests/fuzz/corpus_record
 FUZZ_CORPUS_model := tests/fuzz/corpus_model
 FUZZ_CORPUS_uff := tests/fuzz/corpus_uff_ds
 FUZZ_CORPUS_modes_json := tests/fuzz/corpus_modes_json
+FUZZ_CORPUS_fit_json := tests/fuzz/corpus_fit_json
+FUZZ_CORPUS_diag_json := tests/fuzz/corpus_diag_json
 FUZZ_SEEDS_uff := tests/fuzz/corpus_uff
 
 .PHONY: fuzz fuzz-build fuzz-lib valgrind
@@ -49,12 +51,14 @@ fuzz: fuzz-build
 	    manifest) c=$(FUZZ_CORPUS_manifest) s= ;; points) c=$(FUZZ_CORPUS_points) s= ;; \
 	    record) c=$(FUZZ_CORPUS_record) s= ;; model) c=$(FUZZ_CORPUS_model) s= ;; \
 	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; \
-	    modes_json) c=$(FUZZ_CORPUS_modes_json) s= ;; esac; \
+	    modes_json) c=$(FUZZ_CORPUS_modes_json) s= ;; \
+	    fit_json) c=$(FUZZ_CORPUS_fit_json) s= ;; diag_json) c=$(FUZZ_CORPUS_diag_json) s= ;; esac; \
+	    len=65536; [ $$t = diag_json ] && len=131072; \
 	    w=$(FUZZ_BUILD)/new_$$t; mkdir -p $$w $$c; \
 	    echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus $$c $$s)"; \
 	    ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=tests/fuzz/lsan.supp \
 	        $(FUZZ_BUILD)/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) \
-	        -timeout=10 -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+	        -timeout=10 -rss_limit_mb=2048 -max_len=$$len -print_final_stats=1 \
 	        -artifact_prefix=$$c/crash- $$w $$c $$s \
 	        >$(FUZZ_BUILD)/fuzz_$$t.log 2>&1; rc=$$?; \
 	    grep -E '^stat::number_of_executed_units|^stat::peak_rss_mb|^==[0-9]+==ERROR|SUMMARY' \

@@ -37,6 +37,12 @@
 #define LLVMFuzzerTestOneInput replay_modes_json
 #include "fuzz/fuzz_modes_json.c"
 #undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput replay_fit_json
+#include "fuzz/fuzz_fit_json.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput replay_diag_json
+#include "fuzz/fuzz_diag_json.c"
+#undef LLVMFuzzerTestOneInput
 
 typedef int (*entry_fn)(const uint8_t *data, size_t size);
 
@@ -71,6 +77,8 @@ static const target targets[] = {
     {"corpus_uff_ds", replay_uff, 5},
     {"corpus_uff", replay_uff, 10},
     {"corpus_modes_json", replay_modes_json, 6},
+    {"corpus_fit_json", replay_fit_json, 7},
+    {"corpus_diag_json", replay_diag_json, 6},
 };
 
 enum { REPLAY_ALARM_S = 60, REPLAY_MAX_BYTES = 1 << 22 };
