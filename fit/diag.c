@@ -202,8 +202,20 @@ static void cand_job(int i, void *user)
     diag_fit_candidate(&j->out[ci], (diag_candidate)ci, w->base.m, w->in, &w->s, &w->d, &w->cp);
 }
 
+/* EMA_ENOMEM when a fit in runs[] (the candidates, at indices todo[0..n))
+ * ran out of memory: that is no failure of the candidate to report in
+ * diagnosis.json, and the diagnosis cannot go on without it. */
+static ema_status out_of_memory(const model_run *runs, const int *todo, int n, ema_error *err)
+{
+    for (int k = 0; k < n; k++)
+        if (runs[todo[k]].st == EMA_ENOMEM)
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "diagnose: %s: %s",
+                                 runs[todo[k]].name, runs[todo[k]].message);
+    return EMA_OK;
+}
+
 /* Every candidate from the current baseline, on the thread pool. */
-static void fit_candidates(diag_work *w)
+static ema_status fit_candidates(diag_work *w, ema_error *err)
 {
     w->cp.lsq.n_starts = w->p.candidate_starts;
     w->cp.bound_ok = diag_extension_bound_ok;
@@ -212,6 +224,7 @@ static void fit_candidates(diag_work *w)
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (w->cand[ci].st != EMA_OK)
             say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
+    return out_of_memory(w->cand, cand_order, DIAG_NCANDIDATES, err);
 }
 
 /* A candidate contains the baseline, so one that fits the training data
@@ -246,6 +259,12 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         diag_run_model(&alt, w->in, &w->s, &w->d, &w->cp, &aerr);
         w->cp.lsq.n_starts = w->p.candidate_starts;
         w->cp.bound_ok = diag_extension_bound_ok;
+        if (alt.st == EMA_ENOMEM) {
+            diag_free_run(&alt);
+            if (err)
+                *err = aerr;
+            return EMA_ENOMEM;
+        }
         /* better by more than rounding: a tie would refit every candidate */
         if (alt.st == EMA_OK && alt.r->cost < w->base.r->cost * (1 - REFIT_MIN_GAIN)) {
             say(&w->p,
@@ -265,10 +284,10 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
 
 /* A candidate started from the old baseline may now fit worse than the
  * new one it contains: start it again from there and keep the better. */
-static void restart_candidates(diag_work *w)
+static ema_status restart_candidates(diag_work *w, ema_error *err)
 {
     if (!w->refits)
-        return;
+        return EMA_OK;
     int todo[DIAG_NCANDIDATES], ntodo = 0;
     for (int k = 0; k < DIAG_NCANDIDATES; k++) {
         int ci = cand_order[k];
@@ -281,6 +300,7 @@ static void restart_candidates(diag_work *w)
     w->cp.bound_ok = diag_extension_bound_ok;
     cand_jobs jobs = {todo, again, w};
     ema_pool_run(ntodo, cand_job, &jobs);
+    ema_status st = out_of_memory(again, todo, ntodo, err);
     for (int k = 0; k < ntodo; k++) {
         int ci = todo[k];
         model_run *c = &w->cand[ci];
@@ -292,6 +312,7 @@ static void restart_candidates(diag_work *w)
             diag_free_run(&again[ci]);
         }
     }
+    return st;
 }
 
 double diag_improvement_z(const double *e_base, const double *e_cand, const unsigned char *use,
@@ -536,12 +557,13 @@ ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_
         fit_inputs_data(in, w->s.Htrain, &w->d);
         st = fit_baseline(w, baseline, err);
     }
-    if (st == EMA_OK) {
-        fit_candidates(w);
+    if (st == EMA_OK)
+        st = fit_candidates(w, err);
+    if (st == EMA_OK)
         st = refit_baseline(w, err);
-    }
+    if (st == EMA_OK)
+        st = restart_candidates(w, err);
     if (st == EMA_OK) {
-        restart_candidates(w);
         score_candidates(w);
         st = null_test(w, err);
     }

@@ -358,8 +358,9 @@ ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model 
             diag_free_run(mr);
             *mr = alt;
         } else {
-            if (built != EMA_OK) { /* no memory for the second start: not whole */
-                mr->st = built;
+            /* no memory for the second start (or its fit): not whole */
+            if (built != EMA_OK || alt.st == EMA_ENOMEM) {
+                mr->st = built != EMA_OK ? built : alt.st;
                 cerr = aerr;
             }
             diag_free_run(&alt);
