@@ -133,6 +133,11 @@ ema_status rpt_load_frfs(rpt_ctx *c, ema_error *err)
             continue;
         rpt_point *pt = &c->pts[c->npts++];
         first_word(r->id[0], pt->name, sizeof pt->name);
+        /* one line is no transmissibility to plot, whatever its frequency */
+        if (r->num_pts < 2)
+            return ema_error_set(err, EMA_EFORMAT, path, uff_line(c->frf_file, (size_t)i),
+                                 "dataset 58 of point %s: %ld line(s), at least two are needed",
+                                 pt->name, r->num_pts);
         snprintf(pt->part, sizeof pt->part, "%s", guess_part(pt->name));
         pt->f = r->x;
         pt->t = r->y;

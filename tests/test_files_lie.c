@@ -2,10 +2,10 @@
  * fit.json, diagnosis.json): truncated, wrong types, NaN and Inf, missing
  * keys, one-point datasets, point lists that do not match between files.
  * Each case edits one file of a good output folder and runs every stage
- * that consumes it as a user does (`ema fit|diagnose|report OUT`, a
- * subprocess).  The stage must exit 1 with a message naming the file (and
- * the key or line where the file says which), and must not write its own
- * output.
+ * that consumes it as a user does (`ema identify|fit|diagnose|report OUT`,
+ * a subprocess).  The stage must exit 1 with a message naming the file (and
+ * the key, or the line of the dataset, where the case says which), and
+ * must not write its own output.
  *
  * The good folder comes from `ema synth` cut to 26 measured points, fitted
  * and diagnosed on a small problem (one start, 24 lines, 10 iterations) so
@@ -31,8 +31,22 @@ typedef struct {
     const char *name;
     const char *output;
 } stage;
-static const stage st_fit = {"fit", "fit.json"}, st_diag = {"diagnose", "diagnosis.json"},
-                   st_report = {"report", "report.html"};
+static const stage st_identify = {"identify", "modes.json"}, st_fit = {"fit", "fit.json"},
+                   st_diag = {"diagnose", "diagnosis.json"}, st_report = {"report", "report.html"};
+
+/* want: the message must hold file:LINE (a line number), not a key */
+static const char WANT_LINE[] = "file:LINE";
+
+/* 1 when text holds file followed by ":" and a line number. */
+static int names_line(const char *text, const char *file)
+{
+    for (const char *p = strstr(text, file); p; p = strstr(p + 1, file)) {
+        const char *q = p + strlen(file);
+        if (q[0] == ':' && q[1] >= '1' && q[1] <= '9')
+            return 1;
+    }
+    return 0;
+}
 
 /* Run the command fmt makes, stderr into err; the exit status. */
 __attribute__((format(printf, 3, 4))) static int run(char *err, size_t n, const char *fmt, ...);
@@ -178,15 +192,94 @@ static void lie(const char *what, const char *file, char *text, const char *want
         spit(dir, file, text);
         int rc = !strcmp((*s)->name, "report")
                      ? run(err, sizeof err, "'%s' report '%s' --quiet%s", th_ema_bin(), dir, "")
+                 : !strcmp((*s)->name, "identify")
+                     ? run(err, sizeof err, "'%s' identify '%s' --quiet%s", th_ema_bin(), dir, "")
                  : !strcmp((*s)->name, "fit")
                      ? run(err, sizeof err, "'%s' fit '%s' --quiet --starts 1 %s", th_ema_bin(), dir, small)
                      : run(err, sizeof err, "'%s' diagnose '%s' --quiet %s", th_ema_bin(), dir, small);
-        int named = strstr(err, file) != NULL && (!want || strstr(err, want) != NULL);
+        int named = want == WANT_LINE ? names_line(err, file)
+                                      : strstr(err, file) != NULL && (!want || strstr(err, want));
         CHECK(rc == 1 && named && !exists(dir, (*s)->output),
               "%s: ema %s refuses naming %s%s%s and writes no %s (exit %d: %s)", what,
               (*s)->name, file, want ? " and " : "", want ? want : "", (*s)->output, rc, err);
     }
     free(text);
+}
+
+/* frf.uff with the imaginary part of line 1 (0-based) of the first
+ * dataset 58 written as tok. */
+static char *frf_value(const char *frf, const char *tok)
+{
+    const char *p = strstr(frf, "\n    58\n");
+    /* the dataset's line, its 11 header records, the first data line */
+    for (int k = 0; p && k < 13; k++)
+        p = strchr(p + 1, '\n');
+    if (!p)
+        return NULL;
+    p++;
+    /* a data line holds re im of two lines: skip the first three numbers */
+    const char *q = p;
+    for (int k = 0; k < 3; k++) {
+        while (*q == ' ')
+            q++;
+        while (*q && *q != ' ' && *q != '\n')
+            q++;
+    }
+    while (*q == ' ')
+        q++;
+    const char *e = q;
+    while (*e && *e != ' ' && *e != '\n')
+        e++;
+    size_t n = strlen(frf) + strlen(tok) + 1;
+    char *out = malloc(n);
+    if (out)
+        snprintf(out, n, "%.*s%s%s", (int)(q - frf), frf, tok, e);
+    return out;
+}
+
+/* frf.uff with the first dataset 58 (every one, with all) cut to its
+ * first line; with all, that line at f0 Hz. */
+static char *frf_one_line(const char *frf, int all, double f0)
+{
+    size_t n = strlen(frf) + 1;
+    char *out = malloc(n), *o = out;
+    if (!out)
+        return NULL;
+    const char *p = frf;
+    int done = 0;
+    for (const char *d; (d = strstr(p, "    -1\n    58\n")) && (all || !done);) {
+        /* up to and with record 6, then record 7 rewritten */
+        const char *r7 = d;
+        for (int k = 0; r7 && k < 8; k++)
+            r7 = strchr(r7, '\n') + 1;
+        memcpy(o, p, (size_t)(r7 - p));
+        o += r7 - p;
+        int ord, step;
+        long npts;
+        double x0, dx, z;
+        if (sscanf(r7, "%d %ld %d %lf %lf %lf", &ord, &npts, &step, &x0, &dx, &z) != 6) {
+            free(out);
+            return NULL;
+        }
+        o += sprintf(o, "%10d%10d%10d%13.5E%13.5E%13.5E\n", ord, 1, step, all ? f0 : x0, dx, z);
+        /* records 8-11 as they are, then the first line's re and im */
+        const char *data = r7;
+        for (int k = 0; k < 5; k++)
+            data = strchr(data, '\n') + 1;
+        const char *r8 = strchr(r7, '\n') + 1;
+        memcpy(o, r8, (size_t)(data - r8));
+        o += data - r8;
+        double re, im;
+        if (sscanf(data, "%lf %lf", &re, &im) != 2) {
+            free(out);
+            return NULL;
+        }
+        o += sprintf(o, "%20.12E%20.12E\n", re, im);
+        p = strstr(data, "\n    -1\n") + 1;
+        done = 1;
+    }
+    strcpy(o, p);
+    return out;
 }
 
 int main(void)
@@ -224,8 +317,9 @@ int main(void)
          *diag = slurp(good, "diagnosis.json"), *frf = slurp(good, "frf.uff");
     static const stage *const of_modes[] = {&st_fit, &st_diag, &st_report, NULL};
     static const stage *const of_fit[] = {&st_diag, &st_report, NULL};
+    static const stage *const of_acq[] = {&st_fit, &st_diag, &st_report, NULL};
     static const stage *const of_diag[] = {&st_report, NULL};
-    static const stage *const of_frf[] = {&st_fit, &st_diag, &st_report, NULL};
+    static const stage *const of_frf[] = {&st_identify, &st_fit, &st_diag, &st_report, NULL};
 
     /* modes.json */
     char *t = strdup(modes);
@@ -236,6 +330,8 @@ int main(void)
         of_modes);
     lie("a damping ratio of NaN", "modes.json",
         replace_value(modes, "\"modes\"", "damping_ratio", "NaN"), NULL, of_modes);
+    lie("a shape value of NaN", "modes.json", replace(modes, "\"shape\"", "[\n", "[\n NaN, "),
+        NULL, of_modes);
     lie("a frequency overflowing to Inf", "modes.json",
         replace_value(modes, "\"modes\"", "frequency_hz", "1e999"), NULL, of_modes);
     lie("a mode without damping_ratio", "modes.json",
@@ -267,10 +363,27 @@ int main(void)
     lie("diagnosis.json without a cause", "diagnosis.json", drop_key(diag, NULL, "cause"),
         "cause", of_diag);
 
+    /* acquire.json names the session (the mass, the claws); a cut one was
+     * taken for none, as running out of memory reading it was */
+    char *acq = slurp(good, "acquire.json");
+    t = acq ? strdup(acq) : NULL;
+    if (t)
+        t[strlen(t) / 2] = 0;
+    lie("acquire.json cut in half", "acquire.json", t, NULL, of_acq);
+    free(acq);
+
     /* frf.uff */
     t = strdup(frf);
     t[strlen(t) / 2] = 0;
     lie("frf.uff cut in half", "frf.uff", t, NULL, of_frf);
+    /* the UFF reader takes numbers as strtod does, which reads nan and inf */
+    lie("a transmissibility value NaN", "frf.uff", frf_value(frf, "NaN"), WANT_LINE, of_frf);
+    lie("a transmissibility value Inf", "frf.uff", frf_value(frf, "-Inf"), WANT_LINE, of_frf);
+    lie("a transmissibility value overflowing", "frf.uff", frf_value(frf, "1.0E+999"),
+        WANT_LINE, of_frf);
+    lie("one dataset of one line", "frf.uff", frf_one_line(frf, 0, 0.0), WANT_LINE, of_frf);
+    lie("every dataset of one line, at 100 Hz", "frf.uff", frf_one_line(frf, 1, 100.0),
+        WANT_LINE, of_frf);
 
     printf("# %d lying files, each through every stage that reads it\n", ncase);
     free(modes);
