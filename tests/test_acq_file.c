@@ -1,7 +1,7 @@
 /* test_acq_file.c - acquire.json through acq_file_read / acq_file_json:
- * write -> read -> write is byte-identical for GP-001 and for a small
- * session with a dropout, a point without records (excluded), a stray
- * record and an unknown manifest key; what is read matches what was
+ * write -> read -> write is byte-identical for GP-001 and for a synthetic
+ * session with a dropout, a moved repeat, a point without records
+ * (excluded), a stray record and an unknown manifest key; what is read matches what was
  * planted; a file whose summary disagrees with its points, or that lacks
  * a key, is refused naming the file and the key. */
 #include <stdio.h>
@@ -12,9 +12,6 @@
 #include "acq_file.h"
 #include "harness.h"
 #include "lib/tmpdir.h"
-#include "synth.h"
-
-static const synth_2dof chain = {1.0e-3, 0.5e-3, 100.0, 150.0, 0.05, 0.03};
 
 /* acquire.json of out read, written again as again.json; 1 when the bytes
  * agree.  *f: what was read (NULL when refused). */
@@ -47,36 +44,19 @@ static int run_acquire(const char *session, const char *out)
     return tmpdir_run(cmd, errpath, err, sizeof err);
 }
 
-/* A small session with planted faults. */
+/* A session of `ema synth` (it plants a moved repeat and an LDV dropout)
+ * with more faults: no records for point C3 (excluded), a stray record
+ * and a manifest key the reader does not know. */
 static int faulty_session(const char *dir)
 {
-    static synth_point pts[5];
-    size_t n;
-    const synth_point *gp = synth_gp001_points(&n);
-    for (int i = 0; i < 4; i++)
-        pts[i] = gp[i];
-    pts[4] = gp[50];
-    synth_params p = synth_default_params();
-    p.points = pts;
-    p.npoint = 5;
-    p.nframes = 16384;
-    p.tf = synth_2dof_tf;
-    p.tf_user = (void *)&chain;
-    synth_artefact a[4] = {{1, 2, SYNTH_DROPOUT, 0},
-                           {2, 1, SYNTH_MISSING, 0},
-                           {2, 2, SYNTH_MISSING, 0},
-                           {2, 3, SYNTH_MISSING, 0}};
-    p.artefact = a;
-    p.nartefact = 4;
-    ema_error err;
-    if (synth_write_session(dir, &p, &err) != EMA_OK)
-        return -1;
-    char cmd[2400];
+    char cmd[2400], errpath[700], err[2048];
     snprintf(cmd, sizeof cmd,
-             "cd '%s' && printf '[lab]\\nroom = 3\\n' >> session.ini && "
-             "cp records/A1_1.flac records/Z9_1.flac",
-             dir);
-    return system(cmd) == 0 ? 0 : -1;
+             "('%s' synth --cause none --seed 7 -o '%s' && cd '%s' && rm records/C3_* && "
+             "cp records/A1_1.flac records/Z9_1.flac && printf '[lab]\\nroom = 3\\n' >> "
+             "session.ini)",
+             th_ema_bin(), dir, dir);
+    snprintf(errpath, sizeof errpath, "%s.stderr", dir);
+    return tmpdir_run(cmd, errpath, err, sizeof err);
 }
 
 /* acquire.json of out edited by f, then read: the status and message. */
@@ -117,21 +97,23 @@ static void faulty_checks(const char *dir)
     char session[600], out[600];
     snprintf(session, sizeof session, "%s/faulty", dir);
     snprintf(out, sizeof out, "%s/faulty_out", dir);
-    CHECK(faulty_session(session) == 0, "session with a dropout, a point without records, a "
+    CHECK(faulty_session(session) == 0, "synthetic session with a point without records, a "
                                         "stray record and an unknown key written");
     CHECK(run_acquire(session, out) == 0, "ema acquire on it");
     acq_file *f;
     CHECK(round_trip(out, &f), "faulty session: write -> read -> write is byte-identical");
     if (f) {
-        int dropout = f->npoint > 1 && f->point[1].repeat[1].reason == ACQ_DROPOUT;
-        CHECK(f->npoint == 4 && f->points_excluded == 1 && f->point[2].excluded && dropout &&
-                  f->rejected_by_reason[ACQ_DROPOUT] == 1 &&
-                  f->rejected_by_reason[ACQ_MISSING] == 3,
-              "read: 4 measured points (and a claw), A3 excluded, the dropout of A2 repeat 2 (%d "
-              "points, %d excluded, "
-              "%d dropout, %d missing)",
-              f->npoint, f->points_excluded, f->rejected_by_reason[ACQ_DROPOUT],
-              f->rejected_by_reason[ACQ_MISSING]);
+        const acq_file_point *c3 = NULL;
+        for (int i = 0; i < f->npoint; i++)
+            if (!strcmp(f->point[i].name, "C3"))
+                c3 = &f->point[i];
+        CHECK(f->npoint == 50 && f->points_excluded == 1 && c3 && c3->excluded &&
+                  f->rejected_by_reason[ACQ_MISSING] == 3 &&
+                  f->rejected_by_reason[ACQ_DROPOUT] >= 1 && f->rejected_by_reason[ACQ_MOVED] >= 1,
+              "read: 50 points, C3 excluded (3 records missing), the dropout and the moved "
+              "repeat (%d points, %d excluded, %d missing, %d dropout, %d moved)",
+              f->npoint, f->points_excluded, f->rejected_by_reason[ACQ_MISSING],
+              f->rejected_by_reason[ACQ_DROPOUT], f->rejected_by_reason[ACQ_MOVED]);
         int stray = 0;
         for (int i = 0; i < f->nnote; i++)
             stray |= strstr(f->note[i].file, "Z9_1.flac") != NULL;
