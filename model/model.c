@@ -15,7 +15,8 @@
  * eigenvectors A-normalised with the unconjugated transpose, so the
  * residues are phi phi^T.  Frequency-dependent laws: each mode of a first
  * spectrum is refined by a Newton / inverse iteration on the quadratic
- * eigenproblem with the laws evaluated at the mode's own Im lambda.
+ * eigenproblem with the laws evaluated at the mode's own Im lambda
+ * (mode_iter.c).
  *
  * Transmissibilities: the dynamic stiffness Z(w) = sum k_dyn d d^T - w^2 M
  * is complex symmetric; one Bunch-Kaufman factorisation (zsysv) per line
@@ -132,6 +133,8 @@ void mdl_free(mdl_model *m)
     free(m->xmode);
     free(m->mlam);
     free(m->mphi);
+    free(m->mfrom);
+    free(m->xstart);
     mdl_dwork_free(m->dw);
     free(m->order);
     free(m->scale);
@@ -204,6 +207,8 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
     m->xmode = calloc((size_t)n, sizeof *m->xmode);
     m->mlam = calloc((size_t)n, sizeof *m->mlam);
     m->mphi = calloc((size_t)n * n, sizeof *m->mphi);
+    m->mfrom = calloc((size_t)n, sizeof *m->mfrom);
+    m->xstart = calloc((size_t)n, sizeof *m->xstart);
     m->order = calloc((size_t)n2, sizeof *m->order);
     m->scale = calloc((size_t)n, sizeof *m->scale);
     m->body_xy = calloc((size_t)d->nbody + 1, sizeof *m->body_xy);
@@ -213,7 +218,8 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
         !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
         !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
         !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->tpx ||
-        !m->xmode || !m->mlam || !m->mphi || !m->order || !m->scale) {
+        !m->xmode || !m->mlam || !m->mphi || !m->mfrom || !m->xstart || !m->order ||
+        !m->scale) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mdl_free(m);
         return NULL;
@@ -443,6 +449,8 @@ int mdl_is_frequency_dependent(const mdl_model *m) { return m->freqdep; }
 
 int mdl_modes_overdamped(const mdl_model *m) { return m->noverdamped; }
 
+int mdl_modes_merged(const mdl_model *m) { return m->nmerged; }
+
 int mdl_nconnector(const mdl_model *m) { return m->d.nconn; }
 
 const mdl_connector *mdl_connector_info(const mdl_model *m, int i)
@@ -486,8 +494,7 @@ int mdl_npoint(const mdl_model *m) { return m->npoint; }
 
 const double *mdl_point_map(const mdl_model *m) { return m->tmap; }
 
-/* M, K(w), C(w) into the model's row-major workspaces. */
-static void assemble(mdl_model *m, double w)
+void mdl_assemble(mdl_model *m, double w)
 {
     int n = m->n;
     memset(m->mm, 0, (size_t)n * n * sizeof *m->mm);
@@ -526,7 +533,7 @@ void mdl_matrices(mdl_model *m, double w, double *mass, double *k, double *c, do
     int n = m->n;
     if (!(w > 0))
         w = 1.0;
-    assemble(m, w);
+    mdl_assemble(m, w);
     size_t nn = (size_t)n * n * sizeof(double);
     if (mass)
         memcpy(mass, m->mm, nn);
@@ -562,7 +569,7 @@ static ema_status eig_into(mdl_model *m, double w, int *neig, double complex *la
                            double complex *phi, ema_error *err)
 {
     int n = m->n, n2 = 2 * n;
-    assemble(m, w);
+    mdl_assemble(m, w);
     double *sc = m->scale, s2 = 0;
     for (int i = 0; i < n; i++) {
         if (!(m->mm[i * n + i] > 0))
@@ -649,113 +656,6 @@ ema_status mdl_eig(mdl_model *m, double w, int *neig, double complex *lam, doubl
 /* Law frequency for the first spectrum of a frequency-dependent model: the
  * middle of the band of interest; each mode then iterates to its own. */
 static const double freqdep_start_hz = 60.0;
-enum { MODE_ITER_MAX = 60 };
-static const double mode_iter_tol = 1e-10;
-/* Im lambda / |lambda| below which an iterated mode counts as overdamped
- * (zeta above 1 - 5e-7): its iterates, each allowed to halve Im lambda at
- * most, have walked down to the real axis */
-static const double overdamped_ratio = 1e-3;
-
-/* One mode of a frequency-dependent model: the pair (lambda, x) with
- * T(lambda; w) x = 0, T = lambda^2 M + lambda C(w) + K(w), at w = Im lambda.
- * Each step evaluates the laws at the current Im lambda, takes a Newton
- * step on the Rayleigh functional x^T T x (dlambda = -x^T T x /
- * x^T T' x, T' = 2 lambda M + C) and one inverse-iteration step for x
- * (solve T(lambda) y = T' x).  It costs an n x n complex factorisation per
- * step instead of a 2n x 2n dggev, and settles in a few steps because the
- * laws vary slowly with w.  On return x is A-normalised at the final w.
- *
- * A mode can have no oscillating solution at all: with a fractional term
- * of order alpha < 1 the equivalent damping Im k_dyn / w grows without
- * bound as w falls, so a mode that is damped more at a lower frequency
- * may find, at every w, its eigenvalue's Im lambda below w, and the
- * iteration walks down to the real axis (a leg on a soft contact whose
- * stiffness is mostly the fractional term's, for instance).  Then
- * *overdamped is set and the mode is not a result; the caller leaves it
- * out, as the first spectrum's real eigenvalues are.  A Newton step may
- * halve Im lambda at most, so an overshoot from a distant start is not
- * mistaken for that walk. */
-static ema_status refine_mode(mdl_model *m, double complex *lam, double complex *x,
-                              int *overdamped, ema_error *err)
-{
-    int n = m->n;
-    double complex l = *lam;
-    double complex *tp = m->tpx;
-    *overdamped = 0;
-    for (int it = 0; it < MODE_ITER_MAX; it++) {
-        double w = cimag(l);
-        if (!(w > 0) || !isfinite(creal(l)))
-            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                 "mode near %.2f Hz: the frequency-dependent iteration "
-                                 "failed (lambda %g%+gi rad/s)",
-                                 cabs(l) / two_pi, creal(l), cimag(l));
-        if (w < overdamped_ratio * cabs(l)) {
-            *overdamped = 1;
-            return EMA_OK;
-        }
-        assemble(m, w);
-        double complex num = 0, den = 0;
-        for (int i = 0; i < n; i++) {
-            double complex tx = 0, tpx = 0;
-            for (int k = 0; k < n; k++) {
-                double mk = m->mm[i * n + k], ck = m->cc[i * n + k], kk = m->kk[i * n + k];
-                tx += (l * l * mk + l * ck + kk) * x[k];
-                tpx += (2 * l * mk + ck) * x[k];
-            }
-            num += x[i] * tx;
-            den += x[i] * tpx;
-            tp[i] = tpx;
-        }
-        if (cabs(den) == 0)
-            return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                 "defective mode near %.2f Hz", cabs(l) / two_pi);
-        double complex dl = -num / den;
-        if (cimag(l + dl) < 0.5 * w)
-            dl *= 0.5 * w / -cimag(dl);
-        l += dl;
-        for (int i = 0; i < n; i++)
-            for (int k = 0; k < n; k++)
-                m->z[k * n + i] = l * l * m->mm[i * n + k] + l * m->cc[i * n + k] +
-                                  m->kk[i * n + k];
-        memcpy(m->rhs, tp, (size_t)n * sizeof *tp);
-        lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
-                                             m->rhs, n, m->zwork, m->lzwork);
-        /* info > 0: T(lambda) exactly singular, lambda is exact, keep x */
-        if (info == 0) {
-            double big = 0;
-            for (int i = 0; i < n; i++)
-                big = fmax(big, cabs(m->rhs[i]));
-            if (big > 0 && isfinite(big))
-                for (int i = 0; i < n; i++)
-                    x[i] = m->rhs[i] / big;
-        }
-        if (cabs(dl) <= mode_iter_tol * cabs(l)) {
-            assemble(m, cimag(l));
-            double complex a = 0;
-            for (int i = 0; i < n; i++) {
-                double complex row = 0;
-                for (int k = 0; k < n; k++)
-                    row += (2 * l * m->mm[i * n + k] + m->cc[i * n + k]) * x[k];
-                a += x[i] * row;
-            }
-            if (cabs(a) == 0)
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "defective mode near %.2f Hz", cabs(l) / two_pi);
-            double complex sa = csqrt(a);
-            for (int i = 0; i < n; i++)
-                x[i] /= sa;
-            if (creal(l) > 1e-9 * cabs(l))
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "unstable mode %g%+gi rad/s: a parameter is negative",
-                                     creal(l), cimag(l));
-            *lam = l;
-            return EMA_OK;
-        }
-    }
-    return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                         "mode near %.2f Hz did not settle in %d iterations", cabs(l) / two_pi,
-                         MODE_ITER_MAX);
-}
 
 ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
                      double complex *shape_pt, ema_error *err)
@@ -763,7 +663,7 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
     int n = m->n, ne = 0, nm = 0;
     if (shape_pt && !m->tmap)
         return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
-    m->noverdamped = 0;
+    m->noverdamped = m->nmerged = 0;
     ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
                              m->phi2, err);
     if (st)
@@ -777,7 +677,7 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
             double complex *x = m->xmode;
             memcpy(x, ph, (size_t)n * sizeof *x);
             int over;
-            if ((st = refine_mode(m, &l, x, &over, err)))
+            if ((st = mdl_refine_mode(m, &l, x, 1, &over, err)))
                 return st;
             if (over) {
                 m->noverdamped++;
@@ -785,17 +685,13 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
             }
             ph = x;
         }
-        /* two starting modes that iterate onto one eigenpair would give a
-         * mode twice and lose another */
-        for (int k = 0; m->freqdep && k < nm; k++)
-            if (cabs(m->mlam[k] - l) <= 1e-6 * cabs(l))
-                return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
-                                     "two modes near %.2f Hz iterated onto one",
-                                     cabs(l) / two_pi);
         m->mlam[nm] = l;
+        m->mfrom[nm] = j;
         memcpy(m->mphi + (size_t)nm * n, ph, (size_t)n * sizeof *ph);
         nm++;
     }
+    if (m->freqdep && (st = mdl_resolve_merged(m, &nm, err)))
+        return st;
     /* insertion sort by |lambda| (n is small) */
     for (int i = 0; i < nm; i++)
         m->order[i] = i;

@@ -451,12 +451,14 @@ ema_status mdl_eig(mdl_model *m, double omega_law, int *neig, double complex *la
  * one dggev.  Frequency-dependent models: one dggev with the laws at 60 Hz,
  * then each mode is iterated (Newton step on lambda, inverse iteration on
  * the shape) with the laws evaluated at the mode's own Im lambda, until
- * lambda changes by less than 1e-10 relative (EMA_ENUMERIC after 60
- * steps); the result is an eigenpair of mdl_eig(m, Im lambda).  Overdamped
+ * lambda changes by less than 1e-10 relative (EMA_ENUMERIC when neither 30
+ * Newton steps nor 60 plain ones settle); the result is an eigenpair of
+ * mdl_eig(m, Im lambda).  Overdamped
  * modes are not listed: real eigenvalues of the first spectrum, and modes
  * whose iteration walks down to the real axis (no oscillating solution at
  * their own frequency, as a fractional damper of low order allows;
- * counted by mdl_modes_overdamped).  *nmode <= ndof.
+ * counted by mdl_modes_overdamped).  Two starts that iterate onto one mode
+ * give it once (mdl_modes_merged).  *nmode <= ndof.
  *   modes:     [ndof]
  *   shape_dof: [ndof][ndof] complex, mode r at [r][.], A-normalised, or NULL
  *   shape_pt:  [ndof][npoint] complex, T * shape_dof, or NULL (EMA_EARG
@@ -468,6 +470,11 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
  * frequency-dependent iteration found them overdamped at their own
  * frequency (0 for viscous models and before any call). */
 int mdl_modes_overdamped(const mdl_model *m);
+/* The number of starting modes of the last mdl_modes call whose iteration
+ * ended on a mode another start had reached, with Newton steps and again
+ * with plain ones (listed once, from the start nearer to it; the other
+ * start's mode, if any, is not listed). */
+int mdl_modes_merged(const mdl_model *m);
 
 /* ------------------------------------------------------------------ */
 /* Transmissibilities                                                  */

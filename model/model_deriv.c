@@ -79,6 +79,17 @@ double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double 
     return z;
 }
 
+double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w)
+{
+    const mdl_param *p = m->d.param;
+    double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
+    if (c->p_cfrac >= 0) {
+        double a = p[c->p_alpha].value;
+        d += p[c->p_cfrac].value * a * jw_pow(w, a) / w;
+    }
+    return d;
+}
+
 enum { ROLE_K, ROLE_C, ROLE_ETA, ROLE_CF, ROLE_ALPHA, NROLE };
 
 /* Partial derivatives of k_dyn(w) by each role's parameter (role index ->
@@ -96,14 +107,13 @@ static void law_partials(const mdl_model *m, const mdl_connector *c, double w, i
     dk[ROLE_K] = 1.0 + I * eta;
     dk[ROLE_C] = I * w;
     dk[ROLE_ETA] = I * p[c->p_k].value;
-    *dkw = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
+    *dkw = mdl_conn_kdyn_dw(m, c, w);
     dk[ROLE_CF] = dk[ROLE_ALPHA] = 0;
     if (c->p_cfrac >= 0) {
         double a = p[c->p_alpha].value, cf = p[c->p_cfrac].value;
         double complex jwa = jw_pow(w, a);
         dk[ROLE_CF] = jwa;
         dk[ROLE_ALPHA] = cf * jwa * (log(w) + I * (two_pi / 4));
-        *dkw += cf * a * jwa / w;
     }
 }
 

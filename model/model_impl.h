@@ -40,6 +40,7 @@ struct mdl_model {
     int freqdep;
     int noverdamped;          /* modes the last mdl_modes left out as overdamped at their
                                  own frequency (refine_mode) */
+    int nmerged;              /* and starts that iterated onto another start's mode */
     /* connector geometry, rebuilt when an anchor moves:
      * relative motion = sum sval*q[sidx] + gsign * u_ground */
     double *gsign;            /* [nconn]: +1 ground at a, -1 ground at b, 0 none */
@@ -65,6 +66,9 @@ struct mdl_model {
     double complex *lam2, *phi2; /* [2n], [2n][n]: one full spectrum */
     double complex *tpx, *xmode; /* [n], [n]: T' x and the shape in the mode iteration */
     double complex *mlam, *mphi; /* [n], [n][n]: modes found by the iteration */
+    int *mfrom;               /* [n] the first-spectrum eigenvalue each started from, -1:
+                                 left out */
+    double complex *xstart;   /* [n] a start's shape, kept for the second iteration */
     /* sparse dvec per connector for the per-line assembly */
     int *snnz;                /* [nconn] */
     int (*sidx)[6];           /* [nconn][6] */
@@ -98,8 +102,10 @@ void mdl_conn_geometry(mdl_model *m, int ic);
  * proximal ones, sit on the leg's most proximal mass, as point 5 does). */
 int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
 
-/* Connector law at angular frequency w > 0 from the model's values. */
+/* Connector law at angular frequency w > 0 from the model's values, and
+ * its derivative by w. */
 double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);
+double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w);
 
 /* The checks mdl_transmissibility makes on its arguments (need_pts: point
  * outputs are wanted). */
@@ -113,5 +119,20 @@ ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,
 void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex *u0);
 
 void mdl_dwork_free(struct mdl_dwork *dw);
+
+/* M, K(w), C(w) into the model's row-major workspaces mm, kk, cc. */
+void mdl_assemble(mdl_model *m, double w);
+
+/* One mode of a frequency-dependent model from the first spectrum's
+ * (*lam, x): Newton steps (newton != 0), then plain ones from the start
+ * again (mode_iter.c).  *overdamped set: no oscillating solution, not a
+ * result. */
+ema_status mdl_refine_mode(mdl_model *m, double complex *lam, double complex *x, int newton,
+                           int *overdamped, ema_error *err);
+
+/* Starts whose iterations ended on one eigenpair, among the nm modes in
+ * m->mlam, mphi, mfrom: kept once, the others iterated again (mode_iter.c);
+ * nm updated. */
+ema_status mdl_resolve_merged(mdl_model *m, int *nm, ema_error *err);
 
 #endif

@@ -329,6 +329,115 @@ static void test_overdamped_fractional(void)
     mdl_free(md);
 }
 
+/* One mass on a soft fractional contact (order 0.7, k = 3.2 N/m) whose
+ * law has a fixed point w = Im lambda (found here by bisection of the
+ * law's own root) where Im lambda changes with w at a rate near 1: a
+ * fixed-point iteration on w settles there only in some hundred steps.
+ * The mode is found, and is that fixed point (it was "did not settle in
+ * 60 iterations" before the Newton steps took the laws' change with w into
+ * account). */
+static void test_slow_fixed_point(void)
+{
+    const double m = 1e-4, k = 3.2, c = 1e-6, cf = 0.2, al = 0.7;
+    ema_error e;
+    mdl_desc *d = mdl_desc_create();
+    int pm, pk, pc, pf, pa, mi;
+    mdl_param p = param("m", "kg", m);
+    mdl_desc_add_param(d, &p, &pm, &e);
+    p = param("k", "N/m", k);
+    mdl_desc_add_param(d, &p, &pk, &e);
+    p = param("c", "N s/m", c);
+    mdl_desc_add_param(d, &p, &pc, &e);
+    p = param("cf", "N s^a/m", cf);
+    mdl_desc_add_param(d, &p, &pf, &e);
+    p = param("alpha", "1", al);
+    p.lo = 0.05, p.hi = 0.95;
+    mdl_desc_add_param(d, &p, &pa, &e);
+    mdl_mass ms;
+    memset(&ms, 0, sizeof ms);
+    snprintf(ms.name, sizeof ms.name, "mass");
+    ms.p_m = pm;
+    mdl_desc_add_mass(d, &ms, &mi, &e);
+    mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0}, a = {MDL_AT_MASS, mi, 0, 0};
+    mdl_connector cn = vconn("contact", a, g, pk, pc);
+    cn.p_cfrac = pf;
+    cn.p_alpha = pa;
+    mdl_desc_add_connector(d, &cn, NULL, &e);
+    mdl_model *md = NULL;
+    mdl_create(d, &md, &e);
+    mdl_desc_free(d);
+    if (!md) {
+        CHECK(0, "slow fixed point: model (%s)", e.message);
+        return;
+    }
+    /* the upper fixed point lies in (150, 180) rad/s: Im lambda - w changes sign */
+    double lo = 150, hi = 180, re = 0;
+    for (int it = 0; it < 200; it++) {
+        double mid = 0.5 * (lo + hi);
+        if (sdof_root_im(mid, m, k, c, cf, al, &re) > mid)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    double w0 = 0.5 * (lo + hi), h = 1e-4 * w0, r1, r2;
+    double rate = (sdof_root_im(w0 + h, m, k, c, cf, al, &r1) -
+                   sdof_root_im(w0 - h, m, k, c, cf, al, &r2)) / (2 * h);
+    sdof_root_im(w0, m, k, c, cf, al, &re);
+    double complex l0 = re + I * w0;
+    int nm = 0;
+    mdl_mode mo[1];
+    ema_status st = mdl_modes(md, &nm, mo, NULL, NULL, &e);
+    CHECK(rate > 0.75 && st == EMA_OK && nm == 1 && cabs(mo[0].lambda - l0) < 1e-7 * cabs(l0),
+          "slow fixed point (dIm lambda/dw %.2f): the mode is the law's fixed point "
+          "(%s; %.8g%+.8gi, expected %.8g%+.8gi)",
+          rate, st ? e.message : "ok", nm ? creal(mo[0].lambda) : 0,
+          nm ? cimag(mo[0].lambda) : 0, creal(l0), cimag(l0));
+    mdl_free(md);
+}
+
+/* A fractional spider from a diagnosis fit on GP-001 (a trial point of the
+ * frequency-dependent candidate, saved by mdl_write_file) where two starts
+ * of the 60 Hz spectrum iterate onto one eigenpair, with Newton steps and
+ * with plain ones: it is listed once (before, the evaluation failed: "did
+ * not settle in 60 iterations"), every listed mode is an
+ * eigenvalue of the spectrum with the laws at its own Im lambda, each a
+ * different one, and every start is accounted for. */
+static void test_merged_modes(void)
+{
+    ema_error e;
+    mdl_model *md = mdl_read_file("tests/data/model/merged_modes.json", &e);
+    if (!md) {
+        CHECK(0, "merged modes: model file (%s)", e.message);
+        return;
+    }
+    int n = mdl_ndof(md), nm = 0, ok = 1;
+    mdl_mode mo[32];
+    static double complex lam[64];
+    ema_status st = n <= 32 ? mdl_modes(md, &nm, mo, NULL, NULL, &e) : EMA_EARG;
+    CHECK(st == EMA_OK && nm > 0 && mdl_modes_merged(md) >= 1,
+          "merged modes: %d modes, %d start(s) merged into another's mode (%s)", nm,
+          mdl_modes_merged(md), st ? e.message : "ok");
+    for (int r = 0; st == EMA_OK && r < nm; r++) {
+        int ne = 0;
+        double best = INFINITY;
+        mdl_eig(md, cimag(mo[r].lambda), &ne, lam, NULL, &e);
+        for (int j = 0; j < ne; j++)
+            best = fmin(best, cabs(lam[j] - mo[r].lambda));
+        ok &= best < 1e-8 * cabs(mo[r].lambda);
+        for (int q = 0; q < r; q++)
+            ok &= cabs(mo[q].lambda - mo[r].lambda) > 1e-6 * cabs(mo[r].lambda);
+    }
+    int ne = 0, starts = 0;
+    mdl_eig(md, two_pi * 60, &ne, lam, NULL, &e);
+    for (int j = 0; j < ne; j++)
+        starts += cimag(lam[j]) > 0;
+    CHECK(st == EMA_OK && ok && nm + mdl_modes_overdamped(md) + mdl_modes_merged(md) == starts,
+          "merged modes: each listed mode solves its own law, once; %d starts = %d listed + "
+          "%d overdamped + %d merged",
+          starts, nm, mdl_modes_overdamped(md), mdl_modes_merged(md));
+    mdl_free(md);
+}
+
 static mdl_model *spider(const mdl_spider_options *o)
 {
     mdl_spider_params p;
@@ -965,6 +1074,8 @@ int main(void)
     test_two_dof(&seed);
     test_frequency_dependent_1dof();
     test_overdamped_fractional();
+    test_slow_fixed_point();
+    test_merged_modes();
     test_superposition();
     test_random_spiders(&seed);
     test_assembly();
