@@ -306,10 +306,7 @@ json_t *acq_file_json(const acq_file *f, ema_json_guard *g)
 
 /* --- reading --------------------------------------------------------------- */
 
-typedef struct {
-    const char *file;
-    ema_error *err;
-} rd;
+typedef ema_jin_ctx rd;
 
 #define REAL(o, key, at, v) ema_jin_real(o, key, c->file, at, v, c->err)
 #define INT(o, key, at, v) ema_jin_int(o, key, c->file, at, v, c->err)
@@ -317,21 +314,6 @@ typedef struct {
 #define OBJ(o, key, at, v) ema_jin_object(o, key, c->file, at, v, c->err)
 #define ELEM(a, i, at, key, ai, o) ema_jin_item(a, i, c->file, at, key, ai, sizeof ai, o, c->err)
 #define BAD(at, key, ...) ema_jin_bad(c->file, at, key, c->err, __VA_ARGS__)
-
-/* A [a, b] pair of numbers. */
-static ema_status read_pair(const rd *c, const json_t *o, const char *key, const char *at,
-                            double v[2])
-{
-    const json_t *a;
-    size_t n;
-    char ap[512];
-    EMA_TRY(ema_jin_array(o, key, c->file, at, &a, &n, c->err));
-    if (n != 2)
-        return BAD(at, key, "%zu elements, expected 2", n);
-    ema_jin_path(ap, sizeof ap, at, key, 0);
-    EMA_TRY(ema_jin_elem_real(a, 0, c->file, ap, &v[0], c->err));
-    return ema_jin_elem_real(a, 1, c->file, ap, &v[1], c->err);
-}
 
 /* A reason word back to its value; ACQ_NREASONS when unknown. */
 static acq_reason reason_of(const char *w)
@@ -455,7 +437,7 @@ static ema_status read_head(const rd *c, const json_t *root, acq_file *f)
     EMA_TRY(REAL(root, "sample_rate_hz", "", &f->fs_hz));
     EMA_TRY(INT(root, "frames", "", &f->frames));
     EMA_TRY(REAL(root, "line_spacing_hz", "", &f->df_hz));
-    EMA_TRY(read_pair(c, root, "band_hz", "", band));
+    EMA_TRY(ema_jin_pair(root, "band_hz", c->file, "", band, c->err));
     if (band[0] != 0 || !(band[1] > 0))
         return BAD("", "band_hz", "[%g, %g], expected [0, top]", band[0], band[1]);
     f->band_hi_hz = band[1];
@@ -479,7 +461,7 @@ static ema_status read_head(const rd *c, const json_t *root, acq_file *f)
     EMA_TRY(REAL(th, "dropout_ratio", at, &f->dropout_ratio));
     EMA_TRY(REAL(th, "moved_ratio", at, &f->moved_ratio));
     EMA_TRY(REAL(th, "moved_floor", at, &f->moved_floor));
-    EMA_TRY(read_pair(c, th, "moved_band_hz", at, f->moved_band_hz));
+    EMA_TRY(ema_jin_pair(th, "moved_band_hz", c->file, at, f->moved_band_hz, c->err));
     EMA_TRY(REAL(th, "decay_limit", at, &f->decay_limit));
     EMA_TRY(REAL(th, "clip_level", at, &f->clip_level));
     return INT(th, "clip_run", at, &f->clip_run);
@@ -525,7 +507,7 @@ static ema_status read_summary(const rd *c, const json_t *root, acq_file *f)
         listed += tally[k] > 0;
     if (json_object_size(br) != listed)
         return BAD(at, "rejected_by_reason", "names a reason no repeat was rejected for");
-    EMA_TRY(read_pair(c, s, "quality_band_hz", at, f->quality_band_hz));
+    EMA_TRY(ema_jin_pair(s, "quality_band_hz", c->file, at, f->quality_band_hz, c->err));
     EMA_TRY(REAL(s, "mean_coherence_quality_band", at, &f->mean_coh));
     EMA_TRY(ema_jin_array_max(root, "excluded_points", c->file, "", (size_t)f->npoint, &ex, &n,
                               c->err));
@@ -576,8 +558,9 @@ static ema_status read_lists(const rd *c, const json_t *root, acq_file *f)
     return EMA_OK;
 }
 
-static ema_status read_root(const rd *c, const json_t *root, acq_file *f)
+static ema_status read_root(const rd *c, const json_t *root, void *out)
 {
+    acq_file *f = out;
     const json_t *a, *o;
     char ai[64];
     EMA_TRY(read_head(c, root, f));
@@ -592,20 +575,16 @@ static ema_status read_root(const rd *c, const json_t *root, acq_file *f)
     return read_lists(c, root, f);
 }
 
+static void release(void *r)
+{
+    acq_file_free(r);
+}
+
 ema_status acq_file_read(const char *path, acq_file **out, ema_error *err)
 {
-    *out = NULL;
-    json_t *root;
-    ema_status st = ema_jin_load(path, &root, err);
-    if (st)
-        return st;
-    acq_file *f = calloc(1, sizeof *f);
-    rd c = {path, err};
-    st = f ? read_root(&c, root, f) : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    json_decref(root);
-    if (st != EMA_OK)
-        acq_file_free(f);
-    else
-        *out = f;
+    static const ema_jin_reader reader = {sizeof(acq_file), read_root, release};
+    void *r;
+    ema_status st = ema_jin_read_file(path, &reader, &r, err);
+    *out = r;
     return st;
 }

@@ -5,6 +5,7 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "json_out.h"
@@ -201,4 +202,38 @@ ema_status ema_jin_load(const char *path, json_t **root, ema_error *err)
     json_decref(*root);
     *root = NULL;
     return ema_error_set(err, EMA_EFORMAT, path, 0, "not a JSON object");
+}
+
+ema_status ema_jin_pair(const json_t *o, const char *key, const char *file, const char *at,
+                        double v[2], ema_error *err)
+{
+    const json_t *a;
+    size_t n;
+    char ap[512];
+    EMA_TRY(ema_jin_array(o, key, file, at, &a, &n, err));
+    if (n != 2)
+        return ema_jin_bad(file, at, key, err, "%zu elements, expected 2", n);
+    ema_jin_path(ap, sizeof ap, at, key, 0);
+    EMA_TRY(ema_jin_elem_real(a, 0, file, ap, &v[0], err));
+    return ema_jin_elem_real(a, 1, file, ap, &v[1], err);
+}
+
+ema_status ema_jin_read_file(const char *path, const ema_jin_reader *r, void **out,
+                             ema_error *err)
+{
+    *out = NULL;
+    json_t *root;
+    ema_status st = ema_jin_load(path, &root, err);
+    if (st)
+        return st;
+    void *res = calloc(1, r->size);
+    ema_jin_ctx c = {path, err};
+    st = res ? r->read(&c, root, res)
+             : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
+    json_decref(root);
+    if (st != EMA_OK)
+        r->release(res);
+    else
+        *out = res;
+    return st;
 }

@@ -37,6 +37,32 @@ ema_status ema_jin_bool(const json_t *o, const char *key, const char *file, cons
 ema_status ema_jin_string(const json_t *o, const char *key, const char *file, const char *at,
                           char *buf, size_t n, ema_error *err);
 
+/* A [a, b] pair of finite numbers into v[2]; EMA_ERANGE for another
+ * length. */
+ema_status ema_jin_pair(const json_t *o, const char *key, const char *file, const char *at,
+                        double v[2], ema_error *err);
+
+/* What a typed reader passes down its functions: the file every message
+ * names and where the error goes. */
+typedef struct {
+    const char *file;
+    ema_error *err;
+} ema_jin_ctx;
+
+/* How a stage reads its typed file: size bytes of zeros are allocated
+ * for the result, read fills them from the file's object, release frees a
+ * result, complete or not. */
+typedef struct {
+    size_t size;
+    ema_status (*read)(const ema_jin_ctx *c, const json_t *root, void *out);
+    void (*release)(void *result);
+} ema_jin_reader;
+
+/* Load path (a JSON object) and read it with r: *out the new result, or
+ * NULL with the reader's error (the partial result released). */
+ema_status ema_jin_read_file(const char *path, const ema_jin_reader *r, void **out,
+                             ema_error *err);
+
 /* An object or an array (borrowed, valid while o is); *count, which may
  * be NULL, receives the array's length. */
 ema_status ema_jin_object(const json_t *o, const char *key, const char *file, const char *at,

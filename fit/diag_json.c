@@ -293,11 +293,7 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
 
 /* --- reading ---------------------------------------------------------- */
 
-/* One reading: the file named in every message. */
-typedef struct {
-    const char *file;
-    ema_error *err;
-} rd;
+typedef ema_jin_ctx rd;
 
 #define bad_value(c, at, key, ...) ema_jin_bad((c)->file, at, key, (c)->err, __VA_ARGS__)
 
@@ -502,17 +498,11 @@ static ema_status read_failures(const rd *c, const json_t *o, const char *at, di
                        &f->ncell));
     for (int i = 0; i < f->ncell; i++) {
         diag_cell *cl = &f->cell[i];
-        const json_t *band;
-        size_t nb;
+        double band[2];
         EMA_TRY(ELEM(cells, i, at, "frequency_ranges_beyond_twice_noise", ai, &x));
         EMA_TRY(ema_jin_string(x, "group", c->file, ai, cl->group, sizeof cl->group, c->err));
-        EMA_TRY(ema_jin_array(x, "band_hz", c->file, ai, &band, &nb, c->err));
-        char ab[600];
-        ema_jin_path(ab, sizeof ab, ai, "band_hz", 0);
-        if (nb != 2)
-            return bad_value(c, ai, "band_hz", "%zu elements, expected 2", nb);
-        EMA_TRY(ema_jin_elem_real(band, 0, c->file, ab, &cl->lo_hz, c->err));
-        EMA_TRY(ema_jin_elem_real(band, 1, c->file, ab, &cl->hi_hz, c->err));
+        EMA_TRY(ema_jin_pair(x, "band_hz", c->file, ai, band, c->err));
+        cl->lo_hz = band[0], cl->hi_hz = band[1];
         EMA_TRY(ema_jin_real(x, "heldout_error_over_noise", c->file, ai, &cl->ratio, c->err));
     }
     return EMA_OK;
@@ -660,8 +650,9 @@ static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
     return read_model(c, x, "extended", &b->model);
 }
 
-static ema_status read_root(const rd *c, const json_t *root, diag_result *r)
+static ema_status read_root(const rd *c, const json_t *root, void *out)
 {
+    diag_result *r = out;
     char cause[64], ai[64];
     EMA_TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
     EMA_TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
@@ -690,21 +681,17 @@ static ema_status read_root(const rd *c, const json_t *root, diag_result *r)
     return read_patterns(c, o, "patterns", &r->patterns);
 }
 
+static void release(void *r)
+{
+    diag_result_free(r);
+}
+
 ema_status diag_result_read(const char *path, diag_result **out, ema_error *err)
 {
-    *out = NULL;
-    json_t *root;
-    ema_status st = ema_jin_load(path, &root, err);
-    if (st)
-        return st;
-    diag_result *r = calloc(1, sizeof *r);
-    rd c = {path, err};
-    st = r ? read_root(&c, root, r) : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    json_decref(root);
-    if (st != EMA_OK)
-        diag_result_free(r);
-    else
-        *out = r;
+    static const ema_jin_reader reader = {sizeof(diag_result), read_root, release};
+    void *r;
+    ema_status st = ema_jin_read_file(path, &reader, &r, err);
+    *out = r;
     return st;
 }
 

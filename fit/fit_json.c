@@ -435,10 +435,7 @@ json_t *fit_result_json(const fit_result *r, ema_json_guard *g)
 
 /* --- reading -------------------------------------------------------------- */
 
-typedef struct {
-    const char *file;
-    ema_error *err;
-} rd;
+typedef ema_jin_ctx rd;
 
 #define REAL(o, key, at, v) ema_jin_real(o, key, c->file, at, v, c->err)
 #define INT(o, key, at, v) ema_jin_int(o, key, c->file, at, v, c->err)
@@ -449,21 +446,6 @@ typedef struct {
 /* Element i of array key of the object at `at` as an object, its path
  * into ai. */
 #define ELEM(a, i, at, key, ai, o) ema_jin_item(a, i, c->file, at, key, ai, sizeof ai, o, c->err)
-
-/* A [a, b] pair of numbers. */
-static ema_status read_pair(const rd *c, const json_t *o, const char *key, const char *at,
-                            double v[2])
-{
-    const json_t *a;
-    size_t n;
-    char ap[512];
-    EMA_TRY(ema_jin_array(o, key, c->file, at, &a, &n, c->err));
-    if (n != 2)
-        return ema_jin_bad(c->file, at, key, c->err, "%zu elements, expected 2", n);
-    ema_jin_path(ap, sizeof ap, at, key, 0);
-    EMA_TRY(ema_jin_elem_real(a, 0, c->file, ap, &v[0], c->err));
-    return ema_jin_elem_real(a, 1, c->file, ap, &v[1], c->err);
-}
 
 static ema_status read_param(const rd *c, const json_t *o, const char *ai, fit_param_out *p)
 {
@@ -477,7 +459,7 @@ static ema_status read_param(const rd *c, const json_t *o, const char *ai, fit_p
         p->ci = 2;
     } else if (ci) {
         double v[2];
-        EMA_TRY(read_pair(c, o, "ci95", ai, v));
+        EMA_TRY(ema_jin_pair(o, "ci95", c->file, ai, v, c->err));
         p->ci = 1, p->ci_lo = v[0], p->ci_hi = v[1];
     }
     int has_ln = json_object_get(o, "sd_ln") != NULL, has_sd = json_object_get(o, "sd") != NULL;
@@ -488,7 +470,7 @@ static ema_status read_param(const rd *c, const json_t *o, const char *ai, fit_p
         EMA_TRY(REAL(o, has_ln ? "sd_ln" : "sd", ai, &p->sd));
     }
     double b[2];
-    EMA_TRY(read_pair(c, o, "bounds", ai, b));
+    EMA_TRY(ema_jin_pair(o, "bounds", c->file, ai, b, c->err));
     p->lo = b[0], p->hi = b[1];
     if (!(p->lo <= p->hi))
         return ema_jin_bad(c->file, ai, "bounds", c->err, "[%g, %g] is not a range", b[0], b[1]);
@@ -605,7 +587,7 @@ static ema_status read_head(const rd *c, const json_t *root, fit_result *r)
     const json_t *s, *o;
     EMA_TRY(STR(root, "specimen", "", r->specimen));
     EMA_TRY(STR(root, "model_name", "", r->model_name));
-    EMA_TRY(read_pair(c, root, "band_hz", "", r->band_hz));
+    EMA_TRY(ema_jin_pair(root, "band_hz", c->file, "", r->band_hz, c->err));
     EMA_TRY(STR(root, "wmac_weighting", "", r->wmac_weighting));
     EMA_TRY(OBJ(root, "sigmas", "", &s));
     EMA_TRY(REAL(s, "frequency_rel", "sigmas", &r->sigma_f_rel));
@@ -696,7 +678,7 @@ ema_status fit_bound_report_read(const json_t *cal, const char *file, const char
         e->side = side[0] == 'l' ? -1 : 1;
         double v[2];
         EMA_TRY(REAL(o, "value", ai, &e->value));
-        EMA_TRY(read_pair(c, o, "bounds", ai, v));
+        EMA_TRY(ema_jin_pair(o, "bounds", c->file, ai, v, c->err));
         e->lo = v[0], e->hi = v[1];
         EMA_TRY(BOOL(o, "neutral", ai, &e->neutral));
         EMA_TRY(BOOL(o, "material", ai, &e->material));
@@ -737,8 +719,9 @@ static ema_status read_calibration(const rd *c, const json_t *root, fit_result *
     return EMA_OK;
 }
 
-static ema_status read_root(const rd *c, const json_t *root, fit_result *r)
+static ema_status read_root(const rd *c, const json_t *root, void *out)
 {
+    fit_result *r = out;
     const json_t *a, *o;
     char ai[64];
     EMA_TRY(read_head(c, root, r));
@@ -764,21 +747,17 @@ static ema_status read_root(const rd *c, const json_t *root, fit_result *r)
     return read_tail(c, root, r);
 }
 
+static void release(void *r)
+{
+    fit_result_free(r);
+}
+
 ema_status fit_result_read(const char *path, fit_result **out, ema_error *err)
 {
-    *out = NULL;
-    json_t *root;
-    ema_status st = ema_jin_load(path, &root, err);
-    if (st)
-        return st;
-    fit_result *r = calloc(1, sizeof *r);
-    rd c = {path, err};
-    st = r ? read_root(&c, root, r) : ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory");
-    json_decref(root);
-    if (st != EMA_OK)
-        fit_result_free(r);
-    else
-        *out = r;
+    static const ema_jin_reader reader = {sizeof(fit_result), read_root, release};
+    void *r;
+    ema_status st = ema_jin_read_file(path, &reader, &r, err);
+    *out = r;
     return st;
 }
 
