@@ -21,9 +21,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
+#include "acq_file.h"
 #include "atomic_file.h"
-#include "json_out.h"
 #include "uff.h"
 
 typedef idf_dof dof;
@@ -200,7 +201,9 @@ static long extra_slot(const stage_data *d, const uff_58 *r, const char *path, l
     return (long)o * d->ni + i;
 }
 
-/* Open an optional file of out_dir; *uf NULL when it does not exist. */
+/* Open an optional file of out_dir; *uf NULL when it does not exist (any
+ * other reason it cannot be opened, out of memory included, is the
+ * reader's error, not an absent file). */
 static ema_status open_extra(const char *out_dir, const char *name, char *path, uff_file **uf,
                              ema_error *err)
 {
@@ -208,10 +211,8 @@ static ema_status open_extra(const char *out_dir, const char *name, char *path, 
     ema_status st = ema_path_join(path, EMA_PATH_MAX, out_dir, name, err);
     if (st)
         return st;
-    FILE *fp = fopen(path, "r");
-    if (!fp)
+    if (access(path, F_OK) != 0 && errno == ENOENT)
         return EMA_OK;
-    fclose(fp);
     return uff_read_file(path, uf, err);
 }
 
@@ -330,27 +331,29 @@ static ema_status read_noise(stage_data *d, const char *out_dir, ema_error *err)
     return EMA_OK;
 }
 
-/* Specimen: acquire.json, else the UFF ID line 4, else the folder name. */
-static void find_specimen(stage_data *d, const char *out_dir)
+/* Specimen: acquire.json (through acquire's reader: a file it refuses
+ * stops the stage, naming the file and key), else the UFF ID line 4, else
+ * the folder name. */
+static ema_status find_specimen(stage_data *d, const char *out_dir, ema_error *err)
 {
     char p[EMA_PATH_MAX];
-    ema_error e;
-    if (!ema_path_join(p, sizeof p, out_dir, "acquire.json", &e)) {
-        FILE *fp = fopen(p, "r");
-        if (fp) {
-            fclose(fp);
-            json_t *j = ema_json_read(p, &e);
-            const char *s = j ? json_string_value(json_object_get(j, "specimen")) : NULL;
-            int found = s && *s;
-            if (found)
-                snprintf(d->specimen, sizeof d->specimen, "%s", s);
-            json_decref(j);
-            if (found)
-                return;
-        }
+    ema_status st = ema_path_join(p, sizeof p, out_dir, "acquire.json", err);
+    if (st)
+        return st;
+    if (access(p, F_OK) == 0) {
+        acq_file *f = NULL;
+        if ((st = acq_file_read(p, &f, err)))
+            return st;
+        if (f->specimen[0])
+            snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)sizeof d->specimen - 1,
+                     f->specimen);
+        int found = f->specimen[0] != '\0';
+        acq_file_free(f);
+        if (found)
+            return EMA_OK;
     }
     if (d->specimen[0])
-        return;
+        return EMA_OK;
     size_t n = strlen(out_dir);
     while (n > 1 && out_dir[n - 1] == '/')
         n--;
@@ -358,6 +361,7 @@ static void find_specimen(stage_data *d, const char *out_dir)
     while (b > 0 && out_dir[b - 1] != '/')
         b--;
     snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)(n - b), out_dir + b);
+    return EMA_OK;
 }
 
 /* The modes.json view of a run: borrowed pointers, nothing to free. */
@@ -473,8 +477,8 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     memset(af, 0, sizeof af);
     if ((st = read_frfs(&d, uf, err)))
         goto done;
-    find_specimen(&d, out_dir);
-    if ((st = read_repeats(&d, out_dir, err)) || (st = read_noise(&d, out_dir, err)))
+    if ((st = find_specimen(&d, out_dir, err)) || (st = read_repeats(&d, out_dir, err)) ||
+        (st = read_noise(&d, out_dir, err)))
         goto done;
     if ((st = idf_create(d.nf, d.no, d.ni, par, &h, err)))
         goto done;

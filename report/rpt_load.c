@@ -8,13 +8,13 @@
  * are accepted: a point the lumped model cannot place is shown without
  * model curves, a group without points is left out.
  */
+#include <errno.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "acq_session.h"
-#include "json_out.h"
 #include "rpt_int.h"
 
 const char *const rpt_group_title[RPT_GROUPS] = {
@@ -132,6 +132,11 @@ ema_status rpt_load_frfs(rpt_ctx *c, ema_error *err)
             continue;
         rpt_point *pt = &c->pts[c->npts++];
         first_word(r->id[0], pt->name, sizeof pt->name);
+        /* one line is no transmissibility to plot, whatever its frequency */
+        if (r->num_pts < 2)
+            return ema_error_set(err, EMA_EFORMAT, path, uff_line(c->frf_file, (size_t)i),
+                                 "dataset 58 of point %s: %ld line(s), at least two are needed",
+                                 pt->name, r->num_pts);
         snprintf(pt->part, sizeof pt->part, "%s", guess_part(pt->name));
         pt->f = r->x;
         pt->t = r->y;
@@ -161,11 +166,14 @@ static long point_index(const rpt_ctx *c, const char *name)
  * session folder that still opens; its manifest gives the date and species. */
 static int geometry_from_session(rpt_ctx *c, size_t *n_out)
 {
-    const char *dir = json_string_value(json_object_get(c->acq_json, "session"));
+    const char *dir = c->acq->session;
     acq_session *s = NULL;
     ema_error e2;
-    if (!dir || acq_session_open(dir, &s, &e2) != EMA_OK)
-        return 0;
+    ema_error_clear(&e2);
+    /* a session that cannot be read leaves the node dataset's geometry; one
+     * that cannot be read for want of memory stops the report */
+    if (!dir[0] || acq_session_open(dir, &s, &e2) != EMA_OK)
+        return e2.code == EMA_ENOMEM ? -1 : 0;
     const acq_manifest *m = acq_session_manifest(s);
     if (c->specimen[0] && strcmp(c->specimen, m->specimen)) {
         acq_session_free(s); /* a folder of that name, but another specimen's */
@@ -203,7 +211,7 @@ static int geometry_from_session(rpt_ctx *c, size_t *n_out)
 ema_status rpt_load_geometry(rpt_ctx *c, ema_error *err)
 {
     size_t n = 0;
-    int got = c->acq_json ? geometry_from_session(c, &n) : 0;
+    int got = c->acq ? geometry_from_session(c, &n) : 0;
     if (got < 0)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     c->ngeo = n;
@@ -235,26 +243,16 @@ ema_status rpt_load_geometry(rpt_ctx *c, ema_error *err)
     return EMA_OK;
 }
 
-static ema_status load_json(rpt_ctx *c, const char *name, json_t **out, ema_error *err)
-{
-    char path[EMA_PATH_MAX];
-    ema_status st = ema_path_join(path, sizeof path, c->out_dir, name, err);
-    if (st || access(path, R_OK) != 0)
-        return st;
-    *out = ema_json_read(path, err);
-    return *out ? EMA_OK : err->code;
-}
-
-/* acquire.json and modes.json as trees (the facts and the "files" part);
- * fit.json and diagnosis.json through their stages' typed readers, which
- * check every key and name the file and key on a fault.  Each file is
- * optional: a stage that has not run leaves its part of the page empty. */
+/* acquire.json, fit.json and diagnosis.json through their stages' typed
+ * readers, which check every key and name the file and key on a fault
+ * (modes.json: rpt_load_modes).  Each file is optional: a stage that has
+ * not run leaves its part of the page empty. */
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err)
 {
     char path[EMA_PATH_MAX];
-    ema_status st = load_json(c, "acquire.json", &c->acq_json, err);
-    if (!st)
-        st = load_json(c, "modes.json", &c->modes_json, err);
+    ema_status st = ema_path_join(path, sizeof path, c->out_dir, "acquire.json", err);
+    if (!st && access(path, R_OK) == 0)
+        st = acq_file_read(path, &c->acq, err);
     if (!st && !(st = ema_path_join(path, sizeof path, c->out_dir, "fit.json", err)) &&
         access(path, R_OK) == 0)
         st = fit_result_read(path, &c->fit, err);
@@ -324,6 +322,8 @@ ema_status rpt_load_poles(rpt_ctx *c, ema_error *err)
     if (st)
         return st;
     FILE *in = fopen(path, "r");
+    if (!in && errno == ENOMEM)
+        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the file");
     if (!in)
         return EMA_OK;
     char line[1024], *f[16];
