@@ -129,7 +129,31 @@ static void start_split_body(mdl_model *c, const mdl_model *b, double mc, double
  * candidate starts as close to the baseline's behaviour as its structure
  * allows (mirrored legs start equal; split bodies and segmented legs keep
  * the baseline's masses and inertias; neutral extension values stay). */
-static void start_from_baseline(mdl_model *c, const mdl_model *b)
+/* A fractional term starts as this share of its element's viscous damping
+ * at the band's middle: at 0 its coefficient would sit on the edge of its
+ * box, where the fit's mapping starts it a fixed fraction of the box in
+ * (far from the baseline for a box as wide as a spider's can be), and
+ * where the mapping's slope vanishes. */
+static const double frac_start_share = 0.05;
+
+/* Every fractional coefficient of c from its element's viscous damper (in
+ * c) at w_mid rad/s: c_f w^alpha = share c w. */
+static void start_fractional(mdl_model *c, double w_mid)
+{
+    for (int j = 0; j < mdl_nparam(c); j++) {
+        const mdl_param *pi = mdl_param_info(c, j);
+        if (pi->role.quantity != MDL_Q_FRAC_COEFF)
+            continue;
+        mdl_role rc = pi->role, ra = pi->role;
+        rc.quantity = MDL_Q_DAMPING;
+        ra.quantity = MDL_Q_FRAC_ORDER;
+        double cv = value(c, rc), alpha = value(c, ra);
+        if (isfinite(cv) && isfinite(alpha) && w_mid > 0)
+            mdl_param_set(c, j, frac_start_share * cv * pow(w_mid, 1 - alpha), NULL);
+    }
+}
+
+static void start_from_baseline(mdl_model *c, const mdl_model *b, double w_mid)
 {
     /* the candidate's own defaults, before copying, give its split shares */
     double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
@@ -167,6 +191,7 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
         if (isfinite(v))
             mdl_param_set(c, j, v, NULL);
     }
+    start_fractional(c, w_mid);
 }
 
 /* The baseline nearest a fitted candidate, as a start for refitting the
@@ -323,7 +348,9 @@ static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
         *out = NULL;
         return st;
     }
-    start_from_baseline(*out, from);
+    /* the band's geometric middle */
+    double w_mid = 6.283185307179586 * sqrt(fmax(in->band_hz[0], 1.0) * fmax(in->band_hz[1], 1.0));
+    start_from_baseline(*out, from, w_mid);
     return EMA_OK;
 }
 

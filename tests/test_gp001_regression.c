@@ -25,6 +25,13 @@
  * from -0.173/-0.178/0.079/0.061 to -0.053/-0.032/-0.004/-0.073 (mean
  * |dz| 0.147 -> 0.082), FRF error 0.144 -> 0.124; the diagnosis stays
  * body-split at p 0.001, gain 0.654, explained 0.704, 14.0 x noise.
+ * Then moved deliberately (2026-12-18) by the nuisance geometry in every
+ * fitted model (issue 11 item 3: centre of mass, joint positions, the
+ * legs' pivot, joint lever and inertia coupling): Table 2 damping errors
+ * -0.053/-0.032/-0.004/-0.073/+0.248 -> -0.033/+0.048/-0.007/-0.174/+0.252
+ * (mean |dz| 0.082 -> 0.103), FRF error 0.124 -> 0.107, MACs 0.96-1.00;
+ * the diagnosis stays body-split at p 0.001, gain 0.654 -> 0.755,
+ * explained 0.704 -> 0.819, baseline 14.0 -> 12.9 x noise.
  */
 #include <jansson.h>
 #include <math.h>
@@ -46,11 +53,11 @@ typedef struct {
 
 enum { GP_NMODE = 5 };
 static const gp_mode expect_modes[GP_NMODE] = {
-    {31.840, 0.2250, 0.0002, -0.0528, 0.983},
-    {37.727, 0.1757, 0.0000, -0.0319, 0.978},
-    {74.147, 0.0921, -0.0001, -0.0040, 0.989},
-    {108.450, 0.0762, -0.0006, -0.0731, 0.948},
-    {137.540, 0.1029, 0.0008, 0.2475, 0.960},
+    {31.840, 0.2250, -0.0000, -0.0330, 0.998},
+    {37.727, 0.1757, -0.0001, 0.0483, 0.998},
+    {74.147, 0.0921, -0.0000, -0.0066, 1.000},
+    {108.450, 0.0762, -0.0007, -0.1744, 0.956},
+    {137.540, 0.1029, 0.0004, 0.2521, 0.962},
 };
 
 /* Tolerances: identified frequencies to 0.5 %, damping ratios to 15 % of
@@ -61,14 +68,14 @@ static const double tol_f_rel = 0.005, tol_zeta_rel = 0.15, tol_f_err = 0.005,
                     tol_zeta_err = 0.08, tol_mac = 0.03;
 
 /* The fit's summary (fit.json errors) and the diagnosis. */
-static const double expect_mean_f_err = 0.00033, tol_mean_f_err = 0.004;
-static const double expect_mean_zeta_err = 0.0819, tol_mean_zeta_err = 0.05;
-static const double expect_mean_mac = 0.977, tol_mean_mac = 0.02;
-static const double expect_frf_error = 0.1236, tol_frf_error = 0.03;
+static const double expect_mean_f_err = 0.00025, tol_mean_f_err = 0.004;
+static const double expect_mean_zeta_err = 0.1029, tol_mean_zeta_err = 0.05;
+static const double expect_mean_mac = 0.983, tol_mean_mac = 0.02;
+static const double expect_frf_error = 0.107, tol_frf_error = 0.03;
 static const char *const expect_cause = "body-split";
-static const double expect_gain = 0.654, tol_gain = 0.10;       /* held-out FRF error reduction */
-static const double expect_explained = 0.704, tol_explained = 0.10;
-static const double expect_excess_ratio = 14.1, tol_excess_ratio = 3; /* baseline / noise */
+static const double expect_gain = 0.755, tol_gain = 0.10;       /* held-out FRF error reduction */
+static const double expect_explained = 0.819, tol_explained = 0.10;
+static const double expect_excess_ratio = 12.9, tol_excess_ratio = 3; /* baseline / noise */
 
 static double num(json_t *o, const char *key)
 {
