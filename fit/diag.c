@@ -39,6 +39,7 @@
 #include "diag_impl.h"
 
 #include "ema_pool.h"
+#include "fit_stage.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -612,18 +613,17 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
     ema_status st = fit_inputs_load(out_dir, session_dir, 1, p.max_lines, &in, err);
     if (st)
         return st;
-    /* the baseline starts from fit.json when the fit stage wrote it */
+    /* the baseline starts from fit.json when the fit stage wrote it, read
+     * through the fit stage's typed reader (every key checked) */
     char path[EMA_PATH_MAX];
-    mdl_model *start = NULL;
+    fit_result *fr = NULL;
     diag_result *r = NULL;
     json_t *root = NULL;
     if ((st = ema_path_join(path, sizeof path, out_dir, "fit.json", err)) != EMA_OK)
         goto out;
-    if (file_exists(path) && !(start = mdl_read_file(path, err))) {
-        st = err && err->code ? err->code : EMA_EFORMAT;
+    if (file_exists(path) && (st = fit_result_read(path, &fr, err)) != EMA_OK)
         goto out;
-    }
-    if ((st = diag_run(&in, start, &p, &r, err)) != EMA_OK)
+    if ((st = diag_run(&in, fr ? fr->model : NULL, &p, &r, err)) != EMA_OK)
         goto out;
     ema_json_guard g = {0};
     root = diag_result_json(r, &g);
@@ -636,7 +636,7 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
 out:
     json_decref(root);
     diag_result_free(r);
-    mdl_free(start);
+    fit_result_free(fr);
     fit_inputs_free(&in);
     return st;
 }

@@ -677,8 +677,11 @@ static ema_status costs_and_identifiability(fit_calib *c, int nm, const double *
         names[j] = mdl_param_info(c->m, c->free_index[j])->name;
     ema_error ierr;
     ema_error_clear(&ierr);
-    c->res.ident_status = fit_ident_compute(&c->cp.ident, c->nfree, c->nres, J, r, names,
-                                            &c->res.ident, &ierr);
+    /* a parameter the data do not see at all at the optimum (on a bound
+     * where the box's mapping is flat) has no interval, and the others
+     * keep theirs */
+    c->res.ident_status = fit_ident_compute_seen(&c->cp.ident, c->nfree, c->nres, J, r, names,
+                                                 &c->res.ident, &ierr);
     snprintf(c->res.ident_message, sizeof c->res.ident_message, "%s", ierr.message);
     if (c->res.ident_status == EMA_ENOMEM && err)
         *err = ierr;

@@ -139,6 +139,92 @@ out:
     return st;
 }
 
+ema_status fit_ident_compute_seen(const fit_ident_params *ip, int npar, int nres,
+                                  const double *J, const double *r, const char *const *names,
+                                  fit_ident *out, ema_error *err)
+{
+    memset(out, 0, sizeof *out);
+    if (npar < 1 || nres < 1)
+        return fit_ident_compute(ip, npar, nres, J, r, names, out, err);
+    fit_ident_params P = ip ? *ip : fit_ident_default_params();
+    int *seen = malloc((size_t)npar * sizeof *seen), ns = 0;
+    double *norm = malloc((size_t)npar * sizeof *norm), big = 0;
+    if (!seen || !norm) {
+        free(seen), free(norm);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for identifiability");
+    }
+    for (int j = 0; j < npar; j++) {
+        double s = 0;
+        for (int i = 0; i < nres; i++)
+            s += J[(size_t)i * npar + j] * J[(size_t)i * npar + j];
+        norm[j] = sqrt(s);
+        big = fmax(big, norm[j]);
+    }
+    for (int j = 0; j < npar; j++)
+        if (norm[j] > P.sv_ratio_singular * big)
+            seen[ns++] = j;
+    free(norm);
+    if (ns == npar || ns == 0) {
+        free(seen);
+        return fit_ident_compute(ip, npar, nres, J, r, names, out, err);
+    }
+    double *Js = malloc((size_t)nres * ns * sizeof *Js);
+    const char **ns_names = malloc((size_t)ns * sizeof *ns_names);
+    fit_ident sub;
+    memset(&sub, 0, sizeof sub);
+    ema_status st = Js && ns_names ? EMA_OK
+                                   : ema_error_set(err, EMA_ENOMEM, NULL, 0,
+                                                   "out of memory for identifiability");
+    if (st == EMA_OK) {
+        for (int i = 0; i < nres; i++)
+            for (int a = 0; a < ns; a++)
+                Js[(size_t)i * ns + a] = J[(size_t)i * npar + seen[a]];
+        for (int a = 0; a < ns; a++)
+            ns_names[a] = names ? names[seen[a]] : NULL;
+        st = fit_ident_compute(ip, ns, nres, Js, r, names ? ns_names : NULL, &sub, err);
+    }
+    size_t np = (size_t)npar;
+    if (st == EMA_OK) {
+        out->npar = npar, out->nres = nres, out->s2 = sub.s2, out->t_quant = sub.t_quant;
+        out->n_weak = sub.n_weak + (npar - ns);
+        out->sd = malloc(np * sizeof(double));
+        out->cov = calloc(np * np, sizeof(double));
+        out->corr = calloc(np * np, sizeof(double));
+        out->sv = calloc(np, sizeof(double));
+        out->V = calloc(np * np, sizeof(double));
+        if (!out->sd || !out->cov || !out->corr || !out->sv || !out->V)
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for identifiability");
+    }
+    if (st == EMA_OK) {
+        for (size_t j = 0; j < np; j++)
+            out->sd[j] = INFINITY, out->corr[j * np + j] = 1;
+        for (int a = 0; a < ns; a++) {
+            size_t ja = (size_t)seen[a];
+            out->sd[ja] = sub.sd[a];
+            out->sv[a] = sub.sv[a];
+            for (int b = 0; b < ns; b++) {
+                size_t jb = (size_t)seen[b];
+                out->cov[ja * np + jb] = sub.cov[(size_t)a * ns + b];
+                out->corr[ja * np + jb] = sub.corr[(size_t)a * ns + b];
+                out->V[ja * np + (size_t)b] = sub.V[(size_t)a * ns + b];
+            }
+        }
+        /* the unseen ones: a zero singular value each, after the others */
+        for (int j = 0, k = ns; j < npar; j++) {
+            int is_seen = 0;
+            for (int a = 0; a < ns && !is_seen; a++)
+                is_seen = seen[a] == j;
+            if (!is_seen)
+                out->V[(size_t)j * np + (size_t)k++] = 1;
+        }
+    }
+    if (st != EMA_OK)
+        fit_ident_free(out);
+    fit_ident_free(&sub);
+    free(Js), free(ns_names), free(seen);
+    return st;
+}
+
 void fit_ident_interval(const fit_ident *id, int j, double p, int is_log, double *lo,
                         double *hi)
 {

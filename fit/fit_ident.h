@@ -36,6 +36,17 @@ typedef struct {
  * r: [nres].  Fills *out (arrays allocated here, released by fit_ident_free).
  * EMA_ENUMERIC naming the parameters involved (names: [npar], may be NULL)
  * when J is singular, EMA_EARG when nres <= npar. */
+/* As fit_ident_compute, but a parameter whose column of J is below
+ * sv_ratio_singular of the largest column (the data do not see it, e.g.
+ * one at a bound where the fit's box mapping is flat, or a roll inertia
+ * under equal input) is left out of the analysis and carried as undetermined:
+ * sd infinite, no correlation, a zero singular value of its own (counted
+ * weak) whose direction is that parameter alone.  The others' figures are
+ * those of fit_ident_compute on the remaining columns. */
+ema_status fit_ident_compute_seen(const fit_ident_params *ip, int npar, int nres,
+                                  const double *J, const double *r, const char *const *names,
+                                  fit_ident *out, ema_error *err);
+
 ema_status fit_ident_compute(const fit_ident_params *ip, int npar, int nres, const double *J,
                              const double *r, const char *const *names, fit_ident *out,
                              ema_error *err);

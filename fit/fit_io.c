@@ -15,6 +15,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "acq_file.h"
 #include "acq_session.h"
 #include "identify.h"
 #include "json_out.h"
@@ -372,16 +373,15 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
             snprintf(in->session_dir, sizeof in->session_dir, "%s", session_dir);
         } else if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
                    access(path, F_OK) == 0) {
-            /* an acquire.json that cannot be read (cut, or out of memory,
-             * which the JSON parser reports as a syntax error) is an error,
-             * not a session left unnamed */
-            json_t *aj = ema_json_read(path, err);
-            json_t *s = aj ? json_object_get(aj, "session") : NULL;
-            if (json_is_string(s))
-                snprintf(in->session_dir, sizeof in->session_dir, "%s", json_string_value(s));
-            json_decref(aj);
-            if (!aj)
-                st = err && err->code ? err->code : EMA_EFORMAT;
+            /* through acquisition's typed reader: an acquire.json that
+             * cannot be read (cut, a key missing or mistyped, out of
+             * memory) is an error naming the file and key, not a session
+             * left unnamed */
+            acq_file *af = NULL;
+            st = acq_file_read(path, &af, err);
+            if (!st)
+                snprintf(in->session_dir, sizeof in->session_dir, "%s", af->session);
+            acq_file_free(af);
         }
         /* the session is optional when not named: without it the mass is
          * free and the claws keep the model's default geometry; running

@@ -367,6 +367,36 @@ static void test_ident(void)
     st = fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err);
     CHECK(st == EMA_OK && id.n_weak == 1, "a weak direction is counted (%d)", id.n_weak);
     fit_ident_free(&id);
+    /* a column the data do not see: left out, the other parameter's figures
+     * are those of the one-column analysis */
+    {
+        double J1[512], J3[3 * 256];
+        fit_ident one, three;
+        CHECK(l.n <= 256, "%d residuals fit the buffers", l.n);
+        for (int i = 0; i < l.n && l.n <= 256; i++) {
+            J1[i] = J[i * 2 + 0];
+            J3[i * 3 + 0] = 1e-15 * J[i * 2 + 0];
+            J3[i * 3 + 1] = J[i * 2 + 0];
+            J3[i * 3 + 2] = 0;
+        }
+        const char *n3[3] = {"x", "a", "z"};
+        ema_status s1 = fit_ident_compute(&ip, 1, l.n, J1, r, names, &one, &err);
+        ema_status s3 = fit_ident_compute_seen(&ip, 3, l.n, J3, r, n3, &three, &err);
+        CHECK(s1 == EMA_OK && s3 == EMA_OK, "both analyses run (%s)", err.message);
+        if (s1 == EMA_OK && s3 == EMA_OK) {
+            CHECK(three.npar == 3 && isinf(three.sd[0]) && isinf(three.sd[2]) &&
+                      fabs(three.sd[1] - one.sd[0]) <= 1e-12 * one.sd[0] &&
+                      fabs(three.sv[0] - one.sv[0]) <= 1e-12 * one.sv[0] && three.sv[1] == 0 &&
+                      three.sv[2] == 0 && three.n_weak == one.n_weak + 2,
+                  "unseen columns: infinite sd, zero singular values, the seen one as alone "
+                  "(sd %.6g vs %.6g)", three.sd[1], one.sd[0]);
+            CHECK(three.V[0 * 3 + 1] == 1 && three.V[2 * 3 + 2] == 1 && three.V[1 * 3 + 0] != 0 &&
+                      three.corr[0 * 3 + 1] == 0 && fabs(three.corr[1 * 3 + 1] - 1) < 1e-12,
+                  "each unseen parameter carries its own zero direction, uncorrelated");
+        }
+        fit_ident_free(&one);
+        fit_ident_free(&three);
+    }
     for (int i = 0; i < l.n * 2; i++)
         J[i] = 0;
     CHECK(fit_ident_compute(&ip, 2, l.n, J, r, names, &id, &err) == EMA_ENUMERIC,
