@@ -100,8 +100,9 @@ valgrind: all
 # wrapped (-Wl,--wrap) plus jansson's allocator, then every stage run once
 # per allocation point with that allocation failing, on a small synthetic
 # session (ALLOC_POINTS: the body, the leg tips and roots, 26 measured
-# points, 78 records; fit and diagnose on 24 lines, 10 iterations, one
-# start).  ALLOC_STAGES picks stages, EMA_ALLOC_JOBS runs in parallel.
+# points, 78 records; fit on 24 lines, 10 iterations, one start; diagnose
+# on 8 lines, 2 iterations, one thread).  ALLOC_STAGES picks stages,
+# EMA_ALLOC_JOBS runs in parallel.
 ALLOC_BUILD := build-asan
 ALLOC_OPT := -O1 -g -fsanitize=address -fno-omit-frame-pointer
 ALLOC_WRAP := malloc calloc realloc strdup fopen opendir open_memstream fftw_malloc \
