@@ -18,7 +18,8 @@ void acq_file_free(acq_file *f)
 {
     if (!f)
         return;
-    for (int i = 0; i < f->npoint; i++) {
+    /* a reader that could not allocate the points has npoint set and no point */
+    for (int i = 0; f->point && i < f->npoint; i++) {
         free(f->point[i].range);
         free(f->point[i].repeat);
     }
