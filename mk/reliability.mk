@@ -13,7 +13,7 @@ FUZZ_SECONDS ?= 120
 FUZZ_BUILD := build-fuzz
 FUZZ_CC ?= clang
 FUZZ_SAN := -fsanitize=address,undefined -fno-sanitize-recover=undefined
-FUZZ_TARGETS := manifest points record model uff modes_json fit_json diag_json
+FUZZ_TARGETS := manifest points record model uff modes_json fit_json diag_json acq_json
 # fuzz_uff.c and corpus_uff/ belong to the UFF reader; its dataset-focused
 # seeds and findings from this target live in corpus_uff_ds/.
 FUZZ_CORPUS_manifest := tests/fuzz/corpus_manifest
@@ -24,6 +24,7 @@ FUZZ_CORPUS_uff := tests/fuzz/corpus_uff_ds
 FUZZ_CORPUS_modes_json := tests/fuzz/corpus_modes_json
 FUZZ_CORPUS_fit_json := tests/fuzz/corpus_fit_json
 FUZZ_CORPUS_diag_json := tests/fuzz/corpus_diag_json
+FUZZ_CORPUS_acq_json := tests/fuzz/corpus_acq_json
 FUZZ_SEEDS_uff := tests/fuzz/corpus_uff
 
 .PHONY: fuzz fuzz-build fuzz-lib valgrind
@@ -52,7 +53,8 @@ fuzz: fuzz-build
 	    record) c=$(FUZZ_CORPUS_record) s= ;; model) c=$(FUZZ_CORPUS_model) s= ;; \
 	    uff) c=$(FUZZ_CORPUS_uff) s=$(FUZZ_SEEDS_uff) ;; \
 	    modes_json) c=$(FUZZ_CORPUS_modes_json) s= ;; \
-	    fit_json) c=$(FUZZ_CORPUS_fit_json) s= ;; diag_json) c=$(FUZZ_CORPUS_diag_json) s= ;; esac; \
+	    fit_json) c=$(FUZZ_CORPUS_fit_json) s= ;; diag_json) c=$(FUZZ_CORPUS_diag_json) s= ;; \
+	    acq_json) c=$(FUZZ_CORPUS_acq_json) s= ;; esac; \
 	    len=65536; [ $$t = diag_json ] && len=131072; \
 	    w=$(FUZZ_BUILD)/new_$$t; mkdir -p $$w $$c; \
 	    echo "fuzz: $$t for $(FUZZ_SECONDS) s (corpus $$c $$s)"; \

@@ -317,7 +317,7 @@ int main(void)
          *diag = slurp(good, "diagnosis.json"), *frf = slurp(good, "frf.uff");
     static const stage *const of_modes[] = {&st_fit, &st_diag, &st_report, NULL};
     static const stage *const of_fit[] = {&st_diag, &st_report, NULL};
-    static const stage *const of_acq[] = {&st_fit, &st_diag, &st_report, NULL};
+    static const stage *const of_acq[] = {&st_identify, &st_fit, &st_diag, &st_report, NULL};
     static const stage *const of_diag[] = {&st_report, NULL};
     static const stage *const of_frf[] = {&st_identify, &st_fit, &st_diag, &st_report, NULL};
 
@@ -363,8 +363,9 @@ int main(void)
     lie("diagnosis.json without a cause", "diagnosis.json", drop_key(diag, NULL, "cause"),
         "cause", of_diag);
 
-    /* acquire.json names the session (the mass, the claws); a cut one was
-     * taken for none, as running out of memory reading it was */
+    /* acquire.json names the session (the mass, the claws) and the
+     * specimen; fit took a cut one for none, as running out of memory
+     * reading it was */
     char *acq = slurp(good, "acquire.json");
     t = acq ? strdup(acq) : NULL;
     if (t)

@@ -43,6 +43,9 @@
 #define LLVMFuzzerTestOneInput replay_diag_json
 #include "fuzz/fuzz_diag_json.c"
 #undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput replay_acq_json
+#include "fuzz/fuzz_acq_json.c"
+#undef LLVMFuzzerTestOneInput
 
 typedef int (*entry_fn)(const uint8_t *data, size_t size);
 
@@ -79,6 +82,7 @@ static const target targets[] = {
     {"corpus_modes_json", replay_modes_json, 6},
     {"corpus_fit_json", replay_fit_json, 7},
     {"corpus_diag_json", replay_diag_json, 6},
+    {"corpus_acq_json", replay_acq_json, 6},
 };
 
 enum { REPLAY_ALARM_S = 60, REPLAY_MAX_BYTES = 1 << 22 };
