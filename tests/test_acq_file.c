@@ -132,12 +132,16 @@ static void faulty_checks(const char *dir)
     /* the stages that read acquire.json refuse that file too, naming it and the key, and
        write nothing */
     static const char *const stage[2][2] = {{"identify", "modes.json"}, {"report", "report.html"}};
-    for (int k = 0; k < 2; k++) {
+    /* the command runs in the output folder: the program by its absolute
+     * path (make check gives EMA_BIN relative to the tree) */
+    char *ema = realpath(th_ema_bin(), NULL);
+    CHECK(ema != NULL, "the ema program %s exists", th_ema_bin());
+    for (int k = 0; k < 2 && ema; k++) {
         char cmd[2400], errpath[700], text[2048], left[700];
         snprintf(cmd, sizeof cmd,
                  "cd '%s' && cp bad.json acquire.json && rm -f %s && '%s' %s . "
                  "--quiet",
-                 out, stage[k][1], th_ema_bin(), stage[k][0]);
+                 out, stage[k][1], ema, stage[k][0]);
         snprintf(errpath, sizeof errpath, "%s.stderr", out);
         int rc = tmpdir_run(cmd, errpath, text, sizeof text);
         snprintf(left, sizeof left, "%s/%s", out, stage[k][1]);
@@ -146,6 +150,7 @@ static void faulty_checks(const char *dir)
               "ema %s refuses it naming acquire.json and frames, writes no %s (exit %d: %s)",
               stage[k][0], stage[k][1], rc, text);
     }
+    free(ema);
 }
 
 int main(void)
