@@ -321,7 +321,7 @@ static void test_overdamped_fractional(void)
           "%.6g%+.6gi)",
           nm > 0 ? creal(mo[0].lambda) : 0, nm > 0 ? cimag(mo[0].lambda) : 0, creal(l1),
           cimag(l1));
-    double complex dl[5];
+    double complex dl[5 * 2]; /* [parameters][DOFs] */
     int which[5] = {0, 1, 2, 3, 4}, nd = 0;
     st = mdl_modes_deriv(md, 5, which, &nd, mo, NULL, dl, NULL, &e);
     CHECK(st == EMA_OK && nd == 1, "overdamped: the derivatives of the listed mode (%s)",
