@@ -25,13 +25,6 @@ static void fzaj_cleanup(void)
     fzaj_dir[0] = '\0';
 }
 
-static void fzaj_finite(const double *v, size_t n)
-{
-    for (size_t k = 0; k < n; k++)
-        if (!isfinite(v[k]))
-            abort();
-}
-
 static void fzaj_check(const acq_file *f)
 {
     if (f->npoint < 0 || (f->npoint && !f->point) || f->nnote < 0 || (f->nnote && !f->note) ||
@@ -42,20 +35,20 @@ static void fzaj_check(const acq_file *f)
                            f->moved_ratio, f->moved_floor, f->moved_band_hz[0],
                            f->moved_band_hz[1], f->decay_limit, f->clip_level,
                            f->quality_band_hz[0], f->quality_band_hz[1], f->mean_coh};
-    fzaj_finite(head, sizeof head / sizeof head[0]);
+    fz_finite(head, sizeof head / sizeof head[0]);
     for (int i = 0; i < f->npoint; i++) {
         const acq_file_point *p = &f->point[i];
         if (p->nrange < 0 || (p->nrange && !p->range) || p->nrepeat < 0 ||
             (p->nrepeat && !p->repeat))
             abort();
         const double v[] = {p->tau_s, p->decay_ratio, p->mean_coh, p->frac_coh_090};
-        fzaj_finite(v, sizeof v / sizeof v[0]);
+        fz_finite(v, sizeof v / sizeof v[0]);
         for (int r = 0; r < p->nrepeat; r++) {
             const acq_file_repeat *q = &p->repeat[r];
             if ((unsigned)q->reason >= ACQ_NREASONS)
                 abort();
             const double w[] = {q->statistic, q->dropout_ratio, q->moved_distance};
-            fzaj_finite(w, sizeof w / sizeof w[0]);
+            fz_finite(w, sizeof w / sizeof w[0]);
         }
     }
 }
@@ -64,40 +57,7 @@ static void fzaj_check(const acq_file *f)
 static int fzaj_write(const acq_file *f, const char *path)
 {
     ema_json_guard g = {0};
-    ema_error err;
-    ema_error_clear(&err);
-    json_t *root = acq_file_json(f, &g);
-    if (!root)
-        abort();
-    ema_status st = ema_json_write(root, &g, path, &err);
-    json_decref(root);
-    if (st != EMA_OK)
-        fz_check_failure(st, &err, 1);
-    return st == EMA_OK;
-}
-
-static char *fzaj_slurp(const char *path, size_t *n)
-{
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        abort();
-    char *buf = NULL;
-    size_t cap = 0;
-    *n = 0;
-    for (;;) {
-        if (*n + 4096 > cap) {
-            cap = 2 * cap + 4096;
-            buf = realloc(buf, cap);
-            if (!buf)
-                abort();
-        }
-        size_t got = fread(buf + *n, 1, cap - *n, fp);
-        *n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(fp);
-    return buf;
+    return fz_json_out(acq_file_json(f, &g), &g, path);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -129,12 +89,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     acq_file *f2 = NULL;
     if (acq_file_read(out1, &f2, &err) != EMA_OK || f2->npoint != f->npoint || !fzaj_write(f2, out2))
         abort();
-    size_t n1, n2;
-    char *a = fzaj_slurp(out1, &n1), *b = fzaj_slurp(out2, &n2);
-    if (n1 != n2 || memcmp(a, b, n1) != 0)
-        abort();
-    free(a);
-    free(b);
+    fz_same_files(out1, out2);
     acq_file_free(f2);
     acq_file_free(f);
     return 0;

@@ -23,6 +23,7 @@
 
 #include "acq_session.h"
 #include "ema_error.h"
+#include "json_out.h"
 
 /* The fixed manifest the points and record targets use: one repeat,
  * two channels at 25.6 kHz, WAV records. */
@@ -142,6 +143,65 @@ static inline int fz_escapes(const uint8_t *data, size_t n)
                 return 1;
     }
     return 0;
+}
+
+/* Abort unless every one of v[n] is finite. */
+static inline void fz_finite(const double *v, size_t n)
+{
+    for (size_t k = 0; k < n; k++)
+        if (!isfinite(v[k]))
+            abort();
+}
+
+/* Write a typed writer's tree (root, built with guard g) to path: 1 when
+ * written, 0 when the writer refused (the refusal's contract checked).
+ * root is released. */
+static inline int fz_json_out(json_t *root, ema_json_guard *g, const char *path)
+{
+    ema_error err;
+    ema_error_clear(&err);
+    if (!root)
+        abort();
+    ema_status st = ema_json_write(root, g, path, &err);
+    json_decref(root);
+    if (st != EMA_OK)
+        fz_check_failure(st, &err, 1);
+    return st == EMA_OK;
+}
+
+static inline char *fz_slurp(const char *path, size_t *n)
+{
+    FILE *fp = fopen(path, "rb");
+    if (!fp)
+        abort();
+    char *buf = NULL;
+    size_t cap = 0;
+    *n = 0;
+    for (;;) {
+        if (*n + 4096 > cap) {
+            cap = 2 * cap + 4096;
+            buf = realloc(buf, cap);
+            if (!buf)
+                abort();
+        }
+        size_t got = fread(buf + *n, 1, cap - *n, fp);
+        *n += got;
+        if (got == 0)
+            break;
+    }
+    fclose(fp);
+    return buf;
+}
+
+/* Abort unless files a and b hold the same bytes (write -> read -> write). */
+static inline void fz_same_files(const char *a, const char *b)
+{
+    size_t na, nb;
+    char *x = fz_slurp(a, &na), *y = fz_slurp(b, &nb);
+    if (na != nb || memcmp(x, y, na) != 0)
+        abort();
+    free(x);
+    free(y);
 }
 
 #endif

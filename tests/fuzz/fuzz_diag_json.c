@@ -26,13 +26,6 @@ static void fzdj_cleanup(void)
     fzdj_dir[0] = '\0';
 }
 
-static void fzdj_finite(const double *v, size_t n)
-{
-    for (size_t k = 0; k < n; k++)
-        if (!isfinite(v[k]))
-            abort();
-}
-
 static void fzdj_errors(const diag_errors *e)
 {
     if (e->nmode < 0 || e->nmode > FIT_MAX_MODES || e->paired_modes < 0 ||
@@ -40,12 +33,12 @@ static void fzdj_errors(const diag_errors *e)
         abort();
     const double v[] = {e->mean_abs_f_err, e->mean_abs_zeta_err, e->mean_mac, e->E_heldout,
                         e->E_train, e->E_over_noise};
-    fzdj_finite(v, sizeof v / sizeof v[0]);
+    fz_finite(v, sizeof v / sizeof v[0]);
     for (int i = 0; i < e->nmode; i++) {
         const diag_mode_error *m = &e->mode[i];
         const double w[] = {m->f_hz, m->f_model_hz, m->zeta_model, m->f_err, m->zeta_err,
                             m->mac};
-        fzdj_finite(w, sizeof w / sizeof w[0]);
+        fz_finite(w, sizeof w / sizeof w[0]);
     }
 }
 
@@ -59,7 +52,7 @@ static void fzdj_check(const diag_result *r)
     const double head[] = {r->noise_floor, r->excess, r->tau_none, r->min_gain,
                            r->min_gain_noise, r->alpha, r->patterns.frf_left_right_over_noise,
                            r->patterns.damping_slope_per_100hz};
-    fzdj_finite(head, sizeof head / sizeof head[0]);
+    fz_finite(head, sizeof head / sizeof head[0]);
     fzdj_errors(&r->baseline);
     for (int c = 0; c < DIAG_NCANDIDATES; c++) {
         const diag_cand_result *k = &r->cand[c];
@@ -67,14 +60,14 @@ static void fzdj_check(const diag_result *r)
                             k->gain_heldout, k->p_value, k->null_quantile, k->null_mean_gain,
                             k->gain.frf_reduction, k->gain.explained, k->gain.z,
                             k->gain.mean_df, k->gain.mean_dz, k->gain.mean_dmac};
-        fzdj_finite(v, sizeof v / sizeof v[0]);
+        fz_finite(v, sizeof v / sizeof v[0]);
         fzdj_errors(&k->errors);
         if (k->gain.nmode < 0 || k->gain.nmode > FIT_MAX_MODES || k->calibration.n < 0 ||
             k->calibration.n > FIT_MAX_PARAMS)
             abort();
-        fzdj_finite(k->gain.df, (size_t)k->gain.nmode);
-        fzdj_finite(k->gain.dz, (size_t)k->gain.nmode);
-        fzdj_finite(k->gain.dmac, (size_t)k->gain.nmode);
+        fz_finite(k->gain.df, (size_t)k->gain.nmode);
+        fz_finite(k->gain.dz, (size_t)k->gain.nmode);
+        fz_finite(k->gain.dmac, (size_t)k->gain.nmode);
     }
     const diag_failures *f = &r->failures;
     if (f->nmode < 0 || f->nmode > FIT_MAX_MODES || f->ngroup < 0 ||
@@ -84,55 +77,22 @@ static void fzdj_check(const diag_result *r)
         if (f->group[g].nalong < 0 || f->group[g].nalong > DIAG_ALONG_MAX ||
             !isfinite(f->group[g].ratio))
             abort();
-        fzdj_finite(f->group[g].along, (size_t)f->group[g].nalong);
+        fz_finite(f->group[g].along, (size_t)f->group[g].nalong);
     }
     for (int k = 0; k < f->ncell; k++) {
         const double v[] = {f->cell[k].lo_hz, f->cell[k].hi_hz, f->cell[k].ratio};
-        fzdj_finite(v, 3);
+        fz_finite(v, 3);
     }
     if (r->patterns.nmode < 0 || r->patterns.nmode > FIT_MAX_MODES)
         abort();
-    fzdj_finite(r->patterns.leg_distal_proximal_over_noise, MDL_NLEG);
+    fz_finite(r->patterns.leg_distal_proximal_over_noise, MDL_NLEG);
 }
 
 /* Write r to path; 0 when the writer refused (the refusal checked). */
 static int fzdj_write(const diag_result *r, const char *path)
 {
     ema_json_guard g = {0};
-    ema_error err;
-    ema_error_clear(&err);
-    json_t *root = diag_result_json(r, &g);
-    if (!root)
-        abort();
-    ema_status st = ema_json_write(root, &g, path, &err);
-    json_decref(root);
-    if (st != EMA_OK)
-        fz_check_failure(st, &err, 1);
-    return st == EMA_OK;
-}
-
-static char *fzdj_slurp(const char *path, size_t *n)
-{
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        abort();
-    char *buf = NULL;
-    size_t cap = 0;
-    *n = 0;
-    for (;;) {
-        if (*n + 4096 > cap) {
-            cap = 2 * cap + 4096;
-            buf = realloc(buf, cap);
-            if (!buf)
-                abort();
-        }
-        size_t got = fread(buf + *n, 1, cap - *n, fp);
-        *n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(fp);
-    return buf;
+    return fz_json_out(diag_result_json(r, &g), &g, path);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -165,12 +125,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (diag_result_read(out1, &r2, &err) != EMA_OK || r2->verdict != r->verdict ||
         r2->best != r->best || !fzdj_write(r2, out2))
         abort();
-    size_t n1, n2;
-    char *a = fzdj_slurp(out1, &n1), *b = fzdj_slurp(out2, &n2);
-    if (n1 != n2 || memcmp(a, b, n1) != 0)
-        abort();
-    free(a);
-    free(b);
+    fz_same_files(out1, out2);
     diag_result_free(r2);
     diag_result_free(r);
     return 0;

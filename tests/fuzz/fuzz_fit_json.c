@@ -76,40 +76,7 @@ static void fzfj_check(const fit_result *r)
 static int fzfj_write(const fit_result *r, const char *path)
 {
     ema_json_guard g = {0};
-    ema_error err;
-    ema_error_clear(&err);
-    json_t *root = fit_result_json(r, &g);
-    if (!root)
-        abort();
-    ema_status st = ema_json_write(root, &g, path, &err);
-    json_decref(root);
-    if (st != EMA_OK)
-        fz_check_failure(st, &err, 1);
-    return st == EMA_OK;
-}
-
-static char *fzfj_slurp(const char *path, size_t *n)
-{
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        abort();
-    char *buf = NULL;
-    size_t cap = 0;
-    *n = 0;
-    for (;;) {
-        if (*n + 4096 > cap) {
-            cap = 2 * cap + 4096;
-            buf = realloc(buf, cap);
-            if (!buf)
-                abort();
-        }
-        size_t got = fread(buf + *n, 1, cap - *n, fp);
-        *n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(fp);
-    return buf;
+    return fz_json_out(fit_result_json(r, &g), &g, path);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -142,12 +109,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (fit_result_read(out1, &r2, &err) != EMA_OK || r2->nparam != r->nparam ||
         r2->nmode != r->nmode || !fzfj_write(r2, out2))
         abort();
-    size_t n1, n2;
-    char *a = fzfj_slurp(out1, &n1), *b = fzfj_slurp(out2, &n2);
-    if (n1 != n2 || memcmp(a, b, n1) != 0)
-        abort();
-    free(a);
-    free(b);
+    fz_same_files(out1, out2);
     fit_result_free(r2);
     fit_result_free(r);
     return 0;

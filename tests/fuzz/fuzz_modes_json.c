@@ -26,30 +26,6 @@ static void fzmj_cleanup(void)
     fzmj_dir[0] = '\0';
 }
 
-static char *fzmj_slurp(const char *path, size_t *n)
-{
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        abort();
-    char *buf = NULL;
-    size_t cap = 0;
-    *n = 0;
-    for (;;) {
-        if (*n + 4096 > cap) {
-            cap = 2 * cap + 4096;
-            buf = realloc(buf, cap);
-            if (!buf)
-                abort();
-        }
-        size_t got = fread(buf + *n, 1, cap - *n, fp);
-        *n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(fp);
-    return buf;
-}
-
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     if (!fzmj_dir[0]) {
@@ -95,12 +71,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         abort();
     if (idf_modes_write(out2, m2, &err) != EMA_OK)
         abort();
-    size_t n1, n2;
-    char *a = fzmj_slurp(out1, &n1), *b = fzmj_slurp(out2, &n2);
-    if (n1 != n2 || memcmp(a, b, n1) != 0)
-        abort();
-    free(a);
-    free(b);
+    fz_same_files(out1, out2);
     idf_modes_free(m2);
     idf_modes_free(m);
     return 0;
