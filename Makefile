@@ -23,7 +23,19 @@ CFLAGS += -std=c11 $(OPT) $(WARN) -MMD -MP
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS))
 # GSL gets its CBLAS from the system BLAS (also LAPACK's): GSL's own reference
 # CBLAS spent half of each fit forming J^T J.
-PKG_LIBS = $(filter-out -lgslcblas,$(shell pkg-config --libs $(PKGS))) -llapack -lblas -lm -lpthread
+PKG_LIBS = $(filter-out -lgslcblas,$(shell pkg-config --libs $(PKGS))) -llapack -lblas -lm -lpthread \
+           $(OPENBLAS_RPATH)
+# BLAS and LAPACK from Debian's OpenBLAS (pthread build; mk/deps.sh installs
+# it) whatever the libblas.so.3 / liblapack.so.3 alternatives point at: the
+# programs find both sonames in its folder first.  The fits spend about half
+# their time in BLAS (J^T J, J^T r, norms, the triangular solves of the FRFs),
+# where the reference implementation is slow.  common/ema_pool.c keeps every
+# BLAS call on its caller's thread (the pool owns the cores).  Not the serial
+# build: it is not safe to call from two threads at once (the same diagnosis
+# came out different from run to run on two threads).
+comma := ,
+OPENBLAS_DIR := $(wildcard /usr/lib/$(shell $(CC) -print-multiarch 2>/dev/null)/openblas-pthread)
+OPENBLAS_RPATH := $(if $(OPENBLAS_DIR),-Wl$(comma)-rpath$(comma)$(OPENBLAS_DIR))
 
 LIB_SRC := $(foreach m,$(MODULES),$(wildcard $(m)/*.c))
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/%.o)

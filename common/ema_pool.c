@@ -19,6 +19,23 @@ enum { MAX_THREADS = 1024 };
 static atomic_int forced;             /* ema_threads_set, 0 when not set */
 static _Thread_local int in_task;     /* 1 inside a task: inner loops run serially */
 
+/* OpenBLAS, when the programs run on it (the Makefile prefers Debian's
+ * pthread build), would start threads of its own inside every BLAS call:
+ * with this pool's threads on top they oversubscribe the cores, and its
+ * split of a reduction varies with its thread count.  So every BLAS call
+ * runs on its caller's thread.  (Its serial build cannot be used instead:
+ * that one is not safe to call from two threads at once, and the fits
+ * came out different from run to run.)  Weak: with another BLAS the
+ * symbol is absent and there is nothing to do.  Set in a constructor,
+ * after the shared libraries' own initialisers and before any stage runs. */
+extern void openblas_set_num_threads(int n) __attribute__((weak));
+static void blas_serial(void) __attribute__((constructor));
+static void blas_serial(void)
+{
+    if (openblas_set_num_threads)
+        openblas_set_num_threads(1);
+}
+
 int ema_threads_env(void)
 {
     const char *s = getenv("EMA_THREADS");

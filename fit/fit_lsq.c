@@ -4,7 +4,7 @@
  * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
  * every trial point is positive and inside the bounds, relative changes are
  * uniform across parameters of different size, and the unconstrained GSL
- * trust-region LM (geodesic-free, More scaling) can be used as is.  The
+ * trust-region LM (geodesic-free; More's or, on request, Levenberg's scaling) can be used as is.  The
  * Jacobian is the caller's exact one when given (chain rule through the box
  * map), else GSL's forward differences.  The step solver is Cholesky on
  * J^T J: with thousands of residuals and tens of parameters, forming J^T J
@@ -101,6 +101,7 @@ fit_lsq_params fit_lsq_default_params(void)
                         .gtol = 1e-8,
                         .ftol = 1e-10,
                         .start_spread = 3.0,
+                        .unit_scaling = 0,
                         .progress = NULL,
                         .progress_user = NULL};
     return p;
@@ -257,6 +258,8 @@ static int slot_init(fit_lsq *w, lsq_slot *sl)
     size_t n = (size_t)w->nres, p = (size_t)w->npar;
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
     fp.solver = gsl_multifit_nlinear_solver_cholesky;
+    if (w->pp.unit_scaling)
+        fp.scale = gsl_multifit_nlinear_scale_levenberg;
     sl->w = w;
     sl->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     sl->u0 = gsl_vector_alloc(p);

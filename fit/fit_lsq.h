@@ -41,6 +41,8 @@ typedef struct {
     int screen_iter;     /* iterations of the screening phase (10) */
     double xtol, gtol, ftol; /* GSL stopping tests (1e-8, 1e-8, 1e-10) */
     double start_spread; /* Sobol starts lie within p0 / s .. p0 * s (3), clipped to the box */
+    int unit_scaling;    /* 1: the trust region is a ball in the search variable (Levenberg's
+                            scaling); 0: GSL's default, More's column-norm scaling (0) */
     fit_progress_fn progress; /* NULL for silence */
     void *progress_user;
 } fit_lsq_params;

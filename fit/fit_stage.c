@@ -13,6 +13,16 @@ fit_stage_params fit_stage_default_params(void)
     p.calib.lsq.n_starts = 12;
     p.calib.lsq.n_polish = 2;
     p.calib.lsq.screen_iter = 10;
+    /* Levenberg's scaling: u is already box-normalised, so a ball in u
+     * treats every parameter alike.  With More's (GSL's default: column
+     * norms, the largest seen so far) the steps along the many weak
+     * directions of the 31-parameter model shrank: GP-001's calibration
+     * crept 100 iterations a round and ended where rounding sent it (cost
+     * 61.37 on the reference BLAS, 65.42 on OpenBLAS); with the ball both
+     * reach 61.37259 (from the rigid-leg start), in 27 % fewer evaluations.
+     * The diagnosis keeps More's: its refits start at this optimum, and
+     * there the ball reached higher costs in its 50 iterations. */
+    p.calib.lsq.unit_scaling = 1;
     return p;
 }
 

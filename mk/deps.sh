@@ -2,7 +2,7 @@
 # deps.sh - install the Debian packages the build and tests need, when missing.
 # Needs root (or sudo) only when something is missing.
 set -e
-PKGS="gcc make pkg-config libfftw3-dev liblapacke-dev liblapack-dev libblas-dev \
+PKGS="gcc make pkg-config libfftw3-dev liblapacke-dev liblapack-dev libblas-dev libopenblas0-pthread \
 libsndfile1-dev libinih-dev libjansson-dev libgsl-dev gnuplot-nox"
 missing=""
 for p in $PKGS; do
