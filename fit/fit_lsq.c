@@ -199,9 +199,19 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
     sl->n_jac++;
     ema_error jerr;
     ema_status st = w->df(sl->p, sl->rbuf, jd, sl->ctx, &jerr);
-    for (int i = 0; st == EMA_OK && i < w->nres * np; i++)
-        if (!isfinite(jd[i]))
-            st = EMA_ENUMERIC;
+    for (int j = 0; j < np; j++) {
+        double t = tanh(gsl_vector_get(u, (size_t)j));
+        sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
+    }
+    /* one pass over the (large) Jacobian: each entry checked, then scaled */
+    for (int i = 0; st == EMA_OK && i < w->nres; i++) {
+        double *row = jd + (size_t)i * np;
+        for (int j = 0; j < np; j++) {
+            if (!isfinite(row[j]))
+                st = EMA_ENUMERIC;
+            row[j] *= sl->dpdu[j];
+        }
+    }
     if (st != EMA_OK) {
         /* a point f evaluated but df could not (a repeated eigenvalue has
          * no shape derivative): forward differences of f there */
@@ -212,15 +222,6 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
             return gs;
         return gsl_multifit_nlinear_df(GSL_SQRT_DBL_EPSILON, GSL_MULTIFIT_NLINEAR_FWDIFF, u,
                                        NULL, &fdf, sl->fx, J, sl->fwork);
-    }
-    for (int j = 0; j < np; j++) {
-        double t = tanh(gsl_vector_get(u, (size_t)j));
-        sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
-    }
-    for (int i = 0; i < w->nres; i++) {
-        double *row = jd + (size_t)i * np;
-        for (int j = 0; j < np; j++)
-            row[j] *= sl->dpdu[j];
     }
     if (jd == sl->jbuf)
         for (int i = 0; i < w->nres; i++)

@@ -2,7 +2,11 @@
  * fit.json (written and read in fit_json.c), the Table 2 text. */
 #include "fit_stage.h"
 
+#include "ema_pool.h"
+
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 
 fit_stage_params fit_stage_default_params(void)
 {
@@ -73,6 +77,50 @@ static ema_status calibrate(const fit_inputs *in, const fit_data *d, const fit_c
     return st;
 }
 
+/* The two families are independent fits: they run side by side on the
+ * pool (each one's starts then run in turn on its thread; the pairing
+ * rounds of each run one start, so one fit alone would leave a core idle
+ * for most of its time).  A fit's result does not depend on the number of
+ * threads, so neither does the choice between them.  The rigid family's
+ * progress lines are kept and passed on after the convention's, so the log
+ * reads as when they ran one after the other. */
+typedef struct {
+    const fit_inputs *in;
+    const fit_data *d;
+    fit_calib_params cp;
+    int rigid;
+    mdl_model *m;
+    fit_calib *c;
+    const fit_calib_result *r;
+    ema_status st;
+    ema_error err;
+    char *log; /* progress lines held back, each ending in '\n' */
+    size_t len, cap;
+} family;
+
+static void family_hold(const char *line, void *user)
+{
+    family *f = user;
+    size_t n = strlen(line) + 1;
+    if (f->len + n + 1 > f->cap) {
+        size_t cap = 2 * (f->len + n + 1) + 4096;
+        char *nl = realloc(f->log, cap);
+        if (!nl)
+            return; /* a progress line lost, not a result */
+        f->log = nl, f->cap = cap;
+    }
+    memcpy(f->log + f->len, line, n - 1);
+    f->log[f->len + n - 1] = '\n';
+    f->len += n;
+    f->log[f->len] = '\0';
+}
+
+static void family_task(int i, void *user)
+{
+    family *f = (family *)user + i;
+    f->st = calibrate(f->in, f->d, &f->cp, f->rigid, &f->m, &f->c, &f->r, &f->err);
+}
+
 ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit_stage_params *sp,
                          ema_error *err)
 {
@@ -101,12 +149,33 @@ ema_status fit_stage_run(const char *out_dir, const char *session_dir, const fit
     fit_calib_params half = p.calib;
     half.lsq.n_starts = (p.calib.lsq.n_starts + 1) / 2;
     const fit_calib_result *r, *r2;
+    family fam[2];
+    memset(fam, 0, sizeof fam);
+    for (int k = 0; k < 2; k++) {
+        fam[k].in = &in, fam[k].d = &d, fam[k].cp = half, fam[k].rigid = k;
+        ema_error_clear(&fam[k].err);
+    }
+    if (half.lsq.progress)
+        fam[1].cp.lsq.progress = family_hold, fam[1].cp.lsq.progress_user = &fam[1];
     note(&p, "fit: starts from the paper's leg geometry");
-    if ((st = calibrate(&in, &d, &half, 0, &m, &c, &r, err)) != EMA_OK)
-        goto out;
-    note(&p, "fit: starts from rigid legs pivoting at their coxae");
-    if ((st = calibrate(&in, &d, &half, 1, &m2, &c2, &r2, err)) != EMA_OK)
-        goto out;
+    ema_pool_run(2, family_task, fam);
+    m = fam[0].m, c = fam[0].c, r = fam[0].r;
+    m2 = fam[1].m, c2 = fam[1].c, r2 = fam[1].r;
+    if (fam[0].st == EMA_OK) {
+        note(&p, "fit: starts from rigid legs pivoting at their coxae");
+        for (char *l = fam[1].log, *e; l && (e = strchr(l, '\n')); l = e + 1) {
+            *e = '\0';
+            half.lsq.progress(l, half.lsq.progress_user);
+        }
+    }
+    free(fam[1].log);
+    for (int k = 0; k < 2; k++)
+        if (fam[k].st != EMA_OK) {
+            st = fam[k].st;
+            if (err)
+                *err = fam[k].err;
+            goto out;
+        }
     snprintf(line, sizeof line, "fit: cost %.6g from the paper's geometry, %.6g from rigid legs",
              r->lsq.cost, r2->lsq.cost);
     note(&p, line);
