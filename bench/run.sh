@@ -6,6 +6,8 @@ echo "# machine: $cores cores, $(uname -m); load average $(cut -d' ' -f1-3 /proc
 echo "# (wall times on a shared machine include the neighbours: compare CPU times and counts)"
 echo "## stages of ema on $session (child processes: wall time, peak RSS; default threads)"
 "$build/bench/bench_stages" "$ema" "$session" "${BENCH_RUNS:-3}"
+echo "## the same on one thread (EMA_THREADS=1)"
+EMA_THREADS=1 "$build/bench/bench_stages" "$ema" "$session" "${BENCH_RUNS:-3}"
 for b in "$build"/bench/bench_*; do
     case "$b" in *.o|*.d|*/bench_stages) continue ;; esac
     [ -x "$b" ] || continue
