@@ -67,7 +67,10 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->body_split = 1;
         break;
     case DIAG_BILATERAL_ASYMMETRY:
-        o->asymmetric = 1;
+        /* one side against the other, not every leg on its own: separate
+         * legs also take up a lifted leg, a tilted plate and the few percent
+         * legs scatter by (docs/diagnosis.md, finding F6) */
+        o->side_factors = 1;
         break;
     case DIAG_FREQ_DAMPING:
         o->law = MDL_LAW_FRACTIONAL;
@@ -480,19 +483,31 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     return EMA_OK;
 }
 
+/* An extension's material bound disqualifies it only when letting the
+ * parameter through would lower the training cost by more than this share
+ * of what the extension gains over the baseline there.  Below it the
+ * verdict does not rest on the bound: a parameter the test barely excites
+ * (a split body's roll inertias and pedicel roll spring under equal input)
+ * drifts onto its bound while the extension explains the data with the
+ * rest (docs/diagnosis.md, finding F8). */
+static const double EXT_BOUND_SHARE = 0.1;
+
 /* 1 when a parameter of the candidate's extension (a role the baseline
- * b lacks) ended on a material bound.  A material bound on a parameter it
- * shares with the baseline (the roll inertia, say) is a shortcoming of
- * the shared part of the model, reported in the candidate's calibration
- * but no evidence against the extension. */
-static int extension_on_bound(const model_run *mr, const mdl_model *b)
+ * b lacks) ended on a bound that matters: material, and worth more than
+ * EXT_BOUND_SHARE of the extension's gain in training cost over the
+ * baseline's cost base_cost.  A material bound on a parameter it shares
+ * with the baseline (the roll inertia, say) is a shortcoming of the shared
+ * part of the model, reported in the candidate's calibration but no
+ * evidence against the extension. */
+static int extension_on_bound(const model_run *mr, const mdl_model *b, double base_cost)
 {
     const fit_calib_result *r = mr->r;
+    double gain = base_cost - r->cost;
     for (int k = 0; k < r->nfree; k++) {
         if (!r->bound_material[k])
             continue;
         const mdl_param *pi = mdl_param_info(mr->m, r->free_index[k]);
-        if (mdl_param_find_role(b, &pi->role) < 0)
+        if (mdl_param_find_role(b, &pi->role) < 0 && !(r->bound_drop[k] <= EXT_BOUND_SHARE * gain))
             return 1;
     }
     return 0;
@@ -505,7 +520,8 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         /* a candidate whose own extension ended on a bound is no explanation */
-        okc[ci] = w->cand[ci].st == EMA_OK && !extension_on_bound(&w->cand[ci], w->base.m);
+        okc[ci] = w->cand[ci].st == EMA_OK &&
+                  !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost);
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
     }

@@ -291,14 +291,10 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
         }
         break;
     case DIAG_BILATERAL_ASYMMETRY:
-        for (int l = 0; l < MDL_NLEG; l++) {
-            int k = mdl_leg_pair[l];
-            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_JOINT, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_JOINT, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_GROUND, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_GROUND, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
-        }
+        NEED(1, MDL_ROLE_JOINT, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_JOINT, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_GROUND, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE, -1, -1);
         break;
     case DIAG_FREQ_DAMPING:
         for (int k = 0; k < MDL_NPAIR; k++) {

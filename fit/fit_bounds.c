@@ -19,7 +19,9 @@ static const double BOUND_EDGE = 1e-3;
 static const double BOUND_CHI2 = 3.84;
 
 /* Mark the free parameters at c->p that sit on a bound (side: -1 lower,
- * +1 upper, 0 inside; neutral: 1 where bound_ok allows it, may be NULL).
+ * +1 upper, 0 inside; neutral: 1 where bound_ok allows it, may be NULL;
+ * drop: the cost the one Gauss-Newton step below would shed, 0 inside or
+ * pushed inward, may be NULL).
  * Returns how many of the others are MATERIAL: with J [nres][nfree] and r
  * [nres] at c->p, the cost would fall by more than BOUND_CHI2 residual
  * variances s^2 = |r|^2 / (n - p) if that one parameter were let through
@@ -28,7 +30,7 @@ static const double BOUND_CHI2 = 3.84;
  * (a weakly identified roll inertia, fit_calib_say) is no failure.  Without J every
  * bound reached counts. */
 int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r, signed char *side,
-                       unsigned char *neutral, unsigned char *material)
+                       unsigned char *neutral, unsigned char *material, double *drop)
 {
     int bad = 0, n = c->nres, np = c->nfree;
     double rr = 0;
@@ -46,6 +48,8 @@ int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r, 
             neutral[k] = (unsigned char)ok;
         if (material)
             material[k] = 0;
+        if (drop)
+            drop[k] = 0;
         if (!side[k] || ok)
             continue;
         if (J) {
@@ -54,6 +58,8 @@ int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r, 
                 g += J[(size_t)i * np + k] * r[i], jj += J[(size_t)i * np + k] * J[(size_t)i * np + k];
             /* d cost / d p_k = 2 g: outward means g > 0 on the lower bound */
             int outward = side[k] < 0 ? g > 0 : g < 0;
+            if (drop && outward && jj > 0)
+                drop[k] = g * g / jj;
             if (!(outward && jj > 0 && g * g / jj > BOUND_CHI2 * s2))
                 continue;
         }
@@ -107,7 +113,7 @@ ema_status fit_calib_retry_off_bounds(fit_calib *c, ema_error *err)
     double pnew[FIT_MAX_PARAMS], pold[FIT_MAX_PARAMS];
     memcpy(pold, c->p, (size_t)c->nfree * sizeof *pold);
     signed char side[FIT_MAX_PARAMS];
-    int bad_old = fit_calib_mark_bounds(c, NULL, NULL, side, NULL, NULL);
+    int bad_old = fit_calib_mark_bounds(c, NULL, NULL, side, NULL, NULL, NULL);
     fit_lsq_result res;
     st = fit_lsq_run(w, fit_calib_lsq_residual, c, c->p, c->lo, c->hi, c->islog, pnew, &res, err);
     fit_lsq_free(w);
@@ -116,7 +122,7 @@ ema_status fit_calib_retry_off_bounds(fit_calib *c, ema_error *err)
     c->res.n_evals += res.n_evals;
     c->res.n_jac += res.n_jac;
     memcpy(c->p, pnew, (size_t)c->nfree * sizeof *pnew);
-    int bad_new = fit_calib_mark_bounds(c, NULL, NULL, side, NULL, NULL);
+    int bad_new = fit_calib_mark_bounds(c, NULL, NULL, side, NULL, NULL, NULL);
     double old_cost = c->res.lsq.cost;
     if (res.cost < old_cost * (1 - 1e-6) || (res.cost <= old_cost * (1 + 1e-3) && bad_new < bad_old)) {
         fit_calib_say(c, "bound retry: cost %.6g (was %.6g), %d parameters on a bound (were %d)", res.cost,

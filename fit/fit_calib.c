@@ -767,14 +767,14 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     }
     st = fit_calib_jacobian_at_optimum(c, J, r, err);
     if (st == EMA_OK && c->cp.bound_retry_starts > 0 &&
-        fit_calib_mark_bounds(c, J, r, c->res.on_bound, NULL, NULL) > 0) {
+        fit_calib_mark_bounds(c, J, r, c->res.on_bound, NULL, NULL, NULL) > 0) {
         c->res.bound_retried = 1;
         if ((st = fit_calib_retry_off_bounds(c, err)) == EMA_OK)
             st = fit_calib_jacobian_at_optimum(c, J, r, err);
     }
     if (st == EMA_OK)
         c->res.n_on_bound = fit_calib_mark_bounds(c, J, r, c->res.on_bound, c->res.bound_neutral,
-                                        c->res.bound_material);
+                                                  c->res.bound_material, c->res.bound_drop);
     if (st == EMA_OK)
         st = evaluate(c, &nm, err);
     if (st == EMA_OK)

@@ -104,6 +104,9 @@ typedef struct {
     unsigned char bound_material[FIT_MAX_PARAMS]; /* per free parameter: 1 when it is on a
                                bound the data push it through (a failure, counted in
                                n_on_bound) */
+    double bound_drop[FIT_MAX_PARAMS]; /* per free parameter on a bound: how much the cost
+                               would fall if it were let through (one Gauss-Newton step,
+                               fit_calib_mark_bounds); 0 inside */
     int bound_retried;      /* 1 when the fit was retried because it ended on a bound */
     int rounds;             /* pairing rounds used */
     fit_lsq_result lsq;     /* of the last LM run */

@@ -60,7 +60,8 @@ void fit_calib_unclone(void *copy);
 /* fit_bounds.c: which free parameters ended on a bound, the Jacobian at
  * the optimum, and the search off the bounds. */
 int fit_calib_mark_bounds(const fit_calib *c, const double *J, const double *r,
-                          signed char *side, unsigned char *neutral, unsigned char *material);
+                          signed char *side, unsigned char *neutral, unsigned char *material,
+                          double *drop);
 ema_status fit_calib_jacobian_at_optimum(fit_calib *c, double *J, double *r, ema_error *err);
 ema_status fit_calib_retry_off_bounds(fit_calib *c, ema_error *err);
 

@@ -35,6 +35,7 @@ void mdl_desc_clear(mdl_desc *d)
     free(d->mass);
     free(d->conn);
     free(d->geom);
+    free(d->scale);
     memset(d, 0, sizeof *d);
     d->p_gx = d->p_gy = -1;
 }
@@ -86,8 +87,11 @@ ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err
     dst->conn = dup_array(src->conn, src->nconn, sizeof *src->conn);
     dst->ngeom = dst->cap_geom = src->ngeom;
     dst->geom = dup_array(src->geom, src->ngeom, sizeof *src->geom);
+    dst->nscale = dst->cap_scale = src->nscale;
+    dst->scale = dup_array(src->scale, src->nscale, sizeof *src->scale);
     if ((src->nparam && !dst->param) || (src->nbody && !dst->body) ||
-        (src->nmass && !dst->mass) || (src->nconn && !dst->conn) || (src->ngeom && !dst->geom)) {
+        (src->nmass && !dst->mass) || (src->nconn && !dst->conn) || (src->ngeom && !dst->geom) ||
+        (src->nscale && !dst->scale)) {
         mdl_desc_clear(dst);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory copying a model");
     }
@@ -252,6 +256,24 @@ ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
     if (grow((void **)&d->geom, &d->cap_geom, d->ngeom, sizeof *d->geom))
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
     d->geom[d->ngeom++] = *g;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_add_scale(mdl_desc *d, const mdl_scale *s, ema_error *err)
+{
+    int ok = s->conn >= 0 && s->conn < d->nconn && (s->p_k >= 0 || s->p_c >= 0);
+    const int pp[2] = {s->p_k, s->p_c};
+    for (int k = 0; k < 2 && ok; k++)
+        ok = pp[k] == -1 || (param_ok(d, pp[k]) && d->param[pp[k]].log_scale);
+    for (int i = 0; i < d->nscale && ok; i++)
+        ok = d->scale[i].conn != s->conn;
+    if (!ok)
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "factor %d: bad connector, parameter (log-scale) or a second "
+                             "factor on one connector", d->nscale);
+    if (grow((void **)&d->scale, &d->cap_scale, d->nscale, sizeof *d->scale))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->scale[d->nscale++] = *s;
     return EMA_OK;
 }
 

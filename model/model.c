@@ -126,6 +126,8 @@ void mdl_free(mdl_model *m)
     free(m->zwork);
     free(m->ipiv);
     free(m->kdyn);
+    free(m->conn_sk);
+    free(m->conn_sc);
     free(m->u);
     free(m->lam2);
     free(m->phi2);
@@ -188,6 +190,8 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
     m->sidx = calloc((size_t)nc + 1, sizeof *m->sidx);
     m->sval = calloc((size_t)nc + 1, sizeof *m->sval);
     m->kdyn = calloc((size_t)nc + 1, sizeof *m->kdyn);
+    m->conn_sk = malloc(((size_t)nc + 1) * sizeof *m->conn_sk);
+    m->conn_sc = malloc(((size_t)nc + 1) * sizeof *m->conn_sc);
     m->u = calloc((size_t)nc + 1, sizeof *m->u);
     m->mm = calloc((size_t)n * n, sizeof *m->mm);
     m->kk = calloc((size_t)n * n, sizeof *m->kk);
@@ -215,14 +219,20 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
     m->anchor_xy = calloc((size_t)nc + 1, sizeof *m->anchor_xy);
     m->pivot_xy = calloc((size_t)nc + 1, sizeof *m->pivot_xy);
     if (!m->body_xy || !m->anchor_xy || !m->pivot_xy || !m->body_dof || !m->mass_dof || !m->dof_name || !m->ground_conn || !m->conn_ground ||
-        !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->u || !m->mm ||
-        !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
+        !m->gsign || !m->snnz || !m->sidx || !m->sval || !m->kdyn || !m->conn_sk ||
+        !m->conn_sc || !m->u || !m->mm || !m->kk || !m->cc || !m->pa || !m->pb || !m->vr || !m->alphar || !m->alphai ||
         !m->beta || !m->z || !m->rhs || !m->ipiv || !m->lam2 || !m->phi2 || !m->tpx ||
         !m->xmode || !m->mlam || !m->mphi || !m->mfrom || !m->xstart || !m->order ||
         !m->scale) {
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
         mdl_free(m);
         return NULL;
+    }
+    for (int c = 0; c < nc; c++)
+        m->conn_sk[c] = m->conn_sc[c] = -1;
+    for (int i = 0; i < d->nscale; i++) {
+        m->conn_sk[d->scale[i].conn] = d->scale[i].p_k;
+        m->conn_sc[d->scale[i].conn] = d->scale[i].p_c;
     }
     int q = 0;
     static const char *const rname[3] = {"_bounce", "_pitch", "_roll"};

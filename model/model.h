@@ -108,7 +108,9 @@ typedef enum {
     MDL_Q_POSITION,    /* nuisance geometry: a joint's place along its leg, 1 */
     MDL_Q_PIVOT,       /* nuisance geometry: how a leg's points pivot at the joint, 1 */
     MDL_Q_LEVER,       /* nuisance geometry: where a joint's spring acts on the body, 1 */
-    MDL_Q_COUPLING     /* nuisance geometry: a leg's inertia coupling to the body, 1 */
+    MDL_Q_COUPLING,    /* nuisance geometry: a leg's inertia coupling to the body, 1 */
+    MDL_Q_SIDE_STIFFNESS, /* the right side's factor on its springs, 1 */
+    MDL_Q_SIDE_DAMPING    /* the right side's factor on its dampers, 1 */
 } mdl_quantity;
 
 typedef struct {
@@ -262,6 +264,21 @@ typedef struct {
 
 ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err);
 
+/* A factor on one connector: its spring (k, and the hysteretic k eta) times
+ * the value of parameter p_k, its dampers (c, and c_frac) times that of p_c
+ * (log-scale parameters, neutral 1; either may be -1).  The spider builder
+ * puts one pair of factors on all the right legs' joints and one on their
+ * contacts: a side that differs from the other as a whole (a bilateral
+ * asymmetry) without every leg differing on its own. */
+typedef struct {
+    int conn;                 /* connector index */
+    int p_k, p_c;             /* parameter indices, or -1 */
+} mdl_scale;
+
+/* EMA_EARG for a bad connector, a parameter that is not log-scale, both
+ * -1, or a connector that already has a factor. */
+ema_status mdl_desc_add_scale(mdl_desc *d, const mdl_scale *s, ema_error *err);
+
 /* ------------------------------------------------------------------ */
 /* The spider builder (paper section 3 and the extensions)             */
 
@@ -306,6 +323,9 @@ typedef struct {
                            asymmetric) s_joint_P (the joint moved inward along the leg by
                            that fraction of its span) and pivot_P (how much the leg's
                            points follow the body at the joint, mdl_geom's PIVOT) */
+    int side_factors;   /* 1: the right legs' joints and contacts scaled as a side
+                           (mdl_scale): side_k_joint, side_c_joint, side_k_ground,
+                           side_c_ground (1, neutral 1); with mirrored legs only */
 } mdl_spider_options;
 
 /* The default parameter set: a ~3 g immature tarantula (GP-001 geometry)

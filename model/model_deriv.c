@@ -65,32 +65,54 @@ static double complex jw_pow(double w, double a)
     return pow(w, a) * cexp(I * a * (two_pi / 4));
 }
 
-double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
+/* Connector c's factors (mdl_scale) and their parameters (-1 without):
+ * the callers pass connectors of m's own description. */
+static void conn_factors(const mdl_model *m, const mdl_connector *c, int *pk, int *pc, double *sk,
+                         double *sc)
 {
-    const mdl_param *p = m->d.param;
-    double k = p[c->p_k].value;
-    double complex z = k;
-    if (c->p_c >= 0)
-        z += I * w * p[c->p_c].value;
-    if (c->p_eta >= 0)
-        z += I * k * p[c->p_eta].value;
+    size_t ic = (size_t)(c - m->d.conn);
+    *pk = m->conn_sk[ic], *pc = m->conn_sc[ic];
+    *sk = *pk >= 0 ? m->d.param[*pk].value : 1.0;
+    *sc = *pc >= 0 ? m->d.param[*pc].value : 1.0;
+}
+
+/* The dissipative part of k_dyn before its factor: j w c + c_frac (j w)^alpha. */
+static double complex dissipative(const mdl_param *p, const mdl_connector *c, double w)
+{
+    double complex z = c->p_c >= 0 ? I * w * p[c->p_c].value : 0.0;
     if (c->p_cfrac >= 0)
         z += p[c->p_cfrac].value * jw_pow(w, p[c->p_alpha].value);
     return z;
 }
 
+double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
+{
+    const mdl_param *p = m->d.param;
+    int pk, pc;
+    double sk, sc;
+    conn_factors(m, c, &pk, &pc, &sk, &sc);
+    double k = p[c->p_k].value;
+    double complex z = k;
+    if (c->p_eta >= 0)
+        z += I * k * p[c->p_eta].value;
+    return sk * z + sc * dissipative(p, c, w);
+}
+
 double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w)
 {
     const mdl_param *p = m->d.param;
+    int pk, pc;
+    double sk, sc;
+    conn_factors(m, c, &pk, &pc, &sk, &sc);
     double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
     if (c->p_cfrac >= 0) {
         double a = p[c->p_alpha].value;
         d += p[c->p_cfrac].value * a * jw_pow(w, a) / w;
     }
-    return d;
+    return sc * d;
 }
 
-enum { ROLE_K, ROLE_C, ROLE_ETA, ROLE_CF, ROLE_ALPHA, NROLE };
+enum { ROLE_K, ROLE_C, ROLE_ETA, ROLE_CF, ROLE_ALPHA, ROLE_SK, ROLE_SC, NROLE };
 
 /* Partial derivatives of k_dyn(w) by each role's parameter (role index ->
  * parameter index in pidx, -1 when absent) and by w. */
@@ -98,23 +120,27 @@ static void law_partials(const mdl_model *m, const mdl_connector *c, double w, i
                          double complex dk[NROLE], double complex *dkw)
 {
     const mdl_param *p = m->d.param;
+    double sk, sc;
+    conn_factors(m, c, &pidx[ROLE_SK], &pidx[ROLE_SC], &sk, &sc);
     pidx[ROLE_K] = c->p_k;
     pidx[ROLE_C] = c->p_c;
     pidx[ROLE_ETA] = c->p_eta;
     pidx[ROLE_CF] = c->p_cfrac;
     pidx[ROLE_ALPHA] = c->p_cfrac >= 0 ? c->p_alpha : -1;
-    double eta = c->p_eta >= 0 ? p[c->p_eta].value : 0.0;
-    dk[ROLE_K] = 1.0 + I * eta;
-    dk[ROLE_C] = I * w;
-    dk[ROLE_ETA] = I * p[c->p_k].value;
+    double eta = c->p_eta >= 0 ? p[c->p_eta].value : 0.0, k = p[c->p_k].value;
+    dk[ROLE_K] = sk * (1.0 + I * eta);
+    dk[ROLE_C] = sc * I * w;
+    dk[ROLE_ETA] = sk * I * k;
     *dkw = mdl_conn_kdyn_dw(m, c, w);
     dk[ROLE_CF] = dk[ROLE_ALPHA] = 0;
     if (c->p_cfrac >= 0) {
         double a = p[c->p_alpha].value, cf = p[c->p_cfrac].value;
         double complex jwa = jw_pow(w, a);
-        dk[ROLE_CF] = jwa;
-        dk[ROLE_ALPHA] = cf * jwa * (log(w) + I * (two_pi / 4));
+        dk[ROLE_CF] = sc * jwa;
+        dk[ROLE_ALPHA] = sc * cf * jwa * (log(w) + I * (two_pi / 4));
     }
+    dk[ROLE_SK] = k * (1.0 + I * eta);
+    dk[ROLE_SC] = dissipative(p, c, w);
 }
 
 ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,

@@ -17,6 +17,8 @@ struct mdl_desc {
     int p_gx, p_gy; /* base gradient parameters, -1 when the plate is uniform */
     int ngeom, cap_geom;
     mdl_geom *geom; /* nuisance geometry (geometry.c) */
+    int nscale, cap_scale;
+    mdl_scale *scale; /* connector factors (mdl_desc_add_scale) */
 };
 
 /* Deep copy of src into dst (dst zeroed first); EMA_ENOMEM on failure. */
@@ -62,6 +64,7 @@ struct mdl_model {
     int lzwork;
     int *ipiv;                /* [n] */
     double complex *kdyn;     /* [nconn] dynamic stiffness at one line */
+    int *conn_sk, *conn_sc;   /* [nconn] factor parameters of each connector (d.scale), -1 */
     double complex *u;        /* [nground] input at one line */
     double complex *lam2, *phi2; /* [2n], [2n][n]: one full spectrum */
     double complex *tpx, *xmode; /* [n], [n]: T' x and the shape in the mode iteration */

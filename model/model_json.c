@@ -142,6 +142,16 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         ema_jappend(g, gs, "geometry", o);
     }
     ema_jset(g, root, "geometry", gs);
+    json_t *ss = json_array();
+    for (int k = 0; k < d->nscale; k++) {
+        const mdl_scale *sc = &d->scale[k];
+        json_t *o = json_object();
+        ema_jset(g, o, "connector", json_string(d->conn[sc->conn].name));
+        ema_jset(g, o, "k", pname(d, sc->p_k));
+        ema_jset(g, o, "c", pname(d, sc->p_c));
+        ema_jappend(g, ss, "factors", o);
+    }
+    ema_jset(g, root, "factors", ss);
     return root;
 }
 
@@ -517,6 +527,26 @@ static ema_status read_desc(reader *r, const json_t *root)
         ema_error e;
         if (mdl_desc_add_geom(r->d, &ge, &e))
             return ema_error_set(r->err, e.code, r->file, 0, "%s: %s", gwhere, e.message);
+    }
+    /* connector factors: optional (files written before them have none) */
+    json_t *fa = json_object_get(root, "factors");
+    if (fa && !json_is_array(fa))
+        return bad(r, EMA_EFORMAT, "model.factors: not an array");
+    json_array_foreach(fa, gi, go)
+    {
+        char fwhere[64], name[MDL_NAME_MAX];
+        snprintf(fwhere, sizeof fwhere, "factors[%zu]", gi);
+        mdl_scale sc;
+        if ((st = get_string(r, go, "connector", fwhere, name, sizeof name)) ||
+            (st = get_pref(r, go, "k", fwhere, 0, &sc.p_k)) ||
+            (st = get_pref(r, go, "c", fwhere, 0, &sc.p_c)))
+            return st;
+        sc.conn = find_name(name, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        if (sc.conn < 0)
+            return bad(r, EMA_EFORMAT, "%s.connector: no connector named %s", fwhere, name);
+        ema_error e;
+        if (mdl_desc_add_scale(r->d, &sc, &e))
+            return ema_error_set(r->err, e.code, r->file, 0, "%s: %s", fwhere, e.message);
     }
     return EMA_OK;
 }

@@ -43,6 +43,10 @@ static const named_role single[] = {
     {"pivot", MDL_ROLE_LEG, MDL_Q_PIVOT, MDL_DOF_BOUNCE},
     {"l_joint", MDL_ROLE_JOINT, MDL_Q_LEVER, MDL_DOF_BOUNCE},
     {"kappa", MDL_ROLE_LEG, MDL_Q_COUPLING, MDL_DOF_BOUNCE},
+    {"side_k_joint", MDL_ROLE_JOINT, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE},
+    {"side_c_joint", MDL_ROLE_JOINT, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
+    {"side_k_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE},
+    {"side_c_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
 };
 
 /* Parameters named prefix_KEY, KEY a pair ("f1") or a leg ("lf1"). */
@@ -117,7 +121,8 @@ const char *mdl_role_text(const mdl_role *r, char *buf, int n)
                                     "fractional coefficient", "fractional order",
                                     "gradient x",  "gradient y",  "centre of mass",
                                     "position",    "pivot",       "lever",
-                                    "inertia coupling"};
+                                    "inertia coupling", "right side's stiffness factor",
+                                    "right side's damping factor"};
     const char *motion = r->motion == MDL_DOF_PITCH ? " (pitch)"
                          : r->motion == MDL_DOF_ROLL ? " (roll)"
                                                      : "";

@@ -19,6 +19,9 @@
  *   law           adds eta or (c_frac, alpha) to every joint and contact;
  *                 eta = 0 and c_frac = 0 give back the baseline.
  *   base_gradient adds g_x, g_y; 0 gives back the baseline.
+ *   side_factors  with mirrored legs, four factors on the right legs'
+ *                 joint and contact springs and dampers; 1 gives back the
+ *                 baseline.
  *
  * Bounds.  Every parameter's range follows from what a spider can be, not
  * from the defaults (docs/model.md "Bounds"): masses from the weighed mass
@@ -173,6 +176,10 @@ static const double lever_range[2] = {-0.5, 1.5};
  * its tip share): 0 a tip mass, 0.5 a uniform link, more when the mass
  * lies near the coxa; no mass spread along a link makes it negative */
 static const double coupling_range[2] = {0.0, 2.0};
+/* a side's factor on its joints' or contacts' springs or dampers: up to
+ * four times either way (a side held stiffer by its muscles, a side whose
+ * claws grip less), far beyond the few percent legs scatter by */
+static const double side_range[2] = {0.25, 4.0};
 
 typedef struct {
     double w_lo, w_hi;                /* rad/s, the elements' frequency range */
@@ -305,6 +312,11 @@ static void apply_law(mdl_connector *c, const law_params *lp)
 mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *o,
                           ema_error *err)
 {
+    if (o->side_factors && o->asymmetric) {
+        ema_error_set(err, EMA_EARG, NULL, 0,
+                      "side factors scale mirrored legs: not with separate left/right legs");
+        return NULL;
+    }
     if (o->leg_segments != 1 && o->leg_segments != 2) {
         ema_error_set(err, EMA_EARG, NULL, 0, "legs have 1 or 2 segments, not %d",
                       o->leg_segments);
@@ -448,6 +460,14 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                      &pck[kidx], err));
         }
     }
+    int side[4] = {-1, -1, -1, -1}; /* side_k_joint, side_c_joint, side_k_ground, side_c_ground */
+    if (o->side_factors) {
+        static const char *const side_names[4] = {"side_k_joint", "side_c_joint",
+                                                  "side_k_ground", "side_c_ground"};
+        for (int k = 0; k < 4; k++)
+            TRY(addp(d, side_names[k], "", "1", 1.0, 1, side_range[0], side_range[1], &side[k],
+                     err));
+    }
     for (int leg = 0; leg < MDL_NLEG; leg++) {
         int kidx = o->asymmetric ? leg : mdl_leg_pair[leg];
         const char *ln = mdl_leg_names[leg];
@@ -492,6 +512,11 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         c = connector(cname, ln, MDL_CONN_VERTICAL, ac, ag, pkg[kidx], pcg[kidx]);
         apply_law(&c, &lg[kidx]);
         TRY(mdl_desc_add_connector(d, &c, &cg, err));
+        if (o->side_factors && ln[0] == 'r') {
+            mdl_scale sj = {cj, side[0], side[1]}, sg = {cg, side[2], side[3]};
+            TRY(mdl_desc_add_scale(d, &sj, err));
+            TRY(mdl_desc_add_scale(d, &sg, err));
+        }
         if (o->geometry) {
             /* the joint moves along the leg's line, away from the claw */
             mdl_geom ge = {MDL_GEOM_ANCHOR, psj[kidx], cj, jx[0] - cx[0], jx[1] - cx[1], -1, -1};

@@ -1,14 +1,17 @@
 /* long_truth_sweep.c - the held-out sweep of the diagnosis on the
  * independent truth (make check-long): every listed cause over a range of
- * sizes, none at 20 seeds (geometry from the seed), and six effects on no
- * candidate list (three legs off the plate, three masses stuck to one side
+ * sizes, none at 30 seeds (geometry from the seed), and eight effects on no
+ * candidate list (four legs off the plate, four masses stuck to one side
  * of the body).  Prints one line per session, then the rate per cause and
  * size, the false-positive rate on none, what the unlisted effects were
  * called, and the smallest size found in every session.
  *
- * The seeds are docs/diagnosis.md's held-out set (7001-7213); they are not
- * for development.  EMA_TRUTH_SET=dev runs the same design on development
- * seeds (1-99) instead, for tuning.  EMA_TRUTH_JOBS=N runs N sessions at a
+ * The seeds are docs/diagnosis.md's second held-out set (8001-8214, 78
+ * sessions); they are not for development.  EMA_TRUTH_SET=heldout-1 replays
+ * the first held-out set (7001-7213: 20 none, 3 + 3 unlisted, 66
+ * sessions), whose figures belong to the rule frozen before it;
+ * EMA_TRUTH_SET=dev runs the first set's design on development seeds
+ * (1-99) instead, for tuning.  EMA_TRUTH_JOBS=N runs N sessions at a
  * time (default 1).  Checks: the pipeline runs on every session, the
  * false-positive rate on none is at most 5 %, no unlisted effect is given a
  * listed cause, and every cause is found at the largest size. */
@@ -27,7 +30,7 @@ static const char *const causes[5] = {"body-split", "bilateral-asymmetry",
                                       "frequency-dependent-damping", "leg-flexibility",
                                       "non-uniform-input"};
 static const double sizes[4] = {0.15, 0.3, 0.5, 0.8};
-enum { NSIZE = 4, NREP = 2, NNONE = 20, NUNL = 3, MAXCASE = 5 * NSIZE * NREP + NNONE + 2 * NUNL };
+enum { NSIZE = 4, NREP = 2, MAXNONE = 30, MAXUNL = 4, MAXCASE = 5 * NSIZE * NREP + MAXNONE + 2 * MAXUNL };
 
 typedef struct {
     char cause[32];
@@ -39,7 +42,7 @@ typedef struct {
 } scase;
 
 static scase cs[MAXCASE];
-static int ncase;
+static int ncase, nnone, nunl;
 
 static void add(const char *cause, double size, unsigned seed, int kind, int icause, int isize)
 {
@@ -48,17 +51,19 @@ static void add(const char *cause, double size, unsigned seed, int kind, int ica
     c->size = size, c->seed = seed, c->kind = kind, c->icause = icause, c->isize = isize;
 }
 
-/* The design; base 7000 is the held-out set, 0 the development set. */
-static void design(unsigned base)
+/* The design; base 8000 and 7000 are the held-out sets, 0 the development
+ * set; n_none no-effect sessions and n_unl of each unlisted effect. */
+static void design(unsigned base, int n_none, int n_unl)
 {
-    for (int i = 0; i < NNONE; i++)
+    nnone = n_none, nunl = n_unl;
+    for (int i = 0; i < nnone; i++)
         add("none", 0, base + 1 + (unsigned)i, 1, -1, -1);
     for (int c = 0; c < 5; c++)
         for (int j = 0; j < NSIZE; j++)
             for (int r = 0; r < NREP; r++)
                 add(causes[c], sizes[j], (base ? base + 100 : 40) + 10 * (unsigned)c +
                                              2 * (unsigned)j + (unsigned)r, 0, c, j);
-    for (int r = 0; r < NUNL; r++) {
+    for (int r = 0; r < nunl; r++) {
         add("lost-contact", 1.0, (base ? base + 201 : 91) + (unsigned)r, 2, -1, -1);
         add("added-mass", 0.8, (base ? base + 211 : 95) + (unsigned)r, 2, -1, -1);
     }
@@ -158,26 +163,31 @@ static void report(void)
             printf("  not found in every session at any size\n");
         all_at_largest &= found[c][NSIZE - 1] == NREP;
     }
-    double fp = (double)(NNONE - none_right) / NNONE;
+    double fp = (double)(nnone - none_right) / nnone;
     printf("# none: %d/%d called none; false-positive rate %.0f %% (%d named a listed cause, %d "
            "unexplained)\n",
-           none_right, NNONE, 100 * fp, none_cause, NNONE - none_right - none_cause);
+           none_right, nnone, 100 * fp, none_cause, nnone - none_right - none_cause);
     printf("# unlisted effects: %d/%d unexplained, %d none, %d named a listed cause\n", unl_unexpl,
-           2 * NUNL, unl_none, unl_cause);
+           2 * nunl, unl_none, unl_cause);
     CHECK(fp <= 0.05, "false-positive rate on none %.0f %% (target <= 5 %%)", 100 * fp);
     CHECK(unl_cause == 0, "no unlisted effect is given a listed cause (%d of %d were)", unl_cause,
-          2 * NUNL);
+          2 * nunl);
     CHECK(all_at_largest, "every cause is found in every session at size %.2f", sizes[NSIZE - 1]);
 }
 
 int main(int argc, char **argv)
 {
     (void)argc;
-    th_seed("long_truth_sweep", 7000);
+    th_seed("long_truth_sweep", 8000);
     const char *set = getenv("EMA_TRUTH_SET");
-    int dev = set && !strcmp(set, "dev");
-    design(dev ? 0 : 7000);
-    printf("# %s set: %d sessions\n", dev ? "development" : "held-out", ncase);
+    int dev = set && !strcmp(set, "dev"), first = set && !strcmp(set, "heldout-1");
+    if (dev || first)
+        design(dev ? 0 : 7000, 20, 3);
+    else
+        design(8000, MAXNONE, MAXUNL);
+    printf("# %s set: %d sessions\n",
+           dev ? "development" : first ? "first held-out (7001-7213)" : "held-out (8001-8214)",
+           ncase);
     const char *js = getenv("EMA_TRUTH_JOBS");
     int jobs = js && atoi(js) > 0 ? atoi(js) : 1;
     const char *gen = truth_gen_bin(argv[0]);

@@ -126,15 +126,16 @@ int main(void)
     static const struct {
         const char *what;
         mdl_law law;
-        int split, asym, seg, grad, geom;
+        int split, asym, seg, grad, geom, side;
     } vs[] = {
-        {"baseline viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 0},
-        {"hysteretic, asymmetric", MDL_LAW_HYSTERETIC, 0, 1, 1, 0, 0},
-        {"fractional, body split", MDL_LAW_FRACTIONAL, 1, 0, 1, 0, 0},
-        {"two segments, base gradient", MDL_LAW_VISCOUS, 0, 0, 2, 1, 0},
-        {"geometry, viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 1},
-        {"geometry, fractional, asymmetric, body split", MDL_LAW_FRACTIONAL, 1, 1, 1, 0, 1},
-        {"geometry, two segments, hysteretic", MDL_LAW_HYSTERETIC, 0, 0, 2, 0, 1},
+        {"baseline viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 0, 0},
+        {"hysteretic, asymmetric", MDL_LAW_HYSTERETIC, 0, 1, 1, 0, 0, 0},
+        {"fractional, body split", MDL_LAW_FRACTIONAL, 1, 0, 1, 0, 0, 0},
+        {"two segments, base gradient", MDL_LAW_VISCOUS, 0, 0, 2, 1, 0, 0},
+        {"geometry, viscous", MDL_LAW_VISCOUS, 0, 0, 1, 0, 1, 0},
+        {"geometry, fractional, asymmetric, body split", MDL_LAW_FRACTIONAL, 1, 1, 1, 0, 1, 0},
+        {"geometry, two segments, hysteretic", MDL_LAW_HYSTERETIC, 0, 0, 2, 0, 1, 0},
+        {"geometry, side factors, fractional", MDL_LAW_FRACTIONAL, 0, 0, 1, 0, 1, 1},
     };
     for (size_t v = 0; v < sizeof vs / sizeof vs[0]; v++) {
         mdl_spider_options o;
@@ -145,6 +146,7 @@ int main(void)
         o.leg_segments = vs[v].seg;
         o.base_gradient = vs[v].grad;
         o.geometry = vs[v].geom;
+        o.side_factors = vs[v].side;
         mdl_model *m = NULL;
         mdl_spider_create(&sp, &o, &m, &err);
         perturb(m, &seed, 0.15);

@@ -934,6 +934,77 @@ static void test_extensions(void)
     mdl_free(m);
 }
 
+/* The side factors against their slow reference: a model with separate
+ * legs whose right legs' springs and dampers are scaled by hand. */
+static void test_side_factors(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.side_factors = 1;
+    o.law = MDL_LAW_HYSTERETIC;
+    mdl_model *m = spider(&o);
+    CHECK(m && mdl_nparam(m) == 3 + 4 * 5 + 4 * 2 + 4 + 4 + 4, "side factors: 4 parameters more");
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    o.law = MDL_LAW_HYSTERETIC;
+    mdl_model *a = spider(&o);
+    if (!m || !a) {
+        mdl_free(m), mdl_free(a);
+        return;
+    }
+    compare("side factors 1", m, 1e-9);
+    static const char *const fname[4] = {"side_k_joint", "side_c_joint", "side_k_ground",
+                                         "side_c_ground"};
+    static const char *const pre[4] = {"k_leg_", "c_leg_", "k_ground_", "c_ground_"};
+    static const double fac[4] = {1.3, 0.8, 1.6, 0.7};
+    ema_error e;
+    for (int k = 0; k < 4; k++)
+        mdl_param_set(m, mdl_param_find(m, fname[k]), fac[k], &e);
+    /* a loss factor on every element, so the factor on k is seen to carry k eta */
+    for (int i = 0; i < mdl_nparam(m); i++)
+        if (!strncmp(mdl_param_info(m, i)->name, "eta_", 4))
+            mdl_param_set(m, i, 0.15, &e);
+    for (int i = 0; i < mdl_nparam(a); i++)
+        if (!strncmp(mdl_param_info(a, i)->name, "eta_", 4))
+            mdl_param_set(a, i, 0.15, &e);
+    for (int l = 0; l < MDL_NLEG; l++)
+        for (int k = 0; k < 4; k++) {
+            char nm[32];
+            snprintf(nm, sizeof nm, "%s%s", pre[k], mdl_leg_names[l]);
+            int j = mdl_param_find(a, nm);
+            if (mdl_leg_names[l][0] == 'r')
+                mdl_param_set(a, j, mdl_param_get(a, j) * fac[k], &e);
+        }
+    enum { NF2 = 40 };
+    double f[NF2];
+    for (int i = 0; i < NF2; i++)
+        f[i] = 15 + 9.0 * i;
+    mdl_input in;
+    mdl_input_point_source_default(&in);
+    int n = mdl_ndof(m);
+    double complex *tm = malloc(sizeof *tm * n * NF2), *ta = malloc(sizeof *ta * n * NF2);
+    double d = INFINITY;
+    if (tm && ta && n == mdl_ndof(a) && !mdl_transmissibility(m, &in, NF2, f, tm, NULL, &e) &&
+        !mdl_transmissibility(a, &in, NF2, f, ta, NULL, &e)) {
+        d = 0;
+        for (int i = 0; i < n * NF2; i++)
+            d = fmax(d, cabs(tm[i] - ta[i]) / (cabs(ta[i]) + 1e-6));
+    }
+    CHECK(d < 1e-12, "side factors = the right legs scaled by hand: the same DOF FRFs (%.2g)", d);
+    free(tm), free(ta);
+    mdl_free(m);
+    mdl_free(a);
+    /* not with separate legs: the factors would scale what is already free */
+    mdl_spider_default_options(&o);
+    o.side_factors = 1;
+    o.asymmetric = 1;
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    mdl_model *bad = NULL;
+    CHECK(mdl_spider_create(&p, &o, &bad, &e) == EMA_EARG && !bad,
+          "side factors with separate legs refused: %s", e.message);
+}
+
 static void test_defaults(void)
 {
     mdl_model *m = baseline();
@@ -1082,6 +1153,7 @@ int main(void)
     test_assembly();
     test_symmetry_and_sources();
     test_extensions();
+    test_side_factors();
     test_defaults();
     test_bad_calls();
     test_geometry_and_copies();

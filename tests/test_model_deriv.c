@@ -336,7 +336,7 @@ static void check_kink(void)
 int main(void)
 {
     uint64_t seed = th_seed("test_model_deriv", 20261215);
-    enum { NV = 11 };
+    enum { NV = 13 };
     variant vs[NV];
     memset(vs, 0, sizeof vs);
     for (int i = 0; i < NV; i++) {
@@ -385,6 +385,15 @@ int main(void)
     vs[10].o.body_split = 1;
     vs[10].o.asymmetric = 1;
     mdl_input_point_source_default(&vs[10].in);
+    vs[11].what = "geometry, side factors, hysteretic, point source";
+    vs[11].o.side_factors = 1;
+    vs[11].o.law = MDL_LAW_HYSTERETIC;
+    mdl_input_point_source_default(&vs[11].in);
+    vs[12].what = "side factors, fractional, single-contact input";
+    vs[12].o.side_factors = 1;
+    vs[12].o.law = MDL_LAW_FRACTIONAL;
+    vs[12].in.kind = MDL_IN_SINGLE;
+    vs[12].in.ground = 6;
     mdl_point pts[MAXPT];
     int np = points(pts);
     for (int i = 0; i < NV; i++) {

@@ -33,6 +33,7 @@ static mdl_model *spider(int variant)
     case 4: o.law = MDL_LAW_FRACTIONAL; break;
     case 5: o.leg_segments = 2; break;
     case 6: o.base_gradient = 1; break;
+    case 7: o.side_factors = 1; break;
     default: break;
     }
     ema_error e;
@@ -48,6 +49,8 @@ static mdl_model *spider(int variant)
                 mdl_param_set(m, i, 0.02, &e);
             else if (!strcmp(nm, "g_x"))
                 mdl_param_set(m, i, 3.0, &e);
+            else if (!strncmp(nm, "side_", 5))
+                mdl_param_set(m, i, 1.4, &e);
         }
     }
     return m;
@@ -81,9 +84,9 @@ static double frf_diff(mdl_model *a, mdl_model *b)
 
 static void test_round_trips(void)
 {
-    static const char *const names[7] = {"baseline",   "body-split", "asymmetric", "hysteretic",
-                                         "fractional", "two-segment", "gradient"};
-    for (int v = 0; v < 7; v++) {
+    static const char *const names[8] = {"baseline",   "body-split",  "asymmetric", "hysteretic",
+                                         "fractional", "two-segment", "gradient",   "side factors"};
+    for (int v = 0; v < 8; v++) {
         mdl_model *m = spider(v);
         char path[128];
         path_of(path, sizeof path, "model.json");
@@ -209,8 +212,32 @@ static void negative_stiffness(json_t *root)
     json_object_set_new(p, "value", json_real(-5));
 }
 
+/* a factor on a connector the file does not have */
+static void factor_unknown_connector(json_t *root)
+{
+    json_array_append_new(json_object_get(root, "factors"),
+                          json_pack("{ssssss}", "connector", "joint_xx9", "k", "k_leg_f1", "c",
+                                    "c_leg_f1"));
+}
+/* a factor whose parameter is linear (a factor is a log-scale quantity) */
+static void factor_linear(json_t *root)
+{
+    json_array_append_new(json_object_get(root, "factors"),
+                          json_pack("{ssss}", "connector", "joint_lf1", "k", "y_cm"));
+}
+static void factors_not_array(json_t *root)
+{
+    json_object_set_new(root, "factors", json_string("right"));
+}
+
 static void test_bad_files(void)
 {
+    CHECK(bad_file("factor-conn.json", factor_unknown_connector, "joint_xx9") == EMA_EFORMAT,
+          "factor on an unknown connector: EMA_EFORMAT");
+    CHECK(bad_file("factor-linear.json", factor_linear, "factors[0]") == EMA_EARG,
+          "factor with a linear parameter: EMA_EARG");
+    CHECK(bad_file("factors-type.json", factors_not_array, "factors") == EMA_EFORMAT,
+          "factors not an array: EMA_EFORMAT");
     CHECK(bad_file("missing-key.json", drop_value, "parameters[") == EMA_EMISSING,
           "missing key: EMA_EMISSING");
     CHECK(bad_file("negative-mass.json", negative_mass, "m_body") == EMA_ERANGE,
