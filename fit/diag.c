@@ -552,9 +552,19 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         say(&w->p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
             w->base.r->n_on_bound);
     }
-    snprintf(r->reason, sizeof r->reason, "%s", why);
-    say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_locate_failures(w->in, &w->s, &w->base, &r->failures);
+    double median_leg;
+    int worst = diag_worst_part(&r->failures, &median_leg);
+    if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
+        /* an effect on no list still has a place: say where the baseline
+         * misses most (a lifted leg stands out from the other legs) */
+        const diag_group *g = &r->failures.group[worst];
+        snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the legs' "
+                 "median %.1f)", why, g->name, g->ratio, median_leg);
+    } else {
+        snprintf(r->reason, sizeof r->reason, "%s", why);
+    }
+    say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);
     return fill_result(w, r, err);
 }

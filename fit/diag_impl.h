@@ -58,6 +58,10 @@ void diag_project_to_baseline(mdl_model *b, const mdl_model *c);
 /* Where the fitted baseline fails, and the model-free patterns. */
 void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model_run *base,
                           diag_failures *f);
+/* The group of f that is one place (the cephalothorax, the abdomen or one
+ * leg, not a side) with the largest held-out error over the noise, -1 when
+ * none has points; *median_leg: the legs' median ratio (NAN without legs). */
+int diag_worst_part(const diag_failures *f, double *median_leg);
 void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,
                         const fit_calib_params *cp, diag_patterns *pat);
 

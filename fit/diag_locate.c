@@ -320,3 +320,30 @@ void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model
     for (int gi = 0; gi < ng; gi++)
         group_failure(in, s, base, &groups[gi], f);
 }
+
+int diag_worst_part(const diag_failures *f, double *median_leg)
+{
+    int worst = -1, nleg = 0;
+    double legs[DIAG_NGROUP_MAX];
+    for (int g = 0; g < f->ngroup; g++) {
+        const diag_group *gr = &f->group[g];
+        size_t n = strlen(gr->name);
+        /* a side is several legs, not one place */
+        if (gr->points <= 0 || (n > 4 && !strcmp(gr->name + n - 4, "legs")))
+            continue;
+        if (!strncmp(gr->name, "leg ", 4))
+            legs[nleg++] = gr->ratio;
+        if (worst < 0 || gr->ratio > f->group[worst].ratio)
+            worst = g;
+    }
+    /* insertion sort: eight legs at most */
+    for (int i = 1; i < nleg; i++)
+        for (int j = i; j > 0 && legs[j] < legs[j - 1]; j--) {
+            double t = legs[j];
+            legs[j] = legs[j - 1], legs[j - 1] = t;
+        }
+    *median_leg = nleg == 0 ? NAN
+                  : nleg % 2 ? legs[nleg / 2]
+                             : 0.5 * (legs[nleg / 2 - 1] + legs[nleg / 2]);
+    return worst;
+}

@@ -1,10 +1,38 @@
 /* test_diagnose_rule.c - the diagnosis decision rule on held-out errors,
  * and the candidate list against the output contract's words. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "diag.h"
+#include "diag_impl.h"
 #include "harness.h"
+
+/* The located residual: the worst single place, never a whole side, and
+ * the legs' median beside it. */
+static void test_worst_part(void)
+{
+    diag_failures f;
+    memset(&f, 0, sizeof f);
+    static const char *const names[] = {"cephalothorax", "abdomen", "left legs", "right legs",
+                                        "leg A", "leg B", "leg C", "leg D"};
+    static const double ratio[] = {1.5, 2.0, 9.0, 1.2, 1.1, 8.5, 1.3, 1.4};
+    for (int g = 0; g < 8; g++) {
+        snprintf(f.group[g].name, sizeof f.group[g].name, "%s", names[g]);
+        f.group[g].points = 3, f.group[g].ratio = ratio[g];
+    }
+    f.ngroup = 8;
+    double med;
+    int w = diag_worst_part(&f, &med);
+    CHECK(w == 5 && fabs(med - 1.35) < 1e-12,
+          "worst place leg B (a side's 9.0 left out), legs' median 1.35 (%d, %g)", w, med);
+    f.group[5].points = 0;
+    w = diag_worst_part(&f, &med);
+    CHECK(w == 1 && fabs(med - 1.3) < 1e-12,
+          "a group without held-out points is no place: the abdomen (%d, median %g)", w, med);
+    f.ngroup = 0;
+    CHECK(diag_worst_part(&f, &med) == -1 && isnan(med), "no groups: none");
+}
 
 int main(void)
 {
@@ -109,5 +137,6 @@ int main(void)
         mdl_free(b);
     }
     CHECK(!strcmp(diag_candidate_name((diag_candidate)99), "?"), "an unknown candidate has no word");
+    test_worst_part();
     return th_done();
 }
