@@ -226,6 +226,7 @@ ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
     int ok = param_ok(d, g->param) && !d->param[g->param].log_scale;
     switch (g->kind) {
     case MDL_GEOM_CENTRE_Y:
+    case MDL_GEOM_CENTRE_X:
         ok = ok && g->target >= 0 && g->target < d->nbody;
         break;
     case MDL_GEOM_ANCHOR:

@@ -126,6 +126,8 @@ void mdl_geom_apply(mdl_model *m)
         double v = m->d.param[g->param].value;
         if (g->kind == MDL_GEOM_CENTRE_Y)
             m->body_xy[g->target][1] += v;
+        else if (g->kind == MDL_GEOM_CENTRE_X)
+            m->body_xy[g->target][0] += v;
         else if (g->kind == MDL_GEOM_ANCHOR)
             m->anchor_xy[g->target][1][0] += v * g->dx, m->anchor_xy[g->target][1][1] += v * g->dy;
     }

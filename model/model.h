@@ -243,7 +243,7 @@ typedef enum {
                           joint at the pivot; 1: the leg's motion at the claw against the
                           body's rigid extension there, i.e. a rotational spring at the
                           pivot) */
-    MDL_GEOM_COUPLE    /* leg mass `target`'s DOF h is not the leg's own motion g but
+    MDL_GEOM_COUPLE,   /* leg mass `target`'s DOF h is not the leg's own motion g but
                           g + value u_J, u_J the body's motion at the pivot of connector
                           `joint`: every connector end on the mass and its points see
                           h - value u_J.  A rigid link whose mass is spread along it has
@@ -251,6 +251,8 @@ typedef enum {
                           a cross term; in h that cross term vanishes (value = the cross
                           term over the tip's share, 0.5 for a uniform link, 0 for a tip
                           mass) and the body's own mass and inertias take the rest */
+    MDL_GEOM_CENTRE_X  /* body `target`'s centre of mass moves by value along x, m (the roll
+                          axis; its points and anchors stay where they are) */
 } mdl_geom_kind;
 
 typedef struct {

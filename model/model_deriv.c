@@ -370,13 +370,14 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
 /* ------------------------------------------------------------------ */
 /* Nuisance geometry: d' and row' (header comment)                    */
 
-/* y of body b's centre per unit of parameter p. */
-static double centre_y_rate(const mdl_model *m, int b, int p)
+/* y (kind MDL_GEOM_CENTRE_Y) or x (MDL_GEOM_CENTRE_X) of body b's centre
+ * per unit of parameter p. */
+static double centre_rate(const mdl_model *m, mdl_geom_kind kind, int b, int p)
 {
     double r = 0;
     for (int k = 0; k < m->d.ngeom; k++) {
         const mdl_geom *g = &m->d.geom[k];
-        r += g->kind == MDL_GEOM_CENTRE_Y && g->param == p && g->target == b;
+        r += g->kind == kind && g->param == p && g->target == b;
     }
     return r;
 }
@@ -416,7 +417,8 @@ static void add_body_rate(const mdl_model *m, int b, int p, const double *xy,
 {
     const double *bc = m->body_xy[b];
     double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
-    double darm[3] = {0, dxy[1] - centre_y_rate(m, b, p), dxy[0]};
+    double darm[3] = {0, dxy[1] - centre_rate(m, MDL_GEOM_CENTRE_Y, b, p),
+                      dxy[0] - centre_rate(m, MDL_GEOM_CENTRE_X, b, p)};
     for (int r = 0; r < 3; r++)
         if (m->body_dof[b][r] >= 0)
             row[m->body_dof[b][r]] += w * darm[r] + dw * arm[r];
@@ -507,9 +509,11 @@ static void point_rate(const mdl_model *m, const mdl_point *pt, int p, double *r
         for (int i = 0; i < m->d.nbody && b < 0; i++)
             if (m->d.body[i].covers & want)
                 b = i;
-        /* a body point: pitch arm y - y_centre */
+        /* a body point: pitch arm y - y_centre, roll arm x - x_centre */
         if (m->body_dof[b][1] >= 0)
-            row[m->body_dof[b][1]] = -centre_y_rate(m, b, p);
+            row[m->body_dof[b][1]] = -centre_rate(m, MDL_GEOM_CENTRE_Y, b, p);
+        if (m->body_dof[b][2] >= 0)
+            row[m->body_dof[b][2]] = -centre_rate(m, MDL_GEOM_CENTRE_X, b, p);
         return;
     }
     const mdl_geom *g = NULL;

@@ -18,7 +18,8 @@ static const char *const format_tag = "ema-model-1";
 static const char *const kind_names[3] = {"vertical", "pitch", "roll"};
 static const char *const at_names[3] = {"ground", "body", "mass"};
 static const char *const dof_names[3] = {"bounce", "pitch", "roll"};
-static const char *const geom_names[5] = {"centre_y", "anchor", "pivot", "lever", "couple"};
+static const char *const geom_names[6] = {"centre_y", "anchor", "pivot",
+                                          "lever",    "couple", "centre_x"};
 
 static json_t *pname(const mdl_desc *d, int i)
 {
@@ -122,7 +123,7 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         json_t *o = json_object();
         ema_jset(g, o, "kind", json_string(geom_names[ge->kind]));
         ema_jset(g, o, "parameter", pname(d, ge->param));
-        if (ge->kind == MDL_GEOM_CENTRE_Y) {
+        if (ge->kind == MDL_GEOM_CENTRE_Y || ge->kind == MDL_GEOM_CENTRE_X) {
             ema_jset(g, o, "body", json_string(d->body[ge->target].name));
         } else if (ge->kind == MDL_GEOM_ANCHOR) {
             ema_jset(g, o, "connector", json_string(d->conn[ge->target].name));
@@ -483,14 +484,15 @@ static ema_status read_desc(reader *r, const json_t *root)
             (st = get_pref(r, go, "parameter", gwhere, 1, &ge.param)))
             return st;
         int kd = -1;
-        for (int k = 0; k < 5; k++)
+        for (int k = 0; k < 6; k++)
             if (!strcmp(kind, geom_names[k]))
                 kd = k;
         if (kd < 0)
-            return bad(r, EMA_EFORMAT, "%s.kind: '%s' is not centre_y, anchor, pivot, lever or couple", gwhere,
-                       kind);
+            return bad(r, EMA_EFORMAT,
+                       "%s.kind: '%s' is not centre_y, centre_x, anchor, pivot, lever or couple",
+                       gwhere, kind);
         ge.kind = (mdl_geom_kind)kd;
-        if (kd == MDL_GEOM_CENTRE_Y) {
+        if (kd == MDL_GEOM_CENTRE_Y || kd == MDL_GEOM_CENTRE_X) {
             if ((st = get_string(r, go, "body", gwhere, name, sizeof name)))
                 return st;
             ge.target = find_name(name, r->d->body, r->d->nbody, sizeof *r->d->body);

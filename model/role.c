@@ -40,6 +40,7 @@ static const named_role single[] = {
     {"g_x", MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE},
     {"g_y", MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE},
     {"y_cm", MDL_ROLE_BODY, MDL_Q_CENTRE, MDL_DOF_BOUNCE},
+    {"x_cm", MDL_ROLE_BODY, MDL_Q_CENTRE, MDL_DOF_ROLL},
     {"pivot", MDL_ROLE_LEG, MDL_Q_PIVOT, MDL_DOF_BOUNCE},
     {"l_joint", MDL_ROLE_JOINT, MDL_Q_LEVER, MDL_DOF_BOUNCE},
     {"kappa", MDL_ROLE_LEG, MDL_Q_COUPLING, MDL_DOF_BOUNCE},

@@ -163,7 +163,7 @@ static const double mass_unknown = 10.0; /* total-mass range without a weighed m
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
 /* Nuisance geometry: the centre of mass within a quarter of the body length
- * of the points' origin; a joint from a fifth of its span outward of point
+ * (along y) and width (along x) of the points' origin; a joint from a fifth of its span outward of point
  * 5 to nine tenths of the way to the body's midline; a leg's points from
  * half against the body's motion at the joint to twice its pivoting. */
 static const double com_reach = 0.25;
@@ -405,12 +405,17 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         TRY(addp(d, "kappa", "", "1", 0.0, 0, coupling_range[0], coupling_range[1], &pkc, err));
     }
     if (o->geometry) {
-        /* the centre of mass of the body (both parts when split) moves along y */
-        int py;
+        /* the centre of mass of the body (both parts when split) moves along
+         * y and x: off the points' midline it couples roll to bounce */
+        int py, px;
         double L = p->body_length_m > 0 ? p->body_length_m : 25e-3;
+        double W = p->body_width_m > 0 ? p->body_width_m : 12e-3;
         TRY(addp(d, "y_cm", "", "m", 0.0, 0, -com_reach * L, com_reach * L, &py, err));
+        TRY(addp(d, "x_cm", "", "m", 0.0, 0, -com_reach * W, com_reach * W, &px, err));
         for (int b = 0; b < nbodies; b++) {
             mdl_geom ge = {MDL_GEOM_CENTRE_Y, py, b, 0, 0, -1, -1};
+            TRY(mdl_desc_add_geom(d, &ge, err));
+            ge.kind = MDL_GEOM_CENTRE_X, ge.param = px;
             TRY(mdl_desc_add_geom(d, &ge, err));
         }
     }

@@ -181,7 +181,7 @@ int main(void)
         CHECK(j && ema_json_write(j, &g, again, &err) == EMA_OK && tmpdir_same_text(path, again),
               "fit.json: write -> read -> write is byte-identical");
         json_decref(j);
-        CHECK(fr->nmode == nmode && fr->nparam == 31 && fr->model, "%d modes, %d parameters",
+        CHECK(fr->nmode == nmode && fr->nparam == 32 && fr->model, "%d modes, %d parameters",
               fr->nmode, fr->nparam);
     }
     fit_result_free(fr);
@@ -195,7 +195,8 @@ int main(void)
           lie.refused, lie.named, lie.first_bad[0] ? "; first not: " : "", lie.first_bad);
     json_decref(fj);
     mdl_model *m = mdl_read_file(path, &err);
-    CHECK(m != NULL && mdl_nparam(m) == 31, "fit.json reads back as a model file (23 parameters and 8 of nuisance geometry)");
+    CHECK(m != NULL && mdl_nparam(m) == 32,
+          "fit.json reads back as a model file (23 parameters and 9 of nuisance geometry)");
     mdl_free(m);
     char *table = NULL;
     CHECK(fit_stage_table(out, &table, &err) == EMA_OK && table && strstr(table, "MAC") &&

@@ -845,8 +845,8 @@ static void test_extensions(void)
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     mdl_model *m = spider(&o);
-    /* body 3, per leg 5, nuisance geometry 4 + one joint position per leg */
-    CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 4 + 8, "asymmetric: 55 parameters");
+    /* body 3, per leg 5, nuisance geometry 5 + one joint position per leg */
+    CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 5 + 8, "asymmetric: 56 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
     for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
@@ -943,7 +943,7 @@ static void test_side_factors(void)
     o.side_factors = 1;
     o.law = MDL_LAW_HYSTERETIC;
     mdl_model *m = spider(&o);
-    CHECK(m && mdl_nparam(m) == 3 + 4 * 5 + 4 * 2 + 4 + 4 + 4, "side factors: 4 parameters more");
+    CHECK(m && mdl_nparam(m) == 3 + 4 * 5 + 4 * 2 + 5 + 4 + 4, "side factors: 4 parameters more");
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     o.law = MDL_LAW_HYSTERETIC;
@@ -1123,9 +1123,9 @@ static void test_geometry_and_copies(void)
     o.asymmetric = 1;
     mdl_model *asym = NULL;
     mdl_spider_create(&p, &o, &asym, &e);
-    CHECK(mdl_params_copy_by_name(asym, b) == 7,
+    CHECK(mdl_params_copy_by_name(asym, b) == 8,
           "copy by name: only m_body, i_pitch, i_roll and the geometry shared by all legs "
-          "(y_cm, pivot, l_joint, kappa) share names with the asymmetric model");
+          "(y_cm, x_cm, pivot, l_joint, kappa) share names with the asymmetric model");
     o.asymmetric = 0;
     o.base_gradient = 1;
     mdl_model *grad = NULL;

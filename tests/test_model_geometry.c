@@ -88,8 +88,8 @@ int main(void)
     CHECK(g && plain, "models with and without nuisance geometry");
     if (!g || !plain)
         return th_done();
-    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 4 + MDL_NPAIR,
-          "geometry adds y_cm, pivot, l_joint, kappa and s_joint per pair (%d -> %d)",
+    CHECK(mdl_nparam(g) == mdl_nparam(plain) + 5 + MDL_NPAIR,
+          "geometry adds y_cm, x_cm, pivot, l_joint, kappa and s_joint per pair (%d -> %d)",
           mdl_nparam(plain), mdl_nparam(g));
     CHECK(max_rel_diff(g, plain) == 0, "at 0 the nuisance geometry is the model without it");
 
