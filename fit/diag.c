@@ -79,7 +79,9 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->leg_segments = 2;
         break;
     case DIAG_NON_UNIFORM_INPUT:
-        o->base_gradient = 1;
+        /* the plate's field to second order: a tilt and a bend (a dish
+         * alone is no gradient, and took a split body's place) */
+        o->base_gradient = 2;
         break;
     case DIAG_NCANDIDATES:
         break;

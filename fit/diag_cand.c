@@ -305,6 +305,9 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
     case DIAG_NON_UNIFORM_INPUT:
         NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE, -1, -1);
         NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_XX, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_XY, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_YY, MDL_DOF_BOUNCE, -1, -1);
         break;
     case DIAG_NCANDIDATES:
         break;

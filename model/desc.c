@@ -24,7 +24,7 @@ mdl_desc *mdl_desc_create(void)
 {
     mdl_desc *d = calloc(1, sizeof *d);
     if (d)
-        d->p_gx = d->p_gy = -1;
+        d->p_gx = d->p_gy = d->p_gxx = d->p_gxy = d->p_gyy = -1;
     return d;
 }
 
@@ -37,7 +37,7 @@ void mdl_desc_clear(mdl_desc *d)
     free(d->geom);
     free(d->scale);
     memset(d, 0, sizeof *d);
-    d->p_gx = d->p_gy = -1;
+    d->p_gx = d->p_gy = d->p_gxx = d->p_gxy = d->p_gyy = -1;
 }
 
 void mdl_desc_free(mdl_desc *d)
@@ -81,6 +81,9 @@ ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err
     dst->nconn = dst->cap_conn = src->nconn;
     dst->p_gx = src->p_gx;
     dst->p_gy = src->p_gy;
+    dst->p_gxx = src->p_gxx;
+    dst->p_gxy = src->p_gxy;
+    dst->p_gyy = src->p_gyy;
     dst->param = dup_array(src->param, src->nparam, sizeof *src->param);
     dst->body = dup_array(src->body, src->nbody, sizeof *src->body);
     dst->mass = dup_array(src->mass, src->nmass, sizeof *src->mass);
@@ -284,5 +287,17 @@ ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error
         return ema_error_set(err, EMA_EARG, NULL, 0, "base gradient: bad parameters");
     d->p_gx = p_gx;
     d->p_gy = p_gy;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_set_base_curvature(mdl_desc *d, int p_gxx, int p_gxy, int p_gyy,
+                                       ema_error *err)
+{
+    if (d->p_gx < 0 || !param_ok(d, p_gxx) || !param_ok(d, p_gxy) || !param_ok(d, p_gyy))
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "base curvature: bad parameters or no base gradient");
+    d->p_gxx = p_gxx;
+    d->p_gxy = p_gxy;
+    d->p_gyy = p_gyy;
     return EMA_OK;
 }

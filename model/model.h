@@ -104,6 +104,9 @@ typedef enum {
     MDL_Q_FRAC_ORDER,  /* fractional alpha */
     MDL_Q_GRADIENT_X,  /* base gradient g_x, 1/m */
     MDL_Q_GRADIENT_Y,  /* base gradient g_y, 1/m */
+    MDL_Q_CURVATURE_XX, /* base curvature g_xx, 1/m^2 */
+    MDL_Q_CURVATURE_XY, /* base curvature g_xy, 1/m^2 */
+    MDL_Q_CURVATURE_YY, /* base curvature g_yy, 1/m^2 */
     MDL_Q_CENTRE,      /* nuisance geometry: the body's centre of mass along y, m */
     MDL_Q_POSITION,    /* nuisance geometry: a joint's place along its leg, 1 */
     MDL_Q_PIVOT,       /* nuisance geometry: how a leg's points pivot at the joint, 1 */
@@ -222,6 +225,13 @@ ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *inde
  * field (g in 1/m, parameters p_gx, p_gy, neutral value 0). */
 ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err);
 
+/* And the next terms of the plate's field about the origin: it moves as
+ * (1 + g_x x + g_y y + g_xx x^2 + g_xy x y + g_yy y^2) times the input
+ * (1/m^2, neutral 0; a plate bending under the spider).  Needs the
+ * gradient. */
+ema_status mdl_desc_set_base_curvature(mdl_desc *d, int p_gxx, int p_gxy, int p_gyy,
+                                       ema_error *err);
+
 /* Nuisance geometry: a parameter (linear, neutral value 0) that moves what
  * no one measures.  The description keeps the geometry at value 0; the
  * model applies the parameters' values whenever they are set. */
@@ -319,7 +329,8 @@ typedef struct {
     mdl_law law;        /* damping law of leg joints and ground contacts */
     int leg_segments;   /* 1 or 2 masses per leg (two: distal and proximal, knee
                            joint between them, the claw on the distal mass) */
-    int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0) */
+    int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0); 2: and g_xx, g_xy, g_yy (1/m^2,
+                           neutral 0), mdl_desc_set_base_curvature */
     int geometry;       /* 1: nuisance geometry, neutral 0 (docs/model.md): y_cm (m, the
                            body's centre of mass along y), per leg pair (per leg when
                            asymmetric) s_joint_P (the joint moved inward along the leg by

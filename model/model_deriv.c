@@ -192,13 +192,23 @@ static const mdl_anchor *ground_anchor(const mdl_connector *c)
     return c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
 }
 
+enum { NFIELD = 5 };
+
+/* The plate field's parameters (g_x, g_y, g_xx, g_xy, g_yy; -1 absent) and
+ * their monomials at (x, y). */
+static void field_terms(const mdl_model *m, double x, double y, int p[NFIELD],
+                        double mono[NFIELD])
+{
+    p[0] = m->d.p_gx, p[1] = m->d.p_gy;
+    p[2] = m->d.p_gxx, p[3] = m->d.p_gxy, p[4] = m->d.p_gyy;
+    mono[0] = x, mono[1] = y, mono[2] = x * x, mono[3] = x * y, mono[4] = y * y;
+}
+
 void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex *u0)
 {
     int n = m->n;
     int pref = in->kind == MDL_IN_POINT_SOURCE ? in->ref_ground : -1;
     double sx = in->r_m * sin(in->alpha_rad), sy = -in->r_m * cos(in->alpha_rad);
-    double gx = m->d.p_gx >= 0 ? m->d.param[m->d.p_gx].value : 0.0;
-    double gy = m->d.p_gy >= 0 ? m->d.param[m->d.p_gy].value : 0.0;
     double complex uref = 1.0;
     if (pref >= 0) {
         /* refer to the wave (not the spider-modified plate) under that claw */
@@ -219,7 +229,13 @@ void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex
             u /= uref;
         if (u0)
             u0[g] = u;
-        m->u[g] = u * (1.0 + gx * ga->x_m + gy * ga->y_m);
+        int pf[NFIELD];
+        double mono[NFIELD], field = 1.0;
+        field_terms(m, ga->x_m, ga->y_m, pf, mono);
+        for (int k = 0; k < NFIELD; k++)
+            if (pf[k] >= 0)
+                field += m->d.param[pf[k]].value * mono[k];
+        m->u[g] = u * field;
     }
     memset(m->z, 0, (size_t)n * n * sizeof *m->z);
     memset(m->rhs, 0, (size_t)n * sizeof *m->rhs);
@@ -624,7 +640,14 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
         return st;
     struct mdl_dwork *dw = m->dw;
     const int *jof = dw->jof;
-    int jgx = m->d.p_gx >= 0 ? jof[m->d.p_gx] : -1, jgy = m->d.p_gy >= 0 ? jof[m->d.p_gy] : -1;
+    int any_field = 0;
+    {
+        int pf[NFIELD];
+        double mono[NFIELD];
+        field_terms(m, 0, 0, pf, mono);
+        for (int k = 0; k < NFIELD; k++)
+            any_field |= pf[k] >= 0 && jof[pf[k]] >= 0;
+    }
     geom_partials(m);
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
@@ -670,15 +693,20 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                     b[(size_t)j * n + m->sidx[c][a]] -=
                         m->kdyn[c] * (dv[a] * rel + m->sval[c][a] * dq);
             }
-            if (g >= 0 && (jgx >= 0 || jgy >= 0)) {
-                /* db/dg: the forcing of this contact scales with the plate's x or y */
+            if (g >= 0 && any_field) {
+                /* db/dg: the forcing of this contact scales with the field's
+                 * monomial at its claw */
                 const mdl_anchor *ga = ground_anchor(cn);
                 double complex fu = -m->gsign[c] * m->kdyn[c] * dw->u0[g];
-                for (int a = 0; a < nz; a++) {
-                    if (jgx >= 0)
-                        b[(size_t)jgx * n + m->sidx[c][a]] += fu * ga->x_m * m->sval[c][a];
-                    if (jgy >= 0)
-                        b[(size_t)jgy * n + m->sidx[c][a]] += fu * ga->y_m * m->sval[c][a];
+                int pf[NFIELD];
+                double mono[NFIELD];
+                field_terms(m, ga->x_m, ga->y_m, pf, mono);
+                for (int k = 0; k < NFIELD; k++) {
+                    int j = pf[k] >= 0 ? jof[pf[k]] : -1;
+                    if (j < 0)
+                        continue;
+                    for (int a = 0; a < nz; a++)
+                        b[(size_t)j * n + m->sidx[c][a]] += fu * mono[k] * m->sval[c][a];
                 }
             }
         }

@@ -15,6 +15,7 @@ struct mdl_desc {
     int nconn, cap_conn;
     mdl_connector *conn;
     int p_gx, p_gy; /* base gradient parameters, -1 when the plate is uniform */
+    int p_gxx, p_gxy, p_gyy; /* base curvature parameters, -1 without */
     int ngeom, cap_geom;
     mdl_geom *geom; /* nuisance geometry (geometry.c) */
     int nscale, cap_scale;

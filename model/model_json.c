@@ -111,10 +111,15 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         ema_jappend(g, cs, "cs", o);
     }
     ema_jset(g, root, "connectors", cs);
-    if (d->p_gx >= 0)
-        ema_jset(g, root, "base_gradient",
-                            json_pack("{soso}", "g_x", pname(d, d->p_gx), "g_y",
-                                      pname(d, d->p_gy)));
+    if (d->p_gx >= 0) {
+        json_t *bg = json_pack("{soso}", "g_x", pname(d, d->p_gx), "g_y", pname(d, d->p_gy));
+        if (bg && d->p_gxx >= 0) {
+            ema_jset(g, bg, "g_xx", pname(d, d->p_gxx));
+            ema_jset(g, bg, "g_xy", pname(d, d->p_gxy));
+            ema_jset(g, bg, "g_yy", pname(d, d->p_gyy));
+        }
+        ema_jset(g, root, "base_gradient", bg);
+    }
     else
         ema_jset(g, root, "base_gradient", json_null());
     json_t *gs = json_array();
@@ -467,6 +472,18 @@ static ema_status read_desc(reader *r, const json_t *root)
         ema_error e;
         if (mdl_desc_set_base_gradient(r->d, gx, gy, &e))
             return ema_error_set(r->err, e.code, r->file, 0, "base_gradient: %s", e.message);
+        /* the curvature: optional, all three or none */
+        if (json_object_get(bg, "g_xx") || json_object_get(bg, "g_xy") ||
+            json_object_get(bg, "g_yy")) {
+            int gxx, gxy, gyy;
+            if ((st = get_pref(r, bg, "g_xx", "base_gradient", 1, &gxx)) ||
+                (st = get_pref(r, bg, "g_xy", "base_gradient", 1, &gxy)) ||
+                (st = get_pref(r, bg, "g_yy", "base_gradient", 1, &gyy)))
+                return st;
+            if (mdl_desc_set_base_curvature(r->d, gxx, gxy, gyy, &e))
+                return ema_error_set(r->err, e.code, r->file, 0, "base_gradient: %s",
+                                     e.message);
+        }
     }
     /* nuisance geometry: optional (files written before it have none) */
     json_t *ga = json_object_get(root, "geometry");

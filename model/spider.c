@@ -18,7 +18,8 @@
  *                 60/40 so a rigid knee gives back the baseline.
  *   law           adds eta or (c_frac, alpha) to every joint and contact;
  *                 eta = 0 and c_frac = 0 give back the baseline.
- *   base_gradient adds g_x, g_y; 0 gives back the baseline.
+ *   base_gradient adds g_x, g_y (2: and g_xx, g_xy, g_yy, the plate's
+ *                 curvature); 0 gives back the baseline.
  *   side_factors  with mirrored legs, four factors on the right legs'
  *                 joint and contact springs and dampers; 1 gives back the
  *                 baseline.
@@ -317,6 +318,11 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                       "side factors scale mirrored legs: not with separate left/right legs");
         return NULL;
     }
+    if (o->base_gradient < 0 || o->base_gradient > 2) {
+        ema_error_set(err, EMA_EARG, NULL, 0, "base_gradient is 0, 1 or 2, not %d",
+                      o->base_gradient);
+        return NULL;
+    }
     if (o->leg_segments != 1 && o->leg_segments != 2) {
         ema_error_set(err, EMA_EARG, NULL, 0, "legs have 1 or 2 segments, not %d",
                       o->leg_segments);
@@ -543,6 +549,16 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         TRY(addp(d, "g_x", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gx, err));
         TRY(addp(d, "g_y", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gy, err));
         TRY(mdl_desc_set_base_gradient(d, gx, gy, err));
+    }
+    if (o->base_gradient == 2) {
+        /* beyond 1 / r^2 a curvature alone would stop the plate under the
+         * farthest claw */
+        double c = R.g_max * R.g_max;
+        int gxx, gxy, gyy;
+        TRY(addp(d, "g_xx", "", "1/m^2", 0.0, 0, -c, c, &gxx, err));
+        TRY(addp(d, "g_xy", "", "1/m^2", 0.0, 0, -c, c, &gxy, err));
+        TRY(addp(d, "g_yy", "", "1/m^2", 0.0, 0, -c, c, &gyy, err));
+        TRY(mdl_desc_set_base_curvature(d, gxx, gxy, gyy, err));
     }
     return d;
 fail:

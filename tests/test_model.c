@@ -1005,6 +1005,65 @@ static void test_side_factors(void)
           "side factors with separate legs refused: %s", e.message);
 }
 
+/* The plate's curvature against superposition: under equal input with a
+ * field f(x, y) the response is the sum over contacts of f at the claw
+ * times the response to that contact alone. */
+static void test_curvature(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.base_gradient = 2;
+    mdl_model *m = spider(&o);
+    if (!m)
+        return;
+    compare("curvature 0", m, 1e-12);
+    static const char *const nm[5] = {"g_x", "g_y", "g_xx", "g_xy", "g_yy"};
+    static const double val[5] = {2.0, -3.0, 150.0, -90.0, 60.0};
+    ema_error e;
+    for (int k = 0; k < 5; k++)
+        CHECK(mdl_param_set(m, mdl_param_find(m, nm[k]), val[k], &e) == EMA_OK, "%s set",
+              nm[k]);
+    int n = mdl_ndof(m);
+    double f[3] = {25, 70, 160};
+    double complex t[3 * 20], ts[3 * 20], sum[3 * 20];
+    memset(sum, 0, sizeof sum);
+    mdl_input in;
+    mdl_input_default(&in);
+    mdl_transmissibility(m, &in, 3, f, t, NULL, &e);
+    /* the single-contact responses without the field */
+    mdl_model *plain = baseline();
+    for (int g = 0; plain && g < mdl_nground(plain); g++) {
+        /* the builder's contacts are legs A..H in order */
+        char cn[32];
+        snprintf(cn, sizeof cn, "ground_%s", mdl_leg_names[g]);
+        const mdl_connector *c = mdl_connector_info(plain, mdl_connector_find(plain, cn));
+        const mdl_anchor *a = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
+        double x = a->x_m, y = a->y_m;
+        double fld = 1 + val[0] * x + val[1] * y + val[2] * x * x + val[3] * x * y + val[4] * y * y;
+        mdl_input one;
+        mdl_input_default(&one);
+        one.kind = MDL_IN_SINGLE;
+        one.ground = g;
+        mdl_transmissibility(plain, &one, 3, f, ts, NULL, &e);
+        for (int i = 0; i < 3 * n; i++)
+            sum[i] += fld * ts[i];
+    }
+    double d = 0;
+    for (int i = 0; i < 3 * n; i++)
+        d = fmax(d, cabs(t[i] - sum[i]) / (cabs(sum[i]) + 1e-9));
+    CHECK(plain && d < 1e-10, "gradient and curvature = the contacts' responses weighted by the "
+          "field at each claw (%.2g)", d);
+    mdl_free(plain);
+    mdl_free(m);
+    mdl_spider_default_options(&o);
+    o.base_gradient = 3;
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    mdl_model *bad = NULL;
+    CHECK(mdl_spider_create(&p, &o, &bad, &e) == EMA_EARG && !bad, "base_gradient 3 refused: %s",
+          e.message);
+}
+
 static void test_defaults(void)
 {
     mdl_model *m = baseline();
@@ -1154,6 +1213,7 @@ int main(void)
     test_symmetry_and_sources();
     test_extensions();
     test_side_factors();
+    test_curvature();
     test_defaults();
     test_bad_calls();
     test_geometry_and_copies();

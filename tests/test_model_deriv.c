@@ -336,7 +336,7 @@ static void check_kink(void)
 int main(void)
 {
     uint64_t seed = th_seed("test_model_deriv", 20261215);
-    enum { NV = 13 };
+    enum { NV = 14 };
     variant vs[NV];
     memset(vs, 0, sizeof vs);
     for (int i = 0; i < NV; i++) {
@@ -394,6 +394,9 @@ int main(void)
     vs[12].o.law = MDL_LAW_FRACTIONAL;
     vs[12].in.kind = MDL_IN_SINGLE;
     vs[12].in.ground = 6;
+    vs[13].what = "geometry, plate gradient and curvature, point source";
+    vs[13].o.base_gradient = 2;
+    mdl_input_point_source_default(&vs[13].in);
     mdl_point pts[MAXPT];
     int np = points(pts);
     for (int i = 0; i < NV; i++) {

@@ -34,6 +34,7 @@ static mdl_model *spider(int variant)
     case 5: o.leg_segments = 2; break;
     case 6: o.base_gradient = 1; break;
     case 7: o.side_factors = 1; break;
+    case 8: o.base_gradient = 2; break;
     default: break;
     }
     ema_error e;
@@ -51,6 +52,8 @@ static mdl_model *spider(int variant)
                 mdl_param_set(m, i, 3.0, &e);
             else if (!strncmp(nm, "side_", 5))
                 mdl_param_set(m, i, 1.4, &e);
+            else if (!strcmp(nm, "g_xx") || !strcmp(nm, "g_xy") || !strcmp(nm, "g_yy"))
+                mdl_param_set(m, i, -40.0, &e);
         }
     }
     return m;
@@ -84,9 +87,10 @@ static double frf_diff(mdl_model *a, mdl_model *b)
 
 static void test_round_trips(void)
 {
-    static const char *const names[8] = {"baseline",   "body-split",  "asymmetric", "hysteretic",
-                                         "fractional", "two-segment", "gradient",   "side factors"};
-    for (int v = 0; v < 8; v++) {
+    static const char *const names[9] = {"baseline",     "body-split",  "asymmetric",
+                                         "hysteretic",   "fractional",  "two-segment",
+                                         "gradient",     "side factors", "curvature"};
+    for (int v = 0; v < 9; v++) {
         mdl_model *m = spider(v);
         char path[128];
         path_of(path, sizeof path, "model.json");
