@@ -494,6 +494,12 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
  * rest (docs/diagnosis.md, finding F8). */
 static const double EXT_BOUND_SHARE = 0.1;
 
+/* A side that differs from the other changes every leg on it: when one
+ * leg's points hold more than this share of the bilateral candidate's
+ * held-out gain, what it found is that leg (a leg off the plate, say), an
+ * effect on no list, not a bilateral asymmetry. */
+static const double SIDE_LEG_SHARE_MAX = 0.5;
+
 /* 1 when a parameter of the candidate's extension (a role the baseline
  * b lacks) ended on a bound that matters: material, and worth more than
  * EXT_BOUND_SHARE of the extension's gain in training cost over the
@@ -524,6 +530,13 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         /* a candidate whose own extension ended on a bound is no explanation */
         okc[ci] = w->cand[ci].st == EMA_OK &&
                   !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost);
+        if (okc[ci] && ci == DIAG_BILATERAL_ASYMMETRY) {
+            int leg;
+            double share = diag_leg_gain_share(w->in, &w->s, w->base.e_pt, w->cand[ci].e_pt, &leg);
+            say(&w->p, "diagnose: %s: %.0f %% of its held-out gain on leg %c",
+                diag_candidate_name((diag_candidate)ci), 100 * share, leg >= 0 ? 'A' + leg : '-');
+            okc[ci] = share <= SIDE_LEG_SHARE_MAX;
+        }
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
     }

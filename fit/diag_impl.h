@@ -62,6 +62,13 @@ void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model
  * leg, not a side) with the largest held-out error over the noise, -1 when
  * none has points; *median_leg: the legs' median ratio (NAN without legs). */
 int diag_worst_part(const diag_failures *f, double *median_leg);
+
+/* The largest share of a candidate's held-out gain (the sum over held-out
+ * points of e_base - e_cand, [npoint] each) that the points of one leg
+ * hold, and that leg (0..7, -1 when no leg gains); 0 when the candidate
+ * gains nothing in total. */
+double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const double *e_base,
+                           const double *e_cand, int *leg);
 void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,
                         const fit_calib_params *cp, diag_patterns *pat);
 

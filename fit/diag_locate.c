@@ -321,6 +321,27 @@ void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model
         group_failure(in, s, base, &groups[gi], f);
 }
 
+double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const double *e_base,
+                           const double *e_cand, int *leg)
+{
+    double tot = 0, by_leg[MDL_NLEG] = {0};
+    for (int o = 0; o < in->npoint; o++) {
+        if (!s->test_ok[o])
+            continue;
+        double g = e_base[o] - e_cand[o];
+        int n, l = leg_of(&in->points[o], &n);
+        tot += g;
+        if (l >= 0)
+            by_leg[l] += g;
+    }
+    *leg = -1;
+    double best = 0;
+    for (int l = 0; l < MDL_NLEG; l++)
+        if (by_leg[l] > best)
+            best = by_leg[l], *leg = l;
+    return tot > 0 ? best / tot : 0;
+}
+
 int diag_worst_part(const diag_failures *f, double *median_leg)
 {
     int worst = -1, nleg = 0;

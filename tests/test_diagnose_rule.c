@@ -10,6 +10,37 @@
 
 /* The located residual: the worst single place, never a whole side, and
  * the legs' median beside it. */
+/* The share of a gain one leg holds: body points count in the total, not
+ * for a leg, and points not held out count nowhere. */
+static void test_leg_share(void)
+{
+    mdl_point pts[6];
+    memset(pts, 0, sizeof pts);
+    static const char *const nm[6] = {"A1", "A5", "C3", "E2", "K0", "L0"};
+    for (int o = 0; o < 6; o++) {
+        snprintf(pts[o].name, sizeof pts[o].name, "%s", nm[o]);
+        snprintf(pts[o].part, sizeof pts[o].part, "%s",
+                 o < 4 ? "leg" : o == 4 ? "cephalothorax" : "abdomen");
+    }
+    fit_inputs in;
+    memset(&in, 0, sizeof in);
+    in.npoint = 6, in.points = pts;
+    unsigned char ok[6] = {1, 1, 1, 0, 1, 1};
+    diag_split s;
+    memset(&s, 0, sizeof s);
+    s.test_ok = ok;
+    double eb[6] = {3, 3, 2, 9, 2, 2}, ec[6] = {1, 2, 2, 1, 1, 1};
+    int leg;
+    double share = diag_leg_gain_share(&in, &s, eb, ec, &leg);
+    /* gains 2 + 1 (leg A), 0 (C), E not held out, 1 + 1 (body): 3 of 5 */
+    CHECK(leg == 0 && fabs(share - 0.6) < 1e-12, "leg A holds 60 %% of the gain (%d, %g)", leg,
+          share);
+    for (int o = 0; o < 6; o++)
+        ec[o] = eb[o] + 1;
+    CHECK(diag_leg_gain_share(&in, &s, eb, ec, &leg) == 0 && leg == -1,
+          "a candidate that gains nothing: share 0, no leg");
+}
+
 static void test_worst_part(void)
 {
     diag_failures f;
@@ -138,5 +169,6 @@ int main(void)
     }
     CHECK(!strcmp(diag_candidate_name((diag_candidate)99), "?"), "an unknown candidate has no word");
     test_worst_part();
+    test_leg_share();
     return th_done();
 }
