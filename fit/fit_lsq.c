@@ -4,7 +4,7 @@
  * box through ln p_j = ln lo_j + (ln hi_j - ln lo_j) (1 + tanh u_j) / 2, so
  * every trial point is positive and inside the bounds, relative changes are
  * uniform across parameters of different size, and the unconstrained GSL
- * trust-region LM (geodesic-free, More scaling) can be used as is.  The
+ * trust-region LM (geodesic-free; More's or, on request, Levenberg's scaling) can be used as is.  The
  * Jacobian is the caller's exact one when given (chain rule through the box
  * map), else GSL's forward differences.  The step solver is Cholesky on
  * J^T J: with thousands of residuals and tens of parameters, forming J^T J
@@ -101,6 +101,7 @@ fit_lsq_params fit_lsq_default_params(void)
                         .gtol = 1e-8,
                         .ftol = 1e-10,
                         .start_spread = 3.0,
+                        .unit_scaling = 0,
                         .progress = NULL,
                         .progress_user = NULL};
     return p;
@@ -198,9 +199,19 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
     sl->n_jac++;
     ema_error jerr;
     ema_status st = w->df(sl->p, sl->rbuf, jd, sl->ctx, &jerr);
-    for (int i = 0; st == EMA_OK && i < w->nres * np; i++)
-        if (!isfinite(jd[i]))
-            st = EMA_ENUMERIC;
+    for (int j = 0; j < np; j++) {
+        double t = tanh(gsl_vector_get(u, (size_t)j));
+        sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
+    }
+    /* one pass over the (large) Jacobian: each entry checked, then scaled */
+    for (int i = 0; st == EMA_OK && i < w->nres; i++) {
+        double *row = jd + (size_t)i * np;
+        for (int j = 0; j < np; j++) {
+            if (!isfinite(row[j]))
+                st = EMA_ENUMERIC;
+            row[j] *= sl->dpdu[j];
+        }
+    }
     if (st != EMA_OK) {
         /* a point f evaluated but df could not (a repeated eigenvalue has
          * no shape derivative): forward differences of f there */
@@ -211,15 +222,6 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
             return gs;
         return gsl_multifit_nlinear_df(GSL_SQRT_DBL_EPSILON, GSL_MULTIFIT_NLINEAR_FWDIFF, u,
                                        NULL, &fdf, sl->fx, J, sl->fwork);
-    }
-    for (int j = 0; j < np; j++) {
-        double t = tanh(gsl_vector_get(u, (size_t)j));
-        sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
-    }
-    for (int i = 0; i < w->nres; i++) {
-        double *row = jd + (size_t)i * np;
-        for (int j = 0; j < np; j++)
-            row[j] *= sl->dpdu[j];
     }
     if (jd == sl->jbuf)
         for (int i = 0; i < w->nres; i++)
@@ -257,6 +259,8 @@ static int slot_init(fit_lsq *w, lsq_slot *sl)
     size_t n = (size_t)w->nres, p = (size_t)w->npar;
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
     fp.solver = gsl_multifit_nlinear_solver_cholesky;
+    if (w->pp.unit_scaling)
+        fp.scale = gsl_multifit_nlinear_scale_levenberg;
     sl->w = w;
     sl->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     sl->u0 = gsl_vector_alloc(p);
