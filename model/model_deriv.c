@@ -59,89 +59,6 @@
 
 static const double two_pi = 6.283185307179586;
 
-/* (j w)^a for w > 0 */
-static double complex jw_pow(double w, double a)
-{
-    return pow(w, a) * cexp(I * a * (two_pi / 4));
-}
-
-/* Connector c's factors (mdl_scale) and their parameters (-1 without):
- * the callers pass connectors of m's own description. */
-static void conn_factors(const mdl_model *m, const mdl_connector *c, int *pk, int *pc, double *sk,
-                         double *sc)
-{
-    size_t ic = (size_t)(c - m->d.conn);
-    *pk = m->conn_sk[ic], *pc = m->conn_sc[ic];
-    *sk = *pk >= 0 ? m->d.param[*pk].value : 1.0;
-    *sc = *pc >= 0 ? m->d.param[*pc].value : 1.0;
-}
-
-/* The dissipative part of k_dyn before its factor: j w c + c_frac (j w)^alpha. */
-static double complex dissipative(const mdl_param *p, const mdl_connector *c, double w)
-{
-    double complex z = c->p_c >= 0 ? I * w * p[c->p_c].value : 0.0;
-    if (c->p_cfrac >= 0)
-        z += p[c->p_cfrac].value * jw_pow(w, p[c->p_alpha].value);
-    return z;
-}
-
-double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
-{
-    const mdl_param *p = m->d.param;
-    int pk, pc;
-    double sk, sc;
-    conn_factors(m, c, &pk, &pc, &sk, &sc);
-    double k = p[c->p_k].value;
-    double complex z = k;
-    if (c->p_eta >= 0)
-        z += I * k * p[c->p_eta].value;
-    return sk * z + sc * dissipative(p, c, w);
-}
-
-double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w)
-{
-    const mdl_param *p = m->d.param;
-    int pk, pc;
-    double sk, sc;
-    conn_factors(m, c, &pk, &pc, &sk, &sc);
-    double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
-    if (c->p_cfrac >= 0) {
-        double a = p[c->p_alpha].value;
-        d += p[c->p_cfrac].value * a * jw_pow(w, a) / w;
-    }
-    return sc * d;
-}
-
-enum { ROLE_K, ROLE_C, ROLE_ETA, ROLE_CF, ROLE_ALPHA, ROLE_SK, ROLE_SC, NROLE };
-
-/* Partial derivatives of k_dyn(w) by each role's parameter (role index ->
- * parameter index in pidx, -1 when absent) and by w. */
-static void law_partials(const mdl_model *m, const mdl_connector *c, double w, int pidx[NROLE],
-                         double complex dk[NROLE], double complex *dkw)
-{
-    const mdl_param *p = m->d.param;
-    double sk, sc;
-    conn_factors(m, c, &pidx[ROLE_SK], &pidx[ROLE_SC], &sk, &sc);
-    pidx[ROLE_K] = c->p_k;
-    pidx[ROLE_C] = c->p_c;
-    pidx[ROLE_ETA] = c->p_eta;
-    pidx[ROLE_CF] = c->p_cfrac;
-    pidx[ROLE_ALPHA] = c->p_cfrac >= 0 ? c->p_alpha : -1;
-    double eta = c->p_eta >= 0 ? p[c->p_eta].value : 0.0, k = p[c->p_k].value;
-    dk[ROLE_K] = sk * (1.0 + I * eta);
-    dk[ROLE_C] = sc * I * w;
-    dk[ROLE_ETA] = sk * I * k;
-    *dkw = mdl_conn_kdyn_dw(m, c, w);
-    dk[ROLE_CF] = dk[ROLE_ALPHA] = 0;
-    if (c->p_cfrac >= 0) {
-        double a = p[c->p_alpha].value, cf = p[c->p_cfrac].value;
-        double complex jwa = jw_pow(w, a);
-        dk[ROLE_CF] = sc * jwa;
-        dk[ROLE_ALPHA] = sc * cf * jwa * (log(w) + I * (two_pi / 4));
-    }
-    dk[ROLE_SK] = k * (1.0 + I * eta);
-    dk[ROLE_SC] = dissipative(p, c, w);
-}
 
 ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,
                            const double *f_hz, int need_pts, ema_error *err)
@@ -669,10 +586,10 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             double complex rel = g >= 0 ? m->gsign[c] * m->u[g] : 0;
             for (int a = 0; a < nz; a++)
                 rel += m->sval[c][a] * q[m->sidx[c][a]];
-            int pidx[NROLE];
-            double complex dk[NROLE], dkw;
-            law_partials(m, cn, w, pidx, dk, &dkw);
-            for (int r = 0; r < NROLE; r++) {
+            int pidx[MDL_LAW_NROLE];
+            double complex dk[MDL_LAW_NROLE], dkw;
+            mdl_law_partials(m, cn, w, pidx, dk, &dkw);
+            for (int r = 0; r < MDL_LAW_NROLE; r++) {
                 int j = pidx[r] >= 0 ? jof[pidx[r]] : -1;
                 if (j < 0)
                     continue;
@@ -777,9 +694,9 @@ static ema_status mode_deriv(mdl_model *m, int nwhich, double complex l,
         double complex s = 0;
         for (int a = 0; a < nz; a++)
             s += m->sval[c][a] * phi[m->sidx[c][a]];
-        int pidx[NROLE];
-        double complex dk[NROLE], dkw, kd = mdl_conn_kdyn(m, cn, w);
-        law_partials(m, cn, w, pidx, dk, &dkw);
+        int pidx[MDL_LAW_NROLE];
+        double complex dk[MDL_LAW_NROLE], dkw, kd = mdl_conn_kdyn(m, cn, w);
+        mdl_law_partials(m, cn, w, pidx, dk, &dkw);
         /* e = Re kd + l Im kd / w: its partials */
         double complex ew = m->freqdep ? creal(dkw) + l * (cimag(dkw) / w - cimag(kd) / (w * w))
                                        : 0;
@@ -788,7 +705,7 @@ static ema_status mode_deriv(mdl_model *m, int nwhich, double complex l,
             tp[m->sidx[c][a]] += cimag(kd) / w * m->sval[c][a] * s;
             tw[m->sidx[c][a]] += ew * m->sval[c][a] * s;
         }
-        for (int r = 0; r < NROLE; r++) {
+        for (int r = 0; r < MDL_LAW_NROLE; r++) {
             int j = pidx[r] >= 0 ? jof[pidx[r]] : -1;
             if (j < 0)
                 continue;

@@ -108,6 +108,15 @@ int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
 
 /* Connector law at angular frequency w > 0 from the model's values, and
  * its derivative by w. */
+/* A connector's law (conn_law.c): its parameters by role and their partials. */
+enum { MDL_LAW_K, MDL_LAW_C, MDL_LAW_ETA, MDL_LAW_CF, MDL_LAW_ALPHA, MDL_LAW_SK, MDL_LAW_SC,
+       MDL_LAW_NROLE };
+/* Partial derivatives of k_dyn(w) of connector c (one of m's own) by each
+ * role's parameter (role -> parameter index in pidx, -1 when absent) and
+ * by w. */
+void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
+                      int pidx[MDL_LAW_NROLE], double complex dk[MDL_LAW_NROLE],
+                      double complex *dkw);
 double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);
 double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w);
 
