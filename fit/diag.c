@@ -67,7 +67,10 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->body_split = 1;
         break;
     case DIAG_BILATERAL_ASYMMETRY:
-        o->asymmetric = 1;
+        /* one side against the other, not every leg on its own: separate
+         * legs also take up a lifted leg, a tilted plate and the few percent
+         * legs scatter by (docs/diagnosis.md, finding F6) */
+        o->side_factors = 1;
         break;
     case DIAG_FREQ_DAMPING:
         o->law = MDL_LAW_FRACTIONAL;
@@ -76,7 +79,9 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->leg_segments = 2;
         break;
     case DIAG_NON_UNIFORM_INPUT:
-        o->base_gradient = 1;
+        /* the plate's field to second order: a tilt and a bend (a dish
+         * alone is no gradient, and took a split body's place) */
+        o->base_gradient = 2;
         break;
     case DIAG_NCANDIDATES:
         break;
@@ -480,19 +485,37 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     return EMA_OK;
 }
 
+/* An extension's material bound disqualifies it only when letting the
+ * parameter through would lower the training cost by more than this share
+ * of what the extension gains over the baseline there.  Below it the
+ * verdict does not rest on the bound: a parameter the test barely excites
+ * (a split body's roll inertias and pedicel roll spring under equal input)
+ * drifts onto its bound while the extension explains the data with the
+ * rest (docs/diagnosis.md, finding F8). */
+static const double EXT_BOUND_SHARE = 0.1;
+
+/* A side that differs from the other changes every leg on it: when one
+ * leg's points hold more than this share of the bilateral candidate's
+ * held-out gain, what it found is that leg (a leg off the plate, say), an
+ * effect on no list, not a bilateral asymmetry. */
+static const double SIDE_LEG_SHARE_MAX = 0.5;
+
 /* 1 when a parameter of the candidate's extension (a role the baseline
- * b lacks) ended on a material bound.  A material bound on a parameter it
- * shares with the baseline (the roll inertia, say) is a shortcoming of
- * the shared part of the model, reported in the candidate's calibration
- * but no evidence against the extension. */
-static int extension_on_bound(const model_run *mr, const mdl_model *b)
+ * b lacks) ended on a bound that matters: material, and worth more than
+ * EXT_BOUND_SHARE of the extension's gain in training cost over the
+ * baseline's cost base_cost.  A material bound on a parameter it shares
+ * with the baseline (the roll inertia, say) is a shortcoming of the shared
+ * part of the model, reported in the candidate's calibration but no
+ * evidence against the extension. */
+static int extension_on_bound(const model_run *mr, const mdl_model *b, double base_cost)
 {
     const fit_calib_result *r = mr->r;
+    double gain = base_cost - r->cost;
     for (int k = 0; k < r->nfree; k++) {
         if (!r->bound_material[k])
             continue;
         const mdl_param *pi = mdl_param_info(mr->m, r->free_index[k]);
-        if (mdl_param_find_role(b, &pi->role) < 0)
+        if (mdl_param_find_role(b, &pi->role) < 0 && !(r->bound_drop[k] <= EXT_BOUND_SHARE * gain))
             return 1;
     }
     return 0;
@@ -505,7 +528,15 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         /* a candidate whose own extension ended on a bound is no explanation */
-        okc[ci] = w->cand[ci].st == EMA_OK && !extension_on_bound(&w->cand[ci], w->base.m);
+        okc[ci] = w->cand[ci].st == EMA_OK &&
+                  !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost);
+        if (okc[ci] && ci == DIAG_BILATERAL_ASYMMETRY) {
+            int leg;
+            double share = diag_leg_gain_share(w->in, &w->s, w->base.e_pt, w->cand[ci].e_pt, &leg);
+            say(&w->p, "diagnose: %s: %.0f %% of its held-out gain on leg %c",
+                diag_candidate_name((diag_candidate)ci), 100 * share, leg >= 0 ? 'A' + leg : '-');
+            okc[ci] = share <= SIDE_LEG_SHARE_MAX;
+        }
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
     }
@@ -536,9 +567,19 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         say(&w->p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
             w->base.r->n_on_bound);
     }
-    snprintf(r->reason, sizeof r->reason, "%s", why);
-    say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_locate_failures(w->in, &w->s, &w->base, &r->failures);
+    double median_leg;
+    int worst = diag_worst_part(&r->failures, &median_leg);
+    if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
+        /* an effect on no list still has a place: say where the baseline
+         * misses most (a lifted leg stands out from the other legs) */
+        const diag_group *g = &r->failures.group[worst];
+        snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the legs' "
+                 "median %.1f)", why, g->name, g->ratio, median_leg);
+    } else {
+        snprintf(r->reason, sizeof r->reason, "%s", why);
+    }
+    say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);
     return fill_result(w, r, err);
 }

@@ -291,14 +291,10 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
         }
         break;
     case DIAG_BILATERAL_ASYMMETRY:
-        for (int l = 0; l < MDL_NLEG; l++) {
-            int k = mdl_leg_pair[l];
-            NEED(1, MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_JOINT, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_JOINT, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_GROUND, MDL_Q_STIFFNESS, MDL_DOF_BOUNCE, k, l);
-            NEED(1, MDL_ROLE_GROUND, MDL_Q_DAMPING, MDL_DOF_BOUNCE, k, l);
-        }
+        NEED(1, MDL_ROLE_JOINT, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_JOINT, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_GROUND, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE, -1, -1);
         break;
     case DIAG_FREQ_DAMPING:
         for (int k = 0; k < MDL_NPAIR; k++) {
@@ -309,6 +305,9 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
     case DIAG_NON_UNIFORM_INPUT:
         NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE, -1, -1);
         NEED(1, MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_XX, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_XY, MDL_DOF_BOUNCE, -1, -1);
+        NEED(1, MDL_ROLE_BASE, MDL_Q_CURVATURE_YY, MDL_DOF_BOUNCE, -1, -1);
         break;
     case DIAG_NCANDIDATES:
         break;

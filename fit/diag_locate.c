@@ -320,3 +320,51 @@ void diag_locate_failures(const fit_inputs *in, const diag_split *s, const model
     for (int gi = 0; gi < ng; gi++)
         group_failure(in, s, base, &groups[gi], f);
 }
+
+double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const double *e_base,
+                           const double *e_cand, int *leg)
+{
+    double tot = 0, by_leg[MDL_NLEG] = {0};
+    for (int o = 0; o < in->npoint; o++) {
+        if (!s->test_ok[o])
+            continue;
+        double g = e_base[o] - e_cand[o];
+        int n, l = leg_of(&in->points[o], &n);
+        tot += g;
+        if (l >= 0)
+            by_leg[l] += g;
+    }
+    *leg = -1;
+    double best = 0;
+    for (int l = 0; l < MDL_NLEG; l++)
+        if (by_leg[l] > best)
+            best = by_leg[l], *leg = l;
+    return tot > 0 ? best / tot : 0;
+}
+
+int diag_worst_part(const diag_failures *f, double *median_leg)
+{
+    int worst = -1, nleg = 0;
+    double legs[DIAG_NGROUP_MAX];
+    for (int g = 0; g < f->ngroup; g++) {
+        const diag_group *gr = &f->group[g];
+        size_t n = strlen(gr->name);
+        /* a side is several legs, not one place */
+        if (gr->points <= 0 || (n > 4 && !strcmp(gr->name + n - 4, "legs")))
+            continue;
+        if (!strncmp(gr->name, "leg ", 4))
+            legs[nleg++] = gr->ratio;
+        if (worst < 0 || gr->ratio > f->group[worst].ratio)
+            worst = g;
+    }
+    /* insertion sort: eight legs at most */
+    for (int i = 1; i < nleg; i++)
+        for (int j = i; j > 0 && legs[j] < legs[j - 1]; j--) {
+            double t = legs[j];
+            legs[j] = legs[j - 1], legs[j - 1] = t;
+        }
+    *median_leg = nleg == 0 ? NAN
+                  : nleg % 2 ? legs[nleg / 2]
+                             : 0.5 * (legs[nleg / 2 - 1] + legs[nleg / 2]);
+    return worst;
+}

@@ -24,7 +24,7 @@ mdl_desc *mdl_desc_create(void)
 {
     mdl_desc *d = calloc(1, sizeof *d);
     if (d)
-        d->p_gx = d->p_gy = -1;
+        d->p_gx = d->p_gy = d->p_gxx = d->p_gxy = d->p_gyy = -1;
     return d;
 }
 
@@ -35,8 +35,9 @@ void mdl_desc_clear(mdl_desc *d)
     free(d->mass);
     free(d->conn);
     free(d->geom);
+    free(d->scale);
     memset(d, 0, sizeof *d);
-    d->p_gx = d->p_gy = -1;
+    d->p_gx = d->p_gy = d->p_gxx = d->p_gxy = d->p_gyy = -1;
 }
 
 void mdl_desc_free(mdl_desc *d)
@@ -80,14 +81,20 @@ ema_status mdl_desc_copy_into(mdl_desc *dst, const mdl_desc *src, ema_error *err
     dst->nconn = dst->cap_conn = src->nconn;
     dst->p_gx = src->p_gx;
     dst->p_gy = src->p_gy;
+    dst->p_gxx = src->p_gxx;
+    dst->p_gxy = src->p_gxy;
+    dst->p_gyy = src->p_gyy;
     dst->param = dup_array(src->param, src->nparam, sizeof *src->param);
     dst->body = dup_array(src->body, src->nbody, sizeof *src->body);
     dst->mass = dup_array(src->mass, src->nmass, sizeof *src->mass);
     dst->conn = dup_array(src->conn, src->nconn, sizeof *src->conn);
     dst->ngeom = dst->cap_geom = src->ngeom;
     dst->geom = dup_array(src->geom, src->ngeom, sizeof *src->geom);
+    dst->nscale = dst->cap_scale = src->nscale;
+    dst->scale = dup_array(src->scale, src->nscale, sizeof *src->scale);
     if ((src->nparam && !dst->param) || (src->nbody && !dst->body) ||
-        (src->nmass && !dst->mass) || (src->nconn && !dst->conn) || (src->ngeom && !dst->geom)) {
+        (src->nmass && !dst->mass) || (src->nconn && !dst->conn) || (src->ngeom && !dst->geom) ||
+        (src->nscale && !dst->scale)) {
         mdl_desc_clear(dst);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory copying a model");
     }
@@ -222,6 +229,7 @@ ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
     int ok = param_ok(d, g->param) && !d->param[g->param].log_scale;
     switch (g->kind) {
     case MDL_GEOM_CENTRE_Y:
+    case MDL_GEOM_CENTRE_X:
         ok = ok && g->target >= 0 && g->target < d->nbody;
         break;
     case MDL_GEOM_ANCHOR:
@@ -255,11 +263,41 @@ ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err)
     return EMA_OK;
 }
 
+ema_status mdl_desc_add_scale(mdl_desc *d, const mdl_scale *s, ema_error *err)
+{
+    int ok = s->conn >= 0 && s->conn < d->nconn && (s->p_k >= 0 || s->p_c >= 0);
+    const int pp[2] = {s->p_k, s->p_c};
+    for (int k = 0; k < 2 && ok; k++)
+        ok = pp[k] == -1 || (param_ok(d, pp[k]) && d->param[pp[k]].log_scale);
+    for (int i = 0; i < d->nscale && ok; i++)
+        ok = d->scale[i].conn != s->conn;
+    if (!ok)
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "factor %d: bad connector, parameter (log-scale) or a second "
+                             "factor on one connector", d->nscale);
+    if (grow((void **)&d->scale, &d->cap_scale, d->nscale, sizeof *d->scale))
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+    d->scale[d->nscale++] = *s;
+    return EMA_OK;
+}
+
 ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err)
 {
     if (!param_ok(d, p_gx) || !param_ok(d, p_gy))
         return ema_error_set(err, EMA_EARG, NULL, 0, "base gradient: bad parameters");
     d->p_gx = p_gx;
     d->p_gy = p_gy;
+    return EMA_OK;
+}
+
+ema_status mdl_desc_set_base_curvature(mdl_desc *d, int p_gxx, int p_gxy, int p_gyy,
+                                       ema_error *err)
+{
+    if (d->p_gx < 0 || !param_ok(d, p_gxx) || !param_ok(d, p_gxy) || !param_ok(d, p_gyy))
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "base curvature: bad parameters or no base gradient");
+    d->p_gxx = p_gxx;
+    d->p_gxy = p_gxy;
+    d->p_gyy = p_gyy;
     return EMA_OK;
 }

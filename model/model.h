@@ -104,11 +104,16 @@ typedef enum {
     MDL_Q_FRAC_ORDER,  /* fractional alpha */
     MDL_Q_GRADIENT_X,  /* base gradient g_x, 1/m */
     MDL_Q_GRADIENT_Y,  /* base gradient g_y, 1/m */
+    MDL_Q_CURVATURE_XX, /* base curvature g_xx, 1/m^2 */
+    MDL_Q_CURVATURE_XY, /* base curvature g_xy, 1/m^2 */
+    MDL_Q_CURVATURE_YY, /* base curvature g_yy, 1/m^2 */
     MDL_Q_CENTRE,      /* nuisance geometry: the body's centre of mass along y, m */
     MDL_Q_POSITION,    /* nuisance geometry: a joint's place along its leg, 1 */
     MDL_Q_PIVOT,       /* nuisance geometry: how a leg's points pivot at the joint, 1 */
     MDL_Q_LEVER,       /* nuisance geometry: where a joint's spring acts on the body, 1 */
-    MDL_Q_COUPLING     /* nuisance geometry: a leg's inertia coupling to the body, 1 */
+    MDL_Q_COUPLING,    /* nuisance geometry: a leg's inertia coupling to the body, 1 */
+    MDL_Q_SIDE_STIFFNESS, /* the right side's factor on its springs, 1 */
+    MDL_Q_SIDE_DAMPING    /* the right side's factor on its dampers, 1 */
 } mdl_quantity;
 
 typedef struct {
@@ -220,6 +225,13 @@ ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *inde
  * field (g in 1/m, parameters p_gx, p_gy, neutral value 0). */
 ema_status mdl_desc_set_base_gradient(mdl_desc *d, int p_gx, int p_gy, ema_error *err);
 
+/* And the next terms of the plate's field about the origin: it moves as
+ * (1 + g_x x + g_y y + g_xx x^2 + g_xy x y + g_yy y^2) times the input
+ * (1/m^2, neutral 0; a plate bending under the spider).  Needs the
+ * gradient. */
+ema_status mdl_desc_set_base_curvature(mdl_desc *d, int p_gxx, int p_gxy, int p_gyy,
+                                       ema_error *err);
+
 /* Nuisance geometry: a parameter (linear, neutral value 0) that moves what
  * no one measures.  The description keeps the geometry at value 0; the
  * model applies the parameters' values whenever they are set. */
@@ -241,7 +253,7 @@ typedef enum {
                           joint at the pivot; 1: the leg's motion at the claw against the
                           body's rigid extension there, i.e. a rotational spring at the
                           pivot) */
-    MDL_GEOM_COUPLE    /* leg mass `target`'s DOF h is not the leg's own motion g but
+    MDL_GEOM_COUPLE,   /* leg mass `target`'s DOF h is not the leg's own motion g but
                           g + value u_J, u_J the body's motion at the pivot of connector
                           `joint`: every connector end on the mass and its points see
                           h - value u_J.  A rigid link whose mass is spread along it has
@@ -249,6 +261,8 @@ typedef enum {
                           a cross term; in h that cross term vanishes (value = the cross
                           term over the tip's share, 0.5 for a uniform link, 0 for a tip
                           mass) and the body's own mass and inertias take the rest */
+    MDL_GEOM_CENTRE_X  /* body `target`'s centre of mass moves by value along x, m (the roll
+                          axis; its points and anchors stay where they are) */
 } mdl_geom_kind;
 
 typedef struct {
@@ -261,6 +275,21 @@ typedef struct {
 } mdl_geom;
 
 ema_status mdl_desc_add_geom(mdl_desc *d, const mdl_geom *g, ema_error *err);
+
+/* A factor on one connector: its spring (k, and the hysteretic k eta) times
+ * the value of parameter p_k, its dampers (c, and c_frac) times that of p_c
+ * (log-scale parameters, neutral 1; either may be -1).  The spider builder
+ * puts one pair of factors on all the right legs' joints and one on their
+ * contacts: a side that differs from the other as a whole (a bilateral
+ * asymmetry) without every leg differing on its own. */
+typedef struct {
+    int conn;                 /* connector index */
+    int p_k, p_c;             /* parameter indices, or -1 */
+} mdl_scale;
+
+/* EMA_EARG for a bad connector, a parameter that is not log-scale, both
+ * -1, or a connector that already has a factor. */
+ema_status mdl_desc_add_scale(mdl_desc *d, const mdl_scale *s, ema_error *err);
 
 /* ------------------------------------------------------------------ */
 /* The spider builder (paper section 3 and the extensions)             */
@@ -300,12 +329,16 @@ typedef struct {
     mdl_law law;        /* damping law of leg joints and ground contacts */
     int leg_segments;   /* 1 or 2 masses per leg (two: distal and proximal, knee
                            joint between them, the claw on the distal mass) */
-    int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0) */
+    int base_gradient;  /* 1: adds g_x, g_y (1/m, neutral 0); 2: and g_xx, g_xy, g_yy (1/m^2,
+                           neutral 0), mdl_desc_set_base_curvature */
     int geometry;       /* 1: nuisance geometry, neutral 0 (docs/model.md): y_cm (m, the
                            body's centre of mass along y), per leg pair (per leg when
                            asymmetric) s_joint_P (the joint moved inward along the leg by
                            that fraction of its span) and pivot_P (how much the leg's
                            points follow the body at the joint, mdl_geom's PIVOT) */
+    int side_factors;   /* 1: the right legs' joints and contacts scaled as a side
+                           (mdl_scale): side_k_joint, side_c_joint, side_k_ground,
+                           side_c_ground (1, neutral 1); with mirrored legs only */
 } mdl_spider_options;
 
 /* The default parameter set: a ~3 g immature tarantula (GP-001 geometry)

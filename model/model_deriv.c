@@ -59,63 +59,6 @@
 
 static const double two_pi = 6.283185307179586;
 
-/* (j w)^a for w > 0 */
-static double complex jw_pow(double w, double a)
-{
-    return pow(w, a) * cexp(I * a * (two_pi / 4));
-}
-
-double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w)
-{
-    const mdl_param *p = m->d.param;
-    double k = p[c->p_k].value;
-    double complex z = k;
-    if (c->p_c >= 0)
-        z += I * w * p[c->p_c].value;
-    if (c->p_eta >= 0)
-        z += I * k * p[c->p_eta].value;
-    if (c->p_cfrac >= 0)
-        z += p[c->p_cfrac].value * jw_pow(w, p[c->p_alpha].value);
-    return z;
-}
-
-double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w)
-{
-    const mdl_param *p = m->d.param;
-    double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
-    if (c->p_cfrac >= 0) {
-        double a = p[c->p_alpha].value;
-        d += p[c->p_cfrac].value * a * jw_pow(w, a) / w;
-    }
-    return d;
-}
-
-enum { ROLE_K, ROLE_C, ROLE_ETA, ROLE_CF, ROLE_ALPHA, NROLE };
-
-/* Partial derivatives of k_dyn(w) by each role's parameter (role index ->
- * parameter index in pidx, -1 when absent) and by w. */
-static void law_partials(const mdl_model *m, const mdl_connector *c, double w, int pidx[NROLE],
-                         double complex dk[NROLE], double complex *dkw)
-{
-    const mdl_param *p = m->d.param;
-    pidx[ROLE_K] = c->p_k;
-    pidx[ROLE_C] = c->p_c;
-    pidx[ROLE_ETA] = c->p_eta;
-    pidx[ROLE_CF] = c->p_cfrac;
-    pidx[ROLE_ALPHA] = c->p_cfrac >= 0 ? c->p_alpha : -1;
-    double eta = c->p_eta >= 0 ? p[c->p_eta].value : 0.0;
-    dk[ROLE_K] = 1.0 + I * eta;
-    dk[ROLE_C] = I * w;
-    dk[ROLE_ETA] = I * p[c->p_k].value;
-    *dkw = mdl_conn_kdyn_dw(m, c, w);
-    dk[ROLE_CF] = dk[ROLE_ALPHA] = 0;
-    if (c->p_cfrac >= 0) {
-        double a = p[c->p_alpha].value, cf = p[c->p_cfrac].value;
-        double complex jwa = jw_pow(w, a);
-        dk[ROLE_CF] = jwa;
-        dk[ROLE_ALPHA] = cf * jwa * (log(w) + I * (two_pi / 4));
-    }
-}
 
 ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,
                            const double *f_hz, int need_pts, ema_error *err)
@@ -166,13 +109,23 @@ static const mdl_anchor *ground_anchor(const mdl_connector *c)
     return c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
 }
 
+enum { NFIELD = 5 };
+
+/* The plate field's parameters (g_x, g_y, g_xx, g_xy, g_yy; -1 absent) and
+ * their monomials at (x, y). */
+static void field_terms(const mdl_model *m, double x, double y, int p[NFIELD],
+                        double mono[NFIELD])
+{
+    p[0] = m->d.p_gx, p[1] = m->d.p_gy;
+    p[2] = m->d.p_gxx, p[3] = m->d.p_gxy, p[4] = m->d.p_gyy;
+    mono[0] = x, mono[1] = y, mono[2] = x * x, mono[3] = x * y, mono[4] = y * y;
+}
+
 void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex *u0)
 {
     int n = m->n;
     int pref = in->kind == MDL_IN_POINT_SOURCE ? in->ref_ground : -1;
     double sx = in->r_m * sin(in->alpha_rad), sy = -in->r_m * cos(in->alpha_rad);
-    double gx = m->d.p_gx >= 0 ? m->d.param[m->d.p_gx].value : 0.0;
-    double gy = m->d.p_gy >= 0 ? m->d.param[m->d.p_gy].value : 0.0;
     double complex uref = 1.0;
     if (pref >= 0) {
         /* refer to the wave (not the spider-modified plate) under that claw */
@@ -193,7 +146,13 @@ void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex
             u /= uref;
         if (u0)
             u0[g] = u;
-        m->u[g] = u * (1.0 + gx * ga->x_m + gy * ga->y_m);
+        int pf[NFIELD];
+        double mono[NFIELD], field = 1.0;
+        field_terms(m, ga->x_m, ga->y_m, pf, mono);
+        for (int k = 0; k < NFIELD; k++)
+            if (pf[k] >= 0)
+                field += m->d.param[pf[k]].value * mono[k];
+        m->u[g] = u * field;
     }
     memset(m->z, 0, (size_t)n * n * sizeof *m->z);
     memset(m->rhs, 0, (size_t)n * sizeof *m->rhs);
@@ -344,13 +303,14 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
 /* ------------------------------------------------------------------ */
 /* Nuisance geometry: d' and row' (header comment)                    */
 
-/* y of body b's centre per unit of parameter p. */
-static double centre_y_rate(const mdl_model *m, int b, int p)
+/* y (kind MDL_GEOM_CENTRE_Y) or x (MDL_GEOM_CENTRE_X) of body b's centre
+ * per unit of parameter p. */
+static double centre_rate(const mdl_model *m, mdl_geom_kind kind, int b, int p)
 {
     double r = 0;
     for (int k = 0; k < m->d.ngeom; k++) {
         const mdl_geom *g = &m->d.geom[k];
-        r += g->kind == MDL_GEOM_CENTRE_Y && g->param == p && g->target == b;
+        r += g->kind == kind && g->param == p && g->target == b;
     }
     return r;
 }
@@ -390,7 +350,8 @@ static void add_body_rate(const mdl_model *m, int b, int p, const double *xy,
 {
     const double *bc = m->body_xy[b];
     double arm[3] = {1.0, xy[1] - bc[1], xy[0] - bc[0]};
-    double darm[3] = {0, dxy[1] - centre_y_rate(m, b, p), dxy[0]};
+    double darm[3] = {0, dxy[1] - centre_rate(m, MDL_GEOM_CENTRE_Y, b, p),
+                      dxy[0] - centre_rate(m, MDL_GEOM_CENTRE_X, b, p)};
     for (int r = 0; r < 3; r++)
         if (m->body_dof[b][r] >= 0)
             row[m->body_dof[b][r]] += w * darm[r] + dw * arm[r];
@@ -481,9 +442,11 @@ static void point_rate(const mdl_model *m, const mdl_point *pt, int p, double *r
         for (int i = 0; i < m->d.nbody && b < 0; i++)
             if (m->d.body[i].covers & want)
                 b = i;
-        /* a body point: pitch arm y - y_centre */
+        /* a body point: pitch arm y - y_centre, roll arm x - x_centre */
         if (m->body_dof[b][1] >= 0)
-            row[m->body_dof[b][1]] = -centre_y_rate(m, b, p);
+            row[m->body_dof[b][1]] = -centre_rate(m, MDL_GEOM_CENTRE_Y, b, p);
+        if (m->body_dof[b][2] >= 0)
+            row[m->body_dof[b][2]] = -centre_rate(m, MDL_GEOM_CENTRE_X, b, p);
         return;
     }
     const mdl_geom *g = NULL;
@@ -594,7 +557,14 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
         return st;
     struct mdl_dwork *dw = m->dw;
     const int *jof = dw->jof;
-    int jgx = m->d.p_gx >= 0 ? jof[m->d.p_gx] : -1, jgy = m->d.p_gy >= 0 ? jof[m->d.p_gy] : -1;
+    int any_field = 0;
+    {
+        int pf[NFIELD];
+        double mono[NFIELD];
+        field_terms(m, 0, 0, pf, mono);
+        for (int k = 0; k < NFIELD; k++)
+            any_field |= pf[k] >= 0 && jof[pf[k]] >= 0;
+    }
     geom_partials(m);
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
@@ -616,10 +586,10 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             double complex rel = g >= 0 ? m->gsign[c] * m->u[g] : 0;
             for (int a = 0; a < nz; a++)
                 rel += m->sval[c][a] * q[m->sidx[c][a]];
-            int pidx[NROLE];
-            double complex dk[NROLE], dkw;
-            law_partials(m, cn, w, pidx, dk, &dkw);
-            for (int r = 0; r < NROLE; r++) {
+            int pidx[MDL_LAW_NROLE];
+            double complex dk[MDL_LAW_NROLE], dkw;
+            mdl_law_partials(m, cn, w, pidx, dk, &dkw);
+            for (int r = 0; r < MDL_LAW_NROLE; r++) {
                 int j = pidx[r] >= 0 ? jof[pidx[r]] : -1;
                 if (j < 0)
                     continue;
@@ -640,15 +610,20 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                     b[(size_t)j * n + m->sidx[c][a]] -=
                         m->kdyn[c] * (dv[a] * rel + m->sval[c][a] * dq);
             }
-            if (g >= 0 && (jgx >= 0 || jgy >= 0)) {
-                /* db/dg: the forcing of this contact scales with the plate's x or y */
+            if (g >= 0 && any_field) {
+                /* db/dg: the forcing of this contact scales with the field's
+                 * monomial at its claw */
                 const mdl_anchor *ga = ground_anchor(cn);
                 double complex fu = -m->gsign[c] * m->kdyn[c] * dw->u0[g];
-                for (int a = 0; a < nz; a++) {
-                    if (jgx >= 0)
-                        b[(size_t)jgx * n + m->sidx[c][a]] += fu * ga->x_m * m->sval[c][a];
-                    if (jgy >= 0)
-                        b[(size_t)jgy * n + m->sidx[c][a]] += fu * ga->y_m * m->sval[c][a];
+                int pf[NFIELD];
+                double mono[NFIELD];
+                field_terms(m, ga->x_m, ga->y_m, pf, mono);
+                for (int k = 0; k < NFIELD; k++) {
+                    int j = pf[k] >= 0 ? jof[pf[k]] : -1;
+                    if (j < 0)
+                        continue;
+                    for (int a = 0; a < nz; a++)
+                        b[(size_t)j * n + m->sidx[c][a]] += fu * mono[k] * m->sval[c][a];
                 }
             }
         }
@@ -719,9 +694,9 @@ static ema_status mode_deriv(mdl_model *m, int nwhich, double complex l,
         double complex s = 0;
         for (int a = 0; a < nz; a++)
             s += m->sval[c][a] * phi[m->sidx[c][a]];
-        int pidx[NROLE];
-        double complex dk[NROLE], dkw, kd = mdl_conn_kdyn(m, cn, w);
-        law_partials(m, cn, w, pidx, dk, &dkw);
+        int pidx[MDL_LAW_NROLE];
+        double complex dk[MDL_LAW_NROLE], dkw, kd = mdl_conn_kdyn(m, cn, w);
+        mdl_law_partials(m, cn, w, pidx, dk, &dkw);
         /* e = Re kd + l Im kd / w: its partials */
         double complex ew = m->freqdep ? creal(dkw) + l * (cimag(dkw) / w - cimag(kd) / (w * w))
                                        : 0;
@@ -730,7 +705,7 @@ static ema_status mode_deriv(mdl_model *m, int nwhich, double complex l,
             tp[m->sidx[c][a]] += cimag(kd) / w * m->sval[c][a] * s;
             tw[m->sidx[c][a]] += ew * m->sval[c][a] * s;
         }
-        for (int r = 0; r < NROLE; r++) {
+        for (int r = 0; r < MDL_LAW_NROLE; r++) {
             int j = pidx[r] >= 0 ? jof[pidx[r]] : -1;
             if (j < 0)
                 continue;

@@ -15,8 +15,11 @@ struct mdl_desc {
     int nconn, cap_conn;
     mdl_connector *conn;
     int p_gx, p_gy; /* base gradient parameters, -1 when the plate is uniform */
+    int p_gxx, p_gxy, p_gyy; /* base curvature parameters, -1 without */
     int ngeom, cap_geom;
     mdl_geom *geom; /* nuisance geometry (geometry.c) */
+    int nscale, cap_scale;
+    mdl_scale *scale; /* connector factors (mdl_desc_add_scale) */
 };
 
 /* Deep copy of src into dst (dst zeroed first); EMA_ENOMEM on failure. */
@@ -62,6 +65,7 @@ struct mdl_model {
     int lzwork;
     int *ipiv;                /* [n] */
     double complex *kdyn;     /* [nconn] dynamic stiffness at one line */
+    int *conn_sk, *conn_sc;   /* [nconn] factor parameters of each connector (d.scale), -1 */
     double complex *u;        /* [nground] input at one line */
     double complex *lam2, *phi2; /* [2n], [2n][n]: one full spectrum */
     double complex *tpx, *xmode; /* [n], [n]: T' x and the shape in the mode iteration */
@@ -104,6 +108,15 @@ int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
 
 /* Connector law at angular frequency w > 0 from the model's values, and
  * its derivative by w. */
+/* A connector's law (conn_law.c): its parameters by role and their partials. */
+enum { MDL_LAW_K, MDL_LAW_C, MDL_LAW_ETA, MDL_LAW_CF, MDL_LAW_ALPHA, MDL_LAW_SK, MDL_LAW_SC,
+       MDL_LAW_NROLE };
+/* Partial derivatives of k_dyn(w) of connector c (one of m's own) by each
+ * role's parameter (role -> parameter index in pidx, -1 when absent) and
+ * by w. */
+void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
+                      int pidx[MDL_LAW_NROLE], double complex dk[MDL_LAW_NROLE],
+                      double complex *dkw);
 double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double w);
 double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w);
 

@@ -18,7 +18,8 @@ static const char *const format_tag = "ema-model-1";
 static const char *const kind_names[3] = {"vertical", "pitch", "roll"};
 static const char *const at_names[3] = {"ground", "body", "mass"};
 static const char *const dof_names[3] = {"bounce", "pitch", "roll"};
-static const char *const geom_names[5] = {"centre_y", "anchor", "pivot", "lever", "couple"};
+static const char *const geom_names[6] = {"centre_y", "anchor", "pivot",
+                                          "lever",    "couple", "centre_x"};
 
 static json_t *pname(const mdl_desc *d, int i)
 {
@@ -110,10 +111,15 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         ema_jappend(g, cs, "cs", o);
     }
     ema_jset(g, root, "connectors", cs);
-    if (d->p_gx >= 0)
-        ema_jset(g, root, "base_gradient",
-                            json_pack("{soso}", "g_x", pname(d, d->p_gx), "g_y",
-                                      pname(d, d->p_gy)));
+    if (d->p_gx >= 0) {
+        json_t *bg = json_pack("{soso}", "g_x", pname(d, d->p_gx), "g_y", pname(d, d->p_gy));
+        if (bg && d->p_gxx >= 0) {
+            ema_jset(g, bg, "g_xx", pname(d, d->p_gxx));
+            ema_jset(g, bg, "g_xy", pname(d, d->p_gxy));
+            ema_jset(g, bg, "g_yy", pname(d, d->p_gyy));
+        }
+        ema_jset(g, root, "base_gradient", bg);
+    }
     else
         ema_jset(g, root, "base_gradient", json_null());
     json_t *gs = json_array();
@@ -122,7 +128,7 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         json_t *o = json_object();
         ema_jset(g, o, "kind", json_string(geom_names[ge->kind]));
         ema_jset(g, o, "parameter", pname(d, ge->param));
-        if (ge->kind == MDL_GEOM_CENTRE_Y) {
+        if (ge->kind == MDL_GEOM_CENTRE_Y || ge->kind == MDL_GEOM_CENTRE_X) {
             ema_jset(g, o, "body", json_string(d->body[ge->target].name));
         } else if (ge->kind == MDL_GEOM_ANCHOR) {
             ema_jset(g, o, "connector", json_string(d->conn[ge->target].name));
@@ -142,6 +148,16 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         ema_jappend(g, gs, "geometry", o);
     }
     ema_jset(g, root, "geometry", gs);
+    json_t *ss = json_array();
+    for (int k = 0; k < d->nscale; k++) {
+        const mdl_scale *sc = &d->scale[k];
+        json_t *o = json_object();
+        ema_jset(g, o, "connector", json_string(d->conn[sc->conn].name));
+        ema_jset(g, o, "k", pname(d, sc->p_k));
+        ema_jset(g, o, "c", pname(d, sc->p_c));
+        ema_jappend(g, ss, "factors", o);
+    }
+    ema_jset(g, root, "factors", ss);
     return root;
 }
 
@@ -456,6 +472,18 @@ static ema_status read_desc(reader *r, const json_t *root)
         ema_error e;
         if (mdl_desc_set_base_gradient(r->d, gx, gy, &e))
             return ema_error_set(r->err, e.code, r->file, 0, "base_gradient: %s", e.message);
+        /* the curvature: optional, all three or none */
+        if (json_object_get(bg, "g_xx") || json_object_get(bg, "g_xy") ||
+            json_object_get(bg, "g_yy")) {
+            int gxx, gxy, gyy;
+            if ((st = get_pref(r, bg, "g_xx", "base_gradient", 1, &gxx)) ||
+                (st = get_pref(r, bg, "g_xy", "base_gradient", 1, &gxy)) ||
+                (st = get_pref(r, bg, "g_yy", "base_gradient", 1, &gyy)))
+                return st;
+            if (mdl_desc_set_base_curvature(r->d, gxx, gxy, gyy, &e))
+                return ema_error_set(r->err, e.code, r->file, 0, "base_gradient: %s",
+                                     e.message);
+        }
     }
     /* nuisance geometry: optional (files written before it have none) */
     json_t *ga = json_object_get(root, "geometry");
@@ -473,14 +501,15 @@ static ema_status read_desc(reader *r, const json_t *root)
             (st = get_pref(r, go, "parameter", gwhere, 1, &ge.param)))
             return st;
         int kd = -1;
-        for (int k = 0; k < 5; k++)
+        for (int k = 0; k < 6; k++)
             if (!strcmp(kind, geom_names[k]))
                 kd = k;
         if (kd < 0)
-            return bad(r, EMA_EFORMAT, "%s.kind: '%s' is not centre_y, anchor, pivot, lever or couple", gwhere,
-                       kind);
+            return bad(r, EMA_EFORMAT,
+                       "%s.kind: '%s' is not centre_y, centre_x, anchor, pivot, lever or couple",
+                       gwhere, kind);
         ge.kind = (mdl_geom_kind)kd;
-        if (kd == MDL_GEOM_CENTRE_Y) {
+        if (kd == MDL_GEOM_CENTRE_Y || kd == MDL_GEOM_CENTRE_X) {
             if ((st = get_string(r, go, "body", gwhere, name, sizeof name)))
                 return st;
             ge.target = find_name(name, r->d->body, r->d->nbody, sizeof *r->d->body);
@@ -517,6 +546,26 @@ static ema_status read_desc(reader *r, const json_t *root)
         ema_error e;
         if (mdl_desc_add_geom(r->d, &ge, &e))
             return ema_error_set(r->err, e.code, r->file, 0, "%s: %s", gwhere, e.message);
+    }
+    /* connector factors: optional (files written before them have none) */
+    json_t *fa = json_object_get(root, "factors");
+    if (fa && !json_is_array(fa))
+        return bad(r, EMA_EFORMAT, "model.factors: not an array");
+    json_array_foreach(fa, gi, go)
+    {
+        char fwhere[64], name[MDL_NAME_MAX];
+        snprintf(fwhere, sizeof fwhere, "factors[%zu]", gi);
+        mdl_scale sc;
+        if ((st = get_string(r, go, "connector", fwhere, name, sizeof name)) ||
+            (st = get_pref(r, go, "k", fwhere, 0, &sc.p_k)) ||
+            (st = get_pref(r, go, "c", fwhere, 0, &sc.p_c)))
+            return st;
+        sc.conn = find_name(name, r->d->conn, r->d->nconn, sizeof *r->d->conn);
+        if (sc.conn < 0)
+            return bad(r, EMA_EFORMAT, "%s.connector: no connector named %s", fwhere, name);
+        ema_error e;
+        if (mdl_desc_add_scale(r->d, &sc, &e))
+            return ema_error_set(r->err, e.code, r->file, 0, "%s: %s", fwhere, e.message);
     }
     return EMA_OK;
 }

@@ -39,10 +39,18 @@ static const named_role single[] = {
     {"cr_ped", MDL_ROLE_PEDICEL, MDL_Q_DAMPING, MDL_DOF_ROLL},
     {"g_x", MDL_ROLE_BASE, MDL_Q_GRADIENT_X, MDL_DOF_BOUNCE},
     {"g_y", MDL_ROLE_BASE, MDL_Q_GRADIENT_Y, MDL_DOF_BOUNCE},
+    {"g_xx", MDL_ROLE_BASE, MDL_Q_CURVATURE_XX, MDL_DOF_BOUNCE},
+    {"g_xy", MDL_ROLE_BASE, MDL_Q_CURVATURE_XY, MDL_DOF_BOUNCE},
+    {"g_yy", MDL_ROLE_BASE, MDL_Q_CURVATURE_YY, MDL_DOF_BOUNCE},
     {"y_cm", MDL_ROLE_BODY, MDL_Q_CENTRE, MDL_DOF_BOUNCE},
+    {"x_cm", MDL_ROLE_BODY, MDL_Q_CENTRE, MDL_DOF_ROLL},
     {"pivot", MDL_ROLE_LEG, MDL_Q_PIVOT, MDL_DOF_BOUNCE},
     {"l_joint", MDL_ROLE_JOINT, MDL_Q_LEVER, MDL_DOF_BOUNCE},
     {"kappa", MDL_ROLE_LEG, MDL_Q_COUPLING, MDL_DOF_BOUNCE},
+    {"side_k_joint", MDL_ROLE_JOINT, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE},
+    {"side_c_joint", MDL_ROLE_JOINT, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
+    {"side_k_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE},
+    {"side_c_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
 };
 
 /* Parameters named prefix_KEY, KEY a pair ("f1") or a leg ("lf1"). */
@@ -115,9 +123,11 @@ const char *mdl_role_text(const mdl_role *r, char *buf, int n)
     static const char *const q[] = {"other",       "mass",        "inertia",
                                     "stiffness",   "damping",     "loss factor",
                                     "fractional coefficient", "fractional order",
-                                    "gradient x",  "gradient y",  "centre of mass",
+                                    "gradient x",  "gradient y",  "curvature xx",
+                                    "curvature xy", "curvature yy", "centre of mass",
                                     "position",    "pivot",       "lever",
-                                    "inertia coupling"};
+                                    "inertia coupling", "right side's stiffness factor",
+                                    "right side's damping factor"};
     const char *motion = r->motion == MDL_DOF_PITCH ? " (pitch)"
                          : r->motion == MDL_DOF_ROLL ? " (roll)"
                                                      : "";

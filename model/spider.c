@@ -18,7 +18,11 @@
  *                 60/40 so a rigid knee gives back the baseline.
  *   law           adds eta or (c_frac, alpha) to every joint and contact;
  *                 eta = 0 and c_frac = 0 give back the baseline.
- *   base_gradient adds g_x, g_y; 0 gives back the baseline.
+ *   base_gradient adds g_x, g_y (2: and g_xx, g_xy, g_yy, the plate's
+ *                 curvature); 0 gives back the baseline.
+ *   side_factors  with mirrored legs, four factors on the right legs'
+ *                 joint and contact springs and dampers; 1 gives back the
+ *                 baseline.
  *
  * Bounds.  Every parameter's range follows from what a spider can be, not
  * from the defaults (docs/model.md "Bounds"): masses from the weighed mass
@@ -160,7 +164,7 @@ static const double mass_unknown = 10.0; /* total-mass range without a weighed m
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
 /* Nuisance geometry: the centre of mass within a quarter of the body length
- * of the points' origin; a joint from a fifth of its span outward of point
+ * (along y) and width (along x) of the points' origin; a joint from a fifth of its span outward of point
  * 5 to nine tenths of the way to the body's midline; a leg's points from
  * half against the body's motion at the joint to twice its pivoting. */
 static const double com_reach = 0.25;
@@ -173,6 +177,10 @@ static const double lever_range[2] = {-0.5, 1.5};
  * its tip share): 0 a tip mass, 0.5 a uniform link, more when the mass
  * lies near the coxa; no mass spread along a link makes it negative */
 static const double coupling_range[2] = {0.0, 2.0};
+/* a side's factor on its joints' or contacts' springs or dampers: up to
+ * four times either way (a side held stiffer by its muscles, a side whose
+ * claws grip less), far beyond the few percent legs scatter by */
+static const double side_range[2] = {0.25, 4.0};
 
 typedef struct {
     double w_lo, w_hi;                /* rad/s, the elements' frequency range */
@@ -305,6 +313,16 @@ static void apply_law(mdl_connector *c, const law_params *lp)
 mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *o,
                           ema_error *err)
 {
+    if (o->side_factors && o->asymmetric) {
+        ema_error_set(err, EMA_EARG, NULL, 0,
+                      "side factors scale mirrored legs: not with separate left/right legs");
+        return NULL;
+    }
+    if (o->base_gradient < 0 || o->base_gradient > 2) {
+        ema_error_set(err, EMA_EARG, NULL, 0, "base_gradient is 0, 1 or 2, not %d",
+                      o->base_gradient);
+        return NULL;
+    }
     if (o->leg_segments != 1 && o->leg_segments != 2) {
         ema_error_set(err, EMA_EARG, NULL, 0, "legs have 1 or 2 segments, not %d",
                       o->leg_segments);
@@ -393,12 +411,17 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         TRY(addp(d, "kappa", "", "1", 0.0, 0, coupling_range[0], coupling_range[1], &pkc, err));
     }
     if (o->geometry) {
-        /* the centre of mass of the body (both parts when split) moves along y */
-        int py;
+        /* the centre of mass of the body (both parts when split) moves along
+         * y and x: off the points' midline it couples roll to bounce */
+        int py, px;
         double L = p->body_length_m > 0 ? p->body_length_m : 25e-3;
+        double W = p->body_width_m > 0 ? p->body_width_m : 12e-3;
         TRY(addp(d, "y_cm", "", "m", 0.0, 0, -com_reach * L, com_reach * L, &py, err));
+        TRY(addp(d, "x_cm", "", "m", 0.0, 0, -com_reach * W, com_reach * W, &px, err));
         for (int b = 0; b < nbodies; b++) {
             mdl_geom ge = {MDL_GEOM_CENTRE_Y, py, b, 0, 0, -1, -1};
+            TRY(mdl_desc_add_geom(d, &ge, err));
+            ge.kind = MDL_GEOM_CENTRE_X, ge.param = px;
             TRY(mdl_desc_add_geom(d, &ge, err));
         }
     }
@@ -448,6 +471,14 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
                      &pck[kidx], err));
         }
     }
+    int side[4] = {-1, -1, -1, -1}; /* side_k_joint, side_c_joint, side_k_ground, side_c_ground */
+    if (o->side_factors) {
+        static const char *const side_names[4] = {"side_k_joint", "side_c_joint",
+                                                  "side_k_ground", "side_c_ground"};
+        for (int k = 0; k < 4; k++)
+            TRY(addp(d, side_names[k], "", "1", 1.0, 1, side_range[0], side_range[1], &side[k],
+                     err));
+    }
     for (int leg = 0; leg < MDL_NLEG; leg++) {
         int kidx = o->asymmetric ? leg : mdl_leg_pair[leg];
         const char *ln = mdl_leg_names[leg];
@@ -492,6 +523,11 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         c = connector(cname, ln, MDL_CONN_VERTICAL, ac, ag, pkg[kidx], pcg[kidx]);
         apply_law(&c, &lg[kidx]);
         TRY(mdl_desc_add_connector(d, &c, &cg, err));
+        if (o->side_factors && ln[0] == 'r') {
+            mdl_scale sj = {cj, side[0], side[1]}, sg = {cg, side[2], side[3]};
+            TRY(mdl_desc_add_scale(d, &sj, err));
+            TRY(mdl_desc_add_scale(d, &sg, err));
+        }
         if (o->geometry) {
             /* the joint moves along the leg's line, away from the claw */
             mdl_geom ge = {MDL_GEOM_ANCHOR, psj[kidx], cj, jx[0] - cx[0], jx[1] - cx[1], -1, -1};
@@ -513,6 +549,16 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         TRY(addp(d, "g_x", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gx, err));
         TRY(addp(d, "g_y", "", "1/m", 0.0, 0, -R.g_max, R.g_max, &gy, err));
         TRY(mdl_desc_set_base_gradient(d, gx, gy, err));
+    }
+    if (o->base_gradient == 2) {
+        /* beyond 1 / r^2 a curvature alone would stop the plate under the
+         * farthest claw */
+        double c = R.g_max * R.g_max;
+        int gxx, gxy, gyy;
+        TRY(addp(d, "g_xx", "", "1/m^2", 0.0, 0, -c, c, &gxx, err));
+        TRY(addp(d, "g_xy", "", "1/m^2", 0.0, 0, -c, c, &gxy, err));
+        TRY(addp(d, "g_yy", "", "1/m^2", 0.0, 0, -c, c, &gyy, err));
+        TRY(mdl_desc_set_base_curvature(d, gxx, gxy, gyy, err));
     }
     return d;
 fail:

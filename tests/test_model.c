@@ -845,8 +845,8 @@ static void test_extensions(void)
     mdl_spider_default_options(&o);
     o.asymmetric = 1;
     mdl_model *m = spider(&o);
-    /* body 3, per leg 5, nuisance geometry 4 + one joint position per leg */
-    CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 4 + 8, "asymmetric: 55 parameters");
+    /* body 3, per leg 5, nuisance geometry 5 + one joint position per leg */
+    CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 5 + 8, "asymmetric: 56 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
     for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
@@ -932,6 +932,136 @@ static void test_extensions(void)
         compare("two-segment legs, rigid knee", m, 1e-3);
     }
     mdl_free(m);
+}
+
+/* The side factors against their slow reference: a model with separate
+ * legs whose right legs' springs and dampers are scaled by hand. */
+static void test_side_factors(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.side_factors = 1;
+    o.law = MDL_LAW_HYSTERETIC;
+    mdl_model *m = spider(&o);
+    CHECK(m && mdl_nparam(m) == 3 + 4 * 5 + 4 * 2 + 5 + 4 + 4, "side factors: 4 parameters more");
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    o.law = MDL_LAW_HYSTERETIC;
+    mdl_model *a = spider(&o);
+    if (!m || !a) {
+        mdl_free(m), mdl_free(a);
+        return;
+    }
+    compare("side factors 1", m, 1e-9);
+    static const char *const fname[4] = {"side_k_joint", "side_c_joint", "side_k_ground",
+                                         "side_c_ground"};
+    static const char *const pre[4] = {"k_leg_", "c_leg_", "k_ground_", "c_ground_"};
+    static const double fac[4] = {1.3, 0.8, 1.6, 0.7};
+    ema_error e;
+    for (int k = 0; k < 4; k++)
+        mdl_param_set(m, mdl_param_find(m, fname[k]), fac[k], &e);
+    /* a loss factor on every element, so the factor on k is seen to carry k eta */
+    for (int i = 0; i < mdl_nparam(m); i++)
+        if (!strncmp(mdl_param_info(m, i)->name, "eta_", 4))
+            mdl_param_set(m, i, 0.15, &e);
+    for (int i = 0; i < mdl_nparam(a); i++)
+        if (!strncmp(mdl_param_info(a, i)->name, "eta_", 4))
+            mdl_param_set(a, i, 0.15, &e);
+    for (int l = 0; l < MDL_NLEG; l++)
+        for (int k = 0; k < 4; k++) {
+            char nm[32];
+            snprintf(nm, sizeof nm, "%s%s", pre[k], mdl_leg_names[l]);
+            int j = mdl_param_find(a, nm);
+            if (mdl_leg_names[l][0] == 'r')
+                mdl_param_set(a, j, mdl_param_get(a, j) * fac[k], &e);
+        }
+    enum { NF2 = 40 };
+    double f[NF2];
+    for (int i = 0; i < NF2; i++)
+        f[i] = 15 + 9.0 * i;
+    mdl_input in;
+    mdl_input_point_source_default(&in);
+    int n = mdl_ndof(m);
+    double complex *tm = malloc(sizeof *tm * n * NF2), *ta = malloc(sizeof *ta * n * NF2);
+    double d = INFINITY;
+    if (tm && ta && n == mdl_ndof(a) && !mdl_transmissibility(m, &in, NF2, f, tm, NULL, &e) &&
+        !mdl_transmissibility(a, &in, NF2, f, ta, NULL, &e)) {
+        d = 0;
+        for (int i = 0; i < n * NF2; i++)
+            d = fmax(d, cabs(tm[i] - ta[i]) / (cabs(ta[i]) + 1e-6));
+    }
+    CHECK(d < 1e-12, "side factors = the right legs scaled by hand: the same DOF FRFs (%.2g)", d);
+    free(tm), free(ta);
+    mdl_free(m);
+    mdl_free(a);
+    /* not with separate legs: the factors would scale what is already free */
+    mdl_spider_default_options(&o);
+    o.side_factors = 1;
+    o.asymmetric = 1;
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    mdl_model *bad = NULL;
+    CHECK(mdl_spider_create(&p, &o, &bad, &e) == EMA_EARG && !bad,
+          "side factors with separate legs refused: %s", e.message);
+}
+
+/* The plate's curvature against superposition: under equal input with a
+ * field f(x, y) the response is the sum over contacts of f at the claw
+ * times the response to that contact alone. */
+static void test_curvature(void)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.base_gradient = 2;
+    mdl_model *m = spider(&o);
+    if (!m)
+        return;
+    compare("curvature 0", m, 1e-12);
+    static const char *const nm[5] = {"g_x", "g_y", "g_xx", "g_xy", "g_yy"};
+    static const double val[5] = {2.0, -3.0, 150.0, -90.0, 60.0};
+    ema_error e;
+    for (int k = 0; k < 5; k++)
+        CHECK(mdl_param_set(m, mdl_param_find(m, nm[k]), val[k], &e) == EMA_OK, "%s set",
+              nm[k]);
+    int n = mdl_ndof(m);
+    double f[3] = {25, 70, 160};
+    double complex t[3 * 20], ts[3 * 20], sum[3 * 20];
+    memset(sum, 0, sizeof sum);
+    mdl_input in;
+    mdl_input_default(&in);
+    mdl_transmissibility(m, &in, 3, f, t, NULL, &e);
+    /* the single-contact responses without the field */
+    mdl_model *plain = baseline();
+    for (int g = 0; plain && g < mdl_nground(plain); g++) {
+        /* the builder's contacts are legs A..H in order */
+        char cn[32];
+        snprintf(cn, sizeof cn, "ground_%s", mdl_leg_names[g]);
+        const mdl_connector *c = mdl_connector_info(plain, mdl_connector_find(plain, cn));
+        const mdl_anchor *a = c->a.kind == MDL_AT_GROUND ? &c->a : &c->b;
+        double x = a->x_m, y = a->y_m;
+        double fld = 1 + val[0] * x + val[1] * y + val[2] * x * x + val[3] * x * y + val[4] * y * y;
+        mdl_input one;
+        mdl_input_default(&one);
+        one.kind = MDL_IN_SINGLE;
+        one.ground = g;
+        mdl_transmissibility(plain, &one, 3, f, ts, NULL, &e);
+        for (int i = 0; i < 3 * n; i++)
+            sum[i] += fld * ts[i];
+    }
+    double d = 0;
+    for (int i = 0; i < 3 * n; i++)
+        d = fmax(d, cabs(t[i] - sum[i]) / (cabs(sum[i]) + 1e-9));
+    CHECK(plain && d < 1e-10, "gradient and curvature = the contacts' responses weighted by the "
+          "field at each claw (%.2g)", d);
+    mdl_free(plain);
+    mdl_free(m);
+    mdl_spider_default_options(&o);
+    o.base_gradient = 3;
+    mdl_spider_params p;
+    mdl_spider_default_params(&p);
+    mdl_model *bad = NULL;
+    CHECK(mdl_spider_create(&p, &o, &bad, &e) == EMA_EARG && !bad, "base_gradient 3 refused: %s",
+          e.message);
 }
 
 static void test_defaults(void)
@@ -1052,9 +1182,9 @@ static void test_geometry_and_copies(void)
     o.asymmetric = 1;
     mdl_model *asym = NULL;
     mdl_spider_create(&p, &o, &asym, &e);
-    CHECK(mdl_params_copy_by_name(asym, b) == 7,
+    CHECK(mdl_params_copy_by_name(asym, b) == 8,
           "copy by name: only m_body, i_pitch, i_roll and the geometry shared by all legs "
-          "(y_cm, pivot, l_joint, kappa) share names with the asymmetric model");
+          "(y_cm, x_cm, pivot, l_joint, kappa) share names with the asymmetric model");
     o.asymmetric = 0;
     o.base_gradient = 1;
     mdl_model *grad = NULL;
@@ -1082,6 +1212,8 @@ int main(void)
     test_assembly();
     test_symmetry_and_sources();
     test_extensions();
+    test_side_factors();
+    test_curvature();
     test_defaults();
     test_bad_calls();
     test_geometry_and_copies();
