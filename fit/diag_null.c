@@ -14,6 +14,8 @@
  */
 #include "diag_null.h"
 
+#include "ema_pool.h"
+
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_linalg.h>
 #include <gsl/gsl_randist.h>
@@ -70,7 +72,8 @@ out:
 }
 
 /* The directions of Jc [n][pc] outside span(Ub [n][rb]): at most `extra`,
- * above RANK_TOL of Jc's own scale. */
+ * above RANK_TOL of Jc's own scale.  The products run row by row (Ub and
+ * Jc are row-major and megabytes), each sum over the rows in their order. */
 static ema_status extra_basis(const double *Ub, int rb, const double *Jc, int n, int pc, int extra,
                               double **Ue, int *re, ema_error *err)
 {
@@ -78,31 +81,148 @@ static ema_status extra_basis(const double *Ub, int rb, const double *Jc, int n,
     *re = 0;
     if (extra <= 0 || pc <= 0)
         return EMA_OK;
-    double *R = malloc((size_t)n * pc * sizeof *R), *a = malloc((size_t)(rb > 0 ? rb : 1) * sizeof *a);
-    if (!R || !a) {
-        free(R), free(a);
+    /* A [pc][rb] = Jc^T Ub, column j of Jc in Ub's basis */
+    double *R = malloc((size_t)n * pc * sizeof *R);
+    double *A = calloc((size_t)pc * (rb > 0 ? rb : 1), sizeof *A);
+    if (!R || !A) {
+        free(R), free(A);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
     }
     double fro = 0;
     for (size_t i = 0; i < (size_t)n * pc; i++)
         fro += Jc[i] * Jc[i];
-    for (int j = 0; j < pc; j++) {
-        for (int q = 0; q < rb; q++) {
-            double s = 0;
-            for (int i = 0; i < n; i++)
-                s += Ub[(size_t)i * rb + q] * Jc[(size_t)i * pc + j];
-            a[q] = s;
-        }
-        for (int i = 0; i < n; i++) {
-            double s = Jc[(size_t)i * pc + j];
+    for (int i = 0; i < n; i++) {
+        const double *ub = Ub + (size_t)i * rb, *jc = Jc + (size_t)i * pc;
+        for (int j = 0; j < pc; j++) {
+            double *aj = A + (size_t)j * rb, x = jc[j];
             for (int q = 0; q < rb; q++)
-                s -= Ub[(size_t)i * rb + q] * a[q];
+                aj[q] += ub[q] * x;
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        const double *ub = Ub + (size_t)i * rb, *jc = Jc + (size_t)i * pc;
+        for (int j = 0; j < pc; j++) {
+            const double *aj = A + (size_t)j * rb;
+            double s = jc[j];
+            for (int q = 0; q < rb; q++)
+                s -= ub[q] * aj[q];
             R[(size_t)i * pc + j] = s;
         }
     }
     ema_status st = basis(R, n, pc, extra, RANK_TOL * sqrt(fro), Ue, re, err);
-    free(R), free(a);
+    free(R), free(A);
     return st;
+}
+
+/* The candidates' extra bases as pool tasks, each with its own error. */
+typedef struct {
+    const double *Ub;
+    int rb, n;
+    const diag_null_candidate *c;
+    double **Ue;
+    int *re;
+    ema_status *st;
+    ema_error *err;
+} extra_jobs;
+
+static void extra_job(int k, void *user)
+{
+    const extra_jobs *x = user;
+    int ex = x->c[k].extra < x->c[k].pc ? x->c[k].extra : x->c[k].pc;
+    x->st[k] = extra_basis(x->Ub, x->rb, x->c[k].Jc, x->n, x->c[k].pc, ex, &x->Ue[k], &x->re[k],
+                           &x->err[k]);
+}
+
+/* Replicates are drawn CHUNK at a time on the caller's thread (the
+ * generator is one sequence, and a draw callback need not be
+ * thread-safe), then projected on the pool, SLICE replicates per task, so
+ * that a task reads each row of the bases (megabytes) once for its whole
+ * slice.  Every replicate's sums run over the same rows in the same order
+ * as when the replicates ran one by one: the gains do not depend on the
+ * slicing or on the number of threads. */
+enum { CHUNK = 64, SLICE = 8 };
+
+typedef struct {
+    const diag_null_problem *pr;
+    int ncand, nn, nrep, rb, rmax;
+    const int *noisy;         /* [nn] the fit rows with noise */
+    const double *Ub;         /* [nrow][rb] */
+    double *const *Ue;        /* [ncand] -> [nrow][re[k]] */
+    const int *re;
+    int r0, nr;               /* the chunk: replicates r0 .. r0 + nr - 1 */
+    const double *zc;         /* [nn][CHUNK] the chunk's fit noise on the noisy rows */
+    const double *ztc;        /* [ntest][CHUNK] its test noise */
+    double *work;             /* [CHUNK / SLICE][SLICE x rmax + ntest x SLICE] */
+    double *gains;            /* [ncand][nrep] */
+} rep_jobs;
+
+static size_t slice_work(const rep_jobs *w)
+{
+    return (size_t)SLICE * w->rmax + (size_t)w->pr->ntest * SLICE;
+}
+
+/* Gains of the replicates of slice i of the chunk. */
+static void rep_slice(int i, void *user)
+{
+    const rep_jobs *w = user;
+    const diag_null_problem *pr = w->pr;
+    int s0 = i * SLICE, ns = w->nr - s0 < SLICE ? w->nr - s0 : SLICE, nt = pr->ntest, rb = w->rb;
+    double *acc = w->work + (size_t)i * slice_work(w); /* [ns][rb] then [ns][re] */
+    double *db = acc + (size_t)SLICE * w->rmax;          /* [nt][SLICE] */
+    double Eb[SLICE], Ec[SLICE];
+    memset(acc, 0, (size_t)ns * rb * sizeof *acc);
+    for (int q = 0; q < w->nn; q++) {
+        const double *u = w->Ub + (size_t)w->noisy[q] * rb, *zq = w->zc + (size_t)q * CHUNK + s0;
+        for (int s = 0; s < ns; s++) {
+            double *a = acc + (size_t)s * rb, z = zq[s];
+            for (int j = 0; j < rb; j++)
+                a[j] += u[j] * z;
+        }
+    }
+    for (int s = 0; s < ns; s++)
+        Eb[s] = 0;
+    for (int t = 0; t < nt; t++) {
+        const double *u = w->Ub + (size_t)pr->test_row[t] * rb, *zt = w->ztc + (size_t)t * CHUNK + s0;
+        for (int s = 0; s < ns; s++) {
+            const double *a = acc + (size_t)s * rb;
+            double y = 0;
+            for (int j = 0; j < rb; j++)
+                y += u[j] * a[j];
+            double d = pr->test_scale[t] * y - zt[s];
+            db[(size_t)t * SLICE + s] = d;
+            Eb[s] += d * d;
+        }
+    }
+    for (int k = 0; k < w->ncand; k++) {
+        int rk = w->re[k];
+        memset(acc, 0, (size_t)ns * rk * sizeof *acc);
+        for (int q = 0; q < w->nn && rk > 0; q++) {
+            const double *u = w->Ue[k] + (size_t)w->noisy[q] * rk;
+            const double *zq = w->zc + (size_t)q * CHUNK + s0;
+            for (int s = 0; s < ns; s++) {
+                double *e = acc + (size_t)s * rk, z = zq[s];
+                for (int j = 0; j < rk; j++)
+                    e[j] += u[j] * z;
+            }
+        }
+        for (int s = 0; s < ns; s++)
+            Ec[s] = 0;
+        for (int t = 0; t < nt; t++) {
+            const double *u = rk > 0 ? w->Ue[k] + (size_t)pr->test_row[t] * rk : NULL;
+            for (int s = 0; s < ns; s++) {
+                double y = 0;
+                if (rk > 0) {
+                    const double *e = acc + (size_t)s * rk;
+                    for (int j = 0; j < rk; j++)
+                        y += u[j] * e[j];
+                }
+                double d = db[(size_t)t * SLICE + s] + pr->test_scale[t] * y;
+                Ec[s] += d * d;
+            }
+        }
+        for (int s = 0; s < ns; s++)
+            w->gains[(size_t)k * w->nrep + w->r0 + s0 + s] = Eb[s] - Ec[s];
+    }
 }
 
 ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_null_candidate *c,
@@ -118,86 +238,72 @@ ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_nu
             return ema_error_set(err, EMA_EARG, NULL, 0, "null distribution: test row %d -> %d",
                                  t, pr->test_row[t]);
     gsl_set_error_handler_off();
-    int n = pr->nrow, nt = pr->ntest, rb = 0;
-    double *Ub = NULL;
-    double **Ue = calloc((size_t)(ncand > 0 ? ncand : 1), sizeof *Ue);
-    int *re = calloc((size_t)(ncand > 0 ? ncand : 1), sizeof *re);
+    int n = pr->nrow, nt = pr->ntest, rb = 0, nk = ncand > 0 ? ncand : 1;
+    double *Ub = NULL, *zc = NULL, *ztc = NULL, *work = NULL;
+    double **Ue = calloc((size_t)nk, sizeof *Ue);
+    int *re = calloc((size_t)nk, sizeof *re);
+    ema_status *stk = malloc((size_t)nk * sizeof *stk);
+    ema_error *errk = malloc((size_t)nk * sizeof *errk);
     int *noisy = malloc((size_t)n * sizeof *noisy);
-    double *z = calloc((size_t)n, sizeof *z), *db = malloc((size_t)nt * sizeof *db);
-    double *zt = malloc((size_t)nt * sizeof *zt);
-    double *a = malloc((size_t)(pr->pb + 1) * sizeof *a);
-    double *e = malloc((size_t)(n + 1) * sizeof *e);
+    double *z = calloc((size_t)n, sizeof *z), *zt = malloc((size_t)nt * sizeof *zt);
     gsl_rng *rng = gsl_rng_alloc(gsl_rng_mt19937);
     ema_status st = EMA_OK;
-    if (!Ue || !re || !noisy || !z || !db || !zt || !a || !e || !rng) {
+    if (!Ue || !re || !stk || !errk || !noisy || !z || !zt || !rng) {
         st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
         goto out;
     }
     if ((st = basis(pr->Jb, n, pr->pb, pr->pb, 0, &Ub, &rb, err)) != EMA_OK)
         goto out;
-    for (int k = 0; k < ncand && st == EMA_OK; k++) {
-        int ex = c[k].extra < c[k].pc ? c[k].extra : c[k].pc;
-        st = extra_basis(Ub, rb, c[k].Jc, n, c[k].pc, ex, &Ue[k], &re[k], err);
-    }
-    if (st != EMA_OK)
-        goto out;
-    int nn = 0;
+    extra_jobs xj = {Ub, rb, n, c, Ue, re, stk, errk};
+    ema_pool_run(ncand, extra_job, &xj);
+    for (int k = 0; k < ncand; k++)
+        if (stk[k] != EMA_OK) {
+            st = stk[k];
+            if (err)
+                *err = errk[k];
+            goto out;
+        }
+    int nn = 0, rmax = rb;
     for (int i = 0; i < n; i++)
         if (pr->sd_fit[i] > 0)
             noisy[nn++] = i;
+    for (int k = 0; k < ncand; k++)
+        rmax = re[k] > rmax ? re[k] : rmax;
+    rep_jobs rj = {pr, ncand, nn, nrep, rb, rmax, noisy, Ub, Ue, re, 0, 0, NULL, NULL, NULL, gains};
+    zc = malloc(((size_t)nn + 1) * CHUNK * sizeof *zc);
+    ztc = malloc((size_t)nt * CHUNK * sizeof *ztc);
+    work = malloc((size_t)(CHUNK / SLICE) * slice_work(&rj) * sizeof *work);
+    if (!zc || !ztc || !work) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
+        goto out;
+    }
+    rj.zc = zc, rj.ztc = ztc, rj.work = work;
     gsl_rng_set(rng, seed);
-    for (int r = 0; r < nrep; r++) {
-        if (pr->draw)
-            pr->draw(pr->draw_user, rng, z, zt);
-        else {
+    for (int r0 = 0; r0 < nrep; r0 += CHUNK) {
+        int nr = nrep - r0 < CHUNK ? nrep - r0 : CHUNK;
+        /* one z and zt for every replicate, as the draw callback may count on */
+        for (int s = 0; s < nr; s++) {
+            if (pr->draw)
+                pr->draw(pr->draw_user, rng, z, zt);
+            else {
+                for (int q = 0; q < nn; q++)
+                    z[noisy[q]] = pr->sd_fit[noisy[q]] * gsl_ran_gaussian_ziggurat(rng, 1.0);
+                for (int t = 0; t < nt; t++)
+                    zt[t] = pr->test_sd[t] * gsl_ran_gaussian_ziggurat(rng, 1.0);
+            }
             for (int q = 0; q < nn; q++)
-                z[noisy[q]] = pr->sd_fit[noisy[q]] * gsl_ran_gaussian_ziggurat(rng, 1.0);
+                zc[(size_t)q * CHUNK + s] = z[noisy[q]];
             for (int t = 0; t < nt; t++)
-                zt[t] = pr->test_sd[t] * gsl_ran_gaussian_ziggurat(rng, 1.0);
+                ztc[(size_t)t * CHUNK + s] = zt[t];
         }
-        for (int j = 0; j < rb; j++)
-            a[j] = 0;
-        for (int q = 0; q < nn; q++) {
-            const double *u = Ub + (size_t)noisy[q] * rb;
-            for (int j = 0; j < rb; j++)
-                a[j] += u[j] * z[noisy[q]];
-        }
-        double Eb = 0;
-        for (int t = 0; t < nt; t++) {
-            const double *u = Ub + (size_t)pr->test_row[t] * rb;
-            double y = 0;
-            for (int j = 0; j < rb; j++)
-                y += u[j] * a[j];
-            db[t] = pr->test_scale[t] * y - zt[t];
-            Eb += db[t] * db[t];
-        }
-        for (int k = 0; k < ncand; k++) {
-            int rk = re[k];
-            double Ec = 0;
-            for (int j = 0; j < rk; j++)
-                e[j] = 0;
-            for (int q = 0; q < nn && rk > 0; q++) {
-                const double *u = Ue[k] + (size_t)noisy[q] * rk;
-                for (int j = 0; j < rk; j++)
-                    e[j] += u[j] * z[noisy[q]];
-            }
-            for (int t = 0; t < nt; t++) {
-                double y = 0;
-                if (rk > 0) {
-                    const double *u = Ue[k] + (size_t)pr->test_row[t] * rk;
-                    for (int j = 0; j < rk; j++)
-                        y += u[j] * e[j];
-                }
-                double d = db[t] + pr->test_scale[t] * y;
-                Ec += d * d;
-            }
-            gains[(size_t)k * nrep + r] = Eb - Ec;
-        }
+        rj.r0 = r0, rj.nr = nr;
+        ema_pool_run((nr + SLICE - 1) / SLICE, rep_slice, &rj);
     }
 out:
     for (int k = 0; Ue && k < ncand; k++)
         free(Ue[k]);
-    free(Ue), free(re), free(noisy), free(z), free(db), free(zt), free(a), free(e), free(Ub);
+    free(Ue), free(re), free(stk), free(errk), free(noisy), free(z), free(zt), free(Ub);
+    free(zc), free(ztc), free(work);
     gsl_rng_free(rng);
     return st;
 }

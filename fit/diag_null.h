@@ -55,8 +55,11 @@ typedef struct {
 
 /* nrep replicates from seed: gains [ncand][nrep] out, the held-out gain
  * E_baseline - E_candidate of each candidate in each replicate, in the
- * units of the held-out error.  EMA_ENOMEM, EMA_EARG for bad sizes,
- * EMA_ENUMERIC when a decomposition fails. */
+ * units of the held-out error.  The projections run on the thread pool
+ * (ema_pool.h), the draws on the caller's thread in replicate order: the
+ * gains are the same, bit for bit, whatever the number of threads.
+ * EMA_ENOMEM, EMA_EARG for bad sizes, EMA_ENUMERIC when a decomposition
+ * fails. */
 ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_null_candidate *c,
                            int nrep, unsigned long seed, double *gains, ema_error *err);
 

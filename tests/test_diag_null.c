@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "diag_null.h"
+#include "ema_pool.h"
 #include "harness.h"
 
 enum { NROW = 240, NTEST = 120, PB = 3, NX = 2, PC = PB + NX };
@@ -110,6 +111,17 @@ int main(void)
         mean += g[k] / NREP;
     CHECK(mean < 0, "on noise alone extra parameters lose on held-out data on average (mean "
                     "gain %.4g)", mean);
+
+    /* the same gains, bit for bit, on one thread and on three (NREP is no
+     * multiple of the replicates a task or a draw takes at a time) */
+    static double g1[NREP], g3[NREP];
+    ema_threads_set(1);
+    CHECK(diag_null_gains(&pr, 1, &cand, NREP, seed, g1, &err) == EMA_OK, "null on one thread");
+    ema_threads_set(3);
+    CHECK(diag_null_gains(&pr, 1, &cand, NREP, seed, g3, &err) == EMA_OK, "null on three threads");
+    ema_threads_set(0);
+    CHECK(memcmp(g1, g, sizeof g) == 0 && memcmp(g3, g, sizeof g) == 0,
+          "null gains identical with 1, 3 and the default threads");
 
     /* the baseline's own columns, recombined, add nothing */
     for (int i = 0; i < NROW; i++)
