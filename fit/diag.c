@@ -139,12 +139,20 @@ static const double REFIT_COST_RATIO = 0.9;
  * by more than this fraction (a difference of rounding is no better fit). */
 static const double REFIT_MIN_GAIN = 1e-6;
 
-/* The candidates in the order their fits are handed to the threads: the
- * two-start ones (pedicel, knees) and the widest first, so that the last
- * task to start is a short one. */
-static const int cand_order[DIAG_NCANDIDATES] = {
-    DIAG_BODY_SPLIT, DIAG_LEG_FLEXIBILITY, DIAG_BILATERAL_ASYMMETRY,
-    DIAG_FREQ_DAMPING, DIAG_NON_UNIFORM_INPUT};
+/* One start of a candidate's fit (diag_fit_start): a task of the pool. */
+typedef struct {
+    diag_candidate ci;
+    int k;
+} cand_unit;
+
+/* The starts in the order they are handed to the threads: the longest
+ * first (longest-processing-time order, by their CPU times on GP-001),
+ * so that the last task to start is a short one. */
+static const cand_unit unit_order[] = {
+    {DIAG_FREQ_DAMPING, 0},        {DIAG_LEG_FLEXIBILITY, 0}, {DIAG_LEG_FLEXIBILITY, 1},
+    {DIAG_BODY_SPLIT, 0},          {DIAG_BODY_SPLIT, 1},      {DIAG_BILATERAL_ASYMMETRY, 0},
+    {DIAG_NON_UNIFORM_INPUT, 0}};
+enum { NUNIT = sizeof unit_order / sizeof unit_order[0] };
 
 const char *diag_verdict_name(int verdict)
 {
@@ -192,45 +200,98 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
     return EMA_OK;
 }
 
-/* Candidate fits as independent tasks: task i fits candidate todo[i] into
- * out[todo[i]], reading only shared inputs (diag_fit_candidate). */
+/* Candidate fits as independent tasks: task i fits start unit[i] into
+ * its own slot of starts, reading only shared inputs (diag_fit_start). */
 typedef struct {
-    const int *todo;
-    model_run *out;
+    const cand_unit *unit;
+    diag_start (*starts)[2]; /* [DIAG_NCANDIDATES][start] */
     const diag_work *w;
 } cand_jobs;
 
 static void cand_job(int i, void *user)
 {
     cand_jobs *j = user;
-    int ci = j->todo[i];
+    const cand_unit *u = &j->unit[i];
     const diag_work *w = j->w;
-    diag_fit_candidate(&j->out[ci], (diag_candidate)ci, w->base.m, w->in, &w->s, &w->d, &w->cp);
+    diag_fit_start(&j->starts[u->ci][u->k], u->ci, u->k, w->base.m, w->in, &w->s, &w->d, &w->cp);
 }
 
-/* EMA_ENOMEM when a fit in runs[] (the candidates, at indices todo[0..n))
- * ran out of memory: that is no failure of the candidate to report in
- * diagnosis.json, and the diagnosis cannot go on without it. */
-static ema_status out_of_memory(const model_run *runs, const int *todo, int n, ema_error *err)
-{
-    for (int k = 0; k < n; k++)
-        if (runs[todo[k]].st == EMA_ENOMEM)
-            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "diagnose: %s: %s",
-                                 runs[todo[k]].name, runs[todo[k]].message);
-    return EMA_OK;
-}
-
-/* Every candidate from the current baseline, on the thread pool. */
-static ema_status fit_candidates(diag_work *w, ema_error *err)
+/* Every candidate ci with todo[ci] set, from the current baseline, on the
+ * thread pool, into out[ci]; EMA_ENOMEM when a fit ran out of memory:
+ * that is no failure of the candidate to report in diagnosis.json, and
+ * the diagnosis cannot go on without it. */
+static ema_status run_candidates(diag_work *w, const int *todo, model_run *out, ema_error *err)
 {
     w->cp.lsq.n_starts = w->p.candidate_starts;
     w->cp.bound_ok = diag_extension_bound_ok;
-    cand_jobs jobs = {cand_order, w->cand, w};
-    ema_pool_run(DIAG_NCANDIDATES, cand_job, &jobs);
+    cand_unit unit[NUNIT];
+    int n = 0;
+    for (int i = 0; i < NUNIT; i++)
+        if (todo[unit_order[i].ci])
+            unit[n++] = unit_order[i];
+    diag_start starts[DIAG_NCANDIDATES][2];
+    memset(starts, 0, sizeof starts);
+    cand_jobs jobs = {unit, starts, w};
+    ema_pool_run(n, cand_job, &jobs);
+    ema_status st = EMA_OK;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        if (!todo[ci])
+            continue;
+        diag_keep_start(&out[ci], &starts[ci][0],
+                        diag_candidate_starts((diag_candidate)ci) > 1 ? &starts[ci][1] : NULL);
+        if (out[ci].st == EMA_ENOMEM && st == EMA_OK)
+            st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "diagnose: %s: %s", out[ci].name,
+                               out[ci].message);
+    }
+    return st;
+}
+
+/* Every candidate from the current baseline. */
+static ema_status fit_candidates(diag_work *w, ema_error *err)
+{
+    int todo[DIAG_NCANDIDATES];
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        todo[ci] = 1;
+    ema_status st = run_candidates(w, todo, w->cand, err);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (w->cand[ci].st != EMA_OK)
             say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
-    return out_of_memory(w->cand, cand_order, DIAG_NCANDIDATES, err);
+    return st;
+}
+
+/* A candidate fitting the training data this much better than the
+ * baseline asks for a refit of the baseline from it (refit_baseline). */
+static int asks_refit(const diag_work *w, int ci)
+{
+    return w->cand[ci].st == EMA_OK && !w->cand[ci].projected &&
+           w->cand[ci].r->cost < REFIT_COST_RATIO * w->base.r->cost;
+}
+
+/* The baseline refitted from candidate from[i] into alt[from[i]], as a
+ * task: each reads only the baseline and its candidate.  made: whether
+ * the start could be copied (else the refit is left to refit_baseline). */
+typedef struct {
+    const int *from;
+    model_run *alt;
+    ema_error *err;
+    int *made;
+    const diag_work *w;
+    const fit_calib_params *cp;
+} refit_jobs;
+
+static void refit_job(int i, void *user)
+{
+    refit_jobs *j = user;
+    int ci = j->from[i];
+    const diag_work *w = j->w;
+    model_run *alt = &j->alt[ci];
+    memcpy(alt->name, w->base.name, sizeof alt->name);
+    ema_error_clear(&j->err[ci]);
+    if (mdl_copy(w->base.m, &alt->m, &j->err[ci]) != EMA_OK)
+        return;
+    diag_project_to_baseline(alt->m, w->cand[ci].m);
+    diag_run_model(alt, w->in, &w->s, &w->d, j->cp, &j->err[ci]);
+    j->made[ci] = 1;
 }
 
 /* A candidate contains the baseline, so one that fits the training data
@@ -239,37 +300,53 @@ static ema_status fit_candidates(diag_work *w, ema_error *err)
  * baseline from each such candidate's nearest baseline and keep the
  * better baseline, so that no candidate is credited for the baseline's
  * bad start.  A copy that cannot be made fails the diagnosis: without it
- * the guarantee above does not hold. */
+ * the guarantee above does not hold.  The refits from the first baseline
+ * run side by side on the pool first; the loop uses them for as long as
+ * that baseline stands (each is what the loop would compute). */
 static ema_status refit_baseline(diag_work *w, ema_error *err)
 {
+    fit_calib_params bcp = w->cp;
+    bcp.lsq.n_starts = w->p.baseline_starts;
+    bcp.bound_ok = fit_physical_bound_ok;
+    int from[DIAG_NCANDIDATES], nfrom = 0, made[DIAG_NCANDIDATES] = {0};
+    model_run pre[DIAG_NCANDIDATES];
+    ema_error perr[DIAG_NCANDIDATES];
+    memset(pre, 0, sizeof pre);
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        if (asks_refit(w, ci))
+            from[nfrom++] = ci;
+    refit_jobs jobs = {from, pre, perr, made, w, &bcp};
+    ema_pool_run(nfrom, refit_job, &jobs);
+    ema_status st = EMA_OK;
     for (;;) {
         int pick = -1;
         for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-            if (w->cand[ci].st == EMA_OK && !w->cand[ci].projected &&
-                w->cand[ci].r->cost < REFIT_COST_RATIO * w->base.r->cost &&
-                (pick < 0 || w->cand[ci].r->cost < w->cand[pick].r->cost))
+            if (asks_refit(w, ci) && (pick < 0 || w->cand[ci].r->cost < w->cand[pick].r->cost))
                 pick = ci;
         if (pick < 0)
             break;
         w->cand[pick].projected = 1;
         model_run alt = {0};
-        memcpy(alt.name, w->base.name, sizeof alt.name);
         ema_error aerr;
-        ema_error_clear(&aerr);
-        ema_status st = mdl_copy(w->base.m, &alt.m, err);
-        if (st != EMA_OK)
-            return st;
-        diag_project_to_baseline(alt.m, w->cand[pick].m);
-        w->cp.lsq.n_starts = w->p.baseline_starts;
-        w->cp.bound_ok = fit_physical_bound_ok;
-        diag_run_model(&alt, w->in, &w->s, &w->d, &w->cp, &aerr);
-        w->cp.lsq.n_starts = w->p.candidate_starts;
-        w->cp.bound_ok = diag_extension_bound_ok;
+        if (!w->refits && made[pick]) {
+            alt = pre[pick];
+            aerr = perr[pick];
+            made[pick] = 0;
+            memset(&pre[pick], 0, sizeof pre[pick]);
+        } else {
+            memcpy(alt.name, w->base.name, sizeof alt.name);
+            ema_error_clear(&aerr);
+            if ((st = mdl_copy(w->base.m, &alt.m, err)) != EMA_OK)
+                break;
+            diag_project_to_baseline(alt.m, w->cand[pick].m);
+            diag_run_model(&alt, w->in, &w->s, &w->d, &bcp, &aerr);
+        }
         if (alt.st == EMA_ENOMEM) {
             diag_free_run(&alt);
             if (err)
                 *err = aerr;
-            return EMA_ENOMEM;
+            st = EMA_ENOMEM;
+            break;
         }
         /* better by more than rounding: a tie would refit every candidate */
         if (alt.st == EMA_OK && alt.r->cost < w->base.r->cost * (1 - REFIT_MIN_GAIN)) {
@@ -285,7 +362,9 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
             diag_free_run(&alt);
         }
     }
-    return EMA_OK;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        diag_free_run(&pre[ci]);
+    return st;
 }
 
 /* A candidate started from the old baseline may now fit worse than the
@@ -294,21 +373,15 @@ static ema_status restart_candidates(diag_work *w, ema_error *err)
 {
     if (!w->refits)
         return EMA_OK;
-    int todo[DIAG_NCANDIDATES], ntodo = 0;
-    for (int k = 0; k < DIAG_NCANDIDATES; k++) {
-        int ci = cand_order[k];
-        if (!(w->cand[ci].st == EMA_OK && w->cand[ci].r->cost < w->base.r->cost))
-            todo[ntodo++] = ci;
-    }
+    int todo[DIAG_NCANDIDATES];
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        todo[ci] = !(w->cand[ci].st == EMA_OK && w->cand[ci].r->cost < w->base.r->cost);
     model_run again[DIAG_NCANDIDATES];
     memset(again, 0, sizeof again);
-    w->cp.lsq.n_starts = w->p.candidate_starts;
-    w->cp.bound_ok = diag_extension_bound_ok;
-    cand_jobs jobs = {todo, again, w};
-    ema_pool_run(ntodo, cand_job, &jobs);
-    ema_status st = out_of_memory(again, todo, ntodo, err);
-    for (int k = 0; k < ntodo; k++) {
-        int ci = todo[k];
+    ema_status st = run_candidates(w, todo, again, err);
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        if (!todo[ci])
+            continue;
         model_run *c = &w->cand[ci];
         if (again[ci].st == EMA_OK && (c->st != EMA_OK || again[ci].r->cost < c->r->cost)) {
             again[ci].projected = c->projected;

@@ -353,47 +353,58 @@ static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
     return EMA_OK;
 }
 
-ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
-                              const fit_inputs *in, const diag_split *s, const fit_data *d,
-                              const fit_calib_params *cp)
+int diag_candidate_starts(diag_candidate ci)
 {
+    return has_soft_start(ci) ? 2 : 1;
+}
+
+void diag_fit_start(diag_start *st, diag_candidate ci, int k, const mdl_model *from,
+                    const fit_inputs *in, const diag_split *s, const fit_data *d,
+                    const fit_calib_params *cp)
+{
+    model_run *mr = &st->run;
     snprintf(mr->name, sizeof mr->name, "%s", diag_candidate_name(ci));
-    ema_error cerr;
-    ema_error_clear(&cerr);
-    /* the builder's defaults: a soft pedicel or knee, for the second start */
+    ema_error_clear(&st->err);
+    /* the builder's defaults: the soft start is built from them, and it
+     * counts only when the first start could read them (diag_keep_start) */
     double *soft = NULL;
-    mr->st = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &mr->m, &cerr);
-    if (mr->st == EMA_OK)
-        diag_run_model(mr, in, s, d, cp, &cerr);
-    if (soft) {
+    st->built = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &mr->m, &st->err);
+    mr->st = st->built;
+    if (st->built == EMA_OK && k == 1) {
         /* the extension's own resonance may sit inside the band, far from
-         * the stiff start: try it there too and keep the better fit.  This
-         * start is built afresh, not copied from the first fit, so the
-         * baseline's values are mapped onto the builder's defaults once. */
-        model_run alt = {0};
-        memcpy(alt.name, mr->name, sizeof alt.name);
-        ema_error aerr;
-        ema_error_clear(&aerr);
-        ema_status built = start_candidate(ci, from, in, NULL, &alt.m, &aerr);
-        if (built == EMA_OK) {
-            soften(alt.m, soft);
-            diag_run_model(&alt, in, s, d, cp, &aerr);
-        }
-        if (built == EMA_OK && alt.st == EMA_OK &&
-            (mr->st != EMA_OK || alt.r->cost < mr->r->cost)) {
+         * the stiff start: try it there too (diag_keep_start keeps the
+         * better fit).  This start is built afresh, not copied from the
+         * first fit, so the baseline's values are mapped onto the
+         * builder's defaults once. */
+        soften(mr->m, soft);
+    }
+    free(soft);
+    if (st->built == EMA_OK)
+        diag_run_model(mr, in, s, d, cp, &st->err);
+}
+
+void diag_keep_start(model_run *mr, diag_start *first, diag_start *soft)
+{
+    *mr = first->run;
+    memset(&first->run, 0, sizeof first->run);
+    ema_error cerr = first->err;
+    if (soft && first->built == EMA_OK) {
+        model_run *alt = &soft->run;
+        if (soft->built == EMA_OK && alt->st == EMA_OK &&
+            (mr->st != EMA_OK || alt->r->cost < mr->r->cost)) {
             diag_free_run(mr);
-            *mr = alt;
+            *mr = *alt;
+            memset(alt, 0, sizeof *alt);
         } else {
             /* no memory for the second start (or its fit): not whole */
-            if (built != EMA_OK || alt.st == EMA_ENOMEM) {
-                mr->st = built != EMA_OK ? built : alt.st;
-                cerr = aerr;
+            if (soft->built != EMA_OK || alt->st == EMA_ENOMEM) {
+                mr->st = soft->built != EMA_OK ? soft->built : alt->st;
+                cerr = soft->err;
             }
-            diag_free_run(&alt);
         }
-        free(soft);
     }
+    if (soft)
+        diag_free_run(&soft->run);
     if (mr->st != EMA_OK)
         snprintf(mr->message, sizeof mr->message, "%s", cerr.message);
-    return mr->st;
 }

@@ -1,7 +1,7 @@
 /* diag_impl.h - internal to the diagnosis (fit/diag*.c): one fitted model
  * and the held-out split.  Not installed.
  *
- * A candidate is an independent unit: diag_fit_candidate() builds, starts,
+ * A candidate is an independent unit: diag_fit_start() builds, starts,
  * fits and scores one model from read-only inputs (the fit inputs, the
  * split, the training data, the settings and the baseline to start from)
  * into its own model_run, so candidates may run on separate threads.
@@ -44,13 +44,28 @@ void diag_free_run(model_run *mr);
 void diag_run_model(model_run *mr, const fit_inputs *in, const diag_split *s, const fit_data *d,
                     const fit_calib_params *cp, ema_error *err);
 
-/* Build candidate ci, start it at the fitted baseline `from` (and, for a
- * pedicel or knee, also at a soft extension, keeping the better fit), fit
- * and score it into mr (zeroed by the caller).  On failure mr->st and
- * mr->message say why. */
-ema_status diag_fit_candidate(model_run *mr, diag_candidate ci, const mdl_model *from,
-                              const fit_inputs *in, const diag_split *s, const fit_data *d,
-                              const fit_calib_params *cp);
+/* One start of a candidate's fit. */
+typedef struct {
+    model_run run;
+    ema_status built; /* building its start model */
+    ema_error err;    /* why it failed */
+} diag_start;
+
+/* Starts of candidate ci: 2 for a pedicel or knee (the second at a soft
+ * extension), else 1. */
+int diag_candidate_starts(diag_candidate ci);
+
+/* Build candidate ci, start it at the fitted baseline `from` (start k = 1:
+ * with a soft extension), fit and score it into st (zeroed by the caller);
+ * st->run.st says how it went. */
+void diag_fit_start(diag_start *st, diag_candidate ci, int k, const mdl_model *from,
+                    const fit_inputs *in, const diag_split *s, const fit_data *d,
+                    const fit_calib_params *cp);
+
+/* The candidate from its starts (soft: NULL when it has one): the better
+ * fit into mr, the other freed; on failure mr->st and mr->message say
+ * why.  The starts are independent, so they may run on separate threads. */
+void diag_keep_start(model_run *mr, diag_start *first, diag_start *soft);
 
 /* Set b (a baseline) to the baseline nearest the fitted candidate c. */
 void diag_project_to_baseline(mdl_model *b, const mdl_model *c);
