@@ -141,10 +141,11 @@ static void extra_job(int k, void *user)
  * as when the replicates ran one by one: the gains do not depend on the
  * slicing or on the number of threads. */
 enum { CHUNK = 64, SLICE = 8 };
+typedef double lanes __attribute__((vector_size(SLICE * sizeof(double))));
 
 typedef struct {
     const diag_null_problem *pr;
-    int ncand, nn, nrep, rb, rmax;
+    int ncand, nn, nrep, rb, rtot; /* rtot: rb plus every re[k] */
     const int *noisy;         /* [nn] the fit rows with noise */
     const double *Ub;         /* [nrow][rb] */
     double *const *Ue;        /* [ncand] -> [nrow][re[k]] */
@@ -152,77 +153,62 @@ typedef struct {
     int r0, nr;               /* the chunk: replicates r0 .. r0 + nr - 1 */
     const double *zc;         /* [nn][CHUNK] the chunk's fit noise on the noisy rows */
     const double *ztc;        /* [ntest][CHUNK] its test noise */
-    double *work;             /* [CHUNK / SLICE][SLICE x rmax + ntest x SLICE] */
+    lanes *work;              /* [CHUNK / SLICE][slice_work] */
     double *gains;            /* [ncand][nrep] */
 } rep_jobs;
 
 static size_t slice_work(const rep_jobs *w)
 {
-    return (size_t)SLICE * w->rmax + (size_t)w->pr->ntest * SLICE;
+    return (size_t)w->rtot + 1 + w->ncand;
 }
 
-/* Gains of the replicates of slice i of the chunk. */
+/* Gains of the replicates of slice i of the chunk, in one pass over the
+ * noisy rows and one over the test rows for the baseline and every
+ * candidate together.  The slice's replicates run side by side as the
+ * lanes of one vector (GCC's vector extension, element by element, so
+ * each replicate's sums are over the same terms in the same order as one
+ * at a time): SLICE independent sums in registers, where one dot product
+ * waits on every addition.  A partial slice computes every lane (the
+ * chunk's unused lanes hold finite noise) and keeps its own. */
 static void rep_slice(int i, void *user)
 {
     const rep_jobs *w = user;
     const diag_null_problem *pr = w->pr;
-    int s0 = i * SLICE, ns = w->nr - s0 < SLICE ? w->nr - s0 : SLICE, nt = pr->ntest, rb = w->rb;
-    double *acc = w->work + (size_t)i * slice_work(w); /* [ns][rb] then [ns][re] */
-    double *db = acc + (size_t)SLICE * w->rmax;          /* [nt][SLICE] */
-    double Eb[SLICE], Ec[SLICE];
-    memset(acc, 0, (size_t)ns * rb * sizeof *acc);
+    int s0 = i * SLICE, ns = w->nr - s0 < SLICE ? w->nr - s0 : SLICE, nt = pr->ntest;
+    int nk = w->ncand, rb = w->rb;
+    /* acc: the baseline's rb columns, then each candidate's re[k] */
+    lanes *acc = w->work + (size_t)i * slice_work(w);
+    lanes *E = acc + w->rtot; /* [1 + ncand]: the held-out errors, baseline first */
+    memset(acc, 0, slice_work(w) * sizeof *acc);
     for (int q = 0; q < w->nn; q++) {
-        const double *u = w->Ub + (size_t)w->noisy[q] * rb, *zq = w->zc + (size_t)q * CHUNK + s0;
-        for (int s = 0; s < ns; s++) {
-            double *a = acc + (size_t)s * rb, z = zq[s];
-            for (int j = 0; j < rb; j++)
-                a[j] += u[j] * z;
+        lanes z, *a = acc;
+        memcpy(&z, w->zc + (size_t)q * CHUNK + s0, sizeof z);
+        for (int k = -1; k < nk; k++) {
+            int r = k < 0 ? rb : w->re[k];
+            const double *u = (k < 0 ? w->Ub : w->Ue[k]) + (size_t)w->noisy[q] * r;
+            for (int j = 0; j < r; j++)
+                *a++ += u[j] * z;
         }
     }
-    for (int s = 0; s < ns; s++)
-        Eb[s] = 0;
     for (int t = 0; t < nt; t++) {
-        const double *u = w->Ub + (size_t)pr->test_row[t] * rb, *zt = w->ztc + (size_t)t * CHUNK + s0;
-        for (int s = 0; s < ns; s++) {
-            const double *a = acc + (size_t)s * rb;
-            double y = 0;
-            for (int j = 0; j < rb; j++)
-                y += u[j] * a[j];
-            double d = pr->test_scale[t] * y - zt[s];
-            db[(size_t)t * SLICE + s] = d;
-            Eb[s] += d * d;
+        lanes zt, db = {0};
+        memcpy(&zt, w->ztc + (size_t)t * CHUNK + s0, sizeof zt);
+        const lanes *a = acc;
+        double sc = pr->test_scale[t];
+        for (int k = -1; k < nk; k++) {
+            int r = k < 0 ? rb : w->re[k];
+            const double *u = (k < 0 ? w->Ub : w->Ue[k]) + (size_t)pr->test_row[t] * r;
+            lanes y = {0};
+            for (int j = 0; j < r; j++)
+                y += u[j] * *a++;
+            /* the baseline's residual, then each candidate's on top of it */
+            lanes d = k < 0 ? (db = sc * y - zt) : db + sc * y;
+            E[k + 1] += d * d;
         }
     }
-    for (int k = 0; k < w->ncand; k++) {
-        int rk = w->re[k];
-        memset(acc, 0, (size_t)ns * rk * sizeof *acc);
-        for (int q = 0; q < w->nn && rk > 0; q++) {
-            const double *u = w->Ue[k] + (size_t)w->noisy[q] * rk;
-            const double *zq = w->zc + (size_t)q * CHUNK + s0;
-            for (int s = 0; s < ns; s++) {
-                double *e = acc + (size_t)s * rk, z = zq[s];
-                for (int j = 0; j < rk; j++)
-                    e[j] += u[j] * z;
-            }
-        }
+    for (int k = 0; k < nk; k++)
         for (int s = 0; s < ns; s++)
-            Ec[s] = 0;
-        for (int t = 0; t < nt; t++) {
-            const double *u = rk > 0 ? w->Ue[k] + (size_t)pr->test_row[t] * rk : NULL;
-            for (int s = 0; s < ns; s++) {
-                double y = 0;
-                if (rk > 0) {
-                    const double *e = acc + (size_t)s * rk;
-                    for (int j = 0; j < rk; j++)
-                        y += u[j] * e[j];
-                }
-                double d = db[(size_t)t * SLICE + s] + pr->test_scale[t] * y;
-                Ec[s] += d * d;
-            }
-        }
-        for (int s = 0; s < ns; s++)
-            w->gains[(size_t)k * w->nrep + w->r0 + s0 + s] = Eb[s] - Ec[s];
-    }
+            w->gains[(size_t)k * w->nrep + w->r0 + s0 + s] = E[0][s] - E[k + 1][s];
 }
 
 ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_null_candidate *c,
@@ -239,7 +225,8 @@ ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_nu
                                  t, pr->test_row[t]);
     gsl_set_error_handler_off();
     int n = pr->nrow, nt = pr->ntest, rb = 0, nk = ncand > 0 ? ncand : 1;
-    double *Ub = NULL, *zc = NULL, *ztc = NULL, *work = NULL;
+    double *Ub = NULL, *zc = NULL, *ztc = NULL;
+    lanes *work = NULL;
     double **Ue = calloc((size_t)nk, sizeof *Ue);
     int *re = calloc((size_t)nk, sizeof *re);
     ema_status *stk = malloc((size_t)nk * sizeof *stk);
@@ -263,16 +250,17 @@ ema_status diag_null_gains(const diag_null_problem *pr, int ncand, const diag_nu
                 *err = errk[k];
             goto out;
         }
-    int nn = 0, rmax = rb;
+    int nn = 0, rtot = rb;
     for (int i = 0; i < n; i++)
         if (pr->sd_fit[i] > 0)
             noisy[nn++] = i;
     for (int k = 0; k < ncand; k++)
-        rmax = re[k] > rmax ? re[k] : rmax;
-    rep_jobs rj = {pr, ncand, nn, nrep, rb, rmax, noisy, Ub, Ue, re, 0, 0, NULL, NULL, NULL, gains};
-    zc = malloc(((size_t)nn + 1) * CHUNK * sizeof *zc);
-    ztc = malloc((size_t)nt * CHUNK * sizeof *ztc);
-    work = malloc((size_t)(CHUNK / SLICE) * slice_work(&rj) * sizeof *work);
+        rtot += re[k];
+    rep_jobs rj = {pr, ncand, nn, nrep, rb, rtot, noisy, Ub, Ue, re, 0, 0, NULL, NULL, NULL, gains};
+    zc = calloc(((size_t)nn + 1) * CHUNK, sizeof *zc);
+    ztc = calloc((size_t)nt * CHUNK, sizeof *ztc);
+    /* a size that is a multiple of the alignment, as aligned_alloc wants */
+    work = aligned_alloc(sizeof *work, (size_t)(CHUNK / SLICE) * slice_work(&rj) * sizeof *work);
     if (!zc || !ztc || !work) {
         st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the null distribution");
         goto out;
