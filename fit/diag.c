@@ -580,7 +580,8 @@ static const double SIDE_LEG_SHARE_MAX = 0.5;
  * with the baseline (the roll inertia, say) is a shortcoming of the shared
  * part of the model, reported in the candidate's calibration but no
  * evidence against the extension. */
-static int extension_on_bound(const model_run *mr, const mdl_model *b, double base_cost)
+static int extension_on_bound(const model_run *mr, const mdl_model *b, double base_cost,
+                              char *why, size_t n)
 {
     const fit_calib_result *r = mr->r;
     double gain = base_cost - r->cost;
@@ -588,8 +589,12 @@ static int extension_on_bound(const model_run *mr, const mdl_model *b, double ba
         if (!r->bound_material[k])
             continue;
         const mdl_param *pi = mdl_param_info(mr->m, r->free_index[k]);
-        if (mdl_param_find_role(b, &pi->role) < 0 && !(r->bound_drop[k] <= EXT_BOUND_SHARE * gain))
+        if (mdl_param_find_role(b, &pi->role) < 0 && !(r->bound_drop[k] <= EXT_BOUND_SHARE * gain)) {
+            snprintf(why, n, "its extension's %s ended on its %s bound, which costs it more than "
+                     "%.0f %% of its gain", pi->name, r->on_bound[k] > 0 ? "upper" : "lower",
+                     100 * EXT_BOUND_SHARE);
             return 1;
+        }
     }
     return 0;
 }
@@ -601,14 +606,19 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         /* a candidate whose own extension ended on a bound is no explanation */
+        char *why_not = r->cand[ci].excluded;
+        size_t nw = sizeof r->cand[ci].excluded;
         okc[ci] = w->cand[ci].st == EMA_OK &&
-                  !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost);
+                  !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost, why_not, nw);
         if (okc[ci] && ci == DIAG_BILATERAL_ASYMMETRY) {
             int leg;
             double share = diag_leg_gain_share(w->in, &w->s, w->base.e_pt, w->cand[ci].e_pt, &leg);
             say(&w->p, "diagnose: %s: %.0f %% of its held-out gain on leg %c",
                 diag_candidate_name((diag_candidate)ci), 100 * share, leg >= 0 ? 'A' + leg : '-');
             okc[ci] = share <= SIDE_LEG_SHARE_MAX;
+            if (!okc[ci])
+                snprintf(why_not, nw, "one leg (%c) holds %.0f %% of its held-out gain: a side "
+                         "changes every leg on it", 'A' + leg, 100 * share);
         }
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;

@@ -133,6 +133,8 @@ typedef struct {
     double null_mean_gain;
     int calibration_failed; /* it ended on a material bound: no explanation */
     fit_bound_report calibration;
+    char excluded[192];   /* why it cannot win although its fit ran ("" when it may): its
+                             own extension on a bound that matters, or its gain on one leg */
     int extra_parameters; /* parameters beyond the baseline's */
     diag_errors errors;
     diag_gain gain;

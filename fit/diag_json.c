@@ -114,6 +114,7 @@ static json_t *candidate_json(const diag_result *r, int ci, ema_json_guard *g, i
     ema_jput(o, "status", json_string("ok"), bad);
     ema_jput(o, "calibration_failed", json_boolean(c->calibration_failed), bad);
     ema_jput(o, "calibration", fit_bound_report_json(&c->calibration, g), bad);
+    ema_jput(o, "excluded", json_string(c->excluded), bad);
     ema_jput(o, "statistic", json_string("held-out FRF error"), bad);
     ema_jput(o, "frf_error_heldout", ema_jreal(g, "E", c->E_heldout), bad);
     ema_jput(o, "frf_heldout_over_noise", ema_jreal(g, "E", c->E_over_noise), bad);
@@ -408,6 +409,7 @@ static ema_status read_candidate(const rd *c, const json_t *o, const char *at, i
                                   &x->calibration, c->err));
     if (x->calibration_failed != x->calibration.failed)
         return bad_value(c, at, "calibration_failed", "%s", "differs from calibration.failed");
+    EMA_TRY(ema_jin_string(o, "excluded", c->file, at, x->excluded, sizeof x->excluded, c->err));
     EMA_TRY(read_word(c, o, "statistic", at, "held-out FRF error"));
     EMA_TRY(ema_jin_real(o, "frf_error_heldout", c->file, at, &x->E_heldout, c->err));
     EMA_TRY(ema_jin_real(o, "frf_heldout_over_noise", c->file, at, &x->E_over_noise, c->err));
@@ -717,6 +719,10 @@ ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
                          c->E_over_noise, 100 * c->explained, c->z, c->p_value, c->extra_parameters,
                          c->calibration_failed ? "  (on a bound)" : "");
     }
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        if (r->cand[ci].ok && r->cand[ci].excluded[0])
+            ema_text_add(&t, "%s cannot win: %s\n", diag_candidate_name((diag_candidate)ci),
+                         r->cand[ci].excluded);
     if (r->best >= 0) {
         const diag_cand_result *x = &r->cand[r->best];
         ema_text_add(&t, "\n%-4s %9s | %-24s | %-24s\n", "mode", "f id Hz", "baseline df dz MAC",

@@ -133,6 +133,10 @@ static void candidates_table(FILE *h, const diag_result *d)
             fputs("<b>calibration failed</b>", h);
         else
             fputs(cd->ok ? "ok" : "failed", h);
+        if (cd->ok && cd->excluded[0]) {
+            fputs("; cannot win: ", h);
+            rpt_esc(h, cd->excluded);
+        }
         /* a candidate whose fit failed has no figures */
         fprintf(h, "</td><td>%.3g</td><td>%.1f</td><td>%.0f %%</td><td>%.1f</td>",
                 cd->ok ? cd->E_heldout : NAN, cd->ok ? cd->E_over_noise : NAN,

@@ -94,6 +94,9 @@ static diag_result *hand_made(ema_error *err)
             c->calibration.p[0] = (fit_bound_entry){"k_leg_f1", 1, 2400, 0.006, 2400, 0, 1};
             c->calibration.p[1] = (fit_bound_entry){"cf_leg_f1", -1, 0, 0, 95, 1, 0};
         }
+        if (ci == 1) /* one that cannot win although its fit ran */
+            snprintf(c->excluded, sizeof c->excluded, "one leg (F) holds 62 %% of its held-out "
+                     "gain: a side changes every leg on it");
         c->extra_parameters = 9 + ci;
         fill_errors(&c->errors, 3, 0.3 + 0.1 * ci);
         c->gain.frf_reduction = 0.6, c->gain.explained = c->explained, c->gain.z = c->z;
@@ -163,6 +166,8 @@ static void test_round_trip(const char *dir)
         CHECK(back->verdict == DIAG_BODY_SPLIT && back->best == 0 && back->cand[0].model &&
                   !back->cand[3].ok && !strcmp(back->cand[3].message, r->cand[3].message),
               "verdict, best, the extended model and a failed candidate's message");
+        CHECK(!strcmp(back->cand[1].excluded, r->cand[1].excluded) && !back->cand[0].excluded[0],
+              "why a candidate cannot win survives, and an empty one stays empty");
         CHECK(back->failures.mode[1].fails == (DIAG_FAIL_UNPAIRED | DIAG_FAIL_FREQ) &&
                   back->failures.group[1].nalong == 5 && back->patterns.has_leg[6] &&
                   !back->patterns.has_leg[0] && !back->patterns.mode[1].has_body,
