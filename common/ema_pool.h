@@ -6,8 +6,11 @@
  * thread runs a task varies, but each task must read only shared inputs
  * and write only its own outputs (slot i): then the results are the same,
  * bit for bit, whatever the number of threads, and the caller combines
- * them in index order.  A task that calls ema_pool_run again runs that
- * inner loop on its own thread (no nesting, no oversubscription).
+ * them in index order.  Indices are handed out in increasing order, so a
+ * task may wait for the results of tasks with lower indices (they are
+ * running or done), never for higher ones.  A task that calls
+ * ema_pool_run again runs that inner loop on its own thread (no nesting,
+ * no oversubscription).
  *
  * The number of threads: ema_threads_set() (the -j option), else
  * EMA_THREADS from the environment, else the machine's online cores.

@@ -42,6 +42,7 @@
 #include "fit_stage.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -139,19 +140,28 @@ static const double REFIT_COST_RATIO = 0.9;
  * by more than this fraction (a difference of rounding is no better fit). */
 static const double REFIT_MIN_GAIN = 1e-6;
 
-/* One start of a candidate's fit (diag_fit_start): a task of the pool. */
+/* A task of the candidates' pool: start k of candidate ci
+ * (diag_fit_start), or with k = FINISH the candidate from its starts and
+ * the baseline refit it may ask for (refit_baseline). */
 typedef struct {
     diag_candidate ci;
     int k;
 } cand_unit;
+enum { FINISH = 2 };
 
-/* The starts in the order they are handed to the threads: the longest
- * first (longest-processing-time order, by their CPU times on GP-001),
- * so that the last task to start is a short one. */
+/* The tasks in the order they are handed to the threads: the longest
+ * starts first (longest-processing-time order, by their CPU times on
+ * GP-001), so that the last task to start is a short one, and each
+ * finish after its candidate's starts, where on GP-001 they no longer
+ * run: a finish waits for its starts, which, handed out before it, are
+ * running or done (no start waits, so none can wait on a finish). */
 static const cand_unit unit_order[] = {
-    {DIAG_FREQ_DAMPING, 0},        {DIAG_LEG_FLEXIBILITY, 0}, {DIAG_LEG_FLEXIBILITY, 1},
-    {DIAG_BODY_SPLIT, 0},          {DIAG_BODY_SPLIT, 1},      {DIAG_BILATERAL_ASYMMETRY, 0},
-    {DIAG_NON_UNIFORM_INPUT, 0}};
+    {DIAG_FREQ_DAMPING, 0},             {DIAG_LEG_FLEXIBILITY, 0},
+    {DIAG_LEG_FLEXIBILITY, 1},          {DIAG_BODY_SPLIT, 1},
+    {DIAG_BODY_SPLIT, 0},               {DIAG_LEG_FLEXIBILITY, FINISH},
+    {DIAG_BODY_SPLIT, FINISH},          {DIAG_BILATERAL_ASYMMETRY, 0},
+    {DIAG_NON_UNIFORM_INPUT, 0},        {DIAG_FREQ_DAMPING, FINISH},
+    {DIAG_BILATERAL_ASYMMETRY, FINISH}, {DIAG_NON_UNIFORM_INPUT, FINISH}};
 enum { NUNIT = sizeof unit_order / sizeof unit_order[0] };
 
 const char *diag_verdict_name(int verdict)
@@ -171,6 +181,12 @@ typedef struct {
     model_run base;
     model_run cand[DIAG_NCANDIDATES];
     int refits;
+    /* the baseline refitted from each candidate that asks for it, made
+     * beside the candidates' fits while the first baseline stands */
+    fit_calib_params bcp; /* the baseline's fit settings */
+    model_run pre[DIAG_NCANDIDATES];
+    ema_error pre_err[DIAG_NCANDIDATES];
+    int pre_made[DIAG_NCANDIDATES];
 } diag_work;
 
 static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *err)
@@ -200,30 +216,80 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
     return EMA_OK;
 }
 
-/* Candidate fits as independent tasks: task i fits start unit[i] into
- * its own slot of starts, reading only shared inputs (diag_fit_start). */
+/* A candidate fitting the training data this much better than the
+ * baseline asks for a refit of the baseline from it (refit_baseline). */
+static int asks_refit(const diag_work *w, int ci)
+{
+    return w->cand[ci].st == EMA_OK && !w->cand[ci].projected &&
+           w->cand[ci].r->cost < REFIT_COST_RATIO * w->base.r->cost;
+}
+
+/* The baseline refitted from candidate ci into w->pre[ci], reading only
+ * the baseline and that candidate; pre_made[ci]: whether the start could
+ * be copied (else refit_baseline makes it). */
+static void prefit_baseline(diag_work *w, int ci)
+{
+    model_run *alt = &w->pre[ci];
+    memcpy(alt->name, w->base.name, sizeof alt->name);
+    ema_error_clear(&w->pre_err[ci]);
+    if (mdl_copy(w->base.m, &alt->m, &w->pre_err[ci]) != EMA_OK)
+        return;
+    diag_project_to_baseline(alt->m, w->cand[ci].m);
+    diag_run_model(alt, w->in, &w->s, &w->d, &w->bcp, &w->pre_err[ci]);
+    w->pre_made[ci] = 1;
+}
+
+/* Candidate fits as independent tasks: task i runs unit[i], a start into
+ * its own slot of starts, reading only shared inputs (diag_fit_start), or
+ * a finish into out[ci] (and with prefit set, w->pre[ci]) once done[ci]
+ * says the candidate's starts have all run. */
 typedef struct {
     const cand_unit *unit;
     diag_start (*starts)[2]; /* [DIAG_NCANDIDATES][start] */
-    const diag_work *w;
+    model_run *out;
+    diag_work *w;
+    int prefit;
+    int done[DIAG_NCANDIDATES];
+    pthread_mutex_t lock;
+    pthread_cond_t ran;
 } cand_jobs;
 
 static void cand_job(int i, void *user)
 {
     cand_jobs *j = user;
     const cand_unit *u = &j->unit[i];
-    const diag_work *w = j->w;
-    diag_fit_start(&j->starts[u->ci][u->k], u->ci, u->k, w->base.m, w->in, &w->s, &w->d, &w->cp);
+    diag_work *w = j->w;
+    int ci = u->ci, ns = diag_candidate_starts(u->ci);
+    if (u->k != FINISH) {
+        diag_fit_start(&j->starts[ci][u->k], u->ci, u->k, w->base.m, w->in, &w->s, &w->d, &w->cp);
+        pthread_mutex_lock(&j->lock);
+        j->done[ci]++;
+        pthread_cond_broadcast(&j->ran);
+        pthread_mutex_unlock(&j->lock);
+        return;
+    }
+    pthread_mutex_lock(&j->lock);
+    while (j->done[ci] < ns)
+        pthread_cond_wait(&j->ran, &j->lock);
+    pthread_mutex_unlock(&j->lock);
+    diag_keep_start(&j->out[ci], &j->starts[ci][0], ns > 1 ? &j->starts[ci][1] : NULL);
+    if (j->prefit && asks_refit(w, ci))
+        prefit_baseline(w, ci);
 }
 
 /* Every candidate ci with todo[ci] set, from the current baseline, on the
- * thread pool, into out[ci]; EMA_ENOMEM when a fit ran out of memory:
- * that is no failure of the candidate to report in diagnosis.json, and
- * the diagnosis cannot go on without it. */
-static ema_status run_candidates(diag_work *w, const int *todo, model_run *out, ema_error *err)
+ * thread pool, into out[ci] (prefit: out is w->cand, and the baseline
+ * refits it asks for are made too); EMA_ENOMEM when a fit ran out of
+ * memory: that is no failure of the candidate to report in
+ * diagnosis.json, and the diagnosis cannot go on without it. */
+static ema_status run_candidates(diag_work *w, const int *todo, model_run *out, int prefit,
+                                 ema_error *err)
 {
     w->cp.lsq.n_starts = w->p.candidate_starts;
     w->cp.bound_ok = diag_extension_bound_ok;
+    w->bcp = w->cp;
+    w->bcp.lsq.n_starts = w->p.baseline_starts;
+    w->bcp.bound_ok = fit_physical_bound_ok;
     cand_unit unit[NUNIT];
     int n = 0;
     for (int i = 0; i < NUNIT; i++)
@@ -231,18 +297,17 @@ static ema_status run_candidates(diag_work *w, const int *todo, model_run *out, 
             unit[n++] = unit_order[i];
     diag_start starts[DIAG_NCANDIDATES][2];
     memset(starts, 0, sizeof starts);
-    cand_jobs jobs = {unit, starts, w};
+    cand_jobs jobs = {.unit = unit, .starts = starts, .out = out, .w = w, .prefit = prefit};
+    pthread_mutex_init(&jobs.lock, NULL);
+    pthread_cond_init(&jobs.ran, NULL);
     ema_pool_run(n, cand_job, &jobs);
+    pthread_mutex_destroy(&jobs.lock);
+    pthread_cond_destroy(&jobs.ran);
     ema_status st = EMA_OK;
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
-        if (!todo[ci])
-            continue;
-        diag_keep_start(&out[ci], &starts[ci][0],
-                        diag_candidate_starts((diag_candidate)ci) > 1 ? &starts[ci][1] : NULL);
-        if (out[ci].st == EMA_ENOMEM && st == EMA_OK)
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        if (todo[ci] && out[ci].st == EMA_ENOMEM && st == EMA_OK)
             st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "diagnose: %s: %s", out[ci].name,
                                out[ci].message);
-    }
     return st;
 }
 
@@ -252,46 +317,11 @@ static ema_status fit_candidates(diag_work *w, ema_error *err)
     int todo[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         todo[ci] = 1;
-    ema_status st = run_candidates(w, todo, w->cand, err);
+    ema_status st = run_candidates(w, todo, w->cand, 1, err);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (w->cand[ci].st != EMA_OK)
             say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
     return st;
-}
-
-/* A candidate fitting the training data this much better than the
- * baseline asks for a refit of the baseline from it (refit_baseline). */
-static int asks_refit(const diag_work *w, int ci)
-{
-    return w->cand[ci].st == EMA_OK && !w->cand[ci].projected &&
-           w->cand[ci].r->cost < REFIT_COST_RATIO * w->base.r->cost;
-}
-
-/* The baseline refitted from candidate from[i] into alt[from[i]], as a
- * task: each reads only the baseline and its candidate.  made: whether
- * the start could be copied (else the refit is left to refit_baseline). */
-typedef struct {
-    const int *from;
-    model_run *alt;
-    ema_error *err;
-    int *made;
-    const diag_work *w;
-    const fit_calib_params *cp;
-} refit_jobs;
-
-static void refit_job(int i, void *user)
-{
-    refit_jobs *j = user;
-    int ci = j->from[i];
-    const diag_work *w = j->w;
-    model_run *alt = &j->alt[ci];
-    memcpy(alt->name, w->base.name, sizeof alt->name);
-    ema_error_clear(&j->err[ci]);
-    if (mdl_copy(w->base.m, &alt->m, &j->err[ci]) != EMA_OK)
-        return;
-    diag_project_to_baseline(alt->m, w->cand[ci].m);
-    diag_run_model(alt, w->in, &w->s, &w->d, j->cp, &j->err[ci]);
-    j->made[ci] = 1;
 }
 
 /* A candidate contains the baseline, so one that fits the training data
@@ -301,22 +331,10 @@ static void refit_job(int i, void *user)
  * better baseline, so that no candidate is credited for the baseline's
  * bad start.  A copy that cannot be made fails the diagnosis: without it
  * the guarantee above does not hold.  The refits from the first baseline
- * run side by side on the pool first; the loop uses them for as long as
- * that baseline stands (each is what the loop would compute). */
+ * were made beside the candidates' fits (cand_job); the loop uses them
+ * for as long as that baseline stands (each is what it would compute). */
 static ema_status refit_baseline(diag_work *w, ema_error *err)
 {
-    fit_calib_params bcp = w->cp;
-    bcp.lsq.n_starts = w->p.baseline_starts;
-    bcp.bound_ok = fit_physical_bound_ok;
-    int from[DIAG_NCANDIDATES], nfrom = 0, made[DIAG_NCANDIDATES] = {0};
-    model_run pre[DIAG_NCANDIDATES];
-    ema_error perr[DIAG_NCANDIDATES];
-    memset(pre, 0, sizeof pre);
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        if (asks_refit(w, ci))
-            from[nfrom++] = ci;
-    refit_jobs jobs = {from, pre, perr, made, w, &bcp};
-    ema_pool_run(nfrom, refit_job, &jobs);
     ema_status st = EMA_OK;
     for (;;) {
         int pick = -1;
@@ -328,18 +346,18 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         w->cand[pick].projected = 1;
         model_run alt = {0};
         ema_error aerr;
-        if (!w->refits && made[pick]) {
-            alt = pre[pick];
-            aerr = perr[pick];
-            made[pick] = 0;
-            memset(&pre[pick], 0, sizeof pre[pick]);
+        if (!w->refits && w->pre_made[pick]) {
+            alt = w->pre[pick];
+            aerr = w->pre_err[pick];
+            w->pre_made[pick] = 0;
+            memset(&w->pre[pick], 0, sizeof w->pre[pick]);
         } else {
             memcpy(alt.name, w->base.name, sizeof alt.name);
             ema_error_clear(&aerr);
             if ((st = mdl_copy(w->base.m, &alt.m, err)) != EMA_OK)
                 break;
             diag_project_to_baseline(alt.m, w->cand[pick].m);
-            diag_run_model(&alt, w->in, &w->s, &w->d, &bcp, &aerr);
+            diag_run_model(&alt, w->in, &w->s, &w->d, &w->bcp, &aerr);
         }
         if (alt.st == EMA_ENOMEM) {
             diag_free_run(&alt);
@@ -363,7 +381,7 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         }
     }
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        diag_free_run(&pre[ci]);
+        diag_free_run(&w->pre[ci]);
     return st;
 }
 
@@ -378,7 +396,7 @@ static ema_status restart_candidates(diag_work *w, ema_error *err)
         todo[ci] = !(w->cand[ci].st == EMA_OK && w->cand[ci].r->cost < w->base.r->cost);
     model_run again[DIAG_NCANDIDATES];
     memset(again, 0, sizeof again);
-    ema_status st = run_candidates(w, todo, again, err);
+    ema_status st = run_candidates(w, todo, again, 0, err);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         if (!todo[ci])
             continue;
@@ -702,7 +720,7 @@ ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_
         st = conclude(w, r, err);
     diag_free_run(&w->base);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        diag_free_run(&w->cand[ci]);
+        diag_free_run(&w->cand[ci]), diag_free_run(&w->pre[ci]);
     fit_heldout_free(&w->s);
     free(w);
     if (st != EMA_OK)

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "ema_pool.h"
 #include "harness.h"
@@ -47,6 +48,34 @@ static void outer(int i, void *user)
             atomic_fetch_add(&n->bad, 1);
 }
 
+/* Tasks that wait for the one before them: they finish only if every
+ * index is handed out after the lower ones (a wait longer than a few
+ * seconds counts as a failure instead of hanging). */
+enum { NCHAIN = 64 };
+typedef struct {
+    int done[NCHAIN];
+    int timeouts;
+    pthread_mutex_t lock;
+    pthread_cond_t cv;
+} chain;
+
+static void chained(int i, void *user)
+{
+    chain *c = user;
+    pthread_mutex_lock(&c->lock);
+    struct timespec until;
+    clock_gettime(CLOCK_REALTIME, &until);
+    until.tv_sec += 5;
+    while (i > 0 && !c->done[i - 1])
+        if (pthread_cond_timedwait(&c->cv, &c->lock, &until) != 0) {
+            c->timeouts++;
+            break;
+        }
+    c->done[i] = 1;
+    pthread_cond_broadcast(&c->cv);
+    pthread_mutex_unlock(&c->lock);
+}
+
 int main(void)
 {
     th_seed("test_pool", 0);
@@ -71,6 +100,17 @@ int main(void)
     memset(&ns, 0, sizeof ns);
     ema_pool_run(4, outer, &ns);
     CHECK(atomic_load(&ns.bad) == 0, "a pool loop inside a task runs on that task's thread");
+    ema_threads_set(3);
+    static chain ch;
+    memset(&ch, 0, sizeof ch);
+    pthread_mutex_init(&ch.lock, NULL);
+    pthread_cond_init(&ch.cv, NULL);
+    ema_pool_run(NCHAIN, chained, &ch);
+    CHECK(ch.timeouts == 0, "3 threads: %d tasks each waiting for the one before all finish (%d "
+          "waits timed out)", NCHAIN, ch.timeouts);
+    pthread_mutex_destroy(&ch.lock);
+    pthread_cond_destroy(&ch.cv);
+    ema_threads_set(2);
     ema_pool_run(0, task, &w);
     CHECK(1, "an empty loop returns");
     ema_threads_set(0);
