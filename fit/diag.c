@@ -591,6 +591,11 @@ static const double EXT_BOUND_SHARE = 0.1;
  * effect on no list, not a bilateral asymmetry. */
 static const double SIDE_LEG_SHARE_MAX = 0.5;
 
+/* A named cause is reported with the one-leg contact test beside it when
+ * one leg's contact alone would take more than this share of the
+ * baseline's misfit (no verdict changes). */
+static const double ONE_LEG_NOTE_SHARE = 0.5;
+
 /* 1 when a parameter of the candidate's extension (a role the baseline
  * b lacks) ended on a bound that matters: material, and worth more than
  * EXT_BOUND_SHARE of the extension's gain in training cost over the
@@ -669,14 +674,51 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
             w->base.r->n_on_bound);
     }
     diag_locate_failures(w->in, &w->s, &w->base, &r->failures);
+    ema_error lerr;
+    ema_status lst = diag_contact_shares(w->in, &w->d, &w->cp, w->base.m,
+                                         r->failures.contact_share, r->failures.contact_factor,
+                                         &lerr);
+    if (lst == EMA_ENOMEM)
+        return ema_error_set(err, lst, NULL, 0, "%s", lerr.message);
+    /* another failure of the test leaves it out (null in the file), no verdict rests on it */
+    r->failures.has_contact = lst == EMA_OK;
     double median_leg;
     int worst = diag_worst_part(&r->failures, &median_leg);
     if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
         /* an effect on no list still has a place: say where the baseline
-         * misses most (a lifted leg stands out from the other legs) */
+         * misses most, and which one leg's own contact would take most of
+         * its misfit (a leg off the plate) */
         const diag_group *g = &r->failures.group[worst];
-        snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the legs' "
-                 "median %.1f)", why, g->name, g->ratio, median_leg);
+        /* a leg and its mirror share a score; the one whose contact the step
+         * softens is the one that would be losing the plate */
+        const double *sh = r->failures.contact_share, *fa = r->failures.contact_factor;
+        int top = 0;
+        for (int l = 1; l < MDL_NLEG; l++)
+            if (sh[l] > sh[top] * (1 + 1e-9) || (sh[l] >= sh[top] * (1 - 1e-9) && fa[l] < fa[top]))
+                top = l;
+        if (r->failures.has_contact)
+            snprintf(r->reason, sizeof r->reason,
+                     "%s; worst on %s, %.1f times the noise (the legs' median %.1f); one leg's "
+                     "own contact would take %.0f %% of the misfit: leg %c, its contact spring "
+                     "times %.2g", why, g->name, g->ratio, median_leg, 100 * sh[top], 'A' + top,
+                     fa[top]);
+        else
+            snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the "
+                     "legs' median %.1f)", why, g->name, g->ratio, median_leg);
+    } else if (r->verdict >= 0 && r->failures.has_contact) {
+        /* a named cause that one leg's contact would explain as well: say so
+         * (a lifted leg taken for a side) */
+        const double *sh = r->failures.contact_share, *fa = r->failures.contact_factor;
+        int top = 0;
+        for (int l = 1; l < MDL_NLEG; l++)
+            if (sh[l] > sh[top] * (1 + 1e-9) || (sh[l] >= sh[top] * (1 - 1e-9) && fa[l] < fa[top]))
+                top = l;
+        if (sh[top] > ONE_LEG_NOTE_SHARE)
+            snprintf(r->reason, sizeof r->reason, "%s; but one leg's own contact would take %.0f %% "
+                     "of the baseline's misfit as well: leg %c, its contact spring times %.2g",
+                     why, 100 * sh[top], 'A' + top, fa[top]);
+        else
+            snprintf(r->reason, sizeof r->reason, "%s", why);
     } else {
         snprintf(r->reason, sizeof r->reason, "%s", why);
     }

@@ -181,6 +181,14 @@ typedef struct {
     diag_group group[DIAG_NGROUP_MAX];
     int ncell;
     diag_cell cell[DIAG_NCELL_MAX];
+    int has_contact;      /* 1 when contact_share was computed */
+    double contact_share[MDL_NLEG]; /* legs A..H: the share of the baseline's training misfit
+                             that freeing that one leg's contact (spring and damper) would
+                             take (a score test: one Gauss-Newton step off the baseline's span;
+                             a leg and its mirror get the same share, the pair's mean being in
+                             the baseline) */
+    double contact_factor[MDL_NLEG]; /* the factor that step alone would put on that leg's
+                             contact spring (< 1 softer: a leg losing the plate) */
 } diag_failures;
 
 /* Model-free patterns of one identified shape. */

@@ -323,6 +323,18 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
     return EMA_OK;
 }
 
+ema_status diag_separate_legs_at(const fit_inputs *in, const mdl_model *base, mdl_model **out,
+                                 ema_error *err)
+{
+    mdl_spider_options o;
+    mdl_spider_default_options(&o);
+    o.asymmetric = 1;
+    ema_status st = fit_inputs_model(in, &o, out, err);
+    if (st == EMA_OK)
+        start_from_baseline(*out, base, 0);
+    return st;
+}
+
 /* A new model of candidate ci for in's geometry into *out, started at the
  * fitted baseline `from`.  defaults (may be NULL) receives the builder's
  * values before the start, [nparam], malloc'd. */

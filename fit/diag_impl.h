@@ -82,6 +82,21 @@ int diag_worst_part(const diag_failures *f, double *median_leg);
  * points of e_base - e_cand, [npoint] each) that the points of one leg
  * hold, and that leg (0..7, -1 when no leg gains); 0 when the candidate
  * gains nothing in total. */
+/* The baseline's model with separate legs (every leg's parameters from
+ * its pair's) into *out: the same behaviour, one column per leg. */
+ema_status diag_separate_legs_at(const fit_inputs *in, const mdl_model *base, mdl_model **out,
+                                 ema_error *err);
+
+/* For each leg A..H, the share of the baseline's training misfit that
+ * freeing that one leg's contact (its spring and damper) would take: one
+ * Gauss-Newton step, the misfit r projected on that leg's two columns
+ * after the baseline's own span is removed from them (a score test), and
+ * the factor the step on the contact spring alone would give it.  d and
+ * cp: the baseline's training data and settings. */
+ema_status diag_contact_shares(const fit_inputs *in, const fit_data *d, const fit_calib_params *cp,
+                               const mdl_model *base, double share[MDL_NLEG],
+                               double factor[MDL_NLEG], ema_error *err);
+
 double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const double *e_base,
                            const double *e_cand, int *leg);
 void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,

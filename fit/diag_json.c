@@ -169,6 +169,20 @@ static json_t *failures_json(const diag_failures *f, ema_json_guard *g, int *bad
         ema_jpush(groups, go, bad);
     }
     ema_jput(o, "groups", groups, bad);
+    if (f->has_contact) {
+        json_t *cs = json_array();
+        for (int l = 0; l < MDL_NLEG && cs; l++) {
+            char leg[2] = {(char)('A' + l), 0};
+            ema_jpush(cs,
+                      json_pack("{s:s,s:o,s:o}", "leg", leg, "misfit_share",
+                                ema_jreal(g, "share", f->contact_share[l]), "spring_factor",
+                                ema_jreal(g, "factor", f->contact_factor[l])),
+                      bad);
+        }
+        ema_jput(o, "one_leg_contact", cs, bad);
+    } else {
+        ema_jput(o, "one_leg_contact", json_null(), bad);
+    }
     for (int i = 0; i < f->ncell; i++) {
         const diag_cell *c = &f->cell[i];
         ema_jpush(cells,
@@ -495,6 +509,25 @@ static ema_status read_failures(const rd *c, const json_t *o, const char *at, di
     for (int i = 0; i < f->ngroup; i++) {
         EMA_TRY(ELEM(groups, i, at, "groups", ai, &x));
         EMA_TRY(read_group(c, x, ai, &f->group[i]));
+    }
+    const json_t *cs = json_object_get(o, "one_leg_contact");
+    if (!cs)
+        return ema_error_set(c->err, EMA_EMISSING, c->file, 0, "%s: missing key one_leg_contact",
+                             at);
+    f->has_contact = !json_is_null(cs);
+    if (f->has_contact) {
+        int nl;
+        const json_t *arr;
+        EMA_TRY(read_array(c, o, "one_leg_contact", at, MDL_NLEG, &arr, &nl));
+        if (nl != MDL_NLEG)
+            return bad_value(c, at, "one_leg_contact", "%d legs, expected %d", nl, MDL_NLEG);
+        for (int l = 0; l < MDL_NLEG; l++) {
+            char leg[2] = {(char)('A' + l), 0};
+            EMA_TRY(ELEM(arr, l, at, "one_leg_contact", ai, &x));
+            EMA_TRY(read_word(c, x, "leg", ai, leg));
+            EMA_TRY(ema_jin_real(x, "misfit_share", c->file, ai, &f->contact_share[l], c->err));
+            EMA_TRY(ema_jin_real(x, "spring_factor", c->file, ai, &f->contact_factor[l], c->err));
+        }
     }
     EMA_TRY(read_array(c, o, "frequency_ranges_beyond_twice_noise", at, DIAG_NCELL_MAX, &cells,
                        &f->ncell));

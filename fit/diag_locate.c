@@ -368,3 +368,139 @@ int diag_worst_part(const diag_failures *f, double *median_leg)
                              : 0.5 * (legs[nleg / 2 - 1] + legs[nleg / 2]);
     return worst;
 }
+
+/* A column kept in a span must keep more than this share of its norm once
+ * the columns before it are removed (else it adds no direction). */
+static const double SPAN_TOL = 1e-8;
+
+static double dot(const double *a, const double *b, int n)
+{
+    double s = 0;
+    for (int i = 0; i < n; i++)
+        s += a[i] * b[i];
+    return s;
+}
+
+/* Remove from v [n] its parts along the k orthonormal columns of Q
+ * ([k][n]); twice, which keeps it orthogonal to working precision. */
+static void orth_against(const double *Q, int k, int n, double *v)
+{
+    for (int pass = 0; pass < 2; pass++)
+        for (int j = 0; j < k; j++) {
+            const double *q = Q + (size_t)j * n;
+            double s = dot(q, v, n);
+            for (int i = 0; i < n; i++)
+                v[i] -= s * q[i];
+        }
+}
+
+/* Orthogonalise v against Q's k columns and append it as column k when it
+ * adds a direction; returns the new count. */
+static int span_add(double *Q, int k, int n, double *v)
+{
+    double n0 = sqrt(dot(v, v, n));
+    if (!(n0 > 0))
+        return k;
+    orth_against(Q, k, n, v);
+    double n1 = sqrt(dot(v, v, n));
+    if (!(n1 > SPAN_TOL * n0))
+        return k;
+    double *q = Q + (size_t)k * n;
+    for (int i = 0; i < n; i++)
+        q[i] = v[i] / n1;
+    return k + 1;
+}
+
+/* Column i of J [n][np] into v. */
+static void column(const double *J, int n, int np, int i, double *v)
+{
+    for (int row = 0; row < n; row++)
+        v[row] = J[(size_t)row * np + i];
+}
+
+/* 1 when separate-leg parameter role ri is (a leg's share of) baseline role rb. */
+static int part_of(const mdl_role *ri, const mdl_role *rb)
+{
+    return ri->part == rb->part && ri->quantity == rb->quantity && ri->motion == rb->motion &&
+           ri->pair == rb->pair && (ri->leg == rb->leg || rb->leg < 0);
+}
+
+ema_status diag_contact_shares(const fit_inputs *in, const fit_data *d, const fit_calib_params *cp,
+                               const mdl_model *base, double share[MDL_NLEG],
+                               double factor[MDL_NLEG], ema_error *err)
+{
+    for (int l = 0; l < MDL_NLEG; l++)
+        share[l] = 0, factor[l] = 1;
+    mdl_model *m = NULL;
+    fit_calib *c = NULL;
+    double *J = NULL, *r = NULL, *Q = NULL, *v = NULL, *col = NULL;
+    ema_status st = diag_separate_legs_at(in, base, &m, err);
+    if (st == EMA_OK)
+        st = fit_calib_create(m, d, cp, &c, err);
+    if (st != EMA_OK)
+        goto out;
+    int n = fit_calib_nres(c), np = mdl_nparam(m), nb = mdl_nparam(base);
+    J = malloc((size_t)n * np * sizeof *J);
+    r = malloc((size_t)n * sizeof *r);
+    Q = malloc((size_t)(nb + 2) * n * sizeof *Q);
+    v = malloc((size_t)n * sizeof *v);
+    col = malloc((size_t)n * sizeof *col);
+    if (!J || !r || !Q || !v || !col) {
+        st = ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the one-leg contact test");
+        goto out;
+    }
+    if ((st = fit_calib_jacobian(c, 1, r, J, err)) != EMA_OK)
+        goto out;
+    /* the baseline's span: each of its parameters moves all the legs it
+     * stands for at once */
+    int k = 0;
+    for (int j = 0; j < nb; j++) {
+        const mdl_role *rb = &mdl_param_info(base, j)->role;
+        memset(v, 0, (size_t)n * sizeof *v);
+        for (int i = 0; i < np; i++) {
+            if (!part_of(&mdl_param_info(m, i)->role, rb))
+                continue;
+            column(J, n, np, i, col);
+            for (int row = 0; row < n; row++)
+                v[row] += col[row];
+        }
+        k = span_add(Q, k, n, v);
+    }
+    /* the misfit the baseline's own directions cannot take */
+    orth_against(Q, k, n, r);
+    double rr = dot(r, r, n);
+    static const mdl_quantity contact[2] = {MDL_Q_STIFFNESS, MDL_Q_DAMPING};
+    for (int l = 0; l < MDL_NLEG && rr > 0; l++) {
+        int kk = k;
+        for (int q = 0; q < 2; q++) {
+            mdl_role rl = mdl_role_make(MDL_ROLE_GROUND, contact[q], MDL_DOF_BOUNCE, mdl_leg_pair[l], l);
+            int i = mdl_param_find_role(m, &rl);
+            if (i < 0)
+                continue;
+            column(J, n, np, i, v);
+            if (q == 0) {
+                /* the spring's own step in ln k: r + J dk = min over dk, with J
+                 * per ln k and the baseline's span removed */
+                double kv = mdl_param_get(m, i);
+                for (int row = 0; row < n; row++)
+                    col[row] = v[row] * kv;
+                orth_against(Q, k, n, col);
+                double uu = dot(col, col, n);
+                if (uu > 0)
+                    factor[l] = exp(-dot(col, r, n) / uu);
+            }
+            kk = span_add(Q, kk, n, v);
+        }
+        double drop = 0;
+        for (int j = k; j < kk; j++) {
+            double s = dot(Q + (size_t)j * n, r, n);
+            drop += s * s;
+        }
+        share[l] = drop / rr;
+    }
+out:
+    free(J), free(r), free(Q), free(v), free(col);
+    fit_calib_free(c);
+    mdl_free(m);
+    return st;
+}

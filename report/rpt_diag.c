@@ -148,6 +148,26 @@ static void candidates_table(FILE *h, const diag_result *d)
     fputs("</table>\n", h);
 }
 
+/* The one-leg contact test: the leg whose own contact would take most of
+ * the baseline's misfit (of a leg and its mirror, the one it softens). */
+static void contact_text(FILE *h, const diag_result *d)
+{
+    const diag_failures *f = &d->failures;
+    if (!f->has_contact)
+        return;
+    int top = 0;
+    for (int l = 1; l < MDL_NLEG; l++)
+        if (f->contact_share[l] > f->contact_share[top] * (1 + 1e-9) ||
+            (f->contact_share[l] >= f->contact_share[top] * (1 - 1e-9) &&
+             f->contact_factor[l] < f->contact_factor[top]))
+            top = l;
+    fprintf(h, "<p>One leg alone: freeing a single leg's contact with the plate would take at "
+               "most %.0f %% of the baseline's misfit, for leg %c (its contact spring times "
+               "%.2g; a leg losing the plate shows as a large share and a factor well below "
+               "1).</p>\n",
+            100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+}
+
 static void decision_text(FILE *h, const diag_result *d)
 {
     fprintf(h, "<p>Decision rule: the held-out data are the last accepted repeat of each point "
@@ -183,5 +203,6 @@ ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err)
     if (st)
         return st;
     candidates_table(h, d);
+    contact_text(h, d);
     return EMA_OK;
 }

@@ -117,6 +117,9 @@ static diag_result *hand_made(ema_error *err)
     f->group[1] = (diag_group){"leg C", 5, 12.25, 5, {1, 2, 3, 4, 5.5}};
     f->ncell = 1;
     f->cell[0] = (diag_cell){"leg C", 50, 80, 4.5};
+    f->has_contact = 1;
+    for (int l = 0; l < MDL_NLEG; l++)
+        f->contact_share[l] = 0.0625 * l, f->contact_factor[l] = 0.25 + 0.5 * l;
     diag_patterns *p = &r->patterns;
     p->nmode = 2;
     p->mode[0] = (diag_shape_pattern){30.5, 1, 0.1, 0.05, 0.2, 0.3, 0.4, 0.5};
@@ -168,6 +171,9 @@ static void test_round_trip(const char *dir)
               "verdict, best, the extended model and a failed candidate's message");
         CHECK(!strcmp(back->cand[1].excluded, r->cand[1].excluded) && !back->cand[0].excluded[0],
               "why a candidate cannot win survives, and an empty one stays empty");
+        CHECK(back->failures.has_contact && back->failures.contact_share[7] == 0.4375 &&
+                  back->failures.contact_factor[3] == 1.75,
+              "the one-leg contact test survives, leg by leg");
         CHECK(back->failures.mode[1].fails == (DIAG_FAIL_UNPAIRED | DIAG_FAIL_FREQ) &&
                   back->failures.group[1].nalong == 5 && back->patterns.has_leg[6] &&
                   !back->patterns.has_leg[0] && !back->patterns.mode[1].has_body,
