@@ -622,6 +622,37 @@ static int extension_on_bound(const model_run *mr, const mdl_model *b, double ba
     return 0;
 }
 
+/* r->reason from the rule's why and the located failures: an effect on no
+ * list still has a place, so an unexplained verdict says where the
+ * baseline misses most and which one leg's own contact would take most of
+ * its misfit (a leg off the plate); a named cause that one leg's contact
+ * would explain as well says so (a lifted leg taken for a side). */
+static void compose_reason(diag_result *r, const char *why)
+{
+    const diag_failures *f = &r->failures;
+    double median_leg;
+    int worst = diag_worst_part(f, &median_leg);
+    int top = diag_contact_top(f);
+    if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
+        const diag_group *g = &f->group[worst];
+        if (top >= 0)
+            snprintf(r->reason, sizeof r->reason,
+                     "%s; worst on %s, %.1f times the noise (the legs' median %.1f); one leg's "
+                     "own contact would take %.0f %% of the misfit: leg %c, its contact spring "
+                     "times %.2g", why, g->name, g->ratio, median_leg,
+                     100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+        else
+            snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the "
+                     "legs' median %.1f)", why, g->name, g->ratio, median_leg);
+    } else if (r->verdict >= 0 && top >= 0 && f->contact_share[top] > ONE_LEG_NOTE_SHARE) {
+        snprintf(r->reason, sizeof r->reason, "%s; but one leg's own contact would take %.0f %% "
+                 "of the baseline's misfit as well: leg %c, its contact spring times %.2g",
+                 why, 100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+    } else {
+        snprintf(r->reason, sizeof r->reason, "%s", why);
+    }
+}
+
 /* The decision and the located failures, once every model is fitted. */
 static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
 {
@@ -682,46 +713,7 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         return ema_error_set(err, lst, NULL, 0, "%s", lerr.message);
     /* another failure of the test leaves it out (null in the file), no verdict rests on it */
     r->failures.has_contact = lst == EMA_OK;
-    double median_leg;
-    int worst = diag_worst_part(&r->failures, &median_leg);
-    if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
-        /* an effect on no list still has a place: say where the baseline
-         * misses most, and which one leg's own contact would take most of
-         * its misfit (a leg off the plate) */
-        const diag_group *g = &r->failures.group[worst];
-        /* a leg and its mirror share a score; the one whose contact the step
-         * softens is the one that would be losing the plate */
-        const double *sh = r->failures.contact_share, *fa = r->failures.contact_factor;
-        int top = 0;
-        for (int l = 1; l < MDL_NLEG; l++)
-            if (sh[l] > sh[top] * (1 + 1e-9) || (sh[l] >= sh[top] * (1 - 1e-9) && fa[l] < fa[top]))
-                top = l;
-        if (r->failures.has_contact)
-            snprintf(r->reason, sizeof r->reason,
-                     "%s; worst on %s, %.1f times the noise (the legs' median %.1f); one leg's "
-                     "own contact would take %.0f %% of the misfit: leg %c, its contact spring "
-                     "times %.2g", why, g->name, g->ratio, median_leg, 100 * sh[top], 'A' + top,
-                     fa[top]);
-        else
-            snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the "
-                     "legs' median %.1f)", why, g->name, g->ratio, median_leg);
-    } else if (r->verdict >= 0 && r->failures.has_contact) {
-        /* a named cause that one leg's contact would explain as well: say so
-         * (a lifted leg taken for a side) */
-        const double *sh = r->failures.contact_share, *fa = r->failures.contact_factor;
-        int top = 0;
-        for (int l = 1; l < MDL_NLEG; l++)
-            if (sh[l] > sh[top] * (1 + 1e-9) || (sh[l] >= sh[top] * (1 - 1e-9) && fa[l] < fa[top]))
-                top = l;
-        if (sh[top] > ONE_LEG_NOTE_SHARE)
-            snprintf(r->reason, sizeof r->reason, "%s; but one leg's own contact would take %.0f %% "
-                     "of the baseline's misfit as well: leg %c, its contact spring times %.2g",
-                     why, 100 * sh[top], 'A' + top, fa[top]);
-        else
-            snprintf(r->reason, sizeof r->reason, "%s", why);
-    } else {
-        snprintf(r->reason, sizeof r->reason, "%s", why);
-    }
+    compose_reason(r, why);
     say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);
     return fill_result(w, r, err);

@@ -191,6 +191,11 @@ typedef struct {
                              contact spring (< 1 softer: a leg losing the plate) */
 } diag_failures;
 
+/* The leg of f's one-leg contact test with the largest share; of a leg and
+ * its mirror (equal shares) the one whose contact the step softens, the
+ * one that would be losing the plate.  -1 when the test did not run. */
+int diag_contact_top(const diag_failures *f);
+
 /* Model-free patterns of one identified shape. */
 typedef struct {
     double f_hz;

@@ -342,6 +342,18 @@ double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const doub
     return tot > 0 ? best / tot : 0;
 }
 
+int diag_contact_top(const diag_failures *f)
+{
+    if (!f->has_contact)
+        return -1;
+    const double *sh = f->contact_share, *fa = f->contact_factor;
+    int top = 0;
+    for (int l = 1; l < MDL_NLEG; l++)
+        if (sh[l] > sh[top] * (1 + 1e-9) || (sh[l] >= sh[top] * (1 - 1e-9) && fa[l] < fa[top]))
+            top = l;
+    return top;
+}
+
 int diag_worst_part(const diag_failures *f, double *median_leg)
 {
     int worst = -1, nleg = 0;

@@ -153,14 +153,9 @@ static void candidates_table(FILE *h, const diag_result *d)
 static void contact_text(FILE *h, const diag_result *d)
 {
     const diag_failures *f = &d->failures;
-    if (!f->has_contact)
+    int top = diag_contact_top(f);
+    if (top < 0)
         return;
-    int top = 0;
-    for (int l = 1; l < MDL_NLEG; l++)
-        if (f->contact_share[l] > f->contact_share[top] * (1 + 1e-9) ||
-            (f->contact_share[l] >= f->contact_share[top] * (1 - 1e-9) &&
-             f->contact_factor[l] < f->contact_factor[top]))
-            top = l;
     fprintf(h, "<p>One leg alone: freeing a single leg's contact with the plate would take at "
                "most %.0f %% of the baseline's misfit, for leg %c (its contact spring times "
                "%.2g; a leg losing the plate shows as a large share and a factor well below "
