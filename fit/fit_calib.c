@@ -105,7 +105,7 @@ void fit_calib_free(fit_calib *c)
         return;
     fit_ident_free(&c->res.ident);
     free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline), free(c->ihx);
-    free(c->dlam), free(c->dshape), free(c->dH), free(c->dres), free(c->whl), free(c->whon);
+    free(c->dlam), free(c->dshape), free(c->dH), free(c->dres);
     free(c->sres), free(c->ref_shape), free(c->J);
     free(c);
 }
@@ -160,14 +160,12 @@ static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_par
     c->dshape = malloc(npar * nd * np * sizeof *c->dshape);
     c->dH = malloc(npar * np * nf * sizeof *c->dH);
     c->dres = malloc(np * sizeof *c->dres);
-    c->whl = malloc(nf * sizeof *c->whl);
-    c->whon = malloc(nf * sizeof *c->whon);
     for (int j = 0; j < c->nparam; j++)
         c->all_index[j] = j;
     c->sres = malloc(np * sizeof *c->sres);
     c->ref_shape = malloc(((size_t)d->nmode + 1) * np * sizeof *c->ref_shape);
     if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->ihx || !c->sres ||
-        !c->dlam || !c->dshape || !c->dH || !c->dres || !c->whl || !c->whon) {
+        !c->dlam || !c->dshape || !c->dH || !c->dres) {
         fit_calib_free(c);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the calibration");
         return NULL;
@@ -381,11 +379,13 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
     if (st != EMA_OK)
         return st;
     residuals(c, nm, r, NULL);
-    memset(J, 0, (size_t)c->nres * nw * sizeof *J);
+    /* every row is written below, zeros included: J is large, so it is not
+     * cleared first */
     size_t q = 0;
     for (int i = 0; i < d->nmode; i++) {
         int j = c->track[i];
         if (j < 0 || j >= nm) {
+            memset(J + q * nw, 0, (2 + 2 * np) * nw * sizeof *J);
             q += 2 + 2 * np;
             continue;
         }
@@ -407,27 +407,28 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
         }
         q += 2 + 2 * np;
     }
-    /* one point's lines at a time, parameter by parameter: dH is read in
-     * order ([parameter][point][line]) and the point's rows of J stay in
-     * cache while its columns fill */
+    /* a line's two rows of J from its derivatives, which dH holds side by
+     * side ([point][line][parameter]): J and dH are both read and written
+     * in storage order */
     for (size_t o = 0; o < np && d->nfreq > 0; o++) {
         if (d->frf_use && !d->frf_use[o])
             continue;
         for (size_t k = 0; k < (size_t)d->nfreq; k++) {
             double complex hm = c->Hm[o * nf + k];
-            c->whon[k] = hm != 0 && c->ihx[o * nf + k] != 0;
+            double *jre = J + (q + 2 * k) * nw, *jim = jre + nw;
+            if (hm == 0 || c->ihx[o * nf + k] == 0) {
+                /* the residual is held at 0 there */
+                memset(jre, 0, 2 * (size_t)nw * sizeof *J);
+                continue;
+            }
             /* d log(hm / hx) = dhm / hm */
-            if (c->whon[k])
-                c->whl[k] = c->frf_weight * c->wline[o * nf + k] / hm;
-        }
-        for (int t = 0; t < nw; t++) {
-            const double complex *dh = c->dH + ((size_t)t * np + o) * nf;
-            for (size_t k = 0; k < (size_t)d->nfreq; k++)
-                if (c->whon[k]) {
-                    double complex g = c->whl[k] * dh[k];
-                    J[(q + 2 * k) * nw + t] = creal(g);
-                    J[(q + 2 * k + 1) * nw + t] = cimag(g);
-                }
+            double complex whl = c->frf_weight * c->wline[o * nf + k] / hm;
+            const double complex *dh = c->dH + (o * (size_t)d->nfreq + k) * nw;
+            for (int t = 0; t < nw; t++) {
+                double complex g = whl * dh[t];
+                jre[t] = creal(g);
+                jim[t] = cimag(g);
+            }
         }
         q += 2 * (size_t)d->nfreq;
     }

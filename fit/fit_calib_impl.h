@@ -22,10 +22,8 @@ struct fit_calib {
     int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
     double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
     double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
-    double complex *dH;          /* [nparam][npoint][nfreq] and of the transmissibilities */
+    double complex *dH;          /* [npoint][nfreq][nparam] and of the transmissibilities */
     double complex *dres;        /* [npoint] shape residual derivative scratch */
-    double complex *whl;         /* [nfreq] FRF row scale of each line of one point, scratch */
-    unsigned char *whon;         /* [nfreq] 1 where that line has residual rows to fill */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;
     int assign[FIT_MAX_MODES];     /* model mode paired with each identified mode, at pairing */

@@ -563,7 +563,8 @@ void mdl_matrices(mdl_model *m, double omega_law, double *mass, double *k, doubl
 /* Point transmissibilities as mdl_transmissibility (t_pt, may be NULL) and
  * their derivatives with respect to parameters which[nwhich] (indices, no
  * repeats), per SI unit of each parameter:
- *   dt_pt: [nwhich][npoint][nfreq]
+ *   dt_pt: [npoint][nfreq][nwhich]: every parameter's derivative of one point's
+ *          line side by side, as a row of a Jacobian takes them
  * Each line's factorisation serves the response and every derivative
  * (dq/dp = Z^-1 (db/dp - dZ/dp q)).  Needs mdl_set_points. */
 ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,

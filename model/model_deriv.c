@@ -643,16 +643,17 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                 v += row[ti[a]] * q[ti[a]];
             if (t_pt)
                 t_pt[(size_t)p * nfreq + f] = v;
+            double complex *dtp = dt_pt + ((size_t)p * nfreq + f) * nwhich;
             for (int j = 0; j < nwhich; j++) {
                 const double complex *bj = b + (size_t)j * n;
                 double complex dv = 0;
                 for (int a = 0; a < tn; a++)
                     dv += row[ti[a]] * bj[ti[a]];
-                dt_pt[((size_t)j * np + p) * nfreq + f] = dv;
+                dtp[j] = dv;
             }
             for (int g = 0; g < dw->ngp; g++)
                 if (dw->gcol[g] >= 0)
-                    dt_pt[((size_t)dw->gcol[g] * np + p) * nfreq + f] += row_rate_dot(dw, g, p, q);
+                    dtp[dw->gcol[g]] += row_rate_dot(dw, g, p, q);
         }
     }
     return EMA_OK;

@@ -146,7 +146,10 @@ static void check_frf(const variant *v, mdl_model *m, int np)
         mdl_param_set(m, j, p0, NULL);
         for (size_t i = 0; i < len; i++)
             fd[i] = (tp[i] - tm[i]) / (2 * h);
-        double sc, err = col_err(dt + (size_t)j * len, fd, len, &sc);
+        /* parameter j's derivatives sit side by side with the others' */
+        for (size_t i = 0; i < len; i++)
+            tp[i] = dt[i * npar + j];
+        double sc, err = col_err(tp, fd, len, &sc);
         ej[j] = err * h, sj[j] = sc * h;
         big = fmax(big, sj[j]);
     }
