@@ -349,6 +349,7 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
     m->tidx = ti;
     m->tnz = tn;
     m->npoint = npoint;
+    m->state++;
     return EMA_OK;
 }
 
@@ -403,6 +404,8 @@ ema_status mdl_param_set(mdl_model *m, int i, double v, ema_error *err)
     if (!isfinite(v) || (p->log_scale && v <= 0))
         return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g", p->name,
                              v);
+    if (memcmp(&m->d.param[i].value, &v, sizeof v))
+        m->state++;
     m->d.param[i].value = v;
     if (m->d.ngeom)
         mdl_geom_apply(m);
@@ -423,8 +426,13 @@ ema_status mdl_params_set(mdl_model *m, const double *v, ema_error *err)
             return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g",
                                  p->name, v[i]);
     }
-    for (int i = 0; i < m->d.nparam; i++)
+    /* the same bits again (a Jacobian at the point just evaluated) keep
+     * what was computed there */
+    for (int i = 0; i < m->d.nparam; i++) {
+        if (memcmp(&m->d.param[i].value, &v[i], sizeof v[i]))
+            m->state++;
         m->d.param[i].value = v[i];
+    }
     if (m->d.ngeom)
         mdl_geom_apply(m);
     return EMA_OK;
@@ -440,6 +448,7 @@ int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src)
             copied++;
         }
     }
+    dst->state++;
     if (dst->d.ngeom)
         mdl_geom_apply(dst);
     return copied;
@@ -483,6 +492,7 @@ ema_status mdl_connector_move(mdl_model *m, int i, int end, double x, double y, 
     mdl_anchor *a = end ? &m->d.conn[i].b : &m->d.conn[i].a;
     a->x_m = x;
     a->y_m = y;
+    m->state++;
     mdl_geom_apply(m);
     return EMA_OK;
 }
@@ -667,12 +677,13 @@ ema_status mdl_eig(mdl_model *m, double w, int *neig, double complex *lam, doubl
  * middle of the band of interest; each mode then iterates to its own. */
 static const double freqdep_start_hz = 60.0;
 
-ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
-                     double complex *shape_pt, ema_error *err)
+/* The oscillating modes at the model's state into m->mlam, mphi (*nm of
+ * them, in the order of m->order), kept for mdl_modes calls at the same
+ * state. */
+static ema_status modes_solve(mdl_model *m, int *nmode, ema_error *err)
 {
     int n = m->n, ne = 0, nm = 0;
-    if (shape_pt && !m->tmap)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
+    m->modes_kept = 0;
     m->noverdamped = m->nmerged = 0;
     ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
                              m->phi2, err);
@@ -712,6 +723,24 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
             m->order[k] = m->order[k - 1];
             m->order[k - 1] = t;
         }
+    m->modes_kept = 1;
+    m->modes_state = m->state;
+    m->modes_n = nm;
+    *nmode = nm;
+    return EMA_OK;
+}
+
+ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
+                     double complex *shape_pt, ema_error *err)
+{
+    int n = m->n, nm = m->modes_n;
+    if (shape_pt && !m->tmap)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
+    if (!m->modes_kept || m->modes_state != m->state) {
+        ema_status st = modes_solve(m, &nm, err);
+        if (st)
+            return st;
+    }
     for (int r = 0; r < nm; r++) {
         int s = m->order[r];
         double complex l = m->mlam[s];

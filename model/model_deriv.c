@@ -211,6 +211,9 @@ struct mdl_dwork {
     double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
     double *drow;          /* [n] one dense row' */
     double *dconn;         /* [n] one dense d' (zero between uses) */
+    unsigned long *gp_at;  /* [ngp] 1 + the model state dsv, dcon, drn.. of a parameter were
+                              made at, 0 never: the modes' and the lines' derivatives at
+                              one point share them */
 };
 
 void mdl_dwork_free(struct mdl_dwork *dw)
@@ -220,7 +223,7 @@ void mdl_dwork_free(struct mdl_dwork *dw)
     free(dw->jof), free(dw->b), free(dw->u0), free(dw->sdof), free(dw->s), free(dw->tp);
     free(dw->tw), free(dw->t), free(dw->work), free(dw->ipiv), free(dw->keep);
     free(dw->gpar), free(dw->gcol), free(dw->dsv), free(dw->dcon), free(dw->drn);
-    free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn);
+    free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn), free(dw->gp_at);
     free(dw);
 }
 
@@ -255,6 +258,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         dw->dcon = malloc(ng1 * nc1 * sizeof *dw->dcon);
         dw->drow = malloc((size_t)n * sizeof *dw->drow);
         dw->dconn = calloc((size_t)n, sizeof *dw->dconn);
+        dw->gp_at = calloc(ng1, sizeof *dw->gp_at);
         if (dw->gpar)
             for (int i = 0, g = 0; i < np; i++)
                 if (mdl_param_is_geometry(m, i))
@@ -266,7 +270,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         m->dw = dw;
         if (!dw->jof || !dw->b || !dw->u0 || !dw->sdof || !dw->s || !dw->tp || !dw->tw ||
             !dw->t || !dw->ipiv || !dw->keep || !dw->work || !dw->gpar || !dw->gcol ||
-            !dw->dsv || !dw->dcon || !dw->drow || !dw->dconn) {
+            !dw->dsv || !dw->dcon || !dw->drow || !dw->dconn || !dw->gp_at) {
             mdl_dwork_free(dw);
             m->dw = NULL;
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
@@ -296,6 +300,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         free(dw->drn), free(dw->dri), free(dw->drv);
         dw->drn = drn, dw->dri = dri, dw->drv = drv;
         dw->cap_pt = m->npoint;
+        memset(dw->gp_at, 0, (size_t)dw->ngp * sizeof *dw->gp_at);
     }
     return EMA_OK;
 }
@@ -488,8 +493,9 @@ static void geom_partials(mdl_model *m)
     struct mdl_dwork *dw = m->dw;
     int nc = m->d.nconn, n = m->n;
     for (int g = 0; g < dw->ngp; g++) {
-        if (dw->gcol[g] < 0)
+        if (dw->gcol[g] < 0 || dw->gp_at[g] == m->state + 1)
             continue;
+        dw->gp_at[g] = m->state + 1;
         int p = dw->gpar[g];
         for (int c = 0; c < nc; c++) {
             size_t gc = (size_t)g * nc + c;
@@ -643,13 +649,16 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                 v += row[ti[a]] * q[ti[a]];
             if (t_pt)
                 t_pt[(size_t)p * nfreq + f] = v;
+            /* row . b_j for every j at once: the same sum per j, in the same
+             * order, with the parameters as independent lanes */
             double complex *dtp = dt_pt + ((size_t)p * nfreq + f) * nwhich;
-            for (int j = 0; j < nwhich; j++) {
-                const double complex *bj = b + (size_t)j * n;
-                double complex dv = 0;
-                for (int a = 0; a < tn; a++)
-                    dv += row[ti[a]] * bj[ti[a]];
-                dtp[j] = dv;
+            for (int j = 0; j < nwhich; j++)
+                dtp[j] = 0;
+            for (int a = 0; a < tn; a++) {
+                double r = row[ti[a]];
+                const double complex *bi = b + ti[a];
+                for (int j = 0; j < nwhich; j++)
+                    dtp[j] += r * bi[(size_t)j * n];
             }
             for (int g = 0; g < dw->ngp; g++)
                 if (dw->gcol[g] >= 0)
@@ -800,10 +809,14 @@ ema_status mdl_modes_deriv(mdl_model *m, int nwhich, const int *which, int *nmod
         return st;
     struct mdl_dwork *dw = m->dw;
     geom_partials(m);
+    double wa = 0;
     for (int r = 0; r < *nmode; r++) {
         double complex l = modes[r].lambda;
-        /* the laws at the mode's own frequency (viscous: any) */
-        mdl_matrices(m, m->freqdep ? cimag(l) : 1.0, NULL, NULL, NULL, NULL, NULL);
+        /* the laws at the mode's own frequency (viscous: any, so once) */
+        double w = m->freqdep ? cimag(l) : 1.0;
+        if (r == 0 || w != wa)
+            mdl_assemble(m, w);
+        wa = w;
         if ((st = mode_deriv(m, nwhich, l, dw->sdof + (size_t)r * n, dlam + r, (size_t)n,
                              dshape_pt != NULL, err)))
             return st;

@@ -86,6 +86,15 @@ struct mdl_model {
     double (*pivot_xy)[2];    /* [nconn] the body end before MDL_GEOM_LEVER moves it: where
                                  a leg pivots */
     struct mdl_dwork *dw;     /* derivative workspace, made on first use (model_deriv.c) */
+    /* What the model computes depends only on its values, its geometry and
+     * its points; state changes whenever one of them does (model.c's
+     * setters), so a result kept with the state it was computed at can be
+     * used again while the state stands.  A fit evaluates the modes at a
+     * point and then their derivatives there. */
+    unsigned long state;
+    int modes_kept;           /* 1: mlam, mphi, order hold mdl_modes's result at modes_state */
+    unsigned long modes_state;
+    int modes_n;              /* its number of modes */
 };
 
 /* Recompute the effective geometry from the description and the nuisance

@@ -269,6 +269,117 @@ static void check_modes(const variant *v, mdl_model *m, int np)
               v->what, ngeo, geo_l, geo_s);
 }
 
+/* Everything one evaluation gives (modes, their derivatives, the lines and
+ * theirs) for comparing two models bit for bit. */
+typedef struct {
+    int nm;
+    mdl_mode md[MAXN];
+    double complex sh[MAXN * MAXPT], dl[MAXP * MAXN], t[MAXPT * NFQ];
+    double complex *ds, *dt;
+} outputs;
+
+static int evaluate_all(mdl_model *m, const mdl_input *in, int modes_first, outputs *o)
+{
+    int npar = mdl_nparam(m), which[MAXP], nm0 = 0;
+    for (int j = 0; j < npar; j++)
+        which[j] = j;
+    double f[NFQ];
+    for (int k = 0; k < NFQ; k++)
+        f[k] = 18.0 + 15.0 * k + 0.37 * k * k;
+    ema_error e;
+    memset(o->md, 0, sizeof o->md);
+    memset(o->ds, 0, sizeof(double complex) * MAXP * MAXN * MAXPT);
+    if (modes_first && mdl_modes(m, &nm0, o->md, NULL, o->sh, &e))
+        return -1;
+    if (mdl_modes_deriv(m, npar, which, &o->nm, o->md, o->sh, o->dl, o->ds, &e) ||
+        (modes_first && nm0 != o->nm))
+        return -1;
+    return mdl_transmissibility_deriv(m, in, NFQ, f, npar, which, o->t, o->dt, &e) ? -1 : 0;
+}
+
+static int same_outputs(const mdl_model *m, const outputs *a, const outputs *b)
+{
+    int n = mdl_ndof(m), np = mdl_npoint(m), npar = mdl_nparam(m);
+    if (a->nm != b->nm || memcmp(a->md, b->md, sizeof a->md[0] * a->nm) ||
+        memcmp(a->sh, b->sh, sizeof a->sh[0] * a->nm * np) ||
+        memcmp(a->t, b->t, sizeof a->t[0] * np * NFQ) ||
+        memcmp(a->dt, b->dt, sizeof a->dt[0] * npar * np * NFQ))
+        return 0;
+    for (int j = 0; j < npar; j++)
+        if (memcmp(a->dl + (size_t)j * n, b->dl + (size_t)j * n, sizeof a->dl[0] * a->nm) ||
+            memcmp(a->ds + (size_t)j * n * np, b->ds + (size_t)j * n * np,
+                   sizeof a->ds[0] * a->nm * np))
+            return 0;
+    return 1;
+}
+
+/* 1 when a copy of m made now (which has evaluated nothing) gives what m
+ * gave into a, bit for bit. */
+static int fresh_copy_agrees(mdl_model *m, const mdl_input *in, const outputs *a, outputs *b)
+{
+    ema_error e;
+    mdl_model *c = NULL;
+    if (mdl_copy(m, &c, &e))
+        return 0;
+    int ok = !evaluate_all(c, in, 0, b) && same_outputs(m, a, b);
+    mdl_free(c);
+    return ok;
+}
+
+/* A model keeps its modes and the geometry's partials for as long as its
+ * values, geometry and points stay the same: a fit asks for the modes and
+ * then for their derivatives at one point.  What it gives then is what a
+ * copy that never evaluated gives, bit for bit, and so it is after each
+ * kind of change (a value changed and set back, an anchor moved, new
+ * points). */
+static void check_kept(const variant *v, mdl_model *m, const mdl_point *pts, int np)
+{
+    static outputs a, b;
+    size_t nds = (size_t)MAXP * MAXN * MAXPT, ndt = (size_t)MAXP * MAXPT * NFQ;
+    a.ds = malloc(nds * sizeof *a.ds), b.ds = malloc(nds * sizeof *b.ds);
+    a.dt = malloc(ndt * sizeof *a.dt), b.dt = malloc(ndt * sizeof *b.dt);
+    ema_error e;
+    if (!a.ds || !b.ds || !a.dt || !b.dt) {
+        CHECK(0, "%s: kept results: out of memory", v->what);
+        goto out;
+    }
+    int ok[4];
+    /* 0: the modes, then their derivatives at the same point */
+    ok[0] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    /* 1: a value changed (results kept there) and set back to the same bits */
+    double vals[MAXP];
+    mdl_params_get(m, vals);
+    mdl_param_set(m, 0, 1.3 * vals[0], &e);
+    evaluate_all(m, &v->in, 1, &a);
+    mdl_params_set(m, vals, &e);
+    ok[1] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    /* 2: an anchor moved: the first body end of a connector, 1 mm along x */
+    int ic = 0, end = 0;
+    for (; ic < mdl_nconnector(m); ic++) {
+        const mdl_connector *cn = mdl_connector_info(m, ic);
+        if (cn->a.kind == MDL_AT_BODY || cn->b.kind == MDL_AT_BODY) {
+            end = cn->a.kind != MDL_AT_BODY;
+            break;
+        }
+    }
+    ok[2] = 0;
+    if (ic < mdl_nconnector(m)) {
+        const mdl_connector *cn = mdl_connector_info(m, ic);
+        const mdl_anchor *an = end ? &cn->b : &cn->a;
+        mdl_connector_move(m, ic, end, an->x_m + 1e-3, an->y_m, &e);
+        ok[2] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    }
+    /* 3: fewer points */
+    mdl_set_points(m, np - 3, pts, &e);
+    ok[3] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    CHECK(ok[0] && ok[1] && ok[2] && ok[3],
+          "%s: kept modes and geometry partials give a fresh copy's results bit for bit "
+          "(at one point %d, value set back %d, anchor moved %d, new points %d)",
+          v->what, ok[0], ok[1], ok[2], ok[3]);
+out:
+    free(a.ds), free(b.ds), free(a.dt), free(b.dt);
+}
+
 static void check_mass(const variant *v, mdl_model *m)
 {
     int bad = 0;
@@ -421,6 +532,7 @@ int main(void)
         check_frf(&vs[i], m, np);
         check_modes(&vs[i], m, np);
         check_mass(&vs[i], m);
+        check_kept(&vs[i], m, pts, np);
         mdl_free(m);
     }
     check_kink();
