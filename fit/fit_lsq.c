@@ -254,57 +254,13 @@ static void slot_clear(fit_lsq *w, lsq_slot *sl, int own_ctx)
     memset(sl, 0, sizeof *sl);
 }
 
-void fit_lsq_column_norms(int nres, int npar, const double *J, double *norm)
-{
-    long double acc[npar > 0 ? npar : 1][4];
-    memset(acc, 0, sizeof acc);
-    int whole = nres - nres % 8;
-    for (int i = 0; i < nres; i++) {
-        const double *row = J + (size_t)i * npar;
-        int lane = i < whole ? i % 4 : 0;
-        for (int j = 0; j < npar; j++) {
-            long double x = row[j];
-            acc[j][lane] += x * x;
-        }
-    }
-    for (int j = 0; j < npar; j++)
-        norm[j] = (double)sqrtl(((acc[j][2] + acc[j][0]) + acc[j][1]) + acc[j][3]);
-}
-
-/* More's scaling as GSL's gsl_multifit_nlinear_scale_more makes it (D_j
- * the largest norm of column j of J so far, 1 for a zero column), with the
- * norms from fit_lsq_column_norms: GSL takes them with the BLAS's dnrm2
- * down each column, a strided pass over all of J per parameter, which
- * was the larger part of a diagnosis refit's time outside the model. */
-static int more_update(const gsl_matrix *J, gsl_vector *diag)
-{
-    int n = (int)J->size1, p = (int)J->size2;
-    double norm[p > 0 ? p : 1];
-    if (J->tda != J->size2)
-        return GSL_EBADLEN;
-    fit_lsq_column_norms(n, p, J->data, norm);
-    for (int j = 0; j < p; j++) {
-        double v = norm[j] == 0.0 ? 1.0 : norm[j];
-        double *dj = gsl_vector_ptr(diag, (size_t)j);
-        *dj = *dj > v ? *dj : v;
-    }
-    return GSL_SUCCESS;
-}
-
-static int more_init(const gsl_matrix *J, gsl_vector *diag)
-{
-    gsl_vector_set_zero(diag);
-    return more_update(J, diag);
-}
-
-static const gsl_multifit_nlinear_scale more_rows = {"more", more_init, more_update};
-
 static int slot_init(fit_lsq *w, lsq_slot *sl)
 {
     size_t n = (size_t)w->nres, p = (size_t)w->npar;
     gsl_multifit_nlinear_parameters fp = gsl_multifit_nlinear_default_parameters();
     fp.solver = gsl_multifit_nlinear_solver_cholesky;
-    fp.scale = w->pp.unit_scaling ? gsl_multifit_nlinear_scale_levenberg : &more_rows;
+    if (w->pp.unit_scaling)
+        fp.scale = gsl_multifit_nlinear_scale_levenberg;
     sl->w = w;
     sl->ws = gsl_multifit_nlinear_alloc(gsl_multifit_nlinear_trust, &fp, n, p);
     sl->u0 = gsl_vector_alloc(p);

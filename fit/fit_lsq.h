@@ -99,16 +99,6 @@ void fit_lsq_set_parallel(fit_lsq *w, fit_lsq_clone_fn clone, fit_lsq_unclone_fn
 
 void fit_lsq_free(fit_lsq *w);
 
-/* The Euclidean norm of each column of J [nres][npar] (row-major) into
- * norm [npar], in one pass over the rows, as More's scaling of the fits
- * uses them.  The sums are those of OpenBLAS's x86-64 dnrm2, the BLAS the
- * programs run on (docs/speed.md): the squares in x87 extended precision
- * into four partial sums by row index mod 4, the rows after the last whole
- * multiple of 8 into the first, combined as ((s2 + s0) + s1) + s3 and the
- * root rounded to double; so the norm of a column is the one dnrm2 gives,
- * bit for bit, and the fits are the same as with GSL's own scaling. */
-void fit_lsq_column_norms(int nres, int npar, const double *J, double *norm);
-
 /* Jacobian of r with respect to ln p (p itself where is_log[j] == 0; is_log
  * may be NULL for all 1) by central differences at p.
  * J: [nres][npar] out (row-major), dr_i / d ln p_j; r: [nres] out, r(p). */

@@ -1,8 +1,6 @@
 /* test_fit.c - the fit library's numeric parts: MAC and its smooth
  * residual, mode pairing, bounded multistart LM, identifiability. */
 #include <complex.h>
-#include <gsl/gsl_cblas.h>
-#include <gsl/gsl_multifit_nlinear.h>
 #include <math.h>
 #include <string.h>
 
@@ -408,56 +406,6 @@ static void test_ident(void)
           "a NaN in the Jacobian is refused");
 }
 
-/* The fits' More scaling takes the column norms of J in one pass over its
- * rows (fit_lsq_column_norms) instead of a dnrm2 down each column: on
- * x86-64 with OpenBLAS (the programs' BLAS; calling cblas_dnrm2 here links
- * this test to it, as GSL is in the programs) it is the scaling GSL makes
- * itself, bit for bit, for tall and short Jacobians with entries over 40
- * decades and zero columns; elsewhere within rounding. */
-static void test_column_norms(void)
-{
-    enum { MAXR = 9000, MAXC = 52 };
-    static double J[MAXR * MAXC];
-    double norm[MAXC];
-    int bad = 0, cols = 0, blas_bad = 0;
-    double worst = 0;
-    gsl_vector *d = gsl_vector_alloc(MAXC);
-    for (int t = 0; t < 400 && d; t++) {
-        int nr = 1 + (int)(th_rand_uniform(&rng) * (t < 300 ? 40 : MAXR));
-        int nc = 1 + (int)(th_rand_uniform(&rng) * MAXC);
-        nr = nr > MAXR ? MAXR : nr, nc = nc > MAXC ? MAXC : nc;
-        for (int i = 0; i < nr * nc; i++)
-            J[i] = th_rand_normal(&rng) * pow(10, 40 * th_rand_uniform(&rng) - 20);
-        if (t % 3 == 0)
-            for (int i = 0; i < nr; i++)
-                J[i * nc + nc / 2] = 0;
-        gsl_matrix_view jv = gsl_matrix_view_array(J, (size_t)nr, (size_t)nc);
-        gsl_vector_view dv = gsl_vector_subvector(d, 0, (size_t)nc);
-        gsl_multifit_nlinear_scale_more->init(&jv.matrix, &dv.vector);
-        fit_lsq_column_norms(nr, nc, J, norm);
-        for (int j = 0; j < nc; j++) {
-            double mine = norm[j] == 0 ? 1.0 : norm[j], gsl = gsl_vector_get(&dv.vector, (size_t)j);
-            double blas = cblas_dnrm2(nr, J + j, nc);
-            cols++;
-            bad += memcmp(&mine, &gsl, sizeof mine) != 0;
-            blas_bad += norm[j] != 0 && memcmp(&blas, &gsl, sizeof blas) != 0;
-            worst = fmax(worst, fabs(mine - gsl) / gsl);
-        }
-    }
-#if defined(__x86_64__)
-    CHECK(d && bad == 0 && blas_bad == 0,
-          "column norms in one pass: GSL's More scaling bit for bit on %d columns (%d differ, "
-          "worst %.2g relative; %d where GSL's norm is not the BLAS's)",
-          cols, bad, worst, blas_bad);
-#else
-    CHECK(d && worst < 1e-14,
-          "column norms in one pass: GSL's More scaling within rounding on %d columns (worst "
-          "%.2g relative)",
-          cols, worst);
-#endif
-    gsl_vector_free(d);
-}
-
 int main(void)
 {
     rng = th_seed("test_fit", 20261213);
@@ -465,7 +413,6 @@ int main(void)
     test_pairing();
     test_lsq();
     test_lsq_screen();
-    test_column_norms();
     test_ident();
     return th_done();
 }
