@@ -80,7 +80,7 @@ ema_status fit_calib_jacobian_at_optimum(fit_calib *c, double *J, double *r, ema
 {
     ema_status st;
     if (c->cp.exact_jacobian) {
-        st = fit_calib_lsq_jacobian(c->p, r, J, c, err);
+        st = fit_calib_lsq_jacobian(c->p, NULL, r, J, c, err);
         if (st == EMA_OK)
             fit_calib_log_columns(c->nres, c->nfree, c->islog, c->p, J);
     } else {

@@ -364,13 +364,23 @@ ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_err
 
 /* Residuals r and their exact Jacobian J [nres][nw] (row-major, per SI
  * unit) with respect to model parameters which[nw], at the model's current
- * values: the rows follow residuals() (same pairing, same order). */
-static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double *r, double *J,
-                                 ema_error *err)
+ * values: the rows follow residuals() (same pairing, same order).  With
+ * scale [nw], column t is multiplied by scale[t] as it is written (the
+ * least squares' change of variable: one pass over the large J fewer) and
+ * an entry that is not finite before it is EMA_ENUMERIC; NULL: no scaling
+ * and no such check. */
+static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const double *scale,
+                                 double *r, double *J, ema_error *err)
 {
     const fit_data *d = c->d;
-    int nm = 0, nd = c->ndof;
+    int nm = 0, nd = c->ndof, bad = 0, check = scale != NULL;
     size_t np = (size_t)d->npoint, nf = (size_t)(d->nfreq > 0 ? d->nfreq : 1);
+    double one[nw > 0 ? nw : 1];
+    if (!scale) {
+        for (int t = 0; t < nw; t++)
+            one[t] = 1.0;
+        scale = one;
+    }
     ema_status st =
         mdl_modes_deriv(c->m, nw, which, &nm, c->modes, c->shape_pt, c->dlam, c->dshape, err);
     if (st == EMA_OK && d->nfreq > 0)
@@ -381,11 +391,14 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
     residuals(c, nm, r, NULL);
     /* every row is written below, zeros included: J is large, so it is not
      * cleared first */
+#define PUT(at, v, t) (bad |= !isfinite(v), (at) = (v) * scale[t])
     size_t q = 0;
     for (int i = 0; i < d->nmode; i++) {
         int j = c->track[i];
         if (j < 0 || j >= nm) {
-            memset(J + q * nw, 0, (2 + 2 * np) * nw * sizeof *J);
+            for (size_t e = 0; e < (2 + 2 * np); e++)
+                for (int t = 0; t < nw; t++)
+                    J[(q + e) * nw + t] = 0.0 * scale[t];
             q += 2 + 2 * np;
             continue;
         }
@@ -395,14 +408,18 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
         for (int t = 0; t < nw; t++) {
             double complex dl = c->dlam[(size_t)t * nd + j];
             double dal = creal(conj(l) * dl) / al;
-            J[q * nw + t] = dal / (2 * M_PI) / (d->f_hz[i] * c->cp.sigma_f_rel);
+            double vf = dal / (2 * M_PI) / (d->f_hz[i] * c->cp.sigma_f_rel);
+            PUT(J[q * nw + t], vf, t);
             double dz = -(creal(dl) * al - creal(l) * dal) / (al * al);
-            J[(q + 1) * nw + t] = dz / (d->zeta[i] * c->cp.sigma_zeta_rel);
+            double vz = dz / (d->zeta[i] * c->cp.sigma_zeta_rel);
+            PUT(J[(q + 1) * nw + t], vz, t);
             fit_mac_residual_deriv(d->shape + i * np, a, c->dshape + ((size_t)t * nd + j) * np,
                                    d->shape_w, d->npoint, c->dres);
             for (size_t o = 0; o < np; o++) {
-                J[(q + 2 + 2 * o) * nw + t] = creal(c->dres[o]) / c->cp.sigma_phi;
-                J[(q + 3 + 2 * o) * nw + t] = cimag(c->dres[o]) / c->cp.sigma_phi;
+                double vr = creal(c->dres[o]) / c->cp.sigma_phi;
+                double vi = cimag(c->dres[o]) / c->cp.sigma_phi;
+                PUT(J[(q + 2 + 2 * o) * nw + t], vr, t);
+                PUT(J[(q + 3 + 2 * o) * nw + t], vi, t);
             }
         }
         q += 2 + 2 * np;
@@ -418,7 +435,8 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
             double *jre = J + (q + 2 * k) * nw, *jim = jre + nw;
             if (hm == 0 || c->ihx[o * nf + k] == 0) {
                 /* the residual is held at 0 there */
-                memset(jre, 0, 2 * (size_t)nw * sizeof *J);
+                for (int t = 0; t < nw; t++)
+                    jre[t] = jim[t] = 0.0 * scale[t];
                 continue;
             }
             /* d log(hm / hx) = dhm / hm */
@@ -426,23 +444,29 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, double 
             const double complex *dh = c->dH + (o * (size_t)d->nfreq + k) * nw;
             for (int t = 0; t < nw; t++) {
                 double complex g = whl * dh[t];
-                jre[t] = creal(g);
-                jim[t] = cimag(g);
+                double vr = creal(g), vi = cimag(g);
+                PUT(jre[t], vr, t);
+                PUT(jim[t], vi, t);
             }
         }
         q += 2 * (size_t)d->nfreq;
     }
     if (d->mass_kg > 0) {
-        for (int t = 0; t < nw; t++)
-            J[q * nw + t] = mdl_total_mass_deriv(c->m, which[t]) /
-                            (d->mass_kg * c->cp.sigma_mass_rel);
+        for (int t = 0; t < nw; t++) {
+            double v = mdl_total_mass_deriv(c->m, which[t]) / (d->mass_kg * c->cp.sigma_mass_rel);
+            PUT(J[q * nw + t], v, t);
+        }
         q++;
     }
+#undef PUT
+    if (check && bad)
+        return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "the Jacobian is not finite");
     return EMA_OK;
 }
 
 /* fit_lsq_jac_fn over the free parameters. */
-ema_status fit_calib_lsq_jacobian(const double *p, double *r, double *J, void *ctx, ema_error *err)
+ema_status fit_calib_lsq_jacobian(const double *p, const double *scale, double *r, double *J,
+                                  void *ctx, ema_error *err)
 {
     fit_calib *c = ctx;
     for (int j = 0; j < c->nfree; j++)
@@ -450,7 +474,7 @@ ema_status fit_calib_lsq_jacobian(const double *p, double *r, double *J, void *c
     ema_status st = mdl_params_set(c->m, c->values, err);
     if (st != EMA_OK)
         return st;
-    return exact_jacobian(c, c->nfree, c->free_index, r, J, err);
+    return exact_jacobian(c, c->nfree, c->free_index, scale, r, J, err);
 }
 
 /* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
@@ -535,7 +559,7 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
      * central difference uses max(1e-3, |p|) as their scale */
     ema_status st;
     if (c->cp.exact_jacobian) {
-        st = exact_jacobian(c, n, c->all_index, r, J, err);
+        st = exact_jacobian(c, n, c->all_index, NULL, r, J, err);
         if (st == EMA_OK)
             fit_calib_log_columns(c->nres, n, islog, c->values, J);
     } else {
@@ -818,7 +842,7 @@ ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema
         c->paired = 1;
     }
     if (exact && c->cp.exact_jacobian)
-        return exact_jacobian(c, n, c->all_index, r, J, err);
+        return exact_jacobian(c, n, c->all_index, NULL, r, J, err);
     int islog[FIT_MAX_PARAMS];
     for (int j = 0; j < n; j++)
         islog[j] = mdl_param_info(c->m, j)->log_scale;

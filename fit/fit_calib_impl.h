@@ -47,8 +47,8 @@ void fit_calib_say(const fit_calib *c, const char *fmt, ...)
 
 /* fit_lsq_fn / fit_lsq_jac_fn over the free parameters (ctx: the calibration). */
 ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_error *err);
-ema_status fit_calib_lsq_jacobian(const double *p, double *r, double *J, void *ctx,
-                                  ema_error *err);
+ema_status fit_calib_lsq_jacobian(const double *p, const double *scale, double *r, double *J,
+                                  void *ctx, ema_error *err);
 
 /* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
 void fit_calib_log_columns(int nres, int n, const int *is_log, const double *p, double *J);

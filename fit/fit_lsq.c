@@ -197,21 +197,13 @@ static int gsl_jacobian(const gsl_vector *u, void *params, gsl_matrix *J)
     int np = w->npar;
     double *jd = J->tda == (size_t)np ? J->data : sl->jbuf;
     sl->n_jac++;
-    ema_error jerr;
-    ema_status st = w->df(sl->p, sl->rbuf, jd, sl->ctx, &jerr);
     for (int j = 0; j < np; j++) {
         double t = tanh(gsl_vector_get(u, (size_t)j));
         sl->dpdu[j] = w->lnw[j] * 0.5 * (1 - t * t) * (w->islog[j] ? sl->p[j] : 1.0);
     }
-    /* one pass over the (large) Jacobian: each entry checked, then scaled */
-    for (int i = 0; st == EMA_OK && i < w->nres; i++) {
-        double *row = jd + (size_t)i * np;
-        for (int j = 0; j < np; j++) {
-            if (!isfinite(row[j]))
-                st = EMA_ENUMERIC;
-            row[j] *= sl->dpdu[j];
-        }
-    }
+    /* the columns scaled by dp_j/du_j and checked as df writes them */
+    ema_error jerr;
+    ema_status st = w->df(sl->p, sl->dpdu, sl->rbuf, jd, sl->ctx, &jerr);
     if (st != EMA_OK) {
         /* a point f evaluated but df could not (a repeated eigenvalue has
          * no shape derivative): forward differences of f there */

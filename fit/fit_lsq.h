@@ -24,10 +24,13 @@
 typedef ema_status (*fit_lsq_fn)(const double *p, double *r, void *ctx, ema_error *err);
 
 /* Residuals and their Jacobian at p: r [nres], J [nres][npar] row-major,
- * dr_i / dp_j per unit of p_j (physical, not log).  Same error contract as
- * fit_lsq_fn. */
-typedef ema_status (*fit_lsq_jac_fn)(const double *p, double *r, double *J, void *ctx,
-                                     ema_error *err);
+ * dr_i / dp_j per unit of p_j (physical, not log) times scale[j] (scale
+ * [npar], NULL for none: the solver's change of variable, applied as each
+ * entry is written rather than in a pass of its own over the large J).
+ * EMA_ENUMERIC when an entry is not finite (with scale set; checked before
+ * the scaling); otherwise the same error contract as fit_lsq_fn. */
+typedef ema_status (*fit_lsq_jac_fn)(const double *p, const double *scale, double *r, double *J,
+                                     void *ctx, ema_error *err);
 
 /* One line of progress text, no newline. */
 typedef void (*fit_progress_fn)(const char *line, void *user);
