@@ -121,6 +121,10 @@ void mdl_free(mdl_model *m)
     free(m->alphai);
     free(m->beta);
     free(m->dwork);
+    free(m->lines_f);
+    free(m->lines_z);
+    free(m->lines_ipiv);
+    free(m->lines_v);
     free(m->z);
     free(m->rhs);
     free(m->zwork);
@@ -762,6 +766,59 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
     return EMA_OK;
 }
 
+static int same_input(const mdl_input *a, const mdl_input *b)
+{
+    return a->kind == b->kind && a->ground == b->ground && a->ref_ground == b->ref_ground &&
+           !memcmp(&a->r_m, &b->r_m, sizeof a->r_m) &&
+           !memcmp(&a->alpha_rad, &b->alpha_rad, sizeof a->alpha_rad) &&
+           !memcmp(&a->v_mps, &b->v_mps, sizeof a->v_mps) &&
+           !memcmp(&a->beta_per_m, &b->beta_per_m, sizeof a->beta_per_m);
+}
+
+/* Room to keep nfreq lines; 0 when there is none (then none are kept:
+ * keeping them only saves the derivatives a solve). */
+static int lines_room(mdl_model *m, int nfreq)
+{
+    if (nfreq <= m->lines_cap)
+        return 1;
+    size_t n = (size_t)m->n, nf = (size_t)nfreq;
+    double *f = realloc(m->lines_f, nf * sizeof *f);
+    if (f)
+        m->lines_f = f;
+    double complex *z = realloc(m->lines_z, nf * n * n * sizeof *z);
+    if (z)
+        m->lines_z = z;
+    int *ip = realloc(m->lines_ipiv, nf * n * sizeof *ip);
+    if (ip)
+        m->lines_ipiv = ip;
+    double complex *v = realloc(m->lines_v, nf * LINE_KEPT(m) * sizeof *v);
+    if (v)
+        m->lines_v = v;
+    if (!f || !z || !ip || !v)
+        return 0;
+    m->lines_cap = nfreq;
+    return 1;
+}
+
+int mdl_lines_kept(const mdl_model *m, const mdl_input *in, int nfreq, const double *f_hz)
+{
+    return nfreq > 0 && m->lines_n == nfreq && m->lines_state == m->state &&
+           same_input(&m->lines_in, in) &&
+           !memcmp(m->lines_f, f_hz, (size_t)nfreq * sizeof *f_hz);
+}
+
+void mdl_line_load(mdl_model *m, int f, double complex *u0)
+{
+    size_t n = (size_t)m->n, nc = (size_t)m->d.nconn, ng = (size_t)m->nground;
+    const double complex *v = m->lines_v + (size_t)f * LINE_KEPT(m);
+    memcpy(m->z, m->lines_z + (size_t)f * n * n, n * n * sizeof *m->z);
+    memcpy(m->ipiv, m->lines_ipiv + (size_t)f * n, n * sizeof *m->ipiv);
+    memcpy(m->rhs, v, n * sizeof *m->rhs);
+    memcpy(m->kdyn, v + n, nc * sizeof *m->kdyn);
+    memcpy(m->u, v + n + nc, ng * sizeof *m->u);
+    memcpy(u0, v + n + nc + ng, ng * sizeof *u0);
+}
+
 ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                                 const double *f_hz, double complex *t_dof,
                                 double complex *t_pt, ema_error *err)
@@ -770,15 +827,26 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
     ema_status st = mdl_input_check(m, in, nfreq, f_hz, t_pt != NULL, err);
     if (st)
         return st;
+    m->lines_n = 0;
+    int keep = lines_room(m, nfreq);
+    size_t nc = (size_t)m->d.nconn, ng = (size_t)m->nground;
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
-        mdl_line_system(m, in, w, NULL);
+        double complex *kv = keep ? m->lines_v + (size_t)f * LINE_KEPT(m) : NULL;
+        mdl_line_system(m, in, w, kv ? kv + n + nc + ng : NULL);
         lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
                                              m->rhs, n, m->zwork, m->lzwork);
         if (info != 0)
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "dynamic stiffness singular at %g Hz (zsysv info %d)",
                                  f_hz[f], (int)info);
+        if (kv) {
+            memcpy(m->lines_z + (size_t)f * n * n, m->z, (size_t)n * n * sizeof *m->z);
+            memcpy(m->lines_ipiv + (size_t)f * n, m->ipiv, (size_t)n * sizeof *m->ipiv);
+            memcpy(kv, m->rhs, (size_t)n * sizeof *kv);
+            memcpy(kv + n, m->kdyn, nc * sizeof *kv);
+            memcpy(kv + n + nc, m->u, ng * sizeof *kv);
+        }
         if (t_dof)
             for (int i = 0; i < n; i++)
                 t_dof[(size_t)i * nfreq + f] = m->rhs[i];
@@ -790,6 +858,12 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                     v += row[m->tidx[p][a]] * m->rhs[m->tidx[p][a]];
                 t_pt[(size_t)p * nfreq + f] = v;
             }
+    }
+    if (keep) {
+        m->lines_n = nfreq;
+        m->lines_state = m->state;
+        m->lines_in = *in;
+        memcpy(m->lines_f, f_hz, (size_t)nfreq * sizeof *f_hz);
     }
     return EMA_OK;
 }

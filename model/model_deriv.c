@@ -572,11 +572,18 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             any_field |= pf[k] >= 0 && jof[pf[k]] >= 0;
     }
     geom_partials(m);
+    /* the lines mdl_transmissibility just solved at this point, or anew */
+    int kept = mdl_lines_kept(m, in, nfreq, f_hz);
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
-        mdl_line_system(m, in, w, dw->u0);
-        lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
-                                             m->rhs, n, m->zwork, m->lzwork);
+        lapack_int info = 0;
+        if (kept) {
+            mdl_line_load(m, f, dw->u0);
+        } else {
+            mdl_line_system(m, in, w, dw->u0);
+            info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv, m->rhs, n,
+                                      m->zwork, m->lzwork);
+        }
         if (info != 0)
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "dynamic stiffness singular at %g Hz (zsysv info %d)",

@@ -95,7 +95,29 @@ struct mdl_model {
     int modes_kept;           /* 1: mlam, mphi, order hold mdl_modes's result at modes_state */
     unsigned long modes_state;
     int modes_n;              /* its number of modes */
+    /* The lines of the last mdl_transmissibility at lines_state, lines_in
+     * and lines_f (Z factorised with its pivots, the response, the laws
+     * and the plate motion of each line), for the derivatives there. */
+    int lines_n, lines_cap;   /* lines kept (0: none), room */
+    unsigned long lines_state;
+    mdl_input lines_in;
+    double *lines_f;          /* [lines_cap] */
+    double complex *lines_z;  /* [lines_cap][n][n] */
+    int *lines_ipiv;          /* [lines_cap][n] */
+    double complex *lines_v;  /* [lines_cap][LINE_KEPT]: response, k_dyn, u, u0 */
 };
+
+/* Complex values kept per line: the response (n), each connector's k_dyn
+ * (nconn), the plate motion under each contact with and without the base
+ * gradient (nground each). */
+#define LINE_KEPT(m) ((size_t)(m)->n + (size_t)(m)->d.nconn + 2 * (size_t)(m)->nground)
+
+/* 1 when the kept lines are those of this state, input and frequency
+ * list, else 0. */
+int mdl_lines_kept(const mdl_model *m, const mdl_input *in, int nfreq, const double *f_hz);
+/* Kept line f into the model's line workspace (z, ipiv, rhs, kdyn, u) and
+ * u0, as mdl_line_system and zsysv make it. */
+void mdl_line_load(mdl_model *m, int f, double complex *u0);
 
 /* Recompute the effective geometry from the description and the nuisance
  * parameters' values, then every connector's lever arms and every

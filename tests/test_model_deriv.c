@@ -289,7 +289,9 @@ static int evaluate_all(mdl_model *m, const mdl_input *in, int modes_first, outp
     ema_error e;
     memset(o->md, 0, sizeof o->md);
     memset(o->ds, 0, sizeof(double complex) * MAXP * MAXN * MAXPT);
-    if (modes_first && mdl_modes(m, &nm0, o->md, NULL, o->sh, &e))
+    /* the residuals' evaluation first: modes and lines kept for the derivatives */
+    if (modes_first && (mdl_modes(m, &nm0, o->md, NULL, o->sh, &e) ||
+                        mdl_transmissibility(m, in, NFQ, f, NULL, o->t, &e)))
         return -1;
     if (mdl_modes_deriv(m, npar, which, &o->nm, o->md, o->sh, o->dl, o->ds, &e) ||
         (modes_first && nm0 != o->nm))
@@ -343,7 +345,7 @@ static void check_kept(const variant *v, mdl_model *m, const mdl_point *pts, int
         CHECK(0, "%s: kept results: out of memory", v->what);
         goto out;
     }
-    int ok[4];
+    int ok[5];
     /* 0: the modes, then their derivatives at the same point */
     ok[0] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
     /* 1: a value changed (results kept there) and set back to the same bits */
@@ -372,10 +374,25 @@ static void check_kept(const variant *v, mdl_model *m, const mdl_point *pts, int
     /* 3: fewer points */
     mdl_set_points(m, np - 3, pts, &e);
     ok[3] = !evaluate_all(m, &v->in, 1, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
-    CHECK(ok[0] && ok[1] && ok[2] && ok[3],
-          "%s: kept modes and geometry partials give a fresh copy's results bit for bit "
-          "(at one point %d, value set back %d, anchor moved %d, new points %d)",
-          v->what, ok[0], ok[1], ok[2], ok[3]);
+    /* 4: lines kept for another input, or other lines, than the derivatives' */
+    mdl_input other;
+    mdl_input_default(&other);
+    other.kind = MDL_IN_SINGLE;
+    other.ground = v->in.kind == MDL_IN_SINGLE && v->in.ground == 1 ? 0 : 1;
+    double f1[NFQ], f2[NFQ];
+    for (int k = 0; k < NFQ; k++) {
+        f1[k] = 18.0 + 15.0 * k + 0.37 * k * k; /* evaluate_all's */
+        f2[k] = f1[k] + (k == NFQ - 1);
+    }
+    mdl_transmissibility(m, &other, NFQ, f1, NULL, a.t, &e);
+    ok[4] = !evaluate_all(m, &v->in, 0, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    mdl_transmissibility(m, &v->in, NFQ, f2, NULL, a.t, &e);
+    ok[4] = ok[4] && !evaluate_all(m, &v->in, 0, &a) && fresh_copy_agrees(m, &v->in, &a, &b);
+    CHECK(ok[0] && ok[1] && ok[2] && ok[3] && ok[4],
+          "%s: kept modes, lines and geometry partials give a fresh copy's results bit for bit "
+          "(at one point %d, value set back %d, anchor moved %d, new points %d, lines of "
+          "another input or frequencies %d)",
+          v->what, ok[0], ok[1], ok[2], ok[3], ok[4]);
 out:
     free(a.ds), free(b.ds), free(a.dt), free(b.dt);
 }
