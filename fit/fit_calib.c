@@ -105,7 +105,7 @@ void fit_calib_free(fit_calib *c)
         return;
     fit_ident_free(&c->res.ident);
     free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline), free(c->ihx);
-    free(c->dlam), free(c->dshape), free(c->dH), free(c->dres);
+    free(c->dlam), free(c->dshape), free(c->dres);
     free(c->sres), free(c->ref_shape), free(c->J);
     free(c);
 }
@@ -158,14 +158,13 @@ static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_par
     size_t npar = (size_t)c->nparam + 1, nd = (size_t)c->ndof;
     c->dlam = malloc(npar * nd * sizeof *c->dlam);
     c->dshape = malloc(npar * nd * np * sizeof *c->dshape);
-    c->dH = malloc(npar * np * nf * sizeof *c->dH);
     c->dres = malloc(np * sizeof *c->dres);
     for (int j = 0; j < c->nparam; j++)
         c->all_index[j] = j;
     c->sres = malloc(np * sizeof *c->sres);
     c->ref_shape = malloc(((size_t)d->nmode + 1) * np * sizeof *c->ref_shape);
     if (!c->ref_shape || !c->values || !c->modes || !c->shape_pt || !c->Hm || !c->wline || !c->ihx || !c->sres ||
-        !c->dlam || !c->dshape || !c->dH || !c->dres) {
+        !c->dlam || !c->dshape || !c->dres) {
         fit_calib_free(c);
         ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for the calibration");
         return NULL;
@@ -362,6 +361,50 @@ ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_err
     return EMA_OK;
 }
 
+/* The FRF rows of a Jacobian, filled line by line as the model solves
+ * them (mdl_transmissibility_lines). */
+typedef struct {
+    fit_calib *c;
+    int nw;
+    const double *scale;
+    double *J;
+    int *row0; /* [npoint] J's row of each point's first line, -1 when its FRF is not used */
+    int bad;   /* an entry was not finite */
+} frf_rows;
+
+static void frf_line(int k, const double complex *t, const double complex *dt, void *user)
+{
+    frf_rows *fr = user;
+    fit_calib *c = fr->c;
+    const fit_data *d = c->d;
+    int nw = fr->nw;
+    const double *scale = fr->scale;
+    size_t nf = (size_t)d->nfreq;
+    for (int o = 0; o < d->npoint; o++) {
+        double complex hm = t[o];
+        c->Hm[o * nf + k] = hm;
+        if (fr->row0[o] < 0)
+            continue;
+        double *jre = fr->J + ((size_t)fr->row0[o] + 2 * (size_t)k) * nw, *jim = jre + nw;
+        if (hm == 0 || c->ihx[o * nf + k] == 0) {
+            /* the residual is held at 0 there */
+            for (int j = 0; j < nw; j++)
+                jre[j] = jim[j] = 0.0 * scale[j];
+            continue;
+        }
+        /* d log(hm / hx) = dhm / hm */
+        double complex whl = c->frf_weight * c->wline[o * nf + k] / hm;
+        const double complex *dh = dt + (size_t)o * nw;
+        for (int j = 0; j < nw; j++) {
+            double complex g = whl * dh[j];
+            double vr = creal(g), vi = cimag(g);
+            fr->bad |= !isfinite(vr) || !isfinite(vi);
+            jre[j] = vr * scale[j];
+            jim[j] = vi * scale[j];
+        }
+    }
+}
+
 /* Residuals r and their exact Jacobian J [nres][nw] (row-major, per SI
  * unit) with respect to model parameters which[nw], at the model's current
  * values: the rows follow residuals() (same pairing, same order).  With
@@ -374,7 +417,7 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const d
 {
     const fit_data *d = c->d;
     int nm = 0, nd = c->ndof, bad = 0, check = scale != NULL;
-    size_t np = (size_t)d->npoint, nf = (size_t)(d->nfreq > 0 ? d->nfreq : 1);
+    size_t np = (size_t)d->npoint;
     double one[nw > 0 ? nw : 1];
     if (!scale) {
         for (int t = 0; t < nw; t++)
@@ -383,11 +426,18 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const d
     }
     ema_status st =
         mdl_modes_deriv(c->m, nw, which, &nm, c->modes, c->shape_pt, c->dlam, c->dshape, err);
+    /* the FRF rows as each line is solved: its derivatives go straight
+     * into J's two rows per point, in storage order */
+    int row0[d->npoint > 0 ? d->npoint : 1];
+    for (int o = 0, u = 0; o < d->npoint; o++)
+        row0[o] = d->frf_use && !d->frf_use[o] ? -1 : c->nmodal + 2 * u++ * d->nfreq;
+    frf_rows fr = {.c = c, .nw = nw, .scale = scale, .J = J, .row0 = row0};
     if (st == EMA_OK && d->nfreq > 0)
-        st = mdl_transmissibility_deriv(c->m, &c->input, d->nfreq, d->freq_hz, nw, which, c->Hm,
-                                        c->dH, err);
+        st = mdl_transmissibility_lines(c->m, &c->input, d->nfreq, d->freq_hz, nw, which,
+                                        frf_line, &fr, err);
     if (st != EMA_OK)
         return st;
+    bad |= fr.bad;
     residuals(c, nm, r, NULL);
     /* every row is written below, zeros included: J is large, so it is not
      * cleared first */
@@ -424,33 +474,7 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const d
         }
         q += 2 + 2 * np;
     }
-    /* a line's two rows of J from its derivatives, which dH holds side by
-     * side ([point][line][parameter]): J and dH are both read and written
-     * in storage order */
-    for (size_t o = 0; o < np && d->nfreq > 0; o++) {
-        if (d->frf_use && !d->frf_use[o])
-            continue;
-        for (size_t k = 0; k < (size_t)d->nfreq; k++) {
-            double complex hm = c->Hm[o * nf + k];
-            double *jre = J + (q + 2 * k) * nw, *jim = jre + nw;
-            if (hm == 0 || c->ihx[o * nf + k] == 0) {
-                /* the residual is held at 0 there */
-                for (int t = 0; t < nw; t++)
-                    jre[t] = jim[t] = 0.0 * scale[t];
-                continue;
-            }
-            /* d log(hm / hx) = dhm / hm */
-            double complex whl = c->frf_weight * c->wline[o * nf + k] / hm;
-            const double complex *dh = c->dH + (o * (size_t)d->nfreq + k) * nw;
-            for (int t = 0; t < nw; t++) {
-                double complex g = whl * dh[t];
-                double vr = creal(g), vi = cimag(g);
-                PUT(jre[t], vr, t);
-                PUT(jim[t], vi, t);
-            }
-        }
-        q += 2 * (size_t)d->nfreq;
-    }
+    q += 2 * (size_t)c->nuse * (size_t)(d->nfreq > 0 ? d->nfreq : 0);
     if (d->mass_kg > 0) {
         for (int t = 0; t < nw; t++) {
             double v = mdl_total_mass_deriv(c->m, which[t]) / (d->mass_kg * c->cp.sigma_mass_rel);

@@ -22,7 +22,6 @@ struct fit_calib {
     int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
     double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
     double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
-    double complex *dH;          /* [npoint][nfreq][nparam] and of the transmissibilities */
     double complex *dres;        /* [npoint] shape residual derivative scratch */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;

@@ -572,6 +572,20 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                                       double complex *t_pt, double complex *dt_pt,
                                       ema_error *err);
 
+/* One line of mdl_transmissibility_lines: f its index, t [npoint] the
+ * point transmissibilities, dt [npoint][nwhich] their derivatives (valid
+ * during the call only). */
+typedef void (*mdl_line_fn)(int f, const double complex *t, const double complex *dt,
+                            void *user);
+
+/* As mdl_transmissibility_deriv, but each line goes to fn as soon as it is
+ * solved instead of into an array of all lines: a caller that turns the
+ * derivatives into something else (a Jacobian's rows) need not store and
+ * read back npoint x nfreq x nwhich values. */
+ema_status mdl_transmissibility_lines(mdl_model *m, const mdl_input *in, int nfreq,
+                                      const double *f_hz, int nwhich, const int *which,
+                                      mdl_line_fn fn, void *user, ema_error *err);
+
 /* The modes as mdl_modes (modes, shape_pt may be NULL) and their
  * derivatives with respect to parameters which[nwhich]:
  *   dlam:      [nwhich][ndof], d lambda / d p of each mode (order of modes)

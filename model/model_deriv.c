@@ -211,6 +211,9 @@ struct mdl_dwork {
     double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
     double *drow;          /* [n] one dense row' */
     double *dconn;         /* [n] one dense d' (zero between uses) */
+    int cap_line;          /* points the line buffers hold */
+    double complex *lt;    /* [cap_line] one line's point responses */
+    double complex *ldt;   /* [cap_line][nparam] and their derivatives */
     unsigned long *gp_at;  /* [ngp] 1 + the model state dsv, dcon, drn.. of a parameter were
                               made at, 0 never: the modes' and the lines' derivatives at
                               one point share them */
@@ -224,6 +227,7 @@ void mdl_dwork_free(struct mdl_dwork *dw)
     free(dw->tw), free(dw->t), free(dw->work), free(dw->ipiv), free(dw->keep);
     free(dw->gpar), free(dw->gcol), free(dw->dsv), free(dw->dcon), free(dw->drn);
     free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn), free(dw->gp_at);
+    free(dw->lt), free(dw->ldt);
     free(dw);
 }
 
@@ -301,6 +305,17 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         dw->drn = drn, dw->dri = dri, dw->drv = drv;
         dw->cap_pt = m->npoint;
         memset(dw->gp_at, 0, (size_t)dw->ngp * sizeof *dw->gp_at);
+    }
+    if (m->npoint > dw->cap_line) {
+        double complex *lt = malloc((size_t)m->npoint * sizeof *lt);
+        double complex *ldt = malloc((size_t)m->npoint * ((size_t)np + 1) * sizeof *ldt);
+        if (!lt || !ldt) {
+            free(lt), free(ldt);
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        }
+        free(dw->lt), free(dw->ldt);
+        dw->lt = lt, dw->ldt = ldt;
+        dw->cap_line = m->npoint;
     }
     return EMA_OK;
 }
@@ -552,10 +567,9 @@ static void add_mass_terms(const mdl_model *m, double complex coef, const double
 /* ------------------------------------------------------------------ */
 /* Transmissibilities                                                  */
 
-ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,
+ema_status mdl_transmissibility_lines(mdl_model *m, const mdl_input *in, int nfreq,
                                       const double *f_hz, int nwhich, const int *which,
-                                      double complex *t_pt, double complex *dt_pt,
-                                      ema_error *err)
+                                      mdl_line_fn fn, void *user, ema_error *err)
 {
     int n = m->n, np = m->npoint;
     ema_status st = mdl_input_check(m, in, nfreq, f_hz, 1, err);
@@ -654,11 +668,10 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             double complex v = 0;
             for (int a = 0; a < tn; a++)
                 v += row[ti[a]] * q[ti[a]];
-            if (t_pt)
-                t_pt[(size_t)p * nfreq + f] = v;
+            dw->lt[p] = v;
             /* row . b_j for every j at once: the same sum per j, in the same
              * order, with the parameters as independent lanes */
-            double complex *dtp = dt_pt + ((size_t)p * nfreq + f) * nwhich;
+            double complex *dtp = dw->ldt + (size_t)p * nwhich;
             for (int j = 0; j < nwhich; j++)
                 dtp[j] = 0;
             for (int a = 0; a < tn; a++) {
@@ -671,8 +684,35 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
                 if (dw->gcol[g] >= 0)
                     dtp[dw->gcol[g]] += row_rate_dot(dw, g, p, q);
         }
+        fn(f, dw->lt, dw->ldt, user);
     }
     return EMA_OK;
+}
+
+typedef struct {
+    int np, nfreq, nwhich;
+    double complex *t_pt, *dt_pt;
+} line_store;
+
+static void store_line(int f, const double complex *t, const double complex *dt, void *user)
+{
+    const line_store *ls = user;
+    for (int p = 0; p < ls->np; p++) {
+        if (ls->t_pt)
+            ls->t_pt[(size_t)p * ls->nfreq + f] = t[p];
+        if (ls->dt_pt)
+            memcpy(ls->dt_pt + ((size_t)p * ls->nfreq + f) * ls->nwhich,
+                   dt + (size_t)p * ls->nwhich, (size_t)ls->nwhich * sizeof *dt);
+    }
+}
+
+ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,
+                                      const double *f_hz, int nwhich, const int *which,
+                                      double complex *t_pt, double complex *dt_pt,
+                                      ema_error *err)
+{
+    line_store ls = {m->npoint, nfreq, nwhich, t_pt, dt_pt};
+    return mdl_transmissibility_lines(m, in, nfreq, f_hz, nwhich, which, store_line, &ls, err);
 }
 
 /* ------------------------------------------------------------------ */
