@@ -1,6 +1,8 @@
 /* bench_model.c - time of one model evaluation (complex modes plus
  * transmissibilities at the 50 LDV points over 20-200 Hz at the record's
- * 0.78125 Hz line spacing) for the baseline and each extension.
+ * 0.78125 Hz line spacing) for the baseline and each extension, and of
+ * the exact derivatives of both by every parameter (what a Jacobian of a
+ * fit costs the model).
  *
  * usage: bench_model [SESSION_DIR]   (points.csv of the session; GP-001's
  * geometry built in when absent).  Prints the median over 7 runs of the
@@ -14,6 +16,7 @@
 #include <sys/resource.h>
 #include <time.h>
 
+#include "ema_pool.h"
 #include "model.h"
 
 enum { RUNS = 7, REPS = 200, MAXPT = 64 };
@@ -102,6 +105,10 @@ static int default_points(mdl_point *pts)
 
 int main(int argc, char **argv)
 {
+    /* one thread, and through ema_pool (linked in by this call) OpenBLAS
+     * on one thread too, as in the programs: left to itself it spreads
+     * the derivatives' triangular solves over the cores */
+    ema_threads_set(1);
     static mdl_point pts[MAXPT];
     int np = argc > 1 ? read_points(argv[1], pts) : -1;
     if (np <= 0)
@@ -149,31 +156,61 @@ int main(int argc, char **argv)
         double complex *shp = malloc(sizeof *shp * (size_t)n * np);
         mdl_input in;
         mdl_input_default(&in);
-        double per[RUNS], cpu[RUNS];
-        /* run 0 is a warm-up (page faults, caches) and is not counted */
-        for (int r = -1; r < RUNS; r++) {
-            double t0 = now_s(), c0 = cpu_s();
-            for (int k = 0; k < REPS; k++)
-                if (mdl_modes(m, &nm, modes, NULL, shp, &e) ||
-                    mdl_transmissibility(m, &in, nf, f, NULL, t, &e)) {
-                    fprintf(stderr, "bench_model: %s: %s\n", names[v], e.message);
-                    return 1;
+        int npar = mdl_nparam(m), *which = malloc(sizeof *which * npar);
+        double complex *dl = malloc(sizeof *dl * (size_t)npar * n);
+        double complex *ds = malloc(sizeof *ds * (size_t)npar * n * np);
+        double complex *dt = malloc(sizeof *dt * (size_t)npar * np * nf);
+        if (!modes || !shp || !which || !dl || !ds || !dt)
+            return 1;
+        for (int j = 0; j < npar; j++)
+            which[j] = j;
+        double m0 = mdl_param_get(m, 0);
+        /* 0: an evaluation (the residuals' part of a fit), 1: the exact
+         * derivatives by every parameter (a Jacobian's) */
+        for (int kind = 0; kind < 2; kind++) {
+            double per[RUNS], cpu[RUNS];
+            int reps = kind ? REPS / 10 : REPS;
+            /* run 0 is a warm-up (page faults, caches) and is not counted */
+            for (int r = -1; r < RUNS; r++) {
+                double t0 = now_s(), c0 = cpu_s();
+                for (int k = 0; k < reps; k++) {
+                    /* a new point each time, as in a fit: the model keeps
+                     * what it computed at the same values */
+                    mdl_param_set(m, 0, m0 * (1 + 1e-9 * (k % 2)), &e);
+                    ema_status st =
+                        kind ? mdl_modes_deriv(m, npar, which, &nm, modes, shp, dl, ds, &e) ||
+                                   mdl_transmissibility_deriv(m, &in, nf, f, npar, which, t,
+                                                              dt, &e)
+                             : mdl_modes(m, &nm, modes, NULL, shp, &e) ||
+                                   mdl_transmissibility(m, &in, nf, f, NULL, t, &e);
+                    if (st) {
+                        fprintf(stderr, "bench_model: %s: %s\n", names[v], e.message);
+                        return 1;
+                    }
                 }
-            if (r >= 0) {
-                per[r] = (now_s() - t0) / REPS;
-                cpu[r] = (cpu_s() - c0) / REPS;
+                if (r >= 0) {
+                    per[r] = (now_s() - t0) / reps;
+                    cpu[r] = (cpu_s() - c0) / reps;
+                }
             }
+            qsort(per, RUNS, sizeof per[0], cmp_double);
+            qsort(cpu, RUNS, sizeof cpu[0], cmp_double);
+            struct rusage ru;
+            getrusage(RUSAGE_SELF, &ru);
+            if (kind)
+                printf("  derivatives by all %d parameters: median %.3f ms wall (%.3f ms CPU), "
+                       "peak %.0f MB\n",
+                       npar, 1e3 * per[RUNS / 2], 1e3 * cpu[RUNS / 2],
+                       (double)ru.ru_maxrss / 1024.0);
+            else
+                printf("model %s (%d DOF): median %.3f ms wall (%.3f ms CPU) per evaluation "
+                       "(modes + %d points x %d lines), peak %.0f MB\n",
+                       names[v], n, 1e3 * per[RUNS / 2], 1e3 * cpu[RUNS / 2], np, nf,
+                       (double)ru.ru_maxrss / 1024.0);
         }
-        qsort(per, RUNS, sizeof per[0], cmp_double);
-        qsort(cpu, RUNS, sizeof cpu[0], cmp_double);
-        struct rusage ru;
-        getrusage(RUSAGE_SELF, &ru);
-        printf("model %s (%d DOF): median %.3f ms wall (%.3f ms CPU) per evaluation "
-               "(modes + %d points x %d lines), peak %.0f MB\n",
-               names[v], n, 1e3 * per[RUNS / 2], 1e3 * cpu[RUNS / 2], np, nf,
-               (double)ru.ru_maxrss / 1024.0);
         free(modes);
         free(shp);
+        free(which), free(dl), free(ds), free(dt);
         mdl_free(m);
     }
     free(f);

@@ -531,7 +531,7 @@ static void geom_partials(mdl_model *m)
 }
 
 /* row' . v of point q by geometry slot g. */
-static double complex row_rate_dot(const struct mdl_dwork *dw, int g, int q,
+static inline double complex row_rate_dot(const struct mdl_dwork *dw, int g, int q,
                                    const double complex *v)
 {
     size_t at = (size_t)g * dw->cap_pt + q;
