@@ -17,12 +17,17 @@
  * (n_o training repeats), since the test repeat carries one repeat's noise
  * and the training mean 1/n_o of it.  Decision (docs/diagnosis.md):
  *   - the candidate with the lowest E wins if it removes at least min_gain
- *     of the baseline's excess X = E_base - F and its per-point improvement
- *     is significant (mean / standard error >= z_min) and at least
- *     min_gain_noise of the noise floor;
+ *     of the baseline's excess X = E_base - F, its held-out gain is beyond
+ *     what it gains on noise alone (p-value from a parametric bootstrap at
+ *     most alpha / candidates) and at least min_gain_noise of the noise
+ *     floor;
  *   - else "none" when X <= tau_none F (the baseline is as good as the
  *     noise and the richness no candidate captures allow), else
- *     "unexplained".
+ *     "unexplained";
+ *   - whatever the above gave, "unexplained" naming the leg when freeing
+ *     one leg's own contact would take most of the baseline's misfit by
+ *     softening it (a leg off the plate: a located residual, on no
+ *     candidate list, that the candidates would otherwise take).
  * Extra parameters are not rewarded for their own sake: they must lower the
  * error on a repeat the fit never saw, by a margin set by the noise.
  * Locating the failure uses the baseline's held-out misfit per group of
@@ -99,6 +104,8 @@ diag_params diag_default_params(void)
                      .alpha = 0.05,
                      .min_gain = 0.2,
                      .min_gain_noise = 0.5,
+                     .one_leg_share = 0.35,
+                     .one_leg_factor = 0.5,
                      .null_replicates = 1000,
                      .null_seed = 20261215ul};
     p.calib.lsq.max_iter = 50;
@@ -534,6 +541,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     r->heldout_points = w->s.ntest;
     r->tau_none = w->p.tau_none, r->min_gain = w->p.min_gain, r->alpha = w->p.alpha;
     r->min_gain_noise = w->p.min_gain_noise;
+    r->one_leg_share = w->p.one_leg_share, r->one_leg_factor = w->p.one_leg_factor;
     r->null_replicates = diag_null_replicates(&w->p);
     r->null_seed = w->p.null_seed;
     errors_of(&w->base, in, &w->s, &r->baseline);
@@ -633,21 +641,33 @@ static void compose_reason(diag_result *r, const char *why)
     double median_leg;
     int worst = diag_worst_part(f, &median_leg);
     int top = diag_contact_top(f);
-    if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
+    char top_factor[32] = "";
+    if (top >= 0)
+        diag_format_factor(f->contact_factor[top], top_factor, sizeof top_factor);
+    if (r->located_leg >= 0) {
+        int l = r->located_leg;
+        char factor[32];
+        diag_format_factor(f->contact_factor[l], factor, sizeof factor);
+        snprintf(r->reason, sizeof r->reason,
+                 "a located residual, on no candidate list: leg %c's own contact would take "
+                 "%.0f %% of the baseline's misfit by softening its contact spring (times %s), "
+                 "as a leg losing the plate would; no candidate's verdict is given (%s)",
+                 'A' + l, 100 * f->contact_share[l], factor, why);
+    } else if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
         const diag_group *g = &f->group[worst];
         if (top >= 0)
             snprintf(r->reason, sizeof r->reason,
                      "%s; worst on %s, %.1f times the noise (the legs' median %.1f); one leg's "
                      "own contact would take %.0f %% of the misfit: leg %c, its contact spring "
-                     "times %.2g", why, g->name, g->ratio, median_leg,
-                     100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+                     "times %s", why, g->name, g->ratio, median_leg,
+                     100 * f->contact_share[top], 'A' + top, top_factor);
         else
             snprintf(r->reason, sizeof r->reason, "%s; worst on %s, %.1f times the noise (the "
                      "legs' median %.1f)", why, g->name, g->ratio, median_leg);
     } else if (r->verdict >= 0 && top >= 0 && f->contact_share[top] > ONE_LEG_NOTE_SHARE) {
         snprintf(r->reason, sizeof r->reason, "%s; but one leg's own contact would take %.0f %% "
-                 "of the baseline's misfit as well: leg %c, its contact spring times %.2g",
-                 why, 100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+                 "of the baseline's misfit as well: leg %c, its contact spring times %s",
+                 why, 100 * f->contact_share[top], 'A' + top, top_factor);
     } else {
         snprintf(r->reason, sizeof r->reason, "%s", why);
     }
@@ -713,6 +733,11 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         return ema_error_set(err, lst, NULL, 0, "%s", lerr.message);
     /* another failure of the test leaves it out (null in the file), no verdict rests on it */
     r->failures.has_contact = lst == EMA_OK;
+    r->located_leg = diag_located_leg(&r->failures, w->p.one_leg_share, w->p.one_leg_factor);
+    if (r->located_leg >= 0) {
+        say(&w->p, "diagnose: a located residual: leg %c's own contact", 'A' + r->located_leg);
+        r->verdict = DIAG_UNEXPLAINED;
+    }
     compose_reason(r, why);
     say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);

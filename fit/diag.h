@@ -46,6 +46,12 @@ typedef struct {
     double min_gain_noise;  /* ... and gain at least this fraction of the noise floor (0.5):
                                the null knows only the repeat noise, not the structural misfit
                                every model has on real data (docs/diagnosis.md) */
+    double one_leg_share;   /* a located residual: when freeing one leg's own contact would
+                               take at least this share of the baseline's misfit (0.35) ... */
+    double one_leg_factor;  /* ... by softening that leg's contact spring to at most this
+                               factor (0.5), a leg is losing the plate, a cause on no list: the
+                               verdict is unexplained and names the leg, whatever a candidate
+                               gains (docs/diagnosis.md) */
     int null_replicates;    /* replicates of the null distribution of each candidate's
                                held-out gain (1000) */
     unsigned long null_seed; /* their seed (fixed: the same session gives the same verdict) */
@@ -196,6 +202,15 @@ typedef struct {
  * one that would be losing the plate.  -1 when the test did not run. */
 int diag_contact_top(const diag_failures *f);
 
+/* The leg of f's one-leg contact test that is a located residual: the top
+ * leg (diag_contact_top) when its share is at least min_share and the step
+ * softens its contact spring to at most max_factor; -1 otherwise. */
+int diag_located_leg(const diag_failures *f, double min_share, double max_factor);
+
+/* A contact-spring factor for a reason or a table: two digits, or "< 0.01"
+ * / "> 100" beyond them (a linearised step can leave any number). */
+void diag_format_factor(double factor, char *buf, size_t n);
+
 /* Model-free patterns of one identified shape. */
 typedef struct {
     double f_hz;
@@ -224,6 +239,7 @@ typedef struct {
     double excess;        /* X = E_baseline - F */
     int heldout_points;
     double tau_none, min_gain, min_gain_noise, alpha; /* the rule's settings */
+    double one_leg_share, one_leg_factor;             /* ... */
     int null_replicates;
     unsigned long null_seed;
     int calibration_failed; /* the baseline ended on a material bound */
@@ -234,6 +250,8 @@ typedef struct {
     int best;             /* candidate with the lowest held-out error, -1 none */
     diag_cand_result cand[DIAG_NCANDIDATES];
     diag_failures failures;
+    int located_leg;      /* 0..7 (legs A..H) when the verdict rests on a located residual
+                             (one leg's contact, see diag_params.one_leg_share), else -1 */
     diag_patterns patterns;
     /* run only (NULL after diag_result_read) */
     int npoint;

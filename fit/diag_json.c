@@ -26,6 +26,9 @@ static const char *const fail_text[4] = {
 static const char HELDOUT_TEXT[] =
     "last accepted repeat of every point with >= 2; training = mean of the other repeats";
 
+/* What located_residual names: the only kind so far. */
+static const char LOCATED_KIND[] = "one-leg contact";
+
 static const char NULL_METHOD[] =
     "parametric bootstrap from the calibrated baseline with the measured repeat noise, refits "
     "linearised at the optima (docs/diagnosis.md)";
@@ -251,10 +254,31 @@ static json_t *decision_json(const diag_result *r, ema_json_guard *g, int *bad)
     ema_jput(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
     ema_jput(o, "alpha", ema_jreal(g, "alpha", r->alpha), bad);
     ema_jput(o, "alpha_per_candidate", ema_jreal(g, "alpha", r->alpha / DIAG_NCANDIDATES), bad);
+    ema_jput(o, "one_leg_share_min", ema_jreal(g, "share", r->one_leg_share), bad);
+    ema_jput(o, "one_leg_factor_max", ema_jreal(g, "factor", r->one_leg_factor), bad);
     ema_jput(o, "null_replicates", json_integer(r->null_replicates), bad);
     ema_jput(o, "null_seed", json_integer((json_int_t)r->null_seed), bad);
     ema_jput(o, "null_method", json_string(NULL_METHOD), bad);
     ema_jput(o, "heldout_points", json_integer(r->heldout_points), bad);
+    return o;
+}
+
+/* The located residual the verdict rests on, or null. */
+static json_t *located_json(const diag_result *r, ema_json_guard *g, int *bad)
+{
+    if (r->located_leg < 0)
+        return json_null();
+    json_t *o = json_object();
+    if (!o) {
+        *bad = 1;
+        return NULL;
+    }
+    int l = r->located_leg;
+    char leg[2] = {(char)('A' + l), 0};
+    ema_jput(o, "kind", json_string(LOCATED_KIND), bad);
+    ema_jput(o, "leg", json_string(leg), bad);
+    ema_jput(o, "misfit_share", ema_jreal(g, "share", r->failures.contact_share[l]), bad);
+    ema_jput(o, "spring_factor", ema_jreal(g, "factor", r->failures.contact_factor[l]), bad);
     return o;
 }
 
@@ -298,6 +322,7 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
         ema_jpush(cj, candidate_json(r, ci, g, &bad), &bad);
     ema_jput(root, "candidates", cj, &bad);
     ema_jput(root, "baseline_failures", failures_json(&r->failures, g, &bad), &bad);
+    ema_jput(root, "located_residual", located_json(r, g, &bad), &bad);
     ema_jput(root, "patterns", patterns_json(&r->patterns, g, &bad), &bad);
     if (bad) {
         json_decref(root);
@@ -608,6 +633,12 @@ static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
         return bad_value(c, at, "alpha", "%g is not in (0, 1)", r->alpha);
     double v;
     EMA_TRY(ema_jin_real(o, "alpha_per_candidate", c->file, at, &v, c->err));
+    EMA_TRY(ema_jin_real(o, "one_leg_share_min", c->file, at, &r->one_leg_share, c->err));
+    if (!(r->one_leg_share > 0 && r->one_leg_share <= 1))
+        return bad_value(c, at, "one_leg_share_min", "%g is not in (0, 1]", r->one_leg_share);
+    EMA_TRY(ema_jin_real(o, "one_leg_factor_max", c->file, at, &r->one_leg_factor, c->err));
+    if (!(r->one_leg_factor > 0 && r->one_leg_factor <= 1))
+        return bad_value(c, at, "one_leg_factor_max", "%g is not in (0, 1]", r->one_leg_factor);
     EMA_TRY(ema_jin_int(o, "null_replicates", c->file, at, &r->null_replicates, c->err));
     if (r->null_replicates < 1)
         return bad_value(c, at, "null_replicates", "%d, expected at least 1", r->null_replicates);
@@ -618,6 +649,40 @@ static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
     r->null_seed = (unsigned long)seed;
     EMA_TRY(read_word(c, o, "null_method", at, NULL_METHOD));
     return ema_jin_int(o, "heldout_points", c->file, at, &r->heldout_points, c->err);
+}
+
+/* located_residual: null, or the leg the one-leg contact test and the
+ * rule's settings make a located residual (the file must agree with itself:
+ * that leg, and an unexplained verdict). */
+static ema_status read_located(const rd *c, const json_t *root, diag_result *r)
+{
+    const json_t *o = json_object_get(root, "located_residual");
+    if (!o)
+        return ema_error_set(c->err, EMA_EMISSING, c->file, 0, "missing key located_residual");
+    int expect = diag_located_leg(&r->failures, r->one_leg_share, r->one_leg_factor);
+    if (json_is_null(o)) {
+        r->located_leg = -1;
+        if (expect >= 0)
+            return bad_value(c, "", "located_residual", "null, but leg %c's one-leg contact "
+                             "test meets the rule's settings", 'A' + expect);
+        return EMA_OK;
+    }
+    const char *at = "located_residual";
+    char leg[8];
+    if (!json_is_object(o))
+        return bad_value(c, "", at, "%s", "neither null nor an object");
+    EMA_TRY(read_word(c, o, "kind", at, LOCATED_KIND));
+    EMA_TRY(ema_jin_string(o, "leg", c->file, at, leg, sizeof leg, c->err));
+    if (strlen(leg) != 1 || leg[0] < 'A' || leg[0] >= 'A' + MDL_NLEG)
+        return bad_value(c, at, "leg", "\"%s\" is not a leg A..%c", leg, 'A' + MDL_NLEG - 1);
+    r->located_leg = leg[0] - 'A';
+    if (r->located_leg != expect)
+        return bad_value(c, at, "leg", "%s differs from baseline_failures.one_leg_contact and "
+                         "the rule's settings", leg);
+    if (r->verdict != DIAG_UNEXPLAINED)
+        return bad_value(c, "", "cause", "\"%s\" with a located residual (expected unexplained)",
+                         diag_verdict_name(r->verdict));
+    return EMA_OK;
 }
 
 /* A verdict word back to its number; -3 when unknown. */
@@ -712,6 +777,7 @@ static ema_status read_root(const rd *c, const json_t *root, void *out)
         return bad_value(c, "", "cause", "\"%s\" is not the extended model", cause);
     EMA_TRY(ema_jin_object(root, "baseline_failures", c->file, "", &o, c->err));
     EMA_TRY(read_failures(c, o, "baseline_failures", &r->failures));
+    EMA_TRY(read_located(c, root, r));
     EMA_TRY(ema_jin_object(root, "patterns", c->file, "", &o, c->err));
     return read_patterns(c, o, "patterns", &r->patterns);
 }
@@ -740,6 +806,13 @@ ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
                  r->noise_floor, r->baseline.E_heldout, r->baseline.E_over_noise);
     if (r->calibration_failed)
         ema_text_add(&t, "CALIBRATION FAILURE: the baseline ended on physical bounds\n");
+    if (r->located_leg >= 0) {
+        char factor[32];
+        diag_format_factor(r->failures.contact_factor[r->located_leg], factor, sizeof factor);
+        ema_text_add(&t, "LOCATED RESIDUAL: leg %c's own contact takes %.0f %% of the baseline's "
+                     "misfit (contact spring times %s)\n", 'A' + r->located_leg,
+                     100 * r->failures.contact_share[r->located_leg], factor);
+    }
     ema_text_add(&t, "%-28s %10s %8s %9s %6s %7s %6s\n", "candidate", "held-out", "x noise",
                  "explained", "z", "p", "+par");
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {

@@ -354,6 +354,24 @@ int diag_contact_top(const diag_failures *f)
     return top;
 }
 
+int diag_located_leg(const diag_failures *f, double min_share, double max_factor)
+{
+    int top = diag_contact_top(f);
+    if (top < 0 || !(f->contact_share[top] >= min_share) || !(f->contact_factor[top] <= max_factor))
+        return -1;
+    return top;
+}
+
+void diag_format_factor(double factor, char *buf, size_t n)
+{
+    if (factor < 0.01)
+        snprintf(buf, n, "< 0.01");
+    else if (factor > 100)
+        snprintf(buf, n, "> 100");
+    else
+        snprintf(buf, n, "%.2g", factor);
+}
+
 int diag_worst_part(const diag_failures *f, double *median_leg)
 {
     int worst = -1, nleg = 0;

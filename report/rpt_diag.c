@@ -156,11 +156,15 @@ static void contact_text(FILE *h, const diag_result *d)
     int top = diag_contact_top(f);
     if (top < 0)
         return;
+    char factor[32];
+    diag_format_factor(f->contact_factor[top], factor, sizeof factor);
     fprintf(h, "<p>One leg alone: freeing a single leg's contact with the plate would take at "
-               "most %.0f %% of the baseline's misfit, for leg %c (its contact spring times "
-               "%.2g; a leg losing the plate shows as a large share and a factor well below "
-               "1).</p>\n",
-            100 * f->contact_share[top], 'A' + top, f->contact_factor[top]);
+               "most %.0f %% of the baseline's misfit, for leg %c (its contact spring times ",
+            100 * f->contact_share[top], 'A' + top);
+    rpt_esc(h, factor);
+    fprintf(h, "; a leg losing the plate shows as a large share and a factor well below 1: at "
+               "least %.0f %% and at most %.2g make it the verdict's located residual).</p>\n",
+            100 * d->one_leg_share, d->one_leg_factor);
 }
 
 static void decision_text(FILE *h, const diag_result *d)

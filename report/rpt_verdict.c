@@ -184,6 +184,18 @@ static void verdict_diagnosis(FILE *h, const diag_result *d)
     int n = baseline_misses(h, d);
     if (!within) /* where it fails, only when it does */
         worst_groups(h, d, n);
+    if (d->located_leg >= 0) {
+        int l = d->located_leg;
+        char factor[32];
+        diag_format_factor(d->failures.contact_factor[l], factor, sizeof factor);
+        fprintf(h, "; leg %c alone takes %.0f&nbsp;%% of its misfit once its own contact with "
+                   "the plate is freed, and softened (contact spring &times;&nbsp;", 'A' + l,
+                100 * d->failures.contact_share[l]);
+        rpt_esc(h, factor);
+        fputs("): the leg looks as if it had lost the plate, a cause on no candidate list, so "
+              "no candidate is named.", h);
+        return;
+    }
     if (d->verdict >= 0) {
         const diag_cand_result *cd = &d->cand[d->verdict];
         fputs("; ", h);

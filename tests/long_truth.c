@@ -3,11 +3,14 @@
  * motion, geometry, damping laws and recording chain; nothing shared with
  * model/, synth/ or the candidates), as a user runs it.  Every cause at two
  * sizes, none at three geometries (centre-of-mass offsets and coxa joint
- * positions), and one effect on no candidate list (a mass stuck to one
- * side of the body), whose right answer is unexplained.  Each must get the
- * right word; a listed cause must also lower the held-out error.
+ * positions), and one effect on no candidate list (a leg off the plate),
+ * whose right answer is unexplained.  Each must get the right word; a
+ * listed cause must also lower the held-out error.  (Until 2026-12-18 the
+ * unlisted case was a mass stuck to the body, seed 314; a point mass on a
+ * rigid body is a heavier body with its centre moved, which the baseline
+ * fits, so it is no effect outside the model: docs/diagnosis.md.)
  *
- * The seeds (301-314) are the check set of docs/diagnosis.md: neither
+ * The seeds (301-313, 315) are the check set of docs/diagnosis.md: neither
  * development seeds nor held-out ones.  Until the diagnosis holds on them
  * this program is a long_* one (make check-long): make check does not run it,
  * and says so. */
@@ -44,7 +47,7 @@ static const tcase cases[] = {
     {"none", 0, 311, "--com 0,0 --coxa 0.3", "none"},
     {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none"},
     {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none"},
-    {"added-mass", 0.8, 314, "", "unexplained"},
+    {"lost-contact", 1.0, 315, "", "unexplained"},
 };
 
 /* What one case gave, passed from the worker that ran it. */

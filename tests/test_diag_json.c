@@ -55,6 +55,8 @@ static diag_result *hand_made(ema_error *err)
     r->heldout_points = 44;
     r->tau_none = 1.5, r->min_gain = 0.2, r->min_gain_noise = 0.5, r->alpha = 0.05;
     r->null_replicates = 1000, r->null_seed = 20261215ul;
+    r->one_leg_share = 0.35, r->one_leg_factor = 0.5;
+    r->located_leg = -1;
     /* the baseline on one immaterial bound, not failed */
     r->baseline_calibration.n = 1;
     r->baseline_calibration.retried = 1;
@@ -234,6 +236,98 @@ static void test_round_trip(const char *dir)
     diag_result_free(r);
 }
 
+/* Replace the first `from` after `anchor` (NULL: the start) in file path
+ * by `to`; 1 when found. */
+static int edit_file(const char *path, const char *anchor, const char *from, const char *to)
+{
+    char *text = tmpdir_slurp(path);
+    char *start = text && anchor ? strstr(text, anchor) : text;
+    char *at = start ? strstr(start, from) : NULL;
+    if (at) {
+        size_t n = strlen(text) + strlen(to) + 1;
+        char *out = malloc(n);
+        if (out) {
+            snprintf(out, n, "%.*s%s%s", (int)(at - text), text, to, at + strlen(from));
+            tmpdir_write(path, out);
+        }
+        free(out);
+    }
+    free(text);
+    return at != NULL;
+}
+
+/* A verdict resting on a located residual (one leg's contact): it
+ * round-trips, the table says so, and a file that disagrees with itself
+ * (another leg, a named cause, null where the test meets the rule) is
+ * refused naming the key. */
+static void test_located(const char *dir)
+{
+    ema_error err;
+    ema_error_clear(&err);
+    diag_result *r = hand_made(&err);
+    CHECK(r != NULL, "a hand-made result (%s)", err.message);
+    if (!r)
+        return;
+    r->verdict = DIAG_UNEXPLAINED;
+    r->failures.contact_share[2] = r->failures.contact_share[5] = 0.625;
+    r->failures.contact_factor[2] = 0.03125, r->failures.contact_factor[5] = 8;
+    r->located_leg = diag_located_leg(&r->failures, r->one_leg_share, r->one_leg_factor);
+    CHECK(r->located_leg == 2, "leg C (the softened one of the pair) is located: %d",
+          r->located_leg);
+    char p1[4200], p2[4200];
+    snprintf(p1, sizeof p1, "%.4000s/located.json", dir);
+    snprintf(p2, sizeof p2, "%.4000s/located2.json", dir);
+    diag_result *back = NULL;
+    CHECK(write_result(r, p1, &err) && diag_result_read(p1, &back, &err) == EMA_OK,
+          "a located residual is written and read (%s)", err.message);
+    if (back) {
+        CHECK(back->located_leg == 2 && write_result(back, p2, &err) && tmpdir_same_text(p1, p2),
+              "it round-trips byte for byte");
+        char *t = NULL;
+        CHECK(diag_result_table(back, &t, &err) == EMA_OK && t &&
+                  strstr(t, "LOCATED RESIDUAL: leg C") && strstr(t, "cause: unexplained"),
+              "the table names the leg");
+        free(t);
+    }
+    diag_result_free(back);
+    static const struct {
+        const char *from, *to, *key;
+    } bad[] = {
+        {"\"leg\": \"C\"", "\"leg\": \"F\"", "located_residual.leg"},
+        {"\"leg\": \"C\"", "\"leg\": \"CC\"", "located_residual.leg"},
+        {"\"one_leg_share_min\": 0.35", "\"one_leg_share_min\": 0.75", "located_residual"},
+        {"\"one_leg_share_min\": 0.35", "\"one_leg_share_min\": 1.5", "decision.one_leg_share_min"},
+        {"\"one_leg_factor_max\": 0.5", "\"one_leg_factor_max\": 0", "decision.one_leg_factor_max"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+        CHECK(write_result(r, p1, &err), "written");
+        /* the leg is edited in located_residual, not in the test's own table */
+        const char *anchor = strstr(bad[i].from, "\"leg\"") ? "\"located_residual\"" : NULL;
+        int edited = edit_file(p1, anchor, bad[i].from, bad[i].to);
+        ema_error_clear(&err);
+        ema_status st = read_diag(p1, &err);
+        CHECK(edited && st == EMA_ERANGE && strstr(err.message, bad[i].key) &&
+                  strstr(err.file, "located.json"),
+              "case %zu (%s -> %s) refused naming %s: %s", i, bad[i].from, bad[i].to, bad[i].key,
+              err.message);
+    }
+    /* null where the rule's settings make the test a located residual */
+    r->located_leg = -1;
+    CHECK(write_result(r, p1, &err), "written");
+    ema_error_clear(&err);
+    CHECK(read_diag(p1, &err) == EMA_ERANGE && strstr(err.message, "located_residual"),
+          "a null located residual the test contradicts is refused: %s", err.message);
+    /* a named cause with a located residual */
+    r->located_leg = 2;
+    CHECK(write_result(r, p1, &err) && edit_file(p1, NULL, "\"cause\": \"unexplained\"",
+                                                 "\"cause\": \"none\""),
+          "written and edited");
+    ema_error_clear(&err);
+    CHECK(read_diag(p1, &err) == EMA_ERANGE && strstr(err.message, "cause"),
+          "a verdict other than unexplained with a located residual is refused: %s", err.message);
+    diag_result_free(r);
+}
+
 /* The improvement statistic against the obvious two-pass formula. */
 static void test_z(uint64_t *rng)
 {
@@ -278,6 +372,7 @@ int main(void)
         return th_done();
     }
     test_round_trip(dir);
+    test_located(dir);
     test_z(&rng);
     tmpdir_remove(dir);
     return th_done();

@@ -65,6 +65,52 @@ static void test_worst_part(void)
     CHECK(diag_worst_part(&f, &med) == -1 && isnan(med), "no groups: none");
 }
 
+/* The located residual of the one-leg contact test against its obvious
+ * definition, on random shares and factors (mirror pairs share a share, as
+ * the test gives them), and the factor's text at its ends. */
+static void test_located_leg(uint64_t *rng)
+{
+    diag_params p = diag_default_params();
+    int prop = 1, seen = 0;
+    for (int trial = 0; trial < 2000; trial++) {
+        diag_failures f;
+        memset(&f, 0, sizeof f);
+        f.has_contact = trial % 17 != 0;
+        for (int l = 0; l < MDL_NLEG / 2; l++) {
+            double sh = 0.6 * th_rand_uniform(rng);
+            f.contact_share[l] = f.contact_share[MDL_NLEG - 1 - l] = sh;
+            f.contact_factor[l] = exp(3 * th_rand_normal(rng));
+            f.contact_factor[MDL_NLEG - 1 - l] = exp(3 * th_rand_normal(rng));
+        }
+        int got = diag_located_leg(&f, p.one_leg_share, p.one_leg_factor);
+        /* reference: the largest share, of a pair the softer; located when
+         * both settings hold */
+        int want = -1;
+        if (f.has_contact) {
+            int top = 0;
+            for (int l = 1; l < MDL_NLEG; l++)
+                if (f.contact_share[l] > f.contact_share[top] ||
+                    (f.contact_share[l] == f.contact_share[top] &&
+                     f.contact_factor[l] < f.contact_factor[top]))
+                    top = l;
+            if (f.contact_share[top] >= p.one_leg_share &&
+                f.contact_factor[top] <= p.one_leg_factor)
+                want = top;
+        }
+        prop &= got == want;
+        seen += want >= 0;
+    }
+    CHECK(prop && seen > 100, "2000 random one-leg tests: the located leg is the top leg when "
+          "its share and factor meet the rule (%d located)", seen);
+    char t[32];
+    diag_format_factor(3.8e-94, t, sizeof t);
+    CHECK(!strcmp(t, "< 0.01"), "a vanishing factor reads \"< 0.01\" (%s)", t);
+    diag_format_factor(1e5, t, sizeof t);
+    CHECK(!strcmp(t, "> 100"), "a huge factor reads \"> 100\" (%s)", t);
+    diag_format_factor(0.29, t, sizeof t);
+    CHECK(!strcmp(t, "0.29"), "an ordinary one keeps two digits (%s)", t);
+}
+
 int main(void)
 {
     uint64_t rng = th_seed("test_diagnose_rule", 3);
@@ -170,5 +216,6 @@ int main(void)
     CHECK(!strcmp(diag_candidate_name((diag_candidate)99), "?"), "an unknown candidate has no word");
     test_worst_part();
     test_leg_share();
+    test_located_leg(&rng);
     return th_done();
 }

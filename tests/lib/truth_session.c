@@ -85,6 +85,10 @@ truth_outcome truth_run_pipeline(const char *session, const char *out)
     r.gain = num(json_object_get(root, "gain"), "frf_error_heldout_reduction");
     r.base_ratio = num(json_object_get(json_object_get(root, "baseline"), "errors"),
                        "frf_heldout_over_noise");
+    const char *leg = json_string_value(json_object_get(json_object_get(root,
+                                                                        "located_residual"),
+                                                        "leg"));
+    r.located = leg && leg[0] >= 'A' && leg[0] <= 'H' && !leg[1] ? leg[0] : 0;
     size_t i;
     json_t *cand;
     r.best_ratio = -1;

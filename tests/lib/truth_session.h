@@ -23,6 +23,7 @@ typedef struct {
     double best_ratio;   /* best candidate's held-out error over the noise floor */
     char best[64];       /* and its name */
     double best_z, best_explained;
+    char located;        /* located_residual's leg ('A'..'H'), 0 when null */
     double seconds;      /* wall time of ema run */
 } truth_outcome;
 
