@@ -104,7 +104,7 @@ diag_params diag_default_params(void)
                      .alpha = 0.05,
                      .min_gain = 0.2,
                      .min_gain_noise = 0.5,
-                     .one_leg_share = 0.35,
+                     .one_leg_share = 0.2,
                      .one_leg_factor = 0.5,
                      .null_replicates = 1000,
                      .null_seed = 20261215ul};
@@ -635,7 +635,7 @@ static int extension_on_bound(const model_run *mr, const mdl_model *b, double ba
  * baseline misses most and which one leg's own contact would take most of
  * its misfit (a leg off the plate); a named cause that one leg's contact
  * would explain as well says so (a lifted leg taken for a side). */
-static void compose_reason(diag_result *r, const char *why)
+static void compose_reason(diag_result *r, const char *why, int ruled)
 {
     const diag_failures *f = &r->failures;
     double median_leg;
@@ -651,8 +651,8 @@ static void compose_reason(diag_result *r, const char *why)
         snprintf(r->reason, sizeof r->reason,
                  "a located residual, on no candidate list: leg %c's own contact would take "
                  "%.0f %% of the baseline's misfit by softening its contact spring (times %s), "
-                 "as a leg losing the plate would; no candidate's verdict is given (%s)",
-                 'A' + l, 100 * f->contact_share[l], factor, why);
+                 "as a leg losing the plate would; without it the rule would have said %s",
+                 'A' + l, 100 * f->contact_share[l], factor, diag_verdict_name(ruled));
     } else if (r->verdict == DIAG_UNEXPLAINED && worst >= 0) {
         const diag_group *g = &f->group[worst];
         if (top >= 0)
@@ -734,11 +734,12 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     /* another failure of the test leaves it out (null in the file), no verdict rests on it */
     r->failures.has_contact = lst == EMA_OK;
     r->located_leg = diag_located_leg(&r->failures, w->p.one_leg_share, w->p.one_leg_factor);
+    int ruled = r->verdict;
     if (r->located_leg >= 0) {
         say(&w->p, "diagnose: a located residual: leg %c's own contact", 'A' + r->located_leg);
         r->verdict = DIAG_UNEXPLAINED;
     }
-    compose_reason(r, why);
+    compose_reason(r, why, ruled);
     say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);
     return fill_result(w, r, err);

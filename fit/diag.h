@@ -47,7 +47,7 @@ typedef struct {
                                the null knows only the repeat noise, not the structural misfit
                                every model has on real data (docs/diagnosis.md) */
     double one_leg_share;   /* a located residual: when freeing one leg's own contact would
-                               take at least this share of the baseline's misfit (0.35) ... */
+                               take at least this share of the baseline's misfit (0.2) ... */
     double one_leg_factor;  /* ... by softening that leg's contact spring to at most this
                                factor (0.5), a leg is losing the plate, a cause on no list: the
                                verdict is unexplained and names the leg, whatever a candidate
