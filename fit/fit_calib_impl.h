@@ -22,7 +22,6 @@ struct fit_calib {
     int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
     double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
     double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
-    double complex *dH;          /* [npoint][nfreq][nparam] and of the transmissibilities */
     double complex *dres;        /* [npoint] shape residual derivative scratch */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;
@@ -47,8 +46,8 @@ void fit_calib_say(const fit_calib *c, const char *fmt, ...)
 
 /* fit_lsq_fn / fit_lsq_jac_fn over the free parameters (ctx: the calibration). */
 ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_error *err);
-ema_status fit_calib_lsq_jacobian(const double *p, double *r, double *J, void *ctx,
-                                  ema_error *err);
+ema_status fit_calib_lsq_jacobian(const double *p, const double *scale, double *r, double *J,
+                                  void *ctx, ema_error *err);
 
 /* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
 void fit_calib_log_columns(int nres, int n, const int *is_log, const double *p, double *J);

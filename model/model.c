@@ -121,6 +121,10 @@ void mdl_free(mdl_model *m)
     free(m->alphai);
     free(m->beta);
     free(m->dwork);
+    free(m->lines_f);
+    free(m->lines_z);
+    free(m->lines_ipiv);
+    free(m->lines_v);
     free(m->z);
     free(m->rhs);
     free(m->zwork);
@@ -349,6 +353,7 @@ ema_status mdl_set_points(mdl_model *m, int npoint, const mdl_point *pts, ema_er
     m->tidx = ti;
     m->tnz = tn;
     m->npoint = npoint;
+    m->state++;
     return EMA_OK;
 }
 
@@ -403,6 +408,8 @@ ema_status mdl_param_set(mdl_model *m, int i, double v, ema_error *err)
     if (!isfinite(v) || (p->log_scale && v <= 0))
         return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g", p->name,
                              v);
+    if (memcmp(&m->d.param[i].value, &v, sizeof v))
+        m->state++;
     m->d.param[i].value = v;
     if (m->d.ngeom)
         mdl_geom_apply(m);
@@ -423,8 +430,13 @@ ema_status mdl_params_set(mdl_model *m, const double *v, ema_error *err)
             return ema_error_set(err, EMA_ERANGE, NULL, 0, "parameter %s: bad value %g",
                                  p->name, v[i]);
     }
-    for (int i = 0; i < m->d.nparam; i++)
+    /* the same bits again (a Jacobian at the point just evaluated) keep
+     * what was computed there */
+    for (int i = 0; i < m->d.nparam; i++) {
+        if (memcmp(&m->d.param[i].value, &v[i], sizeof v[i]))
+            m->state++;
         m->d.param[i].value = v[i];
+    }
     if (m->d.ngeom)
         mdl_geom_apply(m);
     return EMA_OK;
@@ -440,6 +452,7 @@ int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src)
             copied++;
         }
     }
+    dst->state++;
     if (dst->d.ngeom)
         mdl_geom_apply(dst);
     return copied;
@@ -483,6 +496,7 @@ ema_status mdl_connector_move(mdl_model *m, int i, int end, double x, double y, 
     mdl_anchor *a = end ? &m->d.conn[i].b : &m->d.conn[i].a;
     a->x_m = x;
     a->y_m = y;
+    m->state++;
     mdl_geom_apply(m);
     return EMA_OK;
 }
@@ -667,12 +681,13 @@ ema_status mdl_eig(mdl_model *m, double w, int *neig, double complex *lam, doubl
  * middle of the band of interest; each mode then iterates to its own. */
 static const double freqdep_start_hz = 60.0;
 
-ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
-                     double complex *shape_pt, ema_error *err)
+/* The oscillating modes at the model's state into m->mlam, mphi (*nm of
+ * them, in the order of m->order), kept for mdl_modes calls at the same
+ * state. */
+static ema_status modes_solve(mdl_model *m, int *nmode, ema_error *err)
 {
     int n = m->n, ne = 0, nm = 0;
-    if (shape_pt && !m->tmap)
-        return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
+    m->modes_kept = 0;
     m->noverdamped = m->nmerged = 0;
     ema_status st = eig_into(m, m->freqdep ? two_pi * freqdep_start_hz : 1.0, &ne, m->lam2,
                              m->phi2, err);
@@ -712,6 +727,24 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
             m->order[k] = m->order[k - 1];
             m->order[k - 1] = t;
         }
+    m->modes_kept = 1;
+    m->modes_state = m->state;
+    m->modes_n = nm;
+    *nmode = nm;
+    return EMA_OK;
+}
+
+ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *shape_dof,
+                     double complex *shape_pt, ema_error *err)
+{
+    int n = m->n, nm = m->modes_n;
+    if (shape_pt && !m->tmap)
+        return ema_error_set(err, EMA_EARG, NULL, 0, "point shapes need mdl_set_points first");
+    if (!m->modes_kept || m->modes_state != m->state) {
+        ema_status st = modes_solve(m, &nm, err);
+        if (st)
+            return st;
+    }
     for (int r = 0; r < nm; r++) {
         int s = m->order[r];
         double complex l = m->mlam[s];
@@ -733,6 +766,59 @@ ema_status mdl_modes(mdl_model *m, int *nmode, mdl_mode *modes, double complex *
     return EMA_OK;
 }
 
+static int same_input(const mdl_input *a, const mdl_input *b)
+{
+    return a->kind == b->kind && a->ground == b->ground && a->ref_ground == b->ref_ground &&
+           !memcmp(&a->r_m, &b->r_m, sizeof a->r_m) &&
+           !memcmp(&a->alpha_rad, &b->alpha_rad, sizeof a->alpha_rad) &&
+           !memcmp(&a->v_mps, &b->v_mps, sizeof a->v_mps) &&
+           !memcmp(&a->beta_per_m, &b->beta_per_m, sizeof a->beta_per_m);
+}
+
+/* Room to keep nfreq lines; 0 when there is none (then none are kept:
+ * keeping them only saves the derivatives a solve). */
+static int lines_room(mdl_model *m, int nfreq)
+{
+    if (nfreq <= m->lines_cap)
+        return 1;
+    size_t n = (size_t)m->n, nf = (size_t)nfreq;
+    double *f = realloc(m->lines_f, nf * sizeof *f);
+    if (f)
+        m->lines_f = f;
+    double complex *z = realloc(m->lines_z, nf * n * n * sizeof *z);
+    if (z)
+        m->lines_z = z;
+    int *ip = realloc(m->lines_ipiv, nf * n * sizeof *ip);
+    if (ip)
+        m->lines_ipiv = ip;
+    double complex *v = realloc(m->lines_v, nf * LINE_KEPT(m) * sizeof *v);
+    if (v)
+        m->lines_v = v;
+    if (!f || !z || !ip || !v)
+        return 0;
+    m->lines_cap = nfreq;
+    return 1;
+}
+
+int mdl_lines_kept(const mdl_model *m, const mdl_input *in, int nfreq, const double *f_hz)
+{
+    return nfreq > 0 && m->lines_n == nfreq && m->lines_state == m->state &&
+           same_input(&m->lines_in, in) &&
+           !memcmp(m->lines_f, f_hz, (size_t)nfreq * sizeof *f_hz);
+}
+
+void mdl_line_load(mdl_model *m, int f, double complex *u0)
+{
+    size_t n = (size_t)m->n, nc = (size_t)m->d.nconn, ng = (size_t)m->nground;
+    const double complex *v = m->lines_v + (size_t)f * LINE_KEPT(m);
+    memcpy(m->z, m->lines_z + (size_t)f * n * n, n * n * sizeof *m->z);
+    memcpy(m->ipiv, m->lines_ipiv + (size_t)f * n, n * sizeof *m->ipiv);
+    memcpy(m->rhs, v, n * sizeof *m->rhs);
+    memcpy(m->kdyn, v + n, nc * sizeof *m->kdyn);
+    memcpy(m->u, v + n + nc, ng * sizeof *m->u);
+    memcpy(u0, v + n + nc + ng, ng * sizeof *u0);
+}
+
 ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                                 const double *f_hz, double complex *t_dof,
                                 double complex *t_pt, ema_error *err)
@@ -741,15 +827,26 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
     ema_status st = mdl_input_check(m, in, nfreq, f_hz, t_pt != NULL, err);
     if (st)
         return st;
+    m->lines_n = 0;
+    int keep = lines_room(m, nfreq);
+    size_t nc = (size_t)m->d.nconn, ng = (size_t)m->nground;
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
-        mdl_line_system(m, in, w, NULL);
+        double complex *kv = keep ? m->lines_v + (size_t)f * LINE_KEPT(m) : NULL;
+        mdl_line_system(m, in, w, kv ? kv + n + nc + ng : NULL);
         lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
                                              m->rhs, n, m->zwork, m->lzwork);
         if (info != 0)
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "dynamic stiffness singular at %g Hz (zsysv info %d)",
                                  f_hz[f], (int)info);
+        if (kv) {
+            memcpy(m->lines_z + (size_t)f * n * n, m->z, (size_t)n * n * sizeof *m->z);
+            memcpy(m->lines_ipiv + (size_t)f * n, m->ipiv, (size_t)n * sizeof *m->ipiv);
+            memcpy(kv, m->rhs, (size_t)n * sizeof *kv);
+            memcpy(kv + n, m->kdyn, nc * sizeof *kv);
+            memcpy(kv + n + nc, m->u, ng * sizeof *kv);
+        }
         if (t_dof)
             for (int i = 0; i < n; i++)
                 t_dof[(size_t)i * nfreq + f] = m->rhs[i];
@@ -761,6 +858,12 @@ ema_status mdl_transmissibility(mdl_model *m, const mdl_input *in, int nfreq,
                     v += row[m->tidx[p][a]] * m->rhs[m->tidx[p][a]];
                 t_pt[(size_t)p * nfreq + f] = v;
             }
+    }
+    if (keep) {
+        m->lines_n = nfreq;
+        m->lines_state = m->state;
+        m->lines_in = *in;
+        memcpy(m->lines_f, f_hz, (size_t)nfreq * sizeof *f_hz);
     }
     return EMA_OK;
 }

@@ -211,6 +211,12 @@ struct mdl_dwork {
     double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
     double *drow;          /* [n] one dense row' */
     double *dconn;         /* [n] one dense d' (zero between uses) */
+    int cap_line;          /* points the line buffers hold */
+    double complex *lt;    /* [cap_line] one line's point responses */
+    double complex *ldt;   /* [cap_line][nparam] and their derivatives */
+    unsigned long *gp_at;  /* [ngp] 1 + the model state dsv, dcon, drn.. of a parameter were
+                              made at, 0 never: the modes' and the lines' derivatives at
+                              one point share them */
 };
 
 void mdl_dwork_free(struct mdl_dwork *dw)
@@ -220,7 +226,8 @@ void mdl_dwork_free(struct mdl_dwork *dw)
     free(dw->jof), free(dw->b), free(dw->u0), free(dw->sdof), free(dw->s), free(dw->tp);
     free(dw->tw), free(dw->t), free(dw->work), free(dw->ipiv), free(dw->keep);
     free(dw->gpar), free(dw->gcol), free(dw->dsv), free(dw->dcon), free(dw->drn);
-    free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn);
+    free(dw->dri), free(dw->drv), free(dw->drow), free(dw->dconn), free(dw->gp_at);
+    free(dw->lt), free(dw->ldt);
     free(dw);
 }
 
@@ -255,6 +262,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         dw->dcon = malloc(ng1 * nc1 * sizeof *dw->dcon);
         dw->drow = malloc((size_t)n * sizeof *dw->drow);
         dw->dconn = calloc((size_t)n, sizeof *dw->dconn);
+        dw->gp_at = calloc(ng1, sizeof *dw->gp_at);
         if (dw->gpar)
             for (int i = 0, g = 0; i < np; i++)
                 if (mdl_param_is_geometry(m, i))
@@ -266,7 +274,7 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         m->dw = dw;
         if (!dw->jof || !dw->b || !dw->u0 || !dw->sdof || !dw->s || !dw->tp || !dw->tw ||
             !dw->t || !dw->ipiv || !dw->keep || !dw->work || !dw->gpar || !dw->gcol ||
-            !dw->dsv || !dw->dcon || !dw->drow || !dw->dconn) {
+            !dw->dsv || !dw->dcon || !dw->drow || !dw->dconn || !dw->gp_at) {
             mdl_dwork_free(dw);
             m->dw = NULL;
             return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
@@ -296,6 +304,18 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
         free(dw->drn), free(dw->dri), free(dw->drv);
         dw->drn = drn, dw->dri = dri, dw->drv = drv;
         dw->cap_pt = m->npoint;
+        memset(dw->gp_at, 0, (size_t)dw->ngp * sizeof *dw->gp_at);
+    }
+    if (m->npoint > dw->cap_line) {
+        double complex *lt = malloc((size_t)m->npoint * sizeof *lt);
+        double complex *ldt = malloc((size_t)m->npoint * ((size_t)np + 1) * sizeof *ldt);
+        if (!lt || !ldt) {
+            free(lt), free(ldt);
+            return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory");
+        }
+        free(dw->lt), free(dw->ldt);
+        dw->lt = lt, dw->ldt = ldt;
+        dw->cap_line = m->npoint;
     }
     return EMA_OK;
 }
@@ -488,8 +508,9 @@ static void geom_partials(mdl_model *m)
     struct mdl_dwork *dw = m->dw;
     int nc = m->d.nconn, n = m->n;
     for (int g = 0; g < dw->ngp; g++) {
-        if (dw->gcol[g] < 0)
+        if (dw->gcol[g] < 0 || dw->gp_at[g] == m->state + 1)
             continue;
+        dw->gp_at[g] = m->state + 1;
         int p = dw->gpar[g];
         for (int c = 0; c < nc; c++) {
             size_t gc = (size_t)g * nc + c;
@@ -546,10 +567,9 @@ static void add_mass_terms(const mdl_model *m, double complex coef, const double
 /* ------------------------------------------------------------------ */
 /* Transmissibilities                                                  */
 
-ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,
+ema_status mdl_transmissibility_lines(mdl_model *m, const mdl_input *in, int nfreq,
                                       const double *f_hz, int nwhich, const int *which,
-                                      double complex *t_pt, double complex *dt_pt,
-                                      ema_error *err)
+                                      mdl_line_fn fn, void *user, ema_error *err)
 {
     int n = m->n, np = m->npoint;
     ema_status st = mdl_input_check(m, in, nfreq, f_hz, 1, err);
@@ -566,11 +586,18 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             any_field |= pf[k] >= 0 && jof[pf[k]] >= 0;
     }
     geom_partials(m);
+    /* the lines mdl_transmissibility just solved at this point, or anew */
+    int kept = mdl_lines_kept(m, in, nfreq, f_hz);
     for (int f = 0; f < nfreq; f++) {
         double w = two_pi * f_hz[f];
-        mdl_line_system(m, in, w, dw->u0);
-        lapack_int info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv,
-                                             m->rhs, n, m->zwork, m->lzwork);
+        lapack_int info = 0;
+        if (kept) {
+            mdl_line_load(m, f, dw->u0);
+        } else {
+            mdl_line_system(m, in, w, dw->u0);
+            info = LAPACKE_zsysv_work(LAPACK_COL_MAJOR, 'L', n, 1, m->z, n, m->ipiv, m->rhs, n,
+                                      m->zwork, m->lzwork);
+        }
         if (info != 0)
             return ema_error_set(err, EMA_ENUMERIC, NULL, 0,
                                  "dynamic stiffness singular at %g Hz (zsysv info %d)",
@@ -641,22 +668,51 @@ ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfr
             double complex v = 0;
             for (int a = 0; a < tn; a++)
                 v += row[ti[a]] * q[ti[a]];
-            if (t_pt)
-                t_pt[(size_t)p * nfreq + f] = v;
-            double complex *dtp = dt_pt + ((size_t)p * nfreq + f) * nwhich;
-            for (int j = 0; j < nwhich; j++) {
-                const double complex *bj = b + (size_t)j * n;
-                double complex dv = 0;
-                for (int a = 0; a < tn; a++)
-                    dv += row[ti[a]] * bj[ti[a]];
-                dtp[j] = dv;
+            dw->lt[p] = v;
+            /* row . b_j for every j at once: the same sum per j, in the same
+             * order, with the parameters as independent lanes */
+            double complex *dtp = dw->ldt + (size_t)p * nwhich;
+            for (int j = 0; j < nwhich; j++)
+                dtp[j] = 0;
+            for (int a = 0; a < tn; a++) {
+                double r = row[ti[a]];
+                const double complex *bi = b + ti[a];
+                for (int j = 0; j < nwhich; j++)
+                    dtp[j] += r * bi[(size_t)j * n];
             }
             for (int g = 0; g < dw->ngp; g++)
                 if (dw->gcol[g] >= 0)
                     dtp[dw->gcol[g]] += row_rate_dot(dw, g, p, q);
         }
+        fn(f, dw->lt, dw->ldt, user);
     }
     return EMA_OK;
+}
+
+typedef struct {
+    int np, nfreq, nwhich;
+    double complex *t_pt, *dt_pt;
+} line_store;
+
+static void store_line(int f, const double complex *t, const double complex *dt, void *user)
+{
+    const line_store *ls = user;
+    for (int p = 0; p < ls->np; p++) {
+        if (ls->t_pt)
+            ls->t_pt[(size_t)p * ls->nfreq + f] = t[p];
+        if (ls->dt_pt)
+            memcpy(ls->dt_pt + ((size_t)p * ls->nfreq + f) * ls->nwhich,
+                   dt + (size_t)p * ls->nwhich, (size_t)ls->nwhich * sizeof *dt);
+    }
+}
+
+ema_status mdl_transmissibility_deriv(mdl_model *m, const mdl_input *in, int nfreq,
+                                      const double *f_hz, int nwhich, const int *which,
+                                      double complex *t_pt, double complex *dt_pt,
+                                      ema_error *err)
+{
+    line_store ls = {m->npoint, nfreq, nwhich, t_pt, dt_pt};
+    return mdl_transmissibility_lines(m, in, nfreq, f_hz, nwhich, which, store_line, &ls, err);
 }
 
 /* ------------------------------------------------------------------ */
@@ -800,10 +856,14 @@ ema_status mdl_modes_deriv(mdl_model *m, int nwhich, const int *which, int *nmod
         return st;
     struct mdl_dwork *dw = m->dw;
     geom_partials(m);
+    double wa = 0;
     for (int r = 0; r < *nmode; r++) {
         double complex l = modes[r].lambda;
-        /* the laws at the mode's own frequency (viscous: any) */
-        mdl_matrices(m, m->freqdep ? cimag(l) : 1.0, NULL, NULL, NULL, NULL, NULL);
+        /* the laws at the mode's own frequency (viscous: any, so once) */
+        double w = m->freqdep ? cimag(l) : 1.0;
+        if (r == 0 || w != wa)
+            mdl_assemble(m, w);
+        wa = w;
         if ((st = mode_deriv(m, nwhich, l, dw->sdof + (size_t)r * n, dlam + r, (size_t)n,
                              dshape_pt != NULL, err)))
             return st;
