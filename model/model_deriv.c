@@ -541,6 +541,61 @@ static inline double complex row_rate_dot(const struct mdl_dwork *dw, int g, int
     return s;
 }
 
+/* out[j] = row . x_j for the nj columns x_j = x + j ld (a point's row of
+ * the point map, nonzero at ti[tn], times each derivative solve), each sum
+ * from 0 in the order of ti as in the plain loop.  Written out for each
+ * count of nonzeros, so that a column's terms are summed in registers and
+ * the columns' sums proceed side by side. */
+static void row_times(const double *row, const int *ti, int tn, const double complex *x,
+                      size_t ld, int nj, double complex *out)
+{
+    const double complex *x0 = x + ti[0], *x1 = x + ti[tn > 1], *x2 = x + ti[tn > 2 ? 2 : 0],
+                         *x3 = x + ti[tn > 3 ? 3 : 0];
+    double r0 = row[ti[0]], r1 = row[ti[tn > 1]], r2 = row[ti[tn > 2 ? 2 : 0]],
+           r3 = row[ti[tn > 3 ? 3 : 0]];
+    switch (tn) {
+    case 0:
+        for (int j = 0; j < nj; j++)
+            out[j] = 0;
+        break;
+    case 1:
+        for (size_t j = 0; j < (size_t)nj; j++) {
+            double complex s = 0;
+            s += r0 * x0[j * ld];
+            out[j] = s;
+        }
+        break;
+    case 2:
+        for (size_t j = 0; j < (size_t)nj; j++) {
+            double complex s = 0;
+            s += r0 * x0[j * ld];
+            s += r1 * x1[j * ld];
+            out[j] = s;
+        }
+        break;
+    case 3:
+        for (size_t j = 0; j < (size_t)nj; j++) {
+            double complex s = 0;
+            s += r0 * x0[j * ld];
+            s += r1 * x1[j * ld];
+            s += r2 * x2[j * ld];
+            out[j] = s;
+        }
+        break;
+    default:
+        assert(tn == 4 && MDL_ROW_NZ == 4);
+        for (size_t j = 0; j < (size_t)nj; j++) {
+            double complex s = 0;
+            s += r0 * x0[j * ld];
+            s += r1 * x1[j * ld];
+            s += r2 * x2[j * ld];
+            s += r3 * x3[j * ld];
+            out[j] = s;
+        }
+        break;
+    }
+}
+
 /* Column j of the mass-parameter term: for each body or mass DOF q whose
  * parameter is in `which`, add coef * v[q] at q of column jof. */
 static void add_mass_terms(const mdl_model *m, double complex coef, const double complex *v,
@@ -669,17 +724,8 @@ ema_status mdl_transmissibility_lines(mdl_model *m, const mdl_input *in, int nfr
             for (int a = 0; a < tn; a++)
                 v += row[ti[a]] * q[ti[a]];
             dw->lt[p] = v;
-            /* row . b_j for every j at once: the same sum per j, in the same
-             * order, with the parameters as independent lanes */
             double complex *dtp = dw->ldt + (size_t)p * nwhich;
-            for (int j = 0; j < nwhich; j++)
-                dtp[j] = 0;
-            for (int a = 0; a < tn; a++) {
-                double r = row[ti[a]];
-                const double complex *bi = b + ti[a];
-                for (int j = 0; j < nwhich; j++)
-                    dtp[j] += r * bi[(size_t)j * n];
-            }
+            row_times(row, ti, tn, b, (size_t)n, nwhich, dtp);
             for (int g = 0; g < dw->ngp; g++)
                 if (dw->gcol[g] >= 0)
                     dtp[dw->gcol[g]] += row_rate_dot(dw, g, p, q);
