@@ -104,6 +104,7 @@ diag_params diag_default_params(void)
                      .alpha = 0.05,
                      .min_gain = 0.2,
                      .min_gain_noise = 0.5,
+                     .rival_share = 0.8,
                      .one_leg_share = 0.2,
                      .one_leg_factor = 0.5,
                      .null_replicates = 1000,
@@ -530,6 +531,9 @@ static void gain_of(const model_run *b, const model_run *x, const fit_inputs *in
     g->mean_dmac = g->nmode ? sm / g->nmode : 0;
 }
 
+static int qualifies(const diag_params *p, double E_base, double F, const int *ok, const double *E,
+                     const double *pval, int c);
+
 /* Move what the result keeps out of w (models, per-point errors). */
 static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
 {
@@ -542,6 +546,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     r->tau_none = w->p.tau_none, r->min_gain = w->p.min_gain, r->alpha = w->p.alpha;
     r->min_gain_noise = w->p.min_gain_noise;
     r->one_leg_share = w->p.one_leg_share, r->one_leg_factor = w->p.one_leg_factor;
+    r->rival_share = w->p.rival_share;
     r->null_replicates = diag_null_replicates(&w->p);
     r->null_seed = w->p.null_seed;
     errors_of(&w->base, in, &w->s, &r->baseline);
@@ -700,6 +705,22 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     const char *why = NULL;
     r->verdict =
         diag_decide(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc, &r->best, &why);
+    char tie[400];
+    int rival = r->verdict == DIAG_UNEXPLAINED && r->best >= 0 &&
+                        qualifies(&w->p, w->base.E_test, w->s.F, okc, Ec, zc, r->best)
+                    ? diag_rival(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc,
+                                 r->best)
+                    : -1;
+    if (rival >= 0) {
+        snprintf(tie, sizeof tie, "%s and %s are both beyond what they gain on noise alone and "
+                 "remove enough of the baseline's excess error, the second at least %.0f %% of "
+                 "the first's gain: the data cannot tell them apart",
+                 diag_candidate_name((diag_candidate)r->best),
+                 diag_candidate_name((diag_candidate)rival), 100 * w->p.rival_share);
+        why = tie;
+        say(&w->p, "diagnose: %s and %s explain about as much", w->cand[r->best].name,
+            w->cand[rival].name);
+    }
     if (w->base.r->n_on_bound > 0) {
         /* never passed on silently.  A box that stops the baseline leaves
          * an excess a candidate may then explain, so with an excess beyond
@@ -843,10 +864,31 @@ out:
     return st;
 }
 
+/* 1 when candidate c is significant and material under p's rule. */
+static int qualifies(const diag_params *p, double E_base, double F, const int *ok, const double *E,
+                     const double *pval, int c)
+{
+    double X = E_base - F;
+    return ok[c] && X > 0 && pval[c] <= p->alpha / DIAG_NCANDIDATES &&
+           E_base - E[c] >= p->min_gain * X && E_base - E[c] >= p->min_gain_noise * F;
+}
+
+int diag_rival(const diag_params *p, double E_base, double F, int n, const int *ok,
+               const double *E, const double *pval, int win)
+{
+    int rival = -1;
+    for (int c = 0; c < n; c++)
+        if (c != win && qualifies(p, E_base, F, ok, E, pval, c) && (rival < 0 || E[c] < E[rival]))
+            rival = c;
+    if (rival >= 0 && E_base - E[rival] >= p->rival_share * (E_base - E[win]))
+        return rival;
+    return -1;
+}
+
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
                 const double *E, const double *pval, int *best, const char **why)
 {
-    double X = E_base - F, alpha_c = p->alpha / DIAG_NCANDIDATES;
+    double X = E_base - F;
     *best = -1;
     int win = -1;
     for (int c = 0; c < n; c++) {
@@ -854,9 +896,15 @@ int diag_decide(const diag_params *p, double E_base, double F, int n, const int 
             continue;
         if (*best < 0 || E[c] < E[*best])
             *best = c;
-        if (X > 0 && pval[c] <= alpha_c && E_base - E[c] >= p->min_gain * X &&
-            E_base - E[c] >= p->min_gain_noise * F && (win < 0 || E[c] < E[win]))
+        if (qualifies(p, E_base, F, ok, E, pval, c) && (win < 0 || E[c] < E[win]))
             win = c;
+    }
+    if (win >= 0 && diag_rival(p, E_base, F, n, ok, E, pval, win) >= 0) {
+        *best = win;
+        *why = "two candidates are beyond what they gain on noise alone and remove enough of the "
+               "baseline's excess error, the second nearly as much as the first: the data cannot "
+               "tell them apart";
+        return DIAG_UNEXPLAINED;
     }
     if (win >= 0) {
         *best = win;

@@ -46,6 +46,9 @@ typedef struct {
     double min_gain_noise;  /* ... and gain at least this fraction of the noise floor (0.5):
                                the null knows only the repeat noise, not the structural misfit
                                every model has on real data (docs/diagnosis.md) */
+    double rival_share;     /* when a second candidate qualifies too and gains at least this
+                               share of the winner's held-out gain (0.8), the data cannot tell
+                               the two apart: unexplained, naming both */
     double one_leg_share;   /* a located residual: when freeing one leg's own contact would
                                take at least this share of the baseline's misfit (0.2) ... */
     double one_leg_factor;  /* ... by softening that leg's contact spring to at most this
@@ -75,9 +78,17 @@ enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
  * E[c] against its null distribution).  A candidate is significant when
  * pval <= alpha / DIAG_NCANDIDATES, removes at least min_gain of the
  * excess E_base - F and gains at least min_gain_noise x F; the significant
- * one with the lowest E wins.  Returns
- * its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the candidate with
- * the lowest error (-1 when none succeeded) and *why a one-line reason. */
+ * one with the lowest E wins, unless a rival (diag_rival) gains nearly as
+ * much.  Returns its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the
+ * candidate with the lowest error (-1 when none succeeded) and *why a
+ * one-line reason. */
+/* The rival of candidate win under diag_decide's rule: the other
+ * candidate that qualifies (significant and material) with the lowest E,
+ * when it gains at least p->rival_share of win's gain E_base - E[win];
+ * -1 otherwise. */
+int diag_rival(const diag_params *p, double E_base, double F, int n, const int *ok,
+               const double *E, const double *pval, int win);
+
 int diag_decide(const diag_params *p, double E_base, double F, int n, const int *ok,
                 const double *E, const double *pval, int *best, const char **why);
 
@@ -238,7 +249,7 @@ typedef struct {
     double noise_floor;   /* F */
     double excess;        /* X = E_baseline - F */
     int heldout_points;
-    double tau_none, min_gain, min_gain_noise, alpha; /* the rule's settings */
+    double tau_none, min_gain, min_gain_noise, alpha, rival_share; /* the rule's settings */
     double one_leg_share, one_leg_factor;             /* ... */
     int null_replicates;
     unsigned long null_seed;

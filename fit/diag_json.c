@@ -254,6 +254,7 @@ static json_t *decision_json(const diag_result *r, ema_json_guard *g, int *bad)
     ema_jput(o, "min_gain_noise", ema_jreal(g, "g", r->min_gain_noise), bad);
     ema_jput(o, "alpha", ema_jreal(g, "alpha", r->alpha), bad);
     ema_jput(o, "alpha_per_candidate", ema_jreal(g, "alpha", r->alpha / DIAG_NCANDIDATES), bad);
+    ema_jput(o, "rival_gain_share", ema_jreal(g, "share", r->rival_share), bad);
     ema_jput(o, "one_leg_share_min", ema_jreal(g, "share", r->one_leg_share), bad);
     ema_jput(o, "one_leg_factor_max", ema_jreal(g, "factor", r->one_leg_factor), bad);
     ema_jput(o, "null_replicates", json_integer(r->null_replicates), bad);
@@ -633,6 +634,9 @@ static ema_status read_decision(const rd *c, const json_t *root, diag_result *r)
         return bad_value(c, at, "alpha", "%g is not in (0, 1)", r->alpha);
     double v;
     EMA_TRY(ema_jin_real(o, "alpha_per_candidate", c->file, at, &v, c->err));
+    EMA_TRY(ema_jin_real(o, "rival_gain_share", c->file, at, &r->rival_share, c->err));
+    if (!(r->rival_share > 0 && r->rival_share <= 1))
+        return bad_value(c, at, "rival_gain_share", "%g is not in (0, 1]", r->rival_share);
     EMA_TRY(ema_jin_real(o, "one_leg_share_min", c->file, at, &r->one_leg_share, c->err));
     if (!(r->one_leg_share > 0 && r->one_leg_share <= 1))
         return bad_value(c, at, "one_leg_share_min", "%g is not in (0, 1]", r->one_leg_share);

@@ -55,7 +55,7 @@ static diag_result *hand_made(ema_error *err)
     r->heldout_points = 44;
     r->tau_none = 1.5, r->min_gain = 0.2, r->min_gain_noise = 0.5, r->alpha = 0.05;
     r->null_replicates = 1000, r->null_seed = 20261215ul;
-    r->one_leg_share = 0.2, r->one_leg_factor = 0.5;
+    r->one_leg_share = 0.2, r->one_leg_factor = 0.5, r->rival_share = 0.8;
     r->located_leg = -1;
     /* the baseline on one immaterial bound, not failed */
     r->baseline_calibration.n = 1;
@@ -298,6 +298,7 @@ static void test_located(const char *dir)
         {"\"one_leg_share_min\": 0.2", "\"one_leg_share_min\": 0.75", "located_residual"},
         {"\"one_leg_share_min\": 0.2", "\"one_leg_share_min\": 1.5", "decision.one_leg_share_min"},
         {"\"one_leg_factor_max\": 0.5", "\"one_leg_factor_max\": 0", "decision.one_leg_factor_max"},
+        {"\"rival_gain_share\": 0.8", "\"rival_gain_share\": -1", "decision.rival_gain_share"},
     };
     for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
         CHECK(write_result(r, p1, &err), "written");

@@ -163,10 +163,29 @@ int main(void)
     CHECK(diag_decide(&p, 10 * F, F, 0, ok, E, pv, &best, &why) == DIAG_UNEXPLAINED && best == -1,
           "no candidate at all on a failing baseline: unexplained");
 
+    /* two candidates that qualify: the second at 90 % of the first's gain
+     * ties (unexplained), at 70 % it does not */
+    for (int c = 0; c < 5; c++)
+        E[c] = 9.9 * F, pv[c] = nonsig, ok[c] = 1;
+    E[0] = 3 * F, pv[0] = 0.001;
+    E[4] = 3.7 * F, pv[4] = 0.001;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == DIAG_UNEXPLAINED &&
+              best == 0 && diag_rival(&p, 10 * F, F, 5, ok, E, pv, 0) == 4,
+          "a rival with 90 %% of the best gain: the data cannot choose, unexplained (%s)", why);
+    E[4] = 5.1 * F;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == 0 &&
+              diag_rival(&p, 10 * F, F, 5, ok, E, pv, 0) == -1,
+          "a rival with 70 %% of the best gain: the best wins");
+    pv[4] = nonsig, E[4] = 3.1 * F;
+    CHECK(diag_decide(&p, 10 * F, F, 5, ok, E, pv, &best, &why) == 0,
+          "a close but non-significant runner-up is no rival");
+
     /* property: a named cause is significant at alpha / candidates, removes
-     * min_gain of the excess and min_gain_noise of the floor, and has the lowest held-out error among the
-     * candidates that qualify */
-    int prop = 1;
+     * min_gain of the excess and min_gain_noise of the floor, has the lowest
+     * held-out error among the candidates that qualify, and no other that
+     * qualifies gains rival_share of its gain; without a named cause either
+     * none qualifies or the best that does has such a rival (unexplained) */
+    int prop = 1, ties = 0;
     for (int trial = 0; trial < 500; trial++) {
         double Eb = F * (0.5 + 20 * th_rand_uniform(&rng));
         for (int c = 0; c < 5; c++) {
@@ -174,23 +193,28 @@ int main(void)
             E[c] = Eb * (0.05 + 1.2 * th_rand_uniform(&rng));
             pv[c] = pow(th_rand_uniform(&rng), 3);
         }
-        int v = diag_decide(&p, Eb, F, 5, ok, E, pv, &best, &why);
+        int q[5], v = diag_decide(&p, Eb, F, 5, ok, E, pv, &best, &why), top = -1;
+        for (int c = 0; c < 5; c++) {
+            q[c] = ok[c] && pv[c] <= sig && Eb > F && Eb - E[c] >= p.min_gain * (Eb - F) &&
+                   Eb - E[c] >= p.min_gain_noise * F;
+            if (q[c] && (top < 0 || E[c] < E[top]))
+                top = c;
+        }
+        int tie = 0;
+        for (int c = 0; c < 5 && top >= 0; c++)
+            tie |= c != top && q[c] && Eb - E[c] >= p.rival_share * (Eb - E[top]);
         if (v >= 0) {
-            for (int c = 0; c < 5; c++)
-                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) ||
-                        Eb - E[c] < p.min_gain_noise * F || E[c] >= E[v];
-            prop &= ok[v] && pv[v] <= sig && Eb > F && Eb - E[v] >= p.min_gain * (Eb - F) &&
-                    Eb - E[v] >= p.min_gain_noise * F;
-        } else {
-            for (int c = 0; c < 5; c++)
-                prop &= !ok[c] || pv[c] > sig || Eb - E[c] < p.min_gain * (Eb - F) ||
-                        Eb - E[c] < p.min_gain_noise * F || Eb <= F;
-            if (v == DIAG_NONE)
-                prop &= Eb - F <= p.tau_none * F;
+            prop &= v == top && !tie;
+        } else if (top >= 0) {
+            prop &= v == DIAG_UNEXPLAINED && tie && best == top;
+            ties++;
+        } else if (v == DIAG_NONE) {
+            prop &= Eb - F <= p.tau_none * F;
         }
     }
-    CHECK(prop, "500 random cases: a named cause is the best significant, material candidate; "
-                "none only within tau_none of the noise");
+    CHECK(prop && ties > 5, "500 random cases: a named cause is the best significant, material "
+          "candidate without a rival; a tie is unexplained (%d ties); none only within "
+          "tau_none of the noise", ties);
 
     static const char *const words[DIAG_NCANDIDATES] = {
         "body-split", "bilateral-asymmetry", "frequency-dependent-damping", "leg-flexibility",
