@@ -162,6 +162,24 @@ void rpt_on_bound_list(FILE *h, const fit_bound_report *cal)
         fputs("a parameter", h);
 }
 
+/* The located residual the diagnosis found, if any: where to look first,
+ * whether or not the calibration failed (a leg off the plate is one reason
+ * a calibration fails). */
+static void located_text(FILE *h, const diag_result *d)
+{
+    if (!d || d->located_leg < 0)
+        return;
+    int l = d->located_leg;
+    char factor[32];
+    diag_format_factor(d->failures.contact_factor[l], factor, sizeof factor);
+    fprintf(h, " Leg %c alone takes %.0f&nbsp;%% of the baseline's misfit once its own contact "
+               "with the plate is freed, and softened (contact spring &times;&nbsp;", 'A' + l,
+            100 * d->failures.contact_share[l]);
+    rpt_esc(h, factor);
+    fputs("): the leg looks as if it had lost the plate, a cause on no candidate list, so no "
+          "candidate is named.", h);
+}
+
 static void verdict_failed(FILE *h, const fit_bound_report *cal, const diag_result *d)
 {
     fputs("The calibration failed: ", h);
@@ -173,7 +191,9 @@ static void verdict_failed(FILE *h, const fit_bound_report *cal, const diag_resu
     if (msg) {
         fputs(" ", h);
         rpt_esc(h, msg);
+        fputs(".", h);
     }
+    located_text(h, d);
 }
 
 static void verdict_diagnosis(FILE *h, const diag_result *d)
@@ -185,15 +205,8 @@ static void verdict_diagnosis(FILE *h, const diag_result *d)
     if (!within) /* where it fails, only when it does */
         worst_groups(h, d, n);
     if (d->located_leg >= 0) {
-        int l = d->located_leg;
-        char factor[32];
-        diag_format_factor(d->failures.contact_factor[l], factor, sizeof factor);
-        fprintf(h, "; leg %c alone takes %.0f&nbsp;%% of its misfit once its own contact with "
-                   "the plate is freed, and softened (contact spring &times;&nbsp;", 'A' + l,
-                100 * d->failures.contact_share[l]);
-        rpt_esc(h, factor);
-        fputs("): the leg looks as if it had lost the plate, a cause on no candidate list, so "
-              "no candidate is named.", h);
+        fputs(".", h);
+        located_text(h, d);
         return;
     }
     if (d->verdict >= 0) {

@@ -396,6 +396,25 @@ static void make_unexplained(json_t *diag)
         json_object_set_new(ext, "adopted", json_false());
 }
 
+/* A leg off the plate: leg D's contact test past the rule's settings and
+ * the verdict resting on it. */
+static void make_located(json_t *diag)
+{
+    make_unexplained(diag);
+    json_t *legs = json_object_get(json_object_get(diag, "baseline_failures"), "one_leg_contact");
+    for (size_t l = 0; l < json_array_size(legs); l++) {
+        json_t *e = json_array_get(legs, l);
+        json_object_set_new(e, "misfit_share", json_real(l == 3 || l == 4 ? 0.5 : 0.01));
+        json_object_set_new(e, "spring_factor", json_real(l == 3 ? 0.05 : l == 4 ? 3 : 1));
+    }
+    json_t *loc = json_object();
+    json_object_set_new(loc, "kind", json_string("one-leg contact"));
+    json_object_set_new(loc, "leg", json_string("D"));
+    json_object_set_new(loc, "misfit_share", json_real(0.5));
+    json_object_set_new(loc, "spring_factor", json_real(0.05));
+    json_object_set_new(diag, "located_residual", loc);
+}
+
 static void drop_damping(json_t *modes)
 {
     json_object_del(json_array_get(json_object_get(modes, "modes"), 0), "damping_ratio");
@@ -434,6 +453,17 @@ static void doctored_inputs(const char *dir, const char *src)
                                      "error: the best, ") : NULL;
     CHECK(none && end && none < end && !strstr(v, "nothing the candidates explain explains"),
           "an unexplained verdict says no extension explains enough, naming the best candidate");
+    free(html);
+    snprintf(path, sizeof path, "%s/diagnosis.json", o);
+    CHECK(edit_json(path, make_located) == 0, "diagnosis.json with a located residual (leg D)");
+    CHECK(run_status(cmd) == 0, "ema report on it");
+    snprintf(path, sizeof path, "%s/report.html", o);
+    html = tmpdir_slurp(path);
+    v = html ? strstr(html, "id=\"verdict\">") : NULL;
+    end = v ? strstr(v, "</p>") : NULL;
+    const char *leg = v ? strstr(v, "Leg D alone takes 50&nbsp;%") : NULL;
+    CHECK(leg && end && leg < end && strstr(v, "lost the plate"),
+          "a located residual is on the first screen, naming the leg");
     free(html);
     snprintf(path, sizeof path, "%s/diagnosis.json", o);
     remove(path);
