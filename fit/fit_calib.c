@@ -158,7 +158,7 @@ static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_par
     size_t npar = (size_t)c->nparam + 1, nd = (size_t)c->ndof;
     c->dlam = malloc(npar * nd * sizeof *c->dlam);
     c->dshape = malloc(npar * nd * np * sizeof *c->dshape);
-    c->dres = malloc(np * sizeof *c->dres);
+    c->dres = malloc(npar * np * sizeof *c->dres);
     for (int j = 0; j < c->nparam; j++)
         c->all_index[j] = j;
     c->sres = malloc(np * sizeof *c->sres);
@@ -271,14 +271,20 @@ static void freeze_pairing(fit_calib *c)
 static void follow_pairing(fit_calib *c, int nm)
 {
     size_t np = (size_t)c->d->npoint;
+    double bb[nm > 0 ? nm : 1];
+    for (int j = 0; j < nm; j++)
+        bb[j] = creal(ema_wdot(c->shape_pt + (size_t)j * np, c->shape_pt + (size_t)j * np, NULL,
+                               c->d->npoint));
     for (int i = 0; i < c->d->nmode; i++) {
         c->track[i] = -1;
         if (c->assign[i] < 0)
             continue;
+        const double complex *ref = c->ref_shape + (size_t)i * np;
+        double aa = creal(ema_wdot(ref, ref, NULL, c->d->npoint));
         double best = INFINITY;
         for (int j = 0; j < nm; j++) {
-            double cost = 1 - ema_mac(c->ref_shape + (size_t)i * np, c->shape_pt + (size_t)j * np,
-                                      c->d->npoint) +
+            double cost = 1 - fit_mac_normed(ref, aa, c->shape_pt + (size_t)j * np, bb[j],
+                                             c->d->npoint) +
                           c->cp.pair.freq_weight * fabs(c->modes[j].f_hz - c->ref_f[i]) / c->ref_f[i];
             if (cost < best)
                 best = cost, c->track[i] = j;
@@ -455,6 +461,9 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const d
         double complex l = c->modes[j].lambda;
         double al = cabs(l);
         const double complex *a = c->shape_pt + (size_t)j * np;
+        /* the shape residual's derivatives by every parameter at once */
+        fit_mac_residual_deriv(d->shape + i * np, a, nw, c->dshape + (size_t)j * np,
+                               (size_t)nd * np, d->shape_w, d->npoint, c->dres);
         for (int t = 0; t < nw; t++) {
             double complex dl = c->dlam[(size_t)t * nd + j];
             double dal = creal(conj(l) * dl) / al;
@@ -463,11 +472,10 @@ static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const d
             double dz = -(creal(dl) * al - creal(l) * dal) / (al * al);
             double vz = dz / (d->zeta[i] * c->cp.sigma_zeta_rel);
             PUT(J[(q + 1) * nw + t], vz, t);
-            fit_mac_residual_deriv(d->shape + i * np, a, c->dshape + ((size_t)t * nd + j) * np,
-                                   d->shape_w, d->npoint, c->dres);
+            const double complex *dr = c->dres + (size_t)t * np;
             for (size_t o = 0; o < np; o++) {
-                double vr = creal(c->dres[o]) / c->cp.sigma_phi;
-                double vi = cimag(c->dres[o]) / c->cp.sigma_phi;
+                double vr = creal(dr[o]) / c->cp.sigma_phi;
+                double vi = cimag(dr[o]) / c->cp.sigma_phi;
                 PUT(J[(q + 2 + 2 * o) * nw + t], vr, t);
                 PUT(J[(q + 3 + 2 * o) * nw + t], vi, t);
             }

@@ -22,7 +22,7 @@ struct fit_calib {
     int all_index[FIT_MAX_PARAMS]; /* 0 .. nparam - 1 */
     double complex *dlam;        /* [nparam][ndof] exact derivatives of the eigenvalues */
     double complex *dshape;      /* [nparam][ndof][npoint] and of the point shapes */
-    double complex *dres;        /* [npoint] shape residual derivative scratch */
+    double complex *dres;        /* [nparam + 1][npoint] shape residual derivatives, scratch */
     double complex *sres;        /* [npoint] shape residual scratch */
     int nres, nmodal;
     int assign[FIT_MAX_MODES];     /* model mode paired with each identified mode, at pairing */

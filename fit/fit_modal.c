@@ -26,24 +26,39 @@ void fit_mac_residual(const double complex *e, const double complex *a, const do
     }
 }
 
+double fit_mac_normed(const double complex *a, double aa, const double complex *b, double bb,
+                      int n)
+{
+    if (!(aa > 0) || !(bb > 0))
+        return 0;
+    double complex ab = ema_wdot(a, b, NULL, n);
+    double m = (creal(ab) * creal(ab) + cimag(ab) * cimag(ab)) / (aa * bb);
+    return m > 1 ? 1 : m;
+}
+
 /* With s = a^H W a, t = a^H W e and |e|_W: r = sqrt(w) (e - a t / s) / |e|_W,
  * so dr = -sqrt(w) (da t / s + a dt / s - a t ds / s^2) / |e|_W with
  * dt = da^H W e and ds = 2 Re a^H W da. */
-void fit_mac_residual_deriv(const double complex *e, const double complex *a,
-                            const double complex *da, const double *w, int n,
+void fit_mac_residual_deriv(const double complex *e, const double complex *a, int nda,
+                            const double complex *da, size_t ld, const double *w, int n,
                             double complex *dr)
 {
     double ee = sqrt(creal(ema_wdot(e, e, w, n))), s = creal(ema_wdot(a, a, w, n));
     if (!(ee > 0) || !(s > 0)) {
-        for (int i = 0; i < n; i++)
+        for (size_t i = 0; i < (size_t)nda * n; i++)
             dr[i] = 0;
         return;
     }
-    double complex t = ema_wdot(a, e, w, n), dt = ema_wdot(da, e, w, n);
-    double ds = 2 * creal(ema_wdot(a, da, w, n));
-    double complex ca = dt / s - t * ds / (s * s), cd = t / s;
-    for (int i = 0; i < n; i++)
-        dr[i] = -(da[i] * cd + a[i] * ca) * sqrt(w ? w[i] : 1.0) / ee;
+    double complex t = ema_wdot(a, e, w, n);
+    for (int k = 0; k < nda; k++) {
+        const double complex *dk = da + k * ld;
+        double complex *rk = dr + (size_t)k * n;
+        double complex dt = ema_wdot(dk, e, w, n);
+        double ds = 2 * creal(ema_wdot(a, dk, w, n));
+        double complex ca = dt / s - t * ds / (s * s), cd = t / s;
+        for (int i = 0; i < n; i++)
+            rk[i] = -(dk[i] * cd + a[i] * ca) * sqrt(w ? w[i] : 1.0) / ee;
+    }
 }
 
 fit_pair_params fit_pair_default_params(void)

@@ -8,6 +8,7 @@
 #define EMA_FIT_MODAL_H
 
 #include <complex.h>
+#include <stddef.h>
 
 #include "ema_mac.h" /* MAC and weighted MAC */
 
@@ -21,10 +22,19 @@
 void fit_mac_residual(const double complex *e, const double complex *a, const double *w, int n,
                       double complex *r);
 
-/* The derivative of fit_mac_residual(e, a, w, n) along a change da of the
- * model shape a: dr [n] out.  Zero where the residual is (e or a zero). */
-void fit_mac_residual_deriv(const double complex *e, const double complex *a,
-                            const double complex *da, const double *w, int n,
+/* ema_mac(a, b, n) from the squared norms aa, bb (the real parts of
+ * ema_wdot(a, a, NULL, n) and of ema_wdot(b, b, NULL, n)) made beforehand,
+ * with ema_mac's operations: where each shape meets many others, its norm
+ * is then taken once, not once per pair. */
+double fit_mac_normed(const double complex *a, double aa, const double complex *b, double bb,
+                      int n);
+
+/* The derivatives of fit_mac_residual(e, a, w, n) along nda changes of the
+ * model shape a (da [nda] vectors of n, ld apart): dr [nda][n] out.  Zero
+ * where the residual is (e or a zero).  What does not depend on the change
+ * (the norms, a^H W e) is taken once for all of them. */
+void fit_mac_residual_deriv(const double complex *e, const double complex *a, int nda,
+                            const double complex *da, size_t ld, const double *w, int n,
                             double complex *dr);
 
 typedef struct {

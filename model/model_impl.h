@@ -162,7 +162,58 @@ ema_status mdl_input_check(const mdl_model *m, const mdl_input *in, int nfreq,
  * m->z (column-major, full) and the base forcing into m->rhs. */
 void mdl_line_system(mdl_model *m, const mdl_input *in, double w, double complex *u0);
 
+/* The derivatives' workspace (model_deriv.c), made once per model and
+ * sized for every parameter. */
+struct mdl_dwork {
+    int *jof;              /* [nparam] position of a parameter in `which`, -1 if absent */
+    double complex *b;     /* [nparam][n] right-hand sides / solutions, column-major */
+    double complex *u0;    /* [nground] plate motion before the base gradient */
+    double complex *sdof;  /* [n][n] sorted DOF shapes */
+    double complex *s;     /* [nconn] d^T phi (modes) or d^T q + s u (lines) */
+    double complex *tp;    /* [n] dT/dlambda phi */
+    double complex *tw;    /* [n] dT/dw phi */
+    double complex *t;     /* [n-1][n-1] T without one row and column */
+    double complex *work;  /* [lwork] */
+    int lwork;
+    int *ipiv;             /* [n] */
+    int *keep;             /* [n] */
+    /* nuisance geometry, at the model's current values (geom_partials) */
+    int ngp;               /* geometry parameters of the model */
+    int *gpar;             /* [ngp] their parameter indices */
+    int *gcol;             /* [ngp] their position in `which`, -1 if absent */
+    double (*dsv)[6];      /* [ngp][nconn] d' on the entries of sval */
+    unsigned char *dcon;   /* [ngp][nconn] 1 when d' is not zero */
+    int cap_pt;            /* points the row' arrays hold */
+    int *drn;              /* [ngp][cap_pt] nonzeros of row' */
+    int (*dri)[MDL_ROW_NZ];    /* [ngp][cap_pt] their columns */
+    double (*drv)[MDL_ROW_NZ]; /* [ngp][cap_pt] their values */
+    double *drow;          /* [n] one dense row' */
+    double *dconn;         /* [n] one dense d' (zero between uses) */
+    int cap_line;          /* points the line buffers hold */
+    double complex *lt;    /* [cap_line] one line's point responses */
+    double complex *ldt;   /* [cap_line][nparam] and their derivatives */
+    unsigned long *gp_at;  /* [ngp] 1 + the model state dsv, dcon, drn.. of a parameter were
+                              made at, 0 never: the modes' and the lines' derivatives at
+                              one point share them */
+};
+
 void mdl_dwork_free(struct mdl_dwork *dw);
+
+/* d' of every connector and row' of every point for the geometry
+ * parameters in the workspace's parameter list, at the model's state
+ * (geom_deriv.c; once per state and parameter). */
+void mdl_geom_partials(mdl_model *m);
+
+/* row' . v of point q by geometry slot g. */
+static inline double complex mdl_row_rate_dot(const struct mdl_dwork *dw, int g, int q,
+                                              const double complex *v)
+{
+    size_t at = (size_t)g * dw->cap_pt + q;
+    double complex s = 0;
+    for (int a = 0; a < dw->drn[at]; a++)
+        s += dw->drv[at][a] * v[dw->dri[at][a]];
+    return s;
+}
 
 /* M, K(w), C(w) into the model's row-major workspaces mm, kk, cc. */
 void mdl_assemble(mdl_model *m, double w);

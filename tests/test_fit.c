@@ -406,6 +406,52 @@ static void test_ident(void)
           "a NaN in the Jacobian is refused");
 }
 
+/* fit_mac_normed (norms made beforehand) is ema_mac to the bit, a zero
+ * shape included; fit_mac_residual_deriv by several changes at once is
+ * each change's alone, and the difference quotient of fit_mac_residual. */
+static void test_mac_shared(void)
+{
+    enum { N = 23, K = 4 };
+    double complex a[N], b[N], da[K][N + 3], dr[K * N], one[N], rp[N], rm[N];
+    double w[N];
+    int bad_mac = 0, bad_deriv = 0;
+    double worst = 0;
+    for (int t = 0; t < 200; t++) {
+        rand_shape(a, N);
+        rand_shape(b, N);
+        if (t % 10 == 0)
+            memset(b, 0, sizeof b);
+        double aa = creal(ema_wdot(a, a, NULL, N)), bb = creal(ema_wdot(b, b, NULL, N));
+        double m1 = ema_mac(a, b, N), m2 = fit_mac_normed(a, aa, b, bb, N);
+        bad_mac += memcmp(&m1, &m2, sizeof m1) != 0;
+        for (int k = 0; k < K; k++)
+            rand_shape(da[k], N + 3);
+        for (int i = 0; i < N; i++)
+            w[i] = 0.2 + th_rand_uniform(&rng);
+        const double *wt = t % 2 ? w : NULL;
+        fit_mac_residual_deriv(b, a, K, da[0], N + 3, wt, N, dr);
+        for (int k = 0; k < K; k++) {
+            fit_mac_residual_deriv(b, a, 1, da[k], N + 3, wt, N, one);
+            bad_deriv += memcmp(one, dr + k * N, sizeof one) != 0;
+            if (t % 10 == 0)
+                continue;
+            double complex ap[N], am[N];
+            double h = 1e-6;
+            for (int i = 0; i < N; i++)
+                ap[i] = a[i] + h * da[k][i], am[i] = a[i] - h * da[k][i];
+            fit_mac_residual(b, ap, wt, N, rp);
+            fit_mac_residual(b, am, wt, N, rm);
+            for (int i = 0; i < N; i++)
+                worst = fmax(worst, cabs((rp[i] - rm[i]) / (2 * h) - dr[k * N + i]));
+        }
+    }
+    CHECK(bad_mac == 0, "the MAC from norms made beforehand is ema_mac bit for bit (%d of 200 "
+                        "differ)", bad_mac);
+    CHECK(bad_deriv == 0 && worst < 1e-7,
+          "MAC residual derivatives by %d changes at once: each one's alone bit for bit (%d "
+          "differ), central differences within %.2g", K, bad_deriv, worst);
+}
+
 int main(void)
 {
     rng = th_seed("test_fit", 20261213);
@@ -413,6 +459,7 @@ int main(void)
     test_pairing();
     test_lsq();
     test_lsq_screen();
+    test_mac_shared();
     test_ident();
     return th_done();
 }
