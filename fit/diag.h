@@ -82,6 +82,12 @@ enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
  * much.  Returns its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the
  * candidate with the lowest error (-1 when none succeeded) and *why a
  * one-line reason. */
+/* 1 when candidate c qualifies under diag_decide's rule: its fit ok[c],
+ * p-value at most alpha / DIAG_NCANDIDATES, and a held-out gain E_base -
+ * E[c] of at least min_gain of the excess and min_gain_noise of F. */
+int diag_qualifies(const diag_params *p, double E_base, double F, const int *ok, const double *E,
+                   const double *pval, int c);
+
 /* The rival of candidate win under diag_decide's rule: the other
  * candidate that qualifies (significant and material) with the lowest E,
  * when it gains at least p->rival_share of win's gain E_base - E[win];
