@@ -295,15 +295,17 @@ static ema_status dwork_get(mdl_model *m, int nwhich, const int *which, ema_erro
 static void row_times(const double *row, const int *ti, int tn, const double complex *x,
                       size_t ld, int nj, double complex *out)
 {
+    if (tn < 1) {
+        for (int j = 0; j < nj; j++)
+            out[j] = 0;
+        return;
+    }
+    /* the terms past tn repeat the first and are not used */
     const double complex *x0 = x + ti[0], *x1 = x + ti[tn > 1], *x2 = x + ti[tn > 2 ? 2 : 0],
                          *x3 = x + ti[tn > 3 ? 3 : 0];
     double r0 = row[ti[0]], r1 = row[ti[tn > 1]], r2 = row[ti[tn > 2 ? 2 : 0]],
            r3 = row[ti[tn > 3 ? 3 : 0]];
     switch (tn) {
-    case 0:
-        for (int j = 0; j < nj; j++)
-            out[j] = 0;
-        break;
     case 1:
         for (size_t j = 0; j < (size_t)nj; j++) {
             double complex s = 0;
