@@ -251,7 +251,7 @@ typedef struct {
 typedef struct {
     char specimen[256];
     int verdict;          /* the winning candidate, DIAG_NONE or DIAG_UNEXPLAINED */
-    char reason[512];     /* one line */
+    char reason[1024];    /* one line */
     double noise_floor;   /* F */
     double excess;        /* X = E_baseline - F */
     int heldout_points;
