@@ -11,7 +11,6 @@
 
 #include <pthread.h>
 #include <stdatomic.h>
-#include <stddef.h>
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -72,51 +71,19 @@ typedef struct {
     void (*fn)(int, void *);
     void *user;
     int n;
-    /* under lock: the next index to hand out, the tasks being run, an
-     * offer of a task's (ema_pool_offer) */
-    pthread_mutex_t lock;
-    pthread_cond_t change;
-    int next, running;
-    ema_help *offered;
+    atomic_int next;
 } loop;
 
-static _Thread_local loop *cur_loop; /* the loop whose task this thread runs, or NULL */
-
-/* The loop's tasks, then (the loop not done: another thread still runs
- * one) the other tasks' offers, until every task has returned. */
 static void drain(loop *l)
 {
-    loop *outer = cur_loop;
     in_task = 1;
-    cur_loop = l;
-    pthread_mutex_lock(&l->lock);
     for (;;) {
-        if (l->next < l->n) {
-            int i = l->next++;
-            l->running++;
-            pthread_mutex_unlock(&l->lock);
-            l->fn(i, l->user);
-            pthread_mutex_lock(&l->lock);
-            if (--l->running == 0 && l->next >= l->n)
-                pthread_cond_broadcast(&l->change);
-        } else if (l->offered) {
-            ema_help *h = l->offered;
-            l->offered = NULL;
-            h->state = 1;
-            pthread_mutex_unlock(&l->lock);
-            h->fn(h->arg);
-            pthread_mutex_lock(&l->lock);
-            h->state = 2;
-            pthread_cond_broadcast(&l->change);
-        } else if (l->running > 0) {
-            pthread_cond_wait(&l->change, &l->lock);
-        } else {
+        int i = atomic_fetch_add(&l->next, 1);
+        if (i >= l->n)
             break;
-        }
+        l->fn(i, l->user);
     }
-    pthread_mutex_unlock(&l->lock);
     in_task = 0;
-    cur_loop = outer;
 }
 
 static void *helper(void *arg)
@@ -125,54 +92,21 @@ static void *helper(void *arg)
     return NULL;
 }
 
-void ema_pool_offer(ema_help *h, void (*fn)(void *arg), void *arg)
-{
-    loop *l = cur_loop;
-    h->fn = fn;
-    h->arg = arg;
-    h->state = 0;
-    h->loop = NULL;
-    if (!l)
-        return;
-    pthread_mutex_lock(&l->lock);
-    if (!l->offered) {
-        l->offered = h;
-        h->loop = l;
-        pthread_cond_broadcast(&l->change);
-    }
-    pthread_mutex_unlock(&l->lock);
-}
-
-void ema_pool_collect(ema_help *h)
-{
-    loop *l = h->loop;
-    if (l) {
-        pthread_mutex_lock(&l->lock);
-        if (h->state == 0)
-            l->offered = NULL; /* not taken: withdrawn, run below */
-        while (h->state == 1)
-            pthread_cond_wait(&l->change, &l->lock);
-        pthread_mutex_unlock(&l->lock);
-    }
-    if (h->state == 0)
-        h->fn(h->arg);
-}
-
 void ema_pool_run(int n, void (*fn)(int i, void *user), void *user)
 {
     if (n <= 0)
         return;
     int nt = in_task ? 1 : ema_threads();
+    if (nt > n)
+        nt = n;
     if (nt <= 1) {
         /* also the nested case: keep in_task as it is */
         for (int i = 0; i < n; i++)
             fn(i, user);
         return;
     }
-    /* threads beyond the tasks take the tasks' offers */
     loop l = {.fn = fn, .user = user, .n = n};
-    pthread_mutex_init(&l.lock, NULL);
-    pthread_cond_init(&l.change, NULL);
+    atomic_init(&l.next, 0);
     pthread_t tid[64];
     if (nt > 65)
         nt = 65;
@@ -185,6 +119,4 @@ void ema_pool_run(int n, void (*fn)(int i, void *user), void *user)
     drain(&l);
     for (int t = 0; t < started; t++)
         pthread_join(tid[t], NULL);
-    pthread_mutex_destroy(&l.lock);
-    pthread_cond_destroy(&l.change);
 }

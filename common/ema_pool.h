@@ -34,23 +34,7 @@ int ema_threads_env(void);
 
 /* Run fn(i, user) for i = 0..n-1 as described above.  If a thread cannot
  * be started, the remaining tasks run on the threads that did start (at
- * worst all on the caller's), so every task always runs exactly once.
- * ema_threads() threads run, also for fewer tasks: a thread without a task
- * takes the tasks' offers (below) until they have all returned. */
+ * worst all on the caller's), so every task always runs exactly once. */
 void ema_pool_run(int n, void (*fn)(int i, void *user), void *user);
-
-/* A part of a task's work that another thread may do: a task offers
- * fn(arg), does its own part, and collects; fn(arg) has then run exactly
- * once, on a thread of the same ema_pool_run that had no task left or, if
- * none took it by then (or outside a task), on the caller's in
- * ema_pool_collect.  fn must compute the same whichever thread runs it. */
-typedef struct {
-    void (*fn)(void *arg);
-    void *arg;
-    int state; /* 0 not taken, 1 running elsewhere, 2 done elsewhere */
-    void *loop;
-} ema_help;
-void ema_pool_offer(ema_help *h, void (*fn)(void *arg), void *arg);
-void ema_pool_collect(ema_help *h);
 
 #endif

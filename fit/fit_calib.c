@@ -106,8 +106,7 @@ void fit_calib_free(fit_calib *c)
     fit_ident_free(&c->res.ident);
     free(c->values), free(c->modes), free(c->shape_pt), free(c->Hm), free(c->wline), free(c->ihx);
     free(c->dlam), free(c->dshape), free(c->dres);
-    free(c->sres), free(c->ref_shape), free(c->J), free(c->Hpart);
-    mdl_free(c->half);
+    free(c->sres), free(c->ref_shape), free(c->J);
     free(c);
 }
 
@@ -192,7 +191,6 @@ static fit_calib *calib_new(mdl_model *m, const fit_data *d, const fit_calib_par
     c->nres = c->nmodal + 2 * c->nuse * d->nfreq + (d->mass_kg > 0 ? 1 : 0);
     for (int i = 0; i < d->nmode; i++)
         c->assign[i] = -1;
-    fit_calib_halves(c);
     return c;
 }
 
@@ -208,6 +206,16 @@ ema_status fit_calib_create(mdl_model *m, const fit_data *d, const fit_calib_par
     if (*out)
         return EMA_OK;
     return e->code != EMA_OK ? e->code : ema_error_set(e, EMA_ENOMEM, NULL, 0, "out of memory");
+}
+
+/* Modes and FRFs at the model's current values. */
+static ema_status evaluate(fit_calib *c, int *nm, ema_error *err)
+{
+    ema_status st = mdl_modes(c->m, nm, c->modes, NULL, c->shape_pt, err);
+    if (st == EMA_OK && c->d->nfreq > 0)
+        st = mdl_transmissibility(c->m, &c->input, c->d->nfreq, c->d->freq_hz, NULL, c->Hm,
+                                  err);
+    return st;
 }
 
 /* Pair identified modes with the model's current modes: assign[] gets
@@ -286,7 +294,7 @@ static void follow_pairing(fit_calib *c, int nm)
 
 /* Fill the residual vector r [nres] from the current evaluation; block
  * sums of squares into blocks[5] when not NULL. */
-void fit_calib_residuals(fit_calib *c, int nm, double *r, double *blocks)
+static void residuals(fit_calib *c, int nm, double *r, double *blocks)
 {
     const fit_data *d = c->d;
     size_t np = (size_t)d->npoint, nf = (size_t)(d->nfreq > 0 ? d->nfreq : 1);
@@ -352,10 +360,139 @@ ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_err
     ema_status st = mdl_params_set(c->m, c->values, err);
     int nm = 0;
     if (st == EMA_OK)
-        st = fit_calib_evaluate(c, &nm, err);
+        st = evaluate(c, &nm, err);
     if (st != EMA_OK)
         return st;
-    fit_calib_residuals(c, nm, r, NULL);
+    residuals(c, nm, r, NULL);
+    return EMA_OK;
+}
+
+/* The FRF rows of a Jacobian, filled line by line as the model solves
+ * them (mdl_transmissibility_lines). */
+typedef struct {
+    fit_calib *c;
+    int nw;
+    const double *scale;
+    double *J;
+    int *row0; /* [npoint] J's row of each point's first line, -1 when its FRF is not used */
+    int bad;   /* an entry was not finite */
+} frf_rows;
+
+static void frf_line(int k, const double complex *t, const double complex *dt, void *user)
+{
+    frf_rows *fr = user;
+    fit_calib *c = fr->c;
+    const fit_data *d = c->d;
+    int nw = fr->nw;
+    const double *scale = fr->scale;
+    size_t nf = (size_t)d->nfreq;
+    for (int o = 0; o < d->npoint; o++) {
+        double complex hm = t[o];
+        c->Hm[o * nf + k] = hm;
+        if (fr->row0[o] < 0)
+            continue;
+        double *jre = fr->J + ((size_t)fr->row0[o] + 2 * (size_t)k) * nw, *jim = jre + nw;
+        if (hm == 0 || c->ihx[o * nf + k] == 0) {
+            /* the residual is held at 0 there */
+            for (int j = 0; j < nw; j++)
+                jre[j] = jim[j] = 0.0 * scale[j];
+            continue;
+        }
+        /* d log(hm / hx) = dhm / hm */
+        double complex whl = c->frf_weight * c->wline[o * nf + k] / hm;
+        const double complex *dh = dt + (size_t)o * nw;
+        for (int j = 0; j < nw; j++) {
+            double complex g = whl * dh[j];
+            double vr = creal(g), vi = cimag(g);
+            fr->bad |= !isfinite(vr) || !isfinite(vi);
+            jre[j] = vr * scale[j];
+            jim[j] = vi * scale[j];
+        }
+    }
+}
+
+/* Residuals r and their exact Jacobian J [nres][nw] (row-major, per SI
+ * unit) with respect to model parameters which[nw], at the model's current
+ * values: the rows follow residuals() (same pairing, same order).  With
+ * scale [nw], column t is multiplied by scale[t] as it is written (the
+ * least squares' change of variable: one pass over the large J fewer) and
+ * an entry that is not finite before it is EMA_ENUMERIC; NULL: no scaling
+ * and no such check. */
+static ema_status exact_jacobian(fit_calib *c, int nw, const int *which, const double *scale,
+                                 double *r, double *J, ema_error *err)
+{
+    const fit_data *d = c->d;
+    int nm = 0, nd = c->ndof, bad = 0, check = scale != NULL;
+    size_t np = (size_t)d->npoint;
+    double one[nw > 0 ? nw : 1];
+    if (!scale) {
+        for (int t = 0; t < nw; t++)
+            one[t] = 1.0;
+        scale = one;
+    }
+    ema_status st =
+        mdl_modes_deriv(c->m, nw, which, &nm, c->modes, c->shape_pt, c->dlam, c->dshape, err);
+    /* the FRF rows as each line is solved: its derivatives go straight
+     * into J's two rows per point, in storage order */
+    int row0[d->npoint > 0 ? d->npoint : 1];
+    for (int o = 0, u = 0; o < d->npoint; o++)
+        row0[o] = d->frf_use && !d->frf_use[o] ? -1 : c->nmodal + 2 * u++ * d->nfreq;
+    frf_rows fr = {.c = c, .nw = nw, .scale = scale, .J = J, .row0 = row0};
+    if (st == EMA_OK && d->nfreq > 0)
+        st = mdl_transmissibility_lines(c->m, &c->input, d->nfreq, d->freq_hz, nw, which,
+                                        frf_line, &fr, err);
+    if (st != EMA_OK)
+        return st;
+    bad |= fr.bad;
+    residuals(c, nm, r, NULL);
+    /* every row is written below, zeros included: J is large, so it is not
+     * cleared first */
+#define PUT(at, v, t) (bad |= !isfinite(v), (at) = (v) * scale[t])
+    size_t q = 0;
+    for (int i = 0; i < d->nmode; i++) {
+        int j = c->track[i];
+        if (j < 0 || j >= nm) {
+            for (size_t e = 0; e < (2 + 2 * np); e++)
+                for (int t = 0; t < nw; t++)
+                    J[(q + e) * nw + t] = 0.0 * scale[t];
+            q += 2 + 2 * np;
+            continue;
+        }
+        double complex l = c->modes[j].lambda;
+        double al = cabs(l);
+        const double complex *a = c->shape_pt + (size_t)j * np;
+        /* the shape residual's derivatives by every parameter at once */
+        fit_mac_residual_deriv(d->shape + i * np, a, nw, c->dshape + (size_t)j * np,
+                               (size_t)nd * np, d->shape_w, d->npoint, c->dres);
+        for (int t = 0; t < nw; t++) {
+            double complex dl = c->dlam[(size_t)t * nd + j];
+            double dal = creal(conj(l) * dl) / al;
+            double vf = dal / (2 * M_PI) / (d->f_hz[i] * c->cp.sigma_f_rel);
+            PUT(J[q * nw + t], vf, t);
+            double dz = -(creal(dl) * al - creal(l) * dal) / (al * al);
+            double vz = dz / (d->zeta[i] * c->cp.sigma_zeta_rel);
+            PUT(J[(q + 1) * nw + t], vz, t);
+            const double complex *dr = c->dres + (size_t)t * np;
+            for (size_t o = 0; o < np; o++) {
+                double vr = creal(dr[o]) / c->cp.sigma_phi;
+                double vi = cimag(dr[o]) / c->cp.sigma_phi;
+                PUT(J[(q + 2 + 2 * o) * nw + t], vr, t);
+                PUT(J[(q + 3 + 2 * o) * nw + t], vi, t);
+            }
+        }
+        q += 2 + 2 * np;
+    }
+    q += 2 * (size_t)c->nuse * (size_t)(d->nfreq > 0 ? d->nfreq : 0);
+    if (d->mass_kg > 0) {
+        for (int t = 0; t < nw; t++) {
+            double v = mdl_total_mass_deriv(c->m, which[t]) / (d->mass_kg * c->cp.sigma_mass_rel);
+            PUT(J[q * nw + t], v, t);
+        }
+        q++;
+    }
+#undef PUT
+    if (check && bad)
+        return ema_error_set(err, EMA_ENUMERIC, NULL, 0, "the Jacobian is not finite");
     return EMA_OK;
 }
 
@@ -369,7 +506,7 @@ ema_status fit_calib_lsq_jacobian(const double *p, const double *scale, double *
     ema_status st = mdl_params_set(c->m, c->values, err);
     if (st != EMA_OK)
         return st;
-    return fit_calib_exact_jacobian(c, c->nfree, c->free_index, scale, r, J, err);
+    return exact_jacobian(c, c->nfree, c->free_index, scale, r, J, err);
 }
 
 /* A Jacobian per SI unit into one per unit of ln p where is_log (in place). */
@@ -428,10 +565,10 @@ static ema_status all_residual(const double *p, double *r, void *ctx, ema_error 
     ema_status st = mdl_params_set(c->m, p, err);
     int nm = 0;
     if (st == EMA_OK)
-        st = fit_calib_evaluate(c, &nm, err);
+        st = evaluate(c, &nm, err);
     if (st != EMA_OK)
         return st;
-    fit_calib_residuals(c, nm, r, NULL);
+    residuals(c, nm, r, NULL);
     return EMA_OK;
 }
 
@@ -454,7 +591,7 @@ static ema_status choose_free(fit_calib *c, ema_error *err)
      * central difference uses max(1e-3, |p|) as their scale */
     ema_status st;
     if (c->cp.exact_jacobian) {
-        st = fit_calib_exact_jacobian(c, n, c->all_index, NULL, r, J, err);
+        st = exact_jacobian(c, n, c->all_index, NULL, r, J, err);
         if (st == EMA_OK)
             fit_calib_log_columns(c->nres, n, islog, c->values, J);
     } else {
@@ -595,7 +732,7 @@ static ema_status costs_and_identifiability(fit_calib *c, int nm, const double *
                                             ema_error *err)
 {
     double blocks[5];
-    fit_calib_residuals(c, nm, r, blocks);
+    residuals(c, nm, r, blocks);
     c->res.cost_freq = blocks[0];
     c->res.cost_damp = blocks[1];
     c->res.cost_shape = blocks[2];
@@ -625,7 +762,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
     memset(&c->res, 0, sizeof c->res);
     mdl_params_get(c->m, c->values);
     int nm = 0;
-    ema_status st = fit_calib_evaluate(c, &nm, err);
+    ema_status st = evaluate(c, &nm, err);
     double mac[FIT_MAX_MODES];
     if (st == EMA_OK)
         st = pair_now(c, nm, c->assign, mac, NULL, err);
@@ -664,7 +801,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         for (int j = 0; j < c->nfree; j++)
             c->values[c->free_index[j]] = pbest[j];
         if ((st = mdl_params_set(c->m, c->values, err)) != EMA_OK ||
-            (st = fit_calib_evaluate(c, &nm, err)) != EMA_OK)
+            (st = evaluate(c, &nm, err)) != EMA_OK)
             break;
         int a[FIT_MAX_MODES];
         if ((st = pair_now(c, nm, a, mac, NULL, err)) != EMA_OK)
@@ -706,7 +843,7 @@ ema_status fit_calib_run(fit_calib *c, const fit_calib_result **result, ema_erro
         c->res.n_on_bound = fit_calib_mark_bounds(c, J, r, c->res.on_bound, c->res.bound_neutral,
                                                   c->res.bound_material, c->res.bound_drop);
     if (st == EMA_OK)
-        st = fit_calib_evaluate(c, &nm, err);
+        st = evaluate(c, &nm, err);
     if (st == EMA_OK)
         st = costs_and_identifiability(c, nm, J, r, err);
     free(r);
@@ -728,7 +865,7 @@ ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema
     mdl_params_get(c->m, c->values);
     ema_status st = EMA_OK;
     if (!c->paired) {
-        if ((st = fit_calib_evaluate(c, &nm, err)) != EMA_OK)
+        if ((st = evaluate(c, &nm, err)) != EMA_OK)
             return st;
         double mac[FIT_MAX_MODES];
         if ((st = pair_now(c, nm, c->assign, mac, NULL, err)) != EMA_OK)
@@ -737,7 +874,7 @@ ema_status fit_calib_jacobian(fit_calib *c, int exact, double *r, double *J, ema
         c->paired = 1;
     }
     if (exact && c->cp.exact_jacobian)
-        return fit_calib_exact_jacobian(c, n, c->all_index, NULL, r, J, err);
+        return exact_jacobian(c, n, c->all_index, NULL, r, J, err);
     int islog[FIT_MAX_PARAMS];
     for (int j = 0; j < n; j++)
         islog[j] = mdl_param_info(c->m, j)->log_scale;

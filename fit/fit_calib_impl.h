@@ -35,14 +35,6 @@ struct fit_calib {
     double *J;                     /* [nres][nfree] at the last optimum, in ln p (p for a
                                       linear parameter); NULL before the first run */
     int paired;                    /* assign[] and the frozen shapes are set */
-    /* The lines from half_from on are solved on half, a copy of m, as a
-     * part of each evaluation that an idle thread of the pool may take
-     * (ema_pool_offer) while this one solves the modes and the first
-     * lines; NULL on one thread.  Hpart: [npoint][nfreq] the responses of
-     * each part before they go into Hm. */
-    mdl_model *half;
-    int half_from;
-    double complex *Hpart;
 };
 
 /* Progress through the settings' callback (nothing when it is NULL). */
@@ -51,23 +43,6 @@ void fit_calib_say(const fit_calib *c, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)))
 #endif
     ;
-
-/* fit_eval.c: the copy of the model for the second half of the lines
- * (none on one thread); the modes and FRFs at the model's current values;
- * the residual vector r [nres] from them (block sums of squares into
- * blocks[5] when not NULL, fit_calib.c). */
-void fit_calib_halves(fit_calib *c);
-ema_status fit_calib_evaluate(fit_calib *c, int *nm, ema_error *err);
-void fit_calib_residuals(fit_calib *c, int nm, double *r, double *blocks);
-/* Residuals r and their exact Jacobian J [nres][nw] (row-major, per SI
- * unit) with respect to model parameters which[nw], at the model's current
- * values: the rows follow residuals() (same pairing, same order).  With
- * scale [nw], column t is multiplied by scale[t] as it is written (the
- * least squares' change of variable: one pass over the large J fewer) and
- * an entry that is not finite before it is EMA_ENUMERIC; NULL: no scaling
- * and no such check. */
-ema_status fit_calib_exact_jacobian(fit_calib *c, int nw, const int *which, const double *scale,
-                                    double *r, double *J, ema_error *err);
 
 /* fit_lsq_fn / fit_lsq_jac_fn over the free parameters (ctx: the calibration). */
 ema_status fit_calib_lsq_residual(const double *p, double *r, void *ctx, ema_error *err);

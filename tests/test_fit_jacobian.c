@@ -15,7 +15,6 @@
 #include <string.h>
 
 #include "fit_calib.h"
-#include "ema_pool.h"
 #include "harness.h"
 #include "model.h"
 
@@ -67,52 +66,6 @@ static void perturb(mdl_model *m, uint64_t *seed, double spread)
             v = p->lo + (p->hi - p->lo) * rnd(seed, 0.1, 0.4);
         mdl_param_set(m, i, v, NULL);
     }
-}
-
-/* A Jacobian computed inside a pool task: with two threads the other one
- * has no task and may take the second half of the lines. */
-typedef struct {
-    fit_calib *c;
-    double *r, *J;
-    ema_status st;
-} jac_task;
-
-static void jac_in_pool(int i, void *user)
-{
-    jac_task *t = user;
-    ema_error e;
-    (void)i;
-    t->st = fit_calib_jacobian(t->c, 1, t->r, t->J, &e);
-}
-
-/* The lines split over two threads (fit_eval.c) give the residuals and the
- * Jacobian of one thread, bit for bit, over several tries (the second
- * half taken by the idle thread or not, as the timing falls). */
-static int split_agrees(const mdl_model *m, const fit_data *d, const fit_calib_params *cp)
-{
-    mdl_model *m1 = NULL, *m2 = NULL;
-    fit_calib *c1 = NULL, *c2 = NULL;
-    ema_error err;
-    int ok = mdl_copy(m, &m1, &err) == EMA_OK && mdl_copy(m, &m2, &err) == EMA_OK;
-    ema_threads_set(1);
-    ok = ok && fit_calib_create(m1, d, cp, &c1, &err) == EMA_OK;
-    ema_threads_set(2);
-    ok = ok && fit_calib_create(m2, d, cp, &c2, &err) == EMA_OK;
-    int nr = ok ? fit_calib_nres(c1) : 0, n = mdl_nparam(m);
-    double *r1 = malloc((size_t)nr * sizeof *r1), *r2 = malloc((size_t)nr * sizeof *r2);
-    double *J1 = malloc((size_t)nr * n * sizeof *J1), *J2 = malloc((size_t)nr * n * sizeof *J2);
-    ok = ok && r1 && r2 && J1 && J2 && fit_calib_jacobian(c1, 1, r1, J1, &err) == EMA_OK;
-    for (int t = 0; ok && t < 6; t++) {
-        jac_task jt = {c2, r2, J2, EMA_OK};
-        ema_pool_run(1, jac_in_pool, &jt);
-        ok = jt.st == EMA_OK && !memcmp(r1, r2, (size_t)nr * sizeof *r1) &&
-             !memcmp(J1, J2, (size_t)nr * n * sizeof *J1);
-    }
-    ema_threads_set(0);
-    free(r1), free(r2), free(J1), free(J2);
-    fit_calib_free(c1), fit_calib_free(c2);
-    mdl_free(m1), mdl_free(m2);
-    return ok;
 }
 
 int main(void)
@@ -259,9 +212,6 @@ int main(void)
         }
         free(r1), free(r2), free(J1), free(J2);
         fit_calib_free(c);
-        CHECK(split_agrees(m, &d, &cp),
-              "%s: the lines split over two threads give one thread's residuals and Jacobian "
-              "bit for bit", vs[v].what);
         mdl_free(m);
     }
     mdl_free(truth);

@@ -1,7 +1,6 @@
 /* test_pool.c - ema_pool: every task runs exactly once whatever the number
  * of threads, nested loops run serially on the task's thread, per-slot
- * results do not depend on the thread count, offered parts run exactly
- * once, EMA_THREADS parsing.
+ * results do not depend on the thread count, EMA_THREADS parsing.
  */
 #include <pthread.h>
 #include <stdatomic.h>
@@ -77,85 +76,6 @@ static void chained(int i, void *user)
     pthread_mutex_unlock(&c->lock);
 }
 
-/* Offers: each task offers a part of its work, does its own, collects. */
-enum { NOFFER = 64 };
-typedef struct {
-    atomic_int part_runs[NOFFER];
-    double part[NOFFER], own[NOFFER];
-    pthread_t task_thread[NOFFER], part_thread[NOFFER];
-} offers;
-
-typedef struct {
-    offers *o;
-    int i;
-} part_arg;
-
-static double series(int i, int len)
-{
-    double s = 0;
-    for (int k = 1; k < len; k++)
-        s += 1.0 / ((double)k * k + i);
-    return s;
-}
-
-static void part(void *arg)
-{
-    part_arg *a = arg;
-    atomic_fetch_add(&a->o->part_runs[a->i], 1);
-    a->o->part[a->i] = series(a->i, 20000);
-    a->o->part_thread[a->i] = pthread_self();
-}
-
-static void offering(int i, void *user)
-{
-    offers *o = user;
-    part_arg a = {o, i};
-    ema_help h;
-    ema_pool_offer(&h, part, &a);
-    o->own[i] = series(i + 1, 400000);
-    o->task_thread[i] = pthread_self();
-    ema_pool_collect(&h);
-}
-
-/* Every offered part runs exactly once and gives the same values with 1, 2
- * and 3 threads, in loops of 1, 8 and 64 tasks (how many parts another
- * thread took, which the timing decides, is printed). */
-static void check_offers(void)
-{
-    static offers ref, o;
-    memset(&ref, 0, sizeof ref);
-    ema_threads_set(1);
-    ema_pool_run(NOFFER, offering, &ref);
-    for (int nt = 1; nt <= 3; nt++) {
-        for (int tasks = 1; tasks <= NOFFER; tasks *= 8) {
-            memset(&o, 0, sizeof o);
-            ema_threads_set(nt);
-            /* loops of one task leave the other threads idle */
-            int elsewhere = 0;
-            for (int k = 0; k < NOFFER; k += tasks) {
-                ema_pool_run(tasks, offering, &o);
-                for (int i = 0; i < tasks; i++)
-                    elsewhere += !pthread_equal(o.part_thread[i], o.task_thread[i]);
-            }
-            int once = 1;
-            for (int i = 0; i < tasks; i++)
-                once = once && atomic_load(&o.part_runs[i]) == NOFFER / tasks;
-            CHECK(once && !memcmp(o.part, ref.part, tasks * sizeof o.part[0]) &&
-                      !memcmp(o.own, ref.own, tasks * sizeof o.own[0]),
-                  "%d threads, %d tasks per loop: every offered part ran once per task, the "
-                  "values of one thread (%d parts ran on another thread)",
-                  nt, tasks, elsewhere);
-        }
-    }
-    part_arg a = {&o, 0};
-    atomic_store(&o.part_runs[0], 0);
-    ema_help h;
-    ema_pool_offer(&h, part, &a);
-    ema_pool_collect(&h);
-    CHECK(atomic_load(&o.part_runs[0]) == 1, "an offer outside a task runs in collect");
-    ema_threads_set(0);
-}
-
 int main(void)
 {
     th_seed("test_pool", 0);
@@ -190,7 +110,6 @@ int main(void)
           "waits timed out)", NCHAIN, ch.timeouts);
     pthread_mutex_destroy(&ch.lock);
     pthread_cond_destroy(&ch.cv);
-    check_offers();
     ema_threads_set(2);
     ema_pool_run(0, task, &w);
     CHECK(1, "an empty loop returns");
