@@ -672,7 +672,7 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     const char *why = NULL;
     r->verdict =
         diag_decide(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc, &r->best, &why);
-    char tie[600];
+    char tie[400], tie_on_bound[600];
     int rival = r->verdict == DIAG_UNEXPLAINED && r->best >= 0 &&
                         diag_qualifies(&w->p, w->base.E_test, w->s.F, okc, Ec, zc, r->best)
                     ? diag_rival(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc,
@@ -706,13 +706,10 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
                   "with parameters on physical bounds (see baseline.calibration)";
         } else if (rival >= 0) {
             /* the tie stays the reason: it is what kept a candidate from winning */
-            snprintf(tie, sizeof tie, "calibration failure: the baseline's fit ended with "
-                     "parameters on their physical bounds (see baseline.calibration); %s and %s "
-                     "are both beyond what they gain on noise alone and remove enough of its "
-                     "excess error, the second at least %.0f %% of the first's gain: the data "
-                     "cannot tell them apart", diag_candidate_name((diag_candidate)r->best),
-                     diag_candidate_name((diag_candidate)rival), 100 * w->p.rival_share);
-            why = tie;
+            snprintf(tie_on_bound, sizeof tie_on_bound, "calibration failure: the baseline's "
+                     "fit ended with parameters on their physical bounds (see "
+                     "baseline.calibration); %s", tie);
+            why = tie_on_bound;
         } else {
             r->verdict = DIAG_UNEXPLAINED;
             why = "calibration failure: the baseline's fit ended with parameters on their "
