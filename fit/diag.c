@@ -79,7 +79,10 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
         o->side_factors = 1;
         break;
     case DIAG_FREQ_DAMPING:
-        o->law = MDL_LAW_FRACTIONAL;
+        /* no law family assumed: the springs and dampers of the joints,
+         * and of the contacts, vary smoothly in log-frequency (a power law
+         * cannot follow a loss that peaks in the band: finding F10) */
+        o->law = MDL_LAW_LOGFREQ;
         break;
     case DIAG_LEG_FLEXIBILITY:
         o->leg_segments = 2;

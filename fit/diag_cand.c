@@ -84,21 +84,18 @@ static int is_extension_damper(const mdl_role *r)
            r->quantity == MDL_Q_DAMPING;
 }
 
-/* A fractional or hysteretic term may end at 0 (absent), a pedicel or a
- * knee at its stiff end (rigid), their dampers anywhere (they do nothing
- * once the spring is rigid), a fractional order at either end of its
- * family; and, as for every model, a damper at no damping
- * (fit_physical_bound_ok).  Every other bound is a calibration failure. */
+/* A pedicel or a knee may end at its stiff end (rigid), their dampers
+ * anywhere (they do nothing once the spring is rigid); and, as for every
+ * model, a damper at no damping (fit_physical_bound_ok).  Every other
+ * bound, a log-frequency shape's included, is a calibration failure. */
 int diag_extension_bound_ok(const mdl_param *pi, int upper)
 {
     const mdl_role *r = &pi->role;
     if (fit_physical_bound_ok(pi, upper))
         return 1;
-    if (r->quantity == MDL_Q_FRAC_COEFF || r->quantity == MDL_Q_LOSS_FACTOR)
-        return !upper;
     if (is_extension_spring(r))
         return upper;
-    return is_extension_damper(r) || r->quantity == MDL_Q_FRAC_ORDER;
+    return is_extension_damper(r);
 }
 
 /* The split body starts with the baseline's mass in the builder's shares
@@ -129,31 +126,7 @@ static void start_split_body(mdl_model *c, const mdl_model *b, double mc, double
  * candidate starts as close to the baseline's behaviour as its structure
  * allows (mirrored legs start equal; split bodies and segmented legs keep
  * the baseline's masses and inertias; neutral extension values stay). */
-/* A fractional term starts as this share of its element's viscous damping
- * at the band's middle: at 0 its coefficient would sit on the edge of its
- * box, where the fit's mapping starts it a fixed fraction of the box in
- * (far from the baseline for a box as wide as a spider's can be), and
- * where the mapping's slope vanishes. */
-static const double frac_start_share = 0.05;
-
-/* Every fractional coefficient of c from its element's viscous damper (in
- * c) at w_mid rad/s: c_f w^alpha = share c w. */
-static void start_fractional(mdl_model *c, double w_mid)
-{
-    for (int j = 0; j < mdl_nparam(c); j++) {
-        const mdl_param *pi = mdl_param_info(c, j);
-        if (pi->role.quantity != MDL_Q_FRAC_COEFF)
-            continue;
-        mdl_role rc = pi->role, ra = pi->role;
-        rc.quantity = MDL_Q_DAMPING;
-        ra.quantity = MDL_Q_FRAC_ORDER;
-        double cv = value(c, rc), alpha = value(c, ra);
-        if (isfinite(cv) && isfinite(alpha) && w_mid > 0)
-            mdl_param_set(c, j, frac_start_share * cv * pow(w_mid, 1 - alpha), NULL);
-    }
-}
-
-static void start_from_baseline(mdl_model *c, const mdl_model *b, double w_mid)
+static void start_from_baseline(mdl_model *c, const mdl_model *b)
 {
     /* the candidate's own defaults, before copying, give its split shares */
     double mc = value(c, role(MDL_ROLE_CEPH, MDL_Q_MASS, MDL_DOF_BOUNCE, -1));
@@ -191,7 +164,6 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b, double w_mid)
         if (isfinite(v))
             mdl_param_set(c, j, v, NULL);
     }
-    start_fractional(c, w_mid);
 }
 
 /* The baseline nearest a fitted candidate, as a start for refitting the
@@ -297,9 +269,12 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
         NEED(1, MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE, -1, -1);
         break;
     case DIAG_FREQ_DAMPING:
-        for (int k = 0; k < MDL_NPAIR; k++) {
-            NEED(1, MDL_ROLE_JOINT, MDL_Q_FRAC_COEFF, MDL_DOF_BOUNCE, k, -1);
-            NEED(1, MDL_ROLE_GROUND, MDL_Q_FRAC_ORDER, MDL_DOF_BOUNCE, k, -1);
+        for (int g = 0; g < 2; g++) {
+            mdl_part_role part = g ? MDL_ROLE_GROUND : MDL_ROLE_JOINT;
+            NEED(1, part, MDL_Q_SPRING_SLOPE, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, part, MDL_Q_SPRING_CURVE, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, part, MDL_Q_DAMPER_SLOPE, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, part, MDL_Q_DAMPER_CURVE, MDL_DOF_BOUNCE, -1, -1);
         }
         break;
     case DIAG_NON_UNIFORM_INPUT:
@@ -331,7 +306,7 @@ ema_status diag_separate_legs_at(const fit_inputs *in, const mdl_model *base, md
     o.asymmetric = 1;
     ema_status st = fit_inputs_model(in, &o, out, err);
     if (st == EMA_OK)
-        start_from_baseline(*out, base, 0);
+        start_from_baseline(*out, base);
     return st;
 }
 
@@ -359,9 +334,7 @@ static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
         *out = NULL;
         return st;
     }
-    /* the band's geometric middle */
-    double w_mid = 6.283185307179586 * sqrt(fmax(in->band_hz[0], 1.0) * fmax(in->band_hz[1], 1.0));
-    start_from_baseline(*out, from, w_mid);
+    start_from_baseline(*out, from);
     return EMA_OK;
 }
 

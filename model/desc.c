@@ -187,6 +187,26 @@ static int anchor_ok(const mdl_desc *d, const mdl_anchor *a)
     return 0;
 }
 
+/* The log-frequency shapes: all four parameters or none; with them a
+ * damper (the damper's shape scales it) and a band to vary across. */
+static int shape_ok(const mdl_desc *d, const mdl_connector *c)
+{
+    const int q[4] = {c->p_spring_slope, c->p_spring_curve, c->p_damper_slope,
+                      c->p_damper_curve};
+    int n = 0;
+    for (int i = 0; i < 4; i++) {
+        if (q[i] == -1)
+            continue;
+        if (!param_ok(d, q[i]))
+            return 0;
+        n++;
+    }
+    if (n == 0)
+        return 1;
+    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
+    return n == 4 && c->p_c != -1 && isfinite(lo) && isfinite(hi) && lo > 0 && hi > lo;
+}
+
 ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *index,
                                   ema_error *err)
 {
@@ -211,6 +231,11 @@ ema_status mdl_desc_add_connector(mdl_desc *d, const mdl_connector *c, int *inde
         (c->p_cfrac != -1 && (!param_ok(d, c->p_cfrac) || !param_ok(d, c->p_alpha))) ||
         (c->p_cfrac == -1 && c->p_alpha != -1))
         return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: bad law parameters",
+                             c->name);
+    if (!shape_ok(d, c))
+        return ema_error_set(err, EMA_EARG, NULL, 0,
+                             "connector %s: a log-frequency shape needs all four of its "
+                             "parameters, a damper and a band 0 < lo < hi Hz",
                              c->name);
     if (c->leg[0] && mdl_leg_index(c->leg) < 0)
         return ema_error_set(err, EMA_EARG, NULL, 0, "connector %s: unknown leg %s", c->name,

@@ -113,7 +113,11 @@ typedef enum {
     MDL_Q_LEVER,       /* nuisance geometry: where a joint's spring acts on the body, 1 */
     MDL_Q_COUPLING,    /* nuisance geometry: a leg's inertia coupling to the body, 1 */
     MDL_Q_SIDE_STIFFNESS, /* the right side's factor on its springs, 1 */
-    MDL_Q_SIDE_DAMPING    /* the right side's factor on its dampers, 1 */
+    MDL_Q_SIDE_DAMPING,   /* the right side's factor on its dampers, 1 */
+    MDL_Q_SPRING_SLOPE,   /* log-frequency shape of the springs: s1 of S_k, 1 */
+    MDL_Q_SPRING_CURVE,   /* s2 of S_k, 1 */
+    MDL_Q_DAMPER_SLOPE,   /* log-frequency shape of the dampers: s1 of S_c, 1 */
+    MDL_Q_DAMPER_CURVE    /* s2 of S_c, 1 */
 } mdl_quantity;
 
 typedef struct {
@@ -189,9 +193,13 @@ typedef enum {
 } mdl_conn_kind;
 
 /* The connector's complex dynamic stiffness at angular frequency w > 0:
- *   k_dyn(w) = k + j*w*c + j*k*eta + c_frac*(j*w)^alpha
- * Terms whose parameter index is -1 are absent.  For a rotational
- * connector the same law holds per radian. */
+ *   k_dyn(w) = (k + j*k*eta) S_k(w) + j*w*c S_c(w) + c_frac*(j*w)^alpha
+ * Terms whose parameter index is -1 are absent.  The log-frequency shapes
+ * S(w) = exp(s1 u + s2 u^2) of the spring and of the damper (1 without)
+ * vary them smoothly across the band shape_band_hz: u = U tanh(ln(w/w_m)/U)
+ * with w_m the band's geometric middle and U its half-width in ln w, so
+ * they level off beyond the band (docs/model.md "Damping laws").  For a
+ * rotational connector the same law holds per radian. */
 typedef struct {
     char name[MDL_NAME_MAX];  /* e.g. "joint_lf1", "ground_lf1", "pedicel" */
     char leg[8];              /* leg it belongs to ("lf1"), "" if none */
@@ -202,6 +210,9 @@ typedef struct {
     int p_eta;                /* hysteretic loss factor, 1, or -1 */
     int p_cfrac;              /* fractional coefficient, N s^alpha/m, or -1 */
     int p_alpha;              /* fractional order 0 < alpha < 1, required with p_cfrac */
+    int p_spring_slope, p_spring_curve; /* s1, s2 of S_k, 1, or -1 (both or neither) */
+    int p_damper_slope, p_damper_curve; /* s1, s2 of S_c, 1, or -1 (with the spring's) */
+    double shape_band_hz[2];  /* Hz, 0 < lo < hi, where the shapes vary (with them) */
 } mdl_connector;
 
 typedef struct mdl_desc mdl_desc;
@@ -318,7 +329,9 @@ typedef struct {
 typedef enum {
     MDL_LAW_VISCOUS,    /* Kelvin-Voigt k, c */
     MDL_LAW_HYSTERETIC, /* adds eta per joint and contact, neutral 0 */
-    MDL_LAW_FRACTIONAL  /* adds c_frac (neutral 0) and alpha per joint and contact */
+    MDL_LAW_FRACTIONAL, /* adds c_frac (neutral 0) and alpha per joint and contact */
+    MDL_LAW_LOGFREQ     /* adds the springs' and the dampers' log-frequency shapes, one
+                           for every joint and one for every contact (neutral 0) */
 } mdl_law;
 
 typedef struct {
@@ -427,7 +440,7 @@ int mdl_params_copy_by_name(mdl_model *dst, const mdl_model *src);
 /* Total mass of the spider, kg: every body and point mass. */
 double mdl_total_mass(const mdl_model *m);
 
-/* 1 when some connector has a frequency-dependent law (eta, c_frac). */
+/* 1 when some connector has a frequency-dependent law (eta, c_frac, shapes). */
 int mdl_is_frequency_dependent(const mdl_model *m);
 
 /* Parts, for studies that move geometry (leg angle and span). */

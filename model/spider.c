@@ -16,8 +16,10 @@
  *   leg_segments  2: a proximal mass (the joint) and a distal mass (the
  *                 claw) joined by a knee connector; the leg mass is split
  *                 60/40 so a rigid knee gives back the baseline.
- *   law           adds eta or (c_frac, alpha) to every joint and contact;
- *                 eta = 0 and c_frac = 0 give back the baseline.
+ *   law           adds eta or (c_frac, alpha) to every joint and contact,
+ *                 or the log-frequency shapes of every joint's and every
+ *                 contact's spring and damper (one material for all legs);
+ *                 eta = 0, c_frac = 0 and flat shapes give back the baseline.
  *   base_gradient adds g_x, g_y (2: and g_xx, g_xy, g_yy, the plate's
  *                 curvature); 0 gives back the baseline.
  *   side_factors  with mirrored legs, four factors on the right legs'
@@ -163,6 +165,11 @@ static const double roll_gyration_hi = 2.0;
 static const double mass_unknown = 10.0; /* total-mass range without a weighed mass */
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
+/* log-frequency shapes: each term alone may move a spring by up to a
+ * factor 4 and a damper by up to 20 either way where the shape levels off
+ * (u = +-U, half a band's width in ln w beyond the middle): a material's
+ * storage changes less across a decade than its loss does */
+static const double shape_spring_reach = 4.0, shape_damper_reach = 20.0;
 /* Nuisance geometry: the centre of mass within a quarter of the body length
  * (along y) and width (along x) of the points' origin; a joint from a fifth of its span outward of point
  * 5 to nine tenths of the way to the body's midline; a leg's points from
@@ -188,6 +195,7 @@ typedef struct {
     double ip[2], ir[2];              /* kg m^2: whole body pitch, roll */
     double ip_part[2], ir_part[2];    /* kg m^2: one body part */
     double g_max;                     /* 1/m, largest plate gradient */
+    double f_band[2];                 /* Hz, the band of the test */
 } phys_range;
 
 static void phys_ranges(const mdl_spider_params *p, phys_range *r)
@@ -200,6 +208,7 @@ static void phys_ranges(const mdl_spider_params *p, phys_range *r)
         M[0] = mdef / mass_unknown, M[1] = mdef * mass_unknown;
     double flo = p->band_hz[0] > 0 ? p->band_hz[0] : 20.0;
     double fhi = p->band_hz[1] > flo ? p->band_hz[1] : 10 * flo;
+    r->f_band[0] = flo, r->f_band[1] = fhi;
     r->w_lo = 2 * M_PI * flo / band_reach;
     r->w_hi = 2 * M_PI * fhi * band_reach;
     double L = p->body_length_m > 0 ? p->body_length_m : 25e-3;
@@ -264,6 +273,7 @@ static mdl_connector connector(const char *name, const char *leg, mdl_conn_kind 
     c.p_k = pk;
     c.p_c = pc;
     c.p_eta = c.p_cfrac = c.p_alpha = -1;
+    c.p_spring_slope = c.p_spring_curve = c.p_damper_slope = c.p_damper_curve = -1;
     return c;
 }
 
@@ -304,6 +314,33 @@ static void apply_law(mdl_connector *c, const law_params *lp)
     c->p_alpha = lp->alpha;
 }
 
+/* The log-frequency shapes of every joint (group "joint") or every
+ * contact ("ground"): one material for all legs, so one shape each for its
+ * springs and its dampers.  idx: spring slope, spring curve, damper slope,
+ * damper curve. */
+static ema_status add_shapes(mdl_desc *d, const char *group, const phys_range *r, int idx[4],
+                             ema_error *err)
+{
+    static const char *const what[4] = {"spring_slope", "spring_curve", "damper_slope",
+                                        "damper_curve"};
+    double half = 0.5 * log(r->f_band[1] / r->f_band[0]);
+    double reach[4] = {log(shape_spring_reach) / half, log(shape_spring_reach) / (half * half),
+                       log(shape_damper_reach) / half, log(shape_damper_reach) / (half * half)};
+    ema_status st = EMA_OK;
+    for (int q = 0; q < 4 && !st; q++)
+        st = addp(d, what[q], group, "1", 0.0, 0, -reach[q], reach[q], &idx[q], err);
+    return st;
+}
+
+static void apply_shapes(mdl_connector *c, const int idx[4], const phys_range *r)
+{
+    if (idx[0] < 0)
+        return;
+    c->p_spring_slope = idx[0], c->p_spring_curve = idx[1];
+    c->p_damper_slope = idx[2], c->p_damper_curve = idx[3];
+    c->shape_band_hz[0] = r->f_band[0], c->shape_band_hz[1] = r->f_band[1];
+}
+
 #define TRY(call)                                                                        \
     do {                                                                                 \
         if ((st = (call)) != EMA_OK)                                                     \
@@ -329,7 +366,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         return NULL;
     }
     if (o->law != MDL_LAW_VISCOUS && o->law != MDL_LAW_HYSTERETIC &&
-        o->law != MDL_LAW_FRACTIONAL) {
+        o->law != MDL_LAW_FRACTIONAL && o->law != MDL_LAW_LOGFREQ) {
         ema_error_set(err, EMA_EARG, NULL, 0, "unknown damping law %d", (int)o->law);
         return NULL;
     }
@@ -479,6 +516,11 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
             TRY(addp(d, side_names[k], "", "1", 1.0, 1, side_range[0], side_range[1], &side[k],
                      err));
     }
+    int shape_joint[4] = {-1, -1, -1, -1}, shape_ground[4] = {-1, -1, -1, -1};
+    if (o->law == MDL_LAW_LOGFREQ) {
+        TRY(add_shapes(d, "joint", &R, shape_joint, err));
+        TRY(add_shapes(d, "ground", &R, shape_ground, err));
+    }
     for (int leg = 0; leg < MDL_NLEG; leg++) {
         int kidx = o->asymmetric ? leg : mdl_leg_pair[leg];
         const char *ln = mdl_leg_names[leg];
@@ -515,6 +557,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         mdl_anchor ab = {MDL_AT_BODY, leg_body, jx[0], jx[1]};
         mdl_connector c = connector(cname, ln, MDL_CONN_VERTICAL, am, ab, pk[kidx], pc[kidx]);
         apply_law(&c, &lj[kidx]);
+        apply_shapes(&c, shape_joint, &R);
         int cj, cg;
         TRY(mdl_desc_add_connector(d, &c, &cj, err));
         snprintf(cname, sizeof cname, "ground_%s", ln);
@@ -522,6 +565,7 @@ mdl_desc *mdl_spider_desc(const mdl_spider_params *p, const mdl_spider_options *
         mdl_anchor ag = {MDL_AT_GROUND, 0, cx[0], cx[1]};
         c = connector(cname, ln, MDL_CONN_VERTICAL, ac, ag, pkg[kidx], pcg[kidx]);
         apply_law(&c, &lg[kidx]);
+        apply_shapes(&c, shape_ground, &R);
         TRY(mdl_desc_add_connector(d, &c, &cg, err));
         if (o->side_factors && ln[0] == 'r') {
             mdl_scale sj = {cj, side[0], side[1]}, sg = {cg, side[2], side[3]};

@@ -58,7 +58,7 @@ static int points(mdl_point *pts)
 
 /* Move every parameter off its default: positive ones by up to +-25%,
  * signed ones (loss factors, fractional coefficients and orders,
- * gradients) into the inner part of their box. */
+ * gradients, log-frequency shapes) into the inner part of their box. */
 static void perturb(mdl_model *m, uint64_t *seed)
 {
     for (int i = 0; i < mdl_nparam(m); i++) {
@@ -81,6 +81,8 @@ static void perturb(mdl_model *m, uint64_t *seed)
             v = rnd(seed, -0.3, 1.3); /* a vertical joint to a rotational spring, and beyond */
         else if (!strncmp(p->name, "kappa", 5))
             v = rnd(seed, -0.2, 1.2);
+        else if (!strncmp(p->name, "spring_", 7) || !strncmp(p->name, "damper_", 7))
+            v = rnd(seed, -0.5, 0.5) * p->hi; /* log-frequency shapes, either way */
         else if (!strcmp(p->name, "y_cm"))
             v = rnd(seed, -0.4, 0.4) * p->hi;
         else
@@ -467,7 +469,7 @@ static void check_kink(void)
 int main(void)
 {
     uint64_t seed = th_seed("test_model_deriv", 20261215);
-    enum { NV = 14 };
+    enum { NV = 16 };
     variant vs[NV];
     memset(vs, 0, sizeof vs);
     for (int i = 0; i < NV; i++) {
@@ -528,6 +530,15 @@ int main(void)
     vs[13].what = "geometry, plate gradient and curvature, point source";
     vs[13].o.base_gradient = 2;
     mdl_input_point_source_default(&vs[13].in);
+    vs[14].what = "log-frequency shapes, point source";
+    vs[14].o.law = MDL_LAW_LOGFREQ;
+    mdl_input_point_source_default(&vs[14].in);
+    vs[15].what = "geometry, two-segment legs, log-frequency shapes, single-contact input";
+    vs[15].o.geometry = 1;
+    vs[15].o.leg_segments = 2;
+    vs[15].o.law = MDL_LAW_LOGFREQ;
+    vs[15].in.kind = MDL_IN_SINGLE;
+    vs[15].in.ground = 1;
     mdl_point pts[MAXPT];
     int np = points(pts);
     for (int i = 0; i < NV; i++) {
