@@ -21,7 +21,8 @@ static void model_usage(FILE *fp)
             "       ema model tune\n\n"
             "write   the spider model with the default parameters as a model file (JSON);\n"
             "        options add the extensions: --split (cephalothorax and abdomen),\n"
-            "        --asymmetric (left/right parameters), --law viscous|hysteretic|fractional,\n"
+            "        --asymmetric (left/right parameters),\n"
+            "        --law viscous|hysteretic|fractional|logfreq (the damping law),\n"
             "        --segments 2 (two masses per leg), --gradient (plate gradient)\n"
             "modes   frequency, damping ratio and largest DOF of each complex mode of FILE\n"
             "        (default: the built-in baseline)\n"
@@ -54,9 +55,11 @@ static int model_write(int argc, char **argv)
                 o.law = MDL_LAW_HYSTERETIC;
             else if (!strcmp(optarg, "fractional"))
                 o.law = MDL_LAW_FRACTIONAL;
+            else if (!strcmp(optarg, "logfreq"))
+                o.law = MDL_LAW_LOGFREQ;
             else
-                return cli_usage_error("model", "--law '%s' is not viscous, hysteretic or "
-                                                "fractional",
+                return cli_usage_error("model", "--law '%s' is not viscous, hysteretic, "
+                                                "fractional or logfreq",
                                        optarg);
             break;
         case 'n':

@@ -271,8 +271,8 @@ ema_status diag_check_roles(diag_candidate ci, const mdl_model *c, const mdl_mod
     case DIAG_FREQ_DAMPING:
         for (int g = 0; g < 2; g++) {
             mdl_part_role part = g ? MDL_ROLE_GROUND : MDL_ROLE_JOINT;
-            NEED(1, part, MDL_Q_SPRING_SLOPE, MDL_DOF_BOUNCE, -1, -1);
-            NEED(1, part, MDL_Q_SPRING_CURVE, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, part, MDL_Q_PHASE_SLOPE, MDL_DOF_BOUNCE, -1, -1);
+            NEED(1, part, MDL_Q_PHASE_CURVE, MDL_DOF_BOUNCE, -1, -1);
             NEED(1, part, MDL_Q_DAMPER_SLOPE, MDL_DOF_BOUNCE, -1, -1);
             NEED(1, part, MDL_Q_DAMPER_CURVE, MDL_DOF_BOUNCE, -1, -1);
         }

@@ -24,30 +24,32 @@ static void conn_factors(const mdl_model *m, const mdl_connector *c, int *pk, in
     *sc = *pc >= 0 ? m->d.param[*pc].value : 1.0;
 }
 
-/* A log-frequency shape S = exp(s1 u + s2 u^2) of connector c at w: the
- * spring's (damper 0) or the damper's (1), 1 without.  *u receives u and
- * *du its rate du/dw. */
-static double shape(const mdl_param *p, const mdl_connector *c, int damper, double w, double *u,
-                    double *du)
+/* The damper's log-frequency shape D = exp(z), z = (s1 + j p1) u + (s2 +
+ * j p2) u^2, at w (1 without): s scale the damper, p turn its force's
+ * phase.  *dz receives dz/dw. */
+static double complex shape(const mdl_param *p, const mdl_connector *c, double w,
+                            double complex *dz)
 {
-    int ps = damper ? c->p_damper_slope : c->p_spring_slope;
-    int pq = damper ? c->p_damper_curve : c->p_spring_curve;
-    *u = *du = 0;
-    if (ps < 0)
+    *dz = 0;
+    if (c->p_damper_slope < 0)
         return 1.0;
     double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
     double half = 0.5 * log(hi / lo), t = tanh(log(w / (two_pi * sqrt(lo * hi))) / half);
-    *u = half * t;
-    *du = (1 - t * t) / w;
-    return exp(p[ps].value * *u + p[pq].value * *u * *u);
+    double u = half * t, du = (1 - t * t) / w;
+    double complex a1 = p[c->p_damper_slope].value + I * p[c->p_phase_slope].value;
+    double complex a2 = p[c->p_damper_curve].value + I * p[c->p_phase_curve].value;
+    *dz = (a1 + 2 * a2 * u) * du;
+    return cexp(a1 * u + a2 * u * u);
 }
 
-/* The slope and curvature parameters of a shape, for its rate by w. */
-static double shape_rate(const mdl_param *p, const mdl_connector *c, int damper, double u)
+/* u at w for connector c's shape (0 without). */
+static double shape_u(const mdl_connector *c, double w)
 {
-    int ps = damper ? c->p_damper_slope : c->p_spring_slope;
-    int pq = damper ? c->p_damper_curve : c->p_spring_curve;
-    return ps < 0 ? 0.0 : p[ps].value + 2 * p[pq].value * u;
+    if (c->p_damper_slope < 0)
+        return 0;
+    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
+    double half = 0.5 * log(hi / lo);
+    return half * tanh(log(w / (two_pi * sqrt(lo * hi))) / half);
 }
 
 /* The elastic part of k_dyn before its factor and shape: k (1 + j eta). */
@@ -57,11 +59,13 @@ static double complex elastic(const mdl_param *p, const mdl_connector *c)
     return c->p_eta >= 0 ? k * (1.0 + I * p[c->p_eta].value) : k;
 }
 
-/* The dissipative part of k_dyn before its factor: j w c S_c + c_frac (j w)^alpha. */
+/* The dissipative part of k_dyn before its factor: j w c D + c_frac (j w)^alpha. */
 static double complex dissipative(const mdl_param *p, const mdl_connector *c, double w)
 {
-    double u, du;
-    double complex z = c->p_c >= 0 ? I * w * p[c->p_c].value * shape(p, c, 1, w, &u, &du) : 0.0;
+    double complex dz;
+    double complex z = c->p_c >= 0 ? I * w * p[c->p_c].value : 0.0;
+    if (c->p_c >= 0 && c->p_damper_slope >= 0)
+        z *= shape(p, c, w, &dz);
     if (c->p_cfrac >= 0)
         z += p[c->p_cfrac].value * jw_pow(w, p[c->p_alpha].value);
     return z;
@@ -71,26 +75,27 @@ double complex mdl_conn_kdyn(const mdl_model *m, const mdl_connector *c, double 
 {
     const mdl_param *p = m->d.param;
     int pk, pc;
-    double sk, sc, u, du;
+    double sk, sc;
     conn_factors(m, c, &pk, &pc, &sk, &sc);
-    return sk * elastic(p, c) * shape(p, c, 0, w, &u, &du) + sc * dissipative(p, c, w);
+    return sk * elastic(p, c) + sc * dissipative(p, c, w);
 }
 
 double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, double w)
 {
     const mdl_param *p = m->d.param;
     int pk, pc;
-    double sk, sc, uk, duk, uc, duc;
+    double sk, sc;
     conn_factors(m, c, &pk, &pc, &sk, &sc);
-    double Sk = shape(p, c, 0, w, &uk, &duk), Sc = shape(p, c, 1, w, &uc, &duc);
-    double complex d = c->p_c >= 0
-                           ? I * p[c->p_c].value * Sc * (1 + w * shape_rate(p, c, 1, uc) * duc)
-                           : 0.0;
+    double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
+    if (c->p_c >= 0 && c->p_damper_slope >= 0) {
+        double complex dz, D = shape(p, c, w, &dz);
+        d *= D * (1 + w * dz);
+    }
     if (c->p_cfrac >= 0) {
         double a = p[c->p_alpha].value;
         d += p[c->p_cfrac].value * a * jw_pow(w, a) / w;
     }
-    return sc * d + sk * elastic(p, c) * Sk * shape_rate(p, c, 0, uk) * duk;
+    return sc * d;
 }
 
 void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
@@ -98,28 +103,33 @@ void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
                       double complex *dkw)
 {
     const mdl_param *p = m->d.param;
-    double sk, sc, uk, duk, uc, duc;
+    double sk, sc;
     conn_factors(m, c, &pidx[MDL_LAW_SK], &pidx[MDL_LAW_SC], &sk, &sc);
     pidx[MDL_LAW_K] = c->p_k;
     pidx[MDL_LAW_C] = c->p_c;
     pidx[MDL_LAW_ETA] = c->p_eta;
     pidx[MDL_LAW_CF] = c->p_cfrac;
     pidx[MDL_LAW_ALPHA] = c->p_cfrac >= 0 ? c->p_alpha : -1;
-    pidx[MDL_LAW_SPRING_SLOPE] = c->p_spring_slope;
-    pidx[MDL_LAW_SPRING_CURVE] = c->p_spring_slope >= 0 ? c->p_spring_curve : -1;
-    pidx[MDL_LAW_DAMPER_SLOPE] = c->p_c >= 0 ? c->p_damper_slope : -1;
-    pidx[MDL_LAW_DAMPER_CURVE] = c->p_c >= 0 && c->p_damper_slope >= 0 ? c->p_damper_curve : -1;
-    double Sk = shape(p, c, 0, w, &uk, &duk), Sc = shape(p, c, 1, w, &uc, &duc);
+    int shaped = c->p_c >= 0 && c->p_damper_slope >= 0;
+    pidx[MDL_LAW_DAMPER_SLOPE] = shaped ? c->p_damper_slope : -1;
+    pidx[MDL_LAW_DAMPER_CURVE] = shaped ? c->p_damper_curve : -1;
+    pidx[MDL_LAW_PHASE_SLOPE] = shaped ? c->p_phase_slope : -1;
+    pidx[MDL_LAW_PHASE_CURVE] = shaped ? c->p_phase_curve : -1;
     double eta = c->p_eta >= 0 ? p[c->p_eta].value : 0.0, k = p[c->p_k].value;
-    double complex spring = sk * elastic(p, c) * Sk;
-    double complex damper = c->p_c >= 0 ? sc * I * w * p[c->p_c].value * Sc : 0.0;
-    dk[MDL_LAW_K] = sk * (1.0 + I * eta) * Sk;
-    dk[MDL_LAW_C] = sc * I * w * Sc;
-    dk[MDL_LAW_ETA] = sk * I * k * Sk;
-    dk[MDL_LAW_SPRING_SLOPE] = spring * uk;
-    dk[MDL_LAW_SPRING_CURVE] = spring * uk * uk;
-    dk[MDL_LAW_DAMPER_SLOPE] = damper * uc;
-    dk[MDL_LAW_DAMPER_CURVE] = damper * uc * uc;
+    dk[MDL_LAW_K] = sk * (1.0 + I * eta);
+    dk[MDL_LAW_C] = sc * I * w;
+    double complex damper = 0, dz;
+    double u = 0;
+    if (shaped) {
+        dk[MDL_LAW_C] *= shape(p, c, w, &dz);
+        damper = dk[MDL_LAW_C] * p[c->p_c].value;
+        u = shape_u(c, w);
+    }
+    dk[MDL_LAW_ETA] = sk * I * k;
+    dk[MDL_LAW_DAMPER_SLOPE] = damper * u;
+    dk[MDL_LAW_DAMPER_CURVE] = damper * u * u;
+    dk[MDL_LAW_PHASE_SLOPE] = damper * I * u;
+    dk[MDL_LAW_PHASE_CURVE] = damper * I * u * u;
     *dkw = mdl_conn_kdyn_dw(m, c, w);
     dk[MDL_LAW_CF] = dk[MDL_LAW_ALPHA] = 0;
     if (c->p_cfrac >= 0) {
@@ -128,6 +138,6 @@ void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
         dk[MDL_LAW_CF] = sc * jwa;
         dk[MDL_LAW_ALPHA] = sc * cf * jwa * (log(w) + I * (two_pi / 4));
     }
-    dk[MDL_LAW_SK] = elastic(p, c) * Sk;
+    dk[MDL_LAW_SK] = elastic(p, c);
     dk[MDL_LAW_SC] = dissipative(p, c, w);
 }

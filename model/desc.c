@@ -187,11 +187,11 @@ static int anchor_ok(const mdl_desc *d, const mdl_anchor *a)
     return 0;
 }
 
-/* The log-frequency shapes: all four parameters or none; with them a
- * damper (the damper's shape scales it) and a band to vary across. */
+/* The damper's log-frequency shape: all four parameters or none; with
+ * them a damper to shape and a band to vary across. */
 static int shape_ok(const mdl_desc *d, const mdl_connector *c)
 {
-    const int q[4] = {c->p_spring_slope, c->p_spring_curve, c->p_damper_slope,
+    const int q[4] = {c->p_phase_slope, c->p_phase_curve, c->p_damper_slope,
                       c->p_damper_curve};
     int n = 0;
     for (int i = 0; i < 4; i++) {

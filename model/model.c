@@ -259,7 +259,7 @@ static mdl_model *mdl_new(const mdl_desc *d, ema_error *err)
             m->conn_ground[c] = m->nground;
             m->ground_conn[m->nground++] = c;
         }
-        if (cn->p_eta >= 0 || cn->p_cfrac >= 0 || cn->p_spring_slope >= 0)
+        if (cn->p_eta >= 0 || cn->p_cfrac >= 0 || cn->p_phase_slope >= 0)
             m->freqdep = 1;
     }
     mdl_geom_apply(m);

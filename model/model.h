@@ -114,10 +114,10 @@ typedef enum {
     MDL_Q_COUPLING,    /* nuisance geometry: a leg's inertia coupling to the body, 1 */
     MDL_Q_SIDE_STIFFNESS, /* the right side's factor on its springs, 1 */
     MDL_Q_SIDE_DAMPING,   /* the right side's factor on its dampers, 1 */
-    MDL_Q_SPRING_SLOPE,   /* log-frequency shape of the springs: s1 of S_k, 1 */
-    MDL_Q_SPRING_CURVE,   /* s2 of S_k, 1 */
-    MDL_Q_DAMPER_SLOPE,   /* log-frequency shape of the dampers: s1 of S_c, 1 */
-    MDL_Q_DAMPER_CURVE    /* s2 of S_c, 1 */
+    MDL_Q_PHASE_SLOPE,    /* log-frequency shape of the dampers: p1 of D, rad */
+    MDL_Q_PHASE_CURVE,    /* p2 of D, rad */
+    MDL_Q_DAMPER_SLOPE,   /* s1 of D, 1 */
+    MDL_Q_DAMPER_CURVE    /* s2 of D, 1 */
 } mdl_quantity;
 
 typedef struct {
@@ -193,13 +193,14 @@ typedef enum {
 } mdl_conn_kind;
 
 /* The connector's complex dynamic stiffness at angular frequency w > 0:
- *   k_dyn(w) = (k + j*k*eta) S_k(w) + j*w*c S_c(w) + c_frac*(j*w)^alpha
- * Terms whose parameter index is -1 are absent.  The log-frequency shapes
- * S(w) = exp(s1 u + s2 u^2) of the spring and of the damper (1 without)
- * vary them smoothly across the band shape_band_hz: u = U tanh(ln(w/w_m)/U)
- * with w_m the band's geometric middle and U its half-width in ln w, so
- * they level off beyond the band (docs/model.md "Damping laws").  For a
- * rotational connector the same law holds per radian. */
+ *   k_dyn(w) = k + j*k*eta + j*w*c D(w) + c_frac*(j*w)^alpha
+ * Terms whose parameter index is -1 are absent.  The damper's
+ * log-frequency shape D(w) = exp((s1 + j p1) u + (s2 + j p2) u^2) (1
+ * without) scales it (s) and turns its phase (p) smoothly across the band
+ * shape_band_hz: u = U tanh(ln(w/w_m)/U) with w_m the band's geometric
+ * middle and U its half-width in ln w, so it levels off beyond the band
+ * (docs/model.md "Damping laws").  For a rotational connector the same law
+ * holds per radian. */
 typedef struct {
     char name[MDL_NAME_MAX];  /* e.g. "joint_lf1", "ground_lf1", "pedicel" */
     char leg[8];              /* leg it belongs to ("lf1"), "" if none */
@@ -210,8 +211,8 @@ typedef struct {
     int p_eta;                /* hysteretic loss factor, 1, or -1 */
     int p_cfrac;              /* fractional coefficient, N s^alpha/m, or -1 */
     int p_alpha;              /* fractional order 0 < alpha < 1, required with p_cfrac */
-    int p_spring_slope, p_spring_curve; /* s1, s2 of S_k, 1, or -1 (both or neither) */
-    int p_damper_slope, p_damper_curve; /* s1, s2 of S_c, 1, or -1 (with the spring's) */
+    int p_damper_slope, p_damper_curve; /* s1, s2 of D, 1, or -1 (all four or none) */
+    int p_phase_slope, p_phase_curve;   /* p1, p2 of D, rad, or -1 */
     double shape_band_hz[2];  /* Hz, 0 < lo < hi, where the shapes vary (with them) */
 } mdl_connector;
 
@@ -330,8 +331,8 @@ typedef enum {
     MDL_LAW_VISCOUS,    /* Kelvin-Voigt k, c */
     MDL_LAW_HYSTERETIC, /* adds eta per joint and contact, neutral 0 */
     MDL_LAW_FRACTIONAL, /* adds c_frac (neutral 0) and alpha per joint and contact */
-    MDL_LAW_LOGFREQ     /* adds the springs' and the dampers' log-frequency shapes, one
-                           for every joint and one for every contact (neutral 0) */
+    MDL_LAW_LOGFREQ     /* adds the dampers' log-frequency shape, one for every joint
+                           and one for every contact (neutral 0) */
 } mdl_law;
 
 typedef struct {

@@ -141,7 +141,7 @@ int mdl_point_row(const mdl_model *m, const mdl_point *pt, double *row);
  * its derivative by w. */
 /* A connector's law (conn_law.c): its parameters by role and their partials. */
 enum { MDL_LAW_K, MDL_LAW_C, MDL_LAW_ETA, MDL_LAW_CF, MDL_LAW_ALPHA, MDL_LAW_SK, MDL_LAW_SC,
-       MDL_LAW_SPRING_SLOPE, MDL_LAW_SPRING_CURVE, MDL_LAW_DAMPER_SLOPE, MDL_LAW_DAMPER_CURVE,
+       MDL_LAW_PHASE_SLOPE, MDL_LAW_PHASE_CURVE, MDL_LAW_DAMPER_SLOPE, MDL_LAW_DAMPER_CURVE,
        MDL_LAW_NROLE };
 /* Partial derivatives of k_dyn(w) of connector c (one of m's own) by each
  * role's parameter (role -> parameter index in pidx, -1 when absent) and

@@ -108,9 +108,9 @@ json_t *mdl_to_json(const mdl_model *m, ema_json_guard *g)
         ema_jset(g, o, "eta", pname(d, c->p_eta));
         ema_jset(g, o, "c_frac", pname(d, c->p_cfrac));
         ema_jset(g, o, "alpha", pname(d, c->p_alpha));
-        if (c->p_spring_slope >= 0) {
-            ema_jset(g, o, "spring_slope", pname(d, c->p_spring_slope));
-            ema_jset(g, o, "spring_curve", pname(d, c->p_spring_curve));
+        if (c->p_phase_slope >= 0) {
+            ema_jset(g, o, "phase_slope", pname(d, c->p_phase_slope));
+            ema_jset(g, o, "phase_curve", pname(d, c->p_phase_curve));
             ema_jset(g, o, "damper_slope", pname(d, c->p_damper_slope));
             ema_jset(g, o, "damper_curve", pname(d, c->p_damper_curve));
             ema_jset(g, o, "shape_lo_hz", ema_jreal(g, "shape band", c->shape_band_hz[0]));
@@ -450,13 +450,13 @@ static ema_status read_desc(reader *r, const json_t *root)
             (st = get_pref(r, it, "eta", where, 0, &c.p_eta)) ||
             (st = get_pref(r, it, "c_frac", where, 0, &c.p_cfrac)) ||
             (st = get_pref(r, it, "alpha", where, 0, &c.p_alpha)) ||
-            (st = get_pref(r, it, "spring_slope", where, 0, &c.p_spring_slope)) ||
-            (st = get_pref(r, it, "spring_curve", where, 0, &c.p_spring_curve)) ||
+            (st = get_pref(r, it, "phase_slope", where, 0, &c.p_phase_slope)) ||
+            (st = get_pref(r, it, "phase_curve", where, 0, &c.p_phase_curve)) ||
             (st = get_pref(r, it, "damper_slope", where, 0, &c.p_damper_slope)) ||
             (st = get_pref(r, it, "damper_curve", where, 0, &c.p_damper_curve)))
             return st;
         /* the band a shape varies across comes with the shape */
-        if (c.p_spring_slope >= 0 &&
+        if (c.p_phase_slope >= 0 &&
             ((st = get_number(r, it, "shape_lo_hz", where, &c.shape_band_hz[0])) ||
              (st = get_number(r, it, "shape_hi_hz", where, &c.shape_band_hz[1]))))
             return st;

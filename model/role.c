@@ -51,12 +51,12 @@ static const named_role single[] = {
     {"side_c_joint", MDL_ROLE_JOINT, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
     {"side_k_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_STIFFNESS, MDL_DOF_BOUNCE},
     {"side_c_ground", MDL_ROLE_GROUND, MDL_Q_SIDE_DAMPING, MDL_DOF_BOUNCE},
-    {"spring_slope_joint", MDL_ROLE_JOINT, MDL_Q_SPRING_SLOPE, MDL_DOF_BOUNCE},
-    {"spring_curve_joint", MDL_ROLE_JOINT, MDL_Q_SPRING_CURVE, MDL_DOF_BOUNCE},
+    {"phase_slope_joint", MDL_ROLE_JOINT, MDL_Q_PHASE_SLOPE, MDL_DOF_BOUNCE},
+    {"phase_curve_joint", MDL_ROLE_JOINT, MDL_Q_PHASE_CURVE, MDL_DOF_BOUNCE},
     {"damper_slope_joint", MDL_ROLE_JOINT, MDL_Q_DAMPER_SLOPE, MDL_DOF_BOUNCE},
     {"damper_curve_joint", MDL_ROLE_JOINT, MDL_Q_DAMPER_CURVE, MDL_DOF_BOUNCE},
-    {"spring_slope_ground", MDL_ROLE_GROUND, MDL_Q_SPRING_SLOPE, MDL_DOF_BOUNCE},
-    {"spring_curve_ground", MDL_ROLE_GROUND, MDL_Q_SPRING_CURVE, MDL_DOF_BOUNCE},
+    {"phase_slope_ground", MDL_ROLE_GROUND, MDL_Q_PHASE_SLOPE, MDL_DOF_BOUNCE},
+    {"phase_curve_ground", MDL_ROLE_GROUND, MDL_Q_PHASE_CURVE, MDL_DOF_BOUNCE},
     {"damper_slope_ground", MDL_ROLE_GROUND, MDL_Q_DAMPER_SLOPE, MDL_DOF_BOUNCE},
     {"damper_curve_ground", MDL_ROLE_GROUND, MDL_Q_DAMPER_CURVE, MDL_DOF_BOUNCE},
 };
@@ -135,9 +135,9 @@ const char *mdl_role_text(const mdl_role *r, char *buf, int n)
                                     "curvature xy", "curvature yy", "centre of mass",
                                     "position",    "pivot",       "lever",
                                     "inertia coupling", "right side's stiffness factor",
-                                    "right side's damping factor", "spring shape slope",
-                                    "spring shape curvature", "damper shape slope",
-                                    "damper shape curvature"};
+                                    "right side's damping factor", "damper phase slope",
+                                    "damper phase curvature", "damper scale slope",
+                                    "damper scale curvature"};
     const char *motion = r->motion == MDL_DOF_PITCH ? " (pitch)"
                          : r->motion == MDL_DOF_ROLL ? " (roll)"
                                                      : "";

@@ -17,8 +17,8 @@
  *                 claw) joined by a knee connector; the leg mass is split
  *                 60/40 so a rigid knee gives back the baseline.
  *   law           adds eta or (c_frac, alpha) to every joint and contact,
- *                 or the log-frequency shapes of every joint's and every
- *                 contact's spring and damper (one material for all legs);
+ *                 or a log-frequency shape (scale and phase) of every
+ *                 joint's and every contact's damper (one material for all legs);
  *                 eta = 0, c_frac = 0 and flat shapes give back the baseline.
  *   base_gradient adds g_x, g_y (2: and g_xx, g_xy, g_yy, the plate's
  *                 curvature); 0 gives back the baseline.
@@ -165,11 +165,12 @@ static const double roll_gyration_hi = 2.0;
 static const double mass_unknown = 10.0; /* total-mass range without a weighed mass */
 static const double alpha_range[2] = {0.05, 0.95}; /* fractional order: nearly a spring
                                                       to nearly a damper */
-/* log-frequency shapes: each term alone may move a spring by up to a
- * factor 4 and a damper by up to 20 either way where the shape levels off
- * (u = +-U, half a band's width in ln w beyond the middle): a material's
- * storage changes less across a decade than its loss does */
-static const double shape_spring_reach = 4.0, shape_damper_reach = 20.0;
+/* a damper's log-frequency shape: each term alone may scale the damper by
+ * up to 20 either way, or turn its force's phase by up to 45 degrees,
+ * where the shape levels off (u = +-U, half the band's width in ln w
+ * beyond its middle); the two phase terms together stay within 90
+ * degrees, so the damper never gives energy back */
+static const double shape_scale_reach = 20.0, shape_phase_reach = M_PI / 4;
 /* Nuisance geometry: the centre of mass within a quarter of the body length
  * (along y) and width (along x) of the points' origin; a joint from a fifth of its span outward of point
  * 5 to nine tenths of the way to the body's midline; a leg's points from
@@ -273,7 +274,7 @@ static mdl_connector connector(const char *name, const char *leg, mdl_conn_kind 
     c.p_k = pk;
     c.p_c = pc;
     c.p_eta = c.p_cfrac = c.p_alpha = -1;
-    c.p_spring_slope = c.p_spring_curve = c.p_damper_slope = c.p_damper_curve = -1;
+    c.p_phase_slope = c.p_phase_curve = c.p_damper_slope = c.p_damper_curve = -1;
     return c;
 }
 
@@ -314,18 +315,17 @@ static void apply_law(mdl_connector *c, const law_params *lp)
     c->p_alpha = lp->alpha;
 }
 
-/* The log-frequency shapes of every joint (group "joint") or every
- * contact ("ground"): one material for all legs, so one shape each for its
- * springs and its dampers.  idx: spring slope, spring curve, damper slope,
- * damper curve. */
+/* The dampers' log-frequency shape of every joint (group "joint") or
+ * every contact ("ground"): one material for all legs, so one shape for
+ * all of them.  idx: phase slope, phase curve, scale slope, scale curve. */
 static ema_status add_shapes(mdl_desc *d, const char *group, const phys_range *r, int idx[4],
                              ema_error *err)
 {
-    static const char *const what[4] = {"spring_slope", "spring_curve", "damper_slope",
+    static const char *const what[4] = {"phase_slope", "phase_curve", "damper_slope",
                                         "damper_curve"};
     double half = 0.5 * log(r->f_band[1] / r->f_band[0]);
-    double reach[4] = {log(shape_spring_reach) / half, log(shape_spring_reach) / (half * half),
-                       log(shape_damper_reach) / half, log(shape_damper_reach) / (half * half)};
+    double reach[4] = {shape_phase_reach / half, shape_phase_reach / (half * half),
+                       log(shape_scale_reach) / half, log(shape_scale_reach) / (half * half)};
     ema_status st = EMA_OK;
     for (int q = 0; q < 4 && !st; q++)
         st = addp(d, what[q], group, "1", 0.0, 0, -reach[q], reach[q], &idx[q], err);
@@ -336,7 +336,7 @@ static void apply_shapes(mdl_connector *c, const int idx[4], const phys_range *r
 {
     if (idx[0] < 0)
         return;
-    c->p_spring_slope = idx[0], c->p_spring_curve = idx[1];
+    c->p_phase_slope = idx[0], c->p_phase_curve = idx[1];
     c->p_damper_slope = idx[2], c->p_damper_curve = idx[3];
     c->shape_band_hz[0] = r->f_band[0], c->shape_band_hz[1] = r->f_band[1];
 }

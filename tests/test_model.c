@@ -37,7 +37,7 @@ static mdl_connector vconn(const char *name, mdl_anchor a, mdl_anchor b, int pk,
     c.p_k = pk;
     c.p_c = pc;
     c.p_eta = c.p_cfrac = c.p_alpha = -1;
-    c.p_spring_slope = c.p_spring_curve = c.p_damper_slope = c.p_damper_curve = -1;
+    c.p_phase_slope = c.p_phase_curve = c.p_damper_slope = c.p_damper_curve = -1;
     return c;
 }
 

@@ -189,7 +189,7 @@ int main(void)
     c.b.kind = MDL_AT_GROUND;
     c.p_k = pm;
     c.p_c = c.p_eta = c.p_cfrac = c.p_alpha = -1;
-    c.p_spring_slope = c.p_spring_curve = c.p_damper_slope = c.p_damper_curve = -1;
+    c.p_phase_slope = c.p_phase_curve = c.p_damper_slope = c.p_damper_curve = -1;
     mdl_desc_add_connector(d, &c, NULL, &e);
     mdl_model *one = NULL;
     mdl_create(d, &one, &e);
