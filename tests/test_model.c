@@ -229,6 +229,109 @@ static void test_frequency_dependent_1dof(void)
     mdl_free(md);
 }
 
+/* The damper's log-frequency shape on one mass over the ground, against
+ * the law written out here: D = exp((s1 + j p1) u + (s2 + j p2) u^2),
+ * u = U tanh(ln(w / w_m) / U) over the band 20-200 Hz, random shapes
+ * within the builder's bounds.  Checks the transmissibility inside and
+ * far outside the band, that the damper's loss never turns negative,
+ * that the mode is a fixed point of its law, and that a flat shape gives
+ * the viscous model's numbers bit for bit. */
+static void test_logfreq_1dof(uint64_t *seed)
+{
+    const double m = 1e-3, k = 400, c = 0.05, lo = 20, hi = 200;
+    const double half = 0.5 * log(hi / lo), wm = two_pi * sqrt(lo * hi);
+    for (int trial = 0; trial < 6; trial++) {
+        double q[4]; /* s1, s2, p1, p2 */
+        double reach[4] = {log(20.0) / half, log(20.0) / (half * half), (two_pi / 8) / half,
+                           (two_pi / 8) / (half * half)};
+        for (int i = 0; i < 4; i++)
+            q[i] = trial == 0 ? 0 : reach[i] * (2 * th_rand_uniform(seed) - 1);
+        if (trial == 1) /* both phase terms at their limits, one way */
+            q[2] = reach[2], q[3] = reach[3];
+        ema_error e;
+        mdl_desc *d = mdl_desc_create();
+        int pm, pk, pc, ps[4], mi;
+        mdl_param p = param("m", "kg", m);
+        mdl_desc_add_param(d, &p, &pm, &e);
+        p = param("k", "N/m", k);
+        mdl_desc_add_param(d, &p, &pk, &e);
+        p = param("c", "N s/m", c);
+        mdl_desc_add_param(d, &p, &pc, &e);
+        static const char *const names[4] = {"s1", "s2", "p1", "p2"};
+        for (int i = 0; i < 4; i++) {
+            p = param(names[i], "1", q[i]);
+            p.log_scale = 0, p.lo = -reach[i], p.hi = reach[i];
+            mdl_desc_add_param(d, &p, &ps[i], &e);
+        }
+        mdl_mass ms;
+        memset(&ms, 0, sizeof ms);
+        snprintf(ms.name, sizeof ms.name, "mass");
+        ms.p_m = pm;
+        mdl_desc_add_mass(d, &ms, &mi, &e);
+        mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0}, a = {MDL_AT_MASS, mi, 0, 0};
+        mdl_connector cn = vconn("ground", a, g, pk, pc);
+        cn.p_damper_slope = ps[0], cn.p_damper_curve = ps[1];
+        cn.p_phase_slope = ps[2], cn.p_phase_curve = ps[3];
+        cn.shape_band_hz[0] = lo, cn.shape_band_hz[1] = hi;
+        CHECK(mdl_desc_add_connector(d, &cn, NULL, &e) == EMA_OK, "log-frequency 1-DOF: built");
+        mdl_model *md = NULL;
+        mdl_create(d, &md, &e);
+        mdl_desc_free(d);
+        if (!md) {
+            CHECK(0, "log-frequency 1-DOF: model (%s)", e.message);
+            continue;
+        }
+        enum { NF = 40 };
+        double f[NF];
+        double complex t[NF];
+        for (int i = 0; i < NF; i++)
+            f[i] = 1.0 * pow(4000.0, i / (NF - 1.0)); /* 1 Hz .. 4 kHz */
+        mdl_input in;
+        mdl_input_default(&in);
+        mdl_transmissibility(md, &in, NF, f, t, NULL, &e);
+        double worst = 0, loss_min = INFINITY;
+        for (int i = 0; i < NF; i++) {
+            double w = two_pi * f[i], u = half * tanh(log(w / wm) / half);
+            double complex D = cexp((q[0] + I * q[2]) * u + (q[1] + I * q[3]) * u * u);
+            double complex kd = k + I * w * c * D, ref = kd / (kd - w * w * m);
+            worst = fmax(worst, cabs(t[i] - ref) / cabs(ref));
+            loss_min = fmin(loss_min, cimag(kd));
+        }
+        CHECK(worst < 1e-11, "log-frequency 1-DOF, trial %d: transmissibility against the law "
+                             "written out, 1 Hz-4 kHz (worst relative error %.2g)",
+              trial, worst);
+        CHECK(loss_min >= 0, "log-frequency 1-DOF, trial %d: the damper's loss never negative "
+                             "within the bounds (smallest %.3g)",
+              trial, loss_min);
+        int nm;
+        mdl_mode mo[1];
+        if (mdl_modes(md, &nm, mo, NULL, NULL, &e) == EMA_OK && nm == 1) {
+            double complex l = mo[0].lambda;
+            double w = cimag(l), u = half * tanh(log(w / wm) / half);
+            double complex kd =
+                k + I * w * c * cexp((q[0] + I * q[2]) * u + (q[1] + I * q[3]) * u * u);
+            double complex res = m * l * l + l * cimag(kd) / w + creal(kd);
+            CHECK(cabs(res) < 1e-8 * k, "log-frequency 1-DOF, trial %d: the mode is a fixed "
+                                        "point of its law (residual %.2g)",
+                  trial, cabs(res));
+        } else {
+            CHECK(0, "log-frequency 1-DOF, trial %d: one mode", trial);
+        }
+        if (trial == 0) {
+            double cc = c;
+            mdl_model *vis = chain(1, &m, &k, &cc, -1, 0, 0);
+            double complex tv[NF];
+            mdl_transmissibility(vis, &in, NF, f, tv, NULL, &e);
+            int same = 1;
+            for (int i = 0; i < NF; i++)
+                same &= creal(tv[i]) == creal(t[i]) && cimag(tv[i]) == cimag(t[i]);
+            CHECK(same, "log-frequency 1-DOF: a flat shape gives the viscous numbers bit for bit");
+            mdl_free(vis);
+        }
+        mdl_free(md);
+    }
+}
+
 /* Im of the underdamped root of m l^2 + (Im kd / w) l + Re kd = 0 with
  * kd = k + j w c + cf (j w)^alpha at w (0 when overdamped there); the real
  * part into *re. */
@@ -850,16 +953,20 @@ static void test_extensions(void)
     CHECK(m && mdl_nparam(m) == 3 + 8 * 5 + 5 + 8, "asymmetric: 56 parameters");
     compare("asymmetric, equal sides", m, 1e-12);
     mdl_free(m);
-    for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_FRACTIONAL; law++) {
+    static const char *const neutral_what[] = {"", "hysteretic, eta = 0",
+                                               "fractional, c_frac = 0", "log-frequency, flat"};
+    static const char *const moved_key[] = {"", "eta_leg_f1", "cf_leg_f1", "phase_slope_joint"};
+    static const double moved_value[] = {0, 0.2, 0.05, 0.4};
+    for (int law = MDL_LAW_HYSTERETIC; law <= MDL_LAW_LOGFREQ; law++) {
         mdl_spider_default_options(&o);
         o.law = (mdl_law)law;
         m = spider(&o);
         CHECK(m && mdl_is_frequency_dependent(m), "law %d: frequency dependent", law);
-        compare(law == MDL_LAW_HYSTERETIC ? "hysteretic, eta = 0" : "fractional, c_frac = 0",
-                m, 1e-9);
-        const char *key = law == MDL_LAW_HYSTERETIC ? "eta_leg_f1" : "cf_leg_f1";
+        compare(neutral_what[law], m, 1e-9);
         ema_error e;
-        mdl_param_set(m, mdl_param_find(m, key), law == MDL_LAW_HYSTERETIC ? 0.2 : 0.05, &e);
+        mdl_param_set(m, mdl_param_find(m, moved_key[law]), moved_value[law], &e);
+        if (law == MDL_LAW_LOGFREQ)
+            mdl_param_set(m, mdl_param_find(m, "damper_curve_ground"), -0.5, &e);
         int nm;
         mdl_mode mo[16];
         static double complex sh[16 * 11], lam[22], phi[22 * 11];
@@ -1205,6 +1312,7 @@ int main(void)
     test_one_dof(&seed);
     test_two_dof(&seed);
     test_frequency_dependent_1dof();
+    test_logfreq_1dof(&seed);
     test_overdamped_fractional();
     test_slow_fixed_point();
     test_merged_modes();
