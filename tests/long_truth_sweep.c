@@ -6,14 +6,14 @@
  * the false-positive rate on none, what the unlisted effects were called,
  * and the smallest size found in every session.
  *
- * The seeds are docs/diagnosis.md's third held-out set (9001-9216, 98
- * sessions: 36 none, five causes at five sizes twice, six legs off the
- * plate, six added masses); they are not for development.
- * EMA_TRUTH_SET=heldout-2 replays the second held-out set (8001-8214, 78
- * sessions) and heldout-1 the first (7001-7213, 66 sessions), whose
- * figures belong to the rules frozen before them (both are development
- * data now); EMA_TRUTH_SET=dev runs the first set's design on development
- * seeds (1-99).  EMA_TRUTH_JOBS=N runs N sessions at a time (default 1).
+ * The seeds are docs/diagnosis.md's fourth held-out set (10001-10216, 127
+ * sessions: 40 none, five causes at five sizes three times, six legs off
+ * the plate, six added masses); they are not for development.
+ * EMA_TRUTH_SET=heldout-3 replays the third held-out set (9001-9216, 98
+ * sessions), heldout-2 the second (8001-8214, 78) and heldout-1 the first
+ * (7001-7213, 66), whose figures belong to the rules frozen before them
+ * (all three are development data now); EMA_TRUTH_SET=dev runs the first
+ * set's design on development seeds (1-99).  EMA_TRUTH_JOBS=N runs N sessions at a time (default 1).
  * Checks: the pipeline runs on every session, the false-positive rate on
  * none is at most 5 %, no unlisted effect is given a listed cause, a leg
  * off the plate is called unexplained with that leg as the located
@@ -32,10 +32,10 @@
 static const char *const causes[5] = {"body-split", "bilateral-asymmetry",
                                       "frequency-dependent-damping", "leg-flexibility",
                                       "non-uniform-input"};
-enum { MAXSIZE = 5, NREP = 2, MAXNONE = 36, MAXUNL = 6,
-       MAXCASE = 5 * MAXSIZE * NREP + MAXNONE + 2 * MAXUNL };
+enum { MAXSIZE = 5, MAXREP = 3, MAXNONE = 40, MAXUNL = 6,
+       MAXCASE = 5 * MAXSIZE * MAXREP + MAXNONE + 2 * MAXUNL };
 static double sizes[MAXSIZE];
-static int nsize;
+static int nsize, nrep;
 
 typedef struct {
     char cause[32];
@@ -58,21 +58,23 @@ static void add(const char *cause, double size, unsigned seed, int kind, int ica
 
 /* The design; base 9000, 8000 and 7000 are the held-out sets, 0 the
  * development set; n_none no-effect sessions, the causes at the first
- * n_size of 0.15, 0.3, 0.5, 0.8, 1 (NREP each) and n_unl of each unlisted
- * effect. */
-static void design(unsigned base, int n_none, int n_size, int n_unl)
+ * n_size of 0.15, 0.3, 0.5, 0.8, 1 (n_rep each) and n_unl of each unlisted
+ * effect.  A cause's seeds follow on from base + 100 + 5 n_rep times its
+ * index (the earlier sets, with two of each, keep their seeds). */
+static void design(unsigned base, int n_none, int n_size, int n_unl, int n_rep)
 {
     static const double all_sizes[MAXSIZE] = {0.15, 0.3, 0.5, 0.8, 1.0};
-    nnone = n_none, nunl = n_unl, nsize = n_size;
+    nnone = n_none, nunl = n_unl, nsize = n_size, nrep = n_rep;
     for (int j = 0; j < nsize; j++)
         sizes[j] = all_sizes[j];
     for (int i = 0; i < nnone; i++)
         add("none", 0, base + 1 + (unsigned)i, 1, -1, -1);
     for (int c = 0; c < 5; c++)
         for (int j = 0; j < nsize; j++)
-            for (int r = 0; r < NREP; r++)
-                add(causes[c], sizes[j], (base ? base + 100 : 40) + 10 * (unsigned)c +
-                                             2 * (unsigned)j + (unsigned)r, 0, c, j);
+            for (int r = 0; r < nrep; r++)
+                add(causes[c], sizes[j],
+                    (base ? base + 100 : 40) + (unsigned)(MAXSIZE * nrep * c + nrep * j + r), 0,
+                    c, j);
     for (int r = 0; r < nunl; r++) {
         add("lost-contact", 1.0, (base ? base + 201 : 91) + (unsigned)r, 2, -1, -1);
         add("added-mass", 0.8, (base ? base + 211 : 95) + (unsigned)r, 2, -1, -1);
@@ -175,15 +177,15 @@ static void report(void)
     for (int c = 0; c < 5; c++) {
         printf("#   %-28s", causes[c]);
         double smallest = -1;
-        for (int j = nsize - 1; j >= 0 && found[c][j] == NREP; j--)
+        for (int j = nsize - 1; j >= 0 && found[c][j] == nrep; j--)
             smallest = sizes[j];
         for (int j = 0; j < nsize; j++)
-            printf("  %.2f: %d/%d", sizes[j], found[c][j], NREP);
+            printf("  %.2f: %d/%d", sizes[j], found[c][j], nrep);
         if (smallest > 0)
             printf("  smallest size found in every session (and at all larger): %.2f\n", smallest);
         else
             printf("  not found in every session at any size\n");
-        all_at_largest &= found[c][nsize - 1] == NREP;
+        all_at_largest &= found[c][nsize - 1] == nrep;
     }
     double fp = (double)(nnone - none_right) / nnone;
     printf("# none: %d/%d called none; false-positive rate %.0f %% (%d named a listed cause, %d "
@@ -203,21 +205,23 @@ static void report(void)
 int main(int argc, char **argv)
 {
     (void)argc;
-    th_seed("long_truth_sweep", 9000);
+    th_seed("long_truth_sweep", 10000);
     const char *set = getenv("EMA_TRUTH_SET");
-    const char *name = "third held-out (9001-9216)";
+    const char *name = "fourth held-out (10001-10216)";
     if (set && !strcmp(set, "dev"))
-        design(0, 20, 4, 3), name = "development";
+        design(0, 20, 4, 3, 2), name = "development";
     else if (set && !strcmp(set, "heldout-1"))
-        design(7000, 20, 4, 3), name = "first held-out (7001-7213)";
+        design(7000, 20, 4, 3, 2), name = "first held-out (7001-7213)";
     else if (set && !strcmp(set, "heldout-2"))
-        design(8000, 30, 4, 4), name = "second held-out (8001-8214)";
+        design(8000, 30, 4, 4, 2), name = "second held-out (8001-8214)";
+    else if (set && !strcmp(set, "heldout-3"))
+        design(9000, 36, MAXSIZE, MAXUNL, 2), name = "third held-out (9001-9216)";
     else if (set && *set) {
-        CHECK(0, "EMA_TRUTH_SET=%s: expected dev, heldout-1 or heldout-2 (unset: the third "
-              "held-out set)", set);
+        CHECK(0, "EMA_TRUTH_SET=%s: expected dev, heldout-1, heldout-2 or heldout-3 (unset: "
+              "the fourth held-out set)", set);
         return th_done();
     } else
-        design(9000, MAXNONE, MAXSIZE, MAXUNL);
+        design(10000, MAXNONE, MAXSIZE, MAXUNL, MAXREP);
     printf("# %s set: %d sessions\n", name, ncase);
     const char *js = getenv("EMA_TRUTH_JOBS");
     int jobs = js && atoi(js) > 0 ? atoi(js) : 1;

@@ -35,6 +35,7 @@ static mdl_model *spider(int variant)
     case 6: o.base_gradient = 1; break;
     case 7: o.side_factors = 1; break;
     case 8: o.base_gradient = 2; break;
+    case 9: o.law = MDL_LAW_LOGFREQ; break;
     default: break;
     }
     ema_error e;
@@ -54,6 +55,8 @@ static mdl_model *spider(int variant)
                 mdl_param_set(m, i, 1.4, &e);
             else if (!strcmp(nm, "g_xx") || !strcmp(nm, "g_xy") || !strcmp(nm, "g_yy"))
                 mdl_param_set(m, i, -40.0, &e);
+            else if (!strncmp(nm, "phase_", 6) || !strncmp(nm, "damper_", 7))
+                mdl_param_set(m, i, 0.3, &e);
         }
     }
     return m;
@@ -87,10 +90,11 @@ static double frf_diff(mdl_model *a, mdl_model *b)
 
 static void test_round_trips(void)
 {
-    static const char *const names[9] = {"baseline",     "body-split",  "asymmetric",
-                                         "hysteretic",   "fractional",  "two-segment",
-                                         "gradient",     "side factors", "curvature"};
-    for (int v = 0; v < 9; v++) {
+    static const char *const names[10] = {"baseline",     "body-split",  "asymmetric",
+                                          "hysteretic",   "fractional",  "two-segment",
+                                          "gradient",     "side factors", "curvature",
+                                          "log-frequency"};
+    for (int v = 0; v < 10; v++) {
         mdl_model *m = spider(v);
         char path[128];
         path_of(path, sizeof path, "model.json");
@@ -142,11 +146,12 @@ static void test_round_trips(void)
     mdl_free(m);
 }
 
-/* Write the baseline's JSON after edit() into name; read it; return the
- * error code and check that the error names the file. */
-static ema_status bad_file(const char *name, void (*edit)(json_t *), const char *want)
+/* Write the JSON of spider(variant) after edit() into name; read it;
+ * return the error code and check that the error names the file. */
+static ema_status bad_file_of(int variant, const char *name, void (*edit)(json_t *),
+                              const char *want)
 {
-    mdl_model *m = spider(0);
+    mdl_model *m = spider(variant);
     ema_json_guard g = {0};
     json_t *root = mdl_to_json(m, &g);
     mdl_free(m);
@@ -165,6 +170,11 @@ static ema_status bad_file(const char *name, void (*edit)(json_t *), const char 
     mdl_free(r);
     unlink(path);
     return e.code;
+}
+
+static ema_status bad_file(const char *name, void (*edit)(json_t *), const char *want)
+{
+    return bad_file_of(0, name, edit, want);
 }
 
 static json_t *param_named(json_t *root, const char *name)
@@ -234,6 +244,22 @@ static void factors_not_array(json_t *root)
     json_object_set_new(root, "factors", json_string("right"));
 }
 
+/* a log-frequency shape without its band, with three of its four
+ * parameters, and over a band upside down (log-frequency model) */
+static json_t *first_connector(json_t *root)
+{
+    return json_array_get(json_object_get(root, "connectors"), 0);
+}
+static void shape_no_band(json_t *root) { json_object_del(first_connector(root), "shape_lo_hz"); }
+static void shape_three_terms(json_t *root)
+{
+    json_object_del(first_connector(root), "phase_curve");
+}
+static void shape_band_reversed(json_t *root)
+{
+    json_object_set_new(first_connector(root), "shape_lo_hz", json_real(300));
+}
+
 static void test_bad_files(void)
 {
     CHECK(bad_file("factor-conn.json", factor_unknown_connector, "joint_xx9") == EMA_EFORMAT,
@@ -242,6 +268,13 @@ static void test_bad_files(void)
           "factor with a linear parameter: EMA_EARG");
     CHECK(bad_file("factors-type.json", factors_not_array, "factors") == EMA_EFORMAT,
           "factors not an array: EMA_EFORMAT");
+    CHECK(bad_file_of(9, "shape-band.json", shape_no_band, "shape_lo_hz") == EMA_EMISSING,
+          "log-frequency shape without its band: EMA_EMISSING");
+    CHECK(bad_file_of(9, "shape-terms.json", shape_three_terms, "log-frequency shape") ==
+              EMA_EARG,
+          "log-frequency shape with three of its four parameters: EMA_EARG");
+    CHECK(bad_file_of(9, "shape-reversed.json", shape_band_reversed, "0 < lo < hi") == EMA_EARG,
+          "log-frequency shape over a band upside down: EMA_EARG");
     CHECK(bad_file("missing-key.json", drop_value, "parameters[") == EMA_EMISSING,
           "missing key: EMA_EMISSING");
     CHECK(bad_file("negative-mass.json", negative_mass, "m_body") == EMA_ERANGE,
