@@ -1,5 +1,5 @@
-/* long_truth.c - the diagnosis on sessions it did not make: `ema run` on
- * sessions of the independent truth (tests/truth/: its own equations of
+/* test_truth_check.c - the diagnosis on sessions it did not make: `ema run`
+ * on sessions of the independent truth (tests/truth/: its own equations of
  * motion, geometry, damping laws and recording chain; nothing shared with
  * model/, synth/ or the candidates), as a user runs it.  Every cause at two
  * sizes, none at three geometries (centre-of-mass offsets and coxa joint
@@ -11,9 +11,9 @@
  * fits, so it is no effect outside the model: docs/diagnosis.md.)
  *
  * The seeds (301-313, 315) are the check set of docs/diagnosis.md: neither
- * development seeds nor held-out ones.  Until the diagnosis holds on them
- * this program is a long_* one (make check-long): make check does not run it,
- * and says so. */
+ * development seeds nor held-out ones.  make check runs every session, and
+ * so do make asan and make ubsan with their own ema and truthgen (the whole
+ * set costs those suites a few minutes each: docs/reliability.md). */
 #define _XOPEN_SOURCE 700
 #include <stdio.h>
 #include <stdlib.h>
@@ -85,15 +85,18 @@ static void worker(const char *gen, const char *tmp, int job, int jobs, int n)
 int main(int argc, char **argv)
 {
     (void)argc;
-    th_seed("long_truth", 301);
+    th_seed("test_truth_check", 301);
     const char *gen = truth_gen_bin(argv[0]);
     char tmp[4096];
     if (tmpdir_make("ema_truth", tmp, sizeof tmp)) {
         CHECK(0, "temporary folder");
         return th_done();
     }
-    /* two sessions at a time: each ema run keeps a core busy only part of
-     * the time (acquire, identify and the report are single-threaded) */
+    /* two sessions at a time: under tests/run.sh (a program per core) each
+     * ema gets one thread (EMA_THREADS), so one session at a time would
+     * leave a core idle once the other programs are done; run alone, an ema
+     * keeps its cores busy only part of the time (acquire, identify and the
+     * report are single-threaded) */
     enum { JOBS = 2 };
     int n = (int)(sizeof cases / sizeof *cases);
     pid_t pid[JOBS];
@@ -139,7 +142,7 @@ int main(int argc, char **argv)
     for (int j = 0; j < JOBS; j++)
         if (fp[j])
             fclose(fp[j]);
-    printf("# long_truth: %d of %d sessions got the right word\n", right, n);
+    printf("# test_truth_check: %d of %d sessions got the right word\n", right, n);
     tmpdir_remove(tmp);
     return th_done();
 }
