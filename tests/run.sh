@@ -34,10 +34,12 @@ for t in "$build"/tests/test_* "$build"/tests/long_*; do
     [ -x "$t" ] && tests="$tests $t"
 done
 # the slowest programs first (last run's times; on a fresh build the ones
-# tests/slow-first names), so the cores stay busy to the end
+# tests/slow-first names, in its order), so the cores stay busy to the end
 order=$(for t in $tests; do
     n=$(basename "$t")
-    s=$(cat "$logs/$n.secs" 2>/dev/null || { grep -qx "$n" tests/slow-first && echo 1000 || echo 0; })
+    s=$(cat "$logs/$n.secs" 2>/dev/null || {
+        k=$(grep -nx "$n" tests/slow-first | cut -d: -f1)
+        [ -n "$k" ] && echo $((1000 - k)) || echo 0; })
     echo "$s $t"
 done | sort -rn | cut -d' ' -f2)
 rm -f "$logs"/*.rc
