@@ -516,8 +516,15 @@ ema_status diag_contact_shares(const fit_inputs *in, const fit_data *d, const fi
                     col[row] = v[row] * kv;
                 orth_against(Q, k, n, col);
                 double uu = dot(col, col, n);
-                if (uu > 0)
-                    factor[l] = exp(-dot(col, r, n) / uu);
+                if (uu > 0) {
+                    /* the step stops at the spring's physical range: a spring
+                     * the data barely move asks for a step beyond any range
+                     * (an overflow, not a factor) */
+                    const mdl_param *pi = mdl_param_info(m, i);
+                    double step = -dot(col, r, n) / uu;
+                    step = fmin(fmax(step, log(pi->lo / kv)), log(pi->hi / kv));
+                    factor[l] = exp(step);
+                }
             }
             kk = span_add(Q, kk, n, v);
         }

@@ -75,13 +75,17 @@ static tg_law kv(double k, double c)
 }
 
 /* Move a share of an element's damping into a Maxwell branch relaxing at
- * tau, keeping its loss and storage at 1/tau where they were. */
+ * tau (a standard linear solid): its loss at 1/tau stays where it was and
+ * its static stiffness stays the spring's, so the branch stiffens it above
+ * 1/tau.  (Until 2026-12-18 the storage at 1/tau was kept instead, by
+ * taking half the branch's stiffness off the spring; for a heavily damped
+ * contact that left a negative static stiffness, which no passive material
+ * has: a front foot at share 0.5 relaxing above 70 Hz.) */
 static void maxwellise(tg_law *l, double share, double tau)
 {
     double wt = 1 / tau;
     l->km = 2 * share * l->c * wt;
     l->c *= 1 - share;
-    l->k -= l->km / 2;
     l->tau = tau;
 }
 
