@@ -24,6 +24,23 @@ static void conn_factors(const mdl_model *m, const mdl_connector *c, int *pk, in
     *sc = *pc >= 0 ? m->d.param[*pc].value : 1.0;
 }
 
+/* tanh(ln(w / w_m) / U) for connector c's shape band, U into *half. */
+static double shape_tanh(const mdl_connector *c, double w, double *half)
+{
+    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
+    *half = 0.5 * log(hi / lo);
+    return tanh(log(w / (two_pi * sqrt(lo * hi))) / *half);
+}
+
+/* u = U tanh(ln(w / w_m) / U) at w for connector c's shape (0 without). */
+static double shape_u(const mdl_connector *c, double w)
+{
+    if (c->p_damper_slope < 0)
+        return 0;
+    double half, t = shape_tanh(c, w, &half);
+    return half * t;
+}
+
 /* The damper's log-frequency shape D = exp(z), z = (s1 + j p1) u + (s2 +
  * j p2) u^2, at w (1 without): s scale the damper, p turn its force's
  * phase.  *dz receives dz/dw. */
@@ -33,8 +50,7 @@ static double complex shape(const mdl_param *p, const mdl_connector *c, double w
     *dz = 0;
     if (c->p_damper_slope < 0)
         return 1.0;
-    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
-    double half = 0.5 * log(hi / lo), t = tanh(log(w / (two_pi * sqrt(lo * hi))) / half);
+    double half, t = shape_tanh(c, w, &half);
     double u = half * t, du = (1 - t * t) / w;
     double complex a1 = p[c->p_damper_slope].value + I * p[c->p_phase_slope].value;
     double complex a2 = p[c->p_damper_curve].value + I * p[c->p_phase_curve].value;
@@ -42,17 +58,7 @@ static double complex shape(const mdl_param *p, const mdl_connector *c, double w
     return cexp(a1 * u + a2 * u * u);
 }
 
-/* u at w for connector c's shape (0 without). */
-static double shape_u(const mdl_connector *c, double w)
-{
-    if (c->p_damper_slope < 0)
-        return 0;
-    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
-    double half = 0.5 * log(hi / lo);
-    return half * tanh(log(w / (two_pi * sqrt(lo * hi))) / half);
-}
-
-/* The elastic part of k_dyn before its factor and shape: k (1 + j eta). */
+/* The elastic part of k_dyn before its factor: k (1 + j eta). */
 static double complex elastic(const mdl_param *p, const mdl_connector *c)
 {
     double k = p[c->p_k].value;
