@@ -24,38 +24,24 @@ static void conn_factors(const mdl_model *m, const mdl_connector *c, int *pk, in
     *sc = *pc >= 0 ? m->d.param[*pc].value : 1.0;
 }
 
-/* tanh(ln(w / w_m) / U) for connector c's shape band, U into *half. */
-static double shape_tanh(const mdl_connector *c, double w, double *half)
-{
-    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
-    *half = 0.5 * log(hi / lo);
-    return tanh(log(w / (two_pi * sqrt(lo * hi))) / *half);
-}
-
-/* u = U tanh(ln(w / w_m) / U) at w for connector c's shape (0 without). */
-static double shape_u(const mdl_connector *c, double w)
-{
-    if (c->p_damper_slope < 0)
-        return 0;
-    double half, t = shape_tanh(c, w, &half);
-    return half * t;
-}
-
 /* The damper's log-frequency shape D = exp(z), z = (s1 + j p1) u + (s2 +
- * j p2) u^2, at w (1 without): s scale the damper, p turn its force's
- * phase.  *dz receives dz/dw. */
-static double complex shape(const mdl_param *p, const mdl_connector *c, double w,
+ * j p2) u^2, u = U tanh(ln(w / w_m) / U), at w (1 without): s scale the
+ * damper, p turn its force's phase.  *u receives u and *dz dz/dw (0
+ * without). */
+static double complex shape(const mdl_param *p, const mdl_connector *c, double w, double *u,
                             double complex *dz)
 {
-    *dz = 0;
+    *u = 0, *dz = 0;
     if (c->p_damper_slope < 0)
         return 1.0;
-    double half, t = shape_tanh(c, w, &half);
-    double u = half * t, du = (1 - t * t) / w;
+    double lo = c->shape_band_hz[0], hi = c->shape_band_hz[1];
+    double half = 0.5 * log(hi / lo), t = tanh(log(w / (two_pi * sqrt(lo * hi))) / half);
+    double du = (1 - t * t) / w;
+    *u = half * t;
     double complex a1 = p[c->p_damper_slope].value + I * p[c->p_phase_slope].value;
     double complex a2 = p[c->p_damper_curve].value + I * p[c->p_phase_curve].value;
-    *dz = (a1 + 2 * a2 * u) * du;
-    return cexp(a1 * u + a2 * u * u);
+    *dz = (a1 + 2 * a2 * *u) * du;
+    return cexp(a1 * *u + a2 * *u * *u);
 }
 
 /* The elastic part of k_dyn before its factor: k (1 + j eta). */
@@ -68,10 +54,11 @@ static double complex elastic(const mdl_param *p, const mdl_connector *c)
 /* The dissipative part of k_dyn before its factor: j w c D + c_frac (j w)^alpha. */
 static double complex dissipative(const mdl_param *p, const mdl_connector *c, double w)
 {
+    double u;
     double complex dz;
     double complex z = c->p_c >= 0 ? I * w * p[c->p_c].value : 0.0;
     if (c->p_c >= 0 && c->p_damper_slope >= 0)
-        z *= shape(p, c, w, &dz);
+        z *= shape(p, c, w, &u, &dz);
     if (c->p_cfrac >= 0)
         z += p[c->p_cfrac].value * jw_pow(w, p[c->p_alpha].value);
     return z;
@@ -94,7 +81,8 @@ double complex mdl_conn_kdyn_dw(const mdl_model *m, const mdl_connector *c, doub
     conn_factors(m, c, &pk, &pc, &sk, &sc);
     double complex d = c->p_c >= 0 ? I * p[c->p_c].value : 0.0;
     if (c->p_c >= 0 && c->p_damper_slope >= 0) {
-        double complex dz, D = shape(p, c, w, &dz);
+        double u;
+        double complex dz, D = shape(p, c, w, &u, &dz);
         d *= D * (1 + w * dz);
     }
     if (c->p_cfrac >= 0) {
@@ -127,9 +115,8 @@ void mdl_law_partials(const mdl_model *m, const mdl_connector *c, double w,
     double complex damper = 0, dz;
     double u = 0;
     if (shaped) {
-        dk[MDL_LAW_C] *= shape(p, c, w, &dz);
+        dk[MDL_LAW_C] *= shape(p, c, w, &u, &dz);
         damper = dk[MDL_LAW_C] * p[c->p_c].value;
-        u = shape_u(c, w);
     }
     dk[MDL_LAW_ETA] = sk * I * k;
     dk[MDL_LAW_DAMPER_SLOPE] = damper * u;

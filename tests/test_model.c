@@ -229,6 +229,31 @@ static void test_frequency_dependent_1dof(void)
     mdl_free(md);
 }
 
+/* A new description of one mass m (parameter "m", mass "mass") over the
+ * ground; *cn receives its contact `name` with spring "k" and damper "c",
+ * for the caller to give a law and add.  Parameters come in that order,
+ * so the caller's own follow from index 3. */
+static mdl_desc *one_mass(double m, double k, double c, const char *name, mdl_connector *cn)
+{
+    ema_error e;
+    mdl_desc *d = mdl_desc_create();
+    int pm, pk, pc, mi;
+    mdl_param p = param("m", "kg", m);
+    mdl_desc_add_param(d, &p, &pm, &e);
+    p = param("k", "N/m", k);
+    mdl_desc_add_param(d, &p, &pk, &e);
+    p = param("c", "N s/m", c);
+    mdl_desc_add_param(d, &p, &pc, &e);
+    mdl_mass ms;
+    memset(&ms, 0, sizeof ms);
+    snprintf(ms.name, sizeof ms.name, "mass");
+    ms.p_m = pm;
+    mdl_desc_add_mass(d, &ms, &mi, &e);
+    mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0}, a = {MDL_AT_MASS, mi, 0, 0};
+    *cn = vconn(name, a, g, pk, pc);
+    return d;
+}
+
 /* The damper's log-frequency shape on one mass over the ground, against
  * the law written out here: D = exp((s1 + j p1) u + (s2 + j p2) u^2),
  * u = U tanh(ln(w / w_m) / U) over the band 20-200 Hz, random shapes
@@ -249,27 +274,15 @@ static void test_logfreq_1dof(uint64_t *seed)
         if (trial == 1) /* both phase terms at their limits, one way */
             q[2] = reach[2], q[3] = reach[3];
         ema_error e;
-        mdl_desc *d = mdl_desc_create();
-        int pm, pk, pc, ps[4], mi;
-        mdl_param p = param("m", "kg", m);
-        mdl_desc_add_param(d, &p, &pm, &e);
-        p = param("k", "N/m", k);
-        mdl_desc_add_param(d, &p, &pk, &e);
-        p = param("c", "N s/m", c);
-        mdl_desc_add_param(d, &p, &pc, &e);
+        mdl_connector cn;
+        mdl_desc *d = one_mass(m, k, c, "ground", &cn);
+        int ps[4];
         static const char *const names[4] = {"s1", "s2", "p1", "p2"};
         for (int i = 0; i < 4; i++) {
-            p = param(names[i], "1", q[i]);
+            mdl_param p = param(names[i], "1", q[i]);
             p.log_scale = 0, p.lo = -reach[i], p.hi = reach[i];
             mdl_desc_add_param(d, &p, &ps[i], &e);
         }
-        mdl_mass ms;
-        memset(&ms, 0, sizeof ms);
-        snprintf(ms.name, sizeof ms.name, "mass");
-        ms.p_m = pm;
-        mdl_desc_add_mass(d, &ms, &mi, &e);
-        mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0}, a = {MDL_AT_MASS, mi, 0, 0};
-        mdl_connector cn = vconn("ground", a, g, pk, pc);
         cn.p_damper_slope = ps[0], cn.p_damper_curve = ps[1];
         cn.p_phase_slope = ps[2], cn.p_phase_curve = ps[3];
         cn.shape_band_hz[0] = lo, cn.shape_band_hz[1] = hi;
@@ -444,26 +457,14 @@ static void test_slow_fixed_point(void)
 {
     const double m = 1e-4, k = 3.2, c = 1e-6, cf = 0.2, al = 0.7;
     ema_error e;
-    mdl_desc *d = mdl_desc_create();
-    int pm, pk, pc, pf, pa, mi;
-    mdl_param p = param("m", "kg", m);
-    mdl_desc_add_param(d, &p, &pm, &e);
-    p = param("k", "N/m", k);
-    mdl_desc_add_param(d, &p, &pk, &e);
-    p = param("c", "N s/m", c);
-    mdl_desc_add_param(d, &p, &pc, &e);
-    p = param("cf", "N s^a/m", cf);
+    mdl_connector cn;
+    mdl_desc *d = one_mass(m, k, c, "contact", &cn);
+    int pf, pa;
+    mdl_param p = param("cf", "N s^a/m", cf);
     mdl_desc_add_param(d, &p, &pf, &e);
     p = param("alpha", "1", al);
     p.lo = 0.05, p.hi = 0.95;
     mdl_desc_add_param(d, &p, &pa, &e);
-    mdl_mass ms;
-    memset(&ms, 0, sizeof ms);
-    snprintf(ms.name, sizeof ms.name, "mass");
-    ms.p_m = pm;
-    mdl_desc_add_mass(d, &ms, &mi, &e);
-    mdl_anchor g = {MDL_AT_GROUND, 0, 0.0, 0.0}, a = {MDL_AT_MASS, mi, 0, 0};
-    mdl_connector cn = vconn("contact", a, g, pk, pc);
     cn.p_cfrac = pf;
     cn.p_alpha = pa;
     mdl_desc_add_connector(d, &cn, NULL, &e);
