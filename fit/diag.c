@@ -65,9 +65,10 @@ const char *diag_candidate_name(diag_candidate c)
     return (c >= 0 && c < DIAG_NCANDIDATES) ? cand_names[c] : "?";
 }
 
-void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
+/* One candidate's extension on top of options o (each sets its own part
+ * of the builder, so extensions combine: a split body with flexible legs). */
+static void add_extension(diag_candidate c, mdl_spider_options *o)
 {
-    mdl_spider_default_options(o);
     switch (c) {
     case DIAG_BODY_SPLIT:
         o->body_split = 1;
@@ -97,12 +98,30 @@ void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
     }
 }
 
-static void say(const diag_params *p, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-static void say(const diag_params *p, const char *fmt, ...)
+void diag_set_options(unsigned set, mdl_spider_options *o)
+{
+    mdl_spider_default_options(o);
+    for (int c = 0; c < DIAG_NCANDIDATES; c++)
+        if (set & diag_cause_bit((diag_candidate)c))
+            add_extension((diag_candidate)c, o);
+}
+
+void diag_candidate_options(diag_candidate c, mdl_spider_options *o)
+{
+    diag_set_options(diag_cause_bit(c), o);
+}
+
+void diag_set_name(unsigned set, char *buf, size_t n)
+{
+    size_t at = 0;
+    buf[0] = 0;
+    for (int c = 0; c < DIAG_NCANDIDATES && at < n; c++)
+        if (set & diag_cause_bit((diag_candidate)c))
+            at += (size_t)snprintf(buf + at, n - at, "%s%s", at ? " + " : "",
+                                   diag_candidate_name((diag_candidate)c));
+}
+
+void diag_say(const diag_params *p, const char *fmt, ...)
 {
     if (!p->progress)
         return;
@@ -189,7 +208,7 @@ static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *
     diag_run_model(b, w->in, &w->s, &w->d, &w->cp, err);
     if (b->st != EMA_OK)
         return b->st;
-    say(&w->p,
+    diag_say(&w->p,
         "diagnose: baseline held-out error %.4g (%.2f x noise), train %.4g, cost %.4g (%d "
         "iterations, %ld evaluations)",
         b->E_test, b->E_test / w->s.F, b->E_train, b->r->cost, b->r->lsq.iterations,
@@ -301,7 +320,7 @@ static ema_status fit_candidates(diag_work *w, ema_error *err)
     ema_status st = run_candidates(w, todo, w->cand, 1, err);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (w->cand[ci].st != EMA_OK)
-            say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
+            diag_say(&w->p, "diagnose: %s: fit failed: %s", w->cand[ci].name, w->cand[ci].message);
     return st;
 }
 
@@ -349,7 +368,7 @@ static ema_status refit_baseline(diag_work *w, ema_error *err)
         }
         /* better by more than rounding: a tie would refit every candidate */
         if (alt.st == EMA_OK && alt.r->cost < w->base.r->cost * (1 - REFIT_MIN_GAIN)) {
-            say(&w->p,
+            diag_say(&w->p,
                 "diagnose: baseline refitted from the %s fit: cost %.4g (was %.4g), held-out "
                 "error %.4g (%.2f x noise)",
                 w->cand[pick].name, alt.r->cost, w->base.r->cost, alt.E_test,
@@ -422,7 +441,7 @@ static void score_candidates(diag_work *w)
         mr->z = diag_improvement_z(w->base.e_pt, mr->e_pt, s->test_ok, w->in->npoint);
         double X = w->base.E_test - s->F;
         mr->explained = X > 0 ? (w->base.E_test - mr->E_test) / X : 0;
-        say(&w->p,
+        diag_say(&w->p,
             "diagnose: %-27s held-out %.4g (%.2f x noise), explains %.0f%% of the excess, z %.1f "
             "(train %.4g, cost %.4g, %d free, %d iterations, %ld evaluations)",
             mr->name, mr->E_test, mr->E_test / s->F, 100 * mr->explained, mr->z, mr->E_train,
@@ -436,7 +455,7 @@ static ema_status null_test(diag_work *w, ema_error *err)
     ema_status st = diag_null_test(&w->p, w->in, &w->s, &w->base, w->cand, err);
     for (int ci = 0; ci < DIAG_NCANDIDATES && st == EMA_OK; ci++)
         if (w->cand[ci].st == EMA_OK)
-            say(&w->p,
+            diag_say(&w->p,
                 "diagnose: %-27s held-out gain %.4g, null %.1f%% quantile %.4g (mean %.3g), "
                 "p-value %.4f",
                 w->cand[ci].name, w->base.E_test - w->cand[ci].E_test,
@@ -445,9 +464,8 @@ static ema_status null_test(diag_work *w, ema_error *err)
     return st;
 }
 
-/* A fitted model's figures against the identified modes and the split. */
-static void errors_of(const model_run *mr, const fit_inputs *in, const diag_split *s,
-                      diag_errors *e)
+void diag_errors_of(const model_run *mr, const fit_inputs *in, const diag_split *s,
+                    diag_errors *e)
 {
     memset(e, 0, sizeof *e);
     double sf = 0, sz = 0, sm = 0;
@@ -480,8 +498,7 @@ static void errors_of(const model_run *mr, const fit_inputs *in, const diag_spli
     e->fitted_parameters = mr->r ? mr->r->nfree : 0;
 }
 
-/* What candidate x gains over the baseline b. */
-static void gain_of(const model_run *b, const model_run *x, const fit_inputs *in, diag_gain *g)
+void diag_gain_of(const model_run *b, const model_run *x, const fit_inputs *in, diag_gain *g)
 {
     memset(g, 0, sizeof *g);
     g->frf_reduction = b->E_test > 0 ? 1 - x->E_test / b->E_test : 0;
@@ -519,7 +536,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     r->rival_share = w->p.rival_share;
     r->null_replicates = diag_null_replicates(&w->p);
     r->null_seed = w->p.null_seed;
-    errors_of(&w->base, in, &w->s, &r->baseline);
+    diag_errors_of(&w->base, in, &w->s, &r->baseline);
     fit_bound_report_make(w->base.r, w->base.m, &r->baseline_calibration);
     r->calibration_failed = r->baseline_calibration.failed;
     r->baseline_refits = w->refits;
@@ -551,59 +568,18 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
         fit_bound_report_make(mr->r, mr->m, &c->calibration);
         c->calibration_failed = c->calibration.failed;
         c->extra_parameters = mr->nparam - w->base.nparam;
-        errors_of(mr, in, &w->s, &c->errors);
-        gain_of(&w->base, mr, in, &c->gain);
+        diag_errors_of(mr, in, &w->s, &c->errors);
+        diag_gain_of(&w->base, mr, in, &c->gain);
         c->model = mr->m, mr->m = NULL;
         c->e_pt = mr->e_pt, mr->e_pt = NULL;
     }
     return EMA_OK;
 }
 
-/* An extension's material bound disqualifies it only when letting the
- * parameter through would lower the training cost by more than this share
- * of what the extension gains over the baseline there.  Below it the
- * verdict does not rest on the bound: a parameter the test barely excites
- * (a split body's roll inertias and pedicel roll spring under equal input)
- * drifts onto its bound while the extension explains the data with the
- * rest (docs/diagnosis.md, finding F8). */
-static const double EXT_BOUND_SHARE = 0.1;
-
-/* A side that differs from the other changes every leg on it: when one
- * leg's points hold more than this share of the bilateral candidate's
- * held-out gain, what it found is that leg (a leg off the plate, say), an
- * effect on no list, not a bilateral asymmetry. */
-static const double SIDE_LEG_SHARE_MAX = 0.5;
-
 /* A named cause is reported with the one-leg contact test beside it when
  * one leg's contact alone would take more than this share of the
  * baseline's misfit (no verdict changes). */
 static const double ONE_LEG_NOTE_SHARE = 0.5;
-
-/* 1 when a parameter of the candidate's extension (a role the baseline
- * b lacks) ended on a bound that matters: material, and worth more than
- * EXT_BOUND_SHARE of the extension's gain in training cost over the
- * baseline's cost base_cost.  A material bound on a parameter it shares
- * with the baseline (the roll inertia, say) is a shortcoming of the shared
- * part of the model, reported in the candidate's calibration but no
- * evidence against the extension. */
-static int extension_on_bound(const model_run *mr, const mdl_model *b, double base_cost,
-                              char *why, size_t n)
-{
-    const fit_calib_result *r = mr->r;
-    double gain = base_cost - r->cost;
-    for (int k = 0; k < r->nfree; k++) {
-        if (!r->bound_material[k])
-            continue;
-        const mdl_param *pi = mdl_param_info(mr->m, r->free_index[k]);
-        if (mdl_param_find_role(b, &pi->role) < 0 && !(r->bound_drop[k] <= EXT_BOUND_SHARE * gain)) {
-            snprintf(why, n, "its extension's %s ended on its %s bound, which costs it more than "
-                     "%.0f %% of its gain", pi->name, r->on_bound[k] > 0 ? "upper" : "lower",
-                     100 * EXT_BOUND_SHARE);
-            return 1;
-        }
-    }
-    return 0;
-}
 
 /* r->reason from the rule's why and the located failures: an effect on no
  * list still has a place, so an unexplained verdict says where the
@@ -646,36 +622,85 @@ static void compose_reason(diag_result *r, const char *why, int ruled)
     } else {
         snprintf(r->reason, sizeof r->reason, "%s", why);
     }
+    if (r->ncause < 2)
+        return;
+    /* several causes: the first's reason stays, the later steps lead */
+    char first[sizeof r->reason], later[256] = "";
+    memcpy(first, r->reason, sizeof first);
+    size_t at = 0;
+    for (int k = 1; k < r->ncause && at < sizeof later; k++)
+        at += (size_t)snprintf(later + at, sizeof later - at, "%s%s", k > 1 ? ", then " : "",
+                               diag_candidate_name((diag_candidate)r->causes[k]));
+    snprintf(r->reason, sizeof r->reason, "%s first, then %s on top of it, each adopted by the "
+             "same rule against the model adopted before it; first step: %s",
+             diag_candidate_name((diag_candidate)r->causes[0]), later, first);
+}
+
+/* The reason of a cause named over a baseline that ended on a physical
+ * bound: the bound is evidence that the baseline cannot describe this
+ * spider, not a failure of the diagnosis. */
+static void bound_evidence(const diag_work *w, char *buf, size_t n)
+{
+    fit_bound_report rep;
+    fit_bound_report_make(w->base.r, w->base.m, &rep);
+    char which[256] = "";
+    size_t at = 0;
+    for (int i = 0; i < rep.n && at < sizeof which; i++)
+        if (rep.p[i].material)
+            at += (size_t)snprintf(which + at, sizeof which - at, "%s%s at its %s bound",
+                                   at ? ", " : "", rep.p[i].name,
+                                   rep.p[i].side > 0 ? "upper" : "lower");
+    snprintf(buf, n, "the candidate's held-out gain is beyond what it gains on noise alone and "
+             "removes enough of the baseline's excess error; the baseline cannot describe this "
+             "spider within physical limits (%s), which is evidence for the extension",
+             at ? which : "parameters on their bounds");
+}
+
+/* The first step's exclusions as the record wants them. */
+static char (*excluded_of(const diag_result *r, char (*excl)[192]))[192]
+{
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        memcpy(excl[ci], r->cand[ci].excluded, sizeof excl[ci]);
+    return excl;
+}
+
+/* What the final adopted model (last: its run) still misses, and with two
+ * or more causes its own figures against the baseline. */
+static void describe_final(const diag_work *w, diag_result *r, const model_run *last)
+{
+    r->has_remaining = 1;
+    r->remaining.E_heldout = last->E_test;
+    r->remaining.E_over_noise = w->s.F > 0 ? last->E_test / w->s.F : 0;
+    diag_locate_failures(w->in, &w->s, last, &r->remaining.where);
+    if (r->ncause < 2)
+        return;
+    snprintf(r->final_name, sizeof r->final_name, "%s", last->name);
+    diag_errors_of(last, w->in, &w->s, &r->final_errors);
+    diag_gain_of(&w->base, last, w->in, &r->final_gain);
+    fit_bound_report_make(last->r, last->m, &r->final_calibration);
 }
 
 /* The decision and the located failures, once every model is fitted. */
 static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
 {
     double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
-    int okc[DIAG_NCANDIDATES];
+    int okc[DIAG_NCANDIDATES], all_tried[DIAG_NCANDIDATES];
+    char excl[DIAG_NCANDIDATES][192];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         /* a candidate whose own extension ended on a bound is no explanation */
         char *why_not = r->cand[ci].excluded;
         size_t nw = sizeof r->cand[ci].excluded;
         okc[ci] = w->cand[ci].st == EMA_OK &&
-                  !extension_on_bound(&w->cand[ci], w->base.m, w->base.r->cost, why_not, nw);
-        if (okc[ci] && ci == DIAG_BILATERAL_ASYMMETRY) {
-            int leg;
-            double share = diag_leg_gain_share(w->in, &w->s, w->base.e_pt, w->cand[ci].e_pt, &leg);
-            say(&w->p, "diagnose: %s: %.0f %% of its held-out gain on leg %c",
-                diag_candidate_name((diag_candidate)ci), 100 * share, leg >= 0 ? 'A' + leg : '-');
-            okc[ci] = share <= SIDE_LEG_SHARE_MAX;
-            if (!okc[ci])
-                snprintf(why_not, nw, "one leg (%c) holds %.0f %% of its held-out gain: a side "
-                         "changes every leg on it", 'A' + leg, 100 * share);
-        }
+                  !diag_excluded(&w->p, w->in, &w->s, (diag_candidate)ci, &w->cand[ci], &w->base,
+                                 why_not, nw);
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
+        all_tried[ci] = 1;
     }
     const char *why = NULL;
     r->verdict =
         diag_decide(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc, &r->best, &why);
-    char tie[400], tie_on_bound[600];
+    char tie[400], tie_on_bound[600], bound_why[600];
     int rival = r->verdict == DIAG_UNEXPLAINED && r->best >= 0 &&
                         diag_qualifies(&w->p, w->base.E_test, w->s.F, okc, Ec, zc, r->best)
                     ? diag_rival(&w->p, w->base.E_test, w->s.F, DIAG_NCANDIDATES, okc, Ec, zc,
@@ -688,7 +713,7 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
                  diag_candidate_name((diag_candidate)r->best),
                  diag_candidate_name((diag_candidate)rival), 100 * w->p.rival_share);
         why = tie;
-        say(&w->p, "diagnose: %s and %s explain about as much", w->cand[r->best].name,
+        diag_say(&w->p, "diagnose: %s and %s explain about as much", w->cand[r->best].name,
             w->cand[rival].name);
     }
     if (w->base.r->n_on_bound > 0) {
@@ -700,9 +725,8 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
          * baseline that reaches the none zone on a bound left nothing for a
          * candidate to take: none, with the bound reported. */
         if (r->verdict >= 0) {
-            why = "the candidate's held-out gain is beyond what it gains on noise alone and "
-                  "removes enough of the baseline's excess error; the baseline itself ended on "
-                  "physical bounds (calibration failure, see baseline.calibration)";
+            bound_evidence(w, bound_why, sizeof bound_why);
+            why = bound_why;
         } else if (r->verdict == DIAG_NONE) {
             why = "no candidate gains more than it would on noise alone and the baseline's "
                   "held-out error is consistent with the repeat noise, although its fit ended "
@@ -718,7 +742,7 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
             why = "calibration failure: the baseline's fit ended with parameters on their "
                   "physical bounds (see baseline.calibration) and no candidate explains the data";
         }
-        say(&w->p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
+        diag_say(&w->p, "diagnose: CALIBRATION FAILURE: the baseline ended on %d bounds",
             w->base.r->n_on_bound);
     }
     diag_locate_failures(w->in, &w->s, &w->base, &r->failures);
@@ -733,11 +757,30 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
     r->located_leg = diag_located_leg(&r->failures, w->p.one_leg_share, w->p.one_leg_factor);
     int ruled = r->verdict;
     if (r->located_leg >= 0) {
-        say(&w->p, "diagnose: a located residual: leg %c's own contact", 'A' + r->located_leg);
+        diag_say(&w->p, "diagnose: a located residual: leg %c's own contact", 'A' + r->located_leg);
         r->verdict = DIAG_UNEXPLAINED;
     }
+    diag_step_record(&r->step[0], &w->p, w->s.F, &w->base, 0, w->cand, all_tried, okc,
+                     excluded_of(r, excl));
+    r->step[0].adopted = r->verdict >= 0 ? r->verdict : -1;
+    snprintf(r->step[0].outcome, sizeof r->step[0].outcome, "%s", why);
+    r->nstep = 1;
+    model_run final = {0};
+    ema_status st = EMA_OK;
+    if (r->verdict >= 0) {
+        r->causes[r->ncause++] = r->verdict;
+        diag_forward_in fi = {&w->p, &w->cp, w->in, &w->s, &w->d, &w->base};
+        st = diag_forward(&fi, &w->cand[r->verdict], r, &final, err);
+        if (st == EMA_OK)
+            describe_final(w, r, final.m ? &final : &w->cand[r->verdict]);
+        if (final.m)
+            r->final_model = final.m, final.m = NULL;
+    }
+    diag_free_run(&final);
+    if (st != EMA_OK)
+        return st;
     compose_reason(r, why, ruled);
-    say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
+    diag_say(&w->p, "diagnose: cause %s", diag_verdict_name(r->verdict));
     diag_find_patterns(w->in, &w->s, &w->base, &w->p.calib, &r->patterns);
     return fill_result(w, r, err);
 }
@@ -758,7 +801,7 @@ ema_status diag_run(const fit_inputs *in, const mdl_model *baseline, const diag_
     w->cp.lsq.progress = NULL; /* one line per model instead of one per start */
     ema_status st = fit_heldout_make(in, w->p.calib.coh_max, &w->s, err);
     if (st == EMA_OK) {
-        say(&w->p, "diagnose: %d points held out (last accepted repeat), noise floor %.4g",
+        diag_say(&w->p, "diagnose: %d points held out (last accepted repeat), noise floor %.4g",
             w->s.ntest, w->s.F);
         fit_inputs_data(in, w->s.Htrain, &w->d);
         st = fit_baseline(w, baseline, err);
@@ -792,6 +835,7 @@ void diag_result_free(diag_result *r)
     if (!r)
         return;
     mdl_free(r->baseline_model);
+    mdl_free(r->final_model);
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         mdl_free(r->cand[ci].model), free(r->cand[ci].e_pt);
     free(r->test_ok), free(r->floor_pt), free(r->base_e_pt);

@@ -28,6 +28,21 @@ const char *diag_candidate_name(diag_candidate c);
  * extension. */
 void diag_candidate_options(diag_candidate c, mdl_spider_options *o);
 
+/* A set of candidates (the causes adopted so far) as bits. */
+static inline unsigned diag_cause_bit(diag_candidate c)
+{
+    return 1u << (unsigned)c;
+}
+
+/* The builder's options of the baseline with every extension in set: the
+ * extensions are parts of the model, so they combine (a split body whose
+ * legs are flexible), never a new catch-all. */
+void diag_set_options(unsigned set, mdl_spider_options *o);
+
+/* The name of a combined model: its candidates' names joined by " + ", in
+ * the candidates' order ("" for the empty set). */
+void diag_set_name(unsigned set, char *buf, size_t n);
+
 typedef struct {
     fit_calib_params calib; /* how every model is fitted (the baseline's settings) */
     int baseline_starts;    /* starts of the baseline refit on the training data (1:
@@ -248,6 +263,42 @@ typedef struct {
     double damping_slope_per_100hz; /* of the baseline's relative damping errors */
 } diag_patterns;
 
+/* The forward selection of causes (docs/diagnosis.md "Several causes"):
+ * after the first cause is adopted, each remaining candidate is tried as
+ * an addition to the model adopted so far, under the same rule, until
+ * none qualifies, the held-out error reaches the none zone, or
+ * DIAG_MAX_CAUSES are adopted. */
+enum { DIAG_MAX_CAUSES = 3 };
+
+/* One candidate tried in a step, on top of the step's starting model. */
+typedef struct {
+    int cand;             /* the candidate added */
+    int ok;               /* its fit succeeded */
+    char message[EMA_ERROR_TEXT_MAX]; /* why not (ok 0) */
+    double E_heldout, E_over_noise;
+    double explained;     /* share of the starting model's excess it removes */
+    double gain_heldout;  /* E_start - E_heldout */
+    double z, p_value;
+    int extra_parameters; /* beyond the starting model's */
+    int qualifies;        /* passes the rule (significant, material, not excluded) */
+    char excluded[192];   /* why it cannot be adopted although it ran ("" when it may) */
+} diag_try;
+
+typedef struct {
+    unsigned start_set;   /* causes in the model the step starts from (diag_cause_bit) */
+    double E_start, E_start_over_noise; /* that model's held-out error, and over the noise */
+    int ntry;
+    diag_try tried[DIAG_NCANDIDATES];
+    int adopted;          /* the candidate adopted, or -1 */
+    char outcome[400];    /* one sentence: what the step decided and why */
+} diag_step;
+
+/* What the final model still misses on held-out data. */
+typedef struct {
+    double E_heldout, E_over_noise;
+    diag_failures where;  /* per mode, group, frequency range (no one-leg test) */
+} diag_remaining;
+
 typedef struct {
     char specimen[256];
     int verdict;          /* the winning candidate, DIAG_NONE or DIAG_UNEXPLAINED */
@@ -270,6 +321,20 @@ typedef struct {
     int located_leg;      /* 0..7 (legs A..H) when the verdict rests on a located residual
                              (one leg's contact, see diag_params.one_leg_share), else -1 */
     diag_patterns patterns;
+    /* the whole explanation: ncause >= 1 when verdict >= 0, causes[0] ==
+     * verdict (the file's "cause"), and with two or more the final model
+     * holding them all (the file's "extended"; with one it is cand[best]) */
+    int ncause;
+    int causes[DIAG_MAX_CAUSES];
+    int nstep;
+    diag_step step[DIAG_MAX_CAUSES];
+    char final_name[96];
+    diag_errors final_errors;
+    diag_gain final_gain;          /* the final model against the baseline */
+    fit_bound_report final_calibration;
+    mdl_model *final_model;        /* owned; NULL with fewer than two causes */
+    int has_remaining;             /* 1 when a cause was adopted */
+    diag_remaining remaining;
     /* run only (NULL after diag_result_read) */
     int npoint;
     unsigned char *test_ok; /* [npoint] 1 when the point has a held-out repeat */

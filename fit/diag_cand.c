@@ -139,7 +139,10 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
     mdl_params_copy_by_name(c, b);
     start_split_body(c, b, mc, ma);
     for (int k = 0; k < MDL_NPAIR; k++) {
-        if (!isfinite(mdist_def[k]))
+        /* a start that already has segmented legs (a cause adopted before)
+         * copied its two masses by name */
+        if (!isfinite(mdist_def[k]) ||
+            isfinite(value(b, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k))))
             continue;
         mdl_role rl = role(MDL_ROLE_LEG, MDL_Q_MASS, MDL_DOF_BOUNCE, k);
         double mtot = value(b, rl), share = mleg_def[k] / (mleg_def[k] + mdist_def[k]);
@@ -147,10 +150,11 @@ static void start_from_baseline(mdl_model *c, const mdl_model *b)
         set_if(c, role(MDL_ROLE_LEG_DIST, MDL_Q_MASS, MDL_DOF_BOUNCE, k), mtot * (1 - share));
     }
     /* pedicel and knees start stiff (near the top of their boxes), so the
-     * split body and the segmented legs start close to the rigid baseline */
+     * split body and the segmented legs start close to the rigid baseline;
+     * those the start already has keep their fitted values */
     for (int j = 0; j < mdl_nparam(c); j++) {
         const mdl_param *pi = mdl_param_info(c, j);
-        if (is_extension_spring(&pi->role))
+        if (is_extension_spring(&pi->role) && mdl_param_find_role(b, &pi->role) < 0)
             mdl_param_set(c, j, sqrt(pi->value * pi->hi), NULL);
     }
     /* asymmetric: every per-leg parameter from its mirrored pair's */
@@ -213,10 +217,12 @@ static int has_soft_start(diag_candidate c)
 /* Put the pedicel and knee springs and dampers back to the builder's
  * defaults (soft: resonances at a few hundred Hz) and halve the springs,
  * which brings those resonances into the upper band. */
-static void soften(mdl_model *m, const double *defaults)
+static void soften(mdl_model *m, const double *defaults, const mdl_model *from)
 {
     for (int j = 0; j < mdl_nparam(m); j++) {
         const mdl_role *r = &mdl_param_info(m, j)->role;
+        if (mdl_param_find_role(from, r) >= 0)
+            continue; /* a cause adopted before: its fitted values stay */
         if (is_extension_spring(r))
             mdl_param_set(m, j, 0.5 * defaults[j], NULL);
         else if (is_extension_damper(r))
@@ -313,15 +319,15 @@ ema_status diag_separate_legs_at(const fit_inputs *in, const mdl_model *base, md
 /* A new model of candidate ci for in's geometry into *out, started at the
  * fitted baseline `from`.  defaults (may be NULL) receives the builder's
  * values before the start, [nparam], malloc'd. */
-static ema_status start_candidate(diag_candidate ci, const mdl_model *from,
-                                  const fit_inputs *in, double **defaults, mdl_model **out,
-                                  ema_error *err)
+static ema_status start_candidate(unsigned have, diag_candidate ci, const mdl_model *from,
+                                  const mdl_model *plain, const fit_inputs *in, double **defaults,
+                                  mdl_model **out, ema_error *err)
 {
     mdl_spider_options o;
-    diag_candidate_options(ci, &o);
+    diag_set_options(have | diag_cause_bit(ci), &o);
     ema_status st = fit_inputs_model(in, &o, out, err);
     if (st == EMA_OK)
-        st = diag_check_roles(ci, *out, from, err);
+        st = diag_check_roles(ci, *out, plain, err);
     if (st == EMA_OK && defaults) {
         if ((*defaults = malloc((size_t)mdl_nparam(*out) * sizeof **defaults)))
             mdl_params_get(*out, *defaults);
@@ -347,13 +353,21 @@ void diag_fit_start(diag_start *st, diag_candidate ci, int k, const mdl_model *f
                     const fit_inputs *in, const diag_split *s, const fit_data *d,
                     const fit_calib_params *cp)
 {
+    diag_fit_start_on(st, 0, ci, k, from, from, in, s, d, cp);
+}
+
+void diag_fit_start_on(diag_start *st, unsigned have, diag_candidate ci, int k,
+                       const mdl_model *from, const mdl_model *plain, const fit_inputs *in,
+                       const diag_split *s, const fit_data *d, const fit_calib_params *cp)
+{
     model_run *mr = &st->run;
-    snprintf(mr->name, sizeof mr->name, "%s", diag_candidate_name(ci));
+    diag_set_name(have | diag_cause_bit(ci), mr->name, sizeof mr->name);
     ema_error_clear(&st->err);
     /* the builder's defaults: the soft start is built from them, and it
      * counts only when the first start could read them (diag_keep_start) */
     double *soft = NULL;
-    st->built = start_candidate(ci, from, in, has_soft_start(ci) ? &soft : NULL, &mr->m, &st->err);
+    st->built = start_candidate(have, ci, from, plain, in, has_soft_start(ci) ? &soft : NULL,
+                                &mr->m, &st->err);
     mr->st = st->built;
     if (st->built == EMA_OK && k == 1) {
         /* the extension's own resonance may sit inside the band, far from
@@ -361,7 +375,7 @@ void diag_fit_start(diag_start *st, diag_candidate ci, int k, const mdl_model *f
          * better fit).  This start is built afresh, not copied from the
          * first fit, so the baseline's values are mapped onto the
          * builder's defaults once. */
-        soften(mr->m, soft);
+        soften(mr->m, soft, from);
     }
     free(soft);
     if (st->built == EMA_OK)

@@ -62,6 +62,13 @@ void diag_fit_start(diag_start *st, diag_candidate ci, int k, const mdl_model *f
                     const fit_inputs *in, const diag_split *s, const fit_data *d,
                     const fit_calib_params *cp);
 
+/* The same with the causes in `have` already in the model: the candidate
+ * is the model of have plus ci, started at the fitted model `from` (which
+ * holds have), its roles checked against `plain` (the plain baseline). */
+void diag_fit_start_on(diag_start *st, unsigned have, diag_candidate ci, int k,
+                       const mdl_model *from, const mdl_model *plain, const fit_inputs *in,
+                       const diag_split *s, const fit_data *d, const fit_calib_params *cp);
+
 /* The candidate from its starts (soft: NULL when it has one): the better
  * fit into mr, the other freed; on failure mr->st and mr->message say
  * why.  The starts are independent, so they may run on separate threads. */
@@ -117,5 +124,51 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
 /* fit_calib_params.bound_ok of the candidates: an extension parameter may
  * end on the bound that is its neutral end (diag_cand.c). */
 int diag_extension_bound_ok(const mdl_param *pi, int upper);
+
+/* A progress line through p->progress (nothing when it is NULL). */
+void diag_say(const diag_params *p, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+/* A fitted model's figures against the identified modes and the split. */
+void diag_errors_of(const model_run *mr, const fit_inputs *in, const diag_split *s,
+                    diag_errors *e);
+
+/* What model x gains over model b. */
+void diag_gain_of(const model_run *b, const model_run *x, const fit_inputs *in, diag_gain *g);
+
+/* 1 when candidate ci's fitted run mr, an extension of `from`, cannot be
+ * adopted although it ran: its own extension on a bound that matters, or
+ * (bilateral asymmetry) one leg holding most of its gain.  why (size n)
+ * says so ("" when it may be adopted). */
+int diag_excluded(const diag_params *p, const fit_inputs *in, const diag_split *s,
+                  diag_candidate ci, const model_run *mr, const model_run *from, char *why,
+                  size_t n);
+
+/* The record of one step: the candidates with tried[ci] set, fitted on top
+ * of `from` (holding start_set) into runs[], ok[] their eligibility under
+ * the rule and excluded[] why not. */
+void diag_step_record(diag_step *st, const diag_params *p, double F, const model_run *from,
+                      unsigned start_set, const model_run *runs, const int *tried,
+                      const int *ok, char (*excluded)[192]);
+
+/* What the forward selection reads (borrowed). */
+typedef struct {
+    const diag_params *p;
+    const fit_calib_params *cp; /* the candidates' fit settings */
+    const fit_inputs *in;
+    const diag_split *s;
+    const fit_data *d;
+    const model_run *plain;     /* the fitted baseline */
+} diag_forward_in;
+
+/* The steps after the first: r->causes[0] adopted as `first` (its fitted
+ * run), r->step[0] recorded.  Appends to r->causes and r->step; *final
+ * receives the run of the last model adopted after the first (zeroed when
+ * none was), owned by the caller. */
+ema_status diag_forward(const diag_forward_in *fi, const model_run *first, diag_result *r,
+                        model_run *final, ema_error *err);
 
 #endif

@@ -6,7 +6,7 @@
  * other; test_diag_json checks that write -> read -> write is
  * byte-identical.
  */
-#include "diag.h"
+#include "diag_json_impl.h"
 #include "fit_stage.h"
 
 #include <math.h>
@@ -35,7 +35,7 @@ static const char NULL_METHOD[] =
 
 /* --- writing --------------------------------------------------------- */
 
-static json_t *errors_json(const diag_errors *e, ema_json_guard *g, int *bad)
+json_t *diag_errors_to_json(const diag_errors *e, ema_json_guard *g, int *bad)
 {
     json_t *o = json_object(), *modes = json_array();
     if (!o || !modes) {
@@ -75,7 +75,7 @@ static json_t *errors_json(const diag_errors *e, ema_json_guard *g, int *bad)
     return o;
 }
 
-static json_t *gain_json(const diag_gain *gn, ema_json_guard *g, int *bad)
+json_t *diag_gain_to_json(const diag_gain *gn, ema_json_guard *g, int *bad)
 {
     json_t *o = json_object(), *modes = json_array();
     if (!o || !modes) {
@@ -130,12 +130,12 @@ static json_t *candidate_json(const diag_result *r, int ci, ema_json_guard *g, i
     ema_jput(o, "null_mean_gain", ema_jreal(g, "m", c->null_mean_gain), bad);
     ema_jput(o, "significant", json_boolean(c->p_value <= r->alpha / DIAG_NCANDIDATES), bad);
     ema_jput(o, "extra_parameters", json_integer(c->extra_parameters), bad);
-    ema_jput(o, "errors", errors_json(&c->errors, g, bad), bad);
-    ema_jput(o, "gain", gain_json(&c->gain, g, bad), bad);
+    ema_jput(o, "errors", diag_errors_to_json(&c->errors, g, bad), bad);
+    ema_jput(o, "gain", diag_gain_to_json(&c->gain, g, bad), bad);
     return o;
 }
 
-static json_t *failures_json(const diag_failures *f, ema_json_guard *g, int *bad)
+json_t *diag_failures_to_json(const diag_failures *f, ema_json_guard *g, int *bad)
 {
     json_t *o = json_object(), *modes = json_array(), *groups = json_array(),
            *cells = json_array();
@@ -296,24 +296,37 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
     json_t *bj = json_object();
     if (bj) {
         ema_jput(bj, "name", json_string("baseline"), &bad);
-        ema_jput(bj, "errors", errors_json(&r->baseline, g, &bad), &bad);
+        ema_jput(bj, "errors", diag_errors_to_json(&r->baseline, g, &bad), &bad);
         ema_jput(bj, "refitted_from_candidates", json_integer(r->baseline_refits), &bad);
         ema_jput(bj, "calibration", fit_bound_report_json(&r->baseline_calibration, g), &bad);
         ema_jput(bj, "model", mdl_to_json(r->baseline_model, g), &bad);
     }
     ema_jput(root, "calibration_failed", json_boolean(r->calibration_failed), &bad);
     ema_jput(root, "baseline", bj, &bad);
-    if (r->best >= 0) {
+    if (r->ncause >= 2) {
+        /* the final model, holding every adopted cause */
+        json_t *xj = json_object();
+        if (xj) {
+            ema_jput(xj, "name", json_string(r->final_name), &bad);
+            ema_jput(xj, "adopted", json_true(), &bad);
+            ema_jput(xj, "errors", diag_errors_to_json(&r->final_errors, g, &bad), &bad);
+            ema_jput(xj, "calibration", fit_bound_report_json(&r->final_calibration, g), &bad);
+            ema_jput(xj, "model", mdl_to_json(r->final_model, g), &bad);
+        }
+        ema_jput(root, "extended", xj, &bad);
+        ema_jput(root, "gain", diag_gain_to_json(&r->final_gain, g, &bad), &bad);
+    } else if (r->best >= 0) {
         const diag_cand_result *c = &r->cand[r->best];
         json_t *xj = json_object();
         if (xj) {
             ema_jput(xj, "name", json_string(diag_candidate_name((diag_candidate)r->best)), &bad);
             ema_jput(xj, "adopted", json_boolean(r->verdict == r->best), &bad);
-            ema_jput(xj, "errors", errors_json(&c->errors, g, &bad), &bad);
+            ema_jput(xj, "errors", diag_errors_to_json(&c->errors, g, &bad), &bad);
+            ema_jput(xj, "calibration", fit_bound_report_json(&c->calibration, g), &bad);
             ema_jput(xj, "model", mdl_to_json(c->model, g), &bad);
         }
         ema_jput(root, "extended", xj, &bad);
-        ema_jput(root, "gain", gain_json(&c->gain, g, &bad), &bad);
+        ema_jput(root, "gain", diag_gain_to_json(&c->gain, g, &bad), &bad);
     } else {
         ema_jput(root, "extended", json_null(), &bad);
         ema_jput(root, "gain", json_null(), &bad);
@@ -322,7 +335,9 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
     for (int ci = 0; ci < DIAG_NCANDIDATES && cj; ci++)
         ema_jpush(cj, candidate_json(r, ci, g, &bad), &bad);
     ema_jput(root, "candidates", cj, &bad);
-    ema_jput(root, "baseline_failures", failures_json(&r->failures, g, &bad), &bad);
+    if (diag_steps_to_json(root, r, g) != EMA_OK)
+        bad = 1;
+    ema_jput(root, "baseline_failures", diag_failures_to_json(&r->failures, g, &bad), &bad);
     ema_jput(root, "located_residual", located_json(r, g, &bad), &bad);
     ema_jput(root, "patterns", patterns_json(&r->patterns, g, &bad), &bad);
     if (bad) {
@@ -334,9 +349,6 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
 
 /* --- reading ---------------------------------------------------------- */
 
-typedef ema_jin_ctx rd;
-
-#define bad_value(c, at, key, ...) ema_jin_bad((c)->file, at, key, (c)->err, __VA_ARGS__)
 
 /* An array of at most max elements. */
 static ema_status read_array(const rd *c, const json_t *o, const char *key, const char *at,
@@ -359,7 +371,7 @@ static ema_status mode_number(const rd *c, const json_t *o, const char *at, int 
     return EMA_OK;
 }
 
-static ema_status read_errors(const rd *c, const json_t *o, const char *at, diag_errors *e)
+ema_status diag_read_errors(const rd *c, const json_t *o, const char *at, diag_errors *e)
 {
     const json_t *modes;
     char ai[512];
@@ -395,7 +407,7 @@ static ema_status read_errors(const rd *c, const json_t *o, const char *at, diag
     return EMA_OK;
 }
 
-static ema_status read_gain(const rd *c, const json_t *o, const char *at, int nmode,
+ema_status diag_read_gain(const rd *c, const json_t *o, const char *at, int nmode,
                             diag_gain *g)
 {
     const json_t *modes;
@@ -468,9 +480,9 @@ static ema_status read_candidate(const rd *c, const json_t *o, const char *at, i
     EMA_TRY(ema_jin_int(o, "extra_parameters", c->file, at, &x->extra_parameters, c->err));
     const json_t *e, *g;
     EMA_TRY(ema_jin_object(o, "errors", c->file, at, &e, c->err));
-    EMA_TRY(read_errors(c, e, ema_jin_path(sub, sizeof sub, at, "errors", 0), &x->errors));
+    EMA_TRY(diag_read_errors(c, e, ema_jin_path(sub, sizeof sub, at, "errors", 0), &x->errors));
     EMA_TRY(ema_jin_object(o, "gain", c->file, at, &g, c->err));
-    return read_gain(c, g, ema_jin_path(sub, sizeof sub, at, "gain", 0), nmode, &x->gain);
+    return diag_read_gain(c, g, ema_jin_path(sub, sizeof sub, at, "gain", 0), nmode, &x->gain);
 }
 
 static ema_status read_mode_failure(const rd *c, const json_t *mo, const char *ai,
@@ -521,7 +533,7 @@ static ema_status read_group(const rd *c, const json_t *go, const char *ai, diag
     return EMA_OK;
 }
 
-static ema_status read_failures(const rd *c, const json_t *o, const char *at, diag_failures *f)
+ema_status diag_read_failures(const rd *c, const json_t *o, const char *at, diag_failures *f)
 {
     const json_t *modes, *groups, *cells, *x;
     char ai[512];
@@ -690,7 +702,7 @@ static ema_status read_located(const rd *c, const json_t *root, diag_result *r)
 }
 
 /* A verdict word back to its number; -3 when unknown. */
-static int verdict_of(const char *w)
+int diag_verdict_of(const char *w)
 {
     for (int v = DIAG_UNEXPLAINED; v < DIAG_NCANDIDATES; v++)
         if (!strcmp(w, diag_verdict_name(v)))
@@ -698,7 +710,7 @@ static int verdict_of(const char *w)
     return -3;
 }
 
-static ema_status read_model(const rd *c, const json_t *o, const char *at, mdl_model **m)
+ema_status diag_read_model(const rd *c, const json_t *o, const char *at, mdl_model **m)
 {
     const json_t *mj;
     EMA_TRY(ema_jin_object(o, "model", c->file, at, &mj, c->err));
@@ -712,7 +724,7 @@ static ema_status read_baseline(const rd *c, const json_t *root, diag_result *r)
     EMA_TRY(ema_jin_object(root, "baseline", c->file, "", &b, c->err));
     EMA_TRY(read_word(c, b, "name", "baseline", "baseline"));
     EMA_TRY(ema_jin_object(b, "errors", c->file, "baseline", &e, c->err));
-    EMA_TRY(read_errors(c, e, "baseline.errors", &r->baseline));
+    EMA_TRY(diag_read_errors(c, e, "baseline.errors", &r->baseline));
     EMA_TRY(ema_jin_int(b, "refitted_from_candidates", c->file, "baseline", &r->baseline_refits,
                         c->err));
     const json_t *cal;
@@ -723,10 +735,41 @@ static ema_status read_baseline(const rd *c, const json_t *root, diag_result *r)
     if (r->calibration_failed != r->baseline_calibration.failed)
         return bad_value(c, "", "calibration_failed", "%s",
                          "differs from baseline.calibration.failed");
-    return read_model(c, b, "baseline", &r->baseline_model);
+    return diag_read_model(c, b, "baseline", &r->baseline_model);
 }
 
-/* "extended" and "gain": null together, or the best candidate's. */
+static ema_status read_calibration(const rd *c, const json_t *x, fit_bound_report *b)
+{
+    const json_t *cal;
+    EMA_TRY(ema_jin_object(x, "calibration", c->file, "extended", &cal, c->err));
+    return fit_bound_report_read(cal, c->file, "extended.calibration", b, c->err);
+}
+
+/* "extended" and "gain" of two or more causes: the final model's. */
+static ema_status read_final(const rd *c, const json_t *x, const json_t *g, const char *name,
+                             diag_result *r)
+{
+    unsigned set = 0;
+    for (int k = 0; k < r->ncause; k++)
+        set |= diag_cause_bit((diag_candidate)r->causes[k]);
+    diag_set_name(set, r->final_name, sizeof r->final_name);
+    if (strcmp(name, r->final_name))
+        return bad_value(c, "extended", "name", "\"%s\" is not the model of \"causes\"", name);
+    int adopted;
+    EMA_TRY(ema_jin_bool(x, "adopted", c->file, "extended", &adopted, c->err));
+    if (!adopted)
+        return bad_value(c, "extended", "adopted", "false for the adopted causes");
+    r->best = r->verdict;
+    const json_t *e;
+    EMA_TRY(ema_jin_object(x, "errors", c->file, "extended", &e, c->err));
+    EMA_TRY(diag_read_errors(c, e, "extended.errors", &r->final_errors));
+    EMA_TRY(read_calibration(c, x, &r->final_calibration));
+    EMA_TRY(diag_read_gain(c, g, "gain", r->baseline.nmode, &r->final_gain));
+    return diag_read_model(c, x, "extended", &r->final_model);
+}
+
+/* "extended" and "gain": null together, or the best candidate's (with two
+ * or more causes, the final model's). */
 static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
 {
     const json_t *x = json_object_get(root, "extended"), *g = json_object_get(root, "gain");
@@ -740,7 +783,9 @@ static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
     EMA_TRY(ema_jin_object(root, "extended", c->file, "", &x, c->err));
     EMA_TRY(ema_jin_object(root, "gain", c->file, "", &g, c->err));
     EMA_TRY(ema_jin_string(x, "name", c->file, "extended", name, sizeof name, c->err));
-    r->best = verdict_of(name);
+    if (r->ncause >= 2)
+        return read_final(c, x, g, name, r);
+    r->best = diag_verdict_of(name);
     if (r->best < 0 || !r->cand[r->best].ok)
         return bad_value(c, "extended", "name", "\"%s\" is not a candidate whose fit succeeded",
                          name);
@@ -749,9 +794,10 @@ static ema_status read_extended(const rd *c, const json_t *root, diag_result *r)
         return bad_value(c, "extended", "adopted", "disagrees with \"cause\"");
     diag_cand_result *b = &r->cand[r->best];
     EMA_TRY(ema_jin_object(x, "errors", c->file, "extended", &e, c->err));
-    EMA_TRY(read_errors(c, e, "extended.errors", &b->errors));
-    EMA_TRY(read_gain(c, g, "gain", r->baseline.nmode, &b->gain));
-    return read_model(c, x, "extended", &b->model);
+    EMA_TRY(diag_read_errors(c, e, "extended.errors", &b->errors));
+    EMA_TRY(read_calibration(c, x, &b->calibration));
+    EMA_TRY(diag_read_gain(c, g, "gain", r->baseline.nmode, &b->gain));
+    return diag_read_model(c, x, "extended", &b->model);
 }
 
 static ema_status read_root(const rd *c, const json_t *root, void *out)
@@ -760,7 +806,7 @@ static ema_status read_root(const rd *c, const json_t *root, void *out)
     char cause[64], ai[64];
     EMA_TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
     EMA_TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
-    if ((r->verdict = verdict_of(cause)) < DIAG_UNEXPLAINED)
+    if ((r->verdict = diag_verdict_of(cause)) < DIAG_UNEXPLAINED)
         return bad_value(c, "", "cause", "\"%s\" is not a cause", cause);
     EMA_TRY(ema_jin_string(root, "reason", c->file, "", r->reason, sizeof r->reason, c->err));
     EMA_TRY(read_decision(c, root, r));
@@ -776,11 +822,12 @@ static ema_status read_root(const rd *c, const json_t *root, void *out)
     }
     if (r->verdict >= 0 && !r->cand[r->verdict].ok)
         return bad_value(c, "", "cause", "\"%s\" names a candidate whose fit failed", cause);
+    EMA_TRY(diag_read_steps(c, root, r));
     EMA_TRY(read_extended(c, root, r));
     if (r->verdict >= 0 && r->verdict != r->best)
         return bad_value(c, "", "cause", "\"%s\" is not the extended model", cause);
     EMA_TRY(ema_jin_object(root, "baseline_failures", c->file, "", &o, c->err));
-    EMA_TRY(read_failures(c, o, "baseline_failures", &r->failures));
+    EMA_TRY(diag_read_failures(c, o, "baseline_failures", &r->failures));
     EMA_TRY(read_located(c, root, r));
     EMA_TRY(ema_jin_object(root, "patterns", c->file, "", &o, c->err));
     return read_patterns(c, o, "patterns", &r->patterns);
@@ -797,72 +844,5 @@ ema_status diag_result_read(const char *path, diag_result **out, ema_error *err)
     void *r;
     ema_status st = ema_jin_read_file(path, &reader, &r, err);
     *out = r;
-    return st;
-}
-
-/* --- the table -------------------------------------------------------- */
-
-ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
-{
-    ema_text t = {0};
-    ema_text_add(&t, "cause: %s  (%s)\n", diag_verdict_name(r->verdict), r->reason);
-    ema_text_add(&t, "noise floor %.4g; baseline held-out error %.4g (%.2f x noise)\n",
-                 r->noise_floor, r->baseline.E_heldout, r->baseline.E_over_noise);
-    if (r->calibration_failed)
-        ema_text_add(&t, "CALIBRATION FAILURE: the baseline ended on physical bounds\n");
-    if (r->located_leg >= 0) {
-        char factor[32];
-        diag_format_factor(r->failures.contact_factor[r->located_leg], factor, sizeof factor);
-        ema_text_add(&t, "LOCATED RESIDUAL: leg %c's own contact takes %.0f %% of the baseline's "
-                     "misfit (contact spring times %s)\n", 'A' + r->located_leg,
-                     100 * r->failures.contact_share[r->located_leg], factor);
-    }
-    ema_text_add(&t, "%-28s %10s %8s %9s %6s %7s %6s\n", "candidate", "held-out", "x noise",
-                 "explained", "z", "p", "+par");
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
-        const diag_cand_result *c = &r->cand[ci];
-        const char *name = diag_candidate_name((diag_candidate)ci);
-        if (!c->ok)
-            ema_text_add(&t, "%-28s failed: %s\n", name, c->message);
-        else
-            ema_text_add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %7.4f %6d%s\n", name, c->E_heldout,
-                         c->E_over_noise, 100 * c->explained, c->z, c->p_value, c->extra_parameters,
-                         c->calibration_failed ? "  (on a bound)" : "");
-    }
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        if (r->cand[ci].ok && r->cand[ci].excluded[0])
-            ema_text_add(&t, "%s cannot win: %s\n", diag_candidate_name((diag_candidate)ci),
-                         r->cand[ci].excluded);
-    if (r->best >= 0) {
-        const diag_cand_result *x = &r->cand[r->best];
-        ema_text_add(&t, "\n%-4s %9s | %-24s | %-24s\n", "mode", "f id Hz", "baseline df dz MAC",
-                     diag_candidate_name((diag_candidate)r->best));
-        for (int k = 0; k < r->baseline.nmode; k++) {
-            const diag_mode_error *a = &r->baseline.mode[k];
-            diag_mode_error none = {0};
-            const diag_mode_error *b = k < x->errors.nmode ? &x->errors.mode[k] : &none;
-            ema_text_add(&t, "%-4d %9.2f | %6.1f%% %6.1f%% %5.2f   | %6.1f%% %6.1f%% %5.2f\n",
-                         k + 1, a->f_hz, 100 * a->f_err, 100 * a->zeta_err, a->mac, 100 * b->f_err,
-                         100 * b->zeta_err, b->mac);
-        }
-        ema_text_add(&t,
-                     "gain: held-out FRF error %.1f%% lower; mean |df| %+.2f, mean |dz| %+.1f "
-                     "percentage points; mean MAC %+.3f\n",
-                     100 * x->gain.frf_reduction, -100 * x->gain.mean_df, -100 * x->gain.mean_dz,
-                     x->gain.mean_dmac);
-    }
-    return ema_text_finish(&t, out, "the table", err);
-}
-
-ema_status diag_stage_table(const char *out_dir, char **text_out, ema_error *err)
-{
-    char path[EMA_PATH_MAX];
-    ema_status st = ema_path_join(path, sizeof path, out_dir, "diagnosis.json", err);
-    diag_result *r = NULL;
-    if (st == EMA_OK)
-        st = diag_result_read(path, &r, err);
-    if (st == EMA_OK)
-        st = diag_result_table(r, text_out, err);
-    diag_result_free(r);
     return st;
 }

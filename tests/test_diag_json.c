@@ -41,6 +41,45 @@ static void fill_errors(diag_errors *e, int nmode, double scale)
     e->fitted_parameters = 21;
 }
 
+/* The search's record to match r->verdict: one step on the baseline over
+ * every candidate, the verdict adopted when it is a cause, and what the
+ * adopted model leaves. */
+static void set_verdict(diag_result *r, int verdict)
+{
+    r->verdict = verdict;
+    r->ncause = verdict >= 0;
+    r->causes[0] = verdict;
+    r->nstep = 1;
+    diag_step *st = &r->step[0];
+    memset(st, 0, sizeof *st);
+    st->E_start = 0.11, st->E_start_over_noise = 0.11 / r->noise_floor;
+    st->ntry = DIAG_NCANDIDATES;
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
+        const diag_cand_result *c = &r->cand[ci];
+        diag_try *t = &st->tried[ci];
+        t->cand = ci, t->ok = c->ok;
+        snprintf(t->message, sizeof t->message, "%s", c->message);
+        t->E_heldout = c->E_heldout, t->E_over_noise = c->E_over_noise;
+        t->explained = c->explained, t->gain_heldout = c->gain_heldout;
+        t->z = c->z, t->p_value = c->p_value, t->extra_parameters = c->extra_parameters;
+        t->qualifies = ci == verdict;
+        snprintf(t->excluded, sizeof t->excluded, "%s", c->excluded);
+    }
+    st->adopted = verdict >= 0 ? verdict : -1;
+    snprintf(st->outcome, sizeof st->outcome, "the rule's sentence <%d>", verdict);
+    r->has_remaining = verdict >= 0;
+    memset(&r->remaining, 0, sizeof r->remaining);
+    if (r->has_remaining) {
+        r->remaining.E_heldout = 0.03125;
+        r->remaining.E_over_noise = r->remaining.E_heldout / r->noise_floor;
+        r->remaining.where.nmode = 1;
+        r->remaining.where.mode[0] = (diag_mode_failure){30.5, 1, 0.01, 0.25, 0.95,
+                                                         DIAG_FAIL_DAMP};
+        r->remaining.where.ngroup = 1;
+        r->remaining.where.group[0] = (diag_group){"leg B", 5, 2.5, 0, {0}};
+    }
+}
+
 /* A result with every optional part both present and absent somewhere. */
 static diag_result *hand_made(ema_error *err)
 {
@@ -131,6 +170,7 @@ static diag_result *hand_made(ema_error *err)
     p->leg_distal_proximal_over_noise[1] = 2.5;
     p->leg_distal_proximal_over_noise[6] = 3.5;
     p->damping_slope_per_100hz = -0.125;
+    set_verdict(r, DIAG_BODY_SPLIT);
     return r;
 }
 
@@ -190,14 +230,14 @@ static void test_round_trip(const char *dir)
     diag_result_free(back);
 
     /* no extended model: "extended" and "gain" are null */
-    r->verdict = DIAG_NONE;
+    set_verdict(r, DIAG_NONE);
     r->best = -1;
     CHECK(write_result(r, p1, &err) && diag_result_read(p1, &back, &err) == EMA_OK &&
               back->best == -1 && write_result(back, p2, &err) && tmpdir_same_text(p1, p2),
           "a verdict without an extended model round-trips (%s)", err.message);
     diag_result_free(back);
     back = NULL;
-    r->verdict = DIAG_BODY_SPLIT;
+    set_verdict(r, DIAG_BODY_SPLIT);
     r->best = 0;
     CHECK(write_result(r, p1, &err), "written again");
 
@@ -268,7 +308,7 @@ static void test_located(const char *dir)
     CHECK(r != NULL, "a hand-made result (%s)", err.message);
     if (!r)
         return;
-    r->verdict = DIAG_UNEXPLAINED;
+    set_verdict(r, DIAG_UNEXPLAINED);
     r->failures.contact_share[2] = r->failures.contact_share[5] = 0.625;
     r->failures.contact_factor[2] = 0.03125, r->failures.contact_factor[5] = 8;
     r->located_leg = diag_located_leg(&r->failures, r->one_leg_share, r->one_leg_factor);
@@ -364,6 +404,103 @@ static void test_z(uint64_t *rng)
           diag_improvement_z(eb, ec, use, N));
 }
 
+/* Two causes: body-split adopted on the baseline, leg-flexibility on top
+ * of it, a third step that adopts nothing.  The file round-trips, the
+ * table and "extended" are the final model's, and a file whose causes,
+ * steps and extended model disagree is refused naming the key. */
+static void test_two_causes(const char *dir)
+{
+    ema_error err;
+    ema_error_clear(&err);
+    diag_result *r = hand_made(&err);
+    CHECK(r != NULL, "a hand-made result (%s)", err.message);
+    if (!r)
+        return;
+    r->causes[1] = DIAG_LEG_FLEXIBILITY;
+    r->ncause = 2;
+    r->nstep = 3;
+    for (int k = 1; k < 3; k++) {
+        diag_step *st = &r->step[k];
+        memset(st, 0, sizeof *st);
+        st->start_set = diag_cause_bit(DIAG_BODY_SPLIT) |
+                        (k == 2 ? diag_cause_bit(DIAG_LEG_FLEXIBILITY) : 0u);
+        st->E_start = k == 1 ? 0.03 : 0.015;
+        st->E_start_over_noise = st->E_start / r->noise_floor;
+        for (int ci = 1; ci < DIAG_NCANDIDATES; ci++) {
+            if (k == 2 && ci == DIAG_LEG_FLEXIBILITY)
+                continue;
+            diag_try *t = &st->tried[st->ntry++];
+            t->cand = ci, t->ok = 1;
+            t->E_heldout = st->E_start * (ci == DIAG_LEG_FLEXIBILITY ? 0.5 : 0.96875);
+            t->E_over_noise = t->E_heldout / r->noise_floor;
+            t->gain_heldout = st->E_start - t->E_heldout;
+            t->explained = 0.25, t->z = 1.5, t->p_value = 0.000999000999;
+            t->extra_parameters = 4 + ci;
+            t->qualifies = k == 1 && ci == DIAG_LEG_FLEXIBILITY;
+        }
+        st->adopted = k == 1 ? DIAG_LEG_FLEXIBILITY : -1;
+        snprintf(st->outcome, sizeof st->outcome, "step %d's sentence", k + 1);
+    }
+    diag_set_name(diag_cause_bit(DIAG_BODY_SPLIT) | diag_cause_bit(DIAG_LEG_FLEXIBILITY),
+                  r->final_name, sizeof r->final_name);
+    fill_errors(&r->final_errors, 3, 0.125);
+    r->final_gain = r->cand[0].gain;
+    r->final_gain.frf_reduction = 0.875;
+    mdl_spider_params sp;
+    mdl_spider_options so;
+    mdl_spider_default_params(&sp);
+    diag_set_options(diag_cause_bit(DIAG_BODY_SPLIT) | diag_cause_bit(DIAG_LEG_FLEXIBILITY), &so);
+    CHECK(mdl_spider_create(&sp, &so, &r->final_model, &err) == EMA_OK,
+          "a split body with flexible legs builds (%s)", err.message);
+    char p1[4200], p2[4200];
+    snprintf(p1, sizeof p1, "%.4000s/two.json", dir);
+    snprintf(p2, sizeof p2, "%.4000s/two2.json", dir);
+    diag_result *back = NULL;
+    CHECK(write_result(r, p1, &err) && diag_result_read(p1, &back, &err) == EMA_OK,
+          "two causes are written and read (%s)", err.message);
+    if (back) {
+        CHECK(write_result(back, p2, &err) && tmpdir_same_text(p1, p2),
+              "they round-trip byte for byte");
+        CHECK(back->ncause == 2 && back->causes[1] == DIAG_LEG_FLEXIBILITY && back->nstep == 3 &&
+                  back->step[2].adopted == -1 && back->final_model &&
+                  back->final_gain.frf_reduction == 0.875,
+              "causes, steps and the final model survive");
+        char *t = NULL;
+        CHECK(diag_result_table(back, &t, &err) == EMA_OK && t &&
+                  strstr(t, "causes: body-split, then leg-flexibility") &&
+                  strstr(t, "step 2, on body-split") &&
+                  strstr(t, "body-split + leg-flexibility") && strstr(t, "87.5% lower"),
+              "the table names both causes, the steps and the final model");
+        free(t);
+    }
+    diag_result_free(back);
+    static const struct {
+        const char *anchor, *from, *to, *key;
+    } bad[] = {
+        {"\"causes\"", "\"leg-flexibility\"", "\"body-split\"", "causes"},
+        {"\"causes\"", "\"leg-flexibility\"", "\"none\"", "causes"},
+        {"\"extended\"", "\"body-split + leg-flexibility\"", "\"leg-flexibility\"",
+         "extended.name"},
+        {"\"steps\"", "\"step\": 2", "\"step\": 3", "steps[1].step"},
+        {"\"steps\"", "\"adopted\": \"leg-flexibility\"", "\"adopted\": null", "adopted"},
+        {"\"step\": 3", "\"model\": \"body-split + leg-flexibility\"", "\"model\": \"baseline\"",
+         "steps[2].model"},
+        {"\"remaining\"", "\"model\": \"body-split + leg-flexibility\"", "\"model\": \"body-split\"",
+         "remaining.model"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+        CHECK(write_result(r, p1, &err), "written");
+        int edited = edit_file(p1, bad[i].anchor, bad[i].from, bad[i].to);
+        ema_error_clear(&err);
+        ema_status st = read_diag(p1, &err);
+        CHECK(edited && st == EMA_ERANGE && strstr(err.message, bad[i].key) &&
+                  strstr(err.file, "two.json"),
+              "case %zu (%s -> %s) refused naming %s: %s", i, bad[i].from, bad[i].to, bad[i].key,
+              err.message);
+    }
+    diag_result_free(r);
+}
+
 int main(void)
 {
     uint64_t rng = th_seed("test_diag_json", 14);
@@ -374,6 +511,7 @@ int main(void)
     }
     test_round_trip(dir);
     test_located(dir);
+    test_two_causes(dir);
     test_z(&rng);
     tmpdir_remove(dir);
     return th_done();
