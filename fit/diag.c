@@ -171,24 +171,6 @@ const char *diag_verdict_name(int verdict)
                                   : "unexplained";
 }
 
-/* Everything one diagnosis works on. */
-typedef struct {
-    diag_params p;
-    fit_calib_params cp;  /* the fits' settings (no per-start progress) */
-    const fit_inputs *in;
-    diag_split s;
-    fit_data d;           /* the training view of in */
-    model_run base;
-    model_run cand[DIAG_NCANDIDATES];
-    int refits;
-    /* the baseline refitted from each candidate that asks for it, made
-     * beside the candidates' fits while the first baseline stands */
-    fit_calib_params bcp; /* the baseline's fit settings */
-    model_run pre[DIAG_NCANDIDATES];
-    ema_error pre_err[DIAG_NCANDIDATES];
-    int pre_made[DIAG_NCANDIDATES];
-} diag_work;
-
 static ema_status fit_baseline(diag_work *w, const mdl_model *start, ema_error *err)
 {
     model_run *b = &w->base;
@@ -636,56 +618,11 @@ static void compose_reason(diag_result *r, const char *why, int ruled)
              diag_candidate_name((diag_candidate)r->causes[0]), later, first);
 }
 
-/* The reason of a cause named over a baseline that ended on a physical
- * bound: the bound is evidence that the baseline cannot describe this
- * spider, not a failure of the diagnosis. */
-static void bound_evidence(const diag_work *w, char *buf, size_t n)
-{
-    fit_bound_report rep;
-    fit_bound_report_make(w->base.r, w->base.m, &rep);
-    char which[256] = "";
-    size_t at = 0;
-    for (int i = 0; i < rep.n && at < sizeof which; i++)
-        if (rep.p[i].material)
-            at += (size_t)snprintf(which + at, sizeof which - at, "%s%s at its %s bound",
-                                   at ? ", " : "", rep.p[i].name,
-                                   rep.p[i].side > 0 ? "upper" : "lower");
-    snprintf(buf, n, "the candidate's held-out gain is beyond what it gains on noise alone and "
-             "removes enough of the baseline's excess error; the baseline cannot describe this "
-             "spider within physical limits (%s), which is evidence for the extension",
-             at ? which : "parameters on their bounds");
-}
-
-/* The first step's exclusions as the record wants them. */
-static char (*excluded_of(const diag_result *r, char (*excl)[192]))[192]
-{
-    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
-        memcpy(excl[ci], r->cand[ci].excluded, sizeof excl[ci]);
-    return excl;
-}
-
-/* What the final adopted model (last: its run) still misses, and with two
- * or more causes its own figures against the baseline. */
-static void describe_final(const diag_work *w, diag_result *r, const model_run *last)
-{
-    r->has_remaining = 1;
-    r->remaining.E_heldout = last->E_test;
-    r->remaining.E_over_noise = w->s.F > 0 ? last->E_test / w->s.F : 0;
-    diag_locate_failures(w->in, &w->s, last, &r->remaining.where);
-    if (r->ncause < 2)
-        return;
-    snprintf(r->final_name, sizeof r->final_name, "%s", last->name);
-    diag_errors_of(last, w->in, &w->s, &r->final_errors);
-    diag_gain_of(&w->base, last, w->in, &r->final_gain);
-    fit_bound_report_make(last->r, last->m, &r->final_calibration);
-}
-
 /* The decision and the located failures, once every model is fitted. */
 static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
 {
     double Ec[DIAG_NCANDIDATES], zc[DIAG_NCANDIDATES];
-    int okc[DIAG_NCANDIDATES], all_tried[DIAG_NCANDIDATES];
-    char excl[DIAG_NCANDIDATES][192];
+    int okc[DIAG_NCANDIDATES];
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++) {
         /* a candidate whose own extension ended on a bound is no explanation */
         char *why_not = r->cand[ci].excluded;
@@ -695,7 +632,6 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
                                  why_not, nw);
         Ec[ci] = w->cand[ci].E_test;
         zc[ci] = w->cand[ci].pval;
-        all_tried[ci] = 1;
     }
     const char *why = NULL;
     r->verdict =
@@ -725,7 +661,7 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
          * baseline that reaches the none zone on a bound left nothing for a
          * candidate to take: none, with the bound reported. */
         if (r->verdict >= 0) {
-            bound_evidence(w, bound_why, sizeof bound_why);
+            diag_bound_evidence(w, bound_why, sizeof bound_why);
             why = bound_why;
         } else if (r->verdict == DIAG_NONE) {
             why = "no candidate gains more than it would on noise alone and the baseline's "
@@ -760,23 +696,8 @@ static ema_status conclude(diag_work *w, diag_result *r, ema_error *err)
         diag_say(&w->p, "diagnose: a located residual: leg %c's own contact", 'A' + r->located_leg);
         r->verdict = DIAG_UNEXPLAINED;
     }
-    diag_step_record(&r->step[0], &w->p, w->s.F, &w->base, 0, w->cand, all_tried, okc,
-                     excluded_of(r, excl));
-    r->step[0].adopted = r->verdict >= 0 ? r->verdict : -1;
-    snprintf(r->step[0].outcome, sizeof r->step[0].outcome, "%s", why);
-    r->nstep = 1;
-    model_run final = {0};
-    ema_status st = EMA_OK;
-    if (r->verdict >= 0) {
-        r->causes[r->ncause++] = r->verdict;
-        diag_forward_in fi = {&w->p, &w->cp, w->in, &w->s, &w->d, &w->base};
-        st = diag_forward(&fi, &w->cand[r->verdict], r, &final, err);
-        if (st == EMA_OK)
-            describe_final(w, r, final.m ? &final : &w->cand[r->verdict]);
-        if (final.m)
-            r->final_model = final.m, final.m = NULL;
-    }
-    diag_free_run(&final);
+    char resolved[700];
+    ema_status st = diag_search_causes(w, r, okc, rival, &why, resolved, sizeof resolved, err);
     if (st != EMA_OK)
         return st;
     compose_reason(r, why, ruled);

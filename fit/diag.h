@@ -290,7 +290,7 @@ typedef struct {
     int ntry;
     diag_try tried[DIAG_NCANDIDATES];
     int adopted;          /* the candidate adopted, or -1 */
-    char outcome[400];    /* one sentence: what the step decided and why */
+    char outcome[700];    /* one sentence: what the step decided and why */
 } diag_step;
 
 /* What the final model still misses on held-out data. */

@@ -26,6 +26,7 @@
 #include "diag_impl.h"
 
 #include "ema_pool.h"
+#include "fit_calib.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -282,5 +283,115 @@ ema_status diag_forward(const diag_forward_in *fi, const model_run *first, diag_
         *final = next;
         cur = final;
     }
+    return st;
+}
+
+/* The reason of a cause named over a baseline that ended on a physical
+ * bound: the bound is evidence that the baseline cannot describe this
+ * spider, not a failure of the diagnosis. */
+void diag_bound_evidence(const diag_work *w, char *buf, size_t n)
+{
+    fit_bound_report rep;
+    fit_bound_report_make(w->base.r, w->base.m, &rep);
+    char which[256] = "";
+    size_t at = 0;
+    for (int i = 0; i < rep.n && at < sizeof which; i++)
+        if (rep.p[i].material)
+            at += (size_t)snprintf(which + at, sizeof which - at, "%s%s at its %s bound",
+                                   at ? ", " : "", rep.p[i].name,
+                                   rep.p[i].side > 0 ? "upper" : "lower");
+    snprintf(buf, n, "the candidate's held-out gain is beyond what it gains on noise alone and "
+             "removes enough of the baseline's excess error; the baseline cannot describe this "
+             "spider within physical limits (%s), which is evidence for the extension",
+             at ? which : "parameters on their bounds");
+}
+
+/* The first step's exclusions as the record wants them. */
+static char (*excluded_of(const diag_result *r, char (*excl)[192]))[192]
+{
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        memcpy(excl[ci], r->cand[ci].excluded, sizeof excl[ci]);
+    return excl;
+}
+
+/* What the final adopted model (last: its run) still misses, and with two
+ * or more causes its own figures against the baseline. */
+static void describe_final(const diag_work *w, diag_result *r, const model_run *last)
+{
+    r->has_remaining = 1;
+    r->remaining.E_heldout = last->E_test;
+    r->remaining.E_over_noise = w->s.F > 0 ? last->E_test / w->s.F : 0;
+    diag_locate_failures(w->in, &w->s, last, &r->remaining.where);
+    if (r->ncause < 2)
+        return;
+    snprintf(r->final_name, sizeof r->final_name, "%s", last->name);
+    diag_errors_of(last, w->in, &w->s, &r->final_errors);
+    diag_gain_of(&w->base, last, w->in, &r->final_gain);
+    fit_bound_report_make(last->r, last->m, &r->final_calibration);
+}
+
+/* 1 when candidate c is among the causes adopted after the first. */
+static int adopted_later(const diag_result *r, int c)
+{
+    for (int k = 1; k < r->ncause; k++)
+        if (r->causes[k] == c)
+            return 1;
+    return 0;
+}
+
+/* A tie at the first step (two candidates qualify, the second nearly as
+ * good) is also what two real effects at once look like: the better is
+ * adopted on trial, and the tie is resolved when the other is then adopted
+ * on top of it; otherwise the two explain the same thing, the data cannot
+ * tell them apart and the verdict stays unexplained. */
+ema_status diag_search_causes(diag_work *w, diag_result *r, const int *okc, int rival,
+                              const char **why, char *resolved, size_t n, ema_error *err)
+{
+    char excl[DIAG_NCANDIDATES][192];
+    int all_tried[DIAG_NCANDIDATES];
+    for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
+        all_tried[ci] = 1;
+    int on_trial = r->verdict < 0 && rival >= 0 && r->located_leg < 0;
+    int first = r->verdict >= 0 ? r->verdict : on_trial ? r->best : -1;
+    diag_step_record(&r->step[0], &w->p, w->s.F, &w->base, 0, w->cand, all_tried, okc,
+                     excluded_of(r, excl));
+    r->step[0].adopted = first;
+    snprintf(r->step[0].outcome, sizeof r->step[0].outcome, "%s", *why);
+    r->nstep = 1;
+    if (first < 0)
+        return EMA_OK;
+    r->causes[0] = first;
+    r->ncause = 1;
+    model_run final = {0};
+    diag_forward_in fi = {&w->p, &w->cp, w->in, &w->s, &w->d, &w->base};
+    ema_status st = diag_forward(&fi, &w->cand[first], r, &final, err);
+    if (st == EMA_OK && on_trial && !adopted_later(r, rival)) {
+        diag_say(&w->p, "diagnose: %s gains too little on top of %s: the tie stands",
+                 diag_candidate_name((diag_candidate)rival),
+                 diag_candidate_name((diag_candidate)first));
+        r->ncause = 0, r->nstep = 1, r->step[0].adopted = -1;
+        diag_free_run(&final);
+        return EMA_OK;
+    }
+    if (st == EMA_OK && on_trial) {
+        r->verdict = first;
+        if (w->base.r->n_on_bound > 0)
+            diag_bound_evidence(w, resolved, n);
+        else
+            snprintf(resolved, n, "%s and %s both gain beyond what they gain on noise alone and "
+                     "remove enough of the baseline's excess error, and %s still does on top of "
+                     "%s: two effects at once, not one the data cannot place",
+                     diag_candidate_name((diag_candidate)first),
+                     diag_candidate_name((diag_candidate)rival),
+                     diag_candidate_name((diag_candidate)rival),
+                     diag_candidate_name((diag_candidate)first));
+        *why = resolved;
+        snprintf(r->step[0].outcome, sizeof r->step[0].outcome, "%s", resolved);
+    }
+    if (st == EMA_OK)
+        describe_final(w, r, final.m ? &final : &w->cand[first]);
+    if (final.m)
+        r->final_model = final.m, final.m = NULL;
+    diag_free_run(&final);
     return st;
 }

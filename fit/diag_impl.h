@@ -125,6 +125,38 @@ ema_status diag_null_test(const diag_params *p, const fit_inputs *in, const diag
  * end on the bound that is its neutral end (diag_cand.c). */
 int diag_extension_bound_ok(const mdl_param *pi, int upper);
 
+/* Everything one diagnosis works on (diag.c runs it, diag_forward.c
+ * searches it for causes). */
+typedef struct {
+    diag_params p;
+    fit_calib_params cp;  /* the fits' settings (no per-start progress) */
+    const fit_inputs *in;
+    diag_split s;
+    fit_data d;           /* the training view of in */
+    model_run base;
+    model_run cand[DIAG_NCANDIDATES];
+    int refits;
+    /* the baseline refitted from each candidate that asks for it, made
+     * beside the candidates' fits while the first baseline stands */
+    fit_calib_params bcp; /* the baseline's fit settings */
+    model_run pre[DIAG_NCANDIDATES];
+    ema_error pre_err[DIAG_NCANDIDATES];
+    int pre_made[DIAG_NCANDIDATES];
+} diag_work;
+
+/* The first step's record and the search for further causes
+ * (diag_forward.c): r holds the first step's verdict and located leg, okc
+ * its candidates' eligibility, rival the first step's tie (-1 none), *why
+ * its reason; resolved (size n) receives a new reason when the search
+ * changes it, and *why then points there. */
+ema_status diag_search_causes(diag_work *w, diag_result *r, const int *okc, int rival,
+                              const char **why, char *resolved, size_t n, ema_error *err);
+
+/* The reason of a cause named over a baseline that ended on a physical
+ * bound (buf, size n): the bound is evidence that the baseline cannot
+ * describe this spider, not a failure of the diagnosis. */
+void diag_bound_evidence(const diag_work *w, char *buf, size_t n);
+
 /* A progress line through p->progress (nothing when it is NULL). */
 void diag_say(const diag_params *p, const char *fmt, ...)
 #if defined(__GNUC__)

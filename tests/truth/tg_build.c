@@ -46,6 +46,7 @@ tg_options tg_default_options(void)
     tg_options o;
     memset(&o, 0, sizeof o);
     o.com_dx_mm = o.com_dy_mm = o.coxa_frac = NAN;
+    o.also = -1;
     return o;
 }
 
@@ -254,7 +255,17 @@ static void finish_legs(tg_truth *t, const tg_options *o, double knee_hz)
     }
 }
 
-/* The hidden effect (or its background level) and the plate. */
+/* 1 when effect c is hidden (the cause or the second effect); *z its size. */
+static int hidden(const tg_options *o, int c, double *z)
+{
+    if (o->cause == c)
+        return *z = o->size, 1;
+    if (o->also == c)
+        return *z = o->also_size, 1;
+    return 0;
+}
+
+/* The hidden effects (or their background levels) and the plate. */
 static void effects(tg_truth *t, const tg_options *o, tg_rng *fx, double S, char *d, size_t room)
 {
     tg_spider *s = &t->s;
@@ -262,16 +273,16 @@ static void effects(tg_truth *t, const tg_options *o, tg_rng *fx, double S, char
     double z = o->size, n = 0;
     /* pedicel */
     double fw = bg ? 700 * scatter(fx, 0.1) : 8000;
-    if (o->cause == TG_SPLIT)
+    if (hidden(o, TG_SPLIT, &z))
         fw = compliance_mix(fw, 70, z);
     set_waist(s, fw, 0.15);
     /* knees */
     double fk = bg ? 900 * scatter(fx, 0.1) : 8000;
-    if (o->cause == TG_FLEX)
+    if (hidden(o, TG_FLEX, &z))
         fk = compliance_mix(fk, 80, z);
     finish_legs(t, o, fk);
     /* left/right */
-    double asym = o->cause == TG_ASYM ? 0.4 * z : 0;
+    double asym = hidden(o, TG_ASYM, &z) ? 0.4 * z : 0;
     for (int i = 4; i < TG_NLEG; i++) {
         tg_leg *l = &s->leg[i];
         l->coxa.k *= 1 + asym, l->coxa.c *= 1 + asym;
@@ -279,6 +290,7 @@ static void effects(tg_truth *t, const tg_options *o, tg_rng *fx, double S, char
     }
     /* a leg off the plate */
     int lost = -1;
+    z = o->size;
     if (o->cause == TG_LOST_CONTACT) {
         lost = (int)(tg_uniform(fx) * TG_NLEG);
         double keep = fmax(1 - z, 1e-3);
@@ -286,7 +298,7 @@ static void effects(tg_truth *t, const tg_options *o, tg_rng *fx, double S, char
     }
     /* viscoelastic share of the joint and contact damping */
     double share = bg ? 0.1 : 0, ftau = exp(log(30) + tg_uniform(fx) * log(200.0 / 30));
-    if (o->cause == TG_FDD)
+    if (hidden(o, TG_FDD, &z))
         share += 0.8 * z;
     if (share > 0)
         for (int i = 0; i < TG_NLEG; i++) {
@@ -295,7 +307,7 @@ static void effects(tg_truth *t, const tg_options *o, tg_rng *fx, double S, char
         }
     /* plate: tilt and dish relative to the accelerometer near the origin */
     double tilt = bg ? 0.4 : 0, dish = bg ? 5 : 0, ang = 2 * M_PI * tg_uniform(fx);
-    if (o->cause == TG_NONUNIFORM)
+    if (hidden(o, TG_NONUNIFORM, &z))
         tilt += 9.6 * z, dish += 60 * z;
     s->tilt.x = tilt * cos(ang), s->tilt.y = tilt * sin(ang);
     s->dish = tg_uniform(fx) < 0.5 ? -dish : dish;
@@ -352,12 +364,15 @@ void tg_truth_build(const tg_options *o, tg_truth *t)
     double dy = isnan(o->com_dy_mm) ? 3.0 * (2 * tg_uniform(&r) - 1) : o->com_dy_mm;
     tg_xy sh = {1e-3 * dx - g.x, 1e-3 * dy - g.y};
     shift(t, sh);
-    char fxd[512];
+    char fxd[512], also_size[32] = "";
+    if (o->also >= 0)
+        snprintf(also_size, sizeof also_size, " size %.3g", o->also_size);
     effects(t, o, &fx, S, fxd, sizeof fxd);
     snprintf(t->describe, sizeof t->describe,
-             "cause %s size %.3g seed %llu: mass %.3f g, body centre of mass at (%.2f, %.2f) mm, "
-             "coxa joints at %.2f of the way from the carapace edge to point 5%s%s%s; %s",
-             tg_cause_name(o->cause), o->size, (unsigned long long)o->seed,
+             "cause %s size %.3g%s%s%s seed %llu: mass %.3f g, body centre of mass at (%.2f, "
+             "%.2f) mm, coxa joints at %.2f of the way from the carapace edge to point 5%s%s%s; %s",
+             tg_cause_name(o->cause), o->size, o->also >= 0 ? " and " : "",
+             o->also >= 0 ? tg_cause_name(o->also) : "", also_size, (unsigned long long)o->seed,
              1e3 * tg_total_mass(&t->s), dx, dy, coxa, o->lumped_legs ? ", lumped legs" : "",
              o->no_scatter ? ", no scatter" : "", o->no_background ? ", no background" : "", fxd);
 }

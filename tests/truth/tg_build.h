@@ -26,6 +26,8 @@ int tg_cause_listed(int c);               /* 1 for none and the five causes */
 typedef struct {
     int cause;
     double size;          /* 0 = background level, 1 = the largest size */
+    int also;             /* a second hidden effect at once (a listed cause), -1 none */
+    double also_size;     /* its size */
     uint64_t seed;        /* the individual; the effect's own draws use cause and seed */
     double com_dx_mm, com_dy_mm; /* centre of mass in points.csv coordinates (NAN: from the seed) */
     double coxa_frac;     /* coxa joint between the carapace edge (0) and point 5 (1);

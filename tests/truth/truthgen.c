@@ -1,11 +1,13 @@
 /* truthgen.c - write one independent-truth session (test-only).
  *
  *   truthgen --cause CAUSE --size S --seed N -o DIR [--truth FILE]
- *            [--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter]
+ *            [--also CAUSE2 [--also-size S2]] [--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter]
  *            [--no-background] [--control] [--clean] [--drift D] [--peaks]
  *
  * CAUSE is none, one of the pipeline's five causes, or an effect on no
- * candidate list (lost-contact, added-mass).  --control builds the paper's
+ * candidate list (lost-contact, added-mass).  --also hides a second listed
+ * cause at once (at S2, default S): real animals depart from a model in
+ * more than one way.  --control builds the paper's
  * topology and conventions in this formulation (lumped legs, joints at
  * point 5, centre of mass at the origin, no scatter, no background, no
  * artefacts): a truth the baseline can represent exactly, for telling a
@@ -22,7 +24,7 @@
 static int usage(void)
 {
     fprintf(stderr, "usage: truthgen --cause CAUSE --size S --seed N -o DIR [--truth FILE] "
-                    "[--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter] [--no-background] "
+                    "[--also CAUSE2 [--also-size S2]] [--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter] [--no-background] "
                     "[--control] [--clean] [--drift D] [--peaks]\n");
     return 2;
 }
@@ -85,7 +87,7 @@ int main(int argc, char **argv)
     tg_options o = tg_default_options();
     tg_record_options ro = tg_record_default_options();
     const char *out = NULL, *truth = NULL;
-    int have_cause = 0, want_peaks = 0;
+    int have_cause = 0, want_peaks = 0, also_size_set = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--cause") && v) {
@@ -94,6 +96,15 @@ int main(int argc, char **argv)
                 return 2;
             }
             have_cause = 1, i++;
+        } else if (!strcmp(a, "--also") && v) {
+            if ((o.also = tg_cause_from_name(v)) < 0 || !tg_cause_listed(o.also) ||
+                o.also == 0) {
+                fprintf(stderr, "truthgen: --also takes a listed cause, not '%s'\n", v);
+                return 2;
+            }
+            i++;
+        } else if (!strcmp(a, "--also-size") && v) {
+            o.also_size = atof(v), also_size_set = 1, i++;
         } else if (!strcmp(a, "--size") && v) {
             o.size = atof(v), i++;
         } else if (!strcmp(a, "--seed") && v) {
@@ -131,6 +142,11 @@ int main(int argc, char **argv)
     }
     if (!have_cause || (!out && !want_peaks) || !(o.size >= 0 && o.size <= 1) ||
         !(isnan(o.coxa_frac) || (o.coxa_frac >= 0 && o.coxa_frac <= 1)))
+        return usage();
+    if (!also_size_set)
+        o.also_size = o.size;
+    if (o.also >= 0 && (o.also == o.cause || !tg_cause_listed(o.cause) ||
+                        !(o.also_size >= 0 && o.also_size <= 1)))
         return usage();
     static tg_truth t;
     tg_truth_build(&o, &t);
