@@ -109,8 +109,8 @@ static void gather_diagnosis(const job *j, summary_row *row)
         access(path, R_OK) != 0 || diag_result_read(path, &d, &err) != EMA_OK)
         return;
     snprintf(row->cause, sizeof row->cause, "%s", diag_verdict_name(d->verdict));
-    if (d->best >= 0 && d->best < DIAG_NCANDIDATES)
-        snprintf(row->gain, sizeof row->gain, "%.3f", d->cand[d->best].gain.frf_reduction);
+    if (diag_extended_gain(d))
+        snprintf(row->gain, sizeof row->gain, "%.3f", diag_extended_gain(d)->frf_reduction);
     diag_result_free(d);
 }
 

@@ -164,6 +164,28 @@ static const cand_unit unit_order[] = {
     {DIAG_BILATERAL_ASYMMETRY, FINISH}, {DIAG_NON_UNIFORM_INPUT, FINISH}};
 enum { NUNIT = sizeof unit_order / sizeof unit_order[0] };
 
+const mdl_model *diag_extended_model(const diag_result *r)
+{
+    return r->ncause >= 2 ? r->final_model : r->best >= 0 ? r->cand[r->best].model : NULL;
+}
+
+const diag_errors *diag_extended_errors(const diag_result *r)
+{
+    return r->ncause >= 2 ? &r->final_errors : r->best >= 0 ? &r->cand[r->best].errors : NULL;
+}
+
+const diag_gain *diag_extended_gain(const diag_result *r)
+{
+    return r->ncause >= 2 ? &r->final_gain : r->best >= 0 ? &r->cand[r->best].gain : NULL;
+}
+
+const char *diag_extended_name(const diag_result *r)
+{
+    return r->ncause >= 2 ? r->final_name
+           : r->best >= 0 ? diag_candidate_name((diag_candidate)r->best)
+                          : "";
+}
+
 const char *diag_verdict_name(int verdict)
 {
     return verdict >= 0 ? diag_candidate_name((diag_candidate)verdict)
@@ -489,7 +511,8 @@ void diag_gain_of(const model_run *b, const model_run *x, const fit_inputs *in, 
     double sf = 0, sz = 0, sm = 0;
     for (int i = 0; i < in->nmode; i++) {
         const fit_pair_result *pb = &b->pr[i], *px = &x->pr[i];
-        if (pb->model_mode < 0 || px->model_mode < 0)
+        /* the means compare the same modes, paired in both models */
+        if (!pb->accepted || !px->accepted || pb->model_mode < 0 || px->model_mode < 0)
             continue;
         int k = g->nmode++;
         g->mode[k] = i;

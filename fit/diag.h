@@ -154,7 +154,7 @@ typedef struct {
     double frf_reduction; /* 1 - E_candidate / E_baseline, held out */
     double explained;     /* fraction of the baseline's excess error removed */
     double z;             /* mean per-point improvement / its standard error */
-    int nmode;            /* modes assigned in both models */
+    int nmode;            /* modes paired in both models (MAC at the acceptance threshold) */
     int mode[FIT_MAX_MODES]; /* their 0-based identified-mode index */
     double df[FIT_MAX_MODES], dz[FIT_MAX_MODES], dmac[FIT_MAX_MODES]; /* reductions of
                              |f err| and |zeta err|, gain of MAC */
@@ -341,6 +341,16 @@ typedef struct {
     double *floor_pt;     /* [npoint] its noise floor */
     double *base_e_pt;    /* [npoint] the baseline's held-out error */
 } diag_result;
+
+/* The extended model of a result (diagnosis.json's "extended"): with two
+ * or more causes the final model holding them all, else the first step's
+ * best candidate; its errors against the identified modes, its gain over
+ * the baseline and its name ("body-split + leg-flexibility").  NULL (and
+ * "") when no candidate's fit succeeded. */
+const mdl_model *diag_extended_model(const diag_result *r);
+const diag_errors *diag_extended_errors(const diag_result *r);
+const diag_gain *diag_extended_gain(const diag_result *r);
+const char *diag_extended_name(const diag_result *r);
 
 /* The diagnosis.json word of a verdict: a candidate's name, "none" or
  * "unexplained". */

@@ -13,8 +13,9 @@
  * alpha / candidates, removing min_gain of the adopted model's excess and
  * at least min_gain_noise of the noise floor, no rival nearly as good, its
  * own extension inside its bounds.  The search stops when nothing
- * qualifies, when the adopted model's held-out error is in the none zone
- * (at most tau_none x the noise), or after DIAG_MAX_CAUSES causes.
+ * qualifies, when the adopted model is so near the noise floor that no
+ * candidate could gain the min_gain_noise x F the rule asks for, or after
+ * DIAG_MAX_CAUSES causes.
  *
  * Error control.  A step's null is the model adopted so far, so when that
  * model already holds every real effect, the next step adopts a cause the
@@ -264,7 +265,9 @@ ema_status diag_forward(const diag_forward_in *fi, const model_run *first, diag_
     memset(final, 0, sizeof *final);
     ema_status st = EMA_OK;
     while (r->ncause < DIAG_MAX_CAUSES && r->nstep < DIAG_MAX_CAUSES) {
-        if (cur->E_test - F <= p->tau_none * F) {
+        /* at the noise: no candidate could gain the min_gain_noise x F the
+         * rule asks for, so none is fitted */
+        if (cur->E_test - F < p->min_gain_noise * F) {
             diag_say(p, "diagnose: %s is at the noise (%.2f x): nothing left to explain",
                      cur->name, cur->E_test / F);
             break;

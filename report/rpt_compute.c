@@ -172,12 +172,12 @@ ema_status rpt_model_views(rpt_ctx *c, ema_error *err)
         snprintf(c->base.label, sizeof c->base.label, "calibrated model");
     }
     const diag_result *d = c->diag;
-    if (!st && d && d->best >= 0) {
-        st = model_view(c, d->cand[d->best].model, &c->ext, err);
+    if (!st && d && diag_extended_model(d)) {
+        st = model_view(c, diag_extended_model(d), &c->ext, err);
         /* a candidate the decision did not adopt is shown as what it is */
         snprintf(c->ext.label, sizeof c->ext.label, "%s (%.60s)",
                  d->verdict != d->best ? "best candidate, not adopted" : "extended model",
-                 diag_candidate_name((diag_candidate)d->best));
+                 diag_extended_name(d));
     }
     return st;
 }

@@ -115,37 +115,69 @@ static ema_status diag_located_plot(rpt_ctx *c, const diag_result *d, ema_error 
     return st;
 }
 
-static void candidates_table(FILE *h, const diag_result *d)
+/* The fit column of a candidate: ok, the parameters it left on a bound
+ * (a shortcoming of the shared part unless its extension's own: the
+ * exclusion says so), why it cannot be adopted. */
+static void fit_cell(FILE *h, int ok, const fit_bound_report *cal, const char *excluded)
 {
-    int have_p = 0;
-    for (int i = 0; i < DIAG_NCANDIDATES; i++)
-        have_p |= d->cand[i].ok;
-    fprintf(h, "<h3>Candidates</h3>\n<table class=\"grid\"><tr><th>extension</th><th>fit</th>"
-               "<th>held-out FRF error</th><th>&times; repeat noise</th><th>excess error "
-               "explained</th><th>z</th>%s<th>extra parameters</th></tr>\n",
-            have_p ? "<th>p</th>" : "");
-    for (int i = 0; i < DIAG_NCANDIDATES; i++) {
-        const diag_cand_result *cd = &d->cand[i];
-        fputs(d->verdict == i ? "<tr class=\"adopted\"><td>" : "<tr><td>", h);
-        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)i)));
-        fputs("</td><td>", h);
-        if (cd->ok && cd->calibration_failed)
-            fputs("<b>calibration failed</b>", h);
-        else
-            fputs(cd->ok ? "ok" : "failed", h);
-        if (cd->ok && cd->excluded[0]) {
-            fputs("; cannot win: ", h);
-            rpt_esc(h, cd->excluded);
-        }
-        /* a candidate whose fit failed has no figures */
-        fprintf(h, "</td><td>%.3g</td><td>%.1f</td><td>%.0f %%</td><td>%.1f</td>",
-                cd->ok ? cd->E_heldout : NAN, cd->ok ? cd->E_over_noise : NAN,
-                cd->ok ? 100 * cd->explained : NAN, cd->ok ? cd->z : NAN);
-        if (have_p)
-            fprintf(h, "<td>%.2g</td>", cd->ok ? cd->p_value : NAN);
-        fprintf(h, "<td>%d</td></tr>\n", cd->ok ? cd->extra_parameters : 0);
+    fputs(ok ? "ok" : "failed", h);
+    if (ok && cal && cal->failed) {
+        fputs("; on a bound: ", h);
+        rpt_on_bound_list(h, cal);
     }
-    fputs("</table>\n", h);
+    if (ok && excluded[0]) {
+        fputs("; cannot be adopted: ", h);
+        rpt_esc(h, excluded);
+    }
+}
+
+/* One row of a step's table (ok 0: a fit that failed, no figures). */
+static void try_row(FILE *h, const diag_result *d, const diag_try *t, const fit_bound_report *cal,
+                    int adopted)
+{
+    fputs(adopted ? "<tr class=\"adopted\"><td>" : "<tr><td>", h);
+    rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)t->cand)));
+    fputs(adopted ? " (adopted)</td><td>" : "</td><td>", h);
+    fit_cell(h, t->ok, cal, t->excluded);
+    if (!t->ok) {
+        fputs(": ", h);
+        rpt_esc(h, t->message);
+        fputs("</td><td colspan=\"6\"></td></tr>\n", h);
+        return;
+    }
+    fprintf(h, "</td><td>%.3g</td><td>%.1f</td><td>%.0f&nbsp;%%</td><td>%.1f</td><td>p&nbsp;",
+            t->E_heldout, t->E_over_noise, 100 * t->explained, t->z);
+    rpt_p_value(h, t->p_value, d->null_replicates);
+    fprintf(h, "</td><td>%d</td></tr>\n", t->extra_parameters);
+}
+
+/* Every step of the search for causes: the candidates tried on top of the
+ * model adopted so far, their held-out figures, what was adopted. */
+static void steps_table(FILE *h, const diag_result *d)
+{
+    fputs("<h3>Candidates, step by step</h3>\n<p>Each step adds every remaining candidate to "
+          "the model adopted so far, fits it the same way and tests its held-out gain against "
+          "what it would gain on repeat noise alone from that model. z: the mean improvement "
+          "per held-out point over its standard error; p: the chance of that gain on noise "
+          "alone.</p>\n<div class=\"scroll\"><table class=\"grid\"><tr><th>extension</th>"
+          "<th>fit</th><th>held-out FRF error</th><th>&times; repeat noise</th><th>share of "
+          "the excess explained</th><th>z</th><th>p</th><th>extra parameters</th></tr>\n", h);
+    for (int k = 0; k < d->nstep; k++) {
+        const diag_step *st = &d->step[k];
+        char model[96];
+        diag_set_name(st->start_set, model, sizeof model);
+        fprintf(h, "<tr class=\"step\"><th colspan=\"8\">Step %d, on ", k + 1);
+        rpt_esc(h, st->start_set ? model : "the baseline");
+        fprintf(h, " (%.1f&nbsp;&times; the repeat noise): ", st->E_start_over_noise);
+        rpt_esc(h, st->outcome);
+        fputs("</th></tr>\n", h);
+        for (int i = 0; i < st->ntry; i++) {
+            const diag_try *t = &st->tried[i];
+            const fit_bound_report *cal = k == 0 ? &d->cand[t->cand].calibration : NULL;
+            try_row(h, d, t, cal, st->adopted == t->cand);
+        }
+    }
+    fputs("</table></div>\n", h);
 }
 
 /* The one-leg contact test: the leg whose own contact would take most of
@@ -176,8 +208,13 @@ static void decision_text(FILE *h, const diag_result *d)
                "%.3g against what it gains on noise alone (false-positive rate %.2g over "
                "the candidates), and removes at least %.0f %% of the baseline's excess and "
                "at least %.0f %% of the floor; otherwise the baseline is adequate when its "
-               "excess is at most %.1f &times; the floor.", d->alpha / DIAG_NCANDIDATES,
-            d->alpha, 100 * d->min_gain, 100 * d->min_gain_noise, d->tau_none);
+               "excess is at most %.1f &times; the floor. After a cause is adopted the same "
+               "rule is applied again with the adopted model in the baseline's place, until "
+               "nothing qualifies, the adopted model is too near the floor for any candidate to "
+               "gain enough, or %d causes are adopted; the chance of naming a cause beyond a "
+               "complete set is at most %.2g.",
+            d->alpha / DIAG_NCANDIDATES, d->alpha, 100 * d->min_gain, 100 * d->min_gain_noise,
+            d->tau_none, DIAG_MAX_CAUSES, d->alpha);
     fputs("</p>\n", h);
 }
 
@@ -191,17 +228,22 @@ ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err)
         return EMA_OK;
     }
     fputs("<p>Adopted: <b>", h);
-    rpt_esc(h, rpt_cause_phrase(diag_verdict_name(d->verdict)));
+    if (d->verdict >= 0)
+        rpt_adopted_phrase(h, d);
+    else
+        rpt_esc(h, rpt_cause_phrase(diag_verdict_name(d->verdict)));
     fputs("</b> &mdash; ", h);
     rpt_esc(h, d->reason);
-    fputs(".</p>\n", h);
+    fputs(".</p>\n<p class=\"note\">Every figure of this section comes from the held-out "
+          "test: each model refitted on the training repeats and scored on the held-out repeat. "
+          "The calibrated model section shows the calibration on all repeats.</p>\n", h);
     decision_text(h, d);
     ema_status st = diag_located_plot(c, d, err);
     if (!st)
         st = diag_candidates_plot(c, d, err);
     if (st)
         return st;
-    candidates_table(h, d);
+    steps_table(h, d);
     contact_text(h, d);
     return EMA_OK;
 }

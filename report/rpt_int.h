@@ -138,6 +138,12 @@ void rpt_fmt_thousands(char *out, size_t n, double v, int decimals);
 /* ---- sections ---- */
 ema_status rpt_first_screen(rpt_ctx *c, ema_error *err);       /* rpt_verdict.c */
 void rpt_on_bound_list(FILE *h, const fit_bound_report *calibration);
+/* "= 0.02", or "< 0.001" at the floor a bootstrap of `replicates` can
+ * give (rpt_verdict.c) */
+void rpt_p_value(FILE *h, double p, int replicates);
+/* The adopted model in words: the cause's phrase, or the causes' joined
+ * by " + " (rpt_verdict.c) */
+void rpt_adopted_phrase(FILE *h, const diag_result *d);
 ema_status rpt_diagnosis_section(rpt_ctx *c, ema_error *err);  /* rpt_diag.c */
 ema_status rpt_acquisition_section(rpt_ctx *c, ema_error *err);/* rpt_static.c */
 ema_status rpt_frf_overview(rpt_ctx *c, int coherence, ema_error *err);

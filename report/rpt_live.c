@@ -96,7 +96,7 @@ static double fit_pair_f(const rpt_ctx *c, size_t m)
 
 static double ext_pair_f(const rpt_ctx *c, size_t m)
 {
-    const diag_errors *e = &c->diag->cand[c->diag->best].errors;
+    const diag_errors *e = diag_extended_errors(c->diag);
     const diag_mode_error *em = m < (size_t)e->nmode ? &e->mode[m] : NULL;
     return em && em->paired && em->has_model ? em->f_model_hz : NAN;
 }

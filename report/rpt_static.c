@@ -420,15 +420,23 @@ ema_status rpt_fit_section(rpt_ctx *c, ema_error *err)
     }
     fputs("<p>Model: ", h);
     rpt_esc(h, f->model_name);
-    fputs("</p>\n", h);
+    fputs(", calibrated on all accepted repeats (fit.json). The diagnosis refits it on the "
+          "training repeats for its held-out test; its figures are in the first screen and the "
+          "diagnosis section.</p>\n", h);
     if (f->calibration.failed) {
         fputs("<p class=\"failed\"><b>Calibration failed:</b> ", h);
         rpt_on_bound_list(h, &f->calibration);
         fputs(" ended on a physical bound the data push against; the figures below are not a "
               "fit of this spider.</p>\n", h);
     } else {
-        fputs("<p>Calibration: ok (no fitted parameter on a physical bound the data push "
-              "against).</p>\n", h);
+        fputs("<p>Calibration on all repeats: ok (no fitted parameter on a physical bound the "
+              "data push against)", h);
+        if (c->diag && c->diag->baseline_calibration.failed) {
+            fputs("; in the diagnosis's refit on the training repeats ", h);
+            rpt_on_bound_list(h, &c->diag->baseline_calibration);
+            fputs(" ended on a bound", h);
+        }
+        fputs(".</p>\n", h);
     }
     fit_modes_table(h, f);
     fprintf(h, "<p>%d of %d modes paired; mean frequency error %.2f %%, mean damping "

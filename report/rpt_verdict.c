@@ -137,12 +137,28 @@ static const diag_cand_result *best_candidate(const diag_result *d, int *index)
 }
 
 /* " (z = 2.3, p = 0.01)", or ", z = 2.3, p = 0.01" inside a parenthesis. */
-static void stats(FILE *h, const diag_cand_result *cd, int nested)
+static void stats_of(FILE *h, double z, double p, int replicates, int nested)
 {
     fputs(nested ? ", " : " (", h);
-    fprintf(h, "z&nbsp;=&nbsp;%.1f, p&nbsp;=&nbsp;%.2g", cd->z, cd->p_value);
+    fprintf(h, "z&nbsp;=&nbsp;%.1f, p&nbsp;", z);
+    rpt_p_value(h, p, replicates);
     if (!nested)
         fputs(")", h);
+}
+
+static void stats(FILE *h, const diag_cand_result *cd, int replicates, int nested)
+{
+    stats_of(h, cd->z, cd->p_value, replicates, nested);
+}
+
+void rpt_p_value(FILE *h, double p, int replicates)
+{
+    /* a bootstrap of n replicates cannot give a p-value below 1 / (n + 1) */
+    double floor_p = replicates > 0 ? 1.0 / (replicates + 1) : 0;
+    if (replicates > 0 && p <= floor_p * (1 + 1e-9))
+        fprintf(h, "&lt;&nbsp;%.2g", 1.0 / replicates);
+    else
+        fprintf(h, "=&nbsp;%.2g", p);
 }
 
 /* The parameters a failed calibration left on a bound, named; see
@@ -180,20 +196,88 @@ static void located_text(FILE *h, const diag_result *d)
           "candidate is named.", h);
 }
 
+/* A sentence of the bound report's own, with its first letter up. */
+static void bound_message(FILE *h, const fit_bound_report *cal)
+{
+    const char *msg = fit_bound_report_message(cal);
+    if (!msg || !msg[0])
+        return;
+    char first[2] = {msg[0] >= 'a' && msg[0] <= 'z' ? (char)(msg[0] - 'a' + 'A') : msg[0], 0};
+    fputs(" ", h);
+    rpt_esc(h, first);
+    rpt_esc(h, msg + 1);
+    fputs(".", h);
+}
+
+/* No cause named and the baseline on a physical bound: the calibration
+ * failed (fit.json's, or the held-out test's refit when d is set). */
 static void verdict_failed(FILE *h, const fit_bound_report *cal, const diag_result *d)
 {
     fputs("The calibration failed: ", h);
     rpt_on_bound_list(h, cal);
     fputs(" ended on a physical bound the data push against, so the model does not describe "
           "this spider", h);
-    fputs(d ? " and the diagnosis cannot name a cause." : ".", h);
-    const char *msg = fit_bound_report_message(cal);
-    if (msg) {
-        fputs(" ", h);
-        rpt_esc(h, msg);
-        fputs(".", h);
-    }
+    fputs(d ? " and no candidate extension explains the data within its own bounds." : ".", h);
+    bound_message(h, cal);
     located_text(h, d);
+}
+
+/* The causes after the first and what the adopted model leaves. */
+static void later_causes(FILE *h, const diag_result *d)
+{
+    for (int k = 1; k < d->ncause && k < d->nstep; k++) {
+        const diag_step *st = &d->step[k];
+        for (int i = 0; i < st->ntry; i++) {
+            const diag_try *t = &st->tried[i];
+            if (t->cand != d->causes[k])
+                continue;
+            fputs(k + 1 == d->ncause ? ", and " : ", ", h);
+            rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)t->cand)));
+            fprintf(h, " on top of it %.0f&nbsp;%% of what is left", 100 * t->explained);
+            stats_of(h, t->z, t->p_value, d->null_replicates, 0);
+        }
+    }
+    fputs(".", h);
+    if (!d->has_remaining)
+        return;
+    double over = d->remaining.E_over_noise;
+    fprintf(h, " The adopted model%s is at %.1f&nbsp;&times; the repeat noise on held-out data",
+            d->ncause > 1 ? ", with all of them," : "", over);
+    if (d->remaining.E_heldout - d->noise_floor <= d->tau_none * d->noise_floor) {
+        fputs(", within what the decision allows.", h);
+        return;
+    }
+    const diag_group *g = NULL;
+    for (int i = 0; i < d->remaining.where.ngroup; i++) {
+        const diag_group *x = &d->remaining.where.group[i];
+        if (!strstr(x->name, " legs") && (!g || x->ratio > g->ratio))
+            g = x;
+    }
+    fputs(": something remains that no candidate on the list explains", h);
+    if (g) {
+        fputs(", most on ", h);
+        group_name(h, g);
+        fprintf(h, " (%.1f&nbsp;&times;)", g->ratio);
+    }
+    fputs(".", h);
+}
+
+/* A cause named over a baseline on a physical bound: evidence, not a
+ * failure; and the adopted model's own bounds, when it has any. */
+static void bounds_as_evidence(FILE *h, const diag_result *d)
+{
+    if (d->baseline_calibration.failed) {
+        fputs(" The baseline cannot describe this spider within physical limits (", h);
+        rpt_on_bound_list(h, &d->baseline_calibration);
+        fputs(" in its refit on the training repeats), which is evidence for the extension.", h);
+    }
+    const fit_bound_report *x = d->ncause >= 2 ? &d->final_calibration
+                                               : &d->cand[d->verdict].calibration;
+    if (x->failed) {
+        fputs(" In the adopted model ", h);
+        rpt_on_bound_list(h, x);
+        fputs(" stayed on a bound; the rest of the model explains the data without it.", h);
+    }
 }
 
 static void verdict_diagnosis(FILE *h, const diag_result *d)
@@ -215,8 +299,9 @@ static void verdict_diagnosis(FILE *h, const diag_result *d)
         rpt_esc(h, rpt_cause_phrase(diag_verdict_name(d->verdict)));
         fprintf(h, " explains %.0f&nbsp;%% of the excess held-out error",
                 100 * cd->gain.explained);
-        stats(h, cd, 0);
-        fputs(".", h);
+        stats(h, cd, d->null_replicates, 0);
+        later_causes(h, d);
+        bounds_as_evidence(h, d);
         return;
     }
     int bi = -1;
@@ -229,7 +314,7 @@ static void verdict_diagnosis(FILE *h, const diag_result *d)
             fputs(" (the best candidate, ", h);
             rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)bi)));
             fprintf(h, ", would explain %.0f&nbsp;%%", 100 * best->explained);
-            stats(h, best, 1);
+            stats(h, best, d->null_replicates, 1);
             fputs(")", h);
         }
         fputs(".", h);
@@ -238,7 +323,7 @@ static void verdict_diagnosis(FILE *h, const diag_result *d)
         fputs("; no extension explains enough of the excess held-out error: the best, ", h);
         rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)bi)));
         fprintf(h, ", explains %.0f&nbsp;%%", 100 * best->explained);
-        stats(h, best, 0);
+        stats(h, best, d->null_replicates, 0);
         fputs(".", h);
     } else {
         fputs("; no extension was tried.", h);
@@ -281,20 +366,41 @@ static void error_cells(FILE *h, const diag_mode_error *m, unsigned fails)
             bad_s ? " class=\"bad\"" : "", m->has_model ? m->mac : NAN);
 }
 
+void rpt_adopted_phrase(FILE *h, const diag_result *d)
+{
+    if (d->ncause < 2) {
+        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)d->best)));
+        return;
+    }
+    for (int k = 0; k < d->ncause; k++) {
+        fputs(k ? " + " : "", h);
+        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)d->causes[k])));
+    }
+}
+
+/* The extended model the page shows (diag_extended_errors) and its gain. */
+static const diag_errors *extended_errors(const diag_result *d, const diag_gain **gain)
+{
+    *gain = diag_extended_gain(d);
+    return diag_extended_errors(d);
+}
+
 static void comparison_table(FILE *h, const rpt_ctx *c)
 {
     const diag_result *d = c->diag;
     if (!d || !d->baseline.nmode)
         return;
     const diag_errors *bm = &d->baseline;
-    const diag_errors *em = d->best >= 0 ? &d->cand[d->best].errors : NULL;
+    const diag_gain *gain;
+    const diag_errors *em = extended_errors(d, &gain);
     int have_ext = em && em->nmode > 0;
-    fputs("<table class=\"grid t2\"><caption>Identified modes against the models, on held-out "
-          "data</caption><tr><th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th>"
+    fputs("<table class=\"grid t2\"><caption>Identified modes against the models refitted on "
+          "the training repeats, scored on the held-out repeat</caption><tr>"
+          "<th rowspan=\"2\">mode</th><th rowspan=\"2\">f (Hz)</th>"
           "<th rowspan=\"2\">&zeta;</th><th colspan=\"3\">baseline</th>", h);
     if (have_ext) {
         fputs(d->verdict == d->best ? "<th colspan=\"3\">" : "<th colspan=\"3\">not adopted: ", h);
-        rpt_esc(h, rpt_cause_phrase(diag_candidate_name((diag_candidate)d->best)));
+        rpt_adopted_phrase(h, d);
         fputs("</th>", h);
     }
     fputs("</tr><tr><th>&Delta;f</th><th>&Delta;&zeta;</th><th>MAC</th>", h);
@@ -312,22 +418,42 @@ static void comparison_table(FILE *h, const rpt_ctx *c)
     fputs("</table>\n", h);
 }
 
+/* Means of |damping error| and MAC over the modes paired in both models
+ * (gain->mode[], diag_gain), so both sides average the same modes. */
+static void paired_means(const diag_errors *e, const diag_gain *gain, double *dz, double *mac)
+{
+    *dz = *mac = 0;
+    for (int k = 0; k < gain->nmode; k++) {
+        const diag_mode_error *m = &e->mode[gain->mode[k]];
+        *dz += fabs(m->zeta_err) / gain->nmode, *mac += m->mac / gain->nmode;
+    }
+}
+
 static void gain_box(FILE *h, const diag_result *d)
 {
-    if (d->best < 0)
+    const diag_gain *gain;
+    const diag_errors *be = &d->baseline, *ee = extended_errors(d, &gain);
+    if (!ee)
         return;
-    const diag_errors *be = &d->baseline, *ee = &d->cand[d->best].errors;
     double b = be->E_heldout, e = ee->E_heldout;
     if (!(b > 0) || !(e > 0))
         return;
     int adopted = d->verdict == d->best;
+    double bz, bm, ez, em;
+    paired_means(be, gain, &bz, &bm);
+    paired_means(ee, gain, &ez, &em);
     fprintf(h, "<div class=\"gain\"><b>%s</b><ul><li>held-out FRF error %.3g &rarr; %.3g "
-               "(%+.0f&nbsp;%%)</li><li>%.1f &rarr; %.1f&nbsp;&times; the repeat noise</li>"
-               "<li>mean damping error %.0f &rarr; %.0f&nbsp;%%</li><li>mean MAC %.3f &rarr; "
-               "%.3f</li></ul></div>\n",
+               "(%+.0f&nbsp;%%)</li><li>%.1f &rarr; %.1f&nbsp;&times; the repeat noise</li>",
             adopted ? "Gain" : "What the best candidate would gain (not adopted)", b, e,
-            100 * (e / b - 1), be->E_over_noise, ee->E_over_noise, 100 * be->mean_abs_zeta_err,
-            100 * ee->mean_abs_zeta_err, be->mean_mac, ee->mean_mac);
+            100 * (e / b - 1), be->E_over_noise, ee->E_over_noise);
+    if (gain->nmode > 0)
+        fprintf(h, "<li>over the %d mode%s paired in both: mean damping error %.0f &rarr; "
+                   "%.0f&nbsp;%%, mean MAC %.3f &rarr; %.3f</li>",
+                gain->nmode, gain->nmode > 1 ? "s" : "", 100 * bz, 100 * ez, bm, em);
+    fprintf(h, "</ul><p class=\"note\">z: the mean improvement per held-out point over its "
+               "standard error. p: the chance that the extension would gain as much on repeat "
+               "noise alone (%d bootstrap replicates, so the smallest it can show is "
+               "&lt;&nbsp;%.2g).</p></div>\n", d->null_replicates, 1.0 / d->null_replicates);
 }
 
 /* What to look at next, each item a link to the part of the page. */
@@ -397,11 +523,12 @@ ema_status rpt_first_screen(rpt_ctx *c, ema_error *err)
         fputs(" of ", h);
         rpt_esc(h, c->date);
     }
-    /* the diagnosis's baseline when it failed there, else fit.json's */
+    /* the diagnosis's baseline when it failed there, else fit.json's; a
+     * cause named over a failed baseline is no failure (bounds_as_evidence) */
     const fit_bound_report *cal = c->diag ? &c->diag->baseline_calibration : NULL;
     if (!(cal && cal->failed))
         cal = c->fit ? &c->fit->calibration : NULL;
-    int failed = cal && cal->failed;
+    int failed = cal && cal->failed && !(c->diag && c->diag->verdict >= 0);
     fprintf(h, "</span></h1>\n<p class=\"verdict%s\" id=\"verdict\">", failed ? " failed" : "");
     if (failed)
         verdict_failed(h, cal, c->diag);

@@ -11,7 +11,10 @@
  * rigid body is a heavier body with its centre moved, which the baseline
  * fits, so it is no effect outside the model: docs/diagnosis.md.)
  *
- * The seeds (301-313, 315) are the check set of docs/diagnosis.md: neither
+ * Five sessions hide two causes at once (seeds 316-320); both must be named,
+ * and no single-cause or none session may get a second cause.
+ *
+ * The seeds (301-313, 315-320) are the check set of docs/diagnosis.md: neither
  * development seeds nor held-out ones.  make check runs every session, and
  * so do make asan and make ubsan with their own ema and truthgen (the whole
  * set costs those suites a few minutes each: docs/reliability.md). */
@@ -30,25 +33,36 @@ typedef struct {
     const char *cause;  /* truthgen's cause */
     double size;
     unsigned seed;
-    const char *geometry; /* extra truthgen arguments */
-    const char *want;   /* the right word */
+    const char *geometry; /* extra truthgen arguments (a second effect: --also) */
+    const char *want;   /* the right word (diagnosis.json cause or causes[0]) */
+    const char *want2;  /* the second cause of a two-cause session, NULL for one */
 } tcase;
 
 static const tcase cases[] = {
-    {"body-split", 0.4, 301, "", "body-split"},
-    {"body-split", 0.8, 302, "", "body-split"},
-    {"bilateral-asymmetry", 1.0, 303, "", "bilateral-asymmetry"},
-    {"bilateral-asymmetry", 0.8, 304, "", "bilateral-asymmetry"},
-    {"frequency-dependent-damping", 1.0, 305, "", "frequency-dependent-damping"},
-    {"frequency-dependent-damping", 0.8, 306, "", "frequency-dependent-damping"},
-    {"leg-flexibility", 0.4, 307, "", "leg-flexibility"},
-    {"leg-flexibility", 0.8, 308, "", "leg-flexibility"},
-    {"non-uniform-input", 0.4, 309, "", "non-uniform-input"},
-    {"non-uniform-input", 0.8, 310, "", "non-uniform-input"},
-    {"none", 0, 311, "--com 0,0 --coxa 0.3", "none"},
-    {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none"},
-    {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none"},
-    {"lost-contact", 1.0, 315, "", "unexplained"},
+    {"body-split", 0.4, 301, "", "body-split", NULL},
+    {"body-split", 0.8, 302, "", "body-split", NULL},
+    {"bilateral-asymmetry", 1.0, 303, "", "bilateral-asymmetry", NULL},
+    {"bilateral-asymmetry", 0.8, 304, "", "bilateral-asymmetry", NULL},
+    {"frequency-dependent-damping", 1.0, 305, "", "frequency-dependent-damping", NULL},
+    {"frequency-dependent-damping", 0.8, 306, "", "frequency-dependent-damping", NULL},
+    {"leg-flexibility", 0.4, 307, "", "leg-flexibility", NULL},
+    {"leg-flexibility", 0.8, 308, "", "leg-flexibility", NULL},
+    {"non-uniform-input", 0.4, 309, "", "non-uniform-input", NULL},
+    {"non-uniform-input", 0.8, 310, "", "non-uniform-input", NULL},
+    {"none", 0, 311, "--com 0,0 --coxa 0.3", "none", NULL},
+    {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none", NULL},
+    {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none", NULL},
+    {"lost-contact", 1.0, 315, "", "unexplained", NULL},
+    /* two effects at once, the pairs held-out sessions from outside had */
+    {"body-split", 0.8, 316, "--also bilateral-asymmetry --also-size 1", "body-split",
+     "bilateral-asymmetry"},
+    {"body-split", 0.8, 317, "--also leg-flexibility", "body-split", "leg-flexibility"},
+    {"bilateral-asymmetry", 1.0, 318, "--also non-uniform-input --also-size 0.8",
+     "bilateral-asymmetry", "non-uniform-input"},
+    {"frequency-dependent-damping", 0.8, 319, "--also leg-flexibility",
+     "frequency-dependent-damping", "leg-flexibility"},
+    {"body-split", 0.8, 320, "--also frequency-dependent-damping", "body-split",
+     "frequency-dependent-damping"},
 };
 
 /* What one case gave, passed from the worker that ran it. */
@@ -133,12 +147,19 @@ int main(int argc, char **argv)
                "(explains %.0f %%, z %.1f), gain %.3f, %.0f s\n",
                args, t.desc, r->ok ? r->cause : "(pipeline failed)", r->base_ratio, r->best,
                r->best_ratio, 100 * r->best_explained, r->best_z, r->gain, r->seconds);
+        printf("#   causes %s; the adopted model %.2f x noise\n", r->causes, r->remaining_ratio);
         CHECK(r->ok, "ema run on %s", args);
-        int ok = r->ok && !strcmp(r->cause, c->want) &&
-                 (!truth_listed_cause(c->want) || r->gain > 0);
+        /* a single cause gets its word and no second one; two causes both,
+         * in either order (the first named is the one that explains more) */
+        int ok = r->ok && (c->want2 ? truth_causes_are(r, c->want, c->want2)
+                                    : !strcmp(r->cause, c->want) &&
+                                          truth_causes_are(r, c->want, NULL)) &&
+                 (!truth_listed_cause(c->want) || r->gain > 0) &&
+                 (strcmp(c->cause, "lost-contact") || r->located);
         right += ok;
-        CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s", c->cause, args,
-              r->cause, c->want);
+        CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s%s%s%s", c->cause, args,
+              r->causes, c->want, c->want2 ? " and " : "", c->want2 ? c->want2 : "",
+              strcmp(c->cause, "lost-contact") ? "" : " with its leg located");
     }
     for (int j = 0; j < JOBS; j++)
         if (fp[j])

@@ -89,6 +89,17 @@ truth_outcome truth_run_pipeline(const char *session, const char *out)
                                                                         "located_residual"),
                                                         "leg"));
     r.located = leg && leg[0] >= 'A' && leg[0] <= 'H' && !leg[1] ? leg[0] : 0;
+    size_t k;
+    json_t *w;
+    size_t at = 0;
+    json_array_foreach(json_object_get(root, "causes"), k, w) {
+        const char *name = json_string_value(w);
+        if (name && at < sizeof r.causes)
+            at += (size_t)snprintf(r.causes + at, sizeof r.causes - at, "%s%s", k ? "," : "",
+                                   name);
+        r.ncauses++;
+    }
+    r.remaining_ratio = num(json_object_get(root, "remaining"), "frf_heldout_over_noise");
     size_t i;
     json_t *cand;
     r.best_ratio = -1;
@@ -149,6 +160,16 @@ int truth_case(const char *gen, const char *tmp, const char *label, const char *
         tmpdir_remove(res);
     }
     return 0;
+}
+
+int truth_causes_are(const truth_outcome *r, const char *want, const char *want2)
+{
+    char a[160], b[160];
+    snprintf(a, sizeof a, "%s,%s", want, want2 ? want2 : "");
+    snprintf(b, sizeof b, "%s,%s", want2 ? want2 : "", want);
+    if (!want2)
+        return !strcmp(r->causes, want);
+    return r->ncauses == 2 && (!strcmp(r->causes, a) || !strcmp(r->causes, b));
 }
 
 int truth_listed_cause(const char *word)

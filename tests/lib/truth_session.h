@@ -24,6 +24,9 @@ typedef struct {
     char best[64];       /* and its name */
     double best_z, best_explained;
     char located;        /* located_residual's leg ('A'..'H'), 0 when null */
+    char causes[160];    /* diagnosis.json causes, in order, joined by "," */
+    int ncauses;
+    double remaining_ratio; /* remaining's held-out error over the noise (0 when null) */
     double seconds;      /* wall time of ema run */
 } truth_outcome;
 
@@ -37,6 +40,10 @@ truth_outcome truth_run_pipeline(const char *session, const char *out);
  * outputs are removed afterwards unless EMA_TRUTH_KEEP is set. */
 int truth_case(const char *gen, const char *tmp, const char *label, const char *args,
                const char *cause, truth_outcome *out, char *describe, size_t n, int *leak);
+
+/* 1 when the outcome's causes are exactly want (and want2 when not NULL),
+ * in any order. */
+int truth_causes_are(const truth_outcome *r, const char *want, const char *want2);
 
 /* 1 when word is one of the pipeline's five causes. */
 int truth_listed_cause(const char *word);
