@@ -162,6 +162,7 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
         ema_json_guard dg = {0};
         json_t *dj = diag_result_json(d, &dg);
         ema_jset(&g, run, "cause", json_string(diag_verdict_name(d->verdict)));
+        ema_jset(&g, run, "causes", dj ? json_incref(json_object_get(dj, "causes")) : NULL);
         ema_jset(&g, run, "gain", dj ? json_incref(json_object_get(dj, "gain")) : NULL);
         json_decref(dj);
     }

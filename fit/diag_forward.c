@@ -330,6 +330,11 @@ static void describe_final(const diag_work *w, diag_result *r, const model_run *
     snprintf(r->final_name, sizeof r->final_name, "%s", last->name);
     diag_errors_of(last, w->in, &w->s, &r->final_errors);
     diag_gain_of(&w->base, last, w->in, &r->final_gain);
+    /* last's own explained and z are against the model it extended; the
+     * final model's gain is against the baseline */
+    double X = w->base.E_test - w->s.F;
+    r->final_gain.explained = X > 0 ? (w->base.E_test - last->E_test) / X : 0;
+    r->final_gain.z = diag_improvement_z(w->base.e_pt, last->e_pt, w->s.test_ok, w->in->npoint);
     fit_bound_report_make(last->r, last->m, &r->final_calibration);
 }
 

@@ -40,6 +40,7 @@
 #include <string.h>
 
 #include "harness.h"
+#include "lib/report_story.h"
 #include "lib/tmpdir.h"
 
 /* One identified mode and its Table 2 row. */
@@ -167,11 +168,19 @@ int main(void)
         return th_done();
     }
     snprintf(out, sizeof out, "%s/out", tmp);
-    snprintf(cmd, sizeof cmd, "'%s' --quiet run '%s' -o '%s'", th_ema_bin(), sess, out);
-    char errpath[4300];
+    char errpath[4300], clipath[4300];
     snprintf(errpath, sizeof errpath, "%s/stderr", tmp);
+    snprintf(clipath, sizeof clipath, "%s/cli.txt", tmp);
+    /* the tables ema run prints are kept: the story check reads them */
+    snprintf(cmd, sizeof cmd, "{ '%s' --quiet run '%s' -o '%s' >'%s'; }", th_ema_bin(), sess, out,
+             clipath);
     int rc = tmpdir_run(cmd, errpath, msg, sizeof msg);
     CHECK(rc == 0, "ema run %s exits 0 (%s)", sess, msg);
+    char *cli = tmpdir_slurp(clipath), why[400] = "";
+    CHECK(rc == 0 && !report_story_check(out, cli, why, sizeof why),
+          "the CLI, the report's first screen, its model and diagnosis sections tell one "
+          "verdict (%s)", why);
+    free(cli);
     json_t *mj = load(out, "modes.json"), *fj = load(out, "fit.json"),
            *dj = load(out, "diagnosis.json");
     if (mj)

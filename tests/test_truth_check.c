@@ -156,6 +156,8 @@ int main(int argc, char **argv)
                                           truth_causes_are(r, c->want, NULL)) &&
                  (!truth_listed_cause(c->want) || r->gain > 0) &&
                  (strcmp(c->cause, "lost-contact") || r->located);
+        CHECK(!r->ok || r->story_ok, "%s: the CLI, the first screen and every section tell "
+              "diagnosis.json's verdict (%s)", args, r->story_why);
         right += ok;
         CHECK(ok, "%s (replay: truthgen %s -o DIR) diagnosed %s, want %s%s%s%s", c->cause, args,
               r->causes, c->want, c->want2 ? " and " : "", c->want2 ? c->want2 : "",

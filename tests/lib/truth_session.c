@@ -1,6 +1,7 @@
 /* truth_session.c - see truth_session.h. */
 #define _XOPEN_SOURCE 700
 #include "truth_session.h"
+#include "report_story.h"
 
 #include <dirent.h>
 #include <jansson.h>
@@ -70,8 +71,10 @@ truth_outcome truth_run_pipeline(const char *session, const char *out)
     truth_outcome r;
     memset(&r, 0, sizeof r);
     char cmd[8192], path[4096];
-    snprintf(cmd, sizeof cmd, "'%.1000s' --quiet run '%.3000s' -o '%.3000s' >/dev/null 2>&1",
-             ema_bin(), session, out);
+    char cli_path[4200];
+    snprintf(cli_path, sizeof cli_path, "%.4000s.cli.txt", out);
+    snprintf(cmd, sizeof cmd, "'%.1000s' --quiet run '%.2000s' -o '%.2000s' >'%.2000s' 2>&1",
+             ema_bin(), session, out, cli_path);
     double t0 = now_s();
     int rc = system(cmd);
     r.seconds = now_s() - t0;
@@ -100,6 +103,10 @@ truth_outcome truth_run_pipeline(const char *session, const char *out)
         r.ncauses++;
     }
     r.remaining_ratio = num(json_object_get(root, "remaining"), "frf_heldout_over_noise");
+    char *cli = tmpdir_slurp(cli_path);
+    r.story_ok = !report_story_check(out, cli, r.story_why, sizeof r.story_why);
+    free(cli);
+    remove(cli_path);
     size_t i;
     json_t *cand;
     r.best_ratio = -1;

@@ -27,6 +27,9 @@ typedef struct {
     char causes[160];    /* diagnosis.json causes, in order, joined by "," */
     int ncauses;
     double remaining_ratio; /* remaining's held-out error over the noise (0 when null) */
+    int story_ok;        /* the CLI's table and report.html tell diagnosis.json's verdict
+                            (report_story_check) */
+    char story_why[320]; /* the first disagreement when not */
     double seconds;      /* wall time of ema run */
 } truth_outcome;
 
