@@ -70,6 +70,10 @@ typedef struct {
                                factor (0.5), a leg is losing the plate, a cause on no list: the
                                verdict is unexplained and names the leg, whatever a candidate
                                gains (docs/diagnosis.md) */
+    int max_causes;         /* causes the search adopts at most (2; the file holds up to
+                               DIAG_MAX_CAUSES): on the development sessions every third
+                               cause adopted was flexible legs taking up misfit the other
+                               candidates' laws leave (docs/diagnosis.md "Several causes") */
     int null_replicates;    /* replicates of the null distribution of each candidate's
                                held-out gain (1000) */
     unsigned long null_seed; /* their seed (fixed: the same session gives the same verdict) */

@@ -74,6 +74,12 @@ static int extension_on_bound(const model_run *mr, const model_run *from, char *
     return 0;
 }
 
+/* Legs bend when the points along a leg do not move as one: below this
+ * spread along every leg in every identified shape (a fraction of the
+ * shape's size there) they do, and a flexible leg can only be taking up
+ * misfit of another kind. */
+static const double LEG_SPREAD_MIN = 0.05;
+
 int diag_excluded(const diag_params *p, const fit_inputs *in, const diag_split *s,
                   diag_candidate ci, const model_run *mr, const model_run *from, char *why,
                   size_t n)
@@ -81,6 +87,15 @@ int diag_excluded(const diag_params *p, const fit_inputs *in, const diag_split *
     why[0] = 0;
     if (extension_on_bound(mr, from, why, n))
         return 1;
+    if (ci == DIAG_LEG_FLEXIBILITY) {
+        double spread = diag_along_leg_spread_max(in);
+        if (spread < LEG_SPREAD_MIN) {
+            snprintf(why, n, "the identified shapes move as one along every leg (largest "
+                     "spread %.3f, below %.2f): no leg bends", spread, LEG_SPREAD_MIN);
+            return 1;
+        }
+        return 0;
+    }
     if (ci != DIAG_BILATERAL_ASYMMETRY)
         return 0;
     int leg;
@@ -200,15 +215,15 @@ static ema_status fit_step(const diag_forward_in *fi, unsigned have, const model
  * st: the step's record; *adopt: the candidate adopted or -1, its run moved
  * into *next. */
 static ema_status forward_step(const diag_forward_in *fi, unsigned have, const model_run *from,
-                               int number, diag_step *st, int *adopt, model_run *next,
-                               ema_error *err)
+                               int number, diag_step *st, int *adopt, int *rival,
+                               model_run *next, ema_error *err)
 {
     const diag_params *p = fi->p;
     double F = fi->s->F;
     model_run runs[DIAG_NCANDIDATES];
     int tried[DIAG_NCANDIDATES], ok[DIAG_NCANDIDATES];
     char excluded[DIAG_NCANDIDATES][192];
-    *adopt = -1;
+    *adopt = *rival = -1;
     ema_status s = fit_step(fi, have, from, runs, tried, err);
     if (s == EMA_OK)
         s = diag_null_test(p, fi->in, fi->s, from, runs, err);
@@ -237,12 +252,17 @@ static ema_status forward_step(const diag_forward_in *fi, unsigned have, const m
         *next = runs[v];
         memset(&runs[v], 0, sizeof runs[v]);
     } else if (best >= 0 && diag_qualifies(p, from->E_test, F, ok, E, pv, best)) {
-        snprintf(st->outcome, sizeof st->outcome, "on top of %s, %s and %s gain about as much: "
-                 "the data cannot tell them apart, so neither is adopted", model,
+        /* a tie: the better on trial (diag_forward) */
+        *adopt = best;
+        *rival = diag_rival(p, from->E_test, F, DIAG_NCANDIDATES, ok, E, pv, best);
+        snprintf(st->outcome, sizeof st->outcome, "on top of %s, %s and %s gain about as much; "
+                 "%s adopted on trial: it stays if %s still qualifies on top of it",
+                 model, diag_candidate_name((diag_candidate)best),
+                 diag_candidate_name((diag_candidate)*rival),
                  diag_candidate_name((diag_candidate)best),
-                 diag_candidate_name((diag_candidate)diag_rival(p, from->E_test, F,
-                                                               DIAG_NCANDIDATES, ok, E, pv,
-                                                               best)));
+                 diag_candidate_name((diag_candidate)*rival));
+        *next = runs[best];
+        memset(&runs[best], 0, sizeof runs[best]);
     } else {
         snprintf(st->outcome, sizeof st->outcome, "nothing adopted on top of %s: no candidate "
                  "gains beyond what it would on noise alone and removes enough of what is left",
@@ -255,37 +275,89 @@ out:
     return s;
 }
 
-ema_status diag_forward(const diag_forward_in *fi, const model_run *first, diag_result *r,
-                        model_run *final, ema_error *err)
+/* 1 when step st tried candidate c and c qualified under the rule. */
+static int qualified_in(const diag_step *st, int c)
+{
+    for (int i = 0; i < st->ntry; i++)
+        if (st->tried[i].cand == c)
+            return st->tried[i].qualifies;
+    return 0;
+}
+
+/* Withdraw the cause adopted on trial at step k: the rival it tied with no
+ * longer qualifies on top of it, so the two explain the same thing. */
+static void withdraw(diag_result *r, int k, int rival)
+{
+    diag_step *st = &r->step[k];
+    char model[96];
+    diag_set_name(st->start_set, model, sizeof model);
+    snprintf(st->outcome, sizeof st->outcome, "on top of %s, %s and %s gain about as much, and "
+             "%s no longer qualifies on top of %s: the two explain the same thing and the data "
+             "cannot tell them apart, so neither is adopted", st->start_set ? model : "the baseline",
+             diag_candidate_name((diag_candidate)st->adopted),
+             diag_candidate_name((diag_candidate)rival), diag_candidate_name((diag_candidate)rival),
+             diag_candidate_name((diag_candidate)st->adopted));
+    st->adopted = -1;
+    r->ncause = k;
+    r->nstep = k + 1;
+}
+
+ema_status diag_forward(const diag_forward_in *fi, const model_run *first, int first_rival,
+                        diag_result *r, model_run *final, ema_error *err)
 {
     const diag_params *p = fi->p;
     double F = fi->s->F;
     const model_run *cur = first;
     unsigned have = diag_cause_bit((diag_candidate)r->causes[0]);
+    model_run prev = {0}; /* the model before the last one adopted */
+    int rival = first_rival, trial_step = 0, undo = 0;
     memset(final, 0, sizeof *final);
     ema_status st = EMA_OK;
-    while (r->ncause < DIAG_MAX_CAUSES && r->nstep < DIAG_MAX_CAUSES) {
+    for (;;) {
+        int room = r->ncause < p->max_causes && r->ncause < DIAG_MAX_CAUSES &&
+                   r->nstep < DIAG_MAX_CAUSES;
         /* at the noise: no candidate could gain the min_gain_noise x F the
          * rule asks for, so none is fitted */
-        if (cur->E_test - F < p->min_gain_noise * F) {
+        int at_noise = cur->E_test - F < p->min_gain_noise * F;
+        if (at_noise)
             diag_say(p, "diagnose: %s is at the noise (%.2f x): nothing left to explain",
                      cur->name, cur->E_test / F);
+        if (!room || at_noise) {
+            /* a trial not yet resolved cannot stand: its rival had no room */
+            if (rival >= 0)
+                withdraw(r, trial_step, rival), undo = 1;
             break;
         }
         model_run next;
-        int adopt;
-        st = forward_step(fi, have, cur, r->nstep + 1, &r->step[r->nstep], &adopt, &next, err);
+        int adopt, tie, k = r->nstep;
+        st = forward_step(fi, have, cur, k + 1, &r->step[k], &adopt, &tie, &next, err);
         if (st != EMA_OK)
             break;
         r->step[r->nstep++].adopted = adopt;
+        if (rival >= 0 && !qualified_in(&r->step[k], rival)) {
+            if (adopt >= 0)
+                diag_free_run(&next);
+            withdraw(r, trial_step, rival), undo = 1;
+            break;
+        }
+        rival = tie, trial_step = k;
         if (adopt < 0)
             break;
         r->causes[r->ncause++] = adopt;
         have |= diag_cause_bit((diag_candidate)adopt);
-        diag_free_run(final);
+        diag_free_run(&prev);
+        prev = *final;
         *final = next;
         cur = final;
     }
+    /* a withdrawn trial after the first step was the last model adopted:
+     * the final model is the one before it (none: the first step's) */
+    if (undo && trial_step >= 1) {
+        diag_free_run(final);
+        *final = prev;
+        memset(&prev, 0, sizeof prev);
+    }
+    diag_free_run(&prev);
     return st;
 }
 
@@ -338,20 +410,12 @@ static void describe_final(const diag_work *w, diag_result *r, const model_run *
     fit_bound_report_make(last->r, last->m, &r->final_calibration);
 }
 
-/* 1 when candidate c is among the causes adopted after the first. */
-static int adopted_later(const diag_result *r, int c)
-{
-    for (int k = 1; k < r->ncause; k++)
-        if (r->causes[k] == c)
-            return 1;
-    return 0;
-}
-
 /* A tie at the first step (two candidates qualify, the second nearly as
  * good) is also what two real effects at once look like: the better is
- * adopted on trial, and the tie is resolved when the other is then adopted
- * on top of it; otherwise the two explain the same thing, the data cannot
- * tell them apart and the verdict stays unexplained. */
+ * adopted on trial, and the tie is resolved when the other still
+ * qualifies on top of it; otherwise the two explain the same thing, the
+ * data cannot tell them apart and the verdict stays unexplained
+ * (diag_forward). */
 ema_status diag_search_causes(diag_work *w, diag_result *r, const int *okc, int rival,
                               const char **why, char *resolved, size_t n, ema_error *err)
 {
@@ -372,12 +436,13 @@ ema_status diag_search_causes(diag_work *w, diag_result *r, const int *okc, int 
     r->ncause = 1;
     model_run final = {0};
     diag_forward_in fi = {&w->p, &w->cp, w->in, &w->s, &w->d, &w->base};
-    ema_status st = diag_forward(&fi, &w->cand[first], r, &final, err);
-    if (st == EMA_OK && on_trial && !adopted_later(r, rival)) {
-        diag_say(&w->p, "diagnose: %s gains too little on top of %s: the tie stands",
+    ema_status st = diag_forward(&fi, &w->cand[first], on_trial ? rival : -1, r, &final, err);
+    if (st == EMA_OK && r->ncause == 0) {
+        /* the first step's tie stands: unexplained, as the rule says */
+        diag_say(&w->p, "diagnose: %s no longer qualifies on top of %s: the tie stands",
                  diag_candidate_name((diag_candidate)rival),
                  diag_candidate_name((diag_candidate)first));
-        r->ncause = 0, r->nstep = 1, r->step[0].adopted = -1;
+        snprintf(r->step[0].outcome, sizeof r->step[0].outcome, "%s", *why);
         diag_free_run(&final);
         return EMA_OK;
     }
@@ -387,8 +452,8 @@ ema_status diag_search_causes(diag_work *w, diag_result *r, const int *okc, int 
             diag_bound_evidence(w, resolved, n);
         else
             snprintf(resolved, n, "%s and %s both gain beyond what they gain on noise alone and "
-                     "remove enough of the baseline's excess error, and %s still does on top of "
-                     "%s: two effects at once, not one the data cannot place",
+                     "remove enough of the baseline's excess error, and %s still qualifies on "
+                     "top of %s: two effects at once, not one the data cannot place",
                      diag_candidate_name((diag_candidate)first),
                      diag_candidate_name((diag_candidate)rival),
                      diag_candidate_name((diag_candidate)rival),

@@ -104,6 +104,11 @@ ema_status diag_contact_shares(const fit_inputs *in, const fit_data *d, const fi
                                const mdl_model *base, double share[MDL_NLEG],
                                double factor[MDL_NLEG], ema_error *err);
 
+/* The largest along-leg spread of the identified shapes (diag_patterns'
+ * along_leg_spread over the modes): 0 when every leg's points move as one
+ * in every mode. */
+double diag_along_leg_spread_max(const fit_inputs *in);
+
 double diag_leg_gain_share(const fit_inputs *in, const diag_split *s, const double *e_base,
                            const double *e_cand, int *leg);
 void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,
@@ -197,10 +202,15 @@ typedef struct {
 } diag_forward_in;
 
 /* The steps after the first: r->causes[0] adopted as `first` (its fitted
- * run), r->step[0] recorded.  Appends to r->causes and r->step; *final
- * receives the run of the last model adopted after the first (zeroed when
- * none was), owned by the caller. */
-ema_status diag_forward(const diag_forward_in *fi, const model_run *first, diag_result *r,
-                        model_run *final, ema_error *err);
+ * run), r->step[0] recorded; first_rival: the candidate the first step's
+ * adoption tied with (it is then on trial), -1 none.  A tie at any step
+ * adopts the better on trial, kept when the rival still qualifies at the
+ * next step and withdrawn when it does not (the two explain the same
+ * thing).  Appends to r->causes and r->step (r->ncause 0 on return: the
+ * first step's trial was withdrawn); *final receives the run of the last
+ * model adopted after the first (zeroed when none was), owned by the
+ * caller. */
+ema_status diag_forward(const diag_forward_in *fi, const model_run *first, int first_rival,
+                        diag_result *r, model_run *final, ema_error *err);
 
 #endif

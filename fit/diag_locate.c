@@ -155,6 +155,18 @@ static void shape_pattern(const fit_inputs *in, const double complex *v, diag_sh
     sp->along_leg_spread = sn > 0 ? sqrt(spr / sn) : 0;
 }
 
+double diag_along_leg_spread_max(const fit_inputs *in)
+{
+    double top = 0;
+    for (int i = 0; i < in->nmode; i++) {
+        diag_shape_pattern sp;
+        memset(&sp, 0, sizeof sp);
+        shape_pattern(in, in->shape + (size_t)i * (size_t)in->npoint, &sp);
+        top = sp.along_leg_spread > top ? sp.along_leg_spread : top;
+    }
+    return top;
+}
+
 void diag_find_patterns(const fit_inputs *in, const diag_split *s, const model_run *base,
                         const fit_calib_params *cp, diag_patterns *pat)
 {

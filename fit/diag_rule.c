@@ -17,6 +17,7 @@ diag_params diag_default_params(void)
                      .rival_share = 0.8,
                      .one_leg_share = 0.2,
                      .one_leg_factor = 0.5,
+                     .max_causes = 2,
                      .null_replicates = 1000,
                      .null_seed = 20261215ul};
     p.calib.lsq.max_iter = 50;
