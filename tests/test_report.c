@@ -390,10 +390,25 @@ static void add_p_values(json_t *diag)
 static void make_unexplained(json_t *diag)
 {
     json_object_set_new(diag, "cause", json_string("unexplained"));
+    json_t *causes = json_array();
+    json_array_append_new(causes, json_string("unexplained"));
+    json_object_set_new(diag, "causes", causes);
+    /* the search's record of a verdict that adopts nothing: one step */
+    json_t *steps = json_object_get(diag, "steps");
+    while (json_array_size(steps) > 1)
+        json_array_remove(steps, json_array_size(steps) - 1);
+    json_object_set_new(json_array_get(steps, 0), "adopted", json_null());
+    json_object_set_new(diag, "remaining", json_null());
     json_object_set_new(json_object_get(diag, "decision"), "tau_none", json_real(0.01));
     json_t *ext = json_object_get(diag, "extended");
-    if (json_is_object(ext))
+    const char *name = json_string_value(json_object_get(ext, "name"));
+    if (name && strstr(name, " + ")) {
+        /* a model of several causes is no candidate's: none left to show */
+        json_object_set_new(diag, "extended", json_null());
+        json_object_set_new(diag, "gain", json_null());
+    } else if (json_is_object(ext)) {
         json_object_set_new(ext, "adopted", json_false());
+    }
 }
 
 /* A leg off the plate: leg D's contact test past the rule's settings and
