@@ -15,7 +15,7 @@ OPT ?= -O2 -g
 VERSION := $(shell sed -n 's/^#define EMA_VERSION "\(.*\)"/\1/p' cli/cli.h)
 PKGS := fftw3 sndfile inih jansson gsl lapacke
 
-MODULES := common acquisition identify model fit synth report
+MODULES := common acquisition identify model fit synth cues report
 WARN := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wpointer-arith \
         -Wformat=2 -Wundef
 CPPFLAGS += $(addprefix -I,$(MODULES)) -D_GNU_SOURCE

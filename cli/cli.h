@@ -4,6 +4,7 @@
 #define EMA_CLI_H
 
 #include "ema_error.h"
+#include "cues_stage.h"
 #include "model.h"
 
 #define EMA_VERSION "0.1.0"
@@ -76,6 +77,15 @@ mdl_model *cli_model_or_default(const char *file, ema_error *err);
 typedef ema_status (*cli_table_fn)(const char *out_dir, char **text, ema_error *err);
 int cli_print_table(cli_table_fn table, const char *out_dir);
 
+/* Run gnuplot (EMA_GNUPLOT, else "gnuplot") on script, which draws the
+ * file named by its variable outfile: into a temporary name in dir first,
+ * renamed onto dir/png only when gnuplot succeeded.  0 on success. */
+int cli_run_gnuplot(const char *script, const char *dir, const char *png);
+
+/* The cues stage on out_dir (cues_stage_run), its two figures drawn, its
+ * table on stdout when print is set; returns an exit code. */
+int cli_cues_stage(const char *out_dir, const cues_params *p, int print);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 
@@ -90,5 +100,6 @@ int ema_cmd_report(int argc, char **argv);
 int ema_cmd_study(int argc, char **argv);
 int ema_cmd_model(int argc, char **argv);
 int ema_cmd_uff(int argc, char **argv);
+int ema_cmd_cues(int argc, char **argv);
 
 #endif

@@ -4,8 +4,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "cli.h"
 #include "model.h"
@@ -34,39 +32,6 @@ static void list_studies(void)
 {
     for (int i = 0; mdl_study_get(i); i++)
         printf("%-14s %s\n", mdl_study_get(i)->name, mdl_study_get(i)->summary);
-}
-
-/* Run gnuplot on script so that it draws png: into a temporary name first,
- * renamed onto png only when gnuplot succeeded, so a failed plot leaves no
- * empty or partial figure.  0 on success. */
-static int run_gnuplot(const char *script, const char *dir, const char *png)
-{
-    const char *prog = getenv("EMA_GNUPLOT");
-    if (!prog || !*prog)
-        prog = "gnuplot";
-    char tmp[4200], final[4200], expr[4400];
-    snprintf(tmp, sizeof tmp, "%s/.%s.tmp.%ld", dir, png, (long)getpid());
-    snprintf(final, sizeof final, "%s/%s", dir, png);
-    if (strchr(tmp, '\'') || strchr(tmp, '"'))
-        return -1;
-    snprintf(expr, sizeof expr, "outfile='%s'", tmp);
-    pid_t pid = fork();
-    if (pid < 0)
-        return -1;
-    if (pid == 0) {
-        execlp(prog, prog, "-e", expr, script, (char *)NULL);
-        _exit(127);
-    }
-    int status;
-    if (waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-        unlink(tmp);
-        return -1;
-    }
-    if (rename(tmp, final) != 0) {
-        unlink(tmp);
-        return -1;
-    }
-    return 0;
 }
 
 int ema_cmd_study(int argc, char **argv)
@@ -126,7 +91,7 @@ int ema_cmd_study(int argc, char **argv)
         }
         char png[300];
         snprintf(png, sizeof png, "%s.png", sn);
-        if (run_gnuplot(script, out, png) != 0) {
+        if (cli_run_gnuplot(script, out, png) != 0) {
             ema_error_set(&err, EMA_EIO, script, 0,
                           "gnuplot could not draw the figure (the CSV is written)");
             rc = cli_fail(&err);

@@ -23,6 +23,7 @@ static const command commands[] = {
     {"synth", ema_cmd_synth, "write a synthetic session with a hidden effect (for tests)"},
     {"study", ema_cmd_study, "parametric studies of the paper's section 4.2 (CSV and PNG)"},
     {"model", ema_cmd_model, "spider model files, complex modes, the default-parameter tuning"},
+    {"cues", ema_cmd_cues, "what the legs sense of a substrate wave; acuity of direction (cues.json)"},
     {"report", ema_cmd_report, "report.html: plots and tables of everything in OUT_DIR"},
     {"run", ema_cmd_run, "every stage on one session: acquire, identify, fit, diagnose, report"},
     {"batch", ema_cmd_batch, "every session folder under ROOT, N at a time, with a summary"},
