@@ -11,7 +11,7 @@
  * curves through the stages' libraries), rpt_verdict.c (first screen),
  * rpt_live.c + rpt_page.js (interactive parts), rpt_static.c (tables and
  * figures), rpt_diag.c (the diagnosis), rpt_files.c (studies, raw keys),
- * rpt_html.c (helpers).
+ * rpt_cues.c (direction sensing, from cues.json), rpt_html.c (helpers).
  */
 #include "report.h"
 
@@ -113,6 +113,8 @@ static ema_status write_page(rpt_ctx *c, ema_error *err)
         st = rpt_fit_section(c, err);
     if (!st)
         st = rpt_diagnosis_section(c, err);
+    if (!st)
+        st = rpt_cues_section(c, err);
     if (!st)
         st = rpt_study_section(c, err);
     if (!st)

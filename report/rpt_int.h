@@ -145,6 +145,7 @@ ema_status rpt_modes_section(rpt_ctx *c, ema_error *err);
 ema_status rpt_fit_section(rpt_ctx *c, ema_error *err);
 ema_status rpt_live_sections(rpt_ctx *c, ema_error *err);      /* rpt_live.c */
 ema_status rpt_live_script(rpt_ctx *c, ema_error *err);
+ema_status rpt_cues_section(rpt_ctx *c, ema_error *err);       /* rpt_cues.c */
 ema_status rpt_study_section(rpt_ctx *c, ema_error *err);      /* rpt_files.c */
 ema_status rpt_files_section(rpt_ctx *c, ema_error *err);
 
