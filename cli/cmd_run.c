@@ -24,7 +24,8 @@
 static void usage(FILE *fp)
 {
     fprintf(fp,
-            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [-j N] [--quiet]\n\n"
+            "usage: ema run SESSION_DIR -o OUT_DIR [--pick F,...] [--drop F,...] [--cues] [-j N]\n"
+            "               [--quiet]\n\n"
             "Runs every stage on one recording session: acquire (transmissibilities),\n"
             "identify (modes), fit (calibrated model), diagnose (what the model gets wrong,\n"
             "the cause, the gain), report (report.html), each writing\n"
@@ -35,6 +36,8 @@ static void usage(FILE *fp)
             "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
             "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
             "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
+            "      --cues        also what the legs sense of a substrate wave and their\n"
+            "                    acuity of direction (ema cues, its defaults), in the report\n"
             "  -j, --threads N   threads for independent fits (default: EMA_THREADS, else\n"
             "                    the machine's cores); results do not depend on it\n"
             "  -q, --quiet       no progress or notes on stderr\n");
@@ -190,11 +193,12 @@ int ema_cmd_run(int argc, char **argv)
                                           {"drop", required_argument, NULL, 'd'},
                                           {"quiet", no_argument, NULL, 'q'},
                                           {"json", no_argument, NULL, 'J'},
+                                          {"cues", no_argument, NULL, 'C'},
                                           {"threads", required_argument, NULL, 'j'},
                                           {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
     const char *out_dir = NULL;
-    int json_out = 0;
+    int json_out = 0, cues = 0;
     idf_params idp = idf_default_params();
     int c;
     optind = 1;
@@ -213,6 +217,7 @@ int ema_cmd_run(int argc, char **argv)
             break;
         case 'q': cli_quiet = 1; break;
         case 'J': json_out = 1; break;
+        case 'C': cues = 1; break;
         case 'j':
             if (cli_threads_option("run", optarg))
                 return EMA_EXIT_USAGE;
@@ -266,6 +271,18 @@ int ema_cmd_run(int argc, char **argv)
     if (diag_stage_run(out_dir, session, &dp, &err))
         return stage_fail(&rp, &err);
     t[n++] = (stage_time){"diagnose", now_s() - t0};
+
+    if (cues) {
+        cli_progress_clear(&rp.bar);
+        cli_note("run: cues");
+        cues_params cp;
+        cues_default_params(&cp);
+        t0 = now_s();
+        int rc = cli_cues_stage(out_dir, &cp, 0);
+        if (rc != EMA_EXIT_OK)
+            return rc;
+        t[n++] = (stage_time){"cues", now_s() - t0};
+    }
 
     stage_begin(&rp, 5, "report", NULL);
     rpt_params rp_params = rpt_default_params();
