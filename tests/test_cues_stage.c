@@ -7,7 +7,8 @@
  *     and nothing else;
  *   - `ema cues` on a folder holding only a model as fit.json writes
  *     cues.json, cues.csv and both figures; bad options exit 2, a folder
- *     without fit.json exits 1 and writes nothing. */
+ *     without fit.json exits 1 and writes nothing;
+ *   - `ema run --cues` times the stage and the report shows its section. */
 #include <complex.h>
 #include <math.h>
 #include <stdio.h>
@@ -19,6 +20,7 @@
 #include "harness.h"
 #include "json_in.h"
 #include "lib/json_lie.h"
+#include "lib/session_gen.h"
 #include "lib/tmpdir.h"
 #include "model.h"
 
@@ -319,9 +321,43 @@ static void test_cli(const char *dir)
           "a folder without fit.json: exit 1 naming it, nothing written (%d: %s)", rc, msg);
 }
 
+static void test_run(const char *dir, uint64_t seed)
+{
+    if (system("gnuplot --version >/dev/null 2>&1") != 0) {
+        TH_SKIP("gnuplot is not installed: the report draws its figures with it");
+        return;
+    }
+    char session[512], out[512], cmd[2048], path[600];
+    snprintf(session, sizeof session, "%s/session", dir);
+    snprintf(out, sizeof out, "%s/out", dir);
+    CHECK(session_gen_small(session, "C-1", seed) == 0, "small session written");
+    snprintf(cmd, sizeof cmd, "%s run %s -o %s --cues --quiet >/dev/null", th_ema_bin(), session,
+             out);
+    CHECK(run_status(cmd) == 0, "ema run --cues succeeds");
+    snprintf(path, sizeof path, "%s/run.json", out);
+    char *run = tmpdir_slurp(path);
+    CHECK(run && strstr(run, "\"stage\": \"cues\""), "run.json times the cues stage");
+    free(run);
+    snprintf(path, sizeof path, "%s/report.html", out);
+    char *html = tmpdir_slurp(path);
+    CHECK(html && strstr(html, "<h2 id=\"cues\">Direction sensing</h2>") &&
+              strstr(html, "<td>propagation</td>"),
+          "the report has the Direction sensing section with the propagation reference");
+    free(html);
+    snprintf(path, sizeof path, "%s/cues.json", out);
+    cues_file *f = NULL;
+    ema_error err;
+    CHECK(cues_file_read(path, &f, &err) == EMA_OK && f->cause[0] &&
+              (cues_file_find(f, "extended") >= 0) == (strcmp(f->cause, "none") &&
+                                                       strcmp(f->cause, "unexplained")),
+          "cues.json has the extended model exactly when the diagnosis adopts one (cause %s)",
+          f ? f->cause : "?");
+    cues_file_free(f);
+}
+
 int main(void)
 {
-    th_seed("test_cues_stage", 27);
+    uint64_t seed = th_seed("test_cues_stage", 27);
     char dir[256];
     if (tmpdir_make("test_cues_stage", dir, sizeof dir)) {
         CHECK(0, "scratch folder");
@@ -331,6 +367,7 @@ int main(void)
     test_file(dir);
     test_variations(dir);
     test_cli(dir);
+    test_run(dir, seed);
     tmpdir_remove(dir);
     return th_done();
 }
