@@ -17,7 +17,7 @@
 
 enum { MAX_FILE = 900, MAX_FUNCTION = 120, LINE_MAX_LEN = 4096, MAX_LINES = 20000 };
 
-static const char *const folders[] = {"common", "acquisition", "identify", "model", "fit",
+static const char *const folders[] = {"common", "acquisition", "identify", "model", "fit", "cues",
                                       "synth",  "report",      "cli",      "bench"};
 static const char *const function_folders[] = {"fit", "identify", "report"};
 
