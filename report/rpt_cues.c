@@ -133,6 +133,18 @@ ema_status rpt_cues_section(rpt_ctx *c, ema_error *err)
     if (st)
         return st;
     FILE *h = c->html;
+    /* `ema run` without --cues refits the models and leaves an older
+       cues.json behind: say so rather than show it as these models' */
+    const char *newer = NULL;
+    static const char *const models[2] = {"fit.json", "diagnosis.json"};
+    for (int i = 0; i < 2 && !newer; i++) {
+        char mp[EMA_PATH_MAX];
+        struct stat mb;
+        if (!ema_path_join(mp, sizeof mp, c->out_dir, models[i], NULL) && stat(mp, &mb) == 0 &&
+            (mb.st_mtim.tv_sec > sb.st_mtim.tv_sec ||
+             (mb.st_mtim.tv_sec == sb.st_mtim.tv_sec && mb.st_mtim.tv_nsec > sb.st_mtim.tv_nsec)))
+            newer = models[i];
+    }
     fprintf(h, "<h2 id=\"cues\">Direction sensing</h2>\n<p>A point source on the substrate "
                "%.3g m from the body's centre at every azimuth; a wave of %.4g m/s, "
                "attenuation %.4g 1/m%s; each leg senses its joint's deformation, with noise "
@@ -145,6 +157,10 @@ ema_status rpt_cues_section(rpt_ctx *c, ema_error *err)
             f->wave.distance_m, f->wave.speed_m_s, f->wave.attenuation_per_m,
             f->wave.q > 0 ? ", with a quality factor" : "", f->wave.noise, f->wave.band_hz[0],
             f->wave.band_hz[1]);
+    if (newer)
+        fprintf(h, "<p class=\"failed\">cues.json is older than %s: these cues are of models "
+                   "fitted before; <code>ema cues</code> makes them again.</p>\n",
+                newer);
     if (f->wave.q > 0)
         fprintf(h, "<p class=\"note\">Quality factor %.3g.</p>\n", f->wave.q);
     table(h, f);

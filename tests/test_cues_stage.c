@@ -8,7 +8,8 @@
  *   - `ema cues` on a folder holding only a model as fit.json writes
  *     cues.json, cues.csv and both figures; bad options exit 2, a folder
  *     without fit.json exits 1 and writes nothing;
- *   - `ema run --cues` times the stage and the report shows its section. */
+ *   - `ema run --cues` times the stage and the report shows its section,
+ *     saying so when fit.json is newer than cues.json. */
 #include <complex.h>
 #include <math.h>
 #include <stdio.h>
@@ -343,6 +344,14 @@ static void test_run(const char *dir, uint64_t seed)
     CHECK(html && strstr(html, "<h2 id=\"cues\">Direction sensing</h2>") &&
               strstr(html, "<td>propagation</td>"),
           "the report has the Direction sensing section with the propagation reference");
+    free(html);
+    /* a refit after the cues: the report says the cues are of older models */
+    snprintf(cmd, sizeof cmd, "sleep 0.02 && touch %s/fit.json && %s report %s --quiet", out,
+             th_ema_bin(), out);
+    CHECK(run_status(cmd) == 0, "ema report after fit.json changed");
+    html = tmpdir_slurp(path);
+    CHECK(html && strstr(html, "cues.json is older than fit.json"),
+          "the report says cues.json is older than fit.json");
     free(html);
     snprintf(path, sizeof path, "%s/cues.json", out);
     cues_file *f = NULL;
