@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "cues_stage.h"
+#include "diag.h"
 #include "json_in.h"
 
 static const char *const leg_letters[MDL_NLEG] = {"A", "B", "C", "D", "E", "F", "G", "H"};
@@ -182,8 +183,14 @@ static ema_status read_root(const ema_jin_ctx *c, const json_t *root, void *out)
     if (!(f->cap_deg > 0 && f->cap_deg <= 360))
         return ema_jin_bad(c->file, "", "acuity_cap_deg", c->err, "not in (0, 360]");
     const json_t *cause = json_object_get(root, "cause");
-    if (!json_is_null(cause))
+    if (!json_is_null(cause)) {
         EMA_TRY(ema_jin_string(root, "cause", c->file, "", f->cause, sizeof f->cause, c->err));
+        int known = 0;
+        for (int v = DIAG_UNEXPLAINED; v < DIAG_NCANDIDATES && !known; v++)
+            known = !strcmp(f->cause, diag_verdict_name(v));
+        if (!known)
+            return ema_jin_bad(c->file, "", "cause", c->err, "\"%s\" is not a cause", f->cause);
+    }
     const json_t *a, *ms;
     size_t nf;
     EMA_TRY(ema_jin_array(root, "freq_hz", c->file, "", &a, &nf, c->err));

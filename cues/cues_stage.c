@@ -125,7 +125,7 @@ static ema_status file_alloc(const cues_params *p, cues_file **out, ema_error *e
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "cues: out of memory");
     f->wave = p->cues;
     f->cap_deg = p->cap_deg;
-    int nl = (int)floor((p->cues.band_hz[1] - p->cues.band_hz[0]) / p->cues.df_hz + 1e-9) + 1;
+    int nl = mdl_cues_line_count(&p->cues);
     int stride = cue_stride(p);
     f->nf = (nl - 1) / stride + 1;
     if (f->nf > CUES_NF_MAX) {

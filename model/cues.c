@@ -47,7 +47,7 @@ void mdl_cues_default_params(mdl_cues_params *p)
     p->noise = 1.0;
 }
 
-static int count_lines(const mdl_cues_params *p)
+int mdl_cues_line_count(const mdl_cues_params *p)
 {
     return (int)floor((p->band_hz[1] - p->band_hz[0]) / p->df_hz + 1e-9) + 1;
 }
@@ -80,7 +80,7 @@ static ema_status alloc_cues(const mdl_cues_params *p, mdl_cues **out, ema_error
     if (st)
         return st;
     mdl_cues *c = calloc(1, sizeof *c);
-    int nf = count_lines(p);
+    int nf = mdl_cues_line_count(p);
     if (c) {
         c->f = malloc((size_t)nf * sizeof *c->f);
         c->g = calloc((size_t)nf * MDL_NLEG * MDL_NLEG, sizeof *c->g);

@@ -53,6 +53,9 @@ ema_status mdl_cues_check_params(const mdl_cues_params *p, ema_error *err);
 
 enum { MDL_CUES_MAX_LINES = 20001 };
 
+/* The number of lines of p's band, band_hz[0] + k df_hz up to band_hz[1]. */
+int mdl_cues_line_count(const mdl_cues_params *p);
+
 typedef struct mdl_cues mdl_cues;
 
 /* The sensing of model m (borrowed during the call only): its eight joint

@@ -182,6 +182,14 @@ static void test_file(const char *dir)
         CHECK(st != EMA_OK && strstr(err.message, legs_bad[b][1]) && strstr(err.file, "two.json"),
               "%s: refused naming %s (%s)", legs_bad[b][0], legs_bad[b][1], err.message);
     }
+    if (root) {
+        json_t *x = json_deep_copy(root);
+        json_object_set_new(x, "cause", json_string("bananas"));
+        json_dump_file(x, p2, JSON_INDENT(2) | JSON_PRESERVE_ORDER);
+        json_decref(x);
+        CHECK(read_cues(p2, &err) != EMA_OK && strstr(err.message, "cause"),
+              "a cause that is not diagnosis.json's word refused (%s)", err.message);
+    }
     json_decref(root);
     /* values of the right type that are not possible */
     char *text = tmpdir_slurp(p1);
