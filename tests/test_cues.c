@@ -11,7 +11,8 @@
  *   - the Fisher information equals a brute-force 3 x 3 Fisher matrix with
  *     the source's amplitude as nuisance, and the bound is what a
  *     Monte-Carlo maximum-likelihood estimator reaches;
- *   - a mirror-symmetric spider has mirror-symmetric acuity and cues;
+ *   - a mirror-symmetric spider has mirror-symmetric acuity and cues, also
+ *     with a split body; a base gradient of the shaker plate is left out;
  *   - acuity grows in proportion to the noise, and with the wave speed
  *     (in proportion to V where the delays are short against a period);
  *   - bad parameters are refused. */
@@ -417,6 +418,45 @@ static void test_mirror(void)
     mdl_free(m);
 }
 
+/* The extensions: a split body is still mirror-symmetric; the shaker
+ * plate's base gradient does not enter the substrate wave. */
+static void test_extensions(void)
+{
+    mdl_spider_params sp;
+    mdl_spider_options o;
+    mdl_spider_default_params(&sp);
+    mdl_spider_default_options(&o);
+    o.body_split = 1;
+    o.base_gradient = 1;
+    mdl_model *m = NULL, *flat = NULL;
+    ema_error err;
+    if (mdl_spider_create(&sp, &o, &m, &err) || mdl_copy(m, &flat, &err)) {
+        CHECK(0, "split model with a gradient: %s", err.message);
+        return;
+    }
+    mdl_param_set(m, mdl_param_find(m, "g_x"), 3.0, &err);
+    mdl_param_set(m, mdl_param_find(m, "g_y"), -2.0, &err);
+    mdl_cues_params p;
+    mdl_cues_default_params(&p);
+    p.df_hz = 6;
+    mdl_cues *c = cues_of(m, &p), *f = cues_of(flat, &p);
+    double worst_mirror = 0, worst_flat = 0;
+    for (int a = 1; c && f && a < 36; a += 3) {
+        double az = a * two_pi / 72;
+        double l = mdl_cues_fisher(c, az, NULL), r = mdl_cues_fisher(c, -az, NULL);
+        worst_mirror = fmax(worst_mirror, fabs(l / r - 1));
+        worst_flat = fmax(worst_flat, fabs(l / mdl_cues_fisher(f, az, NULL) - 1));
+    }
+    CHECK(c && f && worst_mirror < 1e-9,
+          "split body: acuity mirror-symmetric about the body axis (%.2e)", worst_mirror);
+    CHECK(c && f && worst_flat < 1e-12,
+          "a base gradient (g_x 3, g_y -2 1/m) leaves the cues as without it (%.2e)", worst_flat);
+    mdl_cues_free(c);
+    mdl_cues_free(f);
+    mdl_free(m);
+    mdl_free(flat);
+}
+
 /* Mean band acuity over the 72 azimuths. */
 static double mean_acuity(const mdl_model *m, const mdl_cues_params *p)
 {
@@ -524,6 +564,7 @@ int main(void)
     test_rigid_legs();
     test_crb();
     test_mirror();
+    test_extensions();
     test_trends();
     test_bad();
     return th_done();
