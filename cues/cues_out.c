@@ -281,10 +281,11 @@ static ema_status load_models(const char *dir, const cues_params *p, model_set *
     if (exists(path)) {
         EMA_TRY(diag_result_read(path, &s->dr, err));
         snprintf(s->cause, sizeof s->cause, "%s", diag_verdict_name(s->dr->verdict));
-        if (s->dr->verdict >= 0 && s->dr->cand[s->dr->verdict].model) {
-            char src[64];
-            snprintf(src, sizeof src, "diagnosis.json: %s", s->cause);
-            set_add(s, s->dr->cand[s->dr->verdict].model, NULL, "extended", src);
+        /* the adopted model with every cause (diag_extended_model) */
+        if (s->dr->verdict >= 0 && diag_extended_model(s->dr)) {
+            char src[128];
+            snprintf(src, sizeof src, "diagnosis.json: %.100s", diag_extended_name(s->dr));
+            set_add(s, diag_extended_model(s->dr), NULL, "extended", src);
         }
     }
     set_add(s, NULL, NULL, "propagation", "reference");
