@@ -246,7 +246,7 @@ typedef struct {
     const mdl_model *m[CUES_MODELS_MAX];
     mdl_model *own[CUES_MODELS_MAX];
     char name[CUES_MODELS_MAX][CUES_NAME_MAX];
-    char source[CUES_MODELS_MAX][64];
+    char source[CUES_MODELS_MAX][128];
     diag_result *dr;
     char cause[32];
 } model_set;
@@ -257,7 +257,7 @@ static void set_add(model_set *s, const mdl_model *m, mdl_model *own, const char
     s->m[s->n] = m;
     s->own[s->n] = own;
     snprintf(s->name[s->n], CUES_NAME_MAX, "%s", name);
-    snprintf(s->source[s->n], 64, "%s", source);
+    snprintf(s->source[s->n], sizeof s->source[s->n], "%s", source);
     s->n++;
 }
 
