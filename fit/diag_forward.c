@@ -80,6 +80,11 @@ static int extension_on_bound(const model_run *mr, const model_run *from, char *
  * misfit of another kind. */
 static const double LEG_SPREAD_MIN = 0.05;
 
+static int legs_move_as_one(const fit_inputs *in)
+{
+    return diag_along_leg_spread_max(in) < LEG_SPREAD_MIN;
+}
+
 int diag_excluded(const diag_params *p, const fit_inputs *in, const diag_split *s,
                   diag_candidate ci, const model_run *mr, const model_run *from, char *why,
                   size_t n)
@@ -89,7 +94,7 @@ int diag_excluded(const diag_params *p, const fit_inputs *in, const diag_split *
         return 1;
     if (ci == DIAG_LEG_FLEXIBILITY) {
         double spread = diag_along_leg_spread_max(in);
-        if (spread < LEG_SPREAD_MIN) {
+        if (legs_move_as_one(in)) {
             snprintf(why, n, "the identified shapes move as one along every leg (largest "
                      "spread %.3f, below %.2f): no leg bends", spread, LEG_SPREAD_MIN);
             return 1;
@@ -179,7 +184,11 @@ static ema_status fit_step(const diag_forward_in *fi, unsigned have, const model
     j->fi = fi, j->have = have, j->from = from;
     for (size_t i = 0; i < sizeof step_order / sizeof *step_order; i++) {
         diag_candidate ci = step_order[i];
-        tried[ci] = !(have & diag_cause_bit(ci));
+        /* flexible legs on legs that move as one could not be adopted
+         * whatever they gained (diag_excluded): after the first step, whose
+         * table shows what they would gain, they are not fitted */
+        tried[ci] = !(have & diag_cause_bit(ci)) &&
+                    !(ci == DIAG_LEG_FLEXIBILITY && legs_move_as_one(fi->in));
         for (int k = 0; tried[ci] && k < diag_candidate_starts(ci); k++)
             j->ci[j->n] = ci, j->k[j->n++] = k;
     }
