@@ -71,6 +71,20 @@
 /* Two results with every pole within this relative distance are the same
  * basin (for the search; the optimum itself is polished). */
 #define SAME_TOL 1e-2
+/* Admissible poles (see the design note).  A background pole stands for
+ * broad dynamics: below this damping ratio it is a light mode outside the
+ * band, which the residual terms represent without a free pole. */
+#define BG_MIN_ZETA 0.05
+/* A mode's half-power bandwidth 2 zeta f below this fraction of the line
+ * spacing changes the FRF at the nearest lines by about that fraction
+ * relative: the lines cannot tell it from an undamped pole. */
+#define BW_FLOOR 1e-3
+/* Two background poles this close (relative, in a and in b) are one pole
+ * fitted twice. */
+#define COINCIDE_TOL 1e-3
+/* Two modes closer than the line spacing whose residue vectors over all
+ * FRFs have at least this MAC are one mode split in two. */
+#define SPLIT_MAC 0.9
 
 typedef struct {
     int n;
@@ -89,6 +103,8 @@ struct idf_refine {
     int nmode;
     double var_scale;           /* variance scale of the standard errors */
     int noise_known;            /* sigma given: the cost is a chi^2 */
+    double df_hz;               /* line spacing (the smallest), Hz */
+    double complex *R;          /* residue scratch: [nrhs][IDF_REFINE_MAX] */
     idf_refine_out *out;
 };
 
@@ -97,7 +113,7 @@ void idf_refine_free(idf_refine *h)
     if (!h)
         return;
     idf_mle_free(h->mle);
-    free(h->g), free(h->c);
+    free(h->g), free(h->c), free(h->R);
     free(h);
 }
 
@@ -284,6 +300,99 @@ static int same_model(const model *a, const model *b)
     return 1;
 }
 
+static int is_background(const idf_refine_in *in, idf_pair p, int forced)
+{
+    double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
+    return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
+}
+
+/* The first pole of m that is not admissible, -1 when all are (forced
+ * poles always are): a background pole at a light damping, a mode whose
+ * damping the lines cannot resolve, a background pole fitted twice, or a
+ * mode split in two (then *partner is the other half, else -1).  The
+ * residues for the split test come from h->R; without them (no memory
+ * for the scratch) the split test is not made. */
+static int inadmissible(idf_refine *h, const model *m, int *partner)
+{
+    const idf_refine_in *in = &h->in;
+    *partner = -1;
+    for (int r = 0; r < m->n; r++) {
+        double f = idf_pair_f_hz(m->p[r]), z = idf_pair_zeta(m->p[r]);
+        if (m->forced[r])
+            continue;
+        if (is_background(in, m->p[r], 0) ? z < BG_MIN_ZETA : 2.0 * z * f < BW_FLOOR * h->df_hz)
+            return r;
+        for (int s = 0; s < r; s++)
+            if (!m->forced[s] && is_background(in, m->p[r], 0) && is_background(in, m->p[s], 0) &&
+                fabs(m->p[r].a - m->p[s].a) <= COINCIDE_TOL * m->p[r].a &&
+                fabs(m->p[r].b - m->p[s].b) <= COINCIDE_TOL * m->p[r].b)
+                return r;
+    }
+    int ni = in->nrhs / in->no, n = m->n;
+    if (!h->R || idf_mle_residues(h->mle, n, m->p, h->R, NULL, NULL, NULL) != EMA_OK)
+        return -1;
+    for (int r = 0; r < n; r++)
+        for (int s = r + 1; s < n; s++) {
+            if ((m->forced[r] && m->forced[s]) || is_background(in, m->p[r], 0) ||
+                is_background(in, m->p[s], 0) ||
+                fabs(idf_pair_f_hz(m->p[r]) - idf_pair_f_hz(m->p[s])) >= h->df_hz)
+                continue;
+            /* the MAC of the shapes over the outputs, pooled over the
+             * references: sum_i |a_i^H b_i|^2 / sum_i |a_i|^2 |b_i|^2 with
+             * a_i, b_i the two modes' residues of reference i; 1 when the
+             * shapes agree whatever the participations (and with one output) */
+            double num = 0.0, den = 0.0;
+            for (int i = 0; i < ni; i++) {
+                double complex ab = 0.0;
+                double aa = 0.0, bb = 0.0;
+                for (int o = 0; o < in->no; o++) {
+                    size_t j = (size_t)o * ni + i;
+                    double complex x = h->R[j * n + r], y = h->R[j * n + s];
+                    ab += conj(x) * y, aa += creal(x * conj(x)), bb += creal(y * conj(y));
+                }
+                num += creal(ab * conj(ab)), den += aa * bb;
+            }
+            if (den > 0.0 && num >= SPLIT_MAC * den) {
+                /* a forced half stays: the other is the one to drop */
+                *partner = m->forced[r] || m->forced[s] ? -1 : s;
+                return m->forced[r] ? s : r;
+            }
+        }
+    return -1;
+}
+
+static model without(const model *m, int r)
+{
+    model t = *m;
+    for (int k = r; k < t.n - 1; k++)
+        t.p[k] = t.p[k + 1], t.forced[k] = t.forced[k + 1], t.fixed[k] = t.fixed[k + 1],
+        t.anchor[k] = t.anchor[k + 1];
+    t.n--;
+    return t;
+}
+
+/* Drop inadmissible poles one at a time and refit; of a split pair the
+ * half whose removal leaves the lower cost goes. */
+static void prune(idf_refine *h, model *m)
+{
+    for (int it = 0; it < IDF_REFINE_MAX && m->n > 1; it++) {
+        int partner, r = inadmissible(h, m, &partner);
+        if (r < 0)
+            return;
+        model a = without(m, r);
+        optimise(h, &a, ITER_FULL);
+        if (partner >= 0) {
+            model b = without(m, partner);
+            optimise(h, &b, ITER_FULL);
+            if (b.cost < a.cost)
+                a = b;
+        }
+        if (!isfinite(a.cost))
+            return;
+        *m = a;
+    }
+}
+
 /* Offer background pole pairs to m one at a time while the criterion falls. */
 static void add_background(idf_refine *h, model *m)
 {
@@ -295,19 +404,14 @@ static void add_background(idf_refine *h, model *m)
             model t = *m;
             add_pole(&t, pair_fz(fbg[b], BG_ZETA), 0);
             optimise(h, &t, ITER_FULL);
-            if (t.bic < best.bic)
+            int partner;
+            if (t.bic < best.bic && inadmissible(h, &t, &partner) < 0)
                 best = t;
         }
         if (!(best.bic < m->bic))
             return;
         *m = best;
     }
-}
-
-static int is_background(const idf_refine_in *in, idf_pair p, int forced)
-{
-    double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
-    return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
 }
 
 /* Modes (by frequency) first, then background; h->nmode. */
@@ -491,7 +595,9 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
             dup |= same_model(&keep[k], &keep[q]);
         if (dup)
             continue; /* polished onto an earlier result: its search is done */
+        prune(h, &keep[k]);
         add_background(h, &keep[k]);
+        prune(h, &keep[k]);
         if (keep[k].bic < h->best.bic)
             h->best = keep[k];
     }
@@ -514,7 +620,12 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
     h->noise_known = in->sigma != NULL;
     h->g = malloc((size_t)in->nl * sizeof *h->g);
     h->c = malloc((size_t)in->nrhs * sizeof *h->c);
-    if (!h->g || !h->c) {
+    h->R = malloc((size_t)in->nrhs * IDF_REFINE_MAX * sizeof *h->R);
+    h->df_hz = INFINITY;
+    for (int k = 1; k < in->nl; k++)
+        if (in->f_hz[k] > in->f_hz[k - 1])
+            h->df_hz = fmin(h->df_hz, in->f_hz[k] - in->f_hz[k - 1]);
+    if (!h->g || !h->c || !h->R) {
         idf_refine_free(h);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
     }
