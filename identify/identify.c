@@ -597,7 +597,7 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
                                             out->bg[b].a, out->bg[b].b};
             r->refinement = (idf_refinement){1, out->noise_known, out->cost, out->chi2_dof,
                                              out->bic, out->ndata, out->nparam, out->evals,
-                                             out->nstart, out->nboot};
+                                             out->nstart, out->nboot, !out->noise_known};
         }
     }
     free(sp), free(from), free(shift), free(sig), free(Hr), free(out);

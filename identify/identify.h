@@ -63,8 +63,10 @@ typedef struct {
     double min_mac;             /* smallest MAC of a member's shape to the representative */
     int cluster_size;           /* members (at most one per order) */
     double se_f_hz, se_zeta;    /* Cramer-Rao standard errors of f and zeta from the
-                                   maximum-likelihood refinement (scaled by its chi^2 per
-                                   degree of freedom when above 1), 0 when not refined */
+                                   maximum-likelihood refinement, scaled by its chi^2 per
+                                   degree of freedom (when above 1 for a measured noise;
+                                   always for an estimated one), 0 when not refined; the
+                                   95 % interval is +-1.96 of them */
     double boot_f_hz, boot_zeta; /* bootstrap-over-repeats standard errors, 0 without repeats */
     double *shape_se;           /* shape_se: [no] standard error of each unit-scaled shape
                                    value given the poles, 0 when not refined */
@@ -84,12 +86,15 @@ typedef struct {
     int done;                   /* 1 when it ran */
     int noise_known;            /* 1 when weighted by the measured repeat noise */
     double cost;                /* weighted residual sum of squares at the optimum */
-    double chi2_dof;            /* 2 cost / (N - k) with measured noise (1 = noise level), else 0 */
+    double chi2_dof;            /* 2 cost / (N - k) against the measured or estimated noise
+                                   (about 1 when the model explains the data to the noise) */
     double bic;                 /* information criterion of the chosen model */
     long ndata, nparam;         /* N real data, k real parameters */
     long evals;                 /* cost evaluations */
     int nstart;                 /* start sets */
     int nboot;                  /* bootstrap replicates used */
+    int noise_estimated;        /* 1 when there was none and each FRF's noise level was
+                                   estimated from the second differences of its lines */
 } idf_refinement;
 
 /* One pole of the stabilisation diagram (stable and in band). */

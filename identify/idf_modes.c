@@ -24,6 +24,18 @@
  * file cannot ask for gigabytes. */
 enum { MAX_POINTS = 100000, MAX_REFS = 1000, MAX_MODES = 1000, MAX_VALUES = 10000000 };
 
+/* refinement.noise and refinement.noise_estimate: what weighted the
+ * refinement (see idf_refine.c): the repeats' noise, an estimate from the
+ * FRFs' own line differences when there were no repeats, or nothing (not
+ * refined). */
+static const char *const NOISE_WORD[3] = {"measured", "estimated", "unknown"};
+static const char *const NOISE_HOW[3] = {"repeats", "line differences", "none"};
+
+static int noise_kind(const idf_refinement *rf)
+{
+    return rf->noise_known ? 0 : rf->noise_estimated ? 1 : 2;
+}
+
 /* ---- writing ---- */
 
 static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_guard *g)
@@ -120,7 +132,10 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
     const idf_refinement *rf = &r->refinement;
     json_t *jr = json_object();
     ema_jset(g, jr, "done", json_boolean(rf->done));
-    ema_jset(g, jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
+    int nk = noise_kind(rf);
+    ema_jset(g, jr, "noise", json_string(NOISE_WORD[nk]));
+    ema_jset(g, jr, "noise_estimate", json_string(NOISE_HOW[nk]));
+    ema_jset(g, jr, "interval", json_string(rf->done ? "crb_chi2" : "none"));
     ema_jset(g, jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
     ema_jset(g, jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
     ema_jset(g, jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
@@ -498,11 +513,24 @@ static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
     json_t *done = need(c, jr, "done", "refinement"), *noise = need(c, jr, "noise", "refinement");
     if (c->st)
         return c->st;
-    const char *ns = json_string_value(noise);
-    if (!json_is_boolean(done) || !ns || (strcmp(ns, "measured") && strcmp(ns, "unknown")))
+    json_t *how = need(c, jr, "noise_estimate", "refinement");
+    json_t *iv = need(c, jr, "interval", "refinement");
+    if (c->st)
+        return c->st;
+    const char *ns = json_string_value(noise), *hs = json_string_value(how);
+    const char *is = json_string_value(iv);
+    int nk = -1;
+    for (int k = 0; k < 3 && ns; k++)
+        if (!strcmp(ns, NOISE_WORD[k]))
+            nk = k;
+    if (!json_is_boolean(done) || nk < 0)
         return fail(c, EMA_EFORMAT, "\"refinement.done\" is not true or false or "
-                    "\"refinement.noise\" not \"measured\" or \"unknown\"");
-    rf->done = json_is_true(done), rf->noise_known = !strcmp(ns, "measured");
+                    "\"refinement.noise\" not \"measured\", \"estimated\" or \"unknown\"");
+    rf->done = json_is_true(done), rf->noise_known = nk == 0, rf->noise_estimated = nk == 1;
+    if (nk != noise_kind(rf) || !hs || strcmp(hs, NOISE_HOW[nk]) || !is ||
+        strcmp(is, rf->done ? "crb_chi2" : "none"))
+        return fail(c, EMA_EFORMAT, "\"refinement.noise\" \"%s\", \"noise_estimate\" and "
+                    "\"interval\" do not agree with each other and with \"done\"", ns);
     rf->cost = num_key(c, jr, "cost", "refinement", 0.0, INFINITY);
     rf->chi2_dof = num_key(c, jr, "chi2_per_dof", "refinement", 0.0, INFINITY);
     rf->bic = num_key(c, jr, "bic", "refinement", -INFINITY, INFINITY);

@@ -82,9 +82,14 @@
 /* Two background poles this close (relative, in a and in b) are one pole
  * fitted twice. */
 #define COINCIDE_TOL 1e-3
-/* Two modes closer than the line spacing whose residue vectors over all
- * FRFs have at least this MAC are one mode split in two. */
+/* Two modes closer than the line spacing whose shapes have at least this
+ * MAC are one mode split in two. */
 #define SPLIT_MAC 0.9
+/* Two modes further apart than the lines but within the sum of their
+ * half-power half-bandwidths (overlapping) are one mode seen as two only
+ * when their shapes are the same to this MAC: distinct overlapping modes
+ * (GP-001's first two: MAC 0.78) stay. */
+#define SPLIT_MAC_OVERLAP 0.99
 
 typedef struct {
     int n;
@@ -117,6 +122,56 @@ void idf_refine_free(idf_refine *h)
     free(h);
 }
 
+static void sort_doubles(double *v, int n)
+{
+    for (int a = 1; a < n; a++)
+        for (int b = a; b > 0 && v[b] < v[b - 1]; b--) {
+            double t = v[b];
+            v[b] = v[b - 1], v[b - 1] = t;
+        }
+}
+
+/* Without a measured noise, each FRF's noise level from its own lines: the
+ * second difference d_k = H_{k-1} - 2 H_k + H_{k+1} of white complex noise
+ * of variance s^2 has variance 6 s^2 and |d_k|^2 / (6 s^2) is exponential,
+ * whose median is ln 2, so s^2 = median |d_k|^2 / (6 ln 2).  The median
+ * passes over the few lines where a resonance bends the FRF faster than the
+ * noise does; on smooth noise-free data it measures that bending instead,
+ * and chi^2 per degree of freedom far above 1 then says that the misfit is
+ * model error.  Weights c_j = 1/s_j; an FRF without an estimate (constant,
+ * or fewer than 3 even lines) gets the median of the others. */
+static ema_status line_difference_weights(const idf_refine_in *in, double *c, ema_error *err)
+{
+    int nl = in->nl, nj = in->nrhs, nhave = 0;
+    double *d2 = malloc((size_t)(nl > 2 ? nl : 1) * sizeof *d2);
+    double *s2 = malloc((size_t)nj * sizeof *s2), *tmp = malloc((size_t)nj * sizeof *tmp);
+    if (!d2 || !s2 || !tmp) {
+        free(d2), free(s2), free(tmp);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (noise weights)");
+    }
+    for (int j = 0; j < nj; j++) {
+        const double complex *H = in->H + (size_t)j * nl;
+        int n = 0;
+        for (int k = 1; k + 1 < nl; k++) {
+            double h0 = in->f_hz[k] - in->f_hz[k - 1], h1 = in->f_hz[k + 1] - in->f_hz[k];
+            if (fabs(h1 - h0) <= 1e-6 * h0) {
+                double complex dd = H[k - 1] - 2.0 * H[k] + H[k + 1];
+                d2[n++] = creal(dd * conj(dd));
+            }
+        }
+        sort_doubles(d2, n);
+        s2[j] = n ? d2[n / 2] / (6.0 * M_LN2) : 0.0;
+        if (s2[j] > 0.0)
+            tmp[nhave++] = s2[j];
+    }
+    sort_doubles(tmp, nhave);
+    double med = nhave ? tmp[nhave / 2] : 1.0;
+    for (int j = 0; j < nj; j++)
+        c[j] = 1.0 / sqrt(s2[j] > 0.0 ? s2[j] : med);
+    free(d2), free(s2), free(tmp);
+    return EMA_OK;
+}
+
 /* Two-way least squares on ln sigma^2 = u_j + v_k over the finite, positive
  * values, bias-corrected; weights c_j = exp(-u_j/2), g_k = exp(-v_k/2).
  * EMA_ENOMEM when its scratch cannot be had: unit weights instead would
@@ -129,7 +184,7 @@ static ema_status noise_weights(const idf_refine_in *in, double *g, double *c, e
     for (int j = 0; j < nj; j++)
         c[j] = 1.0;
     if (!in->sigma)
-        return EMA_OK;
+        return line_difference_weights(in, c, err);
     double nu = in->sigma_dof > 0.0 ? in->sigma_dof : 1e9;
     /* psi(nu/2) - ln(nu/2) by the asymptotic series (nu >= 2: error < 1e-3) */
     double x = nu / 2.0, bias = -1.0 / (2 * x) - 1.0 / (12 * x * x) + 1.0 / (120 * x * x * x * x);
@@ -169,11 +224,7 @@ static ema_status noise_weights(const idf_refine_in *in, double *g, double *c, e
     for (int j = 0; j < nj; j++)
         if (has[j])
             tmp[nhave++] = u[j];
-    for (int a = 1; a < nhave; a++)
-        for (int b = a; b > 0 && tmp[b] < tmp[b - 1]; b--) {
-            double t = tmp[b];
-            tmp[b] = tmp[b - 1], tmp[b - 1] = t;
-        }
+    sort_doubles(tmp, nhave);
     if (nhave)
         med = tmp[nhave / 2];
     free(tmp);
@@ -333,9 +384,11 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
         return -1;
     for (int r = 0; r < n; r++)
         for (int s = r + 1; s < n; s++) {
+            double fr = idf_pair_f_hz(m->p[r]), fs = idf_pair_f_hz(m->p[s]);
+            double gap = fabs(fr - fs);
+            double overlap = idf_pair_zeta(m->p[r]) * fr + idf_pair_zeta(m->p[s]) * fs;
             if ((m->forced[r] && m->forced[s]) || is_background(in, m->p[r], 0) ||
-                is_background(in, m->p[s], 0) ||
-                fabs(idf_pair_f_hz(m->p[r]) - idf_pair_f_hz(m->p[s])) >= h->df_hz)
+                is_background(in, m->p[s], 0) || (gap >= h->df_hz && gap >= overlap))
                 continue;
             /* the MAC of the shapes over the outputs, pooled over the
              * references: sum_i |a_i^H b_i|^2 / sum_i |a_i|^2 |b_i|^2 with
@@ -352,7 +405,7 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
                 }
                 num += creal(ab * conj(ab)), den += aa * bb;
             }
-            if (den > 0.0 && num >= SPLIT_MAC * den) {
+            if (den > 0.0 && num >= (gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP) * den) {
                 /* a forced half stays: the other is the one to drop */
                 *partner = m->forced[r] || m->forced[s] ? -1 : s;
                 return m->forced[r] ? s : r;
@@ -404,8 +457,11 @@ static void add_background(idf_refine *h, model *m)
             model t = *m;
             add_pole(&t, pair_fz(fbg[b], BG_ZETA), 0);
             optimise(h, &t, ITER_FULL);
+            /* an offered pole that ends as a mode has no support in the
+             * stabilisation diagram: it fits model error, not a mode */
             int partner;
-            if (t.bic < best.bic && inadmissible(h, &t, &partner) < 0)
+            if (t.bic < best.bic && is_background(in, t.p[t.n - 1], 0) &&
+                inadmissible(h, &t, &partner) < 0)
                 best = t;
         }
         if (!(best.bic < m->bic))
@@ -650,7 +706,7 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         out->cost = m->cost, out->bic = m->bic, out->noise_known = in->sigma != NULL;
         out->ndata = idf_mle_ndata(h->mle), out->nparam = idf_mle_nparam(h->mle, m->n);
         double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
-        out->chi2_dof = in->sigma ? r : 0.0;
+        out->chi2_dof = r;
         h->var_scale = in->sigma ? fmax(1.0, r) : r;
         st = crb(h, out, err);
     }

@@ -47,7 +47,8 @@ typedef struct {
     int nbg;                    /* background pole pairs */
     idf_pair bg[IDF_REFINE_MAX];
     double cost;                /* weighted residual sum of squares at the optimum */
-    double chi2_dof;            /* 2 cost / (N - k) for measured noise; 0 when unknown */
+    double chi2_dof;            /* 2 cost / (N - k) against the measured noise, or without
+                                   one against the line-difference estimate */
     double bic;                 /* of the chosen model */
     long ndata, nparam;         /* N real data, k real parameters */
     int nstart;                 /* start sets optimised */

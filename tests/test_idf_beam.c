@@ -93,19 +93,45 @@ static void run_case(uint64_t seed, double noise, double drift)
           (unsigned long long)seed, noise, F_LO, F_HI, errtext);
     idf_modes_file *m = NULL;
     snprintf(path, sizeof path, "%s/modes.json", dir);
-    if (rc == 0 && idf_modes_read(path, &m, &err) == EMA_OK) {
+    st = rc == 0 ? idf_modes_read(path, &m, &err) : EMA_EIO;
+    CHECK(st == EMA_OK, "seed %llu: modes.json read back", (unsigned long long)seed);
+    if (st == EMA_OK) {
         const idf_result *res = &m->res;
-        int want = nband(&s);
-        printf("# seed %llu noise %g: %d modes (want %d), %d background\n",
-               (unsigned long long)seed, noise, res->nmode, want, res->nbg);
-        for (int q = 0; q < res->nmode; q++)
-            printf("#   mode %d  %9.4f Hz  zeta %.3e  se_f %.2e se_z %.2e\n", q + 1,
-                   res->modes[q].freq_hz, res->modes[q].zeta, res->modes[q].se_f_hz,
-                   res->modes[q].se_zeta);
+        int want = nband(&s), matched = 0, split = 0, flat_bg = 0;
+        double worst = 0.0;
+        for (int k = 0; k < want; k++) {
+            double ft = beam_freq_hz(&s, k);
+            int hits = 0;
+            for (int q = 0; q < res->nmode; q++)
+                if (fabs(res->modes[q].freq_hz - ft) < 0.1 + 3e-4 * ft)
+                    hits++, worst = fmax(worst, fabs(res->modes[q].freq_hz / ft - 1.0));
+            matched += hits == 1;
+        }
+        for (int q = 0; q + 1 < res->nmode; q++)
+            split += res->modes[q + 1].freq_hz - res->modes[q].freq_hz < s.df_hz;
         for (int b = 0; b < res->nbg; b++)
-            printf("#   bg  %9.4f Hz  zeta %.3e\n", res->bg[b].freq_hz, res->bg[b].zeta);
-        for (int k = 0; k < want; k++)
-            printf("#   true %9.4f Hz  zeta %.3e\n", beam_freq_hz(&s, k), s.zeta[k]);
+            flat_bg += res->bg[b].zeta < 0.01;
+        CHECK(res->nmode == want && matched == want,
+              "seed %llu noise %g drift %g: exactly the %d bending modes in the band (%d modes, "
+              "%d matched once, worst f %.2g %%)", (unsigned long long)seed, noise, drift, want,
+              res->nmode, matched, 100 * worst);
+        CHECK(split == 0 && flat_bg == 0,
+              "seed %llu: no two modes within the line spacing (%d), no background pole at "
+              "zeta < 0.01 (%d of %d)", (unsigned long long)seed, split, flat_bg, res->nbg);
+        CHECK(res->refinement.done && !res->refinement.noise_known &&
+                  res->refinement.noise_estimated && res->refinement.chi2_dof > 0.0,
+              "seed %llu: without repeats the noise is estimated from the lines (chi2/dof %.3g)",
+              (unsigned long long)seed, res->refinement.chi2_dof);
+        if (res->nmode != want || matched != want || split || flat_bg) {
+            for (int q = 0; q < res->nmode; q++)
+                printf("#   mode %d  %9.4f Hz  zeta %.3e\n", q + 1, res->modes[q].freq_hz,
+                       res->modes[q].zeta);
+            for (int b = 0; b < res->nbg; b++)
+                printf("#   background  %9.4f Hz  zeta %.3e\n", res->bg[b].freq_hz,
+                       res->bg[b].zeta);
+            for (int k = 0; k < want; k++)
+                printf("#   true  %9.4f Hz  zeta %.3e\n", beam_freq_hz(&s, k), s.zeta[k]);
+        }
     }
     idf_modes_free(m);
     tmpdir_remove(dir);
@@ -114,9 +140,14 @@ static void run_case(uint64_t seed, double noise, double drift)
 int main(void)
 {
     uint64_t seed = th_seed("test_idf_beam", 25);
+    /* noise-free, and noisy with the references drifting apart (the cases
+     * the thresholds were set on) */
     run_case(seed, 0.0, 0.0);
     run_case(seed, 1e-3, 1e-4);
     run_case(seed + 1, 1e-2, 2e-4);
     run_case(seed + 2, 3e-3, 5e-5);
+    /* held out: run once after the thresholds above were fixed */
+    run_case(seed + 3, 1e-3, 0.0);
+    run_case(seed + 4, 3e-3, 1.5e-4);
     return th_done();
 }

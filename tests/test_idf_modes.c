@@ -67,7 +67,7 @@ static void make_file(idf_modes_file *m, int ni, uint64_t *rng, idf_mode *modes,
         bg_buf[b] = (idf_background){w / (2 * M_PI), z, 2 * z * w, w * w};
     }
     m->res.nbg = 2, m->res.bg = bg_buf, m->res.window_tau_s = 0.25 * th_rand_uniform(rng);
-    m->res.refinement = (idf_refinement){1, 1, 123.4, 1.05, -56.7, 2000, 120, 345, 9, 20};
+    m->res.refinement = (idf_refinement){1, 1, 123.4, 1.05, -56.7, 2000, 120, 345, 9, 20, 0};
 }
 
 static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
@@ -89,7 +89,8 @@ static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
     if (strcmp(a->specimen, b->specimen) || strcmp(a->point[3], b->point[3]) ||
         a->res.nline != b->res.nline || a->orders[1] != b->orders[1] || a->ref[0].dir != b->ref[0].dir ||
         a->res.nbg != b->res.nbg || a->res.refinement.nboot != b->res.refinement.nboot ||
-        a->res.refinement.noise_known != b->res.refinement.noise_known)
+        a->res.refinement.noise_known != b->res.refinement.noise_known ||
+        a->res.refinement.noise_estimated != b->res.refinement.noise_estimated)
         d = INFINITY;
     d = fmax(d, fabs(a->res.bg[1].zeta - b->res.bg[1].zeta) + fabs(a->res.window_tau_s - b->res.window_tau_s));
     return d;
@@ -104,6 +105,9 @@ static void test_round_trip(const char *dir, int ni, uint64_t *rng)
     idf_dof refs[2];
     idf_modes_file m;
     make_file(&m, ni, rng, modes, shp, prt, am, frac, fe, names, refs);
+    /* one reference: FRFs from another tool, without repeats, the noise estimated */
+    if (ni == 1)
+        m.res.refinement.noise_known = 0, m.res.refinement.noise_estimated = 1;
     char p1[EMA_PATH_MAX], p2[EMA_PATH_MAX];
     snprintf(p1, sizeof p1, "%s/a.json", dir);
     snprintf(p2, sizeof p2, "%s/b.json", dir);
@@ -255,6 +259,25 @@ static void test_bad_values(const char *dir, uint64_t *rng)
         CHECK(st == cases[k].code && strstr(err.file, "v.json") && strstr(err.message, name),
               "%s%s%s = %s refused (%s)", cases[k].key, cases[k].sub ? "[1]." : "",
               cases[k].sub ? cases[k].sub : "", cases[k].json, st ? err.message : "accepted");
+        idf_modes_free(back);
+        json_decref(root);
+    }
+    /* the noise's three words must agree: measured noise is the repeats' */
+    {
+        ema_error err;
+        json_t *root = NULL;
+        if (idf_modes_write(p, &m, &err) == EMA_OK)
+            root = ema_json_read(p, &err);
+        json_object_set_new(json_object_get(root, "refinement"), "noise_estimate",
+                            json_string("line differences"));
+        ema_json_guard g = {0};
+        idf_modes_file *back = NULL;
+        ema_status st = ema_json_write(root, &g, p, &err);
+        if (!st)
+            st = idf_modes_read(p, &back, &err);
+        CHECK(st == EMA_EFORMAT && strstr(err.message, "noise_estimate"),
+              "refinement.noise \"measured\" with noise_estimate \"line differences\" refused (%s)",
+              st ? err.message : "accepted");
         idf_modes_free(back);
         json_decref(root);
     }
