@@ -60,6 +60,7 @@ struct idf {
     double complex *cand_lam;       /* [nm_max] candidate pole (refined), rad/s */
     double *cand_sef, *cand_sez;    /* [nm_max] refinement standard errors of f (Hz), zeta */
     double *cand_bf, *cand_bz;      /* [nm_max] bootstrap standard errors of f (Hz), zeta */
+    double *cand_if, *cand_iz;      /* [nm_max] 95 % interval half-widths of f (Hz), zeta */
     double complex *lam;            /* [nm_max] */
     double complex *R;              /* [no*ni][nm_max] residues */
     double complex *Hs;             /* [no*ni][nf] synthesis */
@@ -125,7 +126,7 @@ void idf_free(idf *h)
     idf_lscf_free(h->lscf);
     idf_lsfd_free(h->lsfd);
     free(h->fb), free(h->wb), free(h->Hb), free(h->poles), free(h->pshape), free(h->cl);
-    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->cand_lam), free(h->cand_sef), free(h->cand_sez), free(h->cand_bf), free(h->cand_bz), free(h->lam), free(h->R), free(h->Hs);
+    free(h->cand), free(h->cand_cl), free(h->cand_forced), free(h->cand_lam), free(h->cand_sef), free(h->cand_sez), free(h->cand_bf), free(h->cand_bz), free(h->cand_if), free(h->cand_iz), free(h->lam), free(h->R), free(h->Hs);
     free(h->rmat), free(h->u), free(h->vt), free(h->sv), free(h->superb), free(h->kb);
     free(h->rse);
     idf_refine_free(h->rf);
@@ -172,6 +173,7 @@ static idf *idf_new(int nf, int no, int ni, const idf_params *par, ema_error *er
     h->cand_sez = calloc(nm, sizeof(double));
     h->cand_bf = calloc(nm, sizeof(double));
     h->cand_bz = calloc(nm, sizeof(double));
+    h->cand_if = calloc(nm, sizeof(double)), h->cand_iz = calloc(nm, sizeof(double));
     h->lam = malloc(nm * sizeof(double complex));
     h->R = malloc(noi * nm * sizeof(double complex));
     h->Hs = malloc(noi * nf * sizeof(double complex));
@@ -201,7 +203,7 @@ static idf *idf_new(int nf, int no, int ni, const idf_params *par, ema_error *er
             r->modes[i].shape_se = sse + i * no;
     }
     if (!h->fb || !h->wb || !h->Hb || !h->poles || !h->pshape || !h->cl || !h->cand ||
-        !h->cand_cl || !h->cand_forced || !h->cand_lam || !h->cand_sef || !h->cand_sez || !h->cand_bf || !h->cand_bz || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
+        !h->cand_cl || !h->cand_forced || !h->cand_lam || !h->cand_sef || !h->cand_sez || !h->cand_bf || !h->cand_bz || !h->cand_if || !h->cand_iz || !h->lam || !h->R || !h->Hs || !h->rmat || !h->u ||
         !h->vt || !h->sv || !h->superb || !r->modes || !r->automac || !r->stab || !r->frac ||
         !r->fit_err || !r->f_line_hz || !r->H_syn || !shp || !prt || !sse || !r->bg || !h->kb ||
         !h->rse) {
@@ -586,6 +588,7 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
                 h->cand_forced[q] = out->forced[q], h->cand_lam[q] = out->lam[q];
                 h->cand_sef[q] = out->se_f_hz[q], h->cand_sez[q] = out->se_zeta[q];
                 h->cand_bf[q] = out->boot_f_hz[q], h->cand_bz[q] = out->boot_zeta[q];
+                h->cand_if[q] = out->int_f_hz[q], h->cand_iz[q] = out->int_zeta[q];
                 mask[q] = 1;
             }
             *nc = out->nmode;
@@ -597,7 +600,8 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
                                             out->bg[b].a, out->bg[b].b};
             r->refinement = (idf_refinement){1, out->noise_known, out->cost, out->chi2_dof,
                                              out->bic, out->ndata, out->nparam, out->evals,
-                                             out->nstart, out->nboot, !out->noise_known};
+                                             out->nstart, out->nboot, !out->noise_known,
+                                             out->interval, out->ngroup};
         }
     }
     free(sp), free(from), free(shift), free(sig), free(Hr), free(out);
@@ -646,6 +650,7 @@ static ema_status final_residues(idf *h, int nc, const int *mask, int *nm_out, e
         h->cand[q] = tmp[q], h->cand_cl[q] = tmp[nm + q], h->cand_forced[q] = tmp[2 * nm + q];
         h->cand_lam[q] = ltmp[q];
         h->cand_sef[q] = h->cand_sez[q] = h->cand_bf[q] = h->cand_bz[q] = 0.0;
+        h->cand_if[q] = h->cand_iz[q] = 0.0;
     }
     for (int q = 0; q <= nm; q++)
         tmp[q] = 1;
@@ -784,6 +789,7 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
         m->forced = h->cand_forced[q];
         m->se_f_hz = h->cand_sef[q], m->se_zeta = h->cand_sez[q];
         m->boot_f_hz = h->cand_bf[q], m->boot_zeta = h->cand_bz[q];
+        m->int_f_hz = h->cand_if[q], m->int_zeta = h->cand_iz[q];
         int c = h->cand_cl[q];
         if (c >= 0) {
             m->std_f_hz = h->cl[c].std_f_hz, m->std_zeta = h->cl[c].std_zeta;

@@ -68,6 +68,10 @@ typedef struct {
                                    always for an estimated one), 0 when not refined; the
                                    95 % interval is +-1.96 of them */
     double boot_f_hz, boot_zeta; /* bootstrap-over-repeats standard errors, 0 without repeats */
+    double int_f_hz, int_zeta;  /* half-widths of the 95 % intervals of f (Hz) and zeta:
+                                   f +- int_f_hz holds the true f in 95 % of identifications
+                                   (refinement.interval says how they are made), 0 when not
+                                   refined */
     double *shape_se;           /* shape_se: [no] standard error of each unit-scaled shape
                                    value given the poles, 0 when not refined */
     int forced;                 /* 1 when kept or added by a --pick */
@@ -80,6 +84,14 @@ typedef struct {
     double zeta;                /* a / (2 sqrt(b)); > 1 when overdamped */
     double a, b;                /* rad/s, rad^2/s^2 */
 } idf_background;
+
+/* The 95 % interval of a refined mode (idf_refine.c): none (not refined),
+ * 1.96 Cramer-Rao standard errors scaled by chi^2 per degree of freedom,
+ * or the larger of that and Student's t of the cluster sandwich over groups
+ * of outputs (each output's records are independent of the others'; what
+ * differs from output to output beyond the noise, such as the animal's
+ * stance from record to record, is in its spread). */
+enum { IDF_INTERVAL_NONE = 0, IDF_INTERVAL_CRB = 1, IDF_INTERVAL_SANDWICH = 2 };
 
 /* What the maximum-likelihood refinement did. */
 typedef struct {
@@ -95,6 +107,8 @@ typedef struct {
     int nboot;                  /* bootstrap replicates used */
     int noise_estimated;        /* 1 when there was none and each FRF's noise level was
                                    estimated from the second differences of its lines */
+    int interval;               /* how the modes' 95 % intervals are made: IDF_INTERVAL_* */
+    int ngroup;                 /* groups of outputs of the cluster sandwich, 0 for none */
 } idf_refinement;
 
 /* One pole of the stabilisation diagram (stable and in band). */

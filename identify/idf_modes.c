@@ -36,6 +36,15 @@ static int noise_kind(const idf_refinement *rf)
     return rf->noise_known ? 0 : rf->noise_estimated ? 1 : 2;
 }
 
+/* refinement.interval: how the modes' interval_* half-widths are made
+ * (IDF_INTERVAL_*). */
+static const char *const INTERVAL_WORD[3] = {"none", "crb_chi2", "cluster_sandwich"};
+
+static int interval_kind(const idf_refinement *rf)
+{
+    return rf->interval >= 0 && rf->interval < 3 ? rf->interval : 0;
+}
+
 /* ---- writing ---- */
 
 static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_guard *g)
@@ -63,6 +72,8 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
                         ema_jreal(g, "bootstrap_frequency_hz", m->boot_f_hz));
     ema_jset(g, unc, "bootstrap_damping_ratio",
                         ema_jreal(g, "bootstrap_damping_ratio", m->boot_zeta));
+    ema_jset(g, unc, "interval_frequency_hz", ema_jreal(g, "interval_frequency_hz", m->int_f_hz));
+    ema_jset(g, unc, "interval_damping_ratio", ema_jreal(g, "interval_damping_ratio", m->int_zeta));
     json_t *sse = json_object();
     for (int o = 0; o < r->no; o++)
         ema_jset(g, sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
@@ -135,7 +146,8 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
     int nk = noise_kind(rf);
     ema_jset(g, jr, "noise", json_string(NOISE_WORD[nk]));
     ema_jset(g, jr, "noise_estimate", json_string(NOISE_HOW[nk]));
-    ema_jset(g, jr, "interval", json_string(rf->done ? "crb_chi2" : "none"));
+    ema_jset(g, jr, "interval", json_string(INTERVAL_WORD[interval_kind(rf)]));
+    ema_jset(g, jr, "interval_groups", json_integer(rf->ngroup));
     ema_jset(g, jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
     ema_jset(g, jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
     ema_jset(g, jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
@@ -373,6 +385,8 @@ static ema_status read_mode(rd *c, json_t *jm, int q, idf_modes_file *m)
     md->se_zeta = num_key(c, u, "se_damping_ratio", what, 0.0, INFINITY);
     md->boot_f_hz = num_key(c, u, "bootstrap_frequency_hz", what, 0.0, INFINITY);
     md->boot_zeta = num_key(c, u, "bootstrap_damping_ratio", what, 0.0, INFINITY);
+    md->int_f_hz = num_key(c, u, "interval_frequency_hz", what, 0.0, INFINITY);
+    md->int_zeta = num_key(c, u, "interval_damping_ratio", what, 0.0, INFINITY);
     json_t *sse = need(c, u, "shape_se", what);
     if (c->st)
         return c->st;
@@ -527,10 +541,18 @@ static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
         return fail(c, EMA_EFORMAT, "\"refinement.done\" is not true or false or "
                     "\"refinement.noise\" not \"measured\", \"estimated\" or \"unknown\"");
     rf->done = json_is_true(done), rf->noise_known = nk == 0, rf->noise_estimated = nk == 1;
-    if (nk != noise_kind(rf) || !hs || strcmp(hs, NOISE_HOW[nk]) || !is ||
-        strcmp(is, rf->done ? "crb_chi2" : "none"))
+    rf->interval = -1;
+    for (int k = 0; k < 3 && is; k++)
+        if (!strcmp(is, INTERVAL_WORD[k]))
+            rf->interval = k;
+    if (nk != noise_kind(rf) || !hs || strcmp(hs, NOISE_HOW[nk]) || rf->interval < 0 ||
+        (rf->interval == IDF_INTERVAL_NONE) != !rf->done)
         return fail(c, EMA_EFORMAT, "\"refinement.noise\" \"%s\", \"noise_estimate\" and "
                     "\"interval\" do not agree with each other and with \"done\"", ns);
+    rf->ngroup = (int)int_key(c, jr, "interval_groups", "refinement", 0, 1000000);
+    if (!c->st && (rf->ngroup > 0) != (rf->interval == IDF_INTERVAL_SANDWICH))
+        return fail(c, EMA_ERANGE, "\"refinement.interval_groups\" %d with interval \"%s\"",
+                    rf->ngroup, is);
     rf->cost = num_key(c, jr, "cost", "refinement", 0.0, INFINITY);
     rf->chi2_dof = num_key(c, jr, "chi2_per_dof", "refinement", 0.0, INFINITY);
     rf->bic = num_key(c, jr, "bic", "refinement", -INFINITY, INFINITY);

@@ -65,6 +65,10 @@
 #define ITER_FULL 60
 /* Start sets kept for the background search. */
 #define KEEP_BEST 2
+/* Groups of outputs of the cluster sandwich: at most, and at least for
+ * it to be made (fewer outputs: the Cramer-Rao interval alone). */
+#define MAX_GROUPS 16
+#define MIN_GROUPS 8
 /* Bootstrap replicates and their refit iterations. */
 #define NBOOT 20
 #define ITER_BOOT 6
@@ -593,6 +597,69 @@ static ema_status bootstrap(idf_refine *h, idf_refine_out *out, ema_error *err)
     return EMA_OK;
 }
 
+/* Student's t quantile 0.975 with nu degrees of freedom (Cornish-Fisher
+ * to nu^-2: within 0.5 % of the table from nu = 5). */
+static double t975(double nu)
+{
+    double z = 1.959963985, z3 = z * z * z, z5 = z3 * z * z;
+    return z + (z3 + z) / (4.0 * nu) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * nu * nu);
+}
+
+/* The cluster sandwich over groups of outputs.  Group g's data replaced by
+ * the model at the optimum, the refit moves the poles by -A^-1 s_g to first
+ * order (A the information of all the data, s_g the score of group g's
+ * residuals), so the sum over groups of the squared moves is the sandwich
+ * A^-1 (sum_g s_g s_g^T) A^-1, scaled by G/(G-1): a covariance that holds
+ * whatever the noise is, so long as the groups are independent.  It needs
+ * enough groups (MIN_GROUPS) to be an estimate; int_* get the larger of
+ * its t interval and the Cramer-Rao one. */
+static ema_status sandwich(idf_refine *h, idf_refine_out *out, ema_error *err)
+{
+    const idf_refine_in *in = &h->in;
+    int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
+    int G = in->no < MAX_GROUPS ? in->no : MAX_GROUPS, ok = 1;
+    for (int r = 0; r < nm; r++)
+        out->int_f_hz[r] = 1.959963985 * out->se_f_hz[r],
+        out->int_zeta[r] = 1.959963985 * out->se_zeta[r];
+    out->interval = IDF_INTERVAL_CRB, out->ngroup = 0;
+    if (G < MIN_GROUPS || nm == 0)
+        return EMA_OK;
+    double complex *Hs = malloc((size_t)nj * nl * sizeof *Hs);
+    double complex *Hb = malloc((size_t)nj * nl * sizeof *Hb);
+    double *acc = calloc(2 * (size_t)nm, sizeof *acc);
+    if (!Hs || !Hb || !acc) {
+        free(Hs), free(Hb), free(acc);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (sandwich)");
+    }
+    ema_status st = idf_mle_residues(h->mle, ntot, h->best.p, NULL, Hs, NULL, err);
+    for (int g = 0; g < G && !st && ok; g++) {
+        memcpy(Hb, in->H, (size_t)nj * nl * sizeof *Hb);
+        for (int o = g; o < in->no; o += G)
+            memcpy(Hb + (size_t)o * ni * nl, Hs + (size_t)o * ni * nl, (size_t)ni * nl * sizeof *Hb);
+        idf_mle_set_data(h->mle, Hb);
+        model t = h->best;
+        optimise(h, &t, ITER_BOOT);
+        ok = isfinite(t.cost);
+        for (int r = 0; r < nm && ok; r++) {
+            double df = idf_pair_f_hz(t.p[r]) - idf_pair_f_hz(h->best.p[r]);
+            double dz = idf_pair_zeta(t.p[r]) - idf_pair_zeta(h->best.p[r]);
+            acc[2 * r] += df * df, acc[2 * r + 1] += dz * dz;
+        }
+    }
+    idf_mle_set_data(h->mle, in->H);
+    (void)idf_mle_cost(h->mle, ntot, h->best.p);
+    if (!st && ok) {
+        double q = t975(G - 1.0), sc = (double)G / (G - 1.0);
+        for (int r = 0; r < nm; r++) {
+            out->int_f_hz[r] = fmax(out->int_f_hz[r], q * sqrt(sc * acc[2 * r]));
+            out->int_zeta[r] = fmax(out->int_zeta[r], q * sqrt(sc * acc[2 * r + 1]));
+        }
+        out->interval = IDF_INTERVAL_SANDWICH, out->ngroup = G;
+    }
+    free(Hs), free(Hb), free(acc);
+    return st;
+}
+
 /* The modes' start poles: each start pole to the nearest unclaimed mode. */
 static void map_sources(const idf_start_pole *s, int n, idf_refine_out *out)
 {
@@ -712,6 +779,8 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
     }
     if (!st)
         st = bootstrap(h, out, err);
+    if (!st)
+        st = sandwich(h, out, err);
     out->evals = h->mle ? idf_mle_evals(h->mle) : 0;
     if (st) {
         idf_refine_free(h);
@@ -765,6 +834,7 @@ void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, 
             out->forced[k] = out->forced[k + 1];
             out->se_f_hz[k] = out->se_f_hz[k + 1], out->se_zeta[k] = out->se_zeta[k + 1];
             out->boot_f_hz[k] = out->boot_f_hz[k + 1], out->boot_zeta[k] = out->boot_zeta[k + 1];
+            out->int_f_hz[k] = out->int_f_hz[k + 1], out->int_zeta[k] = out->int_zeta[k + 1];
         }
         for (int b = out->nbg; b > 0; b--)
             out->bg[b] = out->bg[b - 1];

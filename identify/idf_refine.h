@@ -44,6 +44,9 @@ typedef struct {
     int forced[IDF_REFINE_MAX];
     double se_f_hz[IDF_REFINE_MAX], se_zeta[IDF_REFINE_MAX];     /* Cramer-Rao */
     double boot_f_hz[IDF_REFINE_MAX], boot_zeta[IDF_REFINE_MAX]; /* bootstrap, 0 without */
+    double int_f_hz[IDF_REFINE_MAX], int_zeta[IDF_REFINE_MAX];   /* 95 % half-widths */
+    int interval;               /* IDF_INTERVAL_* of identify.h */
+    int ngroup;                 /* groups of outputs of the cluster sandwich, 0 for none */
     int nbg;                    /* background pole pairs */
     idf_pair bg[IDF_REFINE_MAX];
     double cost;                /* weighted residual sum of squares at the optimum */

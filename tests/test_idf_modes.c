@@ -53,6 +53,7 @@ static void make_file(idf_modes_file *m, int ni, uint64_t *rng, idf_mode *modes,
         md->cluster_size = 7 + q, md->se_f_hz = 1e-3 * th_rand_uniform(rng);
         md->se_zeta = 1e-4 * th_rand_uniform(rng), md->forced = q == 1;
         md->boot_f_hz = 2e-3 * th_rand_uniform(rng), md->boot_zeta = 3e-4 * th_rand_uniform(rng);
+        md->int_f_hz = 4e-3 * th_rand_uniform(rng), md->int_zeta = 6e-4 * th_rand_uniform(rng);
         md->shape_se = shape_se_buf + q * NO;
         for (int o = 0; o < NO; o++)
             md->shape_se[o] = 0.01 * th_rand_uniform(rng);
@@ -67,7 +68,8 @@ static void make_file(idf_modes_file *m, int ni, uint64_t *rng, idf_mode *modes,
         bg_buf[b] = (idf_background){w / (2 * M_PI), z, 2 * z * w, w * w};
     }
     m->res.nbg = 2, m->res.bg = bg_buf, m->res.window_tau_s = 0.25 * th_rand_uniform(rng);
-    m->res.refinement = (idf_refinement){1, 1, 123.4, 1.05, -56.7, 2000, 120, 345, 9, 20, 0};
+    m->res.refinement = (idf_refinement){1, 1, 123.4, 1.05, -56.7, 2000, 120, 345, 9, 20, 0,
+                                          IDF_INTERVAL_SANDWICH, 16};
 }
 
 static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
@@ -83,6 +85,7 @@ static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
         for (int i = 0; i < a->res.ni; i++)
             d = fmax(d, cabs(x->participation[i] - y->participation[i]));
         d = fmax(d, fabs(x->boot_zeta - y->boot_zeta) / 1e-4 + fabs(x->shape_se[1] - y->shape_se[1]));
+        d = fmax(d, fabs(x->int_f_hz - y->int_f_hz) / 1e-3 + fabs(x->int_zeta - y->int_zeta) / 1e-4);
         if (x->cluster_size != y->cluster_size || x->forced != y->forced)
             d = INFINITY;
     }
@@ -90,7 +93,9 @@ static double max_diff(const idf_modes_file *a, const idf_modes_file *b)
         a->res.nline != b->res.nline || a->orders[1] != b->orders[1] || a->ref[0].dir != b->ref[0].dir ||
         a->res.nbg != b->res.nbg || a->res.refinement.nboot != b->res.refinement.nboot ||
         a->res.refinement.noise_known != b->res.refinement.noise_known ||
-        a->res.refinement.noise_estimated != b->res.refinement.noise_estimated)
+        a->res.refinement.noise_estimated != b->res.refinement.noise_estimated ||
+        a->res.refinement.interval != b->res.refinement.interval ||
+        a->res.refinement.ngroup != b->res.refinement.ngroup)
         d = INFINITY;
     d = fmax(d, fabs(a->res.bg[1].zeta - b->res.bg[1].zeta) + fabs(a->res.window_tau_s - b->res.window_tau_s));
     return d;
@@ -107,7 +112,8 @@ static void test_round_trip(const char *dir, int ni, uint64_t *rng)
     make_file(&m, ni, rng, modes, shp, prt, am, frac, fe, names, refs);
     /* one reference: FRFs from another tool, without repeats, the noise estimated */
     if (ni == 1)
-        m.res.refinement.noise_known = 0, m.res.refinement.noise_estimated = 1;
+        m.res.refinement.noise_known = 0, m.res.refinement.noise_estimated = 1,
+        m.res.refinement.interval = IDF_INTERVAL_CRB, m.res.refinement.ngroup = 0;
     char p1[EMA_PATH_MAX], p2[EMA_PATH_MAX];
     snprintf(p1, sizeof p1, "%s/a.json", dir);
     snprintf(p2, sizeof p2, "%s/b.json", dir);

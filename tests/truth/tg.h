@@ -110,6 +110,13 @@ double tg_total_mass(const tg_spider *s);
  * f (Hz), zeta: [max]; returns how many. */
 int tg_modes(const tg_spider *s, double f_law_hz, double *f, double *zeta, int max);
 
+/* The system's exact underdamped poles (each law at the complex pole itself,
+ * k + s c + km s tau / (1 + s tau), not frozen at a real frequency): the
+ * roots of det(s^2 M + sum k_e(s) B^T B) found by the secant method from
+ * the frozen-law modes, by frequency: f = |s| / (2 pi) (Hz) and
+ * zeta = -Re s / |s|: [max]; returns how many. */
+int tg_poles(const tg_spider *s, double *f, double *zeta, int max);
+
 /* Random numbers (splitmix64), independent of any library generator. */
 typedef struct {
     uint64_t s;

@@ -345,3 +345,90 @@ int tg_modes(const tg_spider *s, double f_law_hz, double *f, double *zeta, int m
     }
     return m;
 }
+
+/* det(s^2 M + sum k_e(s) B^T B) by Gaussian elimination with partial pivoting. */
+static double complex det_at(const system_t *sy, double complex sp)
+{
+    int n = sy->n;
+    double complex Z[TG_MAXDOF][TG_MAXDOF];
+    for (int a = 0; a < n; a++)
+        for (int b = 0; b < n; b++)
+            Z[a][b] = sp * sp * sy->M[a][b];
+    for (int e = 0; e < sy->nel; e++) {
+        const tg_law *l = sy->law[e];
+        double complex ke = l->k + sp * l->c;
+        if (l->km != 0)
+            ke += l->km * sp * l->tau / (1 + sp * l->tau);
+        for (int a = 0; a < n; a++)
+            for (int b = 0; b < n; b++)
+                Z[a][b] += ke * sy->B[e][a] * sy->B[e][b];
+    }
+    double complex d = 1;
+    for (int c = 0; c < n; c++) {
+        int p = c;
+        for (int r = c + 1; r < n; r++)
+            if (cabs(Z[r][c]) > cabs(Z[p][c]))
+                p = r;
+        if (p != c) {
+            for (int k = 0; k < n; k++) {
+                double complex t = Z[c][k];
+                Z[c][k] = Z[p][k], Z[p][k] = t;
+            }
+            d = -d;
+        }
+        d *= Z[c][c];
+        if (Z[c][c] == 0)
+            return 0;
+        for (int r = c + 1; r < n; r++) {
+            double complex m = Z[r][c] / Z[c][c];
+            for (int k = c; k < n; k++)
+                Z[r][k] -= m * Z[c][k];
+        }
+    }
+    return d;
+}
+
+int tg_poles(const tg_spider *s, double *f, double *zeta, int max)
+{
+    static system_t sy;
+    double f0[2 * TG_MAXDOF], z0[2 * TG_MAXDOF];
+    int m = tg_modes(s, 80, f0, z0, 2 * TG_MAXDOF);
+    assemble(s, &sy);
+    int out = 0;
+    for (int r = 0; r < m && out < max; r++) {
+        /* the frozen-law mode at its own frequency first, then the secant */
+        double fr = f0[r], zr = z0[r];
+        for (int it = 0; it < 30; it++) {
+            double fm[2 * TG_MAXDOF], zm[2 * TG_MAXDOF];
+            int nm = tg_modes(s, fr, fm, zm, 2 * TG_MAXDOF), best = -1;
+            for (int q = 0; q < nm; q++)
+                if (best < 0 || fabs(fm[q] - fr) < fabs(fm[best] - fr))
+                    best = q;
+            if (best < 0)
+                break;
+            double moved = fabs(fm[best] - fr);
+            fr = fm[best], zr = zm[best];
+            if (moved < 1e-12 * fr)
+                break;
+        }
+        double w = 2 * M_PI * fr;
+        double complex x0 = w * (-zr + I * sqrt(fmax(1 - zr * zr, 0))), x1 = x0 * (1 + 1e-6);
+        double complex g0 = det_at(&sy, x0), g1 = det_at(&sy, x1);
+        for (int it = 0; it < 100 && g1 != g0; it++) {
+            double complex x2 = x1 - g1 * (x1 - x0) / (g1 - g0);
+            x0 = x1, g0 = g1, x1 = x2, g1 = det_at(&sy, x1);
+            if (cabs(x1 - x0) < 1e-13 * cabs(x1))
+                break;
+        }
+        if (!(cimag(x1) > 0))
+            continue;
+        double fx = cabs(x1) / (2 * M_PI), zx = -creal(x1) / cabs(x1);
+        int at = out++;
+        while (at > 0 && f[at - 1] > fx) {
+            f[at] = f[at - 1], zeta[at] = zeta[at - 1];
+            at--;
+        }
+        f[at] = fx, zeta[at] = zx;
+    }
+    return out;
+}

@@ -3,6 +3,7 @@
  *   truthgen --cause CAUSE --size S --seed N -o DIR [--truth FILE]
  *            [--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter]
  *            [--no-background] [--control] [--clean] [--drift D] [--peaks]
+ *            [--noise-seed M] [--poles FILE]
  *
  * CAUSE is none, one of the pipeline's five causes, or an effect on no
  * candidate list (lost-contact, added-mass).  --control builds the paper's
@@ -10,7 +11,11 @@
  * point 5, centre of mass at the origin, no scatter, no background, no
  * artefacts): a truth the baseline can represent exactly, for telling a
  * fault of the chain from a fault of the model.  The description of what
- * was built goes to stdout, never into the session.
+ * was built goes to stdout, never into the session.  --noise-seed records
+ * the same animal (built from --seed) with another realisation of the
+ * noise, the repeats' stances and the artefacts; --poles writes the
+ * animal's exact poles (f_hz,zeta, the laws at the pole itself) to FILE,
+ * for tests of the identification's intervals.
  */
 #include <math.h>
 #include <stdio.h>
@@ -23,7 +28,8 @@ static int usage(void)
 {
     fprintf(stderr, "usage: truthgen --cause CAUSE --size S --seed N -o DIR [--truth FILE] "
                     "[--com DX,DY] [--coxa F] [--lumped-legs] [--no-scatter] [--no-background] "
-                    "[--control] [--clean] [--drift D] [--peaks]\n");
+                    "[--control] [--clean] [--drift D] [--peaks] [--noise-seed M] "
+                    "[--poles FILE]\n");
     return 2;
 }
 
@@ -80,12 +86,32 @@ static void peaks(const tg_truth *t)
     printf("\n");
 }
 
+static int write_poles(const tg_truth *t, const char *path)
+{
+    double f[2 * TG_MAXDOF], z[2 * TG_MAXDOF];
+    int n = tg_poles(&t->s, f, z, 2 * TG_MAXDOF);
+    FILE *fp = fopen(path, "w");
+    if (!fp) {
+        fprintf(stderr, "truthgen: %s: cannot write\n", path);
+        return 1;
+    }
+    fprintf(fp, "f_hz,zeta\n");
+    for (int i = 0; i < n; i++)
+        fprintf(fp, "%.12g,%.12g\n", f[i], z[i]);
+    if (fclose(fp)) {
+        fprintf(stderr, "truthgen: %s: write failed\n", path);
+        return 1;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     tg_options o = tg_default_options();
     tg_record_options ro = tg_record_default_options();
-    const char *out = NULL, *truth = NULL;
-    int have_cause = 0, want_peaks = 0;
+    const char *out = NULL, *truth = NULL, *poles = NULL;
+    int have_cause = 0, want_peaks = 0, have_noise_seed = 0;
+    uint64_t noise_seed = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--cause") && v) {
@@ -102,6 +128,10 @@ int main(int argc, char **argv)
             out = v, i++;
         } else if (!strcmp(a, "--truth") && v) {
             truth = v, i++;
+        } else if (!strcmp(a, "--poles") && v) {
+            poles = v, i++;
+        } else if (!strcmp(a, "--noise-seed") && v) {
+            noise_seed = strtoull(v, NULL, 0), have_noise_seed = 1, i++;
         } else if (!strcmp(a, "--com") && v) {
             if (sscanf(v, "%lf,%lf", &o.com_dx_mm, &o.com_dy_mm) != 2)
                 return usage();
@@ -129,7 +159,7 @@ int main(int argc, char **argv)
             return usage();
         }
     }
-    if (!have_cause || (!out && !want_peaks) || !(o.size >= 0 && o.size <= 1) ||
+    if (!have_cause || (!out && !want_peaks && !poles) || !(o.size >= 0 && o.size <= 1) ||
         !(isnan(o.coxa_frac) || (o.coxa_frac >= 0 && o.coxa_frac <= 1)))
         return usage();
     static tg_truth t;
@@ -137,10 +167,13 @@ int main(int argc, char **argv)
     printf("%s\n", t.describe);
     if (want_peaks)
         peaks(&t);
+    if (poles && write_poles(&t, poles))
+        return 1;
     if (!out)
         return 0;
     char msg[4200];
-    if (tg_record_session(&t, &ro, o.seed, out, truth, msg, sizeof msg)) {
+    if (tg_record_session(&t, &ro, have_noise_seed ? noise_seed : o.seed, out, truth, msg,
+                          sizeof msg)) {
         fprintf(stderr, "truthgen: %s\n", msg);
         return 1;
     }
