@@ -94,6 +94,9 @@
  * when their shapes are the same to this MAC: distinct overlapping modes
  * (GP-001's first two: MAC 0.78) stay. */
 #define SPLIT_MAC_OVERLAP 0.99
+/* With one reference, two modes closer than this fraction of the narrower
+ * one's half-power half-bandwidth (zeta f) are one, whatever their shapes. */
+#define SPLIT_BW 0.25
 
 typedef struct {
     int n;
@@ -394,6 +397,11 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
             if ((m->forced[r] && m->forced[s]) || is_background(in, m->p[r], 0) ||
                 is_background(in, m->p[s], 0) || (gap >= h->df_hz && gap >= overlap))
                 continue;
+            /* one reference: two poles much closer than their bandwidths are
+             * one mode whose frequency differs a little from output to output
+             * (the pair fits that as a derivative term), whatever the shapes */
+            double narrow = fmin(idf_pair_zeta(m->p[r]) * fr, idf_pair_zeta(m->p[s]) * fs);
+            int one = ni == 1 && gap < SPLIT_BW * narrow;
             /* the MAC of the shapes over the outputs, pooled over the
              * references: sum_i |a_i^H b_i|^2 / sum_i |a_i|^2 |b_i|^2 with
              * a_i, b_i the two modes' residues of reference i; 1 when the
@@ -409,7 +417,7 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
                 }
                 num += creal(ab * conj(ab)), den += aa * bb;
             }
-            if (den > 0.0 && num >= (gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP) * den) {
+            if (one || (den > 0.0 && num >= (gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP) * den)) {
                 /* a forced half stays: the other is the one to drop */
                 *partner = m->forced[r] || m->forced[s] ? -1 : s;
                 return m->forced[r] ? s : r;
