@@ -613,6 +613,46 @@ static double t975(double nu)
     return z + (z3 + z) / (4.0 * nu) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * nu * nu);
 }
 
+/* Model error carried: with the model right, the line weights of the
+ * measured noise change how precise the poles are, not where they are; the
+ * chosen model refitted with every line weighted alike moves each pole by
+ * what the model does not explain (a line part of the weights that rises
+ * at the resonances, where the repeats differ by more than the noise: the
+ * animal's stance changes from record to record).  The move is added to
+ * the interval's half-width.  Without a measured noise all lines already
+ * weigh alike. */
+static ema_status weight_shift(idf_refine *h, idf_refine_out *out, ema_error *err)
+{
+    const idf_refine_in *in = &h->in;
+    int nl = in->nl, nm = h->nmode;
+    if (!in->sigma || nm == 0)
+        return EMA_OK;
+    double *one = malloc((size_t)nl * sizeof *one);
+    if (!one)
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (weights)");
+    double gm = 0.0;
+    for (int k = 0; k < nl; k++)
+        gm += log(h->g[k]) / nl;
+    for (int k = 0; k < nl; k++)
+        one[k] = exp(gm);
+    idf_mle *flat = idf_mle_create(nl, in->nrhs, IDF_REFINE_MAX, in->residuals, in->f_hz, in->H,
+                                   one, h->c, in->shift, err);
+    free(one);
+    if (!flat)
+        return err ? err->code : EMA_ENOMEM;
+    idf_mle *full = h->mle;
+    model t = h->best;
+    h->mle = flat;
+    optimise(h, &t, ITER_FULL);
+    h->mle = full;
+    for (int r = 0; r < nm && isfinite(t.cost); r++) {
+        out->int_f_hz[r] += fabs(idf_pair_f_hz(t.p[r]) - idf_pair_f_hz(h->best.p[r]));
+        out->int_zeta[r] += fabs(idf_pair_zeta(t.p[r]) - idf_pair_zeta(h->best.p[r]));
+    }
+    idf_mle_free(flat);
+    return EMA_OK;
+}
+
 /* The cluster sandwich over groups of outputs.  Group g's data replaced by
  * the model at the optimum, the refit moves the poles by -A^-1 s_g to first
  * order (A the information of all the data, s_g the score of group g's
@@ -665,7 +705,7 @@ static ema_status sandwich(idf_refine *h, idf_refine_out *out, ema_error *err)
         out->interval = IDF_INTERVAL_SANDWICH, out->ngroup = G;
     }
     free(Hs), free(Hb), free(acc);
-    return st;
+    return st ? st : weight_shift(h, out, err);
 }
 
 /* The modes' start poles: each start pole to the nearest unclaimed mode. */
