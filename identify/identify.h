@@ -85,12 +85,15 @@ typedef struct {
     double a, b;                /* rad/s, rad^2/s^2 */
 } idf_background;
 
-/* The 95 % interval of a refined mode (idf_refine.c): none (not refined),
- * 1.96 Cramer-Rao standard errors scaled by chi^2 per degree of freedom,
- * or the larger of that and Student's t of the cluster sandwich over groups
- * of outputs (each output's records are independent of the others'; what
- * differs from output to output beyond the noise, such as the animal's
- * stance from record to record, is in its spread). */
+/* The 95 % interval of a refined mode (idf_refine.c): none (not refined);
+ * "crb_chi2": 1.96 Cramer-Rao standard errors scaled by chi^2 per degree of
+ * freedom (or t of the bootstrap over repeats when larger); "cluster
+ * sandwich" (8 outputs or more): the largest of those and Student's t of
+ * the cluster sandwich over groups of outputs (each output's records are
+ * independent of the others'; what differs from output to output beyond
+ * the noise, such as the animal's stance from record to record, is in its
+ * spread).  With a measured noise the poles' move when every line is
+ * weighted alike (model error) is added. */
 enum { IDF_INTERVAL_NONE = 0, IDF_INTERVAL_CRB = 1, IDF_INTERVAL_SANDWICH = 2 };
 
 /* What the maximum-likelihood refinement did. */

@@ -659,16 +659,19 @@ static ema_status weight_shift(idf_refine *h, idf_refine_out *out, ema_error *er
  * residuals), so the sum over groups of the squared moves is the sandwich
  * A^-1 (sum_g s_g s_g^T) A^-1, scaled by G/(G-1): a covariance that holds
  * whatever the noise is, so long as the groups are independent.  It needs
- * enough groups (MIN_GROUPS) to be an estimate; int_* get the larger of
- * its t interval and the Cramer-Rao one. */
+ * enough groups (MIN_GROUPS) to be an estimate.  int_* get the largest of
+ * its t interval, the bootstrap's (which on truth sessions spread wider
+ * than the sandwich for the lightest mode) and the Cramer-Rao one, and then
+ * weight_shift's model error on top. */
 static ema_status sandwich(idf_refine *h, idf_refine_out *out, ema_error *err)
 {
     const idf_refine_in *in = &h->in;
     int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
     int G = in->no < MAX_GROUPS ? in->no : MAX_GROUPS, ok = 1;
+    double qb = out->nboot >= 2 ? t975(out->nboot - 1.0) : 0.0;
     for (int r = 0; r < nm; r++)
-        out->int_f_hz[r] = 1.959963985 * out->se_f_hz[r],
-        out->int_zeta[r] = 1.959963985 * out->se_zeta[r];
+        out->int_f_hz[r] = fmax(1.959963985 * out->se_f_hz[r], qb * out->boot_f_hz[r]),
+        out->int_zeta[r] = fmax(1.959963985 * out->se_zeta[r], qb * out->boot_zeta[r]);
     out->interval = IDF_INTERVAL_CRB, out->ngroup = 0;
     if (G < MIN_GROUPS || nm == 0)
         return EMA_OK;
