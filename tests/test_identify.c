@@ -887,6 +887,48 @@ static void test_weights_orders(uint64_t seed)
     ds_free(&d);
 }
 
+/* Without repeats the noise level comes from each FRF's second line
+ * differences: on data with white noise of a known level (the generator's)
+ * the fit's chi^2 per degree of freedom against that estimate is about 1,
+ * the refinement says the noise was estimated, and the modes' intervals are
+ * the cluster sandwich's (50 outputs) and hold the true poles. */
+static void test_noise_estimate(uint64_t seed)
+{
+    for (int c = 0; c < 2; c++) {
+        double noise = c ? 0.03 : 0.01;
+        dataset d;
+        make_five(&d, 1, noise, seed + (uint64_t)c);
+        idf_params par = idf_default_params();
+        ema_error err;
+        ema_status st;
+        idf *h = NULL;
+        const idf_result *res = identify(&h, &d, &par, &err, &st);
+        if (!res) {
+            CHECK(0, "noise %g: identified (%s)", noise, err.message);
+            idf_free(h);
+            ds_free(&d);
+            continue;
+        }
+        const idf_refinement *rf = &res->refinement;
+        CHECK(rf->done && !rf->noise_known && rf->noise_estimated && rf->chi2_dof > 0.8 &&
+                  rf->chi2_dof < 1.25,
+              "noise %g without repeats: the line-difference estimate gives chi2/dof %.3f (0.8..1.25)",
+              noise, rf->chi2_dof);
+        double worst = 0.0;
+        int held = res->nmode == NMODE && rf->interval == IDF_INTERVAL_SANDWICH;
+        for (int q = 0; q < res->nmode && held; q++) {
+            double ft = cabs(d.lam[q]) / (2 * M_PI), zt = -creal(d.lam[q]) / cabs(d.lam[q]);
+            const idf_mode *m = &res->modes[q];
+            double e = fmax(fabs(m->freq_hz - ft) / m->int_f_hz, fabs(m->zeta - zt) / m->int_zeta);
+            worst = fmax(worst, e);
+        }
+        CHECK(held && worst <= 2.0, "noise %g: 5 modes, cluster-sandwich intervals, every error "
+              "within 2 half-widths (worst %.2f)", noise, worst);
+        idf_free(h);
+        ds_free(&d);
+    }
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_identify", 20261213);
@@ -903,6 +945,7 @@ int main(void)
     test_stage_multiref(seed);
     test_pick_drop(seed);
     test_weights_orders(seed);
+    test_noise_estimate(seed);
     test_bad_inputs(seed);
     return th_done();
 }
