@@ -37,15 +37,26 @@
  * (idf_mle.c); it averages each factor over many estimates, where a
  * per-value weight from three repeats would be noisier than the noise.
  *
+ * Without repeats (FRFs from another tool) each FRF's noise level is
+ * estimated from its own second line differences (line_difference_weights).
+ *
+ * Admissible poles: after each search step a pole the data cannot hold is
+ * dropped and the model refitted (inadmissible, prune): a background pole
+ * that is not broad, a mode whose bandwidth the lines cannot resolve, a
+ * pole fitted twice, a mode split in two.
+ *
  * Uncertainty: the Cramer-Rao covariance of the pole pairs (the inverse Fisher
  * information with the residues profiled out), propagated to f and zeta;
  * when the fit's chi^2 per degree of freedom exceeds 1 (model error) the
  * variances are scaled by it.  The bootstrap resamples each output's repeats
  * with replacement, refits from the optimum and takes the spread of f and
  * zeta, scaled by sqrt(n/(n-1)) for n repeats (the bootstrap of a mean of n
- * values underestimates its variance by (n-1)/n).
+ * values underestimates its variance by (n-1)/n).  Both are lower bounds
+ * where the model is not exact; the 95 % interval (sandwich, weight_shift)
+ * adds the cluster sandwich over groups of outputs and the model error.
  */
 #include "idf_refine.h"
+#include "idf_refine_impl.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -60,18 +71,11 @@
 #define BG_ZETA 0.8
 /* At most this many background pole pairs. */
 #define MAX_BG 3
-/* Iterations for the start sets, and for the background steps and polish. */
+/* Iterations for the start sets (the background steps and polish:
+ * ITER_FULL of idf_refine_impl.h). */
 #define ITER_START 25
-#define ITER_FULL 60
 /* Start sets kept for the background search. */
 #define KEEP_BEST 2
-/* Groups of outputs of the cluster sandwich: at most, and at least for
- * it to be made (fewer outputs: the Cramer-Rao interval alone). */
-#define MAX_GROUPS 16
-#define MIN_GROUPS 8
-/* Bootstrap replicates and their refit iterations. */
-#define NBOOT 20
-#define ITER_BOOT 6
 /* Two results with every pole within this relative distance are the same
  * basin (for the search; the optimum itself is polished). */
 #define SAME_TOL 1e-2
@@ -98,28 +102,6 @@
  * one's half-power half-bandwidth (zeta f) are one, whatever their shapes. */
 #define SPLIT_BW 0.25
 
-typedef struct {
-    int n;
-    idf_pair p[IDF_REFINE_MAX];
-    int forced[IDF_REFINE_MAX];     /* --pick: a mode, never background */
-    int fixed[IDF_REFINE_MAX];      /* held at its start: a --pick pole the fit moved away */
-    idf_pair anchor[IDF_REFINE_MAX]; /* start of a forced pole */
-    double cost, bic;
-} model;
-
-struct idf_refine {
-    idf_refine_in in;
-    idf_mle *mle;
-    double *g, *c;              /* weights: [nl], [nrhs] */
-    model best;                 /* modes first (by frequency), then background */
-    int nmode;
-    double var_scale;           /* variance scale of the standard errors */
-    int noise_known;            /* sigma given: the cost is a chi^2 */
-    double df_hz;               /* line spacing (the smallest), Hz */
-    double complex *R;          /* residue scratch: [nrhs][IDF_REFINE_MAX] */
-    idf_refine_out *out;
-};
-
 void idf_refine_free(idf_refine *h)
 {
     if (!h)
@@ -129,13 +111,17 @@ void idf_refine_free(idf_refine *h)
     free(h);
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* qsort: the line differences of a long foreign FRF are many thousands */
 static void sort_doubles(double *v, int n)
 {
-    for (int a = 1; a < n; a++)
-        for (int b = a; b > 0 && v[b] < v[b - 1]; b--) {
-            double t = v[b];
-            v[b] = v[b - 1], v[b - 1] = t;
-        }
+    if (n > 1)
+        qsort(v, (size_t)n, sizeof *v, cmp_double);
 }
 
 /* Without a measured noise, each FRF's noise level from its own lines: the
@@ -255,7 +241,7 @@ static double bic_of(const idf_refine *h, double cost, int n)
 
 /* A --pick pole that the fit moves out of the technician's window is held
  * at the picked pole and the fit repeated: the technician's word stands. */
-static void optimise(idf_refine *h, model *m, int max_iter)
+void idf_rf_optimise(idf_refine *h, model *m, int max_iter)
 {
     m->cost = INFINITY, m->bic = INFINITY;
     if (m->n < 1)
@@ -358,7 +344,7 @@ static int same_model(const model *a, const model *b)
     return 1;
 }
 
-static int is_background(const idf_refine_in *in, idf_pair p, int forced)
+int idf_rf_is_background(const idf_refine_in *in, idf_pair p, int forced)
 {
     double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
     return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
@@ -378,10 +364,10 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
         double f = idf_pair_f_hz(m->p[r]), z = idf_pair_zeta(m->p[r]);
         if (m->forced[r])
             continue;
-        if (is_background(in, m->p[r], 0) ? z < BG_MIN_ZETA : 2.0 * z * f < BW_FLOOR * h->df_hz)
+        if (idf_rf_is_background(in, m->p[r], 0) ? z < BG_MIN_ZETA : 2.0 * z * f < BW_FLOOR * h->df_hz)
             return r;
         for (int s = 0; s < r; s++)
-            if (!m->forced[s] && is_background(in, m->p[r], 0) && is_background(in, m->p[s], 0) &&
+            if (!m->forced[s] && idf_rf_is_background(in, m->p[r], 0) && idf_rf_is_background(in, m->p[s], 0) &&
                 fabs(m->p[r].a - m->p[s].a) <= COINCIDE_TOL * m->p[r].a &&
                 fabs(m->p[r].b - m->p[s].b) <= COINCIDE_TOL * m->p[r].b)
                 return r;
@@ -394,8 +380,8 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
             double fr = idf_pair_f_hz(m->p[r]), fs = idf_pair_f_hz(m->p[s]);
             double gap = fabs(fr - fs);
             double overlap = idf_pair_zeta(m->p[r]) * fr + idf_pair_zeta(m->p[s]) * fs;
-            if ((m->forced[r] && m->forced[s]) || is_background(in, m->p[r], 0) ||
-                is_background(in, m->p[s], 0) || (gap >= h->df_hz && gap >= overlap))
+            if ((m->forced[r] && m->forced[s]) || idf_rf_is_background(in, m->p[r], 0) ||
+                idf_rf_is_background(in, m->p[s], 0) || (gap >= h->df_hz && gap >= overlap))
                 continue;
             /* one reference: two poles much closer than their bandwidths are
              * one mode whose frequency differs a little from output to output
@@ -417,7 +403,8 @@ static int inadmissible(idf_refine *h, const model *m, int *partner)
                 }
                 num += creal(ab * conj(ab)), den += aa * bb;
             }
-            if (one || (den > 0.0 && num >= (gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP) * den)) {
+            double mac_min = gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP;
+            if (one || (den > 0.0 && num >= mac_min * den)) {
                 /* a forced half stays: the other is the one to drop */
                 *partner = m->forced[r] || m->forced[s] ? -1 : s;
                 return m->forced[r] ? s : r;
@@ -445,10 +432,10 @@ static void prune(idf_refine *h, model *m)
         if (r < 0)
             return;
         model a = without(m, r);
-        optimise(h, &a, ITER_FULL);
+        idf_rf_optimise(h, &a, ITER_FULL);
         if (partner >= 0) {
             model b = without(m, partner);
-            optimise(h, &b, ITER_FULL);
+            idf_rf_optimise(h, &b, ITER_FULL);
             if (b.cost < a.cost)
                 a = b;
         }
@@ -468,11 +455,11 @@ static void add_background(idf_refine *h, model *m)
         for (int b = 0; b < 3; b++) {
             model t = *m;
             add_pole(&t, pair_fz(fbg[b], BG_ZETA), 0);
-            optimise(h, &t, ITER_FULL);
+            idf_rf_optimise(h, &t, ITER_FULL);
             /* an offered pole that ends as a mode has no support in the
              * stabilisation diagram: it fits model error, not a mode */
             int partner;
-            if (t.bic < best.bic && is_background(in, t.p[t.n - 1], 0) &&
+            if (t.bic < best.bic && idf_rf_is_background(in, t.p[t.n - 1], 0) &&
                 inadmissible(h, &t, &partner) < 0)
                 best = t;
         }
@@ -491,7 +478,7 @@ static void order_poles(idf_refine *h)
     int at[IDF_REFINE_MAX];
     for (int pass = 0; pass < 2; pass++)
         for (int i = 0; i < t.n; i++)
-            if (is_background(&h->in, t.p[i], t.forced[i]) == pass)
+            if (idf_rf_is_background(&h->in, t.p[i], t.forced[i]) == pass)
                 at[n++] = i, h->nmode += !pass;
     for (int i = 1; i < h->nmode; i++)
         for (int k = i; k > 0 && t.p[at[k]].b < t.p[at[k - 1]].b; k--) {
@@ -501,214 +488,6 @@ static void order_poles(idf_refine *h)
     for (int i = 0; i < t.n; i++)
         m->p[i] = t.p[at[i]], m->forced[i] = t.forced[at[i]], m->fixed[i] = t.fixed[at[i]],
         m->anchor[i] = t.anchor[at[i]];
-}
-
-/* Standard errors of f and zeta of pair r from the covariance of (a, b). */
-static void fz_se(idf_pair p, const double *cov, int q, int r, double *sf, double *sz)
-{
-    double sb = sqrt(p.b);
-    double gf[2] = {0.0, 1.0 / (4.0 * M_PI * sb)};
-    double gz[2] = {1.0 / (2.0 * sb), -p.a / (4.0 * p.b * sb)};
-    double vf = 0.0, vz = 0.0;
-    for (int u = 0; u < 2; u++)
-        for (int v = 0; v < 2; v++) {
-            double c = cov[(size_t)(2 * r + v) * q + 2 * r + u];
-            vf += gf[u] * c * gf[v], vz += gz[u] * c * gz[v];
-        }
-    *sf = sqrt(fmax(vf, 0.0)), *sz = sqrt(fmax(vz, 0.0));
-}
-
-/* Cramer-Rao standard errors of the modes' f and zeta.  A singular
- * information matrix (a pole the data do not pin down, such as a held
- * --pick pole on nothing) leaves them at 0 ("not available"): it does not
- * fail the identification.  No memory for it does: zeros would then stand
- * for a shortage, not for the data. */
-static ema_status crb(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const model *m = &h->best;
-    int q = 2 * m->n;
-    double *cov = malloc((size_t)q * q * sizeof *cov);
-    if (!cov)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (standard errors)");
-    ema_status st = idf_mle_covariance(h->mle, m->n, m->p, cov, NULL);
-    for (int r = 0; r < h->nmode; r++) {
-        out->se_f_hz[r] = out->se_zeta[r] = 0.0;
-        if (st)
-            continue;
-        fz_se(m->p[r], cov, q, r, &out->se_f_hz[r], &out->se_zeta[r]);
-        out->se_f_hz[r] *= sqrt(h->var_scale), out->se_zeta[r] *= sqrt(h->var_scale);
-    }
-    free(cov);
-    return EMA_OK;
-}
-
-/* Bootstrap over repeats: resample each output's repeats, refit from the
- * optimum, spread of f and zeta. */
-static ema_status bootstrap(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const idf_refine_in *in = &h->in;
-    int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
-    out->nboot = 0;
-    if (in->nrep < 2 || !in->Hrep || nm == 0)
-        return EMA_OK;
-    double complex *Hb = malloc((size_t)nj * nl * sizeof *Hb);
-    double *s1 = calloc(2 * (size_t)nm, sizeof *s1), *s2 = calloc(2 * (size_t)nm, sizeof *s2);
-    if (!Hb || !s1 || !s2) {
-        free(Hb), free(s1), free(s2);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (bootstrap)");
-    }
-    uint64_t rng = in->seed ? in->seed : 1;
-    int nmed = 0;
-    for (int b = 0; b < NBOOT; b++) {
-        for (int o = 0; o < in->no; o++) {
-            int n = in->nrep_of[o] < in->nrep ? in->nrep_of[o] : in->nrep, pick[64];
-            for (int d = 0; d < n && d < 64; d++) {
-                rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
-                pick[d] = (int)((rng >> 33) % (uint64_t)n);
-            }
-            for (int i = 0; i < ni; i++) {
-                int j = o * ni + i;
-                for (int k = 0; k < nl; k++) {
-                    double complex s = 0.0;
-                    for (int d = 0; d < n && d < 64; d++)
-                        s += in->Hrep[((size_t)j * in->nrep + pick[d]) * nl + k];
-                    Hb[(size_t)j * nl + k] = n >= 2 ? s / n : in->H[(size_t)j * nl + k];
-                }
-            }
-            if (b == 0)
-                nmed += n;
-        }
-        idf_mle_set_data(h->mle, Hb);
-        model t = h->best;
-        optimise(h, &t, ITER_BOOT);
-        int ok = isfinite(t.cost);
-        for (int r = 0; r < nm && ok; r++)
-            ok = !is_background(in, t.p[r], t.forced[r]) &&
-                 fabs(idf_pair_f_hz(t.p[r]) / idf_pair_f_hz(h->best.p[r]) - 1.0) < 0.1;
-        for (int r = 0; r < nm && ok; r++) {
-            double f = idf_pair_f_hz(t.p[r]), z = idf_pair_zeta(t.p[r]);
-            s1[2 * r] += f, s2[2 * r] += f * f, s1[2 * r + 1] += z, s2[2 * r + 1] += z * z;
-        }
-        out->nboot += ok;
-    }
-    idf_mle_set_data(h->mle, in->H);
-    (void)idf_mle_cost(h->mle, ntot, h->best.p);
-    double n = (double)nmed / in->no, B = out->nboot;
-    double corr = n > 1.0 ? n / (n - 1.0) : 1.0;
-    for (int r = 0; r < nm && out->nboot >= 2; r++) {
-        double vf = (s2[2 * r] - s1[2 * r] * s1[2 * r] / B) / (B - 1.0);
-        double vz = (s2[2 * r + 1] - s1[2 * r + 1] * s1[2 * r + 1] / B) / (B - 1.0);
-        out->boot_f_hz[r] = sqrt(fmax(vf * corr, 0.0));
-        out->boot_zeta[r] = sqrt(fmax(vz * corr, 0.0));
-    }
-    free(Hb), free(s1), free(s2);
-    return EMA_OK;
-}
-
-/* Student's t quantile 0.975 with nu degrees of freedom (Cornish-Fisher
- * to nu^-2: within 0.5 % of the table from nu = 5). */
-static double t975(double nu)
-{
-    double z = 1.959963985, z3 = z * z * z, z5 = z3 * z * z;
-    return z + (z3 + z) / (4.0 * nu) + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * nu * nu);
-}
-
-/* Model error carried: with the model right, the line weights of the
- * measured noise change how precise the poles are, not where they are; the
- * chosen model refitted with every line weighted alike moves each pole by
- * what the model does not explain (a line part of the weights that rises
- * at the resonances, where the repeats differ by more than the noise: the
- * animal's stance changes from record to record).  The move is added to
- * the interval's half-width.  Without a measured noise all lines already
- * weigh alike. */
-static ema_status weight_shift(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const idf_refine_in *in = &h->in;
-    int nl = in->nl, nm = h->nmode;
-    if (!in->sigma || nm == 0)
-        return EMA_OK;
-    double *one = malloc((size_t)nl * sizeof *one);
-    if (!one)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (weights)");
-    double gm = 0.0;
-    for (int k = 0; k < nl; k++)
-        gm += log(h->g[k]) / nl;
-    for (int k = 0; k < nl; k++)
-        one[k] = exp(gm);
-    idf_mle *flat = idf_mle_create(nl, in->nrhs, IDF_REFINE_MAX, in->residuals, in->f_hz, in->H,
-                                   one, h->c, in->shift, err);
-    free(one);
-    if (!flat)
-        return err ? err->code : EMA_ENOMEM;
-    idf_mle *full = h->mle;
-    model t = h->best;
-    h->mle = flat;
-    optimise(h, &t, ITER_FULL);
-    h->mle = full;
-    for (int r = 0; r < nm && isfinite(t.cost); r++) {
-        out->int_f_hz[r] += fabs(idf_pair_f_hz(t.p[r]) - idf_pair_f_hz(h->best.p[r]));
-        out->int_zeta[r] += fabs(idf_pair_zeta(t.p[r]) - idf_pair_zeta(h->best.p[r]));
-    }
-    idf_mle_free(flat);
-    return EMA_OK;
-}
-
-/* The cluster sandwich over groups of outputs.  Group g's data replaced by
- * the model at the optimum, the refit moves the poles by -A^-1 s_g to first
- * order (A the information of all the data, s_g the score of group g's
- * residuals), so the sum over groups of the squared moves is the sandwich
- * A^-1 (sum_g s_g s_g^T) A^-1, scaled by G/(G-1): a covariance that holds
- * whatever the noise is, so long as the groups are independent.  It needs
- * enough groups (MIN_GROUPS) to be an estimate.  int_* get the largest of
- * its t interval, the bootstrap's (which on truth sessions spread wider
- * than the sandwich for the lightest mode) and the Cramer-Rao one, and then
- * weight_shift's model error on top. */
-static ema_status sandwich(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const idf_refine_in *in = &h->in;
-    int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
-    int G = in->no < MAX_GROUPS ? in->no : MAX_GROUPS, ok = 1;
-    double qb = out->nboot >= 2 ? t975(out->nboot - 1.0) : 0.0;
-    for (int r = 0; r < nm; r++)
-        out->int_f_hz[r] = fmax(1.959963985 * out->se_f_hz[r], qb * out->boot_f_hz[r]),
-        out->int_zeta[r] = fmax(1.959963985 * out->se_zeta[r], qb * out->boot_zeta[r]);
-    out->interval = IDF_INTERVAL_CRB, out->ngroup = 0;
-    if (G < MIN_GROUPS || nm == 0)
-        return EMA_OK;
-    double complex *Hs = malloc((size_t)nj * nl * sizeof *Hs);
-    double complex *Hb = malloc((size_t)nj * nl * sizeof *Hb);
-    double *acc = calloc(2 * (size_t)nm, sizeof *acc);
-    if (!Hs || !Hb || !acc) {
-        free(Hs), free(Hb), free(acc);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (sandwich)");
-    }
-    ema_status st = idf_mle_residues(h->mle, ntot, h->best.p, NULL, Hs, NULL, err);
-    for (int g = 0; g < G && !st && ok; g++) {
-        memcpy(Hb, in->H, (size_t)nj * nl * sizeof *Hb);
-        for (int o = g; o < in->no; o += G)
-            memcpy(Hb + (size_t)o * ni * nl, Hs + (size_t)o * ni * nl, (size_t)ni * nl * sizeof *Hb);
-        idf_mle_set_data(h->mle, Hb);
-        model t = h->best;
-        optimise(h, &t, ITER_BOOT);
-        ok = isfinite(t.cost);
-        for (int r = 0; r < nm && ok; r++) {
-            double df = idf_pair_f_hz(t.p[r]) - idf_pair_f_hz(h->best.p[r]);
-            double dz = idf_pair_zeta(t.p[r]) - idf_pair_zeta(h->best.p[r]);
-            acc[2 * r] += df * df, acc[2 * r + 1] += dz * dz;
-        }
-    }
-    idf_mle_set_data(h->mle, in->H);
-    (void)idf_mle_cost(h->mle, ntot, h->best.p);
-    if (!st && ok) {
-        double q = t975(G - 1.0), sc = (double)G / (G - 1.0);
-        for (int r = 0; r < nm; r++) {
-            out->int_f_hz[r] = fmax(out->int_f_hz[r], q * sqrt(sc * acc[2 * r]));
-            out->int_zeta[r] = fmax(out->int_zeta[r], q * sqrt(sc * acc[2 * r + 1]));
-        }
-        out->interval = IDF_INTERVAL_SANDWICH, out->ngroup = G;
-    }
-    free(Hs), free(Hb), free(acc);
-    return st ? st : weight_shift(h, out, err);
 }
 
 /* The modes' start poles: each start pole to the nearest unclaimed mode. */
@@ -740,7 +519,7 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
     int ns = start_sets(start, n, sets, max_sets);
     out->nstart = ns;
     for (int i = 0; i < ns; i++) {
-        optimise(h, &sets[i], ITER_START);
+        idf_rf_optimise(h, &sets[i], ITER_START);
     }
     /* the best distinct results, each offered background poles */
     model keep[KEEP_BEST];
@@ -763,7 +542,7 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
                              "identify: the refinement failed from every start set");
     h->best.bic = INFINITY;
     for (int k = 0; k < nk; k++) {
-        optimise(h, &keep[k], ITER_FULL);
+        idf_rf_optimise(h, &keep[k], ITER_FULL);
         int dup = 0;
         for (int q = 0; q < k; q++)
             dup |= same_model(&keep[k], &keep[q]);
@@ -826,12 +605,12 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
         out->chi2_dof = r;
         h->var_scale = in->sigma ? fmax(1.0, r) : r;
-        st = crb(h, out, err);
+        st = idf_rf_crb(h, out, err);
     }
     if (!st)
-        st = bootstrap(h, out, err);
+        st = idf_rf_bootstrap(h, out, err);
     if (!st)
-        st = sandwich(h, out, err);
+        st = idf_rf_intervals(h, out, err);
     out->evals = h->mle ? idf_mle_evals(h->mle) : 0;
     if (st) {
         idf_refine_free(h);
