@@ -37,15 +37,26 @@
  * (idf_mle.c); it averages each factor over many estimates, where a
  * per-value weight from three repeats would be noisier than the noise.
  *
+ * Without repeats (FRFs from another tool) each FRF's noise level is
+ * estimated from its own second line differences (line_difference_weights).
+ *
+ * Admissible poles: after each search step a pole the data cannot hold is
+ * dropped and the model refitted (inadmissible, prune): a background pole
+ * that is not broad, a mode whose bandwidth the lines cannot resolve, a
+ * pole fitted twice, a mode split in two.
+ *
  * Uncertainty: the Cramer-Rao covariance of the pole pairs (the inverse Fisher
  * information with the residues profiled out), propagated to f and zeta;
  * when the fit's chi^2 per degree of freedom exceeds 1 (model error) the
  * variances are scaled by it.  The bootstrap resamples each output's repeats
  * with replacement, refits from the optimum and takes the spread of f and
  * zeta, scaled by sqrt(n/(n-1)) for n repeats (the bootstrap of a mean of n
- * values underestimates its variance by (n-1)/n).
+ * values underestimates its variance by (n-1)/n).  Both are lower bounds
+ * where the model is not exact; the 95 % interval (sandwich, weight_shift)
+ * adds the cluster sandwich over groups of outputs and the model error.
  */
 #include "idf_refine.h"
+#include "idf_refine_impl.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -60,45 +71,98 @@
 #define BG_ZETA 0.8
 /* At most this many background pole pairs. */
 #define MAX_BG 3
-/* Iterations for the start sets, and for the background steps and polish. */
+/* Iterations for the start sets (the background steps and polish:
+ * ITER_FULL of idf_refine_impl.h). */
 #define ITER_START 25
-#define ITER_FULL 60
 /* Start sets kept for the background search. */
 #define KEEP_BEST 2
-/* Bootstrap replicates and their refit iterations. */
-#define NBOOT 20
-#define ITER_BOOT 6
 /* Two results with every pole within this relative distance are the same
  * basin (for the search; the optimum itself is polished). */
 #define SAME_TOL 1e-2
-
-typedef struct {
-    int n;
-    idf_pair p[IDF_REFINE_MAX];
-    int forced[IDF_REFINE_MAX];     /* --pick: a mode, never background */
-    int fixed[IDF_REFINE_MAX];      /* held at its start: a --pick pole the fit moved away */
-    idf_pair anchor[IDF_REFINE_MAX]; /* start of a forced pole */
-    double cost, bic;
-} model;
-
-struct idf_refine {
-    idf_refine_in in;
-    idf_mle *mle;
-    double *g, *c;              /* weights: [nl], [nrhs] */
-    model best;                 /* modes first (by frequency), then background */
-    int nmode;
-    double var_scale;           /* variance scale of the standard errors */
-    int noise_known;            /* sigma given: the cost is a chi^2 */
-    idf_refine_out *out;
-};
+/* Admissible poles (see the design note).  A background pole stands for
+ * broad dynamics: below this damping ratio it is a light mode outside the
+ * band, which the residual terms represent without a free pole. */
+#define BG_MIN_ZETA 0.05
+/* A mode's half-power bandwidth 2 zeta f below this fraction of the line
+ * spacing changes the FRF at the nearest lines by about that fraction
+ * relative: the lines cannot tell it from an undamped pole. */
+#define BW_FLOOR 1e-3
+/* Two background poles this close (relative, in a and in b) are one pole
+ * fitted twice. */
+#define COINCIDE_TOL 1e-3
+/* Two modes closer than the line spacing whose shapes have at least this
+ * MAC are one mode split in two. */
+#define SPLIT_MAC 0.9
+/* Two modes further apart than the lines but within the sum of their
+ * half-power half-bandwidths (overlapping) are one mode seen as two only
+ * when their shapes are the same to this MAC: distinct overlapping modes
+ * (GP-001's first two: MAC 0.78) stay. */
+#define SPLIT_MAC_OVERLAP 0.99
+/* With one reference, two modes closer than this fraction of the narrower
+ * one's half-power half-bandwidth (zeta f) are one, whatever their shapes. */
+#define SPLIT_BW 0.25
 
 void idf_refine_free(idf_refine *h)
 {
     if (!h)
         return;
     idf_mle_free(h->mle);
-    free(h->g), free(h->c);
+    free(h->g), free(h->c), free(h->R);
     free(h);
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* qsort: the line differences of a long foreign FRF are many thousands */
+static void sort_doubles(double *v, int n)
+{
+    if (n > 1)
+        qsort(v, (size_t)n, sizeof *v, cmp_double);
+}
+
+/* Without a measured noise, each FRF's noise level from its own lines: the
+ * second difference d_k = H_{k-1} - 2 H_k + H_{k+1} of white complex noise
+ * of variance s^2 has variance 6 s^2 and |d_k|^2 / (6 s^2) is exponential,
+ * whose median is ln 2, so s^2 = median |d_k|^2 / (6 ln 2).  The median
+ * passes over the few lines where a resonance bends the FRF faster than the
+ * noise does; on smooth noise-free data it measures that bending instead,
+ * and chi^2 per degree of freedom far above 1 then says that the misfit is
+ * model error.  Weights c_j = 1/s_j; an FRF without an estimate (constant,
+ * or fewer than 3 even lines) gets the median of the others. */
+static ema_status line_difference_weights(const idf_refine_in *in, double *c, ema_error *err)
+{
+    int nl = in->nl, nj = in->nrhs, nhave = 0;
+    double *d2 = malloc((size_t)(nl > 2 ? nl : 1) * sizeof *d2);
+    double *s2 = malloc((size_t)nj * sizeof *s2), *tmp = malloc((size_t)nj * sizeof *tmp);
+    if (!d2 || !s2 || !tmp) {
+        free(d2), free(s2), free(tmp);
+        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (noise weights)");
+    }
+    for (int j = 0; j < nj; j++) {
+        const double complex *H = in->H + (size_t)j * nl;
+        int n = 0;
+        for (int k = 1; k + 1 < nl; k++) {
+            double h0 = in->f_hz[k] - in->f_hz[k - 1], h1 = in->f_hz[k + 1] - in->f_hz[k];
+            if (fabs(h1 - h0) <= 1e-6 * h0) {
+                double complex dd = H[k - 1] - 2.0 * H[k] + H[k + 1];
+                d2[n++] = creal(dd * conj(dd));
+            }
+        }
+        sort_doubles(d2, n);
+        s2[j] = n ? d2[n / 2] / (6.0 * M_LN2) : 0.0;
+        if (s2[j] > 0.0)
+            tmp[nhave++] = s2[j];
+    }
+    sort_doubles(tmp, nhave);
+    double med = nhave ? tmp[nhave / 2] : 1.0;
+    for (int j = 0; j < nj; j++)
+        c[j] = 1.0 / sqrt(s2[j] > 0.0 ? s2[j] : med);
+    free(d2), free(s2), free(tmp);
+    return EMA_OK;
 }
 
 /* Two-way least squares on ln sigma^2 = u_j + v_k over the finite, positive
@@ -113,7 +177,7 @@ static ema_status noise_weights(const idf_refine_in *in, double *g, double *c, e
     for (int j = 0; j < nj; j++)
         c[j] = 1.0;
     if (!in->sigma)
-        return EMA_OK;
+        return line_difference_weights(in, c, err);
     double nu = in->sigma_dof > 0.0 ? in->sigma_dof : 1e9;
     /* psi(nu/2) - ln(nu/2) by the asymptotic series (nu >= 2: error < 1e-3) */
     double x = nu / 2.0, bias = -1.0 / (2 * x) - 1.0 / (12 * x * x) + 1.0 / (120 * x * x * x * x);
@@ -153,11 +217,7 @@ static ema_status noise_weights(const idf_refine_in *in, double *g, double *c, e
     for (int j = 0; j < nj; j++)
         if (has[j])
             tmp[nhave++] = u[j];
-    for (int a = 1; a < nhave; a++)
-        for (int b = a; b > 0 && tmp[b] < tmp[b - 1]; b--) {
-            double t = tmp[b];
-            tmp[b] = tmp[b - 1], tmp[b - 1] = t;
-        }
+    sort_doubles(tmp, nhave);
     if (nhave)
         med = tmp[nhave / 2];
     free(tmp);
@@ -181,7 +241,7 @@ static double bic_of(const idf_refine *h, double cost, int n)
 
 /* A --pick pole that the fit moves out of the technician's window is held
  * at the picked pole and the fit repeated: the technician's word stands. */
-static void optimise(idf_refine *h, model *m, int max_iter)
+void idf_rf_optimise(idf_refine *h, model *m, int max_iter)
 {
     m->cost = INFINITY, m->bic = INFINITY;
     if (m->n < 1)
@@ -284,6 +344,107 @@ static int same_model(const model *a, const model *b)
     return 1;
 }
 
+int idf_rf_is_background(const idf_refine_in *in, idf_pair p, int forced)
+{
+    double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
+    return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
+}
+
+/* The first pole of m that is not admissible, -1 when all are (forced
+ * poles always are): a background pole at a light damping, a mode whose
+ * damping the lines cannot resolve, a background pole fitted twice, or a
+ * mode split in two (then *partner is the other half, else -1).  The
+ * residues for the split test come from h->R; without them (no memory
+ * for the scratch) the split test is not made. */
+static int inadmissible(idf_refine *h, const model *m, int *partner)
+{
+    const idf_refine_in *in = &h->in;
+    *partner = -1;
+    for (int r = 0; r < m->n; r++) {
+        double f = idf_pair_f_hz(m->p[r]), z = idf_pair_zeta(m->p[r]);
+        if (m->forced[r])
+            continue;
+        if (idf_rf_is_background(in, m->p[r], 0) ? z < BG_MIN_ZETA : 2.0 * z * f < BW_FLOOR * h->df_hz)
+            return r;
+        for (int s = 0; s < r; s++)
+            if (!m->forced[s] && idf_rf_is_background(in, m->p[r], 0) && idf_rf_is_background(in, m->p[s], 0) &&
+                fabs(m->p[r].a - m->p[s].a) <= COINCIDE_TOL * m->p[r].a &&
+                fabs(m->p[r].b - m->p[s].b) <= COINCIDE_TOL * m->p[r].b)
+                return r;
+    }
+    int ni = in->nrhs / in->no, n = m->n;
+    if (!h->R || idf_mle_residues(h->mle, n, m->p, h->R, NULL, NULL, NULL) != EMA_OK)
+        return -1;
+    for (int r = 0; r < n; r++)
+        for (int s = r + 1; s < n; s++) {
+            double fr = idf_pair_f_hz(m->p[r]), fs = idf_pair_f_hz(m->p[s]);
+            double gap = fabs(fr - fs);
+            double overlap = idf_pair_zeta(m->p[r]) * fr + idf_pair_zeta(m->p[s]) * fs;
+            if ((m->forced[r] && m->forced[s]) || idf_rf_is_background(in, m->p[r], 0) ||
+                idf_rf_is_background(in, m->p[s], 0) || (gap >= h->df_hz && gap >= overlap))
+                continue;
+            /* one reference: two poles much closer than their bandwidths are
+             * one mode whose frequency differs a little from output to output
+             * (the pair fits that as a derivative term), whatever the shapes */
+            double narrow = fmin(idf_pair_zeta(m->p[r]) * fr, idf_pair_zeta(m->p[s]) * fs);
+            int one = ni == 1 && gap < SPLIT_BW * narrow;
+            /* the MAC of the shapes over the outputs, pooled over the
+             * references: sum_i |a_i^H b_i|^2 / sum_i |a_i|^2 |b_i|^2 with
+             * a_i, b_i the two modes' residues of reference i; 1 when the
+             * shapes agree whatever the participations (and with one output) */
+            double num = 0.0, den = 0.0;
+            for (int i = 0; i < ni; i++) {
+                double complex ab = 0.0;
+                double aa = 0.0, bb = 0.0;
+                for (int o = 0; o < in->no; o++) {
+                    size_t j = (size_t)o * ni + i;
+                    double complex x = h->R[j * n + r], y = h->R[j * n + s];
+                    ab += conj(x) * y, aa += creal(x * conj(x)), bb += creal(y * conj(y));
+                }
+                num += creal(ab * conj(ab)), den += aa * bb;
+            }
+            double mac_min = gap < h->df_hz ? SPLIT_MAC : SPLIT_MAC_OVERLAP;
+            if (one || (den > 0.0 && num >= mac_min * den)) {
+                /* a forced half stays: the other is the one to drop */
+                *partner = m->forced[r] || m->forced[s] ? -1 : s;
+                return m->forced[r] ? s : r;
+            }
+        }
+    return -1;
+}
+
+static model without(const model *m, int r)
+{
+    model t = *m;
+    for (int k = r; k < t.n - 1; k++)
+        t.p[k] = t.p[k + 1], t.forced[k] = t.forced[k + 1], t.fixed[k] = t.fixed[k + 1],
+        t.anchor[k] = t.anchor[k + 1];
+    t.n--;
+    return t;
+}
+
+/* Drop inadmissible poles one at a time and refit; of a split pair the
+ * half whose removal leaves the lower cost goes. */
+static void prune(idf_refine *h, model *m)
+{
+    for (int it = 0; it < IDF_REFINE_MAX && m->n > 1; it++) {
+        int partner, r = inadmissible(h, m, &partner);
+        if (r < 0)
+            return;
+        model a = without(m, r);
+        idf_rf_optimise(h, &a, ITER_FULL);
+        if (partner >= 0) {
+            model b = without(m, partner);
+            idf_rf_optimise(h, &b, ITER_FULL);
+            if (b.cost < a.cost)
+                a = b;
+        }
+        if (!isfinite(a.cost))
+            return;
+        *m = a;
+    }
+}
+
 /* Offer background pole pairs to m one at a time while the criterion falls. */
 static void add_background(idf_refine *h, model *m)
 {
@@ -294,20 +455,18 @@ static void add_background(idf_refine *h, model *m)
         for (int b = 0; b < 3; b++) {
             model t = *m;
             add_pole(&t, pair_fz(fbg[b], BG_ZETA), 0);
-            optimise(h, &t, ITER_FULL);
-            if (t.bic < best.bic)
+            idf_rf_optimise(h, &t, ITER_FULL);
+            /* an offered pole that ends as a mode has no support in the
+             * stabilisation diagram: it fits model error, not a mode */
+            int partner;
+            if (t.bic < best.bic && idf_rf_is_background(in, t.p[t.n - 1], 0) &&
+                inadmissible(h, &t, &partner) < 0)
                 best = t;
         }
         if (!(best.bic < m->bic))
             return;
         *m = best;
     }
-}
-
-static int is_background(const idf_refine_in *in, idf_pair p, int forced)
-{
-    double f = idf_pair_f_hz(p), z = idf_pair_zeta(p);
-    return !forced && (z > in->zeta_max || z >= 1.0 || f < in->f_lo_hz || f > in->f_hi_hz);
 }
 
 /* Modes (by frequency) first, then background; h->nmode. */
@@ -319,7 +478,7 @@ static void order_poles(idf_refine *h)
     int at[IDF_REFINE_MAX];
     for (int pass = 0; pass < 2; pass++)
         for (int i = 0; i < t.n; i++)
-            if (is_background(&h->in, t.p[i], t.forced[i]) == pass)
+            if (idf_rf_is_background(&h->in, t.p[i], t.forced[i]) == pass)
                 at[n++] = i, h->nmode += !pass;
     for (int i = 1; i < h->nmode; i++)
         for (int k = i; k > 0 && t.p[at[k]].b < t.p[at[k - 1]].b; k--) {
@@ -329,108 +488,6 @@ static void order_poles(idf_refine *h)
     for (int i = 0; i < t.n; i++)
         m->p[i] = t.p[at[i]], m->forced[i] = t.forced[at[i]], m->fixed[i] = t.fixed[at[i]],
         m->anchor[i] = t.anchor[at[i]];
-}
-
-/* Standard errors of f and zeta of pair r from the covariance of (a, b). */
-static void fz_se(idf_pair p, const double *cov, int q, int r, double *sf, double *sz)
-{
-    double sb = sqrt(p.b);
-    double gf[2] = {0.0, 1.0 / (4.0 * M_PI * sb)};
-    double gz[2] = {1.0 / (2.0 * sb), -p.a / (4.0 * p.b * sb)};
-    double vf = 0.0, vz = 0.0;
-    for (int u = 0; u < 2; u++)
-        for (int v = 0; v < 2; v++) {
-            double c = cov[(size_t)(2 * r + v) * q + 2 * r + u];
-            vf += gf[u] * c * gf[v], vz += gz[u] * c * gz[v];
-        }
-    *sf = sqrt(fmax(vf, 0.0)), *sz = sqrt(fmax(vz, 0.0));
-}
-
-/* Cramer-Rao standard errors of the modes' f and zeta.  A singular
- * information matrix (a pole the data do not pin down, such as a held
- * --pick pole on nothing) leaves them at 0 ("not available"): it does not
- * fail the identification.  No memory for it does: zeros would then stand
- * for a shortage, not for the data. */
-static ema_status crb(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const model *m = &h->best;
-    int q = 2 * m->n;
-    double *cov = malloc((size_t)q * q * sizeof *cov);
-    if (!cov)
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (standard errors)");
-    ema_status st = idf_mle_covariance(h->mle, m->n, m->p, cov, NULL);
-    for (int r = 0; r < h->nmode; r++) {
-        out->se_f_hz[r] = out->se_zeta[r] = 0.0;
-        if (st)
-            continue;
-        fz_se(m->p[r], cov, q, r, &out->se_f_hz[r], &out->se_zeta[r]);
-        out->se_f_hz[r] *= sqrt(h->var_scale), out->se_zeta[r] *= sqrt(h->var_scale);
-    }
-    free(cov);
-    return EMA_OK;
-}
-
-/* Bootstrap over repeats: resample each output's repeats, refit from the
- * optimum, spread of f and zeta. */
-static ema_status bootstrap(idf_refine *h, idf_refine_out *out, ema_error *err)
-{
-    const idf_refine_in *in = &h->in;
-    int nl = in->nl, nj = in->nrhs, ni = nj / in->no, nm = h->nmode, ntot = h->best.n;
-    out->nboot = 0;
-    if (in->nrep < 2 || !in->Hrep || nm == 0)
-        return EMA_OK;
-    double complex *Hb = malloc((size_t)nj * nl * sizeof *Hb);
-    double *s1 = calloc(2 * (size_t)nm, sizeof *s1), *s2 = calloc(2 * (size_t)nm, sizeof *s2);
-    if (!Hb || !s1 || !s2) {
-        free(Hb), free(s1), free(s2);
-        return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (bootstrap)");
-    }
-    uint64_t rng = in->seed ? in->seed : 1;
-    int nmed = 0;
-    for (int b = 0; b < NBOOT; b++) {
-        for (int o = 0; o < in->no; o++) {
-            int n = in->nrep_of[o] < in->nrep ? in->nrep_of[o] : in->nrep, pick[64];
-            for (int d = 0; d < n && d < 64; d++) {
-                rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
-                pick[d] = (int)((rng >> 33) % (uint64_t)n);
-            }
-            for (int i = 0; i < ni; i++) {
-                int j = o * ni + i;
-                for (int k = 0; k < nl; k++) {
-                    double complex s = 0.0;
-                    for (int d = 0; d < n && d < 64; d++)
-                        s += in->Hrep[((size_t)j * in->nrep + pick[d]) * nl + k];
-                    Hb[(size_t)j * nl + k] = n >= 2 ? s / n : in->H[(size_t)j * nl + k];
-                }
-            }
-            if (b == 0)
-                nmed += n;
-        }
-        idf_mle_set_data(h->mle, Hb);
-        model t = h->best;
-        optimise(h, &t, ITER_BOOT);
-        int ok = isfinite(t.cost);
-        for (int r = 0; r < nm && ok; r++)
-            ok = !is_background(in, t.p[r], t.forced[r]) &&
-                 fabs(idf_pair_f_hz(t.p[r]) / idf_pair_f_hz(h->best.p[r]) - 1.0) < 0.1;
-        for (int r = 0; r < nm && ok; r++) {
-            double f = idf_pair_f_hz(t.p[r]), z = idf_pair_zeta(t.p[r]);
-            s1[2 * r] += f, s2[2 * r] += f * f, s1[2 * r + 1] += z, s2[2 * r + 1] += z * z;
-        }
-        out->nboot += ok;
-    }
-    idf_mle_set_data(h->mle, in->H);
-    (void)idf_mle_cost(h->mle, ntot, h->best.p);
-    double n = (double)nmed / in->no, B = out->nboot;
-    double corr = n > 1.0 ? n / (n - 1.0) : 1.0;
-    for (int r = 0; r < nm && out->nboot >= 2; r++) {
-        double vf = (s2[2 * r] - s1[2 * r] * s1[2 * r] / B) / (B - 1.0);
-        double vz = (s2[2 * r + 1] - s1[2 * r + 1] * s1[2 * r + 1] / B) / (B - 1.0);
-        out->boot_f_hz[r] = sqrt(fmax(vf * corr, 0.0));
-        out->boot_zeta[r] = sqrt(fmax(vz * corr, 0.0));
-    }
-    free(Hb), free(s1), free(s2);
-    return EMA_OK;
 }
 
 /* The modes' start poles: each start pole to the nearest unclaimed mode. */
@@ -462,7 +519,7 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
     int ns = start_sets(start, n, sets, max_sets);
     out->nstart = ns;
     for (int i = 0; i < ns; i++) {
-        optimise(h, &sets[i], ITER_START);
+        idf_rf_optimise(h, &sets[i], ITER_START);
     }
     /* the best distinct results, each offered background poles */
     model keep[KEEP_BEST];
@@ -485,13 +542,15 @@ static ema_status search(idf_refine *h, const idf_start_pole *start, int n, idf_
                              "identify: the refinement failed from every start set");
     h->best.bic = INFINITY;
     for (int k = 0; k < nk; k++) {
-        optimise(h, &keep[k], ITER_FULL);
+        idf_rf_optimise(h, &keep[k], ITER_FULL);
         int dup = 0;
         for (int q = 0; q < k; q++)
             dup |= same_model(&keep[k], &keep[q]);
         if (dup)
             continue; /* polished onto an earlier result: its search is done */
+        prune(h, &keep[k]);
         add_background(h, &keep[k]);
+        prune(h, &keep[k]);
         if (keep[k].bic < h->best.bic)
             h->best = keep[k];
     }
@@ -514,7 +573,12 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
     h->noise_known = in->sigma != NULL;
     h->g = malloc((size_t)in->nl * sizeof *h->g);
     h->c = malloc((size_t)in->nrhs * sizeof *h->c);
-    if (!h->g || !h->c) {
+    h->R = malloc((size_t)in->nrhs * IDF_REFINE_MAX * sizeof *h->R);
+    h->df_hz = INFINITY;
+    for (int k = 1; k < in->nl; k++)
+        if (in->f_hz[k] > in->f_hz[k - 1])
+            h->df_hz = fmin(h->df_hz, in->f_hz[k] - in->f_hz[k - 1]);
+    if (!h->g || !h->c || !h->R) {
         idf_refine_free(h);
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "identify: out of memory (refinement)");
     }
@@ -539,12 +603,14 @@ ema_status idf_refine_run(const idf_refine_in *in, const idf_start_pole *start, 
         out->cost = m->cost, out->bic = m->bic, out->noise_known = in->sigma != NULL;
         out->ndata = idf_mle_ndata(h->mle), out->nparam = idf_mle_nparam(h->mle, m->n);
         double r = 2.0 * m->cost / (double)(out->ndata - out->nparam);
-        out->chi2_dof = in->sigma ? r : 0.0;
+        out->chi2_dof = r;
         h->var_scale = in->sigma ? fmax(1.0, r) : r;
-        st = crb(h, out, err);
+        st = idf_rf_crb(h, out, err);
     }
     if (!st)
-        st = bootstrap(h, out, err);
+        st = idf_rf_bootstrap(h, out, err);
+    if (!st)
+        st = idf_rf_intervals(h, out, err);
     out->evals = h->mle ? idf_mle_evals(h->mle) : 0;
     if (st) {
         idf_refine_free(h);
@@ -598,6 +664,7 @@ void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, 
             out->forced[k] = out->forced[k + 1];
             out->se_f_hz[k] = out->se_f_hz[k + 1], out->se_zeta[k] = out->se_zeta[k + 1];
             out->boot_f_hz[k] = out->boot_f_hz[k + 1], out->boot_zeta[k] = out->boot_zeta[k + 1];
+            out->int_f_hz[k] = out->int_f_hz[k + 1], out->int_zeta[k] = out->int_zeta[k + 1];
         }
         for (int b = out->nbg; b > 0; b--)
             out->bg[b] = out->bg[b - 1];
