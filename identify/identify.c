@@ -8,18 +8,17 @@
  * sets, background poles, number of poles by BIC) -> final residues.
  *
  * Design.  The candidate poles come from the clusters of idf_select.c.  The
- * pruning is done here because it needs the data: the
- * representatives are re-fitted by LSFD (idf_lsfd.c) and, greedily, the mode
- * whose removal raises the mean normalised synthesis error the least is
- * removed while that rise stays below prune_gain (it explains less than that
- * share of the measured FRF energy), as is any mode with MPC < 0.7 and a
- * residue under 1 % of the largest.  --pick modes are exempt.  The
- * refinement then decides the modes (and background poles) on the
- * likelihood of the measured noise.  The final shapes are the refined
- * model's residues (LSFD ones without the refinement; a transmissibility's
- * residue is proportional to the mode shape, see idf_lsfd.c); with several
- * references the dominant singular pair of the [outputs x references]
- * residue matrix gives shape and participation.
+ * pruning is done here because it needs the data: the representatives are
+ * re-fitted by LSFD (idf_lsfd.c) and, greedily, the mode whose removal raises
+ * the mean normalised synthesis error the least is removed while that rise
+ * stays below prune_gain (it explains less than that share of the measured
+ * FRF energy), as is any mode with MPC < 0.7 and a residue under 1 % of the
+ * largest.  --pick modes are exempt.  The refinement then decides the modes
+ * (and background poles) on the likelihood of the measured noise.  The final
+ * shapes are the refined model's residues (LSFD ones without the refinement;
+ * a transmissibility's residue is proportional to the mode shape, see
+ * idf_lsfd.c); with several references the dominant singular pair of the
+ * [outputs x references] residue matrix gives shape and participation.
  */
 #include "identify.h"
 
@@ -572,6 +571,8 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
                             h->nrep_of, Hr, h->par.f_lo_hz, h->par.f_hi_hz, h->par.zeta_max,
                             h->par.pick_tol, h->par.residuals, 0x5eed};
         st = idf_refine_run(&in, sp, n, &h->rf, out, err);
+        if (st == EMA_ENUMERIC) /* no start reached a finite likelihood: unrefined modes */
+            ema_error_clear(err), st = EMA_OK, n = 0, h->res.refine_failed = 1;
     }
     if (!st && n > 0) {
         idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
@@ -811,6 +812,12 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
 
 /* --drop: every candidate near a drop frequency, or a neighbouring cluster
  * of the same mode would stand in for it. */
+/* Unrefined, a pole the exponential window alone damped is no mode. */
+static void drop_undamped(const idf *h, int nc, int *mask)
+{
+    for (int c = 0; c < nc; c++)
+        mask[c] = mask[c] && creal(h->cand_lam[c] + h->shift_mean) < 0.0;
+}
 static void drop_near(const idf *h, int nc, int *mask)
 {
     const idf_params *par = &h->par;
@@ -885,8 +892,9 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
     st = prune(h, nc, mask, err);
     if (!st && par->refine)
         st = refine(h, &nc, mask, err);
-    if (!st)
-        st = finish(h, nc, mask, err);
+    if (!st && !h->rf)
+        drop_undamped(h, nc, mask);
+    st = st ? st : finish(h, nc, mask, err);
     free(mask);
     return st;
 }

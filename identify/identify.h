@@ -140,6 +140,8 @@ typedef struct {
     int nbg;
     idf_background *bg;         /* bg: [nbg] background pole pairs, by frequency */
     idf_refinement refinement;
+    int refine_failed;          /* 1 when the refinement was asked for and failed numerically
+                                   from every start: the modes are the selection's, unrefined */
     double window_tau_s;        /* mean exponential-window time constant corrected for
                                    (lambda = lambda_w + 1/tau), s; 0 for none */
 } idf_result;

@@ -376,7 +376,10 @@ static idf_modes_file modes_view(const stage_data *d, const idf_params *par, con
              "PolyMAX (poly-reference LSCF, all orders from one build), 3-stage clustering, "
              "transmissibility LSFD",
              r->refinement.done ? "; maximum-likelihood refinement from several start sets, "
-                                  "number of poles by BIC" : "");
+                                  "number of poles by BIC"
+             : r->refine_failed   ? "; the maximum-likelihood refinement failed from every start "
+                                    "set, so the modes are unrefined and have no intervals"
+                                  : "");
     mf.point = d->name;
     mf.ref = d->ref;
     mf.res = *r;
