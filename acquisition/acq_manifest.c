@@ -5,6 +5,7 @@
  * out: when the handler runs, the counter is the line of the key.
  */
 #include "acq_session_impl.h"
+#include "ema_input.h"
 
 #include <assert.h>
 #include <ctype.h>
@@ -31,7 +32,9 @@ static const key_spec keys[] = {
     {"session", "specimen", K_TEXT, 1, 0, 0},
     {"session", "species", K_TEXT, 0, 0, 0},
     {"session", "date", K_TEXT, 0, 0, 0},
-    {"session", "mass_g", K_REAL, 0, 0.0, 1.0e4},
+    /* an arthropod on a plate: 1 mg to 1 kg (the heaviest spiders weigh
+       about 200 g); 0 or a tonne is a typo, not a spider */
+    {"session", "mass_g", K_REAL, 0, 1.0e-3, 1.0e3},
     {"session", "sample_rate", K_REAL, 1, 1.0, ACQ_MAX_SAMPLE_RATE_HZ},
     {"session", "repeats", K_INT, 1, 1, ACQ_MAX_REPEATS},
     {"session", "records", K_TEXT, 1, 0, 0},
@@ -255,10 +258,9 @@ ema_status acq_read_manifest(acq_session *s, ema_error *err)
     c.err = err;
     c.at_line_start = 1;
     s->m.mass_kg = -1;
-    c.fp = fopen(s->ini_path, "r");
-    if (!c.fp)
-        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, s->ini_path, 0,
-                             "cannot open: %s", strerror(errno));
+    ema_status st = ema_fopen_regular(s->ini_path, &c.fp, err);
+    if (st)
+        return st;
     int r = ini_parse_stream(counting_reader, &c, manifest_handler, &c);
     fclose(c.fp);
     if (c.st)
@@ -302,6 +304,11 @@ ema_status acq_read_manifest(acq_session *s, ema_error *err)
                              "[session] records = '%s': need one {point} and one {repeat} in "
                              "the file name, relative to the session folder",
                              pat);
-    return EMA_OK;
+    st = ema_path_relative_inside(pat, "[session] records", s->ini_path,
+                                  c.key_line[key_index("session", "records")], err);
+    if (!st)
+        st = ema_path_relative_inside(s->m.points, "[session] points", s->ini_path,
+                                      c.key_line[key_index("session", "points")], err);
+    return st;
 }
 

@@ -15,8 +15,10 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "atomic_file.h"
+#include "ema_input.h"
 
 #include "acq_session_impl.h"
 
@@ -77,10 +79,10 @@ enum { CSV_MAX_FIELDS = 64 };
 static ema_status read_points(acq_session *s, ema_error *err)
 {
     const char *path = s->csv_path;
-    FILE *fp = fopen(path, "r");
-    if (!fp)
-        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0,
-                             "cannot open: %s", strerror(errno));
+    FILE *fp;
+    ema_status st = ema_fopen_regular(path, &fp, err);
+    if (st)
+        return st;
     char line[ACQ_LINE_MAX];
     char *field[CSV_MAX_FIELDS];
     int col[5] = {-1, -1, -1, -1, -1}; /* point, part, x_mm, y_mm, z_mm */
@@ -88,7 +90,6 @@ static ema_status read_points(acq_session *s, ema_error *err)
     int nheader = 0;
     long lineno = 0;
     int cap = 0;
-    ema_status st = EMA_OK;
     while (fgets(line, sizeof line, fp)) {
         lineno++;
         size_t len = strlen(line);
@@ -147,8 +148,17 @@ static ema_status read_points(acq_session *s, ema_error *err)
         memset(pt, 0, sizeof *pt);
         pt->line = lineno;
         const char *name = field[col[0]];
-        if (!name[0] || strlen(name) >= sizeof pt->name || strpbrk(name, "/ \t")) {
-            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s'", name);
+        const char *why = ema_point_name_problem(name);
+        if (why) {
+            /* the name is shown as the file holds it, but only printable
+               ASCII of it, so the message itself is safe on a terminal */
+            char shown[2 * EMA_POINT_NAME_MAX + 8];
+            size_t k = 0;
+            for (const char *q = name; *q && k + 4 < sizeof shown; q++)
+                shown[k++] = *q >= ' ' && *q <= '~' ? *q : '?';
+            shown[k] = '\0';
+            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s%s': %s",
+                               shown, name[k] ? "..." : "", why);
             break;
         }
         for (int i = 0; i < s->npoint && !st; i++)
@@ -164,6 +174,10 @@ static ema_status read_points(acq_session *s, ema_error *err)
             if (!acq_parse_real(field[col[2 + c]], &mm))
                 st = ema_error_set(err, EMA_EFORMAT, path, lineno, "%s = '%s' is not a number",
                                    col_name[2 + c], field[col[2 + c]]);
+            else if (fabs(mm) > ACQ_MAX_COORD_MM)
+                st = ema_error_set(err, EMA_ERANGE, path, lineno,
+                                   "%s = %g is outside [-%g, %g] mm", col_name[2 + c], mm,
+                                   ACQ_MAX_COORD_MM, ACQ_MAX_COORD_MM);
             else
                 pt->xyz_m[c] = mm * 1e-3;
         }
@@ -316,6 +330,41 @@ static void note_unusable(acq_session *s, const char *path, const char *fmt, ...
     va_end(ap);
 }
 
+/* Why the file at path cannot be a record (NULL when it can be): only a
+ * regular file inside the session folder is read as one, so a FIFO cannot
+ * hang the reader and a link cannot read another folder's data. */
+static const char *record_problem(const acq_session *s, const char *path)
+{
+    struct stat sb;
+    if (stat(path, &sb) != 0)
+        return "cannot inspect the record";
+    if (S_ISFIFO(sb.st_mode))
+        return "not a regular file (a FIFO)";
+    if (S_ISDIR(sb.st_mode))
+        return "not a regular file (a folder)";
+    if (!S_ISREG(sb.st_mode))
+        return "not a regular file (a device or socket)";
+    if (ema_path_resolves_inside(s->dir, path) != 1)
+        return "a link to a file outside the session folder";
+    return NULL;
+}
+
+/* Open a record that passed record_problem; NULL with errno set when it
+ * cannot be opened (the descriptor is libsndfile's to close). */
+static SNDFILE *record_open(const char *path, SF_INFO *info)
+{
+    int fd;
+    if (ema_open_regular(path, &fd, NULL))
+        return NULL;
+    SNDFILE *f = sf_open_fd(fd, SFM_READ, info, 1);
+    if (!f) {
+        int e = errno;
+        close(fd);
+        errno = e;
+    }
+    return f;
+}
+
 /* List the records folder against the pattern, note strays and points
  * without records, and find the session's record length. */
 static ema_status scan_records(acq_session *s, ema_error *err)
@@ -330,6 +379,10 @@ static ema_status scan_records(acq_session *s, ema_error *err)
     ema_status st = ema_path_join(dirpath, sizeof dirpath, s->dir, sub[0] ? sub : ".", err);
     if (st)
         return st;
+    if (ema_path_resolves_inside(s->dir, dirpath) == 0)
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, 0,
+                             "the records folder %s is a link leaving the session folder",
+                             dirpath);
     DIR *d = opendir(dirpath);
     if (!d)
         return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, dirpath, 0,
@@ -374,11 +427,16 @@ static ema_status scan_records(acq_session *s, ema_error *err)
             SF_INFO info;
             memset(&info, 0, sizeof info);
             struct stat sb;
-            if (stat(path, &sb) != 0)
+            if (lstat(path, &sb) != 0)
                 continue;
             found = 1;
+            const char *why = record_problem(s, path);
+            if (why) {
+                note_unusable(s, path, "%s", why);
+                continue;
+            }
             errno = 0;
-            SNDFILE *f = sf_open(path, SFM_READ, &info);
+            SNDFILE *f = record_open(path, &info);
             if (!f && errno == ENOMEM) { /* not an unreadable record (acq_record_read) */
                 st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the record");
                 break;
@@ -467,6 +525,9 @@ ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
         st = acq_read_manifest(s, err);
     if (!st)
         st = ema_path_join(s->csv_path, sizeof s->csv_path, dir, s->m.points, err);
+    if (!st && ema_path_resolves_inside(dir, s->csv_path) == 0)
+        st = ema_error_set(err, EMA_EFORMAT, s->csv_path, 0,
+                           "a link to a file outside the session folder");
     if (!st)
         st = read_points(s, err);
     if (!st)
@@ -570,14 +631,19 @@ ema_status acq_record_read(acq_session *s, int i, int repeat, double *ref, doubl
     if (st)
         return st;
     struct stat sb;
-    if (stat(path, &sb) != 0) {
+    if (lstat(path, &sb) != 0) {
         set_issue(issue, ACQ_MISSING, 0, "record missing");
+        return EMA_OK;
+    }
+    const char *why = record_problem(s, path);
+    if (why) {
+        set_issue(issue, ACQ_UNREADABLE, 0, "%s", why);
         return EMA_OK;
     }
     SF_INFO info;
     memset(&info, 0, sizeof info);
     errno = 0;
-    SNDFILE *f = sf_open(path, SFM_READ, &info);
+    SNDFILE *f = record_open(path, &info);
     if (!f) {
         /* running out of memory is not a bad record: skipping the repeat
          * would give other results without saying why */

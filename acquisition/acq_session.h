@@ -34,6 +34,8 @@ enum {
 #define ACQ_MAX_FRAMES (1 << 24)   /* longer records (11 min at 25.6 kHz) are refused, so
                                       frame counts fit an int with room for line counts */
 #define ACQ_MAX_POINTS 10000       /* rows of points.csv (GP-001 has 58) */
+#define ACQ_MAX_COORD_MM 1000.0    /* |x|, |y|, |z| of a point: the animal and its plate
+                                      fit in a metre around the body's centre */
 #define ACQ_CLIP_LEVEL 0.99        /* |sample| at or above this fraction of full scale ... */
 #define ACQ_CLIP_RUN 3             /* ... for this many consecutive frames is clipping */
 #define ACQ_MIN_CREST 15.0         /* plate peak / RMS below this: no pulse (GP-001: 91;

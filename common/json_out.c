@@ -6,6 +6,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "ema_input.h"
+
 json_t *ema_jreal(ema_json_guard *g, const char *what, double v)
 {
     if (isfinite(v))
@@ -92,12 +94,9 @@ ema_status ema_json_write(json_t *root, const ema_json_guard *g, const char *pat
 json_t *ema_json_read(const char *path, ema_error *err)
 {
     json_error_t je;
-    FILE *fp = fopen(path, "rb");
-    if (!fp) {
-        ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0, "cannot open: %s",
-                      strerror(errno));
+    FILE *fp;
+    if (ema_fopen_regular(path, &fp, err))
         return NULL;
-    }
     json_t *root = json_loadf(fp, 0, &je);
     fclose(fp);
     /* jansson reports running out of memory as a syntax error: a caller

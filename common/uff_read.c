@@ -29,6 +29,7 @@
 #include "uff_impl.h"
 #include "uff_lex.h"
 #include "uff_read_58.h"
+#include "ema_input.h"
 
 static ema_status read_nodes(reader *r, int ds, long start, uff_file *f)
 {
@@ -559,9 +560,10 @@ ema_status uff_read_buffer(const char *name, const void *data, size_t size, uff_
 ema_status uff_read_file(const char *path, uff_file **out, ema_error *err)
 {
     *out = NULL;
-    FILE *fp = fopen(path, "rb");
-    if (!fp)
-        return ema_error_set(err, EMA_EIO, path, 0, "cannot open: %s", strerror(errno));
+    FILE *fp;
+    ema_status st0 = ema_fopen_regular(path, &fp, err);
+    if (st0)
+        return st0;
     size_t cap = 1 << 16, n = 0;
     struct stat sb;
     if (fstat(fileno(fp), &sb) == 0 && S_ISREG(sb.st_mode) && sb.st_size > 0)

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "acq_session.h"
+#include "ema_input.h"
 #include "rpt_int.h"
 
 const char *const rpt_group_title[RPT_GROUPS] = {
@@ -321,11 +322,11 @@ ema_status rpt_load_poles(rpt_ctx *c, ema_error *err)
     ema_status st = ema_path_join(path, sizeof path, c->out_dir, "stabilisation.csv", err);
     if (st)
         return st;
-    FILE *in = fopen(path, "r");
-    if (!in && errno == ENOMEM)
-        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the file");
-    if (!in)
+    if (access(path, F_OK) != 0)
         return EMA_OK;
+    FILE *in;
+    if ((st = ema_fopen_regular(path, &in, err)))
+        return st;
     char line[1024], *f[16];
     int nf = fgets(line, sizeof line, in) ? csv_split(line, f, 16) : 0;
     int co = col_of(f, nf, "order", NULL), cf = col_of(f, nf, "f_hz", "frequency_hz"),

@@ -1,0 +1,106 @@
+/* ema_input.c - checks on inputs shared by every reader; see ema_input.h. */
+#include "ema_input.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+const char *ema_point_name_problem(const char *name)
+{
+    size_t n = strlen(name);
+    if (n == 0)
+        return "empty";
+    if (n > EMA_POINT_NAME_MAX)
+        return "longer than 7 characters";
+    if (!((name[0] >= 'A' && name[0] <= 'Z') || (name[0] >= 'a' && name[0] <= 'z') ||
+          (name[0] >= '0' && name[0] <= '9')))
+        return "does not start with a letter or digit";
+    for (size_t k = 0; k < n; k++) {
+        char ch = name[k];
+        int ok = (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z') || (ch >= '0' && ch <= '9') ||
+                 ch == '_' || ch == '-' || ch == '.';
+        if (!ok)
+            return "holds a character other than A-Z a-z 0-9 _ - .";
+    }
+    return NULL;
+}
+
+static const char *kind(mode_t m)
+{
+    return S_ISDIR(m) ? "a folder" : S_ISFIFO(m) ? "a FIFO" : S_ISCHR(m) ? "a character device"
+           : S_ISBLK(m) ? "a block device" : S_ISSOCK(m) ? "a socket" : "not a plain file";
+}
+
+ema_status ema_open_regular(const char *path, int *fd_out, ema_error *err)
+{
+    /* O_NONBLOCK: opening a FIFO for reading would wait for a writer */
+    *fd_out = -1;
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd < 0)
+        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0,
+                             "cannot open: %s", strerror(errno));
+    struct stat sb;
+    int fl = -1;
+    ema_status st = EMA_OK;
+    if (fstat(fd, &sb) != 0)
+        st = ema_error_set(err, EMA_EIO, path, 0, "cannot inspect: %s", strerror(errno));
+    else if (!S_ISREG(sb.st_mode))
+        st = ema_error_set(err, EMA_EIO, path, 0, "not a regular file (%s)", kind(sb.st_mode));
+    else if ((fl = fcntl(fd, F_GETFL)) < 0 || fcntl(fd, F_SETFL, fl & ~O_NONBLOCK) != 0)
+        st = ema_error_set(err, EMA_EIO, path, 0, "cannot open: %s", strerror(errno));
+    if (st)
+        close(fd);
+    else
+        *fd_out = fd;
+    return st;
+}
+
+ema_status ema_fopen_regular(const char *path, FILE **fp, ema_error *err)
+{
+    int fd;
+    ema_status st = ema_open_regular(path, &fd, err);
+    *fp = st ? NULL : fdopen(fd, "rb");
+    if (!st && !*fp) {
+        st = ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0,
+                           "cannot open: %s", strerror(errno));
+        close(fd);
+    }
+    return st;
+}
+
+ema_status ema_path_relative_inside(const char *rel, const char *what, const char *file,
+                                    long line, ema_error *err)
+{
+    if (rel[0] == '/')
+        return ema_error_set(err, EMA_EFORMAT, file, line,
+                             "%s = '%s': an absolute path; paths are relative to the session "
+                             "folder and stay inside it",
+                             what, rel);
+    for (const char *p = rel; *p;) {
+        size_t k = strcspn(p, "/");
+        if (k == 2 && p[0] == '.' && p[1] == '.')
+            return ema_error_set(err, EMA_EFORMAT, file, line,
+                                 "%s = '%s': '..' leaves the session folder; paths stay inside it",
+                                 what, rel);
+        p += k;
+        p += *p == '/';
+    }
+    return EMA_OK;
+}
+
+int ema_path_resolves_inside(const char *dir, const char *path)
+{
+    char *d = realpath(dir, NULL), *p = realpath(path, NULL);
+    int r = -1;
+    if (d && p) {
+        size_t n = strlen(d);
+        r = !strcmp(d, "/") || (!strncmp(p, d, n) && (p[n] == '/' || p[n] == '\0'));
+    }
+    free(d);
+    free(p);
+    return r;
+}
