@@ -148,19 +148,8 @@ static ema_status read_points(acq_session *s, ema_error *err)
         memset(pt, 0, sizeof *pt);
         pt->line = lineno;
         const char *name = field[col[0]];
-        const char *why = ema_point_name_problem(name);
-        if (why) {
-            /* the name is shown as the file holds it, but only printable
-               ASCII of it, so the message itself is safe on a terminal */
-            char shown[2 * EMA_POINT_NAME_MAX + 8];
-            size_t k = 0;
-            for (const char *q = name; *q && k + 4 < sizeof shown; q++)
-                shown[k++] = *q >= ' ' && *q <= '~' ? *q : '?';
-            shown[k] = '\0';
-            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s%s': %s",
-                               shown, name[k] ? "..." : "", why);
+        if ((st = ema_point_name_check(name, path, lineno, err)))
             break;
-        }
         for (int i = 0; i < s->npoint && !st; i++)
             if (!strcmp(s->point[i].name, name))
                 st = ema_error_set(err, EMA_EFORMAT, path, lineno,

@@ -29,6 +29,37 @@ const char *ema_point_name_problem(const char *name)
     return NULL;
 }
 
+ema_status ema_point_name_check(const char *name, const char *file, long line, ema_error *err)
+{
+    const char *why = ema_point_name_problem(name);
+    if (!why)
+        return EMA_OK;
+    char shown[4 * EMA_POINT_NAME_MAX];
+    size_t k = 0;
+    for (; name[k] && k + 1 < sizeof shown; k++)
+        shown[k] = name[k] >= ' ' && name[k] <= '~' ? name[k] : '?';
+    shown[k] = '\0';
+    return ema_error_set(err, EMA_EFORMAT, file, line, "bad point name '%s%s': %s", shown,
+                         name[k] ? "..." : "", why);
+}
+
+ema_status ema_point_name_of_id(const char *id, char *out, const char *file, long line,
+                                ema_error *err)
+{
+    char word[4 * EMA_POINT_NAME_MAX];
+    while (*id == ' ' || *id == '\t')
+        id++;
+    size_t k = strcspn(id, " \t");
+    /* a word longer than the buffer is too long a name either way */
+    snprintf(word, sizeof word, "%.*s", (int)(k < sizeof word - 1 ? k : sizeof word - 1), id);
+    ema_status st = ema_point_name_check(word, file, line, err);
+    if (!st)
+        memcpy(out, word, strlen(word) + 1);
+    else
+        out[0] = '\0';
+    return st;
+}
+
 static const char *kind(mode_t m)
 {
     return S_ISDIR(m) ? "a folder" : S_ISFIFO(m) ? "a FIFO" : S_ISCHR(m) ? "a character device"

@@ -21,6 +21,16 @@ enum { EMA_POINT_NAME_MAX = 7 };
 /* NULL when name is a valid point name, else why not (a fixed text). */
 const char *ema_point_name_problem(const char *name);
 
+/* EMA_OK when name is a valid point name, else EMA_EFORMAT naming file and
+ * line, the name (its printable ASCII only, so the message is safe on a
+ * terminal and in a page) and what is wrong. */
+ema_status ema_point_name_check(const char *name, const char *file, long line, ema_error *err);
+
+/* The point a UFF dataset is of: the first word of its ID line 1 (id),
+ * checked by the rule above, into out (EMA_POINT_NAME_MAX + 1 bytes). */
+ema_status ema_point_name_of_id(const char *id, char *out, const char *file, long line,
+                                ema_error *err);
+
 /* Open path for reading only when it is a regular file: a FIFO, device or
  * folder is refused (EMA_EIO naming path, "not a regular file (a FIFO)")
  * without blocking on it.  *fd gets the descriptor (the caller closes it),

@@ -7,6 +7,7 @@
  * point name; a point a shape lacks gets 0 there.
  */
 #include "fit_io.h"
+#include "ema_input.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -163,7 +164,8 @@ static ema_status read_frf(const char *path, int max_lines, fit_inputs *in, long
             goto out;
         }
         mdl_point *p = &in->points[in->npoint];
-        first_word(r->id[0], p->name, sizeof p->name);
+        if ((st = ema_point_name_of_id(r->id[0], p->name, path, uff_line(u, (size_t)i), err)))
+            goto out;
         snprintf(p->part, sizeof p->part, "%s", part_of(p->name));
         int found = 0;
         for (long j = uff_next(u, 2411, -1); j >= 0 && !found; j = uff_next(u, 2411, j)) {

@@ -77,6 +77,18 @@ rpt_plot *rpt_plot_create(int width_px, int height_px)
 
 FILE *rpt_plot_script(rpt_plot *p) { return p->fp; }
 
+void rpt_plot_quote(FILE *s, const char *text)
+{
+    fputc('\'', s);
+    for (const unsigned char *t = (const unsigned char *)text; *t; t++) {
+        if (*t == '\'')
+            fputs("''", s);
+        else
+            fputc(*t < ' ' || *t == 0x7f ? '?' : *t, s);
+    }
+    fputc('\'', s);
+}
+
 static ema_status write_all(int fd, const char *buf, size_t n)
 {
     while (n) {

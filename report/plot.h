@@ -21,6 +21,13 @@ rpt_plot *rpt_plot_create(int width_px, int height_px);
  * (`$name << EOD ... EOD`).  The terminal line is already written. */
 FILE *rpt_plot_script(rpt_plot *p);
 
+/* Write text into the script s as one gnuplot string literal: single
+ * quoted, a quote inside doubled, a control character (which would end the
+ * command) written as '?'.  gnuplot expands neither back-quoted commands
+ * nor macros inside single quotes, so no text from an input file, whatever
+ * it holds, runs as a command or changes the script around it. */
+void rpt_plot_quote(FILE *s, const char *text);
+
 /* Run gnuplot on the script.  On success *svg points to a NUL-terminated
  * SVG document owned by p (valid until rpt_plot_free) and *len its length.
  * EMA_EIO when gnuplot cannot run, EMA_EDATA when it rejects the script

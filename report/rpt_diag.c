@@ -98,8 +98,12 @@ static ema_status diag_located_plot(rpt_ctx *c, const diag_result *d, ema_error 
     /* the colour range is explicit: gnuplot 5.4 autoscales a log colour axis
        of boxes that touch the x range edges to a negative value */
     fputs("set ytics (", s);
-    for (int k = 0; k < ngroup; k++)
-        fprintf(s, "%s'%s' %d", k ? ", " : "", groups[k], k);
+    for (int k = 0; k < ngroup; k++) {
+        /* group names come from diagnosis.json: quoted literals, never code */
+        fputs(k ? ", " : "", s);
+        rpt_plot_quote(s, groups[k]);
+        fprintf(s, " %d", k);
+    }
     fprintf(s,
             ")\nset yrange [-0.5:%d.5] reverse\nset xrange [%g:%g]\nset xlabel 'frequency (Hz)'\n"
             "set logscale cb\nset cbrange [%g:%g]\nset cblabel 'held-out error / noise'\n"

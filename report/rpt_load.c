@@ -132,7 +132,11 @@ ema_status rpt_load_frfs(rpt_ctx *c, ema_error *err)
         if (r->func_type != UFF_FUNC_TRANSMISSIBILITY && r->func_type != UFF_FUNC_FRF)
             continue;
         rpt_point *pt = &c->pts[c->npts++];
-        first_word(r->id[0], pt->name, sizeof pt->name);
+        /* frf.uff may come from another tool: its names pass the rule the
+           session's points.csv does before they reach the page and plots */
+        if ((st = ema_point_name_of_id(r->id[0], pt->name, path,
+                                       uff_line(c->frf_file, (size_t)i), err)))
+            return st;
         /* one line is no transmissibility to plot, whatever its frequency */
         if (r->num_pts < 2)
             return ema_error_set(err, EMA_EFORMAT, path, uff_line(c->frf_file, (size_t)i),

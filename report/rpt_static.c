@@ -211,8 +211,10 @@ ema_status rpt_frf_overview(rpt_ctx *c, int coherence, ema_error *err)
             for (size_t p = 0; p < c->npts; p++) {
                 if (!has[p] || rpt_point_group(c->pts[p].name, c->pts[p].part) != grp)
                     continue;
-                fprintf(s, "%s $P%zu using 1:2 with lines lw 1.2 title '%s'", first ? "plot" : ",",
-                        p, c->pts[p].name);
+                /* the name as a quoted literal, drawn as written (noenhanced) */
+                fprintf(s, "%s $P%zu using 1:2 with lines lw 1.2 title ", first ? "plot" : ",", p);
+                rpt_plot_quote(s, c->pts[p].name);
+                fputs(" noenhanced", s);
                 first = 0;
             }
             fputs("\n", s);
