@@ -76,6 +76,12 @@ mdl_model *cli_model_or_default(const char *file, ema_error *err);
 typedef ema_status (*cli_table_fn)(const char *out_dir, char **text, ema_error *err);
 int cli_print_table(cli_table_fn table, const char *out_dir);
 
+/* Take the lock of output folder out_dir for the rest of the process
+ * (common/ema_lock.h), creating the folder first when create is set; a
+ * folder that does not exist (and is not to be created) is left to the
+ * stage to report.  0, or EMA_EXIT_FAIL after printing why. */
+int cli_lock_out(const char *out_dir, int create);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 

@@ -4,10 +4,36 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include <sys/stat.h>
+
 #include "cli.h"
+#include "ema_lock.h"
 #include "ema_pool.h"
 
 int cli_quiet;
+
+static ema_out_lock out_lock = {-1, ""};
+
+static void release_out_lock(void) { ema_out_lock_release(&out_lock); }
+
+int cli_lock_out(const char *out_dir, int create)
+{
+    ema_error err;
+    ema_error_clear(&err);
+    struct stat sb;
+    if (create) {
+        if (ema_mkdir_p(out_dir, &err))
+            return cli_fail(&err);
+    } else if (stat(out_dir, &sb) != 0 || !S_ISDIR(sb.st_mode)) {
+        return 0;
+    }
+    if (out_lock.fd >= 0)
+        return 0;
+    if (ema_out_lock_take(&out_lock, out_dir, &err))
+        return cli_fail(&err);
+    atexit(release_out_lock);
+    return 0;
+}
 
 int cli_fail(const ema_error *err)
 {

@@ -78,6 +78,8 @@ int ema_cmd_acquire(int argc, char **argv)
         return cli_usage_error("acquire", "expected one SESSION_DIR");
     if (!out)
         return cli_usage_error("acquire", "-o OUT_DIR is required");
+    if (cli_lock_out(out, 1))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (acq_stage_run(argv[optind], out, &p, print_note, NULL, &err))

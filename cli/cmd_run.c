@@ -5,11 +5,13 @@
  * run.json is written last, only when every stage succeeded: `ema batch`
  * takes its presence (newer than the inputs) as "this session is done".
  */
+#include <errno.h>
 #include <getopt.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "acq_stage.h"
 #include "atomic_file.h"
@@ -183,6 +185,32 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     return bad ? ema_error_set(err, EMA_EIO, "stdout", 0, "cannot write") : EMA_OK;
 }
 
+/* Every file a run writes (docs/outputs.md), removed before it starts: a
+ * run that stops part-way must not leave a later stage's file of an
+ * earlier run beside its own (acquire of one session, the diagnosis of
+ * another).  0, or EMA_EXIT_FAIL after printing which file stayed. */
+static int remove_outputs(const char *out_dir)
+{
+    static const char *const names[] = {
+        "run.json",         "report.html",   "diagnosis.json",  "fit.json",
+        "modes.json",       "modes.uff",     "stabilisation.csv", "acquire.json",
+        "frf.uff",          "coherence.uff", "frf_repeats.uff", "frf_h2.uff",
+        "frf_sigma.uff"};
+    ema_error err;
+    ema_error_clear(&err);
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        char path[EMA_PATH_MAX];
+        if (ema_path_join(path, sizeof path, out_dir, names[i], &err))
+            return cli_fail(&err);
+        if (unlink(path) != 0 && errno != ENOENT) {
+            ema_error_set(&err, EMA_EIO, path, 0, "cannot remove the earlier run's file: %s",
+                          strerror(errno));
+            return cli_fail(&err);
+        }
+    }
+    return 0;
+}
+
 int ema_cmd_run(int argc, char **argv)
 {
     static const struct option opts[] = {{"output", required_argument, NULL, 'o'},
@@ -229,6 +257,9 @@ int ema_cmd_run(int argc, char **argv)
     stage_time t[6];
     int n = 0;
     double t0;
+
+    if (cli_lock_out(out_dir, 1) || remove_outputs(out_dir))
+        return EMA_EXIT_FAIL;
 
     run_progress rp;
     cli_progress_init(&rp.bar);
