@@ -139,6 +139,7 @@ ema_status acq_file_make(const acq_stage *h, acq_file **out, ema_error *err)
     }
     snprintf(f->specimen, sizeof f->specimen, "%s", m->specimen);
     snprintf(f->session, sizeof f->session, "%s", acq_session_dir(s));
+    snprintf(f->session_id, sizeof f->session_id, "%s", acq_session_id(s));
     f->fs_hz = res->fs_hz, f->df_hz = res->df_hz;
     f->frames = res->nframes, f->lines = res->nline;
     f->band_hi_hz = (double)(res->nline - 1) * res->df_hz;
@@ -237,6 +238,8 @@ static void head_json(json_t *root, const acq_file *f, ema_json_guard *g)
 {
     ema_jset(g, root, "specimen", json_string(f->specimen));
     ema_jset(g, root, "session", json_string(f->session));
+    if (f->session_id[0])
+        ema_jset(g, root, "session_id", json_string(f->session_id));
     ema_jset(g, root, "sample_rate_hz", ema_jreal(g, "sample_rate_hz", f->fs_hz));
     ema_jset(g, root, "frames", json_integer(f->frames));
     ema_jset(g, root, "line_spacing_hz", ema_jreal(g, "line_spacing_hz", f->df_hz));
@@ -435,6 +438,7 @@ static ema_status read_head(const rd *c, const json_t *root, acq_file *f)
     char q[16];
     EMA_TRY(STR(root, "specimen", "", f->specimen));
     EMA_TRY(STR(root, "session", "", f->session));
+    EMA_TRY(ema_jin_session_id(root, c->file, f->session_id, c->err));
     EMA_TRY(REAL(root, "sample_rate_hz", "", &f->fs_hz));
     EMA_TRY(INT(root, "frames", "", &f->frames));
     EMA_TRY(REAL(root, "line_spacing_hz", "", &f->df_hz));

@@ -46,6 +46,7 @@ typedef struct {
 typedef struct {
     char specimen[ACQ_TEXT_MAX];
     char session[EMA_PATH_MAX]; /* the session folder as acquire was given it */
+    char session_id[32];        /* acq_session_id; "" in a file of an older ema */
     double fs_hz, df_hz;
     int frames, lines;
     double band_hi_hz;          /* band_hz is [0, band_hi_hz] */

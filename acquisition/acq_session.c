@@ -11,6 +11,7 @@
 #include <math.h>
 #include <sndfile.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -496,6 +497,51 @@ ema_status acq_session_record_path(const acq_session *s, int i, int repeat, char
     return ema_path_join(buf, n, s->dir, rel, err);
 }
 
+/* FNV-1a, 64 bits: a fingerprint, not a defence against forgery. */
+static uint64_t fnv(uint64_t h, const void *data, size_t n)
+{
+    const unsigned char *p = data;
+    for (size_t k = 0; k < n; k++)
+        h = (h ^ p[k]) * 0x100000001b3ULL;
+    return h;
+}
+
+static uint64_t fnv_file(uint64_t h, const char *path)
+{
+    FILE *fp;
+    if (ema_fopen_regular(path, &fp, NULL))
+        return fnv(h, path, strlen(path));
+    unsigned char buf[4096];
+    size_t got;
+    while ((got = fread(buf, 1, sizeof buf, fp)) > 0)
+        h = fnv(h, buf, got);
+    fclose(fp);
+    return h;
+}
+
+static ema_status make_id(acq_session *s, ema_error *err)
+{
+    uint64_t h = fnv_file(fnv_file(0xcbf29ce484222325ULL, s->ini_path), s->csv_path);
+    for (int i = 0; i < s->npoint; i++) {
+        if (!s->point[i].measured)
+            continue;
+        for (int r = 1; r <= s->m.repeats; r++) {
+            char path[EMA_PATH_MAX];
+            ema_status st = acq_session_record_path(s, i, r, path, sizeof path, err);
+            if (st)
+                return st;
+            struct stat sb;
+            long long f[3] = {0, 0, 0};
+            if (stat(path, &sb) == 0)
+                f[0] = (long long)sb.st_size, f[1] = (long long)sb.st_mtim.tv_sec,
+                f[2] = (long long)sb.st_mtim.tv_nsec;
+            h = fnv(fnv(h, path + strlen(s->dir), strlen(path + strlen(s->dir))), f, sizeof f);
+        }
+    }
+    snprintf(s->id, sizeof s->id, "%016llx", (unsigned long long)h);
+    return EMA_OK;
+}
+
 ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
 {
     *out = NULL;
@@ -521,6 +567,8 @@ ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
         st = read_points(s, err);
     if (!st)
         st = scan_records(s, err);
+    if (!st)
+        st = make_id(s, err);
     if (st) {
         acq_session_free(s);
         return st;
@@ -542,6 +590,7 @@ void acq_session_free(acq_session *s)
 
 const acq_manifest *acq_session_manifest(const acq_session *s) { return &s->m; }
 const char *acq_session_dir(const acq_session *s) { return s->dir; }
+const char *acq_session_id(const acq_session *s) { return s->id; }
 int acq_session_npoint(const acq_session *s) { return s->npoint; }
 const acq_point *acq_session_point(const acq_session *s, int i) { return &s->point[i]; }
 int acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }

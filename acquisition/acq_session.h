@@ -132,6 +132,12 @@ ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err);
 void acq_session_free(acq_session *s);
 
 const acq_manifest *acq_session_manifest(const acq_session *s);
+/* The session id (common/ema_input.h): FNV-1a over session.ini's and
+ * points.csv's bytes and each expected record's name, size and
+ * modification time, as EMA_SESSION_ID_LEN hex digits.  Two folders differ
+ * in it unless they hold the same files; the same folder read twice gives
+ * the same id, so a rerun's outputs are byte-identical. */
+const char *acq_session_id(const acq_session *s);
 const char *acq_session_dir(const acq_session *s);
 int acq_session_npoint(const acq_session *s);           /* all rows, claws included */
 const acq_point *acq_session_point(const acq_session *s, int i);

@@ -23,6 +23,7 @@ struct acq_session {
      * so "no usable record" can say what was wrong */
     char first_unusable[EMA_PATH_MAX];
     char first_unusable_why[256];
+    char id[32];           /* the session id (acq_session_id) */
     double *chunk;         /* chunk: [ACQ_CHUNK_FRAMES][chunk_channels] read buffer */
     int chunk_channels;
 };

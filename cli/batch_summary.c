@@ -132,15 +132,31 @@ static void gather_row(const job *j, summary_row *row)
         batch_failure_reason(j, row->reason, sizeof row->reason);
 }
 
-/* CSV field: quoted when it holds a comma, quote or newline. */
+/* A cell a spreadsheet would take for a formula: it starts with = + - @,
+ * a tab or a carriage return and is not simply a number (-0.5 is data). */
+static int formula_like(const char *s)
+{
+    if (!s[0] || !strchr("=+-@\t\r", s[0]))
+        return 0;
+    char *end;
+    strtod(s, &end);
+    return end == s || *end != '\0';
+}
+
+/* CSV field: quoted when it holds a comma, quote or newline, or could be
+ * read as a formula; a formula-like cell also gets a leading ' so that a
+ * spreadsheet shows it as text. */
 static void csv_field(FILE *fp, const char *s, int last)
 {
-    if (strpbrk(s, ",\"\n")) {
+    int formula = formula_like(s);
+    if (formula || strpbrk(s, ",\"\n\r")) {
         fputc('"', fp);
+        if (formula)
+            fputc('\'', fp);
         for (; *s; s++) {
             if (*s == '"')
                 fputc('"', fp);
-            fputc(*s == '\n' ? ' ' : *s, fp);
+            fputc(*s == '\n' || *s == '\r' ? ' ' : *s, fp);
         }
         fputc('"', fp);
     } else {
@@ -255,7 +271,7 @@ static void html_row(FILE *h, const job *j, const summary_row *r)
     fputs("\" data-gain=\"", h);
     ema_html_escape(h, r->gain);
     fputs("\"><td><a href=\"", h);
-    ema_html_escape(h, j->rel);
+    ema_url_path(h, j->rel);
     /* a session that has not run has no log yet: its folder then */
     fputs(j->state == JOB_FAILED    ? "/ema.log\">"
           : j->state == JOB_PENDING ? "/\">"

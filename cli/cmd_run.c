@@ -13,6 +13,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "acq_file.h"
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
@@ -117,6 +118,15 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     json_t *stages = json_array();
     ema_jset(&g, root, "ema_version", json_string(EMA_VERSION));
     ema_jset(&g, root, "session", json_string(session));
+    /* the id of the session the stages read, which the other files carry */
+    char path[EMA_PATH_MAX];
+    acq_file *af = NULL;
+    ema_status st = ema_path_join(path, sizeof path, out_dir, "acquire.json", err);
+    if (!st)
+        st = acq_file_read(path, &af, err);
+    if (!st && af->session_id[0])
+        ema_jset(&g, root, "session_id", json_string(af->session_id));
+    acq_file_free(af);
     ema_jset(&g, root, "status", json_string("ok"));
     double total = 0;
     for (int i = 0; i < n; i++) {
@@ -128,8 +138,8 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     }
     ema_jset(&g, root, "stages", stages);
     ema_jset(&g, root, "total_seconds", ema_jreal(&g, "total_seconds", total));
-    char path[EMA_PATH_MAX];
-    ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
+    if (!st)
+        st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
     if (!st)
         st = ema_json_write(root, &g, path, err);
     json_decref(root);

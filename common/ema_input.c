@@ -135,3 +135,23 @@ int ema_path_resolves_inside(const char *dir, const char *path)
     free(p);
     return r;
 }
+
+int ema_session_id_valid(const char *id)
+{
+    size_t n = 0;
+    for (; id[n]; n++)
+        if (!((id[n] >= '0' && id[n] <= '9') || (id[n] >= 'a' && id[n] <= 'f')))
+            return 0;
+    return n == EMA_SESSION_ID_LEN;
+}
+
+ema_status ema_session_id_agree(const char *a_file, const char *a_id, const char *b_file,
+                                const char *b_id, ema_error *err)
+{
+    if (!a_id[0] || !b_id[0] || !strcmp(a_id, b_id))
+        return EMA_OK;
+    return ema_error_set(err, EMA_EDATA, b_file, 0,
+                         "belongs to session %s, but %s to session %s: the folder mixes the outputs "
+                         "of two runs (run ema run again)",
+                         b_id, a_file, a_id);
+}

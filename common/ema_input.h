@@ -50,4 +50,19 @@ ema_status ema_path_relative_inside(const char *rel, const char *what, const cha
  * same way).  1 inside, 0 outside, -1 when either cannot be resolved. */
 int ema_path_resolves_inside(const char *dir, const char *path);
 
+/* A session id: a fingerprint acquire computes from the session folder
+ * (its manifest, points and records) and every later stage copies into
+ * its outputs, so files of two runs in one folder are told apart.
+ * EMA_SESSION_ID_LEN lowercase hex digits; "" when a file has none. */
+enum { EMA_SESSION_ID_LEN = 16, EMA_SESSION_ID_MAX = EMA_SESSION_ID_LEN + 1 };
+
+/* 1 when id is EMA_SESSION_ID_LEN lowercase hex digits. */
+int ema_session_id_valid(const char *id);
+
+/* EMA_OK when file b (id b_id) belongs to the session of file a (a_id):
+ * the ids are equal or either is "" (no id to compare).  Otherwise
+ * EMA_EDATA naming b: "session X, but A is of session Y". */
+ema_status ema_session_id_agree(const char *a_file, const char *a_id, const char *b_file,
+                                const char *b_id, ema_error *err);
+
 #endif

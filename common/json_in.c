@@ -1,5 +1,6 @@
 /* json_in.c - typed reading of inter-stage JSON files (see json_in.h). */
 #include "json_in.h"
+#include "ema_input.h"
 
 #include <limits.h>
 #include <math.h>
@@ -86,6 +87,21 @@ ema_status ema_jin_bool(const json_t *o, const char *key, const char *file, cons
     if (!json_is_boolean(j))
         return wrong(file, at, key, 0, "true or false", err);
     *v = json_is_true(j);
+    return EMA_OK;
+}
+
+ema_status ema_jin_session_id(const json_t *o, const char *file, char *buf, ema_error *err)
+{
+    buf[0] = '\0';
+    if (!json_object_get(o, "session_id"))
+        return EMA_OK;
+    char id[EMA_SESSION_ID_MAX];
+    EMA_TRY(ema_jin_string(o, "session_id", file, "", id, sizeof id, err));
+    if (!ema_session_id_valid(id))
+        return ema_error_set(err, EMA_EFORMAT, file, 0,
+                             "session_id: expected %d lowercase hexadecimal digits",
+                             EMA_SESSION_ID_LEN);
+    memcpy(buf, id, sizeof id);
     return EMA_OK;
 }
 

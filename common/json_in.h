@@ -37,6 +37,11 @@ ema_status ema_jin_bool(const json_t *o, const char *key, const char *file, cons
 ema_status ema_jin_string(const json_t *o, const char *key, const char *file, const char *at,
                           char *buf, size_t n, ema_error *err);
 
+/* The optional key "session_id" (common/ema_input.h): "" into
+ * buf[EMA_SESSION_ID_MAX] when absent (a file of an older ema or another
+ * tool), else exactly EMA_SESSION_ID_LEN lowercase hex digits. */
+ema_status ema_jin_session_id(const json_t *o, const char *file, char *buf, ema_error *err);
+
 /* A [a, b] pair of finite numbers into v[2]; EMA_ERANGE for another
  * length. */
 ema_status ema_jin_pair(const json_t *o, const char *key, const char *file, const char *at,

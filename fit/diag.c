@@ -43,6 +43,7 @@
  */
 #include "diag_impl.h"
 
+#include "ema_input.h"
 #include "ema_pool.h"
 #include "fit_stage.h"
 
@@ -822,8 +823,14 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         goto out;
     if (file_exists(path) && (st = fit_result_read(path, &fr, err)) != EMA_OK)
         goto out;
+    /* a baseline fitted to another session's data is no start for this one */
+    char modes_path[EMA_PATH_MAX];
+    if (fr && ((st = ema_path_join(modes_path, sizeof modes_path, out_dir, "modes.json", err)) ||
+               (st = ema_session_id_agree(modes_path, in.session_id, path, fr->session_id, err))))
+        goto out;
     if ((st = diag_run(&in, fr ? fr->model : NULL, &p, &r, err)) != EMA_OK)
         goto out;
+    snprintf(r->session_id, sizeof r->session_id, "%s", in.session_id);
     ema_json_guard g = {0};
     root = diag_result_json(r, &g);
     if (!root) {

@@ -250,6 +250,7 @@ typedef struct {
 
 typedef struct {
     char specimen[256];
+    char session_id[32];  /* of the inputs (acquire.json); "" when they have none */
     int verdict;          /* the winning candidate, DIAG_NONE or DIAG_UNEXPLAINED */
     char reason[1024];    /* one line */
     double noise_floor;   /* F */

@@ -290,6 +290,8 @@ json_t *diag_result_json(const diag_result *r, ema_json_guard *g)
     if (!root)
         return NULL;
     ema_jput(root, "specimen", json_string(r->specimen), &bad);
+    if (r->session_id[0])
+        ema_jput(root, "session_id", json_string(r->session_id), &bad);
     ema_jput(root, "cause", json_string(diag_verdict_name(r->verdict)), &bad);
     ema_jput(root, "reason", json_string(r->reason), &bad);
     ema_jput(root, "decision", decision_json(r, g, &bad), &bad);
@@ -759,6 +761,7 @@ static ema_status read_root(const rd *c, const json_t *root, void *out)
     diag_result *r = out;
     char cause[64], ai[64];
     EMA_TRY(ema_jin_string(root, "specimen", c->file, "", r->specimen, sizeof r->specimen, c->err));
+    EMA_TRY(ema_jin_session_id(root, c->file, r->session_id, c->err));
     EMA_TRY(ema_jin_string(root, "cause", c->file, "", cause, sizeof cause, c->err));
     if ((r->verdict = verdict_of(cause)) < DIAG_UNEXPLAINED)
         return bad_value(c, "", "cause", "\"%s\" is not a cause", cause);

@@ -350,7 +350,12 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     ema_status st = ema_path_join(modes_path, sizeof modes_path, out_dir, "modes.json", err);
     if (!st)
         st = idf_modes_read(modes_path, &modes, err);
+    if (!st && modes->res.nmode == 0)
+        st = ema_error_set(err, EMA_EDATA, modes_path, 0,
+                           "no modes: nothing to fit (identify found none in the band; "
+                           "ema identify --pick can force one)");
     if (!st) {
+        snprintf(in->session_id, sizeof in->session_id, "%s", modes->session_id);
         in->band_hz[0] = modes->band_hz[0], in->band_hz[1] = modes->band_hz[1];
         if (!in->specimen[0])
             snprintf(in->specimen, sizeof in->specimen, "%s", modes->specimen);
@@ -371,18 +376,22 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
             st = read_repeats(path, first, step, num_pts, in, err);
     }
     if (!st) {
-        if (session_dir && *session_dir) {
+        if (session_dir && *session_dir)
             snprintf(in->session_dir, sizeof in->session_dir, "%s", session_dir);
-        } else if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
-                   access(path, F_OK) == 0) {
+        if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
+            access(path, F_OK) == 0) {
             /* through acquisition's typed reader: an acquire.json that
              * cannot be read (cut, a key missing or mistyped, out of
              * memory) is an error naming the file and key, not a session
-             * left unnamed */
+             * left unnamed; modes.json must be of the same session */
             acq_file *af = NULL;
             st = acq_file_read(path, &af, err);
             if (!st)
+                st = ema_session_id_agree(path, af->session_id, modes_path, in->session_id, err);
+            if (!st && !in->session_dir[0])
                 snprintf(in->session_dir, sizeof in->session_dir, "%s", af->session);
+            if (!st && af->session_id[0])
+                snprintf(in->session_id, sizeof in->session_id, "%s", af->session_id);
             acq_file_free(af);
         }
         /* the session is optional when not named: without it the mass is

@@ -17,6 +17,7 @@ enum { FIT_MAX_REPEATS = 16 };
 typedef struct {
     char specimen[256];
     char session_dir[4096];      /* "" when unknown */
+    char session_id[32];         /* acquire.json's (modes.json's without it); "" when none */
     double band_hz[2];           /* analysis band of the identified modes */
     double mass_kg;              /* weighed total mass, <= 0 when unknown */
     int npoint;

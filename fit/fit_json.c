@@ -166,6 +166,7 @@ ema_status fit_result_make(const fit_calib_result *r, const fit_inputs *in, cons
     if (!o)
         return ema_error_set(err, EMA_ENOMEM, NULL, 0, "out of memory for fit.json");
     snprintf(o->specimen, sizeof o->specimen, "%s", in->specimen);
+    snprintf(o->session_id, sizeof o->session_id, "%s", in->session_id);
     snprintf(o->model_name, sizeof o->model_name, "%s", MODEL_NAME);
     o->band_hz[0] = in->band_hz[0], o->band_hz[1] = in->band_hz[1];
     snprintf(o->wmac_weighting, sizeof o->wmac_weighting, "%s", WMAC_WEIGHTING);
@@ -394,6 +395,8 @@ json_t *fit_result_json(const fit_result *r, ema_json_guard *g)
     if (!root)
         return NULL;
     ema_jput(root, "specimen", json_string(r->specimen), &bad);
+    if (r->session_id[0])
+        ema_jput(root, "session_id", json_string(r->session_id), &bad);
     ema_jput(root, "model_name", json_string(r->model_name), &bad);
     ema_jput(root, "band_hz",
              json_pack("[o,o]", ema_jreal(g, "band", r->band_hz[0]),
@@ -552,6 +555,21 @@ static ema_status read_ident(const rd *c, const json_t *root, fit_result *r)
     return INT(id, "held_parameters", at, &r->held_parameters);
 }
 
+/* A MAC a little above 1 is rounding (modes.json's reader allows the same). */
+#define MAC_SLACK 1e-9
+
+/* The ranges modes.json's reader holds a mode to (identify/idf_modes.c):
+ * a frequency above 0 Hz and a damping ratio in [0, 1]; a fit.json that
+ * says otherwise lies, whatever its syntax. */
+static ema_status mode_ranges(const rd *c, const char *at, double f_hz, double zeta)
+{
+    if (!(f_hz > 0))
+        return ema_jin_bad(c->file, at, "frequency_hz", c->err, "%g Hz is not above 0", f_hz);
+    if (!(zeta >= 0 && zeta <= 1))
+        return ema_jin_bad(c->file, at, "damping_ratio", c->err, "%g is outside [0, 1]", zeta);
+    return EMA_OK;
+}
+
 static ema_status read_mode(const rd *c, const json_t *o, const char *ai, int i, fit_mode_out *m)
 {
     const json_t *id, *md;
@@ -564,6 +582,7 @@ static ema_status read_mode(const rd *c, const json_t *o, const char *ai, int i,
     ema_jin_path(sub, sizeof sub, ai, "identified", 0);
     EMA_TRY(REAL(id, "frequency_hz", sub, &m->f_hz));
     EMA_TRY(REAL(id, "damping_ratio", sub, &m->zeta));
+    EMA_TRY(mode_ranges(c, sub, m->f_hz, m->zeta));
     EMA_TRY(BOOL(o, "paired", ai, &m->paired));
     m->has_model = json_object_get(o, "model") || json_object_get(o, "frequency_error") ||
                    json_object_get(o, "damping_error") || json_object_get(o, "mac") ||
@@ -576,16 +595,23 @@ static ema_status read_mode(const rd *c, const json_t *o, const char *ai, int i,
     EMA_TRY(INT(md, "index", sub, &m->model_index));
     EMA_TRY(REAL(md, "frequency_hz", sub, &m->f_model_hz));
     EMA_TRY(REAL(md, "damping_ratio", sub, &m->zeta_model));
+    EMA_TRY(mode_ranges(c, sub, m->f_model_hz, m->zeta_model));
     EMA_TRY(REAL(o, "frequency_error", ai, &m->f_err));
     EMA_TRY(REAL(o, "damping_error", ai, &m->zeta_err));
     EMA_TRY(REAL(o, "mac", ai, &m->mac));
-    return REAL(o, "wmac", ai, &m->wmac);
+    EMA_TRY(REAL(o, "wmac", ai, &m->wmac));
+    if (!(m->mac >= 0 && m->mac <= 1 + MAC_SLACK))
+        return ema_jin_bad(c->file, ai, "mac", c->err, "%g is outside [0, 1]", m->mac);
+    if (!(m->wmac >= 0 && m->wmac <= 1 + MAC_SLACK))
+        return ema_jin_bad(c->file, ai, "wmac", c->err, "%g is outside [0, 1]", m->wmac);
+    return EMA_OK;
 }
 
 static ema_status read_head(const rd *c, const json_t *root, fit_result *r)
 {
     const json_t *s, *o;
     EMA_TRY(STR(root, "specimen", "", r->specimen));
+    EMA_TRY(ema_jin_session_id(root, c->file, r->session_id, c->err));
     EMA_TRY(STR(root, "model_name", "", r->model_name));
     EMA_TRY(ema_jin_pair(root, "band_hz", c->file, "", r->band_hz, c->err));
     EMA_TRY(STR(root, "wmac_weighting", "", r->wmac_weighting));
@@ -740,6 +766,8 @@ static ema_status read_root(const rd *c, const json_t *root, void *out)
                                "missing for a fitted parameter with identifiability ok");
         }
     EMA_TRY(ema_jin_array_max(root, "modes", c->file, "", FIT_MAX_MODES, &a, &r->nmode, c->err));
+    if (r->nmode == 0) /* the fit stage refuses to fit no mode */
+        return ema_jin_bad(c->file, "", "modes", c->err, "empty: a fit is of at least one mode");
     for (int i = 0; i < r->nmode; i++) {
         EMA_TRY(ELEM(a, i, "", "modes", ai, &o));
         EMA_TRY(read_mode(c, o, ai, i, &r->mode[i]));

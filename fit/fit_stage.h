@@ -77,6 +77,7 @@ typedef struct {
 
 typedef struct {
     char specimen[256], model_name[FIT_TEXT_MAX], wmac_weighting[FIT_TEXT_MAX];
+    char session_id[32]; /* of the inputs (acquire.json); "" when they have none */
     double band_hz[2];
     double sigma_f_rel, sigma_zeta_rel, sigma_phi, sigma_mass_rel;
     /* objective */

@@ -135,6 +135,7 @@ typedef struct {
 
 typedef struct {
     char specimen[IDF_TEXT_LEN];
+    char session_id[32];        /* acquire.json's session id; "" when it has none */
     double band_hz[2];          /* analysis band, Hz */
     int orders[3];              /* model orders of the diagram: p_min, p_max, p_step */
     char method[IDF_TEXT_LEN];  /* one line saying how the modes were found */

@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "idf_modes_json.h"
+#include "json_in.h"
 #include "json_out.h"
 
 /* MAC, MPC and the correlation are 0..1 up to rounding. */
@@ -72,6 +73,8 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
     const idf_result *r = &mf->res;
     json_t *root = json_object();
     ema_jset(g, root, "specimen", json_string(mf->specimen));
+    if (mf->session_id[0])
+        ema_jset(g, root, "session_id", json_string(mf->session_id));
     json_t *band = json_array();
     ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[0]));
     ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[1]));
@@ -448,6 +451,8 @@ static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
     if (!json_is_object(root))
         return fail(c, EMA_EFORMAT, "the top level is not an object");
     text_key(c, root, "specimen", m->specimen, sizeof m->specimen);
+    if (!c->st)
+        c->st = ema_jin_session_id(root, c->path, m->session_id, c->err);
     json_t *band = need(c, root, "band_hz", "");
     if (band && !c->st && (!json_is_array(band) || json_array_size(band) != 2))
         return fail(c, EMA_EFORMAT, "\"band_hz\" is not a [lo, hi] pair");

@@ -43,6 +43,7 @@ typedef struct {
     double complex *Hrep;          /* [no][ni][nrep][nf], or NULL */
     const uff_nodes *nodes;        /* the first node dataset, or NULL */
     char specimen[256];
+    char session_id[32];           /* acquire.json's, copied into modes.json */
 } stage_data;
 
 static void stage_free(stage_data *d)
@@ -347,6 +348,7 @@ static ema_status find_specimen(stage_data *d, const char *out_dir, ema_error *e
         if (f->specimen[0])
             snprintf(d->specimen, sizeof d->specimen, "%.*s", (int)sizeof d->specimen - 1,
                      f->specimen);
+        snprintf(d->session_id, sizeof d->session_id, "%s", f->session_id);
         int found = f->specimen[0] != '\0';
         acq_file_free(f);
         if (found)
@@ -370,6 +372,7 @@ static idf_modes_file modes_view(const stage_data *d, const idf_params *par, con
     idf_modes_file mf;
     memset(&mf, 0, sizeof mf);
     snprintf(mf.specimen, sizeof mf.specimen, "%s", d->specimen);
+    snprintf(mf.session_id, sizeof mf.session_id, "%s", d->session_id);
     mf.band_hz[0] = par->f_lo_hz, mf.band_hz[1] = par->f_hi_hz;
     mf.orders[0] = par->p_min, mf.orders[1] = par->p_max, mf.orders[2] = par->p_step;
     snprintf(mf.method, sizeof mf.method, "%s%s",

@@ -81,6 +81,8 @@ static ema_status load_all(rpt_ctx *c, ema_error *err)
     if (!st)
         st = rpt_load_modes(c, err);
     if (!st)
+        st = rpt_load_check_session(c, err);
+    if (!st)
         st = rpt_load_poles(c, err);
     if (!st)
         st = rpt_set_band(c, err);

@@ -114,6 +114,10 @@ ema_status rpt_load_frfs(rpt_ctx *c, ema_error *err);
 ema_status rpt_load_geometry(rpt_ctx *c, ema_error *err);
 ema_status rpt_load_json_inputs(rpt_ctx *c, ema_error *err);
 ema_status rpt_load_modes(rpt_ctx *c, ema_error *err);
+/* The files read are of one session: acquire.json, modes.json, fit.json and
+ * diagnosis.json carry the same session id (a file without one is not
+ * compared); otherwise EMA_EDATA naming the two that disagree. */
+ema_status rpt_load_check_session(const rpt_ctx *c, ema_error *err);
 ema_status rpt_load_poles(rpt_ctx *c, ema_error *err);
 ema_status rpt_set_band(rpt_ctx *c, ema_error *err);
 /* legs A..H are groups 0..7, cephalothorax 8, abdomen 9, anything else 10 */

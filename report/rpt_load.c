@@ -300,6 +300,31 @@ ema_status rpt_load_modes(rpt_ctx *c, ema_error *err)
     return EMA_OK;
 }
 
+ema_status rpt_load_check_session(const rpt_ctx *c, ema_error *err)
+{
+    const char *name[4] = {"acquire.json", "modes.json", "fit.json", "diagnosis.json"};
+    const char *id[4] = {c->acq ? c->acq->session_id : "", c->mf ? c->mf->session_id : "",
+                         c->fit ? c->fit->session_id : "", c->diag ? c->diag->session_id : ""};
+    int first = -1;
+    for (int k = 0; k < 4; k++) {
+        if (!id[k][0])
+            continue;
+        if (first < 0) {
+            first = k;
+            continue;
+        }
+        char a[EMA_PATH_MAX], b[EMA_PATH_MAX];
+        ema_status st = ema_path_join(a, sizeof a, c->out_dir, name[first], err);
+        if (!st)
+            st = ema_path_join(b, sizeof b, c->out_dir, name[k], err);
+        if (!st)
+            st = ema_session_id_agree(a, id[first], b, id[k], err);
+        if (st)
+            return st;
+    }
+    return EMA_OK;
+}
+
 static int csv_split(char *line, char **f, int max)
 {
     int n = 0;
