@@ -82,6 +82,12 @@ int cli_print_table(cli_table_fn table, const char *out_dir);
  * stage to report.  0, or EMA_EXIT_FAIL after printing why. */
 int cli_lock_out(const char *out_dir, int create);
 
+/* Refuse stage ("acquire", "identify", "fit", "diagnose", "report") on
+ * out_dir when the process's memory limit is below what it needs with the
+ * threads of this process (common/ema_memory.h; the figures are measured,
+ * docs/reliability.md).  0, or EMA_EXIT_FAIL after printing why. */
+int cli_memory_check(const char *stage, const char *out_dir);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 

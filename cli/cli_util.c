@@ -3,14 +3,45 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include <sys/stat.h>
 
 #include "cli.h"
 #include "ema_lock.h"
+#include "ema_memory.h"
 #include "ema_pool.h"
 
 int cli_quiet;
+
+/* Address space each stage needed on GP-001 (50 points, 3 repeats, 32 768
+ * frames) under ulimit -v, rounded up to 25 MB, plus a tenth for larger
+ * sessions: the first thread, and each further one (its stack, glibc's
+ * malloc arena and OpenBLAS's buffer). */
+static const struct {
+    const char *stage;
+    double first_mb, per_thread_mb;
+} stage_memory[] = {
+    {"acquire", 220, 0}, {"identify", 390, 0}, {"fit", 340, 200},
+    {"diagnose", 365, 200}, {"report", 390, 0},
+};
+
+int cli_memory_check(const char *stage, const char *out_dir)
+{
+    for (size_t i = 0; i < sizeof stage_memory / sizeof stage_memory[0]; i++) {
+        if (strcmp(stage_memory[i].stage, stage))
+            continue;
+        int t = stage_memory[i].per_thread_mb > 0 ? ema_threads() : 1;
+        double need = 1.1 * (stage_memory[i].first_mb + stage_memory[i].per_thread_mb * (t - 1));
+        char what[96];
+        snprintf(what, sizeof what, "%s with %d thread%s", stage, t, t > 1 ? "s" : "");
+        ema_error err;
+        ema_error_clear(&err);
+        if (ema_memory_check(need, what, out_dir, &err))
+            return cli_fail(&err);
+    }
+    return 0;
+}
 
 static ema_out_lock out_lock = {-1, ""};
 

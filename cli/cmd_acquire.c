@@ -80,6 +80,8 @@ int ema_cmd_acquire(int argc, char **argv)
         return cli_usage_error("acquire", "-o OUT_DIR is required");
     if (cli_lock_out(out, 1))
         return EMA_EXIT_FAIL;
+    if (cli_memory_check("acquire", out))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (acq_stage_run(argv[optind], out, &p, print_note, NULL, &err))

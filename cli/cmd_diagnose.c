@@ -75,6 +75,8 @@ int ema_cmd_diagnose(int argc, char **argv)
     p.progress = cli_progress_note;
     if (cli_lock_out(argv[optind], 0))
         return EMA_EXIT_FAIL;
+    if (cli_memory_check("diagnose", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (diag_stage_run(argv[optind], o.session, &p, &err) != EMA_OK)

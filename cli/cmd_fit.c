@@ -69,6 +69,8 @@ int ema_cmd_fit(int argc, char **argv)
     p.progress = cli_progress_note;
     if (cli_lock_out(argv[optind], 0))
         return EMA_EXIT_FAIL;
+    if (cli_memory_check("fit", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (fit_stage_run(argv[optind], o.session, &p, &err) != EMA_OK)

@@ -84,6 +84,8 @@ int ema_cmd_identify(int argc, char **argv)
         return cli_usage_error("identify", "expected one OUT_DIR");
     if (cli_lock_out(argv[optind], 0))
         return EMA_EXIT_FAIL;
+    if (cli_memory_check("identify", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     int nmode = 0;

@@ -41,6 +41,8 @@ int ema_cmd_report(int argc, char **argv)
         return cli_usage_error("report", "needs OUT_DIR");
     if (cli_lock_out(argv[optind], 0))
         return EMA_EXIT_FAIL;
+    if (cli_memory_check("report", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     if (rpt_stage_run(argv[optind], &p, &err))
         return cli_fail(&err);

@@ -268,6 +268,12 @@ int ema_cmd_run(int argc, char **argv)
     int n = 0;
     double t0;
 
+    /* every stage's memory first: a run refused at the fit would have
+       spent the acquisition and identification for nothing */
+    static const char *const stages[NSTAGE] = {"acquire", "identify", "fit", "diagnose", "report"};
+    for (int i = 0; i < NSTAGE; i++)
+        if (cli_memory_check(stages[i], out_dir))
+            return EMA_EXIT_FAIL;
     if (cli_lock_out(out_dir, 1) || remove_outputs(out_dir))
         return EMA_EXIT_FAIL;
 
