@@ -23,7 +23,7 @@ static const struct {
     double first_mb, per_thread_mb;
 } stage_memory[] = {
     {"acquire", 220, 0}, {"identify", 390, 0}, {"fit", 340, 200},
-    {"diagnose", 365, 200}, {"report", 390, 0},
+    {"diagnose", 365, 200}, {"report", 440, 0},
 };
 
 int cli_memory_check(const char *stage, const char *out_dir)

@@ -202,9 +202,10 @@ static void test_round_trip(const char *dir)
     CHECK(write_result(r, p1, &err), "written again");
 
     /* a group without points along it and a leg without a distal and a
-     * proximal point are valid files; the models have their own reader */
+     * proximal point are valid files, and so is one of an older ema
+     * without a session id; the models have their own reader */
     static const char *const optional[] = {"distal_to_proximal_over_noise", "A", "B", "C", "D",
-                                           "E", "F", "G", "H", NULL};
+                                           "E", "F", "G", "H", "session_id", NULL};
     json_error_t je;
     json_t *root = json_load_file(p1, 0, &je);
     jl_report m;

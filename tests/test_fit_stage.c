@@ -186,7 +186,7 @@ int main(void)
     }
     fit_result_free(fr);
     fj = json_load_file(path, 0, &je);
-    static const char *const fit_optional[] = {"sd_ln", "sd", "at_bound", NULL};
+    static const char *const fit_optional[] = {"sd_ln", "sd", "at_bound", "session_id", NULL};
     jl_report lie;
     if (fj)
         jl_mutate_all(fj, tmp, "fit_lie.json", "model", fit_optional, read_fit, &lie);

@@ -157,6 +157,9 @@ static int delete_each(json_t *root, json_t *node, key_path *kp, const char *pat
     json_t *v;
     json_object_foreach(node, key, v)
     {
+        /* the one optional key: files of an older ema have no session id */
+        if (kp->depth == 0 && !strcmp(key, "session_id"))
+            continue;
         json_t *copy = json_deep_copy(root);
         json_object_del(follow(copy, kp, kp->depth), key);
         ema_error err;
