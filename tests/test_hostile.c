@@ -504,9 +504,16 @@ static void memory_case(void)
     if (make_session(dir, sizeof dir, NULL))
         return;
     join(out, sizeof out, dir, "out");
+    /* a sanitizer build reserves terabytes of shadow memory and cannot
+       start under any such limit: nothing of ema's to test then */
+    int rc = run(err, sizeof err, "ulimit -v 300000 && '%s' --help", ema_abs);
+    if (rc != 0) {
+        TH_SKIP("ulimit -v: %s does not start under a 300 MB limit (a sanitizer build?)", ema_abs);
+        return;
+    }
     /* the child's address space is limited (setrlimit through ulimit -v);
        before, the fit spun inside OpenBLAS for ever */
-    int rc = run(err, sizeof err, "ulimit -v 300000 && '%s' run '%s' -o '%s' -j 2", ema_abs, dir, out);
+    rc = run(err, sizeof err, "ulimit -v 300000 && '%s' run '%s' -o '%s' -j 2", ema_abs, dir, out);
     CHECK(rc == 1 && has(err, "needs about") && has(err, "MB") && has(err, "limit"),
           "ulimit -v 300 MB: ema run refused up front with the figures (exit %d: %s)", rc, err);
     CHECK(tmpdir_count(out) <= 0, "ulimit -v 300 MB: no output written");
