@@ -14,6 +14,7 @@
  * delay-compensated.
  */
 #include "acq_stage.h"
+#include "ema_memory.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -534,12 +535,31 @@ ema_status acq_stage_process(acq_stage *h, acq_note_fn note, void *user, ema_err
     return EMA_OK;
 }
 
+/* The address space acquire needs for session s, MB: a fixed part, about
+ * 34 kB a measured point (its transmissibilities, repeats and figures) and
+ * 80 bytes a frame of the record length (one record's samples, windows
+ * and spectra in flight), fitted to what runs needed under ulimit -v:
+ * 218 MB for GP-001 (50 points, 32 768 frames), about 560 MB for 10 000
+ * points, 1.44 GB for 150 records of 2^24 frames. */
+static double acquire_need_mb(const acq_session *s)
+{
+    return 215.0 + 0.034 * acq_session_nmeasured(s) + 80e-6 * acq_session_nframes(s);
+}
+
 ema_status acq_stage_run(const char *session_dir, const char *out_dir, const acq_params *p,
                          acq_note_fn note, void *user, ema_error *err)
 {
     acq_session *s = NULL;
     acq_stage *h = NULL;
     ema_status st = acq_session_open(session_dir, &s, err);
+    if (!st) {
+        /* refused before the records are read, not part-way */
+        char what[160];
+        snprintf(what, sizeof what, "acquire of %d points x %d repeats of %d frames",
+                 acq_session_nmeasured(s), acq_session_manifest(s)->repeats,
+                 acq_session_nframes(s));
+        st = ema_memory_check(acquire_need_mb(s), what, session_dir, err);
+    }
     if (!st)
         st = acq_stage_create(s, p, &h, err);
     if (!st)

@@ -511,6 +511,7 @@ static ema_status fill_result(diag_work *w, diag_result *r, ema_error *err)
     const fit_inputs *in = w->in;
     size_t np = (size_t)in->npoint;
     snprintf(r->specimen, sizeof r->specimen, "%s", in->specimen);
+    snprintf(r->session_id, sizeof r->session_id, "%s", in->session_id);
     r->noise_floor = w->s.F;
     r->excess = w->base.E_test - w->s.F;
     r->heldout_points = w->s.ntest;
@@ -830,7 +831,6 @@ ema_status diag_stage_run(const char *out_dir, const char *session_dir, const di
         goto out;
     if ((st = diag_run(&in, fr ? fr->model : NULL, &p, &r, err)) != EMA_OK)
         goto out;
-    snprintf(r->session_id, sizeof r->session_id, "%s", in.session_id);
     ema_json_guard g = {0};
     root = diag_result_json(r, &g);
     if (!root) {

@@ -29,6 +29,10 @@ void fit_inputs_free(fit_inputs *in)
     memset(in, 0, sizeof *in);
 }
 
+/* the model carries every name the point-name rule lets through */
+_Static_assert(sizeof(((mdl_point *)0)->name) > EMA_POINT_NAME_MAX,
+               "mdl_point.name holds EMA_POINT_NAME_MAX characters");
+
 static void first_word(const char *s, char *out, size_t n)
 {
     size_t k = 0;
