@@ -3,6 +3,7 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -69,7 +70,17 @@ ema_status ema_atomic_open(ema_atomic_file *af, const char *final_path, ema_erro
     char dir[EMA_PATH_MAX];
     snprintf(dir, sizeof dir, "%.*s", dirlen, final_path);
     remove_stale_temporaries(dir, base);
-    af->fp = fopen(af->tmp_path, "wb");
+    /* the temporary is a new file of ours: a link planted under its name
+       must not send the output outside the folder (O_EXCL | O_NOFOLLOW) */
+    unlink(af->tmp_path);
+    int fd = open(af->tmp_path, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    af->fp = fd >= 0 ? fdopen(fd, "wb") : NULL;
+    if (!af->fp && fd >= 0) {
+        int e = errno;
+        close(fd);
+        unlink(af->tmp_path);
+        errno = e;
+    }
     if (!af->fp) {
         af->tmp_path[0] = '\0';
         return ema_error_set(err, EMA_EIO, final_path, 0, "cannot create: %s", strerror(errno));

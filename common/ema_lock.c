@@ -52,15 +52,12 @@ ema_status ema_out_lock_take(ema_out_lock *l, const char *out_dir, ema_error *er
         struct stat held, named;
         if (fstat(fd, &held) == 0 && stat(l->path, &named) == 0 && held.st_ino == named.st_ino &&
             held.st_dev == named.st_dev) {
+            /* the pid is for the other process's message only: on a full
+               disk the lock holds without it */
             char buf[32];
             int n = snprintf(buf, sizeof buf, "%ld\n", (long)getpid());
-            if (ftruncate(fd, 0) != 0 || pwrite(fd, buf, (size_t)n, 0) != n) {
-                int e = errno;
-                unlink(l->path);
-                close(fd);
-                return ema_error_set(err, EMA_EIO, l->path, 0, "cannot write the lock file: %s",
-                                     strerror(e));
-            }
+            if (ftruncate(fd, 0) == 0 && pwrite(fd, buf, (size_t)n, 0) != n && ftruncate(fd, 0))
+                n = 0;
             l->fd = fd;
             return EMA_OK;
         }

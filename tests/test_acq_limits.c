@@ -47,8 +47,9 @@ static int write_points(const char *dir, int n)
     if (!fp)
         return -1;
     fputs("point,part,x_mm,y_mm,z_mm\n", fp);
+    /* coordinates kept inside the reader's +-1000 mm */
     for (int i = 0; i < n; i++)
-        fprintf(fp, "P%d,leg,%d,0,0\n", i, i);
+        fprintf(fp, "P%d,leg,%d,0,0\n", i, i % 1000);
     return fclose(fp);
 }
 

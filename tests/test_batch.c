@@ -58,7 +58,7 @@ static int count(const char *text, const char *what)
 static char *row_of(const char *html, const char *rel)
 {
     char href[256];
-    snprintf(href, sizeof href, "href=\"%s/", rel);
+    snprintf(href, sizeof href, "href=\"./%s/", rel);
     const char *a = html ? strstr(html, href) : NULL;
     if (!a)
         return NULL;
@@ -130,7 +130,7 @@ static void check_summary_page(const char *out)
              browser, path, dom);
     rc = run_status(cmd);
     html = tmpdir_slurp(dom);
-    char *a = html ? strstr(html, "href=\"s3/") : NULL, *b = html ? strstr(html, "href=\"lab/s1/") : NULL;
+    char *a = html ? strstr(html, "href=\"./s3/") : NULL, *b = html ? strstr(html, "href=\"./lab/s1/") : NULL;
     CHECK(rc == 0 && a && b && a < b && strstr(html, "3 of 3 sessions shown"),
           "sorting by session, descending, puts s3 before lab/s1");
     free(html);

@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "atomic_file.h"
 #include "ema_lock.h"
 #include "harness.h"
 #include "identify.h"
@@ -370,6 +371,34 @@ static void coordinate_case(void)
           "a coordinate of 1e300 mm: refused naming points.csv:2 and x_mm (exit %d: %s)", rc, err);
 }
 
+/* A link planted under the temporary name of an output (the name is
+ * predictable: it holds the writer's pid) must not send the output out. */
+static void planted_link_case(void)
+{
+    char dir[600], victim[700], link[800], final[700];
+    snprintf(dir, sizeof dir, "%s/planted", root);
+    mkdir(dir, 0755);
+    snprintf(victim, sizeof victim, "%s/victim.txt", root);
+    tmpdir_write(victim, "untouched\n");
+    snprintf(final, sizeof final, "%s/out.json", dir);
+    snprintf(link, sizeof link, "%s/.out.json.tmp.%ld", dir, (long)getpid());
+    CHECK(symlink(victim, link) == 0, "a link planted at the output's temporary name");
+    ema_atomic_file af;
+    ema_error e;
+    ema_error_clear(&e);
+    ema_status st = ema_atomic_open(&af, final, &e);
+    if (!st) {
+        fputs("{\"ok\": 1}\n", af.fp);
+        st = ema_atomic_commit(&af, &e);
+    }
+    char *v = tmpdir_slurp(victim), *f = tmpdir_slurp(final);
+    CHECK(st == EMA_OK && v && !strcmp(v, "untouched\n") && f && has(f, "\"ok\""),
+          "the output is written in its folder, the link's target untouched (%s)",
+          st ? e.message : "ok");
+    free(v);
+    free(f);
+}
+
 /* ---- one run per folder, one session per folder ----------------------------- */
 
 static void lock_cases(void)
@@ -570,6 +599,7 @@ int main(void)
     special_file_cases();
     path_cases();
     coordinate_case();
+    planted_link_case();
     lock_cases();
     session_cases();
     memory_case();

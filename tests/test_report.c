@@ -306,6 +306,12 @@ static void subset_session(const char *dir, const char *full_out, uint64_t seed)
                               "cp %s/fit.json %s/diagnosis.json %s/",
              th_ema_bin(), s, o, th_ema_bin(), o, full_out, full_out, o);
     CHECK(run_status(cmd) == 0, "40-point session acquired and identified");
+    /* files of two sessions in one folder are refused; without their ids
+       (an older ema's or another tool's files) the report draws them */
+    snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
+    CHECK(run_status(cmd) == 1, "ema report refuses another session's fit.json and diagnosis.json");
+    snprintf(cmd, sizeof cmd, "sed -i '/\"session_id\"/d' %s/fit.json %s/diagnosis.json", o, o);
+    CHECK(run_status(cmd) == 0, "their session ids removed");
     snprintf(cmd, sizeof cmd, "%s report %s --quiet", th_ema_bin(), o);
     CHECK(run_status(cmd) == 0, "ema report succeeds on 40 points plus an unknown one");
     snprintf(path, sizeof path, "%s/report.html", o);
