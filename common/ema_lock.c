@@ -56,8 +56,8 @@ ema_status ema_out_lock_take(ema_out_lock *l, const char *out_dir, ema_error *er
                disk the lock holds without it */
             char buf[32];
             int n = snprintf(buf, sizeof buf, "%ld\n", (long)getpid());
-            if (ftruncate(fd, 0) == 0 && pwrite(fd, buf, (size_t)n, 0) != n && ftruncate(fd, 0))
-                n = 0;
+            int wrote = ftruncate(fd, 0) == 0 && pwrite(fd, buf, (size_t)n, 0) == n;
+            (void)wrote;
             l->fd = fd;
             return EMA_OK;
         }
