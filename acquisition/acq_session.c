@@ -16,7 +16,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
-#include <unistd.h>
 
 #include "atomic_file.h"
 #include "ema_input.h"
@@ -339,20 +338,16 @@ static const char *record_problem(const acq_session *s, const char *path)
     return NULL;
 }
 
-/* Open a record that passed record_problem; NULL with errno set when it
- * cannot be opened (the descriptor is libsndfile's to close). */
+/* Open a record that passed record_problem through a descriptor that
+ * cannot block; NULL with errno set when it cannot be opened.  The
+ * descriptor is libsndfile's: sf_close closes it, and so does a failed
+ * sf_open_fd (closing it here as well could close another file). */
 static SNDFILE *record_open(const char *path, SF_INFO *info)
 {
     int fd;
     if (ema_open_regular(path, &fd, NULL))
         return NULL;
-    SNDFILE *f = sf_open_fd(fd, SFM_READ, info, 1);
-    if (!f) {
-        int e = errno;
-        close(fd);
-        errno = e;
-    }
-    return f;
+    return sf_open_fd(fd, SFM_READ, info, 1);
 }
 
 /* List the records folder against the pattern, note strays and points

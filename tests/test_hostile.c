@@ -332,6 +332,20 @@ static void path_cases(void)
     rc = run(err, sizeof err, "'%s' acquire '%s' -o '%s'", ema_abs, dir, out);
     CHECK(rc == 1 && has(err, "points.csv") && has(err, "outside the session folder"),
           "points.csv linked outside the session: refused naming it (exit %d: %s)", rc, err);
+    /* the records folder itself a link leaving the session */
+    char recs[700], away[700];
+    snprintf(recs, sizeof recs, "%s/records", dir);
+    snprintf(away, sizeof away, "%s/records_away", outside);
+    rename(recs, away);
+    symlink(away, recs);
+    unlink(csv);
+    rename(moved, csv);
+    rc = run(err, sizeof err, "'%s' acquire '%s' -o '%s'", ema_abs, dir, out);
+    CHECK(rc == 1 && has(err, "records") && has(err, "leaving the session folder"),
+          "the records folder linked outside the session: refused (exit %d: %s)", rc, err);
+    unlink(recs);
+    rename(away, recs);
+    rename(csv, moved);
     /* a link inside the session is fine */
     unlink(csv);
     char inside[700];
