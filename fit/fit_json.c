@@ -477,6 +477,12 @@ static ema_status read_param(const rd *c, const json_t *o, const char *ai, fit_p
     p->lo = b[0], p->hi = b[1];
     if (!(p->lo <= p->hi))
         return ema_jin_bad(c->file, ai, "bounds", c->err, "[%g, %g] is not a range", b[0], b[1]);
+    /* the calibration never leaves the physical bounds (a mass of 0, a
+       stiffness of 1e300 is a lie); rounding in the last digits is not */
+    double slack = 1e-9 * fmax(fabs(p->lo), fabs(p->hi));
+    if (!(p->value >= p->lo - slack && p->value <= p->hi + slack))
+        return ema_jin_bad(c->file, ai, "value", c->err, "%g is outside its bounds [%g, %g]",
+                           p->value, p->lo, p->hi);
     if (json_object_get(o, "at_bound")) {
         int on = 0;
         EMA_TRY(BOOL(o, "at_bound", ai, &on));

@@ -351,6 +351,14 @@ int main(void)
         replace_value(fit, "\"model\"", "value", "\"heavy\""), "value", of_fit);
     lie("a parameter value of NaN", "fit.json", replace_value(fit, "\"model\"", "value", "NaN"),
         NULL, of_fit);
+    /* values of the right type no fit gives: the ranges modes.json's reader
+       holds a mode to, and the parameters' own bounds */
+    lie("a mode frequency of -5 Hz", "fit.json",
+        replace_value(fit, "\"identified\"", "frequency_hz", "-5"), "frequency_hz", of_fit);
+    lie("a damping ratio of 5", "fit.json",
+        replace_value(fit, "\"identified\"", "damping_ratio", "5"), "damping_ratio", of_fit);
+    lie("a mass of 0 (below its bounds)", "fit.json",
+        replace_value(fit, "\"parameters\"", "value", "0"), "value", of_fit);
     /* fit.json without "model" is not a lie: its top level is a model file
      * too (parameters with values), which is what the readers fall back to */
 
