@@ -15,12 +15,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include "atomic_file.h"
 #include "ema_lock.h"
+#include "ema_memory.h"
 #include "harness.h"
 #include "identify.h"
 #include "lib/tmpdir.h"
@@ -547,13 +549,32 @@ static void memory_case(void)
     if (make_session(dir, sizeof dir, NULL))
         return;
     join(out, sizeof out, dir, "out");
-    /* a sanitizer build reserves terabytes of shadow memory and cannot
-       start under any such limit: nothing of ema's to test then */
+    /* the check itself, in a child whose limit is lowered after it started
+       (so this runs in the sanitizer builds too) */
+    pid_t pid = fork();
+    if (pid == 0) {
+        struct rlimit rl = {300u << 20, 300u << 20};
+        ema_error e;
+        int ok = setrlimit(RLIMIT_AS, &rl) == 0 &&
+                 ema_memory_check(429, "identify", "OUT", &e) == EMA_ENOMEM &&
+                 has(e.message, "429 MB") && has(e.message, "300 MB") &&
+                 ema_memory_check(100, "identify", "OUT", &e) == EMA_OK;
+        _exit(ok ? 0 : 1);
+    }
+    int status = -1;
+    waitpid(pid, &status, 0);
+    CHECK(pid > 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0,
+          "under a 300 MB RLIMIT_AS a 429 MB need is refused naming both figures, 100 MB is not");
     int rc = run(err, sizeof err, "ulimit -v 300000 && '%s' --help", ema_abs);
+#if defined(__SANITIZE_ADDRESS__)
+    /* an AddressSanitizer build reserves terabytes of shadow memory and
+       cannot start under any such limit; the plain build runs the rest */
     if (rc != 0) {
-        TH_SKIP("ulimit -v: %s does not start under a 300 MB limit (a sanitizer build?)", ema_abs);
+        printf("# ulimit -v: %s cannot start under a 300 MB limit (AddressSanitizer)\n", ema_abs);
         return;
     }
+#endif
+    CHECK(rc == 0, "ema starts under a 300 MB limit (exit %d: %s)", rc, err);
     /* the child's address space is limited (setrlimit through ulimit -v);
        before, the fit spun inside OpenBLAS for ever */
     rc = run(err, sizeof err, "ulimit -v 300000 && '%s' run '%s' -o '%s' -j 2", ema_abs, dir, out);
