@@ -141,6 +141,11 @@ static void name_cases(void)
     bad_name("a single quote in a point name", "K'", "character other than", NULL);
     snprintf(name, sizeof name, "K`id>%s`", pwned);
     bad_name("a back-quoted command in a point name", name, "", pwned);
+    /* seven characters, so only the characters can refuse it; run from
+       root, where its command would write P */
+    char p_file[600];
+    join(p_file, sizeof p_file, root, "P");
+    bad_name("K`id>P` as a point name", "K`id>P`", "character other than", p_file);
     bad_name("an 8-character point name", "ABCDEFGH", "longer than 7", NULL);
     bad_name("a point name starting with '-'", "-A1", "start with a letter", NULL);
     /* 7 characters is the limit everywhere: acquire and the fit take it */
