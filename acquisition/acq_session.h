@@ -34,6 +34,8 @@ enum {
 #define ACQ_MAX_FRAMES (1 << 24)   /* longer records (11 min at 25.6 kHz) are refused, so
                                       frame counts fit an int with room for line counts */
 #define ACQ_MAX_POINTS 10000       /* rows of points.csv (GP-001 has 58) */
+#define ACQ_MAX_COORD_MM 1000.0    /* |x|, |y|, |z| of a point: the animal and its plate
+                                      fit in a metre around the body's centre */
 #define ACQ_CLIP_LEVEL 0.99        /* |sample| at or above this fraction of full scale ... */
 #define ACQ_CLIP_RUN 3             /* ... for this many consecutive frames is clipping */
 #define ACQ_MIN_CREST 15.0         /* plate peak / RMS below this: no pulse (GP-001: 91;
@@ -130,6 +132,12 @@ ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err);
 void acq_session_free(acq_session *s);
 
 const acq_manifest *acq_session_manifest(const acq_session *s);
+/* The session id (common/ema_input.h): FNV-1a over session.ini's and
+ * points.csv's bytes and each expected record's name, size and
+ * modification time, as EMA_SESSION_ID_LEN hex digits.  Two folders differ
+ * in it unless they hold the same files; the same folder read twice gives
+ * the same id, so a rerun's outputs are byte-identical. */
+const char *acq_session_id(const acq_session *s);
 const char *acq_session_dir(const acq_session *s);
 int acq_session_npoint(const acq_session *s);           /* all rows, claws included */
 const acq_point *acq_session_point(const acq_session *s, int i);

@@ -86,6 +86,18 @@ int cli_run_gnuplot(const char *script, const char *dir, const char *png);
  * table on stdout when print is set; returns an exit code. */
 int cli_cues_stage(const char *out_dir, const cues_params *p, int print);
 
+/* Take the lock of output folder out_dir for the rest of the process
+ * (common/ema_lock.h), creating the folder first when create is set; a
+ * folder that does not exist (and is not to be created) is left to the
+ * stage to report.  0, or EMA_EXIT_FAIL after printing why. */
+int cli_lock_out(const char *out_dir, int create);
+
+/* Refuse stage ("acquire", "identify", "fit", "diagnose", "report") on
+ * out_dir when the process's memory limit is below what it needs with the
+ * threads of this process (common/ema_memory.h; the figures are measured,
+ * docs/reliability.md).  0, or EMA_EXIT_FAIL after printing why. */
+int cli_memory_check(const char *stage, const char *out_dir);
+
 /* Each sub-command: argv[0] is the command name.  Returns an exit code. */
 typedef int (*cli_command_fn)(int argc, char **argv);
 

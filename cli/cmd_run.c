@@ -5,12 +5,15 @@
  * run.json is written last, only when every stage succeeded: `ema batch`
  * takes its presence (newer than the inputs) as "this session is done".
  */
+#include <errno.h>
 #include <getopt.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
+#include "acq_file.h"
 #include "acq_stage.h"
 #include "atomic_file.h"
 #include "cli.h"
@@ -118,6 +121,15 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     json_t *stages = json_array();
     ema_jset(&g, root, "ema_version", json_string(EMA_VERSION));
     ema_jset(&g, root, "session", json_string(session));
+    /* the id of the session the stages read, which the other files carry */
+    char path[EMA_PATH_MAX];
+    acq_file *af = NULL;
+    ema_status st = ema_path_join(path, sizeof path, out_dir, "acquire.json", err);
+    if (!st)
+        st = acq_file_read(path, &af, err);
+    if (!st && af->session_id[0])
+        ema_jset(&g, root, "session_id", json_string(af->session_id));
+    acq_file_free(af);
     ema_jset(&g, root, "status", json_string("ok"));
     double total = 0;
     for (int i = 0; i < n; i++) {
@@ -129,8 +141,8 @@ static ema_status write_run_json(const char *session, const char *out_dir,
     }
     ema_jset(&g, root, "stages", stages);
     ema_jset(&g, root, "total_seconds", ema_jreal(&g, "total_seconds", total));
-    char path[EMA_PATH_MAX];
-    ema_status st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
+    if (!st)
+        st = ema_path_join(path, sizeof path, out_dir, "run.json", err);
     if (!st)
         st = ema_json_write(root, &g, path, err);
     json_decref(root);
@@ -187,6 +199,33 @@ static ema_status print_summary(const char *out_dir, ema_error *err)
     return bad ? ema_error_set(err, EMA_EIO, "stdout", 0, "cannot write") : EMA_OK;
 }
 
+/* Every file a run writes (docs/outputs.md), removed before it starts: a
+ * run that stops part-way must not leave a later stage's file of an
+ * earlier run beside its own (acquire of one session, the diagnosis of
+ * another).  0, or EMA_EXIT_FAIL after printing which file stayed. */
+static int remove_outputs(const char *out_dir)
+{
+    static const char *const names[] = {
+        "run.json",         "report.html",   "diagnosis.json",  "fit.json",
+        "modes.json",       "modes.uff",     "stabilisation.csv", "acquire.json",
+        "frf.uff",          "coherence.uff", "frf_repeats.uff", "frf_h2.uff",
+        "frf_sigma.uff",    CUES_JSON,       CUES_CSV,          CUES_ACUITY_GP,
+        CUES_LEGS_GP,       "cues_acuity.png", "cues_legs.png"};
+    ema_error err;
+    ema_error_clear(&err);
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        char path[EMA_PATH_MAX];
+        if (ema_path_join(path, sizeof path, out_dir, names[i], &err))
+            return cli_fail(&err);
+        if (unlink(path) != 0 && errno != ENOENT) {
+            ema_error_set(&err, EMA_EIO, path, 0, "cannot remove the earlier run's file: %s",
+                          strerror(errno));
+            return cli_fail(&err);
+        }
+    }
+    return 0;
+}
+
 int ema_cmd_run(int argc, char **argv)
 {
     static const struct option opts[] = {{"output", required_argument, NULL, 'o'},
@@ -235,6 +274,15 @@ int ema_cmd_run(int argc, char **argv)
     stage_time t[6];
     int n = 0;
     double t0;
+
+    /* every stage's memory first: a run refused at the fit would have
+       spent the acquisition and identification for nothing */
+    static const char *const stages[NSTAGE] = {"acquire", "identify", "fit", "diagnose", "report"};
+    for (int i = 0; i < NSTAGE; i++)
+        if (cli_memory_check(stages[i], out_dir))
+            return EMA_EXIT_FAIL;
+    if (cli_lock_out(out_dir, 1) || remove_outputs(out_dir))
+        return EMA_EXIT_FAIL;
 
     run_progress rp;
     cli_progress_init(&rp.bar);
