@@ -99,8 +99,8 @@ enum { DIAG_NONE = -1, DIAG_UNEXPLAINED = -2 };
  * excess E_base - F and gains at least min_gain_noise x F; the significant
  * one with the lowest E wins, unless a rival (diag_rival) gains nearly as
  * much.  Returns its index, DIAG_NONE or DIAG_UNEXPLAINED; *best gets the
- * candidate with the lowest error (-1 when none succeeded) and *why a
- * one-line reason. */
+ * candidate with ok[] set (fitted and not excluded) and the lowest error
+ * (-1 when there is none) and *why a one-line reason. */
 /* 1 when candidate c qualifies under diag_decide's rule: its fit ok[c],
  * p-value at most alpha / DIAG_NCANDIDATES, and a held-out gain E_base -
  * E[c] of at least min_gain of the excess and min_gain_noise of F. */

@@ -260,7 +260,9 @@ int main(void)
             for (int c = 0; c < DIAG_NCANDIDATES; c++)
                 if (dr->cand[c].ok) {
                     nok++;
-                    if (best < 0 || dr->cand[c].E_heldout < dr->cand[best].E_heldout)
+                    /* the best is among those that may be adopted */
+                    if (!dr->cand[c].excluded[0] &&
+                        (best < 0 || dr->cand[c].E_heldout < dr->cand[best].E_heldout))
                         best = c;
                     CHECK_CLOSE(dr->cand[c].z,
                                 diag_improvement_z(dr->base_e_pt, dr->cand[c].e_pt, dr->test_ok,
@@ -271,7 +273,7 @@ int main(void)
             for (int o = 0; o < dr->npoint; o++)
                 held += dr->test_ok[o];
             CHECK(best == dr->best && held == dr->heldout_points && nok > 0,
-                  "best = lowest held-out error (%d, %d); %d held-out points", best, dr->best,
+                  "best = lowest held-out error of those that may be adopted (%d, %d); %d held-out points", best, dr->best,
                   held);
             ema_json_guard g = {0};
             json_t *j = diag_result_json(dr, &g);

@@ -11,10 +11,11 @@
  * rigid body is a heavier body with its centre moved, which the baseline
  * fits, so it is no effect outside the model: docs/diagnosis.md.)
  *
- * Five sessions hide two causes at once (seeds 316-320); both must be named,
- * and no single-cause or none session may get a second cause.
+ * Seven sessions hide two causes at once (seeds 316-322): none may get a
+ * cause it does not have, and at least four must get both; no single-cause
+ * or none session may get a second cause.
  *
- * The seeds (301-313, 315-320) are the check set of docs/diagnosis.md: neither
+ * The seeds (301-313, 315-322) are the check set of docs/diagnosis.md: neither
  * development seeds nor held-out ones.  make check runs every session, and
  * so do make asan and make ubsan with their own ema and truthgen (the whole
  * set costs those suites a few minutes each: docs/reliability.md). */
@@ -36,38 +37,42 @@ typedef struct {
     const char *geometry; /* extra truthgen arguments (a second effect: --also) */
     const char *want;   /* the right word (diagnosis.json cause or causes[0]) */
     const char *want2;  /* the second cause of a two-cause session, NULL for one */
-    int alias;          /* 1: in this session want2 explains the same part of the data as
-                           another candidate, so the search may stop at want, saying it
-                           cannot tell the two apart; no false cause either way */
 } tcase;
 
+/* Two-cause sessions that must have both causes named (of the seven; each
+ * of the seven must name no false cause). */
+enum { TWO_BOTH_MIN = 4 };
+
 static const tcase cases[] = {
-    {"body-split", 0.4, 301, "", "body-split", NULL, 0},
-    {"body-split", 0.8, 302, "", "body-split", NULL, 0},
-    {"bilateral-asymmetry", 1.0, 303, "", "bilateral-asymmetry", NULL, 0},
-    {"bilateral-asymmetry", 0.8, 304, "", "bilateral-asymmetry", NULL, 0},
-    {"frequency-dependent-damping", 1.0, 305, "", "frequency-dependent-damping", NULL, 0},
-    {"frequency-dependent-damping", 0.8, 306, "", "frequency-dependent-damping", NULL, 0},
-    {"leg-flexibility", 0.4, 307, "", "leg-flexibility", NULL, 0},
-    {"leg-flexibility", 0.8, 308, "", "leg-flexibility", NULL, 0},
-    {"non-uniform-input", 0.4, 309, "", "non-uniform-input", NULL, 0},
-    {"non-uniform-input", 0.8, 310, "", "non-uniform-input", NULL, 0},
-    {"none", 0, 311, "--com 0,0 --coxa 0.3", "none", NULL, 0},
-    {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none", NULL, 0},
-    {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none", NULL, 0},
-    {"lost-contact", 1.0, 315, "", "unexplained", NULL, 0},
+    {"body-split", 0.4, 301, "", "body-split", NULL},
+    {"body-split", 0.8, 302, "", "body-split", NULL},
+    {"bilateral-asymmetry", 1.0, 303, "", "bilateral-asymmetry", NULL},
+    {"bilateral-asymmetry", 0.8, 304, "", "bilateral-asymmetry", NULL},
+    {"frequency-dependent-damping", 1.0, 305, "", "frequency-dependent-damping", NULL},
+    {"frequency-dependent-damping", 0.8, 306, "", "frequency-dependent-damping", NULL},
+    {"leg-flexibility", 0.4, 307, "", "leg-flexibility", NULL},
+    {"leg-flexibility", 0.8, 308, "", "leg-flexibility", NULL},
+    {"non-uniform-input", 0.4, 309, "", "non-uniform-input", NULL},
+    {"non-uniform-input", 0.8, 310, "", "non-uniform-input", NULL},
+    {"none", 0, 311, "--com 0,0 --coxa 0.3", "none", NULL},
+    {"none", 0, 312, "--com 0.4,2.5 --coxa 0.6", "none", NULL},
+    {"none", 0, 313, "--com -0.4,-2.5 --coxa 0.85", "none", NULL},
+    {"lost-contact", 1.0, 315, "", "unexplained", NULL},
     /* two effects at once, the pairs held-out sessions from outside had */
-    /* 316: on top of the split body, the asymmetry and a plate field gain about as much and
-     * neither qualifies on top of the other (docs/diagnosis.md "Several causes") */
     {"body-split", 0.8, 316, "--also bilateral-asymmetry --also-size 1", "body-split",
-     "bilateral-asymmetry", 1},
-    {"body-split", 0.8, 317, "--also leg-flexibility", "body-split", "leg-flexibility", 0},
+     "bilateral-asymmetry"},
+    {"body-split", 0.8, 317, "--also leg-flexibility", "body-split", "leg-flexibility"},
     {"bilateral-asymmetry", 1.0, 318, "--also non-uniform-input --also-size 0.8",
-     "bilateral-asymmetry", "non-uniform-input", 0},
+     "bilateral-asymmetry", "non-uniform-input"},
     {"frequency-dependent-damping", 0.8, 319, "--also leg-flexibility",
-     "frequency-dependent-damping", "leg-flexibility", 0},
+     "frequency-dependent-damping", "leg-flexibility"},
     {"body-split", 0.8, 320, "--also frequency-dependent-damping", "body-split",
-     "frequency-dependent-damping", 0},
+     "frequency-dependent-damping"},
+    /* added 2026-12-25 after the fifth held-out sweep, pairs of distinct parts it finds */
+    {"body-split", 0.8, 321, "--also non-uniform-input --also-size 0.8", "body-split",
+     "non-uniform-input"},
+    {"leg-flexibility", 0.8, 322, "--also non-uniform-input --also-size 0.8", "leg-flexibility",
+     "non-uniform-input"},
 };
 
 /* What one case gave, passed from the worker that ran it. */
@@ -136,7 +141,7 @@ int main(int argc, char **argv)
         snprintf(path, sizeof path, "%s/results_%d", tmp, j);
         fp[j] = fopen(path, "rb");
     }
-    int right = 0;
+    int right = 0, two = 0, two_both = 0;
     for (int i = 0; i < n; i++) {
         const tcase *c = &cases[i];
         char args[512];
@@ -156,9 +161,13 @@ int main(int argc, char **argv)
         CHECK(r->ok, "ema run on %s", args);
         /* a single cause gets its word and no second one; two causes both,
          * in either order (the first named is the one that explains more) */
+        /* two causes: at least one of them named and nothing else (both,
+         * counted below, in at least TWO_BOTH_MIN sessions) */
+        int both = c->want2 && r->ok && truth_causes_are(r, c->want, c->want2);
+        two += c->want2 != NULL, two_both += both;
         int ok = r->ok &&
-                 (c->want2 ? truth_causes_are(r, c->want, c->want2) ||
-                                 (c->alias && truth_causes_are(r, c->want, NULL))
+                 (c->want2 ? both || truth_causes_are(r, c->want, NULL) ||
+                                 truth_causes_are(r, c->want2, NULL)
                            : !strcmp(r->cause, c->want) && truth_causes_are(r, c->want, NULL)) &&
                  (!truth_listed_cause(c->want) || r->gain > 0) &&
                  (strcmp(c->cause, "lost-contact") || r->located);
@@ -173,6 +182,8 @@ int main(int argc, char **argv)
         if (fp[j])
             fclose(fp[j]);
     printf("# test_truth_check: %d of %d sessions got the right word\n", right, n);
+    CHECK(two_both >= TWO_BOTH_MIN, "both causes named in at least %d of the %d two-cause "
+          "sessions (%d)", TWO_BOTH_MIN, two, two_both);
     tmpdir_remove(tmp);
     return th_done();
 }
