@@ -20,8 +20,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "harness.h"
 #include "lib/tmpdir.h"
@@ -81,6 +79,11 @@ static void args_of(const scase *c, char *args, size_t n)
 }
 
 /* Run cases i = job, job + jobs, ... and write one result line each. */
+/* Where a worker's sessions are made from and into. */
+struct sweep_dirs {
+    const char *gen, *tmp;
+};
+
 static void worker(const char *gen, const char *tmp, int job, int jobs)
 {
     char path[4200];
@@ -105,6 +108,12 @@ static void worker(const char *gen, const char *tmp, int job, int jobs)
         fflush(fp);
     }
     fclose(fp);
+}
+
+static void work(int job, int jobs, void *user)
+{
+    const struct sweep_dirs *d = user;
+    worker(d->gen, d->tmp, job, jobs);
 }
 
 typedef struct {
@@ -243,25 +252,16 @@ int main(int argc, char **argv)
     printf("# fifth held-out set (11001-11304): %d sessions\n", ncase);
     const char *js = getenv("EMA_TRUTH_JOBS");
     int jobs = js && atoi(js) > 0 ? atoi(js) : 2;
-    if (jobs > 16)
-        jobs = 16;
     const char *gen = truth_gen_bin(argv[0]);
     char tmp[4096];
     if (tmpdir_make("ema_causes_sweep", tmp, sizeof tmp)) {
         CHECK(0, "temporary folder");
         return th_done();
     }
-    pid_t pid[16];
-    for (int j = 0; j < jobs; j++) {
-        pid[j] = fork();
-        if (pid[j] == 0) {
-            worker(gen, tmp, j, jobs);
-            _exit(0);
-        }
-    }
-    for (int j = 0; j < jobs; j++)
-        if (pid[j] > 0)
-            waitpid(pid[j], NULL, 0);
+    if (jobs > 16)
+        jobs = 16;
+    struct sweep_dirs dirs = {gen, tmp};
+    truth_fork_workers(jobs, work, &dirs);
     collect(tmp, jobs);
     report();
     if (!getenv("EMA_TRUTH_KEEP"))

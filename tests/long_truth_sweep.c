@@ -22,8 +22,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "harness.h"
 #include "lib/tmpdir.h"
@@ -82,6 +80,11 @@ static void design(unsigned base, int n_none, int n_size, int n_unl, int n_rep)
 }
 
 /* Run cases i = job, job + jobs, ... and write one result line each. */
+/* Where a worker's sessions are made from and into. */
+struct sweep_dirs {
+    const char *gen, *tmp;
+};
+
 static void worker(const char *gen, const char *tmp, int job, int jobs)
 {
     char path[4200];
@@ -104,6 +107,12 @@ static void worker(const char *gen, const char *tmp, int job, int jobs)
         fflush(fp);
     }
     fclose(fp);
+}
+
+static void work(int job, int jobs, void *user)
+{
+    const struct sweep_dirs *d = user;
+    worker(d->gen, d->tmp, job, jobs);
 }
 
 typedef struct {
@@ -231,19 +240,10 @@ int main(int argc, char **argv)
         CHECK(0, "temporary folder");
         return th_done();
     }
-    pid_t pid[16];
     if (jobs > 16)
         jobs = 16;
-    for (int j = 0; j < jobs; j++) {
-        pid[j] = fork();
-        if (pid[j] == 0) {
-            worker(gen, tmp, j, jobs);
-            _exit(0);
-        }
-    }
-    for (int j = 0; j < jobs; j++)
-        if (pid[j] > 0)
-            waitpid(pid[j], NULL, 0);
+    struct sweep_dirs dirs = {gen, tmp};
+    truth_fork_workers(jobs, work, &dirs);
     collect(tmp, jobs);
     report();
     if (!getenv("EMA_TRUTH_KEEP"))

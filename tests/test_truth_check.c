@@ -23,8 +23,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "harness.h"
 #include "lib/tmpdir.h"
@@ -107,6 +105,18 @@ static void worker(const char *gen, const char *tmp, int job, int jobs, int n)
     fclose(fp);
 }
 
+/* Where a worker's sessions are made from and into, and how many. */
+struct check_dirs {
+    const char *gen, *tmp;
+    int n;
+};
+
+static void work(int job, int jobs, void *user)
+{
+    const struct check_dirs *d = user;
+    worker(d->gen, d->tmp, job, jobs, d->n);
+}
+
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -124,17 +134,8 @@ int main(int argc, char **argv)
      * report are single-threaded) */
     enum { JOBS = 2 };
     int n = (int)(sizeof cases / sizeof *cases);
-    pid_t pid[JOBS];
-    for (int j = 0; j < JOBS; j++) {
-        pid[j] = fork();
-        if (pid[j] == 0) {
-            worker(gen, tmp, j, JOBS, n);
-            _exit(0);
-        }
-    }
-    for (int j = 0; j < JOBS; j++)
-        if (pid[j] > 0)
-            waitpid(pid[j], NULL, 0);
+    struct check_dirs dirs = {gen, tmp, n};
+    truth_fork_workers(JOBS, work, &dirs);
     FILE *fp[JOBS];
     for (int j = 0; j < JOBS; j++) {
         char path[4200];

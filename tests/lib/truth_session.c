@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "tmpdir.h"
@@ -177,6 +178,23 @@ int truth_causes_are(const truth_outcome *r, const char *want, const char *want2
     if (!want2)
         return !strcmp(r->causes, want);
     return r->ncauses == 2 && (!strcmp(r->causes, a) || !strcmp(r->causes, b));
+}
+
+void truth_fork_workers(int jobs, void (*work)(int job, int jobs, void *user), void *user)
+{
+    pid_t pid[16];
+    if (jobs > 16)
+        jobs = 16;
+    for (int j = 0; j < jobs; j++) {
+        pid[j] = fork();
+        if (pid[j] == 0) {
+            work(j, jobs, user);
+            _exit(0);
+        }
+    }
+    for (int j = 0; j < jobs; j++)
+        if (pid[j] > 0)
+            waitpid(pid[j], NULL, 0);
 }
 
 int truth_listed_cause(const char *word)

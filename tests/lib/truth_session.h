@@ -48,6 +48,11 @@ int truth_case(const char *gen, const char *tmp, const char *label, const char *
  * in any order. */
 int truth_causes_are(const truth_outcome *r, const char *want, const char *want2);
 
+/* Run work(job, jobs, user) in `jobs` child processes (at most 16), job
+ * 0..jobs-1, and wait for them all: each child takes every jobs-th case,
+ * so a sweep keeps that many sessions going at once. */
+void truth_fork_workers(int jobs, void (*work)(int job, int jobs, void *user), void *user);
+
 /* 1 when word is one of the pipeline's five causes. */
 int truth_listed_cause(const char *word);
 
