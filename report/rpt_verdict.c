@@ -267,16 +267,18 @@ static void later_causes(FILE *h, const diag_result *d)
 static void bounds_as_evidence(FILE *h, const diag_result *d)
 {
     if (d->baseline_calibration.failed) {
-        fputs(" The baseline cannot describe this spider within physical limits (", h);
+        fputs(" The baseline cannot describe this spider within physical limits: in its refit "
+              "on the training repeats ", h);
         rpt_on_bound_list(h, &d->baseline_calibration);
-        fputs(" in its refit on the training repeats), which is evidence for the extension.", h);
+        fputs(" ended on a bound the data push against, which is evidence for the extension.", h);
     }
     const fit_bound_report *x = d->ncause >= 2 ? &d->final_calibration
                                                : &d->cand[d->verdict].calibration;
     if (x->failed) {
-        fputs(" In the adopted model ", h);
+        fputs(" In the adopted model, ", h);
         rpt_on_bound_list(h, x);
-        fputs(" stayed on a bound; the rest of the model explains the data without it.", h);
+        fputs(" are on a bound as well; freeing any of the extension's own would gain it less "
+              "than a tenth of what it gains, so none decides the verdict.", h);
     }
 }
 
