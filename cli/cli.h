@@ -37,6 +37,16 @@ void cli_note(const char *fmt, ...)
 #endif
     ;
 
+/* 0 when out_dir/file, an input of command cmd, is there; else prints on
+ * stderr what is missing and what to run first (the command line next,
+ * e.g. "ema fit", then out_dir) and returns EMA_EXIT_FAIL.  A session folder
+ * given for OUT_DIR is named as such. */
+int cli_need_input(const char *cmd, const char *out_dir, const char *file, const char *next);
+
+/* 0 when dir is an existing folder; else says so on stderr and returns
+ * EMA_EXIT_FAIL (what is not there is named, not misread as a bad one). */
+int cli_need_folder(const char *cmd, const char *dir);
+
 /* Parse "a,b,c" into out[max]; returns the count, or -1 when the text is
  * not a list of at most max finite numbers. */
 int cli_parse_doubles(const char *text, double *out, int max);

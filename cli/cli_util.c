@@ -3,6 +3,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <sys/stat.h>
 
 #include "cli.h"
 #include "ema_pool.h"
@@ -36,6 +37,42 @@ void cli_note(const char *fmt, ...)
     vfprintf(stderr, fmt, ap);
     va_end(ap);
     fputc('\n', stderr);
+}
+
+int cli_need_folder(const char *cmd, const char *dir)
+{
+    struct stat sb;
+    if (stat(dir, &sb) != 0) {
+        fprintf(stderr, "ema %s: %s: no such folder\n", cmd, dir);
+        return EMA_EXIT_FAIL;
+    }
+    if (!S_ISDIR(sb.st_mode)) {
+        fprintf(stderr, "ema %s: %s: not a folder\n", cmd, dir);
+        return EMA_EXIT_FAIL;
+    }
+    return 0;
+}
+
+int cli_need_input(const char *cmd, const char *out_dir, const char *file, const char *next)
+{
+    if (cli_need_folder(cmd, out_dir))
+        return EMA_EXIT_FAIL;
+    char path[EMA_PATH_MAX], ini[EMA_PATH_MAX];
+    ema_error err;
+    struct stat sb;
+    if (ema_path_join(path, sizeof path, out_dir, file, &err) ||
+        ema_path_join(ini, sizeof ini, out_dir, "session.ini", &err))
+        return cli_fail(&err);
+    if (stat(path, &sb) == 0)
+        return 0;
+    if (stat(ini, &sb) == 0)
+        fprintf(stderr, "ema %s: %s is a session folder, not an output folder: run "
+                        "'ema acquire %s -o OUT' first, then 'ema %s OUT'\n",
+                cmd, out_dir, out_dir, cmd);
+    else
+        fprintf(stderr, "ema %s: %s: no such file; run '%s %s' first\n", cmd, path, next,
+                out_dir);
+    return EMA_EXIT_FAIL;
 }
 
 int cli_parse_doubles(const char *text, double *out, int max)

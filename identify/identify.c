@@ -572,7 +572,8 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
         st = idf_refine_run(&in, sp, n, &h->rf, out, err);
     }
     if (!st && n > 0) {
-        idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
+        h->res.drop_hit |=
+            idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
         int *old = malloc(3 * (size_t)(*nc + 1) * sizeof *old);
         if (!old || out->nmode > h->nm_max) {
             free(old);
@@ -805,14 +806,14 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
 
 /* --drop: every candidate near a drop frequency, or a neighbouring cluster
  * of the same mode would stand in for it. */
-static void drop_near(const idf *h, int nc, int *mask)
+static void drop_near(idf *h, int nc, int *mask)
 {
     const idf_params *par = &h->par;
     for (int i = 0; i < par->ndrop; i++)
         for (int c = 0; c < nc; c++) {
             double f = cabs(h->cand_lam[c]) / (2.0 * M_PI);
             if (fabs(f - par->drop_hz[i]) <= par->pick_tol * par->drop_hz[i])
-                mask[c] = 0;
+                mask[c] = 0, h->res.drop_hit |= 1u << i;
         }
 }
 
@@ -822,6 +823,7 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
     const idf_params *par = &h->par;
     idf_result *r = &h->res;
     r->nmode = r->nstab = r->nline = r->nbg = 0;
+    r->drop_hit = 0;
     memset(&r->refinement, 0, sizeof r->refinement);
     h->npole = 0;
     idf_refine_free(h->rf);

@@ -40,7 +40,7 @@ typedef struct {
                                    from several start sets (default 1); 0: LSCF poles */
     double pick_hz[IDF_MAX_LIST];  /* technician: force a mode near each (Hz) */
     int npick;
-    double drop_hz[IDF_MAX_LIST];  /* technician: drop the mode nearest each (Hz) */
+    double drop_hz[IDF_MAX_LIST];  /* technician: drop the modes within pick_tol of each (Hz) */
     int ndrop;
     double pick_tol;            /* relative frequency window for pick and drop (0.1) */
 } idf_params;
@@ -120,6 +120,8 @@ typedef struct {
     idf_refinement refinement;
     double window_tau_s;        /* mean exponential-window time constant corrected for
                                    (lambda = lambda_w + 1/tau), s; 0 for none */
+    unsigned drop_hit;          /* bit i set when drop_hz[i] took out a candidate or a
+                                   refined mode: the front end warns about the others */
 } idf_result;
 
 /* modes.json in memory: what the identify stage writes and idf_modes_read
@@ -140,6 +142,8 @@ typedef struct {
     char method[IDF_TEXT_LEN];  /* one line saying how the modes were found */
     char (*point)[IDF_NAME_LEN]; /* point: [res.no] point names, the keys of each shape */
     idf_dof *ref;               /* ref: [res.ni] references */
+    int ndrop;                  /* the --drop frequencies asked for, Hz, and (res.drop_hit) */
+    double drop_hz[IDF_MAX_LIST]; /* which of them took a mode out */
     idf_result res;
 } idf_modes_file;
 

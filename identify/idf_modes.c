@@ -105,6 +105,13 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
                         json_pack("[i,i,i]", mf->orders[0], mf->orders[1], mf->orders[2]));
     ema_jset(g, root, "lines", json_integer(r->nline));
     ema_jset(g, root, "method", json_string(mf->method));
+    json_t *drops = json_array();
+    for (int i = 0; i < mf->ndrop; i++)
+        ema_jappend(g, drops, "drops",
+                    json_pack("{s:o,s:b}", "frequency_hz",
+                              ema_jreal(g, "drops frequency_hz", mf->drop_hz[i]), "dropped",
+                              (int)(r->drop_hit >> i & 1u)));
+    ema_jset(g, root, "drops", drops);
     ema_jset(g, root, "window_tau_s", ema_jreal(g, "window_tau_s", r->window_tau_s));
     json_t *bg = json_array();
     for (int b = 0; b < r->nbg; b++) {
@@ -466,6 +473,19 @@ static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
     }
     m->res.nline = (int)int_key(c, root, "lines", "", 0, 100000000L);
     text_key(c, root, "method", m->method, sizeof m->method);
+    /* "drops" came after the first files: one without it asked for none */
+    json_t *drops = json_object_get(root, "drops");
+    if (drops && !c->st && (!json_is_array(drops) || json_array_size(drops) > IDF_MAX_LIST))
+        return fail(c, EMA_EFORMAT, "\"drops\" is not an array of at most %d", IDF_MAX_LIST);
+    for (size_t i = 0; drops && !c->st && i < json_array_size(drops); i++) {
+        json_t *d = json_array_get(drops, i), *hit = json_object_get(d, "dropped");
+        m->drop_hz[i] = num(c, need(c, d, "frequency_hz", "drops[]"), "drops[].frequency_hz", 0.0,
+                            INFINITY);
+        if (!c->st && !json_is_boolean(hit))
+            return fail(c, EMA_EFORMAT, "\"drops[%zu].dropped\" is not true or false", i);
+        m->res.drop_hit |= json_is_true(hit) ? 1u << i : 0u;
+        m->ndrop = (int)i + 1;
+    }
     return c->st;
 }
 

@@ -576,16 +576,19 @@ ema_status idf_refine_residues(idf_refine *h, double complex *R, double *se, dou
     return st;
 }
 
-void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, int ndrop,
-                     double tol)
+unsigned idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, int ndrop,
+                         double tol)
 {
+    unsigned hit = 0;
     for (int r = 0; r < out->nmode; r++) {
         double f = idf_pair_f_hz(h->best.p[r]);
-        int drop = 0;
+        unsigned drop = 0;
         for (int i = 0; i < ndrop; i++)
-            drop |= fabs(f - drop_hz[i]) <= tol * drop_hz[i];
+            if (fabs(f - drop_hz[i]) <= tol * drop_hz[i])
+                drop |= 1u << i;
         if (!drop)
             continue;
+        hit |= drop;
         /* move pole r behind the modes: the arrays shift down by one */
         idf_pair p = h->best.p[r];
         for (int k = r; k < h->best.n - 1; k++)
@@ -604,4 +607,5 @@ void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, 
         out->bg[0] = p, out->nbg++, out->nmode--, h->nmode--;
         r--;
     }
+    return hit;
 }

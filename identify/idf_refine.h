@@ -71,9 +71,10 @@ ema_status idf_refine_residues(idf_refine *h, double complex *R, double *se, dou
 
 /* --drop after the refinement: a mode within tol (relative) of a drop
  * frequency becomes a background pole (the data still hold it; the
- * technician says it is not a mode); out is updated. */
-void idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, int ndrop,
-                     double tol);
+ * technician says it is not a mode); out is updated.  Returns the drop
+ * frequencies that took a mode out, bit i for drop_hz[i]. */
+unsigned idf_refine_drop(idf_refine *h, idf_refine_out *out, const double *drop_hz, int ndrop,
+                         double tol);
 
 void idf_refine_free(idf_refine *h);
 

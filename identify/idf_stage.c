@@ -379,6 +379,8 @@ static idf_modes_file modes_view(const stage_data *d, const idf_params *par, con
                                   "number of poles by BIC" : "");
     mf.point = d->name;
     mf.ref = d->ref;
+    mf.ndrop = par->ndrop;
+    memcpy(mf.drop_hz, par->drop_hz, sizeof mf.drop_hz);
     mf.res = *r;
     mf.res.nstab = 0, mf.res.stab = NULL, mf.res.f_line_hz = NULL, mf.res.H_syn = NULL;
     return mf;
@@ -477,6 +479,16 @@ ema_status idf_stage_run(const char *out_dir, const idf_params *par, int *nmode_
     memset(af, 0, sizeof af);
     if ((st = read_frfs(&d, uf, err)))
         goto done;
+    /* a band past the lines would be identified and recorded as asked, as if
+       the data reached it */
+    double line = d.nf > 1 ? d.f[1] - d.f[0] : 0.0;
+    if (par->f_lo_hz < d.f[0] - line || par->f_hi_hz > d.f[d.nf - 1] + line) {
+        st = ema_error_set(err, EMA_EARG, d.path, 0,
+                           "the band [%g, %g] Hz reaches beyond the data (%g to %g Hz): "
+                           "give a --band within it", par->f_lo_hz, par->f_hi_hz, d.f[0],
+                           d.f[d.nf - 1]);
+        goto done;
+    }
     if ((st = find_specimen(&d, out_dir, err)) || (st = read_repeats(&d, out_dir, err)) ||
         (st = read_noise(&d, out_dir, err)))
         goto done;
