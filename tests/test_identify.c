@@ -455,6 +455,7 @@ static void test_two_dof(double noise, uint64_t seed)
 typedef struct {
     int n;
     double f[16], z[16];
+    unsigned drop_hit;          /* idf_result.drop_hit */
 } modeset;
 
 static int run_modes(const dataset *d, const idf_params *par, double scale, modeset *ms)
@@ -466,11 +467,12 @@ static int run_modes(const dataset *d, const idf_params *par, double scale, mode
     idf *h = NULL;
     idf_create(d->nf, d->no, d->ni, par, &h, &err);
     ema_status st = h ? idf_run(h, d->f, H, NULL, &err) : err.code;
-    ms->n = 0;
+    ms->n = 0, ms->drop_hit = 0;
     if (!st) {
         const idf_result *r = idf_get_result(h);
         for (int q = 0; q < r->nmode && q < 16; q++)
             ms->f[q] = r->modes[q].freq_hz, ms->z[q] = r->modes[q].zeta, ms->n++;
+        ms->drop_hit = r->drop_hit;
     }
     idf_free(h);
     free(H);
@@ -780,6 +782,14 @@ static void test_pick_drop(uint64_t seed)
     for (int q = 0; q < a.n; q++)
         has74 |= fabs(a.f[q] - 74.15) < 2.0;
     CHECK(ok && a.n == NMODE - 1 && !has74, "--drop 75: the 74 Hz mode is gone (%d modes)", a.n);
+    CHECK(ok && a.drop_hit == 1u, "--drop 75 is recorded as having dropped a mode (%#x)",
+          a.drop_hit);
+    /* the front end warns about a drop frequency with no mode near it */
+    par.ndrop = 2, par.drop_hz[1] = 55.0;
+    ok = !run_modes(&d, &par, 1.0, &a);
+    CHECK(ok && a.n == NMODE - 1 && a.drop_hit == 1u,
+          "--drop 75,55: 55 Hz (no mode within 10 %%) is recorded as dropping nothing (%#x)",
+          a.drop_hit);
     for (int q = 0; q < a.n; q++)
         printf("#   after --drop 75: %.3f Hz zeta %.4f\n", a.f[q], a.z[q]);
     par = idf_default_params();
