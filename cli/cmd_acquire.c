@@ -17,9 +17,11 @@ static void acquire_usage(FILE *fp)
             "  frf.uff          H1 acceleration transmissibility per point (UFF 58, type 5)\n"
             "  coherence.uff    ordinary coherence per point (UFF 58, type 6)\n"
             "  frf_repeats.uff  per-repeat transmissibility of every accepted repeat\n"
+            "  frf_h2.uff       H2 transmissibility per point (UFF 58, type 5)\n"
+            "  frf_sigma.uff    standard deviation of each H1 line (UFF 58)\n"
             "  acquire.json     every repeat accepted or rejected with reason and statistic,\n"
             "                   band, masked lines, quality figures, excluded points\n\n"
-            "  -o, --out DIR      output folder (created if missing)\n"
+            "  -o, --output DIR   output folder (created if missing; --out is the same)\n"
             "      --band-hi HZ   top of the written band, >= 1000 Hz (default 1000)\n"
             "      --strict       fail on any bad record instead of leaving it out\n"
             "  -q, --quiet        no notes on stderr (errors are still printed)\n"
@@ -38,7 +40,8 @@ static void print_note(void *user, const char *file, long line, const char *mess
 int ema_cmd_acquire(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"out", required_argument, NULL, 'o'},   {"band-hi", required_argument, NULL, 'b'},
+        {"output", required_argument, NULL, 'o'}, {"out", required_argument, NULL, 'o'},
+        {"band-hi", required_argument, NULL, 'b'},
         {"strict", no_argument, NULL, 's'},      {"quiet", no_argument, NULL, 'q'},
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0},
     };
@@ -78,11 +81,13 @@ int ema_cmd_acquire(int argc, char **argv)
         return cli_usage_error("acquire", "expected one SESSION_DIR");
     if (!out)
         return cli_usage_error("acquire", "-o OUT_DIR is required");
+    if (cli_need_folder("acquire", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (acq_stage_run(argv[optind], out, &p, print_note, NULL, &err))
         return cli_fail(&err);
-    cli_note("ema acquire: wrote frf.uff, coherence.uff, frf_repeats.uff, acquire.json in %s",
-             out);
+    cli_note("ema acquire: wrote frf.uff, coherence.uff, frf_repeats.uff, frf_h2.uff, "
+             "frf_sigma.uff, acquire.json in %s", out);
     return EMA_EXIT_OK;
 }

@@ -73,6 +73,8 @@ int ema_cmd_diagnose(int argc, char **argv)
     p.max_lines = o.max_lines;
     p.calib.lsq.max_iter = o.max_iter;
     p.progress = cli_progress_note;
+    if (cli_need_input("diagnose", argv[optind], "fit.json", "ema fit"))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     if (diag_stage_run(argv[optind], o.session, &p, &err) != EMA_OK)

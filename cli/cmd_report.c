@@ -2,7 +2,9 @@
 #include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <sys/stat.h>
 
+#include "atomic_file.h"
 #include "cli.h"
 #include "report.h"
 
@@ -14,6 +16,24 @@ static void usage(FILE *fp)
                 "their shapes, the calibrated model and the diagnosis.  The page is one\n"
                 "self-contained file (plots inlined as SVG, drawn by gnuplot).\n"
                 "  --band LO,HI   frequency range of the FRF plots in Hz (default 5,250)\n");
+}
+
+/* The page leaves out the sections of a stage not run yet: say which, and
+ * what to run, so a report written too early is not taken for complete. */
+static void warn_missing(const char *out_dir)
+{
+    static const char *const later[][3] = {{"modes.json", "modes", "identify"},
+                                           {"fit.json", "model", "fit"},
+                                           {"diagnosis.json", "diagnosis", "diagnose"}};
+    for (size_t k = 0; k < sizeof later / sizeof later[0]; k++) {
+        char path[EMA_PATH_MAX];
+        ema_error err;
+        struct stat sb;
+        if (!ema_path_join(path, sizeof path, out_dir, later[k][0], &err) && stat(path, &sb))
+            fprintf(stderr, "ema report: warning: no %s in %s, so the page has no %s section: "
+                    "run 'ema %s %s' first\n", later[k][0], out_dir, later[k][1], later[k][2],
+                    out_dir);
+    }
 }
 
 int ema_cmd_report(int argc, char **argv)
@@ -39,9 +59,12 @@ int ema_cmd_report(int argc, char **argv)
     }
     if (optind != argc - 1)
         return cli_usage_error("report", "needs OUT_DIR");
+    if (cli_need_input("report", argv[optind], "frf.uff", "ema acquire SESSION -o"))
+        return EMA_EXIT_FAIL;
     ema_error err;
     if (rpt_stage_run(argv[optind], &p, &err))
         return cli_fail(&err);
+    warn_missing(argv[optind]);
     cli_note("report: %s/report.html", argv[optind]);
     return EMA_EXIT_OK;
 }

@@ -19,7 +19,7 @@ static void study_usage(FILE *fp)
                 "  NAME.csv   f_hz, then |T| and phase (deg) of every DOF for every case\n"
                 "  NAME.gp    the gnuplot script that draws NAME.png\n"
                 "  NAME.png   one panel per DOF, one curve per case (needs gnuplot)\n\n"
-                "  -o, --out DIR      output folder (created if needed)\n"
+                "  -o, --output DIR   output folder (created if needed; --out is the same)\n"
                 "  -m, --model FILE   model to study (default: built-in defaults)\n"
                 "      --df HZ        line spacing, Hz (default 0.25; band 20-200 Hz)\n"
                 "  -l, --list         list the studies\n"
@@ -37,7 +37,8 @@ static void list_studies(void)
 int ema_cmd_study(int argc, char **argv)
 {
     static const struct option opts[] = {
-        {"out", required_argument, NULL, 'o'}, {"model", required_argument, NULL, 'm'},
+        {"output", required_argument, NULL, 'o'}, {"out", required_argument, NULL, 'o'},
+        {"model", required_argument, NULL, 'm'},
         {"df", required_argument, NULL, 'd'},  {"list", no_argument, NULL, 'l'},
         {"quiet", no_argument, NULL, 'q'},     {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},

@@ -21,7 +21,7 @@ static void synth_usage(FILE *fp)
             "it is printed on stderr and written nowhere in DIR.\n\n"
             "  -c, --cause CAUSE    the hidden effect\n"
             "  -s, --seed S         seed of the truth, the magnitude and the noise (default 1)\n"
-            "  -o, --out DIR        session folder (created if missing)\n"
+            "  -o, --output DIR     session folder (created if missing; --out is the same)\n"
             "  -m, --magnitude U    position in the effect's range, 0 weakest .. 1 strongest\n"
             "      --scale F        shrink the effect's range towards none (0 < F <= 1)\n"
             "      --wav            WAV float32 records instead of FLAC 24-bit\n"
@@ -39,7 +39,8 @@ int ema_cmd_synth(int argc, char **argv)
 {
     static const struct option opts[] = {
         {"cause", required_argument, NULL, 'c'}, {"seed", required_argument, NULL, 's'},
-        {"out", required_argument, NULL, 'o'},   {"magnitude", required_argument, NULL, 'm'},
+        {"output", required_argument, NULL, 'o'}, {"out", required_argument, NULL, 'o'},
+        {"magnitude", required_argument, NULL, 'm'},
         {"scale", required_argument, NULL, 'S'}, {"wav", no_argument, NULL, 'w'},
         {"help", no_argument, NULL, 'h'},        {NULL, 0, NULL, 0},
     };
