@@ -10,6 +10,7 @@
  */
 #include <ini.h>
 #include <jansson.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -322,6 +323,15 @@ ema_status batch_write_summary(const job_list *L, const char *out_root, ema_erro
     return ema_atomic_commit_all(files, 2, err);
 }
 
+/* A number of the summary as JSON: null when the column is empty or not
+ * a number (a session.ini's mass_g is free text until acquire checks it). */
+static json_t *json_number_or_null(ema_json_guard *g, const char *what, const char *text)
+{
+    char *end;
+    double v = strtod(text, &end);
+    return end != text && !*end && isfinite(v) ? ema_jreal(g, what, v) : json_null();
+}
+
 int batch_print_json(const job_list *L)
 {
     ema_json_guard g = {0};
@@ -329,12 +339,21 @@ int batch_print_json(const job_list *L)
     for (size_t i = 0; i < L->n; i++) {
         summary_row r;
         gather_row(&L->items[i], &r);
-        ema_jappend(&g, rows, "summary row", json_pack("{s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s,s:s}",
-                                              "session", L->items[i].rel, "specimen",
-                                              r.info.specimen, "date", r.info.date, "mass_g",
-                                              r.info.mass, "modes_hz", r.modes, "cause", r.cause,
-                                              "gain", r.gain, "status", r.status, "reason",
-                                              r.reason));
+        /* the CSV's columns under the CSV's names, numbers as numbers */
+        json_t *modes = json_array();
+        for (char *s = r.modes, *end;; s = end) {
+            double f = strtod(s, &end);
+            if (end == s)
+                break;
+            ema_jappend(&g, modes, "modes_hz", ema_jreal(&g, "modes_hz", f));
+        }
+        ema_jappend(&g, rows, "summary row",
+                    json_pack("{s:s,s:s,s:s,s:o,s:o,s:s,s:o,s:s,s:s}", "session",
+                              L->items[i].rel, "specimen", r.info.specimen, "date", r.info.date,
+                              "mass_g", json_number_or_null(&g, "mass_g", r.info.mass),
+                              "modes_hz", modes, "cause", r.cause, "gain_frf_heldout",
+                              json_number_or_null(&g, "gain_frf_heldout", r.gain), "status",
+                              r.status, "reason", r.reason));
     }
     int bad = !rows || g.unbuilt || json_dumpf(rows, stdout, JSON_INDENT(2)) != 0 ||
               fputc('\n', stdout) == EOF;

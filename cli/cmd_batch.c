@@ -365,11 +365,12 @@ int ema_cmd_batch(int argc, char **argv)
         else if (summary_only)
             j->state = session_ran(j) ? JOB_FAILED : JOB_PENDING;
     }
-    /* with --summary-only, the sessions not up to date are the ones to report */
-    size_t bad = 0;
+    /* with --summary-only, the sessions not up to date are the ones to report:
+       those that ran and failed apart from those never run */
+    size_t bad = 0, failed = 0;
     if (summary_only)
         for (size_t i = 0; i < L.n; i++)
-            bad += L.items[i].state != JOB_SKIPPED;
+            bad += L.items[i].state != JOB_SKIPPED, failed += L.items[i].state == JOB_FAILED;
     else
         bad = run_jobs(&L, jobs, self, out_root).failed;
     ema_status st = batch_write_summary(&L, out_root, &err);
@@ -379,8 +380,8 @@ int ema_cmd_batch(int argc, char **argv)
     if (st)
         return cli_fail(&err);
     if (summary_only)
-        cli_note("batch: %zu sessions, %zu not finished; summary in %s/summary.csv", L.n, bad,
-                 out_root);
+        cli_note("batch: %zu sessions, %zu failed, %zu not run; summary in %s/summary.csv",
+                 L.n, failed, bad - failed, out_root);
     else
         cli_note("batch: %zu sessions, %zu failed; summary in %s/summary.csv and summary.html",
                  L.n, bad, out_root);
