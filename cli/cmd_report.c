@@ -15,7 +15,9 @@ static void usage(FILE *fp)
                 "transmissibilities and coherence, the stabilisation diagram, the modes and\n"
                 "their shapes, the calibrated model and the diagnosis.  The page is one\n"
                 "self-contained file (plots inlined as SVG, drawn by gnuplot).\n"
-                "  --band LO,HI   frequency range of the FRF plots in Hz (default 5,250)\n");
+                "      --band LO,HI   frequency range of the FRF plots in Hz (default 5,250)\n"
+                "  -q, --quiet        no notes on stderr (warnings are still printed)\n"
+                "  -h, --help         this text\n");
 }
 
 /* The page leaves out the sections of a stage not run yet: say which, and
