@@ -24,7 +24,8 @@ int main(void)
 
     CHECK(run("--help", out) == 0, "ema --help exits 0");
     char *text = tmpdir_slurp(out);
-    const char *cmds[] = {"acquire", "identify", "fit", "report", "run", "batch"};
+    const char *cmds[] = {"acquire", "identify", "fit",    "diagnose", "synth", "study",
+                          "model",   "cues",     "report", "run",      "batch", "uff"};
     for (size_t i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
         CHECK(text && strstr(text, cmds[i]), "--help lists '%s'", cmds[i]);
     CHECK(text && strstr(text, "Exit status"), "--help documents exit codes");
@@ -57,13 +58,14 @@ int main(void)
     snprintf(args, sizeof args, "run %s/none -o %s/o", dir, dir);
     CHECK(run(args, out) == 1, "run on a missing session: exit 1");
     text = tmpdir_slurp(out);
-    CHECK(text && strstr(text, "\nema: ") && strstr(strstr(text, "\nema: "), "/none"),
-          "the reason names the session (%s)", text ? text : "");
+    CHECK(text && strstr(text, "/none: no such folder"),
+          "the reason names the session and says it is not there (%s)", text ? text : "");
     free(text);
     snprintf(args, sizeof args, "report %s", dir);
     CHECK(run(args, out) == 1, "report on an empty folder: exit 1");
     text = tmpdir_slurp(out);
-    CHECK(text && strstr(text, "frf.uff"), "the reason names frf.uff");
+    CHECK(text && strstr(text, "frf.uff") && strstr(text, "ema acquire"),
+          "the reason names frf.uff and the command that writes it (%s)", text ? text : "");
     free(text);
     CHECK(tmpdir_remove(dir) == 0, "clean up");
     return th_done();

@@ -326,6 +326,81 @@ static void run_example(const example *e, int k, const char *log)
           e->line, nf);
 }
 
+/* Run `ema ARGS` with stdout into out_path and stderr into err_path; the
+ * exit status. */
+static int ema_run(const char *args, const char *out_path, const char *err_path)
+{
+    char cmd[4096];
+    snprintf(cmd, sizeof cmd, "%s %s >%s 2>%s </dev/null", th_ema_bin(), args, out_path,
+             err_path);
+    return run_status(cmd);
+}
+
+/* 1 when the file at path holds text (want 1) or can be read and does
+ * not (want 0); the file is shown when not. */
+static int holds_if(const char *path, const char *text, int want)
+{
+    char *s = tmpdir_slurp(path);
+    int yes = s && (strstr(s, text) != NULL) == want;
+    if (!yes)
+        printf("#   %s: %s\n", path, s ? s : "(cannot read)");
+    free(s);
+    return yes;
+}
+
+static int holds(const char *path, const char *text)
+{
+    return holds_if(path, text, 1);
+}
+
+/* What README.md and the help promise of the command line beyond the
+ * examples: data on stdout, errors that name the option (exit 2), and
+ * messages that say what to run next. */
+static void check_promises(void)
+{
+    char args[2048], o[700], e[700];
+    snprintf(o, sizeof o, "%s/stdout.txt", scratch);
+    snprintf(e, sizeof e, "%s/stderr.txt", scratch);
+    snprintf(args, sizeof args, "--quiet identify %s", out);
+    CHECK(ema_run(args, o, e) == 0 && holds(o, "mode  f (Hz)"),
+          "identify -q: the mode table is data, on stdout");
+    snprintf(args, sizeof args, "identify %s --drop 55 -q", out);
+    CHECK(ema_run(args, o, e) == 0 && holds(e, "--drop 55 dropped nothing"),
+          "identify --drop 55 away from every mode says it dropped nothing");
+    static const char *const bad[][2] = {{"--band 200,20", "--band"},
+                                         {"--pick 500", "--pick 500"},
+                                         {"--band 20,2000", "beyond the data"}};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        snprintf(args, sizeof args, "identify %s %s", out, bad[i][0]);
+        CHECK(ema_run(args, o, e) == 2 && holds(e, bad[i][1]),
+              "identify %s: exit 2, the message names it", bad[i][0]);
+    }
+    snprintf(args, sizeof args, "identify %s", session);
+    CHECK(ema_run(args, o, e) == 1 && holds(e, "run 'ema acquire"),
+          "identify on a session folder says to run ema acquire first");
+    snprintf(args, sizeof args, "run %s/nosuch -o %s/x", scratch, scratch);
+    CHECK(ema_run(args, o, e) == 1 && holds(e, "nosuch: no such folder"),
+          "run on a folder that is not there says so");
+    /* -o/--output everywhere, the old --out still accepted */
+    for (int k = 0; k < 2; k++) {
+        snprintf(args, sizeof args, "--quiet acquire %s %s %s/acq%d", session,
+                 k ? "--out" : "--output", scratch, k);
+        CHECK(ema_run(args, o, e) == 0, "acquire %s DIR", k ? "--out" : "--output");
+    }
+    /* a report before fit says what it leaves out */
+    snprintf(args, sizeof args, "--quiet report %s/acq0", scratch);
+    CHECK(ema_run(args, o, e) == 0 && holds(e, "no fit.json") && holds(e, "'ema fit "),
+          "report before fit names the missing fit.json and the command to run");
+    snprintf(args, sizeof args, "fit %s/acq1", scratch);
+    CHECK(ema_run(args, o, e) == 1 && holds(e, "modes.json") && holds(e, "'ema identify "),
+          "fit before identify names modes.json and the command to run");
+    /* batch --json: typed numbers under the CSV's names */
+    snprintf(args, sizeof args, "--quiet batch %s -o %s --json", season, results);
+    CHECK(ema_run(args, o, e) == 0 && holds(o, "\"gain_frf_heldout\": ") &&
+              holds(o, "\"modes_hz\": [") && holds_if(o, "\"mass_g\": \"", 0),
+          "batch --json: the CSV's column names, numbers as numbers");
+}
+
 int main(void)
 {
     uint64_t seed = th_seed("test_doc_examples", 29);
@@ -355,6 +430,7 @@ int main(void)
         for (int k = 0; k < nex; k++)
             if (!strncmp(ex[k].line, "ema run ", 8) == !pass)
                 run_example(&ex[k], k, log);
+    check_promises();
     CHECK(tmpdir_remove(scratch) == 0, "clean up");
     globfree(&docs);
     return th_done();
