@@ -168,9 +168,15 @@ static int delete_each(json_t *root, json_t *node, key_path *kp, const char *pat
         json_decref(copy);
         (*tried)++;
         /* a point's whole entry gone also reads as a count mismatch; either
-         * way the reader must refuse */
+         * way the reader must refuse.  "drops" alone may be absent (files
+         * from before it): read as no --drop asked for. */
         int named = strstr(err.message, key) != NULL || strstr(err.message, "one value per");
-        if (st == EMA_OK || !strstr(err.file, file) || !named) {
+        if (kp->depth == 0 && !strcmp(key, "drops")) {
+            if (st != EMA_OK || m->ndrop != 0) {
+                bad++;
+                printf("      deleting drops: %s\n", st ? err.message : "read as drops asked");
+            }
+        } else if (st == EMA_OK || !strstr(err.file, file) || !named) {
             bad++;
             printf("      deleting %s (depth %d): %s\n", key, kp->depth,
                    st ? err.message : "accepted");
@@ -181,6 +187,31 @@ static int delete_each(json_t *root, json_t *node, key_path *kp, const char *pat
         kp->depth--;
     }
     return bad;
+}
+
+/* The --drop record goes through the file: which frequencies took a mode
+ * out, in order. */
+static void test_drops(const char *dir, uint64_t *rng)
+{
+    idf_mode modes[NM];
+    double complex shp[NM * NO], prt[NM * 2];
+    double am[NM * NM], frac[NO], fe[NO];
+    char names[NO][IDF_NAME_LEN];
+    idf_dof refs[2];
+    idf_modes_file m;
+    make_file(&m, 1, rng, modes, shp, prt, am, frac, fe, names, refs);
+    m.ndrop = 3, m.drop_hz[0] = 55.0, m.drop_hz[1] = 74.5, m.drop_hz[2] = 140.0;
+    m.res.drop_hit = 2u | 4u;
+    char p[EMA_PATH_MAX + 16];
+    snprintf(p, sizeof p, "%s/drops.json", dir);
+    ema_error err;
+    idf_modes_file *back = NULL;
+    int ok = idf_modes_write(p, &m, &err) == EMA_OK && idf_modes_read(p, &back, &err) == EMA_OK;
+    CHECK(ok && back->ndrop == 3 && back->drop_hz[0] == 55.0 && back->drop_hz[1] == 74.5 &&
+              back->drop_hz[2] == 140.0 && back->res.drop_hit == (2u | 4u),
+          "drops: 3 --drop frequencies and which dropped a mode read back (%s)",
+          ok ? "read" : err.message);
+    idf_modes_free(back);
 }
 
 static void test_missing_keys(const char *dir, int ni, uint64_t *rng)
@@ -281,6 +312,7 @@ int main(void)
     test_round_trip(dir, 2, &rng);
     test_missing_keys(dir, 1, &rng);
     test_missing_keys(dir, 2, &rng);
+    test_drops(dir, &rng);
     test_bad_values(dir, &rng);
     tmpdir_remove(dir);
     return th_done();
