@@ -5,6 +5,7 @@
 
 #include "ema_error.h"
 #include "cues_stage.h"
+#include "identify.h"
 #include "model.h"
 
 #define EMA_VERSION "0.1.0"
@@ -46,6 +47,11 @@ int cli_need_input(const char *cmd, const char *out_dir, const char *file, const
 /* 0 when dir is an existing folder; else says so on stderr and returns
  * EMA_EXIT_FAIL (what is not there is named, not misread as a bad one). */
 int cli_need_folder(const char *cmd, const char *dir);
+
+/* EMA_EXIT_USAGE, after saying which, when a --pick frequency of p lies
+ * outside its band (the identify stage would refuse it as a failure of
+ * its input); else 0. */
+int cli_check_picks(const char *cmd, const idf_params *p);
 
 /* Parse "a,b,c" into out[max]; returns the count, or -1 when the text is
  * not a list of at most max finite numbers. */

@@ -75,6 +75,16 @@ int cli_need_input(const char *cmd, const char *out_dir, const char *file, const
     return EMA_EXIT_FAIL;
 }
 
+int cli_check_picks(const char *cmd, const idf_params *p)
+{
+    for (int i = 0; i < p->npick; i++)
+        if (!(p->pick_hz[i] >= p->f_lo_hz && p->pick_hz[i] <= p->f_hi_hz))
+            return cli_usage_error(cmd, "--pick %g is outside the band %g-%g Hz (--band of "
+                                   "ema identify widens it)", p->pick_hz[i], p->f_lo_hz,
+                                   p->f_hi_hz);
+    return 0;
+}
+
 int cli_parse_doubles(const char *text, double *out, int max)
 {
     int n = 0;

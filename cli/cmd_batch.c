@@ -335,8 +335,11 @@ int ema_cmd_batch(int argc, char **argv)
     job_list L = {.root = root, .root_len = strlen(root)};
     walk_list = &L;
     struct stat sb;
-    if (stat(root, &sb) != 0 || !S_ISDIR(sb.st_mode)) {
-        ema_error_set(&err, EMA_EIO, root, 0, "not a folder");
+    int absent = stat(root, &sb) != 0;
+    if (absent || !S_ISDIR(sb.st_mode)) {
+        ema_error_set(&err, EMA_EIO, root, 0, "%s",
+                      !absent ? "not a folder" : errno == ENOENT ? "no such folder"
+                                                                 : strerror(errno));
         return cli_fail(&err);
     }
     if (nftw(root, collect_session, 16, FTW_PHYS) != 0) {

@@ -115,10 +115,8 @@ int ema_cmd_identify(int argc, char **argv)
     }
     if (optind != argc - 1)
         return cli_usage_error("identify", "expected one OUT_DIR");
-    for (int i = 0; i < p.npick; i++)
-        if (!(p.pick_hz[i] >= p.f_lo_hz && p.pick_hz[i] <= p.f_hi_hz))
-            return cli_usage_error("identify", "--pick %g is outside the band %g-%g Hz "
-                                   "(--band widens it)", p.pick_hz[i], p.f_lo_hz, p.f_hi_hz);
+    if (cli_check_picks("identify", &p))
+        return EMA_EXIT_USAGE;
     const char *out = argv[optind];
     if (cli_need_input("identify", out, "frf.uff", "ema acquire SESSION -o"))
         return EMA_EXIT_FAIL;

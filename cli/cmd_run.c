@@ -230,6 +230,8 @@ int ema_cmd_run(int argc, char **argv)
     if (optind != argc - 1 || !out_dir)
         return cli_usage_error("run", "needs SESSION_DIR and -o OUT_DIR");
     const char *session = argv[optind];
+    if (cli_check_picks("run", &idp))
+        return EMA_EXIT_USAGE;
     if (cli_need_folder("run", session))
         return EMA_EXIT_FAIL;
     ema_error err;

@@ -61,6 +61,18 @@ int main(void)
     CHECK(text && strstr(text, "/none: no such folder"),
           "the reason names the session and says it is not there (%s)", text ? text : "");
     free(text);
+    snprintf(args, sizeof args, "run %s/none -o %s/o --pick 500", dir, dir);
+    CHECK(run(args, out) == 2, "run --pick outside the band: exit 2, a bad command line");
+    text = tmpdir_slurp(out);
+    CHECK(text && strstr(text, "--pick 500"), "the message names the option (%s)",
+          text ? text : "");
+    free(text);
+    snprintf(args, sizeof args, "batch %s/none -o %s/o", dir, dir);
+    CHECK(run(args, out) == 1, "batch on a missing root: exit 1");
+    text = tmpdir_slurp(out);
+    CHECK(text && strstr(text, "/none: no such folder"), "the message says it is not there (%s)",
+          text ? text : "");
+    free(text);
     snprintf(args, sizeof args, "report %s", dir);
     CHECK(run(args, out) == 1, "report on an empty folder: exit 1");
     text = tmpdir_slurp(out);
