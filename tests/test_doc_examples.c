@@ -399,6 +399,19 @@ static void check_promises(void)
     CHECK(ema_run(args, o, e) == 0 && holds(o, "\"gain_frf_heldout\": ") &&
               holds(o, "\"modes_hz\": [") && holds_if(o, "\"mass_g\": \"", 0),
           "batch --json: the CSV's column names, numbers as numbers");
+    /* --summary-only after a failed session counts it as failed */
+    char bad_ini[800];
+    snprintf(bad_ini, sizeof bad_ini, "%s/bad/s2", scratch);
+    snprintf(args, sizeof args, "mkdir -p %s", bad_ini);
+    CHECK(run_status(args) == 0, "a folder for a broken session");
+    snprintf(bad_ini + strlen(bad_ini), sizeof bad_ini - strlen(bad_ini), "/session.ini");
+    CHECK(tmpdir_write(bad_ini, "[session]\nsample_rate = nonsense\n") == 0,
+          "a session.ini that cannot be read");
+    snprintf(args, sizeof args, "batch %s/bad -o %s/bad_out", scratch, scratch);
+    CHECK(ema_run(args, o, e) == 3, "batch with a broken session: exit 3");
+    snprintf(args, sizeof args, "batch %s/bad -o %s/bad_out --summary-only", scratch, scratch);
+    CHECK(ema_run(args, o, e) == 3 && holds(e, "1 sessions, 1 failed, 0 not run"),
+          "batch --summary-only counts the failed session as failed");
 }
 
 int main(void)
