@@ -355,7 +355,8 @@ int batch_print_json(const job_list *L)
                               json_number_or_null(&g, "gain_frf_heldout", r.gain), "status",
                               r.status, "reason", r.reason));
     }
-    int bad = !rows || g.unbuilt || json_dumpf(rows, stdout, JSON_INDENT(2) | JSON_REAL_PRECISION(10)) != 0 ||
+    int bad = !rows || g.unbuilt ||
+              json_dumpf(rows, stdout, JSON_INDENT(2) | JSON_REAL_PRECISION(10)) != 0 ||
               fputc('\n', stdout) == EOF;
     json_decref(rows);
     return bad;
