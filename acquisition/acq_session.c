@@ -11,12 +11,14 @@
 #include <math.h>
 #include <sndfile.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
 #include "atomic_file.h"
+#include "ema_input.h"
 
 #include "acq_session_impl.h"
 
@@ -77,10 +79,10 @@ enum { CSV_MAX_FIELDS = 64 };
 static ema_status read_points(acq_session *s, ema_error *err)
 {
     const char *path = s->csv_path;
-    FILE *fp = fopen(path, "r");
-    if (!fp)
-        return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, path, 0,
-                             "cannot open: %s", strerror(errno));
+    FILE *fp;
+    ema_status st = ema_fopen_regular(path, &fp, err);
+    if (st)
+        return st;
     char line[ACQ_LINE_MAX];
     char *field[CSV_MAX_FIELDS];
     int col[5] = {-1, -1, -1, -1, -1}; /* point, part, x_mm, y_mm, z_mm */
@@ -88,7 +90,6 @@ static ema_status read_points(acq_session *s, ema_error *err)
     int nheader = 0;
     long lineno = 0;
     int cap = 0;
-    ema_status st = EMA_OK;
     while (fgets(line, sizeof line, fp)) {
         lineno++;
         size_t len = strlen(line);
@@ -147,10 +148,8 @@ static ema_status read_points(acq_session *s, ema_error *err)
         memset(pt, 0, sizeof *pt);
         pt->line = lineno;
         const char *name = field[col[0]];
-        if (!name[0] || strlen(name) >= sizeof pt->name || strpbrk(name, "/ \t")) {
-            st = ema_error_set(err, EMA_EFORMAT, path, lineno, "bad point name '%s'", name);
+        if ((st = ema_point_name_check(name, path, lineno, err)))
             break;
-        }
         for (int i = 0; i < s->npoint && !st; i++)
             if (!strcmp(s->point[i].name, name))
                 st = ema_error_set(err, EMA_EFORMAT, path, lineno,
@@ -164,6 +163,10 @@ static ema_status read_points(acq_session *s, ema_error *err)
             if (!acq_parse_real(field[col[2 + c]], &mm))
                 st = ema_error_set(err, EMA_EFORMAT, path, lineno, "%s = '%s' is not a number",
                                    col_name[2 + c], field[col[2 + c]]);
+            else if (fabs(mm) > ACQ_MAX_COORD_MM)
+                st = ema_error_set(err, EMA_ERANGE, path, lineno,
+                                   "%s = %g is outside [-%g, %g] mm", col_name[2 + c], mm,
+                                   ACQ_MAX_COORD_MM, ACQ_MAX_COORD_MM);
             else
                 pt->xyz_m[c] = mm * 1e-3;
         }
@@ -316,6 +319,37 @@ static void note_unusable(acq_session *s, const char *path, const char *fmt, ...
     va_end(ap);
 }
 
+/* Why the file at path cannot be a record (NULL when it can be): only a
+ * regular file inside the session folder is read as one, so a FIFO cannot
+ * hang the reader and a link cannot read another folder's data. */
+static const char *record_problem(const acq_session *s, const char *path)
+{
+    struct stat sb;
+    if (stat(path, &sb) != 0)
+        return "cannot inspect the record";
+    if (S_ISFIFO(sb.st_mode))
+        return "not a regular file (a FIFO)";
+    if (S_ISDIR(sb.st_mode))
+        return "not a regular file (a folder)";
+    if (!S_ISREG(sb.st_mode))
+        return "not a regular file (a device or socket)";
+    if (ema_path_resolves_inside(s->dir, path) != 1)
+        return "a link to a file outside the session folder";
+    return NULL;
+}
+
+/* Open a record that passed record_problem through a descriptor that
+ * cannot block; NULL with errno set when it cannot be opened.  The
+ * descriptor is libsndfile's: sf_close closes it, and so does a failed
+ * sf_open_fd (closing it here as well could close another file). */
+static SNDFILE *record_open(const char *path, SF_INFO *info)
+{
+    int fd;
+    if (ema_open_regular(path, &fd, NULL))
+        return NULL;
+    return sf_open_fd(fd, SFM_READ, info, 1);
+}
+
 /* List the records folder against the pattern, note strays and points
  * without records, and find the session's record length. */
 static ema_status scan_records(acq_session *s, ema_error *err)
@@ -330,6 +364,10 @@ static ema_status scan_records(acq_session *s, ema_error *err)
     ema_status st = ema_path_join(dirpath, sizeof dirpath, s->dir, sub[0] ? sub : ".", err);
     if (st)
         return st;
+    if (ema_path_resolves_inside(s->dir, dirpath) == 0)
+        return ema_error_set(err, EMA_EFORMAT, s->ini_path, 0,
+                             "the records folder %s is a link leaving the session folder",
+                             dirpath);
     DIR *d = opendir(dirpath);
     if (!d)
         return ema_error_set(err, errno == ENOMEM ? EMA_ENOMEM : EMA_EIO, dirpath, 0,
@@ -374,11 +412,16 @@ static ema_status scan_records(acq_session *s, ema_error *err)
             SF_INFO info;
             memset(&info, 0, sizeof info);
             struct stat sb;
-            if (stat(path, &sb) != 0)
+            if (lstat(path, &sb) != 0)
                 continue;
             found = 1;
+            const char *why = record_problem(s, path);
+            if (why) {
+                note_unusable(s, path, "%s", why);
+                continue;
+            }
             errno = 0;
-            SNDFILE *f = sf_open(path, SFM_READ, &info);
+            SNDFILE *f = record_open(path, &info);
             if (!f && errno == ENOMEM) { /* not an unreadable record (acq_record_read) */
                 st = ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the record");
                 break;
@@ -449,6 +492,51 @@ ema_status acq_session_record_path(const acq_session *s, int i, int repeat, char
     return ema_path_join(buf, n, s->dir, rel, err);
 }
 
+/* FNV-1a, 64 bits: a fingerprint, not a defence against forgery. */
+static uint64_t fnv(uint64_t h, const void *data, size_t n)
+{
+    const unsigned char *p = data;
+    for (size_t k = 0; k < n; k++)
+        h = (h ^ p[k]) * 0x100000001b3ULL;
+    return h;
+}
+
+static uint64_t fnv_file(uint64_t h, const char *path)
+{
+    FILE *fp;
+    if (ema_fopen_regular(path, &fp, NULL))
+        return fnv(h, path, strlen(path));
+    unsigned char buf[4096];
+    size_t got;
+    while ((got = fread(buf, 1, sizeof buf, fp)) > 0)
+        h = fnv(h, buf, got);
+    fclose(fp);
+    return h;
+}
+
+static ema_status make_id(acq_session *s, ema_error *err)
+{
+    uint64_t h = fnv_file(fnv_file(0xcbf29ce484222325ULL, s->ini_path), s->csv_path);
+    for (int i = 0; i < s->npoint; i++) {
+        if (!s->point[i].measured)
+            continue;
+        for (int r = 1; r <= s->m.repeats; r++) {
+            char path[EMA_PATH_MAX];
+            ema_status st = acq_session_record_path(s, i, r, path, sizeof path, err);
+            if (st)
+                return st;
+            struct stat sb;
+            long long f[3] = {0, 0, 0};
+            if (stat(path, &sb) == 0)
+                f[0] = (long long)sb.st_size, f[1] = (long long)sb.st_mtim.tv_sec,
+                f[2] = (long long)sb.st_mtim.tv_nsec;
+            h = fnv(fnv(h, path + strlen(s->dir), strlen(path + strlen(s->dir))), f, sizeof f);
+        }
+    }
+    snprintf(s->id, sizeof s->id, "%016llx", (unsigned long long)h);
+    return EMA_OK;
+}
+
 ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
 {
     *out = NULL;
@@ -467,10 +555,15 @@ ema_status acq_session_open(const char *dir, acq_session **out, ema_error *err)
         st = acq_read_manifest(s, err);
     if (!st)
         st = ema_path_join(s->csv_path, sizeof s->csv_path, dir, s->m.points, err);
+    if (!st && ema_path_resolves_inside(dir, s->csv_path) == 0)
+        st = ema_error_set(err, EMA_EFORMAT, s->csv_path, 0,
+                           "a link to a file outside the session folder");
     if (!st)
         st = read_points(s, err);
     if (!st)
         st = scan_records(s, err);
+    if (!st)
+        st = make_id(s, err);
     if (st) {
         acq_session_free(s);
         return st;
@@ -492,6 +585,7 @@ void acq_session_free(acq_session *s)
 
 const acq_manifest *acq_session_manifest(const acq_session *s) { return &s->m; }
 const char *acq_session_dir(const acq_session *s) { return s->dir; }
+const char *acq_session_id(const acq_session *s) { return s->id; }
 int acq_session_npoint(const acq_session *s) { return s->npoint; }
 const acq_point *acq_session_point(const acq_session *s, int i) { return &s->point[i]; }
 int acq_session_nmeasured(const acq_session *s) { return s->nmeasured; }
@@ -570,14 +664,19 @@ ema_status acq_record_read(acq_session *s, int i, int repeat, double *ref, doubl
     if (st)
         return st;
     struct stat sb;
-    if (stat(path, &sb) != 0) {
+    if (lstat(path, &sb) != 0) {
         set_issue(issue, ACQ_MISSING, 0, "record missing");
+        return EMA_OK;
+    }
+    const char *why = record_problem(s, path);
+    if (why) {
+        set_issue(issue, ACQ_UNREADABLE, 0, "%s", why);
         return EMA_OK;
     }
     SF_INFO info;
     memset(&info, 0, sizeof info);
     errno = 0;
-    SNDFILE *f = sf_open(path, SFM_READ, &info);
+    SNDFILE *f = record_open(path, &info);
     if (!f) {
         /* running out of memory is not a bad record: skipping the repeat
          * would give other results without saying why */

@@ -120,6 +120,10 @@ int ema_cmd_identify(int argc, char **argv)
     const char *out = argv[optind];
     if (cli_need_input("identify", out, "frf.uff", "ema acquire SESSION -o"))
         return EMA_EXIT_FAIL;
+    if (cli_lock_out(argv[optind], 0))
+        return EMA_EXIT_FAIL;
+    if (cli_memory_check("identify", argv[optind]))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     int nmode = 0;

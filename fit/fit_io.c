@@ -7,6 +7,7 @@
  * point name; a point a shape lacks gets 0 there.
  */
 #include "fit_io.h"
+#include "ema_input.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -27,6 +28,10 @@ void fit_inputs_free(fit_inputs *in)
     free(in->Hrep), free(in->rep_ok), free(in->shape);
     memset(in, 0, sizeof *in);
 }
+
+/* the model carries every name the point-name rule lets through */
+_Static_assert(sizeof(((mdl_point *)0)->name) > EMA_POINT_NAME_MAX,
+               "mdl_point.name holds EMA_POINT_NAME_MAX characters");
 
 static void first_word(const char *s, char *out, size_t n)
 {
@@ -163,7 +168,8 @@ static ema_status read_frf(const char *path, int max_lines, fit_inputs *in, long
             goto out;
         }
         mdl_point *p = &in->points[in->npoint];
-        first_word(r->id[0], p->name, sizeof p->name);
+        if ((st = ema_point_name_of_id(r->id[0], p->name, path, uff_line(u, (size_t)i), err)))
+            goto out;
         snprintf(p->part, sizeof p->part, "%s", part_of(p->name));
         int found = 0;
         for (long j = uff_next(u, 2411, -1); j >= 0 && !found; j = uff_next(u, 2411, j)) {
@@ -348,7 +354,12 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
     ema_status st = ema_path_join(modes_path, sizeof modes_path, out_dir, "modes.json", err);
     if (!st)
         st = idf_modes_read(modes_path, &modes, err);
+    if (!st && modes->res.nmode == 0)
+        st = ema_error_set(err, EMA_EDATA, modes_path, 0,
+                           "no modes: nothing to fit (identify found none in the band; "
+                           "ema identify --pick can force one)");
     if (!st) {
+        snprintf(in->session_id, sizeof in->session_id, "%s", modes->session_id);
         in->band_hz[0] = modes->band_hz[0], in->band_hz[1] = modes->band_hz[1];
         if (!in->specimen[0])
             snprintf(in->specimen, sizeof in->specimen, "%s", modes->specimen);
@@ -369,18 +380,22 @@ ema_status fit_inputs_load(const char *out_dir, const char *session_dir, int nee
             st = read_repeats(path, first, step, num_pts, in, err);
     }
     if (!st) {
-        if (session_dir && *session_dir) {
+        if (session_dir && *session_dir)
             snprintf(in->session_dir, sizeof in->session_dir, "%s", session_dir);
-        } else if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
-                   access(path, F_OK) == 0) {
+        if (ema_path_join(path, sizeof path, out_dir, "acquire.json", NULL) == EMA_OK &&
+            access(path, F_OK) == 0) {
             /* through acquisition's typed reader: an acquire.json that
              * cannot be read (cut, a key missing or mistyped, out of
              * memory) is an error naming the file and key, not a session
-             * left unnamed */
+             * left unnamed; modes.json must be of the same session */
             acq_file *af = NULL;
             st = acq_file_read(path, &af, err);
             if (!st)
+                st = ema_session_id_agree(path, af->session_id, modes_path, in->session_id, err);
+            if (!st && !in->session_dir[0])
                 snprintf(in->session_dir, sizeof in->session_dir, "%s", af->session);
+            if (!st && af->session_id[0])
+                snprintf(in->session_id, sizeof in->session_id, "%s", af->session_id);
             acq_file_free(af);
         }
         /* the session is optional when not named: without it the mass is

@@ -63,9 +63,15 @@ typedef struct {
     double min_mac;             /* smallest MAC of a member's shape to the representative */
     int cluster_size;           /* members (at most one per order) */
     double se_f_hz, se_zeta;    /* Cramer-Rao standard errors of f and zeta from the
-                                   maximum-likelihood refinement (scaled by its chi^2 per
-                                   degree of freedom when above 1), 0 when not refined */
+                                   maximum-likelihood refinement, scaled by its chi^2 per
+                                   degree of freedom (when above 1 for a measured noise;
+                                   always for an estimated one), 0 when not refined; the
+                                   95 % interval is +-1.96 of them */
     double boot_f_hz, boot_zeta; /* bootstrap-over-repeats standard errors, 0 without repeats */
+    double int_f_hz, int_zeta;  /* half-widths of the 95 % intervals of f (Hz) and zeta:
+                                   f +- int_f_hz holds the true f in 95 % of identifications
+                                   (refinement.interval says how they are made), 0 when not
+                                   refined */
     double *shape_se;           /* shape_se: [no] standard error of each unit-scaled shape
                                    value given the poles, 0 when not refined */
     int forced;                 /* 1 when kept or added by a --pick */
@@ -79,17 +85,33 @@ typedef struct {
     double a, b;                /* rad/s, rad^2/s^2 */
 } idf_background;
 
+/* The 95 % interval of a refined mode (idf_refine.c): none (not refined);
+ * "crb_chi2": 1.96 Cramer-Rao standard errors scaled by chi^2 per degree of
+ * freedom (or t of the bootstrap over repeats when larger); "cluster
+ * sandwich" (8 outputs or more): the largest of those and Student's t of
+ * the cluster sandwich over groups of outputs (each output's records are
+ * independent of the others'; what differs from output to output beyond
+ * the noise, such as the animal's stance from record to record, is in its
+ * spread).  With a measured noise the poles' move when every line is
+ * weighted alike (model error) is added. */
+enum { IDF_INTERVAL_NONE = 0, IDF_INTERVAL_CRB = 1, IDF_INTERVAL_SANDWICH = 2 };
+
 /* What the maximum-likelihood refinement did. */
 typedef struct {
     int done;                   /* 1 when it ran */
     int noise_known;            /* 1 when weighted by the measured repeat noise */
     double cost;                /* weighted residual sum of squares at the optimum */
-    double chi2_dof;            /* 2 cost / (N - k) with measured noise (1 = noise level), else 0 */
+    double chi2_dof;            /* 2 cost / (N - k) against the measured or estimated noise
+                                   (about 1 when the model explains the data to the noise) */
     double bic;                 /* information criterion of the chosen model */
     long ndata, nparam;         /* N real data, k real parameters */
     long evals;                 /* cost evaluations */
     int nstart;                 /* start sets */
     int nboot;                  /* bootstrap replicates used */
+    int noise_estimated;        /* 1 when there was none and each FRF's noise level was
+                                   estimated from the second differences of its lines */
+    int interval;               /* how the modes' 95 % intervals are made: IDF_INTERVAL_* */
+    int ngroup;                 /* groups of outputs of the cluster sandwich, 0 for none */
 } idf_refinement;
 
 /* One pole of the stabilisation diagram (stable and in band). */
@@ -118,6 +140,8 @@ typedef struct {
     int nbg;
     idf_background *bg;         /* bg: [nbg] background pole pairs, by frequency */
     idf_refinement refinement;
+    int refine_failed;          /* 1 when the refinement was asked for and failed numerically
+                                   from every start: the modes are the selection's, unrefined */
     double window_tau_s;        /* mean exponential-window time constant corrected for
                                    (lambda = lambda_w + 1/tau), s; 0 for none */
     unsigned drop_hit;          /* bit i set when drop_hz[i] took out a candidate or a
@@ -137,6 +161,7 @@ typedef struct {
 
 typedef struct {
     char specimen[IDF_TEXT_LEN];
+    char session_id[32];        /* acquire.json's session id; "" when it has none */
     double band_hz[2];          /* analysis band, Hz */
     int orders[3];              /* model orders of the diagram: p_min, p_max, p_step */
     char method[IDF_TEXT_LEN];  /* one line saying how the modes were found */

@@ -16,6 +16,7 @@
 #include <string.h>
 
 #include "idf_modes_json.h"
+#include "json_in.h"
 #include "json_out.h"
 
 /* MAC, MPC and the correlation are 0..1 up to rounding. */
@@ -23,6 +24,27 @@
 /* Sizes a reader accepts: far above any test, low enough that a hostile
  * file cannot ask for gigabytes. */
 enum { MAX_POINTS = 100000, MAX_REFS = 1000, MAX_MODES = 1000, MAX_VALUES = 10000000 };
+
+/* refinement.noise and refinement.noise_estimate: what weighted the
+ * refinement (see idf_refine.c): the repeats' noise, an estimate from the
+ * FRFs' own line differences when there were no repeats, or nothing (not
+ * refined). */
+static const char *const NOISE_WORD[3] = {"measured", "estimated", "unknown"};
+static const char *const NOISE_HOW[3] = {"repeats", "line differences", "none"};
+
+static int noise_kind(const idf_refinement *rf)
+{
+    return rf->noise_known ? 0 : rf->noise_estimated ? 1 : 2;
+}
+
+/* refinement.interval: how the modes' interval_* half-widths are made
+ * (IDF_INTERVAL_*). */
+static const char *const INTERVAL_WORD[3] = {"none", "crb_chi2", "cluster_sandwich"};
+
+static int interval_kind(const idf_refinement *rf)
+{
+    return rf->interval >= 0 && rf->interval < 3 ? rf->interval : 0;
+}
 
 /* ---- writing ---- */
 
@@ -51,6 +73,8 @@ static json_t *mode_json(const idf_modes_file *mf, const idf_mode *m, ema_json_g
                         ema_jreal(g, "bootstrap_frequency_hz", m->boot_f_hz));
     ema_jset(g, unc, "bootstrap_damping_ratio",
                         ema_jreal(g, "bootstrap_damping_ratio", m->boot_zeta));
+    ema_jset(g, unc, "interval_frequency_hz", ema_jreal(g, "interval_frequency_hz", m->int_f_hz));
+    ema_jset(g, unc, "interval_damping_ratio", ema_jreal(g, "interval_damping_ratio", m->int_zeta));
     json_t *sse = json_object();
     for (int o = 0; o < r->no; o++)
         ema_jset(g, sse, mf->point[o], ema_jreal(g, "shape_se", m->shape_se[o]));
@@ -72,6 +96,8 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
     const idf_result *r = &mf->res;
     json_t *root = json_object();
     ema_jset(g, root, "specimen", json_string(mf->specimen));
+    if (mf->session_id[0])
+        ema_jset(g, root, "session_id", json_string(mf->session_id));
     json_t *band = json_array();
     ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[0]));
     ema_jappend(g, band, "band_hz", ema_jreal(g, "band_hz", mf->band_hz[1]));
@@ -127,7 +153,11 @@ json_t *idf_modes_json(const idf_modes_file *mf, ema_json_guard *g)
     const idf_refinement *rf = &r->refinement;
     json_t *jr = json_object();
     ema_jset(g, jr, "done", json_boolean(rf->done));
-    ema_jset(g, jr, "noise", json_string(rf->noise_known ? "measured" : "unknown"));
+    int nk = noise_kind(rf);
+    ema_jset(g, jr, "noise", json_string(NOISE_WORD[nk]));
+    ema_jset(g, jr, "noise_estimate", json_string(NOISE_HOW[nk]));
+    ema_jset(g, jr, "interval", json_string(INTERVAL_WORD[interval_kind(rf)]));
+    ema_jset(g, jr, "interval_groups", json_integer(rf->ngroup));
     ema_jset(g, jr, "cost", ema_jreal(g, "refinement cost", rf->cost));
     ema_jset(g, jr, "chi2_per_dof", ema_jreal(g, "refinement chi2_per_dof", rf->chi2_dof));
     ema_jset(g, jr, "bic", ema_jreal(g, "refinement bic", rf->bic));
@@ -365,6 +395,8 @@ static ema_status read_mode(rd *c, json_t *jm, int q, idf_modes_file *m)
     md->se_zeta = num_key(c, u, "se_damping_ratio", what, 0.0, INFINITY);
     md->boot_f_hz = num_key(c, u, "bootstrap_frequency_hz", what, 0.0, INFINITY);
     md->boot_zeta = num_key(c, u, "bootstrap_damping_ratio", what, 0.0, INFINITY);
+    md->int_f_hz = num_key(c, u, "interval_frequency_hz", what, 0.0, INFINITY);
+    md->int_zeta = num_key(c, u, "interval_damping_ratio", what, 0.0, INFINITY);
     json_t *sse = need(c, u, "shape_se", what);
     if (c->st)
         return c->st;
@@ -455,6 +487,8 @@ static ema_status read_head(rd *c, json_t *root, idf_modes_file *m)
     if (!json_is_object(root))
         return fail(c, EMA_EFORMAT, "the top level is not an object");
     text_key(c, root, "specimen", m->specimen, sizeof m->specimen);
+    if (!c->st)
+        c->st = ema_jin_session_id(root, c->path, m->session_id, c->err);
     json_t *band = need(c, root, "band_hz", "");
     if (band && !c->st && (!json_is_array(band) || json_array_size(band) != 2))
         return fail(c, EMA_EFORMAT, "\"band_hz\" is not a [lo, hi] pair");
@@ -518,11 +552,32 @@ static ema_status read_refinement(rd *c, json_t *root, idf_modes_file *m)
     json_t *done = need(c, jr, "done", "refinement"), *noise = need(c, jr, "noise", "refinement");
     if (c->st)
         return c->st;
-    const char *ns = json_string_value(noise);
-    if (!json_is_boolean(done) || !ns || (strcmp(ns, "measured") && strcmp(ns, "unknown")))
+    json_t *how = need(c, jr, "noise_estimate", "refinement");
+    json_t *iv = need(c, jr, "interval", "refinement");
+    if (c->st)
+        return c->st;
+    const char *ns = json_string_value(noise), *hs = json_string_value(how);
+    const char *is = json_string_value(iv);
+    int nk = -1;
+    for (int k = 0; k < 3 && ns; k++)
+        if (!strcmp(ns, NOISE_WORD[k]))
+            nk = k;
+    if (!json_is_boolean(done) || nk < 0)
         return fail(c, EMA_EFORMAT, "\"refinement.done\" is not true or false or "
-                    "\"refinement.noise\" not \"measured\" or \"unknown\"");
-    rf->done = json_is_true(done), rf->noise_known = !strcmp(ns, "measured");
+                    "\"refinement.noise\" not \"measured\", \"estimated\" or \"unknown\"");
+    rf->done = json_is_true(done), rf->noise_known = nk == 0, rf->noise_estimated = nk == 1;
+    rf->interval = -1;
+    for (int k = 0; k < 3 && is; k++)
+        if (!strcmp(is, INTERVAL_WORD[k]))
+            rf->interval = k;
+    if (nk != noise_kind(rf) || !hs || strcmp(hs, NOISE_HOW[nk]) || rf->interval < 0 ||
+        (rf->interval == IDF_INTERVAL_NONE) != !rf->done)
+        return fail(c, EMA_EFORMAT, "\"refinement.noise\" \"%s\", \"noise_estimate\" and "
+                    "\"interval\" do not agree with each other and with \"done\"", ns);
+    rf->ngroup = (int)int_key(c, jr, "interval_groups", "refinement", 0, 1000000);
+    if (!c->st && (rf->ngroup > 0) != (rf->interval == IDF_INTERVAL_SANDWICH))
+        return fail(c, EMA_ERANGE, "\"refinement.interval_groups\" %d with interval \"%s\"",
+                    rf->ngroup, is);
     rf->cost = num_key(c, jr, "cost", "refinement", 0.0, INFINITY);
     rf->chi2_dof = num_key(c, jr, "chi2_per_dof", "refinement", 0.0, INFINITY);
     rf->bic = num_key(c, jr, "bic", "refinement", -INFINITY, INFINITY);

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "acq_session.h"
+#include "ema_input.h"
 #include "rpt_int.h"
 
 const char *const rpt_group_title[RPT_GROUPS] = {
@@ -131,7 +132,11 @@ ema_status rpt_load_frfs(rpt_ctx *c, ema_error *err)
         if (r->func_type != UFF_FUNC_TRANSMISSIBILITY && r->func_type != UFF_FUNC_FRF)
             continue;
         rpt_point *pt = &c->pts[c->npts++];
-        first_word(r->id[0], pt->name, sizeof pt->name);
+        /* frf.uff may come from another tool: its names pass the rule the
+           session's points.csv does before they reach the page and plots */
+        if ((st = ema_point_name_of_id(r->id[0], pt->name, path,
+                                       uff_line(c->frf_file, (size_t)i), err)))
+            return st;
         /* one line is no transmissibility to plot, whatever its frequency */
         if (r->num_pts < 2)
             return ema_error_set(err, EMA_EFORMAT, path, uff_line(c->frf_file, (size_t)i),
@@ -295,6 +300,31 @@ ema_status rpt_load_modes(rpt_ctx *c, ema_error *err)
     return EMA_OK;
 }
 
+ema_status rpt_load_check_session(const rpt_ctx *c, ema_error *err)
+{
+    const char *name[4] = {"acquire.json", "modes.json", "fit.json", "diagnosis.json"};
+    const char *id[4] = {c->acq ? c->acq->session_id : "", c->mf ? c->mf->session_id : "",
+                         c->fit ? c->fit->session_id : "", c->diag ? c->diag->session_id : ""};
+    int first = -1;
+    for (int k = 0; k < 4; k++) {
+        if (!id[k][0])
+            continue;
+        if (first < 0) {
+            first = k;
+            continue;
+        }
+        char a[EMA_PATH_MAX], b[EMA_PATH_MAX];
+        ema_status st = ema_path_join(a, sizeof a, c->out_dir, name[first], err);
+        if (!st)
+            st = ema_path_join(b, sizeof b, c->out_dir, name[k], err);
+        if (!st)
+            st = ema_session_id_agree(a, id[first], b, id[k], err);
+        if (st)
+            return st;
+    }
+    return EMA_OK;
+}
+
 static int csv_split(char *line, char **f, int max)
 {
     int n = 0;
@@ -321,11 +351,11 @@ ema_status rpt_load_poles(rpt_ctx *c, ema_error *err)
     ema_status st = ema_path_join(path, sizeof path, c->out_dir, "stabilisation.csv", err);
     if (st)
         return st;
-    FILE *in = fopen(path, "r");
-    if (!in && errno == ENOMEM)
-        return ema_error_set(err, EMA_ENOMEM, path, 0, "out of memory opening the file");
-    if (!in)
+    if (access(path, F_OK) != 0)
         return EMA_OK;
+    FILE *in;
+    if ((st = ema_fopen_regular(path, &in, err)))
+        return st;
     char line[1024], *f[16];
     int nf = fgets(line, sizeof line, in) ? csv_split(line, f, 16) : 0;
     int co = col_of(f, nf, "order", NULL), cf = col_of(f, nf, "f_hz", "frequency_hz"),
