@@ -159,9 +159,10 @@ int ema_cmd_cues(int argc, char **argv)
     int rc = parse(argc, argv, &p, &out);
     if (rc)
         return rc < 0 ? EMA_EXIT_OK : rc;
-    if (cli_need_input("cues", out, "fit.json", "ema fit"))
-        return EMA_EXIT_FAIL;
+    /* the lock first: while another ema writes here, its outputs may not be there yet */
     if (cli_lock_out(out, 0))
+        return EMA_EXIT_FAIL;
+    if (cli_need_input("cues", out, "fit.json", "ema fit"))
         return EMA_EXIT_FAIL;
     return cli_cues_stage(out, &p, 1);
 }

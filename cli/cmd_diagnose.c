@@ -73,9 +73,10 @@ int ema_cmd_diagnose(int argc, char **argv)
     p.max_lines = o.max_lines;
     p.calib.lsq.max_iter = o.max_iter;
     p.progress = cli_progress_note;
-    if (cli_need_input("diagnose", argv[optind], "fit.json", "ema fit"))
-        return EMA_EXIT_FAIL;
+    /* the lock first: while another ema writes here, its outputs may not be there yet */
     if (cli_lock_out(argv[optind], 0))
+        return EMA_EXIT_FAIL;
+    if (cli_need_input("diagnose", argv[optind], "fit.json", "ema fit"))
         return EMA_EXIT_FAIL;
     if (cli_memory_check("diagnose", argv[optind]))
         return EMA_EXIT_FAIL;

@@ -118,9 +118,10 @@ int ema_cmd_identify(int argc, char **argv)
     if (cli_check_picks("identify", &p))
         return EMA_EXIT_USAGE;
     const char *out = argv[optind];
-    if (cli_need_input("identify", out, "frf.uff", "ema acquire SESSION -o"))
-        return EMA_EXIT_FAIL;
+    /* the lock first: while another ema writes here, its outputs may not be there yet */
     if (cli_lock_out(argv[optind], 0))
+        return EMA_EXIT_FAIL;
+    if (cli_need_input("identify", out, "frf.uff", "ema acquire SESSION -o"))
         return EMA_EXIT_FAIL;
     if (cli_memory_check("identify", argv[optind]))
         return EMA_EXIT_FAIL;

@@ -61,9 +61,10 @@ int ema_cmd_report(int argc, char **argv)
     }
     if (optind != argc - 1)
         return cli_usage_error("report", "needs OUT_DIR");
-    if (cli_need_input("report", argv[optind], "frf.uff", "ema acquire SESSION -o"))
-        return EMA_EXIT_FAIL;
+    /* the lock first: while another ema writes here, its outputs may not be there yet */
     if (cli_lock_out(argv[optind], 0))
+        return EMA_EXIT_FAIL;
+    if (cli_need_input("report", argv[optind], "frf.uff", "ema acquire SESSION -o"))
         return EMA_EXIT_FAIL;
     if (cli_memory_check("report", argv[optind]))
         return EMA_EXIT_FAIL;
