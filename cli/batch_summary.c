@@ -112,6 +112,17 @@ static void gather_diagnosis(const job *j, summary_row *row)
     snprintf(row->cause, sizeof row->cause, "%s", diag_verdict_name(d->verdict));
     if (diag_extended_gain(d))
         snprintf(row->gain, sizeof row->gain, "%.3f", diag_extended_gain(d)->frf_reduction);
+    /* a cause named while the baseline sat on a material bound is evidence,
+       not a clean fit: the row says so, as the report does */
+    if (d->calibration_failed) {
+        size_t len = (size_t)snprintf(row->reason, sizeof row->reason,
+                                      "baseline on a material bound:");
+        const fit_bound_report *b = &d->baseline_calibration;
+        for (int k = 0; k < b->n && len < sizeof row->reason; k++)
+            if (b->p[k].material)
+                len += (size_t)snprintf(row->reason + len, sizeof row->reason - len, " %s %s",
+                                        b->p[k].name, b->p[k].side < 0 ? "lower" : "upper");
+    }
     diag_result_free(d);
 }
 

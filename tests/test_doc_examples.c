@@ -15,6 +15,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <jansson.h>
+
+#include "fit_stage.h"
 #include "harness.h"
 #include "lib/session_gen.h"
 #include "lib/tmpdir.h"
@@ -399,6 +402,27 @@ static void check_promises(void)
     CHECK(ema_run(args, o, e) == 0 && holds(o, "\"gain_frf_heldout\": ") &&
               holds(o, "\"modes_hz\": [") && holds_if(o, "\"mass_g\": \"", 0),
           "batch --json: the CSV's column names, numbers as numbers");
+    /* a cause named with the baseline on a material bound: the row says so */
+    char diag[800];
+    snprintf(diag, sizeof diag, "%s/diagnosis.json", out);
+    json_t *dj = json_load_file(diag, 0, NULL);
+    json_t *cal = json_object_get(json_object_get(dj, "baseline"), "calibration");
+    json_t *bound = json_pack("{s:s,s:s,s:f,s:[f,f],s:b,s:b}", "name", "m_body", "bound",
+                              "upper", "value", 2e-3, "bounds", 1e-4, 2e-3, "neutral", 0,
+                              "material", 1);
+    int doctored = dj && cal && bound &&
+                   !json_object_set_new(dj, "calibration_failed", json_true()) &&
+                   !json_object_set_new(cal, "status", json_string("on-bound")) &&
+                   !json_object_set_new(cal, "failed", json_true()) &&
+                   !json_object_set_new(cal, "message", json_string(fit_bound_report_message(
+                                                            &(fit_bound_report){.failed = 1}))) &&
+                   !json_array_append_new(json_object_get(cal, "parameters_on_bound"), bound) &&
+                   !json_dump_file(dj, diag, JSON_INDENT(2));
+    json_decref(dj);
+    snprintf(args, sizeof args, "--quiet batch %s -o %s --summary-only --json", season, results);
+    CHECK(doctored && ema_run(args, o, e) == 0 &&
+              holds(o, "\"reason\": \"baseline on a material bound: m_body upper\""),
+          "batch: a session diagnosed with its baseline on a material bound says so");
     /* --summary-only after a failed session counts it as failed */
     char bad_ini[800];
     snprintf(bad_ini, sizeof bad_ini, "%s/bad/s2", scratch);
