@@ -356,6 +356,21 @@ static int holds(const char *path, const char *text)
     return holds_if(path, text, 1);
 }
 
+/* Rows of identify's mode table in the file at path; -1 when unreadable. */
+static int table_rows(const char *path)
+{
+    char *s = tmpdir_slurp(path);
+    if (!s)
+        return -1;
+    int n = 0;
+    for (char *line = s; line; line = strchr(line, '\n'), line = line ? line + 1 : NULL) {
+        int q;
+        n += sscanf(line, " %d", &q) == 1;
+    }
+    free(s);
+    return n;
+}
+
 /* What README.md and the help promise of the command line beyond the
  * examples: data on stdout, errors that name the option (exit 2), and
  * messages that say what to run next. */
@@ -384,6 +399,17 @@ static void check_promises(void)
     snprintf(args, sizeof args, "run %s/nosuch -o %s/x", scratch, scratch);
     CHECK(ema_run(args, o, e) == 1 && holds(e, "nosuch: no such folder"),
           "run on a folder that is not there says so");
+    /* README: on the sample, --drop 137.5 leaves four modes of five */
+    char sample[700];
+    snprintf(sample, sizeof sample, "%s/gp001", scratch);
+    snprintf(args, sizeof args, "--quiet acquire sample_data/GP-001 -o %s", sample);
+    int ok = ema_run(args, o, e) == 0;
+    snprintf(args, sizeof args, "--quiet identify %s", sample);
+    int all = ok && ema_run(args, o, e) == 0 ? table_rows(o) : -1;
+    snprintf(args, sizeof args, "--quiet identify %s --drop 137.5", sample);
+    int dropped = ok && ema_run(args, o, e) == 0 ? table_rows(o) : -1;
+    CHECK(all == 5 && dropped == 4, "the sample: %d modes, %d after --drop 137.5 (README: 5, 4)",
+          all, dropped);
     /* -o/--output everywhere, the old --out still accepted */
     for (int k = 0; k < 2; k++) {
         snprintf(args, sizeof args, "--quiet acquire %s %s %s/acq%d", session,
