@@ -21,8 +21,11 @@ static void fit_usage(FILE *fp)
             "directions, paired modes, errors, the model) and prints identified vs model\n"
             "frequency, damping and MAC.\n\n"
             "  -s, --session DIR  the session folder (default: the one acquire.json names)\n"
-            "      --starts N     optimiser starts, each screened for 10 iterations; the best\n"
-            "                     2 run to the end (default 12)\n"
+            "      --starts N     optimiser starts (default 12), half of them (rounded up)\n"
+            "                     from each of two leg geometries: the paper's, and rigid\n"
+            "                     legs pivoting at their coxae; each start is screened for\n"
+            "                     10 iterations, the best 2 of each geometry run to the end\n"
+            "                     and the lower cost wins\n"
             "      --max-lines N  FRF lines of the band used, at most (default 120, >= 8)\n"
             "      --max-iter N   Levenberg-Marquardt iterations per start (default 100)\n"
             "  -j, --threads N    threads for independent fits (default: EMA_THREADS, else\n"
@@ -67,7 +70,10 @@ int ema_cmd_fit(int argc, char **argv)
     p.max_lines = o.max_lines;
     p.calib.lsq.max_iter = o.max_iter;
     p.progress = cli_progress_note;
+    /* the lock first: while another ema writes here, its outputs may not be there yet */
     if (cli_lock_out(argv[optind], 0))
+        return EMA_EXIT_FAIL;
+    if (cli_need_input("fit", argv[optind], "modes.json", "ema identify"))
         return EMA_EXIT_FAIL;
     if (cli_memory_check("fit", argv[optind]))
         return EMA_EXIT_FAIL;

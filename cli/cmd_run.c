@@ -36,8 +36,8 @@ static void usage(FILE *fp)
             "time each stage took.  Prints identified vs model modes (Table 2) and the\n"
             "diagnosis on stdout.\n"
             "  -o, --output DIR  where the results go (created if missing)\n"
-            "      --pick F,...  identify: force a mode near each frequency (Hz)\n"
-            "      --drop F,...  identify: drop the mode nearest each frequency (Hz)\n"
+            "      --pick F,...  identify: force a mode within 10 %% of each frequency (Hz)\n"
+            "      --drop F,...  identify: drop the modes within 10 %% of each frequency (Hz)\n"
             "      --json        print a JSON summary on stdout (stage times, modes, cause)\n"
             "      --cues        also what the legs sense of a substrate wave and their\n"
             "                    acuity of direction (ema cues, its defaults), in the report\n"
@@ -269,6 +269,10 @@ int ema_cmd_run(int argc, char **argv)
     if (optind != argc - 1 || !out_dir)
         return cli_usage_error("run", "needs SESSION_DIR and -o OUT_DIR");
     const char *session = argv[optind];
+    if (cli_check_picks("run", &idp))
+        return EMA_EXIT_USAGE;
+    if (cli_need_folder("run", session))
+        return EMA_EXIT_FAIL;
     ema_error err;
     ema_error_clear(&err);
     stage_time t[6];

@@ -575,7 +575,7 @@ static ema_status refine(idf *h, int *nc, int *mask, ema_error *err)
             ema_error_clear(err), st = EMA_OK, n = 0, h->res.refine_failed = 1;
     }
     if (!st && n > 0) {
-        idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
+        h->res.drop_hit |= idf_refine_drop(h->rf, out, h->par.drop_hz, h->par.ndrop, h->par.pick_tol);
         int *old = malloc(3 * (size_t)(*nc + 1) * sizeof *old);
         if (!old || out->nmode > h->nm_max) {
             free(old);
@@ -810,22 +810,22 @@ static ema_status finish(idf *h, int nc, const int *mask, ema_error *err)
     return EMA_OK;
 }
 
-/* --drop: every candidate near a drop frequency, or a neighbouring cluster
- * of the same mode would stand in for it. */
 /* Unrefined, a pole the exponential window alone damped is no mode. */
 static void drop_undamped(const idf *h, int nc, int *mask)
 {
     for (int c = 0; c < nc; c++)
         mask[c] = mask[c] && creal(h->cand_lam[c] + h->shift_mean) < 0.0;
 }
-static void drop_near(const idf *h, int nc, int *mask)
+
+/* --drop: every candidate near a drop frequency (a nearby cluster of the mode would stand in) */
+static void drop_near(idf *h, int nc, int *mask)
 {
     const idf_params *par = &h->par;
     for (int i = 0; i < par->ndrop; i++)
         for (int c = 0; c < nc; c++) {
             double f = cabs(h->cand_lam[c]) / (2.0 * M_PI);
             if (fabs(f - par->drop_hz[i]) <= par->pick_tol * par->drop_hz[i])
-                mask[c] = 0;
+                mask[c] = 0, h->res.drop_hit |= 1u << i;
         }
 }
 
@@ -834,7 +834,7 @@ ema_status idf_run(idf *h, const double *f_hz, const double complex *H, const do
 {
     const idf_params *par = &h->par;
     idf_result *r = &h->res;
-    r->nmode = r->nstab = r->nline = r->nbg = 0;
+    r->nmode = r->nstab = r->nline = r->nbg = 0, r->drop_hit = 0;
     memset(&r->refinement, 0, sizeof r->refinement);
     h->npole = 0;
     idf_refine_free(h->rf);
