@@ -8,12 +8,25 @@
 
 #include "ema_text.h"
 
+/* A p-value for the table: at the floor a bootstrap of `replicates` can
+ * give (1 / (replicates + 1)), "<" the next round figure, as the report
+ * says it. */
+static const char *p_text(double p, int replicates, char *buf, size_t n)
+{
+    if (replicates > 0 && p <= (1 + 1e-9) / (replicates + 1))
+        snprintf(buf, n, "<%.2g", 1.0 / replicates);
+    else
+        snprintf(buf, n, "%.4f", p);
+    return buf;
+}
+
 /* A step after the first: the candidates tried on top of the model
  * adopted so far, and what it decided. */
-static void add_step(ema_text *t, const diag_step *st, int number)
+static void add_step(ema_text *t, const diag_step *st, int number, int replicates)
 {
     char model[96];
     diag_set_name(st->start_set, model, sizeof model);
+    char pb[16];
     ema_text_add(t, "step %d, on %s (%.2f x noise):\n", number, model, st->E_start_over_noise);
     for (int i = 0; i < st->ntry; i++) {
         const diag_try *y = &st->tried[i];
@@ -21,9 +34,10 @@ static void add_step(ema_text *t, const diag_step *st, int number)
         if (!y->ok)
             ema_text_add(t, "+%-27s failed: %s\n", name, y->message);
         else
-            ema_text_add(t, "+%-27s %10.4g %8.2f %8.0f%% %6.1f %7.4f %6d%s\n", name,
-                         y->E_heldout, y->E_over_noise, 100 * y->explained, y->z, y->p_value,
-                         y->extra_parameters, y->excluded[0] ? "  (cannot be adopted)" : "");
+            ema_text_add(t, "+%-27s %10.4g %8.2f %8.0f%% %6.1f %7s %6d%s\n", name,
+                         y->E_heldout, y->E_over_noise, 100 * y->explained, y->z,
+                         p_text(y->p_value, replicates, pb, sizeof pb), y->extra_parameters,
+                         y->excluded[0] ? "  (cannot be adopted)" : "");
     }
     ema_text_add(t, "  %s\n", st->outcome);
 }
@@ -51,6 +65,7 @@ static void add_modes(ema_text *t, const diag_result *r, const char *name, const
 ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
 {
     ema_text t = {0};
+    char pb[16];
     ema_text_add(&t, "cause: %s  (%s)\n", diag_verdict_name(r->verdict), r->reason);
     ema_text_add(&t, "noise floor %.4g; baseline held-out error %.4g (%.2f x noise)\n",
                  r->noise_floor, r->baseline.E_heldout, r->baseline.E_over_noise);
@@ -86,16 +101,17 @@ ema_status diag_result_table(const diag_result *r, char **out, ema_error *err)
         if (!c->ok)
             ema_text_add(&t, "%-28s failed: %s\n", name, c->message);
         else
-            ema_text_add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %7.4f %6d%s\n", name, c->E_heldout,
-                         c->E_over_noise, 100 * c->explained, c->z, c->p_value, c->extra_parameters,
-                         c->calibration_failed ? "  (on a bound)" : "");
+            ema_text_add(&t, "%-28s %10.4g %8.2f %8.0f%% %6.1f %7s %6d%s\n", name, c->E_heldout,
+                         c->E_over_noise, 100 * c->explained, c->z,
+                         p_text(c->p_value, r->null_replicates, pb, sizeof pb),
+                         c->extra_parameters, c->calibration_failed ? "  (on a bound)" : "");
     }
     for (int ci = 0; ci < DIAG_NCANDIDATES; ci++)
         if (r->cand[ci].ok && r->cand[ci].excluded[0])
             ema_text_add(&t, "%s cannot win: %s\n", diag_candidate_name((diag_candidate)ci),
                          r->cand[ci].excluded);
     for (int k = 1; k < r->nstep; k++)
-        add_step(&t, &r->step[k], k + 1);
+        add_step(&t, &r->step[k], k + 1, r->null_replicates);
     if (r->has_remaining)
         ema_text_add(&t, "remaining: the adopted model's held-out error is %.2f x the noise%s\n",
                      r->remaining.E_over_noise,
