@@ -380,21 +380,13 @@ void rpt_adopted_phrase(FILE *h, const diag_result *d)
     }
 }
 
-/* The extended model the page shows (diag_extended_errors) and its gain. */
-static const diag_errors *extended_errors(const diag_result *d, const diag_gain **gain)
-{
-    *gain = diag_extended_gain(d);
-    return diag_extended_errors(d);
-}
-
 static void comparison_table(FILE *h, const rpt_ctx *c)
 {
     const diag_result *d = c->diag;
     if (!d || !d->baseline.nmode)
         return;
     const diag_errors *bm = &d->baseline;
-    const diag_gain *gain;
-    const diag_errors *em = extended_errors(d, &gain);
+    const diag_errors *em = diag_extended_errors(d);
     int have_ext = em && em->nmode > 0;
     fputs("<table class=\"grid t2\"><caption>Identified modes against the models refitted on "
           "the training repeats, scored on the held-out repeat</caption><tr>"
@@ -433,8 +425,8 @@ static void paired_means(const diag_errors *e, const diag_gain *gain, double *dz
 
 static void gain_box(FILE *h, const diag_result *d)
 {
-    const diag_gain *gain;
-    const diag_errors *be = &d->baseline, *ee = extended_errors(d, &gain);
+    const diag_gain *gain = diag_extended_gain(d);
+    const diag_errors *be = &d->baseline, *ee = diag_extended_errors(d);
     if (!ee)
         return;
     double b = be->E_heldout, e = ee->E_heldout;
